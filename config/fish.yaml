@@ -1,0 +1,35 @@
+# Fish body, tail and water: every physical constant of the planar model (paper eqs. 1-14).
+# Each entry: value, unit, why (paper value, or "calibrated: ..." with the reason).
+# Calibration targets (SPEC section 2): 0.40-0.50 m/s at 1.3-1.5 Hz with lambda = 0, kappa = 1;
+# joints within +-25 deg; >= 0.55 m/s at the largest kappa; a 150 deg turn costs a few seconds.
+geometry:
+  body_length:      {value: 0.14,  unit: m, why: "paper section 3: L_b = 0.14 m"}
+  link1_length:     {value: 0.12,  unit: m, why: "paper section 3: L_1 = 0.12 m"}
+  link2_length:     {value: 0.10,  unit: m, why: "paper section 3: L_2 = 0.10 m, caudal fin folded into link 2"}
+  com_to_joint1:    {value: 0.07,  unit: m, why: "SPEC 2: joint 1 at the rear of the body; CoM at mid-body (symmetric hull)"}
+  body_half_width:  {value: 0.025, unit: m, why: "calibrated: 5 cm wide hull; used only for the collision hull, not the dynamics"}
+inertia:
+  mass:             {value: 0.90,  unit: kg, why: "calibrated: neutrally buoyant 0.36 m fish (SPEC 2 prototype: m ~ 0.9 kg)"}
+  added_mass_surge: {value: 0.09,  unit: kg, why: "calibrated: -X_udot ~ 0.1 m for a slender body moving along its axis"}
+  added_mass_sway:  {value: 0.90,  unit: kg, why: "calibrated: -Y_vdot ~ m, strip theory for a laterally compressed hull"}
+  yaw_inertia:      {value: 0.012, unit: kg m^2, why: "calibrated: rigid I_z of a 0.9 kg, 0.36 m fish ~ m L^2 / 12"}
+  added_yaw_inertia: {value: 0.018, unit: kg m^2, why: "calibrated: -N_rdot; rigid + added = 0.03 kg m^2 sets the yaw recoil (SPEC 2)"}
+damping:
+  surge_linear:     {value: 0.05,  unit: kg/s,   why: "calibrated: small skin friction; top speed is set by tail kinematics"}
+  surge_quadratic:  {value: 0.60,  unit: kg/m,   why: "calibrated: 0.5 rho C_D A with C_D ~ 0.3 on a 40 cm^2 frontal area"}
+  sway_linear:      {value: 0.50,  unit: kg/s,   why: "calibrated: viscous cross-flow on the body"}
+  sway_quadratic:   {value: 4.20,  unit: kg/m,   why: "calibrated: 0.5 rho C_D A with C_D ~ 1 on the 84 cm^2 body side"}
+  yaw_linear:       {value: 0.002, unit: kg m^2/s, why: "calibrated: small viscous yaw damping of the hull"}
+  yaw_quadratic:    {value: 0.004, unit: kg m^2,   why: "calibrated: cross-flow drag of the hull integrated over its length"}
+tail:
+  link1_area:       {value: 0.006, unit: m^2, why: "calibrated: 12 cm x 5 cm lateral area of the peduncle link"}
+  link2_area:       {value: 0.015, unit: m^2, why: "calibrated: caudal link + fin lateral area (SPEC 2: ~0.015 m^2)"}
+  normal_drag_coeff: {value: 1.80, unit: "1", why: "calibrated: flat plate broadside C_N ~ 1.8 (SPEC 2)"}
+  tangential_drag_coeff: {value: 0.05, unit: "1", why: "calibrated: skin friction, C_T << C_N"}
+water:
+  density:          {value: 1000.0, unit: kg/m^3, why: "SPEC 2: rho = 1000 kg/m^3"}
+integration:
+  dt:               {value: 0.01,  unit: s, why: "paper 3.3: integration step 0.01 s; RK4 on the coupled fish + CPG state"}
+joint_servo:
+  time_constant:    {value: 0.05,  unit: s,   why: "TD3-without-CPG baseline: first-order joint servo so joint rates exist as state"}
+  angle_limit:      {value: 30.0,  unit: deg, why: "TD3-without-CPG baseline: joint command range (paper Fig. 6 shows saturation at a limit)"}

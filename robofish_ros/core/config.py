@@ -1,0 +1,116 @@
+"""Load the YAML parameter files of ``config/``.
+
+Every leaf is ``{value, unit, why}``; :func:`load` returns the nested dict of values and keeps
+units so packers can convert (deg -> rad). Errors name the file and the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+CONFIG_FILES = ("fish", "cpg", "tasks", "sensor", "currents")
+
+
+class ConfigError(ValueError):
+    """A configuration file or value is missing or malformed."""
+
+
+def config_dir() -> Path:
+    """Where the YAML files live: $ROBOFISH_CONFIG, the source tree, or the installed share dir."""
+    env = os.environ.get("ROBOFISH_CONFIG")
+    candidates = [Path(env)] if env else []
+    candidates += [
+        Path(__file__).resolve().parents[2] / "config",
+        Path(sys.prefix) / "share" / "robofish_ros" / "config",
+    ]
+    for c in candidates:
+        if (c / "fish.yaml").is_file():
+            return c
+    raise ConfigError(f"no config directory with fish.yaml found; looked in {[str(c) for c in candidates]}")
+
+
+def _strip(node: Any, path: str, units: dict) -> Any:
+    if isinstance(node, dict) and "value" in node:
+        if "unit" not in node:
+            raise ConfigError(f"{path}: entry has a value but no 'unit'")
+        units[path] = node["unit"]
+        return node["value"]
+    if isinstance(node, dict):
+        return {k: _strip(v, f"{path}.{k}", units) for k, v in node.items()}
+    raise ConfigError(f"{path}: expected a mapping or a {{value, unit, why}} entry, got {node!r}")
+
+
+class Config:
+    """Nested parameter values with dotted access: ``cfg['fish.geometry.body_length']``."""
+
+    def __init__(self, values: dict, units: dict):
+        self.values = values
+        self.units = units
+
+    def __getitem__(self, key: str) -> Any:
+        node: Any = self.values
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                raise ConfigError(f"missing config key '{key}' (no '{part}')")
+            node = node[part]
+        return node
+
+    def num(self, key: str, lo: float | None = None, hi: float | None = None) -> float:
+        """A finite float, optionally range-checked, with an error that names the key."""
+        v = self[key]
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            raise ConfigError(f"config key '{key}' must be a number, got {v!r}") from None
+        if f != f or f in (float("inf"), float("-inf")):
+            raise ConfigError(f"config key '{key}' must be finite, got {v!r}")
+        if lo is not None and f < lo:
+            raise ConfigError(f"config key '{key}' = {f} is below its minimum {lo}")
+        if hi is not None and f > hi:
+            raise ConfigError(f"config key '{key}' = {f} is above its maximum {hi}")
+        return f
+
+    def override(self, key: str, value: Any) -> "Config":
+        """A copy with one value replaced (for experiments and tests)."""
+        new = Config(copy.deepcopy(self.values), dict(self.units))
+        self[key]  # raises if absent
+        parts = key.split(".")
+        node = new.values
+        for p in parts[:-1]:
+            node = node[p]
+        node[parts[-1]] = value
+        return new
+
+
+def load(directory: str | Path | None = None) -> Config:
+    d = Path(directory) if directory is not None else config_dir()
+    values: dict = {}
+    units: dict = {}
+    for name in CONFIG_FILES:
+        f = d / f"{name}.yaml"
+        if not f.is_file():
+            raise ConfigError(f"missing config file {f}")
+        try:
+            raw = yaml.safe_load(f.read_text())
+        except yaml.YAMLError as e:
+            raise ConfigError(f"{f}: not valid YAML: {e}") from None
+        if not isinstance(raw, dict):
+            raise ConfigError(f"{f}: top level must be a mapping")
+        values[name] = _strip(raw, name, units)
+    return Config(values, units)
+
+
+_DEFAULT: Config | None = None
+
+
+def default() -> Config:
+    global _DEFAULT
+    if _DEFAULT is None:
+        _DEFAULT = load()
+    return _DEFAULT

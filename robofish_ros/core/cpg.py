@@ -1,0 +1,92 @@
+r"""Lamprey CPG with sensory neurons (paper eqs. 14-21, 29); weights in ``config/cpg.yaml``.
+
+For joint j and side i (contralateral side i'), tau = tau_0 / kappa (eq. 29):
+
+    EIN_i = A / (1 + exp(CIN_i')) - A/2                                        (17)
+    tau CIN_i' = -CIN_i + w_ec EIN_i - w_lc LIN_i                              (15)
+    tau LIN_i' = -LIN_i + w_el EIN_i + [j = 2] k_c (A/2) (w_LR LIN_1,i / LIN_ref + w_RL EIN_1,i / (A/2))  (16, 20)
+    tau MN_i'  = -MN_i + beta A + w_em EIN_i + w_sm SN_i                       (18)
+    y_j = max(MN_L, 0) - max(MN_R, 0),  theta_j = delta_j y_j                  (19, 14)
+
+Sensory neurons (eq. 21), left driven by lambda+ = max(lambda, 0), right by lambda- = max(-lambda, 0):
+
+    tau_res/kappa SN' = -SN + rho lambda+-   if lambda+- >= Omega,  else  tau_rec/kappa SN' = -SN
+
+Sign convention: lambda > 0 excites the left MNs, bends the tail to the fish's left (theta > 0)
+and turns the fish left (counter-clockwise, psi increasing). Joint rates come from the MN
+derivatives, never from finite differences.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from . import layout as L
+from . import params as PP
+
+
+@njit(cache=True)
+def ein(cin_contra, A):
+    return A / (1.0 + math.exp(cin_contra)) - 0.5 * A
+
+
+@njit(cache=True)
+def cpg_derivatives(s, lam, kappa, P, ds):
+    """Write d/dt of the 12 CPG and 2 SN states into ds; return (theta1, theta2, dtheta1, dtheta2)."""
+    A = P[PP.P_AMP]
+    tau = P[PP.P_TAU0] / kappa
+    half = 0.5 * A
+    # sensory neurons
+    lp = lam if lam > 0.0 else 0.0
+    lm = -lam if lam < 0.0 else 0.0
+    om = P[PP.P_SN_OMEGA]
+    rho = P[PP.P_SN_RHO]
+    for side in range(2):
+        inp = lp if side == 0 else lm
+        x = s[L.SN_L + side]
+        if inp >= om and inp > 0.0:
+            ds[L.SN_L + side] = (-x + rho * inp) * kappa / P[PP.P_TAU_RES]
+        else:
+            ds[L.SN_L + side] = -x * kappa / P[PP.P_TAU_REC]
+    th1 = th2 = dth1 = dth2 = 0.0
+    for j in range(2):
+        base = L.CPG0 + 6 * j
+        yj = 0.0
+        dyj = 0.0
+        for side in range(2):
+            o = base + 3 * side
+            oc = base + 3 * (1 - side)
+            cin, lin, mn = s[o], s[o + 1], s[o + 2]
+            e = ein(s[oc], A)
+            lin_in = P[PP.P_W_EL] * e
+            if j == 1:
+                e1 = ein(s[L.CPG0 + 3 * (1 - side)], A)
+                lin1 = s[L.CPG0 + 3 * side + 1]
+                lin_in += P[PP.P_K_C] * half * (P[PP.P_W_LR] * lin1 / P[PP.P_LIN_REF] + P[PP.P_W_RL] * e1 / half)
+            dcin = (-cin + P[PP.P_W_EC] * e - P[PP.P_W_LC] * lin) / tau
+            dlin = (-lin + lin_in) / tau
+            dmn = (-mn + P[PP.P_BETA] * A + P[PP.P_W_EM] * e + P[PP.P_W_SM] * s[L.SN_L + side]) / tau
+            ds[o], ds[o + 1], ds[o + 2] = dcin, dlin, dmn
+            sgn = 1.0 if side == 0 else -1.0
+            if mn > 0.0:
+                yj += sgn * mn
+                dyj += sgn * dmn
+        if j == 0:
+            th1, dth1 = P[PP.P_DELTA1] * yj, P[PP.P_DELTA1] * dyj
+        else:
+            th2, dth2 = P[PP.P_DELTA2] * yj, P[PP.P_DELTA2] * dyj
+    return th1, th2, dth1, dth2
+
+
+@njit(cache=True)
+def joint_angles(s, P):
+    """theta_j = delta_j (max(MN_L, 0) - max(MN_R, 0)) from a CPG state (eq. 19, 14)."""
+    out = [0.0, 0.0]
+    for j in range(2):
+        base = L.CPG0 + 6 * j
+        ml, mr = s[base + 2], s[base + 5]
+        y = (ml if ml > 0.0 else 0.0) - (mr if mr > 0.0 else 0.0)
+        out[j] = y * (P[PP.P_DELTA1] if j == 0 else P[PP.P_DELTA2])
+    return out[0], out[1]

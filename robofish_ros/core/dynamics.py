@@ -1,0 +1,106 @@
+r"""Planar rigid-body dynamics of the fish with quasi-steady tail drag (paper eqs. 1-13).
+
+Body frame at the centre of mass, x forward, y to the fish's left (port), yaw r positive
+counter-clockwise. With the velocity relative to the water nu_r = (u, v, r):
+
+    eta_dot = J(psi) nu_r + (V_c, 0)                               (eq. 2 with Fossen's current)
+    M nu_r_dot + C(nu_r) nu_r + D(nu_r) nu_r = tau_hyd             (eq. 5)
+    M = diag(m11, m22, m33)                                        (eq. 6)
+    C(nu) nu = (-m22 v r, m11 u r, (m22 - m11) u v)                (eq. 7, skew-symmetric)
+    D(nu) nu = ((du + duu|u|) u, (dv + dvv|v|) v, (dr + drr|r|) r) (eq. 8)
+
+Tail: joint 1 sits ``a`` behind the CoM; link i points backwards at relative angle
+phi_1 = theta_1, phi_2 = theta_1 + theta_2, *positive toward the fish's left*:
+tangent t_i = (-cos phi_i, sin phi_i), normal n_i = dt_i/dphi_i = (sin phi_i, cos phi_i).
+Each link's centre moves through the water with V_i = (u - r y_c, v + r x_c) + c_dot_i (eq. 9);
+F_i = -1/2 rho A_i (C_N V_N|V_N| n_i + C_T V_T|V_T| t_i) (eqs. 10-12), and
+tau_hyd = sum_i (F_x, F_y, x_c F_y - y_c F_x) (eq. 13). Thrust comes only from the travelling
+wave: with theta_dot = 0 the tail is pure drag.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from . import params as PP
+
+
+@njit(cache=True)
+def rotation(psi):
+    """J(psi)'s planar block: body -> world."""
+    c, s = math.cos(psi), math.sin(psi)
+    return c, s
+
+
+@njit(cache=True)
+def tail_points(th1, th2, P):
+    """Body-frame link centres, joint 2 and tail tip: (c1x, c1y, c2x, c2y, tipx, tipy)."""
+    a, L1, L2 = P[PP.P_A_JOINT], P[PP.P_L1], P[PP.P_L2]
+    p1, p2 = th1, th1 + th2
+    t1x, t1y = -math.cos(p1), math.sin(p1)
+    t2x, t2y = -math.cos(p2), math.sin(p2)
+    j2x, j2y = -a + L1 * t1x, L1 * t1y
+    return (-a + 0.5 * L1 * t1x, 0.5 * L1 * t1y,
+            j2x + 0.5 * L2 * t2x, j2y + 0.5 * L2 * t2y,
+            j2x + L2 * t2x, j2y + L2 * t2y)
+
+
+@njit(cache=True)
+def tip_lateral_velocity(th1, th2, dth1, dth2, P):
+    """Body-frame lateral velocity of the tail tip due to joint motion (y component of p_dot)."""
+    p1, p2 = th1, th1 + th2
+    return P[PP.P_L1] * math.cos(p1) * dth1 + P[PP.P_L2] * math.cos(p2) * (dth1 + dth2)
+
+
+@njit(cache=True)
+def _link_force(u, v, r, cx, cy, cdx, cdy, phi, area, P):
+    tx, ty = -math.cos(phi), math.sin(phi)
+    nx, ny = math.sin(phi), math.cos(phi)
+    vx = u - r * cy + cdx
+    vy = v + r * cx + cdy
+    vt = vx * tx + vy * ty
+    vn = vx * nx + vy * ny
+    k = -0.5 * P[PP.P_RHO] * area
+    fn = k * P[PP.P_CN] * vn * abs(vn)
+    ft = k * P[PP.P_CT] * vt * abs(vt)
+    return fn * nx + ft * tx, fn * ny + ft * ty
+
+
+@njit(cache=True)
+def tail_forces(u, v, r, th1, th2, dth1, dth2, P):
+    """tau_hyd = (X, Y, N) of eq. 13 from the two links (body frame, about the CoM)."""
+    a, L1, L2 = P[PP.P_A_JOINT], P[PP.P_L1], P[PP.P_L2]
+    p1, p2 = th1, th1 + th2
+    dp1, dp2 = dth1, dth1 + dth2
+    n1x, n1y = math.sin(p1), math.cos(p1)
+    n2x, n2y = math.sin(p2), math.cos(p2)
+    t1x, t1y = -math.cos(p1), math.sin(p1)
+    t2x, t2y = -math.cos(p2), math.sin(p2)
+    c1x, c1y = -a + 0.5 * L1 * t1x, 0.5 * L1 * t1y
+    c2x, c2y = -a + L1 * t1x + 0.5 * L2 * t2x, L1 * t1y + 0.5 * L2 * t2y
+    c1dx, c1dy = 0.5 * L1 * n1x * dp1, 0.5 * L1 * n1y * dp1
+    c2dx = L1 * n1x * dp1 + 0.5 * L2 * n2x * dp2
+    c2dy = L1 * n1y * dp1 + 0.5 * L2 * n2y * dp2
+    f1x, f1y = _link_force(u, v, r, c1x, c1y, c1dx, c1dy, p1, P[PP.P_AREA1], P)
+    f2x, f2y = _link_force(u, v, r, c2x, c2y, c2dx, c2dy, p2, P[PP.P_AREA2], P)
+    X = f1x + f2x
+    Y = f1y + f2y
+    N = (c1x * f1y - c1y * f1x) + (c2x * f2y - c2y * f2x)
+    return X, Y, N
+
+
+@njit(cache=True)
+def body_acceleration(u, v, r, X, Y, N, P, damping_on):
+    """nu_r_dot from eq. 5 given the generalised tail force."""
+    m11, m22, m33 = P[PP.P_M11], P[PP.P_M22], P[PP.P_M33]
+    cu = -m22 * v * r
+    cv = m11 * u * r
+    cr = (m22 - m11) * u * v
+    du = dv = dr = 0.0
+    if damping_on:
+        du = (P[PP.P_DU] + P[PP.P_DUU] * abs(u)) * u
+        dv = (P[PP.P_DV] + P[PP.P_DVV] * abs(v)) * v
+        dr = (P[PP.P_DR] + P[PP.P_DRR] * abs(r)) * r
+    return (X - cu - du) / m11, (Y - cv - dv) / m22, (N - cr - dr) / m33

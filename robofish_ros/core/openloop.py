@@ -1,0 +1,79 @@
+"""Open-loop swimming: hold (lambda, kappa) from rest and measure the gait.
+
+Used by ``robofish swim``, the calibration benchmarks and the tests; all read-outs come from
+the same batched model the tasks use.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import config as _config
+from . import layout as L
+from .currents import current_velocity
+from .sim import FishModel
+
+
+def simulate(duration: float, bias: float = 0.0, freq_gain: float = 1.0, cfg: _config.Config | None = None,
+             current: np.ndarray | None = None, start=(0.0, 0.0, 0.0)) -> dict:
+    """Time series of one fish swimming open loop, sampled every physics step."""
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    if not (freq_gain > 0 and math.isfinite(freq_gain)):
+        raise ValueError(f"freq_gain (kappa) must be > 0, got {freq_gain!r}")
+    if not math.isfinite(bias):
+        raise ValueError(f"bias (lambda) must be finite, got {bias!r}")
+    m = FishModel.from_config(cfg)
+    n = int(round(duration / m.dt))
+    S = m.initial_state(1, *start)
+    T = np.zeros(1)
+    INP = m.inputs(1, lam=bias, kappa=freq_gain)
+    CP = np.zeros((1, L.CURRENT_DIM)) if current is None else np.asarray(current, float).reshape(1, -1)
+    states = np.empty((n + 1, L.STATE_DIM))
+    theta = np.empty((n + 1, 2))
+    states[0] = S[0]
+    theta[0] = m.joint_angles(S)[0]
+    for k in range(n):
+        m.advance(S, T, INP, CP, 1)
+        states[k + 1] = S[0]
+        theta[k + 1] = m.joint_angles(S)[0]
+    t = np.arange(n + 1) * m.dt
+    cur = np.array([current_velocity(CP[0], tk, m.P) for tk in t])
+    c, s = np.cos(states[:, L.PSI]), np.sin(states[:, L.PSI])
+    vx = c * states[:, L.U] - s * states[:, L.V] + cur[:, 0]
+    vy = s * states[:, L.U] + c * states[:, L.V] + cur[:, 1]
+    return {"t": t, "states": states, "theta": theta, "vx": vx, "vy": vy, "model": m}
+
+
+def gait_metrics(run: dict) -> dict:
+    """Figures over the second half of the run (steady gait)."""
+    t, S, th = run["t"], run["states"], run["theta"]
+    h = len(t) // 2
+    speed = np.hypot(run["vx"][h:], run["vy"][h:])
+    th1 = th[h:, 0] - th[h:, 0].mean()
+    up = np.flatnonzero((th1[:-1] < 0) & (th1[1:] >= 0))
+    f = (len(up) - 1) / (t[h + up[-1]] - t[h + up[0]]) if len(up) >= 3 else 0.0
+    amp = 0.5 * (th[h:].max(axis=0) - th[h:].min(axis=0))
+    lag = float("nan")
+    if f > 0:
+        w = 2 * math.pi * f
+        ph = [np.angle(np.sum((x - x.mean()) * np.exp(-1j * w * t[h:]))) for x in th[h:].T]
+        lag = math.degrees((ph[0] - ph[1] + math.pi) % (2 * math.pi) - math.pi)  # > 0: joint 2 behind joint 1
+    m = run["model"]
+    yaw = (S[-1, L.PSI] - S[h, L.PSI]) / (t[-1] - t[h])
+    return {
+        "mean_speed_mps": float(speed.mean()),
+        "net_speed_mps": float(np.hypot(S[-1, L.X] - S[h, L.X], S[-1, L.Y] - S[h, L.Y]) / (t[-1] - t[h])),
+        "tail_beat_hz": float(f),
+        "joint_amplitude_deg": [float(math.degrees(a)) for a in amp],
+        "joint_max_abs_deg": [float(math.degrees(a)) for a in np.abs(th[h:]).max(axis=0)],
+        "joint_mean_deg": [float(math.degrees(a)) for a in th[h:].mean(axis=0)],
+        "phase_lag_deg": float(lag),
+        "mean_yaw_rate_dps": float(math.degrees(yaw)),
+        "f_hat_hz": float(m.beat_frequency(S[-1:])[0]),
+        "A_hat_m": float(m.beat_amplitude(S[-1:])[0]),
+        "energy_proxy_m2ps": float(S[-1, L.ENERGY]),
+        "path_length_m": float(S[-1, L.PATH]),
+    }

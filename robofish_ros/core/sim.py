@@ -1,0 +1,110 @@
+"""Batched simulator: state arrays in, state arrays out (N = 1 is the same code).
+
+``FishModel`` bundles the packed parameters with the functions a caller needs: initial
+states, a control-period step, and the observation helpers (f_hat, A_hat, joint angles).
+It holds no episode state, so an environment, an evaluation loop and a ROS node can share one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import config as _config
+from . import layout as L
+from . import params as PP
+from .cpg import joint_angles
+from .dynamics import tail_points
+from .integrator import FLAGS_ALL, advance
+
+
+@dataclass(frozen=True)
+class FishModel:
+    P: np.ndarray
+    dt: float
+    cin0: float
+
+    @classmethod
+    def from_config(cls, cfg: _config.Config | None = None) -> "FishModel":
+        c = cfg if cfg is not None else _config.default()
+        return cls(P=PP.pack(c), dt=c.num("fish.integration.dt", lo=1e-5, hi=0.1), cin0=c.num("cpg.initial.cin_left"))
+
+    # ---------------------------------------------------------------- state
+    def initial_state(self, n: int = 1, x=0.0, y=0.0, psi=0.0) -> np.ndarray:
+        """Fish at rest at (x, y, psi); the CPG starts from its asymmetric seed (left CIN > 0)."""
+        S = np.zeros((n, L.STATE_DIM))
+        S[:, L.X] = x
+        S[:, L.Y] = y
+        S[:, L.PSI] = psi
+        S[:, L.cpg_index(0, 0, 0)] = self.cin0
+        S[:, L.cpg_index(1, 0, 0)] = self.cin0
+        return S
+
+    @staticmethod
+    def inputs(n: int, lam=0.0, kappa=1.0, mode=L.MODE_CPG, cmd1=0.0, cmd2=0.0) -> np.ndarray:
+        INP = np.zeros((n, L.INPUT_DIM))
+        INP[:, L.IN_LAMBDA] = lam
+        INP[:, L.IN_KAPPA] = kappa
+        INP[:, L.IN_MODE] = mode
+        INP[:, L.IN_CMD1] = cmd1
+        INP[:, L.IN_CMD2] = cmd2
+        return INP
+
+    # ----------------------------------------------------------------- step
+    def advance(self, S, T, INP, CP, n_steps: int, flags: int = FLAGS_ALL) -> None:
+        """In place: integrate every fish n_steps physics steps with inputs held constant."""
+        if not np.all(INP[:, L.IN_KAPPA] > 0.0):
+            raise ValueError("frequency gain kappa must be > 0 for every fish")
+        advance(S, T, self.dt, int(n_steps), INP, CP, self.P, flags)
+
+    def step(self, state: np.ndarray, t: float, inp: np.ndarray, cp: np.ndarray, n_steps: int) -> tuple[np.ndarray, float]:
+        """Single-fish, functional form for nodes: (state, t) -> (new state, new t)."""
+        S = np.array(state, dtype=np.float64).reshape(1, L.STATE_DIM)
+        T = np.array([float(t)])
+        self.advance(S, T, np.asarray(inp, dtype=np.float64).reshape(1, -1),
+                     np.asarray(cp, dtype=np.float64).reshape(1, -1), n_steps)
+        return S[0], float(T[0])
+
+    # ------------------------------------------------------------ read-outs
+    def joint_angles(self, S: np.ndarray, INP: np.ndarray | None = None) -> np.ndarray:
+        """(N, 2) joint angles in rad: from the CPG, or the servo state in direct mode."""
+        out = np.empty((S.shape[0], 2))
+        for b in range(S.shape[0]):
+            if INP is not None and INP[b, L.IN_MODE] == L.MODE_DIRECT:
+                out[b] = S[b, L.SERVO1], S[b, L.SERVO2]
+            else:
+                out[b] = joint_angles(S[b], self.P)
+        return out
+
+    def tail_tip_body(self, S: np.ndarray, INP: np.ndarray | None = None) -> np.ndarray:
+        th = self.joint_angles(S, INP)
+        return np.array([tail_points(a, b, self.P)[4:6] for a, b in th])
+
+    @staticmethod
+    def beat_amplitude(S: np.ndarray) -> np.ndarray:
+        """A_hat: tail-tip lateral amplitude estimate, sqrt(2 var), m."""
+        return np.sqrt(2.0 * np.maximum(S[:, L.TIP_VAR2], 0.0))
+
+    @staticmethod
+    def beat_frequency(S: np.ndarray) -> np.ndarray:
+        """f_hat: RMS(tip speed) / RMS(tip deviation) / 2 pi, Hz (exact for a sinusoid)."""
+        var = S[:, L.TIP_VAR2]
+        ok = var > 1e-8
+        f = np.zeros(S.shape[0])
+        f[ok] = np.sqrt(np.maximum(S[ok, L.TIPV_SQ2], 0.0) / var[ok]) / (2.0 * math.pi)
+        return f
+
+    @staticmethod
+    def ground_velocity_body(S: np.ndarray, CP: np.ndarray, T: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """Body-frame velocity over ground nu = nu_r + R(psi)^T V_c, (N, 2)."""
+        from .currents import current_velocity
+
+        out = np.empty((S.shape[0], 2))
+        for b in range(S.shape[0]):
+            cx, cy = current_velocity(CP[b], float(T[b]), P)
+            c, s = math.cos(S[b, L.PSI]), math.sin(S[b, L.PSI])
+            out[b, 0] = S[b, L.U] + c * cx + s * cy
+            out[b, 1] = S[b, L.V] - s * cx + c * cy
+        return out

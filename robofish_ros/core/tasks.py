@@ -1,0 +1,360 @@
+r"""The three tasks over a batch of fish: observation (eqs. 30-31), reward (32-35), termination.
+
+:class:`BatchTask` owns N independent episodes. Each has its own random generator (scenario
+draws and sensor noise), so an episode is exactly reproducible from (seed, actions) whatever
+else runs in the batch. One control step = modulation (eqs. 26-28) -> ``n_sub`` RK4 physics
+steps of the coupled fish + CPG -> observation and reward.
+
+Observation (eq. 30, each entry divided by its scale in ``config/tasks.yaml``)::
+
+    [u, v, r, cos psi, sin psi, cos e_psi, sin e_psi, d, f_hat, A_hat, y_dot_tail, lambda_{k-1}]
+
+u, v are the body-frame velocity *over ground*; e_psi = wrap(bearing to target - psi). The
+obstacle task appends (eq. 31) 11 beams / range, then d_bar_min (hull clearance capped at the
+sensor range, divided by the range: eq. 31's d_min and d_bar_min are one quantity in two scalings,
+counted once to give the paper's 27), Delta_LR = mean(left beams) - mean(right beams), cos e_obs,
+sin e_obs (e_obs: bearing of the shortest beam; pi when nothing is seen): 12 + 11 + 4 = 27 values.
+In direct-drive mode (the TD3-without-CPG baseline) the lambda_{k-1} slot carries the previous
+first joint command / joint limit.
+
+Reward terms the paper names but does not define (SPEC 5), with c = hull clearance:
+    v_p     = world velocity . unit vector to target (m/s)
+    e_free  = heading error to d_free of eq. 34 (repulsion gain beta, epsilon from config)
+    e_obs   = bearing of the nearest obstacle surface point relative to the heading
+    rho_k   = max(0, 1 - c / proximity_range)
+    eta_k   = max(0, 1 - c / near_range)^2
+    Dd_min+ = max(0, c_k - c_{k-1}) while c_k < proximity_range (clearance recovery)
+    C_k     = obstacle i falls behind the fish along the start-target line with c > safe_pass_clearance
+              all along (fires once per obstacle)
+    collision: c <= collision_clearance
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import config as _config
+from . import layout as L
+from . import params as PP
+from .currents import current_velocity
+from .dynamics import tail_points
+from .modulation import bias_from_action, station_modulation
+from .obstacles import BIG, nearest_direction, pass_extent, sdf_circles, sdf_rects
+from .scenarios import MAX_CIRCLES, MAX_RECTS, SAMPLERS, Scenario, path_frame
+from .sensor import RangeSensor
+from .sim import FishModel
+
+TASKS = ("target", "obstacle", "station")
+BASE_OBS_DIM = 12
+
+
+def wrap(a):
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+class BatchTask:
+    """N episodes of one task. All arrays have a leading batch axis."""
+
+    def __init__(self, task: str, n: int = 1, cfg: _config.Config | None = None, direct: bool = False,
+                 early_stop: bool = False):
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
+        if n < 1:
+            raise ValueError(f"number of fish must be >= 1, got {n}")
+        self.task, self.n, self.direct, self.early_stop = task, int(n), bool(direct), bool(early_stop)
+        self.cfg = c = cfg if cfg is not None else _config.default()
+        self.model = FishModel.from_config(c)
+        self.sensor = RangeSensor.from_config(c)
+        period = c.num("tasks.control.period", lo=self.model.dt)
+        self.n_sub = int(round(period / self.model.dt))
+        if abs(self.n_sub * self.model.dt - period) > 1e-9:
+            raise _config.ConfigError("tasks.control.period must be a whole number of fish.integration.dt steps")
+        self.control_period = self.n_sub * self.model.dt
+        self.max_steps = int(round(c.num("tasks.control.episode_time", lo=period) / self.control_period))
+        m = "tasks.modulation."
+        self.lam_max = c.num(m + f"lambda_max_{task}", lo=0.0)
+        self.dlam_max = c.num(m + "dlambda_max", lo=0.0)
+        self.k_f = c.num(m + "k_f", lo=0.0, hi=0.99)
+        self.w = dict(c[f"tasks.reward_{task}"])
+        o = "tasks.observation."
+        self.scale = {k: c.num(o + k, lo=1e-9) for k in
+                      ("speed_scale", "yaw_rate_scale", "distance_scale", "frequency_scale", "amplitude_scale")}
+        self.goal_radius = c.num("tasks.success.goal_radius", lo=0.0)
+        self.station_radius = c.num("tasks.success.station_radius", lo=0.0)
+        self.es_window = c.num("tasks.early_stop.window", lo=self.control_period)
+        self.es_progress = c.num("tasks.early_stop.min_progress", lo=0.0)
+        self.es_station = c.num("tasks.early_stop.station_max_distance", lo=0.0)
+        self.half_width = c.num("fish.geometry.body_half_width", lo=0.0)
+        self.obs_dim = BASE_OBS_DIM + (self.sensor.beams + 4 if task == "obstacle" else 0)
+        self.act_dim = 2 if (direct or task == "station") else 1
+        N = self.n
+        self.S = self.model.initial_state(N)
+        self.T = np.zeros(N)
+        self.INP = self.model.inputs(N, mode=L.MODE_DIRECT if direct else L.MODE_CPG)
+        self.CP = np.zeros((N, L.CURRENT_DIM))
+        self.target = np.zeros((N, 2))
+        self.start = np.zeros((N, 3))
+        self.circles = np.zeros((N, MAX_CIRCLES, 3))
+        self.cmask = np.zeros((N, MAX_CIRCLES), bool)
+        self.rects = np.zeros((N, MAX_RECTS, 5))
+        self.rmask = np.zeros((N, MAX_RECTS), bool)
+        self.lam = np.zeros(N)
+        self.steps = np.zeros(N, int)
+        self.d_prev = np.zeros(N)
+        self.best_d = np.zeros(N)
+        self.t_best = np.zeros(N)
+        self.clear_prev = np.full(N, BIG)
+        self.min_clear = np.full(N, BIG)
+        self.passed = np.zeros((N, MAX_CIRCLES + MAX_RECTS), bool)
+        self.rngs = [np.random.default_rng(i) for i in range(N)]
+
+    # ------------------------------------------------------------ scenarios
+    def sample_scenario(self, i: int) -> Scenario:
+        return SAMPLERS[self.task](self.rngs[i], self.cfg)
+
+    def reset_one(self, i: int, seed: int | None = None, scenario: Scenario | None = None) -> None:
+        if seed is not None:
+            self.rngs[i] = np.random.default_rng(seed)
+        sc = (scenario if scenario is not None else self.sample_scenario(i)).validate()
+        x0, y0, psi0 = sc.start
+        self.S[i] = self.model.initial_state(1, x0, y0, psi0)[0]
+        self.T[i] = 0.0
+        self.start[i] = sc.start
+        self.target[i] = sc.target
+        self.circles[i] = 0.0
+        self.cmask[i] = False
+        self.circles[i, : len(sc.circles)] = sc.circles
+        self.cmask[i, : len(sc.circles)] = True
+        self.rects[i] = 0.0
+        self.rmask[i] = False
+        self.rects[i, : len(sc.rects)] = sc.rects
+        self.rmask[i, : len(sc.rects)] = True
+        self.CP[i] = sc.current
+        self.lam[i] = 0.0
+        self.INP[i, L.IN_LAMBDA] = 0.0
+        self.INP[i, L.IN_KAPPA] = 1.0
+        self.INP[i, L.IN_CMD1] = self.INP[i, L.IN_CMD2] = 0.0
+        self.steps[i] = 0
+        d = float(np.hypot(*(self.target[i] - self.S[i, :2])))
+        self.d_prev[i] = self.best_d[i] = d
+        self.t_best[i] = 0.0
+        self.passed[i] = False
+        c = self.clearance(np.array([i]))[0]
+        self.clear_prev[i] = self.min_clear[i] = c
+
+    def scenario_of(self, i: int) -> Scenario:
+        return Scenario(start=tuple(self.start[i]), target=tuple(self.target[i]),
+                        circles=self.circles[i, self.cmask[i]].copy(), rects=self.rects[i, self.rmask[i]].copy(),
+                        current=self.CP[i].copy())
+
+    # ------------------------------------------------------------- geometry
+    def hull_points(self, idx: np.ndarray) -> np.ndarray:
+        """World positions of nose, CoM, joint 1, joint 2 and tail tip: (n, 5, 2)."""
+        S = self.S[idx]
+        th = self.model.joint_angles(S, self.INP[idx])
+        a = self.model.P
+        half = 0.5 * a[PP.P_L_BODY]
+        body = np.zeros((len(idx), 5, 2))
+        for k in range(len(idx)):
+            c1x, c1y, c2x, c2y, tx, ty = tail_points(th[k, 0], th[k, 1], a)
+            j2x, j2y = 2 * c1x + a[PP.P_A_JOINT], 2 * c1y  # joint 2 = 2 c1 - joint 1
+            body[k] = [[half, 0.0], [0.0, 0.0], [-a[PP.P_A_JOINT], 0.0], [j2x, j2y], [tx, ty]]
+        c, s = np.cos(S[:, L.PSI])[:, None], np.sin(S[:, L.PSI])[:, None]
+        wx = S[:, L.X][:, None] + c * body[:, :, 0] - s * body[:, :, 1]
+        wy = S[:, L.Y][:, None] + s * body[:, :, 0] + c * body[:, :, 1]
+        return np.stack([wx, wy], axis=-1)
+
+    def obstacle_sdf(self, px, py, idx):
+        """(n, M, K) signed distances from (n, M) points to every obstacle slot."""
+        return np.concatenate([sdf_circles(px, py, self.circles[idx], self.cmask[idx]),
+                               sdf_rects(px, py, self.rects[idx], self.rmask[idx])], axis=2)
+
+    def clearance(self, idx: np.ndarray) -> np.ndarray:
+        """Hull clearance: min signed distance of the hull points minus the half width (BIG if free)."""
+        if self.task != "obstacle" or not (self.cmask[idx].any() or self.rmask[idx].any()):
+            return np.full(len(idx), BIG)
+        h = self.hull_points(idx)
+        d = self.obstacle_sdf(h[:, :, 0], h[:, :, 1], idx).min(axis=(1, 2))
+        return np.where(d < BIG / 2, d - self.half_width, BIG)
+
+    # ---------------------------------------------------------- observation
+    def _ground_velocity(self, idx):
+        return self.model.ground_velocity_body(self.S[idx], self.CP[idx], self.T[idx], self.model.P)
+
+    def observe(self, idx: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+        idx = np.arange(self.n) if idx is None else np.asarray(idx)
+        S = self.S[idx]
+        sc = self.scale
+        ug = self._ground_velocity(idx)
+        dx, dy = self.target[idx, 0] - S[:, L.X], self.target[idx, 1] - S[:, L.Y]
+        d = np.hypot(dx, dy)
+        e = wrap(np.arctan2(dy, dx) - S[:, L.PSI])
+        f_hat = self.model.beat_frequency(S)
+        a_hat = self.model.beat_amplitude(S)
+        if self.direct:
+            lam_slot = self.INP[idx, L.IN_CMD1] / self.model.P[PP.P_SERVO_LIMIT]
+        else:
+            lam_slot = self.lam[idx] / max(self.lam_max, 1e-9)
+        obs = np.stack([ug[:, 0] / sc["speed_scale"], ug[:, 1] / sc["speed_scale"], S[:, L.R] / sc["yaw_rate_scale"],
+                        np.cos(S[:, L.PSI]), np.sin(S[:, L.PSI]), np.cos(e), np.sin(e), d / sc["distance_scale"],
+                        f_hat / sc["frequency_scale"], a_hat / sc["amplitude_scale"],
+                        S[:, L.YDOT_LP] / sc["speed_scale"], lam_slot], axis=1)
+        extra = {"distance": d, "heading_error": e, "ground_velocity": ug, "f_hat": f_hat, "A_hat": a_hat}
+        if self.task == "obstacle":
+            noise = np.stack([self.rngs[i].standard_normal(self.sensor.beams) for i in idx])
+            beams = self.sensor.read(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.circles[idx], self.cmask[idx],
+                                     self.rects[idx], self.rmask[idx], noise)
+            R = self.sensor.max_range
+            b = beams / R
+            half = self.sensor.beams // 2
+            d_lr = b[:, half + 1:].mean(axis=1) - b[:, :half].mean(axis=1)
+            kmin = np.argmin(beams, axis=1)
+            seen = beams[np.arange(len(idx)), kmin] < R - 1e-9
+            e_obs = np.where(seen, self.sensor.offsets[kmin], np.pi)
+            clear = np.minimum(self.clearance(idx), R)
+            obs = np.concatenate([obs, b, np.stack([clear / R, d_lr, np.cos(e_obs), np.sin(e_obs)], axis=1)], axis=1)
+            extra["beams"] = beams
+        return obs.astype(np.float32), extra
+
+    # ----------------------------------------------------------------- step
+    def apply_action(self, actions: np.ndarray) -> np.ndarray:
+        """Map actions to the CPG (or joint) inputs; returns lambda_{k-1} for the rate penalty."""
+        a = np.asarray(actions, dtype=np.float64).reshape(self.n, self.act_dim)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions must be finite")
+        lam_prev = self.lam.copy()
+        if self.direct:
+            lim = self.model.P[PP.P_SERVO_LIMIT]
+            self.INP[:, L.IN_CMD1] = lim * np.clip(a[:, 0], -1, 1)
+            self.INP[:, L.IN_CMD2] = lim * np.clip(a[:, 1], -1, 1)
+        elif self.task == "station":
+            self.lam, kappa = station_modulation(a[:, 0], a[:, 1], lam_prev, self.lam_max, self.dlam_max, self.k_f)
+            self.INP[:, L.IN_KAPPA] = kappa
+        else:
+            self.lam = bias_from_action(a[:, 0], lam_prev, self.lam_max, self.dlam_max)
+        self.INP[:, L.IN_LAMBDA] = self.lam
+        return lam_prev
+
+    def step(self, actions: np.ndarray):
+        """Advance every episode one control period. Returns obs, reward, terminated, truncated, info."""
+        lam_prev = self.apply_action(actions)
+        self.model.advance(self.S, self.T, self.INP, self.CP, self.n_sub)
+        self.steps += 1
+        idx = np.arange(self.n)
+        obs, ex = self.observe(idx)
+        S = self.S
+        d = ex["distance"]
+        r = S[:, L.R]
+        ydot = S[:, L.YDOT_LP]
+        gx = self.target[:, 0] - S[:, L.X]
+        gy = self.target[:, 1] - S[:, L.Y]
+        # world velocity over ground
+        c, s = np.cos(S[:, L.PSI]), np.sin(S[:, L.PSI])
+        ug = ex["ground_velocity"]
+        vwx, vwy = c * ug[:, 0] - s * ug[:, 1], s * ug[:, 0] + c * ug[:, 1]
+        w = self.w
+        clear = self.clearance(idx)
+        success = np.zeros(self.n, bool)
+        collision = np.zeros(self.n, bool)
+        in_station = d <= self.station_radius
+        if self.task == "station":
+            rew = (w["w_app"] * (self.d_prev - d) - w["w_dist"] * d + w["w_st"] * in_station
+                   - w["w_v"] * (vwx ** 2 + vwy ** 2) - w["w_r"] * r ** 2 - w["w_e"] * ydot ** 2 - w["w_t"])
+        else:
+            vp = (vwx * gx + vwy * gy) / np.maximum(d, 1e-9)
+            success = d <= self.goal_radius
+            rew = (w["w_d"] * (self.d_prev - d) + w["w_h"] * np.cos(ex["heading_error"]) + w["w_v"] * vp
+                   - w["w_s"] * S[:, L.V] ** 2 - w["w_r"] * r ** 2 - w["w_lambda"] * self.lam ** 2
+                   - w["w_dlambda"] * (self.lam - lam_prev) ** 2 - w["w_e"] * ydot ** 2 - w["w_t"]
+                   + w["R_g"] * success)
+            if self.task == "obstacle":
+                rew = rew + self._safety_reward(idx, clear, gx, gy, d)
+                collision = clear <= w["collision_clearance"]
+                rew = rew + w["R_coll"] * collision
+                success &= ~collision
+        self.min_clear = np.minimum(self.min_clear, clear)
+        self.clear_prev = clear
+        self.d_prev = d
+        improved = d < self.best_d - self.es_progress
+        self.best_d = np.where(improved, d, self.best_d)
+        self.t_best = np.where(improved, self.T, self.t_best)
+        terminated = success | collision
+        timeout = (self.steps >= self.max_steps) & ~terminated
+        early = np.zeros(self.n, bool)
+        if self.early_stop:
+            if self.task == "station":
+                early = d > self.es_station
+            else:
+                early = (self.T - self.t_best) > self.es_window
+            early &= ~terminated & ~timeout
+        truncated = timeout | early
+        info = self.info(idx, ex, clear)
+        info.update(success=success, collision=collision, timeout=timeout, early_stop=early,
+                    in_station=in_station, reward=rew)
+        return obs, rew.astype(np.float64), terminated, truncated, info
+
+    def _safety_reward(self, idx, clear, gx, gy, d):
+        """Eq. 33's extra terms for the obstacle task (see the module docstring)."""
+        w = self.w
+        S = self.S
+        px, py, psi = S[:, L.X], S[:, L.Y], S[:, L.PSI]
+        # eq. 34 free-space direction: goal direction + repulsion from every obstacle centre
+        cen = np.concatenate([self.circles[:, :, :2], self.rects[:, :, :2]], axis=1)
+        valid = np.concatenate([self.cmask, self.rmask], axis=1)
+        sd = self.obstacle_sdf(px[:, None], py[:, None], idx)[:, 0, :]
+        rx, ry = px[:, None] - cen[:, :, 0], py[:, None] - cen[:, :, 1]
+        rn = np.maximum(np.hypot(rx, ry), 1e-9)
+        k = np.where(valid, w["repulsion_gain"] / (np.maximum(sd, 0.0) + w["repulsion_eps"]) ** 2 / rn, 0.0)
+        fx = gx / np.maximum(d, 1e-9) + (k * rx).sum(axis=1)
+        fy = gy / np.maximum(d, 1e-9) + (k * ry).sum(axis=1)
+        e_free = wrap(np.arctan2(fy, fx) - psi)
+        dn, ux, uy = nearest_direction(px, py, self.circles, self.cmask, self.rects, self.rmask)
+        e_obs = wrap(np.arctan2(uy, ux) - psi)
+        has = dn < BIG / 2
+        cc = np.where(has, clear, BIG)
+        prox = np.clip(1.0 - cc / w["proximity_range"], 0.0, None)
+        near = np.clip(1.0 - cc / w["near_range"], 0.0, None) ** 2
+        recov = np.where(cc < w["proximity_range"], np.maximum(cc - self.clear_prev, 0.0), 0.0)
+        # safe-pass events: obstacle centre (plus its extent) falls behind along the start-target line
+        g = self.target - self.start[:, :2]
+        gn = np.maximum(np.hypot(g[:, 0], g[:, 1]), 1e-9)
+        gx0, gy0 = g[:, 0] / gn, g[:, 1] / gn
+        s_fish = (px - self.start[:, 0]) * gx0 + (py - self.start[:, 1]) * gy0
+        s_obs = (cen[:, :, 0] - self.start[:, 0:1]) * gx0[:, None] + (cen[:, :, 1] - self.start[:, 1:2]) * gy0[:, None]
+        ext = np.concatenate(pass_extent(self.circles, self.rects), axis=1)
+        min_c = np.minimum(self.min_clear, clear)
+        newly = valid & ~self.passed & (s_fish[:, None] > s_obs + ext)
+        safe = newly & (min_c[:, None] > w["safe_pass_clearance"])
+        self.passed |= newly
+        return (w["w_f"] * np.cos(e_free) - w["w_0"] * np.maximum(np.cos(e_obs), 0.0) * prox - w["w_n"] * near
+                + w["w_c"] * recov + w["R_cp"] * safe.sum(axis=1))
+
+    def info(self, idx, ex, clear) -> dict:
+        S = self.S[idx]
+        th = self.model.joint_angles(S, self.INP[idx])
+        cur = np.array([current_velocity(self.CP[i], float(self.T[i]), self.model.P) for i in idx])
+        return {
+            "t": self.T[idx].copy(), "x": S[:, L.X].copy(), "y": S[:, L.Y].copy(), "psi": S[:, L.PSI].copy(),
+            "u": S[:, L.U].copy(), "v": S[:, L.V].copy(), "r": S[:, L.R].copy(),
+            "lambda": self.INP[idx, L.IN_LAMBDA].copy(), "kappa": self.INP[idx, L.IN_KAPPA].copy(),
+            "theta1": th[:, 0], "theta2": th[:, 1], "distance": ex["distance"], "clearance": _inf(clear),
+            "min_clearance": _inf(np.minimum(self.min_clear[idx], clear)), "ydot_tail": S[:, L.YDOT_LP].copy(),
+            "energy": S[:, L.ENERGY].copy(), "path_length": S[:, L.PATH].copy(),
+            "f_hat": ex["f_hat"], "A_hat": ex["A_hat"], "current": cur, "target": self.target[idx].copy(),
+        }
+
+    def reset_obs(self, idx):
+        """Observation and info right after reset (one sensor draw, as at every step)."""
+        obs, ex = self.observe(idx)
+        return obs, self.info(idx, ex, self.clearance(idx))
+
+
+def _inf(c):
+    """Report 'no obstacle' as +inf to users (BIG stays internal)."""
+    return np.where(c >= BIG / 2, np.inf, c)
+
+
+def start_distance(scenario: Scenario) -> float:
+    return path_frame(scenario.start[:2], scenario.target)[2]

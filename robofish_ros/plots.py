@@ -1,0 +1,51 @@
+"""PNG figures (matplotlib, headless)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .core import layout as L  # noqa: E402
+
+
+def swim_figure(run: dict, metrics: dict, path: str | Path, title: str = "") -> Path:
+    t, S, th = run["t"], run["states"], run["theta"]
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.4))
+    ax[0].plot(S[:, L.X], S[:, L.Y], lw=1.5)
+    ax[0].plot(S[0, L.X], S[0, L.Y], "go", label="start")
+    ax[0].plot(S[-1, L.X], S[-1, L.Y], "rs", label="end")
+    ax[0].set_aspect("equal", adjustable="datalim")
+    ax[0].set_xlabel("x (m)")
+    ax[0].set_ylabel("y (m)")
+    ax[0].set_title("trajectory (CoM)")
+    ax[0].legend(loc="best")
+    ax[0].grid(alpha=0.3)
+    ax[1].plot(t, np.degrees(th[:, 0]), label=r"$\theta_1$")
+    ax[1].plot(t, np.degrees(th[:, 1]), label=r"$\theta_2$")
+    ax[1].set_xlabel("t (s)")
+    ax[1].set_ylabel("joint angle (deg)")
+    ax[1].set_xlim(t[-1] - min(5.0, t[-1]), t[-1])
+    ax[1].set_title(f"CPG output: {metrics['tail_beat_hz']:.2f} Hz, lag {metrics['phase_lag_deg']:.0f} deg")
+    ax[1].legend(loc="upper right")
+    ax[1].grid(alpha=0.3)
+    ax[2].plot(t, np.hypot(run["vx"], run["vy"]), lw=0.8, label="speed over ground")
+    ax[2].axhline(metrics["mean_speed_mps"], color="k", ls="--", label=f"mean (2nd half) {metrics['mean_speed_mps']:.3f} m/s")
+    ax[2].set_xlabel("t (s)")
+    ax[2].set_ylabel("m/s")
+    ax[2].set_title("speed")
+    ax[2].legend(loc="lower right")
+    ax[2].grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The README's test command (and CI's): set up .venv/ and run the test suite.
+#   bash scripts/test.sh          default suite (fast, < 10 min on 2 cores)
+#   bash scripts/test.sh --slow   only the slow-marked checks
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup_venv.sh
+# nodes in tests talk only on localhost, on a domain of their own
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+if [ "${1:-}" = "--slow" ]; then
+  shift
+  exec .venv/bin/python -m pytest -m slow "$@"
+fi
+exec .venv/bin/python -m pytest "$@"
