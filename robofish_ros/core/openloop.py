@@ -62,7 +62,8 @@ def gait_metrics(run: dict) -> dict:
         ph = [np.angle(np.sum((x - x.mean()) * np.exp(-1j * w * t[h:]))) for x in th[h:].T]
         lag = math.degrees((ph[0] - ph[1] + math.pi) % (2 * math.pi) - math.pi)  # > 0: joint 2 behind joint 1
     m = run["model"]
-    yaw = (S[-1, L.PSI] - S[h, L.PSI]) / (t[-1] - t[h])
+    # least-squares slope: the head yaws ~10 deg each beat, so end points alone would be biased
+    yaw = np.polyfit(t[h:], S[h:, L.PSI], 1)[0]
     return {
         "mean_speed_mps": float(speed.mean()),
         "net_speed_mps": float(np.hypot(S[-1, L.X] - S[h, L.X], S[-1, L.Y] - S[h, L.Y]) / (t[-1] - t[h])),

@@ -40,6 +40,12 @@ class FishModel:
         S[:, L.PSI] = psi
         S[:, L.cpg_index(0, 0, 0)] = self.cin0
         S[:, L.cpg_index(1, 0, 0)] = self.cin0
+        # MNs at their resting potential beta A: the rectifier of eq. 19 is never at its kink,
+        # so the joint rates are continuous from t = 0 (and RK4 keeps its order)
+        rest = self.P[PP.P_BETA] * self.P[PP.P_AMP]
+        for j in range(2):
+            for side in range(2):
+                S[:, L.cpg_index(j, side, 2)] = rest
         return S
 
     @staticmethod

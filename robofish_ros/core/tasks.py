@@ -54,6 +54,28 @@ def wrap(a):
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def target_reward(w, d_prev, d, e_psi, v_p, v, r, lam, lam_prev, ydot, success):
+    """Eq. 32: w_d (d_{k-1} - d_k) + w_h cos e + w_v v_p - w_s v^2 - w_r r^2 - w_lambda lambda^2
+    - w_dlambda (Delta lambda)^2 - w_e y_dot^2 - w_t + R_g I(d <= r_g)."""
+    return (w["w_d"] * (d_prev - d) + w["w_h"] * np.cos(e_psi) + w["w_v"] * v_p - w["w_s"] * v ** 2
+            - w["w_r"] * r ** 2 - w["w_lambda"] * lam ** 2 - w["w_dlambda"] * (lam - lam_prev) ** 2
+            - w["w_e"] * ydot ** 2 - w["w_t"] + w["R_g"] * success)
+
+
+def safety_reward(w, e_free, e_obs, rho, eta, recovery, safe_passes):
+    """Eq. 33's additions (without the collision term): w_f cos e_free - w_0 max(cos e_obs, 0) rho
+    - w_n eta + w_c Dd_min+ + R_cp C_k."""
+    return (w["w_f"] * np.cos(e_free) - w["w_0"] * np.maximum(np.cos(e_obs), 0.0) * rho - w["w_n"] * eta
+            + w["w_c"] * recovery + w["R_cp"] * safe_passes)
+
+
+def station_reward(w, d_prev, d, inside, speed_sq, r, ydot):
+    """Eq. 35: w_app (d_{k-1} - d_k) - w_dist d + w_st I(d <= r_sk) - w_v |v_ground|^2 - w_r r^2
+    - w_e y_dot^2 - w_t."""
+    return (w["w_app"] * (d_prev - d) - w["w_dist"] * d + w["w_st"] * inside - w["w_v"] * speed_sq
+            - w["w_r"] * r ** 2 - w["w_e"] * ydot ** 2 - w["w_t"])
+
+
 class BatchTask:
     """N episodes of one task. All arrays have a leading batch axis."""
 
@@ -260,15 +282,12 @@ class BatchTask:
         collision = np.zeros(self.n, bool)
         in_station = d <= self.station_radius
         if self.task == "station":
-            rew = (w["w_app"] * (self.d_prev - d) - w["w_dist"] * d + w["w_st"] * in_station
-                   - w["w_v"] * (vwx ** 2 + vwy ** 2) - w["w_r"] * r ** 2 - w["w_e"] * ydot ** 2 - w["w_t"])
+            rew = station_reward(w, self.d_prev, d, in_station, vwx ** 2 + vwy ** 2, r, ydot)
         else:
             vp = (vwx * gx + vwy * gy) / np.maximum(d, 1e-9)
             success = d <= self.goal_radius
-            rew = (w["w_d"] * (self.d_prev - d) + w["w_h"] * np.cos(ex["heading_error"]) + w["w_v"] * vp
-                   - w["w_s"] * S[:, L.V] ** 2 - w["w_r"] * r ** 2 - w["w_lambda"] * self.lam ** 2
-                   - w["w_dlambda"] * (self.lam - lam_prev) ** 2 - w["w_e"] * ydot ** 2 - w["w_t"]
-                   + w["R_g"] * success)
+            rew = target_reward(w, self.d_prev, d, ex["heading_error"], vp, S[:, L.V], r, self.lam, lam_prev, ydot,
+                                success)
             if self.task == "obstacle":
                 rew = rew + self._safety_reward(idx, clear, gx, gy, d)
                 collision = clear <= w["collision_clearance"]
@@ -328,8 +347,7 @@ class BatchTask:
         newly = valid & ~self.passed & (s_fish[:, None] > s_obs + ext)
         safe = newly & (min_c[:, None] > w["safe_pass_clearance"])
         self.passed |= newly
-        return (w["w_f"] * np.cos(e_free) - w["w_0"] * np.maximum(np.cos(e_obs), 0.0) * prox - w["w_n"] * near
-                + w["w_c"] * recov + w["R_cp"] * safe.sum(axis=1))
+        return safety_reward(w, e_free, e_obs, prox, near, recov, safe.sum(axis=1))
 
     def info(self, idx, ex, clear) -> dict:
         S = self.S[idx]

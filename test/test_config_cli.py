@@ -1,0 +1,115 @@
+"""Configuration errors, the command line, and the package's shape."""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from robofish_ros.core import config
+from robofish_ros.core.params import pack
+from robofish_ros.core.sim import FishModel
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def robofish(*args):
+    return subprocess.run([sys.executable, "-m", "robofish_ros.cli", *args], capture_output=True, text=True, cwd=ROOT,
+                          timeout=300)
+
+
+def copy_config(tmp_path, edit):
+    for f in (ROOT / "config").glob("*.yaml"):
+        (tmp_path / f.name).write_text(f.read_text())
+    edit(tmp_path)
+    return tmp_path
+
+
+def test_every_config_entry_has_unit_and_why():
+    for f in sorted((ROOT / "config").glob("*.yaml")):
+        def walk(node, path):
+            if isinstance(node, dict) and "value" in node:
+                assert "unit" in node and str(node.get("why", "")).strip(), f"{f.name}:{path} needs unit and why"
+                return
+            assert isinstance(node, dict), f"{f.name}:{path}"
+            for k, v in node.items():
+                walk(v, f"{path}.{k}")
+        walk(yaml.safe_load(f.read_text()), "")
+
+
+def test_bad_config_names_the_key(tmp_path):
+    def neg_mass(d):
+        t = (d / "fish.yaml").read_text().replace("mass:             {value: 0.90", "mass:             {value: -1.0")
+        (d / "fish.yaml").write_text(t)
+    cfg = config.load(copy_config(tmp_path, neg_mass))
+    with pytest.raises(config.ConfigError, match=r"fish\.inertia\.mass"):
+        pack(cfg)
+
+
+def test_missing_key_and_bad_yaml(tmp_path):
+    d = copy_config(tmp_path, lambda d: (d / "cpg.yaml").write_text("oscillator: [unclosed"))
+    with pytest.raises(config.ConfigError, match="cpg.yaml"):
+        config.load(d)
+    with pytest.raises(config.ConfigError, match="missing config key 'fish.nothing.here'"):
+        config.default()["fish.nothing.here"]
+    with pytest.raises(config.ConfigError, match="delta"):
+        pack(config.default().override("cpg.output.delta", [0.1]))
+
+
+def test_override_changes_the_model():
+    m = FishModel.from_config(config.default().override("fish.integration.dt", 0.005))
+    assert m.dt == 0.005
+
+
+def test_swim_json_last_line():
+    r = robofish("swim", "--duration", "6", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    for k in ("mean_speed_mps", "tail_beat_hz", "joint_amplitude_deg", "phase_lag_deg", "mean_yaw_rate_dps"):
+        assert k in out
+    assert len(out["joint_amplitude_deg"]) == 2 and out["tail_beat_hz"] > 1.0
+
+
+def test_swim_plot(tmp_path):
+    png = tmp_path / "s.png"
+    r = robofish("swim", "--duration", "4", "--bias", "2", "--plot", str(png))
+    assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bench_json():
+    r = robofish("bench", "sim", "--envs", "64", "--seconds", "0.3", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["fish_steps_per_s"] > 0 and out["single_fish_step_us"] > 0
+
+
+@pytest.mark.parametrize("args,msg", [
+    (("swim", "--duration", "-1"), "--duration must be > 0"),
+    (("swim", "--freq-gain", "0"), "--freq-gain must be > 0"),
+    (("swim", "--bias", "nan"), "--bias must be finite"),
+    (("bench", "sim", "--envs", "0"), "--envs must be >= 1"),
+])
+def test_bad_command_line_is_explained(args, msg):
+    r = robofish(*args)
+    assert r.returncode == 2 and msg in r.stderr
+
+
+def test_core_is_ros_free():
+    pat = re.compile(r"^\s*(import rclpy|from rclpy)", re.M)
+    for f in (ROOT / "robofish_ros" / "core").rglob("*.py"):
+        assert not pat.search(f.read_text()), f
+    code = "import sys, robofish_ros.core.tasks, robofish_ros.envs; assert 'rclpy' not in sys.modules"
+    assert subprocess.run([sys.executable, "-c", code], cwd=ROOT).returncode == 0
+
+
+def test_package_manifest():
+    xml = (ROOT / "package.xml").read_text()
+    assert '<package format="3">' in xml and "<build_type>ament_python</build_type>" in xml
+    for dep in ("rclpy", "std_msgs", "geometry_msgs", "sensor_msgs", "nav_msgs", "visualization_msgs", "rosgraph_msgs"):
+        assert f"<exec_depend>{dep}</exec_depend>" in xml
+    assert (ROOT / "resource" / "robofish_ros").exists()
+    assert "torch==2.13.0" in (ROOT / "setup.py").read_text()

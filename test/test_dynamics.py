@@ -1,0 +1,189 @@
+"""Rigid-body and tail physics: invariants, symmetry, and an independent ODE solver."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from robofish_ros.core import currents
+from robofish_ros.core import layout as L
+from robofish_ros.core import params as PP
+from robofish_ros.core.dynamics import body_acceleration, tail_forces
+from robofish_ros.core.integrator import FLAGS_ALL, advance, rhs_py
+
+
+def kinetic_energy(S, P):
+    return 0.5 * (P[PP.P_M11] * S[:, L.U] ** 2 + P[PP.P_M22] * S[:, L.V] ** 2 + P[PP.P_M33] * S[:, L.R] ** 2)
+
+
+def test_coriolis_conserves_kinetic_energy(model):
+    """Damping, tail forces and currents off: C(nu) is skew-symmetric, so 1/2 nu^T M nu is constant."""
+    S = model.initial_state(3)
+    S[:, L.U] = [0.4, -0.2, 0.1]
+    S[:, L.V] = [0.1, 0.3, -0.25]
+    S[:, L.R] = [0.8, -1.5, 2.0]
+    T = np.zeros(3)
+    e0 = kinetic_energy(S, model.P)
+    advance(S, T, 0.01, 1000, model.inputs(3), np.zeros((3, L.CURRENT_DIM)), model.P, 0)
+    e1 = kinetic_energy(S, model.P)
+    np.testing.assert_allclose(e1, e0, rtol=1e-7)
+    # and the velocities really changed direction (the test is not trivially static)
+    assert np.all(np.abs(S[:, L.U] - [0.4, -0.2, 0.1]) > 1e-3)
+
+
+def test_damping_dissipates(model):
+    S = model.initial_state(1)
+    S[0, L.U], S[0, L.V], S[0, L.R] = 0.4, 0.1, 0.8
+    e = [kinetic_energy(S, model.P)[0]]
+    T = np.zeros(1)
+    for _ in range(50):
+        advance(S, T, 0.01, 4, model.inputs(1), np.zeros((1, L.CURRENT_DIM)), model.P, 1)  # damping only
+        e.append(kinetic_energy(S, model.P)[0])
+    assert np.all(np.diff(e) < 0)
+
+
+def test_kinematics_is_a_rotation(model):
+    """eta_dot = J(psi) nu: speed over ground equals |(u, v)| and points along psi + atan2(v, u)."""
+    for psi in np.linspace(-3, 3, 7):
+        s = model.initial_state(1, psi=psi)[0]
+        s[L.U], s[L.V] = 0.3, -0.1
+        ds = rhs_py(0.0, s, model.inputs(1)[0], np.zeros(L.CURRENT_DIM), model.P, 0)
+        assert math.hypot(ds[L.X], ds[L.Y]) == pytest.approx(math.hypot(0.3, 0.1), rel=1e-12)
+        assert math.atan2(ds[L.Y], ds[L.X]) == pytest.approx((psi + math.atan2(-0.1, 0.3) + math.pi) % (2 * math.pi) - math.pi)
+
+
+def test_current_adds_to_kinematics_and_drifts_a_passive_fish(model):
+    """eta_dot = J nu_r + V_c; a fish at rest relative to the water drifts with the current exactly."""
+    cp = currents.make("constant", 0.3, math.radians(200))
+    S = model.initial_state(1, psi=0.7)
+    T = np.zeros(1)
+    inp = model.inputs(1, mode=L.MODE_DIRECT)  # tail held straight, no CPG
+    advance(S, T, 0.01, 500, inp, cp.reshape(1, -1), model.P, FLAGS_ALL)
+    np.testing.assert_allclose(S[0, [L.X, L.Y]], 5.0 * 0.3 * np.array([math.cos(math.radians(200)), math.sin(math.radians(200))]), atol=1e-12)
+    np.testing.assert_allclose(S[0, [L.U, L.V, L.R]], 0.0, atol=1e-15)
+
+
+def test_no_tail_motion_no_thrust(model):
+    P = model.P
+    # a held, even deflected, tail in still water exerts nothing
+    assert tail_forces(0.0, 0.0, 0.0, 0.3, -0.2, 0.0, 0.0, P) == (0.0, 0.0, 0.0)
+    # gliding forward with a straight, still tail: only drag (X < 0, no side force or moment)
+    X, Y, N = tail_forces(0.4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, P)
+    assert X < 0 and abs(Y) < 1e-15 and abs(N) < 1e-15
+    # from rest with the joint servo holding a fixed angle: the fish never moves
+    S = model.initial_state(1)
+    S[0, L.SERVO1], S[0, L.SERVO2] = 0.2, -0.1
+    inp = model.inputs(1, mode=L.MODE_DIRECT, cmd1=0.2, cmd2=-0.1)
+    advance(S, np.zeros(1), 0.01, 300, inp, np.zeros((1, L.CURRENT_DIM)), P, FLAGS_ALL)
+    assert np.all(S[0, [L.X, L.Y, L.PSI, L.U, L.V, L.R]] == 0.0)
+    # coasting with a still tail only slows down
+    S = model.initial_state(1)
+    S[0, L.U] = 0.4
+    u = []
+    T = np.zeros(1)
+    for _ in range(30):
+        advance(S, T, 0.01, 5, model.inputs(1, mode=L.MODE_DIRECT), np.zeros((1, L.CURRENT_DIM)), P, FLAGS_ALL)
+        u.append(S[0, L.U])
+    assert np.all(np.diff(u) < 0) and u[-1] > 0
+
+
+def test_tail_beat_produces_forward_thrust(model):
+    S = model.initial_state(1)
+    T = np.zeros(1)
+    advance(S, T, 0.01, 800, model.inputs(1), np.zeros((1, L.CURRENT_DIM)), model.P, FLAGS_ALL)
+    assert S[0, L.X] > 1.0 and S[0, L.U] > 0.2
+
+
+def mirror(S):
+    """Reflect y -> -y: swap CPG sides and sensory neurons, negate y, psi, v, r, servo angles."""
+    M = S.copy()
+    for j in range(2):
+        for n in range(3):
+            M[:, L.cpg_index(j, 0, n)] = S[:, L.cpg_index(j, 1, n)]
+            M[:, L.cpg_index(j, 1, n)] = S[:, L.cpg_index(j, 0, n)]
+    M[:, L.SN_L], M[:, L.SN_R] = S[:, L.SN_R], S[:, L.SN_L]
+    for k in (L.Y, L.PSI, L.V, L.R, L.SERVO1, L.SERVO2, L.YDOT_LP, L.TIP_MEAN):
+        M[:, k] = -S[:, k]
+    return M
+
+
+@pytest.mark.parametrize("lam", [0.0, 1.5, -2.5])
+def test_mirrored_lambda_gives_mirrored_trajectory(model, lam):
+    S = model.initial_state(1)
+    S[0, L.U] = 0.05
+    A = S.copy()
+    B = mirror(S)
+    TA, TB = np.zeros(1), np.zeros(1)
+    cp = np.zeros((1, L.CURRENT_DIM))
+    advance(A, TA, 0.01, 1500, model.inputs(1, lam=lam), cp, model.P, FLAGS_ALL)
+    advance(B, TB, 0.01, 1500, model.inputs(1, lam=-lam), cp, model.P, FLAGS_ALL)
+    np.testing.assert_allclose(mirror(B), A, atol=1e-9)
+    assert A[0, L.PATH] > 3.0  # it swam
+
+
+def test_current_is_mirrored_too(model):
+    cpa = currents.make("constant", 0.2, math.radians(150)).reshape(1, -1)
+    cpb = currents.make("constant", 0.2, math.radians(-150)).reshape(1, -1)
+    A = model.initial_state(1)
+    B = mirror(A)
+    advance(A, np.zeros(1), 0.01, 800, model.inputs(1, lam=1.0), cpa, model.P, FLAGS_ALL)
+    advance(B, np.zeros(1), 0.01, 800, model.inputs(1, lam=-1.0), cpb, model.P, FLAGS_ALL)
+    np.testing.assert_allclose(mirror(B), A, atol=1e-9)
+
+
+def _rk4_vs_solve_ivp(model, dt, t_end, inp, cp):
+    s0 = model.initial_state(1)[0]
+    s0[L.U] = 0.2
+    ref = solve_ivp(rhs_py, (0.0, t_end), s0, method="DOP853", rtol=1e-11, atol=1e-13,
+                    args=(inp, cp, model.P, FLAGS_ALL))
+    S = s0.reshape(1, -1).copy()
+    advance(S, np.zeros(1), dt, int(round(t_end / dt)), inp.reshape(1, -1), cp.reshape(1, -1), model.P, FLAGS_ALL)
+    return S[0], ref.y[:, -1]
+
+
+def test_rk4_agrees_with_solve_ivp(model):
+    """The same ODE through scipy's DOP853 (rtol 1e-11): our RK4 converges to it at fourth order
+    (error / 16 per halving of dt) and agrees to rtol 1e-9 once dt is fine enough."""
+    inp = model.inputs(1, lam=1.2, kappa=1.15)[0]
+    cp = currents.make("gust", 0.3, math.pi, amplitude=1.0, shift=-7.0)  # first pulse peaks at t = 1 s
+    errs = []
+    for dt in (0.01, 0.005, 0.0005):
+        ours, ref = _rk4_vs_solve_ivp(model, dt, 3.0, inp, cp)
+        errs.append(np.max(np.abs(ours - ref) / np.maximum(np.abs(ref), 1.0)))
+    assert errs[0] < 1e-4, errs
+    assert 13.0 < errs[0] / errs[1] < 19.0, errs  # fourth order
+    assert errs[2] < 1e-9, errs
+    # the production step (dt = 0.01 s) tracks the pose to 2e-5 m / rad over 3 s
+    ours, ref = _rk4_vs_solve_ivp(model, 0.01, 3.0, inp, cp)
+    np.testing.assert_allclose(ours[[L.X, L.Y, L.PSI]], ref[[L.X, L.Y, L.PSI]], atol=2e-5)
+
+
+def test_body_acceleration_matches_eq5(model):
+    """M nu_dot = tau - C(nu) nu - D(nu) nu, written out independently."""
+    P = model.P
+    u, v, r = 0.3, -0.07, 0.4
+    X, Y, N = 0.05, -0.01, 0.002
+    M = np.diag([P[PP.P_M11], P[PP.P_M22], P[PP.P_M33]])
+    C = np.array([[0, 0, -P[PP.P_M22] * v], [0, 0, P[PP.P_M11] * u], [P[PP.P_M22] * v, -P[PP.P_M11] * u, 0]])
+    D = np.diag([P[PP.P_DU] + P[PP.P_DUU] * abs(u), P[PP.P_DV] + P[PP.P_DVV] * abs(v), P[PP.P_DR] + P[PP.P_DRR] * abs(r)])
+    nu = np.array([u, v, r])
+    expect = np.linalg.solve(M, np.array([X, Y, N]) - C @ nu - D @ nu)
+    np.testing.assert_allclose(body_acceleration(u, v, r, X, Y, N, P, True), expect, rtol=1e-12)
+    np.testing.assert_allclose(C, -C.T)
+
+
+def test_tail_force_matches_hand_computed_drag(model):
+    """One link broadside: F_N = -1/2 rho C_N A V_N |V_N| on the normal, moment about the CoM."""
+    P = model.P.copy()
+    P[PP.P_AREA1] = 0.0  # only link 2
+    P[PP.P_CT] = 0.0
+    # straight tail, link 2 swinging with angular rate w about joint 2 -> its centre moves laterally
+    w = 2.0
+    X, Y, N = tail_forces(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w, P)
+    vn = 0.5 * P[PP.P_L2] * w  # normal n = (0, 1) at phi = 0
+    fy = -0.5 * P[PP.P_RHO] * P[PP.P_CN] * P[PP.P_AREA2] * vn * abs(vn)
+    cx = -P[PP.P_A_JOINT] - P[PP.P_L1] - 0.5 * P[PP.P_L2]
+    assert X == pytest.approx(0.0, abs=1e-15)
+    assert Y == pytest.approx(fy, rel=1e-12)
+    assert N == pytest.approx(cx * fy, rel=1e-12)

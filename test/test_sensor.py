@@ -1,0 +1,95 @@
+"""Obstacles and the range sensor against analytic geometry and a brute-force ray march."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robofish_ros.core.obstacles import BIG, nearest_direction, raycast, sdf_circles, sdf_rects
+from robofish_ros.core.sensor import RangeSensor
+
+
+def one(arr):
+    return np.asarray(arr, float)[None]
+
+
+CIRCLES = one([[2.0, 0.3, 0.5], [0.0, -3.0, 0.4]])
+CMASK = np.array([[True, True]])
+RECTS = one([[3.0, 2.0, 0.4, 1.2, 0.6], [-2.5, 0.0, 1.0, 0.3, 0.0]])
+RMASK = np.array([[True, True]])
+
+
+def march(ox, oy, ang, max_range, step=1e-4):
+    """Independent solver: walk along the ray until a signed distance turns negative."""
+    ts = np.arange(0.0, max_range, step)
+    px = (ox + ts * math.cos(ang))[None]
+    py = (oy + ts * math.sin(ang))[None]
+    d = np.minimum(sdf_circles(px, py, CIRCLES, CMASK).min(axis=2), sdf_rects(px, py, RECTS, RMASK).min(axis=2))[0]
+    inside = np.flatnonzero(d <= 0.0)
+    return ts[inside[0]] if len(inside) else max_range
+
+
+def test_circle_beam_matches_closed_form():
+    # straight at a circle centred on the beam: distance = centre distance - radius
+    d = raycast(np.array([0.0]), np.array([0.3]), np.array([[0.0]]), CIRCLES, CMASK, RECTS[:, :0], RMASK[:, :0], 4.0)
+    assert d[0, 0] == pytest.approx(2.0 - 0.5, abs=1e-12)
+    # an oblique beam: t = b - sqrt(r^2 - h^2) with h the miss distance
+    ang = 0.15
+    d = raycast(np.array([0.0]), np.array([0.3]), np.array([[ang]]), CIRCLES, CMASK, RECTS[:, :0], RMASK[:, :0], 4.0)
+    proj = 2.0 * math.cos(ang)
+    miss = abs(2.0 * math.sin(ang))
+    assert d[0, 0] == pytest.approx(proj - math.sqrt(0.5 ** 2 - miss ** 2), abs=1e-12)
+
+
+def test_rect_beam_matches_closed_form():
+    # axis-aligned bar at x = -2.5 +- 0.5 seen from the origin looking back (-x): hits its face x = -2.0
+    d = raycast(np.array([0.0]), np.array([0.0]), np.array([[math.pi]]), CIRCLES[:, :0], CMASK[:, :0], RECTS, RMASK, 4.0)
+    assert d[0, 0] == pytest.approx(2.0, abs=1e-12)
+    # a beam that passes the bar's end misses it
+    d = raycast(np.array([0.0]), np.array([0.2]), np.array([[math.pi]]), CIRCLES[:, :0], CMASK[:, :0], RECTS[:, 1:], RMASK[:, 1:], 4.0)
+    assert d[0, 0] == 4.0
+
+
+@pytest.mark.parametrize("ang", np.linspace(-math.pi, math.pi, 37))
+def test_raycast_matches_ray_march(ang):
+    o = (0.2, 0.1)
+    d = raycast(np.array([o[0]]), np.array([o[1]]), np.array([[ang]]), CIRCLES, CMASK, RECTS, RMASK, 4.0)[0, 0]
+    assert d == pytest.approx(march(*o, ang, 4.0), abs=2e-4)
+
+
+def test_sensor_beams_span_180_deg_and_noise_is_seeded():
+    s = RangeSensor.from_config()
+    assert s.beams == 11 and s.max_range == 4.0
+    np.testing.assert_allclose(s.offsets[[0, 5, 10]], [-math.pi / 2, 0.0, math.pi / 2])
+    x, y, psi = np.array([0.0]), np.array([0.3]), np.array([0.0])
+    clean = s.read(x, y, psi, CIRCLES, CMASK, RECTS, RMASK, None)
+    # nose-mounted: the centre beam starts mount_forward ahead of the CoM
+    assert clean[0, 5] == pytest.approx(2.0 - 0.5 - s.mount_forward, abs=1e-12)
+    n1 = s.read(x, y, psi, CIRCLES, CMASK, RECTS, RMASK, np.random.default_rng(3).standard_normal((1, 11)))
+    n2 = s.read(x, y, psi, CIRCLES, CMASK, RECTS, RMASK, np.random.default_rng(3).standard_normal((1, 11)))
+    np.testing.assert_array_equal(n1, n2)
+    assert 0 < np.abs(n1 - clean).max() < 5 * s.noise_std + 1e-12
+    assert n1.min() >= 0.0 and n1.max() <= s.max_range
+
+
+def test_signed_distances():
+    px, py = np.array([[2.0, 2.0, 3.0]]), np.array([[0.3, 1.3, 2.0]])
+    d = sdf_circles(px, py, CIRCLES[:, :1], CMASK[:, :1])[0, :, 0]
+    np.testing.assert_allclose(d, [-0.5, 0.5, math.hypot(1.0, 1.7) - 0.5])
+    # rectangle corner region: Euclidean distance to the corner; inside: minus the depth
+    r = one([[0.0, 0.0, 2.0, 1.0, 0.0]])
+    m = np.array([[True]])
+    d = sdf_rects(np.array([[2.0, 0.0, 0.5]]), np.array([[1.5, 0.0, 0.0]]), r, m)[0, :, 0]
+    np.testing.assert_allclose(d, [math.hypot(1.0, 1.0), -0.5, -0.5])
+    # rotation: a bar rotated by 90 deg swaps its extents
+    r90 = one([[0.0, 0.0, 2.0, 1.0, math.pi / 2]])
+    d = sdf_rects(np.array([[0.0]]), np.array([[1.5]]), r90, m)[0, 0, 0]
+    assert d == pytest.approx(0.5)
+    # unused slots report BIG
+    assert sdf_circles(px, py, CIRCLES, np.array([[False, False]])).min() == BIG
+
+
+def test_nearest_direction_points_at_the_surface():
+    d, ux, uy = nearest_direction(np.array([2.0]), np.array([1.5]), CIRCLES, CMASK, RECTS[:, :0], RMASK[:, :0])
+    assert d[0] == pytest.approx(1.2 - 0.5)
+    np.testing.assert_allclose([ux[0], uy[0]], [0.0, -1.0], atol=1e-12)

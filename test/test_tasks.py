@@ -1,0 +1,236 @@
+"""Task environments: rewards term by term (Table A1), termination, reproducibility, Gymnasium API."""
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import robofish_ros.envs  # noqa: F401  (registers the ids)
+from robofish_ros.core import config
+from robofish_ros.core import layout as L
+from robofish_ros.core.scenarios import Scenario
+from robofish_ros.core.tasks import BatchTask, safety_reward, station_reward, target_reward
+from robofish_ros.envs import ENV_IDS, RoboFishEnv, RoboFishVectorEnv
+
+
+def weights(section):
+    return dict(config.default()[f"tasks.{section}"])
+
+
+def only(w, key):
+    """All weights zero but one: isolates a single Table A1 term."""
+    return {k: (v if k == key else 0.0) for k, v in w.items()}
+
+
+STATE = dict(d_prev=5.0, d=4.96, e_psi=0.3, v_p=0.4, v=0.05, r=0.2, lam=1.5, lam_prev=1.0, ydot=0.3, success=False)
+
+
+@pytest.mark.parametrize("section", ["reward_target", "reward_obstacle"])
+def test_target_reward_terms(section):
+    w = weights(section)
+    s = STATE
+    expect = {
+        "w_d": w["w_d"] * 0.04, "w_h": w["w_h"] * math.cos(0.3), "w_v": w["w_v"] * 0.4,
+        "w_s": -w["w_s"] * 0.05 ** 2, "w_r": -w["w_r"] * 0.2 ** 2, "w_lambda": -w["w_lambda"] * 1.5 ** 2,
+        "w_dlambda": -w["w_dlambda"] * 0.5 ** 2, "w_e": -w["w_e"] * 0.3 ** 2, "w_t": -w["w_t"], "R_g": 0.0,
+    }
+    for k, e in expect.items():
+        assert target_reward(only(w, k), **s) == pytest.approx(e, rel=1e-12), k
+    assert target_reward(only(w, "R_g"), **{**s, "success": True}) == pytest.approx(w["R_g"])
+    assert target_reward(w, **s) == pytest.approx(sum(expect.values()), rel=1e-12)
+    if section == "reward_target":  # Table A1 task 1 values, as printed
+        assert (w["w_d"], w["w_h"], w["w_v"], w["w_s"], w["w_r"], w["w_lambda"], w["w_dlambda"], w["w_e"], w["w_t"],
+                w["R_g"]) == (2.0, 1.0, 0.85, 0.5, 0.1, 0.015, 0.06, 0.02, 0.02, 50.0)
+
+
+def test_safety_reward_terms():
+    w = weights("reward_obstacle")
+    args = dict(e_free=0.2, e_obs=0.4, rho=0.6, eta=0.3, recovery=0.02, safe_passes=1)
+    expect = {"w_f": w["w_f"] * math.cos(0.2), "w_0": -w["w_0"] * math.cos(0.4) * 0.6, "w_n": -w["w_n"] * 0.3,
+              "w_c": w["w_c"] * 0.02, "R_cp": w["R_cp"]}
+    for k, e in expect.items():
+        assert safety_reward(only(w, k), **args) == pytest.approx(e, rel=1e-12), k
+    # an obstacle behind the fish (cos e_obs < 0) costs nothing
+    assert safety_reward(only(w, "w_0"), **{**args, "e_obs": 2.5}) == 0.0
+    assert (w["w_f"], w["w_0"], w["w_n"], w["w_c"], w["R_cp"], w["R_coll"]) == (0.8, 0.4, 1.6, 0.8, 15.0, -200.0)
+
+
+def test_station_reward_terms():
+    w = weights("reward_station")
+    args = dict(d_prev=0.2, d=0.15, inside=True, speed_sq=0.01, r=0.3, ydot=0.4)
+    expect = {"w_app": w["w_app"] * 0.05, "w_dist": -w["w_dist"] * 0.15, "w_st": w["w_st"], "w_v": -w["w_v"] * 0.01,
+              "w_r": -w["w_r"] * 0.09, "w_e": -w["w_e"] * 0.16, "w_t": -w["w_t"]}
+    for k, e in expect.items():
+        assert station_reward(only(w, k), **args) == pytest.approx(e, rel=1e-12), k
+    assert station_reward(only(w, "w_st"), **{**args, "inside": False}) == 0.0
+    assert (w["w_dist"], w["w_app"], w["w_st"], w["w_v"], w["w_r"], w["w_e"], w["w_t"]) == (4.0, 1.0, 2.0, 0.1, 0.1, 0.02, 0.01)
+
+
+def test_env_reward_uses_the_same_terms():
+    """The reward an episode returns equals eq. 32 evaluated on the info it returns."""
+    env = RoboFishEnv("target")
+    env.reset(seed=3, options={"scenario": Scenario(start=(0, 0, 0), target=(4.0, 1.0))})
+    prev = env.core.d_prev[0]
+    lam_prev = env.core.lam[0]
+    obs, rew, *_, info = env.step(np.array([0.6]))
+    w = weights("reward_target")
+    c, s = math.cos(info["psi"]), math.sin(info["psi"])
+    vx, vy = c * info["u"] - s * info["v"], s * info["u"] + c * info["v"]
+    g = np.array(info["target"]) - [info["x"], info["y"]]
+    vp = (vx * g[0] + vy * g[1]) / np.hypot(*g)
+    e = math.atan2(g[1], g[0]) - info["psi"]
+    assert rew == pytest.approx(target_reward(w, prev, info["distance"], e, vp, info["v"], info["r"], info["lambda"],
+                                              lam_prev, info["ydot_tail"], False), rel=1e-9)
+    assert info["lambda"] == pytest.approx(min(0.6 * 3.0, lam_prev + 0.5))  # eq. 26 rate limit
+
+
+@pytest.mark.parametrize("env_id", list(ENV_IDS.values()))
+def test_gymnasium_check_env(env_id):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(gym.make(env_id).unwrapped)
+
+
+@pytest.mark.parametrize("task", ["target", "obstacle", "station"])
+def test_direct_mode_env(task):
+    env = RoboFishEnv(task, direct=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env)
+    obs, info = env.reset(seed=0)
+    assert env.action_space.shape == (2,)
+    for _ in range(20):
+        obs, r, term, trunc, info = env.step(np.array([1.0, -1.0]))
+    lim = math.radians(config.default().num("fish.joint_servo.angle_limit"))
+    assert info["theta1"] == pytest.approx(lim, rel=1e-3) and info["theta2"] == pytest.approx(-lim, rel=1e-3)
+
+
+def test_observation_dims_and_spaces():
+    assert RoboFishEnv("target").observation_space.shape == (12,)
+    assert RoboFishEnv("obstacle").observation_space.shape == (27,)
+    assert RoboFishEnv("station").observation_space.shape == (12,)
+    assert RoboFishEnv("target").action_space.shape == (1,)
+    assert RoboFishEnv("station").action_space.shape == (2,)
+
+
+def run(env, actions, seed, scenario=None):
+    obs, info = env.reset(seed=seed, options={"scenario": scenario} if scenario else None)
+    out = [obs]
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append(np.append(obs, r))
+        if term or trunc:
+            break
+    return out
+
+
+def test_episode_reproducible_from_seed_and_actions():
+    acts = np.random.default_rng(0).uniform(-1, 1, (120, 1))
+    a = run(RoboFishEnv("obstacle"), acts, seed=11)
+    b = run(RoboFishEnv("obstacle"), acts, seed=11)
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    c = run(RoboFishEnv("obstacle"), acts, seed=12)
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_batched_episode_equals_single_episode():
+    """Fish i of a batch evolves exactly as the same episode alone (no cross-talk)."""
+    acts = np.random.default_rng(1).uniform(-1, 1, (60, 3, 2))
+    batch = BatchTask("station", 3)
+    single = BatchTask("station", 1)
+    for i, s in enumerate((5, 6, 7)):
+        batch.reset_one(i, seed=s)
+    single.reset_one(0, seed=6)
+    for a in acts:
+        ob, rb, *_ = batch.step(a)
+        os_, rs, *_ = single.step(a[1:2])
+        np.testing.assert_array_equal(ob[1], os_[0])
+        assert rb[1] == rs[0]
+
+
+def test_success_terminates_and_pays_goal_reward():
+    env = RoboFishEnv("target")
+    env.reset(seed=0, options={"scenario": Scenario(start=(0, 0, 0), target=(0.8, 0.0))})
+    for k in range(100):
+        obs, r, term, trunc, info = env.step(np.array([0.0]))
+        if term:
+            break
+    assert term and info["success"] and info["distance"] <= 0.15 and r > 40.0
+    with pytest.raises(RuntimeError):
+        env.step(np.array([0.0]))
+
+
+def test_collision_terminates_with_penalty():
+    env = RoboFishEnv("obstacle")
+    sc = Scenario(start=(0, 0, 0), target=(5.0, 0.0), circles=[[1.0, 0.0, 0.3]])
+    env.reset(seed=0, options={"scenario": sc})
+    for k in range(100):
+        obs, r, term, trunc, info = env.step(np.array([0.0]))
+        if term:
+            break
+    assert term and info["collision"] and not info["success"] and r < -150.0
+    assert info["clearance"] <= 0.0 and info["x"] < 1.0
+
+
+def test_timeout_and_early_stop():
+    env = RoboFishEnv("target")
+    sc = Scenario(start=(0, 0, 0), target=(-6.0, 0.0))
+    env.reset(seed=0, options={"scenario": sc})
+    n = 0
+    while True:
+        n += 1
+        *_, term, trunc, info = env.step(np.array([0.0]))  # swims straight away from the target
+        if term or trunc:
+            break
+    assert trunc and info["timeout"] and not info["early_stop"] and n == 300 and info["t"] == pytest.approx(30.0)
+    env = RoboFishEnv("target", early_stop=True)
+    env.reset(seed=0, options={"scenario": sc})
+    for n in range(1, 301):
+        *_, term, trunc, info = env.step(np.array([0.0]))
+        if term or trunc:
+            break
+    assert trunc and info["early_stop"] and not info["timeout"] and n < 300
+
+
+def test_info_carries_metric_quantities():
+    env = RoboFishEnv("station")
+    env.reset(seed=4)
+    *_, info = env.step(np.array([0.0, 1.0]))
+    for key in ("x", "y", "psi", "lambda", "kappa", "clearance", "ydot_tail", "theta1", "theta2", "energy",
+                "path_length", "in_station", "current", "f_hat", "A_hat"):
+        assert key in info
+    assert info["kappa"] == pytest.approx(1.0 + 0.55 * math.tanh(1.0))
+    assert np.hypot(*info["current"]) > 0.2
+
+
+def test_vector_env_autoreset():
+    env = RoboFishVectorEnv("target", num_envs=4)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (4, 12)
+    seen_done = False
+    for _ in range(320):
+        obs, r, term, trunc, info = env.step(np.zeros((4, 1)))
+        if (term | trunc).any():
+            seen_done = True
+            assert "final_obs" in info and info["_final_obs"].any()
+            assert np.all(env.core.steps[term | trunc] == 0)  # already restarted
+            break
+    assert seen_done
+
+
+def test_bad_inputs_are_rejected():
+    with pytest.raises(ValueError, match="unknown task"):
+        BatchTask("swim")
+    env = RoboFishEnv("target")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan]))
+    with pytest.raises(TypeError, match="Scenario"):
+        env.reset(options={"scenario": {"start": (0, 0, 0)}})
+    with pytest.raises(ValueError, match="at most"):
+        env.reset(options={"scenario": Scenario(circles=np.ones((9, 3)))})
