@@ -51,8 +51,5 @@ setup(
         "console_scripts": [
             "robofish = robofish_ros.cli:main",
         ],
-        "gymnasium.envs": [
-            "RoboFish = robofish_ros.envs:register_envs",
-        ],
     },
 )
