@@ -46,7 +46,6 @@ setup(
     maintainer_email="robofish@example.com",
     description="Two-joint robotic fish, lamprey CPG, TD3 modulation: batched model, tasks, learning, ROS 2 nodes",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "robofish = robofish_ros.cli:main",

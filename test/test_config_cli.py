@@ -113,3 +113,12 @@ def test_package_manifest():
         assert f"<exec_depend>{dep}</exec_depend>" in xml
     assert (ROOT / "resource" / "robofish_ros").exists()
     assert "torch==2.13.0" in (ROOT / "setup.py").read_text()
+
+
+def test_ros2_python_stack_is_installed():
+    """The venv carries rclpy and the message packages the node layer will use (localhost only)."""
+    code = ("import rclpy, std_msgs.msg, geometry_msgs.msg, sensor_msgs.msg, nav_msgs.msg, visualization_msgs.msg, "
+            "rosgraph_msgs.msg, rosbags; rclpy.init(); n = rclpy.create_node('robofish_smoke'); "
+            "n.destroy_node(); rclpy.shutdown()")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
