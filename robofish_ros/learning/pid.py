@@ -1,0 +1,44 @@
+"""PID-CPG baseline: a heading-error PID driving the turning bias lambda (paper 3.1).
+
+lambda_cmd = Kp e + Ki integral(e) dt + Kd de/dt, e = heading error (rad), de/dt = -r (the target
+bearing changes slowly next to the body's yaw rate, and -r avoids differentiating the wrapped
+error); the action handed to the environment is lambda_cmd / lambda_max (eq. 26 then clips and
+rate-limits it). Batched: one controller state per fish.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class PIDConfig:
+    kp: float = 1.65  # paper 3.1, grid search
+    ki: float = 0.07
+    kd: float = 0.25
+    integral_limit: float = 3.0  # rad s, anti-windup clamp
+
+
+@dataclass
+class PIDPolicy:
+    lam_max: float
+    dt: float
+    cfg: PIDConfig = field(default_factory=PIDConfig)
+    n: int = 1
+
+    def __post_init__(self):
+        self.integral = np.zeros(self.n)
+
+    def reset(self, idx=None):
+        if idx is None:
+            self.integral[:] = 0.0
+        else:
+            self.integral[idx] = 0.0
+
+    def act(self, heading_error: np.ndarray, yaw_rate: np.ndarray) -> np.ndarray:
+        c = self.cfg
+        self.integral = np.clip(self.integral + heading_error * self.dt, -c.integral_limit, c.integral_limit)
+        lam = c.kp * heading_error + c.ki * self.integral - c.kd * yaw_rate
+        return np.clip(lam / self.lam_max, -1.0, 1.0)[:, None]
