@@ -14,40 +14,30 @@ import math
 import sys
 
 
-def _positive(name):
-    def conv(s):
+def _number(name, cast, ok, requirement):
+    """argparse type: parse with ``cast`` and reject values failing ``ok`` with a message naming the flag."""
+    def conv(text):
         try:
-            v = float(s)
+            v = cast(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
-        if not (v > 0 and math.isfinite(v)):
-            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {s!r}")
+            kind = "a whole number" if cast is int else "a number"
+            raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {text!r}") from None
+        if not ok(v):
+            raise argparse.ArgumentTypeError(f"{name} must be {requirement}, got {text!r}")
         return v
     return conv
+
+
+def _positive(name):
+    return _number(name, float, lambda v: v > 0 and math.isfinite(v), "> 0")
 
 
 def _finite(name):
-    def conv(s):
-        try:
-            v = float(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, got {s!r}")
-        return v
-    return conv
+    return _number(name, float, math.isfinite, "finite")
 
 
 def _pos_int(name):
-    def conv(s):
-        try:
-            v = int(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {s!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {s!r}")
-        return v
-    return conv
+    return _number(name, int, lambda v: v >= 1, ">= 1")
 
 
 def _print(result: dict, as_json: bool, lines: list[str]) -> None:

@@ -16,6 +16,7 @@ from . import config as _config
 from . import layout as L
 from . import params as PP
 from .cpg import joint_angles
+from .currents import current_velocity
 from .dynamics import tail_points
 from .integrator import FLAGS_ALL, advance
 
@@ -105,8 +106,6 @@ class FishModel:
     @staticmethod
     def ground_velocity_body(S: np.ndarray, CP: np.ndarray, T: np.ndarray, P: np.ndarray) -> np.ndarray:
         """Body-frame velocity over ground nu = nu_r + R(psi)^T V_c, (N, 2)."""
-        from .currents import current_velocity
-
         out = np.empty((S.shape[0], 2))
         for b in range(S.shape[0]):
             cx, cy = current_velocity(CP[b], float(T[b]), P)

@@ -49,10 +49,12 @@ class RoboFishEnv(gym.Env):
         self.observation_space, self.action_space = _spaces(self.core)
         self.render_mode = render_mode
         self._needs_reset = True
+        self._seeded = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        if seed is None and self._needs_reset and not hasattr(self, "_seeded"):
+        if seed is None and not self._seeded:
+            # first reset without a seed: draw one; later unseeded resets continue the episode stream
             seed = int(self.np_random.integers(2**31))
         self._seeded = True
         self.core.reset_one(0, seed=seed, scenario=_scenario_option(options))
