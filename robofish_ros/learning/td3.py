@@ -1,0 +1,223 @@
+"""TD3 (Fujimoto et al. 2018) with the paper's settings as defaults; DDPG is the same code with
+twin critics, target smoothing and delayed actor updates switched off.
+
+Read top to bottom like CleanRL's ``td3_continuous_action.py``; the agent has the
+Stable-Baselines3 shape: ``learn``, ``predict``, ``save``, ``load``. Saved files are a torch state
+dict (loaded with ``weights_only=True``) plus a JSON sidecar describing what the network expects.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+
+@dataclass
+class TD3Config:
+    hidden: int = 128  # paper 3: two hidden layers of 128 ReLU units
+    batch_size: int = 256
+    gamma: float = 0.99
+    tau: float = 5e-3
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    exploration_noise: float = 0.1  # Gaussian, in action units ([-1, 1])
+    policy_noise: float = 0.2  # target-policy smoothing
+    noise_clip: float = 0.5
+    policy_delay: int = 2  # delayed actor updates
+    twin_critics: bool = True
+    buffer_size: int = 1_000_000
+    learning_starts: int = 5_000  # transitions of uniform-random actions first
+    updates_per_step: float = 1.0  # gradient updates per environment step (all fish together count n)
+
+    @classmethod
+    def ddpg(cls, **kw) -> "TD3Config":
+        """TD3 minus its three changes: one critic, no target smoothing, actor updated every step."""
+        return cls(twin_critics=False, policy_noise=0.0, noise_clip=0.0, policy_delay=1, **kw)
+
+
+def mlp(n_in, n_out, hidden, out_act=None):
+    layers = [nn.Linear(n_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, n_out)]
+    if out_act is not None:
+        layers.append(out_act)
+    return nn.Sequential(*layers)
+
+
+class ReplayBuffer:
+    def __init__(self, obs_dim, act_dim, size, rng):
+        self.obs = np.zeros((size, obs_dim), np.float32)
+        self.nxt = np.zeros((size, obs_dim), np.float32)
+        self.act = np.zeros((size, act_dim), np.float32)
+        self.rew = np.zeros(size, np.float32)
+        self.done = np.zeros(size, np.float32)
+        self.size, self.ptr, self.full, self.rng = size, 0, False, rng
+
+    def add(self, o, a, r, o2, d):
+        n = len(o)
+        idx = (self.ptr + np.arange(n)) % self.size
+        self.obs[idx], self.act[idx], self.rew[idx], self.nxt[idx], self.done[idx] = o, a, r, o2, d
+        self.full |= self.ptr + n >= self.size
+        self.ptr = (self.ptr + n) % self.size
+
+    def __len__(self):
+        return self.size if self.full else self.ptr
+
+    def sample(self, n):
+        i = self.rng.integers(0, len(self), n)
+        return (torch.as_tensor(self.obs[i]), torch.as_tensor(self.act[i]), torch.as_tensor(self.rew[i]),
+                torch.as_tensor(self.nxt[i]), torch.as_tensor(self.done[i]))
+
+
+class TD3:
+    def __init__(self, obs_dim: int, act_dim: int, cfg: TD3Config | None = None, seed: int = 0, device: str = "cpu",
+                 meta: dict | None = None):
+        self.cfg = c = cfg or TD3Config()
+        self.obs_dim, self.act_dim, self.seed, self.device = obs_dim, act_dim, seed, torch.device(device)
+        self.meta = dict(meta or {})
+        torch.manual_seed(seed)
+        self.rng = np.random.default_rng(seed)
+        self.actor = mlp(obs_dim, act_dim, c.hidden, nn.Tanh()).to(self.device)
+        self.q1 = mlp(obs_dim + act_dim, 1, c.hidden).to(self.device)
+        self.q2 = mlp(obs_dim + act_dim, 1, c.hidden).to(self.device) if c.twin_critics else None
+        self.actor_t = copy.deepcopy(self.actor)
+        self.q1_t = copy.deepcopy(self.q1)
+        self.q2_t = copy.deepcopy(self.q2) if self.q2 is not None else None
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.actor_lr)
+        critic_params = list(self.q1.parameters()) + (list(self.q2.parameters()) if self.q2 is not None else [])
+        self.critic_opt = torch.optim.Adam(critic_params, lr=c.critic_lr)
+        self.n_updates = 0
+
+    # ------------------------------------------------------------------ acting
+    @torch.no_grad()
+    def predict(self, obs: np.ndarray, noise: float = 0.0) -> np.ndarray:
+        o = torch.as_tensor(np.asarray(obs, np.float32).reshape(-1, self.obs_dim), device=self.device)
+        a = self.actor(o).cpu().numpy()
+        if noise > 0:
+            a = a + noise * self.rng.standard_normal(a.shape)
+        return np.clip(a, -1.0, 1.0)
+
+    # ---------------------------------------------------------------- learning
+    def update(self, batch) -> dict:
+        c = self.cfg
+        o, a, r, o2, d = (t.to(self.device) for t in batch)
+        with torch.no_grad():
+            a2 = self.actor_t(o2)
+            if c.policy_noise > 0:
+                eps = (torch.randn_like(a2) * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)
+                a2 = (a2 + eps).clamp(-1.0, 1.0)
+            x2 = torch.cat([o2, a2], 1)
+            q_next = self.q1_t(x2)
+            if self.q2_t is not None:
+                q_next = torch.min(q_next, self.q2_t(x2))
+            y = r[:, None] + c.gamma * (1.0 - d[:, None]) * q_next  # eq. 36
+        x = torch.cat([o, a], 1)
+        loss = ((self.q1(x) - y) ** 2).mean()  # eq. 37
+        if self.q2 is not None:
+            loss = loss + ((self.q2(x) - y) ** 2).mean()
+        self.critic_opt.zero_grad()
+        loss.backward()
+        self.critic_opt.step()
+        self.n_updates += 1
+        out = {"critic_loss": loss.item()}
+        if self.n_updates % c.policy_delay == 0:
+            actor_loss = -self.q1(torch.cat([o, self.actor(o)], 1)).mean()  # eq. 38
+            self.actor_opt.zero_grad()
+            actor_loss.backward()
+            self.actor_opt.step()
+            with torch.no_grad():
+                for net, tgt in ((self.actor, self.actor_t), (self.q1, self.q1_t), (self.q2, self.q2_t)):
+                    if net is None:
+                        continue
+                    for p, pt in zip(net.parameters(), tgt.parameters()):
+                        pt.mul_(1.0 - c.tau).add_(c.tau * p)
+            out["actor_loss"] = actor_loss.item()
+        return out
+
+    def learn(self, env, total_steps: int, callback=None) -> "TD3":
+        """Off-policy loop over a vector env with same-step autoreset (``infos['final_obs']``)."""
+        c = self.cfg
+        n = env.num_envs
+        buf = getattr(self, "buffer", None) or ReplayBuffer(self.obs_dim, self.act_dim, c.buffer_size, self.rng)
+        self.buffer = buf
+        obs, _ = env.reset(seed=self.seed)
+        steps = 0
+        debt = 0.0
+        while steps < total_steps:
+            if len(buf) < c.learning_starts:
+                act = self.rng.uniform(-1, 1, (n, self.act_dim))
+            else:
+                act = self.predict(obs, c.exploration_noise)
+            nxt, rew, term, trunc, info = env.step(act)
+            real_next = nxt.copy()
+            if "final_obs" in info:
+                m = info["_final_obs"]
+                real_next[m] = info["final_obs"][m]
+            buf.add(obs, act, rew, real_next, term.astype(np.float32))  # truncation bootstraps
+            obs = nxt
+            steps += n
+            if len(buf) >= max(c.learning_starts, c.batch_size):
+                debt += c.updates_per_step * n
+                while debt >= 1.0:
+                    self.update(buf.sample(c.batch_size))
+                    debt -= 1.0
+            if callback is not None and callback(self, steps, rew, term, trunc, info) is False:
+                break
+        return self
+
+    # ------------------------------------------------------------ persistence
+    def sidecar(self) -> dict:
+        return {"algo": "td3" if self.cfg.twin_critics else "ddpg", "obs_dim": self.obs_dim, "act_dim": self.act_dim,
+                "seed": self.seed, "config": asdict(self.cfg), **self.meta}
+
+    def save(self, path: str | Path) -> Path:
+        """Atomic: write to a temp file in the same folder, then rename (a crash never leaves half a file)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        state = {"actor": self.actor.state_dict(), "q1": self.q1.state_dict()}
+        if self.q2 is not None:
+            state["q2"] = self.q2.state_dict()
+        for obj, suffix in ((state, ""), (self.sidecar(), ".json")):
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+            with os.fdopen(fd, "wb") as f:
+                if suffix:
+                    f.write(json.dumps(obj, indent=2).encode())
+                else:
+                    torch.save(obj, f)
+            os.replace(tmp, str(path) + suffix)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, obs_dim: int | None = None, act_dim: int | None = None,
+             task: str | None = None) -> "TD3":
+        path = Path(path)
+        side_path = Path(str(path) + ".json")
+        if not path.is_file() or not side_path.is_file():
+            raise FileNotFoundError(f"policy file {path} or its sidecar {side_path.name} is missing")
+        try:
+            side = json.loads(side_path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{side_path}: not valid JSON ({e})") from None
+        for key, want in (("obs_dim", obs_dim), ("act_dim", act_dim), ("task", task)):
+            if want is not None and side.get(key) != want:
+                raise ValueError(f"{path}: policy has {key} = {side.get(key)!r} but {want!r} is required")
+        known = TD3Config.__dataclass_fields__
+        cfg = TD3Config(**{k: v for k, v in side.get("config", {}).items() if k in known})
+        agent = cls(side["obs_dim"], side["act_dim"], cfg, seed=side.get("seed", 0),
+                    meta={k: v for k, v in side.items() if k not in ("obs_dim", "act_dim", "seed", "config", "algo")})
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        try:
+            agent.actor.load_state_dict(state["actor"])
+            agent.q1.load_state_dict(state["q1"])
+            if agent.q2 is not None and "q2" in state:
+                agent.q2.load_state_dict(state["q2"])
+        except (KeyError, RuntimeError) as e:
+            raise ValueError(f"{path}: weights do not match the sidecar's network ({e})") from None
+        agent.actor_t.load_state_dict(agent.actor.state_dict())
+        return agent
