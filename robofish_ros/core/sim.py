@@ -16,7 +16,6 @@ from . import config as _config
 from . import layout as L
 from . import params as PP
 from .cpg import joint_angles
-from .currents import current_velocity
 from .dynamics import tail_points
 from .integrator import FLAGS_ALL, advance
 
@@ -104,12 +103,8 @@ class FishModel:
         return f
 
     @staticmethod
-    def ground_velocity_body(S: np.ndarray, CP: np.ndarray, T: np.ndarray, P: np.ndarray) -> np.ndarray:
-        """Body-frame velocity over ground nu = nu_r + R(psi)^T V_c, (N, 2)."""
-        out = np.empty((S.shape[0], 2))
-        for b in range(S.shape[0]):
-            cx, cy = current_velocity(CP[b], float(T[b]), P)
-            c, s = math.cos(S[b, L.PSI]), math.sin(S[b, L.PSI])
-            out[b, 0] = S[b, L.U] + c * cx + s * cy
-            out[b, 1] = S[b, L.V] - s * cx + c * cy
-        return out
+    def ground_velocity_body(S: np.ndarray, current: np.ndarray) -> np.ndarray:
+        """Body-frame velocity over ground nu = nu_r + R(psi)^T V_c, (N, 2); current: (N, 2) world."""
+        c, s = np.cos(S[:, L.PSI]), np.sin(S[:, L.PSI])
+        return np.stack([S[:, L.U] + c * current[:, 0] + s * current[:, 1],
+                         S[:, L.V] - s * current[:, 0] + c * current[:, 1]], axis=1)

@@ -38,7 +38,7 @@ import numpy as np
 from . import config as _config
 from . import layout as L
 from . import params as PP
-from .currents import current_velocity
+from .currents import velocities
 from .dynamics import tail_points
 from .modulation import bias_from_action, station_modulation
 from .obstacles import BIG, nearest_direction, pass_extent, sdf_circles, sdf_rects
@@ -202,14 +202,12 @@ class BatchTask:
         return np.where(d < BIG / 2, d - self.half_width, BIG)
 
     # ---------------------------------------------------------- observation
-    def _ground_velocity(self, idx):
-        return self.model.ground_velocity_body(self.S[idx], self.CP[idx], self.T[idx], self.model.P)
-
     def observe(self, idx: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
         idx = np.arange(self.n) if idx is None else np.asarray(idx)
         S = self.S[idx]
         sc = self.scale
-        ug = self._ground_velocity(idx)
+        cur = velocities(self.CP[idx], self.T[idx], self.model.P)
+        ug = self.model.ground_velocity_body(S, cur)
         dx, dy = self.target[idx, 0] - S[:, L.X], self.target[idx, 1] - S[:, L.Y]
         d = np.hypot(dx, dy)
         e = wrap(np.arctan2(dy, dx) - S[:, L.PSI])
@@ -223,7 +221,10 @@ class BatchTask:
                         np.cos(S[:, L.PSI]), np.sin(S[:, L.PSI]), np.cos(e), np.sin(e), d / sc["distance_scale"],
                         f_hat / sc["frequency_scale"], a_hat / sc["amplitude_scale"],
                         S[:, L.YDOT_LP] / sc["speed_scale"], lam_slot], axis=1)
-        extra = {"distance": d, "heading_error": e, "ground_velocity": ug, "f_hat": f_hat, "A_hat": a_hat}
+        # computed once per step here; step() and info() reuse them (the hull clearance is the costly part)
+        clear = self.clearance(idx)
+        extra = {"distance": d, "heading_error": e, "ground_velocity": ug, "f_hat": f_hat, "A_hat": a_hat,
+                 "current": cur, "clearance": clear}
         if self.task == "obstacle":
             noise = np.stack([self.rngs[i].standard_normal(self.sensor.beams) for i in idx])
             beams = self.sensor.read(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.circles[idx], self.cmask[idx],
@@ -235,8 +236,7 @@ class BatchTask:
             kmin = np.argmin(beams, axis=1)
             seen = beams[np.arange(len(idx)), kmin] < R - 1e-9
             e_obs = np.where(seen, self.sensor.offsets[kmin], np.pi)
-            clear = np.minimum(self.clearance(idx), R)
-            obs = np.concatenate([obs, b, np.stack([clear / R, d_lr, np.cos(e_obs), np.sin(e_obs)], axis=1)], axis=1)
+            obs = np.concatenate([obs, b, np.stack([np.minimum(clear, R) / R, d_lr, np.cos(e_obs), np.sin(e_obs)], axis=1)], axis=1)
             extra["beams"] = beams
         return obs.astype(np.float32), extra
 
@@ -277,7 +277,7 @@ class BatchTask:
         ug = ex["ground_velocity"]
         vwx, vwy = c * ug[:, 0] - s * ug[:, 1], s * ug[:, 0] + c * ug[:, 1]
         w = self.w
-        clear = self.clearance(idx)
+        clear = ex["clearance"]
         success = np.zeros(self.n, bool)
         collision = np.zeros(self.n, bool)
         in_station = d <= self.station_radius
@@ -309,7 +309,7 @@ class BatchTask:
                 early = (self.T - self.t_best) > self.es_window
             early &= ~terminated & ~timeout
         truncated = timeout | early
-        info = self.info(idx, ex, clear)
+        info = self.info(idx, ex)
         info.update(success=success, collision=collision, timeout=timeout, early_stop=early,
                     in_station=in_station, reward=rew)
         return obs, rew.astype(np.float64), terminated, truncated, info
@@ -349,10 +349,10 @@ class BatchTask:
         self.passed |= newly
         return safety_reward(w, e_free, e_obs, prox, near, recov, safe.sum(axis=1))
 
-    def info(self, idx, ex, clear) -> dict:
+    def info(self, idx, ex) -> dict:
         S = self.S[idx]
         th = self.model.joint_angles(S, self.INP[idx])
-        cur = np.array([current_velocity(self.CP[i], float(self.T[i]), self.model.P) for i in idx])
+        clear = ex["clearance"]
         return {
             "t": self.T[idx].copy(), "x": S[:, L.X].copy(), "y": S[:, L.Y].copy(), "psi": S[:, L.PSI].copy(),
             "u": S[:, L.U].copy(), "v": S[:, L.V].copy(), "r": S[:, L.R].copy(),
@@ -360,13 +360,13 @@ class BatchTask:
             "theta1": th[:, 0], "theta2": th[:, 1], "distance": ex["distance"], "clearance": _inf(clear),
             "min_clearance": _inf(np.minimum(self.min_clear[idx], clear)), "ydot_tail": S[:, L.YDOT_LP].copy(),
             "energy": S[:, L.ENERGY].copy(), "path_length": S[:, L.PATH].copy(),
-            "f_hat": ex["f_hat"], "A_hat": ex["A_hat"], "current": cur, "target": self.target[idx].copy(),
+            "f_hat": ex["f_hat"], "A_hat": ex["A_hat"], "current": ex["current"], "target": self.target[idx].copy(),
         }
 
     def reset_obs(self, idx):
         """Observation and info right after reset (one sensor draw, as at every step)."""
         obs, ex = self.observe(idx)
-        return obs, self.info(idx, ex, self.clearance(idx))
+        return obs, self.info(idx, ex)
 
 
 def _inf(c):
