@@ -187,3 +187,14 @@ def test_tail_force_matches_hand_computed_drag(model):
     assert X == pytest.approx(0.0, abs=1e-15)
     assert Y == pytest.approx(fy, rel=1e-12)
     assert N == pytest.approx(cx * fy, rel=1e-12)
+
+
+def test_hull_points_are_a_rigid_chain(model):
+    from robofish_ros.core.dynamics import hull_points_body
+
+    TH = np.array([[0.0, 0.0], [0.3, -0.5], [-0.4, 0.2]])
+    h = hull_points_body(TH, model.P)
+    np.testing.assert_allclose(np.linalg.norm(h[:, 3] - h[:, 2], axis=1), model.P[PP.P_L1])
+    np.testing.assert_allclose(np.linalg.norm(h[:, 4] - h[:, 3], axis=1), model.P[PP.P_L2])
+    np.testing.assert_allclose(h[0, :, 1], 0.0)  # straight tail lies on the axis
+    assert h[1, 4, 1] > 0  # theta > 0 bends the tail to the left

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from . import layout as L
@@ -90,3 +91,15 @@ def joint_angles(s, P):
         y = (ml if ml > 0.0 else 0.0) - (mr if mr > 0.0 else 0.0)
         out[j] = y * (P[PP.P_DELTA1] if j == 0 else P[PP.P_DELTA2])
     return out[0], out[1]
+
+
+@njit(cache=True)
+def joint_angles_batch(S, INP, P):
+    """(N, 2) joint angles: from the CPG, or the servo state for fish in direct-drive mode."""
+    out = np.empty((S.shape[0], 2))
+    for b in range(S.shape[0]):
+        if INP[b, L.IN_MODE] == L.MODE_DIRECT:
+            out[b, 0], out[b, 1] = S[b, L.SERVO1], S[b, L.SERVO2]
+        else:
+            out[b, 0], out[b, 1] = joint_angles(S[b], P)
+    return out

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from . import params as PP
@@ -45,6 +46,24 @@ def tail_points(th1, th2, P):
     return (-a + 0.5 * L1 * t1x, 0.5 * L1 * t1y,
             j2x + 0.5 * L2 * t2x, j2y + 0.5 * L2 * t2y,
             j2x + L2 * t2x, j2y + L2 * t2y)
+
+
+@njit(cache=True)
+def hull_points_body(TH, P):
+    """Body-frame nose, CoM, joint 1, joint 2 and tail tip of every fish: (N, 5, 2) from joint angles (N, 2)."""
+    n = TH.shape[0]
+    out = np.zeros((n, 5, 2))
+    a, L1 = P[PP.P_A_JOINT], P[PP.P_L1]
+    for b in range(n):
+        th1, th2 = TH[b, 0], TH[b, 1]
+        pts = tail_points(th1, th2, P)
+        out[b, 0, 0] = 0.5 * P[PP.P_L_BODY]
+        out[b, 2, 0] = -a
+        out[b, 3, 0] = -a - L1 * math.cos(th1)
+        out[b, 3, 1] = L1 * math.sin(th1)
+        out[b, 4, 0] = pts[4]
+        out[b, 4, 1] = pts[5]
+    return out
 
 
 @njit(cache=True)

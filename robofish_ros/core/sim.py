@@ -15,8 +15,8 @@ import numpy as np
 from . import config as _config
 from . import layout as L
 from . import params as PP
-from .cpg import joint_angles
-from .dynamics import tail_points
+from .cpg import joint_angles_batch
+from .dynamics import hull_points_body
 from .integrator import FLAGS_ALL, advance
 
 
@@ -76,17 +76,12 @@ class FishModel:
     # ------------------------------------------------------------ read-outs
     def joint_angles(self, S: np.ndarray, INP: np.ndarray | None = None) -> np.ndarray:
         """(N, 2) joint angles in rad: from the CPG, or the servo state in direct mode."""
-        out = np.empty((S.shape[0], 2))
-        for b in range(S.shape[0]):
-            if INP is not None and INP[b, L.IN_MODE] == L.MODE_DIRECT:
-                out[b] = S[b, L.SERVO1], S[b, L.SERVO2]
-            else:
-                out[b] = joint_angles(S[b], self.P)
-        return out
+        if INP is None:
+            INP = self.inputs(S.shape[0])
+        return joint_angles_batch(np.ascontiguousarray(S), np.ascontiguousarray(INP), self.P)
 
     def tail_tip_body(self, S: np.ndarray, INP: np.ndarray | None = None) -> np.ndarray:
-        th = self.joint_angles(S, INP)
-        return np.array([tail_points(a, b, self.P)[4:6] for a, b in th])
+        return hull_points_body(self.joint_angles(S, INP), self.P)[:, 4, :]
 
     @staticmethod
     def beat_amplitude(S: np.ndarray) -> np.ndarray:

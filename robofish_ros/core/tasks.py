@@ -39,7 +39,7 @@ from . import config as _config
 from . import layout as L
 from . import params as PP
 from .currents import velocities
-from .dynamics import tail_points
+from .dynamics import hull_points_body
 from .modulation import bias_from_action, station_modulation
 from .obstacles import BIG, nearest_direction, pass_extent, sdf_circles, sdf_rects
 from .scenarios import MAX_CIRCLES, MAX_RECTS, SAMPLERS, Scenario, path_frame
@@ -175,14 +175,7 @@ class BatchTask:
     def hull_points(self, idx: np.ndarray) -> np.ndarray:
         """World positions of nose, CoM, joint 1, joint 2 and tail tip: (n, 5, 2)."""
         S = self.S[idx]
-        th = self.model.joint_angles(S, self.INP[idx])
-        a = self.model.P
-        half = 0.5 * a[PP.P_L_BODY]
-        body = np.zeros((len(idx), 5, 2))
-        for k in range(len(idx)):
-            c1x, c1y, c2x, c2y, tx, ty = tail_points(th[k, 0], th[k, 1], a)
-            j2x, j2y = 2 * c1x + a[PP.P_A_JOINT], 2 * c1y  # joint 2 = 2 c1 - joint 1
-            body[k] = [[half, 0.0], [0.0, 0.0], [-a[PP.P_A_JOINT], 0.0], [j2x, j2y], [tx, ty]]
+        body = hull_points_body(self.model.joint_angles(S, self.INP[idx]), self.model.P)
         c, s = np.cos(S[:, L.PSI])[:, None], np.sin(S[:, L.PSI])[:, None]
         wx = S[:, L.X][:, None] + c * body[:, :, 0] - s * body[:, :, 1]
         wy = S[:, L.Y][:, None] + s * body[:, :, 0] + c * body[:, :, 1]
