@@ -78,8 +78,3 @@ def make(kind: str = "none", speed: float = 0.0, direction: float = 0.0, **kw) -
 def velocities(CP: np.ndarray, T: np.ndarray, P: np.ndarray) -> np.ndarray:
     """(N, 2) world current velocities of a batch, each fish at its own time."""
     return np.array([current_velocity(CP[b], float(T[b]), P) for b in range(CP.shape[0])]).reshape(-1, 2)
-
-
-def velocity(cp: np.ndarray, t: float, P: np.ndarray) -> tuple[float, float]:
-    """Python-side evaluation (nodes, plots); same compiled function as the integrator uses."""
-    return current_velocity(np.asarray(cp, dtype=np.float64), float(t), P)

@@ -29,13 +29,6 @@ from . import params as PP
 
 
 @njit(cache=True)
-def rotation(psi):
-    """J(psi)'s planar block: body -> world."""
-    c, s = math.cos(psi), math.sin(psi)
-    return c, s
-
-
-@njit(cache=True)
 def tail_points(th1, th2, P):
     """Body-frame link centres, joint 2 and tail tip: (c1x, c1y, c2x, c2y, tipx, tipy)."""
     a, L1, L2 = P[PP.P_A_JOINT], P[PP.P_L1], P[PP.P_L2]

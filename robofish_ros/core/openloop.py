@@ -12,7 +12,7 @@ import numpy as np
 
 from . import config as _config
 from . import layout as L
-from .currents import current_velocity
+from .currents import velocities
 from .sim import FishModel
 
 
@@ -40,7 +40,7 @@ def simulate(duration: float, bias: float = 0.0, freq_gain: float = 1.0, cfg: _c
         states[k + 1] = S[0]
         theta[k + 1] = m.joint_angles(S)[0]
     t = np.arange(n + 1) * m.dt
-    cur = np.array([current_velocity(CP[0], tk, m.P) for tk in t])
+    cur = velocities(np.repeat(CP, len(t), axis=0), t, m.P)
     c, s = np.cos(states[:, L.PSI]), np.sin(states[:, L.PSI])
     vx = c * states[:, L.U] - s * states[:, L.V] + cur[:, 0]
     vy = s * states[:, L.U] + c * states[:, L.V] + cur[:, 1]

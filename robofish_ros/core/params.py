@@ -89,7 +89,3 @@ def pack(cfg: _config.Config | None = None) -> np.ndarray:
     P[P_GUST_SIGMA] = pos(gu + "pulse_width")
     P[P_GUST_PEAK_K] = nonneg(gu + "peak_gain")
     return P
-
-
-def name_of(index: int) -> str:
-    return _NAMES[index]

@@ -16,7 +16,6 @@ from . import config as _config
 from . import layout as L
 from . import params as PP
 from .cpg import joint_angles_batch
-from .dynamics import hull_points_body
 from .integrator import FLAGS_ALL, advance
 
 
@@ -79,9 +78,6 @@ class FishModel:
         if INP is None:
             INP = self.inputs(S.shape[0])
         return joint_angles_batch(np.ascontiguousarray(S), np.ascontiguousarray(INP), self.P)
-
-    def tail_tip_body(self, S: np.ndarray, INP: np.ndarray | None = None) -> np.ndarray:
-        return hull_points_body(self.joint_angles(S, INP), self.P)[:, 4, :]
 
     @staticmethod
     def beat_amplitude(S: np.ndarray) -> np.ndarray:

@@ -42,7 +42,7 @@ from .currents import velocities
 from .dynamics import hull_points_body
 from .modulation import bias_from_action, station_modulation
 from .obstacles import BIG, nearest_direction, pass_extent, sdf_circles, sdf_rects
-from .scenarios import MAX_CIRCLES, MAX_RECTS, SAMPLERS, Scenario, path_frame
+from .scenarios import MAX_CIRCLES, MAX_RECTS, SAMPLERS, Scenario
 from .sensor import RangeSensor
 from .sim import FishModel
 
@@ -365,7 +365,3 @@ class BatchTask:
 def _inf(c):
     """Report 'no obstacle' as +inf to users (BIG stays internal)."""
     return np.where(c >= BIG / 2, np.inf, c)
-
-
-def start_distance(scenario: Scenario) -> float:
-    return path_frame(scenario.start[:2], scenario.target)[2]
