@@ -89,6 +89,95 @@ def cmd_bench(a) -> int:
     return 0
 
 
+def _nonneg_int(name):
+    return _number(name, int, lambda v: v >= 0, ">= 0")
+
+
+def _fraction(name):
+    return _number(name, float, lambda v: 0.0 <= v <= 1.0, "between 0 and 1")
+
+
+def json_safe(o):
+    """NaN/inf -> None so the JSON line is strict JSON."""
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: json_safe(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [json_safe(v) for v in o]
+    if hasattr(o, "item"):
+        return json_safe(o.item())
+    return o
+
+
+def cmd_train(a) -> int:
+    from .learning.train import TrainArgs, train
+
+    ta = TrainArgs(task=a.task, algo=a.algo, out=a.out, episodes=a.episodes, minutes=a.minutes, seed=a.seed,
+                   num_fish=a.num_fish, utd=a.utd, learning_starts=a.learning_starts, eval_every=a.eval_every,
+                   eval_seed=a.eval_seed, stop_score=a.stop_score, early_stop=not a.no_early_stop,
+                   device=a.device, threads=a.threads, resume=a.resume, progress=not a.no_progress)
+    r = train(ta)
+    lines = [f"train {r['algo']} on {r['task']}: {r['episodes']} episodes, {r['env_steps']:,} transitions, "
+             f"{r['updates']:,} updates in {r['wall_s']:.0f} s ({r['stop_reason']})",
+             f"  best validation score {r['best_validation_score']:.3f}; policy {r['policy']}"]
+    _print(json_safe(r), a.json, lines)
+    return 0
+
+
+def cmd_evaluate(a) -> int:
+    from .evaluation.report_io import evaluate_cli
+
+    r, lines = evaluate_cli(a.protocol, a.policy, a.episodes, a.seed, a.out, progress=not a.no_progress)
+    _print(json_safe(r), a.json, lines)
+    return 0
+
+
+def _floats(name):
+    def conv(text):
+        try:
+            vals = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be comma-separated numbers, got {text!r}") from None
+        if not all(math.isfinite(v) and v >= 0 for v in vals):
+            raise argparse.ArgumentTypeError(f"{name} values must be finite and >= 0, got {text!r}")
+        return vals
+    return conv
+
+
+def cmd_tune_pid(a) -> int:
+    from pathlib import Path
+
+    from .learning.tune_pid import grid_search, write
+
+    rows = grid_search(a.kp, a.ki, a.kd, seed=a.seed, episodes=a.episodes, progress=not a.no_progress)
+    paper = next((r for r in rows if (r["kp"], r["ki"], r["kd"]) == (1.65, 0.07, 0.25)), None)
+    b = rows[0]
+    lines = [f"tune-pid: {len(rows)} gain sets on the target distribution (seed {a.seed})",
+             f"  best   Kp {b['kp']:g} Ki {b['ki']:g} Kd {b['kd']:g}: success {100 * b['success_rate']:.0f} %, "
+             f"arrival {b['arrival_time_mean_s']:.2f} s"]
+    if paper:
+        lines.append(f"  paper  Kp 1.65 Ki 0.07 Kd 0.25: success {100 * paper['success_rate']:.0f} %, rank {paper['rank']}")
+    res = {"best": b, "paper_gains": paper, "grid_size": len(rows), "seed": a.seed}
+    if a.out:
+        files = write(rows, Path(a.out))
+        lines.append("  wrote " + ", ".join(str(f) for f in files))
+        res["files"] = [str(f) for f in files]
+    _print(json_safe(res), a.json, lines)
+    return 0
+
+
+def cmd_bench_pendulum(a) -> int:
+    from .learning.pendulum import solve
+
+    r = solve(a.algo, steps=a.steps, seed=a.seed)
+    lines = [f"Pendulum-v1, {r['algo']}: {r['train_steps']:,} steps in {r['wall_s']:.0f} s -> mean return "
+             f"{r['mean_return']:.1f} +- {r['std_return']:.1f} over {r['episodes']} episodes "
+             f"({'solved' if r['solved'] else 'NOT solved'}, threshold {r['threshold']:g})"]
+    _print(r, a.json, lines)
+    return 0 if r["solved"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robofish", description="Robotic fish: lamprey CPG + deep RL modulation")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -106,6 +195,60 @@ def build_parser() -> argparse.ArgumentParser:
     bs.add_argument("--seconds", type=_positive("--seconds"), default=5.0)
     bs.add_argument("--json", action="store_true")
     bs.set_defaults(func=cmd_bench)
+
+    from .evaluation.protocols import PROTOCOLS
+    from .learning.train import ALGOS
+    t = sub.add_parser("train", help="train a policy (TD3, DDPG, PPO, TD3 without CPG) on a task")
+    t.add_argument("--task", choices=("target", "obstacle", "station"), default="target")
+    t.add_argument("--algo", choices=ALGOS, default="td3")
+    t.add_argument("--out", required=True, help="run folder: logs, checkpoints, policy.pt")
+    t.add_argument("--episodes", type=_pos_int("--episodes"), default=1000, help="training episodes, all fish together")
+    t.add_argument("--minutes", type=_positive("--minutes"), help="wall-time budget (stops at whichever comes first)")
+    t.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
+    t.add_argument("--num-fish", type=_pos_int("--num-fish"), default=8, help="fish simulated in parallel")
+    t.add_argument("--utd", type=_positive("--utd"), default=0.5, help="gradient updates per transition (TD3/DDPG)")
+    t.add_argument("--learning-starts", type=_nonneg_int("--learning-starts"), default=4000,
+                   help="random-action transitions before learning (TD3/DDPG)")
+    t.add_argument("--eval-every", type=_pos_int("--eval-every"), default=200, help="episodes between evaluations")
+    t.add_argument("--eval-seed", type=_nonneg_int("--eval-seed"), default=100,
+                   help="validation protocol seed (the report uses 0 and 1)")
+    t.add_argument("--stop-score", type=_fraction("--stop-score"), help="stop once the validation score reaches this")
+    t.add_argument("--no-early-stop", action="store_true", help="train without the no-progress early stop")
+    t.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
+    t.add_argument("--threads", type=_pos_int("--threads"), default=1, help="torch threads (1 is fastest for 128-unit nets)")
+    t.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(func=cmd_train)
+
+    e = sub.add_parser("evaluate", help="run a policy on an evaluation protocol")
+    e.add_argument("--protocol", choices=PROTOCOLS, default="target")
+    e.add_argument("--policy", default="builtin:td3-target", help="builtin:NAME, pid, or a policy .pt path")
+    e.add_argument("--episodes", type=_pos_int("--episodes"), help="first N episodes of the protocol (default all)")
+    e.add_argument("--seed", type=_nonneg_int("--seed"), default=0, help="protocol seed (another seed = fresh draw)")
+    e.add_argument("--out", help="folder for episodes.csv and summary.json")
+    e.add_argument("--no-progress", action="store_true")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=cmd_evaluate)
+
+    from .learning.tune_pid import DEFAULT_GRID
+    tp = sub.add_parser("tune-pid", help="grid-search PID-CPG gains on the target distribution")
+    for k in ("kp", "ki", "kd"):
+        tp.add_argument(f"--{k}", type=_floats(f"--{k}"), default=DEFAULT_GRID[k],
+                        help=f"comma-separated values (default {','.join(f'{v:g}' for v in DEFAULT_GRID[k])})")
+    tp.add_argument("--seed", type=_nonneg_int("--seed"), default=200, help="tuning seed (not a report seed)")
+    tp.add_argument("--episodes", type=_pos_int("--episodes"), help="first N targets only")
+    tp.add_argument("--out", help="folder for tune_pid.csv and tune_pid.png")
+    tp.add_argument("--no-progress", action="store_true")
+    tp.add_argument("--json", action="store_true")
+    tp.set_defaults(func=cmd_tune_pid)
+
+    bp = bsub.add_parser("pendulum", help="our TD3/PPO on Gymnasium's Pendulum-v1 (solved: mean return >= -250)")
+    bp.add_argument("--algo", choices=("td3", "ppo"), default="td3")
+    bp.add_argument("--steps", type=_pos_int("--steps"), help="training steps (default: the documented budget)")
+    bp.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
+    bp.add_argument("--json", action="store_true")
+    bp.set_defaults(func=cmd_bench_pendulum)
     return p
 
 
@@ -113,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, OSError) as e:  # config errors are ValueErrors too
+    except (ValueError, OSError) as e:  # config errors are ValueErrors too; FileNotFoundError is an OSError
         print(f"robofish {args.cmd}: error: {e}", file=sys.stderr)
         return 2
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-CONFIG_FILES = ("fish", "cpg", "tasks", "sensor", "currents")
+CONFIG_FILES = ("fish", "cpg", "tasks", "sensor", "currents", "protocols")
 
 
 class ConfigError(ValueError):

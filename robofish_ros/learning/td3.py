@@ -9,15 +9,14 @@ dict (loaded with ``weights_only=True``) plus a JSON sidecar describing what the
 from __future__ import annotations
 
 import copy
-import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
+
+from . import io
 
 
 @dataclass
@@ -68,6 +67,23 @@ class ReplayBuffer:
 
     def __len__(self):
         return self.size if self.full else self.ptr
+
+    def save(self, path) -> None:
+        k = len(self)
+        io.save_arrays(path, obs=self.obs[:k], nxt=self.nxt[:k], act=self.act[:k], rew=self.rew[:k],
+                       done=self.done[:k], ptr=np.array(self.ptr), full=np.array(self.full))
+
+    @classmethod
+    def load(cls, path, size, rng) -> "ReplayBuffer":
+        z = io.load_arrays(path)
+        buf = cls(z["obs"].shape[1], z["act"].shape[1], size, rng)
+        k = len(z["obs"])
+        if k > size:
+            raise ValueError(f"{path}: replay holds {k} transitions, more than the buffer size {size}")
+        for name in ("obs", "nxt", "act", "rew", "done"):
+            getattr(buf, name)[:k] = z[name]
+        buf.ptr, buf.full = int(z["ptr"]), bool(z["full"])
+        return buf
 
     def sample(self, n):
         i = self.rng.integers(0, len(self), n)
@@ -140,13 +156,17 @@ class TD3:
             out["actor_loss"] = actor_loss.item()
         return out
 
-    def learn(self, env, total_steps: int, callback=None) -> "TD3":
-        """Off-policy loop over a vector env with same-step autoreset (``infos['final_obs']``)."""
+    def learn(self, env, total_steps: int, callback=None, env_seed: int | None = None) -> "TD3":
+        """Off-policy loop over a vector env with same-step autoreset (``infos['final_obs']``).
+
+        ``callback(agent, steps, rew, term, trunc, info)`` runs after every vector step; returning
+        False stops. ``steps`` counts transitions (all fish) within this call.
+        """
         c = self.cfg
         n = env.num_envs
         buf = getattr(self, "buffer", None) or ReplayBuffer(self.obs_dim, self.act_dim, c.buffer_size, self.rng)
         self.buffer = buf
-        obs, _ = env.reset(seed=self.seed)
+        obs, _ = env.reset(seed=self.seed if env_seed is None else env_seed)
         steps = 0
         debt = 0.0
         while steps < total_steps:
@@ -157,8 +177,9 @@ class TD3:
             nxt, rew, term, trunc, info = env.step(act)
             real_next = nxt.copy()
             if "final_obs" in info:
-                m = info["_final_obs"]
-                real_next[m] = info["final_obs"][m]
+                m = np.asarray(info["_final_obs"], bool)
+                if m.any():  # Gymnasium's own vector envs hand an object array of observations
+                    real_next[m] = np.stack(list(info["final_obs"][m]))
             buf.add(obs, act, rew, real_next, term.astype(np.float32))  # truncation bootstraps
             obs = nxt
             steps += n
@@ -176,48 +197,58 @@ class TD3:
         return {"algo": "td3" if self.cfg.twin_critics else "ddpg", "obs_dim": self.obs_dim, "act_dim": self.act_dim,
                 "seed": self.seed, "config": asdict(self.cfg), **self.meta}
 
-    def save(self, path: str | Path) -> Path:
-        """Atomic: write to a temp file in the same folder, then rename (a crash never leaves half a file)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        state = {"actor": self.actor.state_dict(), "q1": self.q1.state_dict()}
+    def _nets(self) -> dict:
+        nets = {"actor": self.actor, "q1": self.q1, "actor_t": self.actor_t, "q1_t": self.q1_t}
         if self.q2 is not None:
-            state["q2"] = self.q2.state_dict()
-        for obj, suffix in ((state, ""), (self.sidecar(), ".json")):
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-            with os.fdopen(fd, "wb") as f:
-                if suffix:
-                    f.write(json.dumps(obj, indent=2).encode())
-                else:
-                    torch.save(obj, f)
-            os.replace(tmp, str(path) + suffix)
-        return path
+            nets.update(q2=self.q2, q2_t=self.q2_t)
+        return nets
+
+    def save(self, path: str | Path) -> Path:
+        """The policy file: actor and critics (atomic, see :mod:`.io`)."""
+        state = {k: v.state_dict() for k, v in self._nets().items() if not k.endswith("_t")}
+        return io.save(path, state, self.sidecar())
+
+    def save_checkpoint(self, path: str | Path, extra: dict | None = None) -> Path:
+        """Everything needed to resume: nets, targets, optimisers, counters, generators, replay buffer."""
+        path = Path(path)
+        state = {k: v.state_dict() for k, v in self._nets().items()}
+        state.update(actor_opt=self.actor_opt.state_dict(), critic_opt=self.critic_opt.state_dict(),
+                     torch_rng=torch.get_rng_state())
+        buf = getattr(self, "buffer", None)
+        if buf is not None:
+            buf.save(Path(str(path) + ".replay.npz"))
+        side = {**self.sidecar(), "n_updates": self.n_updates, "np_rng": self.rng.bit_generator.state,
+                "replay": buf is not None, **(extra or {})}
+        return io.save(path, state, side)
 
     @classmethod
     def load(cls, path: str | Path, obs_dim: int | None = None, act_dim: int | None = None,
-             task: str | None = None) -> "TD3":
-        path = Path(path)
-        side_path = Path(str(path) + ".json")
-        if not path.is_file() or not side_path.is_file():
-            raise FileNotFoundError(f"policy file {path} or its sidecar {side_path.name} is missing")
-        try:
-            side = json.loads(side_path.read_text())
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{side_path}: not valid JSON ({e})") from None
-        for key, want in (("obs_dim", obs_dim), ("act_dim", act_dim), ("task", task)):
-            if want is not None and side.get(key) != want:
-                raise ValueError(f"{path}: policy has {key} = {side.get(key)!r} but {want!r} is required")
+             task: str | None = None, checkpoint: bool = False) -> "TD3":
+        side = io.read_sidecar(path, obs_dim, act_dim, task, algo=("td3", "ddpg"))
         known = TD3Config.__dataclass_fields__
         cfg = TD3Config(**{k: v for k, v in side.get("config", {}).items() if k in known})
+        skip = ("obs_dim", "act_dim", "seed", "config", "algo", "n_updates", "np_rng", "replay")
         agent = cls(side["obs_dim"], side["act_dim"], cfg, seed=side.get("seed", 0),
-                    meta={k: v for k, v in side.items() if k not in ("obs_dim", "act_dim", "seed", "config", "algo")})
-        state = torch.load(path, map_location="cpu", weights_only=True)
+                    meta={k: v for k, v in side.items() if k not in skip})
+        state = io.load_state(path)
         try:
-            agent.actor.load_state_dict(state["actor"])
-            agent.q1.load_state_dict(state["q1"])
-            if agent.q2 is not None and "q2" in state:
-                agent.q2.load_state_dict(state["q2"])
-        except (KeyError, RuntimeError) as e:
-            raise ValueError(f"{path}: weights do not match the sidecar's network ({e})") from None
-        agent.actor_t.load_state_dict(agent.actor.state_dict())
+            for k, net in agent._nets().items():
+                if k in state:
+                    net.load_state_dict(state[k])
+                elif not k.endswith("_t"):
+                    raise KeyError(k)
+            if not checkpoint:
+                for k in ("actor", "q1", "q2"):
+                    if k in agent._nets():
+                        agent._nets()[k + "_t"].load_state_dict(agent._nets()[k].state_dict())
+            else:
+                agent.actor_opt.load_state_dict(state["actor_opt"])
+                agent.critic_opt.load_state_dict(state["critic_opt"])
+                torch.set_rng_state(state["torch_rng"])
+                agent.n_updates = int(side["n_updates"])
+                agent.rng.bit_generator.state = side["np_rng"]
+                if side.get("replay"):
+                    agent.buffer = ReplayBuffer.load(Path(str(path) + ".replay.npz"), cfg.buffer_size, agent.rng)
+        except (KeyError, RuntimeError, ValueError) as e:
+            raise ValueError(f"{path}: weights do not match the sidecar's network ({type(e).__name__}: {e})") from None
         return agent

@@ -1,0 +1,38 @@
+# Evaluation protocols (paper Tables 1, 5-9; SPEC 6). Every protocol is a seeded draw; another
+# seed gives a fresh set from the same distribution. No early stop in evaluation.
+target:
+  episodes:        {value: 100, unit: "1", why: "paper Table 1: 100 targets"}
+  distance_range:  {value: [4.5, 6.5], unit: m, why: "SPEC 6: targets at 4.5-6.5 m from the start"}
+  # sectors: [bearing low, bearing high, count]; bearings from +x, counter-clockwise = left
+  sectors:
+    front:           {value: [-90.0, 90.0, 50], unit: "deg, deg, 1", why: "paper Table 1: front side"}
+    near_rear_right: {value: [-135.0, -90.0, 15], unit: "deg, deg, 1", why: "paper Table 1"}
+    near_rear_left:  {value: [90.0, 135.0, 15], unit: "deg, deg, 1", why: "paper Table 1"}
+    deep_rear_right: {value: [-165.0, -135.0, 10], unit: "deg, deg, 1", why: "paper Table 1"}
+    deep_rear_left:  {value: [135.0, 165.0, 10], unit: "deg, deg, 1", why: "paper Table 1"}
+random_start:
+  episodes:        {value: 50, unit: "1", why: "paper Table 5: 50 trials"}
+  start_box:       {value: 2.0, unit: m, why: "paper Table 5: x0, y0 ~ U[-2, 2]"}
+  heading_range:   {value: [-180.0, 180.0], unit: deg, why: "paper Table 5"}
+  target:          {value: [5.5, 0.0], unit: m, why: "paper Table 5: fixed target"}
+circle:
+  episodes:        {value: 100, unit: "1", why: "paper Table 6: 100 episodes"}
+  distance_range:  {value: [4.5, 6.5], unit: m, why: "decision: same target distances as the benchmark"}
+  bearing_range:   {value: [-30.0, 30.0], unit: deg, why: "decision: targets ahead, so the obstacle sits in the swimming direction"}
+  radius_range:    {value: [0.25, 0.50], unit: m, why: "paper 3.3: circle radius 0.25-0.50 m"}
+  path_fraction_range: {value: [0.35, 0.65], unit: "1", why: "decision (placement rule): centre on the start-target segment between 35 % and 65 % of the way"}
+  lateral_offset_range: {value: [-0.25, 0.25], unit: m, why: "decision (placement rule): centre within 0.25 m of the straight path, so it blocks it"}
+rect:
+  trials:          {value: 12, unit: "1", why: "paper Table 7: 12 trials per scenario"}
+  target:          {value: [5.5, 0.0], unit: m, why: "decision: the random-start target; bar positions are fractions of this distance"}
+  # (s1, s2, gap, w, h): bar centres at s1, s2 of the start-target distance; w along, h across the path
+  scenarios:       {value: [[0.50, 0.60, 0.70, 0.30, 1.60], [0.50, 0.65, 0.70, 0.30, 1.60], [0.50, 0.60, 0.90, 0.30, 1.60], [0.50, 0.65, 0.90, 0.30, 1.60], [0.60, 0.70, 0.70, 0.30, 1.60], [0.60, 0.75, 0.70, 0.30, 1.60], [0.60, 0.70, 0.90, 0.30, 1.60], [0.60, 0.75, 0.90, 0.30, 1.60]], unit: "1, 1, m, m, m", why: "paper Table 7"}
+  opening_offset_range: {value: [-0.3, 0.3], unit: m, why: "decision: per trial the opening shifts sideways, so the fish must steer through it (SPEC 6 reading)"}
+  heading_range:   {value: [-10.0, 10.0], unit: deg, why: "decision: per-trial initial heading jitter"}
+station:
+  episodes:        {value: 100, unit: "1", why: "paper Tables 8-9: 100 episodes per current"}
+metrics:
+  saturation_fraction: {value: 0.95, unit: "1", why: "decision: a joint counts as saturated at >= 95 % of its limit"}
+  sine_r2_threshold:   {value: 0.8, unit: "1", why: "decision: an episode's joint motion is biomimetic when both joints' sine-fit R^2 >= 0.8"}
+  bootstrap_resamples: {value: 10000, unit: "1", why: "decision: paired bootstrap resamples for 95 % CIs"}
+  station_success_stay_ratio: {value: 0.8, unit: "1", why: "decision: a station-keeping episode counts as a success when the fish is inside the station >= 80 % of the time (the paper reports only the stay ratio)"}

@@ -1,0 +1,1 @@
+"""Evaluation layer: the paper's protocols, per-episode metrics, statistics, comparison and report."""

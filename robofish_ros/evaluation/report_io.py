@@ -1,0 +1,72 @@
+"""Evaluation as a command: run, print, write ``episodes.csv`` and ``summary.json``."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+from ..core import config as _config
+from . import protocols, runner
+
+
+def write_episodes(path: Path, episodes: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(episodes[0].keys()))
+        w.writeheader()
+        w.writerows(episodes)
+
+
+def _fmt(x, spec=".3f"):
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def summary_lines(s: dict) -> list[str]:
+    lo, hi = s["wilson_ci"]
+    lines = [f"{s['protocol']} (seed {s['seed']}), policy {s['policy']}: {s['successes']}/{s['episodes']} "
+             f"= {100 * s['success_rate']:.1f} %  Wilson 95 % [{100 * lo:.2f}, {100 * hi:.2f}] %",
+             f"  collisions {s['collisions']}  timeouts {s['timeouts']}  "
+             f"arrival {_fmt(s['arrival_time_mean_s'])} +- {_fmt(s['arrival_time_std_s'])} s  "
+             f"stretch {_fmt(s['path_stretch_mean'])}  energy {_fmt(s['energy_proxy_mean'])} m^2/s  "
+             f"min clearance {_fmt(s['min_clearance_mean_m'])} m"]
+    if "stay_ratio_mean" in s:
+        lo, hi = s["stay_ratio_bootstrap_ci"]
+        lines.append(f"  stay ratio {100 * s['stay_ratio_mean']:.2f} +- {100 * s['stay_ratio_std']:.2f} %  "
+                     f"bootstrap 95 % [{100 * lo:.2f}, {100 * hi:.2f}]  d_mean {_fmt(s['distance_mean_m'])} m")
+    if "biomimetic_rate" in s:
+        lines.append(f"  joints: sine R^2 {_fmt(s['r2_theta1_mean'])} / {_fmt(s['r2_theta2_mean'])}  "
+                     f"saturation {_fmt(s['saturation_theta1_mean'])} / {_fmt(s['saturation_theta2_mean'])}  "
+                     f"biomimetic {100 * s['biomimetic_rate']:.1f} %")
+    for g, d in s["groups"].items():
+        if len(s["groups"]) > 1:
+            lines.append(f"  {g:<16} {d['successes']:>3}/{d['episodes']:<3} arrival {_fmt(d['arrival_time_mean_s'], '.2f')} s")
+    return lines
+
+
+def evaluate(protocol: str, policy_spec: str, episodes: int | None = None, seed: int = 0, progress: bool = False,
+             cfg: _config.Config | None = None):
+    from ..learning import policies
+    cfg = cfg if cfg is not None else _config.default()
+    pr = protocols.build(protocol, seed, cfg)
+    if episodes is not None:
+        if episodes > len(pr):
+            raise ValueError(f"--episodes {episodes}: protocol {protocol} has {len(pr)} episodes")
+        pr = pr.head(episodes)
+    pol = policies.load(policy_spec, task=pr.task, cfg=cfg)
+    res = runner.run(pol, pr, cfg, progress=progress)
+    return res, runner.summarize(res, cfg)
+
+
+def evaluate_cli(protocol, policy_spec, episodes, seed, out, progress=True):
+    from ..cli import json_safe
+    res, s = evaluate(protocol, policy_spec, episodes, seed, progress)
+    s["policy"] = policy_spec
+    lines = summary_lines(s)
+    if out:
+        d = Path(out)
+        write_episodes(d / "episodes.csv", res.episodes)
+        (d / "summary.json").write_text(json.dumps(json_safe(s), indent=2))
+        lines.append(f"  wrote {d / 'episodes.csv'} and {d / 'summary.json'}")
+    return s, lines

@@ -1,0 +1,183 @@
+"""Run a policy over a protocol's episodes, all at once in one batched task, and measure them.
+
+One :class:`~robofish_ros.core.tasks.BatchTask` holds every episode of the protocol (each with
+its scenario and its own sensor-noise seed), so 100 episodes cost about as much as a few. No
+early stop: an episode ends on success, collision or the 30 s limit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import config as _config
+from ..core import params as PP
+from ..core.tasks import BatchTask
+from . import metrics as M
+from . import stats
+from .protocols import Protocol
+
+TRACE_KEYS = ("t", "x", "y", "psi", "lambda", "kappa", "theta1", "theta2", "f_hat", "distance", "clearance",
+              "in_station", "u", "v")
+
+
+@dataclass
+class EvalResult:
+    protocol: Protocol
+    policy: str
+    episodes: list[dict]  # one dict of metrics per episode
+    traces: dict[str, np.ndarray]  # (steps, episodes), NaN after an episode ended
+    control_period: float
+
+
+def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress: bool = False) -> EvalResult:
+    cfg = cfg if cfg is not None else _config.default()
+    n = len(protocol)
+    task = BatchTask(protocol.task, n, cfg=cfg, direct=policy.direct)
+    if policy.obs_dim is not None and policy.obs_dim != task.obs_dim:
+        raise ValueError(f"policy {policy.name} expects {policy.obs_dim} observations; task {protocol.task} gives "
+                         f"{task.obs_dim}")
+    for i, (sc, seed) in enumerate(zip(protocol.scenarios, protocol.noise_seeds)):
+        task.reset_one(i, seed=seed, scenario=sc)
+    idx = np.arange(n)
+    obs, info = task.reset_obs(idx)
+    d0 = info["distance"].copy()
+    policy.reset(n)
+    alive = np.ones(n, bool)
+    end = {k: np.full(n, np.nan) for k in ("t", "path", "energy", "min_clear")}
+    success = np.zeros(n, bool)
+    collision = np.zeros(n, bool)
+    tr = {k: [] for k in TRACE_KEYS}
+    alive_tr = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=task.max_steps, desc=f"{protocol.name} x{n}", unit="step", leave=False)
+    for _ in range(task.max_steps):
+        a = np.asarray(policy.act(obs, info), dtype=np.float64).reshape(n, task.act_dim)
+        obs, _, term, trunc, info = task.step(a)
+        alive_tr.append(alive.copy())
+        for k in TRACE_KEYS:
+            tr[k].append(np.where(alive, np.asarray(info[k], float), np.nan))
+        fin = (term | trunc) & alive
+        success |= fin & info["success"]
+        collision |= fin & info["collision"]
+        end["t"][fin] = info["t"][fin]
+        end["path"][fin] = info["path_length"][fin]
+        end["energy"][fin] = info["energy"][fin]
+        end["min_clear"][fin] = info["min_clearance"][fin]
+        alive &= ~(term | trunc)
+        if bar is not None:
+            bar.update(1)
+        if not alive.any():
+            break
+    if bar is not None:
+        bar.close()
+    traces = {k: np.array(v) for k, v in tr.items()}
+    live = np.array(alive_tr)
+    return EvalResult(protocol, policy.name, _episode_metrics(protocol, task, traces, live, end, success,
+                                                              collision, d0, cfg),
+                      traces, task.control_period)
+
+
+def _episode_metrics(protocol, task, tr, live, end, success, collision, d0, cfg):
+    dt = task.control_period
+    lim = task.model.P[PP.P_SERVO_LIMIT]
+    sat_f = cfg.num("protocols.metrics.saturation_fraction", lo=0.0, hi=1.0)
+    safe_c = cfg.num("tasks.reward_obstacle.safe_pass_clearance", lo=0.0)
+    stay_ok = cfg.num("protocols.metrics.station_success_stay_ratio", lo=0.0, hi=1.0)
+    in_st = M.masked_mean(np.nan_to_num(tr["in_station"]), live)
+    dist_mean = M.masked_mean(np.nan_to_num(tr["distance"]), live)
+    lam_abs = M.masked_mean(np.abs(np.nan_to_num(tr["lambda"])), live)
+    f_mean = M.masked_mean(np.nan_to_num(tr["f_hat"]), live)
+    station = protocol.task == "station"
+    out = []
+    for i in range(len(protocol)):
+        sc = protocol.scenarios[i]
+        ok = bool(in_st[i] >= stay_ok) if station else bool(success[i])
+        m = {
+            "episode": i, "group": protocol.groups[i], "start_x": sc.start[0], "start_y": sc.start[1],
+            "start_psi_deg": math.degrees(sc.start[2]), "target_x": sc.target[0], "target_y": sc.target[1],
+            "success": ok, "collision": bool(collision[i]), "timeout": bool(not success[i] and not collision[i]),
+            "end_time_s": end["t"][i],
+            "arrival_time_s": end["t"][i] if success[i] else math.nan,
+            "initial_distance_m": d0[i], "path_length_m": end["path"][i],
+            "path_stretch": end["path"][i] / d0[i] if d0[i] > 1e-9 else math.nan,
+            "energy_proxy_m2ps": end["energy"][i],
+            "min_clearance_m": end["min_clear"][i] if np.isfinite(end["min_clear"][i]) else math.nan,
+            "mean_speed_mps": end["path"][i] / end["t"][i] if end["t"][i] > 0 else math.nan,
+            "mean_abs_lambda": lam_abs[i], "frequency_mean_hz": f_mean[i],
+            "stay_ratio": in_st[i], "distance_mean_m": dist_mean[i],
+        }
+        if protocol.task == "obstacle":
+            m["safe_pass"] = bool(success[i] and m["min_clearance_m"] > safe_c)
+        if task.direct:
+            th1, th2 = tr["theta1"][live[:, i], i], tr["theta2"][live[:, i], i]
+            m.update(r2_theta1=M.sine_fit_r2(th1, dt), r2_theta2=M.sine_fit_r2(th2, dt),
+                     saturation_theta1=M.saturation_ratio(th1, lim, sat_f),
+                     saturation_theta2=M.saturation_ratio(th2, lim, sat_f))
+        out.append(m)
+    return out
+
+
+def _mean_std(vals):
+    v = np.asarray([x for x in vals if x is not None and np.isfinite(x)], float)
+    return (float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0) if len(v) else (math.nan, math.nan)
+
+
+def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
+    """Protocol-level figures: rates with Wilson CIs, means over successful episodes (as the paper)."""
+    cfg = cfg if cfg is not None else _config.default()
+    eps = result.episodes
+    n = len(eps)
+    k = sum(e["success"] for e in eps)
+    kc = sum(e["collision"] for e in eps)
+    succ = [e for e in eps if e["success"]]
+    out = {"protocol": result.protocol.name, "seed": result.protocol.seed, "policy": result.policy,
+           "episodes": n, "successes": k, "success_rate": k / n, "wilson_ci": list(stats.wilson(k, n)),
+           "collisions": kc, "collision_rate": kc / n, "collision_wilson_ci": list(stats.wilson(kc, n)),
+           "timeouts": sum(e["timeout"] for e in eps)}
+    for key, name in (("arrival_time_s", "arrival_time"), ("path_stretch", "path_stretch"),
+                      ("path_length_m", "path_length"), ("energy_proxy_m2ps", "energy_proxy"),
+                      ("mean_speed_mps", "mean_speed"), ("mean_abs_lambda", "mean_abs_lambda")):
+        m, s = _mean_std(e[key] for e in succ)
+        unit = {"arrival_time": "_s", "path_length": "_m", "mean_speed": "_mps"}.get(name, "")
+        out[f"{name}_mean{unit}"], out[f"{name}_std{unit}"] = m, s
+    m, s = _mean_std(e["min_clearance_m"] for e in eps)
+    out["min_clearance_mean_m"], out["min_clearance_std_m"] = m, s
+    if result.protocol.task == "obstacle":
+        ks = sum(e["safe_pass"] for e in eps)
+        out.update(safe_passes=ks, safe_pass_rate=ks / n, safe_pass_wilson_ci=list(stats.wilson(ks, n)))
+    if result.protocol.task == "station":
+        res = int(cfg.num("protocols.metrics.bootstrap_resamples", lo=100))
+        sr = [e["stay_ratio"] for e in eps]
+        m, lo, hi = stats.bootstrap_mean(sr, res, seed=result.protocol.seed)
+        out.update(stay_ratio_mean=m, stay_ratio_std=_mean_std(sr)[1], stay_ratio_bootstrap_ci=[lo, hi])
+        for key in ("distance_mean_m", "mean_speed_mps", "mean_abs_lambda", "frequency_mean_hz"):
+            mm, ss = _mean_std(e[key] for e in eps)
+            out[f"{key}_all"] = mm
+            out[f"{key}_all_std"] = ss
+        out["distance_mean_m"] = out["distance_mean_m_all"]
+    if "r2_theta1" in eps[0]:
+        thr = cfg.num("protocols.metrics.sine_r2_threshold", lo=0.0, hi=1.0)
+        for key in ("r2_theta1", "r2_theta2", "saturation_theta1", "saturation_theta2"):
+            out[f"{key}_mean"], out[f"{key}_std"] = _mean_std(e[key] for e in eps)
+        out["biomimetic_rate"] = float(np.mean([e["r2_theta1"] >= thr and e["r2_theta2"] >= thr for e in eps]))
+    groups = {}
+    for g in dict.fromkeys(e["group"] for e in eps):
+        ge = [e for e in eps if e["group"] == g]
+        kg = sum(e["success"] for e in ge)
+        at = [e["arrival_time_s"] for e in ge if e["success"]]
+        groups[g] = {"episodes": len(ge), "successes": kg, "success_rate": kg / len(ge),
+                     "wilson_ci": list(stats.wilson(kg, len(ge))),
+                     "collisions": sum(e["collision"] for e in ge),
+                     "arrival_time_mean_s": _mean_std(at)[0], "arrival_time_std_s": _mean_std(at)[1],
+                     "arrival_time_p50_s": float(np.percentile(at, 50)) if at else math.nan,
+                     "arrival_time_p90_s": float(np.percentile(at, 90)) if at else math.nan,
+                     "min_clearance_mean_m": _mean_std(e["min_clearance_m"] for e in ge)[0]}
+        if result.protocol.task == "station":
+            groups[g]["stay_ratio_mean"] = _mean_std(e["stay_ratio"] for e in ge)[0]
+    out["groups"] = groups
+    return out

@@ -1,0 +1,87 @@
+r"""Statistics for success rates and paired comparisons (SPEC 7). Pure functions, no state.
+
+Wilson score interval (95 %: z = 1.959964):
+    centre = (k + z^2/2) / (n + z^2),  half = z sqrt(k (n - k) / n + z^2 / 4) / (n + z^2)
+McNemar on the discordant pairs b (A solved, B failed) and c (B solved, A failed):
+    chi^2 = (|b - c| - 1)^2 / (b + c) with continuity correction, p = P(chi^2_1 > chi^2);
+    exact: p = min(1, 2 P(Binom(b + c, 1/2) <= min(b, c))).
+The paper's p-values are the corrected chi^2 form (6 discordant pairs -> 0.0412).
+Paired bootstrap: resample episode indices with replacement, the mean of (A - B) per resample,
+percentile 95 % CI; seeded, so the same inputs give the same interval.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import stats as _st
+
+Z95 = 1.959963984540054
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    if n <= 0:
+        raise ValueError("wilson: n must be >= 1")
+    if not 0 <= k <= n:
+        raise ValueError(f"wilson: need 0 <= k <= n, got k={k}, n={n}")
+    z2 = z * z
+    centre = (k + z2 / 2) / (n + z2)
+    half = z * math.sqrt(k * (n - k) / n + z2 / 4) / (n + z2)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def discordant(a: np.ndarray, b: np.ndarray) -> tuple[int, int]:
+    """(A solved & B failed, B solved & A failed) over paired episodes."""
+    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    if a.shape != b.shape:
+        raise ValueError(f"paired outcomes must have the same length, got {a.shape} and {b.shape}")
+    return int((a & ~b).sum()), int((~a & b).sum())
+
+
+def mcnemar(b: int, c: int, exact: bool = False, correction: bool = True) -> float:
+    """Two-sided p-value of McNemar's test from the discordant counts."""
+    if b < 0 or c < 0:
+        raise ValueError("mcnemar: counts must be >= 0")
+    n = b + c
+    if n == 0:
+        return 1.0
+    if exact:
+        return float(min(1.0, 2.0 * _st.binom.cdf(min(b, c), n, 0.5)))
+    stat = (max(abs(b - c) - (1.0 if correction else 0.0), 0.0)) ** 2 / n
+    return float(_st.chi2.sf(stat, 1))
+
+
+def paired_bootstrap(x: np.ndarray, y: np.ndarray, resamples: int = 10_000, seed: int = 0,
+                     level: float = 0.95) -> tuple[float, float, float]:
+    """Mean of x - y and its percentile bootstrap CI over paired samples (NaN pairs dropped)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.shape != y.shape:
+        raise ValueError(f"paired samples must have the same length, got {x.shape} and {y.shape}")
+    d = (x - y)[np.isfinite(x) & np.isfinite(y)]
+    return bootstrap_mean(d, resamples, seed, level)
+
+
+def bootstrap_mean(x: np.ndarray, resamples: int = 10_000, seed: int = 0,
+                   level: float = 0.95) -> tuple[float, float, float]:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return float("nan"), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, len(x), (resamples, len(x)))].mean(axis=1)
+    a = (1.0 - level) / 2
+    lo, hi = np.quantile(means, [a, 1.0 - a])
+    return float(x.mean()), float(lo), float(hi)
+
+
+def mean_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
+    """Mean and Student-t CI of the mean (Table 5's 'CI for mean arrival time')."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if len(x) < 2:
+        m = float(x.mean()) if len(x) else float("nan")
+        return m, float("nan"), float("nan")
+    m, se = float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x)))
+    h = float(_st.t.ppf(0.5 + level / 2, len(x) - 1)) * se
+    return m, m - h, m + h

@@ -1,0 +1,76 @@
+"""``robofish tune-pid``: choose PID-CPG gains by grid search, as such gains are chosen.
+
+Every (Kp, Ki, Kd) on the grid runs the target benchmark's distribution under a *tuning* seed
+(default 200, never a report seed) in one batch; gains are ranked by success rate, then by mean
+arrival time. The paper's gains (1.65, 0.07, 0.25) are on the default grid so their rank shows.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ..core import config as _config
+from ..evaluation import protocols, runner
+from .pid import PIDConfig
+from .policies import PIDCPGPolicy
+
+DEFAULT_GRID = {"kp": (0.5, 1.0, 1.65, 2.5, 4.0), "ki": (0.0, 0.07, 0.2), "kd": (0.0, 0.25, 0.5, 1.0, 2.0)}
+
+
+def grid_search(kp=DEFAULT_GRID["kp"], ki=DEFAULT_GRID["ki"], kd=DEFAULT_GRID["kd"], seed: int = 200,
+                episodes: int | None = None, cfg: _config.Config | None = None, progress: bool = True) -> list[dict]:
+    cfg = cfg if cfg is not None else _config.default()
+    pr = protocols.build("target", seed, cfg)
+    if episodes is not None:
+        pr = pr.head(episodes)
+    rows = []
+    combos = list(itertools.product(kp, ki, kd))
+    for p, i, d in tqdm(combos, desc="tune-pid", unit="gains", disable=not progress):
+        s = runner.summarize(runner.run(PIDCPGPolicy(cfg, PIDConfig(kp=p, ki=i, kd=d)), pr, cfg), cfg)
+        rows.append({"kp": p, "ki": i, "kd": d, "success_rate": s["success_rate"],
+                     "arrival_time_mean_s": s["arrival_time_mean_s"], "path_stretch_mean": s["path_stretch_mean"]})
+    rows.sort(key=lambda r: (-r["success_rate"], r["arrival_time_mean_s"] if math.isfinite(r["arrival_time_mean_s"])
+                             else math.inf))
+    for rank, r in enumerate(rows, 1):
+        r["rank"] = rank
+    return rows
+
+
+def write(rows: list[dict], out: Path) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "tune_pid.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    best_ki = rows[0]["ki"]
+    kps = sorted({r["kp"] for r in rows})
+    kds = sorted({r["kd"] for r in rows})
+    grid = np.full((len(kds), len(kps)), np.nan)
+    for r in rows:
+        if r["ki"] == best_ki:
+            grid[kds.index(r["kd"]), kps.index(r["kp"])] = 100 * r["success_rate"]
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    im = ax.imshow(grid, origin="lower", cmap="viridis", vmin=0, vmax=100, aspect="auto")
+    ax.set_xticks(range(len(kps)), [f"{v:g}" for v in kps])
+    ax.set_yticks(range(len(kds)), [f"{v:g}" for v in kds])
+    for (y, x), v in np.ndenumerate(grid):
+        if np.isfinite(v):
+            ax.text(x, y, f"{v:.0f}", ha="center", va="center", color="w" if v < 60 else "k", fontsize=8)
+    ax.set_xlabel("Kp")
+    ax.set_ylabel("Kd")
+    ax.set_title(f"PID-CPG success (%) on the target distribution, Ki = {best_ki:g}")
+    fig.colorbar(im, ax=ax, label="success %")
+    fig.tight_layout()
+    png = out / "tune_pid.png"
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    return [out / "tune_pid.csv", png]
