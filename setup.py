@@ -39,7 +39,7 @@ setup(
         ],
         # Pinned: the CPU wheel; an unpinned torch pulls a multi-GB CUDA build.
         "learn": ["torch==2.13.0"],
-        "dev": ["pytest>=7"],
+        "dev": ["pytest>=7", "stable-baselines3>=2.3"],  # SB3: the training-speed reference (bench train --sb3)
     },
     zip_safe=False,
     maintainer="robofish_ros developers",

@@ -128,7 +128,8 @@ def cmd_train(a) -> int:
 def cmd_evaluate(a) -> int:
     from .evaluation.report_io import evaluate_cli
 
-    r, lines = evaluate_cli(a.protocol, a.policy, a.episodes, a.seed, a.out, progress=not a.no_progress)
+    r, lines = evaluate_cli(a.protocol, a.policy, a.episodes, a.seed, a.out, progress=not a.no_progress,
+                            plot=a.plot, per_episode=a.list)
     _print(json_safe(r), a.json, lines)
     return 0
 
@@ -176,6 +177,58 @@ def cmd_bench_pendulum(a) -> int:
              f"({'solved' if r['solved'] else 'NOT solved'}, threshold {r['threshold']:g})"]
     _print(r, a.json, lines)
     return 0 if r["solved"] else 1
+
+
+def cmd_bench_train(a) -> int:
+    from .learning import speed_bench
+
+    res = {"minutes_budget": a.minutes, "target_success": a.target, "seed": a.seed,
+           "ours": speed_bench.ours(a.minutes, a.target, a.seed, progress=not a.no_progress)}
+    o = res["ours"]
+
+    def line(r):
+        got = f"{r['time_to_target_s']:.0f} s to {100 * a.target:.0f} %" if r["reached"] else \
+            f"did not reach {100 * a.target:.0f} % in {a.minutes:g} min (best {100 * r['best_score']:.0f} %)"
+        return f"  {r['impl']:<24} {got}"
+    lines = [f"bench train: TD3-CPG on the target benchmark (seed 0), budget {a.minutes:g} min", line(o)]
+    if a.sb3:
+        res["sb3"] = s = speed_bench.sb3(a.minutes, a.target, a.seed)
+        lines.append(line(s))
+        t_s = s["time_to_target_s"] if s["reached"] else 60.0 * a.minutes
+        if o["reached"]:
+            res["speedup_vs_sb3"] = t_s / o["time_to_target_s"]
+            lines.append(f"  speed-up vs SB3 {'' if s['reached'] else '>= '}{res['speedup_vs_sb3']:.2f}x")
+    _print(json_safe(res), a.json, lines)
+    return 0
+
+
+def cmd_compare(a) -> int:
+    from .evaluation.compare import compare
+
+    r = compare(a.protocol, a.policies, a.seed, progress=not a.no_progress)
+    lines = [f"compare on {a.protocol} (seed {a.seed}), reference {a.policies[0]}"]
+    for s in r["summaries"]:
+        lines.append(f"  {s['policy']:<26} {s['successes']:>3}/{s['episodes']}  arrival {s['arrival_time_mean_s']:.2f} s")
+    for c in r["comparisons"]:
+        lines.append(f"  vs {c['policy']}: success diff {100 * c['success_rate_difference']:+.1f} %  discordant "
+                     f"{c['a_only']}/{c['b_only']}  McNemar p {c['mcnemar_p']:.3g} (exact {c['mcnemar_exact_p']:.3g})")
+        for m in c["metrics"].values():
+            lo, hi = m["bootstrap_ci"]
+            lines.append(f"      {m['label']:<22} {m['mean_difference']:+.3f}  [{lo:+.3f}, {hi:+.3f}]")
+    _print(json_safe(r), a.json, lines)
+    return 0
+
+
+def cmd_report(a) -> int:
+    import time
+
+    from .evaluation.report import generate
+
+    t0 = time.time()
+    path = generate(a.out, progress=not a.no_progress, tune_pid=not a.no_tune_pid)
+    r = {"report": str(path), "wall_s": round(time.time() - t0, 1)}
+    _print(r, a.json, [f"report: wrote {path} in {r['wall_s']:.0f} s"])
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -227,9 +280,26 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--episodes", type=_pos_int("--episodes"), help="first N episodes of the protocol (default all)")
     e.add_argument("--seed", type=_nonneg_int("--seed"), default=0, help="protocol seed (another seed = fresh draw)")
     e.add_argument("--out", help="folder for episodes.csv and summary.json")
+    e.add_argument("--plot", metavar="PNG", help="write the trajectories figure")
+    e.add_argument("--list", action="store_true", help="print one line per episode")
     e.add_argument("--no-progress", action="store_true")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=cmd_evaluate)
+
+    c = sub.add_parser("compare", help="paired McNemar and bootstrap comparison against the first policy")
+    c.add_argument("--protocol", choices=PROTOCOLS, default="target")
+    c.add_argument("--policies", nargs="+", required=True, help="reference first, e.g. builtin:td3-target pid")
+    c.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
+    c.add_argument("--no-progress", action="store_true")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=cmd_compare)
+
+    rp = sub.add_parser("report", help="regenerate REPORT.md: every paper table as paper | ours, with figures")
+    rp.add_argument("--out", default="reports", help="folder (default reports/)")
+    rp.add_argument("--no-tune-pid", action="store_true", help="skip the retuned-PID row (saves ~30 s)")
+    rp.add_argument("--no-progress", action="store_true")
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(func=cmd_report)
 
     from .learning.tune_pid import DEFAULT_GRID
     tp = sub.add_parser("tune-pid", help="grid-search PID-CPG gains on the target distribution")
@@ -249,6 +319,15 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
     bp.add_argument("--json", action="store_true")
     bp.set_defaults(func=cmd_bench_pendulum)
+
+    bt = bsub.add_parser("train", help="wall time for TD3-CPG to reach a success rate on the target benchmark")
+    bt.add_argument("--minutes", type=_positive("--minutes"), default=20.0, help="budget per implementation")
+    bt.add_argument("--target", type=_fraction("--target"), default=0.95, help="success rate to reach")
+    bt.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
+    bt.add_argument("--sb3", action="store_true", help="also run Stable-Baselines3's TD3 under the same budget")
+    bt.add_argument("--no-progress", action="store_true")
+    bt.add_argument("--json", action="store_true")
+    bt.set_defaults(func=cmd_bench_train)
     return p
 
 

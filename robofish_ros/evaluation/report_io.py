@@ -59,11 +59,39 @@ def evaluate(protocol: str, policy_spec: str, episodes: int | None = None, seed:
     return res, runner.summarize(res, cfg)
 
 
-def evaluate_cli(protocol, policy_spec, episodes, seed, out, progress=True):
+def episode_lines(res) -> list[str]:
+    task = res.protocol.task
+    extra = {"obstacle": ("min clr (m)", lambda e: _fmt(e["min_clearance_m"])),
+             "station": ("stay %", lambda e: _fmt(100 * e["stay_ratio"], ".1f"))}.get(task)
+    head = f"  {'ep':>3} {'group':<16} {'target (m)':>15} {'outcome':<9} {'t (s)':>6} {'stretch':>7}"
+    lines = [head + (f" {extra[0]:>11}" if extra else "")]
+    for e in res.episodes:
+        out = "success" if e["success"] else ("collision" if e["collision"] else "timeout")
+        if task == "station":
+            out = "in" if e["success"] else "out"
+        ln = (f"  {e['episode']:>3} {e['group']:<16} ({e['target_x']:6.2f},{e['target_y']:6.2f}) {out:<9} "
+              f"{e['end_time_s']:6.1f} {_fmt(e['path_stretch']) if task != 'station' else '-':>7}")
+        lines.append(ln + (f" {extra[1](e):>11}" if extra else ""))
+    return lines
+
+
+def evaluate_cli(protocol, policy_spec, episodes, seed, out, progress=True, plot=None, per_episode=False):
     from ..cli import json_safe
     res, s = evaluate(protocol, policy_spec, episodes, seed, progress)
     s["policy"] = policy_spec
-    lines = summary_lines(s)
+    lines = (episode_lines(res) if per_episode else []) + summary_lines(s)
+    if plot:
+        from . import figures
+        fig = {"target": figures.target_trajectories, "random-start": figures.target_trajectories}.get(protocol)
+        if fig is not None:
+            p = fig(res, plot, f"{policy_spec}, {protocol} seed {seed}")
+        elif res.protocol.task == "obstacle":
+            p = figures.circle_scenes(res, plot, f"{policy_spec}, {protocol} seed {seed}") if protocol == "circle" \
+                else figures.obstacle_scenes(res, plot, f"{policy_spec}, {protocol} seed {seed}")
+        else:
+            p = figures.station_figure(res, res, plot)
+        s["plot"] = str(p)
+        lines.append(f"  figure {p}")
     if out:
         d = Path(out)
         write_episodes(d / "episodes.csv", res.episodes)

@@ -23,7 +23,12 @@ BUILTINS = ("td3-target", "td3-obstacle", "td3-station", "ddpg-target", "ppo-tar
 
 
 class NetPolicy:
-    """A trained actor (TD3, DDPG, PPO), acting deterministically."""
+    """A trained actor (TD3, DDPG, PPO), acting deterministically.
+
+    The actor runs as a float32 numpy MLP, one fish at a time: a batched matmul rounds
+    differently for different batch sizes (1 ulp, then chaos over 300 steps), and an episode must
+    get the same actions whether it runs alone, in a batch of 100, or in the ROS policy node.
+    """
 
     def __init__(self, agent, name: str = ""):
         self.agent = agent
@@ -32,12 +37,25 @@ class NetPolicy:
         self.direct = bool(agent.meta.get("direct", False))
         self.act_dim = agent.act_dim
         self.obs_dim = agent.obs_dim
+        self.layers = [(m.weight.detach().cpu().numpy().astype(np.float32),
+                        m.bias.detach().cpu().numpy().astype(np.float32))
+                       for m in agent.actor if hasattr(m, "weight")]
+        self.squash = type(list(agent.actor)[-1]).__name__ == "Tanh"
 
     def reset(self, n: int) -> None:
         pass
 
+    def forward_one(self, o: np.ndarray) -> np.ndarray:
+        h = np.asarray(o, np.float32)
+        for k, (W, b) in enumerate(self.layers):
+            h = W @ h + b
+            if k < len(self.layers) - 1:
+                h = np.maximum(h, 0.0)
+        return np.clip(np.tanh(h) if self.squash else h, -1.0, 1.0)
+
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        return self.agent.predict(obs)
+        obs = np.asarray(obs, np.float32).reshape(-1, self.obs_dim)
+        return np.stack([self.forward_one(o) for o in obs]).astype(np.float64)
 
 
 class PIDCPGPolicy:

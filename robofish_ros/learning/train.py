@@ -19,6 +19,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import signal
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -99,7 +101,7 @@ class Evaluator:
         from .policies import NetPolicy
         pol = NetPolicy(agent, "training")
         out = {}
-        scores = []
+        scores, ties = [], []
         for pr in self.protocols:
             s = runner.summarize(runner.run(pol, pr, self.cfg), self.cfg)
             key = "stay_ratio_mean" if self.task == "station" else "success_rate"
@@ -107,7 +109,10 @@ class Evaluator:
             if self.task == "obstacle":
                 out[f"{pr.name}_collision_rate"] = s["collision_rate"]
             scores.append(s[key])
+            ties.append(s["distance_mean_m"] if self.task == "station" else s["arrival_time_mean_s"])
         out["score"] = float(np.mean(scores))
+        # between equal scores prefer the faster (target, obstacle) or closer (station) policy
+        out["tiebreak"] = float(np.nanmean(ties)) if np.isfinite(ties).any() else math.inf
         return out
 
 
@@ -195,8 +200,8 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
         for thr in (0.90, 0.95, 0.99, 1.0):
             if ev["score"] >= thr and str(thr) not in state["first_time_to"]:
                 state["first_time_to"][str(thr)] = row["wall_s"]
-        if ev["score"] > state["best_score"]:
-            state["best_score"] = ev["score"]
+        if (ev["score"], -ev["tiebreak"]) > (state["best_score"], -state.get("best_tiebreak", math.inf)):
+            state["best_score"], state["best_tiebreak"] = ev["score"], ev["tiebreak"]
             agent.meta["validation"] = {"seed": a.eval_seed, **ev, "episodes": state["episodes"],
                                         "wall_s": row["wall_s"]}
             agent.save(out / "policy.pt")
@@ -204,7 +209,7 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
         (bar.write if bar is not None else lambda m: print(m, flush=True))(
                       f"[eval] episodes {state['episodes']}  wall {row['wall_s']:.0f} s  score {ev['score']:.3f}  "
                       f"best {state['best_score']:.3f}  ({time.time() - te:.1f} s)  " +
-                      "  ".join(f"{k} {v:.3f}" for k, v in ev.items() if k != "score"))
+                      "  ".join(f"{k} {v:.3f}" for k, v in ev.items() if k not in ("score", "tiebreak")))
         return ev
 
     def callback(ag, steps, rew, term, trunc, info):
@@ -251,16 +256,21 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
             return False
         return True
 
+    def _term(signum, frame):  # SIGTERM (kill, CI timeouts) stops like Ctrl-C: checkpoint first
+        raise KeyboardInterrupt
+    prev_term = signal.signal(signal.SIGTERM, _term) if threading.current_thread() is threading.main_thread() else None
     try:
         if state["episodes"] < a.episodes:
             agent.learn(env, 10**12, callback=callback, env_seed=a.seed + 7919 * state["resumes"])
         stopped_by_user = False
     except KeyboardInterrupt:
         stopped_by_user = True
-        stop_reason[0] = "interrupted (Ctrl-C); checkpoint written, continue with --resume"
+        stop_reason[0] = "interrupted (Ctrl-C / SIGTERM); checkpoint written, continue with --resume"
     finally:
         if bar is not None:
             bar.close()
+        if prev_term is not None:
+            signal.signal(signal.SIGTERM, prev_term)
     checkpoint()
     agent.save(out / "last.pt")
     if not stopped_by_user and state.get("last_eval_episodes") != state["episodes"]:

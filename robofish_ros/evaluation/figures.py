@@ -1,0 +1,203 @@
+"""Report figures in the spirit of the paper's Figs. 5-15 (matplotlib, headless PNG)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle, Polygon  # noqa: E402
+
+from .runner import EvalResult  # noqa: E402
+
+OK, BAD, COLL = "#2a9d55", "#d62828", "#7b2cbf"
+SECTOR_COLOURS = {"front": "#1f77b4", "near_rear_right": "#ff7f0e", "near_rear_left": "#2ca02c",
+                  "deep_rear_right": "#d62728", "deep_rear_left": "#9467bd"}
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _outcome_colour(e):
+    return OK if e["success"] else (COLL if e["collision"] else BAD)
+
+
+def _draw_obstacles(ax, sc, **kw):
+    for cx, cy, r in sc.circles:
+        ax.add_patch(Circle((cx, cy), r, color="0.55", zorder=1, **kw))
+    for cx, cy, w, h, ang in sc.rects:
+        c, s = math.cos(ang), math.sin(ang)
+        pts = [(cx + c * dx - s * dy, cy + s * dx + c * dy) for dx, dy in
+               ((-w / 2, -h / 2), (w / 2, -h / 2), (w / 2, h / 2), (-w / 2, h / 2))]
+        ax.add_patch(Polygon(pts, closed=True, color="0.55", zorder=1, **kw))
+
+
+def target_trajectories(res: EvalResult, path, title: str) -> Path:
+    """Fig. 5/7: the 100 targets by sector, every trajectory coloured by outcome."""
+    fig, ax = plt.subplots(1, 2, figsize=(13, 6))
+    for i, e in enumerate(res.episodes):
+        x, y = res.traces["x"][:, i], res.traces["y"][:, i]
+        ax[1].plot(x, y, color=_outcome_colour(e), lw=0.8, alpha=0.7)
+        ax[0].scatter(*res.protocol.scenarios[i].target, s=25, color=SECTOR_COLOURS.get(e["group"], "k"),
+                      marker="o" if e["success"] else "x")
+    for g, c in SECTOR_COLOURS.items():
+        ax[0].scatter([], [], color=c, label=g.replace("_", " "))
+    ax[0].scatter([0], [0], marker=">", s=120, color="k", label="start (heading +x)")
+    for a in ax:
+        a.set_aspect("equal")
+        a.set_xlabel("x (m)")
+        a.set_ylabel("y (m)")
+        a.grid(alpha=0.3)
+    ax[0].legend(fontsize=8, loc="lower left")
+    ax[0].set_title("target layout (x = missed)")
+    k = sum(e["success"] for e in res.episodes)
+    ax[1].set_title(f"{title}: {k}/{len(res.episodes)} reached (green), missed (red)")
+    return _save(fig, path)
+
+
+def episode_traces(res: EvalResult, i: int, path, title: str) -> Path:
+    """Figs. 8-9: lambda, CPG joint outputs, beat frequency and swimming speed of one episode."""
+    tr = res.traces
+    t = tr["t"][:, i]
+    m = np.isfinite(t)
+    fig, ax = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    ax[0].plot(t[m], tr["lambda"][m, i], color="k")
+    ax[0].set_ylabel("lambda")
+    ax[1].plot(t[m], np.degrees(tr["theta1"][m, i]), label="theta1")
+    ax[1].plot(t[m], np.degrees(tr["theta2"][m, i]), label="theta2")
+    ax[1].set_ylabel("joint angle (deg)")
+    ax[1].legend(fontsize=8)
+    ax[2].plot(t[m], tr["f_hat"][m, i], color="C2")
+    ax[2].set_ylabel("f_hat (Hz)")
+    ax[3].plot(t[m], np.hypot(tr["u"][m, i], tr["v"][m, i]), color="C3")
+    ax[3].set_ylabel("speed (m/s)")
+    ax[3].set_xlabel("t (s)")
+    for a in ax:
+        a.grid(alpha=0.3)
+    ax[0].set_title(title)
+    return _save(fig, path)
+
+
+def joints_comparison(nocpg: EvalResult, cpg: EvalResult, path) -> Path:
+    """Fig. 6: joint angles of TD3 without CPG (its best episode) next to TD3-CPG's."""
+    fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for a, res, name in ((ax[0], nocpg, "TD3 without CPG"), (ax[1], cpg, "TD3-CPG")):
+        ok = [e for e in res.episodes if e["success"]] or res.episodes
+        best = min(ok, key=lambda e: e["end_time_s"])["episode"]
+        t = res.traces["t"][:, best]
+        m = np.isfinite(t)
+        a.plot(t[m], np.degrees(res.traces["theta1"][m, best]), label="theta1")
+        a.plot(t[m], np.degrees(res.traces["theta2"][m, best]), label="theta2")
+        a.set_ylabel("deg")
+        a.set_title(f"{name}: fastest successful episode ({best})")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    ax[1].set_xlabel("t (s)")
+    return _save(fig, path)
+
+
+def arrival_histograms(results: dict[str, EvalResult], path) -> Path:
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    bins = np.arange(5, 31, 1.0)
+    for name, res in results.items():
+        at = [e["arrival_time_s"] for e in res.episodes if e["success"]]
+        ax.hist(at, bins=bins, histtype="step", lw=1.6, label=f"{name} ({len(at)})")
+    ax.set_xlabel("arrival time (s)")
+    ax.set_ylabel("episodes")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title("target benchmark: arrival times of successful episodes")
+    return _save(fig, path)
+
+
+def obstacle_scenes(res: EvalResult, path, title: str, per_group: int = 12, groups=None) -> Path:
+    """Figs. 11-12: trajectories through the obstacles (green success, red timeout, purple collision)."""
+    groups = groups or list(dict.fromkeys(e["group"] for e in res.episodes))
+    n = len(groups)
+    cols = min(4, n)
+    rows = math.ceil(n / cols)
+    fig, axs = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.6 * rows), squeeze=False)
+    for a, g in zip(axs.flat, groups):
+        idx = [e["episode"] for e in res.episodes if e["group"] == g][:per_group]
+        for i in idx:
+            e = res.episodes[i]
+            sc = res.protocol.scenarios[i]
+            _draw_obstacles(a, sc, alpha=0.25 if len(idx) > 1 else 1.0)
+            a.plot(res.traces["x"][:, i], res.traces["y"][:, i], color=_outcome_colour(e), lw=0.9)
+            a.add_patch(Circle(sc.target, 0.15, fill=False, color="k"))
+        k = sum(res.episodes[i]["success"] for i in idx)
+        a.set_title(f"{g.replace('_', ' ')}: {k}/{len(idx)}", fontsize=9)
+        a.set_aspect("equal")
+        a.grid(alpha=0.3)
+    for a in list(axs.flat)[n:]:
+        a.axis("off")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def circle_scenes(res: EvalResult, path, title: str, n: int = 12) -> Path:
+    fig, axs = plt.subplots(3, 4, figsize=(15, 9), squeeze=False)
+    fails = [e["episode"] for e in res.episodes if not e["success"]]
+    show = (fails + [e["episode"] for e in res.episodes if e["success"]])[:n]
+    for a, i in zip(axs.flat, show):
+        e = res.episodes[i]
+        sc = res.protocol.scenarios[i]
+        _draw_obstacles(a, sc)
+        a.plot(res.traces["x"][:, i], res.traces["y"][:, i], color=_outcome_colour(e), lw=1.2)
+        a.add_patch(Circle(sc.target, 0.15, fill=False, color="k"))
+        a.set_title(f"episode {i}: min clearance {e['min_clearance_m']:.2f} m", fontsize=8)
+        a.set_aspect("equal")
+        a.grid(alpha=0.3)
+    fig.suptitle(title + " (failures first)")
+    return _save(fig, path)
+
+
+def station_figure(const: EvalResult, gust: EvalResult, path) -> Path:
+    """Figs. 13-15: positions around the station, distance over time, stay-ratio boxplots."""
+    fig, ax = plt.subplots(1, 3, figsize=(16, 4.8))
+    for res, c, name in ((const, "C0", "constant"), (gust, "C3", "gust")):
+        for i in range(min(20, len(res.episodes))):
+            ax[0].plot(res.traces["x"][:, i], res.traces["y"][:, i], color=c, lw=0.6, alpha=0.6)
+        d = res.traces["distance"]
+        t = res.traces["t"][:, 0]
+        ax[1].plot(t, np.nanmedian(d, axis=1), color=c, label=f"{name} median")
+        ax[1].fill_between(t, np.nanpercentile(d, 10, axis=1), np.nanpercentile(d, 90, axis=1), color=c, alpha=0.2)
+    ax[0].add_patch(Circle((0, 0), 0.25, fill=False, color="k", lw=1.5))
+    ax[0].set_aspect("equal")
+    ax[0].set_title("20 trajectories per current (circle: 0.25 m station)")
+    ax[1].axhline(0.25, color="k", ls="--", lw=1)
+    ax[1].set_xlabel("t (s)")
+    ax[1].set_ylabel("distance to station (m)")
+    ax[1].legend(fontsize=8)
+    ax[1].set_title("distance (median, 10-90 %)")
+    ax[2].boxplot([[100 * e["stay_ratio"] for e in r.episodes] for r in (const, gust)], tick_labels=["constant", "gust"])
+    ax[2].set_ylabel("stay ratio (%)")
+    ax[2].set_title("stay ratio over 100 episodes each")
+    for a in ax:
+        a.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def training_curves(logs: dict[str, list[dict]], path) -> Path:
+    """Validation score against wall time for every shipped policy's training run."""
+    fig, ax = plt.subplots(figsize=(9, 4.8))
+    for name, rows in logs.items():
+        if rows:
+            ax.plot([float(r["wall_s"]) / 60 for r in rows], [float(r["score"]) for r in rows], marker=".", label=name)
+    ax.set_xlabel("wall time (min, this 2-core machine)")
+    ax.set_ylabel("validation score")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("training: validation score (success rate; stay ratio for station keeping)")
+    return _save(fig, path)

@@ -1,0 +1,176 @@
+"""Protocols, per-episode metrics and the evaluate command."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from robofish_ros.core.scenarios import Scenario
+from robofish_ros.evaluation import metrics, protocols, runner
+from robofish_ros.evaluation.protocols import Protocol
+from robofish_ros.learning.policies import PIDCPGPolicy
+
+
+class ConstantPolicy:
+    """Holds one action: lambda = 0 swims straight (a policy with no skill, for metric checks)."""
+
+    direct = False
+    obs_dim = None
+
+    def __init__(self, value=0.0, act_dim=1, name="constant"):
+        self.value, self.act_dim, self.name = value, act_dim, name
+
+    def reset(self, n):
+        pass
+
+    def act(self, obs, info):
+        return np.full((len(obs), self.act_dim), self.value)
+
+
+def test_target_protocol_matches_table_1():
+    pr = protocols.build("target", 0)
+    counts = {g: pr.groups.count(g) for g in set(pr.groups)}
+    assert counts == {"front": 50, "near_rear_right": 15, "near_rear_left": 15, "deep_rear_right": 10,
+                      "deep_rear_left": 10}
+    limits = {"front": (-90, 90), "near_rear_right": (-135, -90), "near_rear_left": (90, 135),
+              "deep_rear_right": (-165, -135), "deep_rear_left": (135, 165)}
+    for sc, g in zip(pr.scenarios, pr.groups):
+        d = math.hypot(*sc.target)
+        b = math.degrees(math.atan2(sc.target[1], sc.target[0]))
+        assert 4.5 <= d <= 6.5 and limits[g][0] <= b <= limits[g][1]
+        assert sc.start == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("name", protocols.PROTOCOLS)
+def test_protocols_are_seeded_fresh_draws(name):
+    a, b, c = protocols.build(name, 0), protocols.build(name, 0), protocols.build(name, 1)
+    assert [s.target for s in a.scenarios] == [s.target for s in b.scenarios]
+    assert a.noise_seeds == b.noise_seeds and a.noise_seeds != c.noise_seeds
+    key = (lambda s: s.start) if name in ("random-start", "constant", "gust") else (lambda s: s.target)
+    if name == "rect":
+        key = lambda s: tuple(s.rects[0, :2])  # noqa: E731
+    assert [key(s) for s in a.scenarios] != [key(s) for s in c.scenarios]
+    assert len(a.head(5)) == 5 and a.head(5).scenarios[0].target == a.scenarios[0].target
+
+
+def test_obstacle_protocol_geometry():
+    circ = protocols.build("circle", 0)
+    assert len(circ) == 100
+    for sc in circ.scenarios:
+        (cx, cy, r), = sc.circles
+        tx, ty = sc.target
+        # centre within 0.25 m of the straight path, between 35 % and 65 % along it
+        along = (cx * tx + cy * ty) / math.hypot(tx, ty)
+        across = abs(cx * ty - cy * tx) / math.hypot(tx, ty)
+        assert 0.25 <= r <= 0.5 and across <= 0.25 + 1e-9 and 0.35 <= along / math.hypot(tx, ty) <= 0.65
+    rect = protocols.build("rect", 0)
+    assert len(rect) == 96 and rect.groups.count("scenario_1") == 12
+    table7 = [(0.50, 0.60, 0.70), (0.50, 0.65, 0.70), (0.50, 0.60, 0.90), (0.50, 0.65, 0.90),
+              (0.60, 0.70, 0.70), (0.60, 0.75, 0.70), (0.60, 0.70, 0.90), (0.60, 0.75, 0.90)]
+    for sc, g in zip(rect.scenarios, rect.groups):
+        s1, s2, gap = table7[int(g.split("_")[1]) - 1]
+        (x1, y1, w1, h1, _), (x2, y2, w2, h2, _) = sc.rects
+        assert (x1, x2) == pytest.approx((s1 * 5.5, s2 * 5.5))
+        # bar 1 left, bar 2 right, leaving a lateral opening of exactly `gap`
+        assert (y1 - h1 / 2) - (y2 + h2 / 2) == pytest.approx(gap)
+    for kind in ("constant", "gust"):
+        pr = protocols.build(kind, 0)
+        assert len(pr) == 100 and all(s.target == (0.0, 0.0) for s in pr.scenarios)
+
+
+def test_unknown_protocol_is_named():
+    with pytest.raises(ValueError, match="unknown protocol 'tables'"):
+        protocols.build("tables", 0)
+
+
+def test_metrics_of_a_straight_swimmer():
+    """lambda = 0: a target dead ahead is reached (path ~ distance), one behind times out."""
+    pr = Protocol("t", "target", 0, [Scenario(target=(4.0, 0.0)), Scenario(target=(-4.0, 0.0))], ["a", "b"], [1, 2])
+    res = runner.run(ConstantPolicy(), pr)
+    ahead, behind = res.episodes
+    assert ahead["success"] and not ahead["timeout"] and 8.0 < ahead["arrival_time_s"] < 14.0
+    # swims straight: path ~ distance minus the goal radius, plus the yaw wobble
+    assert 3.85 / 4.0 <= ahead["path_stretch"] < 1.02
+    assert ahead["mean_speed_mps"] == pytest.approx(ahead["path_length_m"] / ahead["arrival_time_s"])
+    assert behind["timeout"] and not behind["success"] and math.isnan(behind["arrival_time_s"])
+    assert behind["end_time_s"] == pytest.approx(30.0)
+    assert ahead["energy_proxy_m2ps"] > 0 and ahead["mean_abs_lambda"] == 0.0
+    # traces stop when the episode ends
+    k = int(round(ahead["arrival_time_s"] / res.control_period))
+    assert np.isfinite(res.traces["x"][k - 1, 0]) and np.isnan(res.traces["x"][k:, 0]).all()
+    s = runner.summarize(res)
+    assert (s["successes"], s["timeouts"], s["success_rate"]) == (1, 1, 0.5)
+
+
+def test_collision_is_a_failure():
+    sc = Scenario(target=(5.0, 0.0), circles=np.array([[2.5, 0.0, 0.4]]))
+    res = runner.run(ConstantPolicy(), Protocol("c", "obstacle", 0, [sc], ["c"], [3]))
+    e = res.episodes[0]
+    assert e["collision"] and not e["success"] and not e["safe_pass"]
+    assert e["min_clearance_m"] <= 0.0 and e["end_time_s"] < 10.0
+
+
+def test_station_metrics_without_current():
+    """No current, lambda = 0: the fish swims out of the station, so the stay ratio is small but > 0."""
+    pr = Protocol("s", "station", 0, [Scenario(target=(0.0, 0.0))], ["none"], [4])
+    e = runner.run(ConstantPolicy(0.0, act_dim=2), pr).episodes[0]
+    assert 0.0 < e["stay_ratio"] < 0.2 and e["distance_mean_m"] > 1.0 and not e["success"]
+
+
+def test_sine_fit_and_saturation():
+    t = np.arange(300) * 0.1
+    assert metrics.sine_fit_r2(0.3 * np.sin(2 * np.pi * 1.4 * t + 0.4), 0.1) > 0.999
+    assert metrics.sine_fit_r2(np.full(300, 0.5), 0.1) == 0.0
+    noise = np.random.default_rng(0).standard_normal(300)
+    assert metrics.sine_fit_r2(noise, 0.1) < 0.1
+    sq = 0.5 * np.sign(np.sin(2 * np.pi * 0.4 * t))
+    assert metrics.saturation_ratio(sq, 0.5, 0.95) == pytest.approx(1.0, abs=0.02)
+    assert metrics.saturation_ratio(0.5 * np.sin(2 * np.pi * 1.4 * t), 0.5, 0.95) < 0.25
+
+
+def test_pid_baseline_on_the_benchmark_head():
+    pr = protocols.build("target", 0).head(20)
+    s = runner.summarize(runner.run(PIDCPGPolicy(), pr))
+    assert s["episodes"] == 20 and s["success_rate"] >= 0.7
+    assert 10.0 < s["arrival_time_mean_s"] < 30.0 and s["path_stretch_mean"] >= 0.96
+
+
+def test_evaluate_command_json(tmp_path, capsys):
+    from robofish_ros.cli import main
+    rc = main(["evaluate", "--protocol", "target", "--policy", "pid", "--episodes", "10", "--json",
+               "--no-progress", "--out", str(tmp_path)])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for key in ("protocol", "episodes", "success_rate", "wilson_ci", "collision_rate", "arrival_time_mean_s",
+                "path_stretch_mean", "energy_proxy_mean", "min_clearance_mean_m"):
+        assert key in res
+    assert res["episodes"] == 10 and 0 <= res["wilson_ci"][0] <= res["success_rate"] <= res["wilson_ci"][1] <= 1
+    assert (tmp_path / "episodes.csv").read_text().count("\n") == 11
+
+
+def test_evaluate_errors_are_named(capsys):
+    from robofish_ros.cli import main
+    assert main(["evaluate", "--policy", "builtin:nope", "--no-progress"]) == 2
+    assert "unknown builtin policy 'nope'" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", "/no/such/file.pt", "--no-progress"]) == 2
+    assert "not found" in capsys.readouterr().err
+    assert main(["evaluate", "--protocol", "circle", "--policy", "pid", "--no-progress"]) == 2
+    assert "trained for task 'target', not 'obstacle'" in capsys.readouterr().err
+    assert main(["evaluate", "--policy", "pid", "--episodes", "500", "--no-progress"]) == 2
+    assert "has 100 episodes" in capsys.readouterr().err
+
+
+def test_an_episode_does_not_depend_on_its_batch(tmp_path):
+    """Episode 2 alone, in the first 3, or in all 100: identical metrics (network policy included)."""
+    from robofish_ros.learning.policies import NetPolicy
+    from robofish_ros.learning.td3 import TD3
+    agent = TD3(12, 1, seed=5, meta={"task": "target"})
+    pol = NetPolicy(agent)
+    pr = protocols.build("target", 0)
+    one = Protocol("target", "target", 0, pr.scenarios[2:3], pr.groups[2:3], pr.noise_seeds[2:3])
+    a = runner.run(pol, one).episodes[0]
+    b = runner.run(pol, pr.head(3)).episodes[2]
+    c = runner.run(pol, pr).episodes[2]
+    for k in ("end_time_s", "path_length_m", "energy_proxy_m2ps", "success"):
+        assert a[k] == b[k] == c[k]

@@ -1,0 +1,90 @@
+"""Statistics: the paper's own printed intervals and p-values from its counts, and scipy agreement."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats as st
+
+from robofish_ros.evaluation import stats
+
+# (successes, n, printed Wilson 95 % CI in %) from Tables 2, 3, 5, 6, 7 and section 3.3
+PAPER_WILSON = [
+    (100, 100, (96.30, 100.00)), (94, 100, (87.52, 97.22)), (77, 100, (67.85, 84.16)),
+    (89, 100, (81.37, 93.75)), (93, 100, (86.25, 96.57)), (50, 50, (92.87, 100.00)),
+    (15, 15, (79.61, 100.00)), (10, 10, (72.25, 100.00)), (4, 10, (16.82, 68.73)),
+    (49, 50, (89.51, 99.65)), (9, 15, (35.75, 80.18)), (0, 10, (0.00, 27.75)),
+    (13, 15, (62.12, 96.26)), (6, 10, (31.27, 83.18)), (7, 10, (39.68, 89.22)),
+    (98, 100, (93.00, 99.45)), (2, 100, (0.55, 7.00)), (88, 96, (84.41, 95.72)),
+    (7, 96, (3.58, 14.29)), (1, 96, (0.18, 5.67)),
+]
+
+
+@pytest.mark.parametrize("k,n,ci", PAPER_WILSON)
+def test_wilson_reproduces_the_papers_intervals(k, n, ci):
+    lo, hi = stats.wilson(k, n)
+    assert 100 * lo == pytest.approx(ci[0], abs=0.006)
+    assert 100 * hi == pytest.approx(ci[1], abs=0.006)
+
+
+def test_wilson_agrees_with_scipy():
+    for k, n in [(0, 7), (3, 7), (50, 120), (119, 120)]:
+        ref = st.binomtest(k, n).proportion_ci(0.95, method="wilson")
+        assert stats.wilson(k, n) == pytest.approx((ref.low, ref.high), abs=1e-12)
+
+
+def test_wilson_refuses_bad_counts():
+    with pytest.raises(ValueError, match="k <= n"):
+        stats.wilson(5, 4)
+    with pytest.raises(ValueError, match="n must be"):
+        stats.wilson(0, 0)
+
+
+# Table 4: TD3-CPG 100/100 vs each baseline, so the discordant count is 100 - baseline successes
+@pytest.mark.parametrize("b,printed", [(6, "0.0412"), (23, "4.49e-6"), (11, "0.0026"), (7, "0.0233")])
+def test_mcnemar_reproduces_table_4(b, printed):
+    """Equal to the printed value at the printed number of significant digits."""
+    digits = len(printed.split("e")[0].replace(".", "").lstrip("0"))
+    assert f"{stats.mcnemar(b, 0):.{digits - 1}e}" == f"{float(printed):.{digits - 1}e}"
+
+
+def test_mcnemar_forms_against_independent_formulas():
+    b, c = 9, 3
+    chi2 = (abs(b - c) - 1) ** 2 / (b + c)
+    assert stats.mcnemar(b, c) == pytest.approx(st.chi2.sf(chi2, 1))
+    assert stats.mcnemar(b, c, correction=False) == pytest.approx(st.chi2.sf((b - c) ** 2 / (b + c), 1))
+    assert stats.mcnemar(b, c, exact=True) == pytest.approx(st.binomtest(b, b + c, 0.5).pvalue)
+    assert stats.mcnemar(0, 0) == 1.0
+    assert stats.mcnemar(4, 4) == pytest.approx(1.0)
+
+
+def test_discordant_pairs():
+    a = np.array([1, 1, 0, 0, 1], bool)
+    b = np.array([1, 0, 1, 0, 0], bool)
+    assert stats.discordant(a, b) == (2, 1)
+    with pytest.raises(ValueError, match="same length"):
+        stats.discordant(a, b[:3])
+
+
+def test_paired_bootstrap_is_seeded_and_brackets_the_mean():
+    rng = np.random.default_rng(3)
+    x = rng.normal(1.0, 1.0, 200)
+    y = x - 0.5 + rng.normal(0, 0.1, 200)
+    m, lo, hi = stats.paired_bootstrap(x, y, 4000, seed=7)
+    assert m == pytest.approx(0.5, abs=0.03)
+    assert lo < m < hi and hi - lo < 0.06
+    assert stats.paired_bootstrap(x, y, 4000, seed=7) == (m, lo, hi)
+    # NaN pairs (an episode one method failed) are dropped, not propagated
+    x2 = np.append(x, np.nan)
+    y2 = np.append(y, 3.0)
+    assert stats.paired_bootstrap(x2, y2, 4000, seed=7) == (m, lo, hi)
+    # standard error agrees with the normal-theory width to ~10 %
+    se = np.std(x - y, ddof=1) / math.sqrt(len(x))
+    assert (hi - lo) / (2 * 1.96 * se) == pytest.approx(1.0, abs=0.1)
+
+
+def test_mean_ci_matches_scipy_t_interval():
+    x = np.random.default_rng(0).normal(14.5, 3.5, 49)
+    m, lo, hi = stats.mean_ci(x)
+    ref = st.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=st.sem(x))
+    assert (lo, hi) == pytest.approx(ref)
