@@ -198,3 +198,26 @@ def test_hull_points_are_a_rigid_chain(model):
     np.testing.assert_allclose(np.linalg.norm(h[:, 4] - h[:, 3], axis=1), model.P[PP.P_L2])
     np.testing.assert_allclose(h[0, :, 1], 0.0)  # straight tail lies on the axis
     assert h[1, 4, 1] > 0  # theta > 0 bends the tail to the left
+
+
+def test_gust_drift_is_the_integral_of_its_pulses(model):
+    """Relative-velocity form: two swimming fish, one in a gust, one in its base current, end apart by
+    exactly the time integral of the pulses (written out here from Table 8's formula, integrated by quad).
+    Also a guard against stale compiled kernels: the integrator must see the gust the config describes."""
+    from scipy.integrate import quad
+
+    from robofish_ros.core import config
+    c = config.default()
+    t1, t2 = c["currents.gust.pulse1_time"], c["currents.gust.pulse2_time"]
+    sig, k = c["currents.gust.pulse_width"], c["currents.gust.peak_gain"]
+    U, A, s, phi = 0.3, 0.95, -0.2, math.pi + 0.2
+    S = model.initial_state(2)
+    T = np.zeros(2)
+    INP = model.inputs(2)
+    CP = np.stack([currents.make("gust", U, phi, amplitude=A, shift=s), currents.make("constant", U, phi)])
+    model.advance(S, T, INP, CP, 3000)
+    pulses = quad(lambda t: U * k * A * (math.exp(-0.5 * ((t - t1 - s) / sig) ** 2)
+                                         + math.exp(-0.5 * ((t - t2 - s) / sig) ** 2)), 0.0, 30.0, points=[t1, t2])[0]
+    dx, dy = S[0, L.X] - S[1, L.X], S[0, L.Y] - S[1, L.Y]
+    assert dx == pytest.approx(pulses * math.cos(phi), abs=1e-9)
+    assert dy == pytest.approx(pulses * math.sin(phi), abs=1e-9)

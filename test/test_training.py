@@ -128,3 +128,26 @@ def test_numpy_actor_matches_torch():
     o = np.random.default_rng(1).standard_normal((20, 12)).astype(np.float32)
     for agent in (TD3(12, 1, seed=2), PPO(12, 2, seed=2)):
         assert np.allclose(NetPolicy(agent).act(o, {}), agent.predict(o), atol=1e-5)
+
+
+def test_sigterm_writes_a_checkpoint_atomically(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "robofish_ros.cli", "train", "--task", "target", "--out", str(out), "--episodes",
+           "100000", "--num-fish", "4", "--learning-starts", "100", "--eval-every", "1000", "--no-progress", "--json"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "train.csv").is_file() or len((out / "train.csv").read_text().splitlines()) < 2:
+        assert time.time() < deadline and p.poll() is None, p.stderr.read() if p.poll() is not None else "no progress"
+        time.sleep(0.5)
+    p.send_signal(signal.SIGTERM)
+    stdout, _ = p.communicate(timeout=120)
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    assert p.returncode == 0 and "interrupted" in summary["stop_reason"]
+    ck = json.loads((out / "checkpoint.pt.json").read_text())
+    assert ck["train_state"]["episodes"] == summary["episodes"] > 0
+    assert (out / "last.pt").is_file() and (out / "checkpoint.pt.replay.npz").is_file()
+    assert not list(out.glob("*.tmp"))  # atomic writes leave no half files
