@@ -335,6 +335,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except BrokenPipeError:  # output piped into `head`: stop quietly, as a Unix tool does
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ValueError, OSError) as e:  # config errors are ValueErrors too; FileNotFoundError is an OSError
         print(f"robofish {args.cmd}: error: {e}", file=sys.stderr)
         return 2

@@ -174,3 +174,35 @@ def test_an_episode_does_not_depend_on_its_batch(tmp_path):
     c = runner.run(pol, pr).episodes[2]
     for k in ("end_time_s", "path_length_m", "energy_proxy_m2ps", "success"):
         assert a[k] == b[k] == c[k]
+
+
+def test_compare_is_paired_and_consistent(capsys):
+    from robofish_ros.cli import main
+    assert main(["compare", "--protocol", "target", "--policies", "builtin:td3-target", "pid", "--json",
+                 "--no-progress"]) == 0
+    r = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    a, b = r["summaries"]
+    c = r["comparisons"][0]
+    # the discordant counts reconcile the two success counts exactly
+    assert a["successes"] - b["successes"] == c["a_only"] - c["b_only"]
+    assert c["both_solved"] == a["successes"] - c["a_only"]
+    from robofish_ros.evaluation import stats
+    assert c["mcnemar_p"] == pytest.approx(stats.mcnemar(c["a_only"], c["b_only"]))
+    m = c["metrics"]["arrival_time_s"]
+    assert m["bootstrap_ci"][0] <= m["mean_difference"] <= m["bootstrap_ci"][1]
+
+
+def test_compare_needs_two_policies(capsys):
+    from robofish_ros.cli import main
+    assert main(["compare", "--policies", "pid", "--no-progress"]) == 2
+    assert "at least two policies" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_report_regenerates(tmp_path):
+    from robofish_ros.evaluation.report import generate
+    path = generate(tmp_path, progress=False, tune_pid=False)
+    text = path.read_text()
+    for table in ("Table 2", "Table 3", "Table 4", "Table 5", "Table 6", "Table 7", "Table 9", "Joint motion"):
+        assert table in text
+    assert len(list((tmp_path / "figures").glob("*.png"))) >= 8

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Retrain every shipped policy with the command recorded in its sidecar, then ship it.
+# About 45 min on a 2-core CPU machine, one run at a time. Training is deterministic per seed.
+#   bash scripts/train_all.sh            all six
+#   bash scripts/train_all.sh td3-target only the named ones
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup_venv.sh
+R=.venv/bin/robofish
+declare -A CMD=(
+  [td3-target]="--task target --algo td3 --episodes 1000 --eval-every 100"
+  [ddpg-target]="--task target --algo ddpg --episodes 1000 --eval-every 100"
+  [ppo-target]="--task target --algo ppo --num-fish 16 --episodes 5000 --eval-every 250"
+  [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100"
+  [td3-obstacle]="--task obstacle --algo td3 --episodes 1250 --eval-every 250"
+  [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100"
+)
+names=("$@")
+[ ${#names[@]} -gt 0 ] || names=(td3-target ddpg-target ppo-target td3nocpg-target td3-obstacle td3-station)
+for n in "${names[@]}"; do
+  [ -n "${CMD[$n]:-}" ] || { echo "train_all: unknown policy '$n'" >&2; exit 2; }
+  # shellcheck disable=SC2086
+  $R train ${CMD[$n]} --out "runs/$n"
+  .venv/bin/python scripts/ship_policy.py "$n" "runs/$n"
+done
