@@ -168,6 +168,21 @@ def cmd_tune_pid(a) -> int:
     return 0
 
 
+def _save_json(path, result, lines) -> None:
+    if path:
+        from pathlib import Path
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps({**result, "machine": _machine()}, indent=2))
+        lines.append(f"  wrote {p}")
+
+
+def _machine() -> str:
+    import os
+    import platform
+    return f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
+
+
 def cmd_bench_pendulum(a) -> int:
     from .learning.pendulum import solve
 
@@ -175,6 +190,7 @@ def cmd_bench_pendulum(a) -> int:
     lines = [f"Pendulum-v1, {r['algo']}: {r['train_steps']:,} steps in {r['wall_s']:.0f} s -> mean return "
              f"{r['mean_return']:.1f} +- {r['std_return']:.1f} over {r['episodes']} episodes "
              f"({'solved' if r['solved'] else 'NOT solved'}, threshold {r['threshold']:g})"]
+    _save_json(a.save, r, lines)
     _print(r, a.json, lines)
     return 0 if r["solved"] else 1
 
@@ -198,6 +214,7 @@ def cmd_bench_train(a) -> int:
         if o["reached"]:
             res["speedup_vs_sb3"] = t_s / o["time_to_target_s"]
             lines.append(f"  speed-up vs SB3 {'' if s['reached'] else '>= '}{res['speedup_vs_sb3']:.2f}x")
+    _save_json(a.save, json_safe(res), lines)
     _print(json_safe(res), a.json, lines)
     return 0
 
@@ -231,6 +248,14 @@ def cmd_report(a) -> int:
     return 0
 
 
+def _finish(p, func, progress: bool = True) -> None:
+    """The flags every command shares, and its handler."""
+    if progress:
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print a JSON object as the last line")
+    p.set_defaults(func=func)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robofish", description="Robotic fish: lamprey CPG + deep RL modulation")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -246,8 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     bs = bsub.add_parser("sim", help="physics throughput")
     bs.add_argument("--envs", type=_pos_int("--envs"), default=1024)
     bs.add_argument("--seconds", type=_positive("--seconds"), default=5.0)
-    bs.add_argument("--json", action="store_true")
-    bs.set_defaults(func=cmd_bench)
+    _finish(bs, cmd_bench, progress=False)
 
     from .evaluation.protocols import PROTOCOLS
     from .learning.train import ALGOS
@@ -270,9 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
     t.add_argument("--threads", type=_pos_int("--threads"), default=1, help="torch threads (1 is fastest for 128-unit nets)")
     t.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
-    t.add_argument("--no-progress", action="store_true", help="no progress bar")
-    t.add_argument("--json", action="store_true")
-    t.set_defaults(func=cmd_train)
+    _finish(t, cmd_train)
 
     e = sub.add_parser("evaluate", help="run a policy on an evaluation protocol")
     e.add_argument("--protocol", choices=PROTOCOLS, default="target")
@@ -282,24 +304,18 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", help="folder for episodes.csv and summary.json")
     e.add_argument("--plot", metavar="PNG", help="write the trajectories figure")
     e.add_argument("--list", action="store_true", help="print one line per episode")
-    e.add_argument("--no-progress", action="store_true")
-    e.add_argument("--json", action="store_true")
-    e.set_defaults(func=cmd_evaluate)
+    _finish(e, cmd_evaluate)
 
     c = sub.add_parser("compare", help="paired McNemar and bootstrap comparison against the first policy")
     c.add_argument("--protocol", choices=PROTOCOLS, default="target")
     c.add_argument("--policies", nargs="+", required=True, help="reference first, e.g. builtin:td3-target pid")
     c.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
-    c.add_argument("--no-progress", action="store_true")
-    c.add_argument("--json", action="store_true")
-    c.set_defaults(func=cmd_compare)
+    _finish(c, cmd_compare)
 
     rp = sub.add_parser("report", help="regenerate REPORT.md: every paper table as paper | ours, with figures")
     rp.add_argument("--out", default="reports", help="folder (default reports/)")
     rp.add_argument("--no-tune-pid", action="store_true", help="skip the retuned-PID row (saves ~30 s)")
-    rp.add_argument("--no-progress", action="store_true")
-    rp.add_argument("--json", action="store_true")
-    rp.set_defaults(func=cmd_report)
+    _finish(rp, cmd_report)
 
     from .learning.tune_pid import DEFAULT_GRID
     tp = sub.add_parser("tune-pid", help="grid-search PID-CPG gains on the target distribution")
@@ -309,25 +325,22 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--seed", type=_nonneg_int("--seed"), default=200, help="tuning seed (not a report seed)")
     tp.add_argument("--episodes", type=_pos_int("--episodes"), help="first N targets only")
     tp.add_argument("--out", help="folder for tune_pid.csv and tune_pid.png")
-    tp.add_argument("--no-progress", action="store_true")
-    tp.add_argument("--json", action="store_true")
-    tp.set_defaults(func=cmd_tune_pid)
+    _finish(tp, cmd_tune_pid)
 
     bp = bsub.add_parser("pendulum", help="our TD3/PPO on Gymnasium's Pendulum-v1 (solved: mean return >= -250)")
     bp.add_argument("--algo", choices=("td3", "ppo"), default="td3")
     bp.add_argument("--steps", type=_pos_int("--steps"), help="training steps (default: the documented budget)")
     bp.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
-    bp.add_argument("--json", action="store_true")
-    bp.set_defaults(func=cmd_bench_pendulum)
+    bp.add_argument("--save", metavar="JSON", help="also write the result here (the report reads reports/pendulum_ALGO.json)")
+    _finish(bp, cmd_bench_pendulum, progress=False)
 
     bt = bsub.add_parser("train", help="wall time for TD3-CPG to reach a success rate on the target benchmark")
     bt.add_argument("--minutes", type=_positive("--minutes"), default=20.0, help="budget per implementation")
     bt.add_argument("--target", type=_fraction("--target"), default=0.95, help="success rate to reach")
     bt.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
     bt.add_argument("--sb3", action="store_true", help="also run Stable-Baselines3's TD3 under the same budget")
-    bt.add_argument("--no-progress", action="store_true")
-    bt.add_argument("--json", action="store_true")
-    bt.set_defaults(func=cmd_bench_train)
+    bt.add_argument("--save", metavar="JSON", help="also write the result here (the report reads reports/bench_train.json)")
+    _finish(bt, cmd_bench_train)
     return p
 
 

@@ -42,6 +42,11 @@ def _ci(ci, d=2):
     return f"[{_f(100 * ci[0], d)}, {_f(100 * ci[1], d)}]"
 
 
+def _pci(ci, d=2):
+    """A paper interval, already in percent."""
+    return f"[{ci[0]:.{d}f}, {ci[1]:.{d}f}]"
+
+
 def _table(head, rows):
     out = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
@@ -89,6 +94,7 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
           "whose parameters differ from the paper's unknown ones, so they compare in kind, not to the decimal. "
           "Seed 0 is the reported draw of every protocol; seed 1 is a fresh draw of the same distribution "
           "(overfitting check); policies were selected on a validation draw (seed 100) only.", ""]
+    intro_end = len(md)
 
     # ---------------------------------------------------------------- Table 2 / 3
     methods = list(TARGET_METHODS)
@@ -121,7 +127,7 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
         if s is None:
             continue
         rows.append([name,
-                     f"{p[0]:.1f} {list(p[1])}" if p else "–",
+                     f"{p[0]:.1f} {_pci(p[1])}" if p else "–",
                      f"**{_pct(s['success_rate'])}** {_ci(s['wilson_ci'])}",
                      _pct(sm1[name]["success_rate"]),
                      _ms(*p[2]) if p else "–", _ms(s["arrival_time_mean_s"], s["arrival_time_std_s"]),
@@ -189,9 +195,9 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
                _table(["metric", "paper", "ours"], [
                    ["successful trials", f"{p['successes']}/{p['n']}", f"{s['successes']}/{s['episodes']}"],
                    ["success rate %", f"{100 * p['successes'] / p['n']:.1f}", _pct(s["success_rate"])],
-                   ["Wilson 95 % CI", str(list(p["wilson"])), _ci(s["wilson_ci"])],
+                   ["Wilson 95 % CI", _pci(p["wilson"]), _ci(s["wilson_ci"])],
                    ["arrival time (s)", _ms(*p["arrival"]), _ms(s["arrival_time_mean_s"], s["arrival_time_std_s"])],
-                   ["95 % CI of mean arrival (s)", str(list(p["arrival_ci"])), f"[{_f(lo)}, {_f(hi)}]"]]), ""]
+                   ["95 % CI of mean arrival (s)", _pci(p["arrival_ci"], 3), f"[{_f(lo)}, {_f(hi)}]"]]), ""]
         if fails:
             md += ["Failed trials: " + "; ".join(
                 f"start ({e['start_x']:.2f}, {e['start_y']:.2f}) m, heading {e['start_psi_deg']:.1f}°"
@@ -213,9 +219,9 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
         md += ["## Table 6 — circular obstacle (TD3-CPG, 100 episodes)", "",
                _table(["metric", "paper (all)", "ours (all)", "ours Wilson 95 %", f"ours successful (n={len(ok)})",
                        f"ours failed (n={len(bad)})"], [
-                   ["success rate %", f"{p['success']:.1f} {list(p['success_ci'])}", _pct(s["success_rate"]),
+                   ["success rate %", f"{p['success']:.1f} {_pci(p['success_ci'])}", _pct(s["success_rate"]),
                     _ci(s["wilson_ci"]), "–", "–"],
-                   ["collision rate %", f"{p['collision']:.1f} {list(p['collision_ci'])}", _pct(s["collision_rate"]),
+                   ["collision rate %", f"{p['collision']:.1f} {_pci(p['collision_ci'])}", _pct(s["collision_rate"]),
                     _ci(s["collision_wilson_ci"]), "–", "–"],
                    ["safe-pass rate %", f"{p['safe_pass']:.1f}", _pct(s["safe_pass_rate"]), _ci(s["safe_pass_wilson_ci"]),
                     "–", "–"],
@@ -247,7 +253,7 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
                          f"{_f(g['arrival_time_p50_s'], 2)} / {_f(g['arrival_time_p90_s'], 2)}",
                          f"{pg[5]:.3f}", _f(g["min_clearance_mean_m"])])
         pt = paper.TABLE7_TOTAL
-        rows.append(["all", "", f"{pt['successes']}/96 = {100 * pt['successes'] / 96:.1f} % {list(pt['success_ci'])}",
+        rows.append(["all", "", f"{pt['successes']}/96 = {100 * pt['successes'] / 96:.1f} % {_pci(pt['success_ci'])}",
                      f"{s['successes']}/{s['episodes']} = {_pct(s['success_rate'])} % {_ci(s['wilson_ci'])}", "", "",
                      "", ""])
         narrow = [e for e in rect.episodes if int(e["group"].split("_")[1]) in (1, 2, 5, 6)]
@@ -273,7 +279,7 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
             S[kind] = s
             p = paper.TABLE9[kind]
             rows.append([kind, _ms(*p[0], d=2), f"**{_ms(100 * s['stay_ratio_mean'], 100 * s['stay_ratio_std'], 2)}**",
-                         str(list(p[1])), _ci(s["stay_ratio_bootstrap_ci"]),
+                         _pci(p[1]), _ci(s["stay_ratio_bootstrap_ci"]),
                          _ms(*p[2]), _ms(s["distance_mean_m_all"], s["distance_mean_m_all_std"]),
                          _ms(*p[3]), _ms(s["mean_speed_mps_all"], s["mean_speed_mps_all_std"]),
                          _ms(*p[4]), _ms(s["mean_abs_lambda_all"], s["mean_abs_lambda_all_std"]),
@@ -304,6 +310,7 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
     # ---------------------------------------------------------------- training
     logs = _training_logs()
     md += _training_section(logs)
+    md += _bench_section(out)
 
     # ---------------------------------------------------------------- figures
     figs = []
@@ -334,6 +341,7 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
         figs.append(("Station keeping (Figs. 13–15)", figures.station_figure(cst, gst, out / "figures/station.png")))
     if any(logs.values()):
         figs.append(("Training curves", figures.training_curves(logs, out / "figures/training.png")))
+    md[intro_end:intro_end] = _headline(S)
     md += ["## Figures", ""]
     for cap, pth in figs:
         md += [f"### {cap}", "", f"![{cap}](figures/{Path(pth).name})", ""]
@@ -346,11 +354,134 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
     return out / "REPORT.md"
 
 
+def _headline(S: dict) -> list[str]:
+    """Paper vs ours on each headline row, with a plain verdict (higher is better unless noted)."""
+    rows = []
+
+    def add(what, paper_v, ours_v, fmt, lower_better=False):
+        if ours_v is None or (isinstance(ours_v, float) and not math.isfinite(ours_v)):
+            return
+        better = ours_v < paper_v if lower_better else ours_v > paper_v
+        same = abs(ours_v - paper_v) <= 1e-9
+        rows.append([what, fmt(paper_v), fmt(ours_v), "equal" if same else ("**better**" if better else "worse")])
+    pct = lambda v: f"{100 * v:.1f} %"  # noqa: E731
+    sec = lambda v: f"{v:.2f} s"  # noqa: E731
+    num = lambda v: f"{v:.3f}"  # noqa: E731
+    t0 = S.get("target_seed0", {})
+    td3 = t0.get("TD3-CPG")
+    if td3:
+        add("TD3-CPG target benchmark success", 1.0, td3["success_rate"], pct)
+        add("TD3-CPG fresh-seed success", 1.0, S["target_seed1"]["TD3-CPG"]["success_rate"], pct)
+        add("TD3-CPG arrival time (lower is better)", 14.756, td3["arrival_time_mean_s"], sec, True)
+        add("TD3-CPG path stretch (lower is better)", 1.139, td3["path_stretch_mean"], num, True)
+        add("TD3-CPG energy proxy, m²/s (lower is better)", 1.325, td3["energy_proxy_mean"], num, True)
+    for name, pv in (("DDPG-CPG", 0.94), ("PPO-CPG", 0.77), ("PID-CPG", 0.89), ("TD3 (no CPG)", 0.93)):
+        if name in t0:
+            add(f"{name} success (baseline; measured, not a target)", pv, t0[name]["success_rate"], pct)
+    if "random_start" in S:
+        add("random start success", 0.98, S["random_start"]["success_rate"], pct)
+    if "circle" in S:
+        add("circle success", 0.98, S["circle"]["success_rate"], pct)
+        add("circle collisions (lower is better)", 0.02, S["circle"]["collision_rate"], pct, True)
+        add("circle safe-pass rate", 0.98, S["circle"]["safe_pass_rate"], pct)
+        add("circle minimum clearance, m", 0.551, S["circle"]["min_clearance_mean_m"], num)
+    if "rect" in S:
+        add("rectangles success", 88 / 96, S["rect"]["success_rate"], pct)
+    if "constant" in S:
+        add("station keeping stay ratio, constant", 0.8757, S["constant"]["stay_ratio_mean"], pct)
+        add("station keeping stay ratio, gust", 0.9688, S["gust"]["stay_ratio_mean"], pct)
+    if not rows:
+        return []
+    return ["## Headline: paper vs ours", "", _table(["row", "paper", "ours", "verdict"], rows), "",
+            *_shortfalls(S)]
+
+
+def _shortfalls(S: dict) -> list[str]:
+    """Plain statements of where we lose to the paper or where the comparison is weaker than it looks."""
+    out = ["### Where we fall short, and what the numbers do not show", ""]
+    t0 = S.get("target_seed0", {})
+    td3 = t0.get("TD3-CPG")
+    if td3:
+        out.append(f"- **TD3-CPG is slower and less direct than the paper's**: arrival {td3['arrival_time_mean_s']:.2f} s vs "
+                   f"14.76 s, stretch {td3['path_stretch_mean']:.3f} vs 1.139, energy {td3['energy_proxy_mean']:.3f} vs "
+                   "1.325 m²/s. Our fish swims 0.42 m/s at κ = 1 (the target task does not modulate κ) and turns with "
+                   "λ ≤ 3 (a 150° turn takes ~6 s), so rear targets cost a wide arc; a larger λ_max or letting the target "
+                   "policy use κ are the obvious levers, not tried here.")
+    if "TD3 (no CPG)" in t0 and td3:
+        n = t0["TD3 (no CPG)"]
+        out.append(f"- **TD3 without CPG is the fastest controller on our model** ({n['arrival_time_mean_s']:.2f} s, energy "
+                   f"{n['energy_proxy_mean']:.3f} m²/s), unlike the paper's (16.44 s). Direct joint commands may use the "
+                   "full ±45° joint range at any rhythm, and our quasi-steady drag model rewards large tail amplitude; "
+                   f"its joint motion is still not biomimetic ({100 * n['biomimetic_rate']:.0f} % of episodes with both sine-fit "
+                   f"R² ≥ 0.8; R² {n['r2_theta1_mean']:.2f} / {n['r2_theta2_mean']:.2f}, θ2 saturated "
+                   f"{100 * n['saturation_theta2_mean']:.0f} % of the time vs the paper's 93 %).")
+    same = [k for k in ("DDPG-CPG", "PPO-CPG", "TD3 (no CPG)") if k in t0 and t0[k]["success_rate"] >= 0.995]
+    if same:
+        out.append(f"- **The paper's ranking of learners is not reproduced**: {', '.join(same)} also reach every target, so "
+                   "McNemar finds no difference in success (p = 1); TD3-CPG's advantage shrinks to a few tenths of a second "
+                   "(Table 4). Our target task is easier for every learner (30 s for a ~17 s swim). PID-CPG with the "
+                   "paper's gains does worse than the paper's (76 % vs 89 %), but a retuned PID matches TD3-CPG.")
+    if "circle" in S:
+        c = S["circle"]
+        out.append(f"- **Obstacles are passed closer than in the paper**: mean minimum clearance {c['min_clearance_mean_m']:.2f} m "
+                   f"vs 0.55 m, so the safe-pass rate ({100 * c['safe_pass_rate']:.0f} %, hull ≥ 0.10 m) is below the paper's "
+                   "98 % although nothing collides. Our clearance is measured from the hull, the paper's definition is "
+                   "not given.")
+    if "rect" in S:
+        out.append("- **Our rectangle reading is mild**: with the opening on or near the straight path the fish threads it "
+                   "with small corrections (T50 ≈ 14.6 s, close to a straight swim); a true slalom reading (overlapping "
+                   "bars) would be harder. SPEC §6's reading is what we implement.")
+    if "constant" in S:
+        out.append(f"- Station keeping beats the paper's stay ratio by a wide margin, at a lower beat frequency "
+                   f"({S['constant']['frequency_mean_hz_all']:.2f} Hz vs 1.39 Hz): our policy slows the CPG with κ and "
+                   "holds position with small heading corrections; our gust pulse times (8 s, 18 s) are our choice.")
+    out.append("- Training time is not comparable one-to-one: 363 min in MATLAB on a GPU machine vs minutes here, on a "
+               "different model of the fish.")
+    return out + [""]
+
+
 def _r2(res, i):
     from .metrics import sine_fit_r2
     m = np.isfinite(res.traces["t"][:, i])
     return sine_fit_r2(res.traces["theta1"][m, i], res.control_period), sine_fit_r2(res.traces["theta2"][m, i],
                                                                                     res.control_period)
+
+
+def _bench_section(out: Path) -> list[str]:
+    """Training speed (`bench train --save reports/bench_train.json`) and the Pendulum-v1 check."""
+    md = []
+    bt = out / "bench_train.json"
+    if bt.is_file():
+        r = json.loads(bt.read_text())
+        tgt = 100 * r["target_success"]
+        rows = []
+        for key in ("ours", "sb3"):
+            if key in r:
+                x = r[key]
+                rows.append([x["impl"], f"{x['time_to_target_s'] / 60:.1f} min" if x["reached"] else
+                             f"not reached in {r['minutes_budget']:g} min (best {100 * x['best_score']:.0f} %)",
+                             f"{x.get('updates', '–'):,}" if isinstance(x.get("updates"), int) else "–"])
+        md += [f"## Training speed — wall time to ≥ {tgt:.0f} % on the target benchmark", "",
+               f"`robofish bench train --minutes {r['minutes_budget']:g} --sb3` on {r.get('machine', 'this machine')}; "
+               f"paper: {paper.TRAINING_MINUTES} min (MATLAB, i9 + RTX 4080). Both sides: 8 fish, 0.5 updates per "
+               "transition, one torch thread, evaluated on the benchmark (seed 0) with the same runner.", "",
+               _table(["implementation", f"time to {tgt:.0f} %", "gradient updates"], rows), ""]
+        if "speedup_vs_sb3" in r:
+            md += [f"Speed-up over Stable-Baselines3: **{r['speedup_vs_sb3']:.2f}×**"
+                   f"{' (lower bound: SB3 did not reach the target within the budget)' if not r['sb3']['reached'] else ''}.", ""]
+    rows = []
+    for algo in ("td3", "ppo"):
+        f = out / f"pendulum_{algo}.json"
+        if f.is_file():
+            x = json.loads(f.read_text())
+            rows.append([algo.upper(), f"{x['train_steps']:,}", f"{x['wall_s']:.0f} s", f"{x['mean_return']:.1f} ± {x['std_return']:.1f}",
+                         "solved" if x["solved"] else "NOT solved"])
+    if rows:
+        md += ["## Check against a benchmark nobody here wrote — Gymnasium Pendulum-v1", "",
+               "`robofish bench pendulum --algo td3|ppo --save reports/pendulum_ALGO.json`: our agents, same code as on "
+               "the fish, 10 deterministic evaluation episodes; solved = mean return ≥ −250.", "",
+               _table(["agent", "training steps", "wall", "mean return", ""], rows), ""]
+    return md
 
 
 def _training_logs() -> dict[str, list[dict]]:
@@ -369,7 +500,8 @@ def _training_section(logs) -> list[str]:
         side = json.loads(f.read_text())
         v = side.get("validation", {})
         ta = side.get("train_args", {})
-        rows.append([f.name[:-8], side.get("algo"), ta.get("num_fish", "–"), ta.get("utd", "–"),
+        rows.append([f.name[:-8], side.get("algo"), ta.get("num_fish", "–"),
+                     ta.get("utd", "–") if side.get("algo") != "ppo" else "– (on-policy)",
                      v.get("episodes", "–"), _f(v.get("wall_s", math.nan) / 60, 1) if v else "–",
                      _f(v.get("score", math.nan)), f"`{side.get('command', '')}`"])
     if not rows:

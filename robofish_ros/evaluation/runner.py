@@ -100,7 +100,7 @@ def _episode_metrics(protocol, task, tr, live, end, success, collision, d0, cfg)
         m = {
             "episode": i, "group": protocol.groups[i], "start_x": sc.start[0], "start_y": sc.start[1],
             "start_psi_deg": math.degrees(sc.start[2]), "target_x": sc.target[0], "target_y": sc.target[1],
-            "success": ok, "collision": bool(collision[i]), "timeout": bool(not success[i] and not collision[i]),
+            "success": ok, "collision": bool(collision[i]), "timeout": bool(not ok and not collision[i]),
             "end_time_s": end["t"][i],
             "arrival_time_s": end["t"][i] if success[i] else math.nan,
             "initial_distance_m": d0[i], "path_length_m": end["path"][i],

@@ -6,7 +6,7 @@ the clock includes the evaluations. Reference: Stable-Baselines3's TD3 on the sa
 (``RoboFishEnv``, the same 8 fish as a ``DummyVecEnv``, early stop on), with our hyperparameters
 (two 128-unit layers, batch 256, gamma 0.99, tau 5e-3, lr 3e-4, learning starts 4000, 0.5
 gradient updates per transition) and evaluated by the same runner on the same benchmark, at the
-same wall-clock cadence as ours. Both run with one torch thread.
+same cadence as ours (every 50 finished episodes). Both run with one torch thread.
 """
 
 from __future__ import annotations
@@ -20,9 +20,6 @@ import torch
 
 from ..core import config as _config
 from ..evaluation import protocols, runner
-
-EVAL_EVERY_S = 30.0
-
 
 def ours(minutes: float, target: float, seed: int = 0, num_fish: int = 8, utd: float = 0.5,
          eval_every: int = 50, progress: bool = False) -> dict:
@@ -54,7 +51,8 @@ class _SB3Policy:
         return a
 
 
-def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = 8, utd: float = 0.5) -> dict:
+def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = 8, utd: float = 0.5,
+        eval_every: int = 50) -> dict:
     try:
         from stable_baselines3 import TD3 as SB3TD3
         from stable_baselines3.common.callbacks import BaseCallback
@@ -73,27 +71,30 @@ def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = 8, utd: fl
                    action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)), policy_delay=2,
                    target_policy_noise=0.2, target_noise_clip=0.5, policy_kwargs={"net_arch": [128, 128]},
                    seed=seed, device="cpu", verbose=0)
-    log = {"best": -math.inf, "reached": None, "evals": 0}
+    log = {"best": -math.inf, "reached": None, "evals": 0, "episodes": None}
     t0 = time.time()
 
     class Cb(BaseCallback):
+        """Evaluates on the same cadence as ours: every ``eval_every`` finished episodes."""
+
         def __init__(self):
             super().__init__()
-            self.next = EVAL_EVERY_S
+            self.episodes, self.next = 0, eval_every
 
         def _on_step(self):
-            el = time.time() - t0
-            if el >= self.next:
-                self.next = el + EVAL_EVERY_S
+            self.episodes += int(np.sum(self.locals["dones"]))
+            if self.episodes >= self.next:
+                self.next += eval_every
                 s = runner.summarize(runner.run(_SB3Policy(self.model), bench, cfg), cfg)["success_rate"]
                 log["evals"] += 1
                 log["best"] = max(log["best"], s)
                 if s >= target and log["reached"] is None:
                     log["reached"] = time.time() - t0
+                    log["episodes"] = self.episodes
                     return False
-            return el < 60.0 * minutes
+            return time.time() - t0 < 60.0 * minutes
 
     model.learn(total_timesteps=10**9, callback=Cb())
     return {"impl": "stable-baselines3 TD3", "reached": log["reached"] is not None,
             "time_to_target_s": log["reached"], "best_score": log["best"], "wall_s": round(time.time() - t0, 1),
-            "updates": int(model._n_updates), "transitions": int(model.num_timesteps)}
+            "updates": int(model._n_updates), "transitions": int(model.num_timesteps), "episodes": log["episodes"]}
