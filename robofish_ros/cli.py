@@ -126,7 +126,7 @@ def cmd_train(a) -> int:
 
 
 def cmd_evaluate(a) -> int:
-    from .evaluation.report_io import evaluate_cli
+    from .evaluation.evaluate import evaluate_cli
 
     r, lines = evaluate_cli(a.protocol, a.policy, a.episodes, a.seed, a.out, progress=not a.no_progress,
                             plot=a.plot, per_episode=a.list)

@@ -19,7 +19,7 @@ import numpy as np
 from ..core import config as _config
 from . import compare as _compare
 from . import figures, paper, protocols, runner, stats
-from .report_io import write_episodes
+from .evaluate import write_episodes
 
 TARGET_METHODS = [("TD3-CPG", "builtin:td3-target"), ("DDPG-CPG", "builtin:ddpg-target"),
                   ("PPO-CPG", "builtin:ppo-target"), ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target")]

@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 
 from ..core import config as _config
-from ..core.tasks import wrap
 
 POLICY_DIR = Path(__file__).resolve().parents[1] / "policies"
 BUILTINS = ("td3-target", "td3-obstacle", "td3-station", "ddpg-target", "ppo-target", "td3nocpg-target", "pid")
@@ -80,9 +79,7 @@ class PIDCPGPolicy:
         self.pid = PIDPolicy(self.lam_max, self.dt, self.pid_cfg, n)
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        tgt = np.asarray(info["target"]).reshape(-1, 2)
-        e = wrap(np.arctan2(tgt[:, 1] - info["y"], tgt[:, 0] - info["x"]) - info["psi"])
-        return self.pid.act(e, np.asarray(info["r"]))
+        return self.pid.act(np.asarray(info["heading_error"]), np.asarray(info["r"]))
 
 
 def resolve_path(spec: str) -> Path:

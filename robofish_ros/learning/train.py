@@ -22,7 +22,7 @@ import math
 import signal
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +55,6 @@ class TrainArgs:
     threads: int = 1
     resume: bool = False
     progress: bool = True
-    extra: dict = field(default_factory=dict)
 
 
 def make_agent(a: TrainArgs, obs_dim: int, act_dim: int, meta: dict):
@@ -158,7 +157,7 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
                 "normalisation": {"observation_scales": dict(cfg["tasks.observation"]),
                                   "note": "fixed scales of config/tasks.yaml, applied inside the env"},
                 "config_hash": cfg_hash(cfg), "command": io.command_line(), "code_version": io.code_version(),
-                "train_args": {k: v for k, v in asdict(a).items() if k not in ("progress", "extra")}}
+                "train_args": {k: v for k, v in asdict(a).items() if k != "progress"}}
         agent = make_agent(a, obs_dim, act_dim, meta)
     evaluator = Evaluator(a.task, a.eval_seed, cfg)
     log = _CSV(out / "train.csv", ["wall_s", "env_steps", "episodes", "updates", "return_mean", "success_rate",

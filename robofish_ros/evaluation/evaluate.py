@@ -1,4 +1,4 @@
-"""Evaluation as a command: run, print, write ``episodes.csv`` and ``summary.json``."""
+"""`robofish evaluate`: run a policy on a protocol, print it, write ``episodes.csv`` and ``summary.json``."""
 
 from __future__ import annotations
 
