@@ -198,20 +198,23 @@ def cmd_bench_pendulum(a) -> int:
 def cmd_bench_train(a) -> int:
     from .learning import speed_bench
 
-    res = {"minutes_budget": a.minutes, "target_success": a.target, "seed": a.seed,
-           "ours": speed_bench.ours(a.minutes, a.target, a.seed, progress=not a.no_progress)}
-    o = res["ours"]
+    res = {"minutes_budget": a.minutes, "target_success": a.target, "seed": a.seed}
+    if not a.sb3_only:
+        res["ours"] = speed_bench.ours(a.minutes, a.target, a.seed, progress=not a.no_progress)
+    o = res.get("ours")
 
     def line(r):
         got = f"{r['time_to_target_s']:.0f} s to {100 * a.target:.0f} %" if r["reached"] else \
             f"did not reach {100 * a.target:.0f} % in {a.minutes:g} min (best {100 * r['best_score']:.0f} %)"
         return f"  {r['impl']:<24} {got}"
-    lines = [f"bench train: TD3-CPG on the target benchmark (seed 0), budget {a.minutes:g} min", line(o)]
-    if a.sb3:
+    lines = [f"bench train: TD3-CPG on the target benchmark (seed 0), budget {a.minutes:g} min"]
+    if o is not None:
+        lines.append(line(o))
+    if a.sb3 or a.sb3_only:
         res["sb3"] = s = speed_bench.sb3(a.minutes, a.target, a.seed)
         lines.append(line(s))
         t_s = s["time_to_target_s"] if s["reached"] else 60.0 * a.minutes
-        if o["reached"]:
+        if o is not None and o["reached"]:
             res["speedup_vs_sb3"] = t_s / o["time_to_target_s"]
             lines.append(f"  speed-up vs SB3 {'' if s['reached'] else '>= '}{res['speedup_vs_sb3']:.2f}x")
     _save_json(a.save, json_safe(res), lines)
@@ -339,6 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--target", type=_fraction("--target"), default=0.95, help="success rate to reach")
     bt.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
     bt.add_argument("--sb3", action="store_true", help="also run Stable-Baselines3's TD3 under the same budget")
+    bt.add_argument("--sb3-only", action="store_true", help="run only Stable-Baselines3's TD3 (more seeds of the reference)")
     bt.add_argument("--save", metavar="JSON", help="also write the result here (the report reads reports/bench_train.json)")
     _finish(bt, cmd_bench_train)
     return p

@@ -206,3 +206,14 @@ def test_report_regenerates(tmp_path):
     for table in ("Table 2", "Table 3", "Table 4", "Table 5", "Table 6", "Table 7", "Table 9", "Joint motion"):
         assert table in text
     assert len(list((tmp_path / "figures").glob("*.png"))) >= 8
+
+
+def test_evaluate_station_json_and_plot(tmp_path, capsys):
+    from robofish_ros.cli import main
+    png = tmp_path / "station.png"
+    assert main(["evaluate", "--protocol", "gust", "--policy", "builtin:td3-station", "--episodes", "4", "--json",
+                 "--no-progress", "--plot", str(png)]) == 0
+    r = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert r["protocol"] == "gust" and r["episodes"] == 4
+    assert 0.0 <= r["stay_ratio_mean"] <= 1.0 and r["distance_mean_m"] > 0.0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -450,25 +450,33 @@ def _r2(res, i):
 def _bench_section(out: Path) -> list[str]:
     """Training speed (`bench train --save reports/bench_train.json`) and the Pendulum-v1 check."""
     md = []
-    bt = out / "bench_train.json"
-    if bt.is_file():
-        r = json.loads(bt.read_text())
-        tgt = 100 * r["target_success"]
+    runs = [json.loads(f.read_text()) for f in sorted(out.glob("bench_train*.json"))]
+    if runs:
+        r0 = runs[0]
+        tgt = 100 * r0["target_success"]
         rows = []
-        for key in ("ours", "sb3"):
-            if key in r:
-                x = r[key]
-                rows.append([x["impl"], f"{x['time_to_target_s'] / 60:.1f} min" if x["reached"] else
-                             f"not reached in {r['minutes_budget']:g} min (best {100 * x['best_score']:.0f} %)",
-                             f"{x.get('updates', '–'):,}" if isinstance(x.get("updates"), int) else "–"])
+        for r in sorted(runs, key=lambda r: r["seed"]):
+            for key in ("ours", "sb3"):
+                if key in r:
+                    x = r[key]
+                    rows.append([r["seed"], x["impl"], f"{x['time_to_target_s']:.0f} s" if x["reached"] else
+                                 f"not reached in {r['minutes_budget']:g} min (best {100 * x['best_score']:.0f} %)",
+                                 x.get("episodes") or "–", f"{x['updates']:,}" if isinstance(x.get("updates"), int) else "–"])
+
+        def med(key):
+            t = [r[key]["time_to_target_s"] if r[key]["reached"] else 60.0 * r["minutes_budget"] for r in runs if key in r]
+            return float(np.median(t)) if t else math.nan
         md += [f"## Training speed — wall time to ≥ {tgt:.0f} % on the target benchmark", "",
-               f"`robofish bench train --minutes {r['minutes_budget']:g} --sb3` on {r.get('machine', 'this machine')}; "
-               f"paper: {paper.TRAINING_MINUTES} min (MATLAB, i9 + RTX 4080). Both sides: 8 fish, 0.5 updates per "
-               "transition, one torch thread, evaluated on the benchmark (seed 0) with the same runner.", "",
-               _table(["implementation", f"time to {tgt:.0f} %", "gradient updates"], rows), ""]
-        if "speedup_vs_sb3" in r:
-            md += [f"Speed-up over Stable-Baselines3: **{r['speedup_vs_sb3']:.2f}×**"
-                   f"{' (lower bound: SB3 did not reach the target within the budget)' if not r['sb3']['reached'] else ''}.", ""]
+               f"`robofish bench train --minutes {r0['minutes_budget']:g} [--sb3 | --sb3-only] --seed S` on "
+               f"{r0.get('machine', 'this machine')}; paper: {paper.TRAINING_MINUTES} min (MATLAB, i9 + RTX 4080). Both sides: "
+               "8 fish, 0.5 updates per transition, one torch thread, evaluated every 50 episodes on the benchmark "
+               "(seed 0) with the same runner; the clock includes the evaluations.", "",
+               _table(["seed", "implementation", f"time to {tgt:.0f} %", "episodes", "gradient updates"], rows), ""]
+        mo, ms = med("ours"), med("sb3")
+        if math.isfinite(mo) and math.isfinite(ms):
+            md += [f"Median over seeds: ours {mo:.0f} s, Stable-Baselines3 {ms:.0f} s — **{ms / mo:.1f}×**. "
+                   "The spread between seeds is larger than the per-update cost difference: most of the gap is how many "
+                   "episodes a seed needs, so treat the ratio as indicative.", ""]
     rows = []
     for algo in ("td3", "ppo"):
         f = out / f"pendulum_{algo}.json"
