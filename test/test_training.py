@@ -151,3 +151,12 @@ def test_sigterm_writes_a_checkpoint_atomically(tmp_path):
     assert ck["train_state"]["episodes"] == summary["episodes"] > 0
     assert (out / "last.pt").is_file() and (out / "checkpoint.pt.replay.npz").is_file()
     assert not list(out.glob("*.tmp"))  # atomic writes leave no half files
+
+
+def test_train_refuses_an_unusable_device(tmp_path):
+    if torch.cuda.is_available():
+        pytest.skip("a CUDA device is present")
+    with pytest.raises(ValueError, match="no CUDA device"):
+        train(TrainArgs(device="cuda", out=str(tmp_path), progress=False))
+    with pytest.raises(ValueError, match="--device 'banana'"):
+        train(TrainArgs(device="banana", out=str(tmp_path), progress=False))

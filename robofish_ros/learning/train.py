@@ -83,6 +83,12 @@ def validate(a: TrainArgs) -> None:
         raise ValueError(f"--algo must be one of {', '.join(ALGOS)}, got {a.algo!r}")
     if a.num_fish < 1 or a.episodes < 1 or a.eval_every < 1:
         raise ValueError("--num-fish, --episodes and --eval-every must be >= 1")
+    try:
+        dev = torch.device(a.device)
+    except RuntimeError as e:
+        raise ValueError(f"--device {a.device!r}: {e}") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"--device {a.device}: no CUDA device is available to this torch build (use --device cpu)")
     if a.utd <= 0 or not math.isfinite(a.utd):
         raise ValueError(f"--utd must be a finite number > 0, got {a.utd}")
 
