@@ -407,6 +407,11 @@ def _shortfalls(S: dict) -> list[str]:
                    "1.325 m²/s. Our fish swims 0.42 m/s at κ = 1 (the target task does not modulate κ) and turns with "
                    "λ ≤ 3 (a 150° turn takes ~6 s), so rear targets cost a wide arc; a larger λ_max or letting the target "
                    "policy use κ are the obvious levers, not tried here.")
+        cpg = {k: v["arrival_time_mean_s"] for k, v in t0.items() if k != "TD3 (no CPG)" and v["success_rate"] >= 0.995}
+        if len(cpg) > 1:
+            out.append(f"- The limit looks like the model's, not the learner's: every CPG controller that reaches all targets "
+                       f"arrives within {min(cpg.values()):.2f}–{max(cpg.values()):.2f} s "
+                       f"({', '.join(sorted(cpg))}), the retuned PID included.")
     if "TD3 (no CPG)" in t0 and td3:
         n = t0["TD3 (no CPG)"]
         out.append(f"- **TD3 without CPG is the fastest controller on our model** ({n['arrival_time_mean_s']:.2f} s, energy "
