@@ -116,7 +116,8 @@ def cmd_train(a) -> int:
     ta = TrainArgs(task=a.task, algo=a.algo, out=a.out, episodes=a.episodes, minutes=a.minutes, seed=a.seed,
                    num_fish=a.num_fish, utd=a.utd, learning_starts=a.learning_starts, eval_every=a.eval_every,
                    eval_seed=a.eval_seed, stop_score=a.stop_score, early_stop=not a.no_early_stop,
-                   device=a.device, threads=a.threads, resume=a.resume, progress=not a.no_progress)
+                   device=a.device, threads=a.threads, resume=a.resume, force=a.force,
+                   progress=not a.no_progress)
     r = train(ta)
     lines = [f"train {r['algo']} on {r['task']}: {r['episodes']} episodes, {r['env_steps']:,} transitions, "
              f"{r['updates']:,} updates in {r['wall_s']:.0f} s ({r['stop_reason']})",
@@ -297,6 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
     t.add_argument("--threads", type=_pos_int("--threads"), default=1, help="torch threads (1 is fastest for 128-unit nets)")
     t.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    t.add_argument("--force", action="store_true", help="start afresh even if OUT already holds a run")
     _finish(t, cmd_train)
 
     e = sub.add_parser("evaluate", help="run a policy on an evaluation protocol")

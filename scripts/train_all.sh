@@ -20,6 +20,6 @@ names=("$@")
 for n in "${names[@]}"; do
   [ -n "${CMD[$n]:-}" ] || { echo "train_all: unknown policy '$n'" >&2; exit 2; }
   # shellcheck disable=SC2086
-  $R train ${CMD[$n]} --out "runs/$n"
+  $R train ${CMD[$n]} --out "runs/$n" --force
   .venv/bin/python scripts/ship_policy.py "$n" "runs/$n"
 done

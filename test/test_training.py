@@ -160,3 +160,12 @@ def test_train_refuses_an_unusable_device(tmp_path):
         train(TrainArgs(device="cuda", out=str(tmp_path), progress=False))
     with pytest.raises(ValueError, match="--device 'banana'"):
         train(TrainArgs(device="banana", out=str(tmp_path), progress=False))
+
+
+def test_train_does_not_overwrite_a_run(tmp_path):
+    args = TrainArgs(out=str(tmp_path), episodes=4, num_fish=4, learning_starts=100, eval_every=4, progress=False)
+    train(args)
+    with pytest.raises(ValueError, match="already holds a training run"):
+        train(args)
+    args.force = True
+    assert train(args)["episodes"] >= 4

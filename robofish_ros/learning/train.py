@@ -54,6 +54,7 @@ class TrainArgs:
     device: str = "cpu"
     threads: int = 1
     resume: bool = False
+    force: bool = False  # start afresh in a folder that already holds a run
     progress: bool = True
 
 
@@ -149,6 +150,9 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
     ckpt = out / "checkpoint.pt"
     state = {"episodes": 0, "env_steps": 0, "wall_s": 0.0, "best_score": -math.inf, "resumes": 0,
              "first_time_to": {}}
+    if not a.resume and not a.force and (ckpt.is_file() or (out / "policy.pt").is_file()):
+        raise ValueError(f"{out} already holds a training run; continue it with --resume, or start afresh with "
+                         "--force (its logs and policies are overwritten)")
     if a.resume:
         if not ckpt.is_file():
             raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
@@ -163,7 +167,7 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
                 "normalisation": {"observation_scales": dict(cfg["tasks.observation"]),
                                   "note": "fixed scales of config/tasks.yaml, applied inside the env"},
                 "config_hash": cfg_hash(cfg), "command": io.command_line(), "code_version": io.code_version(),
-                "train_args": {k: v for k, v in asdict(a).items() if k != "progress"}}
+                "train_args": {k: v for k, v in asdict(a).items() if k not in ("progress", "force")}}
         agent = make_agent(a, obs_dim, act_dim, meta)
     evaluator = Evaluator(a.task, a.eval_seed, cfg)
     log = _CSV(out / "train.csv", ["wall_s", "env_steps", "episodes", "updates", "return_mean", "success_rate",
