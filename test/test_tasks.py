@@ -10,7 +10,6 @@ from gymnasium.utils.env_checker import check_env
 
 import robofish_ros.envs  # noqa: F401  (registers the ids)
 from robofish_ros.core import config
-from robofish_ros.core import layout as L
 from robofish_ros.core.scenarios import Scenario
 from robofish_ros.core.tasks import BatchTask, safety_reward, station_reward, target_reward
 from robofish_ros.envs import ENV_IDS, RoboFishEnv, RoboFishVectorEnv

@@ -31,7 +31,6 @@ Reward terms the paper names but does not define (SPEC 5), with c = hull clearan
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
