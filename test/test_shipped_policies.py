@@ -53,3 +53,18 @@ def test_td3_station_stay_ratio(protocol, floor):
 def test_pid_builtin_is_the_papers_gains():
     pol = policies.load("builtin:pid")
     assert (pol.pid_cfg.kp, pol.pid_cfg.ki, pol.pid_cfg.kd) == (1.65, 0.07, 0.25)
+
+
+def test_train_all_reproduces_each_sidecar_command():
+    """scripts/train_all.sh must run exactly the training arguments recorded in every shipped sidecar."""
+    import re
+    from pathlib import Path
+    script = (Path(__file__).resolve().parents[1] / "scripts" / "train_all.sh").read_text()
+    cmds = dict(re.findall(r'\[([\w-]+)\]="([^"]+)"', script))
+    assert set(cmds) == set(NETS)
+    for name, args in cmds.items():
+        side = json.loads((policies.POLICY_DIR / f"{name}.pt.json").read_text())
+        recorded = side["command"].split()
+        drop = {"--no-progress", "--force"}
+        rec = [t for i, t in enumerate(recorded[2:]) if t not in drop and recorded[2:][i - 1] != "--out" and t != "--out"]
+        assert sorted(rec) == sorted(args.split()), name
