@@ -24,11 +24,10 @@ SETTINGS = {
 }
 
 
-def _vec(n, seed):
-    env = gym.make_vec("Pendulum-v1", num_envs=n, vectorization_mode="sync",
+def _vec(n):
+    return gym.make_vec("Pendulum-v1", num_envs=n, vectorization_mode="sync",
                        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
                        wrappers=[lambda e: gym.wrappers.RescaleAction(e, -1.0, 1.0)])
-    return env
 
 
 def evaluate(agent, episodes: int = 10, seed: int = 10_000) -> list[float]:
@@ -51,7 +50,7 @@ def solve(algo: str = "td3", steps: int | None = None, seed: int = 0, threads: i
     torch.set_num_threads(threads)
     s = SETTINGS[algo]
     steps = steps or s["steps"]
-    env = _vec(s["num_envs"], seed)
+    env = _vec(s["num_envs"])  # seeded by learn() through env.reset(seed=agent seed)
     if algo == "td3":
         from .td3 import TD3, TD3Config
         agent = TD3(3, 1, TD3Config(**s["config"]), seed=seed)

@@ -215,16 +215,15 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
                                         "wall_s": row["wall_s"]}
             agent.save(out / "policy.pt")
         checkpoint()
-        (bar.write if bar is not None else lambda m: print(m, flush=True))(
-                      f"[eval] episodes {state['episodes']}  wall {row['wall_s']:.0f} s  score {ev['score']:.3f}  "
-                      f"best {state['best_score']:.3f}  ({time.time() - te:.1f} s)  " +
-                      "  ".join(f"{k} {v:.3f}" for k, v in ev.items() if k not in ("score", "tiebreak")))
+        msg = (f"[eval] episodes {state['episodes']}  wall {row['wall_s']:.0f} s  score {ev['score']:.3f}  "
+               f"best {state['best_score']:.3f}  ({time.time() - te:.1f} s)  "
+               + "  ".join(f"{k} {v:.3f}" for k, v in ev.items() if k not in ("score", "tiebreak")))
+        bar.write(msg) if bar is not None else print(msg, flush=True)
         return ev
 
     def callback(ag, steps, rew, term, trunc, info):
-        nonlocal ret
         state["env_steps"] = n0_steps + steps
-        ret += rew
+        ret[:] += rew  # in place: the closure never rebinds ret
         done = term | trunc
         if done.any():
             fi = info["final_info"]
