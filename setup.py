@@ -26,6 +26,8 @@ setup(
         "gymnasium>=1.0",
         "matplotlib>=3.7",
         "tqdm>=4.60",
+        # policy weights: no pickle, a file can carry no code
+        "safetensors>=0.4",
     ],
     extras_require={
         # ROS 2 Jazzy from PyPI wheels; on a real Jazzy install these come from apt instead.
@@ -37,11 +39,19 @@ setup(
             "ros-jazzy-nav-msgs",
             "ros-jazzy-visualization-msgs",
             "ros-jazzy-rosgraph-msgs",
+            "ros-jazzy-trajectory-msgs",
+            "ros-jazzy-diagnostic-msgs",
+            "ros-jazzy-std-srvs",
             "rosbags>=0.10",
+            # crash-safe bag writing (chunks survive SIGKILL) and an independent reader for tests
+            "mcap>=1.1",
+            "mcap-ros2-support>=0.5",
+            "psutil>=5.9",
         ],
         # Pinned: the CPU wheel; an unpinned torch pulls a multi-GB CUDA build.
         "learn": ["torch==2.13.0"],
-        "dev": ["pytest>=7", "stable-baselines3>=2.3"],  # SB3: the training-speed reference (bench train --sb3)
+        "dev": ["pytest>=7", "pytest-timeout>=2.2", "stable-baselines3>=2.3", "import-linter>=2.0", "ruff>=0.5",
+                "mutmut>=2.4,<3", "hypothesis>=6"],  # SB3: the training-speed reference (bench train --sb3)
     },
     zip_safe=False,
     maintainer="robofish_ros developers",
@@ -51,6 +61,16 @@ setup(
     entry_points={
         "console_scripts": [
             "robofish = robofish_ros.cli:main",
+            # the node graph: one process per node (ros2 run robofish_ros NAME)
+            "fish_dynamics = robofish_ros.nodes.fish_dynamics:main",
+            "cpg = robofish_ros.nodes.cpg:main",
+            "range_sensor = robofish_ros.nodes.range_sensor:main",
+            "current_source = robofish_ros.nodes.current_source:main",
+            "policy = robofish_ros.nodes.policy:main",
+            "episode_manager = robofish_ros.nodes.episode_manager:main",
+            "recorder = robofish_ros.nodes.recorder:main",
+            # ros2cli stand-in where the real one is not installed (it defers to ros2cli when present)
+            "ros2 = robofish_ros.ros2cli.main:main",
         ],
     },
 )
