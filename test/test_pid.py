@@ -19,7 +19,7 @@ def fly(targets):
     success = np.zeros(len(targets), bool)
     first_lambda = None
     for _ in range(task.max_steps):
-        a = pid.act(np.arctan2(obs[:, 6], obs[:, 5]), obs[:, 2] * task.scale["yaw_rate_scale"])
+        a = pid.act(np.arctan2(obs[:, 6], obs[:, 5]), obs[:, 2] * task.scales.yaw_rate)
         obs, r, term, trunc, info = task.step(np.where(done[:, None], 0.0, a))
         if first_lambda is None:
             first_lambda = info["lambda"].copy()

@@ -26,6 +26,11 @@ TIP_VAR2, TIPV_SQ2 = 26, 27   # second low-pass stage of both (cuts the 2f rippl
 ENERGY = 28                   # integral of YDOT_LP^2 dt, m^2/s (energy proxy)
 PATH = 29                     # path length over ground, m
 STATE_DIM = 30
+# The split at the joint (core.integrator): the CPG side never reads the body; the body side
+# reads the CPG side only through the joint kinematics. The CPG node owns the first, the
+# dynamics node the second.
+CPG_SIDE_START, CPG_SIDE_END = CPG0, ENERGY + 1     # indices 6..28
+BODY_SIDE = (X, Y, PSI, U, V, R, PATH)
 
 # --- per-fish control inputs, held constant over a control period
 IN_LAMBDA, IN_KAPPA, IN_MODE, IN_CMD1, IN_CMD2 = 0, 1, 2, 3, 4

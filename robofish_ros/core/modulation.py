@@ -29,3 +29,26 @@ def station_modulation(a_lam, a_f, lam_prev, lam_max, dlam_max, k_f):
 def kappa_range(k_f):
     """The kappa interval reachable with actions in [-1, 1]."""
     return 1.0 - k_f * np.tanh(1.0), 1.0 + k_f * np.tanh(1.0)
+
+
+def modulate(task: str, direct: bool, a, lam_prev, lam_max, dlam_max, k_f, servo_limit):
+    """Actions (N, act_dim) -> CPG or servo inputs: (lambda, kappa, cmd1, cmd2), each (N,).
+
+    Direct drive (TD3 without CPG): joint commands servo_limit * clip(a, -1, 1), lambda stays 0;
+    station keeping: eqs. 27-28; target and obstacle tasks: eq. 26 with kappa = 1.
+    """
+    a = np.asarray(a, dtype=np.float64)
+    n = a.shape[0]
+    lam = np.zeros(n)
+    kappa = np.ones(n)
+    cmd1 = np.zeros(n)
+    cmd2 = np.zeros(n)
+    if direct:
+        cmd1 = servo_limit * np.clip(a[:, 0], -1, 1)
+        cmd2 = servo_limit * np.clip(a[:, 1], -1, 1)
+        lam = np.asarray(lam_prev, dtype=np.float64).copy()
+    elif task == "station":
+        lam, kappa = station_modulation(a[:, 0], a[:, 1], lam_prev, lam_max, dlam_max, k_f)
+    else:
+        lam = bias_from_action(a[:, 0], lam_prev, lam_max, dlam_max)
+    return lam, kappa, cmd1, cmd2

@@ -16,7 +16,8 @@ from . import config as _config
 from . import layout as L
 from . import params as PP
 from .cpg import joint_angles_batch
-from .integrator import FLAGS_ALL, advance
+from .integrator import (FLAGS_ALL, advance, advance_time, body_advance_one, cpg_advance_one, cpg_rhs,
+                         current_forecast_one)
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,45 @@ class FishModel:
         self.advance(S, T, np.asarray(inp, dtype=np.float64).reshape(1, -1),
                      np.asarray(cp, dtype=np.float64).reshape(1, -1), n_steps)
         return S[0], float(T[0])
+
+    # ------------------------------------------- the split, one fish (the nodes call these)
+    def cpg_period(self, state: np.ndarray, inp: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """CPG side of one control period: (new state, K) with K (n_steps, 4, 4) the joint kinematics
+        (theta1, theta2, dtheta1, dtheta2) at every RK4 stage. Only the CPG-side entries of state matter."""
+        inp = np.asarray(inp, dtype=np.float64).reshape(L.INPUT_DIM)
+        if not inp[L.IN_KAPPA] > 0.0:
+            raise ValueError("frequency gain kappa must be > 0")
+        s = np.array(state, dtype=np.float64).reshape(L.STATE_DIM)
+        K = np.empty((int(n_steps), 4, 4))
+        cpg_advance_one(s, self.dt, int(n_steps), inp, self.P, K)
+        return s, K
+
+    def current_period(self, cp: np.ndarray, t: float, n_steps: int) -> np.ndarray:
+        """World current at the 2 n_steps + 1 half-step times of a control period starting at t: (2n+1, 2)."""
+        F = np.empty((2 * int(n_steps) + 1, 2))
+        current_forecast_one(np.asarray(cp, dtype=np.float64).reshape(L.CURRENT_DIM), float(t), self.dt,
+                             int(n_steps), self.P, F)
+        return F
+
+    def body_period(self, state: np.ndarray, t: float, K: np.ndarray, F: np.ndarray, n_steps: int,
+                    flags: int = FLAGS_ALL) -> tuple[np.ndarray, float]:
+        """Body side of one control period driven by K (cpg_period) and F (current_period): (new state, t)."""
+        n = int(n_steps)
+        K = np.ascontiguousarray(K, dtype=np.float64).reshape(n, 4, 4)
+        F = np.ascontiguousarray(F, dtype=np.float64).reshape(2 * n + 1, 2)
+        s = np.array(state, dtype=np.float64).reshape(L.STATE_DIM)
+        t1 = body_advance_one(s, float(t), self.dt, n, K, F, self.P, int(flags))
+        return s, float(t1)
+
+    def period_end_time(self, t: float, n_steps: int) -> float:
+        """t after n_steps physics steps, accumulated exactly as the integrators accumulate it."""
+        return float(advance_time(float(t), self.dt, int(n_steps)))
+
+    def joint_kinematics(self, state: np.ndarray, inp: np.ndarray) -> np.ndarray:
+        """(theta1, theta2, dtheta1, dtheta2) of one fish at this state under these inputs."""
+        ds = np.zeros(L.STATE_DIM)
+        s = np.ascontiguousarray(state, dtype=np.float64).reshape(L.STATE_DIM)
+        return np.array(cpg_rhs(s, np.asarray(inp, dtype=np.float64).reshape(L.INPUT_DIM), self.P, ds))
 
     # ------------------------------------------------------------ read-outs
     def joint_angles(self, S: np.ndarray, INP: np.ndarray | None = None) -> np.ndarray:

@@ -37,20 +37,17 @@ import numpy as np
 from . import config as _config
 from . import layout as L
 from . import params as PP
+from . import observation as O
 from .currents import velocities
-from .dynamics import hull_points_body
-from .modulation import bias_from_action, station_modulation
-from .obstacles import BIG, nearest_direction, pass_extent, sdf_circles, sdf_rects
+from .modulation import modulate
+from .obstacles import BIG, nearest_direction, pass_extent
+from .observation import BASE_OBS_DIM, wrap
 from .scenarios import MAX_CIRCLES, MAX_RECTS, SAMPLERS, Scenario
 from .sensor import RangeSensor
 from .sim import FishModel
 
 TASKS = ("target", "obstacle", "station")
-BASE_OBS_DIM = 12
-
-
-def wrap(a):
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+__all__ = ["BASE_OBS_DIM", "TASKS", "BatchTask", "wrap"]
 
 
 def target_reward(w, d_prev, d, e_psi, v_p, v, r, lam, lam_prev, ydot, success):
@@ -99,9 +96,7 @@ class BatchTask:
         self.dlam_max = c.num(m + "dlambda_max", lo=0.0)
         self.k_f = c.num(m + "k_f", lo=0.0, hi=0.99)
         self.w = dict(c[f"tasks.reward_{task}"])
-        o = "tasks.observation."
-        self.scale = {k: c.num(o + k, lo=1e-9) for k in
-                      ("speed_scale", "yaw_rate_scale", "distance_scale", "frequency_scale", "amplitude_scale")}
+        self.scales = O.Scales.from_config(c)
         self.goal_radius = c.num("tasks.success.goal_radius", lo=0.0)
         self.station_radius = c.num("tasks.success.station_radius", lo=0.0)
         self.es_window = c.num("tasks.early_stop.window", lo=self.control_period)
@@ -174,45 +169,35 @@ class BatchTask:
     def hull_points(self, idx: np.ndarray) -> np.ndarray:
         """World positions of nose, CoM, joint 1, joint 2 and tail tip: (n, 5, 2)."""
         S = self.S[idx]
-        body = hull_points_body(self.model.joint_angles(S, self.INP[idx]), self.model.P)
-        c, s = np.cos(S[:, L.PSI])[:, None], np.sin(S[:, L.PSI])[:, None]
-        wx = S[:, L.X][:, None] + c * body[:, :, 0] - s * body[:, :, 1]
-        wy = S[:, L.Y][:, None] + s * body[:, :, 0] + c * body[:, :, 1]
-        return np.stack([wx, wy], axis=-1)
+        return O.hull_points_world(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.model.joint_angles(S, self.INP[idx]),
+                                   self.model.P)
 
     def obstacle_sdf(self, px, py, idx):
         """(n, M, K) signed distances from (n, M) points to every obstacle slot."""
-        return np.concatenate([sdf_circles(px, py, self.circles[idx], self.cmask[idx]),
-                               sdf_rects(px, py, self.rects[idx], self.rmask[idx])], axis=2)
+        return O.obstacle_sdf(px, py, self.circles[idx], self.cmask[idx], self.rects[idx], self.rmask[idx])
 
     def clearance(self, idx: np.ndarray) -> np.ndarray:
         """Hull clearance: min signed distance of the hull points minus the half width (BIG if free)."""
-        if self.task != "obstacle" or not (self.cmask[idx].any() or self.rmask[idx].any()):
+        if self.task != "obstacle":
             return np.full(len(idx), BIG)
-        h = self.hull_points(idx)
-        d = self.obstacle_sdf(h[:, :, 0], h[:, :, 1], idx).min(axis=(1, 2))
-        return np.where(d < BIG / 2, d - self.half_width, BIG)
+        S = self.S[idx]
+        return O.hull_clearance(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.model.joint_angles(S, self.INP[idx]),
+                                self.circles[idx], self.cmask[idx], self.rects[idx], self.rmask[idx],
+                                self.model.P, self.half_width)
 
     # ---------------------------------------------------------- observation
     def observe(self, idx: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
         idx = np.arange(self.n) if idx is None else np.asarray(idx)
         S = self.S[idx]
-        sc = self.scale
         cur = velocities(self.CP[idx], self.T[idx], self.model.P)
         ug = self.model.ground_velocity_body(S, cur)
-        dx, dy = self.target[idx, 0] - S[:, L.X], self.target[idx, 1] - S[:, L.Y]
-        d = np.hypot(dx, dy)
-        e = wrap(np.arctan2(dy, dx) - S[:, L.PSI])
+        d, e = O.target_geometry(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.target[idx])
         f_hat = self.model.beat_frequency(S)
         a_hat = self.model.beat_amplitude(S)
-        if self.direct:
-            lam_slot = self.INP[idx, L.IN_CMD1] / self.model.P[PP.P_SERVO_LIMIT]
-        else:
-            lam_slot = self.lam[idx] / max(self.lam_max, 1e-9)
-        obs = np.stack([ug[:, 0] / sc["speed_scale"], ug[:, 1] / sc["speed_scale"], S[:, L.R] / sc["yaw_rate_scale"],
-                        np.cos(S[:, L.PSI]), np.sin(S[:, L.PSI]), np.cos(e), np.sin(e), d / sc["distance_scale"],
-                        f_hat / sc["frequency_scale"], a_hat / sc["amplitude_scale"],
-                        S[:, L.YDOT_LP] / sc["speed_scale"], lam_slot], axis=1)
+        lam_slot = O.lambda_slot(self.direct, self.lam[idx], self.INP[idx, L.IN_CMD1], self.lam_max,
+                                 self.model.P[PP.P_SERVO_LIMIT])
+        obs = O.base_observation(ug, S[:, L.R], S[:, L.PSI], d, e, f_hat, a_hat, S[:, L.YDOT_LP], lam_slot,
+                                 self.scales)
         # computed once per step here; step() and info() reuse them (the hull clearance is the costly part)
         clear = self.clearance(idx)
         extra = {"distance": d, "heading_error": e, "ground_velocity": ug, "f_hat": f_hat, "A_hat": a_hat,
@@ -221,16 +206,10 @@ class BatchTask:
             noise = np.stack([self.rngs[i].standard_normal(self.sensor.beams) for i in idx])
             beams = self.sensor.read(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.circles[idx], self.cmask[idx],
                                      self.rects[idx], self.rmask[idx], noise)
-            R = self.sensor.max_range
-            b = beams / R
-            half = self.sensor.beams // 2
-            d_lr = b[:, half + 1:].mean(axis=1) - b[:, :half].mean(axis=1)
-            kmin = np.argmin(beams, axis=1)
-            seen = beams[np.arange(len(idx)), kmin] < R - 1e-9
-            e_obs = np.where(seen, self.sensor.offsets[kmin], np.pi)
-            obs = np.concatenate([obs, b, np.stack([np.minimum(clear, R) / R, d_lr, np.cos(e_obs), np.sin(e_obs)], axis=1)], axis=1)
+            obs = np.concatenate([obs, O.obstacle_features(beams, clear, self.sensor.offsets, self.sensor.max_range)],
+                                 axis=1)
             extra["beams"] = beams
-        return obs.astype(np.float32), extra
+        return obs, extra
 
     # ----------------------------------------------------------------- step
     def apply_action(self, actions: np.ndarray) -> np.ndarray:
@@ -239,15 +218,14 @@ class BatchTask:
         if not np.all(np.isfinite(a)):
             raise ValueError("actions must be finite")
         lam_prev = self.lam.copy()
+        lam, kappa, cmd1, cmd2 = modulate(self.task, self.direct, a, lam_prev, self.lam_max, self.dlam_max, self.k_f,
+                                          self.model.P[PP.P_SERVO_LIMIT])
         if self.direct:
-            lim = self.model.P[PP.P_SERVO_LIMIT]
-            self.INP[:, L.IN_CMD1] = lim * np.clip(a[:, 0], -1, 1)
-            self.INP[:, L.IN_CMD2] = lim * np.clip(a[:, 1], -1, 1)
+            self.INP[:, L.IN_CMD1] = cmd1
+            self.INP[:, L.IN_CMD2] = cmd2
         elif self.task == "station":
-            self.lam, kappa = station_modulation(a[:, 0], a[:, 1], lam_prev, self.lam_max, self.dlam_max, self.k_f)
             self.INP[:, L.IN_KAPPA] = kappa
-        else:
-            self.lam = bias_from_action(a[:, 0], lam_prev, self.lam_max, self.dlam_max)
+        self.lam = lam
         self.INP[:, L.IN_LAMBDA] = self.lam
         return lam_prev
 
@@ -270,21 +248,18 @@ class BatchTask:
         vwx, vwy = c * ug[:, 0] - s * ug[:, 1], s * ug[:, 0] + c * ug[:, 1]
         w = self.w
         clear = ex["clearance"]
-        success = np.zeros(self.n, bool)
-        collision = np.zeros(self.n, bool)
         in_station = d <= self.station_radius
+        success, collision = O.episode_events(self.task, d, clear, self.goal_radius,
+                                              w.get("collision_clearance", 0.0))
         if self.task == "station":
             rew = station_reward(w, self.d_prev, d, in_station, vwx ** 2 + vwy ** 2, r, ydot)
         else:
             vp = (vwx * gx + vwy * gy) / np.maximum(d, 1e-9)
-            success = d <= self.goal_radius
             rew = target_reward(w, self.d_prev, d, ex["heading_error"], vp, S[:, L.V], r, self.lam, lam_prev, ydot,
-                                success)
+                                d <= self.goal_radius)
             if self.task == "obstacle":
                 rew = rew + self._safety_reward(idx, clear, gx, gy, d)
-                collision = clear <= w["collision_clearance"]
                 rew = rew + w["R_coll"] * collision
-                success &= ~collision
         self.min_clear = np.minimum(self.min_clear, clear)
         self.clear_prev = clear
         self.d_prev = d
