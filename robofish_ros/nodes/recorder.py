@@ -1,0 +1,307 @@
+"""``recorder``: every topic of the graph, serialized CDR, into a rosbag2 bag (MCAP default).
+
+    recorder --ros-args -p bag:=runs/bag1 [-p storage:=sqlite3] [-p topics:="[/odom, /scan]"]
+             [-p exclude:='/rosout|/parameter_events'] [-p tf_from:=/odom] [-p use_sim_time:=true]
+
+Like ``ros2 bag record``: topics are discovered through the graph API every ``discovery_period``
+seconds (wall time) and subscribed raw (no deserialization) with a QoS that matches what the
+publishers offer (reliable unless one offers best effort, transient local when all offer it, so
+latched messages are recorded); the offered profiles go into the bag's metadata. The log time of a
+message is the node's clock at reception (``use_sim_time``: /clock time, like ``--use-sim-time``;
+messages that arrive before the first /clock are held and stamped with the first clock time).
+``/tf`` is derived from ``tf_from`` (nav_msgs/Odometry) so Foxglove can place the fish.
+
+For a supervisor: the latched std_msgs/String ``/recorder/status`` (JSON: state, bag, storage,
+topics, counts; republished when the topic set changes and every 2 s) and the log line
+``recording N topics: ...``. SIGINT/SIGTERM close the bag (finalised, readable) and exit 0; a bag
+folder that exists and is not empty is refused (exit 2). A SIGKILL leaves a bag that
+``python -m robofish_ros.bag recover BAG`` completes (see docs/bags.md).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import re
+import signal
+import sys
+import time
+from functools import partial
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from robofish_ros.bag import BagError, BagWriter
+from robofish_ros.bag.tf import TF_TOPIC, write_tf_from_odometry
+
+STATUS_TOPIC = "~/status"
+QOS_STATUS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+SUBSCRIPTION_DEPTH = 100
+STATUS_PERIOD_S = 2.0
+PENDING_MAX = 10_000  # messages held while use_sim_time waits for the first /clock
+
+
+def subscription_qos(offered) -> QoSProfile:
+    """rosbag2's adaptation to the offers: reliable only if every publisher is, likewise transient local."""
+    offered = list(offered)
+    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def message_class(msgtype: str):
+    """``pkg/msg/Name`` -> the generated Python class (ImportError/AttributeError when not installed)."""
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def hidden(topic: str) -> bool:
+    return any(part.startswith("_") for part in topic.split("/"))
+
+
+def default_bag_name() -> str:
+    return time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+
+
+class Recorder(Node):
+    def __init__(self):
+        super().__init__("recorder")
+        self.done = False
+        self.exit_code = 0
+        self.writer: BagWriter | None = None
+
+        def desc(text, **kw):
+            return ParameterDescriptor(description=text, **kw)
+
+        bag = self.declare_parameter(
+            "bag", "", desc("output bag folder; refused if it exists and is not empty "
+                            "('' = rosbag2_YYYY_MM_DD-HH_MM_SS here)", read_only=True)).value
+        storage = self.declare_parameter(
+            "storage", "mcap", desc("storage plugin", additional_constraints="mcap or sqlite3",
+                                    read_only=True)).value
+        topics = self.declare_parameter(
+            "topics", Parameter.Type.STRING_ARRAY,
+            desc("topics to record (exact names); empty = every topic", read_only=True)).value or []
+        exclude = self.declare_parameter(
+            "exclude", "", desc("regular expression (re.search) of topics not to record; '' = none",
+                                read_only=True)).value
+        self.tf_from = self.declare_parameter(
+            "tf_from", "/odom", desc("nav_msgs/Odometry topic to derive /tf (world -> base_link) from; "
+                                     "'' = off", read_only=True)).value
+        flush = self.declare_parameter(
+            "flush_interval", 0.5, desc("seconds of wall time between flushes (what a SIGKILL may lose)",
+                                        read_only=True,
+                                        floating_point_range=[FloatingPointRange(from_value=0.05, to_value=10.0)])
+        ).value
+        period = self.declare_parameter(
+            "discovery_period", 0.5, desc("seconds of wall time between topic discoveries", read_only=True,
+                                          floating_point_range=[FloatingPointRange(from_value=0.05,
+                                                                                   to_value=60.0)])).value
+
+        self.topics = {self._absolute(t) for t in topics if t}
+        try:
+            self.exclude = re.compile(exclude) if exclude else None
+        except re.error as e:
+            self._fail(f"exclude: not a regular expression ({e})")
+            return
+        if storage not in ("mcap", "sqlite3"):
+            self._fail(f"storage {storage!r}: expected mcap or sqlite3")
+            return
+        path = Path(bag or default_bag_name()).absolute()
+        try:
+            self.writer = BagWriter(path, storage, flush_interval=flush)
+        except (BagError, OSError) as e:
+            self._fail(f"bag: {e}")
+            return
+        self.bag_path = path
+        self.storage = storage
+        self._subs: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        self._tf_errors = 0
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._pending: list[tuple[str, bytes]] = []
+        self._dropped = 0
+        self._status_pub = self.create_publisher(String, STATUS_TOPIC, QOS_STATUS)
+        self._status_name = self.resolve_topic_name(STATUS_TOPIC)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(period, self._discover, clock=steady)
+        self.create_timer(STATUS_PERIOD_S, self._publish_status, clock=steady)
+        self.get_logger().info(f"recording into {path} ({storage}); topics: "
+                               f"{', '.join(sorted(self.topics)) or 'all'}"
+                               + (f", excluding /{exclude}/" if exclude else "")
+                               + (f"; /tf from {self.tf_from}" if self.tf_from else ""))
+        self._publish_status()
+        self._discover()
+
+    def _fail(self, text: str) -> None:
+        self.get_logger().error(text)
+        self.exit_code = 2
+        self.done = True
+
+    def _absolute(self, topic: str) -> str:
+        return topic if topic.startswith("/") else "/" + topic
+
+    def _wanted(self, topic: str) -> bool:
+        if topic == self._status_name or hidden(topic):
+            return False
+        if self.topics and topic not in self.topics:
+            return False
+        return not (self.exclude and self.exclude.search(topic))
+
+    # ------------------------------------------------------------------ discovery
+    def _discover(self) -> None:
+        if self.writer is None:
+            return
+        if self._pending and (t := self.get_clock().now().nanoseconds):
+            self._drain(t)
+        new = []
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped or not self._wanted(topic):
+                continue
+            if topic == TF_TOPIC and self.tf_from:
+                self._skip(topic, f"{TF_TOPIC} is derived from {self.tf_from}; not recording the published one")
+                continue
+            if len(types) != 1:
+                self._skip(topic, f"{topic} carries several types ({', '.join(types)}); not recorded")
+                continue
+            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+            if not offered:
+                continue  # subscribers only, so far: subscribed once a publisher offers its QoS
+            msgtype = types[0]
+            try:
+                cls = message_class(msgtype)
+            except (ImportError, AttributeError, ValueError):
+                self._skip(topic, f"{topic}: message type {msgtype} is not installed here; not recorded")
+                continue
+            try:
+                self.writer.add_topic(topic, msgtype, offered)
+            except BagError as e:
+                self._skip(topic, f"{topic}: {e}; not recorded")
+                continue
+            self._subs[topic] = self.create_subscription(cls, topic, partial(self._on_message, topic),
+                                                         subscription_qos(offered), raw=True)
+            new.append(topic)
+        if new:
+            names = sorted(self._subs)
+            self.get_logger().info(f"recording {len(names)} topics: {', '.join(names)}")
+            self._publish_status()
+
+    def _skip(self, topic: str, text: str) -> None:
+        self._skipped.add(topic)
+        self.get_logger().warning(text)
+
+    # ------------------------------------------------------------------ messages
+    def _on_message(self, topic: str, data: bytes) -> None:
+        t = self.get_clock().now().nanoseconds
+        if t == 0 and self._sim_time:  # no /clock yet: held, stamped with the first clock time known
+            if len(self._pending) < PENDING_MAX:
+                self._pending.append((topic, data))
+            else:
+                self._dropped += 1
+                self.get_logger().warning(f"no /clock yet: {self._dropped} messages dropped (more than "
+                                          f"{PENDING_MAX} held)", throttle_duration_sec=2.0)
+            return
+        if self._pending:
+            self._drain(t)
+        self._record(topic, t, data)
+
+    def _drain(self, t: int) -> None:
+        pending, self._pending = self._pending, []
+        for topic, data in pending:
+            self._record(topic, t, data)
+
+    def _record(self, topic: str, t: int, data: bytes) -> None:
+        self.writer.write(topic, t, data)
+        if topic == self.tf_from:
+            try:
+                write_tf_from_odometry(self.writer, data, t)
+            except (ValueError, KeyError, IndexError, TypeError, AttributeError) as e:
+                self._tf_errors += 1
+                self.get_logger().warning(f"/tf from {topic}: {type(e).__name__}: {e}",
+                                          throttle_duration_sec=2.0)
+
+    def status(self, state: str = "recording") -> dict:
+        return {"state": state, "node": self.get_fully_qualified_name(), "bag": str(self.bag_path),
+                "storage": self.storage, "topics": sorted(self._subs),
+                "counts": self.writer.counts if self.writer else {}}
+
+    def _publish_status(self, state: str = "recording") -> None:
+        if self.writer is not None:
+            self._status_pub.publish(String(data=json.dumps(self.status(state))))
+
+    # ------------------------------------------------------------------ close
+    def close(self) -> None:
+        if self.writer is None:
+            return
+        for sub in self._subs.values():
+            self.destroy_subscription(sub)
+        if self._pending:
+            self._drain(self.get_clock().now().nanoseconds)
+        counts = self.writer.close()
+        total = sum(counts.values())
+        self._publish_status("closed")
+        self.get_logger().info(
+            f"closed bag {self.bag_path}: {total} messages on {len(counts)} topics"
+            + "".join(f"\n  {name}: {n}" for name, n in sorted(counts.items())))
+        self.writer = None
+
+
+def _executor():
+    if os.environ.get("ROBOFISH_EXECUTOR", "events") == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor()
+        except ImportError:  # pragma: no cover - older rclpy
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def main(args=None) -> int:
+    """Spin until SIGINT/SIGTERM (handled here, never raised from a callback), close the bag, exit 0."""
+    from rclpy.executors import ExternalShutdownException
+
+    stop = {"sig": 0}
+
+    def on_signal(sig, _frame):
+        stop["sig"] = sig
+
+    rclpy.init(args=args if args is not None else sys.argv,
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    node = None
+    code = 0
+    try:
+        node = Recorder()
+        ex = _executor()
+        ex.add_node(node)
+        while rclpy.ok() and not node.done and not stop["sig"]:
+            ex.spin_once(timeout_sec=0.1)
+        code = node.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            try:
+                node.close()
+            finally:
+                node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
