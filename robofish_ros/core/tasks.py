@@ -47,7 +47,7 @@ from .sensor import RangeSensor
 from .sim import FishModel
 
 TASKS = ("target", "obstacle", "station")
-__all__ = ["BASE_OBS_DIM", "TASKS", "BatchTask", "wrap"]
+__all__ = ["BASE_OBS_DIM", "TASKS", "BatchTask", "control_timing", "wrap"]
 
 
 def target_reward(w, d_prev, d, e_psi, v_p, v, r, lam, lam_prev, ydot, success):
@@ -72,6 +72,16 @@ def station_reward(w, d_prev, d, inside, speed_sq, r, ydot):
             - w["w_r"] * r ** 2 - w["w_e"] * ydot ** 2 - w["w_t"])
 
 
+def control_timing(cfg: _config.Config, dt: float) -> tuple[int, float, int]:
+    """(physics steps per control period, control period in s, control steps per episode)."""
+    period = cfg.num("tasks.control.period", lo=dt)
+    n_sub = int(round(period / dt))
+    if abs(n_sub * dt - period) > 1e-9:
+        raise _config.ConfigError("tasks.control.period must be a whole number of fish.integration.dt steps")
+    control_period = n_sub * dt
+    return n_sub, control_period, int(round(cfg.num("tasks.control.episode_time", lo=period) / control_period))
+
+
 class BatchTask:
     """N episodes of one task. All arrays have a leading batch axis."""
 
@@ -85,12 +95,7 @@ class BatchTask:
         self.cfg = c = cfg if cfg is not None else _config.default()
         self.model = FishModel.from_config(c)
         self.sensor = RangeSensor.from_config(c)
-        period = c.num("tasks.control.period", lo=self.model.dt)
-        self.n_sub = int(round(period / self.model.dt))
-        if abs(self.n_sub * self.model.dt - period) > 1e-9:
-            raise _config.ConfigError("tasks.control.period must be a whole number of fish.integration.dt steps")
-        self.control_period = self.n_sub * self.model.dt
-        self.max_steps = int(round(c.num("tasks.control.episode_time", lo=period) / self.control_period))
+        self.n_sub, self.control_period, self.max_steps = control_timing(c, self.model.dt)
         m = "tasks.modulation."
         self.lam_max = c.num(m + f"lambda_max_{task}", lo=0.0)
         self.dlam_max = c.num(m + "dlambda_max", lo=0.0)

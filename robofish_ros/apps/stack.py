@@ -1,0 +1,230 @@
+"""Start, supervise and stop the node graph: one process per node, a recorder, a clean end.
+
+``launch`` is not installable here, so this is a small supervisor in plain Python (what
+``scripts/run_stack.py`` runs). It
+
+* picks a fresh ``ROS_DOMAIN_ID`` and localhost-only discovery unless the caller set them;
+* writes one ROS 2 parameters file for all nodes (``<run>/params.yaml``, rcl's own format) and
+  starts each node as ``python -m robofish_ros.nodes.NAME --ros-args --params-file ...``, its
+  output in ``<run>/logs/NAME.log``;
+* prints a line per finished episode (it listens to ``/episode/event``);
+* stops everything within a few seconds when a node dies (naming it, with its last log lines)
+  or on Ctrl-C / SIGTERM: nodes first (SIGTERM, then SIGKILL after a grace period), the recorder
+  last so the bag is finalised; a bag left by a killed recorder is recovered.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+GRAPH = ("recorder", "fish_dynamics", "cpg", "current_source", "range_sensor", "policy", "episode_manager")
+STEPPING = ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy")
+GRACE_S = 2.0  # SIGTERM -> SIGKILL
+
+
+class StackError(RuntimeError):
+    pass
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    log: Path
+
+    def tail(self, n: int = 12) -> list[str]:
+        try:
+            with open(self.log, errors="replace") as f:
+                return [ln.rstrip("\n") for ln in deque(f, maxlen=n)]
+        except OSError:
+            return []
+
+
+@dataclass
+class StackConfig:
+    protocol: str = "target"
+    policy: str = ""
+    episodes: int = 10
+    seed: int = 0
+    bag: Path | None = None
+    storage: str = "mcap"
+    real_time_factor: float = 0.0
+    idle: bool = False
+    run_dir: Path = Path("out/stack")
+    stall_timeout: float = 10.0
+    record: bool = True
+    extra_params: dict = field(default_factory=dict)  # node -> {param: value}
+
+
+def ros_env() -> dict:
+    """The environment for the graph: a domain of its own and localhost discovery, unless set."""
+    env = dict(os.environ)
+    if not env.get("ROS_DOMAIN_ID"):
+        env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+def params_for(cfg: StackConfig) -> dict:
+    """Every node's parameters, as one ROS 2 parameters file."""
+    sim = {"use_sim_time": True}
+    p = {n: {"ros__parameters": dict(sim)} for n in GRAPH}
+    mgr = p["episode_manager"]["ros__parameters"]
+    mgr.update(use_sim_time=False, protocol="" if cfg.idle else cfg.protocol, seed=cfg.seed,
+               episodes=0 if cfg.idle else cfg.episodes, policy=cfg.policy,
+               real_time_factor=float(cfg.real_time_factor), stall_timeout=float(cfg.stall_timeout),
+               recorder="recorder" if cfg.record else "")
+    p["policy"]["ros__parameters"]["policy"] = cfg.policy
+    if cfg.record:
+        p["recorder"]["ros__parameters"].update(bag=str(cfg.bag), storage=cfg.storage)
+    for node, extra in cfg.extra_params.items():
+        p.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(extra)
+    return p
+
+
+class Stack:
+    def __init__(self, cfg: StackConfig, on_event=None):
+        self.cfg = cfg
+        self.env = ros_env()
+        self.children: dict[str, Child] = {}
+        self.on_event = on_event
+        self.events: list[dict] = []
+        self.interrupted = 0
+        self.failure: str | None = None
+
+    # ------------------------------------------------------------ processes
+    def spawn(self, name: str, params_file: Path) -> Child:
+        log = self.cfg.run_dir / "logs" / f"{name}.log"
+        f = open(log, "w")
+        cmd = [sys.executable, "-m", f"robofish_ros.nodes.{name}", "--ros-args", "--params-file", str(params_file)]
+        # a session of its own: Ctrl-C in the terminal reaches the supervisor, which stops the nodes in order
+        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
+        f.close()
+        ch = Child(name, proc, log)
+        self.children[name] = ch
+        return ch
+
+    def start(self) -> None:
+        run = self.cfg.run_dir
+        (run / "logs").mkdir(parents=True, exist_ok=True)
+        pf = run / "params.yaml"
+        tmp = pf.with_suffix(".tmp")
+        tmp.write_text(yaml.safe_dump(params_for(self.cfg), sort_keys=False))
+        os.replace(tmp, pf)
+        names = [n for n in GRAPH if n != "recorder" or self.cfg.record]
+        for n in names:
+            self.spawn(n, pf)
+
+    def stop(self, names=None, grace: float = GRACE_S) -> None:
+        """SIGTERM, then SIGKILL after ``grace`` seconds, for the named (default: all but the recorder)."""
+        names = [n for n in (names or self.children) if n in self.children]
+        live = [self.children[n] for n in names if self.children[n].proc.poll() is None]
+        for ch in live:
+            _signal(ch.proc, signal.SIGTERM)
+        end = time.monotonic() + grace
+        for ch in live:
+            try:
+                ch.proc.wait(timeout=max(0.0, end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                _signal(ch.proc, signal.SIGKILL)
+                ch.proc.wait()
+
+    def shutdown(self) -> None:
+        """Everything down: nodes first, the recorder last (it finalises the bag)."""
+        self.stop([n for n in self.children if n != "recorder"])
+        if "recorder" in self.children:
+            self.stop(["recorder"], grace=8.0)
+
+    # --------------------------------------------------------------- watch
+    def watch(self, listener) -> int:
+        """Until the manager finishes, a node dies, or a signal: 0, or the failure's exit code."""
+        mgr = self.children["episode_manager"]
+        while True:
+            if self.interrupted:
+                return 130
+            listener.spin(0.05)
+            for ch in self.children.values():
+                rc = ch.proc.poll()
+                if rc is None or ch is mgr and rc == 0:
+                    continue
+                if ch is not mgr and rc == 0 and listener.done:
+                    continue
+                how = f"was killed by signal {-rc}" if rc < 0 else f"exited with code {rc}"
+                tail = "\n".join("    " + ln for ln in ch.tail())
+                self.failure = f"node {ch.name} {how}; its last log lines ({ch.log}):\n{tail}"
+                return 1
+            if mgr.proc.poll() == 0:
+                # the manager is done; the stepping nodes follow the 'done' event
+                end = time.monotonic() + 3.0
+                while time.monotonic() < end and any(self.children[n].proc.poll() is None for n in STEPPING
+                                                     if n in self.children):
+                    listener.spin(0.05)
+                return 0
+
+
+def _signal(proc, sig):
+    try:
+        os.killpg(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        try:
+            proc.send_signal(sig)
+        except ProcessLookupError:
+            pass
+
+
+class EventListener:
+    """An rclpy node in the supervisor, hearing /episode/event (for the per-episode lines)."""
+
+    def __init__(self, env: dict, on_event):
+        # the listener must be on the graph's domain
+        os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+        import rclpy
+        from std_msgs.msg import String
+
+        from ..nodes.common import QOS_EVENTS, TOPIC_EVENT
+
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("_run_stack", context=self.ctx)
+        self.node.create_subscription(String, TOPIC_EVENT, self._cb, QOS_EVENTS)
+        from rclpy.executors import SingleThreadedExecutor
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.on_event = on_event
+        self.done = False
+        self.seen = set()
+
+    def _cb(self, msg):
+        try:
+            ev = json.loads(msg.data)
+        except ValueError:
+            return
+        key = (ev.get("run"), ev.get("event"), ev.get("episode"))
+        if ev.get("event") == "start" and key in self.seen:
+            return
+        self.seen.add(key)
+        if ev.get("event") == "done":
+            self.done = True
+        self.on_event(ev)
+
+    def spin(self, t: float) -> None:
+        self.ex.spin_once(timeout_sec=t)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.ex.shutdown()
+        self.rclpy.try_shutdown(context=self.ctx)

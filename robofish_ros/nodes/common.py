@@ -1,0 +1,234 @@
+"""What every node of the graph shares: QoS profiles, sim-time stamps, the episode protocol,
+diagnostics counters, parameter declaration with ranges, and a main loop with clean shutdown.
+
+Time: every stamp is simulation time. Nodes keep the exact float time of the model themselves
+(accumulated as the integrators do) and stamp messages with it rounded to the nanosecond; they
+match messages of one control period by that nanosecond stamp.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from ..core import config as _config
+
+# Data of the control loop: every message counts, nothing is replayed to late joiners.
+QOS_DATA = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+# Episode events and per-episode facts (goal, obstacles): late joiners (a recorder, `ros2 topic
+# echo`) still get them.
+QOS_EVENTS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+QOS_LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Display only: a slow viewer must never hold the loop back.
+QOS_DISPLAY = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.VOLATILE)
+
+WORLD_FRAME = "world"
+BODY_FRAME = "base_link"
+
+TOPIC_CLOCK = "/clock"
+TOPIC_EVENT = "/episode/event"
+TOPIC_ACK = "/episode/ack"
+TOPIC_ODOM = "/odom"
+TOPIC_FISH_STATE = "/fish/state"
+TOPIC_JOINTS = "/joint_states"
+TOPIC_CPG_STATE = "/cpg/state"
+TOPIC_KINEMATICS = "/cpg/joint_kinematics"
+TOPIC_MODULATION = "/cpg/modulation"
+TOPIC_JOINT_COMMANDS = "/joint_commands"
+TOPIC_FORECAST = "/current/forecast"
+TOPIC_CURRENT = "/current"
+TOPIC_SCAN = "/scan"
+TOPIC_GOAL = "/goal_pose"
+TOPIC_OBSTACLES = "/obstacles"
+TOPIC_MARKERS = "/markers"
+TOPIC_PATH = "/path"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+
+JOINT_NAMES = ["joint1", "joint2"]
+
+
+def ns_of(t: float) -> int:
+    """Simulation time (s, float) -> integer nanoseconds, the key messages are matched by."""
+    return int(round(t * 1e9))
+
+
+def stamp(t: float) -> Time:
+    n = ns_of(t)
+    return Time(sec=n // 1_000_000_000, nanosec=n % 1_000_000_000)
+
+
+def stamp_ns(st) -> int:
+    return int(st.sec) * 1_000_000_000 + int(st.nanosec)
+
+
+def finite(*vals) -> bool:
+    return all(math.isfinite(float(v)) for v in vals)
+
+
+class GraphNode(Node):
+    """Base class: config, episode events (start/end + ack), counters on /diagnostics, parameters."""
+
+    stepping = True  # acknowledges episode starts (the manager waits for every stepping node)
+
+    def __init__(self, name: str):
+        super().__init__(name)
+        cdir = self.declare("config_dir", "", "folder of the project's YAML config ('' = $ROBOFISH_CONFIG or the package's)",
+                            read_only=True)
+        try:
+            self.cfg = _config.load(cdir) if cdir else _config.default()
+        except _config.ConfigError as e:
+            raise SystemExit(f"{name}: {e}") from None
+        self.counters: dict[str, int] = {}
+        self.episode: dict | None = None
+        self.done = False
+        self.exit_code = 0
+        self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_DATA)
+        self._next_diag_ns = 0
+        if self.stepping:
+            self._ack_pub = self.create_publisher(String, TOPIC_ACK, QoSProfile(
+                depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
+        self.create_subscription(String, TOPIC_EVENT, self._on_event, QOS_EVENTS)
+
+    # ------------------------------------------------------------------ parameters
+    def declare(self, name, default, description, lo=None, hi=None, read_only=False, step=0):
+        """Declare a parameter with a descriptor (and a range for numbers); returns its value."""
+        d = ParameterDescriptor(description=description, read_only=read_only)
+        if lo is not None and isinstance(default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=float(step))]
+        elif lo is not None and isinstance(default, int) and not isinstance(default, bool):
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=int(step))]
+        return self.declare_parameter(name, default, d).value
+
+    # --------------------------------------------------------------------- episodes
+    def _on_event(self, msg: String) -> None:
+        try:
+            ev = json.loads(msg.data)
+            kind = ev["event"]
+        except (ValueError, KeyError, TypeError):
+            self.reject("episode_event", f"unreadable episode event on {TOPIC_EVENT}: {msg.data[:80]!r}")
+            return
+        if kind == "start":
+            self.episode = ev
+            self.start_episode(ev)
+            if self.stepping:
+                self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev["episode"],
+                                                              "run": ev.get("run", "")})))
+        elif kind == "end":
+            self.end_episode(ev)
+        elif kind == "done":
+            self.all_done(ev)
+
+    def report_diverged(self, t: float) -> None:
+        """Tell the manager this episode's state left its bounds (it ends the episode as diverged)."""
+        ev = self.episode or {}
+        self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev.get("episode"),
+                                                      "run": ev.get("run", ""), "diverged": t})))
+
+    def start_episode(self, ev: dict) -> None:  # overridden by stepping nodes
+        pass
+
+    def end_episode(self, ev: dict) -> None:
+        pass
+
+    def all_done(self, ev: dict) -> None:
+        pass
+
+    # ------------------------------------------------------------------ diagnostics
+    def count(self, key: str, n: int = 1) -> None:
+        self.counters[key] = self.counters.get(key, 0) + n
+
+    def reject(self, key: str, text: str) -> None:
+        """A bad input: counted on /diagnostics, warned about at most every 2 s, never acted on."""
+        self.count("rejected_" + key)
+        self.get_logger().warning(text, throttle_duration_sec=2.0)
+
+    def maybe_publish_diagnostics(self, t: float) -> None:
+        """Counters once per simulated second (and at t = 0)."""
+        n = ns_of(t)
+        if n < self._next_diag_ns:
+            return
+        self._next_diag_ns = n + 1_000_000_000
+        bad = any(k.startswith(("rejected_", "late_", "missed_")) and v for k, v in self.counters.items())
+        st = DiagnosticStatus(level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK,
+                              name=self.get_fully_qualified_name(), hardware_id="robofish_sim",
+                              message="inputs rejected or late (see values)" if bad else "ok",
+                              values=[KeyValue(key=k, value=str(v)) for k, v in sorted(self.counters.items())])
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = stamp(t)
+        self._diag_pub.publish(arr)
+
+    def poll(self) -> float | None:
+        """Called by the main loop between callbacks; returns the longest it may wait (s) or None."""
+        return None
+
+    def close(self) -> None:
+        pass
+
+
+def _executor():
+    if os.environ.get("ROBOFISH_EXECUTOR", "events") == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except ImportError:  # pragma: no cover - older rclpy
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
+
+
+def run(node_cls, args=None) -> int:
+    """rclpy.init, spin until the node is done or SIGINT/SIGTERM, shut down cleanly; the exit code.
+
+    Never raises out of a callback (an EventsExecutor that saw SystemExit inside spin() was seen to
+    keep spinning and ignore SIGTERM): callbacks set ``node.done`` and this loop leaves.
+    """
+    from rclpy.executors import ExternalShutdownException
+
+    stop = {"sig": 0}
+
+    def on_signal(sig, _frame):
+        stop["sig"] = sig
+
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    node = None
+    code = 0
+    try:
+        node = node_cls()
+        ex = _executor()
+        ex.add_node(node)
+        while rclpy.ok() and not node.done and not stop["sig"]:
+            wait = node.poll()
+            ex.spin_once(timeout_sec=0.1 if wait is None else max(0.0, min(wait, 0.1)))
+        code = node.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SystemExit as e:
+        print(e, file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            try:
+                node.close()
+            finally:
+                node.destroy_node()
+        rclpy.try_shutdown()
+    if stop["sig"] and code == 0:
+        code = 0  # asked to stop: a clean shutdown is a success for a node
+    return code

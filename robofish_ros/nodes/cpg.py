@@ -1,0 +1,146 @@
+"""``cpg``: the lamprey CPG with its sensory neurons (eqs. 14-21, 29), or the joint servo of the
+TD3-without-CPG baseline, plus the tail filters behind f_hat, A_hat and y_dot_tail.
+
+Per control period it takes ``/cpg/modulation`` ``[lambda, kappa]`` (or ``/joint_commands``
+``[theta1, theta2]`` rad in servo mode), integrates the CPG side of the model
+(``FishModel.cpg_period``) and publishes ``/cpg/joint_kinematics`` (the joint angles and rates at
+the four RK4 stages of every physics step, stamp t_k: what the dynamics node integrates with),
+then ``/joint_states`` and ``/cpg/state`` (``[t, state[6:29]]``) at t_{k+1}.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Duration
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from ..core import layout as L
+from ..core import params as PP
+from ..core.modulation import kappa_range
+from ..core.sim import FishModel
+from ..core.tasks import control_timing
+from . import common as C
+
+STAGE_OFFSETS = (0.0, 0.5, 0.5, 1.0)  # RK4 stage times within a physics step, in dt
+
+
+def cpg_state_array(t: float, S: np.ndarray) -> Float64MultiArray:
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label="t,state[6:29] (core.layout)", size=1 + L.CPG_SIDE_END - L.CPG_SIDE_START,
+                                        stride=1 + L.CPG_SIDE_END - L.CPG_SIDE_START)]
+    m.data = [float(t), *S[L.CPG_SIDE_START:L.CPG_SIDE_END].tolist()]
+    return m
+
+
+class CPGNode(C.GraphNode):
+    def __init__(self):
+        super().__init__("cpg")
+        self.model = FishModel.from_config(self.cfg)
+        self.n_sub = control_timing(self.cfg, self.model.dt)[0]
+        self.dt = self.model.dt
+        self.lambda_limit = self.declare("lambda_limit", 10.0, "largest |lambda| accepted on /cpg/modulation",
+                                         lo=0.0, hi=100.0)
+        k_f = self.cfg.num("tasks.modulation.k_f", lo=0.0, hi=0.99)
+        lo, hi = kappa_range(k_f)
+        self.kappa_lo, self.kappa_hi = float(lo) - 1e-9, float(hi) + 1e-9
+        self.servo_limit = float(self.model.P[PP.P_SERVO_LIMIT])
+        self.S = self.model.initial_state(1)[0]
+        self.INP = self.model.inputs(1)[0]
+        self.t = 0.0
+        self.k = -1
+        self.kin_pub = self.create_publisher(JointTrajectory, C.TOPIC_KINEMATICS, C.QOS_DATA)
+        self.joint_pub = self.create_publisher(JointState, C.TOPIC_JOINTS, C.QOS_DATA)
+        self.state_pub = self.create_publisher(Float64MultiArray, C.TOPIC_CPG_STATE, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, C.TOPIC_MODULATION, self.on_modulation, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, self.on_commands, C.QOS_DATA)
+        # the trajectory message is rebuilt in place every period (only its numbers change)
+        self.traj = JointTrajectory(joint_names=list(C.JOINT_NAMES))
+        self.traj.header.frame_id = C.BODY_FRAME
+        pts = []
+        for j in range(self.n_sub):
+            for off in STAGE_OFFSETS:
+                ns = int(round((j + off) * self.dt * 1e9))
+                pts.append(JointTrajectoryPoint(time_from_start=Duration(sec=ns // 1_000_000_000,
+                                                                         nanosec=ns % 1_000_000_000)))
+        self.traj.points = pts
+
+    @property
+    def direct(self) -> bool:
+        return bool(self.episode and self.episode.get("direct"))
+
+    def start_episode(self, ev):
+        self.S = self.model.initial_state(1)[0]
+        self.INP = self.model.inputs(1, mode=L.MODE_DIRECT if ev.get("direct") else L.MODE_CPG)[0]
+        self.t = 0.0
+        self.k = 0
+        self.publish_joints()
+
+    def end_episode(self, ev):
+        self.k = -1
+
+    def all_done(self, ev):
+        self.done = True
+
+    def on_modulation(self, msg: Float64MultiArray):
+        if self.k < 0:
+            return
+        if self.direct:
+            self.reject("modulation", f"{C.TOPIC_MODULATION} ignored: the CPG node is in servo mode this episode")
+            return
+        d = list(msg.data)
+        if len(d) != 2 or not C.finite(*d) or abs(d[0]) > self.lambda_limit or not self.kappa_lo <= d[1] <= self.kappa_hi:
+            self.reject("modulation", f"{C.TOPIC_MODULATION}: need [lambda, kappa] finite with |lambda| <= "
+                        f"{self.lambda_limit:g} and kappa in [{self.kappa_lo:.3f}, {self.kappa_hi:.3f}], got {d}")
+            return
+        self.INP[L.IN_LAMBDA], self.INP[L.IN_KAPPA] = d
+        self.step()
+
+    def on_commands(self, msg: Float64MultiArray):
+        if self.k < 0:
+            return
+        if not self.direct:
+            self.reject("joint_commands", f"{C.TOPIC_JOINT_COMMANDS} ignored: the CPG node is in CPG mode this episode")
+            return
+        d = list(msg.data)
+        lim = self.servo_limit + 1e-9
+        if len(d) != 2 or not C.finite(*d) or abs(d[0]) > lim or abs(d[1]) > lim:
+            self.reject("joint_commands", f"{C.TOPIC_JOINT_COMMANDS}: need [theta1, theta2] finite within "
+                        f"+-{self.servo_limit:.4f} rad, got {d}")
+            return
+        self.INP[L.IN_CMD1], self.INP[L.IN_CMD2] = d
+        self.step()
+
+    def step(self):
+        t0 = self.t
+        self.S, K = self.model.cpg_period(self.S, self.INP, self.n_sub)
+        self.t = self.model.period_end_time(t0, self.n_sub)
+        self.k += 1
+        flat = K.reshape(-1, 4)
+        self.traj.header.stamp = C.stamp(t0)
+        for p, row in zip(self.traj.points, flat.tolist()):
+            p.positions = row[:2]
+            p.velocities = row[2:]
+        self.kin_pub.publish(self.traj)
+        self.publish_joints()
+
+    def publish_joints(self):
+        th = self.model.joint_angles(self.S[None, :], self.INP[None, :])[0]
+        kin = self.model.joint_kinematics(self.S, self.INP)
+        js = JointState(name=list(C.JOINT_NAMES), position=[float(th[0]), float(th[1])],
+                        velocity=[float(kin[2]), float(kin[3])])
+        js.header.stamp = C.stamp(self.t)
+        js.header.frame_id = C.BODY_FRAME
+        self.joint_pub.publish(js)
+        self.state_pub.publish(cpg_state_array(self.t, self.S))
+        self.count("periods")
+        self.maybe_publish_diagnostics(self.t)
+
+
+def main(args=None):
+    raise SystemExit(C.run(CPGNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,150 @@
+"""``current_source``: the water current V_c(t) (paper Table 8), settable at run time.
+
+Parameters ``kind`` (none | constant | gust | sine), ``speed`` (m/s), ``direction`` (rad, the way
+the water flows, world frame), ``amplitude`` (gust A_g or sine relative amplitude), ``shift``
+(gust phase shift, s), ``frequency`` (sine, Hz), ``phase`` (sine, rad). An episode start sets them
+from the episode's scenario; ``ros2 param set /current_source speed 0.3`` changes them from the
+next control period on.
+
+The current does not depend on the fish, so this node works one period ahead, off the critical
+path: at the episode start it publishes the forecast of period 0, and on the tick of period k
+(``/clock`` = t_k) the forecast of period k+1 — ``/current/forecast`` (MultiDOFJointTrajectory,
+the world current at the 2n+1 half-step times of the period, ``velocities[0].linear``) and
+``/current`` (TwistStamped, the current at the period's start).
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Twist, TwistStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from ..core import currents
+from ..core import layout as L
+from ..core.sim import FishModel
+from ..core.tasks import control_timing
+from . import common as C
+
+KINDS = ("none", "constant", "gust", "sine")
+KIND_NAME = {L.CURRENT_NONE: "none", L.CURRENT_CONSTANT: "constant", L.CURRENT_GUST: "gust", L.CURRENT_SINE: "sine"}
+
+
+def row_to_params(row) -> dict:
+    """A core current row (layout.CUR_*) -> this node's parameter values."""
+    kind = KIND_NAME[int(row[L.CUR_KIND])]
+    p = {"kind": kind, "speed": float(row[L.CUR_SPEED]), "direction": float(row[L.CUR_DIR])}
+    if kind == "gust":
+        p.update(amplitude=float(row[L.CUR_A]), shift=float(row[L.CUR_B]))
+    elif kind == "sine":
+        p.update(amplitude=float(row[L.CUR_A]), frequency=float(row[L.CUR_B]), phase=float(row[L.CUR_C]))
+    return p
+
+
+def params_to_row(p: dict):
+    kind = p["kind"]
+    kw = {}
+    if kind == "gust":
+        kw = {"amplitude": p["amplitude"], "shift": p["shift"]}
+    elif kind == "sine":
+        kw = {"amplitude": p["amplitude"], "frequency": p["frequency"], "phase": p["phase"]}
+    return currents.make(kind, p["speed"], p["direction"], **kw)
+
+
+class CurrentSource(C.GraphNode):
+    RANGES = {"speed": (0.0, 2.0), "direction": (-2 * math.pi, 2 * math.pi), "amplitude": (0.0, 5.0),
+              "shift": (-30.0, 30.0), "frequency": (0.0, 10.0), "phase": (-2 * math.pi, 2 * math.pi)}
+
+    def __init__(self):
+        super().__init__("current_source")
+        self.model = FishModel.from_config(self.cfg)
+        self.n_sub = control_timing(self.cfg, self.model.dt)[0]
+        self.p = {"kind": self.declare("kind", "none", f"current kind: one of {', '.join(KINDS)}")}
+        doc = {"speed": "base speed U, m/s", "direction": "flow direction in the world frame, rad",
+               "amplitude": "gust A_g or sine relative amplitude, 1", "shift": "gust phase shift s, s",
+               "frequency": "sine frequency, Hz", "phase": "sine phase, rad"}
+        defaults = {"speed": 0.0, "direction": 0.0, "amplitude": 1.0, "shift": 0.0, "frequency": 0.1, "phase": 0.0}
+        for k, (lo, hi) in self.RANGES.items():
+            self.p[k] = self.declare(k, defaults[k], doc[k], lo=lo, hi=hi)
+        if self.p["kind"] not in KINDS:
+            raise SystemExit(f"current_source: parameter kind must be one of {KINDS}, got {self.p['kind']!r}")
+        self.add_on_set_parameters_callback(self.on_set)
+        self.row = params_to_row(self.p)
+        self.t_next = 0.0  # start of the period whose forecast goes out next
+        self.t_pub = -1.0  # start of the period whose forecast went out last
+        self.k_next = -1
+        self.fc_pub = self.create_publisher(MultiDOFJointTrajectory, C.TOPIC_FORECAST, C.QOS_DATA)
+        self.cur_pub = self.create_publisher(TwistStamped, C.TOPIC_CURRENT, C.QOS_DATA)
+        self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
+        self.msg = MultiDOFJointTrajectory(joint_names=["water"])
+        self.msg.header.frame_id = C.WORLD_FRAME
+        pts = []
+        for i in range(2 * self.n_sub + 1):
+            ns = int(round(i * 0.5 * self.model.dt * 1e9))
+            pts.append(MultiDOFJointTrajectoryPoint(velocities=[Twist()], time_from_start=Duration(
+                sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+        self.msg.points = pts
+
+    def on_set(self, params):
+        new = dict(self.p)
+        for prm in params:
+            if prm.name in new:
+                new[prm.name] = prm.value
+        if new["kind"] not in KINDS:
+            return SetParametersResult(successful=False, reason=f"kind must be one of {KINDS}")
+        try:
+            row = params_to_row(new)
+        except (ValueError, TypeError) as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        self.p, self.row = new, row
+        return SetParametersResult(successful=True)
+
+    def start_episode(self, ev):
+        cur = row_to_params(ev["scenario"]["current"])
+        self.set_parameters([Parameter(k, value=v) for k, v in cur.items()])
+        self.t_next = 0.0
+        self.k_next = 0
+        self.publish_forecast()
+
+    def end_episode(self, ev):
+        self.k_next = -1
+
+    def all_done(self, ev):
+        self.done = True
+
+    def on_clock(self, msg: Clock):
+        # tick of period k: the forecast of k+1 goes out (period k's went out a tick earlier)
+        if self.k_next < 0:
+            return
+        if C.stamp_ns(msg.clock) == C.ns_of(self.t_pub):
+            self.publish_forecast()
+
+    def publish_forecast(self):
+        t = self.t_pub = self.t_next
+        F = self.model.current_period(self.row, t, self.n_sub)
+        self.msg.header.stamp = C.stamp(t)
+        for p, (vx, vy) in zip(self.msg.points, F.tolist()):
+            p.velocities[0].linear.x = vx
+            p.velocities[0].linear.y = vy
+        self.fc_pub.publish(self.msg)
+        cur = TwistStamped()
+        cur.header.stamp = C.stamp(t)
+        cur.header.frame_id = C.WORLD_FRAME
+        cur.twist.linear.x, cur.twist.linear.y = F[0]
+        self.cur_pub.publish(cur)
+        self.t_next = self.model.period_end_time(t, self.n_sub)
+        self.k_next += 1
+        self.count("periods")
+        self.maybe_publish_diagnostics(t)
+
+
+def main(args=None):
+    raise SystemExit(C.run(CurrentSource, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,220 @@
+"""``policy``: the task observation (eqs. 30-31), the policy, and the modulation (eqs. 26-28).
+
+On the tick of period k (``/clock`` = t_k) and with every input of t_k in hand — ``/odom``,
+``/joint_states``, ``/cpg/state`` (f_hat, A_hat, y_dot_tail) and, for the obstacle task,
+``/scan`` — it builds the observation with the same pure functions as the environments
+(``core.observation``), asks the policy (``control.load_policy``: ``builtin:NAME``, a file, or
+``pid``) and publishes ``/cpg/modulation`` ``[lambda_k, kappa_k]`` (or ``/joint_commands`` for
+the no-CPG baseline). The target comes with the episode and follows ``/goal_pose`` (RViz's
+"2D Goal Pose"); a goal farther than ``max_goal_distance`` or in another frame is rejected.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from ..control import default_policy_spec, load_policy
+from ..core import layout as L
+from ..core import observation as O
+from ..core import params as PP
+from ..core.modulation import modulate
+from ..core.sensor import RangeSensor
+from ..core.sim import FishModel
+from . import common as C
+from .range_sensor import obstacle_slots, yaw_of
+
+
+def command_array(values, label: str) -> Float64MultiArray:
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
+    m.data = [float(v) for v in values]
+    return m
+
+
+class PolicyNode(C.GraphNode):
+    def __init__(self):
+        super().__init__("policy")
+        self.spec = self.declare("policy", "", "policy: builtin:NAME, a policy file, or pid; '' follows the task "
+                                 "of each episode (builtin:td3-target, td3-obstacle, td3-station)")
+        self.wait_scan = self.declare("wait_for_scan", True, "lockstep: wait for the scan of t_k (obstacle task); "
+                                      "false: use the latest scan")
+        self.max_goal = self.declare("max_goal_distance", 50.0, "goals farther than this from the fish (m) are "
+                                     "rejected", lo=0.0, hi=1e4)
+        self.model = FishModel.from_config(self.cfg)
+        self.sensor = RangeSensor.from_config(self.cfg)
+        self.scales = O.Scales.from_config(self.cfg)
+        self.servo_limit = float(self.model.P[PP.P_SERVO_LIMIT])
+        self.half_width = self.cfg.num("fish.geometry.body_half_width", lo=0.0)
+        self._policies: dict[tuple, object] = {}
+        self.pol = None
+        self.task = "target"
+        self.direct = False
+        self.active = False
+        self.target = np.zeros((1, 2))
+        self.obst = obstacle_slots({})
+        self.lam = np.zeros(1)
+        self.cmd1 = np.zeros(1)
+        self.tick = -1
+        self.acted = -1
+        self.odom = self.joints = self.cpg = self.scan = None
+        self.mod_pub = self.create_publisher(Float64MultiArray, C.TOPIC_MODULATION, C.QOS_DATA)
+        self.cmd_pub = self.create_publisher(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, C.QOS_DATA)
+        self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
+        self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
+        self.create_subscription(JointState, C.TOPIC_JOINTS, self.on_joints, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, C.TOPIC_CPG_STATE, self.on_cpg, C.QOS_DATA)
+        self.create_subscription(LaserScan, C.TOPIC_SCAN, self.on_scan, C.QOS_DATA)
+        self.create_subscription(PoseStamped, C.TOPIC_GOAL, self.on_goal, C.QOS_LATCHED)
+        if self.spec:  # fail at start, not at the first episode
+            self._load(self.spec, None, False)
+
+    # ------------------------------------------------------------------ episode
+    def _load(self, spec, task, direct):
+        key = (spec, task, direct)
+        if key not in self._policies:
+            try:
+                self._policies[key] = load_policy(spec, task=task, cfg=self.cfg)
+            except (ValueError, FileNotFoundError, OSError) as e:
+                raise SystemExit(f"policy: cannot load {spec!r}: {e}") from None
+        return self._policies[key]
+
+    def start_episode(self, ev):
+        self.task = ev["task"]
+        self.direct = bool(ev.get("direct", False))
+        spec = self.spec or ev.get("policy") or default_policy_spec(self.task, direct=self.direct)
+        try:
+            self.pol = self._load(spec, self.task, self.direct)
+        except SystemExit as e:
+            self.get_logger().error(str(e))
+            self.exit_code, self.done = 2, True
+            return
+        if bool(getattr(self.pol, "direct", False)) != self.direct:
+            self.get_logger().error(f"policy {spec} is {'direct drive' if self.pol.direct else 'CPG'}; the episode is "
+                                    f"{'direct drive' if self.direct else 'CPG'}")
+            self.exit_code, self.done = 2, True
+            return
+        self.pol.reset(1)
+        self.lam_max = self.cfg.num(f"tasks.modulation.lambda_max_{self.task}", lo=0.0)
+        self.dlam_max = self.cfg.num("tasks.modulation.dlambda_max", lo=0.0)
+        self.k_f = self.cfg.num("tasks.modulation.k_f", lo=0.0, hi=0.99)
+        sc = ev["scenario"]
+        self.target = np.asarray(sc["target"], float).reshape(1, 2)
+        self.obst = obstacle_slots(sc)
+        self.lam = np.zeros(1)
+        self.cmd1 = np.zeros(1)
+        self.tick = self.acted = -1
+        self.odom = self.joints = self.cpg = self.scan = None
+        self.active = True
+
+    def end_episode(self, ev):
+        self.active = False
+
+    def all_done(self, ev):
+        self.done = True
+
+    # ------------------------------------------------------------------- inputs
+    def on_clock(self, msg):
+        self.tick = C.stamp_ns(msg.clock)
+        self.try_act()
+
+    def on_odom(self, msg):
+        self.odom = msg
+        self.try_act()
+
+    def on_joints(self, msg):
+        if len(msg.position) != 2 or not C.finite(*msg.position):
+            self.reject("joint_states", f"{C.TOPIC_JOINTS}: need 2 finite joint positions, got {list(msg.position)}")
+            return
+        self.joints = msg
+        self.try_act()
+
+    def on_cpg(self, msg):
+        if len(msg.data) != 1 + L.CPG_SIDE_END - L.CPG_SIDE_START or not np.all(np.isfinite(msg.data)):
+            self.reject("cpg_state", f"{C.TOPIC_CPG_STATE}: expected {1 + L.CPG_SIDE_END - L.CPG_SIDE_START} finite values")
+            return
+        self.cpg = msg
+        self.try_act()
+
+    def on_scan(self, msg):
+        r = np.asarray(msg.ranges, float)
+        if len(r) != self.sensor.beams or not np.all(np.isfinite(r)):
+            self.reject("scan", f"{C.TOPIC_SCAN}: expected {self.sensor.beams} finite ranges, got {len(r)}")
+            return
+        self.scan = msg
+        self.try_act()
+
+    def on_goal(self, msg: PoseStamped):
+        g = (msg.pose.position.x, msg.pose.position.y)
+        if msg.header.frame_id not in ("", C.WORLD_FRAME, "map"):
+            self.reject("goal", f"{C.TOPIC_GOAL}: frame {msg.header.frame_id!r} is not {C.WORLD_FRAME!r}; goal ignored")
+            return
+        here = (self.odom.pose.pose.position.x, self.odom.pose.pose.position.y) if self.odom else (0.0, 0.0)
+        if not C.finite(*g) or math.hypot(g[0] - here[0], g[1] - here[1]) > self.max_goal:
+            self.reject("goal", f"{C.TOPIC_GOAL}: goal {g} is not finite or farther than {self.max_goal:g} m; ignored")
+            return
+        self.target = np.array([g], float)
+        self.count("goals")
+
+    # --------------------------------------------------------------------- act
+    def try_act(self):
+        if not self.active or self.tick < 0 or self.acted == self.tick:
+            return
+        t = self.tick
+        if self.odom is None or C.stamp_ns(self.odom.header.stamp) != t:
+            return
+        if self.joints is None or C.stamp_ns(self.joints.header.stamp) != t or self.cpg is None \
+                or C.ns_of(self.cpg.data[0]) != t:
+            return
+        obstacle = self.task == "obstacle"
+        if obstacle and (self.scan is None or (self.wait_scan and C.stamp_ns(self.scan.header.stamp) != t)):
+            return
+        self.acted = t
+        self.act(obstacle)
+
+    def act(self, obstacle: bool):
+        o = self.odom
+        p, tw = o.pose.pose, o.twist.twist
+        x, y, psi = np.array([p.position.x]), np.array([p.position.y]), np.array([yaw_of(p.orientation)])
+        r = np.array([tw.angular.z])
+        ug = np.array([[tw.linear.x, tw.linear.y]])
+        S = np.zeros((1, L.STATE_DIM))
+        S[0, L.CPG_SIDE_START:L.CPG_SIDE_END] = self.cpg.data[1:]
+        d, e = O.target_geometry(x, y, psi, self.target)
+        lam_slot = O.lambda_slot(self.direct, self.lam, self.cmd1, self.lam_max, self.servo_limit)
+        obs = O.base_observation(ug, r, psi, d, e, self.model.beat_frequency(S), self.model.beat_amplitude(S),
+                                 S[:, L.YDOT_LP], lam_slot, self.scales)
+        if obstacle:
+            joints = np.array([self.joints.position], float)
+            clear = O.hull_clearance(x, y, psi, joints, *self.obst, self.model.P, self.half_width)
+            beams = np.asarray(self.scan.ranges, float)[None, :]
+            obs = np.concatenate([obs, O.obstacle_features(beams, clear, self.sensor.offsets, self.sensor.max_range)],
+                                 axis=1)
+        a = np.asarray(self.pol.act(obs, {"heading_error": e, "r": r}), dtype=np.float64).reshape(1, -1)
+        if not np.all(np.isfinite(a)):
+            self.get_logger().error(f"policy returned non-finite actions {a.tolist()}; holding the last command")
+            self.count("nonfinite_actions")
+            a = np.zeros_like(a)
+        lam, kappa, cmd1, cmd2 = modulate(self.task, self.direct, a, self.lam, self.lam_max, self.dlam_max, self.k_f,
+                                          self.servo_limit)
+        self.lam, self.cmd1 = lam, cmd1
+        if self.direct:
+            self.cmd_pub.publish(command_array([cmd1[0], cmd2[0]], "theta1_cmd,theta2_cmd (rad)"))
+        else:
+            self.mod_pub.publish(command_array([lam[0], kappa[0]], "lambda,kappa"))
+        self.count("actions")
+        self.maybe_publish_diagnostics(self.tick * 1e-9)
+
+
+def main(args=None):
+    raise SystemExit(C.run(PolicyNode, args))
+
+
+if __name__ == "__main__":
+    main()
