@@ -1,7 +1,9 @@
 """11-beam range sensor: beams evenly over the field of view ahead of the nose, exact ray casts.
 
 Beam k points at psi + (-fov/2 + k fov/(B-1)): beam 0 looks right (starboard), the last left.
-Readings get additive Gaussian noise from the caller's generator and are clipped to [0, range].
+Readings get additive Gaussian noise from the caller's generator, are clipped to [0, range] and
+rounded to float32: a reading is what ``sensor_msgs/LaserScan`` (float32 ranges) carries, so the
+policy sees the same numbers in-process and behind the ROS range_sensor node.
 """
 
 from __future__ import annotations
@@ -48,4 +50,4 @@ class RangeSensor:
         d = self.true_ranges(x, y, psi, circles, cmask, rects, rmask)
         if noise is not None and self.noise_std > 0.0:
             d = d + self.noise_std * noise
-        return np.clip(d, 0.0, self.max_range)
+        return np.clip(d, 0.0, self.max_range).astype(np.float32).astype(np.float64)
