@@ -11,7 +11,7 @@ setup(
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
     # the shipped policies (builtin:NAME) and their training logs travel inside the package
-    package_data={package_name: ["policies/*.pt", "policies/*.pt.json", "policies/logs/*.csv"]},
+    package_data={package_name: ["policies/*.safetensors", "policies/*.safetensors.json", "policies/logs/*.csv"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

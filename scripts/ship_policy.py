@@ -3,9 +3,11 @@
 
     .venv/bin/python scripts/ship_policy.py td3-target runs/td3-target
 
-Copies RUN/policy.pt and its sidecar to robofish_ros/policies/NAME.pt(.json) and RUN/eval.csv to
-robofish_ros/policies/logs/NAME.eval.csv (the report's training curves). ``--command`` overrides
-the sidecar's command when a run was stopped early and a shorter command reproduces it exactly.
+Copies RUN/policy.safetensors and its sidecar to robofish_ros/policies/NAME.safetensors(.json)
+and RUN/eval.csv to robofish_ros/policies/logs/NAME.eval.csv (the report's training curves).
+``--command`` overrides the sidecar's command when a run was stopped early and a shorter command
+reproduces it exactly. A run from before the safetensors format (RUN/policy.pt) is refused with
+the command that converts it. The shipped file is checked by loading it as builtin:NAME.
 """
 
 import argparse
@@ -17,7 +19,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robofish_ros.learning.policies import BUILTINS, POLICY_DIR  # noqa: E402
+from robofish_ros.control import BUILTINS, POLICY_DIR, load_policy  # noqa: E402
+from robofish_ros.control import policy_file as pf  # noqa: E402
+from robofish_ros.control.io import atomic_write  # noqa: E402
 
 
 def main() -> int:
@@ -27,20 +31,26 @@ def main() -> int:
     p.add_argument("--command", help="the command that reproduces this policy")
     p.add_argument("--note", help="a line for the sidecar (why the command differs, ...)")
     a = p.parse_args()
-    src = a.run / "policy.pt"
-    side = json.loads(Path(str(src) + ".json").read_text())
+    src = a.run / f"policy{pf.SUFFIX}"
+    if not src.is_file() and (a.run / "policy.pt").is_file():
+        print(f"ship_policy: {a.run} holds a torch policy.pt; convert it first: {pf.convert_hint(a.run / 'policy.pt')}",
+              file=sys.stderr)
+        return 2
+    pf.check_file(src)
+    side = pf.read_sidecar(src)
     if a.command:
         side["command_run"] = side.get("command")
         side["command"] = a.command
     if a.note:
         side["note"] = a.note
     side["name"] = a.name
-    POLICY_DIR.mkdir(exist_ok=True)
-    (POLICY_DIR / "logs").mkdir(exist_ok=True)
-    shutil.copyfile(src, POLICY_DIR / f"{a.name}.pt")
-    (POLICY_DIR / f"{a.name}.pt.json").write_text(json.dumps(side, indent=2))
+    dst = POLICY_DIR / f"{a.name}{pf.SUFFIX}"
+    (POLICY_DIR / "logs").mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, dst)
+    atomic_write(pf.sidecar_path(dst), lambda f: f.write(json.dumps(side, indent=2).encode()))
     shutil.copyfile(a.run / "eval.csv", POLICY_DIR / "logs" / f"{a.name}.eval.csv")
-    print(f"shipped {src} as builtin:{a.name} ({(POLICY_DIR / f'{a.name}.pt').stat().st_size // 1024} KiB)")
+    load_policy(f"builtin:{a.name}")  # the shipped pair loads (dims, task, tensor shapes)
+    print(f"shipped {src} as builtin:{a.name} ({dst.stat().st_size // 1024} KiB)")
     return 0
 
 

@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Retrain every shipped policy with the command recorded in its sidecar, then ship it.
+# Retrain every shipped policy with the command recorded in its sidecar, then ship it: each run
+# writes runs/NAME/policy.safetensors (+ .json sidecar), which ship_policy.py copies to
+# robofish_ros/policies/NAME.safetensors(.json).
 # About 45 min on a 2-core CPU machine, one run at a time. Training is deterministic per seed.
 #   bash scripts/train_all.sh            all six
 #   bash scripts/train_all.sh td3-target only the named ones

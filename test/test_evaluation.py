@@ -9,7 +9,7 @@ import pytest
 from robofish_ros.core.scenarios import Scenario
 from robofish_ros.evaluation import metrics, protocols, runner
 from robofish_ros.evaluation.protocols import Protocol
-from robofish_ros.learning.policies import PIDCPGPolicy
+from robofish_ros.control import PIDCPGPolicy
 
 
 class ConstantPolicy:
@@ -163,10 +163,10 @@ def test_evaluate_errors_are_named(capsys):
 
 def test_an_episode_does_not_depend_on_its_batch(tmp_path):
     """Episode 2 alone, in the first 3, or in all 100: identical metrics (network policy included)."""
-    from robofish_ros.learning.policies import NetPolicy
+    from robofish_ros.learning.policies import from_agent
     from robofish_ros.learning.td3 import TD3
     agent = TD3(12, 1, seed=5, meta={"task": "target"})
-    pol = NetPolicy(agent)
+    pol = from_agent(agent)
     pr = protocols.build("target", 0)
     one = Protocol("target", "target", 0, pr.scenarios[2:3], pr.groups[2:3], pr.noise_seeds[2:3])
     a = runner.run(pol, one).episodes[0]
@@ -200,7 +200,7 @@ def test_compare_needs_two_policies(capsys):
 
 @pytest.mark.slow
 def test_report_regenerates(tmp_path):
-    from robofish_ros.evaluation.report import generate
+    from robofish_ros.apps.report import generate
     path = generate(tmp_path, progress=False, tune_pid=False)
     text = path.read_text()
     for table in ("Table 2", "Table 3", "Table 4", "Table 5", "Table 6", "Table 7", "Table 9", "Joint motion"):

@@ -6,7 +6,7 @@ import numpy as np
 
 from robofish_ros.core.scenarios import Scenario
 from robofish_ros.core.tasks import BatchTask
-from robofish_ros.learning.pid import PIDPolicy
+from robofish_ros.control.pid import PIDPolicy
 
 
 def fly(targets):

@@ -9,7 +9,7 @@ import json
 import pytest
 
 from robofish_ros.evaluation import protocols, runner
-from robofish_ros.learning import policies
+from robofish_ros import control as policies
 
 NETS = {"td3-target": ("target", 12, 1), "td3-obstacle": ("obstacle", 27, 1), "td3-station": ("station", 12, 2),
         "ddpg-target": ("target", 12, 1), "ppo-target": ("target", 12, 1), "td3nocpg-target": ("target", 12, 2)}
@@ -18,16 +18,16 @@ NETS = {"td3-target": ("target", 12, 1), "td3-obstacle": ("obstacle", 27, 1), "t
 @pytest.mark.parametrize("name", list(NETS))
 def test_builtin_loads_with_its_task_and_dims(name):
     task, obs_dim, act_dim = NETS[name]
-    pol = policies.load(f"builtin:{name}")
+    pol = policies.load_policy(f"builtin:{name}")
     assert (pol.task, pol.obs_dim, pol.act_dim) == (task, obs_dim, act_dim)
     assert pol.direct == (name == "td3nocpg-target")
-    side = json.loads((policies.POLICY_DIR / f"{name}.pt.json").read_text())
+    side = json.loads((policies.POLICY_DIR / f"{name}.safetensors.json").read_text())
     assert side["command"].startswith("robofish train") and side["code_version"] and side["config_hash"]
 
 
 def _score(spec, protocol, seed, key="success_rate"):
     pr = protocols.build(protocol, seed)
-    return runner.summarize(runner.run(policies.load(spec, task=pr.task), pr))[key]
+    return runner.summarize(runner.run(policies.load_policy(spec, task=pr.task), pr))[key]
 
 
 @pytest.mark.parametrize("seed,floor", [(0, 0.99), (1, 0.97)])
@@ -37,7 +37,7 @@ def test_td3_target_benchmark(seed, floor):
 
 def test_td3_obstacle_circles():
     pr = protocols.build("circle", 0)
-    s = runner.summarize(runner.run(policies.load("builtin:td3-obstacle"), pr))
+    s = runner.summarize(runner.run(policies.load_policy("builtin:td3-obstacle"), pr))
     assert s["success_rate"] >= 0.95 and s["collision_rate"] <= 0.02
 
 
@@ -51,7 +51,7 @@ def test_td3_station_stay_ratio(protocol, floor):
 
 
 def test_pid_builtin_is_the_papers_gains():
-    pol = policies.load("builtin:pid")
+    pol = policies.load_policy("builtin:pid")
     assert (pol.pid_cfg.kp, pol.pid_cfg.ki, pol.pid_cfg.kd) == (1.65, 0.07, 0.25)
 
 
@@ -63,7 +63,7 @@ def test_train_all_reproduces_each_sidecar_command():
     cmds = dict(re.findall(r'\[([\w-]+)\]="([^"]+)"', script))
     assert set(cmds) == set(NETS)
     for name, args in cmds.items():
-        side = json.loads((policies.POLICY_DIR / f"{name}.pt.json").read_text())
+        side = json.loads((policies.POLICY_DIR / f"{name}.safetensors.json").read_text())
         recorded = side["command"].split()
         drop = {"--no-progress", "--force"}
         rec = [t for i, t in enumerate(recorded[2:]) if t not in drop and recorded[2:][i - 1] != "--out" and t != "--out"]

@@ -44,9 +44,9 @@ def test_learn_runs_on_the_vector_env_and_fills_the_buffer():
 
 def test_save_load_roundtrip_and_refusals(tmp_path):
     agent = TD3(12, 1, seed=3, meta={"task": "target"})
-    p = agent.save(tmp_path / "pol.pt")
+    p = agent.save(tmp_path / "pol.safetensors")
     assert not list(tmp_path.glob("*.tmp"))  # atomic write left no temp files
-    side = json.loads((tmp_path / "pol.pt.json").read_text())
+    side = json.loads((tmp_path / "pol.safetensors.json").read_text())
     assert side["obs_dim"] == 12 and side["task"] == "target" and side["algo"] == "td3"
     again = TD3.load(p, obs_dim=12, act_dim=1, task="target")
     x = np.random.default_rng(0).standard_normal((5, 12))
@@ -61,6 +61,6 @@ def test_save_load_roundtrip_and_refusals(tmp_path):
     import argparse
 
     torch.save({"actor": argparse.Namespace(payload="arbitrary object")}, tmp_path / "evil.pt")
-    (tmp_path / "evil.pt.json").write_text((tmp_path / "pol.pt.json").read_text())
+    (tmp_path / "evil.pt.json").write_text((tmp_path / "pol.safetensors.json").read_text())
     with pytest.raises(Exception, match="(?i)weights.only|unsupported global"):
         TD3.load(tmp_path / "evil.pt")

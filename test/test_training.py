@@ -11,7 +11,7 @@ from robofish_ros.envs import RoboFishVectorEnv
 from robofish_ros.learning import policies
 from robofish_ros.learning.ppo import PPO, PPOConfig
 from robofish_ros.learning.td3 import TD3
-from robofish_ros.learning.train import TrainArgs, train
+from robofish_ros.apps.train import TrainArgs, train
 
 
 def test_ppo_learns_a_bandit():
@@ -38,7 +38,7 @@ def test_ppo_learns_a_bandit():
 
 def test_ppo_save_load_round_trip_and_refusals(tmp_path):
     agent = PPO(12, 1, seed=3, meta={"task": "target"})
-    p = agent.save(tmp_path / "ppo.pt")
+    p = agent.save(tmp_path / "ppo.safetensors")
     back = PPO.load(p, obs_dim=12, task="target")
     o = np.random.default_rng(0).standard_normal((5, 12))
     assert np.array_equal(agent.predict(o), back.predict(o))
@@ -77,8 +77,8 @@ def test_train_writes_logs_checkpoints_and_resumes(tmp_path, algo):
     args = TrainArgs(task="target", algo=algo, out=str(out), episodes=12, num_fish=4, learning_starts=200,
                      eval_every=6, progress=False)
     r = train(args)
-    assert r["episodes"] >= 12 and (out / "policy.pt").is_file() and (out / "last.pt.json").is_file()
-    side = json.loads((out / "policy.pt.json").read_text())
+    assert r["episodes"] >= 12 and (out / "policy.safetensors").is_file() and (out / "last.safetensors.json").is_file()
+    side = json.loads((out / "policy.safetensors.json").read_text())
     for key in ("task", "obs_dim", "act_dim", "normalisation", "config_hash", "seed", "command", "code_version"):
         assert key in side
     ev = _rows(out / "eval.csv")
@@ -124,10 +124,9 @@ def test_train_refuses_bad_arguments(tmp_path):
 
 
 def test_numpy_actor_matches_torch():
-    from robofish_ros.learning.policies import NetPolicy
     o = np.random.default_rng(1).standard_normal((20, 12)).astype(np.float32)
     for agent in (TD3(12, 1, seed=2), PPO(12, 2, seed=2)):
-        assert np.allclose(NetPolicy(agent).act(o, {}), agent.predict(o), atol=1e-5)
+        assert np.allclose(policies.from_agent(agent).act(o, {}), agent.predict(o), atol=1e-5)
 
 
 def test_sigterm_writes_a_checkpoint_atomically(tmp_path):
@@ -149,7 +148,7 @@ def test_sigterm_writes_a_checkpoint_atomically(tmp_path):
     assert p.returncode == 0 and "interrupted" in summary["stop_reason"]
     ck = json.loads((out / "checkpoint.pt.json").read_text())
     assert ck["train_state"]["episodes"] == summary["episodes"] > 0
-    assert (out / "last.pt").is_file() and (out / "checkpoint.pt.replay.npz").is_file()
+    assert (out / "last.safetensors").is_file() and (out / "checkpoint.pt.replay.npz").is_file()
     assert not list(out.glob("*.tmp"))  # atomic writes leave no half files
 
 

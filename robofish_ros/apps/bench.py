@@ -1,4 +1,5 @@
-"""Simulator throughput: batched fish-steps per second and the cost of one single-fish step."""
+"""``robofish bench sim`` (simulator throughput: batched fish-steps per second, the cost of one single-fish
+step) and ``robofish bench pendulum`` (our agents on Gymnasium's Pendulum-v1)."""
 
 from __future__ import annotations
 
@@ -6,8 +7,9 @@ import time
 
 import numpy as np
 
-from .core import layout as L
-from .core.sim import FishModel
+from ..core import layout as L
+from ..core.sim import FishModel
+from .output import emit, save_json
 
 
 def bench_sim(envs: int = 1024, seconds: float = 5.0, substeps: int = 10) -> dict:
@@ -63,3 +65,27 @@ def bench_sim(envs: int = 1024, seconds: float = 5.0, substeps: int = 10) -> dic
         "dt_s": m.dt,
         "realtime_factor_single": float(m.dt * 1e6 / single),
     }
+
+
+def command_sim(a) -> int:
+    r = bench_sim(envs=a.envs, seconds=a.seconds)
+    lines = [
+        f"bench sim: {r['envs']} fish batched on {r['threads']} threads, RK4 dt = {r['dt_s']} s",
+        f"  batched                {r['fish_steps_per_s']:,.0f} fish-steps/s",
+        f"  single fish, 1 step    {r['single_fish_step_us']:.1f} us per call  ({r['realtime_factor_single']:.0f}x real time)",
+        f"  single fish, in place  {r['single_fish_step_inplace_us']:.1f} us per step",
+    ]
+    emit(r, a.json, lines)
+    return 0
+
+
+def command_pendulum(a) -> int:
+    from ..learning.pendulum import solve
+
+    r = solve(a.algo, steps=a.steps, seed=a.seed)
+    lines = [f"Pendulum-v1, {r['algo']}: {r['train_steps']:,} steps in {r['wall_s']:.0f} s -> mean return "
+             f"{r['mean_return']:.1f} +- {r['std_return']:.1f} over {r['episodes']} episodes "
+             f"({'solved' if r['solved'] else 'NOT solved'}, threshold {r['threshold']:g})"]
+    save_json(a.save, r, lines)
+    emit(r, a.json, lines)
+    return 0 if r["solved"] else 1

@@ -4,9 +4,10 @@ Ours: ``robofish train --task target --algo td3`` with its defaults, evaluated e
 ``eval_every`` episodes on the target benchmark itself (seed 0, 100 targets, no early stop);
 the clock includes the evaluations. Reference: Stable-Baselines3's TD3 on the same environment
 (``RoboFishEnv``, the same 8 fish as a ``DummyVecEnv``, early stop on), with our hyperparameters
+taken from the same :class:`~robofish_ros.learning.config.TD3Config` that ``ours`` trains with
 (two 128-unit layers, batch 256, gamma 0.99, tau 5e-3, lr 3e-4, learning starts 4000, 0.5
-gradient updates per transition) and evaluated by the same runner on the same benchmark, at the
-same cadence as ours (every 50 finished episodes). Both run with one torch thread.
+gradient updates per transition, ...) and evaluated by the same runner on the same benchmark, at
+the same cadence as ours (every 50 finished episodes). Both run with one torch thread.
 """
 
 from __future__ import annotations
@@ -20,14 +21,36 @@ import torch
 
 from ..core import config as _config
 from ..evaluation import protocols, runner
+from ..learning.config import TD3Config
+from ..learning.train import TrainArgs, td3_config
+from .output import emit, json_safe, save_json
+
+
+def _args(out: str, minutes: float, target: float, seed: int, num_fish: int, utd: float, eval_every: int,
+          progress: bool = False) -> TrainArgs:
+    """The training run both sides share: ``robofish train --task target --algo td3`` with its defaults."""
+    return TrainArgs(task="target", algo="td3", out=out, episodes=10**9, minutes=minutes, seed=seed, num_fish=num_fish,
+                     utd=utd, eval_every=eval_every, eval_seed=0, stop_score=target, progress=progress)
+
+
+def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
+    """Stable-Baselines3 TD3 keyword arguments equal to our TD3Config (one optimiser learning rate in SB3)."""
+    if c.actor_lr != c.critic_lr:
+        raise ValueError(f"Stable-Baselines3 uses one learning rate; TD3Config has actor {c.actor_lr}, critic {c.critic_lr}")
+    if not c.twin_critics:
+        raise ValueError("the Stable-Baselines3 reference is TD3 (twin critics)")
+    return dict(learning_rate=c.actor_lr, buffer_size=c.buffer_size, learning_starts=c.learning_starts,
+                batch_size=c.batch_size, tau=c.tau, gamma=c.gamma, train_freq=1,
+                gradient_steps=max(1, int(round(c.updates_per_step * num_fish))),
+                policy_delay=c.policy_delay, target_policy_noise=c.policy_noise, target_noise_clip=c.noise_clip,
+                policy_kwargs={"net_arch": [c.hidden, c.hidden]})
+
 
 def ours(minutes: float, target: float, seed: int = 0, num_fish: int = 8, utd: float = 0.5,
          eval_every: int = 50, progress: bool = False) -> dict:
-    from .train import TrainArgs, train
+    from .train import train
     with tempfile.TemporaryDirectory() as d:
-        r = train(TrainArgs(task="target", algo="td3", out=d, episodes=10**9, minutes=minutes, seed=seed,
-                            num_fish=num_fish, utd=utd, eval_every=eval_every, eval_seed=0, stop_score=target,
-                            progress=progress))
+        r = train(_args(d, minutes, target, seed, num_fish, utd, eval_every, progress))
     t = r["first_time_to_score_s"]
     reached = [float(v) for k, v in t.items() if float(k) >= target]
     return {"impl": "robofish_ros TD3", "reached": bool(reached), "time_to_target_s": min(reached) if reached else None,
@@ -66,10 +89,9 @@ def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = 8, utd: fl
     bench = protocols.build("target", 0, cfg)
     venv = DummyVecEnv([lambda: RoboFishEnv("target", early_stop=True) for _ in range(num_fish)])
     venv.seed(seed)
-    model = SB3TD3("MlpPolicy", venv, learning_rate=3e-4, buffer_size=1_000_000, learning_starts=4000,
-                   batch_size=256, tau=5e-3, gamma=0.99, train_freq=1, gradient_steps=max(1, int(round(utd * num_fish))),
-                   action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)), policy_delay=2,
-                   target_policy_noise=0.2, target_noise_clip=0.5, policy_kwargs={"net_arch": [128, 128]},
+    c = td3_config(_args("", minutes, target, seed, num_fish, utd, eval_every))
+    model = SB3TD3("MlpPolicy", venv, **sb3_hyperparameters(c, num_fish),
+                   action_noise=NormalActionNoise(np.zeros(1), c.exploration_noise * np.ones(1)),
                    seed=seed, device="cpu", verbose=0)
     log = {"best": -math.inf, "reached": None, "evals": 0, "episodes": None}
     t0 = time.time()
@@ -98,3 +120,28 @@ def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = 8, utd: fl
     return {"impl": "stable-baselines3 TD3", "reached": log["reached"] is not None,
             "time_to_target_s": log["reached"], "best_score": log["best"], "wall_s": round(time.time() - t0, 1),
             "updates": int(model._n_updates), "transitions": int(model.num_timesteps), "episodes": log["episodes"]}
+
+
+def command(a) -> int:
+    res = {"minutes_budget": a.minutes, "target_success": a.target, "seed": a.seed}
+    if not a.sb3_only:
+        res["ours"] = ours(a.minutes, a.target, a.seed, progress=not a.no_progress)
+    o = res.get("ours")
+
+    def line(r):
+        got = f"{r['time_to_target_s']:.0f} s to {100 * a.target:.0f} %" if r["reached"] else \
+            f"did not reach {100 * a.target:.0f} % in {a.minutes:g} min (best {100 * r['best_score']:.0f} %)"
+        return f"  {r['impl']:<24} {got}"
+    lines = [f"bench train: TD3-CPG on the target benchmark (seed 0), budget {a.minutes:g} min"]
+    if o is not None:
+        lines.append(line(o))
+    if a.sb3 or a.sb3_only:
+        res["sb3"] = s = sb3(a.minutes, a.target, a.seed)
+        lines.append(line(s))
+        t_s = s["time_to_target_s"] if s["reached"] else 60.0 * a.minutes
+        if o is not None and o["reached"]:
+            res["speedup_vs_sb3"] = t_s / o["time_to_target_s"]
+            lines.append(f"  speed-up vs SB3 {'' if s['reached'] else '>= '}{res['speedup_vs_sb3']:.2f}x")
+    save_json(a.save, json_safe(res), lines)
+    emit(json_safe(res), a.json, lines)
+    return 0

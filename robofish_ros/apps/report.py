@@ -3,7 +3,7 @@
 Runs the shipped policies through every protocol (seed 0, plus a fresh seed 1 for the target
 benchmark), writes ``REPORT.md``, ``results.json``, per-episode CSVs under ``episodes/`` and PNG
 figures under ``figures/``. Everything is recomputed from the policies; nothing is typed in
-except the paper's own numbers (:mod:`.paper`).
+except the paper's own numbers (:mod:`robofish_ros.evaluation.paper`).
 """
 
 from __future__ import annotations
@@ -16,10 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control import POLICY_DIR, PIDCPGPolicy, PIDConfig, load_policy
+from ..control.policy_file import SUFFIX
 from ..core import config as _config
-from . import compare as _compare
-from . import figures, paper, protocols, runner, stats
-from .evaluate import write_episodes
+from ..evaluation import compare as _compare
+from ..evaluation import figures, paper, protocols, runner, stats
+from ..evaluation.evaluate import write_episodes
+from ..evaluation.metrics import sine_fit_r2
+from .output import emit, json_safe
+from .tune_pid import grid_search
 
 TARGET_METHODS = [("TD3-CPG", "builtin:td3-target"), ("DDPG-CPG", "builtin:ddpg-target"),
                   ("PPO-CPG", "builtin:ppo-target"), ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target")]
@@ -62,10 +67,9 @@ class _Runner:
     def __call__(self, name, spec, protocol, seed=0, policy=None):
         key = (name, protocol, seed)
         if key not in self.cache:
-            from ..learning import policies
             pr = protocols.build(protocol, seed, self.cfg)
             try:
-                pol = policy or policies.load(spec, task=pr.task, cfg=self.cfg)
+                pol = policy or load_policy(spec, task=pr.task, cfg=self.cfg)
             except FileNotFoundError as e:
                 self.missing.append(f"{name} ({spec}): {e}")
                 self.cache[key] = None
@@ -100,9 +104,6 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
     methods = list(TARGET_METHODS)
     tuned = None
     if tune_pid:
-        from ..learning.pid import PIDConfig
-        from ..learning.policies import PIDCPGPolicy
-        from ..learning.tune_pid import grid_search
         if progress:
             print("report: tune-pid grid search (seed 200)", flush=True)
         rows = grid_search(seed=200, cfg=cfg, progress=False)
@@ -349,7 +350,6 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
         md += ["## Not shipped", "", *[f"- {m}" for m in run.missing], ""]
     md += [f"_Report generated in {time.time() - t0:.0f} s._", ""]
     (out / "REPORT.md").write_text("\n".join(md))
-    from ..cli import json_safe
     (out / "results.json").write_text(json.dumps(json_safe(S), indent=1))
     return out / "REPORT.md"
 
@@ -446,7 +446,6 @@ def _shortfalls(S: dict) -> list[str]:
 
 
 def _r2(res, i):
-    from .metrics import sine_fit_r2
     m = np.isfinite(res.traces["t"][:, i])
     return sine_fit_r2(res.traces["theta1"][m, i], res.control_period), sine_fit_r2(res.traces["theta2"][m, i],
                                                                                     res.control_period)
@@ -498,7 +497,6 @@ def _bench_section(out: Path) -> list[str]:
 
 
 def _training_logs() -> dict[str, list[dict]]:
-    from ..learning.policies import POLICY_DIR
     logs = {}
     for f in sorted((POLICY_DIR / "logs").glob("*.eval.csv")):
         with open(f) as fh:
@@ -507,13 +505,12 @@ def _training_logs() -> dict[str, list[dict]]:
 
 
 def _training_section(logs) -> list[str]:
-    from ..learning.policies import POLICY_DIR
     rows = []
-    for f in sorted(POLICY_DIR.glob("*.pt.json")):
+    for f in sorted(POLICY_DIR.glob(f"*{SUFFIX}.json")):
         side = json.loads(f.read_text())
         v = side.get("validation", {})
         ta = side.get("train_args", {})
-        rows.append([f.name[:-8], side.get("algo"), ta.get("num_fish", "–"),
+        rows.append([f.name[:-len(SUFFIX + ".json")], side.get("algo"), ta.get("num_fish", "–"),
                      ta.get("utd", "–") if side.get("algo") != "ppo" else "– (on-policy)",
                      v.get("episodes", "–"), _f(v.get("wall_s", math.nan) / 60, 1) if v else "–",
                      _f(v.get("score", math.nan)), f"`{side.get('command', '')}`"])
@@ -524,3 +521,11 @@ def _training_section(logs) -> list[str]:
             "checkpoint was taken, evaluations included.", "",
             _table(["policy", "algo", "fish", "updates/transition", "episodes", "wall (min)", "validation score",
                     "command"], rows), ""]
+
+
+def command(a) -> int:
+    t0 = time.time()
+    path = generate(a.out, progress=not a.no_progress, tune_pid=not a.no_tune_pid)
+    r = {"report": str(path), "wall_s": round(time.time() - t0, 1)}
+    emit(r, a.json, [f"report: wrote {path} in {r['wall_s']:.0f} s"])
+    return 0

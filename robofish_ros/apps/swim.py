@@ -1,19 +1,23 @@
-"""PNG figures (matplotlib, headless)."""
+"""``robofish swim``: an open-loop swim from rest at fixed lambda, kappa, with its gait metrics and figure."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .core import layout as L  # noqa: E402
+from ..core import layout as L
+from ..core.openloop import gait_metrics, simulate
+from .output import emit
 
 
 def swim_figure(run: dict, metrics: dict, path: str | Path, title: str = "") -> Path:
+    """Trajectory, joint angles and speed of an open-loop run, as a PNG (matplotlib, headless)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     t, S, th = run["t"], run["states"], run["theta"]
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.4))
     ax[0].plot(S[:, L.X], S[:, L.Y], lw=1.5)
@@ -48,3 +52,25 @@ def swim_figure(run: dict, metrics: dict, path: str | Path, title: str = "") -> 
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def command(a) -> int:
+    run = simulate(a.duration, bias=a.bias, freq_gain=a.freq_gain)
+    m = gait_metrics(run)
+    m.update(duration_s=a.duration, bias=a.bias, freq_gain=a.freq_gain)
+    lines = [
+        f"open-loop swim: lambda = {a.bias:g}, kappa = {a.freq_gain:g}, {a.duration:g} s from rest",
+        f"  mean speed (2nd half)  {m['mean_speed_mps']:.3f} m/s   (net {m['net_speed_mps']:.3f} m/s)",
+        f"  tail beat              {m['tail_beat_hz']:.3f} Hz   (estimator f_hat {m['f_hat_hz']:.3f} Hz)",
+        f"  joint amplitude        {m['joint_amplitude_deg'][0]:.1f} / {m['joint_amplitude_deg'][1]:.1f} deg"
+        f"   (max |theta| {m['joint_max_abs_deg'][0]:.1f} / {m['joint_max_abs_deg'][1]:.1f} deg)",
+        f"  phase lag joint 2      {m['phase_lag_deg']:.1f} deg behind joint 1",
+        f"  mean yaw rate          {m['mean_yaw_rate_dps']:.2f} deg/s",
+        f"  tail-tip amplitude     {m['A_hat_m']:.3f} m,  energy proxy {m['energy_proxy_m2ps']:.3f} m^2/s",
+    ]
+    if a.plot:
+        p = swim_figure(run, m, a.plot, title=f"open-loop swim, lambda={a.bias:g}, kappa={a.freq_gain:g}")
+        m["plot"] = str(p)
+        lines.append(f"  figure                 {p}")
+    emit(m, a.json, lines)
+    return 0

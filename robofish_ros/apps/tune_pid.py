@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ..control import PIDCPGPolicy, PIDConfig
 from ..core import config as _config
 from ..evaluation import protocols, runner
-from .pid import PIDConfig
-from .policies import PIDCPGPolicy
+from .output import emit, json_safe
 
 DEFAULT_GRID = {"kp": (0.5, 1.0, 1.65, 2.5, 4.0), "ki": (0.0, 0.07, 0.2), "kd": (0.0, 0.25, 0.5, 1.0, 2.0)}
 
@@ -74,3 +74,21 @@ def write(rows: list[dict], out: Path) -> list[Path]:
     fig.savefig(png, dpi=120)
     plt.close(fig)
     return [out / "tune_pid.csv", png]
+
+
+def command(a) -> int:
+    rows = grid_search(a.kp, a.ki, a.kd, seed=a.seed, episodes=a.episodes, progress=not a.no_progress)
+    paper = next((r for r in rows if (r["kp"], r["ki"], r["kd"]) == (1.65, 0.07, 0.25)), None)
+    b = rows[0]
+    lines = [f"tune-pid: {len(rows)} gain sets on the target distribution (seed {a.seed})",
+             f"  best   Kp {b['kp']:g} Ki {b['ki']:g} Kd {b['kd']:g}: success {100 * b['success_rate']:.0f} %, "
+             f"arrival {b['arrival_time_mean_s']:.2f} s"]
+    if paper:
+        lines.append(f"  paper  Kp 1.65 Ki 0.07 Kd 0.25: success {100 * paper['success_rate']:.0f} %, rank {paper['rank']}")
+    res = {"best": b, "paper_gains": paper, "grid_size": len(rows), "seed": a.seed}
+    if a.out:
+        files = write(rows, Path(a.out))
+        lines.append("  wrote " + ", ".join(str(f) for f in files))
+        res["files"] = [str(f) for f in files]
+    emit(json_safe(res), a.json, lines)
+    return 0

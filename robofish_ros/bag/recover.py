@@ -229,6 +229,10 @@ def _recover_sqlite(p: Path, path: Path, stale: list[Topic], custom) -> Recovery
             db.execute("COMMIT")
         finally:
             db.close()
+    except sqlite3.OperationalError as e:
+        if "locked" in str(e):
+            raise BagError(f"{path}: database is locked: is its writer still running?") from None
+        raise BagError(f"{path}: unreadable SQLite database ({e}); nothing to recover") from None
     except sqlite3.DatabaseError as e:
         raise BagError(f"{path}: unreadable SQLite database ({e}); nothing to recover") from None
     write_metadata(p, meta)

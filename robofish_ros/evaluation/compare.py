@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..control import load_policy
 from ..core import config as _config
 from . import protocols, runner, stats
 
@@ -38,14 +39,13 @@ def paired(a: runner.EvalResult, b: runner.EvalResult, resamples: int = 10_000, 
 
 def compare(protocol: str, specs: list[str], seed: int = 0, cfg: _config.Config | None = None,
             progress: bool = False) -> dict:
-    from ..learning import policies
     if len(specs) < 2:
         raise ValueError("compare needs at least two policies (the first is the reference)")
     cfg = cfg if cfg is not None else _config.default()
     pr = protocols.build(protocol, seed, cfg)
     res = []
     for spec in specs:
-        r = runner.run(policies.load(spec, task=pr.task, cfg=cfg), pr, cfg, progress=progress)
+        r = runner.run(load_policy(spec, task=pr.task, cfg=cfg), pr, cfg, progress=progress)
         r.policy = spec
         res.append(r)
     n = int(cfg.num("protocols.metrics.bootstrap_resamples", lo=100))

@@ -1,12 +1,13 @@
-"""`robofish evaluate`: run a policy on a protocol, print it, write ``episodes.csv`` and ``summary.json``."""
+"""Run a policy on a protocol, and the lines and files ``robofish evaluate`` prints and writes
+(the command itself: :mod:`robofish_ros.apps.evaluate`)."""
 
 from __future__ import annotations
 
 import csv
-import json
 import math
 from pathlib import Path
 
+from ..control import load_policy
 from ..core import config as _config
 from . import protocols, runner
 
@@ -47,14 +48,13 @@ def summary_lines(s: dict) -> list[str]:
 
 def evaluate(protocol: str, policy_spec: str, episodes: int | None = None, seed: int = 0, progress: bool = False,
              cfg: _config.Config | None = None):
-    from ..learning import policies
     cfg = cfg if cfg is not None else _config.default()
     pr = protocols.build(protocol, seed, cfg)
     if episodes is not None:
         if episodes > len(pr):
             raise ValueError(f"--episodes {episodes}: protocol {protocol} has {len(pr)} episodes")
         pr = pr.head(episodes)
-    pol = policies.load(policy_spec, task=pr.task, cfg=cfg)
+    pol = load_policy(policy_spec, task=pr.task, cfg=cfg)
     res = runner.run(pol, pr, cfg, progress=progress)
     return res, runner.summarize(res, cfg)
 
@@ -73,28 +73,3 @@ def episode_lines(res) -> list[str]:
               f"{e['end_time_s']:6.1f} {_fmt(e['path_stretch']) if task != 'station' else '-':>7}")
         lines.append(ln + (f" {extra[1](e):>11}" if extra else ""))
     return lines
-
-
-def evaluate_cli(protocol, policy_spec, episodes, seed, out, progress=True, plot=None, per_episode=False):
-    from ..cli import json_safe
-    res, s = evaluate(protocol, policy_spec, episodes, seed, progress)
-    s["policy"] = policy_spec
-    lines = (episode_lines(res) if per_episode else []) + summary_lines(s)
-    if plot:
-        from . import figures
-        fig = {"target": figures.target_trajectories, "random-start": figures.target_trajectories}.get(protocol)
-        if fig is not None:
-            p = fig(res, plot, f"{policy_spec}, {protocol} seed {seed}")
-        elif res.protocol.task == "obstacle":
-            p = figures.circle_scenes(res, plot, f"{policy_spec}, {protocol} seed {seed}") if protocol == "circle" \
-                else figures.obstacle_scenes(res, plot, f"{policy_spec}, {protocol} seed {seed}")
-        else:
-            p = figures.station_figure(res, res, plot)
-        s["plot"] = str(p)
-        lines.append(f"  figure {p}")
-    if out:
-        d = Path(out)
-        write_episodes(d / "episodes.csv", res.episodes)
-        (d / "summary.json").write_text(json.dumps(json_safe(s), indent=2))
-        lines.append(f"  wrote {d / 'episodes.csv'} and {d / 'summary.json'}")
-    return s, lines

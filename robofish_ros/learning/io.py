@@ -1,47 +1,72 @@
-"""Policy and checkpoint files: torch state dicts written atomically, with a JSON sidecar.
+"""Policy and checkpoint files of the torch agents.
 
-A crash never leaves half a file: each file is written to a temp file in the same folder and
-renamed over the old one. Loading uses ``torch.load(weights_only=True)`` (no pickled code runs)
-and checks the sidecar's dims and task against what the caller needs, naming any mismatch.
+Policies (``save``/``load_state``) are safetensors + JSON sidecar, the format of
+:mod:`robofish_ros.control.policy_file`: the state dicts are flattened to ``<net>.<parameter>``
+tensors. Checkpoints (``save_torch``: optimisers, generator states -- what ``--resume`` needs)
+stay torch files inside the learning layer. Every write is atomic. Loading a torch file uses
+``torch.load(weights_only=True)`` (no pickled code runs), so policies saved as ``.pt`` before the
+safetensors format stay readable here (``robofish convert-policy`` converts them); sidecars are
+checked against the dims and task the caller needs, naming any mismatch.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from ..control import policy_file as pf
+from ..control.io import atomic_write, json_default
+from ..control.policy_file import read_sidecar  # noqa: F401  (re-exported: the agents' loaders call io.read_sidecar)
 
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+def flatten(state: dict) -> dict[str, np.ndarray]:
+    """``{"actor": {"0.weight": t}, "log_std": t}`` -> ``{"actor.0.weight": a, "log_std": a}`` (numpy, same dtype)."""
+    out = {}
+    for k, v in state.items():
+        if isinstance(v, dict):
+            for kk, t in v.items():
+                if not isinstance(t, torch.Tensor):
+                    raise ValueError(f"state entry {k}.{kk} is a {type(t).__name__}, not a tensor")
+                out[f"{k}.{kk}"] = t.detach().cpu().numpy()
+        elif isinstance(v, torch.Tensor):
+            out[k] = v.detach().cpu().numpy()
+        else:
+            raise ValueError(f"state entry {k} is a {type(v).__name__}, not a tensor or a state dict")
+    return out
+
+
+def unflatten(tensors: dict[str, np.ndarray]) -> dict:
+    state: dict = {}
+    for k, a in tensors.items():
+        t = torch.from_numpy(np.array(a))
+        if "." in k:
+            net, rest = k.split(".", 1)
+            state.setdefault(net, {})[rest] = t
+        else:
+            state[k] = t
+    return state
 
 
 def save(path: str | Path, state: dict, sidecar: dict) -> Path:
+    """A policy file: safetensors weights + JSON sidecar (see :mod:`robofish_ros.control.policy_file`)."""
+    return pf.write(path, flatten(state), sidecar)
+
+
+def save_torch(path: str | Path, state: dict, sidecar: dict) -> Path:
+    """A training checkpoint: a torch file (optimiser and generator states included) + JSON sidecar."""
     path = Path(path)
-    _atomic_write(path, lambda f: torch.save(state, f))
-    _atomic_write(Path(str(path) + ".json"), lambda f: f.write(json.dumps(sidecar, indent=2, default=_plain).encode()))
+    atomic_write(path, lambda f: torch.save(state, f))
+    atomic_write(pf.sidecar_path(path), lambda f: f.write(json.dumps(sidecar, indent=2, default=json_default).encode()))
     return path
 
 
 def save_arrays(path: str | Path, **arrays) -> Path:
-    path = Path(path)
-    _atomic_write(path, lambda f: np.savez(f, **arrays))
-    return path
+    return atomic_write(path, lambda f: np.savez(f, **arrays))
 
 
 def load_arrays(path: str | Path) -> dict:
@@ -49,42 +74,13 @@ def load_arrays(path: str | Path) -> dict:
         return {k: z[k] for k in z.files}
 
 
-def _plain(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def read_sidecar(path: str | Path, obs_dim: int | None = None, act_dim: int | None = None,
-                 task: str | None = None, algo: tuple[str, ...] | None = None) -> dict:
-    path = Path(path)
-    side_path = Path(str(path) + ".json")
-    if not path.is_file() or not side_path.is_file():
-        raise FileNotFoundError(f"policy file {path} or its sidecar {side_path.name} is missing")
-    try:
-        side = json.loads(side_path.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{side_path}: not valid JSON ({e})") from None
-    if not isinstance(side, dict):
-        raise ValueError(f"{side_path}: expected a JSON object")
-    for key in ("obs_dim", "act_dim"):
-        if not isinstance(side.get(key), int) or side[key] < 1:
-            raise ValueError(f"{side_path}: '{key}' must be a positive whole number, got {side.get(key)!r}")
-    if algo is not None and side.get("algo") not in algo:
-        raise ValueError(f"{path}: sidecar says algo {side.get('algo')!r}, expected one of {algo}")
-    for key, want in (("obs_dim", obs_dim), ("act_dim", act_dim), ("task", task)):
-        if want is not None and side.get(key) != want:
-            raise ValueError(f"{path}: policy has {key} = {side.get(key)!r} but {want!r} is required")
-    return side
-
-
 def load_state(path: str | Path) -> dict:
+    """The state dicts of a policy (safetensors) or checkpoint / old policy (torch, ``weights_only=True``)."""
+    path = Path(path)
+    if path.is_file() and pf.sniff(path) == "safetensors":
+        return unflatten(pf.read_tensors(path))
     try:
-        return torch.load(Path(path), map_location="cpu", weights_only=True)
+        return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # corrupt or foreign file: say which
         raise ValueError(f"{path}: not a loadable torch state dict ({type(e).__name__}: {e})") from None
 

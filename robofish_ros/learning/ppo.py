@@ -4,12 +4,12 @@ Read top to bottom like CleanRL's ``ppo_continuous_action.py``: a Gaussian polic
 state-independent log-std, a separate value network, rollouts of ``n_steps`` per fish from the
 vector env, then ``epochs`` passes of minibatch updates. Truncated episodes bootstrap from the
 value of their final observation (``infos['final_obs']``). Same shape as :class:`~.td3.TD3`:
-``learn``, ``predict``, ``save``, ``load``; files are written by :mod:`.io`.
+``learn``, ``predict``, ``save``, ``load``; files are written by :mod:`.io` (policies as safetensors).
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -17,24 +17,8 @@ import torch
 from torch import nn
 
 from . import io
+from .config import PPOConfig
 from .td3 import mlp
-
-
-@dataclass
-class PPOConfig:
-    hidden: int = 128
-    lr: float = 3e-4
-    n_steps: int = 256  # rollout length per fish
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    epochs: int = 10
-    minibatch_size: int = 256
-    clip: float = 0.2
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    init_log_std: float = -0.5  # exploration std ~0.6 in action units at the start
-    norm_adv: bool = True
 
 
 class PPO:
@@ -151,7 +135,7 @@ class PPO:
     def save_checkpoint(self, path: str | Path, extra: dict | None = None) -> Path:
         state = {**self._state(), "opt": self.opt.state_dict(), "torch_rng": torch.get_rng_state()}
         side = {**self.sidecar(), "n_updates": self.n_updates, "np_rng": self.rng.bit_generator.state, **(extra or {})}
-        return io.save(path, state, side)
+        return io.save_torch(path, state, side)
 
     @classmethod
     def load(cls, path: str | Path, obs_dim: int | None = None, act_dim: int | None = None,

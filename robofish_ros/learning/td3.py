@@ -2,14 +2,15 @@
 twin critics, target smoothing and delayed actor updates switched off.
 
 Read top to bottom like CleanRL's ``td3_continuous_action.py``; the agent has the
-Stable-Baselines3 shape: ``learn``, ``predict``, ``save``, ``load``. Saved files are a torch state
-dict (loaded with ``weights_only=True``) plus a JSON sidecar describing what the network expects.
+Stable-Baselines3 shape: ``learn``, ``predict``, ``save``, ``load``. Policy files are safetensors
+plus a JSON sidecar describing what the network expects (:mod:`robofish_ros.control.policy_file`);
+checkpoints are torch files loaded with ``weights_only=True``.
 """
 
 from __future__ import annotations
 
 import copy
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -17,29 +18,9 @@ import torch
 from torch import nn
 
 from . import io
+from .config import TD3Config
 
-
-@dataclass
-class TD3Config:
-    hidden: int = 128  # paper 3: two hidden layers of 128 ReLU units
-    batch_size: int = 256
-    gamma: float = 0.99
-    tau: float = 5e-3
-    actor_lr: float = 3e-4
-    critic_lr: float = 3e-4
-    exploration_noise: float = 0.1  # Gaussian, in action units ([-1, 1])
-    policy_noise: float = 0.2  # target-policy smoothing
-    noise_clip: float = 0.5
-    policy_delay: int = 2  # delayed actor updates
-    twin_critics: bool = True
-    buffer_size: int = 1_000_000
-    learning_starts: int = 5_000  # transitions of uniform-random actions first
-    updates_per_step: float = 1.0  # gradient updates per environment step (all fish together count n)
-
-    @classmethod
-    def ddpg(cls, **kw) -> "TD3Config":
-        """TD3 minus its three changes: one critic, no target smoothing, actor updated every step."""
-        return cls(twin_critics=False, policy_noise=0.0, noise_clip=0.0, policy_delay=1, **kw)
+__all__ = ["TD3", "TD3Config", "ReplayBuffer", "mlp"]
 
 
 def mlp(n_in, n_out, hidden, out_act=None):
@@ -204,7 +185,7 @@ class TD3:
         return nets
 
     def save(self, path: str | Path) -> Path:
-        """The policy file: actor and critics (atomic, see :mod:`.io`)."""
+        """The policy file: actor and critics, safetensors + sidecar (atomic, see :mod:`.io`)."""
         state = {k: v.state_dict() for k, v in self._nets().items() if not k.endswith("_t")}
         return io.save(path, state, self.sidecar())
 
@@ -219,7 +200,7 @@ class TD3:
             buf.save(Path(str(path) + ".replay.npz"))
         side = {**self.sidecar(), "n_updates": self.n_updates, "np_rng": self.rng.bit_generator.state,
                 "replay": buf is not None, **(extra or {})}
-        return io.save(path, state, side)
+        return io.save_torch(path, state, side)
 
     @classmethod
     def load(cls, path: str | Path, obs_dim: int | None = None, act_dim: int | None = None,

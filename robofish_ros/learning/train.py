@@ -4,14 +4,18 @@ Layout of ``--out DIR``::
 
     train.csv          one row per finished batch of episodes (return, success, steps/s, updates)
     eval.csv           one row per periodic evaluation (validation protocols, never the report's seeds)
-    policy.pt(.json)   the policy with the best validation score so far  <- what gets shipped
-    last.pt(.json)     the policy at the end of training
-    checkpoint.pt(...) everything --resume needs (nets, optimisers, generators, replay buffer)
-    tb/                TensorBoard events, when tensorboard is installed
+    policy.safetensors(.json)  the policy with the best validation score so far  <- what gets shipped
+    last.safetensors(.json)    the policy at the end of training
+    checkpoint.pt(...)         everything --resume needs (nets, optimisers, generators, replay buffer; torch)
+    tb/                        TensorBoard events, when tensorboard is installed
 
-Periodic evaluation runs the task's protocols (target: ``target``; obstacle: ``circle`` + ``rect``;
-station: ``constant`` + ``gust``) under ``eval_seed`` -- a validation draw distinct from the
-seeds the report uses (0 and 1), so choosing the best checkpoint does not tune to the test set.
+Periodic validation is passed in (this layer does not import evaluation):
+``make_validator(task, seed, cfg)`` returns a callable that scores a control-layer policy and
+names its result columns in ``fields``. ``robofish train`` (:mod:`robofish_ros.apps.train`)
+passes :class:`robofish_ros.evaluation.validation.Validator`: the task's protocols (target:
+``target``; obstacle: ``circle`` + ``rect``; station: ``constant`` + ``gust``) under ``eval_seed``
+-- a validation draw distinct from the seeds the report uses (0 and 1), so choosing the best
+checkpoint does not tune to the test set.
 """
 
 from __future__ import annotations
@@ -31,9 +35,11 @@ import torch
 from ..core import config as _config
 from ..envs import RoboFishVectorEnv
 from . import io
+from .config import ALGOS, PPOConfig, TD3Config
+from .policies import from_agent
 
-ALGOS = ("td3", "ddpg", "ppo", "td3-nocpg")
-EVAL_PROTOCOLS = {"target": ("target",), "obstacle": ("circle", "rect"), "station": ("constant", "gust")}
+POLICY_FILE = "policy.safetensors"
+LAST_FILE = "last.safetensors"
 
 
 @dataclass
@@ -46,7 +52,7 @@ class TrainArgs:
     seed: int = 0
     num_fish: int = 8
     utd: float = 0.5  # gradient updates per transition (off-policy)
-    learning_starts: int = 4000
+    learning_starts: int = TD3Config.learning_starts  # the one default lives in TD3Config
     eval_every: int = 200  # episodes
     eval_seed: int = 100
     stop_score: float | None = None  # stop once a validation score reaches this
@@ -58,14 +64,18 @@ class TrainArgs:
     progress: bool = True
 
 
+def td3_config(a: TrainArgs) -> TD3Config:
+    """The TD3/DDPG hyperparameters of a run: TD3Config's defaults plus the run's --learning-starts and --utd."""
+    kw = dict(learning_starts=a.learning_starts, updates_per_step=a.utd)
+    return TD3Config.ddpg(**kw) if a.algo == "ddpg" else TD3Config(**kw)
+
+
 def make_agent(a: TrainArgs, obs_dim: int, act_dim: int, meta: dict):
     if a.algo == "ppo":
-        from .ppo import PPO, PPOConfig
+        from .ppo import PPO
         return PPO(obs_dim, act_dim, PPOConfig(), seed=a.seed, device=a.device, meta=meta)
-    from .td3 import TD3, TD3Config
-    kw = dict(learning_starts=a.learning_starts, updates_per_step=a.utd)
-    cfg = TD3Config.ddpg(**kw) if a.algo == "ddpg" else TD3Config(**kw)
-    return TD3(obs_dim, act_dim, cfg, seed=a.seed, device=a.device, meta=meta)
+    from .td3 import TD3
+    return TD3(obs_dim, act_dim, td3_config(a), seed=a.seed, device=a.device, meta=meta)
 
 
 def _agent_class(algo):
@@ -94,34 +104,6 @@ def validate(a: TrainArgs) -> None:
         raise ValueError(f"--utd must be a finite number > 0, got {a.utd}")
 
 
-class Evaluator:
-    """Validation protocols for one task, run as one batch each."""
-
-    def __init__(self, task: str, seed: int, cfg):
-        from ..evaluation import protocols
-        self.protocols = [protocols.build(p, seed, cfg) for p in EVAL_PROTOCOLS[task]]
-        self.task, self.cfg = task, cfg
-
-    def __call__(self, agent) -> dict:
-        from ..evaluation import runner
-        from .policies import NetPolicy
-        pol = NetPolicy(agent, "training")
-        out = {}
-        scores, ties = [], []
-        for pr in self.protocols:
-            s = runner.summarize(runner.run(pol, pr, self.cfg), self.cfg)
-            key = "stay_ratio_mean" if self.task == "station" else "success_rate"
-            out[f"{pr.name}_{key}"] = s[key]
-            if self.task == "obstacle":
-                out[f"{pr.name}_collision_rate"] = s["collision_rate"]
-            scores.append(s[key])
-            ties.append(s["distance_mean_m"] if self.task == "station" else s["arrival_time_mean_s"])
-        out["score"] = float(np.mean(scores))
-        # between equal scores prefer the faster (target, obstacle) or closer (station) policy
-        out["tiebreak"] = float(np.nanmean(ties)) if np.isfinite(ties).any() else math.inf
-        return out
-
-
 class _CSV:
     def __init__(self, path: Path, fields: list[str], append: bool):
         new = not (append and path.is_file())
@@ -138,8 +120,12 @@ class _CSV:
         self.f.close()
 
 
-def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
+def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) -> dict:
+    """Train, validating every ``a.eval_every`` episodes with ``make_validator(task, seed, cfg)`` (see the module doc)."""
     validate(a)
+    if make_validator is None:
+        raise TypeError("train() needs make_validator(task, seed, cfg) for its periodic validation; "
+                        "robofish_ros.apps.train.train passes the evaluation layer's")
     cfg = cfg if cfg is not None else _config.default()
     torch.set_num_threads(max(1, a.threads))  # small nets: one thread is fastest (see README)
     out = Path(a.out)
@@ -150,7 +136,7 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
     ckpt = out / "checkpoint.pt"
     state = {"episodes": 0, "env_steps": 0, "wall_s": 0.0, "best_score": -math.inf, "resumes": 0,
              "first_time_to": {}}
-    if not a.resume and not a.force and (ckpt.is_file() or (out / "policy.pt").is_file()):
+    if not a.resume and not a.force and any((out / f).is_file() for f in ("checkpoint.pt", POLICY_FILE, "policy.pt")):
         raise ValueError(f"{out} already holds a training run; continue it with --resume, or start afresh with "
                          "--force (its logs and policies are overwritten)")
     if a.resume:
@@ -169,12 +155,10 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
                 "config_hash": cfg_hash(cfg), "command": io.command_line(), "code_version": io.code_version(),
                 "train_args": {k: v for k, v in asdict(a).items() if k not in ("progress", "force")}}
         agent = make_agent(a, obs_dim, act_dim, meta)
-    evaluator = Evaluator(a.task, a.eval_seed, cfg)
+    validator = make_validator(a.task, a.eval_seed, cfg)
     log = _CSV(out / "train.csv", ["wall_s", "env_steps", "episodes", "updates", "return_mean", "success_rate",
                                    "steps_per_s"], a.resume)
-    eval_fields = ["wall_s", "env_steps", "episodes", "updates", "score",
-                   *[f"{p}_{'stay_ratio_mean' if a.task == 'station' else 'success_rate'}" for p in EVAL_PROTOCOLS[a.task]],
-                   *([f"{p}_collision_rate" for p in EVAL_PROTOCOLS[a.task]] if a.task == "obstacle" else [])]
+    eval_fields = ["wall_s", "env_steps", "episodes", "updates", "score", *validator.fields]
     elog = _CSV(out / "eval.csv", eval_fields, a.resume)
     tb = _tensorboard(out / "tb")
     ret = np.zeros(a.num_fish)
@@ -196,7 +180,7 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
 
     def evaluate():
         te = time.time()
-        ev = evaluator(agent)
+        ev = validator(from_agent(agent, "training"))
         torch.set_num_threads(max(1, a.threads))  # guard: nothing in evaluation may widen torch's pool
         state["last_eval_episodes"] = state["episodes"]
         state["wall_s"] = time.time() - t0
@@ -213,7 +197,7 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
             state["best_score"], state["best_tiebreak"] = ev["score"], ev["tiebreak"]
             agent.meta["validation"] = {"seed": a.eval_seed, **ev, "episodes": state["episodes"],
                                         "wall_s": row["wall_s"]}
-            agent.save(out / "policy.pt")
+            agent.save(out / POLICY_FILE)
         checkpoint()
         msg = (f"[eval] episodes {state['episodes']}  wall {row['wall_s']:.0f} s  score {ev['score']:.3f}  "
                f"best {state['best_score']:.3f}  ({time.time() - te:.1f} s)  "
@@ -280,7 +264,7 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
         if prev_term is not None:
             signal.signal(signal.SIGTERM, prev_term)
     checkpoint()
-    agent.save(out / "last.pt")
+    agent.save(out / LAST_FILE)
     if not stopped_by_user and state.get("last_eval_episodes") != state["episodes"]:
         evaluate()
     log.close()
@@ -290,7 +274,7 @@ def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
     summary = {"task": a.task, "algo": a.algo, "out": str(out), "episodes": state["episodes"],
                "env_steps": state["env_steps"], "updates": agent.n_updates, "wall_s": round(time.time() - t0, 1),
                "best_validation_score": state["best_score"], "first_time_to_score_s": state["first_time_to"],
-               "stop_reason": stop_reason[0], "policy": str(out / "policy.pt")}
+               "stop_reason": stop_reason[0], "policy": str(out / POLICY_FILE)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 
