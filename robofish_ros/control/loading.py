@@ -62,8 +62,8 @@ def load_policy(spec: str | Path, task: str | None = None, cfg: _config.Config |
     else:
         path = resolve_path(spec)
         if not spec.startswith("builtin:") and not path.exists() and spec in BUILTINS:
-            raise FileNotFoundError(f"policy file {spec} not found; a shipped policy is named with its prefix: "
-                                    f"builtin:{spec}")
+            raise FileNotFoundError(f"policy file {spec} not found; did you mean builtin:{spec}? (shipped policies "
+                                    "are named builtin:NAME)")
         pol = load_net(path, name=spec.split(":", 1)[1] if spec.startswith("builtin:") else None)
     if task is not None and pol.task not in (None, task):
         raise ValueError(f"policy {spec} was trained for task {pol.task!r}, not {task!r}")
