@@ -14,7 +14,12 @@ import numpy as np
 
 from ..core import config as _config
 from ..core import params as PP
-from ..core.tasks import BatchTask
+from ..core import layout as L
+from ..core import observation as O
+from ..core.obstacles import BIG
+from ..core.scenarios import MAX_CIRCLES, MAX_RECTS
+from ..core.sim import FishModel
+from ..core.tasks import BatchTask, control_timing
 from . import metrics as M
 from . import stats
 from .protocols import Protocol
@@ -77,14 +82,76 @@ def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress:
         bar.close()
     traces = {k: np.array(v) for k, v in tr.items()}
     live = np.array(alive_tr)
-    return EvalResult(protocol, policy.name, _episode_metrics(protocol, task, traces, live, end, success,
-                                                              collision, d0, cfg),
+    return EvalResult(protocol, policy.name, episode_metrics(protocol, task.control_period, task.direct, traces, live,
+                                                             end, success, collision, d0, cfg),
                       traces, task.control_period)
 
 
-def _episode_metrics(protocol, task, tr, live, end, success, collision, d0, cfg):
-    dt = task.control_period
-    lim = task.model.P[PP.P_SERVO_LIMIT]
+def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cfg: _config.Config | None = None,
+                       direct: bool = False) -> EvalResult:
+    """The same metrics from recorded states instead of a live task (``robofish bag-eval``).
+
+    ``episodes[i]``: ``t`` (K+1,), ``S`` (K+1, STATE_DIM) and ``INP`` (K+1, INPUT_DIM), the state at
+    the reset and after each of K control steps with the inputs of the step that led there. The
+    read-outs are the ones :meth:`BatchTask.info` computes, through the same functions.
+    """
+    cfg = cfg if cfg is not None else _config.default()
+    model = FishModel.from_config(cfg)
+    n_sub, period, max_steps = control_timing(cfg, model.dt)
+    n = len(protocol)
+    K = max([len(e["t"]) - 1 for e in episodes] + [1])
+    tr = {k: np.full((K, n), np.nan) for k in TRACE_KEYS}
+    live = np.zeros((K, n), bool)
+    end = {k: np.full(n, np.nan) for k in ("t", "path", "energy", "min_clear")}
+    success = np.zeros(n, bool)
+    collision = np.zeros(n, bool)
+    d0 = np.full(n, np.nan)
+    goal = cfg.num("tasks.success.goal_radius", lo=0.0)
+    station_r = cfg.num("tasks.success.station_radius", lo=0.0)
+    coll = cfg.num("tasks.reward_obstacle.collision_clearance")
+    half = cfg.num("fish.geometry.body_half_width", lo=0.0)
+    for i, (sc, e) in enumerate(zip(protocol.scenarios, episodes)):
+        S, INP = np.asarray(e["S"], float), np.asarray(e["INP"], float)
+        m = len(S)
+        target = np.repeat(np.asarray(sc.target, float).reshape(1, 2), m, axis=0)
+        d, _ = O.target_geometry(S[:, L.X], S[:, L.Y], S[:, L.PSI], target)
+        th = model.joint_angles(S, INP)
+        clear = np.full(m, BIG)
+        if protocol.task == "obstacle":
+            c = np.asarray(sc.circles, float).reshape(-1, 3)
+            r = np.asarray(sc.rects, float).reshape(-1, 5)
+            circles = np.zeros((m, MAX_CIRCLES, 3))
+            rects = np.zeros((m, MAX_RECTS, 5))
+            cm = np.zeros((m, MAX_CIRCLES), bool)
+            rm = np.zeros((m, MAX_RECTS), bool)
+            circles[:, :len(c)], cm[:, :len(c)] = c, True
+            rects[:, :len(r)], rm[:, :len(r)] = r, True
+            clear = O.hull_clearance(S[:, L.X], S[:, L.Y], S[:, L.PSI], th, circles, cm, rects, rm, model.P, half)
+        ok, hit = O.episode_events(protocol.task, d, clear, goal, coll)
+        d0[i] = d[0]
+        steps = m - 1
+        live[:steps, i] = True
+        vals = {"t": np.asarray(e["t"], float), "x": S[:, L.X], "y": S[:, L.Y], "psi": S[:, L.PSI],
+                "lambda": INP[:, L.IN_LAMBDA], "kappa": INP[:, L.IN_KAPPA], "theta1": th[:, 0], "theta2": th[:, 1],
+                "f_hat": model.beat_frequency(S), "distance": d, "clearance": np.where(clear >= BIG / 2, np.inf, clear),
+                "in_station": (d <= station_r).astype(float), "u": S[:, L.U], "v": S[:, L.V]}
+        for k in TRACE_KEYS:
+            tr[k][:steps, i] = vals[k][1:]
+        if steps >= 1 and (ok[-1] or hit[-1] or steps >= max_steps):
+            success[i], collision[i] = ok[-1], hit[-1]
+            end["t"][i] = vals["t"][-1]
+            end["path"][i] = S[-1, L.PATH]
+            end["energy"][i] = S[-1, L.ENERGY]
+            mc = clear.min()
+            end["min_clear"][i] = np.inf if mc >= BIG / 2 else mc
+    return EvalResult(protocol, policy, episode_metrics(protocol, period, direct, tr, live, end, success, collision,
+                                                        d0, cfg), tr, period)
+
+
+def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg):
+    """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded."""
+    dt = control_period
+    lim = FishModel.from_config(cfg).P[PP.P_SERVO_LIMIT]
     sat_f = cfg.num("protocols.metrics.saturation_fraction", lo=0.0, hi=1.0)
     safe_c = cfg.num("tasks.reward_obstacle.safe_pass_clearance", lo=0.0)
     stay_ok = cfg.num("protocols.metrics.station_success_stay_ratio", lo=0.0, hi=1.0)
@@ -113,7 +180,7 @@ def _episode_metrics(protocol, task, tr, live, end, success, collision, d0, cfg)
         }
         if protocol.task == "obstacle":
             m["safe_pass"] = bool(success[i] and m["min_clearance_m"] > safe_c)
-        if task.direct:
+        if direct:
             th1, th2 = tr["theta1"][live[:, i], i], tr["theta2"][live[:, i], i]
             m.update(r2_theta1=M.sine_fit_r2(th1, dt), r2_theta2=M.sine_fit_r2(th2, dt),
                      saturation_theta1=M.saturation_ratio(th1, lim, sat_f),

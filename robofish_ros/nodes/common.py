@@ -1,9 +1,11 @@
 """What every node of the graph shares: QoS profiles, sim-time stamps, the episode protocol,
 diagnostics counters, parameter declaration with ranges, and a main loop with clean shutdown.
 
-Time: every stamp is simulation time. Nodes keep the exact float time of the model themselves
-(accumulated as the integrators do) and stamp messages with it rounded to the nanosecond; they
-match messages of one control period by that nanosecond stamp.
+Time: every stamp is simulation time. Each episode's model time t starts at 0 (the gust pulses
+are timed from the episode start), while ``/clock`` never runs backwards: episode i is stamped
+``time_offset_ns`` (from its start event) + t. Nodes keep the exact float t of the model
+themselves (accumulated as the integrators do), stamp messages with offset + t rounded to the
+nanosecond, and match the messages of one control period by that nanosecond key.
 """
 
 from __future__ import annotations
@@ -67,8 +69,7 @@ def ns_of(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def stamp(t: float) -> Time:
-    n = ns_of(t)
+def time_of_ns(n: int) -> Time:
     return Time(sec=n // 1_000_000_000, nanosec=n % 1_000_000_000)
 
 
@@ -94,6 +95,7 @@ class GraphNode(Node):
         except _config.ConfigError as e:
             raise SystemExit(f"{name}: {e}") from None
         self.counters: dict[str, int] = {}
+        self.offset_ns = 0
         self.episode: dict | None = None
         self.done = False
         self.exit_code = 0
@@ -124,6 +126,8 @@ class GraphNode(Node):
             return
         if kind == "start":
             self.episode = ev
+            self.offset_ns = int(ev.get("time_offset_ns", 0))
+            self._next_diag_ns = 0
             self.start_episode(ev)
             if self.stepping:
                 self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev["episode"],
@@ -148,6 +152,15 @@ class GraphNode(Node):
     def all_done(self, ev: dict) -> None:
         pass
 
+    # ------------------------------------------------------------------------ time
+    def stamp(self, t: float) -> Time:
+        """The stamp of model time t (s since the episode start)."""
+        return time_of_ns(self.offset_ns + ns_of(t))
+
+    def rel_ns(self, st) -> int:
+        """A stamp -> ns since the episode start (the key periods are matched by)."""
+        return stamp_ns(st) - self.offset_ns
+
     # ------------------------------------------------------------------ diagnostics
     def count(self, key: str, n: int = 1) -> None:
         self.counters[key] = self.counters.get(key, 0) + n
@@ -169,7 +182,7 @@ class GraphNode(Node):
                               message="inputs rejected or late (see values)" if bad else "ok",
                               values=[KeyValue(key=k, value=str(v)) for k, v in sorted(self.counters.items())])
         arr = DiagnosticArray(status=[st])
-        arr.header.stamp = stamp(t)
+        arr.header.stamp = self.stamp(t)
         self._diag_pub.publish(arr)
 
     def poll(self) -> float | None:

@@ -5,7 +5,8 @@ Per control period it takes ``/cpg/modulation`` ``[lambda, kappa]`` (or ``/joint
 ``[theta1, theta2]`` rad in servo mode), integrates the CPG side of the model
 (``FishModel.cpg_period``) and publishes ``/cpg/joint_kinematics`` (the joint angles and rates at
 the four RK4 stages of every physics step, stamp t_k: what the dynamics node integrates with),
-then ``/joint_states`` and ``/cpg/state`` (``[t, state[6:29]]``) at t_{k+1}.
+then ``/joint_states`` and ``/cpg/state`` (``[t, lambda, kappa, theta1_cmd, theta2_cmd, state[6:29]]``)
+at t_{k+1}.
 """
 
 from __future__ import annotations
@@ -26,11 +27,18 @@ from . import common as C
 STAGE_OFFSETS = (0.0, 0.5, 0.5, 1.0)  # RK4 stage times within a physics step, in dt
 
 
-def cpg_state_array(t: float, S: np.ndarray) -> Float64MultiArray:
+CPG_STATE_HEAD = ["t", "lambda", "kappa", "theta1_cmd", "theta2_cmd"]  # then state[6:29] (core.layout)
+CPG_STATE_LEN = len(CPG_STATE_HEAD) + L.CPG_SIDE_END - L.CPG_SIDE_START
+
+
+def cpg_state_array(t: float, S: np.ndarray, INP: np.ndarray) -> Float64MultiArray:
+    """[t, lambda, kappa, theta1_cmd, theta2_cmd, state[6:29]]: the CPG side at t and the inputs it
+    integrated the period ending at t with (what bag-eval and the equivalence tests read)."""
     m = Float64MultiArray()
-    m.layout.dim = [MultiArrayDimension(label="t,state[6:29] (core.layout)", size=1 + L.CPG_SIDE_END - L.CPG_SIDE_START,
-                                        stride=1 + L.CPG_SIDE_END - L.CPG_SIDE_START)]
-    m.data = [float(t), *S[L.CPG_SIDE_START:L.CPG_SIDE_END].tolist()]
+    m.layout.dim = [MultiArrayDimension(label=",".join(CPG_STATE_HEAD) + ",state[6:29] (core.layout)",
+                                        size=CPG_STATE_LEN, stride=CPG_STATE_LEN)]
+    m.data = [float(t), float(INP[L.IN_LAMBDA]), float(INP[L.IN_KAPPA]), float(INP[L.IN_CMD1]), float(INP[L.IN_CMD2]),
+              *S[L.CPG_SIDE_START:L.CPG_SIDE_END].tolist()]
     return m
 
 
@@ -118,7 +126,7 @@ class CPGNode(C.GraphNode):
         self.t = self.model.period_end_time(t0, self.n_sub)
         self.k += 1
         flat = K.reshape(-1, 4)
-        self.traj.header.stamp = C.stamp(t0)
+        self.traj.header.stamp = self.stamp(t0)
         for p, row in zip(self.traj.points, flat.tolist()):
             p.positions = row[:2]
             p.velocities = row[2:]
@@ -130,10 +138,10 @@ class CPGNode(C.GraphNode):
         kin = self.model.joint_kinematics(self.S, self.INP)
         js = JointState(name=list(C.JOINT_NAMES), position=[float(th[0]), float(th[1])],
                         velocity=[float(kin[2]), float(kin[3])])
-        js.header.stamp = C.stamp(self.t)
+        js.header.stamp = self.stamp(self.t)
         js.header.frame_id = C.BODY_FRAME
         self.joint_pub.publish(js)
-        self.state_pub.publish(cpg_state_array(self.t, self.S))
+        self.state_pub.publish(cpg_state_array(self.t, self.S, self.INP))
         self.count("periods")
         self.maybe_publish_diagnostics(self.t)
 

@@ -120,19 +120,19 @@ class CurrentSource(C.GraphNode):
         # tick of period k: the forecast of k+1 goes out (period k's went out a tick earlier)
         if self.k_next < 0:
             return
-        if C.stamp_ns(msg.clock) == C.ns_of(self.t_pub):
+        if self.rel_ns(msg.clock) == C.ns_of(self.t_pub):
             self.publish_forecast()
 
     def publish_forecast(self):
         t = self.t_pub = self.t_next
         F = self.model.current_period(self.row, t, self.n_sub)
-        self.msg.header.stamp = C.stamp(t)
+        self.msg.header.stamp = self.stamp(t)
         for p, (vx, vy) in zip(self.msg.points, F.tolist()):
             p.velocities[0].linear.x = vx
             p.velocities[0].linear.y = vy
         self.fc_pub.publish(self.msg)
         cur = TwistStamped()
-        cur.header.stamp = C.stamp(t)
+        cur.header.stamp = self.stamp(t)
         cur.header.frame_id = C.WORLD_FRAME
         cur.twist.linear.x, cur.twist.linear.y = F[0]
         self.cur_pub.publish(cur)

@@ -245,6 +245,8 @@ class EpisodeManager(C.GraphNode):
         self.scenario = scenario_json(sc)
         self.target = np.asarray(sc.target, float).reshape(1, 2)
         self.obst = obstacle_slots(self.scenario)
+        if self.ep > 0:  # /clock never runs backwards: the next episode starts a period after this one ended
+            self.offset_ns += C.ns_of(self.t_k) + C.ns_of(self.period)
         self.k = 0
         self.t_k = 0.0
         self.acks = set()
@@ -252,7 +254,7 @@ class EpisodeManager(C.GraphNode):
         self.joints.clear()
         self.min_clear = math.inf
         self.path.poses = []
-        now_stamp = C.stamp(0.0)
+        now_stamp = self.stamp(0.0)
         goal = PoseStamped()
         goal.header.frame_id = C.WORLD_FRAME
         goal.header.stamp = now_stamp
@@ -265,7 +267,8 @@ class EpisodeManager(C.GraphNode):
         self.start_ev = {"event": "start", "run": self.run_id, "episode": self.ep, "protocol": self.protocol or "idle",
                          "seed": self.seed, "task": task, "group": group, "noise_seed": noise_seed,
                          "direct": self.direct, "policy": self.policy_spec, "control_period": self.period,
-                         "max_steps": self.max_steps if not self.idle else None, "scenario": self.scenario}
+                         "max_steps": self.max_steps if not self.idle else None, "time_offset_ns": self.offset_ns,
+                         "scenario": self.scenario}
         self.phase = "ack"
         self.waiting_since = time.monotonic()
         self.publish_start()
@@ -276,7 +279,7 @@ class EpisodeManager(C.GraphNode):
 
     def end(self, outcome: str):
         ev = {"event": "end", "run": self.run_id, "episode": self.ep, "outcome": outcome, "t": self.t_k,
-              "steps": self.k}
+              "steps": self.k, "time_offset_ns": self.offset_ns}
         self.event_pub.publish(String(data=json.dumps(ev)))
         self.tick_due = None
         self.next_episode()
@@ -302,12 +305,12 @@ class EpisodeManager(C.GraphNode):
 
     def on_odom(self, msg: Odometry):
         if self.phase in ("run", "ack"):
-            self.odom[C.stamp_ns(msg.header.stamp)] = msg
+            self.odom[self.rel_ns(msg.header.stamp)] = msg
             self.check()
 
     def on_joints(self, msg: JointState):
         if self.phase in ("run", "ack"):
-            self.joints[C.stamp_ns(msg.header.stamp)] = msg
+            self.joints[self.rel_ns(msg.header.stamp)] = msg
             self.check()
 
     def on_scan(self, msg: LaserScan):
@@ -363,7 +366,7 @@ class EpisodeManager(C.GraphNode):
 
     def tick(self):
         self.tick_due = None
-        self.clock_pub.publish(Clock(clock=C.stamp(self.t_k)))
+        self.clock_pub.publish(Clock(clock=self.stamp(self.t_k)))
         self.ticks += 1
         self.ep_ticks += 1
         self.count("periods")
@@ -377,7 +380,7 @@ class EpisodeManager(C.GraphNode):
     # -------------------------------------------------------------- display
     def publish_display(self):
         x, y, psi, joints = self.last_pose
-        st = C.stamp(self.t_k)
+        st = self.stamp(self.t_k)
         h = O.hull_points_world(x, y, psi, joints, self.model.P)[0]  # nose, CoM, joint 1, joint 2, tip
         body = Marker(ns="fish", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
         body.points = [Point(x=float(px), y=float(py)) for px, py in (h[0], h[2], h[3], h[4])]
@@ -390,7 +393,7 @@ class EpisodeManager(C.GraphNode):
         tgt.scale.z = 0.05
         tgt.color = ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.8)
         ms = [body, tgt] + obstacle_markers(self.scenario, st)
-        if self.scan is not None and C.stamp_ns(self.scan.header.stamp) == C.ns_of(self.t_k):
+        if self.scan is not None and self.rel_ns(self.scan.header.stamp) == C.ns_of(self.t_k):
             ox, oy = self.sensor.origin(x[0], y[0], psi[0])
             beams = Marker(ns="beams", id=0, type=Marker.LINE_LIST, action=Marker.ADD)
             for a, r in zip(psi[0] + self.sensor.offsets, self.scan.ranges):

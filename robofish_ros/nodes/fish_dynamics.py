@@ -105,7 +105,7 @@ class FishDynamics(C.GraphNode):
             self.reject("kinematics", f"{C.TOPIC_KINEMATICS}: expected {4 * self.n_sub} finite points "
                         f"(2 positions, 2 velocities each), got {len(msg.points)}")
             return
-        self.K[C.stamp_ns(msg.header.stamp)] = K
+        self.K[self.rel_ns(msg.header.stamp)] = K
         self.step_if_ready()
 
     def on_forecast(self, msg: MultiDOFJointTrajectory):
@@ -115,7 +115,7 @@ class FishDynamics(C.GraphNode):
         if F is None or not np.all(np.isfinite(F)):
             self.reject("forecast", f"{C.TOPIC_FORECAST}: expected {2 * self.n_sub + 1} finite points")
             return
-        self.F[C.stamp_ns(msg.header.stamp)] = F
+        self.F[self.rel_ns(msg.header.stamp)] = F
         if not self.started:
             self.publish_if_ready()
         self.step_if_ready()
@@ -152,7 +152,7 @@ class FishDynamics(C.GraphNode):
             return
         ug = self.model.ground_velocity_body(S[None, :], np.asarray(current_xy, float).reshape(1, 2))[0]
         o = Odometry()
-        o.header.stamp = C.stamp(t)
+        o.header.stamp = self.stamp(t)
         o.header.frame_id = C.WORLD_FRAME
         o.child_frame_id = C.BODY_FRAME
         o.pose.pose.position.x = float(S[L.X])

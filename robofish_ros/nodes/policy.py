@@ -28,6 +28,7 @@ from ..core.modulation import modulate
 from ..core.sensor import RangeSensor
 from ..core.sim import FishModel
 from . import common as C
+from .cpg import CPG_STATE_HEAD, CPG_STATE_LEN
 from .range_sensor import obstacle_slots, yaw_of
 
 
@@ -121,7 +122,7 @@ class PolicyNode(C.GraphNode):
 
     # ------------------------------------------------------------------- inputs
     def on_clock(self, msg):
-        self.tick = C.stamp_ns(msg.clock)
+        self.tick = self.rel_ns(msg.clock)
         self.try_act()
 
     def on_odom(self, msg):
@@ -136,8 +137,8 @@ class PolicyNode(C.GraphNode):
         self.try_act()
 
     def on_cpg(self, msg):
-        if len(msg.data) != 1 + L.CPG_SIDE_END - L.CPG_SIDE_START or not np.all(np.isfinite(msg.data)):
-            self.reject("cpg_state", f"{C.TOPIC_CPG_STATE}: expected {1 + L.CPG_SIDE_END - L.CPG_SIDE_START} finite values")
+        if len(msg.data) != CPG_STATE_LEN or not np.all(np.isfinite(msg.data)):
+            self.reject("cpg_state", f"{C.TOPIC_CPG_STATE}: expected {CPG_STATE_LEN} finite values")
             return
         self.cpg = msg
         self.try_act()
@@ -167,13 +168,13 @@ class PolicyNode(C.GraphNode):
         if not self.active or self.tick < 0 or self.acted == self.tick:
             return
         t = self.tick
-        if self.odom is None or C.stamp_ns(self.odom.header.stamp) != t:
+        if self.odom is None or self.rel_ns(self.odom.header.stamp) != t:
             return
-        if self.joints is None or C.stamp_ns(self.joints.header.stamp) != t or self.cpg is None \
+        if self.joints is None or self.rel_ns(self.joints.header.stamp) != t or self.cpg is None \
                 or C.ns_of(self.cpg.data[0]) != t:
             return
         obstacle = self.task == "obstacle"
-        if obstacle and (self.scan is None or (self.wait_scan and C.stamp_ns(self.scan.header.stamp) != t)):
+        if obstacle and (self.scan is None or (self.wait_scan and self.rel_ns(self.scan.header.stamp) != t)):
             return
         self.acted = t
         self.act(obstacle)
@@ -185,7 +186,7 @@ class PolicyNode(C.GraphNode):
         r = np.array([tw.angular.z])
         ug = np.array([[tw.linear.x, tw.linear.y]])
         S = np.zeros((1, L.STATE_DIM))
-        S[0, L.CPG_SIDE_START:L.CPG_SIDE_END] = self.cpg.data[1:]
+        S[0, L.CPG_SIDE_START:L.CPG_SIDE_END] = self.cpg.data[len(CPG_STATE_HEAD):]
         d, e = O.target_geometry(x, y, psi, self.target)
         lam_slot = O.lambda_slot(self.direct, self.lam, self.cmd1, self.lam_max, self.servo_limit)
         obs = O.base_observation(ug, r, psi, d, e, self.model.beat_frequency(S), self.model.beat_amplitude(S),

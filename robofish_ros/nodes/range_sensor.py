@@ -77,7 +77,7 @@ class RangeSensorNode(C.GraphNode):
         self.scan.header.stamp = msg.header.stamp
         self.scan.ranges = beams.astype(np.float32).tolist()
         self.pub.publish(self.scan)
-        t = C.stamp_ns(msg.header.stamp) * 1e-9
+        t = self.rel_ns(msg.header.stamp) * 1e-9
         self.count("scans")
         self.maybe_publish_diagnostics(t)
 

@@ -1,0 +1,148 @@
+"""``robofish bag-eval BAG``: the evaluation metrics of every episode in a bag, from the bag alone.
+
+The bag holds the episode events (``/episode/event``: scenario, noise seed, group, outcome), the
+body state (``/fish/state``) and the CPG side with its inputs (``/cpg/state``) at every control
+step. They are put back together into the model's state vector and measured with the same
+functions as ``robofish evaluate`` (``evaluation.runner.result_from_states``), so the JSON keys
+and the numbers are the same. An episode whose end is not in the bag (a killed run) is left out
+and named; a bag without episodes is an error.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..bag import BagError, open_bag
+from ..core import layout as L
+from ..core.protocols import Protocol
+from ..core.scenarios import Scenario
+from ..evaluation.evaluate import episode_lines, summary_lines, write_episodes
+from ..evaluation.runner import result_from_states, summarize
+from .output import emit, json_safe
+
+TOPIC_EVENT, TOPIC_FISH, TOPIC_CPG = "/episode/event", "/fish/state", "/cpg/state"
+N_CPG_HEAD = 5  # t, lambda, kappa, theta1_cmd, theta2_cmd
+
+
+def _runs(rows: list[list[float]]) -> list[list[list[float]]]:
+    """Split a topic's messages (first entry t) into episodes at t == 0; keep the last of equal t."""
+    runs: list[list[list[float]]] = []
+    for r in rows:
+        if r[0] == 0.0 or not runs:
+            if runs and runs[-1] and runs[-1][-1][0] == 0.0 and len(runs[-1]) == 1:
+                runs[-1] = [r]  # the same episode start published twice
+                continue
+            runs.append([r])
+        elif r[0] == runs[-1][-1][0]:
+            runs[-1][-1] = r
+        else:
+            runs[-1].append(r)
+    return runs
+
+
+def read_bag(path) -> dict:
+    """Episodes of a bag: [{'start': ev, 'end': ev | None, 'fish': rows, 'cpg': rows}], plus what was missing."""
+    starts: dict[tuple, dict] = {}
+    ends: dict[tuple, dict] = {}
+    fish, cpg = [], []
+    with open_bag(path) as b:
+        for topic, _, msg in b.messages([TOPIC_EVENT, TOPIC_FISH, TOPIC_CPG]):
+            if topic == TOPIC_EVENT:
+                try:
+                    ev = json.loads(msg.data)
+                except ValueError:
+                    continue
+                key = (ev.get("run"), ev.get("episode"))
+                if ev.get("event") == "start":
+                    starts.setdefault(key, ev)
+                elif ev.get("event") == "end":
+                    ends[key] = ev
+            else:
+                (fish if topic == TOPIC_FISH else cpg).append(list(np.asarray(msg.data, float)))
+    if not starts:
+        raise BagError(f"{path}: no episode start events on {TOPIC_EVENT} (is it a robofish_ros bag?)")
+    keys = sorted(starts, key=lambda k: (str(k[0]), k[1]))
+    fr, cr = _runs(fish), _runs(cpg)
+    out, missing = [], []
+    for j, key in enumerate(keys):
+        ev, end = starts[key], ends.get(key)
+        f = fr[j] if j < len(fr) else []
+        c = cr[j] if j < len(cr) else []
+        steps = end["steps"] if end else None
+        if end is None or len(f) != steps + 1 or len(c) != steps + 1:
+            missing.append({"episode": ev["episode"], "reason": "no end event" if end is None else
+                            f"{len(f)} body / {len(c)} CPG states for {steps} steps"})
+            continue
+        out.append({"start": ev, "end": end, "fish": f, "cpg": c})
+    return {"episodes": out, "missing": missing, "started": len(keys)}
+
+
+def states_of(ep: dict) -> dict:
+    """An episode's rows -> t (K+1,), S (K+1, STATE_DIM), INP (K+1, INPUT_DIM)."""
+    f = np.asarray(ep["fish"], float)
+    c = np.asarray(ep["cpg"], float)
+    if not np.array_equal(f[:, 0], c[:, 0]):
+        raise BagError(f"episode {ep['start']['episode']}: body and CPG states are at different times")
+    m = len(f)
+    S = np.zeros((m, L.STATE_DIM))
+    S[:, list(L.BODY_SIDE)] = f[:, 1:1 + len(L.BODY_SIDE)]
+    S[:, L.CPG_SIDE_START:L.CPG_SIDE_END] = c[:, N_CPG_HEAD:]
+    INP = np.zeros((m, L.INPUT_DIM))
+    INP[:, L.IN_LAMBDA], INP[:, L.IN_KAPPA] = c[:, 1], c[:, 2]
+    INP[:, L.IN_CMD1], INP[:, L.IN_CMD2] = c[:, 3], c[:, 4]
+    direct = bool(ep["start"].get("direct"))
+    INP[:, L.IN_MODE] = L.MODE_DIRECT if direct else L.MODE_CPG
+    return {"t": f[:, 0], "S": S, "INP": INP}
+
+
+def evaluate_bag(path, cfg=None):
+    """(EvalResult, summary dict) of a bag's complete episodes."""
+    data = read_bag(path)
+    eps = data["episodes"]
+    if not eps:
+        raise BagError(f"{path}: {data['started']} episode(s) started but none is complete in the bag: "
+                       + "; ".join(f"episode {m['episode']}: {m['reason']}" for m in data["missing"]))
+    first = eps[0]["start"]
+    tasks = {e["start"]["task"] for e in eps}
+    if len(tasks) > 1:
+        raise BagError(f"{path}: episodes of several tasks ({sorted(tasks)}); bag-eval measures one protocol run")
+    scen = [Scenario(start=tuple(e["start"]["scenario"]["start"]), target=tuple(e["start"]["scenario"]["target"]),
+                     circles=np.asarray(e["start"]["scenario"]["circles"], float),
+                     rects=np.asarray(e["start"]["scenario"]["rects"], float),
+                     current=np.asarray(e["start"]["scenario"]["current"], float)).validate() for e in eps]
+    proto = Protocol(first.get("protocol", "bag"), first["task"], int(first.get("seed", 0)), scen,
+                     [e["start"].get("group", "") for e in eps], [int(e["start"].get("noise_seed", 0)) for e in eps])
+    res = result_from_states(proto, first.get("policy") or "(from bag)", [states_of(e) for e in eps], cfg,
+                             direct=bool(first.get("direct")))
+    for m, e in zip(res.episodes, eps):
+        m["episode"] = e["start"]["episode"]
+        m["outcome_in_bag"] = e["end"]["outcome"]
+    s = summarize(res, cfg)
+    s.update(bag=str(path), episodes_in_bag=data["started"], episodes_missing=data["missing"],
+             episode_metrics=res.episodes)
+    return res, s
+
+
+def command(a) -> int:
+    try:
+        res, s = evaluate_bag(a.bag)
+    except BagError as e:
+        emit({"error": str(e)}, a.json, [f"bag-eval: {e}"])
+        return 2
+    lines = (episode_lines(res) if a.list else []) + summary_lines(s)
+    if s["episodes_missing"]:
+        lines.append(f"  partial: {len(s['episodes_missing'])} of {s['episodes_in_bag']} episode(s) not complete in "
+                     f"the bag: " + "; ".join(f"{m['episode']} ({m['reason']})" for m in s["episodes_missing"]))
+    if a.out:
+        d = Path(a.out)
+        d.mkdir(parents=True, exist_ok=True)
+        write_episodes(d / "episodes.csv", res.episodes)
+        tmp = d / "summary.json.tmp"
+        tmp.write_text(json.dumps(json_safe(s), indent=2))
+        tmp.replace(d / "summary.json")
+        lines.append(f"  wrote {d / 'episodes.csv'} and {d / 'summary.json'}")
+    emit(json_safe(s), a.json, lines)
+    return 0
