@@ -118,12 +118,23 @@ def evaluate_bag(path, cfg=None):
     res = result_from_states(proto, first.get("policy") or "(from bag)", [states_of(e) for e in eps], cfg,
                              direct=bool(first.get("direct")))
     for m, e in zip(res.episodes, eps):
-        m["episode"] = e["start"]["episode"]
+        m["episode_in_run"] = e["start"]["episode"]
         m["outcome_in_bag"] = e["end"]["outcome"]
     s = summarize(res, cfg)
     s.update(bag=str(path), episodes_in_bag=data["started"], episodes_missing=data["missing"],
              episode_metrics=res.episodes)
     return res, s
+
+
+def plot_result(res, path, title: str) -> Path:
+    """The protocol's figure (as ``robofish evaluate --plot``)."""
+    from ..evaluation import figures
+    name = res.protocol.name
+    if name in ("target", "random-start", "idle"):
+        return figures.target_trajectories(res, path, title)
+    if res.protocol.task == "obstacle":
+        return (figures.circle_scenes if name == "circle" else figures.obstacle_scenes)(res, path, title)
+    return figures.station_figure(res, res, path)
 
 
 def command(a) -> int:

@@ -1,0 +1,187 @@
+"""``scripts/run_stack.py``: the protocol's episodes through the ROS 2 node graph, recorded and measured.
+
+With no arguments: the first 10 episodes of the target benchmark with ``builtin:td3-target``,
+every node in its own process, lockstep, on a fresh ROS_DOMAIN_ID with localhost discovery; one
+line per episode, the summary (measured from the bag alone, as ``robofish bag-eval``), a
+trajectory PNG, the bag and the nodes' logs in the run folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+
+from ..core.protocols import PROTOCOLS, TASK_OF
+from .output import emit, json_safe
+from .stack import EventListener, Stack, StackConfig
+
+
+def parse(argv):
+    ap = argparse.ArgumentParser(prog="run_stack.py", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--protocol", default="target", choices=PROTOCOLS, help="evaluation protocol (default target)")
+    ap.add_argument("--policy", default="", help="builtin:NAME, a policy file, or pid (default: the protocol's task's "
+                    "shipped TD3 policy)")
+    ap.add_argument("--episodes", type=_count, default=10, help="first N episodes of the protocol (default 10)")
+    ap.add_argument("--seed", type=_count0, default=0, help="protocol seed (default 0, the report's draw)")
+    ap.add_argument("--bag", type=Path, default=None, help="bag folder to write (must not exist; default RUN/bag)")
+    ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="rosbag2 storage (default mcap)")
+    ap.add_argument("--real-time-factor", type=_rtf, default=None, metavar="F",
+                    help="pace control periods at F x real time (default: lockstep, as fast as it goes; --idle: 1)")
+    ap.add_argument("--idle", action="store_true", help="bring the graph up with one open-ended episode and wait "
+                    "(steer it by publishing /goal_pose); Ctrl-C ends it")
+    ap.add_argument("--out", type=Path, default=None, help="run folder (default out/stack/<date-time>); must not exist")
+    ap.add_argument("--stall-timeout", type=_rtf, default=10.0, help="seconds without progress before the run fails")
+    ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    return ap.parse_args(argv)
+
+
+def _count(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return v
+
+
+def _count0(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}")
+    return v
+
+
+def _rtf(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
+def _fresh_folder(p: Path, what: str) -> None:
+    if p.exists() and (not p.is_dir() or any(p.iterdir())):
+        raise SystemExit(f"run_stack: {what} {p} already exists; choose another (nothing is overwritten)")
+
+
+def main(argv=None) -> int:
+    a = parse(sys.argv[1:] if argv is None else argv)
+    from ..control import default_policy_spec, load_policy
+
+    task = "target" if a.idle else TASK_OF[a.protocol]
+    spec = a.policy or default_policy_spec(task)
+    try:
+        pol = load_policy(spec, task=task)
+    except (ValueError, FileNotFoundError, OSError) as e:
+        return _error(a, f"--policy {spec}: {e}")
+    if getattr(pol, "direct", False) and not a.policy:
+        spec = default_policy_spec(task, direct=True)
+    run = a.out or Path("out/stack") / time.strftime("%Y%m%d-%H%M%S")
+    bag = a.bag or run / "bag"
+    try:
+        _fresh_folder(run, "run folder")
+        _fresh_folder(bag, "bag")
+        run.mkdir(parents=True, exist_ok=True)
+    except SystemExit as e:
+        return _error(a, str(e).removeprefix("run_stack: "))
+    rtf = a.real_time_factor if a.real_time_factor is not None else (1.0 if a.idle else 0.0)
+    cfg = StackConfig(protocol=a.protocol, policy=spec, episodes=a.episodes, seed=a.seed, bag=bag, storage=a.storage,
+                      real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout)
+    stack = Stack(cfg)
+    mode = "lockstep" if rtf == 0 else f"real-time factor {rtf:g}"
+    what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"
+    print(f"node graph: {what}, policy {spec}, {mode}; ROS_DOMAIN_ID={stack.env['ROS_DOMAIN_ID']} "
+          f"(discovery {stack.env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}); run folder {run}", flush=True)
+    if a.idle:
+        print("  steer it from another shell (same ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE):\n"
+              "    ros2 topic pub --once /goal_pose geometry_msgs/msg/PoseStamped "
+              "'{header: {frame_id: world}, pose: {position: {x: 3.0, y: 2.0}}}'\n"
+              "    ros2 topic echo /odom   |   Ctrl-C here stops the graph", flush=True)
+    t_wall = time.monotonic()
+    sim = {"t": 0.0, "n": 0}
+
+    def on_event(ev):
+        if ev.get("event") == "start" and sim["n"] == 0:
+            print(f"  {'ep':>3} {'group':<16} {'target (m)':>16} {'outcome':<10} {'t (s)':>6}", flush=True)
+        if ev.get("event") == "end":
+            sim["t"] += ev["t"]
+            sim["n"] += 1
+            st = stack_events.get(ev["episode"], {})
+            tgt = st.get("scenario", {}).get("target", [math.nan, math.nan])
+            print(f"  {ev['episode']:>3} {st.get('group', ''):<16} ({tgt[0]:6.2f}, {tgt[1]:6.2f}) "
+                  f"{ev['outcome']:<10} {ev['t']:6.1f}", flush=True)
+        elif ev.get("event") == "start":
+            stack_events[ev["episode"]] = ev
+        elif ev.get("event") == "goal_reached":
+            print(f"  goal reached at t = {ev['t']:.1f} s", flush=True)
+
+    stack_events: dict = {}
+
+    def on_signal(sig, _frame):
+        stack.interrupted = sig
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    listener = EventListener(stack.env, on_event)
+    rc = 1
+    try:
+        stack.start()
+        rc = stack.watch(listener)
+    finally:
+        stack.shutdown()
+        listener.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+    wall = time.monotonic() - t_wall
+    if stack.failure:
+        print(f"run_stack: {stack.failure}", file=sys.stderr, flush=True)
+    elif rc == 130:
+        print("run_stack: interrupted; nodes stopped, bag finalised", file=sys.stderr, flush=True)
+    return _finish(a, rc, stack, bag, run, spec, wall, sim)
+
+
+def _finish(a, rc, stack, bag, run, spec, wall, sim) -> int:
+    from ..bag import BagError, check_bag, recover
+    from .bag_eval import evaluate_bag, plot_result
+    from ..evaluation.evaluate import summary_lines
+
+    lines, out = [], {"run_folder": str(run), "bag": str(bag), "ros_domain_id": int(stack.env["ROS_DOMAIN_ID"]),
+                      "wall_time_s": wall, "simulated_s": sim["t"],
+                      "real_time_factor_achieved": sim["t"] / wall if wall > 0 else None, "exit_code": rc}
+    try:
+        check_bag(bag)
+    except BagError:
+        try:
+            lines.append(f"  bag recovered: {recover(bag)}")
+        except BagError as e:
+            lines.append(f"  bag unreadable: {e}")
+    try:
+        res, s = evaluate_bag(bag)
+        s["policy"] = spec
+        lines += summary_lines(s)
+        if s["episodes_missing"]:
+            lines.append(f"  partial: {len(s['episodes_missing'])} episode(s) not complete in the bag")
+        png = plot_result(res, run / "trajectories.png", f"{spec}, {s['protocol']} seed {s['seed']} (node graph)")
+        lines.append(f"  figure {png}")
+        (run / "summary.json").write_text(json.dumps(json_safe(s), indent=2))
+        out.update(s)
+    except BagError as e:
+        lines.append(f"  bag-eval: {e}")
+    lines.append(f"  bag {bag} ({sim['t']:.1f} s simulated in {wall:.1f} s wall); logs {run / 'logs'}")
+    emit(json_safe(out), a.json, lines)
+    return rc
+
+
+def _error(a, text: str) -> int:
+    emit({"error": text}, a.json, [f"run_stack: {text}"])
+    return 2
