@@ -166,10 +166,10 @@ class Stack:
                 self.failure = f"node {ch.name} {how}; its last log lines ({ch.log}):\n{tail}"
                 return 1
             if mgr.proc.poll() == 0:
-                # the manager is done; the stepping nodes follow the 'done' event
+                # the manager is done; the stepping nodes (and this listener) follow the 'done' event
                 end = time.monotonic() + 3.0
-                while time.monotonic() < end and any(self.children[n].proc.poll() is None for n in STEPPING
-                                                     if n in self.children):
+                while time.monotonic() < end and (not listener.done or any(
+                        self.children[n].proc.poll() is None for n in STEPPING if n in self.children)):
                     listener.spin(0.05)
                 return 0
 

@@ -77,6 +77,27 @@ def stamp_ns(st) -> int:
     return int(st.sec) * 1_000_000_000 + int(st.nanosec)
 
 
+def timed_array(t: float, values, dims: list[tuple[str, int]]):
+    """std_msgs/Float64MultiArray with the model time t in its one padding element (``data_offset``
+    = 1, ``data[0]`` = t, s since the episode start) and ``values`` laid out as ``dims`` (label, size),
+    row-major. The arrays of the control loop travel this way: flat arrays (de)serialize in tens
+    of microseconds where a JointTrajectory of 40 points takes about a millisecond in rclpy."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    m = Float64MultiArray()
+    stride = 1
+    for _, size in dims:
+        stride *= size
+    out = []
+    for label, size in dims:
+        out.append(MultiArrayDimension(label=label, size=size, stride=stride))
+        stride //= size
+    m.layout.dim = out
+    m.layout.data_offset = 1
+    m.data = [float(t), *values]
+    return m
+
+
 def finite(*vals) -> bool:
     return all(math.isfinite(float(v)) for v in vals)
 

@@ -4,7 +4,8 @@ TD3-without-CPG baseline, plus the tail filters behind f_hat, A_hat and y_dot_ta
 Per control period it takes ``/cpg/modulation`` ``[lambda, kappa]`` (or ``/joint_commands``
 ``[theta1, theta2]`` rad in servo mode), integrates the CPG side of the model
 (``FishModel.cpg_period``) and publishes ``/cpg/joint_kinematics`` (the joint angles and rates at
-the four RK4 stages of every physics step, stamp t_k: what the dynamics node integrates with),
+the four RK4 stages of every physics step of the period from t_k: what the dynamics node integrates
+with; a Float64MultiArray n x 4 x 4 with t_k in its padding element),
 then ``/joint_states`` and ``/cpg/state`` (``[t, lambda, kappa, theta1_cmd, theta2_cmd, state[6:29]]``)
 at t_{k+1}.
 """
@@ -12,10 +13,8 @@ at t_{k+1}.
 from __future__ import annotations
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from std_msgs.msg import Float64MultiArray
 
 from ..core import layout as L
 from ..core import params as PP
@@ -24,22 +23,22 @@ from ..core.sim import FishModel
 from ..core.tasks import control_timing
 from . import common as C
 
-STAGE_OFFSETS = (0.0, 0.5, 0.5, 1.0)  # RK4 stage times within a physics step, in dt
 
 
 CPG_STATE_HEAD = ["t", "lambda", "kappa", "theta1_cmd", "theta2_cmd"]  # then state[6:29] (core.layout)
 CPG_STATE_LEN = len(CPG_STATE_HEAD) + L.CPG_SIDE_END - L.CPG_SIDE_START
 
 
+CPG_STATE_DIMS = [(",".join(CPG_STATE_HEAD[1:]) + ",state[6:29] (core.layout)", CPG_STATE_LEN - 1)]
+KINEMATICS_DIMS_LABELS = ("physics step", "RK4 stage (offsets 0, dt/2, dt/2, dt)",
+                          "theta1 (rad), theta2 (rad), dtheta1 (rad/s), dtheta2 (rad/s)")
+
+
 def cpg_state_array(t: float, S: np.ndarray, INP: np.ndarray) -> Float64MultiArray:
-    """[t, lambda, kappa, theta1_cmd, theta2_cmd, state[6:29]]: the CPG side at t and the inputs it
-    integrated the period ending at t with (what bag-eval and the equivalence tests read)."""
-    m = Float64MultiArray()
-    m.layout.dim = [MultiArrayDimension(label=",".join(CPG_STATE_HEAD) + ",state[6:29] (core.layout)",
-                                        size=CPG_STATE_LEN, stride=CPG_STATE_LEN)]
-    m.data = [float(t), float(INP[L.IN_LAMBDA]), float(INP[L.IN_KAPPA]), float(INP[L.IN_CMD1]), float(INP[L.IN_CMD2]),
-              *S[L.CPG_SIDE_START:L.CPG_SIDE_END].tolist()]
-    return m
+    """t, then [lambda, kappa, theta1_cmd, theta2_cmd, state[6:29]]: the CPG side at t and the inputs
+    it integrated the period ending at t with (what bag-eval and the equivalence tests read)."""
+    return C.timed_array(t, [float(INP[L.IN_LAMBDA]), float(INP[L.IN_KAPPA]), float(INP[L.IN_CMD1]),
+                             float(INP[L.IN_CMD2]), *S[L.CPG_SIDE_START:L.CPG_SIDE_END].tolist()], CPG_STATE_DIMS)
 
 
 class CPGNode(C.GraphNode):
@@ -58,21 +57,12 @@ class CPGNode(C.GraphNode):
         self.INP = self.model.inputs(1)[0]
         self.t = 0.0
         self.k = -1
-        self.kin_pub = self.create_publisher(JointTrajectory, C.TOPIC_KINEMATICS, C.QOS_DATA)
+        self.kin_pub = self.create_publisher(Float64MultiArray, C.TOPIC_KINEMATICS, C.QOS_DATA)
         self.joint_pub = self.create_publisher(JointState, C.TOPIC_JOINTS, C.QOS_DATA)
         self.state_pub = self.create_publisher(Float64MultiArray, C.TOPIC_CPG_STATE, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_MODULATION, self.on_modulation, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, self.on_commands, C.QOS_DATA)
-        # the trajectory message is rebuilt in place every period (only its numbers change)
-        self.traj = JointTrajectory(joint_names=list(C.JOINT_NAMES))
-        self.traj.header.frame_id = C.BODY_FRAME
-        pts = []
-        for j in range(self.n_sub):
-            for off in STAGE_OFFSETS:
-                ns = int(round((j + off) * self.dt * 1e9))
-                pts.append(JointTrajectoryPoint(time_from_start=Duration(sec=ns // 1_000_000_000,
-                                                                         nanosec=ns % 1_000_000_000)))
-        self.traj.points = pts
+        self.kin_dims = list(zip(KINEMATICS_DIMS_LABELS, (self.n_sub, 4, 4)))
 
     @property
     def direct(self) -> bool:
@@ -125,12 +115,7 @@ class CPGNode(C.GraphNode):
         self.S, K = self.model.cpg_period(self.S, self.INP, self.n_sub)
         self.t = self.model.period_end_time(t0, self.n_sub)
         self.k += 1
-        flat = K.reshape(-1, 4)
-        self.traj.header.stamp = self.stamp(t0)
-        for p, row in zip(self.traj.points, flat.tolist()):
-            p.positions = row[:2]
-            p.velocities = row[2:]
-        self.kin_pub.publish(self.traj)
+        self.kin_pub.publish(C.timed_array(t0, K.ravel().tolist(), self.kin_dims))
         self.publish_joints()
 
     def publish_joints(self):

@@ -8,8 +8,9 @@ next control period on.
 
 The current does not depend on the fish, so this node works one period ahead, off the critical
 path: at the episode start it publishes the forecast of period 0, and on the tick of period k
-(``/clock`` = t_k) the forecast of period k+1 — ``/current/forecast`` (MultiDOFJointTrajectory,
-the world current at the 2n+1 half-step times of the period, ``velocities[0].linear``) and
+(``/clock`` = t_k) the forecast of period k+1 — ``/current/forecast`` (Float64MultiArray, the
+world current (vx, vy) at the 2n+1 half-step times of the period, its start time in the padding
+element) and
 ``/current`` (TwistStamped, the current at the period's start).
 """
 
@@ -17,12 +18,11 @@ from __future__ import annotations
 
 import math
 
-from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Twist, TwistStamped
+from geometry_msgs.msg import TwistStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from std_msgs.msg import Float64MultiArray
 
 from ..core import currents
 from ..core import layout as L
@@ -77,17 +77,11 @@ class CurrentSource(C.GraphNode):
         self.t_next = 0.0  # start of the period whose forecast goes out next
         self.t_pub = -1.0  # start of the period whose forecast went out last
         self.k_next = -1
-        self.fc_pub = self.create_publisher(MultiDOFJointTrajectory, C.TOPIC_FORECAST, C.QOS_DATA)
+        self.fc_pub = self.create_publisher(Float64MultiArray, C.TOPIC_FORECAST, C.QOS_DATA)
         self.cur_pub = self.create_publisher(TwistStamped, C.TOPIC_CURRENT, C.QOS_DATA)
         self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
-        self.msg = MultiDOFJointTrajectory(joint_names=["water"])
-        self.msg.header.frame_id = C.WORLD_FRAME
-        pts = []
-        for i in range(2 * self.n_sub + 1):
-            ns = int(round(i * 0.5 * self.model.dt * 1e9))
-            pts.append(MultiDOFJointTrajectoryPoint(velocities=[Twist()], time_from_start=Duration(
-                sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
-        self.msg.points = pts
+        self.fc_dims = [("half-step sample (t_k, t_k + dt/2, ..., t_k+1)", 2 * self.n_sub + 1),
+                        ("vx, vy (m/s, world)", 2)]
 
     def on_set(self, params):
         new = dict(self.p)
@@ -126,11 +120,7 @@ class CurrentSource(C.GraphNode):
     def publish_forecast(self):
         t = self.t_pub = self.t_next
         F = self.model.current_period(self.row, t, self.n_sub)
-        self.msg.header.stamp = self.stamp(t)
-        for p, (vx, vy) in zip(self.msg.points, F.tolist()):
-            p.velocities[0].linear.x = vx
-            p.velocities[0].linear.y = vy
-        self.fc_pub.publish(self.msg)
+        self.fc_pub.publish(C.timed_array(t, F.ravel().tolist(), self.fc_dims))
         cur = TwistStamped()
         cur.header.stamp = self.stamp(t)
         cur.header.frame_id = C.WORLD_FRAME

@@ -131,6 +131,10 @@ class EpisodeManager(C.GraphNode):
         self.wall0 = None
         self.late = 0
         self.ticks = 0
+        self.latencies: list[float] = []
+        self._tick_wall = None
+        self.sim_total = 0.0
+        self.run_wall = 0.0  # wall time inside episodes (acks to end), for the real-time factor
         self.path = Path()
         self.path.header.frame_id = C.WORLD_FRAME
         self.get_logger().info(f"run {self.run_id}: protocol {self.protocol or '(idle)'} seed {self.seed}, "
@@ -233,9 +237,13 @@ class EpisodeManager(C.GraphNode):
     def next_episode(self):
         self.ep += 1
         if self.ep >= len(self.episodes):
-            self.event_pub.publish(String(data=json.dumps({"event": "done", "run": self.run_id,
-                                                           "episodes": len(self.episodes), "late_periods": self.late,
-                                                           "periods": self.ticks})))
+            lat = np.asarray(self.latencies) * 1e3
+            done = {"event": "done", "run": self.run_id, "episodes": len(self.episodes), "late_periods": self.late,
+                    "periods": self.ticks, "simulated_s": self.sim_total, "episode_wall_s": self.run_wall,
+                    "period_latency_ms_p50": float(np.percentile(lat, 50)) if len(lat) else None,
+                    "period_latency_ms_p99": float(np.percentile(lat, 99)) if len(lat) else None}
+            self.event_pub.publish(String(data=json.dumps(done)))
+            self.get_logger().info("done " + json.dumps(done))
             self.get_logger().info(f"run {self.run_id}: {len(self.episodes)} episode(s) done")
             self.phase = "finished"
             self.done = True
@@ -282,6 +290,9 @@ class EpisodeManager(C.GraphNode):
               "steps": self.k, "time_offset_ns": self.offset_ns}
         self.event_pub.publish(String(data=json.dumps(ev)))
         self.tick_due = None
+        self._tick_wall = None
+        self.sim_total += self.t_k
+        self.run_wall += time.monotonic() - self.wall0
         self.next_episode()
 
     # --------------------------------------------------------------- inputs
@@ -331,6 +342,9 @@ class EpisodeManager(C.GraphNode):
         if key not in self.odom or key not in self.joints:
             return
         o, js = self.odom.pop(key), self.joints.pop(key)
+        if self._tick_wall is not None:  # tick of period k-1 -> state of t_k: one period's round trip
+            self.latencies.append(time.monotonic() - self._tick_wall)
+            self._tick_wall = None
         for d in (self.odom, self.joints):
             for old in [k for k in d if k < key]:
                 del d[old]
@@ -367,6 +381,7 @@ class EpisodeManager(C.GraphNode):
     def tick(self):
         self.tick_due = None
         self.clock_pub.publish(Clock(clock=self.stamp(self.t_k)))
+        self._tick_wall = time.monotonic()
         self.ticks += 1
         self.ep_ticks += 1
         self.count("periods")

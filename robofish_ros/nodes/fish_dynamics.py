@@ -1,8 +1,8 @@
 """``fish_dynamics``: the rigid body of the fish (eqs. 1-13), driven by the joints and the current.
 
 Each control period k it takes the CPG's joint kinematics at the RK4 stages
-(``/cpg/joint_kinematics``, stamp t_k) and the current at the half-step times
-(``/current/forecast``, stamp t_k), integrates the body side of the model
+(``/cpg/joint_kinematics``, of t_k) and the current at the half-step times
+(``/current/forecast``, of t_k), integrates the body side of the model
 (``FishModel.body_period``, the function the environments step through) and publishes the fish at
 t_{k+1}: ``/odom`` (world pose, body-frame velocity over ground) and ``/fish/state``
 (``[t, x, y, psi, u_r, v_r, r, path_length]``, psi unwrapped, velocities relative to the water).
@@ -14,8 +14,7 @@ import math
 
 import numpy as np
 from nav_msgs.msg import Odometry
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+from std_msgs.msg import Float64MultiArray
 
 from ..core import layout as L
 from ..core.integrator import FLAGS_ALL
@@ -26,37 +25,19 @@ from . import common as C
 FISH_STATE_FIELDS = ["t", "x", "y", "psi", "u_r", "v_r", "r", "path_length"]
 
 
+FISH_STATE_DIMS = [("x,y,psi,u_r,v_r,r,path_length", 7)]
+
+
 def state_array(t: float, S: np.ndarray) -> Float64MultiArray:
-    m = Float64MultiArray()
-    m.layout.dim = [MultiArrayDimension(label="t,x,y,psi,u_r,v_r,r,path_length", size=8, stride=8)]
-    m.data = [float(t), *(float(S[i]) for i in L.BODY_SIDE)]
-    return m
+    return C.timed_array(t, [float(S[i]) for i in L.BODY_SIDE], FISH_STATE_DIMS)
 
 
-def kinematics_of(msg: JointTrajectory, n_steps: int) -> np.ndarray | None:
-    """JointTrajectory (4 points per physics step) -> K (n_steps, 4, 4), or None if malformed."""
-    pts = msg.points
-    if len(pts) != 4 * n_steps:
+def array_of(msg: Float64MultiArray, shape: tuple) -> tuple[float, np.ndarray] | None:
+    """A timed array (common.timed_array) -> (t, values reshaped), or None if it has another shape."""
+    d = np.asarray(msg.data, dtype=np.float64)
+    if msg.layout.data_offset != 1 or d.size != 1 + int(np.prod(shape)):
         return None
-    K = np.empty((n_steps * 4, 4))
-    for i, p in enumerate(pts):
-        if len(p.positions) != 2 or len(p.velocities) != 2:
-            return None
-        K[i, 0], K[i, 1] = p.positions
-        K[i, 2], K[i, 3] = p.velocities
-    return K.reshape(n_steps, 4, 4)
-
-
-def forecast_of(msg: MultiDOFJointTrajectory, n_steps: int) -> np.ndarray | None:
-    pts = msg.points
-    if len(pts) != 2 * n_steps + 1:
-        return None
-    F = np.empty((2 * n_steps + 1, 2))
-    for i, p in enumerate(pts):
-        if not p.velocities:
-            return None
-        F[i, 0], F[i, 1] = p.velocities[0].linear.x, p.velocities[0].linear.y
-    return F
+    return float(d[0]), d[1:].reshape(shape)
 
 
 class FishDynamics(C.GraphNode):
@@ -75,8 +56,8 @@ class FishDynamics(C.GraphNode):
         self.F: dict[int, np.ndarray] = {}
         self.odom_pub = self.create_publisher(Odometry, C.TOPIC_ODOM, C.QOS_DATA)
         self.state_pub = self.create_publisher(Float64MultiArray, C.TOPIC_FISH_STATE, C.QOS_DATA)
-        self.create_subscription(JointTrajectory, C.TOPIC_KINEMATICS, self.on_kinematics, C.QOS_DATA)
-        self.create_subscription(MultiDOFJointTrajectory, C.TOPIC_FORECAST, self.on_forecast, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, C.TOPIC_KINEMATICS, self.on_kinematics, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, C.TOPIC_FORECAST, self.on_forecast, C.QOS_DATA)
         self.started = False
 
     # ------------------------------------------------------------------ episode
@@ -97,25 +78,26 @@ class FishDynamics(C.GraphNode):
         self.done = True
 
     # ------------------------------------------------------------------- inputs
-    def on_kinematics(self, msg: JointTrajectory):
+    def on_kinematics(self, msg: Float64MultiArray):
         if self.k < 0:
             return
-        K = kinematics_of(msg, self.n_sub)
-        if K is None or not np.all(np.isfinite(K)):
-            self.reject("kinematics", f"{C.TOPIC_KINEMATICS}: expected {4 * self.n_sub} finite points "
-                        f"(2 positions, 2 velocities each), got {len(msg.points)}")
+        got = array_of(msg, (self.n_sub, 4, 4))
+        if got is None or not np.all(np.isfinite(got[1])):
+            self.reject("kinematics", f"{C.TOPIC_KINEMATICS}: expected t + {self.n_sub} x 4 x 4 finite values, "
+                        f"got {len(msg.data)} values")
             return
-        self.K[self.rel_ns(msg.header.stamp)] = K
+        self.K[C.ns_of(got[0])] = got[1]
         self.step_if_ready()
 
-    def on_forecast(self, msg: MultiDOFJointTrajectory):
+    def on_forecast(self, msg: Float64MultiArray):
         if self.k < 0:
             return
-        F = forecast_of(msg, self.n_sub)
-        if F is None or not np.all(np.isfinite(F)):
-            self.reject("forecast", f"{C.TOPIC_FORECAST}: expected {2 * self.n_sub + 1} finite points")
+        got = array_of(msg, (2 * self.n_sub + 1, 2))
+        if got is None or not np.all(np.isfinite(got[1])):
+            self.reject("forecast", f"{C.TOPIC_FORECAST}: expected t + {2 * self.n_sub + 1} x 2 finite values, "
+                        f"got {len(msg.data)} values")
             return
-        self.F[self.rel_ns(msg.header.stamp)] = F
+        self.F[C.ns_of(got[0])] = got[1]
         if not self.started:
             self.publish_if_ready()
         self.step_if_ready()
