@@ -46,7 +46,7 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
                 policy_kwargs={"net_arch": [c.hidden, c.hidden]})
 
 
-def ours(minutes: float, target: float, seed: int = 0, num_fish: int = 8, utd: float = 0.5,
+def ours(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.num_fish, utd: float = TrainArgs.utd,
          eval_every: int = 50, progress: bool = False) -> dict:
     from .train import train
     with tempfile.TemporaryDirectory() as d:
@@ -74,7 +74,7 @@ class _SB3Policy:
         return a
 
 
-def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = 8, utd: float = 0.5,
+def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.num_fish, utd: float = TrainArgs.utd,
         eval_every: int = 50) -> dict:
     try:
         from stable_baselines3 import TD3 as SB3TD3

@@ -1,0 +1,59 @@
+"""The commands layer: every subcommand dispatches to an app, one default per hyperparameter,
+and the Stable-Baselines3 reference is configured from our own TD3Config."""
+
+import dataclasses
+import importlib
+
+import pytest
+
+from robofish_ros.cli import build_parser
+from robofish_ros.learning.config import TD3Config
+
+
+def _subparsers(p):
+    for act in p._actions:
+        if act.__class__.__name__ == "_SubParsersAction":
+            yield from act.choices.items()
+
+
+def test_every_command_dispatches_to_an_app_function():
+    seen = []
+    for name, sp in _subparsers(build_parser()):
+        leaves = list(_subparsers(sp)) or [(None, sp)]
+        for sub, leaf in leaves:
+            func = leaf.get_default("func")
+            module, attr = func.__qualname__.split(".")[1:]
+            assert callable(getattr(importlib.import_module(f"robofish_ros.apps.{module}"), attr)), (name, sub)
+            seen.append(" ".join(x for x in (name, sub) if x))
+    assert {"swim", "bench sim", "bench pendulum", "bench train", "train", "evaluate", "compare", "report", "tune-pid",
+            "convert-policy"} <= set(seen)
+
+
+def test_learning_starts_has_one_default():
+    from robofish_ros.learning.train import TrainArgs, td3_config
+    args = build_parser().parse_args(["train", "--out", "x"])
+    assert args.learning_starts == TrainArgs.learning_starts == TD3Config().learning_starts
+    assert td3_config(TrainArgs()).learning_starts == TD3Config().learning_starts
+
+
+def test_sb3_reference_uses_our_td3_config():
+    from robofish_ros.apps.bench_train import sb3_hyperparameters
+    c = TD3Config(updates_per_step=0.5)
+    kw = sb3_hyperparameters(c, 8)
+    assert kw["learning_rate"] == c.actor_lr and kw["learning_starts"] == c.learning_starts
+    assert (kw["batch_size"], kw["tau"], kw["gamma"], kw["buffer_size"]) == (c.batch_size, c.tau, c.gamma, c.buffer_size)
+    assert (kw["policy_delay"], kw["target_policy_noise"], kw["target_noise_clip"]) == (c.policy_delay, c.policy_noise,
+                                                                                      c.noise_clip)
+    assert kw["policy_kwargs"]["net_arch"] == [c.hidden, c.hidden] and kw["gradient_steps"] == 4
+    # a changed config changes the reference, nothing is retyped
+    c2 = dataclasses.replace(c, batch_size=64, learning_starts=123, hidden=32)
+    kw2 = sb3_hyperparameters(c2, 8)
+    assert (kw2["batch_size"], kw2["learning_starts"], kw2["policy_kwargs"]["net_arch"]) == (64, 123, [32, 32])
+    with pytest.raises(ValueError, match="one learning rate"):
+        sb3_hyperparameters(dataclasses.replace(c, critic_lr=1e-3), 8)
+    sb3 = pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from robofish_ros.envs import RoboFishEnv
+    model = sb3.TD3("MlpPolicy", DummyVecEnv([lambda: RoboFishEnv("target")]), **kw2, device="cpu")
+    assert (model.batch_size, model.learning_starts, model.policy_delay) == (64, 123, c.policy_delay)
