@@ -1,0 +1,86 @@
+"""The stand-in's own short-lived node (ros2cli's "direct node": no daemon here)."""
+
+import os
+import time
+
+NODE_NAME_PREFIX = "_ros2cli"  # hidden: names starting with '_' are left out of `ros2 node list`
+DEFAULT_SPIN_TIME = 0.5
+# Without ros2cli's daemon every call is a fresh DDS participant, and on a localhost-only setup a
+# running participant may only hear of it at its next periodic announcement (up to ~3 s later).
+# Verbs that look for something specific wait up to this long for it to appear.
+DISCOVERY_PATIENCE = 3.0
+ENDPOINT_SETTLE = 0.3  # after a participant shows up, its endpoints follow within ~0.1 s
+
+
+def add_spin_time_argument(parser):
+    parser.add_argument(
+        "--spin-time", type=float, default=DEFAULT_SPIN_TIME,
+        help="Spin time in seconds to wait for discovery (default: %(default)s)")
+
+
+def default_node_name():
+    return f"{NODE_NAME_PREFIX}_{os.getpid()}"
+
+
+class DirectNode:
+    """``with DirectNode(spin_time) as direct:``; ``direct.node`` has had time to discover.
+
+    ``spin_time`` seconds of spinning let the DDS discovery fill the graph cache before a verb
+    reads it (ros2cli does the same when it has no daemon to ask).
+    """
+
+    def __init__(self, spin_time=DEFAULT_SPIN_TIME, *, node_name=None):
+        import rclpy
+
+        self._rclpy = rclpy
+        self._context_owned = not rclpy.ok()
+        if self._context_owned:
+            rclpy.init(args=[])
+        self.node = rclpy.create_node(node_name or default_node_name(),
+                                      start_parameter_services=False)
+        self.spin(spin_time)
+
+    def spin(self, seconds):
+        """Spin the node for ``seconds`` (discovery, callbacks)."""
+        deadline = time.monotonic() + seconds
+        while self._rclpy.ok():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            self._rclpy.spin_once(self.node, timeout_sec=min(left, 0.05))
+
+    def remote_nodes(self):
+        """``(name, namespace)`` of the graph's nodes other than this one."""
+        own = (self.node.get_name(), self.node.get_namespace())
+        return [n for n in self.node.get_node_names_and_namespaces() if n != own]
+
+    def discover(self, spin_time=DEFAULT_SPIN_TIME, patience=DISCOVERY_PATIENCE):
+        """Spin ``spin_time`` s; if no other node is known yet, wait up to ``patience`` s in all
+        for one (then a moment for its endpoints): an empty graph is more likely undiscovered
+        than empty."""
+        start = time.monotonic()
+        self.spin(spin_time)
+        if not self.remote_nodes():
+            left = patience - (time.monotonic() - start)
+            if left > 0 and self.wait_for(self.remote_nodes, left):
+                self.spin(ENDPOINT_SETTLE)
+
+    def wait_for(self, predicate, timeout):
+        """Spin until ``predicate()`` holds or ``timeout`` (None: forever) passes; its last value."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            value = predicate()
+            if value or (deadline is not None and time.monotonic() >= deadline):
+                return value
+            self._rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        try:
+            self.node.destroy_node()
+        finally:
+            if self._context_owned:
+                self._rclpy.try_shutdown()
+        return False
