@@ -79,8 +79,9 @@ def ros_env() -> dict:
 
 def params_for(cfg: StackConfig) -> dict:
     """Every node's parameters, as one ROS 2 parameters file."""
-    sim = {"use_sim_time": True}
+    sim = {"use_sim_time": True, "recorded": bool(cfg.record)}
     p = {n: {"ros__parameters": dict(sim)} for n in GRAPH}
+    p["recorder"]["ros__parameters"].pop("recorded")
     mgr = p["episode_manager"]["ros__parameters"]
     mgr.update(use_sim_time=False, protocol="" if cfg.idle else cfg.protocol, seed=cfg.seed,
                episodes=0 if cfg.idle else cfg.episodes, policy=cfg.policy,

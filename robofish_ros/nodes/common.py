@@ -115,8 +115,12 @@ class GraphNode(Node):
             self.cfg = _config.load(cdir) if cdir else _config.default()
         except _config.ConfigError as e:
             raise SystemExit(f"{name}: {e}") from None
+        self.recorded = self.declare("recorded", False, "a recorder records this run: every publisher of the loop "
+                                     "waits for it to match before an episode starts", read_only=True)
         self.counters: dict[str, int] = {}
         self.offset_ns = 0
+        self._needs: list = []
+        self._pending_start: dict | None = None
         self.episode: dict | None = None
         self.done = False
         self.exit_code = 0
@@ -146,13 +150,8 @@ class GraphNode(Node):
             self.reject("episode_event", f"unreadable episode event on {TOPIC_EVENT}: {msg.data[:80]!r}")
             return
         if kind == "start":
-            self.episode = ev
-            self.offset_ns = int(ev.get("time_offset_ns", 0))
-            self._next_diag_ns = 0
-            self.start_episode(ev)
-            if self.stepping:
-                self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev["episode"],
-                                                              "run": ev.get("run", "")})))
+            self._pending_start = ev
+            self._try_start()
         elif kind == "end":
             self.end_episode(ev)
         elif kind == "done":
@@ -163,6 +162,27 @@ class GraphNode(Node):
         ev = self.episode or {}
         self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev.get("episode"),
                                                       "run": ev.get("run", ""), "diverged": t})))
+
+    def need(self, publisher, n: int) -> None:
+        """Before an episode starts, ``publisher`` must be matched with at least n subscriptions: in
+        lockstep a message sent before discovery has matched its reader is lost, and the loop stalls."""
+        self._needs.append((publisher, n + (1 if self.recorded else 0)))
+
+    def ready(self) -> bool:
+        return all(p.get_subscription_count() >= n for p, n in self._needs)
+
+    def _try_start(self) -> None:
+        ev = self._pending_start
+        if ev is None or not self.ready():
+            return
+        self._pending_start = None
+        self.episode = ev
+        self.offset_ns = int(ev.get("time_offset_ns", 0))
+        self._next_diag_ns = 0
+        self.start_episode(ev)
+        if self.stepping:
+            self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev["episode"],
+                                                          "run": ev.get("run", "")})))
 
     def start_episode(self, ev: dict) -> None:  # overridden by stepping nodes
         pass
@@ -208,6 +228,9 @@ class GraphNode(Node):
 
     def poll(self) -> float | None:
         """Called by the main loop between callbacks; returns the longest it may wait (s) or None."""
+        if self._pending_start is not None:
+            self._try_start()
+            return 0.01
         return None
 
     def close(self) -> None:

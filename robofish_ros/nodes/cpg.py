@@ -60,6 +60,9 @@ class CPGNode(C.GraphNode):
         self.kin_pub = self.create_publisher(Float64MultiArray, C.TOPIC_KINEMATICS, C.QOS_DATA)
         self.joint_pub = self.create_publisher(JointState, C.TOPIC_JOINTS, C.QOS_DATA)
         self.state_pub = self.create_publisher(Float64MultiArray, C.TOPIC_CPG_STATE, C.QOS_DATA)
+        self.need(self.kin_pub, 1)    # fish_dynamics
+        self.need(self.joint_pub, 2)  # policy, episode_manager
+        self.need(self.state_pub, 1)  # policy
         self.create_subscription(Float64MultiArray, C.TOPIC_MODULATION, self.on_modulation, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, self.on_commands, C.QOS_DATA)
         self.kin_dims = list(zip(KINEMATICS_DIMS_LABELS, (self.n_sub, 4, 4)))

@@ -79,6 +79,8 @@ class CurrentSource(C.GraphNode):
         self.k_next = -1
         self.fc_pub = self.create_publisher(Float64MultiArray, C.TOPIC_FORECAST, C.QOS_DATA)
         self.cur_pub = self.create_publisher(TwistStamped, C.TOPIC_CURRENT, C.QOS_DATA)
+        self.need(self.fc_pub, 1)  # fish_dynamics
+        self.need(self.cur_pub, 0)
         self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
         self.fc_dims = [("half-step sample (t_k, t_k + dt/2, ..., t_k+1)", 2 * self.n_sub + 1),
                         ("vx, vy (m/s, world)", 2)]

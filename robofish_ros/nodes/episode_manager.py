@@ -75,6 +75,11 @@ def obstacle_markers(scenario: dict, stamp) -> list[Marker]:
 class EpisodeManager(C.GraphNode):
     stepping = False
 
+    def close(self):
+        # the last events must reach every reader (the recorder) before this process is gone
+        from rclpy.duration import Duration
+        self.event_pub.wait_for_all_acked(Duration(seconds=3))
+
     def __init__(self):
         super().__init__("episode_manager")
         self.protocol = self.declare("protocol", "target", f"protocol: one of {', '.join(PR.PROTOCOLS)}, or '' for "
@@ -112,6 +117,7 @@ class EpisodeManager(C.GraphNode):
         self.obst_pub = self.create_publisher(MarkerArray, C.TOPIC_OBSTACLES, C.QOS_LATCHED)
         self.marker_pub = self.create_publisher(MarkerArray, C.TOPIC_MARKERS, C.QOS_DISPLAY)
         self.path_pub = self.create_publisher(Path, C.TOPIC_PATH, C.QOS_DATA)
+        self.need(self.clock_pub, 2)  # policy, current_source
         self.create_subscription(String, C.TOPIC_ACK, self.on_ack, C.QOS_DATA)
         self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
         self.create_subscription(JointState, C.TOPIC_JOINTS, self.on_joints, C.QOS_DATA)
@@ -169,6 +175,7 @@ class EpisodeManager(C.GraphNode):
 
     # ------------------------------------------------------------- the loop
     def poll(self):
+        super().poll()
         now = time.monotonic()
         if self.phase == "discover":
             if self._discovered():
@@ -202,7 +209,7 @@ class EpisodeManager(C.GraphNode):
         return [n for n in self.nodes if n not in have]
 
     def _discovered(self) -> bool:
-        if self._missing_nodes():
+        if self._missing_nodes() or not self.ready():
             return False
         # every stepping node hears the events, and the manager hears its acks
         subs = {i.node_name for i in self.get_subscriptions_info_by_topic(C.TOPIC_EVENT)}

@@ -56,6 +56,8 @@ class FishDynamics(C.GraphNode):
         self.F: dict[int, np.ndarray] = {}
         self.odom_pub = self.create_publisher(Odometry, C.TOPIC_ODOM, C.QOS_DATA)
         self.state_pub = self.create_publisher(Float64MultiArray, C.TOPIC_FISH_STATE, C.QOS_DATA)
+        self.need(self.odom_pub, 3)  # policy, episode_manager, range_sensor
+        self.need(self.state_pub, 0)  # (the recorder)
         self.create_subscription(Float64MultiArray, C.TOPIC_KINEMATICS, self.on_kinematics, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_FORECAST, self.on_forecast, C.QOS_DATA)
         self.started = False

@@ -67,6 +67,8 @@ class PolicyNode(C.GraphNode):
         self.odom = self.joints = self.cpg = self.scan = None
         self.mod_pub = self.create_publisher(Float64MultiArray, C.TOPIC_MODULATION, C.QOS_DATA)
         self.cmd_pub = self.create_publisher(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, C.QOS_DATA)
+        self.need(self.mod_pub, 1)  # cpg
+        self.need(self.cmd_pub, 1)
         self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
         self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
         self.create_subscription(JointState, C.TOPIC_JOINTS, self.on_joints, C.QOS_DATA)

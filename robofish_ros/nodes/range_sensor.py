@@ -49,6 +49,7 @@ class RangeSensorNode(C.GraphNode):
         self.obst = obstacle_slots({})
         self.active = False
         self.pub = self.create_publisher(LaserScan, C.TOPIC_SCAN, C.QOS_DATA)
+        self.need(self.pub, 1)  # policy
         self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
         s = self.sensor
         self.scan = LaserScan(angle_min=float(-0.5 * s.fov), angle_max=float(0.5 * s.fov),

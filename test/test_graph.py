@@ -1,0 +1,229 @@
+"""The node graph end to end: every node in its own process on an isolated domain.
+
+* equivalence: on the same protocol and seed, the states recorded in the bag equal the in-process
+  task's at every control step to 1e-9, and bag-eval's metrics equal evaluate's (target, circle,
+  rect, constant, gust, and the no-CPG baseline through the servo mode of the CPG node);
+* supervision: a node killed with SIGKILL makes run_stack exit non-zero within 5 s naming it, and
+  the bag stays readable;
+* parameters from a standard ROS 2 params file, changed at run time; `ros2 topic echo` of /odom.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+def graph_env() -> dict:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(102, 200) % 101 + 1)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def run_stack(tmp: Path, *args, timeout=150) -> tuple[subprocess.CompletedProcess, dict]:
+    out = tmp / "run"
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(out), "--json", *args],
+                       env=graph_env(), capture_output=True, text=True, timeout=timeout)
+    last = p.stdout.strip().splitlines()[-1] if p.stdout.strip() else "{}"
+    return p, json.loads(last)
+
+
+def inprocess(protocol: str, policy: str | None, n: int):
+    """States (reset + every step) and the evaluate summary of the first n episodes, in-process."""
+    from robofish_ros.control import default_policy_spec, load_policy
+    from robofish_ros.core.protocols import build
+    from robofish_ros.core.tasks import BatchTask
+    from robofish_ros.evaluation.runner import run, summarize
+
+    proto = build(protocol, 0).head(n)
+    spec = policy or default_policy_spec(proto.task)
+    pol = load_policy(spec, task=proto.task)
+    task = BatchTask(proto.task, n, direct=pol.direct)
+    for i, (sc, seed) in enumerate(zip(proto.scenarios, proto.noise_seeds)):
+        task.reset_one(i, seed=seed, scenario=sc)
+    obs, info = task.reset_obs(np.arange(n))
+    pol.reset(n)
+    states = [[task.S[i].copy()] for i in range(n)]
+    alive = np.ones(n, bool)
+    for _ in range(task.max_steps):
+        obs, _, term, trunc, info = task.step(pol.act(obs, info))
+        for i in np.flatnonzero(alive):
+            states[i].append(task.S[i].copy())
+        alive &= ~(term | trunc)
+        if not alive.any():
+            break
+    summary = summarize(run(load_policy(spec, task=proto.task), proto))
+    return [np.array(s) for s in states], summary
+
+
+def assert_same(got, want, key):
+    """Recursive equality of a JSON value (NaN arrives as null) with a summary value, floats to 1e-9."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and set(got) >= set(want), key
+        for k in want:
+            assert_same(got[k], want[k], f"{key}.{k}")
+    elif isinstance(want, (list, tuple)):
+        assert len(got) == len(want), key
+        for i, (g, w) in enumerate(zip(got, want)):
+            assert_same(g, w, f"{key}[{i}]")
+    elif isinstance(want, float) and not math.isfinite(want):
+        assert got is None, key
+    elif isinstance(want, (int, float)) and not isinstance(want, bool):
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12), key
+    else:
+        assert got == want, key
+
+
+CASES = [("target", None, 2), ("circle", None, 1), ("rect", None, 1), ("constant", None, 1), ("gust", None, 1),
+         ("target", "builtin:td3nocpg-target", 1)]
+
+
+@pytest.mark.timeout(240)
+@pytest.mark.parametrize("protocol,policy,n", CASES, ids=[f"{c[0]}-{c[1] or 'default'}" for c in CASES])
+def test_graph_equals_inprocess(tmp_path, protocol, policy, n):
+    from robofish_ros.apps.bag_eval import read_bag, states_of
+
+    args = ["--protocol", protocol, "--episodes", str(n)] + (["--policy", policy] if policy else [])
+    p, s = run_stack(tmp_path, *args)
+    assert p.returncode == 0, p.stderr[-3000:]
+    ref_states, ref = inprocess(protocol, policy, n)
+    eps = read_bag(s["bag"])["episodes"]
+    assert len(eps) == n
+    for i, ep in enumerate(eps):
+        S = states_of(ep)["S"]
+        assert S.shape == ref_states[i].shape, (S.shape, ref_states[i].shape)
+        err = np.abs(S - ref_states[i]).max()
+        assert err <= 1e-9, f"episode {i}: max |graph - in-process| = {err:g}"
+    # every metric of bag-eval equals evaluate's (same keys, same numbers)
+    for k, v in ref.items():
+        if k not in ("policy", "protocol"):
+            assert k in s, k
+            assert_same(s[k], v, k)
+    assert Path(s["run_folder"], "trajectories.png").stat().st_size > 10_000
+
+
+def _children(pid: int) -> dict[str, int]:
+    import psutil
+
+    out = {}
+    for c in psutil.Process(pid).children(recursive=True):
+        try:
+            cmd = " ".join(c.cmdline())
+        except psutil.Error:
+            continue
+        for name in ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy", "episode_manager",
+                     "recorder"):
+            if f"robofish_ros.nodes.{name} " in cmd + " ":
+                out[name] = c.pid
+    return out
+
+
+@pytest.mark.timeout(120)
+def test_killed_node_stops_the_run_naming_it(tmp_path):
+    from robofish_ros.apps.bag_eval import read_bag
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(out),
+                             "--episodes", "50"], env=graph_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        # wait until episodes are running (the header line of the episode table)
+        deadline = time.monotonic() + 60
+        line = ""
+        while time.monotonic() < deadline and "outcome" not in line:
+            line = proc.stdout.readline()
+        assert "outcome" in line
+        time.sleep(2.0)
+        pid = _children(proc.pid)["cpg"]
+        os.kill(pid, signal.SIGKILL)
+        t0 = time.monotonic()
+        rest, err = proc.communicate(timeout=30)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode not in (0, None)
+    assert took < 5.0, f"run_stack took {took:.1f} s to stop"
+    assert "node cpg was killed by signal 9" in err, err[-2000:]
+    data = read_bag(out / "bag")  # readable, holds the episodes finished before the kill
+    assert data["started"] >= 1 and len(data["episodes"]) >= 1
+    assert not _children(proc.pid)
+
+
+@pytest.mark.timeout(90)
+def test_params_file_and_runtime_param_set(tmp_path):
+    """current_source loads a standard --params-file (rcl's parser) and takes `ros2 param set`."""
+    env = graph_env()
+    pf = tmp_path / "p.yaml"
+    pf.write_text("current_source:\n  ros__parameters:\n    kind: constant\n    speed: 0.25\n    direction: 3.0\n")
+    node = subprocess.Popen([sys.executable, "-m", "robofish_ros.nodes.current_source", "--ros-args", "--params-file",
+                             str(pf)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        ros2 = str(BIN / "ros2")
+
+        def get(name):
+            deadline = time.monotonic() + 30
+            while True:
+                r = subprocess.run([ros2, "param", "get", "/current_source", name], env=env, capture_output=True,
+                                   text=True, timeout=30)
+                if r.returncode == 0 or time.monotonic() > deadline:
+                    return r.stdout.strip()
+                time.sleep(0.5)
+
+        assert get("kind") == "String value is: constant"
+        assert get("speed") == "Double value is: 0.25"
+        r = subprocess.run([ros2, "param", "set", "/current_source", "speed", "0.3"], env=env, capture_output=True,
+                           text=True, timeout=30)
+        assert "successful" in r.stdout.lower(), r.stdout + r.stderr
+        assert get("speed") == "Double value is: 0.3"
+        r = subprocess.run([ros2, "param", "set", "/current_source", "speed", "7.0"], env=env, capture_output=True,
+                           text=True, timeout=30)
+        assert "successful" not in r.stdout.lower() or "failed" in r.stdout.lower(), r.stdout
+        assert get("speed") == "Double value is: 0.3"
+    finally:
+        node.send_signal(signal.SIGTERM)
+        try:
+            node.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            node.kill()
+    assert node.returncode == 0, node.stdout.read()[-2000:]
+
+
+@pytest.mark.timeout(120)
+def test_idle_graph_topic_echo_odom(tmp_path):
+    """--idle brings the graph up in real time; `ros2 topic echo /odom --once` prints a message; Ctrl-C
+    (SIGINT) stops it cleanly with the bag finalised."""
+    from robofish_ros.bag import check_bag
+
+    env = graph_env()
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--idle", "--out", str(out)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        r = subprocess.run([str(BIN / "ros2"), "topic", "echo", "/odom", "--once"], env=env, capture_output=True,
+                           text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        assert "pose:" in r.stdout and "frame_id: world" in r.stdout and "child_frame_id: base_link" in r.stdout
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err[-2000:]
+    info = check_bag(out / "bag")
+    assert info.message_count > 0
