@@ -338,7 +338,15 @@ def test_unfinalised_sqlite_and_foreign_db(tmp_path):
 
 
 def test_tf_from_odometry_and_post_pass(tmp_path):
+    from robofish_ros.bag.tf import _tf_via_typestore
+
     ts = typestore()
+    for frame, child in (("", ""), ("w", "c"), ("map", "fish1/base_link"), ("world12", "b")):
+        m = ts.deserialize_cdr(_odom(ts, 3), "nav_msgs/msg/Odometry")
+        m.header.frame_id, m.child_frame_id = frame, child
+        cdr = bytes(ts.serialize_cdr(m, "nav_msgs/msg/Odometry"))
+        for override in ((None, None), ("odom", "body")):  # the direct CDR path equals rosbags', byte for byte
+            assert tf_from_odometry(cdr, *override) == _tf_via_typestore(cdr, *override)
     tf = ts.deserialize_cdr(tf_from_odometry(_odom(ts, 7)), "tf2_msgs/msg/TFMessage").transforms[0]
     assert (tf.header.frame_id, tf.child_frame_id, tf.header.stamp.sec) == ("world", "base_link", 7)
     assert (tf.transform.translation.x, tf.transform.translation.y) == (7.0, -2.0)

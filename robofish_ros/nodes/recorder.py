@@ -25,6 +25,7 @@ import json
 import os
 import re
 import signal
+import struct
 import sys
 import time
 from functools import partial
@@ -39,12 +40,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from robofish_ros.bag import BagError, BagWriter
-from robofish_ros.bag.tf import TF_TOPIC, write_tf_from_odometry
+from robofish_ros.bag.tf import TF_TOPIC, tf_from_odometry, write_tf_from_odometry
 
 STATUS_TOPIC = "~/status"
 QOS_STATUS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-SUBSCRIPTION_DEPTH = 100
+SUBSCRIPTION_DEPTH = 1000  # reader history: absorbs a descheduled recorder (the publisher's depth still bounds it)
 STATUS_PERIOD_S = 2.0
 PENDING_MAX = 10_000  # messages held while use_sim_time waits for the first /clock
 
@@ -131,6 +132,10 @@ class Recorder(Node):
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._pending: list[tuple[str, bytes]] = []
         self._dropped = 0
+        if self.tf_from:  # rosbags compiles its (de)serializers on first use (~0.2 s): not in the first callback
+            from rclpy.serialization import serialize_message
+
+            tf_from_odometry(serialize_message(message_class("nav_msgs/msg/Odometry")()))
         self._status_pub = self.create_publisher(String, STATUS_TOPIC, QOS_STATUS)
         self._status_name = self.resolve_topic_name(STATUS_TOPIC)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -225,7 +230,7 @@ class Recorder(Node):
         if topic == self.tf_from:
             try:
                 write_tf_from_odometry(self.writer, data, t)
-            except (ValueError, KeyError, IndexError, TypeError, AttributeError) as e:
+            except (ValueError, KeyError, IndexError, TypeError, AttributeError, struct.error) as e:
                 self._tf_errors += 1
                 self.get_logger().warning(f"/tf from {topic}: {type(e).__name__}: {e}",
                                           throttle_duration_sec=2.0)
