@@ -213,3 +213,18 @@ def test_refuses_non_empty_bag_folder(tmp_path, procs):
     assert rec.wait(timeout=20) == 2
     assert "not empty; not overwriting" in (tmp_path / "recorder.log").read_text()
     assert [p.name for p in bag.iterdir()] == ["keep.txt"]
+
+
+def test_subscription_qos_follows_the_offers():
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from robofish_ros.nodes.recorder import hidden, message_class, subscription_qos
+
+    rel_latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    best_effort = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+    q = subscription_qos([rel_latched])
+    assert (q.reliability, q.durability) == (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL)
+    q = subscription_qos([rel_latched, best_effort])  # one best-effort publisher: a reliable reader would miss it
+    assert (q.reliability, q.durability) == (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE)
+    assert message_class("nav_msgs/msg/Odometry").__name__ == "Odometry"
+    assert hidden("/_ros2cli/x") and not hidden("/cpg/state")
