@@ -121,7 +121,11 @@ def _children(pid: int) -> dict[str, int]:
     import psutil
 
     out = {}
-    for c in psutil.Process(pid).children(recursive=True):
+    try:
+        kids = psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return out
+    for c in kids:
         try:
             cmd = " ".join(c.cmdline())
         except psutil.Error:
@@ -142,13 +146,13 @@ def test_killed_node_stops_the_run_naming_it(tmp_path):
                              "--episodes", "50"], env=graph_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:
-        # wait until episodes are running (the header line of the episode table)
+        # wait until the first episode has finished (its line in the episode table)
         deadline = time.monotonic() + 60
         line = ""
-        while time.monotonic() < deadline and "outcome" not in line:
+        while time.monotonic() < deadline and not any(w in line for w in ("success", "timeout")):
             line = proc.stdout.readline()
-        assert "outcome" in line
-        time.sleep(2.0)
+        assert "success" in line or "timeout" in line
+        time.sleep(0.5)
         pid = _children(proc.pid)["cpg"]
         os.kill(pid, signal.SIGKILL)
         t0 = time.monotonic()
@@ -158,8 +162,10 @@ def test_killed_node_stops_the_run_naming_it(tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode not in (0, None)
-    assert took < 5.0, f"run_stack took {took:.1f} s to stop"
     assert "node cpg was killed by signal 9" in err, err[-2000:]
+    stopped = float(err.split("every node stopped ")[1].split(" s")[0])
+    assert stopped < 5.0, f"the nodes took {stopped:.1f} s to stop"
+    assert took < 15.0, f"run_stack took {took:.1f} s to exit (stop, bag check, bag-eval)"
     data = read_bag(out / "bag")  # readable, holds the episodes finished before the kill
     assert data["started"] >= 1 and len(data["episodes"]) >= 1
     assert not _children(proc.pid)

@@ -138,13 +138,16 @@ def main(argv=None) -> int:
         stack.start()
         rc = stack.watch(listener)
     finally:
+        t_stop = time.monotonic()
         stack.shutdown()
+        stopped_in = time.monotonic() - t_stop
         listener.close()
         for s, h in old.items():
             signal.signal(s, h)
     wall = time.monotonic() - t_wall
     if stack.failure:
-        print(f"run_stack: {stack.failure}", file=sys.stderr, flush=True)
+        print(f"run_stack: {stack.failure}\nrun_stack: every node stopped {stopped_in:.1f} s after the failure was seen",
+              file=sys.stderr, flush=True)
     elif rc == 130:
         print("run_stack: interrupted; nodes stopped, bag finalised", file=sys.stderr, flush=True)
     return _finish(a, rc, stack, bag, run, spec, wall, sim)
@@ -171,8 +174,9 @@ def _finish(a, rc, stack, bag, run, spec, wall, sim) -> int:
         lines += summary_lines(s)
         if s["episodes_missing"]:
             lines.append(f"  partial: {len(s['episodes_missing'])} episode(s) not complete in the bag")
-        png = plot_result(res, run / "trajectories.png", f"{spec}, {s['protocol']} seed {s['seed']} (node graph)")
-        lines.append(f"  figure {png}")
+        if rc == 0:  # a failed or interrupted run reports at once; its bag can be plotted with bag-eval
+            png = plot_result(res, run / "trajectories.png", f"{spec} (node graph)")
+            lines.append(f"  figure {png}")
         (run / "summary.json").write_text(json.dumps(json_safe(s), indent=2))
         out.update(s)
     except BagError as e:

@@ -76,9 +76,11 @@ class EpisodeManager(C.GraphNode):
     stepping = False
 
     def close(self):
-        # the last events must reach every reader (the recorder) before this process is gone
-        from rclpy.duration import Duration
-        self.event_pub.wait_for_all_acked(Duration(seconds=3))
+        # after a finished run the last events must reach every reader (the recorder) before this
+        # process is gone; after a failure a dead reader would only hold the shutdown back
+        if self.phase == "finished" and self.exit_code == 0:
+            from rclpy.duration import Duration
+            self.event_pub.wait_for_all_acked(Duration(seconds=2))
 
     def __init__(self):
         super().__init__("episode_manager")
