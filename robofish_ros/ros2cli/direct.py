@@ -50,12 +50,12 @@ class DirectNode:
             self._rclpy.spin_once(self.node, timeout_sec=min(left, 0.05))
 
     def remote_nodes(self):
-        """``(name, namespace)`` of the graph's nodes other than this one."""
-        own = (self.node.get_name(), self.node.get_namespace())
-        return [n for n in self.node.get_node_names_and_namespaces() if n != own]
+        """``(name, namespace)`` of the graph's visible nodes (not this nor other CLI calls)."""
+        return [(name, ns) for name, ns in self.node.get_node_names_and_namespaces()
+                if name and not name.startswith("_")]
 
     def discover(self, spin_time=DEFAULT_SPIN_TIME, patience=DISCOVERY_PATIENCE):
-        """Spin ``spin_time`` s; if no other node is known yet, wait up to ``patience`` s in all
+        """Spin ``spin_time`` s; if no visible node is known yet, wait up to ``patience`` s in all
         for one (then a moment for its endpoints): an empty graph is more likely undiscovered
         than empty."""
         start = time.monotonic()
