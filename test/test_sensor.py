@@ -64,7 +64,9 @@ def test_sensor_beams_span_180_deg_and_noise_is_seeded():
     x, y, psi = np.array([0.0]), np.array([0.3]), np.array([0.0])
     clean = s.read(x, y, psi, CIRCLES, CMASK, RECTS, RMASK, None)
     # nose-mounted: the centre beam starts mount_forward ahead of the CoM
-    assert clean[0, 5] == pytest.approx(2.0 - 0.5 - s.mount_forward, abs=1e-12)
+    # readings are float32 (what LaserScan carries): exact to float32 rounding, and exactly float32 values
+    assert clean[0, 5] == pytest.approx(2.0 - 0.5 - s.mount_forward, abs=2e-7)
+    assert np.array_equal(clean, clean.astype(np.float32).astype(np.float64))
     n1 = s.read(x, y, psi, CIRCLES, CMASK, RECTS, RMASK, np.random.default_rng(3).standard_normal((1, 11)))
     n2 = s.read(x, y, psi, CIRCLES, CMASK, RECTS, RMASK, np.random.default_rng(3).standard_normal((1, 11)))
     np.testing.assert_array_equal(n1, n2)
