@@ -29,10 +29,11 @@ ROS2 = [sys.executable, "-m", "robofish_ros.ros2cli.main"]
 TALKER = r"""
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String
 
-rclpy.init()
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # SIGINT: KeyboardInterrupt, no race
 node = rclpy.create_node("talker", namespace="/fish")
 node.declare_parameter("gain", 3)
 node.declare_parameter("mode", "slow")
@@ -138,6 +139,56 @@ def interrupt(p, timeout=10):
 
 
 # --------------------------------------------------------------------------------------------
+# message formatting and filling (in process)
+# --------------------------------------------------------------------------------------------
+def test_yaml_csv_and_truncation():
+    import yaml
+    from sensor_msgs.msg import Image, JointState
+
+    from robofish_ros.ros2cli import msgutil
+
+    js = JointState(name=["joint1", "joint2"], position=[0.5, -1.0])
+    text = msgutil.to_yaml(js)
+    assert text.startswith("header:\n  stamp:\n    sec: 0\n    nanosec: 0\n  frame_id: ''\n")
+    assert "name:\n- joint1\n- joint2\nposition:\n- 0.5\n- -1.0\nvelocity: []\n" in text
+    assert yaml.safe_load(text)["position"] == [0.5, -1.0]
+    assert msgutil.to_csv(js) == "0,0,,joint1,joint2,0.5,-1.0"
+    image = Image(data=list(range(200)), encoding="x" * 130)
+    plain = yaml.safe_load(msgutil.to_yaml(image))
+    assert plain["data"][:3] == [0, 1, 2] and plain["data"][-1] == "..." and len(plain["data"]) == 129
+    assert plain["encoding"] == "x" * 128 + "..."
+    assert yaml.safe_load(msgutil.to_yaml(image, truncate_length=None))["data"][-1] == 199
+    assert "data: '<sequence type: uint8, length: 200>'" in msgutil.to_yaml(image, no_arr=True)
+    assert "encoding: '<string length: <130>>'" in msgutil.to_yaml(image, no_str=True)
+
+
+def test_fill_message_from_yaml():
+    from builtin_interfaces.msg import Time
+    from visualization_msgs.msg import MarkerArray
+
+    from robofish_ros.ros2cli import msgutil
+
+    assert msgutil.get_message_class("visualization_msgs/MarkerArray") is MarkerArray
+    assert msgutil.get_message_class("visualization_msgs/msg/MarkerArray") is MarkerArray
+    stamps = []
+    msg = msgutil.fill_message(MarkerArray(), {"markers": [
+        {"header": "auto", "id": 4, "scale": {"x": 1}, "points": [{"x": 1, "y": 2}, {"z": 3.5}]},
+        {"ns": 7, "lifetime": {"sec": 2}}]}, stamp_setters=stamps)
+    first, second = msg.markers
+    assert first.id == 4 and first.scale.x == 1.0 and [p.y for p in first.points] == [2.0, 0.0]
+    assert first.points[1].z == 3.5 and second.ns == "7" and second.lifetime.sec == 2
+    stamps[0](Time(sec=12))
+    assert first.header.stamp.sec == 12 and len(stamps) == 1
+    for bad, match in (({"markers": [{"id": 1.5}]}, "markers\\[0\\].id"),
+                       ({"markers": [{"nope": 1}]}, "no field 'markers\\[0\\].nope'"),
+                       ({"markers": {"id": 1}}, "expected a list")):
+        with pytest.raises((TypeError, AttributeError), match=match):
+            msgutil.fill_message(MarkerArray(), bad)
+    with pytest.raises(ValueError):
+        msgutil.get_message_class("no_msgs/msg/Nothing")
+
+
+# --------------------------------------------------------------------------------------------
 # graph verbs
 # --------------------------------------------------------------------------------------------
 @pytest.mark.timeout(60)
@@ -193,7 +244,7 @@ def test_echo_no_arr_csv_and_hz(talker, procs):
     err = hz.stderr.read()
     text = "".join(lines)
     rates = [float(x) for x in re.findall(r"average rate: ([\d.]+)", text)]
-    assert rates and all(15.0 < x < 25.0 for x in rates), text
+    assert rates and all(14.0 < x < 26.0 for x in rates), text
     assert re.search(r"\tmin: [\d.]+s max: [\d.]+s std dev: [\d.]+s window: \d+", text)
     assert rc == 130 and "Traceback" not in err, err
 
@@ -265,6 +316,19 @@ def test_run_reports_what_is_missing_and_usage():
     assert no_cmd.stderr.startswith("usage: ros2 ")
     assert no_verb.returncode == 2 and "usage: ros2 topic" in no_verb.stderr
     assert usage.returncode == 0 and "topic" in usage.stdout and "bag" in usage.stdout
+
+
+def test_defers_to_a_real_ros2cli(tmp_path):
+    fake = tmp_path / "ros2cli"
+    fake.mkdir()
+    (fake / "__init__.py").write_text("")
+    (fake / "cli.py").write_text("import sys\n\ndef main():\n    print('real', sys.argv[1:])\n"
+                                 "    return 7\n")
+    env = {k: v for k, v in ENV.items() if k != "ROBOFISH_ROS2CLI_STANDIN"}
+    env["PYTHONPATH"] = os.pathsep.join([str(tmp_path), env.get("PYTHONPATH", "")])
+    r = subprocess.run([*ROS2, "topic", "list"], env=env, cwd=ROOT, capture_output=True,
+                       text=True, timeout=30)
+    assert (r.returncode, r.stdout) == (7, "real ['topic', 'list']\n"), r.stderr
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,6 +16,8 @@ def add_spin_time_argument(parser):
     parser.add_argument(
         "--spin-time", type=float, default=DEFAULT_SPIN_TIME,
         help="Spin time in seconds to wait for discovery (default: %(default)s)")
+    parser.add_argument("--no-daemon", action="store_true",
+                        help="accepted for compatibility: there is no daemon here")
 
 
 def default_node_name():

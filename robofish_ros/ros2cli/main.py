@@ -61,8 +61,8 @@ def main(argv=None):
         return real()
 
     args = build_parser().parse_args(argv)
-    if not args.use_python_default_buffering:
-        sys.stdout.reconfigure(line_buffering=True)
+    if not args.use_python_default_buffering and hasattr(sys.stdout, "reconfigure"):
+        sys.stdout.reconfigure(line_buffering=True)  # each echoed message leaves at once
     try:
         rc = args.func(args)
     except KeyboardInterrupt:

@@ -119,7 +119,7 @@ def _abbreviation(value, ftype):
     return f"<sequence type: {name}, length: {len(value)}>"
 
 
-def _is_sequence(value):
+def is_sequence(value):
     return isinstance(value, (list, tuple, array.array)) or type(value).__name__ == "ndarray"
 
 
@@ -142,7 +142,7 @@ def to_plain(value, *, ftype=None, truncate_length=None, no_arr=False, no_str=Fa
         if truncate_length is not None and len(value) > truncate_length:
             return value[:truncate_length] + "..."
         return value
-    if _is_sequence(value):
+    if is_sequence(value):
         if no_arr and ftype is not None and ftype.kind != "scalar":
             return _abbreviation(value, ftype)
         items = list(value)
@@ -177,7 +177,7 @@ def to_csv(value, *, truncate_length=DEFAULT_TRUNCATE_LENGTH, no_arr=False, no_s
         if is_message(v):
             for name, ft in field_types(v).items():
                 walk(getattr(v, name), ft)
-        elif _is_sequence(v):
+        elif is_sequence(v):
             if no_arr and ftype is not None and ftype.kind != "scalar":
                 out.append(_abbreviation(v, ftype))
                 return

@@ -48,6 +48,8 @@ def add_parser(commands):
 
 
 def _common(p):
+    p.add_argument("--no-daemon", action="store_true",
+                   help="accepted for compatibility: there is no daemon here")
     p.add_argument("--include-hidden-nodes", action="store_true",
                    help="Consider hidden nodes as well")
     p.add_argument("--timeout", metavar="N", type=float, default=DISCOVERY_PATIENCE,

@@ -407,7 +407,7 @@ def echo_main(args):
         qos = _subscription_qos(node, topic, args)
         done = False
 
-        def on_message(msg, info=None):
+        def on_message(msg, info):  # two required parameters: rclpy then passes the info
             nonlocal done
             if done:
                 return
@@ -421,25 +421,28 @@ def echo_main(args):
                 return
             if args.once:
                 done = True
-            if args.include_message_info and info is not None:
-                print(yaml.dump(dict(info), sort_keys=False), end="---\n")
             if isinstance(value, bytes) and args.raw:
+                if info is not None:
+                    print(f"---Got new message, message info:---\n{info}\n---Message data:---")
                 print(value, end="\n---\n")
-            elif args.csv:
-                print(msgutil.to_csv(value, truncate_length=truncate, no_arr=args.no_arr,
-                                     no_str=args.no_str))
-            elif msgutil.is_message(value) or msgutil._is_sequence(value):
+                return
+            if args.csv:
+                line = msgutil.to_csv(value, truncate_length=truncate, no_arr=args.no_arr,
+                                      no_str=args.no_str)
+                if info is not None:  # ros2cli: the info values first
+                    line = ",".join(str(x) for x in info.values()) + "," + line
+                print(line)
+                return
+            if info is not None:
+                print(yaml.dump(dict(info)), end="---\n")
+            if msgutil.is_message(value) or msgutil.is_sequence(value):
                 print(msgutil.to_yaml(value, truncate_length=truncate, no_arr=args.no_arr,
                                       no_str=args.no_str, flow_style=args.flow_style), end="---\n")
             else:
                 print(msgutil.to_plain(value, truncate_length=truncate, no_str=args.no_str),
                       end="\n---\n")
 
-        if args.include_message_info:
-            callback = on_message
-        else:
-            def callback(msg):
-                on_message(msg)
+        callback = on_message if args.include_message_info else (lambda msg: on_message(msg, None))
         node.create_subscription(cls, topic, callback, qos, raw=args.raw)
         while rclpy.ok() and not done:
             if args.timeout is not None and time.monotonic() - started >= args.timeout:
