@@ -17,16 +17,10 @@ sin e_obs (e_obs: bearing of the shortest beam; pi when nothing is seen): 12 + 1
 In direct-drive mode (the TD3-without-CPG baseline) the lambda_{k-1} slot carries the previous
 first joint command / joint limit.
 
-Reward terms the paper names but does not define (SPEC 5), with c = hull clearance:
-    v_p     = world velocity . unit vector to target (m/s)
-    e_free  = heading error to d_free of eq. 34 (repulsion gain beta, epsilon from config)
-    e_obs   = bearing of the nearest obstacle surface point relative to the heading
-    rho_k   = max(0, 1 - c / proximity_range)
-    eta_k   = max(0, 1 - c / near_range)^2
-    Dd_min+ = max(0, c_k - c_{k-1}) while c_k < proximity_range (clearance recovery)
-    C_k     = obstacle i falls behind the fish along the start-target line with c > safe_pass_clearance
-              all along (fires once per obstacle)
-    collision: c <= collision_clearance
+Rewards (eqs. 32, 33, 35) and the safety terms the paper names but does not define (v_p, e_free,
+e_obs, rho_k, eta_k, Dd_min+, C_k, d_coll; SPEC 5) are pure functions in :mod:`.rewards`, with their
+definitions; this class holds their bookkeeping state per episode (previous clearance, minimum
+clearance, obstacles passed) and hands it in and out.
 """
 
 from __future__ import annotations
@@ -38,38 +32,19 @@ from . import config as _config
 from . import layout as L
 from . import params as PP
 from . import observation as O
+from . import rewards as RW
 from .currents import velocities
 from .modulation import modulate
-from .obstacles import BIG, nearest_direction, pass_extent
+from .obstacles import BIG
 from .observation import BASE_OBS_DIM, wrap
+from .rewards import safety_reward, station_reward, target_reward
 from .scenarios import MAX_CIRCLES, MAX_RECTS, SAMPLERS, Scenario
 from .sensor import RangeSensor
 from .sim import FishModel
 
 TASKS = ("target", "obstacle", "station")
-__all__ = ["BASE_OBS_DIM", "TASKS", "BatchTask", "control_timing", "wrap"]
-
-
-def target_reward(w, d_prev, d, e_psi, v_p, v, r, lam, lam_prev, ydot, success):
-    """Eq. 32: w_d (d_{k-1} - d_k) + w_h cos e + w_v v_p - w_s v^2 - w_r r^2 - w_lambda lambda^2
-    - w_dlambda (Delta lambda)^2 - w_e y_dot^2 - w_t + R_g I(d <= r_g)."""
-    return (w["w_d"] * (d_prev - d) + w["w_h"] * np.cos(e_psi) + w["w_v"] * v_p - w["w_s"] * v ** 2
-            - w["w_r"] * r ** 2 - w["w_lambda"] * lam ** 2 - w["w_dlambda"] * (lam - lam_prev) ** 2
-            - w["w_e"] * ydot ** 2 - w["w_t"] + w["R_g"] * success)
-
-
-def safety_reward(w, e_free, e_obs, rho, eta, recovery, safe_passes):
-    """Eq. 33's additions (without the collision term): w_f cos e_free - w_0 max(cos e_obs, 0) rho
-    - w_n eta + w_c Dd_min+ + R_cp C_k."""
-    return (w["w_f"] * np.cos(e_free) - w["w_0"] * np.maximum(np.cos(e_obs), 0.0) * rho - w["w_n"] * eta
-            + w["w_c"] * recovery + w["R_cp"] * safe_passes)
-
-
-def station_reward(w, d_prev, d, inside, speed_sq, r, ydot):
-    """Eq. 35: w_app (d_{k-1} - d_k) - w_dist d + w_st I(d <= r_sk) - w_v |v_ground|^2 - w_r r^2
-    - w_e y_dot^2 - w_t."""
-    return (w["w_app"] * (d_prev - d) - w["w_dist"] * d + w["w_st"] * inside - w["w_v"] * speed_sq
-            - w["w_r"] * r ** 2 - w["w_e"] * ydot ** 2 - w["w_t"])
+__all__ = ["BASE_OBS_DIM", "TASKS", "BatchTask", "control_timing", "safety_reward", "station_reward", "target_reward",
+           "wrap"]
 
 
 def control_timing(cfg: _config.Config, dt: float) -> tuple[int, float, int]:
@@ -247,10 +222,7 @@ class BatchTask:
         ydot = S[:, L.YDOT_LP]
         gx = self.target[:, 0] - S[:, L.X]
         gy = self.target[:, 1] - S[:, L.Y]
-        # world velocity over ground
-        c, s = np.cos(S[:, L.PSI]), np.sin(S[:, L.PSI])
-        ug = ex["ground_velocity"]
-        vwx, vwy = c * ug[:, 0] - s * ug[:, 1], s * ug[:, 0] + c * ug[:, 1]
+        vwx, vwy = RW.world_velocity(S[:, L.PSI], ex["ground_velocity"])
         w = self.w
         clear = ex["clearance"]
         in_station = d <= self.station_radius
@@ -259,14 +231,13 @@ class BatchTask:
         if self.task == "station":
             rew = station_reward(w, self.d_prev, d, in_station, vwx ** 2 + vwy ** 2, r, ydot)
         else:
-            vp = (vwx * gx + vwy * gy) / np.maximum(d, 1e-9)
+            vp = RW.progress_speed(vwx, vwy, gx, gy, d)
             rew = target_reward(w, self.d_prev, d, ex["heading_error"], vp, S[:, L.V], r, self.lam, lam_prev, ydot,
                                 d <= self.goal_radius)
             if self.task == "obstacle":
-                rew = rew + self._safety_reward(idx, clear, gx, gy, d)
+                rew = rew + self._safety_reward(clear)
                 rew = rew + w["R_coll"] * collision
         self.min_clear = np.minimum(self.min_clear, clear)
-        self.clear_prev = clear
         self.d_prev = d
         improved = d < self.best_d - self.es_progress
         self.best_d = np.where(improved, d, self.best_d)
@@ -286,40 +257,21 @@ class BatchTask:
                     in_station=in_station, reward=rew)
         return obs, rew.astype(np.float64), terminated, truncated, info
 
-    def _safety_reward(self, idx, clear, gx, gy, d):
-        """Eq. 33's extra terms for the obstacle task (see the module docstring)."""
+    def _safety_reward(self, clear):
+        """Eq. 33's extra terms for the obstacle task (:mod:`.rewards`); carries the bookkeeping
+        (previous clearance, obstacles passed) to the next step."""
         w = self.w
-        S = self.S
-        px, py, psi = S[:, L.X], S[:, L.Y], S[:, L.PSI]
-        # eq. 34 free-space direction: goal direction + repulsion from every obstacle centre
-        cen = np.concatenate([self.circles[:, :, :2], self.rects[:, :, :2]], axis=1)
-        valid = np.concatenate([self.cmask, self.rmask], axis=1)
-        sd = self.obstacle_sdf(px[:, None], py[:, None], idx)[:, 0, :]
-        rx, ry = px[:, None] - cen[:, :, 0], py[:, None] - cen[:, :, 1]
-        rn = np.maximum(np.hypot(rx, ry), 1e-9)
-        k = np.where(valid, w["repulsion_gain"] / (np.maximum(sd, 0.0) + w["repulsion_eps"]) ** 2 / rn, 0.0)
-        fx = gx / np.maximum(d, 1e-9) + (k * rx).sum(axis=1)
-        fy = gy / np.maximum(d, 1e-9) + (k * ry).sum(axis=1)
-        e_free = wrap(np.arctan2(fy, fx) - psi)
-        dn, ux, uy = nearest_direction(px, py, self.circles, self.cmask, self.rects, self.rmask)
-        e_obs = wrap(np.arctan2(uy, ux) - psi)
-        has = dn < BIG / 2
-        cc = np.where(has, clear, BIG)
-        prox = np.clip(1.0 - cc / w["proximity_range"], 0.0, None)
-        near = np.clip(1.0 - cc / w["near_range"], 0.0, None) ** 2
-        recov = np.where(cc < w["proximity_range"], np.maximum(cc - self.clear_prev, 0.0), 0.0)
-        # safe-pass events: obstacle centre (plus its extent) falls behind along the start-target line
-        g = self.target - self.start[:, :2]
-        gn = np.maximum(np.hypot(g[:, 0], g[:, 1]), 1e-9)
-        gx0, gy0 = g[:, 0] / gn, g[:, 1] / gn
-        s_fish = (px - self.start[:, 0]) * gx0 + (py - self.start[:, 1]) * gy0
-        s_obs = (cen[:, :, 0] - self.start[:, 0:1]) * gx0[:, None] + (cen[:, :, 1] - self.start[:, 1:2]) * gy0[:, None]
-        ext = np.concatenate(pass_extent(self.circles, self.rects), axis=1)
-        min_c = np.minimum(self.min_clear, clear)
-        newly = valid & ~self.passed & (s_fish[:, None] > s_obs + ext)
-        safe = newly & (min_c[:, None] > w["safe_pass_clearance"])
-        self.passed |= newly
-        return safety_reward(w, e_free, e_obs, prox, near, recov, safe.sum(axis=1))
+        x, y, psi = self.S[:, L.X], self.S[:, L.Y], self.S[:, L.PSI]
+        obs = self.circles, self.cmask, self.rects, self.rmask
+        e_free = RW.free_space_error(x, y, psi, self.target, *obs, w["repulsion_gain"], w["repulsion_eps"])
+        e_obs = RW.obstacle_bearing(x, y, psi, *obs)
+        rho = RW.proximity(clear, w["proximity_range"])
+        eta = RW.nearness(clear, w["near_range"])
+        recovery, self.clear_prev = RW.clearance_recovery(clear, self.clear_prev, w["proximity_range"])
+        centres, valid, extent = RW.obstacle_slots(*obs)
+        safe, self.passed = RW.safe_pass_events(x, y, self.start, self.target, centres, valid, extent, self.passed,
+                                                np.minimum(self.min_clear, clear), w["safe_pass_clearance"])
+        return safety_reward(w, e_free, e_obs, rho, eta, recovery, safe.sum(axis=1))
 
     def info(self, idx, ex) -> dict:
         S = self.S[idx]
