@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# The README's main job: set up .venv/ and run the embedded default.
-# Until the ROS node graph lands: the shipped TD3-CPG policy on the first 10 episodes of the
-# target benchmark (Table 1), one line per episode, the summary, and out/target.png.
+# The README's main job: set up .venv/ and run the embedded default through the ROS 2 node graph:
+# the shipped TD3-CPG policy on the first 10 episodes of the target benchmark (Table 1), every node
+# in its own process (lockstep, a fresh ROS_DOMAIN_ID, localhost discovery), recorded to rosbag2;
+# one line per episode, the summary measured from the bag, a trajectory PNG. Flags go to
+# scripts/run_stack.py (--help).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup_venv.sh
-mkdir -p out
-.venv/bin/robofish evaluate --protocol target --policy builtin:td3-target --episodes 10 --list \
-  --plot out/target.png --out out/target "$@"
+exec .venv/bin/python scripts/run_stack.py "$@"

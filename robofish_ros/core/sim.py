@@ -96,8 +96,10 @@ class FishModel:
                     flags: int = FLAGS_ALL) -> tuple[np.ndarray, float]:
         """Body side of one control period driven by K (cpg_period) and F (current_period): (new state, t)."""
         n = int(n_steps)
-        K = np.ascontiguousarray(K, dtype=np.float64).reshape(n, 4, 4)
-        F = np.ascontiguousarray(F, dtype=np.float64).reshape(2 * n + 1, 2)
+        # fresh writable C arrays: one compiled signature whatever the caller hands in (a read-only
+        # view of a message buffer would make numba compile a second one, seconds into an episode)
+        K = np.array(K, dtype=np.float64, order="C").reshape(n, 4, 4)
+        F = np.array(F, dtype=np.float64, order="C").reshape(2 * n + 1, 2)
         s = np.array(state, dtype=np.float64).reshape(L.STATE_DIM)
         t1 = body_advance_one(s, float(t), self.dt, n, K, F, self.P, int(flags))
         return s, float(t1)

@@ -26,8 +26,10 @@ from std_msgs.msg import String
 
 from ..core import config as _config
 
-# Data of the control loop: every message counts, nothing is replayed to late joiners.
-QOS_DATA = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+# Data of the control loop: every message counts, nothing is replayed to late joiners. The loop
+# itself has one message in flight; the deep history lets readers beside it (the manager, the
+# recorder) fall behind for a while without losing anything (reliable + KEEP_LAST would drop).
+QOS_DATA = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 # Episode events and per-episode facts (goal, obstacles): late joiners (a recorder, `ros2 topic
 # echo`) still get them.
@@ -225,6 +227,10 @@ class GraphNode(Node):
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.stamp(t)
         self._diag_pub.publish(arr)
+
+    def warm_up(self) -> None:
+        """Run the node's numerical path once before any episode (numba compiles or loads its
+        kernels here, not seconds into the first period)."""
 
     def poll(self) -> float | None:
         """Called by the main loop between callbacks; returns the longest it may wait (s) or None."""

@@ -13,6 +13,7 @@ at t_{k+1}.
 from __future__ import annotations
 
 import numpy as np
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -65,7 +66,16 @@ class CPGNode(C.GraphNode):
         self.need(self.state_pub, 1)  # policy
         self.create_subscription(Float64MultiArray, C.TOPIC_MODULATION, self.on_modulation, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, self.on_commands, C.QOS_DATA)
+        self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
         self.kin_dims = list(zip(KINEMATICS_DIMS_LABELS, (self.n_sub, 4, 4)))
+        self.warm_up()
+
+    def warm_up(self):
+        for mode in (L.MODE_CPG, L.MODE_DIRECT):
+            inp = self.model.inputs(1, mode=mode)[0]
+            self.model.cpg_period(self.S, inp, self.n_sub)
+            self.model.joint_angles(self.S[None, :], inp[None, :])
+            self.model.joint_kinematics(self.S, inp)
 
     @property
     def direct(self) -> bool:
@@ -76,7 +86,11 @@ class CPGNode(C.GraphNode):
         self.INP = self.model.inputs(1, mode=L.MODE_DIRECT if ev.get("direct") else L.MODE_CPG)[0]
         self.t = 0.0
         self.k = 0
-        self.publish_joints()
+
+    def on_clock(self, msg: Clock):
+        # the episode's first tick: every node has reset, the state of t_0 may go out
+        if self.k == 0 and self.rel_ns(msg.clock) == 0:
+            self.publish_joints()
 
     def end_episode(self, ev):
         self.k = -1

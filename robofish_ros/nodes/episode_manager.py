@@ -7,8 +7,8 @@ t_k in hand (``/odom``, ``/joint_states``) it checks the episode's end with the 
 function (success, collision, time limit) and either publishes the end event or the tick
 ``/clock`` = t_k that lets period k run. Lockstep (``real_time_factor`` 0) ticks as soon as the
 state is in; a real-time factor F paces ticks at t_k / F on the wall clock and counts a period
-whose state came in after its deadline as late. It also publishes ``/markers`` (body, tail,
-target, obstacles, beams in the world frame) and ``/path``.
+whose state came in after its deadline as late. It also publishes ``/markers`` (body and tail,
+target, beams in the world frame; the obstacles are on the latched ``/obstacles``) and ``/path``.
 
 With ``protocol`` '' it runs one open-ended episode (``start``, ``target`` parameters) whose
 target follows ``/goal_pose`` — for watching and for manual use.
@@ -99,8 +99,10 @@ class EpisodeManager(C.GraphNode):
                                      "('' = do not wait)", read_only=True)
         self.stall_timeout = self.declare("stall_timeout", 10.0, "wall seconds without progress before the run "
                                           "fails, naming what it waits for", lo=0.5, hi=3600.0)
-        self.display_every = self.declare("display_every", 1, "publish /markers every N control periods (0: never)",
+        self.display_every = self.declare("display_every", 2, "publish /markers every N control periods (0: never)",
                                           lo=0, hi=1000)
+        self.path_every = self.declare("path_every", 5, "add a pose to /path every N control periods (published "
+                                       "every 2N)", lo=1, hi=1000)
         self.start_pose = self.declare("start", [0.0, 0.0, 0.0], "idle episode: start x (m), y (m), psi (rad)")
         self.idle_target = self.declare("target", [5.5, 0.0], "idle episode: first target x, y (m)")
         self.model = FishModel.from_config(self.cfg)
@@ -120,6 +122,8 @@ class EpisodeManager(C.GraphNode):
         self.marker_pub = self.create_publisher(MarkerArray, C.TOPIC_MARKERS, C.QOS_DISPLAY)
         self.path_pub = self.create_publisher(Path, C.TOPIC_PATH, C.QOS_DATA)
         self.need(self.clock_pub, 2)  # policy, current_source
+        z = np.zeros(1)
+        O.hull_points_world(z, z, z, np.zeros((1, 2)), self.model.P)  # numba: compile or load now
         self.create_subscription(String, C.TOPIC_ACK, self.on_ack, C.QOS_DATA)
         self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
         self.create_subscription(JointState, C.TOPIC_JOINTS, self.on_joints, C.QOS_DATA)
@@ -197,6 +201,7 @@ class EpisodeManager(C.GraphNode):
                 wait = self.tick_due - now
                 if wait <= 0:
                     self.tick()
+                    self.check()
                     return None
                 return wait
             if now - self.waiting_since > self.stall_timeout:
@@ -271,6 +276,7 @@ class EpisodeManager(C.GraphNode):
         self.joints.clear()
         self.min_clear = math.inf
         self.path.poses = []
+        self.make_display()
         now_stamp = self.stamp(0.0)
         goal = PoseStamped()
         goal.header.frame_id = C.WORLD_FRAME
@@ -284,6 +290,7 @@ class EpisodeManager(C.GraphNode):
         self.start_ev = {"event": "start", "run": self.run_id, "episode": self.ep, "protocol": self.protocol or "idle",
                          "seed": self.seed, "task": task, "group": group, "noise_seed": noise_seed,
                          "direct": self.direct, "policy": self.policy_spec, "control_period": self.period,
+                         "real_time_factor": self.rtf,
                          "max_steps": self.max_steps if not self.idle else None, "time_offset_ns": self.offset_ns,
                          "scenario": self.scenario}
         self.phase = "ack"
@@ -321,7 +328,10 @@ class EpisodeManager(C.GraphNode):
             self.waiting_since = time.monotonic()
             self.wall0 = time.monotonic()  # real-time pacing restarts with every episode
             self.ep_ticks = 0
-            self.check()
+            # the first tick is the go: every node has reset, the state of t_0 may now go out (a state
+            # sent before a node had reset would be lost to it)
+            self.tick_due = self.wall0
+            self.tick()
 
     def on_odom(self, msg: Odometry):
         if self.phase in ("run", "ack"):
@@ -344,12 +354,16 @@ class EpisodeManager(C.GraphNode):
 
     # ---------------------------------------------------------------- step
     def check(self):
-        """With the state of t_k in hand: end the episode or schedule the tick of period k."""
-        if self.phase != "run" or self.tick_due is not None:
-            return
+        """With the state of t_k in hand: end the episode or schedule the tick of period k. In lockstep
+        the loop does not wait for this node, so states of later periods may already be in hand."""
+        while self.phase == "run" and self.tick_due is None and self._check_one():
+            pass
+
+    def _check_one(self) -> bool:
+        """One period; True when it ticked and the next state may already be waiting."""
         key = C.ns_of(self.t_k)
         if key not in self.odom or key not in self.joints:
-            return
+            return False
         o, js = self.odom.pop(key), self.joints.pop(key)
         if self._tick_wall is not None:  # tick of period k-1 -> state of t_k: one period's round trip
             self.latencies.append(time.monotonic() - self._tick_wall)
@@ -360,32 +374,34 @@ class EpisodeManager(C.GraphNode):
         p = o.pose.pose
         x, y, psi = np.array([p.position.x]), np.array([p.position.y]), np.array([yaw_of(p.orientation)])
         self.last_pose = (x, y, psi, np.array([js.position], float))
-        if self.k > 0:  # the tasks check the end after a step, never at the reset
-            d, _ = O.target_geometry(x, y, psi, self.target)
-            clear = np.full(1, np.inf)
-            if self.task == "obstacle":
-                clear = O.hull_clearance(x, y, psi, self.last_pose[3], *self.obst, self.model.P, self.half_width)
-            success, collision = O.episode_events(self.task, d, clear, self.goal_radius, self.coll)
-            if collision[0]:
-                return self.end("collision")
-            if success[0]:
-                if not self.idle:
-                    return self.end("success")
-                self.event_pub.publish(String(data=json.dumps({"event": "goal_reached", "run": self.run_id,
-                                                               "episode": self.ep, "t": self.t_k})))
-            if not self.idle and self.k >= self.max_steps:
-                return self.end("timeout")
+        # k >= 1 here (the first tick went out with the go): the tasks check the end after a step, never at the reset
+        d, _ = O.target_geometry(x, y, psi, self.target)
+        clear = np.full(1, np.inf)
+        if self.task == "obstacle":
+            clear = O.hull_clearance(x, y, psi, self.last_pose[3], *self.obst, self.model.P, self.half_width)
+        success, collision = O.episode_events(self.task, d, clear, self.goal_radius, self.coll)
+        if collision[0]:
+            self.end("collision")
+            return False
+        if success[0]:
+            if not self.idle:
+                self.end("success")
+                return False
+            self.event_pub.publish(String(data=json.dumps({"event": "goal_reached", "run": self.run_id,
+                                                           "episode": self.ep, "t": self.t_k})))
+        if not self.idle and self.k >= self.max_steps:
+            self.end("timeout")
+            return False
         now = time.monotonic()
         if self.rtf > 0:
             due = self.wall0 + self.ep_ticks * self.period / self.rtf
-            if self.ep_ticks > 0 and now > due + 1e-3:
+            if now > due + 1e-3:
                 self.late += 1
                 self.count("late_periods")
             self.tick_due = max(due, now)
-        else:
-            self.tick_due = now
-        if self.rtf == 0:
-            self.tick()
+            return False
+        self.tick()
+        return True
 
     def tick(self):
         self.tick_due = None
@@ -395,51 +411,62 @@ class EpisodeManager(C.GraphNode):
         self.ep_ticks += 1
         self.count("periods")
         self.maybe_publish_diagnostics(self.t_k)
-        if self.display_every and self.k % self.display_every == 0:
+        if self.display_every and self.k % self.display_every == 0 and self.k > 0:
             self.publish_display()
         self.k += 1
         self.t_k = self.model.period_end_time(self.t_k, self.n_sub)
         self.waiting_since = time.monotonic()
 
     # -------------------------------------------------------------- display
+    def make_display(self):
+        """The episode's display markers, built once and updated in place every period (building and
+        serializing a fresh MarkerArray costs ~0.5 ms in rclpy)."""
+        def marker(ns, kind, color, n_points=0):
+            m = Marker(ns=ns, id=0, type=kind, action=Marker.ADD, color=color)
+            m.header.frame_id = C.WORLD_FRAME
+            m.pose.orientation.w = 1.0
+            m.points = [Point() for _ in range(n_points)]
+            return m
+
+        body = marker("fish", Marker.LINE_STRIP, ColorRGBA(r=1.0, g=0.45, b=0.1, a=1.0), 4)
+        body.scale.x = 2 * self.half_width
+        tgt = marker("target", Marker.CYLINDER, ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.8))
+        tgt.scale.x = tgt.scale.y = 2 * self.goal_radius
+        tgt.scale.z = 0.05
+        beams = marker("beams", Marker.LINE_LIST, ColorRGBA(r=0.2, g=0.5, b=1.0, a=0.6), 2 * self.sensor.beams)
+        beams.scale.x = 0.005
+        self.display = MarkerArray(markers=[body, tgt, beams])
+
     def publish_display(self):
         x, y, psi, joints = self.last_pose
         st = self.stamp(self.t_k)
+        body, tgt, beams = self.display.markers
         h = O.hull_points_world(x, y, psi, joints, self.model.P)[0]  # nose, CoM, joint 1, joint 2, tip
-        body = Marker(ns="fish", id=0, type=Marker.LINE_STRIP, action=Marker.ADD)
-        body.points = [Point(x=float(px), y=float(py)) for px, py in (h[0], h[2], h[3], h[4])]
-        body.scale.x = 2 * self.half_width
-        body.color = ColorRGBA(r=1.0, g=0.45, b=0.1, a=1.0)
-        tgt = Marker(ns="target", id=0, type=Marker.CYLINDER, action=Marker.ADD)
-        tgt.pose.position.x, tgt.pose.position.y = (float(v) for v in self.target[0])
-        tgt.pose.orientation.w = 1.0
-        tgt.scale.x = tgt.scale.y = 2 * self.goal_radius
-        tgt.scale.z = 0.05
-        tgt.color = ColorRGBA(r=0.1, g=0.8, b=0.2, a=0.8)
-        ms = [body, tgt] + obstacle_markers(self.scenario, st)
+        for pt, (px, py) in zip(body.points, h[[0, 2, 3, 4]].tolist()):
+            pt.x, pt.y = px, py
+        tgt.pose.position.x, tgt.pose.position.y = self.target[0].tolist()
         if self.scan is not None and self.rel_ns(self.scan.header.stamp) == C.ns_of(self.t_k):
             ox, oy = self.sensor.origin(x[0], y[0], psi[0])
-            beams = Marker(ns="beams", id=0, type=Marker.LINE_LIST, action=Marker.ADD)
-            for a, r in zip(psi[0] + self.sensor.offsets, self.scan.ranges):
-                beams.points += [Point(x=float(ox), y=float(oy)),
-                                 Point(x=float(ox + r * math.cos(a)), y=float(oy + r * math.sin(a)))]
-            beams.scale.x = 0.005
-            beams.color = ColorRGBA(r=0.2, g=0.5, b=1.0, a=0.6)
-            ms.append(beams)
-        for m in ms:
-            m.header.frame_id = C.WORLD_FRAME
+            ang = psi[0] + self.sensor.offsets
+            r = np.asarray(self.scan.ranges, float)
+            ends = np.stack([ox + r * np.cos(ang), oy + r * np.sin(ang)], axis=1).tolist()
+            for j, (ex, ey) in enumerate(ends):
+                a, b = beams.points[2 * j], beams.points[2 * j + 1]
+                a.x, a.y = float(ox), float(oy)
+                b.x, b.y = ex, ey
+        for m in self.display.markers:
             m.header.stamp = st
-        self.marker_pub.publish(MarkerArray(markers=ms))
-        ps = PoseStamped()
-        ps.header.frame_id = C.WORLD_FRAME
-        ps.header.stamp = st
-        ps.pose.position.x, ps.pose.position.y = float(x[0]), float(y[0])
-        ps.pose.orientation.z, ps.pose.orientation.w = math.sin(0.5 * psi[0]), math.cos(0.5 * psi[0])
-        self.path.poses.append(ps)
-        if self.k % 10 == 0:
+        self.marker_pub.publish(self.display)
+        if self.k % self.path_every == 0:
+            ps = PoseStamped()
+            ps.header.frame_id = C.WORLD_FRAME
+            ps.header.stamp = st
+            ps.pose.position.x, ps.pose.position.y = float(x[0]), float(y[0])
+            ps.pose.orientation.z, ps.pose.orientation.w = math.sin(0.5 * psi[0]), math.cos(0.5 * psi[0])
+            self.path.poses.append(ps)
+        if self.k % (2 * self.path_every) == 0:
             self.path.header.stamp = st
             self.path_pub.publish(self.path)
-
 
 def main(args=None):
     raise SystemExit(C.run(EpisodeManager, args))

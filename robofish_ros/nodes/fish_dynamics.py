@@ -61,6 +61,14 @@ class FishDynamics(C.GraphNode):
         self.create_subscription(Float64MultiArray, C.TOPIC_KINEMATICS, self.on_kinematics, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_FORECAST, self.on_forecast, C.QOS_DATA)
         self.started = False
+        self.warm_up()
+
+    def warm_up(self):
+        s, K = self.model.cpg_period(self.S, self.model.inputs(1)[0], self.n_sub)
+        F = self.model.current_period(np.zeros(L.CURRENT_DIM), 0.0, self.n_sub)
+        got = array_of(C.timed_array(0.0, K.ravel().tolist(), [("k", K.size)]), K.shape)
+        self.model.body_period(self.S, 0.0, got[1], F, self.n_sub, self.flags)
+        self.model.ground_velocity_body(self.S[None, :], F[-1:])
 
     # ------------------------------------------------------------------ episode
     def start_episode(self, ev):

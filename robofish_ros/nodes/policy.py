@@ -1,8 +1,10 @@
 """``policy``: the task observation (eqs. 30-31), the policy, and the modulation (eqs. 26-28).
 
-On the tick of period k (``/clock`` = t_k) and with every input of t_k in hand — ``/odom``,
-``/joint_states``, ``/cpg/state`` (f_hat, A_hat, y_dot_tail) and, for the obstacle task,
-``/scan`` — it builds the observation with the same pure functions as the environments
+With every input of t_k in hand — ``/odom``, ``/joint_states``, ``/cpg/state`` (f_hat, A_hat,
+y_dot_tail) and, for the obstacle task, ``/scan`` — and, in real-time mode, the tick of period k
+(``/clock`` = t_k), it checks the episode's end with the tasks' own function (the manager reaches
+the same verdict from the same numbers and publishes it; in lockstep the loop runs
+policy -> cpg -> fish_dynamics -> policy, three hops, with the manager beside it), builds the observation with the same pure functions as the environments
 (``core.observation``), asks the policy (``control.load_policy``: ``builtin:NAME``, a file, or
 ``pid``) and publishes ``/cpg/modulation`` ``[lambda_k, kappa_k]`` (or ``/joint_commands`` for
 the no-CPG baseline). The target comes with the episode and follows ``/goal_pose`` (RViz's
@@ -77,6 +79,8 @@ class PolicyNode(C.GraphNode):
         self.create_subscription(PoseStamped, C.TOPIC_GOAL, self.on_goal, C.QOS_LATCHED)
         if self.spec:  # fail at start, not at the first episode
             self._load(self.spec, None, False)
+        z = np.zeros(1)
+        O.hull_points_world(z, z, z, np.zeros((1, 2)), self.model.P)  # numba: compile or load now
 
     # ------------------------------------------------------------------ episode
     def _load(self, spec, task, direct):
@@ -113,6 +117,11 @@ class PolicyNode(C.GraphNode):
         self.lam = np.zeros(1)
         self.cmd1 = np.zeros(1)
         self.tick = self.acted = -1
+        self.steps = 0
+        self.gate = float(ev.get("real_time_factor") or 0.0) > 0.0  # real time: wait for the paced tick
+        self.max_steps = ev.get("max_steps")
+        self.goal_radius = self.cfg.num("tasks.success.goal_radius", lo=0.0)
+        self.coll = self.cfg.num("tasks.reward_obstacle.collision_clearance")
         self.odom = self.joints = self.cpg = self.scan = None
         self.active = True
 
@@ -167,10 +176,10 @@ class PolicyNode(C.GraphNode):
 
     # --------------------------------------------------------------------- act
     def try_act(self):
-        if not self.active or self.tick < 0 or self.acted == self.tick:
+        if not self.active or self.odom is None:
             return
-        t = self.tick
-        if self.odom is None or self.rel_ns(self.odom.header.stamp) != t:
+        t = self.rel_ns(self.odom.header.stamp)
+        if t == self.acted or (self.gate and self.tick != t):
             return
         if self.joints is None or self.rel_ns(self.joints.header.stamp) != t or self.cpg is None \
                 or C.ns_of(self.cpg.data[0]) != t:
@@ -190,12 +199,18 @@ class PolicyNode(C.GraphNode):
         S = np.zeros((1, L.STATE_DIM))
         S[0, L.CPG_SIDE_START:L.CPG_SIDE_END] = self.cpg.data[len(CPG_STATE_HEAD):]
         d, e = O.target_geometry(x, y, psi, self.target)
+        joints = np.array([self.joints.position], float)
+        clear = np.full(1, np.inf)
+        if obstacle:
+            clear = O.hull_clearance(x, y, psi, joints, *self.obst, self.model.P, self.half_width)
+        if self.steps > 0 and self.max_steps is not None:  # the end is checked after a step, never at the reset
+            success, collision = O.episode_events(self.task, d, clear, self.goal_radius, self.coll)
+            if success[0] or collision[0] or self.steps >= self.max_steps:
+                return  # the episode is over: the manager says so on /episode/event
         lam_slot = O.lambda_slot(self.direct, self.lam, self.cmd1, self.lam_max, self.servo_limit)
         obs = O.base_observation(ug, r, psi, d, e, self.model.beat_frequency(S), self.model.beat_amplitude(S),
                                  S[:, L.YDOT_LP], lam_slot, self.scales)
         if obstacle:
-            joints = np.array([self.joints.position], float)
-            clear = O.hull_clearance(x, y, psi, joints, *self.obst, self.model.P, self.half_width)
             beams = np.asarray(self.scan.ranges, float)[None, :]
             obs = np.concatenate([obs, O.obstacle_features(beams, clear, self.sensor.offsets, self.sensor.max_range)],
                                  axis=1)
@@ -207,12 +222,13 @@ class PolicyNode(C.GraphNode):
         lam, kappa, cmd1, cmd2 = modulate(self.task, self.direct, a, self.lam, self.lam_max, self.dlam_max, self.k_f,
                                           self.servo_limit)
         self.lam, self.cmd1 = lam, cmd1
+        self.steps += 1
         if self.direct:
             self.cmd_pub.publish(command_array([cmd1[0], cmd2[0]], "theta1_cmd,theta2_cmd (rad)"))
         else:
             self.mod_pub.publish(command_array([lam[0], kappa[0]], "lambda,kappa"))
         self.count("actions")
-        self.maybe_publish_diagnostics(self.tick * 1e-9)
+        self.maybe_publish_diagnostics(self.acted * 1e-9)
 
 
 def main(args=None):

@@ -1,0 +1,100 @@
+"""``robofish bench graph``: how fast the node graph runs, and where a control period's time goes.
+
+Lockstep: ``--episodes`` target episodes through every node with the recorder on; the real-time
+factor is simulated time over the wall time spent inside episodes (start-up excluded), the period
+latency is the wall time from the tick of period k to the state of t_{k+1} at the manager (one
+round trip of the loop), ``messages_per_s`` the bag's messages over that wall time. Real time: one
+episode paced at factor 1, ``deadline_miss_rate`` = periods whose state came after their deadline.
+CPU per node and period is read from the processes (psutil) between the first start and the last
+end, so it says which node costs what.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from .output import emit, json_safe, save_json
+from .stack import EventListener, Stack, StackConfig
+
+
+def _cpu(stack) -> dict[str, float]:
+    import psutil
+
+    out = {}
+    for n, ch in stack.children.items():
+        try:
+            t = psutil.Process(ch.proc.pid).cpu_times()
+            out[n] = t.user + t.system
+        except psutil.Error:
+            pass
+    return out
+
+
+def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path) -> dict:
+    run = workdir / f"{protocol}-{rtf:g}-{int(record)}"
+    cfg = StackConfig(protocol=protocol, episodes=episodes, seed=0, bag=run / "bag", real_time_factor=rtf,
+                      run_dir=run, record=record)
+    stack = Stack(cfg)
+    marks = {}
+
+    def on_event(ev):
+        if ev.get("event") == "start" and ev.get("episode") == 0 and "cpu0" not in marks:
+            marks["cpu0"] = _cpu(stack)
+        elif ev.get("event") == "end" and ev.get("episode") == episodes - 1:
+            marks["cpu1"] = _cpu(stack)
+        elif ev.get("event") == "done":
+            marks["done"] = ev
+
+    listener = EventListener(stack.env, on_event)
+    try:
+        stack.start()
+        rc = stack.watch(listener)
+    finally:
+        stack.shutdown()
+        listener.close()
+    if rc != 0 or "done" not in marks:
+        raise RuntimeError(f"bench run failed ({stack.failure or rc}); logs in {run / 'logs'}")
+    done = marks["done"]
+    out = {k: done[k] for k in ("periods", "late_periods", "simulated_s", "episode_wall_s", "period_latency_ms_p50",
+                                "period_latency_ms_p99")}
+    out["real_time_factor"] = done["simulated_s"] / done["episode_wall_s"]
+    if record:
+        from ..bag import check_bag
+        out["bag_messages"] = check_bag(run / "bag").message_count
+        out["messages_per_s"] = out["bag_messages"] / done["episode_wall_s"]
+    c0, c1 = marks.get("cpu0", {}), marks.get("cpu1", {})
+    out["cpu_ms_per_period"] = {n: 1e3 * (c1[n] - c0[n]) / done["periods"] for n in c1 if n in c0}
+    return out
+
+
+def command(a) -> int:
+    work = Path(tempfile.mkdtemp(prefix="robofish-bench-graph-"))
+    t0 = time.monotonic()
+    try:
+        lock = run_once("target", a.episodes, 0.0, True, work)
+        rt = run_once("target", a.rt_episodes, 1.0, True, work) if a.rt_episodes else None
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    r = {"episodes": a.episodes, "real_time_factor": lock["real_time_factor"],
+         "period_latency_ms_p50": lock["period_latency_ms_p50"], "period_latency_ms_p99": lock["period_latency_ms_p99"],
+         "messages_per_s": lock["messages_per_s"], "periods": lock["periods"],
+         "cpu_ms_per_period": lock["cpu_ms_per_period"], "wall_s": time.monotonic() - t0}
+    if rt is not None:
+        r.update(deadline_miss_rate=rt["late_periods"] / max(rt["periods"], 1), realtime_periods=rt["periods"],
+                 realtime_late_periods=rt["late_periods"], realtime_factor_achieved=rt["real_time_factor"])
+    lines = [f"node graph, lockstep, {a.episodes} target episodes, recorder on ({lock['periods']} control periods):",
+             f"  real-time factor     {r['real_time_factor']:.1f} x   (simulated / wall inside episodes)",
+             f"  period latency       p50 {r['period_latency_ms_p50']:.2f} ms   p99 {r['period_latency_ms_p99']:.2f} ms",
+             f"  messages             {r['messages_per_s']:.0f} / s recorded",
+             "  CPU per period       " + "  ".join(f"{n} {v:.2f}" for n, v in
+                                                   sorted(r["cpu_ms_per_period"].items(), key=lambda kv: -kv[1]))
+             + "  (ms)"]
+    if rt is not None:
+        lines.append(f"real time, factor 1, {a.rt_episodes} episode(s): deadline misses {rt['late_periods']} / "
+                     f"{rt['periods']} = {100 * r['deadline_miss_rate']:.2f} %")
+    save_json(getattr(a, "out", None), r, lines)
+    emit(json_safe(r), a.json, lines)
+    return 0
