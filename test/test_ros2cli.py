@@ -251,8 +251,12 @@ def test_echo_no_arr_csv_and_hz(talker, procs):
 
 @pytest.mark.timeout(60)
 def test_pub_once_reaches_a_listener(procs):
-    listener = procs.start("topic", "echo", "/ros2cli_test/ping", "std_msgs/msg/String", "--once")
-    r = ros2("topic", "pub", "--once", "/ros2cli_test/ping", "std_msgs/String", "{data: hi fish}")
+    # reliable, and the publisher kept alive a second: pub sees the listener matched before the
+    # listener has matched the publisher, and a reliable writer resends only while it lives
+    listener = procs.start("topic", "echo", "/ros2cli_test/ping", "std_msgs/msg/String", "--once",
+                           "--qos-reliability", "reliable")
+    r = ros2("topic", "pub", "--once", "--keep-alive", "1", "/ros2cli_test/ping", "std_msgs/String",
+             "{data: hi fish}")
     assert "publisher: beginning loop" in r.stdout
     assert "publishing #1: std_msgs.msg.String(data='hi fish')" in r.stdout
     out, err = listener.communicate(timeout=30)
@@ -291,17 +295,31 @@ def test_run_execs_the_console_script():
     script = BIN / "robofish"
     if not script.exists():
         pytest.skip("robofish console script not installed (bash scripts/setup_venv.sh)")
-    direct = subprocess.Popen([str(script), "--help"], env=ENV, text=True,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     r = ros2("run", "robofish_ros", "robofish", "--help", check=False, timeout=60)
-    out, _ = direct.communicate(timeout=60)
-    assert (r.returncode, r.stdout) == (direct.returncode, out)
-    if direct.returncode == 0:
-        assert "usage:" in r.stdout
+    if r.returncode != 0:  # then it must be robofish itself that fails, the same way
+        direct = subprocess.run([str(script), "--help"], env=ENV, capture_output=True, text=True,
+                                timeout=60)
+        assert direct.returncode != 0 and (r.returncode, r.stdout) == (direct.returncode,
+                                                                      direct.stdout), r.stderr
+    else:
+        assert r.stdout.startswith("usage: robofish"), r.stdout
     # arguments, --ros-args included, reach the executable; its exit code is ros2 run's
     r = ros2("run", "robofish_ros", "ros2", "topic", "nope", "--ros-args", "-r", "a:=b",
              check=False)
     assert r.returncode == 2 and "invalid choice: 'nope'" in r.stderr
+
+
+def test_run_finds_ament_executables(tmp_path):
+    (tmp_path / "share/ament_index/resource_index/packages").mkdir(parents=True)
+    (tmp_path / "share/ament_index/resource_index/packages/demo_pkg").write_text("")
+    exe = tmp_path / "lib/demo_pkg/talk"
+    exe.parent.mkdir(parents=True)
+    exe.write_text("#!/bin/sh\necho \"args: $*\"\nexit 3\n")
+    exe.chmod(0o755)
+    env = {**ENV, "AMENT_PREFIX_PATH": str(tmp_path)}
+    r = subprocess.run([*ROS2, "run", "demo_pkg", "talk", "a b", "--ros-args", "-p", "x:=1"],
+                       env=env, capture_output=True, text=True, timeout=30)
+    assert (r.returncode, r.stdout) == (3, "args: a b --ros-args -p x:=1\n"), r.stderr
 
 
 def test_run_reports_what_is_missing_and_usage():

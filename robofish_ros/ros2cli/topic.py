@@ -1,5 +1,6 @@
 """``ros2 topic list | type | info | echo | hz | pub``."""
 
+import collections
 import math
 import sys
 import time
@@ -455,16 +456,13 @@ class _RateMeter:
     """Inter-arrival statistics over a sliding window, printed once a second like ros2cli's hz."""
 
     def __init__(self, window):
-        self.window = window
-        self.deltas = []
+        self.deltas = collections.deque(maxlen=window)
         self.last = None
         self.last_printed = None
 
     def tick(self, now_ns):
         if self.last is not None and now_ns >= self.last:
             self.deltas.append(now_ns - self.last)
-            if len(self.deltas) > self.window:
-                del self.deltas[0]
         self.last = now_ns
 
     def report(self):
