@@ -5,9 +5,9 @@ import time
 
 NODE_NAME_PREFIX = "_ros2cli"  # hidden: names starting with '_' are left out of `ros2 node list`
 DEFAULT_SPIN_TIME = 0.5
-# Without ros2cli's daemon every call is a fresh DDS participant, and on a localhost-only setup a
-# running participant may only hear of it at its next periodic announcement (up to ~3 s later).
-# Verbs that look for something specific wait up to this long for it to appear.
+# Without ros2cli's daemon every call is a fresh DDS participant; on a localhost-only setup (no
+# multicast on loopback) the running nodes and it were seen to take 0.2 s to ~3 s to discover each
+# other. Verbs that look for something specific wait up to this long for it to appear.
 DISCOVERY_PATIENCE = 3.0
 ENDPOINT_SETTLE = 0.3  # after a participant shows up, its endpoints follow within ~0.1 s
 
