@@ -10,6 +10,8 @@
     robofish bench sim [--envs 1024] [--seconds 5]
     robofish bench pendulum --algo {td3,ppo} [--steps N] [--save JSON]
     robofish bench train [--minutes 20] [--sb3 | --sb3-only] [--save JSON]
+    robofish bench graph [--episodes 10] [--rt-episodes 1] [--save JSON]
+    robofish bag-eval BAG [--out DIR] [--list] [--plot PNG]
     robofish swim --duration 20 --bias 0 --freq-gain 1 [--plot out.png]
 
 With ``--json`` the last line printed is one JSON object; bad arguments, files or configs exit 2
@@ -173,6 +175,21 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--sb3-only", action="store_true", help="run only Stable-Baselines3's TD3 (more seeds of the reference)")
     bt.add_argument("--save", metavar="JSON", help="also write the result here (the report reads reports/bench_train.json)")
     _finish(bt, _app("bench_train"))
+
+    bg = bsub.add_parser("graph", help="the ROS 2 node graph: real-time factor, period latency, messages/s, "
+                         "real-time deadline misses, CPU per node")
+    bg.add_argument("--episodes", type=_pos_int("--episodes"), default=10, help="lockstep target episodes (default 10)")
+    bg.add_argument("--rt-episodes", type=_nonneg_int("--rt-episodes"), default=1,
+                    help="episodes paced at real-time factor 1 for the deadline-miss rate (default 1; 0 skips)")
+    bg.add_argument("--save", metavar="JSON", help="also write the result here")
+    _finish(bg, _app("bench_graph"), progress=False)
+
+    be = sub.add_parser("bag-eval", help="evaluation metrics of every episode in a bag recorded by the node graph")
+    be.add_argument("bag", help="rosbag2 folder (scripts/run_stack.py writes RUN/bag)")
+    be.add_argument("--out", help="folder for episodes.csv and summary.json")
+    be.add_argument("--list", action="store_true", help="print one line per episode")
+    be.add_argument("--plot", metavar="PNG", help="write the protocol's figure")
+    _finish(be, _app("bag_eval"), progress=False)
 
     cp = sub.add_parser("convert-policy", help="convert a torch .pt policy (and its .pt.json sidecar) to safetensors")
     cp.add_argument("source", metavar="OLD.pt", help="policy file written by torch (read with weights_only=True)")

@@ -147,6 +147,8 @@ def command(a) -> int:
     if s["episodes_missing"]:
         lines.append(f"  partial: {len(s['episodes_missing'])} of {s['episodes_in_bag']} episode(s) not complete in "
                      f"the bag: " + "; ".join(f"{m['episode']} ({m['reason']})" for m in s["episodes_missing"]))
+    if a.plot:
+        lines.append(f"  figure {plot_result(res, a.plot, f'{res.policy} (from {Path(a.bag).name})')}")
     if a.out:
         d = Path(a.out)
         d.mkdir(parents=True, exist_ok=True)

@@ -95,6 +95,6 @@ def command(a) -> int:
     if rt is not None:
         lines.append(f"real time, factor 1, {a.rt_episodes} episode(s): deadline misses {rt['late_periods']} / "
                      f"{rt['periods']} = {100 * r['deadline_miss_rate']:.2f} %")
-    save_json(getattr(a, "out", None), r, lines)
+    save_json(a.save, r, lines)
     emit(json_safe(r), a.json, lines)
     return 0
