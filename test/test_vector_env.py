@@ -1,0 +1,159 @@
+"""The vector env's same-step autoreset (final_obs / final_info against the same episode alone) and
+the training aid's early stops (station distance, target no-progress window)."""
+
+import numpy as np
+import pytest
+
+from robofish_ros.core import config
+from robofish_ros.core.scenarios import Scenario
+from robofish_ros.envs import RoboFishEnv, RoboFishVectorEnv
+
+CFG = config.default()
+NEAR = Scenario(start=(0, 0, 0), target=(0.9, 0.0))  # reached in ~20 steps swimming straight
+FAR = [Scenario(start=(0, 0, 0), target=(5.0, 2.0)), Scenario(start=(1, 1, 0.5), target=(-4.0, 3.0))]
+
+
+def alone(scenario, steps):
+    """The same episode in a single env: [(obs, info)] after reset and after each of ``steps`` steps."""
+    env = RoboFishEnv("target")
+    obs, info = env.reset(seed=0, options={"scenario": scenario})
+    out = [(obs, info)]
+    for _ in range(steps):
+        obs, _, term, trunc, info = env.step(np.array([0.0]))
+        out.append((obs, info))
+        if term or trunc:
+            break
+    return out
+
+
+@pytest.fixture(scope="module")
+def first_end():
+    """Run fish 0 (near target) and two far fish until fish 0 succeeds."""
+    env = RoboFishVectorEnv("target", num_envs=3)
+    obs, _ = env.reset(seed=0, options={"scenarios": [NEAR, *FAR]})
+    for k in range(1, 100):
+        obs, rew, term, trunc, info = env.step(np.zeros((3, 1)))
+        if (term | trunc).any():
+            return env, k, obs, rew, term, trunc, info
+    raise AssertionError("fish 0 never arrived")
+
+
+def test_final_obs_is_the_last_observation_of_the_ended_episode(first_end):
+    env, k, obs, rew, term, trunc, info = first_end
+    ref = alone(NEAR, 100)
+    assert len(ref) - 1 == k  # the episode ended at the same step as alone
+    assert term.tolist() == [True, False, False] and not trunc.any()
+    assert info["_final_obs"].tolist() == [True, False, False]
+    np.testing.assert_array_equal(info["final_obs"][0], ref[-1][0])
+    assert not np.array_equal(obs[0], info["final_obs"][0])  # the returned one starts the next episode
+
+
+def test_final_info_holds_the_ended_episode_not_the_new_one(first_end):
+    env, k, obs, rew, term, trunc, info = first_end
+    last = alone(NEAR, 100)[-1][1]
+    fi = info["final_info"]
+    assert fi["success"][0] and not fi["success"][1:].any()
+    for key in ("t", "x", "y", "psi", "distance", "energy", "path_length"):
+        assert fi[key][0] == last[key], key
+    assert fi["t"][0] == pytest.approx(k * 0.1) and fi["distance"][0] <= CFG.num("tasks.success.goal_radius")
+    assert fi["reward"][0] == rew[0] > 40.0
+    # the live info and the core already belong to the restarted fish 0
+    assert env.core.T[0] == 0.0 and env.core.steps[0] == 0
+    assert info["t"][0] == fi["t"][0]  # the step's own info is the ended episode's too
+
+
+def test_the_new_episode_starts_from_its_reset_observation(first_end):
+    env, k, obs, *_ = first_end
+    fresh = alone(env.core.scenario_of(0), 0)[0][0]
+    np.testing.assert_array_equal(obs[0], fresh)
+
+
+def test_the_other_fish_are_untouched_by_the_reset(first_end):
+    env, k, obs, rew, term, trunc, info = first_end
+    for i, sc in enumerate(FAR, start=1):
+        ref = alone(sc, k)
+        np.testing.assert_array_equal(obs[i], ref[k][0])
+        np.testing.assert_array_equal(info["final_obs"][i], ref[k][0])  # final_obs is the full step's obs
+        assert info["x"][i] == ref[k][1]["x"]
+
+
+def test_no_final_keys_while_every_episode_runs():
+    env = RoboFishVectorEnv("target", num_envs=2)
+    env.reset(seed=1, options={"scenarios": FAR})
+    *_, info = env.step(np.zeros((2, 1)))
+    assert "final_obs" not in info and "final_info" not in info
+
+
+def test_vector_env_stream_is_seeded():
+    def stream(seed):
+        env = RoboFishVectorEnv("target", num_envs=2)
+        obs, _ = env.reset(seed=seed)
+        return [obs] + [env.step(np.full((2, 1), 0.3))[0] for _ in range(5)]
+    a, b, c = stream(4), stream(4), stream(5)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert not np.array_equal(a[0], c[0])
+
+
+# ------------------------------------------------------------------ early stops
+def test_station_early_stop_fires_when_the_fish_leaves():
+    """Swimming straight out of a 0.25 m station: truncated on the first step beyond 1.5 m, not before."""
+    limit = CFG.num("tasks.early_stop.station_max_distance")
+    sc = Scenario(start=(0, 0, 0), target=(0.0, 0.0))
+    env = RoboFishEnv("station", early_stop=True)
+    env.reset(seed=0, options={"scenario": sc})
+    ds = []
+    for _ in range(300):
+        _, _, term, trunc, info = env.step(np.array([0.0, 1.0]))
+        ds.append(info["distance"])
+        if term or trunc:
+            break
+    assert trunc and not term and info["early_stop"] and not info["timeout"]
+    assert ds[-1] > limit and max(ds[:-1]) <= limit
+    # without the training aid the same swim runs to the time limit
+    env = RoboFishEnv("station")
+    env.reset(seed=0, options={"scenario": sc})
+    n = 0
+    while True:
+        n += 1
+        _, _, term, trunc, info = env.step(np.array([0.0, 1.0]))
+        if term or trunc:
+            break
+    assert n == 300 and info["timeout"] and not info["early_stop"]
+
+
+def test_station_keeping_inside_never_stops_early():
+    env = RoboFishEnv("station", early_stop=True)
+    env.reset(seed=0, options={"scenario": Scenario(start=(-0.1, 0, 0), target=(0.0, 0.0))})
+    for n in range(1, 301):
+        # circle inside the station: hard left turns
+        _, _, term, trunc, info = env.step(np.array([1.0, -1.0]))
+        if term or trunc:
+            break
+    assert n == 300 and info["timeout"] and not info["early_stop"] and info["distance"] < 1.5
+
+
+def test_target_early_stop_is_the_no_progress_window():
+    """Swimming away from the target: the best distance (improved by >= 0.3 m) is the start's, so the
+    episode is cut on the first step more than 8 s after it."""
+    window = CFG.num("tasks.early_stop.window")
+    env = RoboFishEnv("target", early_stop=True)
+    env.reset(seed=0, options={"scenario": Scenario(start=(0, 0, 0), target=(-6.0, 0.0))})
+    ts = []
+    for _ in range(300):
+        _, _, term, trunc, info = env.step(np.array([0.0]))
+        ts.append(info["t"])
+        if term or trunc:
+            break
+    assert trunc and info["early_stop"] and not info["timeout"]
+    assert ts[-1] > window and ts[-2] <= window + 1e-9
+
+
+def test_target_early_stop_waits_while_progress_is_made():
+    """Toward the target the best distance keeps improving: no early stop before arrival."""
+    env = RoboFishEnv("target", early_stop=True)
+    env.reset(seed=0, options={"scenario": Scenario(start=(0, 0, 0), target=(6.0, 0.0))})
+    for _ in range(300):
+        _, _, term, trunc, info = env.step(np.array([0.0]))
+        if term or trunc:
+            break
+    assert term and info["success"] and not info["early_stop"]
