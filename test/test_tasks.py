@@ -68,22 +68,45 @@ def test_station_reward_terms():
     assert (w["w_dist"], w["w_app"], w["w_st"], w["w_v"], w["w_r"], w["w_e"], w["w_t"]) == (4.0, 1.0, 2.0, 0.1, 0.1, 0.02, 0.01)
 
 
-def test_env_reward_uses_the_same_terms():
-    """The reward an episode returns equals eq. 32 evaluated on the info it returns."""
+def test_env_reward_is_eq_32_of_the_step():
+    """The reward an episode returns is eq. 32 written out here term by term on the info it returns."""
     env = RoboFishEnv("target")
     env.reset(seed=3, options={"scenario": Scenario(start=(0, 0, 0), target=(4.0, 1.0))})
     prev = env.core.d_prev[0]
     lam_prev = env.core.lam[0]
-    obs, rew, *_, info = env.step(np.array([0.6]))
-    w = weights("reward_target")
-    c, s = math.cos(info["psi"]), math.sin(info["psi"])
-    vx, vy = c * info["u"] - s * info["v"], s * info["u"] + c * info["v"]
-    g = np.array(info["target"]) - [info["x"], info["y"]]
-    vp = (vx * g[0] + vy * g[1]) / np.hypot(*g)
-    e = math.atan2(g[1], g[0]) - info["psi"]
-    assert rew == pytest.approx(target_reward(w, prev, info["distance"], e, vp, info["v"], info["r"], info["lambda"],
-                                              lam_prev, info["ydot_tail"], False), rel=1e-9)
-    assert info["lambda"] == pytest.approx(min(0.6 * 3.0, lam_prev + 0.5))  # eq. 26 rate limit
+    for action in (0.6, 0.6, -0.2):
+        obs, rew, *_, info = env.step(np.array([action]))
+        w = weights("reward_target")
+        c, s = math.cos(info["psi"]), math.sin(info["psi"])
+        vx, vy = c * info["u"] - s * info["v"], s * info["u"] + c * info["v"]
+        g = np.array(info["target"]) - [info["x"], info["y"]]
+        vp = (vx * g[0] + vy * g[1]) / np.hypot(*g)
+        e = math.atan2(g[1], g[0]) - info["psi"]
+        lam = info["lambda"]
+        want = (w["w_d"] * (prev - info["distance"]) + w["w_h"] * math.cos(e) + w["w_v"] * vp - w["w_s"] * info["v"] ** 2
+                - w["w_r"] * info["r"] ** 2 - w["w_lambda"] * lam ** 2 - w["w_dlambda"] * (lam - lam_prev) ** 2
+                - w["w_e"] * info["ydot_tail"] ** 2 - w["w_t"])
+        assert rew == pytest.approx(want, rel=1e-9)
+        assert lam == pytest.approx(np.clip(action * 3.0, lam_prev - 0.5, lam_prev + 0.5))  # eq. 26 rate limit
+        prev, lam_prev = info["distance"], lam
+
+
+def test_station_reward_of_the_step():
+    """Eq. 35 on the info of a station-keeping step in a current (speed over ground, not through water)."""
+    env = RoboFishEnv("station")
+    env.reset(seed=2)
+    prev = env.core.d_prev[0]
+    for _ in range(3):
+        obs, rew, *_, info = env.step(np.array([0.3, -0.4]))
+        w = weights("reward_station")
+        c, s = math.cos(info["psi"]), math.sin(info["psi"])
+        ug = np.array([info["u"] + c * info["current"][0] + s * info["current"][1],
+                       info["v"] - s * info["current"][0] + c * info["current"][1]])
+        d = info["distance"]
+        want = (w["w_app"] * (prev - d) - w["w_dist"] * d + w["w_st"] * (d <= 0.25) - w["w_v"] * float(ug @ ug)
+                - w["w_r"] * info["r"] ** 2 - w["w_e"] * info["ydot_tail"] ** 2 - w["w_t"])
+        assert rew == pytest.approx(want, rel=1e-9) and info["in_station"] == (d <= 0.25)
+        prev = d
 
 
 @pytest.mark.parametrize("env_id", list(ENV_IDS.values()))
