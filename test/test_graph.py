@@ -35,14 +35,6 @@ def graph_env() -> dict:
     return env
 
 
-def run_stack(tmp: Path, *args, timeout=150) -> tuple[subprocess.CompletedProcess, dict]:
-    out = tmp / "run"
-    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(out), "--json", *args],
-                       env=graph_env(), capture_output=True, text=True, timeout=timeout)
-    last = p.stdout.strip().splitlines()[-1] if p.stdout.strip() else "{}"
-    return p, json.loads(last)
-
-
 def inprocess(protocol: str, policy: str | None, n: int):
     """States (reset + every step) and the evaluate summary of the first n episodes, in-process."""
     from robofish_ros.control import default_policy_spec, load_policy
@@ -89,32 +81,88 @@ def assert_same(got, want, key):
         assert got == want, key
 
 
-CASES = [("target", None, 2), ("circle", None, 1), ("rect", None, 1), ("constant", None, 1), ("gust", None, 1),
-         ("target", "builtin:td3nocpg-target", 1)]
+# one stack runs the first episode(s) of every protocol after one another; a second stack, at the
+# same time on a domain of its own, runs the no-CPG baseline (the CPG node as the servo)
+MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2}
 
 
-@pytest.mark.timeout(240)
-@pytest.mark.parametrize("protocol,policy,n", CASES, ids=[f"{c[0]}-{c[1] or 'default'}" for c in CASES])
-def test_graph_equals_inprocess(tmp_path, protocol, policy, n):
+@pytest.fixture(scope="module")
+def two_stacks(tmp_path_factory):
+    """Both runs at once, on two domains: (multi-protocol run, no-CPG run), each (process, json)."""
+    tmp = tmp_path_factory.mktemp("graph")
+    env_a, env_b = graph_env(), graph_env()
+    env_b["ROS_DOMAIN_ID"] = str(int(env_a["ROS_DOMAIN_ID"]) % 100 + 1)
+    a = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(tmp / "multi"),
+                          "--json", "--protocol", ",".join(MULTI), "--episodes", "2"], env=env_a,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    b = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(tmp / "nocpg"),
+                          "--json", "--episodes", "1", "--policy", "builtin:td3nocpg-target"], env=env_b,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out = []
+    try:
+        for p in (a, b):
+            o, e = p.communicate(timeout=200)
+            out.append((p.returncode, e, json.loads(o.strip().splitlines()[-1]) if o.strip() else {}))
+    finally:
+        for p in (a, b):
+            if p.poll() is None:
+                p.kill()
+    return out
+
+
+def _check_equivalence(bag, protocol, policy, n, summary):
     from robofish_ros.apps.bag_eval import read_bag, states_of
 
-    args = ["--protocol", protocol, "--episodes", str(n)] + (["--policy", policy] if policy else [])
-    p, s = run_stack(tmp_path, *args)
-    assert p.returncode == 0, p.stderr[-3000:]
     ref_states, ref = inprocess(protocol, policy, n)
-    eps = read_bag(s["bag"])["episodes"]
+    eps = [e for e in read_bag(bag)["episodes"] if e["start"]["protocol"] == protocol]
     assert len(eps) == n
     for i, ep in enumerate(eps):
         S = states_of(ep)["S"]
         assert S.shape == ref_states[i].shape, (S.shape, ref_states[i].shape)
         err = np.abs(S - ref_states[i]).max()
-        assert err <= 1e-9, f"episode {i}: max |graph - in-process| = {err:g}"
+        assert err <= 1e-9, f"{protocol} episode {i}: max |graph - in-process| = {err:g}"
     # every metric of bag-eval equals evaluate's (same keys, same numbers)
     for k, v in ref.items():
         if k not in ("policy", "protocol"):
-            assert k in s, k
-            assert_same(s[k], v, k)
-    assert Path(s["run_folder"], "trajectories.png").stat().st_size > 10_000
+            assert k in summary, k
+            assert_same(summary[k], v, f"{protocol}.{k}")
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("protocol", list(MULTI))
+def test_graph_equals_inprocess(two_stacks, protocol):
+    rc, err, s = two_stacks[0]
+    assert rc == 0, err[-3000:]
+    _check_equivalence(s["bag"], protocol, None, MULTI[protocol], s["protocols"][protocol])
+    assert Path(s["run_folder"], f"trajectories-{protocol}.png").stat().st_size > 10_000
+
+
+@pytest.mark.timeout(300)
+def test_no_cpg_baseline_through_the_servo_equals_inprocess(two_stacks):
+    rc, err, s = two_stacks[1]
+    assert rc == 0, err[-3000:]
+    _check_equivalence(s["bag"], "target", "builtin:td3nocpg-target", 1, s)
+
+
+@pytest.mark.timeout(300)
+def test_two_stacks_at_once_do_not_hear_each_other(two_stacks):
+    """Each bag holds only its own run's episodes, nodes and topics' messages."""
+    from robofish_ros.bag import open_bag
+
+    runs = []
+    for rc, err, s in two_stacks:
+        assert rc == 0, err[-2000:]
+        with open_bag(s["bag"]) as b:
+            ids = {json.loads(m.data).get("run") for _, _, m in b.messages(["/episode/event"])}
+            n_odom = sum(1 for _ in b.raw_messages(["/odom"]))
+        assert len(ids) == 1, ids
+        runs.append((ids.pop(), n_odom, s))
+    assert runs[0][0] != runs[1][0]
+    # every /odom in a bag belongs to its own episodes: one per state of each of its episodes
+    for _, n_odom, s in runs:
+        summaries = s["protocols"].values() if "protocols" in s else [s]
+        states = sum(m["end_time_s"] / 0.1 + 1 for sm in summaries for m in sm["episode_metrics"])
+        assert n_odom == round(states)
 
 
 def _children(pid: int) -> dict[str, int]:

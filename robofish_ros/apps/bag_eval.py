@@ -72,6 +72,9 @@ def read_bag(path) -> dict:
         f = fr[j] if j < len(fr) else []
         c = cr[j] if j < len(cr) else []
         steps = end["steps"] if end else None
+        if end is not None and end.get("outcome") == "diverged":
+            c = c[:len(f)]  # the CPG had gone on one period when the body left its bounds
+            steps = len(f) - 1
         if end is None or len(f) != steps + 1 or len(c) != steps + 1:
             missing.append({"episode": ev["episode"], "reason": "no end event" if end is None else
                             f"{len(f)} body / {len(c)} CPG states for {steps} steps"})
@@ -95,20 +98,35 @@ def states_of(ep: dict) -> dict:
     INP[:, L.IN_CMD1], INP[:, L.IN_CMD2] = c[:, 3], c[:, 4]
     direct = bool(ep["start"].get("direct"))
     INP[:, L.IN_MODE] = L.MODE_DIRECT if direct else L.MODE_CPG
-    return {"t": f[:, 0], "S": S, "INP": INP}
+    return {"t": f[:, 0], "S": S, "INP": INP, "ended": ep["end"].get("outcome") == "diverged"}
 
 
-def evaluate_bag(path, cfg=None):
-    """(EvalResult, summary dict) of a bag's complete episodes."""
+def evaluate_bag(path, cfg=None, protocol: str | None = None):
+    """(EvalResult, summary dict) of a bag's complete episodes (of one protocol, when it holds several)."""
+    runs = evaluate_bag_all(path, cfg)
+    if protocol is None and len(runs) > 1:
+        raise BagError(f"{path}: holds episodes of several protocols ({', '.join(runs)}); name one")
+    key = protocol if protocol is not None else next(iter(runs))
+    if key not in runs:
+        raise BagError(f"{path}: no complete episode of protocol {key!r} (it holds {', '.join(runs)})")
+    return runs[key]
+
+
+def evaluate_bag_all(path, cfg=None) -> dict:
+    """{protocol: (EvalResult, summary)} for every protocol with complete episodes in the bag."""
     data = read_bag(path)
     eps = data["episodes"]
     if not eps:
         raise BagError(f"{path}: {data['started']} episode(s) started but none is complete in the bag: "
                        + "; ".join(f"episode {m['episode']}: {m['reason']}" for m in data["missing"]))
+    groups: dict[str, list] = {}
+    for e in eps:
+        groups.setdefault(e["start"].get("protocol", "bag"), []).append(e)
+    return {name: _evaluate(path, g, data, cfg) for name, g in groups.items()}
+
+
+def _evaluate(path, eps, data, cfg):
     first = eps[0]["start"]
-    tasks = {e["start"]["task"] for e in eps}
-    if len(tasks) > 1:
-        raise BagError(f"{path}: episodes of several tasks ({sorted(tasks)}); bag-eval measures one protocol run")
     scen = [Scenario(start=tuple(e["start"]["scenario"]["start"]), target=tuple(e["start"]["scenario"]["target"]),
                      circles=np.asarray(e["start"]["scenario"]["circles"], float),
                      rects=np.asarray(e["start"]["scenario"]["rects"], float),
@@ -120,7 +138,12 @@ def evaluate_bag(path, cfg=None):
     for m, e in zip(res.episodes, eps):
         m["episode_in_run"] = e["start"]["episode"]
         m["outcome_in_bag"] = e["end"]["outcome"]
+        m["diverged"] = e["end"]["outcome"] == "diverged"
+        if m["diverged"]:
+            m["timeout"] = False
     s = summarize(res, cfg)
+    s["diverged"] = sum(m["diverged"] for m in res.episodes)
+    s["timeouts"] = sum(m["timeout"] for m in res.episodes)
     s.update(bag=str(path), episodes_in_bag=data["started"], episodes_missing=data["missing"],
              episode_metrics=res.episodes)
     return res, s
@@ -139,23 +162,28 @@ def plot_result(res, path, title: str) -> Path:
 
 def command(a) -> int:
     try:
-        res, s = evaluate_bag(a.bag)
+        runs = evaluate_bag_all(a.bag)
     except BagError as e:
         emit({"error": str(e)}, a.json, [f"bag-eval: {e}"])
         return 2
-    lines = (episode_lines(res) if a.list else []) + summary_lines(s)
-    if s["episodes_missing"]:
-        lines.append(f"  partial: {len(s['episodes_missing'])} of {s['episodes_in_bag']} episode(s) not complete in "
-                     f"the bag: " + "; ".join(f"{m['episode']} ({m['reason']})" for m in s["episodes_missing"]))
-    if a.plot:
-        lines.append(f"  figure {plot_result(res, a.plot, f'{res.policy} (from {Path(a.bag).name})')}")
-    if a.out:
-        d = Path(a.out)
-        d.mkdir(parents=True, exist_ok=True)
-        write_episodes(d / "episodes.csv", res.episodes)
-        tmp = d / "summary.json.tmp"
-        tmp.write_text(json.dumps(json_safe(s), indent=2))
-        tmp.replace(d / "summary.json")
-        lines.append(f"  wrote {d / 'episodes.csv'} and {d / 'summary.json'}")
-    emit(json_safe(s), a.json, lines)
+    lines, out = [], {}
+    for name, (res, s) in runs.items():
+        lines += (episode_lines(res) if a.list else []) + summary_lines(s)
+        if a.plot:
+            png = Path(a.plot) if len(runs) == 1 else Path(a.plot).with_name(f"{Path(a.plot).stem}-{name}.png")
+            lines.append(f"  figure {plot_result(res, png, f'{res.policy} (from {Path(a.bag).name})')}")
+        if a.out:
+            d = Path(a.out) if len(runs) == 1 else Path(a.out) / name
+            d.mkdir(parents=True, exist_ok=True)
+            write_episodes(d / "episodes.csv", res.episodes)
+            tmp = d / "summary.json.tmp"
+            tmp.write_text(json.dumps(json_safe(s), indent=2))
+            tmp.replace(d / "summary.json")
+            lines.append(f"  wrote {d / 'episodes.csv'} and {d / 'summary.json'}")
+        out[name] = s
+    missing = next(iter(runs.values()))[1]["episodes_missing"]
+    if missing:
+        lines.append(f"  partial: {len(missing)} episode(s) not complete in the bag: "
+                     + "; ".join(f"{m['episode']} ({m['reason']})" for m in missing))
+    emit(json_safe(out[next(iter(out))] if len(out) == 1 else {"protocols": out}), a.json, lines)
     return 0

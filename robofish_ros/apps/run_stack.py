@@ -23,10 +23,11 @@ from .stack import EventListener, Stack, StackConfig
 
 def parse(argv):
     ap = argparse.ArgumentParser(prog="run_stack.py", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--protocol", default="target", choices=PROTOCOLS, help="evaluation protocol (default target)")
+    ap.add_argument("--protocol", default="target", type=_protocols,
+                    help=f"evaluation protocol: {', '.join(PROTOCOLS)}, or several comma-separated (default target)")
     ap.add_argument("--policy", default="", help="builtin:NAME, a policy file, or pid (default: the protocol's task's "
                     "shipped TD3 policy)")
-    ap.add_argument("--episodes", type=_count, default=10, help="first N episodes of the protocol (default 10)")
+    ap.add_argument("--episodes", type=_count, default=10, help="first N episodes of each protocol (default 10)")
     ap.add_argument("--seed", type=_count0, default=0, help="protocol seed (default 0, the report's draw)")
     ap.add_argument("--bag", type=Path, default=None, help="bag folder to write (must not exist; default RUN/bag)")
     ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="rosbag2 storage (default mcap)")
@@ -36,8 +37,33 @@ def parse(argv):
                     "(steer it by publishing /goal_pose); Ctrl-C ends it")
     ap.add_argument("--out", type=Path, default=None, help="run folder (default out/stack/<date-time>); must not exist")
     ap.add_argument("--stall-timeout", type=_rtf, default=10.0, help="seconds without progress before the run fails")
+    ap.add_argument("--set", action="append", default=[], type=_node_param, metavar="NODE.PARAM=VALUE",
+                    help="a node parameter (YAML value), e.g. fish_dynamics.max_speed=2.0 or current_source.speed=0.3; "
+                    "repeatable")
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     return ap.parse_args(argv)
+
+
+def _protocols(text):
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if n not in PROTOCOLS]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(f"unknown protocol(s) {bad or text!r}; choose from {', '.join(PROTOCOLS)}")
+    return ",".join(names)
+
+
+def _node_param(text):
+    import yaml
+
+    from .stack import GRAPH
+    node, dot, rest = text.partition(".")
+    name, eq, value = rest.partition("=")
+    if not dot or not eq or not name or node not in GRAPH:
+        raise argparse.ArgumentTypeError(f"expected NODE.PARAM=VALUE with NODE one of {', '.join(GRAPH)}, got {text!r}")
+    try:
+        return node, name, yaml.safe_load(value)
+    except yaml.YAMLError as e:
+        raise argparse.ArgumentTypeError(f"{text!r}: the value is not YAML ({e})") from None
 
 
 def _count(text):
@@ -79,14 +105,13 @@ def main(argv=None) -> int:
     a = parse(sys.argv[1:] if argv is None else argv)
     from ..control import default_policy_spec, load_policy
 
-    task = "target" if a.idle else TASK_OF[a.protocol]
-    spec = a.policy or default_policy_spec(task)
-    try:
-        pol = load_policy(spec, task=task)
-    except (ValueError, FileNotFoundError, OSError) as e:
-        return _error(a, f"--policy {spec}: {e}")
-    if getattr(pol, "direct", False) and not a.policy:
-        spec = default_policy_spec(task, direct=True)
+    tasks = ["target"] if a.idle else list(dict.fromkeys(TASK_OF[p] for p in a.protocol.split(",")))
+    spec = a.policy
+    for task in tasks:  # refuse a policy that cannot run here before any node starts
+        try:
+            load_policy(spec or default_policy_spec(task), task=task)
+        except (ValueError, FileNotFoundError, OSError) as e:
+            return _error(a, f"--policy {spec or default_policy_spec(task)}: {e}")
     run = a.out or Path("out/stack") / time.strftime("%Y%m%d-%H%M%S")
     bag = a.bag or run / "bag"
     try:
@@ -96,12 +121,17 @@ def main(argv=None) -> int:
     except SystemExit as e:
         return _error(a, str(e).removeprefix("run_stack: "))
     rtf = a.real_time_factor if a.real_time_factor is not None else (1.0 if a.idle else 0.0)
+    extra: dict = {}
+    for node, name, value in a.set:
+        extra.setdefault(node, {})[name] = value
     cfg = StackConfig(protocol=a.protocol, policy=spec, episodes=a.episodes, seed=a.seed, bag=bag, storage=a.storage,
-                      real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout)
+                      real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
+                      extra_params=extra)
     stack = Stack(cfg)
     mode = "lockstep" if rtf == 0 else f"real-time factor {rtf:g}"
     what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"
-    print(f"node graph: {what}, policy {spec}, {mode}; ROS_DOMAIN_ID={stack.env['ROS_DOMAIN_ID']} "
+    shown = spec or "per task: " + ", ".join(default_policy_spec(t) for t in tasks)
+    print(f"node graph: {what}, policy {shown}, {mode}; ROS_DOMAIN_ID={stack.env['ROS_DOMAIN_ID']} "
           f"(discovery {stack.env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}); run folder {run}", flush=True)
     if a.idle:
         print("  steer it from another shell (same ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE):\n"
@@ -155,7 +185,8 @@ def main(argv=None) -> int:
 
 def _finish(a, rc, stack, bag, run, spec, wall, sim) -> int:
     from ..bag import BagError, check_bag, recover
-    from .bag_eval import evaluate_bag, plot_result
+    from ..control import default_policy_spec
+    from .bag_eval import evaluate_bag_all, plot_result
     from ..evaluation.evaluate import summary_lines
 
     lines, out = [], {"run_folder": str(run), "bag": str(bag), "ros_domain_id": int(stack.env["ROS_DOMAIN_ID"]),
@@ -169,16 +200,23 @@ def _finish(a, rc, stack, bag, run, spec, wall, sim) -> int:
         except BagError as e:
             lines.append(f"  bag unreadable: {e}")
     try:
-        res, s = evaluate_bag(bag)
-        s["policy"] = spec
-        lines += summary_lines(s)
-        if s["episodes_missing"]:
-            lines.append(f"  partial: {len(s['episodes_missing'])} episode(s) not complete in the bag")
-        if rc == 0:  # a failed or interrupted run reports at once; its bag can be plotted with bag-eval
-            png = plot_result(res, run / "trajectories.png", f"{spec} (node graph)")
-            lines.append(f"  figure {png}")
-        (run / "summary.json").write_text(json.dumps(json_safe(s), indent=2))
-        out.update(s)
+        runs = evaluate_bag_all(bag)
+        for name, (res, s) in runs.items():
+            s["policy"] = spec or default_policy_spec(res.protocol.task)
+            lines += summary_lines(s)
+            if rc == 0:  # a failed or interrupted run reports at once; its bag can be plotted with bag-eval
+                png = run / ("trajectories.png" if len(runs) == 1 else f"trajectories-{name}.png")
+                lines.append(f"  figure {plot_result(res, png, f'{spec or res.policy} (node graph)')}")
+        summaries = {name: s for name, (_, s) in runs.items()}
+        missing = next(iter(summaries.values()))["episodes_missing"]
+        if missing:
+            lines.append(f"  partial: {len(missing)} episode(s) not complete in the bag")
+        (run / "summary.json").write_text(json.dumps(json_safe(summaries if len(runs) > 1 else
+                                                               next(iter(summaries.values()))), indent=2))
+        if len(runs) == 1:
+            out.update(next(iter(summaries.values())))
+        else:
+            out["protocols"] = summaries
     except BagError as e:
         lines.append(f"  bag-eval: {e}")
     lines.append(f"  bag {bag} ({sim['t']:.1f} s simulated in {wall:.1f} s wall); logs {run / 'logs'}")

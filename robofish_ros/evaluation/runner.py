@@ -92,7 +92,8 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
     """The same metrics from recorded states instead of a live task (``robofish bag-eval``).
 
     ``episodes[i]``: ``t`` (K+1,), ``S`` (K+1, STATE_DIM) and ``INP`` (K+1, INPUT_DIM), the state at
-    the reset and after each of K control steps with the inputs of the step that led there. The
+    the reset and after each of K control steps with the inputs of the step that led there, and
+    optionally ``ended`` (the episode ended at its last state for another reason: it diverged). The
     read-outs are the ones :meth:`BatchTask.info` computes, through the same functions.
     """
     cfg = cfg if cfg is not None else _config.default()
@@ -137,7 +138,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
                 "in_station": (d <= station_r).astype(float), "u": S[:, L.U], "v": S[:, L.V]}
         for k in TRACE_KEYS:
             tr[k][:steps, i] = vals[k][1:]
-        if steps >= 1 and (ok[-1] or hit[-1] or steps >= max_steps):
+        if steps >= 1 and (ok[-1] or hit[-1] or steps >= max_steps or e.get("ended")):
             success[i], collision[i] = ok[-1], hit[-1]
             end["t"][i] = vals["t"][-1]
             end["path"][i] = S[-1, L.PATH]

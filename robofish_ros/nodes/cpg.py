@@ -2,7 +2,8 @@
 TD3-without-CPG baseline, plus the tail filters behind f_hat, A_hat and y_dot_tail.
 
 Per control period it takes ``/cpg/modulation`` ``[lambda, kappa]`` (or ``/joint_commands``
-``[theta1, theta2]`` rad in servo mode), integrates the CPG side of the model
+``[theta1, theta2]`` rad in servo mode), a timed array for the period starting at its t_k (a
+command for another period, out of range or not finite is rejected and counted on /diagnostics), integrates the CPG side of the model
 (``FishModel.cpg_period``) and publishes ``/cpg/joint_kinematics`` (the joint angles and rates at
 the four RK4 stages of every physics step of the period from t_k: what the dynamics node integrates
 with; a Float64MultiArray n x 4 x 4 with t_k in its padding element),
@@ -104,13 +105,30 @@ class CPGNode(C.GraphNode):
         if self.direct:
             self.reject("modulation", f"{C.TOPIC_MODULATION} ignored: the CPG node is in servo mode this episode")
             return
-        d = list(msg.data)
-        if len(d) != 2 or not C.finite(*d) or abs(d[0]) > self.lambda_limit or not self.kappa_lo <= d[1] <= self.kappa_hi:
+        d = self.command_of(msg, C.TOPIC_MODULATION)
+        if d is None:
+            return
+        if not C.finite(*d) or abs(d[0]) > self.lambda_limit or not self.kappa_lo <= d[1] <= self.kappa_hi:
             self.reject("modulation", f"{C.TOPIC_MODULATION}: need [lambda, kappa] finite with |lambda| <= "
                         f"{self.lambda_limit:g} and kappa in [{self.kappa_lo:.3f}, {self.kappa_hi:.3f}], got {d}")
             return
         self.INP[L.IN_LAMBDA], self.INP[L.IN_KAPPA] = d
         self.step()
+
+    def command_of(self, msg: Float64MultiArray, topic: str):
+        """The two values of a timed command for the period starting now, or None (rejected and
+        counted): malformed, or stamped for another period (stale, a duplicate, or the future)."""
+        d = list(msg.data)
+        if msg.layout.data_offset != 1 or len(d) != 3:
+            self.reject(topic.strip("/").replace("/", "_"), f"{topic}: need t + 2 values (data_offset 1), got "
+                        f"{len(d)} values, data_offset {msg.layout.data_offset}")
+            return None
+        if not C.finite(d[0]) or C.ns_of(d[0]) != C.ns_of(self.t):
+            kind = "stale" if C.finite(d[0]) and d[0] < self.t else "future"
+            self.reject(f"{kind}_command", f"{topic}: command for t = {d[0]!r} s while the CPG is at t = {self.t:.2f} s "
+                        f"({kind}); ignored")
+            return None
+        return d[1:]
 
     def on_commands(self, msg: Float64MultiArray):
         if self.k < 0:
@@ -118,9 +136,11 @@ class CPGNode(C.GraphNode):
         if not self.direct:
             self.reject("joint_commands", f"{C.TOPIC_JOINT_COMMANDS} ignored: the CPG node is in CPG mode this episode")
             return
-        d = list(msg.data)
+        d = self.command_of(msg, C.TOPIC_JOINT_COMMANDS)
+        if d is None:
+            return
         lim = self.servo_limit + 1e-9
-        if len(d) != 2 or not C.finite(*d) or abs(d[0]) > lim or abs(d[1]) > lim:
+        if not C.finite(*d) or abs(d[0]) > lim or abs(d[1]) > lim:
             self.reject("joint_commands", f"{C.TOPIC_JOINT_COMMANDS}: need [theta1, theta2] finite within "
                         f"+-{self.servo_limit:.4f} rad, got {d}")
             return

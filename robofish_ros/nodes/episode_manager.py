@@ -26,7 +26,7 @@ from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
-from std_msgs.msg import ColorRGBA, String
+from std_msgs.msg import ColorRGBA, Float64MultiArray, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..control import default_policy_spec, load_policy
@@ -84,10 +84,11 @@ class EpisodeManager(C.GraphNode):
 
     def __init__(self):
         super().__init__("episode_manager")
-        self.protocol = self.declare("protocol", "target", f"protocol: one of {', '.join(PR.PROTOCOLS)}, or '' for "
+        self.protocol = self.declare("protocol", "target", f"protocol: one of {', '.join(PR.PROTOCOLS)} (or several, "
+                                     "comma-separated, run one after the other), or '' for "
                                      "one open-ended episode steered by /goal_pose", read_only=True)
         self.seed = self.declare("seed", 0, "protocol seed (0: the report's draw)", lo=0, hi=2**31 - 1, read_only=True)
-        self.n_episodes = self.declare("episodes", 0, "how many of the protocol's episodes (0: all)", lo=0,
+        self.n_episodes = self.declare("episodes", 0, "how many of each protocol's episodes (0: all)", lo=0,
                                        hi=100000, read_only=True)
         self.policy_spec = self.declare("policy", "", "policy spec, to tell CPG from direct-drive episodes "
                                         "('' follows the task)", read_only=True)
@@ -128,6 +129,10 @@ class EpisodeManager(C.GraphNode):
         self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
         self.create_subscription(JointState, C.TOPIC_JOINTS, self.on_joints, C.QOS_DATA)
         self.create_subscription(LaserScan, C.TOPIC_SCAN, self.on_scan, C.QOS_DATA)
+        # the loop's other arrays, only to name the node that stalls
+        for topic in (C.TOPIC_MODULATION, C.TOPIC_JOINT_COMMANDS, C.TOPIC_FORECAST):
+            self.create_subscription(Float64MultiArray, topic, lambda m, tp=topic: self.on_array(tp, m), C.QOS_DATA)
+        self.seen = {}
         self.create_subscription(PoseStamped, C.TOPIC_GOAL, self.on_goal, C.QOS_LATCHED)
 
         self.phase = "discover"  # discover -> ack -> run -> (next episode) ... -> finished
@@ -158,14 +163,17 @@ class EpisodeManager(C.GraphNode):
         if not self.protocol:
             tgt = [float(v) for v in self.idle_target]
             sc = Scenario(start=tuple(float(v) for v in self.start_pose), target=(tgt[0], tgt[1])).validate()
-            return [("target", sc, "idle", 0)]
-        if self.protocol not in PR.PROTOCOLS:
-            raise SystemExit(f"episode_manager: parameter protocol must be one of {PR.PROTOCOLS} or '', "
-                             f"got {self.protocol!r}")
-        p = PR.build(self.protocol, self.seed, self.cfg)
-        if self.n_episodes:
-            p = p.head(self.n_episodes)
-        return [(p.task, sc, g, int(s)) for sc, g, s in zip(p.scenarios, p.groups, p.noise_seeds)]
+            return [("target", sc, "idle", 0, "idle")]
+        out = []
+        for name in self.protocol.split(","):
+            if name not in PR.PROTOCOLS:
+                raise SystemExit(f"episode_manager: parameter protocol must be one of {PR.PROTOCOLS} (comma-separated) "
+                                 f"or '', got {self.protocol!r}")
+            p = PR.build(name, self.seed, self.cfg)
+            if self.n_episodes:
+                p = p.head(self.n_episodes)
+            out += [(p.task, sc, g, int(s), name) for sc, g, s in zip(p.scenarios, p.groups, p.noise_seeds)]
+        return out
 
     def _direct(self) -> bool:
         task = self.episodes[0][0] if self.episodes else "target"
@@ -232,13 +240,38 @@ class EpisodeManager(C.GraphNode):
         return True
 
     def _stall_text(self) -> str:
-        t = self.k * self.period
+        return (f"episode {self.ep}: no progress for {self.stall_timeout:g} s waiting for the state of "
+                f"t = {self.t_k:.2f} s: {self.stalled_node()}")
+
+    def stalled_node(self) -> str:
+        """Which node holds the loop up, from the last period each of the loop's messages reached."""
         gone = self._missing_nodes()
-        key = C.ns_of(self.t_k)
-        missing = [tp for tp, d in ((C.TOPIC_ODOM, self.odom), (C.TOPIC_JOINTS, self.joints)) if key not in d]
-        who = f"; node(s) gone: {', '.join(gone)}" if gone else ""
-        return (f"episode {self.ep}: stalled at t = {t:.2f} s, no {' / '.join(missing)} for {self.stall_timeout:g} s "
-                f"(chain: policy -> cpg -> fish_dynamics <- current_source){who}")
+        if gone:
+            return f"node(s) gone from the graph: {', '.join(gone)}"
+        prev, now = C.ns_of(self.t_prev), C.ns_of(self.t_k)
+        seen = {tp: self.seen.get(tp, -1) for tp in (C.TOPIC_ODOM, C.TOPIC_JOINTS, C.TOPIC_SCAN, C.TOPIC_FORECAST,
+                                                     C.TOPIC_MODULATION, C.TOPIC_JOINT_COMMANDS)}
+        cmd = max(seen[C.TOPIC_MODULATION], seen[C.TOPIC_JOINT_COMMANDS])
+        at = f"t = {self.t_prev:.2f} s"
+        if seen[C.TOPIC_ODOM] < prev:
+            if seen[C.TOPIC_FORECAST] < prev:
+                return f"current_source stalled (no current forecast for the period from {at})"
+            return f"fish_dynamics stalled (no fish state of {at})"
+        if seen[C.TOPIC_JOINTS] < prev:
+            return f"cpg stalled (no joint state of {at})"
+        if cmd < prev:
+            if self.task == "obstacle" and seen[C.TOPIC_SCAN] < prev:
+                return f"range_sensor stalled (no scan of {at})"
+            return f"policy stalled (it has the state of {at} but sent no command)"
+        if seen[C.TOPIC_JOINTS] < now:
+            return f"cpg stalled (it has the command for {at} but sent no joint kinematics)"
+        if seen[C.TOPIC_FORECAST] < prev:
+            return f"current_source stalled (no current forecast for the period from {at})"
+        return f"fish_dynamics stalled (it has the kinematics and the current from {at} but sent no state)"
+
+    def on_array(self, topic, msg):
+        if self.phase == "run" and msg.layout.data_offset == 1 and len(msg.data):
+            self.seen[topic] = max(self.seen.get(topic, -1), C.ns_of(msg.data[0]))
 
     def fail(self, text: str):
         self.get_logger().error(text)
@@ -262,7 +295,7 @@ class EpisodeManager(C.GraphNode):
             self.phase = "finished"
             self.done = True
             return
-        task, sc, group, noise_seed = self.episodes[self.ep]
+        task, sc, group, noise_seed, protocol = self.episodes[self.ep]
         self.task = task
         self.scenario = scenario_json(sc)
         self.target = np.asarray(sc.target, float).reshape(1, 2)
@@ -271,6 +304,8 @@ class EpisodeManager(C.GraphNode):
             self.offset_ns += C.ns_of(self.t_k) + C.ns_of(self.period)
         self.k = 0
         self.t_k = 0.0
+        self.t_prev = 0.0
+        self.seen = {}
         self.acks = set()
         self.odom.clear()
         self.joints.clear()
@@ -287,7 +322,7 @@ class EpisodeManager(C.GraphNode):
         clear = [Marker(ns="obstacles", action=Marker.DELETEALL)]
         clear[0].header.frame_id = C.WORLD_FRAME
         self.obst_pub.publish(MarkerArray(markers=clear + obstacle_markers(self.scenario, now_stamp)))
-        self.start_ev = {"event": "start", "run": self.run_id, "episode": self.ep, "protocol": self.protocol or "idle",
+        self.start_ev = {"event": "start", "run": self.run_id, "episode": self.ep, "protocol": protocol,
                          "seed": self.seed, "task": task, "group": group, "noise_seed": noise_seed,
                          "direct": self.direct, "policy": self.policy_spec, "control_period": self.period,
                          "real_time_factor": self.rtf,
@@ -335,16 +370,22 @@ class EpisodeManager(C.GraphNode):
 
     def on_odom(self, msg: Odometry):
         if self.phase in ("run", "ack"):
+            self._saw(C.TOPIC_ODOM, msg)
             self.odom[self.rel_ns(msg.header.stamp)] = msg
             self.check()
 
     def on_joints(self, msg: JointState):
         if self.phase in ("run", "ack"):
+            self._saw(C.TOPIC_JOINTS, msg)
             self.joints[self.rel_ns(msg.header.stamp)] = msg
             self.check()
 
     def on_scan(self, msg: LaserScan):
         self.scan = msg
+        self._saw(C.TOPIC_SCAN, msg)
+
+    def _saw(self, topic, msg):
+        self.seen[topic] = max(self.seen.get(topic, -1), self.rel_ns(msg.header.stamp))
 
     def on_goal(self, msg: PoseStamped):
         if self.idle and C.finite(msg.pose.position.x, msg.pose.position.y):
@@ -414,6 +455,7 @@ class EpisodeManager(C.GraphNode):
         if self.display_every and self.k % self.display_every == 0 and self.k > 0:
             self.publish_display()
         self.k += 1
+        self.t_prev = self.t_k
         self.t_k = self.model.period_end_time(self.t_k, self.n_sub)
         self.waiting_since = time.monotonic()
 

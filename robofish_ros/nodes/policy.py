@@ -20,7 +20,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 
 from ..control import default_policy_spec, load_policy
 from ..core import layout as L
@@ -32,13 +32,6 @@ from ..core.sim import FishModel
 from . import common as C
 from .cpg import CPG_STATE_HEAD, CPG_STATE_LEN
 from .range_sensor import obstacle_slots, yaw_of
-
-
-def command_array(values, label: str) -> Float64MultiArray:
-    m = Float64MultiArray()
-    m.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
-    m.data = [float(v) for v in values]
-    return m
 
 
 class PolicyNode(C.GraphNode):
@@ -67,6 +60,7 @@ class PolicyNode(C.GraphNode):
         self.tick = -1
         self.acted = -1
         self.odom = self.joints = self.cpg = self.scan = None
+        self._t_exact = None
         self.mod_pub = self.create_publisher(Float64MultiArray, C.TOPIC_MODULATION, C.QOS_DATA)
         self.cmd_pub = self.create_publisher(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, C.QOS_DATA)
         self.need(self.mod_pub, 1)  # cpg
@@ -188,6 +182,7 @@ class PolicyNode(C.GraphNode):
         if obstacle and (self.scan is None or (self.wait_scan and self.rel_ns(self.scan.header.stamp) != t)):
             return
         self.acted = t
+        self._t_exact = float(self.cpg.data[0])  # the model's t_k, exactly as the CPG holds it
         self.act(obstacle)
 
     def act(self, obstacle: bool):
@@ -223,10 +218,11 @@ class PolicyNode(C.GraphNode):
                                           self.servo_limit)
         self.lam, self.cmd1 = lam, cmd1
         self.steps += 1
+        t = self.acted * 1e-9 if self._t_exact is None else self._t_exact
         if self.direct:
-            self.cmd_pub.publish(command_array([cmd1[0], cmd2[0]], "theta1_cmd,theta2_cmd (rad)"))
+            self.cmd_pub.publish(C.timed_array(t, [cmd1[0], cmd2[0]], [("theta1_cmd,theta2_cmd (rad)", 2)]))
         else:
-            self.mod_pub.publish(command_array([lam[0], kappa[0]], "lambda,kappa"))
+            self.mod_pub.publish(C.timed_array(t, [lam[0], kappa[0]], [("lambda,kappa", 2)]))
         self.count("actions")
         self.maybe_publish_diagnostics(self.acted * 1e-9)
 
