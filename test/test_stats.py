@@ -88,3 +88,62 @@ def test_mean_ci_matches_scipy_t_interval():
     m, lo, hi = stats.mean_ci(x)
     ref = st.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=st.sem(x))
     assert (lo, hi) == pytest.approx(ref)
+
+
+def test_wilson_small_and_extreme_counts():
+    for k, n in [(0, 1), (1, 1), (1, 2)]:
+        ref = st.binomtest(k, n).proportion_ci(0.95, method="wilson")
+        assert stats.wilson(k, n) == pytest.approx((ref.low, ref.high), abs=1e-12)
+    for n in range(1, 301):  # the clamps keep the interval inside [0, 1] however it rounds
+        assert stats.wilson(n, n)[1] <= 1.0 and stats.wilson(0, n)[0] >= 0.0
+    with pytest.raises(ValueError, match=r"^wilson: n must be >= 1$"):
+        stats.wilson(0, -3)
+    with pytest.raises(ValueError, match=r"^wilson: need 0 <= k <= n, got k=-1, n=4$"):
+        stats.wilson(-1, 4)
+
+
+def test_discordant_counts_each_direction():
+    a = np.array([1, 1, 0, 0, 1, 1, 1], bool)
+    b = np.array([1, 0, 1, 0, 0, 1, 1], bool)
+    assert stats.discordant(a, b) == (2, 1)  # agreements (3 both solved) are not counted
+    assert stats.discordant(b, a) == (1, 2)
+    with pytest.raises(ValueError, match=r"^paired outcomes must have the same length, got \(7,\) and \(3,\)$"):
+        stats.discordant(a, b[:3])
+
+
+def test_mcnemar_edges():
+    assert stats.mcnemar(4, 4, exact=True) == 1.0  # 2 P(X <= 4) > 1 is clamped
+    assert stats.mcnemar(5, 4, correction=True) == 1.0  # |b - c| - 1 = 0
+    for b, c in ((-1, 3), (3, -1)):
+        with pytest.raises(ValueError, match=r"^mcnemar: counts must be >= 0$"):
+            stats.mcnemar(b, c)
+
+
+def test_bootstrap_by_hand():
+    """Percentile interval of the means of resampled indices, written out with the same generator."""
+    x = np.random.default_rng(5).normal(2.0, 1.0, 40)
+    m, lo, hi = stats.bootstrap_mean(x, 3000, seed=11, level=0.9)
+    idx = np.random.default_rng(11).integers(0, 40, (3000, 40))
+    means = x[idx].mean(axis=1)
+    assert (m, lo, hi) == (x.mean(), np.quantile(means, 0.05), np.quantile(means, 0.95))
+    # defaults: 10 000 resamples, seed 0, 95 %
+    assert stats.bootstrap_mean(x) == stats.bootstrap_mean(x, 10_000, 0, 0.95)
+    y = x[::-1].copy()
+    assert stats.paired_bootstrap(x, y) == stats.paired_bootstrap(x, y, 10_000, 0, 0.95)
+    # both ends of the data are reachable by the resampling
+    m, lo, hi = stats.bootstrap_mean([0.0, 1.0], 4000, seed=0)
+    assert (m, lo, hi) == (0.5, 0.0, 1.0)
+
+
+def test_bootstrap_and_mean_ci_of_tiny_samples():
+    assert stats.bootstrap_mean([2.5]) == (2.5, 2.5, 2.5)
+    assert all(math.isnan(v) for v in stats.bootstrap_mean([]))
+    assert all(math.isnan(v) for v in stats.bootstrap_mean([np.nan, np.inf]))
+    m, lo, hi = stats.mean_ci([2.0])
+    assert m == 2.0 and math.isnan(lo) and math.isnan(hi)
+    assert all(math.isnan(v) for v in stats.mean_ci([]))
+    m, lo, hi = stats.mean_ci([1.0, 3.0])  # two values: t with one degree of freedom
+    ref = st.t.interval(0.95, 1, loc=2.0, scale=1.0)
+    assert (m, lo, hi) == pytest.approx((2.0, *ref))
+    m, lo, hi = stats.mean_ci([1.0, 3.0, np.nan, 5.0], level=0.8)
+    assert (m, lo, hi) == pytest.approx((3.0, *st.t.interval(0.8, 2, loc=3.0, scale=2.0 / math.sqrt(3))))

@@ -58,12 +58,12 @@ def paired_bootstrap(x: np.ndarray, y: np.ndarray, resamples: int = 10_000, seed
     x, y = np.asarray(x, float), np.asarray(y, float)
     if x.shape != y.shape:
         raise ValueError(f"paired samples must have the same length, got {x.shape} and {y.shape}")
-    d = (x - y)[np.isfinite(x) & np.isfinite(y)]
-    return bootstrap_mean(d, resamples, seed, level)
+    return bootstrap_mean(x - y, resamples, seed, level)  # a pair with a NaN side is NaN, and dropped there
 
 
 def bootstrap_mean(x: np.ndarray, resamples: int = 10_000, seed: int = 0,
                    level: float = 0.95) -> tuple[float, float, float]:
+    """Mean of x and its percentile bootstrap CI (non-finite values dropped; all NaN if none is left)."""
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     if len(x) == 0:
