@@ -112,23 +112,30 @@ class CPGNode(C.GraphNode):
             self.reject("modulation", f"{C.TOPIC_MODULATION}: need [lambda, kappa] finite with |lambda| <= "
                         f"{self.lambda_limit:g} and kappa in [{self.kappa_lo:.3f}, {self.kappa_hi:.3f}], got {d}")
             return
+        if not self.for_this_period(msg, C.TOPIC_MODULATION):
+            return
         self.INP[L.IN_LAMBDA], self.INP[L.IN_KAPPA] = d
         self.step()
 
     def command_of(self, msg: Float64MultiArray, topic: str):
-        """The two values of a timed command for the period starting now, or None (rejected and
-        counted): malformed, or stamped for another period (stale, a duplicate, or the future)."""
+        """The two values of a timed command, or None (rejected and counted) when malformed."""
         d = list(msg.data)
         if msg.layout.data_offset != 1 or len(d) != 3:
             self.reject(topic.strip("/").replace("/", "_"), f"{topic}: need t + 2 values (data_offset 1), got "
                         f"{len(d)} values, data_offset {msg.layout.data_offset}")
             return None
-        if not C.finite(d[0]) or C.ns_of(d[0]) != C.ns_of(self.t):
-            kind = "stale" if C.finite(d[0]) and d[0] < self.t else "future"
-            self.reject(f"{kind}_command", f"{topic}: command for t = {d[0]!r} s while the CPG is at t = {self.t:.2f} s "
-                        f"({kind}); ignored")
-            return None
         return d[1:]
+
+    def for_this_period(self, msg: Float64MultiArray, topic: str) -> bool:
+        """A command counts only for the period starting now: a stale one (or a duplicate) or one for
+        the future is rejected and counted."""
+        t = msg.data[0]
+        if C.finite(t) and C.ns_of(t) == C.ns_of(self.t):
+            return True
+        kind = "stale" if C.finite(t) and t < self.t else "future"
+        self.reject(f"{kind}_command", f"{topic}: command for t = {t!r} s while the CPG is at t = {self.t:.2f} s "
+                    f"({kind}); ignored")
+        return False
 
     def on_commands(self, msg: Float64MultiArray):
         if self.k < 0:
@@ -143,6 +150,8 @@ class CPGNode(C.GraphNode):
         if not C.finite(*d) or abs(d[0]) > lim or abs(d[1]) > lim:
             self.reject("joint_commands", f"{C.TOPIC_JOINT_COMMANDS}: need [theta1, theta2] finite within "
                         f"+-{self.servo_limit:.4f} rad, got {d}")
+            return
+        if not self.for_this_period(msg, C.TOPIC_JOINT_COMMANDS):
             return
         self.INP[L.IN_CMD1], self.INP[L.IN_CMD2] = d
         self.step()

@@ -296,6 +296,14 @@ def main(args=None) -> int:
         while rclpy.ok() and not node.done and not stop["sig"]:
             ex.spin_once(timeout_sec=0.1)
         code = node.exit_code
+        # asked to stop: first take what DDS still holds for us (a recorder behind the graph would
+        # otherwise lose the last messages of a run), until 0.3 s pass with nothing new, at most 3 s
+        end, quiet, last = time.monotonic() + 3.0, time.monotonic() + 0.3, -1
+        while rclpy.ok() and node.writer is not None and time.monotonic() < min(end, quiet):
+            ex.spin_once(timeout_sec=0.05)
+            n = node.writer.message_count
+            if n != last:
+                last, quiet = n, time.monotonic() + 0.3
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
