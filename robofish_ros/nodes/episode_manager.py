@@ -338,7 +338,7 @@ class EpisodeManager(C.GraphNode):
 
     def end(self, outcome: str):
         ev = {"event": "end", "run": self.run_id, "episode": self.ep, "outcome": outcome, "t": self.t_k,
-              "steps": self.k, "time_offset_ns": self.offset_ns}
+              "steps": self.k, "time_offset_ns": self.offset_ns, "wall_s": time.monotonic() - self.wall0}
         self.event_pub.publish(String(data=json.dumps(ev)))
         self.tick_due = None
         self._tick_wall = None
