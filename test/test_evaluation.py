@@ -206,6 +206,9 @@ def test_report_regenerates(tmp_path):
     for table in ("Table 2", "Table 3", "Table 4", "Table 5", "Table 6", "Table 7", "Table 9", "Joint motion"):
         assert table in text
     assert len(list((tmp_path / "figures").glob("*.png"))) >= 8
+    # REPORT.md is the rendering of results.json alone
+    from robofish_ros.apps.report import render_file
+    assert render_file(tmp_path / "results.json").read_text() == text
 
 
 def test_evaluate_station_json_and_plot(tmp_path, capsys):

@@ -25,12 +25,23 @@ from ..learning.config import TD3Config
 from ..learning.train import TrainArgs, td3_config
 from .output import emit, json_safe, save_json
 
+EVAL_EVERY = 50  # finished episodes between evaluations, both sides
+EVAL_SEED = 0  # the benchmark draw both sides are evaluated on (the report's seed)
+THREADS = 1  # torch threads, both sides
+
+
+def settings() -> dict:
+    """What both sides of the benchmark share by default (the report states these)."""
+    return {"num_fish": TrainArgs.num_fish, "utd": TrainArgs.utd, "eval_every": EVAL_EVERY, "eval_seed": EVAL_SEED,
+            "threads": THREADS}
+
 
 def _args(out: str, minutes: float, target: float, seed: int, num_fish: int, utd: float, eval_every: int,
           progress: bool = False) -> TrainArgs:
     """The training run both sides share: ``robofish train --task target --algo td3`` with its defaults."""
     return TrainArgs(task="target", algo="td3", out=out, episodes=10**9, minutes=minutes, seed=seed, num_fish=num_fish,
-                     utd=utd, eval_every=eval_every, eval_seed=0, stop_score=target, progress=progress)
+                     utd=utd, eval_every=eval_every, eval_seed=EVAL_SEED, stop_score=target, threads=THREADS,
+                     progress=progress)
 
 
 def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
@@ -47,7 +58,7 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
 
 
 def ours(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.num_fish, utd: float = TrainArgs.utd,
-         eval_every: int = 50, progress: bool = False) -> dict:
+         eval_every: int = EVAL_EVERY, progress: bool = False) -> dict:
     from .train import train
     with tempfile.TemporaryDirectory() as d:
         r = train(_args(d, minutes, target, seed, num_fish, utd, eval_every, progress))
@@ -75,7 +86,7 @@ class _SB3Policy:
 
 
 def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.num_fish, utd: float = TrainArgs.utd,
-        eval_every: int = 50) -> dict:
+        eval_every: int = EVAL_EVERY) -> dict:
     try:
         from stable_baselines3 import TD3 as SB3TD3
         from stable_baselines3.common.callbacks import BaseCallback
@@ -84,7 +95,7 @@ def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.
     except ImportError as e:
         raise RuntimeError("bench train --sb3 needs stable-baselines3 (pip install -e '.[dev]')") from e
     from ..envs import RoboFishEnv
-    torch.set_num_threads(1)
+    torch.set_num_threads(THREADS)
     cfg = _config.default()
     bench = protocols.build("target", 0, cfg)
     venv = DummyVecEnv([lambda: RoboFishEnv("target", early_stop=True) for _ in range(num_fish)])

@@ -78,3 +78,23 @@ def gait_metrics(run: dict) -> dict:
         "energy_proxy_m2ps": float(S[-1, L.ENERGY]),
         "path_length_m": float(S[-1, L.PATH]),
     }
+
+
+def turn_time(angle_deg: float, bias: float, settle: float = 10.0, cfg: _config.Config | None = None,
+              limit: float = 60.0) -> float:
+    """Seconds to turn by ``angle_deg`` once the bias ``bias`` is applied to a fish that has swum
+    straight (lambda = 0, kappa = 1) for ``settle`` s; nan if not reached within ``limit`` s."""
+    m = FishModel.from_config(cfg)
+    S = m.initial_state(1)
+    T = np.zeros(1)
+    CP = np.zeros((1, L.CURRENT_DIM))
+    m.advance(S, T, m.inputs(1), CP, int(round(settle / m.dt)))
+    INP = m.inputs(1, lam=bias)
+    prev, turned = S[0, L.PSI], 0.0
+    for k in range(1, int(round(limit / m.dt)) + 1):
+        m.advance(S, T, INP, CP, 1)
+        turned += (S[0, L.PSI] - prev + math.pi) % (2 * math.pi) - math.pi
+        prev = S[0, L.PSI]
+        if abs(turned) >= math.radians(angle_deg):
+            return k * m.dt
+    return float("nan")

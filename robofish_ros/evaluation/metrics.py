@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+SINE_FIT_MIN_HZ, SINE_FIT_MAX_HZ = 0.3, 4.5  # the sine-fit frequency grid (capped at 0.9 x Nyquist)
+
 
 def sine_fit_r2(theta: np.ndarray, dt: float, freqs: np.ndarray | None = None) -> float:
     r"""Best R^2 of theta(t) ~ a sin(2 pi f t) + b cos(2 pi f t) + c over a frequency grid.
@@ -25,7 +27,7 @@ def sine_fit_r2(theta: np.ndarray, dt: float, freqs: np.ndarray | None = None) -
     if ss_tot <= 1e-12:
         return 0.0
     if freqs is None:
-        freqs = np.linspace(0.3, min(4.5, 0.45 / dt), 211)
+        freqs = np.linspace(SINE_FIT_MIN_HZ, min(SINE_FIT_MAX_HZ, 0.45 / dt), 211)
     t = np.arange(len(y)) * dt
     best = 0.0
     for f in freqs:

@@ -54,4 +54,6 @@ TABLE9 = {  # current: stay % (mean, sd), bootstrap CI, d_mean, v_mean, lambda_m
 }
 JOINTS_NOCPG = {"saturation_theta2": (92.918, 6.716), "r2_theta1": (0.016, 0.016), "r2_theta2": (0.001, 0.001),
                 "biomimetic_rate": 0.0}
-TRAINING_MINUTES = 363
+TRAINING_MINUTES = 363  # the training time the paper reports, and where
+TRAINING_PLATFORM = "MATLAB"
+TRAINING_HARDWARE = "i9 + RTX 4080"

@@ -1,0 +1,152 @@
+"""REPORT.md rendered from a results file: a small fixture (3 target methods) through every section,
+claims that follow the numbers, settings from the config, and no measured figure typed into the text."""
+
+import ast
+import copy
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from robofish_ros.core import config
+from robofish_ros.evaluation import paper, report_text
+from robofish_ros.evaluation.report_text import render
+
+FIXTURE = Path(__file__).parent / "fixtures" / "report_results.json"
+
+
+@pytest.fixture
+def R():
+    return json.loads(FIXTURE.read_text())
+
+
+def section(md, title):
+    """The text of one '## ' or '### ' section."""
+    m = re.search(rf"^#+ {re.escape(title)}.*?$(.*?)(?=^#+ |\Z)", md, re.S | re.M)
+    assert m, title
+    return m.group(1)
+
+
+def row(md, first):
+    return next(ln for ln in md.splitlines() if ln.startswith(f"| {first} |"))
+
+
+def test_every_section_renders_from_the_fixture(R):
+    md = render(R)
+    for title in ("Headline: paper vs ours", "Where we fall short", "Table 2", "Table 3", "Table 4", "Table 5", "Table 6",
+                  "Table 7", "Table 9", "Joint motion", "Training (", "Training speed", "Check against a benchmark",
+                  "Figures"):
+        assert re.search(rf"^#+ {re.escape(title)}", md, re.M), title
+    # Table 2: one row per method, in the fixture's order, ours next to the paper's
+    t2 = section(md, "Table 2")
+    assert [ln.split(" | ")[0][2:] for ln in t2.splitlines() if ln.startswith("| ") and "---" not in ln][1:] == \
+        R["methods"]
+    s = R["target_seed0"]["TD3-CPG"]
+    assert row(t2, "TD3-CPG").split(" | ")[5] == f"{s['arrival_time_mean_s']:.3f} ± {s['arrival_time_std_s']:.3f}"
+    assert row(t2, "TD3-CPG").split(" | ")[4] == f"{paper.TABLE2['TD3-CPG'][2][0]:.3f} ± {paper.TABLE2['TD3-CPG'][2][1]:.3f}"
+    assert "Table 2 — controller comparison, target benchmark (100 targets)" in md
+    # Table 3 has 5 sectors per method
+    assert len([ln for ln in section(md, "Table 3").splitlines() if ln.startswith("| TD3-CPG |")]) == 5
+    # Table 4 has one block of 4 metrics per baseline
+    t4 = section(md, "Table 4")
+    assert t4.count("Arrival time (s)") == 2 and "(10 000 resamples, seeded)" in t4
+    assert "PID-CPG uses the paper's gains" not in md  # no tuned PID in the fixture
+    assert md.rstrip().endswith("_Report generated in 60 s._")
+
+
+def test_headline_verdicts_and_claims_follow_the_numbers(R):
+    md = render(R)
+    assert row(md, "TD3-CPG arrival time (lower is better)").endswith("| worse |")
+    assert "**TD3-CPG is slower and less direct than the paper's**" in md
+    a = R["target_seed0"]["TD3-CPG"]["arrival_time_mean_s"]
+    assert f"arrival {a:.2f} s vs {paper.TABLE2['TD3-CPG'][2][0]:.2f} s" in md
+    fast = copy.deepcopy(R)
+    fast["target_seed0"]["TD3-CPG"].update(arrival_time_mean_s=13.5, path_stretch_mean=1.05)
+    md2 = render(fast)
+    assert row(md2, "TD3-CPG arrival time (lower is better)") == "| TD3-CPG arrival time (lower is better) | 14.76 s | 13.50 s | **better** |"
+    assert "slower and less direct" not in md2
+    # clearance claims: passing wider than the paper removes the "closer" bullet
+    wide = copy.deepcopy(R)
+    wide["circle"]["min_clearance_mean_m"] = 0.6
+    assert "Obstacles are passed closer" in md and "Obstacles are passed closer" not in render(wide)
+    assert row(render(wide), "circle minimum clearance, m").endswith("| 0.600 | **better** |")
+    # "although nothing collides" only when nothing collides
+    hit = copy.deepcopy(R)
+    hit["circle"]["collisions"] = 3
+    assert "although nothing collides" in md and "although nothing collides" not in render(hit)
+
+
+def test_the_station_and_ranking_bullets(R):
+    md = render(R)
+    f = R["constant"]["frequency_mean_hz_all"]
+    assert f"at a lower beat frequency ({f:.2f} Hz vs {paper.TABLE9['constant'][5][0]:.2f} Hz)" in md
+    assert "our gust pulse times (8 s, 18 s)" in md
+    cfg = config.default().override("currents.gust.pulse1_time", 6.0)
+    assert "our gust pulse times (6 s, 18 s)" in render(R, cfg)
+    worse = copy.deepcopy(R)
+    worse["constant"]["stay_ratio_mean"] = 0.5
+    assert "Station keeping beats" not in render(worse)
+    # TD3 (no CPG) reaches every target in the fixture: the ranking is not reproduced; PID below the paper's
+    assert "**The paper's ranking of learners is not reproduced**: TD3 (no CPG) also reach" in md
+    pid = R["target_seed0"]["PID-CPG"]["success_rate"]
+    assert f"does worse than the paper's ({100 * pid:.0f} % vs {paper.TABLE2['PID-CPG'][0]:.0f} %)." in md
+
+
+def test_the_joint_limit_comes_from_the_config(R):
+    """The stale claim (a ±45° direct-drive range) is rendered from fish.yaml's joint_servo.angle_limit."""
+    cfg = config.default()
+    lim = cfg.num("fish.joint_servo.angle_limit")
+    md = render(R, cfg)
+    assert lim == 30.0 and "full ±30° joint range" in md and "of the 30° joint limit" in md
+    assert "45°" not in md
+    md40 = render(R, cfg.override("fish.joint_servo.angle_limit", 40.0))
+    assert "full ±40° joint range" in md40 and "of the 40° joint limit" in md40
+
+
+def test_protocol_geometry_comes_from_the_config(R):
+    md = render(R)
+    assert "at 35–65 % of the way, within 0.25 m of the straight path" in md
+    assert "distance (5.5 m)" in md and "U[−0.3, 0.3] m" in md and "U[−10°, 10°]" in md
+    assert "Narrow gap (0.70 m): paper 43/48" in md and "wide gap (0.90 m): paper 45/48" in md
+    assert "(path length / 30 s)" in md and "hull ≥ 0.10 m" in md
+    cfg = config.default().override("protocols.circle.lateral_offset_range", [-0.4, 0.4])
+    assert "within 0.40 m of the straight path" in render(R, cfg)
+
+
+def test_render_only_rewrites_the_report_from_the_file(tmp_path, R):
+    """``robofish report --render-only``: REPORT.md from results.json, nothing run."""
+    from types import SimpleNamespace
+
+    from robofish_ros.apps import report
+    (tmp_path / "results.json").write_text(json.dumps(R))
+    assert report.command(SimpleNamespace(out=str(tmp_path), render_only=True, json=True)) == 0
+    assert (tmp_path / "REPORT.md").read_text() == render(R)
+
+
+# words and labels with digits that are not measured figures
+ALLOWED = re.compile(r"Tables? \d|Figs?\. [\d, –]+|95 %|m²|R²|χ²|θ[12]|s[12]\b|§\d|2πft|"
+                     r"T[59]0|Pendulum-v1|eq\. \d+|TD3|td3|target_seed\d|r2_theta\d|_p[59]0_|m2ps|"
+                     r"sb3|Baselines3|bar [12]|κ = 1|pulse[12]_|r2_|theta2|\.3g")
+
+
+def _literal_texts(tree):
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            yield node.lineno, node.value
+
+
+def test_no_measured_figure_is_typed_into_the_text():
+    """Every digit in the renderer's string literals is a label (Table 2, R², 95 %), not a result."""
+    tree = ast.parse(Path(report_text.__file__).read_text())
+    found = []
+    for line, text in _literal_texts(tree):
+        if text.startswith(("{", "%")) or re.fullmatch(r"[\d.+\-eEf:,]*", text):
+            continue  # format specs
+        rest = ALLOWED.sub("", text)
+        if re.search(r"\d", rest):
+            found.append((line, text))
+    docstrings = {n.body[0].value.lineno for n in ast.walk(tree) if isinstance(n, (ast.Module, ast.FunctionDef))
+                  and n.body and isinstance(n.body[0], ast.Expr)}
+    found = [(ln, t) for ln, t in found if ln not in docstrings]
+    assert not found, found
