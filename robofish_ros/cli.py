@@ -3,7 +3,7 @@
 
     robofish evaluate --protocol target --policy builtin:td3-target [--episodes N] [--seed S] [--out DIR] [--list] [--plot PNG]
     robofish compare --protocol target --policies builtin:td3-target pid ...
-    robofish report [--out reports/] [--no-tune-pid]
+    robofish report [--out reports/] [--no-tune-pid] [--render-only]
     robofish train --task {target,obstacle,station} --algo {td3,ddpg,ppo,td3-nocpg} --out DIR [...]
     robofish tune-pid [--kp 0.5,1,...] [--ki ...] [--kd ...] [--seed 200] [--out DIR]
     robofish convert-policy OLD.pt [NEW.safetensors]
@@ -11,6 +11,7 @@
     robofish bench pendulum --algo {td3,ppo} [--steps N] [--save JSON]
     robofish bench train [--minutes 20] [--sb3 | --sb3-only] [--save JSON]
     robofish bench graph [--episodes 10] [--rt-episodes 1] [--save JSON]
+    robofish bench soak [--episodes 200] [--save JSON]
     robofish bag-eval BAG [--out DIR] [--list] [--plot PNG]
     robofish swim --duration 20 --bias 0 --freq-gain 1 [--plot out.png]
 
@@ -22,54 +23,132 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import math
+import os
+import signal
 import sys
+from pathlib import Path
+
+#: the largest seed any command takes (numpy, torch and the environments all accept it)
+MAX_SEED = 2**31 - 1
+MAX_EPISODES = 10_000_000
+_WANT_JSON = False  # set by main(): the command line asks for --json, so errors are JSON objects too
 
 
-def _number(name, cast, ok, requirement):
-    """argparse type: parse with ``cast`` and reject values failing ``ok`` with a message naming the flag."""
+class _Parser(argparse.ArgumentParser):
+    """argparse, plus: the flags given explicitly are recorded in ``args._given`` (``--resume`` compares
+    only those with the saved run), and under ``--json`` a usage error is also one JSON object."""
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        self.register("action", None, _Store)
+        self.register("action", "store", _Store)
+        self.register("action", "store_true", _StoreTrue)
+
+    def error(self, message):
+        if _WANT_JSON:
+            print(json.dumps({"error": f"{self.prog}: {message}", "exit_code": 2}), flush=True)
+        super().error(message)
+
+
+def _mark(namespace, dest):
+    given = set(getattr(namespace, "_given", ()))
+    given.add(dest)
+    namespace._given = given
+
+
+class _Store(argparse._StoreAction):
+    def __call__(self, parser, namespace, values, option_string=None):
+        super().__call__(parser, namespace, values, option_string)
+        _mark(namespace, self.dest)
+
+
+class _StoreTrue(argparse._StoreTrueAction):
+    def __call__(self, parser, namespace, values, option_string=None):
+        super().__call__(parser, namespace, values, option_string)
+        _mark(namespace, self.dest)
+
+
+def _g(x) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+def _number(name, cast, lo=None, hi=None, open_lo=False, unit=""):
+    """argparse type: parse with ``cast``; a value outside [lo, hi] (``open_lo``: (lo, hi]) is refused with the range."""
+    lo_s = "-inf" if lo is None else _g(lo)
+    hi_s = "inf" if hi is None else _g(hi)
+    rng = f"{'(' if open_lo else '['}{lo_s}, {hi_s}{']' if hi is not None else ')'}" + (f" {unit}" if unit else "")
+
     def conv(text):
+        kind = "a whole number" if cast is int else "a number"
         try:
             v = cast(text)
         except ValueError:
-            kind = "a whole number" if cast is int else "a number"
-            raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {text!r}") from None
-        if not ok(v):
-            raise argparse.ArgumentTypeError(f"{name} must be {requirement}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be {kind} in {rng}, got {text!r}") from None
+        if cast is float and not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name} must be finite, {kind} in {rng}; got {text!r}")
+        if (lo is not None and (v < lo or (open_lo and v == lo))) or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"{name} must be in {rng}, got {text!r}")
         return v
     return conv
 
 
-def _positive(name):
-    return _number(name, float, lambda v: v > 0 and math.isfinite(v), "> 0")
+def _seed(name):
+    return _number(name, int, 0, MAX_SEED)
 
 
-def _finite(name):
-    return _number(name, float, math.isfinite, "finite")
+def _count(name, hi=MAX_EPISODES, lo=1):
+    return _number(name, int, lo, hi)
 
 
-def _pos_int(name):
-    return _number(name, int, lambda v: v >= 1, ">= 1")
-
-
-def _nonneg_int(name):
-    return _number(name, int, lambda v: v >= 0, ">= 0")
-
-
-def _fraction(name):
-    return _number(name, float, lambda v: 0.0 <= v <= 1.0, "between 0 and 1")
-
-
-def _floats(name):
+def _floats(name, hi=100.0, most=20):
     def conv(text):
         try:
             vals = tuple(float(v) for v in text.split(","))
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be comma-separated numbers, got {text!r}") from None
-        if not all(math.isfinite(v) and v >= 0 for v in vals):
-            raise argparse.ArgumentTypeError(f"{name} values must be finite and >= 0, got {text!r}")
+        if not all(math.isfinite(v) and 0 <= v <= hi for v in vals):
+            raise argparse.ArgumentTypeError(f"{name} values must be in [0, {hi:g}], got {text!r}")
+        if len(vals) > most:
+            raise argparse.ArgumentTypeError(f"{name} takes at most {most} values, got {len(vals)}")
         return vals
     return conv
+
+
+def _out_dir(name):
+    """argparse type: a folder to write into; an existing file (or a file on its path) is refused now."""
+    def conv(text):
+        p = Path(text).expanduser()
+        for q in (p, *p.parents):
+            if q.exists():
+                if not q.is_dir():
+                    what = "is a file" if q == p else f"lies under {q}, which is a file"
+                    raise argparse.ArgumentTypeError(f"{name} {text}: {what}, not a folder")
+                break
+        return text
+    return conv
+
+
+def _out_file(name, suffixes):
+    """argparse type: a file to write; refused now if it is a folder, lies under a file, or has another suffix."""
+    def conv(text):
+        p = Path(text).expanduser()
+        if p.is_dir():
+            raise argparse.ArgumentTypeError(f"{name} {text} is a folder; give a file name such as "
+                                             f"{p / ('out' + suffixes[0])}")
+        if p.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"{name} {text}: the file name must end in {' or '.join(suffixes)}")
+        for q in p.parents:
+            if q.exists():
+                if not q.is_dir():
+                    raise argparse.ArgumentTypeError(f"{name} {text}: {q} is a file, not a folder")
+                break
+        return text
+    return conv
+
+
+FIGURE = (".png", ".pdf", ".svg")
 
 
 def _app(module: str, func: str = "command"):
@@ -89,20 +168,23 @@ def _finish(p, func, progress: bool = True) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="robofish", description="Robotic fish: lamprey CPG + deep RL modulation")
+    p = _Parser(prog="robofish", description="Robotic fish: lamprey CPG + deep RL modulation")
     sub = p.add_subparsers(dest="cmd", required=True)
     s = sub.add_parser("swim", help="open-loop swim from rest at fixed lambda, kappa")
-    s.add_argument("--duration", type=_positive("--duration"), default=20.0, help="seconds (default 20)")
-    s.add_argument("--bias", type=_finite("--bias"), default=0.0, help="turning bias lambda (> 0 turns left)")
-    s.add_argument("--freq-gain", type=_positive("--freq-gain"), default=1.0, help="frequency gain kappa (eq. 29)")
+    s.add_argument("--duration", type=_number("--duration", float, 0.1, 600.0, unit="s"), default=20.0,
+                   help="seconds, 0.1 to 600 (default 20)")
+    s.add_argument("--bias", type=_number("--bias", float), default=0.0,
+                   help="turning bias lambda (> 0 turns left); |lambda| up to the largest lambda_max of config/tasks.yaml")
+    s.add_argument("--freq-gain", type=_number("--freq-gain", float, 0.0, open_lo=True), default=1.0,
+                   help="frequency gain kappa (eq. 29), within 1 -+ k_f tanh(1) of config/tasks.yaml")
     s.add_argument("--json", action="store_true", help="print a JSON object as the last line")
-    s.add_argument("--plot", metavar="PNG", help="write a trajectory / joint / speed figure")
+    s.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write a trajectory / joint / speed figure")
     s.set_defaults(func=_app("swim"))
     b = sub.add_parser("bench", help="benchmarks")
     bsub = b.add_subparsers(dest="what", required=True)
     bs = bsub.add_parser("sim", help="physics throughput")
-    bs.add_argument("--envs", type=_pos_int("--envs"), default=1024)
-    bs.add_argument("--seconds", type=_positive("--seconds"), default=5.0)
+    bs.add_argument("--envs", type=_count("--envs", 65536), default=1024, help="fish in one batch, 1 to 65536")
+    bs.add_argument("--seconds", type=_number("--seconds", float, 0.0, 600.0, open_lo=True, unit="s"), default=5.0)
     _finish(bs, _app("bench", "command_sim"), progress=False)
 
     from .evaluation.protocols import PROTOCOLS
@@ -110,44 +192,55 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train a policy (TD3, DDPG, PPO, TD3 without CPG) on a task")
     t.add_argument("--task", choices=("target", "obstacle", "station"), default="target")
     t.add_argument("--algo", choices=ALGOS, default="td3")
-    t.add_argument("--out", required=True, help="run folder: logs, checkpoints, policy.safetensors")
-    t.add_argument("--episodes", type=_pos_int("--episodes"), default=1000, help="training episodes, all fish together")
-    t.add_argument("--minutes", type=_positive("--minutes"), help="wall-time budget (stops at whichever comes first)")
-    t.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
-    t.add_argument("--num-fish", type=_pos_int("--num-fish"), default=8, help="fish simulated in parallel")
-    t.add_argument("--utd", type=_positive("--utd"), default=0.5, help="gradient updates per transition (TD3/DDPG)")
-    t.add_argument("--learning-starts", type=_nonneg_int("--learning-starts"), default=TD3Config.learning_starts,
+    t.add_argument("--out", required=True, type=_out_dir("--out"),
+                   help="run folder (new or empty): logs, checkpoints, policy.safetensors")
+    t.add_argument("--episodes", type=_count("--episodes"), default=1000, help="training episodes, all fish together")
+    t.add_argument("--minutes", type=_number("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
+                   help="wall-time budget of this invocation (stops at whichever comes first)")
+    t.add_argument("--seed", type=_seed("--seed"), default=0)
+    t.add_argument("--num-fish", type=_count("--num-fish", 4096), default=8, help="fish simulated in parallel (1-4096)")
+    t.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=0.5,
+                   help="gradient updates per transition (TD3/DDPG)")
+    t.add_argument("--learning-starts", type=_count("--learning-starts", TD3Config.buffer_size, lo=0),
+                   default=TD3Config.learning_starts,
                    help=f"random-action transitions before learning (TD3/DDPG; default {TD3Config.learning_starts})")
-    t.add_argument("--eval-every", type=_pos_int("--eval-every"), default=200, help="episodes between evaluations")
-    t.add_argument("--eval-seed", type=_nonneg_int("--eval-seed"), default=100,
+    t.add_argument("--eval-every", type=_count("--eval-every"), default=200, help="episodes between evaluations")
+    t.add_argument("--eval-seed", type=_seed("--eval-seed"), default=100,
                    help="validation protocol seed (the report uses 0 and 1)")
-    t.add_argument("--stop-score", type=_fraction("--stop-score"), help="stop once the validation score reaches this")
+    t.add_argument("--stop-score", type=_number("--stop-score", float, 0.0, 1.0),
+                   help="stop once the validation score reaches this")
     t.add_argument("--no-early-stop", action="store_true", help="train without the no-progress early stop")
-    t.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
-    t.add_argument("--threads", type=_pos_int("--threads"), default=1, help="torch threads (1 is fastest for 128-unit nets)")
-    t.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
-    t.add_argument("--force", action="store_true", help="start afresh even if OUT already holds a run")
+    t.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N")
+    t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=1,
+                   help="torch threads, up to this machine's CPU count (1 is fastest for 128-unit nets)")
+    t.add_argument("--resume", action="store_true", help="continue the run in OUT (its settings; --episodes, "
+                   "--minutes, --stop-score, --device, --threads may change)")
+    t.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT (other files are kept)")
     _finish(t, _app("train"))
 
     e = sub.add_parser("evaluate", help="run a policy on an evaluation protocol")
     e.add_argument("--protocol", choices=PROTOCOLS, default="target")
-    e.add_argument("--policy", default="builtin:td3-target", help="builtin:NAME, pid, or a policy .safetensors path")
-    e.add_argument("--episodes", type=_pos_int("--episodes"), help="first N episodes of the protocol (default all)")
-    e.add_argument("--seed", type=_nonneg_int("--seed"), default=0, help="protocol seed (another seed = fresh draw)")
-    e.add_argument("--out", help="folder for episodes.csv and summary.json")
-    e.add_argument("--plot", metavar="PNG", help="write the trajectories figure")
+    e.add_argument("--policy", help="builtin:NAME, pid, or a policy .safetensors path (default: the shipped policy "
+                   "of the protocol's task, builtin:td3-target / td3-obstacle / td3-station)")
+    e.add_argument("--episodes", type=_count("--episodes"), help="first N episodes of the protocol (default all)")
+    e.add_argument("--seed", type=_seed("--seed"), default=0, help="protocol seed (another seed = fresh draw)")
+    e.add_argument("--out", type=_out_dir("--out"), help="folder (new or empty) for episodes.csv and summary.json")
+    e.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT (other files are kept)")
+    e.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the trajectories figure")
     e.add_argument("--list", action="store_true", help="print one line per episode")
     _finish(e, _app("evaluate"))
 
     c = sub.add_parser("compare", help="paired McNemar and bootstrap comparison against the first policy")
     c.add_argument("--protocol", choices=PROTOCOLS, default="target")
     c.add_argument("--policies", nargs="+", required=True, help="reference first, e.g. builtin:td3-target pid")
-    c.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
+    c.add_argument("--seed", type=_seed("--seed"), default=0)
     _finish(c, _app("compare"))
 
     rp = sub.add_parser("report", help="regenerate REPORT.md: every paper table as paper | ours, with figures")
     rp.add_argument("--out", default="reports", help="folder (default reports/)")
     rp.add_argument("--no-tune-pid", action="store_true", help="skip the retuned-PID row (saves ~30 s)")
+    rp.add_argument("--render-only", action="store_true",
+                    help="re-render REPORT.md from OUT/results.json without running anything")
     _finish(rp, _app("report"))
 
     from .apps.tune_pid import DEFAULT_GRID
@@ -155,61 +248,122 @@ def build_parser() -> argparse.ArgumentParser:
     for k in ("kp", "ki", "kd"):
         tp.add_argument(f"--{k}", type=_floats(f"--{k}"), default=DEFAULT_GRID[k],
                         help=f"comma-separated values (default {','.join(f'{v:g}' for v in DEFAULT_GRID[k])})")
-    tp.add_argument("--seed", type=_nonneg_int("--seed"), default=200, help="tuning seed (not a report seed)")
-    tp.add_argument("--episodes", type=_pos_int("--episodes"), help="first N targets only")
-    tp.add_argument("--out", help="folder for tune_pid.csv and tune_pid.png")
+    tp.add_argument("--seed", type=_seed("--seed"), default=200, help="tuning seed (not a report seed)")
+    tp.add_argument("--episodes", type=_count("--episodes"), help="first N targets only")
+    tp.add_argument("--out", type=_out_dir("--out"), help="folder (new or empty) for tune_pid.csv and tune_pid.png")
+    tp.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT (other files are kept)")
     _finish(tp, _app("tune_pid"))
 
     bp = bsub.add_parser("pendulum", help="our TD3/PPO on Gymnasium's Pendulum-v1 (solved: mean return >= -250)")
     bp.add_argument("--algo", choices=("td3", "ppo"), default="td3")
-    bp.add_argument("--steps", type=_pos_int("--steps"), help="training steps (default: the documented budget)")
-    bp.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
-    bp.add_argument("--save", metavar="JSON", help="also write the result here (the report reads reports/pendulum_ALGO.json)")
+    bp.add_argument("--steps", type=_count("--steps"), help="training steps (default: the documented budget)")
+    bp.add_argument("--seed", type=_seed("--seed"), default=0)
+    bp.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),
+                    help="also write the result here (the report reads reports/pendulum_ALGO.json)")
     _finish(bp, _app("bench", "command_pendulum"), progress=False)
 
     bt = bsub.add_parser("train", help="wall time for TD3-CPG to reach a success rate on the target benchmark")
-    bt.add_argument("--minutes", type=_positive("--minutes"), default=20.0, help="budget per implementation")
-    bt.add_argument("--target", type=_fraction("--target"), default=0.95, help="success rate to reach")
-    bt.add_argument("--seed", type=_nonneg_int("--seed"), default=0)
+    bt.add_argument("--minutes", type=_number("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True), default=20.0,
+                    help="budget per implementation")
+    bt.add_argument("--target", type=_number("--target", float, 0.0, 1.0, open_lo=True), default=0.95,
+                    help="success rate to reach")
+    bt.add_argument("--seed", type=_seed("--seed"), default=0)
     bt.add_argument("--sb3", action="store_true", help="also run Stable-Baselines3's TD3 under the same budget")
     bt.add_argument("--sb3-only", action="store_true", help="run only Stable-Baselines3's TD3 (more seeds of the reference)")
-    bt.add_argument("--save", metavar="JSON", help="also write the result here (the report reads reports/bench_train.json)")
+    bt.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),
+                    help="also write the result here (the report reads reports/bench_train.json)")
     _finish(bt, _app("bench_train"))
 
     bg = bsub.add_parser("graph", help="the ROS 2 node graph: real-time factor, period latency, messages/s, "
                          "real-time deadline misses, CPU per node")
-    bg.add_argument("--episodes", type=_pos_int("--episodes"), default=10, help="lockstep target episodes (default 10)")
-    bg.add_argument("--rt-episodes", type=_nonneg_int("--rt-episodes"), default=1,
+    bg.add_argument("--episodes", type=_count("--episodes", 100_000), default=10,
+                    help="lockstep target episodes (default 10)")
+    bg.add_argument("--rt-episodes", type=_count("--rt-episodes", 100_000, lo=0), default=1,
                     help="episodes paced at real-time factor 1 for the deadline-miss rate (default 1; 0 skips)")
-    bg.add_argument("--save", metavar="JSON", help="also write the result here")
+    bg.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
     _finish(bg, _app("bench_graph"), progress=False)
+
+    bk = bsub.add_parser("soak", help="many lockstep episodes back to back: memory growth, lost/duplicated messages, "
+                         "slow-down")
+    bk.add_argument("--episodes", type=_count("--episodes"), default=200, help="episodes (default 200)")
+    bk.add_argument("--keep", action="store_true", help="keep the run folder (bag, logs) in /tmp")
+    bk.add_argument("--save", metavar="JSON", help="also write the result here")
+    _finish(bk, _app("bench_soak"), progress=False)
 
     be = sub.add_parser("bag-eval", help="evaluation metrics of every episode in a bag recorded by the node graph")
     be.add_argument("bag", help="rosbag2 folder (scripts/run_stack.py writes RUN/bag)")
-    be.add_argument("--out", help="folder for episodes.csv and summary.json")
+    be.add_argument("--out", type=_out_dir("--out"), help="folder for episodes.csv and summary.json")
     be.add_argument("--list", action="store_true", help="print one line per episode")
-    be.add_argument("--plot", metavar="PNG", help="write the protocol's figure")
+    be.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the protocol's figure")
     _finish(be, _app("bag_eval"), progress=False)
 
     cp = sub.add_parser("convert-policy", help="convert a torch .pt policy (and its .pt.json sidecar) to safetensors")
     cp.add_argument("source", metavar="OLD.pt", help="policy file written by torch (read with weights_only=True)")
     cp.add_argument("dest", metavar="NEW.safetensors", nargs="?",
                     help="output (default: OLD with the suffix .safetensors); its sidecar is NEW.safetensors.json")
+    cp.add_argument("--force", action="store_true", help="replace NEW (and its sidecar) if it exists")
     _finish(cp, _app("convert_policy"), progress=False)
     return p
 
 
+def _error(cmd: str, message: str, code: int, extra: dict | None = None) -> int:
+    print(f"robofish {cmd}: error: {message}", file=sys.stderr, flush=True)
+    if _WANT_JSON:
+        print(json.dumps({"error": message, "command": cmd, "exit_code": code, **(extra or {})}), flush=True)
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    global _WANT_JSON
+    argv = sys.argv[1:] if argv is None else list(argv)
+    _WANT_JSON = "--json" in argv
+    import threading
+    got = []
+
+    def _int(signum, frame):  # numpy turns a KeyboardInterrupt inside its import into an ImportError
+        got.append(signum)
+        raise KeyboardInterrupt
+    prev_int = signal.signal(signal.SIGINT, _int) if threading.current_thread() is threading.main_thread() else None
     try:
+        from .apps.output import Terminated, interrupt_code
+    except (KeyboardInterrupt, ImportError):
+        if not got:
+            raise
+        print("robofish: interrupted (SIGINT) while starting", file=sys.stderr)
+        return 130
+    finally:
+        if prev_int is not None:
+            signal.signal(signal.SIGINT, prev_int)
+
+    def _term(signum, frame):  # SIGTERM (kill, CI timeouts) unwinds like Ctrl-C, with its own exit code
+        raise Terminated()
+    prev = signal.signal(signal.SIGTERM, _term) if threading.current_thread() is threading.main_thread() else None
+    cmd = next((x for x in argv if not x.startswith("-")), "")
+    try:
+        try:
+            args = build_parser().parse_args(argv)  # imports the libraries the choices come from
+        except KeyboardInterrupt as e:
+            code, name = interrupt_code(e)
+            return _error(cmd, f"interrupted ({name}) while starting", code, {"interrupted": name})
+        cmd = args.cmd
         return args.func(args)
     except BrokenPipeError:  # output piped into `head`: stop quietly, as a Unix tool does
-        import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except KeyboardInterrupt as e:  # Ctrl-C / SIGTERM where the command has nothing of its own to write
+        code, name = interrupt_code(e)
+        return _error(cmd, f"interrupted ({name}) before it finished", code, {"interrupted": name})
     except (ValueError, OSError) as e:  # config errors are ValueErrors too; FileNotFoundError is an OSError
-        print(f"robofish {args.cmd}: error: {e}", file=sys.stderr)
-        return 2
+        return _error(cmd, str(e), 2)
+    except Exception as e:  # a bug: the traceback for the report, and under --json still one JSON object
+        if not _WANT_JSON:
+            raise
+        import traceback
+        traceback.print_exc()
+        return _error(cmd, f"internal error: {type(e).__name__}: {e}", 1)
+    finally:
+        if prev is not None:
+            signal.signal(signal.SIGTERM, prev)
 
 
 if __name__ == "__main__":

@@ -44,9 +44,10 @@ def test_bad_config_names_the_key(tmp_path):
     def neg_mass(d):
         t = (d / "fish.yaml").read_text().replace("mass:             {value: 0.90", "mass:             {value: -1.0")
         (d / "fish.yaml").write_text(t)
-    cfg = config.load(copy_config(tmp_path, neg_mass))
+    with pytest.raises(config.ConfigError, match=r"fish\.yaml: inertia\.mass = -1\.0: must be in \(0, 100\] kg"):
+        config.load(copy_config(tmp_path, neg_mass))  # refused on load, before anything runs
     with pytest.raises(config.ConfigError, match=r"fish\.inertia\.mass"):
-        pack(cfg)
+        pack(config.default().override("fish.inertia.mass", -1.0))  # and by the packer, for overrides
 
 
 def test_missing_key_and_bad_yaml(tmp_path):
@@ -88,10 +89,10 @@ def test_bench_json():
 
 
 @pytest.mark.parametrize("args,msg", [
-    (("swim", "--duration", "-1"), "--duration must be > 0"),
-    (("swim", "--freq-gain", "0"), "--freq-gain must be > 0"),
+    (("swim", "--duration", "-1"), "--duration must be in [0.1, 600] s"),
+    (("swim", "--freq-gain", "0"), "--freq-gain must be in (0, inf)"),
     (("swim", "--bias", "nan"), "--bias must be finite"),
-    (("bench", "sim", "--envs", "0"), "--envs must be >= 1"),
+    (("bench", "sim", "--envs", "0"), "--envs must be in [1, 65536]"),
 ])
 def test_bad_command_line_is_explained(args, msg):
     r = robofish(*args)

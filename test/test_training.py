@@ -145,7 +145,7 @@ def test_sigterm_writes_a_checkpoint_atomically(tmp_path):
     p.send_signal(signal.SIGTERM)
     stdout, _ = p.communicate(timeout=120)
     summary = json.loads(stdout.strip().splitlines()[-1])
-    assert p.returncode == 0 and "interrupted" in summary["stop_reason"]
+    assert p.returncode == 143 and "interrupted" in summary["stop_reason"] and summary["interrupted"] == "SIGTERM"
     ck = json.loads((out / "checkpoint.pt.json").read_text())
     assert ck["train_state"]["episodes"] == summary["episodes"] > 0
     assert (out / "last.safetensors").is_file() and (out / "checkpoint.pt.replay.npz").is_file()

@@ -18,18 +18,33 @@ from ..control import policy_file as pf
 from .output import emit
 
 
-def convert(src: str | Path, dst: str | Path | None = None) -> dict:
+def convert(src: str | Path, dst: str | Path | None = None, force: bool = False) -> dict:
     from ..learning import io
     from ..learning.policies import from_agent, load_agent
 
     src = Path(src)
     dst = Path(dst) if dst else src.with_suffix(pf.SUFFIX)
+    if src.is_dir():
+        inside = [p.name for p in sorted(src.glob("*.pt"))]
+        hint = f"; it holds {', '.join(inside[:3])}" if inside else ""
+        raise ValueError(f"{src} is a folder, not a policy file (give OLD.pt, with its OLD.pt.json beside it){hint}")
     if not src.is_file():
         raise FileNotFoundError(f"policy file {src} not found")
-    if pf.sniff(src) == "safetensors":
+    kind = pf.sniff(src)
+    if kind == "safetensors":
         raise ValueError(f"{src} is already a safetensors policy file; nothing to convert")
+    if kind != "torch":
+        raise ValueError(f"{src} is not a torch policy file (its first bytes are neither a zip archive nor a pickle; "
+                         "convert-policy reads the .pt files robofish train wrote before the safetensors format)")
     if dst.exists() and dst.resolve() == src.resolve():
         raise ValueError(f"convert-policy: the output {dst} would overwrite its input")
+    if dst.is_dir():
+        raise ValueError(f"convert-policy: the output {dst} is a folder; give a file name ending in {pf.SUFFIX}")
+    if dst.suffix != pf.SUFFIX:
+        raise ValueError(f"convert-policy: the output {dst} must end in {pf.SUFFIX}")
+    for p in (dst, pf.sidecar_path(dst)):
+        if p.exists() and not force:
+            raise ValueError(f"convert-policy: {p} exists; remove it, give another name, or pass --force to replace it")
     side = pf.read_sidecar(src)
     if "train_state" in side or "n_updates" in side:
         raise ValueError(f"{src} is a training checkpoint (optimisers, generators), not a policy; convert the run's "
@@ -47,7 +62,7 @@ def convert(src: str | Path, dst: str | Path | None = None) -> dict:
 
 
 def command(a) -> int:
-    r = convert(a.source, a.dest)
+    r = convert(a.source, a.dest, force=getattr(a, "force", False))
     lines = [f"convert-policy: {r['source']} -> {r['policy']} ({r['tensors']} tensors; {r['algo']}, task {r['task']}, "
              f"{r['obs_dim']} observations -> {r['act_dim']} actions; actions identical)",
              f"  sidecar {r['sidecar']}"]

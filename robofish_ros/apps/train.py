@@ -1,4 +1,10 @@
-"""``robofish train``: the trainer of :mod:`robofish_ros.learning.train`, validated by the evaluation layer."""
+"""``robofish train``: the trainer of :mod:`robofish_ros.learning.train`, validated by the evaluation layer.
+
+Exit status: 0 when the run ends by itself (episodes, time budget, stop score, early stop), 130
+(SIGINT) / 143 (SIGTERM) when it was interrupted -- the checkpoint is written then and
+``--resume`` continues it -- and 2 for a refused argument, folder or config. Only files that exist
+are named.
+"""
 
 from __future__ import annotations
 
@@ -9,21 +15,46 @@ from .output import emit, json_safe
 
 __all__ = ["TrainArgs", "command", "train"]
 
+_FIELDS = ("task", "algo", "out", "episodes", "minutes", "seed", "num_fish", "utd", "learning_starts", "eval_every",
+           "eval_seed", "stop_score", "device", "threads", "resume", "force")
+
 
 def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
     """Train with periodic validation on the task's protocols (:class:`~robofish_ros.evaluation.validation.Validator`)."""
     return _train(a, cfg, make_validator=Validator)
 
 
-def command(a) -> int:
-    ta = TrainArgs(task=a.task, algo=a.algo, out=a.out, episodes=a.episodes, minutes=a.minutes, seed=a.seed,
-                   num_fish=a.num_fish, utd=a.utd, learning_starts=a.learning_starts, eval_every=a.eval_every,
-                   eval_seed=a.eval_seed, stop_score=a.stop_score, early_stop=not a.no_early_stop,
-                   device=a.device, threads=a.threads, resume=a.resume, force=a.force,
-                   progress=not a.no_progress)
-    r = train(ta)
+def args_from_cli(a) -> TrainArgs:
+    given = set(getattr(a, "_given", ()))
+    if "no_early_stop" in given:
+        given.add("early_stop")
+    return TrainArgs(task=a.task, algo=a.algo, out=a.out, episodes=a.episodes, minutes=a.minutes, seed=a.seed,
+                     num_fish=a.num_fish, utd=a.utd, learning_starts=a.learning_starts, eval_every=a.eval_every,
+                     eval_seed=a.eval_seed, stop_score=a.stop_score, early_stop=not a.no_early_stop,
+                     device=a.device, threads=a.threads, resume=a.resume, force=a.force,
+                     progress=not a.no_progress, given=tuple(sorted(given & set(_FIELDS + ("early_stop",)))))
+
+
+def summary_lines(r: dict) -> list[str]:
+    best = r["best_validation_score"]
+    best_s = "none yet" if best is None or best != best or best in (float("inf"), float("-inf")) else f"{best:.3f}"
     lines = [f"train {r['algo']} on {r['task']}: {r['episodes']} episodes, {r['env_steps']:,} transitions, "
              f"{r['updates']:,} updates in {r['wall_s']:.0f} s ({r['stop_reason']})",
-             f"  best validation score {r['best_validation_score']:.3f}; policy {r['policy']}"]
-    emit(json_safe(r), a.json, lines)
+             f"  best validation score {best_s}"]
+    files = [(k, r.get(k)) for k in ("policy", "last", "checkpoint")]
+    have = [f"{k} {v}" for k, v in files if v]
+    if have:
+        lines.append("  " + "; ".join(have))
+    lines += [f"  note: {n}" for n in r.get("notes", [])]
+    return lines
+
+
+def command(a) -> int:
+    r = train(args_from_cli(a))
+    if r["interrupted"]:
+        r["error"] = f"interrupted ({r['interrupted']})" + ("; checkpoint written, continue with --resume"
+                                                           if r.get("checkpoint") else "; nothing written")
+    emit(json_safe(r), a.json, summary_lines(r))
+    if r["interrupted"]:
+        return 143 if r["interrupted"] == "SIGTERM" else 130
     return 0

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import atomic_write, json_default
+from .io import atomic_write, json_default, json_safe
 
 FORMAT = "robofish_ros-policy-1"
 SUFFIX = ".safetensors"
@@ -78,7 +78,8 @@ def write(path: str | Path, tensors: dict[str, np.ndarray], sidecar: dict) -> Pa
     arrays = {k: np.ascontiguousarray(v) for k, v in tensors.items()}
     data = save(arrays, metadata={"format": FORMAT})
     atomic_write(path, lambda f: f.write(data))
-    atomic_write(sidecar_path(path), lambda f: f.write(json.dumps(sidecar, indent=2, default=json_default).encode()))
+    side = json.dumps(json_safe(json.loads(json.dumps(sidecar, default=json_default))), indent=2, allow_nan=False)
+    atomic_write(sidecar_path(path), lambda f: f.write(side.encode()))  # strict JSON: NaN/inf -> null
     return path
 
 

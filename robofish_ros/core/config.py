@@ -22,10 +22,23 @@ class ConfigError(ValueError):
 
 
 def config_dir() -> Path:
-    """Where the YAML files live: $ROBOFISH_CONFIG, the source tree, or the installed share dir."""
+    """Where the YAML files live: $ROBOFISH_CONFIG, else the source tree, else the installed share dir.
+
+    A set ``ROBOFISH_CONFIG`` is used or refused, never skipped: a folder that does not exist or
+    lacks a file is an error, not a silent fall back to the defaults.
+    """
     env = os.environ.get("ROBOFISH_CONFIG")
-    candidates = [Path(env)] if env else []
-    candidates += [
+    if env:
+        d = Path(env).expanduser()
+        if not d.is_dir():
+            raise ConfigError(f"ROBOFISH_CONFIG={env}: {'not a folder' if d.exists() else 'no such folder'} "
+                              f"(it must hold {', '.join(f + '.yaml' for f in CONFIG_FILES)}; unset it for the "
+                              "defaults)")
+        missing = [f"{f}.yaml" for f in CONFIG_FILES if not (d / f"{f}.yaml").is_file()]
+        if missing:
+            raise ConfigError(f"ROBOFISH_CONFIG={env}: the folder lacks {', '.join(missing)}")
+        return d
+    candidates = [
         Path(__file__).resolve().parents[2] / "config",
         Path(sys.prefix) / "share" / "robofish_ros" / "config",
     ]
@@ -103,7 +116,23 @@ def load(directory: str | Path | None = None) -> Config:
         if not isinstance(raw, dict):
             raise ConfigError(f"{f}: top level must be a mapping")
         values[name] = _strip(raw, name, units)
+    check(values, units, d)
     return Config(values, units)
+
+
+def check(values: dict, units: dict, directory: str | Path) -> None:
+    """Refuse values outside :mod:`.config_schema`'s ranges: one message per bad key, naming file, key, value, range."""
+    from .config_schema import problems
+
+    bad = problems(values, units)
+    if bad:
+        lines = []
+        for key, v, why in bad:
+            name, rest = key.split(".", 1)
+            shown = "" if v is None else f" = {v!r}:"
+            lines.append(f"{Path(directory) / (name + '.yaml')}: {rest}{shown} {why}")
+        raise ConfigError("\n".join(lines) if len(lines) == 1 else
+                          f"{len(lines)} config values are out of range:\n  " + "\n  ".join(lines))
 
 
 _DEFAULT: Config | None = None

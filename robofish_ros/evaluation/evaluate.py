@@ -4,20 +4,24 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 
 from ..control import load_policy
+from ..control.io import atomic_write
 from ..core import config as _config
 from . import protocols, runner
 
 
 def write_episodes(path: Path, episodes: list[dict]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(episodes[0].keys()))
-        w.writeheader()
-        w.writerows(episodes)
+    """One CSV row per episode, written atomically (a crash leaves the old file or the new one)."""
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(episodes[0].keys()))
+    w.writeheader()
+    w.writerows(episodes)
+    data = buf.getvalue().encode()
+    atomic_write(path, lambda f: f.write(data))
 
 
 def _fmt(x, spec=".3f"):
@@ -46,15 +50,24 @@ def summary_lines(s: dict) -> list[str]:
     return lines
 
 
-def evaluate(protocol: str, policy_spec: str, episodes: int | None = None, seed: int = 0, progress: bool = False,
-             cfg: _config.Config | None = None):
+def prepare(protocol: str, policy_spec: str, episodes: int | None = None, seed: int = 0,
+            cfg: _config.Config | None = None):
+    """The protocol's episodes and the loaded policy, every argument checked (nothing runs yet)."""
     cfg = cfg if cfg is not None else _config.default()
     pr = protocols.build(protocol, seed, cfg)
     if episodes is not None:
-        if episodes > len(pr):
-            raise ValueError(f"--episodes {episodes}: protocol {protocol} has {len(pr)} episodes")
+        if not 1 <= episodes <= len(pr):
+            raise ValueError(f"--episodes {episodes}: protocol {protocol} has {len(pr)} episodes (allowed 1 to "
+                             f"{len(pr)})")
         pr = pr.head(episodes)
     pol = load_policy(policy_spec, task=pr.task, cfg=cfg)
+    return pr, pol
+
+
+def evaluate(protocol: str, policy_spec: str, episodes: int | None = None, seed: int = 0, progress: bool = False,
+             cfg: _config.Config | None = None):
+    cfg = cfg if cfg is not None else _config.default()
+    pr, pol = prepare(protocol, policy_spec, episodes, seed, cfg)
     res = runner.run(pol, pr, cfg, progress=progress)
     return res, runner.summarize(res, cfg)
 

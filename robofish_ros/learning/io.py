@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from ..control import policy_file as pf
-from ..control.io import atomic_write, json_default
+from ..control.io import atomic_write, json_default, json_safe
 from ..control.policy_file import read_sidecar  # noqa: F401  (re-exported: the agents' loaders call io.read_sidecar)
 
 
@@ -60,8 +60,9 @@ def save(path: str | Path, state: dict, sidecar: dict) -> Path:
 def save_torch(path: str | Path, state: dict, sidecar: dict) -> Path:
     """A training checkpoint: a torch file (optimiser and generator states included) + JSON sidecar."""
     path = Path(path)
+    side = json.dumps(json_safe(json.loads(json.dumps(sidecar, default=json_default))), indent=2, allow_nan=False)
     atomic_write(path, lambda f: torch.save(state, f))
-    atomic_write(pf.sidecar_path(path), lambda f: f.write(json.dumps(sidecar, indent=2, default=json_default).encode()))
+    atomic_write(pf.sidecar_path(path), lambda f: f.write(side.encode()))  # strict JSON: NaN/inf -> null
     return path
 
 
@@ -77,8 +78,13 @@ def load_arrays(path: str | Path) -> dict:
 def load_state(path: str | Path) -> dict:
     """The state dicts of a policy (safetensors) or checkpoint / old policy (torch, ``weights_only=True``)."""
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a folder, not a policy or checkpoint file")
     if path.is_file() and pf.sniff(path) == "safetensors":
         return unflatten(pf.read_tensors(path))
+    if path.is_file() and pf.sniff(path) != "torch":
+        raise ValueError(f"{path}: not a loadable torch state dict (its first bytes are neither a zip archive nor a "
+                         "pickle: not a file torch wrote)")
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # corrupt or foreign file: say which

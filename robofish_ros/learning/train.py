@@ -26,12 +26,14 @@ import math
 import signal
 import threading
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from ..control import rundir
+from ..control.io import atomic_write, json_safe
 from ..core import config as _config
 from ..envs import RoboFishVectorEnv
 from . import io
@@ -48,7 +50,7 @@ class TrainArgs:
     algo: str = "td3"
     out: str = "runs/td3-target"
     episodes: int = 1000
-    minutes: float | None = None
+    minutes: float | None = None  # wall-time budget of this invocation (a resumed run gets a fresh one)
     seed: int = 0
     num_fish: int = 8
     utd: float = 0.5  # gradient updates per transition (off-policy)
@@ -62,6 +64,17 @@ class TrainArgs:
     resume: bool = False
     force: bool = False  # start afresh in a folder that already holds a run
     progress: bool = True
+    #: the fields the user set (the command line's explicit flags); None = all of them. On --resume
+    #: the others come from the saved run, and a given one that differs from it is refused.
+    given: tuple[str, ...] | None = None
+
+
+#: what a resumed run may change; every other field must match the saved run
+RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "progress")
+#: the fields that define a run (what --resume compares), with their flags
+RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "num_fish": "--num-fish", "utd": "--utd",
+              "learning_starts": "--learning-starts", "eval_every": "--eval-every", "eval_seed": "--eval-seed",
+              "early_stop": "--no-early-stop"}
 
 
 def td3_config(a: TrainArgs) -> TD3Config:
@@ -86,6 +99,20 @@ def _agent_class(algo):
     return TD3
 
 
+def check_device(device: str) -> None:
+    """``cpu``, ``cuda`` or ``cuda:N`` (with a CUDA device present); anything else is refused in one line."""
+    import re
+    if not isinstance(device, str) or not re.fullmatch(r"cpu|cuda(:\d+)?", device):
+        raise ValueError(f"--device {device!r}: choose cpu, or cuda (cuda:N for the N-th GPU)")
+    if device.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise ValueError(f"--device {device}: no CUDA device is available to this torch build (use --device cpu)")
+        idx = int(device.split(":")[1]) if ":" in device else 0
+        if idx >= torch.cuda.device_count():
+            raise ValueError(f"--device {device}: this machine has {torch.cuda.device_count()} CUDA device(s) "
+                             f"(cuda:0 to cuda:{torch.cuda.device_count() - 1})")
+
+
 def validate(a: TrainArgs) -> None:
     from ..core.tasks import TASKS
     if a.task not in TASKS:
@@ -94,77 +121,216 @@ def validate(a: TrainArgs) -> None:
         raise ValueError(f"--algo must be one of {', '.join(ALGOS)}, got {a.algo!r}")
     if a.num_fish < 1 or a.episodes < 1 or a.eval_every < 1:
         raise ValueError("--num-fish, --episodes and --eval-every must be >= 1")
-    try:
-        dev = torch.device(a.device)
-    except RuntimeError as e:
-        raise ValueError(f"--device {a.device!r}: {e}") from None
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"--device {a.device}: no CUDA device is available to this torch build (use --device cpu)")
+    if a.resume and a.force:
+        raise ValueError(f"--resume and --force contradict each other: --resume continues the run in {a.out}, "
+                         "--force replaces it; give one")
+    check_device(a.device)
     if a.utd <= 0 or not math.isfinite(a.utd):
         raise ValueError(f"--utd must be a finite number > 0, got {a.utd}")
+    if a.learning_starts < 0:
+        raise ValueError(f"--learning-starts must be >= 0, got {a.learning_starts}")
+    if a.minutes is not None and not (a.minutes > 0 and math.isfinite(a.minutes)):
+        raise ValueError(f"--minutes must be a number > 0, got {a.minutes}")
+    if a.stop_score is not None and not 0.0 <= a.stop_score <= 1.0:
+        raise ValueError(f"--stop-score must be in [0, 1], got {a.stop_score}")
 
 
 class _CSV:
+    """A CSV log, opened at its first row (a run that logs nothing leaves no file)."""
+
     def __init__(self, path: Path, fields: list[str], append: bool):
-        new = not (append and path.is_file())
-        self.f = open(path, "a" if not new else "w", newline="")
-        self.w = csv.DictWriter(self.f, fieldnames=fields, extrasaction="ignore")
-        if new:
-            self.w.writeheader()
+        self.path, self.fields, self.append = path, fields, append
+        self.f = self.w = None
 
     def row(self, d: dict) -> None:
+        if self.f is None:
+            new = not (self.append and self.path.is_file())
+            self.f = open(self.path, "w" if new else "a", newline="")
+            self.w = csv.DictWriter(self.f, fieldnames=self.fields, extrasaction="ignore")
+            if new:
+                self.w.writeheader()
         self.w.writerow(d)
         self.f.flush()
 
     def close(self) -> None:
-        self.f.close()
+        if self.f is not None:
+            self.f.close()
+
+
+def saved_run(out: Path) -> tuple[dict, dict]:
+    """(checkpoint sidecar, its train_args) of the run in ``out``, or a clear error."""
+    ckpt = out / "checkpoint.pt"
+    side_path = Path(str(ckpt) + ".json")
+    if not ckpt.is_file() or not side_path.is_file():
+        raise FileNotFoundError(f"--resume: no checkpoint at {ckpt} (the run in {out} stopped before its first "
+                                "checkpoint); start it afresh with --force")
+    try:
+        side = json.loads(side_path.read_text())
+    except (OSError, ValueError) as e:
+        raise ValueError(f"--resume: {side_path} is not readable JSON ({e})") from None
+    if not isinstance(side, dict) or not isinstance(side.get("train_state"), dict):
+        raise ValueError(f"--resume: {side_path} is not a training checkpoint's sidecar (no train_state)")
+    saved = dict(side.get("train_args") or {})
+    saved.setdefault("algo", side.get("train_algo"))
+    return side, saved
+
+
+def resume_args(a: TrainArgs, out: Path) -> tuple[TrainArgs, dict, list[str]]:
+    """The arguments of a resumed run: the saved run's, plus what may change; refuses what conflicts.
+
+    Returns (args, checkpoint sidecar, lines saying what is resumed).
+    """
+    side, saved = saved_run(out)
+    given = set(asdict(a)) if a.given is None else set(a.given)
+    known = {f.name for f in fields(TrainArgs)}
+    conflicts = []
+    for k, flag in RUN_FIELDS.items():
+        if k not in saved:
+            continue
+        if k in given and getattr(a, k) != saved[k]:
+            shown = (lambda v: "on" if v else "off") if k == "early_stop" else repr
+            conflicts.append(f"{flag if k != 'early_stop' else 'early stop'} {shown(getattr(a, k))} "
+                             f"(the run has {shown(saved[k])})")
+    if conflicts:
+        raise ValueError(f"--resume: {out} holds a run with other settings: " + "; ".join(conflicts)
+                         + ". Drop these flags to continue it as it was, or start a new run in another --out")
+    kw = {k: v for k, v in asdict(a).items()}
+    for k, v in saved.items():
+        if k in known and k not in RESUME_MAY_CHANGE + ("out", "resume", "force", "given") and k not in given:
+            kw[k] = v
+    for k in ("episodes", "stop_score"):
+        if k not in given and k in saved:
+            kw[k] = saved[k]
+    b = TrainArgs(**kw)
+    st = side["train_state"]
+    done = int(st.get("episodes", 0))
+    if b.episodes <= done:
+        if "episodes" in given:
+            raise ValueError(f"--resume: the run in {out} has done {done} episodes, so --episodes {b.episodes} leaves "
+                             f"nothing to do; pass --episodes N with N > {done} to train on")
+        raise ValueError(f"--resume: the run in {out} is complete ({done} episodes done, it asked for {b.episodes}; "
+                         f"stopped: {st.get('stop_reason', 'episodes')}); pass --episodes N with N > {done} to train on")
+    best = st.get("best_score")
+    lines = [f"resuming {out}: {b.algo} on {b.task}, seed {b.seed}, {b.num_fish} fish; {done} of {b.episodes} "
+             f"episodes done ({int(st.get('env_steps', 0)):,} transitions, {int(side.get('n_updates', 0)):,} updates, "
+             f"{float(st.get('wall_s', 0.0)):.0f} s), best validation score "
+             f"{'none yet' if best is None or not math.isfinite(best) else f'{best:.3f}'}; "
+             f"resume {int(st.get('resumes', 0)) + 1}"]
+    return b, side, lines
+
+
+class _Stop:
+    """SIGINT / SIGTERM while training: the first asks the loop to stop after its current step (then the
+    checkpoint is written); a second one stops at once. While the last files are written, signals wait."""
+
+    def __init__(self, say):
+        self.signum = None
+        self.final = False
+        self.say = say
+        self.prev = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self.prev[s] = signal.signal(s, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self.prev.items():
+            signal.signal(s, h)
+        return False
+
+    def _handler(self, signum, frame):
+        name = signal.Signals(signum).name
+        if self.final:
+            self.say(f"{name}: still writing the checkpoint and the summary; a moment")
+        elif self.signum is None:
+            self.signum = signum
+            self.say(f"{name}: stopping after this step, then writing the checkpoint (send it again to stop at once)")
+        else:
+            raise KeyboardInterrupt
+
+    @property
+    def name(self):
+        return signal.Signals(self.signum).name if self.signum is not None else None
+
+
+def _max_transitions(a: TrainArgs, cfg) -> int:
+    """The most transitions ``a.episodes`` episodes can give: each lasts at most episode_time / period steps."""
+    steps = int(round(cfg.num("tasks.control.episode_time") / cfg.num("tasks.control.period")))
+    return a.episodes * steps
 
 
 def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) -> dict:
-    """Train, validating every ``a.eval_every`` episodes with ``make_validator(task, seed, cfg)`` (see the module doc)."""
+    """Train, validating every ``a.eval_every`` episodes with ``make_validator(task, seed, cfg)`` (see the module doc).
+
+    The run folder is claimed first (:func:`robofish_ros.control.rundir.claim`: one run per folder,
+    refused if it holds another run or foreign files unless ``force``). SIGINT/SIGTERM stop the
+    loop after its current step; the checkpoint and ``last`` are written and the summary says
+    ``interrupted`` (the command exits non-zero). Nothing is written when nothing was done.
+    """
     validate(a)
     if make_validator is None:
         raise TypeError("train() needs make_validator(task, seed, cfg) for its periodic validation; "
                         "robofish_ros.apps.train.train passes the evaluation layer's")
-    cfg = cfg if cfg is not None else _config.default()
-    torch.set_num_threads(max(1, a.threads))  # small nets: one thread is fastest (see README)
     out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
+    lines: list[str] = []
+    side = None
+    if a.resume:
+        rundir.inspect(out)  # a file is refused as such
+        if not out.is_dir():
+            raise FileNotFoundError(f"--resume: {out} does not exist; nothing to resume (start a run with --out {out})")
+        a, side, lines = resume_args(a, out)
+    cfg = cfg if cfg is not None else _config.default()  # a bad config stops here, before any folder is made
+    if a.algo != "ppo" and _max_transitions(a, cfg) < a.learning_starts:
+        lines.append(f"note: {a.episodes} episodes give at most {_max_transitions(a, cfg):,} transitions, fewer than "
+                     f"--learning-starts {a.learning_starts:,}: this run will make no gradient updates")
+    with rundir.claim(out, "train", force=a.force, resume=a.resume) as rd, _Stop(lambda m: print(m, flush=True)) as stop:
+        for ln in lines + rd.notes:
+            print(ln, flush=True)
+        summary = _train(a, cfg, make_validator, out, side, stop)
+        summary["start_notes"] = lines + rd.notes
+        rd.status = "interrupted" if summary["interrupted"] else "finished"
+    return summary
+
+
+def _train(a: TrainArgs, cfg, make_validator, out: Path, side: dict | None, stop: _Stop) -> dict:
+    torch.set_num_threads(max(1, a.threads))  # small nets: one thread is fastest (see README)
     direct = a.algo == "td3-nocpg"
     env = RoboFishVectorEnv(a.task, num_envs=a.num_fish, direct=direct, early_stop=a.early_stop, cfg=cfg)
     obs_dim, act_dim = env.single_observation_space.shape[0], env.single_action_space.shape[0]
     ckpt = out / "checkpoint.pt"
     state = {"episodes": 0, "env_steps": 0, "wall_s": 0.0, "best_score": -math.inf, "resumes": 0,
              "first_time_to": {}}
-    if not a.resume and not a.force and any((out / f).is_file() for f in ("checkpoint.pt", POLICY_FILE, "policy.pt")):
-        raise ValueError(f"{out} already holds a training run; continue it with --resume, or start afresh with "
-                         "--force (its logs and policies are overwritten)")
     if a.resume:
-        if not ckpt.is_file():
-            raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
         agent = _agent_class(a.algo).load(ckpt, obs_dim, act_dim, a.task, checkpoint=True)
-        side = json.loads(Path(str(ckpt) + ".json").read_text())
         if side.get("train_algo") != a.algo:
             raise ValueError(f"--resume: {ckpt} was trained with --algo {side.get('train_algo')}, not {a.algo}")
         state.update(side["train_state"])
+        if state["best_score"] is None:  # strict JSON keeps "no score yet" as null
+            state["best_score"] = -math.inf
+        if state.get("best_tiebreak", 0.0) is None:
+            state["best_tiebreak"] = math.inf
         state["resumes"] += 1
+        agent.meta["train_args"] = {k: v for k, v in asdict(a).items() if k not in ("progress", "force", "given")}
     else:
         meta = {"task": a.task, "direct": direct, "name": f"{a.algo}-{a.task}",
                 "normalisation": {"observation_scales": dict(cfg["tasks.observation"]),
                                   "note": "fixed scales of config/tasks.yaml, applied inside the env"},
                 "config_hash": cfg_hash(cfg), "command": io.command_line(), "code_version": io.code_version(),
-                "train_args": {k: v for k, v in asdict(a).items() if k not in ("progress", "force")}}
+                "train_args": {k: v for k, v in asdict(a).items() if k not in ("progress", "force", "given")}}
         agent = make_agent(a, obs_dim, act_dim, meta)
     validator = make_validator(a.task, a.eval_seed, cfg)
     log = _CSV(out / "train.csv", ["wall_s", "env_steps", "episodes", "updates", "return_mean", "success_rate",
                                    "steps_per_s"], a.resume)
     eval_fields = ["wall_s", "env_steps", "episodes", "updates", "score", *validator.fields]
     elog = _CSV(out / "eval.csv", eval_fields, a.resume)
-    tb = _tensorboard(out / "tb")
+    tb = [None, False]  # TensorBoard writer, made at the first scalar
     ret = np.zeros(a.num_fish)
     recent_ret, recent_succ = [], []
-    t0 = time.time() - state["wall_s"]
-    n0_steps = state["env_steps"]
+    t_session = time.time()
+    t0 = t_session - state["wall_s"]
+    n0_steps, n0_episodes, n0_updates = state["env_steps"], state["episodes"], agent.n_updates
     last_log = [time.time(), state["env_steps"]]
     next_eval = [(state["episodes"] // a.eval_every + 1) * a.eval_every]
     bar = None
@@ -172,7 +338,14 @@ def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) 
         from tqdm import tqdm
         bar = tqdm(total=a.episodes, initial=min(state["episodes"], a.episodes), unit="ep",
                    desc=f"{a.algo} {a.task}", dynamic_ncols=True)
+    stop.say = lambda m: bar.write(m) if bar is not None else print(m, flush=True)
     stop_reason = ["episodes"]
+
+    def scalar(key, v, step):
+        if not tb[1]:
+            tb[0], tb[1] = _tensorboard(out / "tb"), True
+        if tb[0] is not None:
+            tb[0].add_scalar(key, v, step)
 
     def checkpoint():
         state["wall_s"] = time.time() - t0
@@ -187,9 +360,8 @@ def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) 
         row = {"wall_s": round(state["wall_s"], 2), "env_steps": state["env_steps"], "episodes": state["episodes"],
                "updates": agent.n_updates, **ev}
         elog.row(row)
-        if tb is not None:
-            for k, v in ev.items():
-                tb.add_scalar(f"eval/{k}", v, state["env_steps"])
+        for k, v in ev.items():
+            scalar(f"eval/{k}", v, state["env_steps"])
         for thr in (0.90, 0.95, 0.99, 1.0):
             if ev["score"] >= thr and str(thr) not in state["first_time_to"]:
                 state["first_time_to"][str(thr)] = row["wall_s"]
@@ -229,13 +401,12 @@ def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) 
                        "updates": ag.n_updates, "return_mean": float(np.mean(recent_ret)),
                        "success_rate": float(np.mean(recent_succ)), "steps_per_s": round(sps, 1)}
                 log.row(row)
-                if tb is not None:
-                    for key in ("return_mean", "success_rate", "steps_per_s"):
-                        tb.add_scalar(f"train/{key}", row[key], state["env_steps"])
+                for key in ("return_mean", "success_rate", "steps_per_s"):
+                    scalar(f"train/{key}", row[key], state["env_steps"])
                 if bar is not None:
                     bar.set_postfix(ret=f"{row['return_mean']:.1f}", succ=f"{row['success_rate']:.2f}",
                                     sps=f"{sps:.0f}", upd=ag.n_updates)
-            if state["episodes"] >= next_eval[0]:
+            if state["episodes"] >= next_eval[0] and stop.signum is None:
                 next_eval[0] += a.eval_every
                 ev = evaluate()
                 if a.stop_score is not None and ev["score"] >= a.stop_score:
@@ -243,39 +414,63 @@ def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) 
                     return False
             if state["episodes"] >= a.episodes:
                 return False
-        if a.minutes is not None and time.time() - t0 >= 60.0 * a.minutes:
-            stop_reason[0] = f"time budget {a.minutes} min"
+        if stop.signum is not None:
+            return False
+        if a.minutes is not None and time.time() - t_session >= 60.0 * a.minutes:
+            stop_reason[0] = f"time budget {a.minutes:g} min"
             return False
         return True
 
-    def _term(signum, frame):  # SIGTERM (kill, CI timeouts) stops like Ctrl-C: checkpoint first
-        raise KeyboardInterrupt
-    prev_term = signal.signal(signal.SIGTERM, _term) if threading.current_thread() is threading.main_thread() else None
     try:
-        if state["episodes"] < a.episodes:
+        if stop.signum is None:
             agent.learn(env, 10**12, callback=callback, env_seed=a.seed + 7919 * state["resumes"])
-        stopped_by_user = False
-    except KeyboardInterrupt:
-        stopped_by_user = True
-        stop_reason[0] = "interrupted (Ctrl-C / SIGTERM); checkpoint written, continue with --resume"
+    except KeyboardInterrupt:  # a second signal: stop at once
+        pass
     finally:
         if bar is not None:
             bar.close()
-        if prev_term is not None:
-            signal.signal(signal.SIGTERM, prev_term)
-    checkpoint()
-    agent.save(out / LAST_FILE)
-    if not stopped_by_user and state.get("last_eval_episodes") != state["episodes"]:
-        evaluate()
+    stop.final = True
+    interrupted = stop.name
+    if interrupted:
+        stop_reason[0] = f"interrupted ({interrupted})"
+    state["stop_reason"] = stop_reason[0]
+    did = state["env_steps"] > n0_steps
+    written = []
+    if did:
+        checkpoint()
+        agent.save(out / LAST_FILE)
+        written += ["checkpoint.pt", LAST_FILE]
+        if not interrupted and state.get("last_eval_episodes") != state["episodes"]:
+            evaluate()
     log.close()
     elog.close()
-    if tb is not None:
-        tb.close()
+    if tb[0] is not None:
+        tb[0].close()
+    policy = out / POLICY_FILE
+    updates = agent.n_updates - n0_updates
+    notes = []
+    if interrupted:
+        notes.append(f"interrupted by {interrupted}: " + (
+            f"checkpoint written after {state['episodes']} episodes; continue with --resume" if did else
+            "before the first step; nothing was written"))
+    if did and agent.n_updates == 0:
+        why = (f"all {state['env_steps']:,} transitions came before --learning-starts {a.learning_starts:,} (random "
+               "actions)" if a.algo != "ppo" else f"{state['env_steps']:,} transitions are fewer than one PPO rollout")
+        notes.append(f"no gradient updates: {why}; the policy is the untrained initial network")
+    if did and not policy.is_file():
+        notes.append(f"no validation ran yet (the first comes after {a.eval_every} episodes), so there is no "
+                     f"{POLICY_FILE}; {LAST_FILE} holds the latest weights")
     summary = {"task": a.task, "algo": a.algo, "out": str(out), "episodes": state["episodes"],
-               "env_steps": state["env_steps"], "updates": agent.n_updates, "wall_s": round(time.time() - t0, 1),
+               "episodes_this_run": state["episodes"] - n0_episodes, "env_steps": state["env_steps"],
+               "updates": agent.n_updates, "updates_this_run": updates, "wall_s": round(time.time() - t0, 1),
                "best_validation_score": state["best_score"], "first_time_to_score_s": state["first_time_to"],
-               "stop_reason": stop_reason[0], "policy": str(out / POLICY_FILE)}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+               "stop_reason": stop_reason[0], "interrupted": interrupted,
+               "policy": str(policy) if policy.is_file() else None,
+               "last": str(out / LAST_FILE) if (out / LAST_FILE).is_file() else None,
+               "checkpoint": str(ckpt) if ckpt.is_file() else None, "notes": notes}
+    if did:
+        data = json.dumps(json_safe(summary), indent=2, allow_nan=False).encode()
+        atomic_write(out / "summary.json", lambda f: f.write(data))
     return summary
 
 
