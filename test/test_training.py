@@ -99,21 +99,26 @@ def test_resume_without_checkpoint_is_refused(tmp_path):
 
 
 def test_checkpoint_restores_everything(tmp_path):
-    env = RoboFishVectorEnv("target", num_envs=2)
-    a = TD3(12, 1, seed=0)
     from robofish_ros.learning.td3 import TD3Config
+    env = RoboFishVectorEnv("target", num_envs=2)
     a = TD3(12, 1, TD3Config(learning_starts=64, batch_size=32), seed=0, meta={"task": "target"})
     a.learn(env, 200)
     a.save_checkpoint(tmp_path / "ck.pt")
     b = TD3.load(tmp_path / "ck.pt", checkpoint=True)
-    assert b.n_updates == a.n_updates and len(b.buffer) == len(a.buffer)
+    assert b.n_updates == a.n_updates > 0 and len(b.buffer) == len(a.buffer)
     assert np.array_equal(b.buffer.obs[: len(a.buffer)], a.buffer.obs[: len(a.buffer)])
     for (k, x), (_, y) in zip(a.critic_opt.state_dict()["state"].items(), b.critic_opt.state_dict()["state"].items()):
         assert torch.equal(x["exp_avg"], y["exp_avg"])
-    # the next update is identical in both
-    batch_a = a.buffer.sample(32)
-    batch_b = b.buffer.sample(32)
-    assert all(torch.equal(x, y) for x, y in zip(batch_a, batch_b))
+    # the next updates are identical in both: same batches (numpy generator), same target noise (torch
+    # generator, global, so replayed for each), same nets, targets and optimiser moments
+    state = torch.get_rng_state()
+    for agent in (a, b):
+        torch.set_rng_state(state)
+        for _ in range(2):  # an actor step too (policy_delay 2)
+            agent.update(agent.buffer.sample(32))
+    for k in ("actor", "q1", "q2", "actor_t", "q1_t", "q2_t"):
+        for x, y in zip(getattr(a, k).parameters(), getattr(b, k).parameters()):
+            assert torch.equal(x, y), k
 
 
 def test_train_refuses_bad_arguments(tmp_path):
