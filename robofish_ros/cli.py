@@ -237,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     _finish(c, _app("compare"))
 
     rp = sub.add_parser("report", help="regenerate REPORT.md: every paper table as paper | ours, with figures")
-    rp.add_argument("--out", default="reports", help="folder (default reports/)")
+    rp.add_argument("--out", default="reports", type=_out_dir("--out"), help="folder (default reports/)")
     rp.add_argument("--no-tune-pid", action="store_true", help="skip the retuned-PID row (saves ~30 s)")
     rp.add_argument("--render-only", action="store_true",
                     help="re-render REPORT.md from OUT/results.json without running anything")

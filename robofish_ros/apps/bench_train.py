@@ -23,7 +23,7 @@ from ..core import config as _config
 from ..evaluation import protocols, runner
 from ..learning.config import TD3Config
 from ..learning.train import TrainArgs, td3_config
-from .output import emit, json_safe, save_json
+from .output import Terminated, emit, json_safe, save_json
 
 EVAL_EVERY = 50  # finished episodes between evaluations, both sides
 EVAL_SEED = 0  # the benchmark draw both sides are evaluated on (the report's seed)
@@ -62,6 +62,8 @@ def ours(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs
     from .train import train
     with tempfile.TemporaryDirectory() as d:
         r = train(_args(d, minutes, target, seed, num_fish, utd, eval_every, progress))
+    if r.get("interrupted"):  # Ctrl-C / SIGTERM stopped our side: no benchmark result, exit 130 / 143
+        raise Terminated() if r["interrupted"] == "SIGTERM" else KeyboardInterrupt()
     t = r["first_time_to_score_s"]
     reached = [float(v) for k, v in t.items() if float(k) >= target]
     return {"impl": "robofish_ros TD3", "reached": bool(reached), "time_to_target_s": min(reached) if reached else None,

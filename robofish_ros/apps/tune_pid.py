@@ -8,6 +8,7 @@ arrival time. The paper's gains (1.65, 0.07, 0.25) are on the default grid so th
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import math
 from pathlib import Path
@@ -16,38 +17,57 @@ import numpy as np
 from tqdm import tqdm
 
 from ..control import PIDCPGPolicy, PIDConfig
+from ..control.io import atomic_write
+from ..control.rundir import claim
 from ..core import config as _config
 from ..evaluation import protocols, runner
-from .output import emit, json_safe
+from .output import emit, interrupt_code, json_safe, save_figure
 
 DEFAULT_GRID = {"kp": (0.5, 1.0, 1.65, 2.5, 4.0), "ki": (0.0, 0.07, 0.2), "kd": (0.0, 0.25, 0.5, 1.0, 2.0)}
 
 
-def grid_search(kp=DEFAULT_GRID["kp"], ki=DEFAULT_GRID["ki"], kd=DEFAULT_GRID["kd"], seed: int = 200,
-                episodes: int | None = None, cfg: _config.Config | None = None, progress: bool = True) -> list[dict]:
-    cfg = cfg if cfg is not None else _config.default()
+def _protocol(seed, episodes, cfg):
     pr = protocols.build("target", seed, cfg)
     if episodes is not None:
+        if not 1 <= episodes <= len(pr):
+            raise ValueError(f"--episodes {episodes}: the target distribution has {len(pr)} episodes (allowed 1 to "
+                             f"{len(pr)})")
         pr = pr.head(episodes)
-    rows = []
+    return pr
+
+
+def rank(rows: list[dict]) -> list[dict]:
+    """Sort by success rate, then mean arrival time; number the ranks."""
+    rows.sort(key=lambda r: (-r["success_rate"], r["arrival_time_mean_s"] if math.isfinite(r["arrival_time_mean_s"])
+                             else math.inf))
+    for k, r in enumerate(rows, 1):
+        r["rank"] = k
+    return rows
+
+
+def grid_search(kp=DEFAULT_GRID["kp"], ki=DEFAULT_GRID["ki"], kd=DEFAULT_GRID["kd"], seed: int = 200,
+                episodes: int | None = None, cfg: _config.Config | None = None, progress: bool = True,
+                rows: list | None = None) -> list[dict]:
+    """Every gain set of the grid, ranked. ``rows``: a list to fill as gain sets finish (kept on Ctrl-C)."""
+    cfg = cfg if cfg is not None else _config.default()
+    pr = _protocol(seed, episodes, cfg)
+    rows = [] if rows is None else rows
     combos = list(itertools.product(kp, ki, kd))
     for p, i, d in tqdm(combos, desc="tune-pid", unit="gains", disable=not progress):
         s = runner.summarize(runner.run(PIDCPGPolicy(cfg, PIDConfig(kp=p, ki=i, kd=d)), pr, cfg), cfg)
         rows.append({"kp": p, "ki": i, "kd": d, "success_rate": s["success_rate"],
                      "arrival_time_mean_s": s["arrival_time_mean_s"], "path_stretch_mean": s["path_stretch_mean"]})
-    rows.sort(key=lambda r: (-r["success_rate"], r["arrival_time_mean_s"] if math.isfinite(r["arrival_time_mean_s"])
-                             else math.inf))
-    for rank, r in enumerate(rows, 1):
-        r["rank"] = rank
-    return rows
+    return rank(rows)
 
 
 def write(rows: list[dict], out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "tune_pid.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
-        w.writeheader()
-        w.writerows(rows)
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(rows[0].keys()))
+    w.writeheader()
+    w.writerows(rows)
+    data = buf.getvalue().encode()
+    atomic_write(out / "tune_pid.csv", lambda f: f.write(data))
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -70,25 +90,55 @@ def write(rows: list[dict], out: Path) -> list[Path]:
     ax.set_title(f"PID-CPG success (%) on the target distribution, Ki = {best_ki:g}")
     fig.colorbar(im, ax=ax, label="success %")
     fig.tight_layout()
-    png = out / "tune_pid.png"
-    fig.savefig(png, dpi=120)
+    png = save_figure(lambda p: fig.savefig(p, dpi=120), out / "tune_pid.png")
     plt.close(fig)
     return [out / "tune_pid.csv", png]
 
 
+def _fmt(v, spec):
+    return "-" if v is None or not math.isfinite(v) else format(v, spec)
+
+
 def command(a) -> int:
-    rows = grid_search(a.kp, a.ki, a.kd, seed=a.seed, episodes=a.episodes, progress=not a.no_progress)
-    paper = next((r for r in rows if (r["kp"], r["ki"], r["kd"]) == (1.65, 0.07, 0.25)), None)
-    b = rows[0]
-    lines = [f"tune-pid: {len(rows)} gain sets on the target distribution (seed {a.seed})",
-             f"  best   Kp {b['kp']:g} Ki {b['ki']:g} Kd {b['kd']:g}: success {100 * b['success_rate']:.0f} %, "
-             f"arrival {b['arrival_time_mean_s']:.2f} s"]
-    if paper:
-        lines.append(f"  paper  Kp 1.65 Ki 0.07 Kd 0.25: success {100 * paper['success_rate']:.0f} %, rank {paper['rank']}")
-    res = {"best": b, "paper_gains": paper, "grid_size": len(rows), "seed": a.seed}
-    if a.out:
-        files = write(rows, Path(a.out))
-        lines.append("  wrote " + ", ".join(str(f) for f in files))
-        res["files"] = [str(f) for f in files]
+    cfg = _config.default()
+    _protocol(a.seed, a.episodes, cfg)  # --episodes checked before any work
+    total = len(a.kp) * len(a.ki) * len(a.kd)
+    rd = claim(a.out, "tune-pid", force=a.force) if a.out else None
+    rows: list[dict] = []
+    lines = list(rd.notes) if rd else []
+    interrupted, code, status = None, 0, "failed"
+    try:
+        try:
+            grid_search(a.kp, a.ki, a.kd, seed=a.seed, episodes=a.episodes, cfg=cfg, progress=not a.no_progress,
+                        rows=rows)
+        except KeyboardInterrupt as e:
+            code, interrupted = interrupt_code(e)
+            rank(rows)
+            lines.append(f"tune-pid: interrupted ({interrupted}) after {len(rows)} of {total} gain sets"
+                         + ("; the finished ones are ranked below" if rows else "; nothing written"))
+        res = {"grid_size": total, "done": len(rows), "seed": a.seed, "interrupted": interrupted}
+        if rows:
+            paper = next((r for r in rows if (r["kp"], r["ki"], r["kd"]) == (1.65, 0.07, 0.25)), None)
+            b = rows[0]
+            lines += [f"tune-pid: {len(rows)} gain sets on the target distribution (seed {a.seed})",
+                      f"  best   Kp {b['kp']:g} Ki {b['ki']:g} Kd {b['kd']:g}: success {100 * b['success_rate']:.0f} %, "
+                      f"arrival {_fmt(b['arrival_time_mean_s'], '.2f')} s"]
+            if paper:
+                lines.append(f"  paper  Kp 1.65 Ki 0.07 Kd 0.25: success {100 * paper['success_rate']:.0f} %, "
+                             f"rank {paper['rank']}")
+            res.update(best=b, paper_gains=paper)
+            if a.out:
+                files = write(rows, Path(a.out))
+                lines.append("  wrote " + ", ".join(str(f) for f in files))
+                res["files"] = [str(f) for f in files]
+        if interrupted:
+            res["error"] = f"interrupted ({interrupted}) after {len(rows)} of {total} gain sets"
+        status = "interrupted" if interrupted else "finished"
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    finally:
+        if rd is not None:
+            rd.release(status)
     emit(json_safe(res), a.json, lines)
-    return 0
+    return code

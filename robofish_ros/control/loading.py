@@ -30,7 +30,10 @@ def resolve_path(spec: str) -> Path:
     if spec.startswith("builtin:"):
         name = spec.split(":", 1)[1]
         if name not in BUILTINS:
-            raise ValueError(f"unknown builtin policy {name!r}; choose one of {', '.join(BUILTINS)}")
+            import difflib
+            near = difflib.get_close_matches(name, BUILTINS, n=1, cutoff=0.6)
+            raise ValueError(f"unknown builtin policy {name!r}" + (f" (did you mean builtin:{near[0]}?)" if near else "")
+                             + f"; choose one of {', '.join(BUILTINS)}")
         path = POLICY_DIR / f"{name}{pf.SUFFIX}"
         if not path.is_file():
             raise FileNotFoundError(f"builtin policy {name!r} is not shipped in this install ({path} missing)")
@@ -61,9 +64,14 @@ def load_policy(spec: str | Path, task: str | None = None, cfg: _config.Config |
         pol = PIDCPGPolicy(cfg)
     else:
         path = resolve_path(spec)
-        if not spec.startswith("builtin:") and not path.exists() and spec in BUILTINS:
-            raise FileNotFoundError(f"policy file {spec} not found; did you mean builtin:{spec}? (shipped policies "
-                                    "are named builtin:NAME)")
+        if not spec.startswith("builtin:") and not path.exists():
+            import difflib
+            near = [spec] if spec in BUILTINS else difflib.get_close_matches(spec, BUILTINS, n=1, cutoff=0.75)
+            if near:
+                raise FileNotFoundError(f"policy file {spec} not found; did you mean builtin:{near[0]}? (shipped "
+                                        "policies are named builtin:NAME)")
+            raise FileNotFoundError(f"policy file {spec} not found (a policy is builtin:NAME, with NAME one of "
+                                    f"{', '.join(BUILTINS)}, or a NAME{pf.SUFFIX} file with its sidecar)")
         pol = load_net(path, name=spec.split(":", 1)[1] if spec.startswith("builtin:") else None)
     if task is not None and pol.task not in (None, task):
         raise ValueError(f"policy {spec} was trained for task {pol.task!r}, not {task!r}")

@@ -43,9 +43,10 @@ def compare(protocol: str, specs: list[str], seed: int = 0, cfg: _config.Config 
         raise ValueError("compare needs at least two policies (the first is the reference)")
     cfg = cfg if cfg is not None else _config.default()
     pr = protocols.build(protocol, seed, cfg)
+    pols = [load_policy(spec, task=pr.task, cfg=cfg) for spec in specs]  # every policy checked before any runs
     res = []
-    for spec in specs:
-        r = runner.run(load_policy(spec, task=pr.task, cfg=cfg), pr, cfg, progress=progress)
+    for spec, pol in zip(specs, pols):
+        r = runner.run(pol, pr, cfg, progress=progress)
         r.policy = spec
         res.append(r)
     n = int(cfg.num("protocols.metrics.bootstrap_resamples", lo=100))
