@@ -455,3 +455,40 @@ def test_unclear_messages_are_clear(capsys, tmp_path):
 def test_evaluate_default_policy_follows_the_protocol(capsys, protocol, policy):
     code, out, _ = run_cli(capsys, "evaluate", "--protocol", protocol, "--episodes", "1", "--no-progress", "--json")
     assert code == 0 and last_json(out)["policy"] == policy
+
+
+def test_convert_policy_never_overwrites_without_force(tmp_path, capsys):
+    from robofish_ros.control import POLICY_DIR
+    from robofish_ros.learning import io
+    from robofish_ros.learning.td3 import TD3
+    agent = TD3.load(POLICY_DIR / "td3-target.safetensors")
+    src = tmp_path / "old.pt"
+    io.save_torch(src, {k: v.state_dict() for k, v in agent._nets().items() if not k.endswith("_t")},
+                  json.loads((POLICY_DIR / "td3-target.safetensors.json").read_text()))
+    dst = tmp_path / "old.safetensors"
+    dst.write_text("someone's file")
+    code, _, err = run_cli(capsys, "convert-policy", src)
+    assert code == 2 and "exists" in err and "--force" in err and dst.read_text() == "someone's file"
+    code, out, _ = run_cli(capsys, "convert-policy", src, "--force", "--json")
+    assert code == 0 and last_json(out)["policy"] == str(dst) and dst.read_bytes()[8:9] == b"{"
+    strict((tmp_path / "old.safetensors.json").read_text())
+
+
+def test_ctrl_c_in_tune_pid_keeps_the_finished_gain_sets(tmp_path, capsys, monkeypatch):
+    from robofish_ros.evaluation import runner
+    real, calls = runner.run, []
+
+    def run(*a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+    monkeypatch.setattr(runner, "run", run)
+    out = tmp_path / "tp"
+    code, stdout, stderr = run_cli(capsys, "tune-pid", "--kp", "1,2", "--ki", "0", "--kd", "0,1", "--episodes", "2",
+                                   "--out", out, "--no-progress", "--json")
+    r = last_json(stdout)
+    assert code == 130 and "Traceback" not in stderr and r["done"] == 2 and r["grid_size"] == 4
+    assert "after 2 of 4 gain sets" in r["error"]
+    rows = (out / "tune_pid.csv").read_text().splitlines()
+    assert len(rows) == 3 and (out / "tune_pid.png").is_file()

@@ -8,6 +8,16 @@ Layout of ``--out DIR``::
     last.safetensors(.json)    the policy at the end of training
     checkpoint.pt(...)         everything --resume needs (nets, optimisers, generators, replay buffer; torch)
     tb/                        TensorBoard events, when tensorboard is installed
+    summary.json               the run's result (strict JSON; ``policy`` is null until a validation saved one)
+    .robofish-run.json         the manifest: this folder belongs to a training run (command, start, status)
+    .robofish.lock             held (flock) while the run writes here; a second command is refused
+
+The folder is claimed first (:mod:`robofish_ros.control.rundir`): another run's folder, an
+evaluation's or one with foreign files is refused unless ``--force``, which removes only what
+robofish wrote. ``--resume`` continues with the saved run's settings; a given flag that differs
+(``--seed``, ``--num-fish``, ...) is refused, ``--episodes`` must exceed what was done.
+SIGINT/SIGTERM stop after the current step, the checkpoint and ``last`` are written, and the
+command exits 130/143.
 
 Periodic validation is passed in (this layer does not import evaluation):
 ``make_validator(task, seed, cfg)`` returns a callable that scores a control-layer policy and
