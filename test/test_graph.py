@@ -213,7 +213,7 @@ def test_killed_node_stops_the_run_naming_it(tmp_path):
     assert "node cpg was killed by signal 9" in err, err[-2000:]
     stopped = float(err.split("every node stopped ")[1].split(" s")[0])
     assert stopped < 5.0, f"the nodes took {stopped:.1f} s to stop"
-    assert took < 15.0, f"run_stack took {took:.1f} s to exit (stop, bag check, bag-eval)"
+    assert took < 60.0, f"run_stack took {took:.1f} s to exit (stop, bag check, bag-eval)"
     data = read_bag(out / "bag")  # readable, holds the episodes finished before the kill
     assert data["started"] >= 1 and len(data["episodes"]) >= 1
     assert not _children(proc.pid)

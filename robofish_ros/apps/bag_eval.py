@@ -16,15 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from ..bag import BagError, open_bag
-from ..core import layout as L
 from ..core.protocols import Protocol
 from ..core.scenarios import Scenario
 from ..evaluation.evaluate import episode_lines, summary_lines, write_episodes
 from ..evaluation.runner import result_from_states, summarize
+from ..nodes import wire as W
 from .output import emit, json_safe
 
 TOPIC_EVENT, TOPIC_FISH, TOPIC_CPG = "/episode/event", "/fish/state", "/cpg/state"
-N_CPG_HEAD = 5  # t, lambda, kappa, theta1_cmd, theta2_cmd
 
 
 def _runs(rows: list[list[float]]) -> list[list[list[float]]]:
@@ -89,15 +88,7 @@ def states_of(ep: dict) -> dict:
     c = np.asarray(ep["cpg"], float)
     if not np.array_equal(f[:, 0], c[:, 0]):
         raise BagError(f"episode {ep['start']['episode']}: body and CPG states are at different times")
-    m = len(f)
-    S = np.zeros((m, L.STATE_DIM))
-    S[:, list(L.BODY_SIDE)] = f[:, 1:1 + len(L.BODY_SIDE)]
-    S[:, L.CPG_SIDE_START:L.CPG_SIDE_END] = c[:, N_CPG_HEAD:]
-    INP = np.zeros((m, L.INPUT_DIM))
-    INP[:, L.IN_LAMBDA], INP[:, L.IN_KAPPA] = c[:, 1], c[:, 2]
-    INP[:, L.IN_CMD1], INP[:, L.IN_CMD2] = c[:, 3], c[:, 4]
-    direct = bool(ep["start"].get("direct"))
-    INP[:, L.IN_MODE] = L.MODE_DIRECT if direct else L.MODE_CPG
+    S, INP = W.states_from_rows(f, c, bool(ep["start"].get("direct")))
     return {"t": f[:, 0], "S": S, "INP": INP, "ended": ep["end"].get("outcome") == "diverged"}
 
 

@@ -24,14 +24,13 @@ from ..core.modulation import kappa_range
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
 from . import common as C
+from . import wire as W
 
 
 
-CPG_STATE_HEAD = ["t", "lambda", "kappa", "theta1_cmd", "theta2_cmd"]  # then state[6:29] (core.layout)
-CPG_STATE_LEN = len(CPG_STATE_HEAD) + L.CPG_SIDE_END - L.CPG_SIDE_START
 
 
-CPG_STATE_DIMS = [(",".join(CPG_STATE_HEAD[1:]) + ",state[6:29] (core.layout)", CPG_STATE_LEN - 1)]
+CPG_STATE_DIMS = [(",".join(W.CPG_STATE_HEAD[1:]) + ",state[6:29] (core.layout)", W.CPG_STATE_LEN - 1)]
 KINEMATICS_DIMS_LABELS = ("physics step", "RK4 stage (offsets 0, dt/2, dt/2, dt)",
                           "theta1 (rad), theta2 (rad), dtheta1 (rad/s), dtheta2 (rad/s)")
 
@@ -39,8 +38,7 @@ KINEMATICS_DIMS_LABELS = ("physics step", "RK4 stage (offsets 0, dt/2, dt/2, dt)
 def cpg_state_array(t: float, S: np.ndarray, INP: np.ndarray) -> Float64MultiArray:
     """t, then [lambda, kappa, theta1_cmd, theta2_cmd, state[6:29]]: the CPG side at t and the inputs
     it integrated the period ending at t with (what bag-eval and the equivalence tests read)."""
-    return C.timed_array(t, [float(INP[L.IN_LAMBDA]), float(INP[L.IN_KAPPA]), float(INP[L.IN_CMD1]),
-                             float(INP[L.IN_CMD2]), *S[L.CPG_SIDE_START:L.CPG_SIDE_END].tolist()], CPG_STATE_DIMS)
+    return C.timed_array(t, W.cpg_row(S, INP), CPG_STATE_DIMS)
 
 
 class CPGNode(C.GraphNode):
@@ -63,8 +61,8 @@ class CPGNode(C.GraphNode):
         self.joint_pub = self.create_publisher(JointState, C.TOPIC_JOINTS, C.QOS_DATA)
         self.state_pub = self.create_publisher(Float64MultiArray, C.TOPIC_CPG_STATE, C.QOS_DATA)
         self.need(self.kin_pub, 1)    # fish_dynamics
-        self.need(self.joint_pub, 2)  # policy, episode_manager
-        self.need(self.state_pub, 1)  # policy
+        self.need(self.joint_pub, 0)  # (users, the recorder)
+        self.need(self.state_pub, 2)  # policy, episode_manager
         self.create_subscription(Float64MultiArray, C.TOPIC_MODULATION, self.on_modulation, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, self.on_commands, C.QOS_DATA)
         self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)

@@ -8,7 +8,7 @@ next control period on.
 
 The current does not depend on the fish, so this node works one period ahead, off the critical
 path: on the episode's first tick it publishes the forecast of period 0, and on the fish's state
-of t_k (``/odom``) the forecast of period k+1 — ``/current/forecast`` (Float64MultiArray, the
+of t_k (``/fish/state``) the forecast of period k+1 — ``/current/forecast`` (Float64MultiArray, the
 world current (vx, vy) at the 2n+1 half-step times of the period, its start time in the padding
 element) and
 ``/current`` (TwistStamped, the current at the period's start).
@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 
 from geometry_msgs.msg import TwistStamped
-from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -83,7 +82,7 @@ class CurrentSource(C.GraphNode):
         self.need(self.fc_pub, 1)  # fish_dynamics
         self.need(self.cur_pub, 0)
         self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
-        self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, C.TOPIC_FISH_STATE, self.on_state, C.QOS_DATA)
         for kind in KINDS:  # numba: compile or load the current kernels now
             self.model.current_period(params_to_row({**self.p, "kind": kind}), 0.0, self.n_sub)
         self.fc_dims = [("half-step sample (t_k, t_k + dt/2, ..., t_k+1)", 2 * self.n_sub + 1),
@@ -121,9 +120,9 @@ class CurrentSource(C.GraphNode):
         if self.k_next == 0 and self.rel_ns(msg.clock) == 0:
             self.publish_forecast()
 
-    def on_odom(self, msg: Odometry):
+    def on_state(self, msg: Float64MultiArray):
         # the fish at t_k: the forecast of period k+1 goes out (period k's went out a period earlier)
-        if self.k_next > 0 and self.rel_ns(msg.header.stamp) == C.ns_of(self.t_pub):
+        if self.k_next > 0 and len(msg.data) and C.ns_of(msg.data[0]) == C.ns_of(self.t_pub):
             self.publish_forecast()
 
     def publish_forecast(self):

@@ -3,7 +3,7 @@
 For each episode it publishes the goal (``/goal_pose``), the obstacles (``/obstacles``) and a
 start event (``/episode/event``, JSON with the full scenario and the sensor-noise seed), waits for
 every stepping node to acknowledge it, then conducts the control periods: with the fish state of
-t_k in hand (``/odom``, ``/joint_states``) it checks the episode's end with the tasks' own pure
+t_k in hand (``/fish/state``, ``/cpg/state``: the simulator's own exact numbers) it checks the episode's end with the tasks' own pure
 function (success, collision, time limit) and either publishes the end event or the tick
 ``/clock`` = t_k that lets period k run. Lockstep (``real_time_factor`` 0) ticks as soon as the
 state is in; a real-time factor F paces ticks at t_k / F on the wall clock and counts a period
@@ -23,13 +23,14 @@ import uuid
 
 import numpy as np
 from geometry_msgs.msg import Point, PoseStamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, LaserScan
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import ColorRGBA, Float64MultiArray, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..control import default_policy_spec, load_policy
+from ..core import layout as L
 from ..core import observation as O
 from ..core import protocols as PR
 from ..core.scenarios import Scenario
@@ -37,7 +38,8 @@ from ..core.sensor import RangeSensor
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
 from . import common as C
-from .range_sensor import obstacle_slots, yaw_of
+from . import wire as W
+from .range_sensor import obstacle_slots
 
 STEPPING_NODES = ["fish_dynamics", "cpg", "current_source", "range_sensor", "policy"]
 
@@ -125,9 +127,10 @@ class EpisodeManager(C.GraphNode):
         self.need(self.clock_pub, 2)  # policy, current_source
         z = np.zeros(1)
         O.hull_points_world(z, z, z, np.zeros((1, 2)), self.model.P)  # numba: compile or load now
+        self.model.joint_angles(self.model.initial_state(1), self.model.inputs(1))
         self.create_subscription(String, C.TOPIC_ACK, self.on_ack, C.QOS_DATA)
-        self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
-        self.create_subscription(JointState, C.TOPIC_JOINTS, self.on_joints, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, C.TOPIC_FISH_STATE, self.on_fish, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, C.TOPIC_CPG_STATE, self.on_cpg, C.QOS_DATA)
         self.create_subscription(LaserScan, C.TOPIC_SCAN, self.on_scan, C.QOS_DATA)
         # the loop's other arrays, only to name the node that stalls
         for topic in (C.TOPIC_MODULATION, C.TOPIC_JOINT_COMMANDS, C.TOPIC_FORECAST):
@@ -139,8 +142,8 @@ class EpisodeManager(C.GraphNode):
         self.ep = -1
         self.k = 0
         self.acks: set[str] = set()
-        self.odom: dict[int, Odometry] = {}
-        self.joints: dict[int, JointState] = {}
+        self.fish: dict[int, list] = {}  # /fish/state rows by ns of t
+        self.cpg: dict[int, list] = {}   # /cpg/state rows by ns of t
         self.scan = None
         self.waiting_since = time.monotonic()
         self.last_start_pub = 0.0
@@ -249,21 +252,21 @@ class EpisodeManager(C.GraphNode):
         if gone:
             return f"node(s) gone from the graph: {', '.join(gone)}"
         prev, now = C.ns_of(self.t_prev), C.ns_of(self.t_k)
-        seen = {tp: self.seen.get(tp, -1) for tp in (C.TOPIC_ODOM, C.TOPIC_JOINTS, C.TOPIC_SCAN, C.TOPIC_FORECAST,
+        seen = {tp: self.seen.get(tp, -1) for tp in (C.TOPIC_FISH_STATE, C.TOPIC_CPG_STATE, C.TOPIC_SCAN, C.TOPIC_FORECAST,
                                                      C.TOPIC_MODULATION, C.TOPIC_JOINT_COMMANDS)}
         cmd = max(seen[C.TOPIC_MODULATION], seen[C.TOPIC_JOINT_COMMANDS])
         at = f"t = {self.t_prev:.2f} s"
-        if seen[C.TOPIC_ODOM] < prev:
+        if seen[C.TOPIC_FISH_STATE] < prev:
             if seen[C.TOPIC_FORECAST] < prev:
                 return f"current_source stalled (no current forecast for the period from {at})"
             return f"fish_dynamics stalled (no fish state of {at})"
-        if seen[C.TOPIC_JOINTS] < prev:
+        if seen[C.TOPIC_CPG_STATE] < prev:
             return f"cpg stalled (no joint state of {at})"
         if cmd < prev:
             if self.task == "obstacle" and seen[C.TOPIC_SCAN] < prev:
                 return f"range_sensor stalled (no scan of {at})"
             return f"policy stalled (it has the state of {at} but sent no command)"
-        if seen[C.TOPIC_JOINTS] < now:
+        if seen[C.TOPIC_CPG_STATE] < now:
             return f"cpg stalled (it has the command for {at} but sent no joint kinematics)"
         if seen[C.TOPIC_FORECAST] < prev:
             return f"current_source stalled (no current forecast for the period from {at})"
@@ -307,8 +310,8 @@ class EpisodeManager(C.GraphNode):
         self.t_prev = 0.0
         self.seen = {}
         self.acks = set()
-        self.odom.clear()
-        self.joints.clear()
+        self.fish.clear()
+        self.cpg.clear()
         self.min_clear = math.inf
         self.path.poses = []
         self.make_display()
@@ -368,16 +371,18 @@ class EpisodeManager(C.GraphNode):
             self.tick_due = self.wall0
             self.tick()
 
-    def on_odom(self, msg: Odometry):
-        if self.phase in ("run", "ack"):
-            self._saw(C.TOPIC_ODOM, msg)
-            self.odom[self.rel_ns(msg.header.stamp)] = msg
+    def on_fish(self, msg: Float64MultiArray):
+        if self.phase in ("run", "ack") and len(msg.data) == W.FISH_STATE_LEN:
+            key = C.ns_of(msg.data[0])
+            self.seen[C.TOPIC_FISH_STATE] = max(self.seen.get(C.TOPIC_FISH_STATE, -1), key)
+            self.fish[key] = list(msg.data)
             self.check()
 
-    def on_joints(self, msg: JointState):
-        if self.phase in ("run", "ack"):
-            self._saw(C.TOPIC_JOINTS, msg)
-            self.joints[self.rel_ns(msg.header.stamp)] = msg
+    def on_cpg(self, msg: Float64MultiArray):
+        if self.phase in ("run", "ack") and len(msg.data) == W.CPG_STATE_LEN:
+            key = C.ns_of(msg.data[0])
+            self.seen[C.TOPIC_CPG_STATE] = max(self.seen.get(C.TOPIC_CPG_STATE, -1), key)
+            self.cpg[key] = list(msg.data)
             self.check()
 
     def on_scan(self, msg: LaserScan):
@@ -403,18 +408,18 @@ class EpisodeManager(C.GraphNode):
     def _check_one(self) -> bool:
         """One period; True when it ticked and the next state may already be waiting."""
         key = C.ns_of(self.t_k)
-        if key not in self.odom or key not in self.joints:
+        if key not in self.fish or key not in self.cpg:
             return False
-        o, js = self.odom.pop(key), self.joints.pop(key)
+        fish, cpg = self.fish.pop(key), self.cpg.pop(key)
         if self._tick_wall is not None:  # tick of period k-1 -> state of t_k: one period's round trip
             self.latencies.append(time.monotonic() - self._tick_wall)
             self._tick_wall = None
-        for d in (self.odom, self.joints):
+        for d in (self.fish, self.cpg):
             for old in [k for k in d if k < key]:
                 del d[old]
-        p = o.pose.pose
-        x, y, psi = np.array([p.position.x]), np.array([p.position.y]), np.array([yaw_of(p.orientation)])
-        self.last_pose = (x, y, psi, np.array([js.position], float))
+        S, INP = W.states_from_rows(np.asarray([fish]), np.asarray([cpg]), self.direct)
+        x, y, psi = S[:, L.X], S[:, L.Y], S[:, L.PSI]
+        self.last_pose = (x, y, psi, self.model.joint_angles(S, INP))
         # k >= 1 here (the first tick went out with the go): the tasks check the end after a step, never at the reset
         d, _ = O.target_geometry(x, y, psi, self.target)
         clear = np.full(1, np.inf)

@@ -21,15 +21,16 @@ from ..core.integrator import FLAGS_ALL
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
 from . import common as C
+from . import wire as W
 
 FISH_STATE_FIELDS = ["t", "x", "y", "psi", "u_r", "v_r", "r", "path_length"]
 
 
-FISH_STATE_DIMS = [("x,y,psi,u_r,v_r,r,path_length", 7)]
+FISH_STATE_DIMS = [("x,y,psi,u_r,v_r,r,path_length", len(L.BODY_SIDE))]
 
 
 def state_array(t: float, S: np.ndarray) -> Float64MultiArray:
-    return C.timed_array(t, [float(S[i]) for i in L.BODY_SIDE], FISH_STATE_DIMS)
+    return C.timed_array(t, W.fish_row(S), FISH_STATE_DIMS)
 
 
 def array_of(msg: Float64MultiArray, shape: tuple) -> tuple[float, np.ndarray] | None:
@@ -56,8 +57,8 @@ class FishDynamics(C.GraphNode):
         self.F: dict[int, np.ndarray] = {}
         self.odom_pub = self.create_publisher(Odometry, C.TOPIC_ODOM, C.QOS_DATA)
         self.state_pub = self.create_publisher(Float64MultiArray, C.TOPIC_FISH_STATE, C.QOS_DATA)
-        self.need(self.odom_pub, 3)  # policy, episode_manager, range_sensor
-        self.need(self.state_pub, 0)  # (the recorder)
+        self.need(self.odom_pub, 1)   # policy
+        self.need(self.state_pub, 3)  # episode_manager, range_sensor, current_source
         self.create_subscription(Float64MultiArray, C.TOPIC_KINEMATICS, self.on_kinematics, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_FORECAST, self.on_forecast, C.QOS_DATA)
         self.started = False

@@ -1,7 +1,7 @@
 """``policy``: the task observation (eqs. 30-31), the policy, and the modulation (eqs. 26-28).
 
-With every input of t_k in hand — ``/odom``, ``/joint_states``, ``/cpg/state`` (f_hat, A_hat,
-y_dot_tail) and, for the obstacle task, ``/scan`` — and, in real-time mode, the tick of period k
+With every input of t_k in hand — ``/odom``, ``/cpg/state`` (f_hat, A_hat, y_dot_tail, and the
+joint angles for the hull clearance) and, for the obstacle task, ``/scan`` — and, in real-time mode, the tick of period k
 (``/clock`` = t_k), it checks the episode's end with the tasks' own function (the manager reaches
 the same verdict from the same numbers and publishes it; in lockstep the loop runs
 policy -> cpg -> fish_dynamics -> policy, three hops, with the manager beside it), builds the observation with the same pure functions as the environments
@@ -19,7 +19,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, LaserScan
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
 
 from ..control import default_policy_spec, load_policy
@@ -30,7 +30,7 @@ from ..core.modulation import modulate
 from ..core.sensor import RangeSensor
 from ..core.sim import FishModel
 from . import common as C
-from .cpg import CPG_STATE_HEAD, CPG_STATE_LEN
+from . import wire as W
 from .range_sensor import obstacle_slots, yaw_of
 
 
@@ -59,7 +59,7 @@ class PolicyNode(C.GraphNode):
         self.cmd1 = np.zeros(1)
         self.tick = -1
         self.acted = -1
-        self.odom = self.joints = self.cpg = self.scan = None
+        self.odom = self.cpg = self.scan = None
         self._t_exact = None
         self.mod_pub = self.create_publisher(Float64MultiArray, C.TOPIC_MODULATION, C.QOS_DATA)
         self.cmd_pub = self.create_publisher(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, C.QOS_DATA)
@@ -67,7 +67,6 @@ class PolicyNode(C.GraphNode):
         self.need(self.cmd_pub, 1)
         self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
         self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
-        self.create_subscription(JointState, C.TOPIC_JOINTS, self.on_joints, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_CPG_STATE, self.on_cpg, C.QOS_DATA)
         self.create_subscription(LaserScan, C.TOPIC_SCAN, self.on_scan, C.QOS_DATA)
         self.create_subscription(PoseStamped, C.TOPIC_GOAL, self.on_goal, C.QOS_LATCHED)
@@ -75,6 +74,7 @@ class PolicyNode(C.GraphNode):
             self._load(self.spec, None, False)
         z = np.zeros(1)
         O.hull_points_world(z, z, z, np.zeros((1, 2)), self.model.P)  # numba: compile or load now
+        self.model.joint_angles(self.model.initial_state(1), self.model.inputs(1))
 
     # ------------------------------------------------------------------ episode
     def _load(self, spec, task, direct):
@@ -116,7 +116,7 @@ class PolicyNode(C.GraphNode):
         self.max_steps = ev.get("max_steps")
         self.goal_radius = self.cfg.num("tasks.success.goal_radius", lo=0.0)
         self.coll = self.cfg.num("tasks.reward_obstacle.collision_clearance")
-        self.odom = self.joints = self.cpg = self.scan = None
+        self.odom = self.cpg = self.scan = None
         self.active = True
 
     def end_episode(self, ev):
@@ -134,16 +134,9 @@ class PolicyNode(C.GraphNode):
         self.odom = msg
         self.try_act()
 
-    def on_joints(self, msg):
-        if len(msg.position) != 2 or not C.finite(*msg.position):
-            self.reject("joint_states", f"{C.TOPIC_JOINTS}: need 2 finite joint positions, got {list(msg.position)}")
-            return
-        self.joints = msg
-        self.try_act()
-
     def on_cpg(self, msg):
-        if len(msg.data) != CPG_STATE_LEN or not np.all(np.isfinite(msg.data)):
-            self.reject("cpg_state", f"{C.TOPIC_CPG_STATE}: expected {CPG_STATE_LEN} finite values")
+        if len(msg.data) != W.CPG_STATE_LEN or not np.all(np.isfinite(msg.data)):
+            self.reject("cpg_state", f"{C.TOPIC_CPG_STATE}: expected {W.CPG_STATE_LEN} finite values")
             return
         self.cpg = msg
         self.try_act()
@@ -175,8 +168,7 @@ class PolicyNode(C.GraphNode):
         t = self.rel_ns(self.odom.header.stamp)
         if t == self.acted or (self.gate and self.tick != t):
             return
-        if self.joints is None or self.rel_ns(self.joints.header.stamp) != t or self.cpg is None \
-                or C.ns_of(self.cpg.data[0]) != t:
+        if self.cpg is None or C.ns_of(self.cpg.data[0]) != t:
             return
         obstacle = self.task == "obstacle"
         if obstacle and (self.scan is None or (self.wait_scan and self.rel_ns(self.scan.header.stamp) != t)):
@@ -191,10 +183,9 @@ class PolicyNode(C.GraphNode):
         x, y, psi = np.array([p.position.x]), np.array([p.position.y]), np.array([yaw_of(p.orientation)])
         r = np.array([tw.angular.z])
         ug = np.array([[tw.linear.x, tw.linear.y]])
-        S = np.zeros((1, L.STATE_DIM))
-        S[0, L.CPG_SIDE_START:L.CPG_SIDE_END] = self.cpg.data[len(CPG_STATE_HEAD):]
+        S, INP = W.states_from_rows(None, np.asarray(self.cpg.data, float)[None, :], self.direct)
         d, e = O.target_geometry(x, y, psi, self.target)
-        joints = np.array([self.joints.position], float)
+        joints = self.model.joint_angles(S, INP)
         clear = np.full(1, np.inf)
         if obstacle:
             clear = O.hull_clearance(x, y, psi, joints, *self.obst, self.model.P, self.half_width)

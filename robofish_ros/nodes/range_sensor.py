@@ -1,6 +1,7 @@
 """``range_sensor``: the 11-beam, 180 deg, 4 m range sensor (``core.sensor.RangeSensor``).
 
-On every ``/odom`` it casts the beams against the episode's obstacles, adds noise from the
+On every state of the simulated fish (``/fish/state``: a simulated sensor reads the simulator's
+truth, not the odometry) it casts the beams against the episode's obstacles, adds noise from the
 episode's seeded generator (one draw of 11 per period, the same stream the in-process task
 draws) and publishes ``/scan`` (LaserScan in frame ``range_sensor``, mounted ``mount_forward``
 ahead of the centre of mass; beam 0 starboard, angles counter-clockwise).
@@ -11,12 +12,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Float64MultiArray
 
 from ..core.scenarios import MAX_CIRCLES, MAX_RECTS
 from ..core.sensor import RangeSensor
+from ..core import layout as L
 from . import common as C
+from . import wire as W
 
 SENSOR_FRAME = "range_sensor"
 
@@ -50,7 +53,7 @@ class RangeSensorNode(C.GraphNode):
         self.active = False
         self.pub = self.create_publisher(LaserScan, C.TOPIC_SCAN, C.QOS_DATA)
         self.need(self.pub, 1)  # policy
-        self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, C.TOPIC_FISH_STATE, self.on_state, C.QOS_DATA)
         s = self.sensor
         self.scan = LaserScan(angle_min=float(-0.5 * s.fov), angle_max=float(0.5 * s.fov),
                               angle_increment=float(s.fov / (s.beams - 1)), range_min=0.0,
@@ -68,17 +71,20 @@ class RangeSensorNode(C.GraphNode):
     def all_done(self, ev):
         self.done = True
 
-    def on_odom(self, msg: Odometry):
+    def on_state(self, msg: Float64MultiArray):
         if not self.active:
             return
-        p = msg.pose.pose
-        x, y, psi = np.array([p.position.x]), np.array([p.position.y]), np.array([yaw_of(p.orientation)])
+        d = msg.data
+        if len(d) != W.FISH_STATE_LEN:
+            self.reject("fish_state", f"{C.TOPIC_FISH_STATE}: expected {W.FISH_STATE_LEN} values, got {len(d)}")
+            return
+        t = float(d[0])
+        x, y, psi = np.array([d[1 + L.X]]), np.array([d[1 + L.Y]]), np.array([d[1 + L.PSI]])
         noise = self.rng.standard_normal((1, self.sensor.beams)) if self.noise else None
         beams = self.sensor.read(x, y, psi, *self.obst, noise)[0]
-        self.scan.header.stamp = msg.header.stamp
+        self.scan.header.stamp = self.stamp(t)
         self.scan.ranges = beams.astype(np.float32).tolist()
         self.pub.publish(self.scan)
-        t = self.rel_ns(msg.header.stamp) * 1e-9
         self.count("scans")
         self.maybe_publish_diagnostics(t)
 
