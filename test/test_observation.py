@@ -168,19 +168,20 @@ def test_station_modulation():
 
 
 def test_modulate_per_mode():
-    A = np.array([[0.4, -0.6], [2.0, 0.3], [-0.1, -1.5]])  # three fish, two action entries
-    prev = a(0.2, -0.1, 0.0)
+    A = np.array([[0.4, -0.6], [2.0, 0.3], [-0.1, -1.5], [-3.0, 1.7]])  # four fish, two action entries
+    prev = a(0.2, -0.1, 0.0, 0.0)
     lam, kappa, c1, c2 = modulate("target", False, A[:, :1], prev, 3.0, 0.5, 0.55, 0.5)
-    np.testing.assert_allclose(lam, [0.7, 0.4, -0.3])
-    assert kappa.tolist() == [1.0] * 3 and c1.tolist() == [0.0] * 3 and c2.tolist() == [0.0] * 3
+    np.testing.assert_allclose(lam, [0.7, 0.4, -0.3, -0.5])
+    assert kappa.tolist() == [1.0] * 4 and c1.tolist() == [0.0] * 4 and c2.tolist() == [0.0] * 4
     lam, kappa, c1, c2 = modulate("station", False, A, prev, 6.0, 0.5, 0.55, 0.5)
-    np.testing.assert_allclose(lam, [0.7, 0.4, -0.5])  # 6 tanh(-0.1) = -0.6, rate-limited
-    np.testing.assert_allclose(kappa, [1 + 0.55 * math.tanh(-0.6), 1 + 0.55 * math.tanh(0.3), 1 - 0.55 * math.tanh(1.0)])
-    assert c1.tolist() == [0.0] * 3 and c2.tolist() == [0.0] * 3
+    np.testing.assert_allclose(lam, [0.7, 0.4, -0.5, -0.5])  # 6 tanh(-0.1) = -0.6, rate-limited
+    np.testing.assert_allclose(kappa, [1 + 0.55 * math.tanh(-0.6), 1 + 0.55 * math.tanh(0.3), 1 - 0.55 * math.tanh(1.0),
+                                       1 + 0.55 * math.tanh(1.0)])
+    assert c1.tolist() == [0.0] * 4 and c2.tolist() == [0.0] * 4
     lam, kappa, c1, c2 = modulate("obstacle", True, A, prev, 4.5, 0.5, 0.55, 0.5)
-    np.testing.assert_allclose(c1, [0.2, 0.5, -0.05])  # limit * clip(a, -1, 1)
-    np.testing.assert_allclose(c2, [-0.3, 0.15, -0.5])
-    assert lam.tolist() == prev.tolist() and lam is not prev and kappa.tolist() == [1.0] * 3
+    np.testing.assert_allclose(c1, [0.2, 0.5, -0.05, -0.5])  # limit * clip(a, -1, 1)
+    np.testing.assert_allclose(c2, [-0.3, 0.15, -0.5, 0.5])
+    assert lam.tolist() == prev.tolist() and lam is not prev and kappa.tolist() == [1.0] * 4
 
 
 # --------------------------------------------------------------------- the sensor

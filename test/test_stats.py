@@ -130,6 +130,8 @@ def test_bootstrap_by_hand():
     assert stats.bootstrap_mean(x) == stats.bootstrap_mean(x, 10_000, 0, 0.95)
     y = x[::-1].copy()
     assert stats.paired_bootstrap(x, y) == stats.paired_bootstrap(x, y, 10_000, 0, 0.95)
+    with pytest.raises(ValueError, match=r"^paired samples must have the same length, got \(40,\) and \(39,\)$"):
+        stats.paired_bootstrap(x, y[1:])
     # both ends of the data are reachable by the resampling
     m, lo, hi = stats.bootstrap_mean([0.0, 1.0], 4000, seed=0)
     assert (m, lo, hi) == (0.5, 0.0, 1.0)

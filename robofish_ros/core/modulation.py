@@ -39,7 +39,6 @@ def modulate(task: str, direct: bool, a, lam_prev, lam_max, dlam_max, k_f, servo
     """
     a = np.asarray(a, dtype=np.float64)
     n = a.shape[0]
-    lam = np.zeros(n)
     kappa = np.ones(n)
     cmd1 = np.zeros(n)
     cmd2 = np.zeros(n)
