@@ -281,3 +281,33 @@ def test_idle_graph_topic_echo_odom(tmp_path):
     assert proc.returncode == 130, err[-2000:]
     info = check_bag(out / "bag")
     assert info.message_count > 0
+
+
+@pytest.mark.timeout(120)
+def test_nodes_by_hand_from_config_graph_yaml(tmp_path):
+    """The README's by-hand recipe: every node from `ros2 run` with config/graph.yaml, one episode."""
+    env = graph_env()
+    ros2 = str(BIN / "ros2")
+    params = ["--ros-args", "--params-file", str(ROOT / "config" / "graph.yaml")]
+    procs = {n: subprocess.Popen([ros2, "run", "robofish_ros", n, *params], env=env, stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.STDOUT)
+             for n in ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy")}
+    procs["recorder"] = subprocess.Popen([ros2, "run", "robofish_ros", "recorder", *params, "-p",
+                                          f"bag:={tmp_path / 'bag'}"], env=env, stdout=subprocess.DEVNULL,
+                                         stderr=subprocess.STDOUT)
+    try:
+        mgr = subprocess.run([ros2, "run", "robofish_ros", "episode_manager", *params, "-p", "episodes:=1"],
+                             env=env, capture_output=True, text=True, timeout=90)
+        assert mgr.returncode == 0, mgr.stdout[-2000:] + mgr.stderr[-2000:]
+        assert "1 episode(s) done" in mgr.stdout + mgr.stderr
+        for n in ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy"):
+            assert procs[n].wait(timeout=20) == 0, n  # they leave on the manager's 'done'
+        procs["recorder"].send_signal(signal.SIGINT)
+        assert procs["recorder"].wait(timeout=20) == 0
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+    from robofish_ros.bag import check_bag
+
+    assert check_bag(tmp_path / "bag").message_count > 100
