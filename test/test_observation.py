@@ -229,3 +229,13 @@ def test_state_of_names_the_columns(model):
 
 def test_servo_limit_is_the_configured_angle(model):
     assert model.P[P_SERVO_LIMIT] == pytest.approx(math.radians(CFG.num("fish.joint_servo.angle_limit")))
+
+
+def test_settings_follow_the_given_config_and_are_immutable():
+    import dataclasses
+    cfg = CFG.override("tasks.observation.speed_scale", 0.7).override("sensor.range_sensor.max_range", 3.0)
+    sc, sensor = O.Scales.from_config(cfg), RangeSensor.from_config(cfg)
+    assert sc.speed == 0.7 and sensor.max_range == 3.0
+    for obj, field in ((sc, "speed"), (sensor, "max_range")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(obj, field, 1.0)

@@ -157,3 +157,56 @@ def test_target_early_stop_waits_while_progress_is_made():
         if term or trunc:
             break
     assert term and info["success"] and not info["early_stop"]
+
+
+# ---------------------------------------------------------------- the Gymnasium surface
+def test_registered_ids_make_their_task_without_a_time_limit_wrapper():
+    import gymnasium as gym
+
+    from robofish_ros.envs import ENV_IDS, register_envs
+    register_envs()  # idempotent
+    for task, env_id in ENV_IDS.items():
+        env = gym.make(env_id)
+        assert env.unwrapped.core.task == task and env.spec.max_episode_steps is None
+        assert type(env.unwrapped).__name__ == {"target": "TargetReachingEnv", "obstacle": "ObstacleAvoidanceEnv",
+                                                 "station": "StationKeepingEnv"}[task]
+
+
+def test_spaces():
+    for task, (o, a) in {"target": (12, 1), "obstacle": (27, 1), "station": (12, 2)}.items():
+        env = RoboFishEnv(task)
+        assert env.observation_space.shape == (o,) and env.observation_space.dtype == np.float32
+        assert np.all(env.observation_space.low == -np.inf) and np.all(env.observation_space.high == np.inf)
+        assert env.action_space.shape == (a,) and env.action_space.dtype == np.float32
+        assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
+    v = RoboFishVectorEnv("station", num_envs=3)
+    assert v.observation_space.shape == (3, 12) and v.action_space.shape == (3, 2) and v.num_envs == 3
+
+
+def test_single_env_seeding_and_info():
+    env = RoboFishEnv("target")
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.array([0.0]))
+    a, info = env.reset(seed=7)
+    b, _ = env.reset(seed=7)
+    c, _ = env.reset()  # continues the seeded stream: a new target
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert isinstance(info["x"], float) and info["current"].shape == (2,) and isinstance(info["target"], np.ndarray)
+    obs, rew, term, trunc, info = env.step(np.array([0.2], np.float32))
+    assert obs.shape == (12,) and isinstance(rew, float) and term is False and trunc is False
+    # a first reset without a seed draws one from the env's generator (seeded by gymnasium)
+    e1, e2 = RoboFishEnv("target"), RoboFishEnv("target")
+    e1.np_random, e2.np_random = np.random.default_rng(3), np.random.default_rng(3)
+    e1._np_random_seed = e2._np_random_seed = 3
+    np.testing.assert_array_equal(e1.reset()[0], e2.reset()[0])
+
+
+def test_single_env_plays_the_given_scenario():
+    sc = Scenario(start=(1.0, -2.0, 0.3), target=(4.0, 2.0), circles=[[2.5, 0.0, 0.3]])
+    env = RoboFishEnv("obstacle")
+    env.reset(seed=0, options={"scenario": sc})
+    got = env.scenario
+    assert got.start == (1.0, -2.0, 0.3) and got.target == (4.0, 2.0)
+    np.testing.assert_array_equal(got.circles, [[2.5, 0.0, 0.3]])
+    assert got.rects.shape == (0, 5)
