@@ -21,16 +21,7 @@ from .stack import EventListener, Stack, StackConfig
 
 
 def _cpu(stack) -> dict[str, float]:
-    import psutil
-
-    out = {}
-    for n, ch in stack.children.items():
-        try:
-            t = psutil.Process(ch.proc.pid).cpu_times()
-            out[n] = t.user + t.system
-        except psutil.Error:
-            pass
-    return out
+    return {n: v["cpu_s"] for n, v in stack.process_stats().items()}
 
 
 def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path) -> dict:

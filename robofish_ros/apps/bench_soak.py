@@ -22,15 +22,7 @@ PER_PERIOD = ("/odom", "/joint_states", "/scan")  # stamped at every state t_0 .
 
 
 def _rss(stack) -> dict[str, float]:
-    import psutil
-
-    out = {}
-    for n, ch in stack.children.items():
-        try:
-            out[n] = psutil.Process(ch.proc.pid).memory_info().rss / 2**20
-        except psutil.Error:
-            pass
-    return out
+    return {n: v["rss_mb"] for n, v in stack.process_stats().items()}
 
 
 def message_audit(bag: Path, ends: list[dict]) -> dict:

@@ -66,34 +66,22 @@ def _node_param(text):
         raise argparse.ArgumentTypeError(f"{text!r}: the value is not YAML ({e})") from None
 
 
-def _count(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
-    return v
+def _number(cast, ok, need):
+    """argparse type: ``cast`` the text and require ``ok`` (described by ``need``)."""
+    def conv(text):
+        try:
+            v = cast(text)
+        except ValueError:
+            v = None
+        if v is None or not ok(v):
+            raise argparse.ArgumentTypeError(f"must be {need}, got {text!r}")
+        return v
+    return conv
 
 
-def _count0(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}")
-    return v
-
-
-def _rtf(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return v
+_count = _number(int, lambda v: v >= 1, "a whole number >= 1")
+_count0 = _number(int, lambda v: v >= 0, "a whole number >= 0")
+_rtf = _number(float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
 
 
 def _fresh_folder(p: Path, what: str) -> None:

@@ -148,6 +148,20 @@ class Stack:
         if "recorder" in self.children:
             self.stop(["recorder"], grace=8.0)
 
+    def process_stats(self) -> dict[str, dict]:
+        """Per live node: CPU seconds so far and resident memory in MiB (psutil)."""
+        import psutil
+
+        out = {}
+        for n, ch in self.children.items():
+            try:
+                p = psutil.Process(ch.proc.pid)
+                t = p.cpu_times()
+                out[n] = {"cpu_s": t.user + t.system, "rss_mb": p.memory_info().rss / 2**20}
+            except psutil.Error:
+                pass
+        return out
+
     # --------------------------------------------------------------- watch
     def watch(self, listener) -> int:
         """Until the manager finishes, a node dies, or a signal: 0, or the failure's exit code."""

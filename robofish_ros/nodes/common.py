@@ -280,6 +280,9 @@ def run(node_cls, args=None) -> int:
             wait = node.poll()
             ex.spin_once(timeout_sec=0.1 if wait is None else max(0.0, min(wait, 0.1)))
         code = node.exit_code
+        drain = getattr(node, "drain", None)
+        if drain is not None:
+            drain(ex)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemExit as e:

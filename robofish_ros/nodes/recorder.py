@@ -22,9 +22,7 @@ from __future__ import annotations
 
 import importlib
 import json
-import os
 import re
-import signal
 import struct
 import sys
 import time
@@ -245,6 +243,19 @@ class Recorder(Node):
             self._status_pub.publish(String(data=json.dumps(self.status(state))))
 
     # ------------------------------------------------------------------ close
+    def poll(self):
+        return None
+
+    def drain(self, ex) -> None:
+        """Asked to stop: first take what DDS still holds for us (a recorder behind the graph would
+        otherwise lose the last messages of a run), until 0.3 s pass with nothing new, at most 3 s."""
+        end, quiet, last = time.monotonic() + 3.0, time.monotonic() + 0.3, -1
+        while rclpy.ok() and self.writer is not None and time.monotonic() < min(end, quiet):
+            ex.spin_once(timeout_sec=0.05)
+            n = self.writer.message_count
+            if n != last:
+                last, quiet = n, time.monotonic() + 0.3
+
     def close(self) -> None:
         if self.writer is None:
             return
@@ -261,59 +272,11 @@ class Recorder(Node):
         self.writer = None
 
 
-def _executor():
-    if os.environ.get("ROBOFISH_EXECUTOR", "events") == "events":
-        try:
-            from rclpy.experimental import EventsExecutor
-
-            return EventsExecutor()
-        except ImportError:  # pragma: no cover - older rclpy
-            pass
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor()
-
-
 def main(args=None) -> int:
-    """Spin until SIGINT/SIGTERM (handled here, never raised from a callback), close the bag, exit 0."""
-    from rclpy.executors import ExternalShutdownException
+    """Spin until SIGINT/SIGTERM (handled in common.run, never raised from a callback), drain, close the bag."""
+    from .common import run
 
-    stop = {"sig": 0}
-
-    def on_signal(sig, _frame):
-        stop["sig"] = sig
-
-    rclpy.init(args=args if args is not None else sys.argv,
-               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    node = None
-    code = 0
-    try:
-        node = Recorder()
-        ex = _executor()
-        ex.add_node(node)
-        while rclpy.ok() and not node.done and not stop["sig"]:
-            ex.spin_once(timeout_sec=0.1)
-        code = node.exit_code
-        # asked to stop: first take what DDS still holds for us (a recorder behind the graph would
-        # otherwise lose the last messages of a run), until 0.3 s pass with nothing new, at most 3 s
-        end, quiet, last = time.monotonic() + 3.0, time.monotonic() + 0.3, -1
-        while rclpy.ok() and node.writer is not None and time.monotonic() < min(end, quiet):
-            ex.spin_once(timeout_sec=0.05)
-            n = node.writer.message_count
-            if n != last:
-                last, quiet = n, time.monotonic() + 0.3
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            try:
-                node.close()
-            finally:
-                node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run(Recorder, args)
 
 
 if __name__ == "__main__":
