@@ -15,8 +15,12 @@
     robofish bag-eval BAG [--out DIR] [--list] [--plot PNG]
     robofish swim --duration 20 --bias 0 --freq-gain 1 [--plot out.png]
 
-With ``--json`` the last line printed is one JSON object; bad arguments, files or configs exit 2
-with a message that names the problem.
+With ``--json`` the last line printed is one strict JSON object (``null``, never NaN/Infinity):
+the result, or ``{"error": ..., "exit_code": ...}``. Exit status: 0 done; 2 a refused argument,
+file, folder or config (checked before any work; the message names the flag or key, the value
+and the allowed range); 130 Ctrl-C, 143 SIGTERM (the command says what it finished and wrote);
+1 an internal error. Flags are recorded as given (``args._given``) so ``train --resume`` can
+refuse only the ones that differ from the saved run.
 """
 
 from __future__ import annotations
@@ -287,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "slow-down")
     bk.add_argument("--episodes", type=_count("--episodes"), default=200, help="episodes (default 200)")
     bk.add_argument("--keep", action="store_true", help="keep the run folder (bag, logs) in /tmp")
-    bk.add_argument("--save", metavar="JSON", help="also write the result here")
+    bk.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
     _finish(bk, _app("bench_soak"), progress=False)
 
     be = sub.add_parser("bag-eval", help="evaluation metrics of every episode in a bag recorded by the node graph")
