@@ -29,7 +29,9 @@ def copy_config(tmp_path, edit):
 
 
 def test_every_config_entry_has_unit_and_why():
-    for f in sorted((ROOT / "config").glob("*.yaml")):
+    from robofish_ros.core.config import CONFIG_FILES
+
+    for f in sorted(ROOT / "config" / f"{n}.yaml" for n in CONFIG_FILES):  # graph.yaml is a ROS params file
         def walk(node, path):
             if isinstance(node, dict) and "value" in node:
                 assert "unit" in node and str(node.get("why", "")).strip(), f"{f.name}:{path} needs unit and why"
@@ -123,3 +125,13 @@ def test_ros2_python_stack_is_installed():
             "n.destroy_node(); rclpy.shutdown()")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+
+
+def test_graph_params_file_is_ros_format_for_every_node():
+    """config/graph.yaml: rcl's format (NODE: ros__parameters: {...}) for every node of the graph."""
+    from robofish_ros.apps.stack import GRAPH
+
+    doc = yaml.safe_load((ROOT / "config" / "graph.yaml").read_text())
+    assert set(doc) == set(GRAPH)
+    for node, body in doc.items():
+        assert set(body) == {"ros__parameters"} and isinstance(body["ros__parameters"], dict), node
