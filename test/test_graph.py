@@ -311,3 +311,22 @@ def test_nodes_by_hand_from_config_graph_yaml(tmp_path):
     from robofish_ros.bag import check_bag
 
     assert check_bag(tmp_path / "bag").message_count > 100
+
+
+@pytest.mark.timeout(60)
+def test_run_stack_refuses_before_any_node_starts(tmp_path):
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "mine.txt").write_text("a user's file")
+    cases = [(["--policy", "builtin:td3-station", "--protocol", "target"], "trained for task 'station'"),
+             (["--protocol", "circle,nonsense"], "unknown protocol"),
+             (["--out", str(busy)], "already exists"),
+             (["--episodes", "0"], "must be a whole number >= 1"),
+             (["--set", "cpg.lambda_limit"], "NODE.PARAM=VALUE")]
+    for args, words in cases:
+        r = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--json", *args], env=graph_env(),
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2, (args, r.stdout, r.stderr)
+        assert words in r.stdout + r.stderr, (args, r.stdout[-500:], r.stderr[-500:])
+        assert "ROS_DOMAIN_ID=" not in r.stdout  # no graph was started
+    assert [p.name for p in busy.iterdir()] == ["mine.txt"]
