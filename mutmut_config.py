@@ -18,7 +18,7 @@ PYTEST = f"{sys.executable} -m pytest -x -q -p no:cacheprovider --no-header"
 # mutated file (prefix) -> the tests that run against each of its mutants
 RUNNERS = {
     "robofish_ros/core/tasks.py": "test/test_rewards.py test/test_tasks.py test/test_vector_env.py",
-    "robofish_ros/core/rewards.py": "test/test_rewards.py",
+    "robofish_ros/core/rewards.py": "test/test_rewards.py test/test_tasks.py",
     "robofish_ros/core/observation.py": "test/test_observation.py test/test_rewards.py test/test_tasks.py",
     "robofish_ros/core/modulation.py": "test/test_observation.py test/test_tasks.py",
     "robofish_ros/core/sensor.py": "test/test_sensor.py test/test_observation.py",
