@@ -98,6 +98,9 @@ def test_hull_points_world(model):
     h = O.hull_points_world(a(0.0), a(0.0), a(0.0), np.array([[math.pi / 2, 0.0]]), P)[0]
     np.testing.assert_allclose(h[3], [-aj, l1], atol=1e-12)  # theta1 = 90 deg: link 1 points left
     np.testing.assert_allclose(h[4], [-aj, l1 + l2], atol=1e-12)
+    # both at once: heading +y, link 1 bent to the fish's left, which is world -x
+    h = O.hull_points_world(a(1.0), a(2.0), a(math.pi / 2), np.array([[math.pi / 2, 0.0]]), P)[0]
+    np.testing.assert_allclose(h[3], [1.0 - l1, 2.0 - aj], atol=1e-12)
 
 
 def _one(circles=(), rects=()):
