@@ -77,21 +77,21 @@ def test_obstacle_bearing_points_at_the_nearest_surface():
 
 
 # -------------------------------------------------------------- rho, eta, recovery
-@pytest.mark.parametrize("c, rho, eta", [(0.25, 0.75, 0.140625), (0.0, 1.0, 1.0), (0.2, 0.8, 0.25), (0.4, 0.6, 0.0),
-                                         (0.7, 0.3, 0.0), (1.0, 0.0, 0.0), (1.5, 0.0, 0.0), (BIG, 0.0, 0.0),
-                                         (-0.1, 1.1, 1.5625)])
+@pytest.mark.parametrize("c, rho, eta", [(0.25, 0.6875, 0.140625), (0.0, 1.0, 1.0), (0.2, 0.75, 0.25), (0.4, 0.5, 0.0),
+                                         (0.7, 0.125, 0.0), (0.8, 0.0, 0.0), (1.5, 0.0, 0.0), (BIG, 0.0, 0.0),
+                                         (-0.1, 1.125, 1.5625)])
 def test_proximity_and_nearness(c, rho, eta):
-    assert RW.proximity(a(c), 1.0)[0] == pytest.approx(rho, abs=1e-12)
+    assert RW.proximity(a(c), 0.8)[0] == pytest.approx(rho, abs=1e-12)
     assert RW.nearness(a(c), 0.4)[0] == pytest.approx(eta, abs=1e-12)
 
 
 def test_clearance_recovery_and_its_state():
-    c = a(0.35, 0.30, 0.95, 1.20, 0.50, BIG)
-    prev = a(0.30, 0.35, 0.90, 1.00, BIG, BIG)
+    c = a(0.35, 0.30, 0.95, 1.20, 0.50, BIG, 1.0)
+    prev = a(0.30, 0.35, 0.90, 1.00, BIG, BIG, 0.9)
     rec, state = RW.clearance_recovery(c, prev, 1.0)
     # regained 5 cm | lost ground | regained 5 cm just inside the range | outside the range |
-    # first step after reset (previous = BIG) | no obstacle at all
-    np.testing.assert_allclose(rec, [0.05, 0.0, 0.05, 0.0, 0.0, 0.0], atol=1e-12)
+    # first step after reset (previous = BIG) | no obstacle at all | at the range itself (outside)
+    np.testing.assert_allclose(rec, [0.05, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0], atol=1e-12)
     assert np.array_equal(state, c)
 
 
@@ -136,8 +136,10 @@ def test_safe_pass_along_an_oblique_line():
 
 
 def test_progress_and_world_velocity():
-    vx, vy = RW.world_velocity(a(math.pi / 2), a(0.4, 0.1)[None])
+    vx, vy = RW.world_velocity(a(math.pi / 2, 0.6), np.array([[0.4, 0.1], [0.4, 0.1]]))
     assert (vx[0], vy[0]) == pytest.approx((-0.1, 0.4), abs=1e-12)
+    c, s = math.cos(0.6), math.sin(0.6)  # R(psi) (u, v)
+    assert (vx[1], vy[1]) == pytest.approx((c * 0.4 - s * 0.1, s * 0.4 + c * 0.1), abs=1e-12)
     assert RW.progress_speed(a(0.3), a(0.4), a(6.0), a(8.0), a(10.0))[0] == pytest.approx(0.5, abs=1e-12)
     assert RW.progress_speed(a(0.3), a(0.4), a(0.0), a(0.0), a(0.0))[0] == 0.0  # at the target
 
