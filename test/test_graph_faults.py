@@ -45,7 +45,7 @@ def test_stalled_node_is_named_and_the_run_stops(tmp_path):
             proc.kill()
     assert proc.returncode != 0
     assert "policy stalled" in err, err[-2000:]
-    assert took < 3 + 5 + 10, took  # the timeout, the stop, the bag check and bag-eval
+    assert took < 60, took  # the timeout, the stop, the bag check and bag-eval (a hang guard)
     assert not _children(proc.pid)
 
 

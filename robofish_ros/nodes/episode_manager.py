@@ -132,9 +132,11 @@ class EpisodeManager(C.GraphNode):
         self.create_subscription(Float64MultiArray, C.TOPIC_FISH_STATE, self.on_fish, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_CPG_STATE, self.on_cpg, C.QOS_DATA)
         self.create_subscription(LaserScan, C.TOPIC_SCAN, self.on_scan, C.QOS_DATA)
-        # the loop's other arrays, only to name the node that stalls
+        # the loop's other arrays, only to name the node that stalls: kept raw, read only then
+        self.last_raw: dict[str, bytes] = {}
         for topic in (C.TOPIC_MODULATION, C.TOPIC_JOINT_COMMANDS, C.TOPIC_FORECAST):
-            self.create_subscription(Float64MultiArray, topic, lambda m, tp=topic: self.on_array(tp, m), C.QOS_DATA)
+            self.create_subscription(Float64MultiArray, topic, lambda m, tp=topic: self.last_raw.__setitem__(tp, m),
+                                     C.QOS_DATA, raw=True)
         self.seen = {}
         self.create_subscription(PoseStamped, C.TOPIC_GOAL, self.on_goal, C.QOS_LATCHED)
 
@@ -251,6 +253,7 @@ class EpisodeManager(C.GraphNode):
         gone = self._missing_nodes()
         if gone:
             return f"node(s) gone from the graph: {', '.join(gone)}"
+        self._seen_raw()
         prev, now = C.ns_of(self.t_prev), C.ns_of(self.t_k)
         seen = {tp: self.seen.get(tp, -1) for tp in (C.TOPIC_FISH_STATE, C.TOPIC_CPG_STATE, C.TOPIC_SCAN, C.TOPIC_FORECAST,
                                                      C.TOPIC_MODULATION, C.TOPIC_JOINT_COMMANDS)}
@@ -272,9 +275,14 @@ class EpisodeManager(C.GraphNode):
             return f"current_source stalled (no current forecast for the period from {at})"
         return f"fish_dynamics stalled (it has the kinematics and the current from {at} but sent no state)"
 
-    def on_array(self, topic, msg):
-        if self.phase == "run" and msg.layout.data_offset == 1 and len(msg.data):
-            self.seen[topic] = max(self.seen.get(topic, -1), C.ns_of(msg.data[0]))
+    def _seen_raw(self) -> None:
+        """The period of the last command and forecast, read from their kept bytes (at a stall only)."""
+        from rclpy.serialization import deserialize_message
+
+        for topic, raw in self.last_raw.items():
+            m = deserialize_message(raw, Float64MultiArray)
+            if m.layout.data_offset == 1 and len(m.data):
+                self.seen[topic] = max(self.seen.get(topic, -1), C.ns_of(m.data[0]))
 
     def fail(self, text: str):
         self.get_logger().error(text)
@@ -309,6 +317,7 @@ class EpisodeManager(C.GraphNode):
         self.t_k = 0.0
         self.t_prev = 0.0
         self.seen = {}
+        self.last_raw = {}
         self.acks = set()
         self.fish.clear()
         self.cpg.clear()

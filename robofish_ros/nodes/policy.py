@@ -31,7 +31,7 @@ from ..core.sensor import RangeSensor
 from ..core.sim import FishModel
 from . import common as C
 from . import wire as W
-from .range_sensor import obstacle_slots, yaw_of
+from .range_sensor import obstacle_slots
 
 
 class PolicyNode(C.GraphNode):
@@ -66,9 +66,11 @@ class PolicyNode(C.GraphNode):
         self.need(self.mod_pub, 1)  # cpg
         self.need(self.cmd_pub, 1)
         self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
-        self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA)
+        # raw: the eight numbers it needs are read from the CDR bytes (wire.odometry_fields), and a
+        # scan is deserialized only in the obstacle task, where the observation uses it
+        self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA, raw=True)
         self.create_subscription(Float64MultiArray, C.TOPIC_CPG_STATE, self.on_cpg, C.QOS_DATA)
-        self.create_subscription(LaserScan, C.TOPIC_SCAN, self.on_scan, C.QOS_DATA)
+        self.create_subscription(LaserScan, C.TOPIC_SCAN, self.on_scan, C.QOS_DATA, raw=True)
         self.create_subscription(PoseStamped, C.TOPIC_GOAL, self.on_goal, C.QOS_LATCHED)
         if self.spec:  # fail at start, not at the first episode
             self._load(self.spec, None, False)
@@ -130,8 +132,16 @@ class PolicyNode(C.GraphNode):
         self.tick = self.rel_ns(msg.clock)
         self.try_act()
 
-    def on_odom(self, msg):
-        self.odom = msg
+    def on_odom(self, raw: bytes):
+        try:
+            f = W.odometry_fields(raw)
+        except (ValueError, IndexError) as e:  # struct.error is a ValueError
+            self.reject("odom", f"{C.TOPIC_ODOM}: unreadable Odometry ({e})")
+            return
+        if not C.finite(*f[1:]):
+            self.reject("odom", f"{C.TOPIC_ODOM}: non-finite pose or twist {f[1:]}")
+            return
+        self.odom = f
         self.try_act()
 
     def on_cpg(self, msg):
@@ -141,7 +151,12 @@ class PolicyNode(C.GraphNode):
         self.cpg = msg
         self.try_act()
 
-    def on_scan(self, msg):
+    def on_scan(self, raw: bytes):
+        if self.task != "obstacle":
+            return
+        from rclpy.serialization import deserialize_message
+
+        msg = deserialize_message(raw, LaserScan)
         r = np.asarray(msg.ranges, float)
         if len(r) != self.sensor.beams or not np.all(np.isfinite(r)):
             self.reject("scan", f"{C.TOPIC_SCAN}: expected {self.sensor.beams} finite ranges, got {len(r)}")
@@ -154,7 +169,7 @@ class PolicyNode(C.GraphNode):
         if msg.header.frame_id not in ("", C.WORLD_FRAME, "map"):
             self.reject("goal", f"{C.TOPIC_GOAL}: frame {msg.header.frame_id!r} is not {C.WORLD_FRAME!r}; goal ignored")
             return
-        here = (self.odom.pose.pose.position.x, self.odom.pose.pose.position.y) if self.odom else (0.0, 0.0)
+        here = (self.odom[1], self.odom[2]) if self.odom else (0.0, 0.0)
         if not C.finite(*g) or math.hypot(g[0] - here[0], g[1] - here[1]) > self.max_goal:
             self.reject("goal", f"{C.TOPIC_GOAL}: goal {g} is not finite or farther than {self.max_goal:g} m; ignored")
             return
@@ -165,7 +180,7 @@ class PolicyNode(C.GraphNode):
     def try_act(self):
         if not self.active or self.odom is None:
             return
-        t = self.rel_ns(self.odom.header.stamp)
+        t = self.odom[0] - self.offset_ns
         if t == self.acted or (self.gate and self.tick != t):
             return
         if self.cpg is None or C.ns_of(self.cpg.data[0]) != t:
@@ -178,11 +193,10 @@ class PolicyNode(C.GraphNode):
         self.act(obstacle)
 
     def act(self, obstacle: bool):
-        o = self.odom
-        p, tw = o.pose.pose, o.twist.twist
-        x, y, psi = np.array([p.position.x]), np.array([p.position.y]), np.array([yaw_of(p.orientation)])
-        r = np.array([tw.angular.z])
-        ug = np.array([[tw.linear.x, tw.linear.y]])
+        _, px, py, qz, qw, vx, vy, wz = self.odom
+        x, y, psi = np.array([px]), np.array([py]), np.array([2.0 * math.atan2(qz, qw)])
+        r = np.array([wz])
+        ug = np.array([[vx, vy]])
         S, INP = W.states_from_rows(None, np.asarray(self.cpg.data, float)[None, :], self.direct)
         d, e = O.target_geometry(x, y, psi, self.target)
         joints = self.model.joint_angles(S, INP)

@@ -9,8 +9,6 @@ ahead of the centre of mass; beam 0 starboard, angles counter-clockwise).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
@@ -37,10 +35,6 @@ def obstacle_slots(scenario: dict):
     rects[0, :len(r)] = r
     rm[0, :len(r)] = True
     return circles, cm, rects, rm
-
-
-def yaw_of(q) -> float:
-    return 2.0 * math.atan2(q.z, q.w)
 
 
 class RangeSensorNode(C.GraphNode):

@@ -44,3 +44,24 @@ def states_from_rows(fish: np.ndarray, cpg: np.ndarray | None, direct: bool) -> 
         INP[:, L.IN_LAMBDA], INP[:, L.IN_KAPPA] = c[:, 1], c[:, 2]
         INP[:, L.IN_CMD1], INP[:, L.IN_CMD2] = c[:, 3], c[:, 4]
     return S, INP
+
+
+def odometry_fields(cdr: bytes) -> tuple[int, float, float, float, float, float, float, float]:
+    """(stamp ns, x, y, qz, qw, vx, vy, wz) of a serialized nav_msgs/Odometry, read straight from its
+    CDR bytes: rclpy's Python deserialization of an Odometry (two 36-double covariances, nested
+    messages) costs ~0.17 ms, and the policy needs eight numbers of it every period."""
+    import struct
+
+    if len(cdr) < 4 or cdr[1] != 1:
+        raise ValueError("not a little-endian CDR message")
+    b = memoryview(cdr)[4:]  # the 4-byte encapsulation header; alignment counts from here
+    sec, nsec = struct.unpack_from("<iI", b, 0)
+    o = 8
+    (n,) = struct.unpack_from("<I", b, o)          # header.frame_id
+    o = ((o + 4 + n) + 3) & ~3
+    (n,) = struct.unpack_from("<I", b, o)          # child_frame_id
+    o = ((o + 4 + n) + 7) & ~7
+    px, py, _pz, _qx, _qy, qz, qw = struct.unpack_from("<7d", b, o)
+    o += 7 * 8 + 36 * 8                            # pose, its covariance
+    vx, vy, _vz, _wx, _wy, wz = struct.unpack_from("<6d", b, o)
+    return sec * 1_000_000_000 + nsec, px, py, qz, qw, vx, vy, wz

@@ -1,0 +1,44 @@
+"""The loop's wire formats: Odometry read from its CDR bytes equals rclpy's deserialization; the
+state rows round-trip."""
+
+import math
+
+import numpy as np
+import pytest
+
+
+@pytest.mark.parametrize("frame,child", [("world", "base_link"), ("", ""), ("w" * 7, "c" * 13), ("odom", "a")])
+def test_odometry_fields_match_rclpy(frame, child):
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    from robofish_ros.nodes.wire import odometry_fields
+
+    rng = np.random.default_rng(len(frame) * 31 + len(child))
+    o = Odometry()
+    o.header.frame_id, o.child_frame_id = frame, child
+    o.header.stamp.sec, o.header.stamp.nanosec = 12345, 678901234
+    v = rng.normal(size=8)
+    o.pose.pose.position.x, o.pose.pose.position.y, o.pose.pose.position.z = v[:3]
+    o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(v[3]), math.cos(v[3])
+    o.pose.covariance = list(rng.normal(size=36))
+    o.twist.twist.linear.x, o.twist.twist.linear.y = v[4:6]
+    o.twist.twist.angular.z = v[6]
+    o.twist.covariance = list(rng.normal(size=36))
+    got = odometry_fields(serialize_message(o))
+    assert got == (12345 * 10**9 + 678901234, v[0], v[1], math.sin(v[3]), math.cos(v[3]), v[4], v[5], v[6])
+
+
+def test_state_rows_round_trip():
+    from robofish_ros.core import layout as L
+    from robofish_ros.core.sim import FishModel
+    from robofish_ros.nodes import wire as W
+
+    m = FishModel.from_config()
+    S = np.random.default_rng(0).normal(size=(1, L.STATE_DIM))
+    INP = m.inputs(1, lam=0.7, kappa=1.2)
+    fish = np.array([[1.5, *W.fish_row(S[0])]])
+    cpg = np.array([[1.5, *W.cpg_row(S[0], INP[0])]])
+    S2, INP2 = W.states_from_rows(fish, cpg, direct=False)
+    np.testing.assert_array_equal(S2, S)
+    np.testing.assert_array_equal(INP2, INP)
