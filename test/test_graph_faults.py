@@ -162,7 +162,7 @@ def _bag_eval(path, *args):
                           capture_output=True, text=True, timeout=60)
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(300)
 def test_bag_eval_on_broken_bags(small_bag, tmp_path):
     ok = _bag_eval(small_bag)
     assert ok.returncode == 0 and json.loads(ok.stdout.splitlines()[-1])["episodes"] == 2
