@@ -248,3 +248,14 @@ def test_bookkeeping_restarts_with_the_episode(obstacle_task):
     first = [r for r, _ in episode(obstacle_task, PAST, only("R_cp", "w_c"))[1]]
     again = [r for r, _ in episode(obstacle_task, PAST, only("R_cp", "w_c"))[1]]
     assert first == again and sum(1 for r in first if r >= W["R_cp"]) == 2
+
+
+def test_along_track_per_fish_for_points_and_slots():
+    """Two fish with their own start-target lines; one point per fish and two per fish (obstacle slots)."""
+    start = np.array([[1.0, 2.0, 0.0], [-1.0, 0.0, 0.0]])
+    target = np.array([[4.0, 6.0], [-1.0, 5.0]])  # directions (0.6, 0.8) and (0, 1)
+    s = RW.along_track(a(1.0 + 0.6 * 2 - 0.8, -3.0), a(2.0 + 0.8 * 2 + 0.6, 1.5), start, target)
+    np.testing.assert_allclose(s, [2.0, 1.5], atol=1e-12)
+    px = np.array([[1.0, 4.0], [7.0, -1.0]])
+    py = np.array([[2.0, 6.0], [0.5, -2.0]])
+    np.testing.assert_allclose(RW.along_track(px, py, start, target), [[0.0, 5.0], [0.5, -2.0]], atol=1e-12)
