@@ -13,7 +13,9 @@ import ast
 import os
 import sys
 
-PYTEST = f"{sys.executable} -m pytest -x -q -p no:cacheprovider --no-header"
+# pytest-timeout loaded explicitly (scripts/mutation.sh turns plugin autoloading off): a mutant that makes a
+# test loop for ever fails in 120 s instead of costing mutmut's 10x-baseline time-out
+PYTEST = f"{sys.executable} -m pytest -x -q -p no:cacheprovider --no-header -p pytest_timeout --timeout=120"
 
 # mutated file (prefix) -> the tests that run against each of its mutants
 RUNNERS = {

@@ -203,9 +203,7 @@ def test_timeout_and_early_stop():
     env = RoboFishEnv("target")
     sc = Scenario(start=(0, 0, 0), target=(-6.0, 0.0))
     env.reset(seed=0, options={"scenario": sc})
-    n = 0
-    while True:
-        n += 1
+    for n in range(1, 400):  # bounded: a broken time limit fails here instead of hanging
         *_, term, trunc, info = env.step(np.array([0.0]))  # swims straight away from the target
         if term or trunc:
             break

@@ -112,9 +112,7 @@ def test_station_early_stop_fires_when_the_fish_leaves():
     # without the training aid the same swim runs to the time limit
     env = RoboFishEnv("station")
     env.reset(seed=0, options={"scenario": sc})
-    n = 0
-    while True:
-        n += 1
+    for n in range(1, 400):  # bounded: a broken time limit fails here instead of hanging
         _, _, term, trunc, info = env.step(np.array([0.0, 1.0]))
         if term or trunc:
             break
