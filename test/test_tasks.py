@@ -72,8 +72,8 @@ def test_env_reward_is_eq_32_of_the_step():
     """The reward an episode returns is eq. 32 written out here term by term on the info it returns."""
     env = RoboFishEnv("target")
     env.reset(seed=3, options={"scenario": Scenario(start=(0, 0, 0), target=(4.0, 1.0))})
-    prev = env.core.d_prev[0]
-    lam_prev = env.core.lam[0]
+    prev = math.hypot(4.0, 1.0)  # the distance at the start
+    lam_prev = 0.0
     for action in (0.6, 0.6, -0.2):
         obs, rew, *_, info = env.step(np.array([action]))
         w = weights("reward_target")
@@ -244,8 +244,10 @@ def test_vector_env_autoreset():
 
 
 def test_bad_inputs_are_rejected():
-    with pytest.raises(ValueError, match="unknown task"):
+    with pytest.raises(ValueError, match=r"^unknown task 'swim'; choose one of \('target', 'obstacle', 'station'\)$"):
         BatchTask("swim")
+    with pytest.raises(ValueError, match=r"^number of fish must be >= 1, got 0$"):
+        BatchTask("target", 0)
     env = RoboFishEnv("target")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="finite"):
@@ -254,3 +256,45 @@ def test_bad_inputs_are_rejected():
         env.reset(options={"scenario": {"start": (0, 0, 0)}})
     with pytest.raises(ValueError, match="at most"):
         env.reset(options={"scenario": Scenario(circles=np.ones((9, 3)))})
+
+
+def test_batch_task_defaults_and_reset_state():
+    """BatchTask defaults to CPG mode without the early stop; a reset clears the previous episode's inputs."""
+    t = BatchTask("target", 1)
+    assert t.act_dim == 1 and not t.direct and not t.early_stop
+    t.reset_one(0, seed=0, scenario=Scenario(start=(0, 0, 0), target=(-6.0, 0.0)))
+    for n in range(1, 400):  # swimming away: only the time limit ends it
+        *_, term, trunc, info = t.step(np.zeros((1, 1)))
+        if term[0] or trunc[0]:
+            break
+    assert n == 300 and info["timeout"][0]
+    d = BatchTask("obstacle", 1, direct=True)
+    d.reset_one(0, seed=0)
+    d.step(np.array([[0.8, -0.6]]))
+    d.reset_one(0, seed=1)
+    obs, info = d.reset_obs(np.array([0]))
+    assert obs[0, 11] == 0.0 and info["lambda"][0] == 0.0 and info["kappa"][0] == 1.0  # no stale joint command
+    assert info["distance"][0] == pytest.approx(np.hypot(*(info["target"][0] - [info["x"][0], info["y"][0]])))
+    o1, _ = BatchTask("target", 3).observe()
+    o2, _ = BatchTask("target", 3).observe(np.arange(3))
+    np.testing.assert_array_equal(o1, o2)
+
+
+def test_obstacle_observation_carries_seeded_sensor_noise():
+    """The beams the observation uses are the true ranges plus noise_std x the episode's own normal draws."""
+    from robofish_ros.core import layout as L
+    from robofish_ros.core.sensor import RangeSensor
+    t = BatchTask("obstacle", 2)
+    sc = Scenario(start=(0, 0, 0), target=(5.0, 0.0), circles=[[2.0, 0.3, 0.5]], rects=[[1.5, -1.2, 1.0, 0.4, 0.3]])
+    for i in range(2):
+        t.reset_one(i, seed=40 + i, scenario=sc)
+    obs, ex = t.observe(np.array([0, 1]))
+    s = RangeSensor.from_config()
+    S = t.S
+    true = s.true_ranges(S[:, L.X], S[:, L.Y], S[:, L.PSI], t.circles, t.cmask, t.rects, t.rmask)
+    for i in range(2):
+        noise = np.random.default_rng(40 + i).standard_normal(11)
+        want = np.clip(true[i] + s.noise_std * noise, 0.0, s.max_range).astype(np.float32)
+        np.testing.assert_array_equal(ex["beams"][i], want.astype(np.float64))
+        np.testing.assert_array_equal(obs[i, 12:23], (want.astype(np.float64) / s.max_range).astype(np.float32))
+    assert not np.array_equal(ex["beams"][0], ex["beams"][1])  # each episode its own draws
