@@ -204,8 +204,9 @@ class EpisodeManager(C.GraphNode):
             return 0.05
         if self.phase == "ack":
             if now - self.waiting_since > self.stall_timeout:
-                self.fail(f"episode {self.ep}: no acknowledgement from {', '.join(sorted(set(self.nodes) - self.acks))}"
-                          f" within {self.stall_timeout:g} s")
+                missing = sorted(set(self.nodes) - self.acks)
+                self.fail(f"episode {self.ep}: {' and '.join(missing)} stalled (no acknowledgement of the episode's "
+                          f"start within {self.stall_timeout:g} s)")
             elif now - self.last_start_pub > 1.0:
                 self.publish_start()  # a start sent before discovery completed can be lost
             return 0.1
