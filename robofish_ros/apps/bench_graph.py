@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from .output import emit, json_safe, save_json
-from .stack import EventListener, Stack, StackConfig
+from .stack import Stack, StackConfig
 
 
 def _cpu(stack) -> dict[str, float]:
@@ -39,13 +39,7 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
         elif ev.get("event") == "done":
             marks["done"] = ev
 
-    listener = EventListener(stack.env, on_event)
-    try:
-        stack.start()
-        rc = stack.watch(listener)
-    finally:
-        stack.shutdown()
-        listener.close()
+    rc = stack.run(on_event)
     if rc != 0 or "done" not in marks:
         raise RuntimeError(f"bench run failed ({stack.failure or rc}); logs in {run / 'logs'}")
     done = marks["done"]

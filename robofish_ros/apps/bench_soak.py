@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from .output import emit, json_safe, save_json
-from .stack import EventListener, Stack, StackConfig
+from .stack import Stack, StackConfig
 
 PER_PERIOD = ("/odom", "/joint_states", "/scan")  # stamped at every state t_0 .. t_K of an episode
 
@@ -66,13 +66,7 @@ def command(a) -> int:
             if len(ends) % 20 == 0:
                 print(f"  {len(ends)} episodes, {time.monotonic() - t0:.0f} s", flush=True)
 
-    listener = EventListener(stack.env, on_event)
-    try:
-        stack.start()
-        rc = stack.watch(listener)
-    finally:
-        stack.shutdown()
-        listener.close()
+    rc = stack.run(on_event)
     try:
         if rc != 0:
             raise SystemExit(f"bench soak: the run failed ({stack.failure or rc}); logs in {work / 'logs'}")

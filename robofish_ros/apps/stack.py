@@ -162,6 +162,16 @@ class Stack:
                 pass
         return out
 
+    def run(self, on_event) -> int:
+        """Start, watch (``on_event`` gets every episode event), shut down: the exit code."""
+        listener = EventListener(self.env, on_event)
+        try:
+            self.start()
+            return self.watch(listener)
+        finally:
+            self.shutdown()
+            listener.close()
+
     # --------------------------------------------------------------- watch
     def watch(self, listener) -> int:
         """Until the manager finishes, a node dies, or a signal: 0, or the failure's exit code."""
