@@ -240,7 +240,12 @@ class GraphNode(Node):
         return None
 
     def close(self) -> None:
-        pass
+        # after a finished run, what this node sent last must reach its readers (the recorder)
+        # before the process is gone
+        if self.done and self.exit_code == 0:
+            from rclpy.duration import Duration
+            for pub, _ in self._needs:
+                pub.wait_for_all_acked(Duration(seconds=1))
 
 
 def _executor():
