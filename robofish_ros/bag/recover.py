@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import sqlite3
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -174,8 +175,8 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
                         elif isinstance(rec, Footer):
                             break
                         good = f.tell()
-                except (McapError, ValueError, EOFError, OSError):
-                    pass  # the unfinished tail: everything before it is kept
+                except (McapError, ValueError, EOFError, OSError, struct.error):
+                    pass  # the unfinished tail (a record cut short): everything before it is kept
         found = list(topics.values())
         known = {t.name for t in found}
         for t in stale:  # topics registered before the kill whose chunk never reached the file

@@ -152,6 +152,14 @@ class GraphNode(Node):
             self.reject("episode_event", f"unreadable episode event on {TOPIC_EVENT}: {msg.data[:80]!r}")
             return
         if kind == "start":
+            cur = self.episode or {}
+            if (cur.get("run"), cur.get("episode")) == (ev.get("run"), ev.get("episode")):
+                # the manager repeats a start whose acknowledgements it misses: acknowledge again,
+                # never reset an episode that may already be running
+                if self.stepping:
+                    self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev["episode"],
+                                                                  "run": ev.get("run", "")})))
+                return
             self._pending_start = ev
             self._try_start()
         elif kind == "end":
