@@ -106,7 +106,7 @@ def test_safe_pass_fires_once_per_obstacle_behind_the_fish():
     np.testing.assert_array_equal(cen[0, [0, 4]], [[5.0, 1.0], [3.0, -1.0]])
     passed = np.zeros((1, 8), bool)
     clear = a(0.5)
-    expect = [(3.4, []), (3.6, [4]), (4.0, []), (5.45, []), (5.6, [0]), (8.0, []), (9.0, [])]
+    expect = [(3.4, []), (3.6, [4]), (4.0, []), (5.5, []), (5.6, [0]), (8.0, []), (9.0, [])]  # 5.5: at the edge
     for x, fired in expect:
         safe, passed = RW.safe_pass_events(a(x), a(0.2), start, target, cen, valid, ext, passed, clear, 0.1)
         assert np.flatnonzero(safe[0]).tolist() == fired, x

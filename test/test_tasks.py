@@ -260,6 +260,7 @@ def test_bad_inputs_are_rejected():
 
 def test_batch_task_defaults_and_reset_state():
     """BatchTask defaults to CPG mode without the early stop; a reset clears the previous episode's inputs."""
+    assert BatchTask("target").n == 1
     t = BatchTask("target", 1)
     assert t.act_dim == 1 and not t.direct and not t.early_stop
     t.reset_one(0, seed=0, scenario=Scenario(start=(0, 0, 0), target=(-6.0, 0.0)))
@@ -298,3 +299,12 @@ def test_obstacle_observation_carries_seeded_sensor_noise():
         np.testing.assert_array_equal(ex["beams"][i], want.astype(np.float64))
         np.testing.assert_array_equal(obs[i, 12:23], (want.astype(np.float64) / s.max_range).astype(np.float32))
     assert not np.array_equal(ex["beams"][0], ex["beams"][1])  # each episode its own draws
+
+
+def test_control_timing():
+    from robofish_ros.core.tasks import control_timing
+    assert control_timing(config.default(), 0.01) == (10, pytest.approx(0.1), 300)
+    assert control_timing(config.default().override("tasks.control.period", 0.05), 0.01)[::2] == (5, 600)
+    with pytest.raises(config.ConfigError, match=r"^tasks.control.period must be a whole number of "
+                                                 r"fish.integration.dt steps$"):
+        control_timing(config.default().override("tasks.control.period", 0.105), 0.01)
