@@ -250,7 +250,7 @@ def test_bad_inputs_are_rejected():
         BatchTask("target", 0)
     env = RoboFishEnv("target")
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="finite"):
+    with pytest.raises(ValueError, match=r"^actions must be finite$"):
         env.step(np.array([np.nan]))
     with pytest.raises(TypeError, match="Scenario"):
         env.reset(options={"scenario": {"start": (0, 0, 0)}})
@@ -308,3 +308,16 @@ def test_control_timing():
     with pytest.raises(config.ConfigError, match=r"^tasks.control.period must be a whole number of "
                                                  r"fish.integration.dt steps$"):
         control_timing(config.default().override("tasks.control.period", 0.105), 0.01)
+
+
+def test_collision_clearance_comes_from_the_config():
+    """d_coll of the config: the same close start collides at once with d_coll = 5 cm, not with 0."""
+    sc = Scenario(start=(0, 0, 0), target=(5.0, 0.0), circles=[[0.0, 0.2, 0.15]])  # hull clearance ~2.5 cm
+    hits = []
+    for d_coll in (0.0, 0.05):
+        t = BatchTask("obstacle", 1, cfg=config.default().override("tasks.reward_obstacle.collision_clearance", d_coll))
+        t.reset_one(0, seed=0, scenario=sc)
+        *_, term, _, info = t.step(np.zeros((1, 1)))
+        assert 0.0 < info["clearance"][0] < 0.05
+        hits.append(bool(info["collision"][0]))
+    assert hits == [False, True]
