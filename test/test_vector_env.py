@@ -163,6 +163,8 @@ def test_registered_ids_make_their_task_without_a_time_limit_wrapper():
 
     from robofish_ros.envs import ENV_IDS, register_envs
     register_envs()  # idempotent
+    assert ENV_IDS == {"target": "RoboFish/TargetReaching-v0", "obstacle": "RoboFish/ObstacleAvoidance-v0",
+                       "station": "RoboFish/StationKeeping-v0"}
     for task, env_id in ENV_IDS.items():
         env = gym.make(env_id)
         assert env.unwrapped.core.task == task and env.spec.max_episode_steps is None
@@ -183,7 +185,7 @@ def test_spaces():
 
 def test_single_env_seeding_and_info():
     env = RoboFishEnv("target")
-    with pytest.raises(RuntimeError, match="reset"):
+    with pytest.raises(RuntimeError, match=r"^call reset\(\) before step\(\) \(and after an episode ends\)$"):
         env.step(np.array([0.0]))
     a, info = env.reset(seed=7)
     b, _ = env.reset(seed=7)
@@ -194,10 +196,12 @@ def test_single_env_seeding_and_info():
     obs, rew, term, trunc, info = env.step(np.array([0.2], np.float32))
     assert obs.shape == (12,) and isinstance(rew, float) and term is False and trunc is False
     # a first reset without a seed draws one from the env's generator (seeded by gymnasium)
-    e1, e2 = RoboFishEnv("target"), RoboFishEnv("target")
-    e1.np_random, e2.np_random = np.random.default_rng(3), np.random.default_rng(3)
-    e1._np_random_seed = e2._np_random_seed = 3
-    np.testing.assert_array_equal(e1.reset()[0], e2.reset()[0])
+    e1, e2, e3 = RoboFishEnv("target"), RoboFishEnv("target"), RoboFishEnv("target")
+    for e, s in ((e1, 3), (e2, 3), (e3, 4)):
+        e.np_random, e._np_random_seed = np.random.default_rng(s), s
+    first = [e.reset()[0] for e in (e1, e2, e3)]
+    np.testing.assert_array_equal(first[0], first[1])
+    assert not np.array_equal(first[0], first[2])
 
 
 def test_single_env_plays_the_given_scenario():
@@ -208,3 +212,24 @@ def test_single_env_plays_the_given_scenario():
     assert got.start == (1.0, -2.0, 0.3) and got.target == (4.0, 2.0)
     np.testing.assert_array_equal(got.circles, [[2.5, 0.0, 0.3]])
     assert got.rects.shape == (0, 5)
+
+
+def test_defaults_and_autoreset_contract():
+    from gymnasium.vector import AutoresetMode
+    assert RoboFishEnv().core.task == "target"
+    v = RoboFishVectorEnv()
+    assert v.core.task == "target" and v.num_envs == 16 and not v.core.early_stop and not v.core.direct
+    assert RoboFishVectorEnv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    obs, _ = RoboFishVectorEnv("target", num_envs=2).reset()  # no seed: a fresh stream
+    assert obs.shape == (2, 12)
+
+
+def test_final_info_has_no_final_obs_inside(first_end):
+    info = first_end[-1]
+    assert "final_obs" not in info["final_info"] and "_final_obs" not in info["final_info"]
+
+
+def test_scenario_option_must_be_a_scenario():
+    env = RoboFishEnv("target")
+    with pytest.raises(TypeError, match=r"^options\['scenario'\] must be a robofish_ros.core.scenarios.Scenario, got dict$"):
+        env.reset(options={"scenario": {"start": (0, 0, 0)}})
