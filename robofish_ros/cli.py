@@ -32,6 +32,7 @@ import math
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 
 #: the largest seed any command takes (numpy, torch and the environments all accept it)
@@ -321,7 +322,6 @@ def main(argv: list[str] | None = None) -> int:
     global _WANT_JSON
     argv = sys.argv[1:] if argv is None else list(argv)
     _WANT_JSON = "--json" in argv
-    import threading
     got = []
 
     def _int(signum, frame):  # numpy turns a KeyboardInterrupt inside its import into an ImportError
@@ -342,6 +342,9 @@ def main(argv: list[str] | None = None) -> int:
     def _term(signum, frame):  # SIGTERM (kill, CI timeouts) unwinds like Ctrl-C, with its own exit code
         raise Terminated()
     prev = signal.signal(signal.SIGTERM, _term) if threading.current_thread() is threading.main_thread() else None
+    prev_hook = sys.unraisablehook
+    if prev is not None:
+        sys.unraisablehook = _rearm_swallowed_interrupt
     cmd = next((x for x in argv if not x.startswith("-")), "")
     try:
         try:
@@ -368,6 +371,23 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if prev is not None:
             signal.signal(signal.SIGTERM, prev)
+            sys.unraisablehook = prev_hook
+
+
+def _rearm_swallowed_interrupt(unraisable) -> None:
+    """A Ctrl-C / SIGTERM that landed in a C callback (numba's compiler, llvmlite's object cache) is
+    printed and dropped by CPython ("Exception ignored ..."), and the command would run on and exit 0.
+    Deliver the same signal again a moment later, once the callback has returned to Python code."""
+    exc = unraisable.exc_value
+    if not isinstance(exc, KeyboardInterrupt):
+        sys.__unraisablehook__(unraisable)
+        return
+    import _thread
+    from .apps.output import Terminated
+    signum = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
+    t = threading.Timer(0.01, _thread.interrupt_main, (signum,))
+    t.daemon = True
+    t.start()
 
 
 if __name__ == "__main__":

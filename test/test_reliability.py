@@ -259,6 +259,31 @@ def test_ctrl_c_in_evaluate_during_the_episodes_writes_nothing(tmp_path, capsys,
     assert "nothing written" in last_json(stdout)["error"] and not out.exists()
 
 
+def test_ctrl_c_swallowed_by_a_c_callback_still_interrupts(tmp_path, capsys, monkeypatch):
+    """CPython drops an exception raised in a ctypes callback (numba's compiler has them): the CI run
+    that found this saw "Exception ignored ... KeyboardInterrupt" and exit 0. The command line re-sends it."""
+    import ctypes
+
+    from robofish_ros.evaluation import runner
+
+    def swallowed():
+        raise KeyboardInterrupt
+    callback = ctypes.CFUNCTYPE(ctypes.c_int)(swallowed)
+
+    def run(*a, **k):
+        callback()  # the interrupt lands in C and is dropped there
+        deadline = time.time() + 5
+        while time.time() < deadline:  # the episodes go on: only a re-sent signal stops them
+            pass
+        raise AssertionError("the swallowed Ctrl-C was never delivered again")
+    monkeypatch.setattr(runner, "run", run)
+    out, hook = tmp_path / "ev", sys.unraisablehook
+    code, stdout, stderr = run_cli(capsys, "evaluate", "--episodes", "3", "--out", out, "--no-progress", "--json")
+    assert code == 130 and "Traceback" not in stderr and "Exception ignored" not in stderr
+    assert last_json(stdout)["interrupted"] == "SIGINT" and not out.exists()
+    assert sys.unraisablehook is hook  # the command line put the hook back
+
+
 def test_ctrl_c_in_a_real_evaluate_exits_130_without_a_traceback(tmp_path):
     out = tmp_path / "ev"
     p = subprocess.Popen([sys.executable, "-m", "robofish_ros.cli", "evaluate", "--out", str(out), "--no-progress",
