@@ -89,26 +89,39 @@ class RoboFishVectorEnv(VectorEnv):
     When episode i ends, ``infos['final_obs'][i]`` holds its last observation and
     ``infos['final_info']`` its metrics, and the returned observation already starts the next
     episode (seeded from the env's generator, so the whole stream is reproducible).
+
+    ``groups=K`` splits the fish into K contiguous groups of N / K, each with its own episode
+    stream: ``reset(seed=[s_0, ..., s_K-1])`` seeds group k with s_k, and group k then draws exactly
+    the episodes that a one-group env of N / K fish draws after ``reset(seed=s_k)`` (the fish are
+    independent in the batched simulation, so given the same actions its states are the same too).
+    One batched simulation serves K seeds of a learner this way.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, task: str = "target", num_envs: int = 16, direct: bool = False, early_stop: bool = False,
-                 cfg: _config.Config | None = None):
+                 cfg: _config.Config | None = None, groups: int = 1):
+        if groups < 1 or num_envs % groups:
+            raise ValueError(f"groups must be >= 1 and divide num_envs ({num_envs}), got {groups}")
         self.core = BatchTask(task, num_envs, cfg=cfg, direct=direct, early_stop=early_stop)
-        self.num_envs = num_envs
+        self.num_envs, self.groups, self.group_size = num_envs, groups, num_envs // groups
         self.single_observation_space, self.single_action_space = _spaces(self.core)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self._seed_rng = np.random.default_rng()
+        self._seed_rngs = [np.random.default_rng() for _ in range(groups)]
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def _next_seed(self, i: int) -> int:
+        return int(self._seed_rngs[i // self.group_size].integers(2**63))
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
-            self._seed_rng = np.random.default_rng(seed)
+            seeds = [seed] if np.ndim(seed) == 0 else list(seed)
+            if len(seeds) != self.groups:
+                raise ValueError(f"reset(seed=...): {len(seeds)} seed(s) for {self.groups} group(s) of fish")
+            self._seed_rngs = [np.random.default_rng(s) for s in seeds]
         scen = (options or {}).get("scenarios")
         for i in range(self.num_envs):
-            self.core.reset_one(i, seed=int(self._seed_rng.integers(2**63)),
-                                scenario=None if scen is None else scen[i])
+            self.core.reset_one(i, seed=self._next_seed(i), scenario=None if scen is None else scen[i])
         return self.core.reset_obs(np.arange(self.num_envs))
 
     def step(self, actions):
@@ -120,7 +133,7 @@ class RoboFishVectorEnv(VectorEnv):
             info["final_info"] = {k: np.asarray(v).copy() for k, v in info.items() if k != "final_obs"}
             info["_final_obs"] = done.copy()
             for i in ids:
-                self.core.reset_one(int(i), seed=int(self._seed_rng.integers(2**63)))
+                self.core.reset_one(int(i), seed=self._next_seed(int(i)))
             new_obs, _ = self.core.observe(ids)
             obs[ids] = new_obs
         return obs, rew, term, trunc, info

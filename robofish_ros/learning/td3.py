@@ -5,11 +5,21 @@ Read top to bottom like CleanRL's ``td3_continuous_action.py``; the agent has th
 Stable-Baselines3 shape: ``learn``, ``predict``, ``save``, ``load``. Policy files are safetensors
 plus a JSON sidecar describing what the network expects (:mod:`robofish_ros.control.policy_file`);
 checkpoints are torch files loaded with ``weights_only=True``.
+
+**K seeds in one agent.** ``TD3(..., seeds=[s0, s1, ...])`` trains K independent learners as one
+batched computation: every network is a stack of K (critics: K x 2) MLPs whose layers run as one
+batched matmul (``torch.baddbmm``). Each seed keeps everything of its own -- initial weights (made
+exactly as a lone run makes them), torch generator (target smoothing), numpy generator
+(exploration, warm-up actions, replay sampling), replay buffer, optimiser state -- so seed k of a
+K-seed agent is a lone agent of seed k in distribution. It is not bit for bit: the batched matmul
+of a 128 -> 1 output layer rounds differently from the lone one in the last bit (~1e-8 after a few
+updates), and training amplifies that; the initial weights, the episode stream of each seed's fish
+and every generator's stream are identical (``test/test_multi_seed.py``). One seed (the default)
+is the same code with K = 1.
 """
 
 from __future__ import annotations
 
-import copy
 from dataclasses import asdict
 from pathlib import Path
 
@@ -20,7 +30,7 @@ from torch import nn
 from . import io
 from .config import TD3Config
 
-__all__ = ["TD3", "TD3Config", "ReplayBuffer", "mlp"]
+__all__ = ["TD3", "TD3Config", "ReplayBuffer", "Stack", "mlp"]
 
 
 def mlp(n_in, n_out, hidden, out_act=None):
@@ -28,6 +38,56 @@ def mlp(n_in, n_out, hidden, out_act=None):
     if out_act is not None:
         layers.append(out_act)
     return nn.Sequential(*layers)
+
+
+class Stack(nn.Module):
+    """M MLPs of one shape as stacked parameters: layer j holds ``W[j]`` (M, out, in) and ``b[j]`` (M, out).
+
+    ``forward(x)`` takes (M, B, in) and runs every member at once (one ``baddbmm`` a layer, ReLU
+    between, tanh at the end if ``squash``). :meth:`member` returns member m as an ordinary
+    ``nn.Sequential`` whose tensors *are* the stack's (views, for the policy file and for tests).
+    """
+
+    def __init__(self, members: list[nn.Sequential]):
+        super().__init__()
+        linears = [[m for m in seq if isinstance(m, nn.Linear)] for seq in members]
+        self.squash = isinstance(list(members[0])[-1], nn.Tanh)
+        self.W = nn.ParameterList(nn.Parameter(torch.stack([ls[j].weight.detach() for ls in linears]))
+                                  for j in range(len(linears[0])))
+        self.b = nn.ParameterList(nn.Parameter(torch.stack([ls[j].bias.detach() for ls in linears]))
+                                  for j in range(len(linears[0])))
+
+    @property
+    def size(self) -> int:
+        return self.W[0].shape[0]
+
+    def forward(self, x: torch.Tensor, members: slice | None = None) -> torch.Tensor:
+        last = len(self.W) - 1
+        for j, (W, b) in enumerate(zip(self.W, self.b)):
+            if members is not None:
+                W, b = W[members], b[members]
+            x = torch.baddbmm(b[:, None, :], x, W.transpose(1, 2))
+            if j < last:
+                x = torch.relu(x)
+        return torch.tanh(x) if self.squash else x
+
+    def member(self, m: int) -> nn.Sequential:
+        """Member m as ``nn.Sequential`` (Linear, ReLU, ..., [Tanh]) sharing the stack's storage."""
+        layers = []
+        for j, (W, b) in enumerate(zip(self.W, self.b)):
+            lin = nn.Linear(W.shape[2], W.shape[1])
+            lin.weight, lin.bias = nn.Parameter(W.data[m], requires_grad=False), nn.Parameter(b.data[m],
+                                                                                             requires_grad=False)
+            layers += [lin, nn.ReLU()] if j < len(self.W) - 1 else [lin]
+        if self.squash:
+            layers.append(nn.Tanh())
+        return nn.Sequential(*layers)
+
+    def keep(self, idx: list[int]) -> None:
+        """Keep only members ``idx`` (in that order)."""
+        for plist in (self.W, self.b):
+            for j in range(len(plist)):
+                plist[j] = nn.Parameter(plist[j].data[idx].clone())
 
 
 class ReplayBuffer:
@@ -72,134 +132,238 @@ class ReplayBuffer:
                 torch.as_tensor(self.nxt[i]), torch.as_tensor(self.done[i]))
 
 
+def _replay_path(path: Path, k: int, n_seeds: int) -> Path:
+    return Path(f"{path}.replay.npz") if n_seeds == 1 else Path(f"{path}.replay-{k}.npz")
+
+
 class TD3:
     def __init__(self, obs_dim: int, act_dim: int, cfg: TD3Config | None = None, seed: int = 0, device: str = "cpu",
-                 meta: dict | None = None):
+                 meta: dict | None = None, seeds: list[int] | None = None):
         self.cfg = c = cfg or TD3Config()
-        self.obs_dim, self.act_dim, self.seed, self.device = obs_dim, act_dim, seed, torch.device(device)
+        self.seeds = [int(seed)] if seeds is None else [int(s) for s in seeds]
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"seeds must be distinct and at least one, got {self.seeds}")
+        self.obs_dim, self.act_dim, self.seed, self.device = obs_dim, act_dim, self.seeds[0], torch.device(device)
         self.meta = dict(meta or {})
-        torch.manual_seed(seed)
-        self.rng = np.random.default_rng(seed)
-        self.actor = mlp(obs_dim, act_dim, c.hidden, nn.Tanh()).to(self.device)
-        self.q1 = mlp(obs_dim + act_dim, 1, c.hidden).to(self.device)
-        self.q2 = mlp(obs_dim + act_dim, 1, c.hidden).to(self.device) if c.twin_critics else None
-        self.actor_t = copy.deepcopy(self.actor)
-        self.q1_t = copy.deepcopy(self.q1)
-        self.q2_t = copy.deepcopy(self.q2) if self.q2 is not None else None
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.actor_lr)
-        critic_params = list(self.q1.parameters()) + (list(self.q2.parameters()) if self.q2 is not None else [])
-        self.critic_opt = torch.optim.Adam(critic_params, lr=c.critic_lr)
+        self.n_critics = 2 if c.twin_critics else 1
+        # every seed's nets are made as a lone run makes them: torch.manual_seed(seed), actor, q1, q2; its
+        # torch generator then continues from there (target smoothing noise)
+        actors, critics, self.gens = [], [], []
+        for s in self.seeds:
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(s)
+                actors.append(mlp(obs_dim, act_dim, c.hidden, nn.Tanh()))
+                critics += [mlp(obs_dim + act_dim, 1, c.hidden) for _ in range(self.n_critics)]
+                g = torch.Generator()
+                g.set_state(torch.get_rng_state())
+                self.gens.append(g)
+        self.rngs = [np.random.default_rng(s) for s in self.seeds]
+        self.actor_s, self.critic_s = Stack(actors).to(self.device), Stack(critics).to(self.device)
+        self.actor_ts, self.critic_ts = Stack(actors).to(self.device), Stack(critics).to(self.device)
+        self.actor_opt = torch.optim.Adam(self.actor_s.parameters(), lr=c.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.critic_s.parameters(), lr=c.critic_lr)
         self.n_updates = 0
+        self.buffers: list[ReplayBuffer] | None = None
+        self.env_groups = list(range(len(self.seeds)))  # the env's fish group each seed acts for
+
+    def keep(self, idx: list[int]) -> None:
+        """Go on with seeds ``idx`` only (positions in ``self.seeds``); the others stop learning and acting
+        (their fish in the env then idle). Every kept seed's nets, optimiser moments, generators and
+        buffer are kept as they are, so it trains on exactly as it would have."""
+        idx = list(idx)
+        C = self.n_critics
+        cidx = [k * C + c for k in idx for c in range(C)]
+        for stack, members in ((self.actor_s, idx), (self.actor_ts, idx), (self.critic_s, cidx),
+                               (self.critic_ts, cidx)):
+            stack.keep(members)
+        for opt_name, stack, members in (("actor_opt", self.actor_s, idx), ("critic_opt", self.critic_s, cidx)):
+            old = getattr(self, opt_name)
+            lr = old.param_groups[0]["lr"]
+            new = torch.optim.Adam(stack.parameters(), lr=lr)
+            old_states = [old.state.get(p, {}) for p in old.param_groups[0]["params"]]
+            for p, st in zip(new.param_groups[0]["params"], old_states):
+                if st:
+                    new.state[p] = {k: (v[members].clone() if torch.is_tensor(v) and v.dim() > 0 else v)
+                                    for k, v in st.items()}
+            setattr(self, opt_name, new)
+        for name in ("seeds", "gens", "rngs", "env_groups"):
+            setattr(self, name, [getattr(self, name)[k] for k in idx])
+        if self.buffers is not None:
+            self.buffers = [self.buffers[k] for k in idx]
+        self.seed = self.seeds[0]
+
+    @property
+    def n_seeds(self) -> int:
+        return len(self.seeds)
+
+    @property
+    def rng(self) -> np.random.Generator:
+        return self.rngs[0]
+
+    # the nets of seed 0 as nn.Sequential views (one-seed agents: tests, the policy of an agent in memory)
+    actor = property(lambda self: self.actor_s.member(0))
+    actor_t = property(lambda self: self.actor_ts.member(0))
+    q1 = property(lambda self: self.critic_s.member(0))
+    q1_t = property(lambda self: self.critic_ts.member(0))
+    q2 = property(lambda self: self.critic_s.member(1) if self.n_critics == 2 else None)
+    q2_t = property(lambda self: self.critic_ts.member(1) if self.n_critics == 2 else None)
+
+    @property
+    def buffer(self) -> ReplayBuffer | None:
+        """Seed 0's replay buffer (the only one of a one-seed agent)."""
+        return None if self.buffers is None else self.buffers[0]
+
+    @buffer.setter
+    def buffer(self, b: ReplayBuffer) -> None:
+        self.buffers = [b] + (self.buffers or [])[1:]
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
     def predict(self, obs: np.ndarray, noise: float = 0.0) -> np.ndarray:
-        o = torch.as_tensor(np.asarray(obs, np.float32).reshape(-1, self.obs_dim), device=self.device)
-        a = self.actor(o).cpu().numpy()
+        """Actions for (K x n, obs_dim) observations, seed k acting for rows k*n .. (k+1)*n - 1."""
+        K = self.n_seeds
+        o = torch.as_tensor(np.asarray(obs, np.float32).reshape(K, -1, self.obs_dim), device=self.device)
+        a = self.actor_s(o).cpu().numpy()
         if noise > 0:
-            a = a + noise * self.rng.standard_normal(a.shape)
-        return np.clip(a, -1.0, 1.0)
+            a = np.stack([a[k] + noise * self.rngs[k].standard_normal(a[k].shape) for k in range(K)])
+        return np.clip(a, -1.0, 1.0).reshape(-1, self.act_dim)
 
     # ---------------------------------------------------------------- learning
+    def _critics(self, stack: Stack, x: torch.Tensor) -> torch.Tensor:
+        """(K, C, B, 1) values of every seed's C critics for (K, B, in) inputs."""
+        K, C = self.n_seeds, self.n_critics
+        xm = x[:, None].expand(K, C, *x.shape[1:]).reshape(K * C, *x.shape[1:])
+        return stack(xm).view(K, C, x.shape[1], 1)
+
     def update(self, batch) -> dict:
-        c = self.cfg
+        """One gradient step of every seed; ``batch`` = (obs, act, rew, next obs, done), each (K, B, ...) or (B, ...)."""
+        c, K, C = self.cfg, self.n_seeds, self.n_critics
         o, a, r, o2, d = (t.to(self.device) for t in batch)
+        if o.dim() == 2:  # one seed's batch
+            o, a, r, o2, d = o[None], a[None], r[None], o2[None], d[None]
         with torch.no_grad():
-            a2 = self.actor_t(o2)
+            a2 = self.actor_ts(o2)
             if c.policy_noise > 0:
-                eps = (torch.randn_like(a2) * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)
-                a2 = (a2 + eps).clamp(-1.0, 1.0)
-            x2 = torch.cat([o2, a2], 1)
-            q_next = self.q1_t(x2)
-            if self.q2_t is not None:
-                q_next = torch.min(q_next, self.q2_t(x2))
-            y = r[:, None] + c.gamma * (1.0 - d[:, None]) * q_next  # eq. 36
-        x = torch.cat([o, a], 1)
-        loss = ((self.q1(x) - y) ** 2).mean()  # eq. 37
-        if self.q2 is not None:
-            loss = loss + ((self.q2(x) - y) ** 2).mean()
+                eps = torch.stack([torch.randn(a2.shape[1:], generator=g) for g in self.gens]).to(self.device)
+                a2 = (a2 + (eps * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)).clamp(-1.0, 1.0)
+            q_next = self._critics(self.critic_ts, torch.cat([o2, a2], 2))
+            q_next = q_next[:, 0] if C == 1 else torch.min(q_next[:, 0], q_next[:, 1])
+            y = r[..., None] + c.gamma * (1.0 - d[..., None]) * q_next  # eq. 36
+        q = self._critics(self.critic_s, torch.cat([o, a], 2))
+        losses = ((q - y[:, None]) ** 2).mean(dim=(2, 3))  # eq. 37, (K, C)
         self.critic_opt.zero_grad()
-        loss.backward()
+        losses.sum().backward()  # seeds' losses add: each seed's parameters get its own gradient only
         self.critic_opt.step()
         self.n_updates += 1
-        out = {"critic_loss": loss.item()}
+        per_seed = losses.detach().sum(1)
+        out = {"critic_loss": per_seed[0].item(), "critic_losses": per_seed.tolist()}
         if self.n_updates % c.policy_delay == 0:
-            actor_loss = -self.q1(torch.cat([o, self.actor(o)], 1)).mean()  # eq. 38
+            x = torch.cat([o, self.actor_s(o)], 2)
+            q1 = self.critic_s(x, members=slice(0, K * C, C))  # every seed's first critic
+            actor_losses = -q1.mean(dim=(1, 2))  # eq. 38, (K,)
             self.actor_opt.zero_grad()
-            actor_loss.backward()
+            actor_losses.sum().backward()
             self.actor_opt.step()
             with torch.no_grad():
-                for net, tgt in ((self.actor, self.actor_t), (self.q1, self.q1_t), (self.q2, self.q2_t)):
-                    if net is None:
-                        continue
+                for net, tgt in ((self.actor_s, self.actor_ts), (self.critic_s, self.critic_ts)):
                     for p, pt in zip(net.parameters(), tgt.parameters()):
                         pt.mul_(1.0 - c.tau).add_(c.tau * p)
-            out["actor_loss"] = actor_loss.item()
+            out["actor_loss"] = actor_losses[0].item()
+            out["actor_losses"] = actor_losses.detach().tolist()
         return out
 
-    def learn(self, env, total_steps: int, callback=None, env_seed: int | None = None) -> "TD3":
+    def sample(self, n: int):
+        """A batch of n transitions from every seed's buffer, stacked (K, n, ...)."""
+        parts = [b.sample(n) for b in self.buffers]
+        return tuple(torch.stack(x) for x in zip(*parts))
+
+    def learn(self, env, total_steps: int, callback=None, env_seed: int | list[int] | None = None) -> "TD3":
         """Off-policy loop over a vector env with same-step autoreset (``infos['final_obs']``).
 
-        ``callback(agent, steps, rew, term, trunc, info)`` runs after every vector step; returning
-        False stops. ``steps`` counts transitions (all fish) within this call.
+        With K seeds the env holds K groups of n fish (``env.num_envs == K * n``; a
+        :class:`~robofish_ros.envs.RoboFishVectorEnv` made with ``groups=K``), group k acting for
+        seed k and filling seed k's buffer. ``callback(agent, steps, rew, term, trunc, info)`` runs
+        after every vector step; returning False stops. ``steps`` counts one seed's transitions
+        (its n fish) within this call. A seed dropped by :meth:`keep` (from the callback) stops;
+        its fish then idle (zero action) and their transitions are not stored.
         """
-        c = self.cfg
-        n = env.num_envs
-        buf = getattr(self, "buffer", None) or ReplayBuffer(self.obs_dim, self.act_dim, c.buffer_size, self.rng)
-        self.buffer = buf
-        obs, _ = env.reset(seed=self.seed if env_seed is None else env_seed)
+        c, K = self.cfg, self.n_seeds
+        if env.num_envs % K:
+            raise ValueError(f"{env.num_envs} fish do not split into {K} seeds' groups")
+        n = env.num_envs // K
+        if self.buffers is None:
+            self.buffers = [ReplayBuffer(self.obs_dim, self.act_dim, c.buffer_size, r) for r in self.rngs]
+        seeds = self.seeds if env_seed is None else env_seed
+        obs, _ = env.reset(seed=seeds[0] if K == 1 and isinstance(seeds, list) else seeds)
         steps = 0
         debt = 0.0
-        while steps < total_steps:
-            if len(buf) < c.learning_starts:
-                act = self.rng.uniform(-1, 1, (n, self.act_dim))
+        while steps < total_steps and self.seeds:
+            rows = [slice(g * n, (g + 1) * n) for g in self.env_groups]
+            act = np.zeros((env.num_envs, self.act_dim))
+            if len(self.buffers[0]) < c.learning_starts:
+                for r, g in zip(self.rngs, rows):
+                    act[g] = r.uniform(-1, 1, (n, self.act_dim))
             else:
-                act = self.predict(obs, c.exploration_noise)
+                mine = obs if len(rows) * n == env.num_envs else np.concatenate([obs[g] for g in rows])
+                a = self.predict(mine, c.exploration_noise)
+                for j, g in enumerate(rows):
+                    act[g] = a[j * n:(j + 1) * n]
             nxt, rew, term, trunc, info = env.step(act)
             real_next = nxt.copy()
             if "final_obs" in info:
                 m = np.asarray(info["_final_obs"], bool)
                 if m.any():  # Gymnasium's own vector envs hand an object array of observations
                     real_next[m] = np.stack(list(info["final_obs"][m]))
-            buf.add(obs, act, rew, real_next, term.astype(np.float32))  # truncation bootstraps
+            done = term.astype(np.float32)  # truncation bootstraps
+            for b, g in zip(self.buffers, rows):
+                b.add(obs[g], act[g], rew[g], real_next[g], done[g])
             obs = nxt
             steps += n
-            if len(buf) >= max(c.learning_starts, c.batch_size):
+            if len(self.buffers[0]) >= max(c.learning_starts, c.batch_size):
                 debt += c.updates_per_step * n
                 while debt >= 1.0:
-                    self.update(buf.sample(c.batch_size))
+                    self.update(self.sample(c.batch_size))
                     debt -= 1.0
             if callback is not None and callback(self, steps, rew, term, trunc, info) is False:
                 break
         return self
 
     # ------------------------------------------------------------ persistence
-    def sidecar(self) -> dict:
+    def sidecar(self, k: int = 0) -> dict:
         return {"algo": "td3" if self.cfg.twin_critics else "ddpg", "obs_dim": self.obs_dim, "act_dim": self.act_dim,
-                "seed": self.seed, "config": asdict(self.cfg), **self.meta}
+                "seed": self.seeds[k], "config": asdict(self.cfg), **self.meta}
 
-    def _nets(self) -> dict:
-        nets = {"actor": self.actor, "q1": self.q1, "actor_t": self.actor_t, "q1_t": self.q1_t}
-        if self.q2 is not None:
-            nets.update(q2=self.q2, q2_t=self.q2_t)
+    def seed_nets(self, k: int = 0) -> dict[str, nn.Sequential]:
+        """Seed k's nets as nn.Sequential views: actor, q1 (, q2) and their targets."""
+        C = self.n_critics
+        nets = {"actor": self.actor_s.member(k), "q1": self.critic_s.member(k * C),
+                "actor_t": self.actor_ts.member(k), "q1_t": self.critic_ts.member(k * C)}
+        if C == 2:
+            nets.update(q2=self.critic_s.member(k * C + 1), q2_t=self.critic_ts.member(k * C + 1))
         return nets
 
-    def save(self, path: str | Path) -> Path:
-        """The policy file: actor and critics, safetensors + sidecar (atomic, see :mod:`.io`)."""
-        state = {k: v.state_dict() for k, v in self._nets().items() if not k.endswith("_t")}
-        return io.save(path, state, self.sidecar())
+    def _nets(self) -> dict:
+        return self.seed_nets(0)
+
+    def save(self, path: str | Path, k: int = 0, meta: dict | None = None) -> Path:
+        """Seed k's policy file: actor and critics, safetensors + sidecar (atomic, see :mod:`.io`)."""
+        state = {name: v.state_dict() for name, v in self.seed_nets(k).items() if not name.endswith("_t")}
+        return io.save(path, state, {**self.sidecar(k), **(meta or {})})
 
     def save_checkpoint(self, path: str | Path, extra: dict | None = None) -> Path:
-        """Everything needed to resume: nets, targets, optimisers, counters, generators, replay buffer."""
+        """Everything needed to resume: stacked nets and targets, optimisers, counters, every seed's
+        generators and replay buffer."""
         path = Path(path)
-        state = {k: v.state_dict() for k, v in self._nets().items()}
-        state.update(actor_opt=self.actor_opt.state_dict(), critic_opt=self.critic_opt.state_dict(),
-                     torch_rng=torch.get_rng_state())
-        buf = getattr(self, "buffer", None)
-        if buf is not None:
-            buf.save(Path(str(path) + ".replay.npz"))
-        side = {**self.sidecar(), "n_updates": self.n_updates, "np_rng": self.rng.bit_generator.state,
-                "replay": buf is not None, **(extra or {})}
+        state = {"actor_s": self.actor_s.state_dict(), "critic_s": self.critic_s.state_dict(),
+                 "actor_ts": self.actor_ts.state_dict(), "critic_ts": self.critic_ts.state_dict(),
+                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+                 "torch_rngs": [g.get_state() for g in self.gens]}
+        if self.buffers is not None:
+            for k, b in enumerate(self.buffers):
+                b.save(_replay_path(path, k, self.n_seeds))
+        side = {**self.sidecar(), "seeds": self.seeds, "n_updates": self.n_updates,
+                "np_rngs": [r.bit_generator.state for r in self.rngs], "replay": self.buffers is not None,
+                **(extra or {})}
         return io.save_torch(path, state, side)
 
     @classmethod
@@ -208,28 +372,30 @@ class TD3:
         side = io.read_sidecar(path, obs_dim, act_dim, task, algo=("td3", "ddpg"))
         known = TD3Config.__dataclass_fields__
         cfg = TD3Config(**{k: v for k, v in side.get("config", {}).items() if k in known})
-        skip = ("obs_dim", "act_dim", "seed", "config", "algo", "n_updates", "np_rng", "replay")
-        agent = cls(side["obs_dim"], side["act_dim"], cfg, seed=side.get("seed", 0),
+        skip = ("obs_dim", "act_dim", "seed", "seeds", "config", "algo", "n_updates", "np_rng", "np_rngs", "replay")
+        agent = cls(side["obs_dim"], side["act_dim"], cfg, seed=side.get("seed", 0), seeds=side.get("seeds"),
                     meta={k: v for k, v in side.items() if k not in skip})
         state = io.load_state(path)
         try:
-            for k, net in agent._nets().items():
-                if k in state:
-                    net.load_state_dict(state[k])
-                elif not k.endswith("_t"):
-                    raise KeyError(k)
-            if not checkpoint:
-                for k in ("actor", "q1", "q2"):
-                    if k in agent._nets():
-                        agent._nets()[k + "_t"].load_state_dict(agent._nets()[k].state_dict())
-            else:
-                agent.actor_opt.load_state_dict(state["actor_opt"])
-                agent.critic_opt.load_state_dict(state["critic_opt"])
-                torch.set_rng_state(state["torch_rng"])
+            if checkpoint:
+                if "actor_s" not in state:
+                    raise KeyError("actor_s (a checkpoint written before K-seed agents; start the run afresh)")
+                for name in ("actor_s", "critic_s", "actor_ts", "critic_ts", "actor_opt", "critic_opt"):
+                    getattr(agent, name).load_state_dict(state[name])
+                for g, s in zip(agent.gens, state["torch_rngs"]):
+                    g.set_state(s)
                 agent.n_updates = int(side["n_updates"])
-                agent.rng.bit_generator.state = side["np_rng"]
+                for r, s in zip(agent.rngs, side["np_rngs"]):
+                    r.bit_generator.state = s
                 if side.get("replay"):
-                    agent.buffer = ReplayBuffer.load(Path(str(path) + ".replay.npz"), cfg.buffer_size, agent.rng)
+                    agent.buffers = [ReplayBuffer.load(_replay_path(Path(path), k, agent.n_seeds), cfg.buffer_size, r)
+                                     for k, r in enumerate(agent.rngs)]
+            else:  # a policy file: one seed's nets; the targets start equal to them
+                for name, net in agent.seed_nets(0).items():
+                    src = state.get(name[:-2] if name.endswith("_t") else name)
+                    if src is None:
+                        raise KeyError(name)
+                    net.load_state_dict(src)
         except (KeyError, RuntimeError, ValueError) as e:
             raise ValueError(f"{path}: weights do not match the sidecar's network ({type(e).__name__}: {e})") from None
         return agent
