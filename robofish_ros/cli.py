@@ -5,6 +5,7 @@
     robofish compare --protocol target --policies builtin:td3-target pid ...
     robofish report [--out reports/] [--no-tune-pid] [--render-only]
     robofish train --task {target,obstacle,station} --algo {td3,ddpg,ppo,td3-nocpg} --out DIR [...]
+    robofish sweep --out DIR [--tasks target] [--algos td3,ddpg] [--seeds 0-4] [--set KEY=V1,V2] [--backend ray]
     robofish tune-pid [--kp 0.5,1,...] [--ki ...] [--kd ...] [--seed 200] [--out DIR]
     robofish convert-policy OLD.pt [NEW.safetensors]
     robofish bench sim [--envs 1024] [--seconds 5]
@@ -101,6 +102,22 @@ def _number(name, cast, lo=None, hi=None, open_lo=False, unit=""):
 
 def _seed(name):
     return _number(name, int, 0, MAX_SEED)
+
+
+def _seed_list(name):
+    """Seeds as ``0,1,2`` or ``0-4`` (distinct, non-negative)."""
+    def conv(text):
+        out = []
+        for part in text.split(","):
+            lo, sep, hi = part.strip().partition("-")
+            try:
+                out += list(range(int(lo), int(hi) + 1)) if sep else [int(lo)]
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{name} {text!r}: write seeds as 0,1,2 or 0-4") from None
+        if not out or min(out) < 0 or max(out) > 2**31 - 1 or len(set(out)) != len(out):
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: distinct integers from 0 to 2147483647, e.g. 0-4")
+        return tuple(out)
+    return conv
 
 
 def _count(name, hi=MAX_EPISODES, lo=1):
@@ -203,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--minutes", type=_number("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
                    help="wall-time budget of this invocation (stops at whichever comes first)")
     t.add_argument("--seed", type=_seed("--seed"), default=0)
+    t.add_argument("--seeds", type=_seed_list("--seeds"),
+                   help="train these seeds together as one batched computation (td3, ddpg, td3-nocpg): 0-4 or "
+                   "0,3,7; each seed's files go to OUT/seed-S/")
     t.add_argument("--num-fish", type=_count("--num-fish", 4096), default=8, help="fish simulated in parallel (1-4096)")
     t.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=0.5,
                    help="gradient updates per transition (TD3/DDPG)")
@@ -222,6 +242,33 @@ def build_parser() -> argparse.ArgumentParser:
                    "--minutes, --stop-score, --device, --threads may change)")
     t.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT (other files are kept)")
     _finish(t, _app("train"))
+
+    sw = sub.add_parser("sweep", help="training runs over tasks x learners x config overrides x seeds, one table "
+                        "(local, or on a Ray cluster)")
+    sw.add_argument("--out", required=True, type=_out_dir("--out"), help="sweep folder: sweep.csv, sweep.json, run-*/")
+    sw.add_argument("--tasks", default="target", help="comma list of target, obstacle, station (default target)")
+    sw.add_argument("--algos", default="td3", help=f"comma list of {', '.join(ALGOS)} (default td3)")
+    sw.add_argument("--seeds", type=_seed_list("--seeds"), default=(0, 1, 2, 3, 4), help="seeds: 0,1,2 or 0-4 (default 0-4)")
+    sw.add_argument("--set", action="append", metavar="KEY=V1[,V2]",
+                    help="config override axis over config/*.yaml keys (repeatable)")
+    sw.add_argument("--batch-seeds", action="store_true",
+                    help="train the seeds of td3/ddpg/td3-nocpg together as one batched K-seed run")
+    sw.add_argument("--episodes", type=_count("--episodes"), default=1000, help="episodes per run (per seed)")
+    sw.add_argument("--minutes", type=_number("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
+                    help="wall-time budget of each run")
+    sw.add_argument("--stop-score", type=_number("--stop-score", float, 0.0, 1.0),
+                    help="a run stops once its validation score reaches this")
+    sw.add_argument("--num-fish", type=_count("--num-fish", 4096), default=8, help="fish per seed")
+    sw.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=0.5)
+    sw.add_argument("--eval-every", type=_count("--eval-every"), default=200)
+    sw.add_argument("--eval-seed", type=_seed("--eval-seed"), default=100)
+    sw.add_argument("--backend", choices=("local", "ray"), default="local")
+    sw.add_argument("--workers", type=_count("--workers", 256), default=1,
+                    help="local backend: runs at once (a process pool; 1 = one after another here)")
+    sw.add_argument("--ray-address", help="ray backend: a running cluster (HOST:6379 or 'auto'); default: start "
+                    "Ray on this machine")
+    sw.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT")
+    _finish(sw, _app("sweep"), progress=False)
 
     e = sub.add_parser("evaluate", help="run a policy on an evaluation protocol")
     e.add_argument("--protocol", choices=PROTOCOLS, default="target")

@@ -20,6 +20,6 @@ stamp=.venv/.robofish-installed
 want=$(cat setup.py | sha1sum | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   .venv/bin/python -m pip install -q --upgrade pip setuptools wheel
-  .venv/bin/python -m pip install -q -e '.[ros,learn,dev]'
+  .venv/bin/python -m pip install -q -e '.[ros,learn,dev,ray]'
   echo "$want" > "$stamp"
 fi

@@ -15,7 +15,7 @@ from .output import emit, json_safe
 
 __all__ = ["TrainArgs", "command", "train"]
 
-_FIELDS = ("task", "algo", "out", "episodes", "minutes", "seed", "num_fish", "utd", "learning_starts", "eval_every",
+_FIELDS = ("task", "algo", "out", "episodes", "minutes", "seed", "seeds", "num_fish", "utd", "learning_starts", "eval_every",
            "eval_seed", "stop_score", "device", "threads", "resume", "force")
 
 
@@ -28,7 +28,11 @@ def args_from_cli(a) -> TrainArgs:
     given = set(getattr(a, "_given", ()))
     if "no_early_stop" in given:
         given.add("early_stop")
-    return TrainArgs(task=a.task, algo=a.algo, out=a.out, episodes=a.episodes, minutes=a.minutes, seed=a.seed,
+    if a.seeds is not None and "seed" in given:
+        raise ValueError("give --seed S (one run) or --seeds S1,S2,... (a batched K-seed run), not both")
+    seeds = tuple(a.seeds) if a.seeds is not None and len(a.seeds) > 1 else None
+    seed = a.seeds[0] if a.seeds is not None else a.seed
+    return TrainArgs(task=a.task, algo=a.algo, out=a.out, episodes=a.episodes, minutes=a.minutes, seed=seed, seeds=seeds,
                      num_fish=a.num_fish, utd=a.utd, learning_starts=a.learning_starts, eval_every=a.eval_every,
                      eval_seed=a.eval_seed, stop_score=a.stop_score, early_stop=not a.no_early_stop,
                      device=a.device, threads=a.threads, resume=a.resume, force=a.force,
@@ -36,6 +40,15 @@ def args_from_cli(a) -> TrainArgs:
 
 
 def summary_lines(r: dict) -> list[str]:
+    if r.get("per_seed"):
+        lines = [f"train {r['algo']} on {r['task']}: {len(r['seeds'])} seeds as one batched run, {r['updates']:,} "
+                 f"updates in {r['wall_s']:.0f} s ({r['stop_reason']})"]
+        for s in r["per_seed"]:
+            t95 = s["first_time_to_score_s"].get("0.95")
+            lines.append(f"  seed {s['seed']}: {s['episodes']} episodes, best {_score(s['best_validation_score'])}"
+                         + (f", 95 % at {t95:.0f} s" if t95 is not None else "") + f" ({s['stop_reason']}); "
+                         + (s["policy"] or s["last"] or "nothing written"))
+        return lines + [f"  note: {n}" for n in r.get("notes", [])]
     best = r["best_validation_score"]
     best_s = "none yet" if best is None or best != best or best in (float("inf"), float("-inf")) else f"{best:.3f}"
     lines = [f"train {r['algo']} on {r['task']}: {r['episodes']} episodes, {r['env_steps']:,} transitions, "
@@ -47,6 +60,10 @@ def summary_lines(r: dict) -> list[str]:
         lines.append("  " + "; ".join(have))
     lines += [f"  note: {n}" for n in r.get("notes", [])]
     return lines
+
+
+def _score(v) -> str:
+    return "none yet" if v is None or v != v or v in (float("inf"), float("-inf")) else f"{v:.3f}"
 
 
 def command(a) -> int:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import errno
 import json
+import fnmatch
 import os
 import shutil
 import socket
@@ -38,13 +39,15 @@ MANIFEST = ".robofish-run.json"
 WRITES = {
     "train": ("train.csv", "eval.csv", "summary.json", "policy.safetensors", "policy.safetensors.json",
               "last.safetensors", "last.safetensors.json", "checkpoint.pt", "checkpoint.pt.json",
-              "checkpoint.pt.replay.npz", "tb/",
+              "checkpoint.pt.replay.npz", "checkpoint.pt.replay-*.npz", "tb/",
+              "seed-*/",  # a K-seed run (--seeds): one folder per seed
               # written by earlier versions (torch policies)
               "policy.pt", "policy.pt.json", "last.pt", "last.pt.json"),
     "evaluate": ("episodes.csv", "summary.json"),
     "tune-pid": ("tune_pid.csv", "tune_pid.png"),
+    "sweep": ("sweep.csv", "sweep.json", "run-*/"),  # each run-*/ is a training run's own folder
 }
-WHAT = {"train": "a training run", "evaluate": "an evaluation", "tune-pid": "a PID tuning"}
+WHAT = {"train": "a training run", "evaluate": "an evaluation", "tune-pid": "a PID tuning", "sweep": "a sweep"}
 
 
 class RunDirError(ValueError):
@@ -54,7 +57,7 @@ class RunDirError(ValueError):
 def _ours(name: str, kinds) -> bool:
     """A name the given kinds of run write (or a temp file of an atomic write, ``NAME.xxxx.tmp``)."""
     names = {w.rstrip("/") for k in kinds for w in WRITES[k]}
-    if name in names:
+    if name in names or any("*" in n and fnmatch.fnmatchcase(name, n) for n in names):
         return True
     if name.endswith(".tmp"):
         return any(name.startswith(n + ".") for n in names)

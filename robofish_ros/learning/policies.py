@@ -18,13 +18,16 @@ from ..control import policy_file as pf
 from ..core import config as _config
 
 
-def from_agent(agent, name: str = "") -> NetPolicy:
-    """The deterministic actor of a TD3/DDPG/PPO agent as a float32 numpy :class:`~robofish_ros.control.NetPolicy`."""
+def from_agent(agent, name: str = "", k: int = 0) -> NetPolicy:
+    """The deterministic actor of a TD3/DDPG/PPO agent (of its k-th seed, for a K-seed TD3) as a float32
+    numpy :class:`~robofish_ros.control.NetPolicy`."""
+    actor = agent.seed_nets(k)["actor"] if hasattr(agent, "seed_nets") else agent.actor
     layers = [(m.weight.detach().cpu().numpy().astype(np.float32), m.bias.detach().cpu().numpy().astype(np.float32))
-              for m in agent.actor if hasattr(m, "weight")]
-    squash = type(list(agent.actor)[-1]).__name__ == "Tanh"
+              for m in actor if hasattr(m, "weight")]
+    squash = type(list(actor)[-1]).__name__ == "Tanh"
+    meta = agent.sidecar(k) if hasattr(agent, "seed_nets") else agent.sidecar()
     return NetPolicy(layers, squash, name=name or agent.meta.get("name", "net"), task=agent.meta.get("task"),
-                     direct=bool(agent.meta.get("direct", False)), meta=agent.sidecar())
+                     direct=bool(agent.meta.get("direct", False)), meta=meta)
 
 
 def agent_class(algo: str | None):

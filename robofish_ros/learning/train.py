@@ -62,7 +62,9 @@ class TrainArgs:
     episodes: int = 1000
     minutes: float | None = None  # wall-time budget of this invocation (a resumed run gets a fresh one)
     seed: int = 0
-    num_fish: int = 8
+    #: K seeds trained together as one batched computation (TD3/DDPG/TD3 without CPG); None: ``seed`` alone
+    seeds: tuple[int, ...] | None = None
+    num_fish: int = 8  # per seed
     utd: float = 0.5  # gradient updates per transition (off-policy)
     learning_starts: int = TD3Config.learning_starts  # the one default lives in TD3Config
     eval_every: int = 200  # episodes
@@ -82,7 +84,7 @@ class TrainArgs:
 #: what a resumed run may change; every other field must match the saved run
 RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "progress")
 #: the fields that define a run (what --resume compares), with their flags
-RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "num_fish": "--num-fish", "utd": "--utd",
+RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "seeds": "--seeds", "num_fish": "--num-fish", "utd": "--utd",
               "learning_starts": "--learning-starts", "eval_every": "--eval-every", "eval_seed": "--eval-seed",
               "early_stop": "--no-early-stop"}
 
@@ -98,7 +100,8 @@ def make_agent(a: TrainArgs, obs_dim: int, act_dim: int, meta: dict):
         from .ppo import PPO
         return PPO(obs_dim, act_dim, PPOConfig(), seed=a.seed, device=a.device, meta=meta)
     from .td3 import TD3
-    return TD3(obs_dim, act_dim, td3_config(a), seed=a.seed, device=a.device, meta=meta)
+    return TD3(obs_dim, act_dim, td3_config(a), seed=a.seed, device=a.device, meta=meta,
+               seeds=list(a.seeds) if a.seeds else None)
 
 
 def _agent_class(algo):
@@ -134,6 +137,15 @@ def validate(a: TrainArgs) -> None:
     if a.resume and a.force:
         raise ValueError(f"--resume and --force contradict each other: --resume continues the run in {a.out}, "
                          "--force replaces it; give one")
+    if a.seeds is not None:
+        if a.algo == "ppo":
+            raise ValueError("--seeds trains several seeds as one batched computation for td3, ddpg and td3-nocpg; "
+                             "for ppo run one seed at a time (robofish sweep runs many)")
+        if len(a.seeds) < 1 or len(set(a.seeds)) != len(a.seeds) or min(a.seeds) < 0:
+            raise ValueError(f"--seeds must be distinct non-negative integers, got {list(a.seeds)}")
+        if a.resume and len(a.seeds) > 1:
+            raise ValueError("--resume continues one-seed runs; a K-seed run (--seeds) does not resume: its "
+                             "seeds' policy files and logs are in OUT/seed-S/")
     check_device(a.device)
     if a.utd <= 0 or not math.isfinite(a.utd):
         raise ValueError(f"--utd must be a finite number > 0, got {a.utd}")
@@ -304,24 +316,68 @@ def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) 
     return summary
 
 
+class _SeedRun:
+    """One seed's bookkeeping in a run: its folder, counters, logs, best policy and summary.
+
+    A one-seed run writes into the run folder itself; a K-seed run (``--seeds``) gives each seed
+    ``seed-S/`` inside it, with the same files (no checkpoint: the run's is one file for all seeds).
+    """
+
+    def __init__(self, a: TrainArgs, seed: int, out: Path, n_fish: int, resume_state: dict | None):
+        self.a, self.seed, self.out = a, seed, out
+        self.state = {"episodes": 0, "env_steps": 0, "wall_s": 0.0, "best_score": -math.inf, "resumes": 0,
+                      "first_time_to": {}}
+        if resume_state is not None:
+            self.state.update(resume_state)
+            if self.state["best_score"] is None:  # strict JSON keeps "no score yet" as null
+                self.state["best_score"] = -math.inf
+            if self.state.get("best_tiebreak", 0.0) is None:
+                self.state["best_tiebreak"] = math.inf
+            self.state["resumes"] += 1
+        self.ret = np.zeros(n_fish)
+        self.recent_ret: list[float] = []
+        self.recent_succ: list[bool] = []
+        self.n0_steps, self.n0_episodes = self.state["env_steps"], self.state["episodes"]
+        self.next_eval = (self.state["episodes"] // a.eval_every + 1) * a.eval_every
+        self.last_log = [time.time(), self.state["env_steps"]]
+        self.stop_reason = "episodes"
+        self.done = False  # reached its stop score or its episodes (it no longer learns)
+        self.log = self.elog = None
+        self.tb = [None, False]  # TensorBoard writer, made at the first scalar
+
+    def open_logs(self, eval_fields: list[str]) -> None:
+        self.out.mkdir(exist_ok=True)
+        self.log = _CSV(self.out / "train.csv", ["wall_s", "env_steps", "episodes", "updates", "return_mean",
+                                                 "success_rate", "steps_per_s"], self.a.resume)
+        self.elog = _CSV(self.out / "eval.csv", ["wall_s", "env_steps", "episodes", "updates", "score", *eval_fields],
+                         self.a.resume)
+
+    def scalar(self, key, v, step):
+        if not self.tb[1]:
+            self.tb[0], self.tb[1] = _tensorboard(self.out / "tb"), True
+        if self.tb[0] is not None:
+            self.tb[0].add_scalar(key, v, step)
+
+    def close(self) -> None:
+        for f in (self.log, self.elog):
+            if f is not None:
+                f.close()
+        if self.tb[0] is not None:
+            self.tb[0].close()
+
+
 def _train(a: TrainArgs, cfg, make_validator, out: Path, side: dict | None, stop: _Stop) -> dict:
     torch.set_num_threads(max(1, a.threads))  # small nets: one thread is fastest (see README)
     direct = a.algo == "td3-nocpg"
-    env = RoboFishVectorEnv(a.task, num_envs=a.num_fish, direct=direct, early_stop=a.early_stop, cfg=cfg)
+    seeds = list(a.seeds) if a.seeds else [a.seed]
+    K = len(seeds)
+    env = RoboFishVectorEnv(a.task, num_envs=a.num_fish * K, direct=direct, early_stop=a.early_stop, cfg=cfg, groups=K)
     obs_dim, act_dim = env.single_observation_space.shape[0], env.single_action_space.shape[0]
     ckpt = out / "checkpoint.pt"
-    state = {"episodes": 0, "env_steps": 0, "wall_s": 0.0, "best_score": -math.inf, "resumes": 0,
-             "first_time_to": {}}
     if a.resume:
         agent = _agent_class(a.algo).load(ckpt, obs_dim, act_dim, a.task, checkpoint=True)
         if side.get("train_algo") != a.algo:
             raise ValueError(f"--resume: {ckpt} was trained with --algo {side.get('train_algo')}, not {a.algo}")
-        state.update(side["train_state"])
-        if state["best_score"] is None:  # strict JSON keeps "no score yet" as null
-            state["best_score"] = -math.inf
-        if state.get("best_tiebreak", 0.0) is None:
-            state["best_tiebreak"] = math.inf
-        state["resumes"] += 1
         agent.meta["train_args"] = {k: v for k, v in asdict(a).items() if k not in ("progress", "force", "given")}
     else:
         meta = {"task": a.task, "direct": direct, "name": f"{a.algo}-{a.task}",
@@ -330,110 +386,135 @@ def _train(a: TrainArgs, cfg, make_validator, out: Path, side: dict | None, stop
                 "config_hash": cfg_hash(cfg), "command": io.command_line(), "code_version": io.code_version(),
                 "train_args": {k: v for k, v in asdict(a).items() if k not in ("progress", "force", "given")}}
         agent = make_agent(a, obs_dim, act_dim, meta)
+    runs = [_SeedRun(a, s, out if K == 1 else out / f"seed-{s}", a.num_fish,
+                     side["train_state"] if a.resume else None) for s in seeds]
     validator = make_validator(a.task, a.eval_seed, cfg)
-    log = _CSV(out / "train.csv", ["wall_s", "env_steps", "episodes", "updates", "return_mean", "success_rate",
-                                   "steps_per_s"], a.resume)
-    eval_fields = ["wall_s", "env_steps", "episodes", "updates", "score", *validator.fields]
-    elog = _CSV(out / "eval.csv", eval_fields, a.resume)
-    tb = [None, False]  # TensorBoard writer, made at the first scalar
-    ret = np.zeros(a.num_fish)
-    recent_ret, recent_succ = [], []
+    for r in runs:
+        r.open_logs(validator.fields)
     t_session = time.time()
-    t0 = t_session - state["wall_s"]
-    n0_steps, n0_episodes, n0_updates = state["env_steps"], state["episodes"], agent.n_updates
-    last_log = [time.time(), state["env_steps"]]
-    next_eval = [(state["episodes"] // a.eval_every + 1) * a.eval_every]
+    t0 = t_session - runs[0].state["wall_s"]
+    n0_updates = agent.n_updates
     bar = None
     if a.progress:
         from tqdm import tqdm
-        bar = tqdm(total=a.episodes, initial=min(state["episodes"], a.episodes), unit="ep",
-                   desc=f"{a.algo} {a.task}", dynamic_ncols=True)
+        total = a.episodes * K
+        bar = tqdm(total=total, initial=min(sum(r.state["episodes"] for r in runs), total), unit="ep",
+                   desc=f"{a.algo} {a.task}" + (f" x{K} seeds" if K > 1 else ""), dynamic_ncols=True)
     stop.say = lambda m: bar.write(m) if bar is not None else print(m, flush=True)
-    stop_reason = ["episodes"]
+    say = stop.say
+    run_stop = ["episodes"]
+    active = list(runs)  # the seeds still learning, in the agent's order
 
-    def scalar(key, v, step):
-        if not tb[1]:
-            tb[0], tb[1] = _tensorboard(out / "tb"), True
-        if tb[0] is not None:
-            tb[0].add_scalar(key, v, step)
+    def position(r: _SeedRun) -> int:
+        return agent.seeds.index(r.seed) if K > 1 else 0
 
     def checkpoint():
-        state["wall_s"] = time.time() - t0
-        agent.save_checkpoint(ckpt, {"train_state": state, "train_algo": a.algo})
+        for r in runs:
+            r.state["wall_s"] = time.time() - t0
+        if K == 1:
+            agent.save_checkpoint(ckpt, {"train_state": runs[0].state, "train_algo": a.algo})
 
-    def evaluate():
+    def evaluate(r: _SeedRun) -> dict:
         te = time.time()
-        ev = validator(from_agent(agent, "training"))
+        k = position(r)
+        ev = validator(from_agent(agent, "training", k))
         torch.set_num_threads(max(1, a.threads))  # guard: nothing in evaluation may widen torch's pool
-        state["last_eval_episodes"] = state["episodes"]
-        state["wall_s"] = time.time() - t0
-        row = {"wall_s": round(state["wall_s"], 2), "env_steps": state["env_steps"], "episodes": state["episodes"],
+        st = r.state
+        st["last_eval_episodes"] = st["episodes"]
+        st["wall_s"] = time.time() - t0
+        row = {"wall_s": round(st["wall_s"], 2), "env_steps": st["env_steps"], "episodes": st["episodes"],
                "updates": agent.n_updates, **ev}
-        elog.row(row)
-        for k, v in ev.items():
-            scalar(f"eval/{k}", v, state["env_steps"])
+        r.elog.row(row)
+        for key, v in ev.items():
+            r.scalar(f"eval/{key}", v, st["env_steps"])
         for thr in (0.90, 0.95, 0.99, 1.0):
-            if ev["score"] >= thr and str(thr) not in state["first_time_to"]:
-                state["first_time_to"][str(thr)] = row["wall_s"]
-        if (ev["score"], -ev["tiebreak"]) > (state["best_score"], -state.get("best_tiebreak", math.inf)):
-            state["best_score"], state["best_tiebreak"] = ev["score"], ev["tiebreak"]
-            agent.meta["validation"] = {"seed": a.eval_seed, **ev, "episodes": state["episodes"],
-                                        "wall_s": row["wall_s"]}
-            agent.save(out / POLICY_FILE)
+            if ev["score"] >= thr and str(thr) not in st["first_time_to"]:
+                st["first_time_to"][str(thr)] = row["wall_s"]
+        if (ev["score"], -ev["tiebreak"]) > (st["best_score"], -st.get("best_tiebreak", math.inf)):
+            st["best_score"], st["best_tiebreak"] = ev["score"], ev["tiebreak"]
+            validation = {"seed": a.eval_seed, **ev, "episodes": st["episodes"], "wall_s": row["wall_s"]}
+            if K == 1:
+                agent.meta["validation"] = validation
+                agent.save(r.out / POLICY_FILE)
+            else:
+                agent.save(r.out / POLICY_FILE, k=k, meta={"validation": validation})
         checkpoint()
-        msg = (f"[eval] episodes {state['episodes']}  wall {row['wall_s']:.0f} s  score {ev['score']:.3f}  "
-               f"best {state['best_score']:.3f}  ({time.time() - te:.1f} s)  "
-               + "  ".join(f"{k} {v:.3f}" for k, v in ev.items() if k not in ("score", "tiebreak")))
-        bar.write(msg) if bar is not None else print(msg, flush=True)
+        msg = (f"[eval]{f' seed {r.seed}' if K > 1 else ''} episodes {st['episodes']}  wall {row['wall_s']:.0f} s  "
+               f"score {ev['score']:.3f}  best {st['best_score']:.3f}  ({time.time() - te:.1f} s)  "
+               + "  ".join(f"{key} {v:.3f}" for key, v in ev.items() if key not in ("score", "tiebreak")))
+        say(msg)
         return ev
 
+    def finish(r: _SeedRun, reason: str) -> None:
+        """Seed r stops learning: its last policy now; the others go on without it."""
+        r.done, r.stop_reason = True, reason
+        if K > 1:
+            if r.state.get("last_eval_episodes") != r.state["episodes"]:
+                evaluate(r)
+            agent.save(r.out / LAST_FILE, k=position(r))
+            active.remove(r)
+            if active:
+                agent.keep([position(x) for x in active])
+                say(f"seed {r.seed}: {reason}; {len(active)} seed(s) go on")
+
     def callback(ag, steps, rew, term, trunc, info):
-        state["env_steps"] = n0_steps + steps
-        ret[:] += rew  # in place: the closure never rebinds ret
         done = term | trunc
-        if done.any():
+        n = a.num_fish
+        for r in list(active):
+            st = r.state
+            g = slice(seeds.index(r.seed) * n, (seeds.index(r.seed) + 1) * n)
+            st["env_steps"] = r.n0_steps + steps
+            r.ret[:] += rew[g]
+            d = done[g]
+            if not d.any():
+                continue
             fi = info["final_info"]
-            for i in np.flatnonzero(done):
-                ok = bool(fi["in_station"][i]) if a.task == "station" else bool(fi["success"][i])
-                recent_succ.append(ok)
-                recent_ret.append(float(ret[i]))
-                ret[i] = 0.0
-            del recent_succ[:-100], recent_ret[:-100]
-            k = int(done.sum())
-            state["episodes"] += k
+            key = "in_station" if a.task == "station" else "success"
+            for i in np.flatnonzero(d):
+                r.recent_succ.append(bool(fi[key][g][i]))
+                r.recent_ret.append(float(r.ret[i]))
+                r.ret[i] = 0.0
+            del r.recent_succ[:-100], r.recent_ret[:-100]
+            nd = int(d.sum())
+            st["episodes"] += nd
             if bar is not None:
-                bar.update(min(k, max(0, a.episodes - bar.n)))
+                bar.update(min(nd, max(0, bar.total - bar.n)))
             now = time.time()
-            if now - last_log[0] >= 5.0:
-                sps = (state["env_steps"] - last_log[1]) / (now - last_log[0])
-                last_log[:] = [now, state["env_steps"]]
-                row = {"wall_s": round(now - t0, 2), "env_steps": state["env_steps"], "episodes": state["episodes"],
-                       "updates": ag.n_updates, "return_mean": float(np.mean(recent_ret)),
-                       "success_rate": float(np.mean(recent_succ)), "steps_per_s": round(sps, 1)}
-                log.row(row)
-                for key in ("return_mean", "success_rate", "steps_per_s"):
-                    scalar(f"train/{key}", row[key], state["env_steps"])
-                if bar is not None:
+            if now - r.last_log[0] >= 5.0:
+                sps = (st["env_steps"] - r.last_log[1]) / (now - r.last_log[0])
+                r.last_log[:] = [now, st["env_steps"]]
+                row = {"wall_s": round(now - t0, 2), "env_steps": st["env_steps"], "episodes": st["episodes"],
+                       "updates": ag.n_updates, "return_mean": float(np.mean(r.recent_ret)),
+                       "success_rate": float(np.mean(r.recent_succ)), "steps_per_s": round(sps, 1)}
+                r.log.row(row)
+                for key2 in ("return_mean", "success_rate", "steps_per_s"):
+                    r.scalar(f"train/{key2}", row[key2], st["env_steps"])
+                if bar is not None and r is active[0]:
                     bar.set_postfix(ret=f"{row['return_mean']:.1f}", succ=f"{row['success_rate']:.2f}",
                                     sps=f"{sps:.0f}", upd=ag.n_updates)
-            if state["episodes"] >= next_eval[0] and stop.signum is None:
-                next_eval[0] += a.eval_every
-                ev = evaluate()
+            if st["episodes"] >= r.next_eval and stop.signum is None:
+                r.next_eval += a.eval_every
+                ev = evaluate(r)
                 if a.stop_score is not None and ev["score"] >= a.stop_score:
-                    stop_reason[0] = f"validation score {ev['score']:.3f} >= {a.stop_score}"
-                    return False
-            if state["episodes"] >= a.episodes:
-                return False
+                    finish(r, f"validation score {ev['score']:.3f} >= {a.stop_score}")
+                    continue
+            if st["episodes"] >= a.episodes:
+                finish(r, "episodes")
+        if not active or (K == 1 and runs[0].done):
+            run_stop[0] = runs[0].stop_reason if K == 1 else "every seed done"
+            return False
         if stop.signum is not None:
             return False
         if a.minutes is not None and time.time() - t_session >= 60.0 * a.minutes:
-            stop_reason[0] = f"time budget {a.minutes:g} min"
+            run_stop[0] = f"time budget {a.minutes:g} min"
             return False
         return True
 
     try:
         if stop.signum is None:
-            agent.learn(env, 10**12, callback=callback, env_seed=a.seed + 7919 * state["resumes"])
+            resumes = runs[0].state["resumes"]
+            env_seed = [s + 7919 * resumes for s in seeds]
+            agent.learn(env, 10**12, callback=callback, env_seed=env_seed[0] if K == 1 else env_seed)
     except KeyboardInterrupt:  # a second signal: stop at once
         pass
     finally:
@@ -442,46 +523,76 @@ def _train(a: TrainArgs, cfg, make_validator, out: Path, side: dict | None, stop
     stop.final = True
     interrupted = stop.name
     if interrupted:
-        stop_reason[0] = f"interrupted ({interrupted})"
-    state["stop_reason"] = stop_reason[0]
-    did = state["env_steps"] > n0_steps
-    written = []
+        run_stop[0] = f"interrupted ({interrupted})"
+    for r in runs:
+        if not r.done:
+            r.stop_reason = run_stop[0]
+        r.state["stop_reason"] = r.stop_reason
+    did = any(r.state["env_steps"] > r.n0_steps for r in runs)
     if did:
         checkpoint()
-        agent.save(out / LAST_FILE)
-        written += ["checkpoint.pt", LAST_FILE]
-        if not interrupted and state.get("last_eval_episodes") != state["episodes"]:
-            evaluate()
-    log.close()
-    elog.close()
-    if tb[0] is not None:
-        tb[0].close()
-    policy = out / POLICY_FILE
-    updates = agent.n_updates - n0_updates
+        if K == 1:
+            agent.save(out / LAST_FILE)
+        for r in active:
+            if K > 1:
+                agent.save(r.out / LAST_FILE, k=position(r))
+            if not interrupted and r.state.get("last_eval_episodes") != r.state["episodes"]:
+                evaluate(r)
+    for r in runs:
+        r.close()
+    summaries = [_seed_summary(a, r, agent, n0_updates, t0, interrupted, ckpt if K == 1 else None) for r in runs]
+    if K == 1:
+        summary = summaries[0]
+    else:
+        summary = _seeds_summary(a, seeds, summaries, agent, n0_updates, t0, interrupted, run_stop[0], out)
+    if did:
+        for r, sm in zip(runs, summaries):
+            if K > 1 and r.state["env_steps"] > r.n0_steps:
+                data = json.dumps(json_safe(sm), indent=2, allow_nan=False).encode()
+                atomic_write(r.out / "summary.json", lambda f, data=data: f.write(data))
+        data = json.dumps(json_safe(summary), indent=2, allow_nan=False).encode()
+        atomic_write(out / "summary.json", lambda f: f.write(data))
+    return summary
+
+
+def _seed_summary(a: TrainArgs, r: _SeedRun, agent, n0_updates: int, t0: float, interrupted, ckpt: Path | None) -> dict:
+    st = r.state
+    did = st["env_steps"] > r.n0_steps
+    policy, last = r.out / POLICY_FILE, r.out / LAST_FILE
     notes = []
     if interrupted:
         notes.append(f"interrupted by {interrupted}: " + (
-            f"checkpoint written after {state['episodes']} episodes; continue with --resume" if did else
+            (f"checkpoint written after {st['episodes']} episodes; continue with --resume" if ckpt else
+             f"{LAST_FILE} written after {st['episodes']} episodes (a K-seed run does not resume)") if did else
             "before the first step; nothing was written"))
     if did and agent.n_updates == 0:
-        why = (f"all {state['env_steps']:,} transitions came before --learning-starts {a.learning_starts:,} (random "
-               "actions)" if a.algo != "ppo" else f"{state['env_steps']:,} transitions are fewer than one PPO rollout")
+        why = (f"all {st['env_steps']:,} transitions came before --learning-starts {a.learning_starts:,} (random "
+               "actions)" if a.algo != "ppo" else f"{st['env_steps']:,} transitions are fewer than one PPO rollout")
         notes.append(f"no gradient updates: {why}; the policy is the untrained initial network")
     if did and not policy.is_file():
         notes.append(f"no validation ran yet (the first comes after {a.eval_every} episodes), so there is no "
                      f"{POLICY_FILE}; {LAST_FILE} holds the latest weights")
-    summary = {"task": a.task, "algo": a.algo, "out": str(out), "episodes": state["episodes"],
-               "episodes_this_run": state["episodes"] - n0_episodes, "env_steps": state["env_steps"],
-               "updates": agent.n_updates, "updates_this_run": updates, "wall_s": round(time.time() - t0, 1),
-               "best_validation_score": state["best_score"], "first_time_to_score_s": state["first_time_to"],
-               "stop_reason": stop_reason[0], "interrupted": interrupted,
-               "policy": str(policy) if policy.is_file() else None,
-               "last": str(out / LAST_FILE) if (out / LAST_FILE).is_file() else None,
-               "checkpoint": str(ckpt) if ckpt.is_file() else None, "notes": notes}
-    if did:
-        data = json.dumps(json_safe(summary), indent=2, allow_nan=False).encode()
-        atomic_write(out / "summary.json", lambda f: f.write(data))
-    return summary
+    return {"task": a.task, "algo": a.algo, "out": str(r.out), "seed": r.seed, "episodes": st["episodes"],
+            "episodes_this_run": st["episodes"] - r.n0_episodes, "env_steps": st["env_steps"],
+            "updates": agent.n_updates, "updates_this_run": agent.n_updates - n0_updates,
+            "wall_s": round(time.time() - t0, 1), "best_validation_score": st["best_score"],
+            "first_time_to_score_s": st["first_time_to"], "stop_reason": r.stop_reason, "interrupted": interrupted,
+            "policy": str(policy) if policy.is_file() else None, "last": str(last) if last.is_file() else None,
+            "checkpoint": str(ckpt) if ckpt is not None and ckpt.is_file() else None, "notes": notes}
+
+
+def _seeds_summary(a, seeds, summaries, agent, n0_updates, t0, interrupted, reason, out: Path) -> dict:
+    """A K-seed run's summary: every seed's, and the run's totals."""
+    return {"task": a.task, "algo": a.algo, "out": str(out), "seeds": seeds,
+            "episodes": sum(s["episodes"] for s in summaries), "env_steps": sum(s["env_steps"] for s in summaries),
+            "updates": agent.n_updates, "updates_this_run": agent.n_updates - n0_updates,
+            "wall_s": round(time.time() - t0, 1),
+            "best_validation_score": min((s["best_validation_score"] for s in summaries), default=None),
+            "first_time_to_score_s": {}, "stop_reason": reason, "interrupted": interrupted,
+            "policy": None, "last": None, "checkpoint": None,
+            "notes": [f"{len(seeds)} seeds trained as one batched computation; each seed's files are in "
+                      f"{out}/seed-S/ (best_validation_score is the worst seed's)"],
+            "per_seed": summaries}
 
 
 def cfg_hash(cfg) -> str:

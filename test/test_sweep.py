@@ -1,0 +1,85 @@
+"""``robofish sweep``: the grid, the per-run folders, the table, the refusals, and the Ray backend."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from robofish_ros.cli import main
+
+TINY = ["--episodes", "4", "--num-fish", "2", "--eval-every", "2"]
+
+
+def _run(capsys, *argv):
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as e:  # argparse refuses a malformed flag itself
+        code = e.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_a_local_sweep_runs_the_grid_in_its_own_folders_and_writes_one_table(tmp_path, capsys):
+    out = tmp_path / "sw"
+    code, stdout, _ = _run(capsys, "sweep", "--out", out, "--algos", "td3,ppo", "--seeds", "3,5",
+                           "--set", "tasks.modulation.lambda_max_target=3,4.5", *TINY, "--json")
+    assert code == 0, stdout
+    res = json.loads(stdout.strip().splitlines()[-1])
+    runs = sorted(p.name for p in out.iterdir() if p.is_dir())
+    assert runs == sorted(f"run-target-{a}-lambda_max_target={v}-s{s}" for a in ("td3", "ppo") for v in (3, 4.5)
+                          for s in (3, 5))
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert len(rows) == 8 and {(r["algo"], r["tag"], r["seed"]) for r in rows} == {
+        (a, f"lambda_max_target={v}", str(s)) for a in ("td3", "ppo") for v in (3, 4.5) for s in (3, 5)}
+    for r in rows:  # every row is that run's own summary
+        summ = json.loads((out / f"run-target-{r['algo']}-{r['tag']}-s{r['seed']}" / "summary.json").read_text())
+        assert int(r["episodes"]) == summ["episodes"] >= 4 and float(r["best_score"]) == summ["best_validation_score"]
+    # the override reached the run: its policy's sidecar records the config it was trained on
+    from robofish_ros.core import config
+    from robofish_ros.learning.train import cfg_hash
+    side = json.loads((out / "run-target-td3-lambda_max_target=3-s3" / "policy.safetensors.json").read_text())
+    assert side["config_hash"] == cfg_hash(config.default().override("tasks.modulation.lambda_max_target", 3))
+    assert side["config_hash"] != cfg_hash(config.default())
+    assert {(g["algo"], g["tag"], g["runs"]) for g in res["groups"]} == {
+        (a, f"lambda_max_target={v}", 2) for a in ("td3", "ppo") for v in (3, 4.5)}
+    assert json.loads((out / ".robofish-run.json").read_text())["status"] == "finished"
+    # the folder is owned by that sweep: a second one is refused, nothing is overwritten
+    before = (out / "sweep.csv").read_bytes()
+    code, stdout, err = _run(capsys, "sweep", "--out", out, "--seeds", "1", *TINY)
+    assert code == 2 and "--force" in err and (out / "sweep.csv").read_bytes() == before
+
+
+def test_batched_seeds_give_one_k_seed_run_and_a_row_per_seed(tmp_path, capsys):
+    out = tmp_path / "sw"
+    code, stdout, _ = _run(capsys, "sweep", "--out", out, "--seeds", "0-2", "--batch-seeds", *TINY)
+    assert code == 0, stdout
+    assert sorted(p.name for p in (out / "run-target-td3-seeds").iterdir() if p.is_dir()) == \
+        ["seed-0", "seed-1", "seed-2"]
+    assert [r["seed"] for r in csv.DictReader((out / "sweep.csv").open())] == ["0", "1", "2"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--set", "tasks.control.no_such_key=1"], "no such config key"),
+    (["--set", "tasks.control=1"], "a group of keys"),
+    (["--set", "tasks.modulation.lambda_max_target"], "KEY=VALUE"),
+    (["--set", "tasks.modulation.lambda_max_target=-5"], "lambda_max_target"),
+    (["--algos", "td4"], "td4"),
+    (["--seeds", "2-x"], "0,1,2 or 0-4"),
+])
+def test_bad_sweeps_are_refused_before_anything_runs(tmp_path, capsys, argv, message):
+    out = tmp_path / "sw"
+    code, _, err = _run(capsys, "sweep", "--out", out, *TINY, *argv)
+    assert code == 2 and message in err and not out.exists()
+
+
+def test_the_ray_backend_runs_the_same_jobs(tmp_path, capsys):
+    pytest.importorskip("ray")  # installed by scripts/setup_venv.sh ('.[ray]'), so this runs in CI
+    out = tmp_path / "sw"
+    code, stdout, _ = _run(capsys, "sweep", "--out", out, "--seeds", "0,1", "--backend", "ray", *TINY, "--json")
+    assert code == 0, stdout
+    res = json.loads(stdout.strip().splitlines()[-1])
+    assert res["backend"] == "ray" and sorted(r["seed"] for r in res["runs"]) == [0, 1]
+    for s in (0, 1):
+        assert (out / f"run-target-td3-s{s}" / "policy.safetensors").is_file()
