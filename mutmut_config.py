@@ -24,8 +24,8 @@ RUNNERS = {
     "robofish_ros/core/observation.py": "test/test_observation.py test/test_rewards.py test/test_tasks.py",
     "robofish_ros/core/modulation.py": "test/test_observation.py test/test_tasks.py",
     "robofish_ros/core/sensor.py": "test/test_sensor.py test/test_observation.py",
-    "robofish_ros/envs/": "test/test_tasks.py test/test_vector_env.py",
-    "robofish_ros/learning/td3.py": "test/test_agent_mechanics.py -k td3",
+    "robofish_ros/envs/": "test/test_tasks.py test/test_vector_env.py test/test_multi_seed.py -k groups",
+    "robofish_ros/learning/td3.py": "test/test_agent_mechanics.py test/test_multi_seed.py -k 'td3 or seed'",
     "robofish_ros/learning/ppo.py": "test/test_agent_mechanics.py -k ppo",
     "robofish_ros/evaluation/stats.py": "test/test_stats.py",
 }
@@ -33,7 +33,8 @@ RUNNERS = {
 # file -> the functions (``Class.method`` or ``function``) whose lines are mutated; files not
 # listed are mutated whole
 SCOPE = {
-    "robofish_ros/learning/td3.py": ("ReplayBuffer.", "TD3.update", "TD3.learn"),
+    "robofish_ros/learning/td3.py": ("ReplayBuffer.", "Stack.", "TD3.update", "TD3.learn", "TD3.sample", "TD3.keep",
+                                     "TD3._critics", "TD3.predict"),
     "robofish_ros/learning/ppo.py": ("PPO.learn",),
 }
 

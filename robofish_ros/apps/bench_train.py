@@ -23,7 +23,7 @@ from ..core import config as _config
 from ..evaluation import protocols, runner
 from ..learning.config import TD3Config
 from ..learning.train import TrainArgs, td3_config
-from .output import Terminated, emit, json_safe, save_json
+from .output import Terminated, emit, json_safe, machine, save_json
 
 EVAL_EVERY = 50  # finished episodes between evaluations, both sides
 EVAL_SEED = 0  # the benchmark draw both sides are evaluated on (the report's seed)
@@ -37,11 +37,11 @@ def settings() -> dict:
 
 
 def _args(out: str, minutes: float, target: float, seed: int, num_fish: int, utd: float, eval_every: int,
-          progress: bool = False) -> TrainArgs:
+          progress: bool = False, seeds: tuple[int, ...] | None = None) -> TrainArgs:
     """The training run both sides share: ``robofish train --task target --algo td3`` with its defaults."""
-    return TrainArgs(task="target", algo="td3", out=out, episodes=10**9, minutes=minutes, seed=seed, num_fish=num_fish,
-                     utd=utd, eval_every=eval_every, eval_seed=EVAL_SEED, stop_score=target, threads=THREADS,
-                     progress=progress)
+    return TrainArgs(task="target", algo="td3", out=out, episodes=10**9, minutes=minutes, seed=seed, seeds=seeds,
+                     num_fish=num_fish, utd=utd, eval_every=eval_every, eval_seed=EVAL_SEED, stop_score=target,
+                     threads=THREADS, progress=progress)
 
 
 def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
@@ -58,17 +58,26 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
 
 
 def ours(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.num_fish, utd: float = TrainArgs.utd,
-         eval_every: int = EVAL_EVERY, progress: bool = False) -> dict:
+         eval_every: int = EVAL_EVERY, progress: bool = False, seeds: tuple[int, ...] | None = None) -> dict:
+    """One seed's run, or with ``seeds`` one K-seed batched run (then ``per_seed`` and the time until all reached)."""
     from .train import train
     with tempfile.TemporaryDirectory() as d:
-        r = train(_args(d, minutes, target, seed, num_fish, utd, eval_every, progress))
+        r = train(_args(d, minutes, target, seed, num_fish, utd, eval_every, progress, seeds))
     if r.get("interrupted"):  # Ctrl-C / SIGTERM stopped our side: no benchmark result, exit 130 / 143
         raise Terminated() if r["interrupted"] == "SIGTERM" else KeyboardInterrupt()
-    t = r["first_time_to_score_s"]
-    reached = [float(v) for k, v in t.items() if float(k) >= target]
-    return {"impl": "robofish_ros TD3", "reached": bool(reached), "time_to_target_s": min(reached) if reached else None,
-            "best_score": r["best_validation_score"], "wall_s": r["wall_s"], "episodes": r["episodes"],
-            "updates": r["updates"]}
+
+    def one(s):
+        t = s["first_time_to_score_s"]
+        reached = [float(v) for k, v in t.items() if float(k) >= target]
+        return {"seed": s.get("seed", seed), "reached": bool(reached), "time_to_target_s": min(reached) if reached else None,
+                "best_score": s["best_validation_score"], "episodes": s["episodes"]}
+    if not seeds:
+        return {"impl": "robofish_ros TD3", **one(r), "wall_s": r["wall_s"], "updates": r["updates"]}
+    per = [one(s) for s in r["per_seed"]]
+    every = all(p["reached"] for p in per)
+    return {"impl": f"robofish_ros TD3, {len(seeds)} seeds batched", "seeds": list(seeds), "per_seed": per,
+            "reached": every, "time_to_target_s": max(p["time_to_target_s"] for p in per) if every else None,
+            "wall_s": r["wall_s"], "updates": r["updates"]}
 
 
 class _SB3Policy:
@@ -135,26 +144,64 @@ def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.
             "updates": int(model._n_updates), "transitions": int(model.num_timesteps), "episodes": log["episodes"]}
 
 
-def command(a) -> int:
-    res = {"minutes_budget": a.minutes, "target_success": a.target, "seed": a.seed}
-    if not a.sb3_only:
-        res["ours"] = ours(a.minutes, a.target, a.seed, progress=not a.no_progress)
-    o = res.get("ours")
+def _median(xs):
+    xs = sorted(xs)
+    return None if not xs else float(np.median(xs))
 
-    def line(r):
-        got = f"{r['time_to_target_s']:.0f} s to {100 * a.target:.0f} %" if r["reached"] else \
-            f"did not reach {100 * a.target:.0f} % in {a.minutes:g} min (best {100 * r['best_score']:.0f} %)"
-        return f"  {r['impl']:<24} {got}"
-    lines = [f"bench train: TD3-CPG on the target benchmark (seed 0), budget {a.minutes:g} min"]
-    if o is not None:
-        lines.append(line(o))
+
+def command(a) -> int:
+    seeds = list(a.seeds) if a.seeds else [a.seed]
+    res = {"minutes_budget": a.minutes, "target_success": a.target, "seeds": seeds, "settings": settings()}
+    lines = [f"bench train: TD3-CPG to {100 * a.target:.0f} % on the target benchmark (seed {EVAL_SEED}), budget "
+             f"{a.minutes:g} min a run, seeds {', '.join(map(str, seeds))}"]
+    budget = 60.0 * a.minutes
+
+    def t_or_budget(r):
+        return r["time_to_target_s"] if r["reached"] else budget
+
+    def line(r, who=None):
+        got = f"{r['time_to_target_s']:.0f} s" if r["reached"] else \
+            f"not in {a.minutes:g} min (best {100 * (r['best_score'] or 0):.0f} %)"
+        return f"  {who or r['impl']:<34} seed {r['seed']}: {got}"
+    if not a.sb3_only:
+        res["ours"] = []
+        for s in seeds:
+            r = ours(a.minutes, a.target, s, progress=not a.no_progress)
+            res["ours"].append(r)
+            lines.append(line(r))
+            print(lines[-1], flush=True)
+        ts = [t_or_budget(r) for r in res["ours"]]
+        res["ours_median_s"], res["ours_max_s"] = _median(ts), max(ts)
+        res["ours_all_reached"] = all(r["reached"] for r in res["ours"])
+        lines.append(f"  ours: median {res['ours_median_s']:.0f} s, slowest {res['ours_max_s']:.0f} s"
+                     + ("" if res["ours_all_reached"] else " (a seed that did not reach counts as the budget)"))
+    if a.batched:
+        b = ours(a.minutes, a.target, seeds[0], progress=not a.no_progress, seeds=tuple(seeds))
+        res["batched"] = b
+        for p in b["per_seed"]:
+            lines.append(line({**p, "impl": b["impl"]}))
+        t_all = b["time_to_target_s"] if b["reached"] else budget
+        lines.append(f"  batched: all {len(seeds)} seeds at {t_all:.0f} s" + ("" if b["reached"] else " (not all)"))
+        if res.get("ours_median_s"):
+            res["batched_vs_median_single"] = t_all / res["ours_median_s"]
+            lines.append(f"  batched / median single run: {res['batched_vs_median_single']:.2f}x")
     if a.sb3 or a.sb3_only:
-        res["sb3"] = s = sb3(a.minutes, a.target, a.seed)
-        lines.append(line(s))
-        t_s = s["time_to_target_s"] if s["reached"] else 60.0 * a.minutes
-        if o is not None and o["reached"]:
-            res["speedup_vs_sb3"] = t_s / o["time_to_target_s"]
-            lines.append(f"  speed-up vs SB3 {'' if s['reached'] else '>= '}{res['speedup_vs_sb3']:.2f}x")
+        res["sb3"] = []
+        for s in seeds:
+            r = sb3(a.minutes, a.target, s)
+            r["seed"] = s
+            res["sb3"].append(r)
+            lines.append(line(r))
+            print(lines[-1], flush=True)
+        if res.get("ours"):
+            ratios = [t_or_budget(sr) / t_or_budget(o) for sr, o in zip(res["sb3"], res["ours"])]
+            res["speedup_vs_sb3_per_seed"] = ratios
+            res["speedup_vs_sb3_median"] = _median(ratios)
+            res["speedup_vs_sb3_of_medians"] = _median([t_or_budget(r) for r in res["sb3"]]) / res["ours_median_s"]
+            censored = not all(r["reached"] for r in res["sb3"])
+            lines.append(f"  speed-up vs SB3, median over seeds: {'>= ' if censored else ''}"
+                         f"{res['speedup_vs_sb3_median']:.2f}x (of the medians {res['speedup_vs_sb3_of_medians']:.2f}x)")
+    res["machine"] = machine()
     save_json(a.save, json_safe(res), lines)
     emit(json_safe(res), a.json, lines)
     return 0

@@ -465,11 +465,30 @@ def training(R: dict) -> list[str]:
                     "command"], rows), ""]
 
 
+def _bench_runs(files: list[dict]) -> tuple[list[dict], list[dict]]:
+    """One entry per seed (a file of ``bench train --seeds`` holds several), and the files with a batched run."""
+    runs, batched = [], []
+    for f in files:
+        if isinstance(f.get("ours"), list) or isinstance(f.get("sb3"), list):
+            by_seed: dict = {}
+            for key in ("ours", "sb3"):
+                for x in f.get(key) or []:
+                    by_seed.setdefault(x["seed"], {})[key] = x
+            for seed, d in sorted(by_seed.items()):
+                runs.append({"seed": seed, "minutes_budget": f["minutes_budget"], "target_success": f["target_success"],
+                             "machine": f.get("machine"), **d})
+        else:
+            runs.append(f)
+        if f.get("batched"):
+            batched.append(f)
+    return runs, batched
+
+
 def bench(R: dict) -> list[str]:
     """Training speed (``bench train --save reports/bench_train*.json``) and the Pendulum-v1 check."""
     md = []
     b = R.get("bench", {})
-    runs = b.get("runs", [])
+    runs, batched = _bench_runs(b.get("runs", []))
     if runs:
         r0 = runs[0]
         tgt = 100 * r0["target_success"]
@@ -493,6 +512,14 @@ def bench(R: dict) -> list[str]:
                f"{_count(st['threads'], 'torch thread')}, evaluated every {st['eval_every']} episodes on the benchmark "
                f"(seed {st['eval_seed']}) with the same runner; the clock includes the evaluations.", "",
                _table(["seed", "implementation", f"time to {tgt:.0f} %", "episodes", "gradient updates"], rows), ""]
+        for r in batched:
+            x = r["batched"]
+            t_all = f"{x['time_to_target_s']:.0f} s" if x["reached"] else f"not all in {r['minutes_budget']:g} min"
+            each = ", ".join(f"seed {p['seed']} {p['time_to_target_s']:.0f} s" if p["reached"] else
+                             f"seed {p['seed']} not reached" for p in x["per_seed"])
+            md += [f"{x['impl']} (`--batched`): all reached at **{t_all}** ({each}); "
+                   + (f"{r['batched_vs_median_single']:.2f}× the median single run." if r.get("batched_vs_median_single")
+                      else ""), ""]
         mo, ms = med("ours"), med("sb3")
         if math.isfinite(mo) and math.isfinite(ms):
             md += [f"Median over seeds: ours {mo:.0f} s, Stable-Baselines3 {ms:.0f} s — **{ms / mo:.1f}×**. "
