@@ -13,6 +13,7 @@ the same cadence as ours (every 50 finished episodes). Both run with one torch t
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 import time
 
@@ -28,6 +29,9 @@ from .output import Terminated, emit, json_safe, machine, save_json
 EVAL_EVERY = 50  # finished episodes between evaluations, both sides
 EVAL_SEED = 0  # the benchmark draw both sides are evaluated on (the report's seed)
 THREADS = 1  # torch threads, both sides
+#: torch threads of the K-seed batched run: the whole machine (one process trains every seed; its
+#: batched matmuls split across cores, where one seed's small ones do not gain from a second thread)
+THREADS_BATCHED = max(1, os.cpu_count() or 1)
 
 
 def settings() -> dict:
@@ -41,7 +45,7 @@ def _args(out: str, minutes: float, target: float, seed: int, num_fish: int, utd
     """The training run both sides share: ``robofish train --task target --algo td3`` with its defaults."""
     return TrainArgs(task="target", algo="td3", out=out, episodes=10**9, minutes=minutes, seed=seed, seeds=seeds,
                      num_fish=num_fish, utd=utd, eval_every=eval_every, eval_seed=EVAL_SEED, stop_score=target,
-                     threads=THREADS, progress=progress)
+                     threads=THREADS_BATCHED if seeds else THREADS, progress=progress)
 
 
 def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
@@ -77,7 +81,7 @@ def ours(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs
     every = all(p["reached"] for p in per)
     return {"impl": f"robofish_ros TD3, {len(seeds)} seeds batched", "seeds": list(seeds), "per_seed": per,
             "reached": every, "time_to_target_s": max(p["time_to_target_s"] for p in per) if every else None,
-            "wall_s": r["wall_s"], "updates": r["updates"]}
+            "wall_s": r["wall_s"], "updates": r["updates"], "threads": THREADS_BATCHED}
 
 
 class _SB3Policy:
