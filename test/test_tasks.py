@@ -321,3 +321,41 @@ def test_collision_clearance_comes_from_the_config():
         assert 0.0 < info["clearance"][0] < 0.05
         hits.append(bool(info["collision"][0]))
     assert hits == [False, True]
+
+
+# ------------------------------------------------------------- mutation survivors closed (issue 8)
+def test_a_new_scenario_replaces_every_obstacle_of_the_last_one():
+    """reset_one clears the previous episode's obstacles: three circles, then one, then only rectangles."""
+    t = BatchTask("obstacle", 1)
+    t.reset_one(0, scenario=Scenario(start=(0.0, 0.0, 0.0), target=(6.0, 0.0),
+                                     circles=np.array([[2.0, 0.5, 0.3], [3.0, -0.5, 0.3], [4.0, 0.0, 0.4]])))
+    one = Scenario(start=(0.0, 0.0, 0.0), target=(6.0, 0.0), circles=np.array([[3.0, 2.0, 0.25]]))
+    t.reset_one(0, scenario=one)
+    assert int(t.cmask[0].sum()) == 1 and not t.rmask[0].any() and np.all(t.circles[0, 1:] == 0.0)
+    # the clearance is to that one circle only: from the hull (within a body length of the CoM)
+    c = float(t.clearance(np.array([0]))[0])
+    assert np.hypot(3.0, 2.0) - 0.25 - 0.3 < c < np.hypot(3.0, 2.0) - 0.25
+    t.reset_one(0, scenario=Scenario(start=(0.0, 0.0, 0.0), target=(6.0, 0.0),
+                                     rects=np.array([[3.0, 3.0, 0.4, 0.4, 0.0]])))
+    assert not t.cmask[0].any() and int(t.rmask[0].sum()) == 1 and np.all(t.circles[0] == 0.0)
+
+
+def test_the_progress_state_starts_at_the_true_distance():
+    t = BatchTask("target", 1)
+    t.reset_one(0, scenario=Scenario(start=(1.0, 2.0, 0.3), target=(4.0, -2.0)))
+    assert t.d_prev[0] == t.best_d[0] == pytest.approx(5.0)
+
+
+def test_an_episode_that_succeeds_is_not_also_stopped_early():
+    """With a window so short that every step lacks progress, the success step still terminates only."""
+    cfg = config.default().override("tasks.early_stop.window", 0.1).override("tasks.early_stop.min_progress", 50.0)
+    t = BatchTask("target", 2, cfg=cfg, early_stop=True)
+    r = cfg.num("tasks.success.goal_radius")
+    t.reset_one(0, scenario=Scenario(start=(0.0, 0.0, 0.0), target=(0.5 * r, 0.0)))  # succeeds at once
+    t.reset_one(1, scenario=Scenario(start=(0.0, 0.0, 0.0), target=(6.0, 0.0)))  # no progress: early stop
+    for _ in range(3):
+        _, _, term, trunc, info = t.step(np.zeros((2, 1)))
+        if trunc[1]:
+            break
+    assert term[0] and info["success"][0] and not trunc[0] and not info["early_stop"][0]
+    assert trunc[1] and info["early_stop"][1] and not term[1]
