@@ -3,7 +3,10 @@
 # by its module's fast test subset (mutmut_config.py), in a throw-away copy of the tree (mutmut
 # edits the sources in place, so the working tree and anyone's tests in it stay untouched).
 #
-#   bash scripts/mutation.sh [--paths robofish_ros/evaluation/stats.py,...] [--keep DIR]
+#   bash scripts/mutation.sh [--paths robofish_ros/evaluation/stats.py,...] [--rev HEAD] [--keep DIR]
+#
+# --rev measures a commit (git archive) instead of the working tree; --keep leaves the copy and its
+# .mutmut-cache in DIR (then `cd DIR && mutmut show ID` shows a mutant).
 #
 # Prints one line per module: killed / total (survived, timeouts, suspicious). Several minutes per
 # module on 2 cores; the whole set ~2 h.
@@ -12,19 +15,27 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PY="$ROOT/.venv/bin/python"
 PATHS=""
 WORK=""
+REV=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --paths) PATHS="$2"; shift 2 ;;
     --keep) WORK="$2"; shift 2 ;;
+    --rev) REV="$2"; shift 2 ;;
     *) echo "unknown argument $1" >&2; exit 2 ;;
   esac
 done
 if [ -z "$WORK" ]; then WORK="$(mktemp -d)"; trap 'rm -rf "$WORK"' EXIT; fi
 mkdir -p "$WORK"
 cd "$ROOT"
-git ls-files -co --exclude-standard | tar cf - -T - | tar xf - -C "$WORK"
+if [ -n "$REV" ]; then
+  git archive "$REV" | tar xf - -C "$WORK"
+else
+  git ls-files -co --exclude-standard | tar cf - -T - | tar xf - -C "$WORK"
+fi
 cd "$WORK"
-export PYTHONPATH="$WORK" NUMBA_CACHE_DIR="$WORK/.numba-cache"
+# the copy's package first; a numba cache of its own (only numba-free modules are mutated); no
+# pytest plugins (hypothesis and timeout are not used by these tests, and cost a second a run)
+export PYTHONPATH="$WORK" NUMBA_CACHE_DIR="$WORK/.numba-cache" PYTEST_DISABLE_PLUGIN_AUTOLOAD=1
 # the baseline run (and its time-out) uses every module's tests, with this venv's python
 RUNNER="$("$PY" -c 'import mutmut_config as m; print(m.baseline_runner())')"
 ARGS=(--simple-output --no-progress --runner "$RUNNER")
