@@ -506,7 +506,8 @@ def bench(R: dict) -> list[str]:
             return float(statistics.median(t)) if t else math.nan
         st = b["settings"]
         md += [f"## Training speed — wall time to ≥ {tgt:.0f} % on the target benchmark", "",
-               f"`robofish bench train --minutes {r0['minutes_budget']:g} [--sb3 | --sb3-only] --seed S` on "
+               f"`robofish bench train --minutes {r0['minutes_budget']:g} --seeds "
+               f"{','.join(str(r['seed']) for r in sorted(runs, key=lambda r: r['seed']))} [--batched] [--sb3]` on "
                f"{r0.get('machine', 'this machine')}; paper: {paper.TRAINING_MINUTES} min ({paper.TRAINING_PLATFORM}, "
                f"{paper.TRAINING_HARDWARE}). Both sides: {st['num_fish']} fish, {st['utd']:g} updates per transition, "
                f"{_count(st['threads'], 'torch thread')}, evaluated every {st['eval_every']} episodes on the benchmark "
@@ -522,6 +523,15 @@ def bench(R: dict) -> list[str]:
                       else ""), ""]
         mo, ms = med("ours"), med("sb3")
         if math.isfinite(mo) and math.isfinite(ms):
+            paired = [(r["sb3"], r["ours"]) for r in runs if "sb3" in r and "ours" in r]
+            budget = 60.0 * r0["minutes_budget"]
+            ratios = [(s_["time_to_target_s"] if s_["reached"] else budget) / (o["time_to_target_s"] if o["reached"]
+                                                                                else budget) for s_, o in paired]
+            censored = any(not (s_["reached"] and o["reached"]) for s_, o in paired)
+            if ratios:
+                md += [f"Median over seeds of the per-seed ratio (Stable-Baselines3 time / ours): **{statistics.median(ratios):.2f}×**"
+                       + (" (a run that did not reach counts as the budget, so this is a bound, not a measurement)"
+                          if censored else "") + ".", ""]
             md += [f"Median over seeds: ours {mo:.0f} s, Stable-Baselines3 {ms:.0f} s — **{ms / mo:.1f}×**. "
                    "The spread between seeds is larger than the per-update cost difference: most of the gap is how many "
                    "episodes a seed needs, so treat the ratio as indicative.", ""]
