@@ -57,3 +57,10 @@ def test_sb3_reference_uses_our_td3_config():
     from robofish_ros.envs import RoboFishEnv
     model = sb3.TD3("MlpPolicy", DummyVecEnv([lambda: RoboFishEnv("target")]), **kw2, device="cpu")
     assert (model.batch_size, model.learning_starts, model.policy_delay) == (64, 123, c.policy_delay)
+
+
+def test_bench_train_profile_times_every_part():
+    from robofish_ros.apps.bench_train import profile
+    p = profile(seconds=0.05)
+    assert p["update_ms_K5_threads1"] > p["update_ms_K1_threads1"] > 0  # five seeds' update costs more than one
+    assert p["validation_s"] > 0 and p["env_step_ms_8_fish"] > 0 and p["act_ms_8_fish"] > 0

@@ -148,12 +148,65 @@ def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.
             "updates": int(model._n_updates), "transitions": int(model.num_timesteps), "episodes": log["episodes"]}
 
 
+def profile(seconds: float = 2.0) -> dict:
+    """Where a run's wall time goes: one gradient update (K = 1 and 5 seeds, 1 and all threads), one
+    vector step of the default fish, one validation of the target benchmark."""
+    from ..core import config as cfgmod
+    from ..envs import RoboFishVectorEnv
+    from ..evaluation.validation import Validator
+    from ..learning.policies import from_agent
+    from ..learning.td3 import TD3
+
+    def per_call(f) -> float:
+        for _ in range(5):
+            f()
+        t, n = time.perf_counter(), 0
+        while time.perf_counter() - t < seconds:
+            f()
+            n += 1
+        return 1e3 * (time.perf_counter() - t) / n
+    c = TD3Config()
+    rng = np.random.default_rng(0)
+    out = {}
+    for threads in sorted({1, THREADS_BATCHED}):
+        torch.set_num_threads(threads)
+        for K in (1, 5):
+            ag = TD3(12, 1, c, seeds=list(range(K)))
+            b = tuple(torch.as_tensor(x, dtype=torch.float32) for x in (
+                rng.standard_normal((K, c.batch_size, 12)), rng.uniform(-1, 1, (K, c.batch_size, 1)),
+                rng.standard_normal((K, c.batch_size)), rng.standard_normal((K, c.batch_size, 12)),
+                np.zeros((K, c.batch_size))))
+            out[f"update_ms_K{K}_threads{threads}"] = round(per_call(lambda: ag.update(b)), 3)
+    torch.set_num_threads(THREADS)
+    n = TrainArgs.num_fish
+    env = RoboFishVectorEnv("target", num_envs=n, early_stop=True)
+    env.reset(seed=0)
+    out[f"env_step_ms_{n}_fish"] = round(per_call(lambda: env.step(rng.uniform(-1, 1, (n, 1)))), 3)
+    ag = TD3(12, 1, c)
+    obs = rng.standard_normal((n, 12)).astype(np.float32)
+    out[f"act_ms_{n}_fish"] = round(per_call(lambda: ag.predict(obs, c.exploration_noise)), 3)
+    v = Validator("target", EVAL_SEED, cfgmod.default())
+    t = time.perf_counter()
+    v(from_agent(ag))
+    out["validation_s"] = round(time.perf_counter() - t, 2)
+    out["update_ms_per_transition_at_utd"] = round(out["update_ms_K1_threads1"] * TrainArgs.utd, 3)
+    out["env_ms_per_transition"] = round(out[f"env_step_ms_{n}_fish"] / n, 3)
+    return out
+
+
 def _median(xs):
     xs = sorted(xs)
     return None if not xs else float(np.median(xs))
 
 
 def command(a) -> int:
+    if a.profile:
+        p = profile()
+        lines = ["bench train --profile: where a run's time goes (ms unless _s)"] + [f"  {k:<36} {v}" for k, v in p.items()]
+        res = {"profile": p, "machine": machine()}
+        save_json(a.save, json_safe(res), lines)
+        emit(json_safe(res), a.json, lines)
+        return 0
     seeds = list(a.seeds) if a.seeds else [a.seed]
     res = {"minutes_budget": a.minutes, "target_success": a.target, "seeds": seeds, "settings": settings()}
     lines = [f"bench train: TD3-CPG to {100 * a.target:.0f} % on the target benchmark (seed {EVAL_SEED}), budget "
