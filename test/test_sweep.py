@@ -83,3 +83,22 @@ def test_the_ray_backend_runs_the_same_jobs(tmp_path, capsys):
     assert res["backend"] == "ray" and sorted(r["seed"] for r in res["runs"]) == [0, 1]
     for s in (0, 1):
         assert (out / f"run-target-td3-s{s}" / "policy.safetensors").is_file()
+
+
+def test_ctrl_c_in_a_run_stops_the_sweep_and_keeps_the_table(tmp_path, capsys, monkeypatch):
+    from robofish_ros.apps import train as train_app
+    calls = []
+
+    def interrupted(a, cfg=None):
+        calls.append(a.seed)
+        return {"seed": a.seed, "best_validation_score": 0.5, "first_time_to_score_s": {}, "episodes": 3,
+                "updates": 10, "wall_s": 1.0, "stop_reason": "interrupted (SIGINT)", "policy": None,
+                "interrupted": "SIGINT"}
+    monkeypatch.setattr(train_app, "train", interrupted)
+    out = tmp_path / "sw"
+    code, stdout, _ = _run(capsys, "sweep", "--out", out, "--seeds", "0-3", *TINY, "--json")
+    assert code == 130 and calls == [0]  # the other three never started
+    res = json.loads(stdout.strip().splitlines()[-1])
+    assert res["interrupted"] == "SIGINT" and not res["complete"] and len(res["runs"]) == 1
+    assert json.loads((out / "sweep.json").read_text())["complete"] is False
+    assert json.loads((out / ".robofish-run.json").read_text())["status"] == "interrupted"

@@ -146,7 +146,12 @@ def run_job(job: Job) -> list[dict]:
 def _run_local(jobs, workers: int, on_rows):
     if workers <= 1:
         for j in jobs:
-            on_rows(j, run_job(j))
+            rows = run_job(j)
+            on_rows(j, rows)
+            stopped = next((r["interrupted"] for r in rows if r.get("interrupted")), None)
+            if stopped:  # Ctrl-C / SIGTERM stopped that run (it wrote its checkpoint): stop the sweep too
+                from .output import Terminated
+                raise Terminated() if stopped == "SIGTERM" else KeyboardInterrupt()
         return
     import concurrent.futures as cf
     import multiprocessing as mp
