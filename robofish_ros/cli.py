@@ -293,6 +293,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--no-tune-pid", action="store_true", help="skip the retuned-PID row (saves ~30 s)")
     rp.add_argument("--render-only", action="store_true",
                     help="re-render REPORT.md from OUT/results.json without running anything")
+    rp.add_argument("--refresh-bench", action="store_true",
+                    help="with --render-only: first take the training-speed data from OUT/bench_train*.json")
     _finish(rp, _app("report"))
 
     from .apps.tune_pid import DEFAULT_GRID

@@ -194,6 +194,31 @@ def profile(seconds: float = 2.0) -> dict:
     return out
 
 
+def ratios(ours_runs: list[dict], sb3_runs: list[dict], budget: float) -> dict:
+    """Per-seed SB3 / ours time ratios, each exact, a lower bound (SB3 ran out of time), an upper bound (ours
+    did) or unknown (both did); the median is stated only when it does not rest on an unknown or mixed bound."""
+    per = []
+    for o, sr in zip(ours_runs, sb3_runs):
+        to = o["time_to_target_s"] if o["reached"] else budget
+        ts = sr["time_to_target_s"] if sr["reached"] else budget
+        kind = ("exact" if o["reached"] and sr["reached"] else "at least" if o["reached"] else
+                "at most" if sr["reached"] else "unknown")
+        v = ts / to
+        text = {"exact": f"{v:.2f}x", "at least": f">= {v:.2f}x", "at most": f"<= {v:.2f}x", "unknown": "n/a"}[kind]
+        per.append({"seed": o["seed"], "ratio": None if kind == "unknown" else v, "kind": kind, "text": text})
+    known = sorted(p["ratio"] for p in per if p["ratio"] is not None)
+    kinds = {p["kind"] for p in per}
+    if len(known) == len(per) and kinds <= {"exact"}:
+        med, txt = float(np.median(known)), f"{float(np.median(known)):.2f}x"
+    elif len(known) == len(per) and kinds <= {"exact", "at least"}:
+        med, txt = float(np.median(known)), f">= {float(np.median(known)):.2f}x"
+    elif len(known) == len(per) and kinds <= {"exact", "at most"}:
+        med, txt = float(np.median(known)), f"<= {float(np.median(known)):.2f}x"
+    else:
+        med, txt = None, "not determined (runs on both sides ran out of time; raise --minutes)"
+    return {"speedup_vs_sb3_per_seed": per, "speedup_vs_sb3_median": med, "speedup_vs_sb3_median_text": txt}
+
+
 def _median(xs):
     xs = sorted(xs)
     return None if not xs else float(np.median(xs))
@@ -237,11 +262,17 @@ def command(a) -> int:
         res["batched"] = b
         for p in b["per_seed"]:
             lines.append(line({**p, "impl": b["impl"]}))
-        t_all = b["time_to_target_s"] if b["reached"] else budget
-        lines.append(f"  batched: all {len(seeds)} seeds at {t_all:.0f} s" + ("" if b["reached"] else " (not all)"))
-        if res.get("ours_median_s"):
-            res["batched_vs_median_single"] = t_all / res["ours_median_s"]
+        if b["reached"]:
+            lines.append(f"  batched: all {len(seeds)} seeds reached at {b['time_to_target_s']:.0f} s")
+        else:
+            n_ok = sum(p["reached"] for p in b["per_seed"])
+            lines.append(f"  batched: {n_ok} of {len(seeds)} seeds reached within {a.minutes:g} min")
+        if res.get("ours_median_s") and b["reached"] and res["ours_all_reached"]:
+            res["batched_vs_median_single"] = b["time_to_target_s"] / res["ours_median_s"]
             lines.append(f"  batched / median single run: {res['batched_vs_median_single']:.2f}x")
+        elif res.get("ours_median_s"):
+            res["batched_vs_median_single"] = None  # a side ran out of time: no ratio to state
+            lines.append("  batched / median single run: not measured (a run ran out of time; raise --minutes)")
     if a.sb3 or a.sb3_only:
         res["sb3"] = []
         for s in seeds:
@@ -251,13 +282,10 @@ def command(a) -> int:
             lines.append(line(r))
             print(lines[-1], flush=True)
         if res.get("ours"):
-            ratios = [t_or_budget(sr) / t_or_budget(o) for sr, o in zip(res["sb3"], res["ours"])]
-            res["speedup_vs_sb3_per_seed"] = ratios
-            res["speedup_vs_sb3_median"] = _median(ratios)
-            res["speedup_vs_sb3_of_medians"] = _median([t_or_budget(r) for r in res["sb3"]]) / res["ours_median_s"]
-            censored = not all(r["reached"] for r in res["sb3"])
-            lines.append(f"  speed-up vs SB3, median over seeds: {'>= ' if censored else ''}"
-                         f"{res['speedup_vs_sb3_median']:.2f}x (of the medians {res['speedup_vs_sb3_of_medians']:.2f}x)")
+            res.update(ratios(res["ours"], res["sb3"], budget))
+            lines.append("  speed-up vs SB3 per seed (SB3 time / ours; >= or <= where a side ran out of time): "
+                         + ", ".join(r["text"] for r in res["speedup_vs_sb3_per_seed"]))
+            lines.append(f"  median over seeds: {res['speedup_vs_sb3_median_text']}")
     res["machine"] = machine()
     save_json(a.save, json_safe(res), lines)
     emit(json_safe(res), a.json, lines)

@@ -31,6 +31,7 @@ from ..evaluation.metrics import sine_fit_r2
 from ..evaluation.report_text import render
 from ..learning.train import TrainArgs
 from . import bench_train
+from ..control.io import atomic_write
 from .output import emit, json_safe
 from .tune_pid import grid_search
 
@@ -167,8 +168,7 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
 
     # ---------------------------------------------------------------- training, benchmarks
     R["training"] = _training_rows()
-    R["bench"] = {"runs": [json.loads(f.read_text()) for f in sorted(out.glob("bench_train*.json"))],
-                  "settings": bench_train.settings()}
+    R["bench"] = bench_section(out)
     R["pendulum"] = {a: json.loads((out / f"pendulum_{a}.json").read_text())
                      for a in ("td3", "ppo") if (out / f"pendulum_{a}.json").is_file()}
 
@@ -186,6 +186,22 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
     cfg = cfg if cfg is not None else _config.default()
     collect(out, cfg, progress, tune_pid)
     return render_file(Path(out) / "results.json", cfg)
+
+
+def bench_section(out: Path) -> dict:
+    """The training-speed data: every ``bench train --save OUT/bench_train*.json`` file, and the shared settings."""
+    return {"runs": [json.loads(f.read_text()) for f in sorted(Path(out).glob("bench_train*.json"))],
+            "settings": bench_train.settings()}
+
+
+def refresh_bench(results: str | Path) -> None:
+    """Replace the training-speed data in ``results`` with the bench files beside it (they are measured on their
+    own, with ``robofish bench train``); nothing else in the file changes."""
+    results = Path(results)
+    R = json.loads(results.read_text())
+    R["bench"] = bench_section(results.parent)
+    data = json.dumps(json_safe(R), indent=1).encode()
+    atomic_write(results, lambda f: f.write(data))
 
 
 def render_file(results: str | Path, cfg: _config.Config | None = None) -> Path:
@@ -260,6 +276,8 @@ def _training_rows() -> list[dict]:
 def command(a) -> int:
     t0 = time.time()
     if getattr(a, "render_only", False):
+        if getattr(a, "refresh_bench", False):
+            refresh_bench(Path(a.out) / "results.json")
         path = render_file(Path(a.out) / "results.json")
     else:
         path = generate(a.out, progress=not a.no_progress, tune_pid=not a.no_tune_pid)

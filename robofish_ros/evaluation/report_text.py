@@ -515,26 +515,27 @@ def bench(R: dict) -> list[str]:
                _table(["seed", "implementation", f"time to {tgt:.0f} %", "episodes", "gradient updates"], rows), ""]
         for r in batched:
             x = r["batched"]
-            t_all = f"{x['time_to_target_s']:.0f} s" if x["reached"] else f"not all in {r['minutes_budget']:g} min"
+            t_all = (f"all reached at **{x['time_to_target_s']:.0f} s**" if x["reached"] else
+                     f"**not all reached in {r['minutes_budget']:g} min**")
             each = ", ".join(f"seed {p['seed']} {p['time_to_target_s']:.0f} s" if p["reached"] else
-                             f"seed {p['seed']} not reached" for p in x["per_seed"])
-            md += [f"{x['impl']} (`--batched`): all reached at **{t_all}** ({each}); "
+                             f"seed {p['seed']} best {100 * (p['best_score'] or 0):.0f} %" for p in x["per_seed"])
+            md += [f"{x['impl']} (`--batched`): {t_all} ({each}); "
                    + (f"{r['batched_vs_median_single']:.2f}× the median single run." if r.get("batched_vs_median_single")
-                      else ""), ""]
+                      else "no ratio to the median single run (a run ran out of the budget)."), ""]
         mo, ms = med("ours"), med("sb3")
         if math.isfinite(mo) and math.isfinite(ms):
-            paired = [(r["sb3"], r["ours"]) for r in runs if "sb3" in r and "ours" in r]
-            budget = 60.0 * r0["minutes_budget"]
-            ratios = [(s_["time_to_target_s"] if s_["reached"] else budget) / (o["time_to_target_s"] if o["reached"]
-                                                                                else budget) for s_, o in paired]
-            censored = any(not (s_["reached"] and o["reached"]) for s_, o in paired)
-            if ratios:
-                md += [f"Median over seeds of the per-seed ratio (Stable-Baselines3 time / ours): **{statistics.median(ratios):.2f}×**"
-                       + (" (a run that did not reach counts as the budget, so this is a bound, not a measurement)"
-                          if censored else "") + ".", ""]
-            md += [f"Median over seeds: ours {mo:.0f} s, Stable-Baselines3 {ms:.0f} s — **{ms / mo:.1f}×**. "
-                   "The spread between seeds is larger than the per-update cost difference: most of the gap is how many "
-                   "episodes a seed needs, so treat the ratio as indicative.", ""]
+            per_seed = [f for f in b.get("runs", []) if isinstance(f.get("speedup_vs_sb3_per_seed"), list)
+                        and f["speedup_vs_sb3_per_seed"] and isinstance(f["speedup_vs_sb3_per_seed"][0], dict)]
+            for f in per_seed:
+                md += ["Per seed, Stable-Baselines3 time / ours (≥ or ≤ where one side ran out of the budget): "
+                       + ", ".join(f"seed {x['seed']} {x['text']}" for x in f["speedup_vs_sb3_per_seed"])
+                       + f"; median over seeds: **{f['speedup_vs_sb3_median_text']}**.", ""]
+            cut = any(not r[k]["reached"] for r in runs for k in ("ours", "sb3") if k in r)
+            md += [f"Median over seeds: ours {mo:.0f} s, Stable-Baselines3 {ms:.0f} s"
+                   + (" (a run that ran out of the budget counts as the budget, so both are lower bounds and their "
+                      "ratio is not a measurement). " if cut else f" — **{ms / mo:.1f}×**. ")
+                   + "The spread between seeds is larger than the per-update cost difference: most of the gap is how "
+                   "many episodes a seed needs.", ""]
     rows = []
     pend = R.get("pendulum", {})
     for algo in ("td3", "ppo"):
