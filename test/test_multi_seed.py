@@ -136,3 +136,51 @@ def test_k_seed_runs_refuse_what_they_cannot_do(tmp_path):
         validate(TrainArgs(seeds=(1, 1)))
     with pytest.raises(ValueError, match="does not resume"):
         validate(TrainArgs(seeds=(0, 1), resume=True))
+
+
+# ------------------------------------------------------------- the stacked nets and acting (mutation survivors)
+def test_a_stack_computes_each_member_as_its_own_sequential_does():
+    """Against nn.Sequential built independently (Linear, ReLU, ..., Tanh): ReLU between layers only,
+    tanh on the actor only, each member its own weights."""
+    from torch import nn
+
+    from robofish_ros.learning.td3 import Stack, mlp
+    torch.manual_seed(0)
+    for squash in (True, False):
+        members = [mlp(5, 2, 16, nn.Tanh() if squash else None) for _ in range(3)]
+        for m in members:  # big weights: tanh saturates, the last layer's output goes well below zero
+            for p in m.parameters():
+                p.data.mul_(4.0)
+        st = Stack(members)
+        x = torch.randn(3, 7, 5)
+        y = st(x)
+        for k, m in enumerate(members):
+            assert torch.allclose(y[k], m(x[k]), atol=1e-5)
+            assert torch.allclose(st.member(k)(x[k]), m(x[k]), atol=1e-5)
+        assert (y.abs() <= 1).all() if squash else (y.min() < -1 and y.max() > 1)
+
+
+def test_predict_adds_each_seeds_own_noise_and_clips():
+    agent = TD3(12, 1, seeds=[1, 2])
+    obs = np.random.default_rng(0).standard_normal((2 * 50, 12)).astype(np.float32)
+    clean = agent.predict(obs)
+    assert np.array_equal(clean, agent.predict(obs, 0.0)) and (np.abs(clean) < 1).all()  # no noise by default
+    z = [np.random.default_rng(s) for s in (1, 2)]  # the seeds' generators, untouched so far
+    expected = np.clip(np.concatenate([clean[k * 50:(k + 1) * 50] + 0.1 * z[k].standard_normal((50, 1))
+                                       for k in range(2)]), -1, 1)
+    assert np.allclose(agent.predict(obs, 0.1), expected, atol=1e-6)
+    loud = agent.predict(obs, 10.0)
+    assert loud.min() == -1.0 and loud.max() == 1.0 and loud.shape == (100, 1)
+
+
+def test_the_replay_buffer_stays_full_after_wrapping_and_samples_every_row():
+    from robofish_ros.learning.td3 import ReplayBuffer
+    b = ReplayBuffer(1, 1, 5, np.random.default_rng(0))
+    o = np.zeros((4, 1), np.float32)
+    b.add(o, o, np.zeros(4), o, np.zeros(4))
+    b.add(o, o, np.zeros(4), o, np.zeros(4))  # wraps: full
+    b.add(o[:1], o[:1], np.zeros(1), o[:1], np.zeros(1))  # ptr + n < size now, still full
+    assert len(b) == 5
+    two = ReplayBuffer(1, 1, 10, np.random.default_rng(0))
+    two.add(np.array([[0.0], [1.0]], np.float32), np.zeros((2, 1)), np.zeros(2), np.zeros((2, 1)), np.zeros(2))
+    assert set(two.sample(200)[0][:, 0].tolist()) == {0.0, 1.0}

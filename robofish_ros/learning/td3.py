@@ -57,10 +57,6 @@ class Stack(nn.Module):
         self.b = nn.ParameterList(nn.Parameter(torch.stack([ls[j].bias.detach() for ls in linears]))
                                   for j in range(len(linears[0])))
 
-    @property
-    def size(self) -> int:
-        return self.W[0].shape[0]
-
     def forward(self, x: torch.Tensor, members: slice | None = None) -> torch.Tensor:
         last = len(self.W) - 1
         for j, (W, b) in enumerate(zip(self.W, self.b)):
