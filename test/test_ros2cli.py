@@ -23,7 +23,10 @@ BIN = Path(sys.executable).parent
 # conftest's session domain is drawn from 1..101; this module keeps to one of its own
 DOMAIN = str(random.SystemRandom().randint(102, 200))
 ENV = {**os.environ, "ROS_DOMAIN_ID": DOMAIN, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-       "ROBOFISH_ROS2CLI_STANDIN": "1", "PYTHONUNBUFFERED": "1"}
+       "ROBOFISH_ROS2CLI_STANDIN": "1", "PYTHONUNBUFFERED": "1",
+       # several fresh DDS participants at once on a loaded CI machine: discovery was seen to
+       # take over 3 s (the empty `node list` of a failed CI run); the verbs wait this long
+       "ROBOFISH_ROS2CLI_PATIENCE": "20"}
 ROS2 = [sys.executable, "-m", "robofish_ros.ros2cli.main"]
 
 TALKER = r"""

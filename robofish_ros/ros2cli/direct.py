@@ -8,7 +8,25 @@ DEFAULT_SPIN_TIME = 0.5
 # Without ros2cli's daemon every call is a fresh DDS participant; on a localhost-only setup (no
 # multicast on loopback) the running nodes and it were seen to take 0.2 s to ~3 s to discover each
 # other. Verbs that look for something specific wait up to this long for it to appear.
-DISCOVERY_PATIENCE = 3.0
+# A loaded machine (CI: two cores, several fresh participants at once) was seen to need more than
+# 3 s: ROBOFISH_ROS2CLI_PATIENCE (seconds, > 0) overrides the default.
+PATIENCE_ENV = "ROBOFISH_ROS2CLI_PATIENCE"
+
+
+def _patience_from_env(default=5.0):
+    raw = os.environ.get(PATIENCE_ENV)
+    if raw is None or raw == "":
+        return default
+    try:
+        value = float(raw)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise SystemExit(f"ros2: {PATIENCE_ENV}={raw!r}: expected seconds, a finite number > 0")
+    return value
+
+
+DISCOVERY_PATIENCE = _patience_from_env()
 ENDPOINT_SETTLE = 0.3  # after a participant shows up, its endpoints follow within ~0.1 s
 
 
