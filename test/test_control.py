@@ -189,3 +189,35 @@ def test_learning_round_trip_keeps_critics(tmp_path):
             assert torch.equal(x, y)
     o = np.random.default_rng(3).standard_normal((4, 12)).astype(np.float32)
     assert np.array_equal(load_policy(str(p)).act(o, {}), from_agent(agent).act(o, {}))
+
+
+@pytest.mark.parametrize("squash", [True, False])
+def test_net_policy_is_the_mlp_row_by_row(squash):
+    """Against a float64 MLP written out here: ReLU between layers, tanh only when squashed, the
+    output clipped to [-1, 1]; a row gets bit-identical actions alone, in any batch, in any order."""
+    rng = np.random.default_rng(7)
+    sizes = [(16, 5), (16, 16), (3, 16)]
+    layers = [(rng.standard_normal(s) * 0.8, rng.standard_normal(s[0]) * 0.5) for s in sizes]
+    pol = NetPolicy(layers, squash)
+    obs = (rng.standard_normal((40, 5)) * 2).astype(np.float32)
+    h = obs.astype(np.float64)
+    for k, (W, b) in enumerate(layers):
+        W32, b32 = np.float32(W).astype(np.float64), np.float32(b).astype(np.float64)
+        h = h @ W32.T + b32
+        h = np.maximum(h, 0.0) if k < len(layers) - 1 else h
+    want = np.clip(np.tanh(h) if squash else h, -1.0, 1.0)
+    got = pol.act(obs, {})
+    assert got.shape == (40, 3) and got.dtype == np.float64
+    np.testing.assert_allclose(got, want, atol=2e-5)
+    assert squash or (np.abs(h) > 1.0).any()  # the clip is exercised
+    assert not squash or not np.allclose(got, np.clip(h, -1, 1), atol=1e-3)  # tanh is applied
+    perm = rng.permutation(40)
+    assert np.array_equal(pol.act(obs[perm], {})[np.argsort(perm)], got)
+    assert np.array_equal(np.stack([pol.forward_one(o) for o in obs]), got)
+
+
+def test_net_policy_refuses_layers_that_do_not_chain():
+    with pytest.raises(ValueError, match="layer 1: weight \\(4, 6\\)"):
+        NetPolicy([(np.zeros((5, 3)), np.zeros(5)), (np.zeros((4, 6)), np.zeros(4))], True)
+    with pytest.raises(ValueError, match="layer 0"):
+        NetPolicy([(np.zeros((5, 3)), np.zeros(4))], True)

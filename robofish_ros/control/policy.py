@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from numba import njit
 
 
 @runtime_checkable
@@ -30,12 +31,44 @@ class Policy(Protocol):
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray: ...
 
 
+@njit(cache=True)
+def _forward_rows(X, WTs, bs, squash):
+    """The MLP on each row of X alone: float32, a fixed order of operations, no BLAS.
+
+    ``WTs[k]`` is layer k's weight transposed, (in, out), so the inner loop runs over the output
+    units: each unit sums its inputs in input order, and the loop vectorises across units without
+    reassociating any sum (no fast-math, no fused multiply-add), so a row's result does not depend
+    on the batch size, the SIMD width or the CPU.
+    """
+    n, last = X.shape[0], len(WTs) - 1
+    out = np.empty((n, WTs[last].shape[1]), np.float64)
+    for r in range(n):
+        h = X[r].copy()
+        for k in range(last + 1):
+            WT = WTs[k]
+            acc = bs[k].copy()
+            for i in range(WT.shape[0]):
+                hi = h[i]
+                for j in range(WT.shape[1]):
+                    acc[j] += WT[i, j] * hi
+            if k < last:
+                for j in range(acc.shape[0]):
+                    if acc[j] < 0.0:
+                        acc[j] = 0.0
+            h = acc
+        for j in range(h.shape[0]):
+            v = np.tanh(h[j]) if squash else h[j]
+            out[r, j] = min(max(v, np.float32(-1.0)), np.float32(1.0))
+    return out
+
+
 class NetPolicy:
     """A trained actor (TD3, DDPG, PPO), acting deterministically.
 
-    The actor runs as a float32 numpy MLP, one fish at a time: a batched matmul rounds
-    differently for different batch sizes (1 ulp, then chaos over 300 steps), and an episode must
-    get the same actions whether it runs alone, in a batch of 100, or in the ROS policy node.
+    The actor runs as a float32 MLP computed for one fish at a time (:func:`_forward_rows`): a
+    BLAS matmul rounds differently for different batch sizes and CPUs (1 ulp, then chaos over 300
+    steps), and an episode must get the same actions whether it runs alone, in a batch of 100, or
+    in the ROS policy node.
 
     ``layers``: the (W, b) pairs of the actor's Linear layers, W of shape (out, in), ReLU between
     them; ``squash``: tanh on the output (TD3, DDPG) or not (PPO); the output is clipped to [-1, 1].
@@ -46,6 +79,11 @@ class NetPolicy:
         self.layers = [(np.ascontiguousarray(W, np.float32), np.ascontiguousarray(b, np.float32)) for W, b in layers]
         if not self.layers:
             raise ValueError("NetPolicy needs at least one layer")
+        for k, (W, b) in enumerate(self.layers):
+            if W.ndim != 2 or b.shape != (W.shape[0],) or (k and W.shape[1] != self.layers[k - 1][0].shape[0]):
+                raise ValueError(f"NetPolicy layer {k}: weight {W.shape} and bias {b.shape} do not chain")
+        self._WTs = tuple(np.ascontiguousarray(W.T) for W, _ in self.layers)
+        self._bs = tuple(b for _, b in self.layers)
         self.squash = bool(squash)
         self.name, self.task, self.direct = name, task, bool(direct)
         self.obs_dim = int(self.layers[0][0].shape[1])
@@ -56,13 +94,8 @@ class NetPolicy:
         pass
 
     def forward_one(self, o: np.ndarray) -> np.ndarray:
-        h = np.asarray(o, np.float32)
-        for k, (W, b) in enumerate(self.layers):
-            h = W @ h + b
-            if k < len(self.layers) - 1:
-                h = np.maximum(h, 0.0)
-        return np.clip(np.tanh(h) if self.squash else h, -1.0, 1.0)
+        return self.act(np.asarray(o)[None], {})[0]
 
     def act(self, obs: np.ndarray, info: dict) -> np.ndarray:
-        obs = np.asarray(obs, np.float32).reshape(-1, self.obs_dim)
-        return np.stack([self.forward_one(o) for o in obs]).astype(np.float64)
+        obs = np.ascontiguousarray(np.asarray(obs, np.float32).reshape(-1, self.obs_dim))
+        return _forward_rows(obs, self._WTs, self._bs, self.squash)

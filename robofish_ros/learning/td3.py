@@ -128,6 +128,12 @@ class ReplayBuffer:
                 torch.as_tensor(self.nxt[i]), torch.as_tensor(self.done[i]))
 
 
+def _adam(params, lr: float) -> torch.optim.Adam:
+    # the fused kernel: one pass over each tensor instead of a dozen small ops (0.70 -> 0.25 ms a step
+    # for the stacked critics here); the same Adam, rounded differently
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
 def _replay_path(path: Path, k: int, n_seeds: int) -> Path:
     return Path(f"{path}.replay.npz") if n_seeds == 1 else Path(f"{path}.replay-{k}.npz")
 
@@ -156,8 +162,8 @@ class TD3:
         self.rngs = [np.random.default_rng(s) for s in self.seeds]
         self.actor_s, self.critic_s = Stack(actors).to(self.device), Stack(critics).to(self.device)
         self.actor_ts, self.critic_ts = Stack(actors).to(self.device), Stack(critics).to(self.device)
-        self.actor_opt = torch.optim.Adam(self.actor_s.parameters(), lr=c.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic_s.parameters(), lr=c.critic_lr)
+        self.actor_opt = _adam(self.actor_s.parameters(), c.actor_lr)
+        self.critic_opt = _adam(self.critic_s.parameters(), c.critic_lr)
         self.n_updates = 0
         self.buffers: list[ReplayBuffer] | None = None
         self.env_groups = list(range(len(self.seeds)))  # the env's fish group each seed acts for
@@ -175,7 +181,7 @@ class TD3:
         for opt_name, stack, members in (("actor_opt", self.actor_s, idx), ("critic_opt", self.critic_s, cidx)):
             old = getattr(self, opt_name)
             lr = old.param_groups[0]["lr"]
-            new = torch.optim.Adam(stack.parameters(), lr=lr)
+            new = _adam(stack.parameters(), lr)
             old_states = [old.state.get(p, {}) for p in old.param_groups[0]["params"]]
             for p, st in zip(new.param_groups[0]["params"], old_states):
                 if st:
@@ -263,7 +269,7 @@ class TD3:
             with torch.no_grad():
                 for net, tgt in ((self.actor_s, self.actor_ts), (self.critic_s, self.critic_ts)):
                     for p, pt in zip(net.parameters(), tgt.parameters()):
-                        pt.mul_(1.0 - c.tau).add_(c.tau * p)
+                        pt.lerp_(p, c.tau)  # Polyak averaging: target += tau (online - target)
             out["actor_loss"] = actor_losses[0].item()
             out["actor_losses"] = actor_losses.detach().tolist()
         return out
