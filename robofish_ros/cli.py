@@ -210,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     _finish(bs, _app("bench", "command_sim"), progress=False)
 
     from .evaluation.protocols import PROTOCOLS
-    from .learning.config import ALGOS, TD3Config
+    from .learning.config import ALGOS, DEPLOY, TRAIN_LR, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, TD3Config
     t = sub.add_parser("train", help="train a policy (TD3, DDPG, PPO, TD3 without CPG) on a task")
     t.add_argument("--task", choices=("target", "obstacle", "station"), default="target")
     t.add_argument("--algo", choices=ALGOS, default="td3")
@@ -223,9 +223,15 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seeds", type=_seed_list("--seeds"),
                    help="train these seeds together as one batched computation (td3, ddpg, td3-nocpg): 0-4 or "
                    "0,3,7; each seed's files go to OUT/seed-S/")
-    t.add_argument("--num-fish", type=_count("--num-fish", 4096), default=8, help="fish simulated in parallel (1-4096)")
-    t.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=0.5,
-                   help="gradient updates per transition (TD3/DDPG)")
+    t.add_argument("--num-fish", type=_count("--num-fish", 4096), default=TRAIN_NUM_FISH,
+                   help=f"fish simulated in parallel per seed (1-4096; default {TRAIN_NUM_FISH})")
+    t.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=TRAIN_UTD,
+                   help=f"gradient updates per transition (TD3/DDPG; default {TRAIN_UTD})")
+    t.add_argument("--lr", type=_number("--lr", float, 0.0, 1.0, open_lo=True),
+                   help=f"actor and critic learning rate (TD3/DDPG; default {TRAIN_LR}, the paper's 3e-4)")
+    t.add_argument("--deploy", choices=DEPLOY, default="target",
+                   help="TD3/DDPG: the actor validated and shipped, the Polyak-averaged target actor (default) or "
+                   "the online one")
     t.add_argument("--learning-starts", type=_count("--learning-starts", TD3Config.buffer_size, lo=0),
                    default=TD3Config.learning_starts,
                    help=f"random-action transitions before learning (TD3/DDPG; default {TD3Config.learning_starts})")
@@ -236,8 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stop once the validation score reaches this")
     t.add_argument("--no-early-stop", action="store_true", help="train without the no-progress early stop")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N")
-    t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=1,
-                   help="torch threads, up to this machine's CPU count (1 is fastest for 128-unit nets)")
+    t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=TRAIN_THREADS,
+                   help=f"torch threads, up to this machine's CPU count (default {TRAIN_THREADS}: more do not "
+                   "help 128-unit nets)")
     t.add_argument("--resume", action="store_true", help="continue the run in OUT (its settings; --episodes, "
                    "--minutes, --stop-score, --device, --threads may change)")
     t.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT (other files are kept)")
@@ -258,8 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="wall-time budget of each run")
     sw.add_argument("--stop-score", type=_number("--stop-score", float, 0.0, 1.0),
                     help="a run stops once its validation score reaches this")
-    sw.add_argument("--num-fish", type=_count("--num-fish", 4096), default=8, help="fish per seed")
-    sw.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=0.5)
+    sw.add_argument("--num-fish", type=_count("--num-fish", 4096), default=TRAIN_NUM_FISH, help="fish per seed")
+    sw.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=TRAIN_UTD)
     sw.add_argument("--eval-every", type=_count("--eval-every"), default=200)
     sw.add_argument("--eval-seed", type=_seed("--eval-seed"), default=100)
     sw.add_argument("--backend", choices=("local", "ray"), default="local")
@@ -318,14 +325,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     bt = bsub.add_parser("train", help="wall time for TD3-CPG to reach a success rate on the target benchmark")
     bt.add_argument("--minutes", type=_number("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True), default=20.0,
-                    help="budget per implementation")
+                    help="budget of each run")
+    bt.add_argument("--sb3-minutes", type=_number("--sb3-minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
+                    help="budget of each Stable-Baselines3 run (default: --minutes)")
     bt.add_argument("--target", type=_number("--target", float, 0.0, 1.0, open_lo=True), default=0.95,
                     help="success rate to reach")
     bt.add_argument("--seed", type=_seed("--seed"), default=0)
     bt.add_argument("--seeds", type=_seed_list("--seeds"), help="run each of these seeds (0-4 for the issue's figures)")
     bt.add_argument("--batched", action="store_true", help="also train all --seeds together as one K-seed run")
     bt.add_argument("--profile", action="store_true", help="only time the parts: an update, a step, a validation")
-    bt.add_argument("--sb3", action="store_true", help="also run Stable-Baselines3's TD3 under the same budget")
+    bt.add_argument("--sb3", action="store_true", help="also run Stable-Baselines3's TD3 (budget --sb3-minutes)")
     bt.add_argument("--sb3-only", action="store_true", help="run only Stable-Baselines3's TD3 (more seeds of the reference)")
     bt.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),
                     help="also write the result here (the report reads reports/bench_train.json)")

@@ -55,16 +55,36 @@ def test_pid_builtin_is_the_papers_gains():
     assert (pol.pid_cfg.kp, pol.pid_cfg.ki, pol.pid_cfg.kd) == (1.65, 0.07, 0.25)
 
 
-def test_train_all_reproduces_each_sidecar_command():
-    """scripts/train_all.sh must run exactly the training arguments recorded in every shipped sidecar."""
+def test_train_all_reproduces_each_sidecar_command(tmp_path):
+    """scripts/train_all.sh must train each shipped policy as its sidecar records: the same flags, and
+    under today's defaults the same effective settings (so a moved default cannot silently change
+    what the script trains)."""
     import re
+    from dataclasses import asdict
     from pathlib import Path
+
+    from robofish_ros.apps.train import args_from_cli
+    from robofish_ros.cli import build_parser
+    from robofish_ros.learning.train import td3_config
+
     script = (Path(__file__).resolve().parents[1] / "scripts" / "train_all.sh").read_text()
-    cmds = dict(re.findall(r'\[([\w-]+)\]="([^"]+)"', script))
+    old = re.search(r'^OLD="([^"]+)"', script, re.M).group(1)
+    cmds = {k: v.replace("$OLD", old) for k, v in re.findall(r'\[([\w-]+)\]="([^"]+)"', script)}
     assert set(cmds) == set(NETS)
     for name, args in cmds.items():
         side = json.loads((policies.POLICY_DIR / f"{name}.safetensors.json").read_text())
         recorded = side["command"].split()
         drop = {"--no-progress", "--force"}
         rec = [t for i, t in enumerate(recorded[2:]) if t not in drop and recorded[2:][i - 1] != "--out" and t != "--out"]
-        assert sorted(rec) == sorted(args.split()), name
+        assert set(" ".join(rec).split(" --")) <= set(args.split(" --")), name  # the recorded flags, and more
+        a = args_from_cli(build_parser().parse_args(["train", *args.split(), "--out", str(tmp_path / name)]))
+        now = asdict(a)
+        # ddpg-target ran with --episodes 1500 and was stopped after episode 1000 (its sidecar's note)
+        skip = {"out", "device", "resume", "minutes"} | ({"episodes"} if "command_run" in side else set())
+        for key, value in side["train_args"].items():
+            if key not in skip:
+                assert now[key] == value, (name, key, now[key], value)
+        if side["algo"] in ("td3", "ddpg"):
+            cfg = asdict(td3_config(a))
+            assert cfg.pop("deploy") == side["config"].get("deploy", "online"), name
+            assert cfg == side["config"], name

@@ -64,3 +64,27 @@ def test_save_load_roundtrip_and_refusals(tmp_path):
     (tmp_path / "evil.pt.json").write_text((tmp_path / "pol.safetensors.json").read_text())
     with pytest.raises(Exception, match="(?i)weights.only|unsupported global"):
         TD3.load(tmp_path / "evil.pt")
+
+
+@pytest.mark.parametrize("deploy", ["target", "online"])
+def test_the_deployed_actor_is_validated_and_shipped(tmp_path, deploy):
+    """cfg.deploy picks the actor that from_agent validates and save() ships; exploration acts with the online one."""
+    from robofish_ros.control import load_policy
+    from robofish_ros.learning.policies import from_agent
+
+    agent = TD3(12, 1, TD3Config(deploy=deploy), seed=3, meta={"task": "target"})
+    with torch.no_grad():
+        for p in agent.actor_s.parameters():
+            p.add_(0.3)  # the online actor moves away from its Polyak average
+    o = np.random.default_rng(0).standard_normal((6, 12)).astype(np.float32)
+    with torch.no_grad():
+        online = agent.actor(torch.as_tensor(o)).numpy()
+        target = agent.actor_t(torch.as_tensor(o)).numpy()
+    assert np.abs(online - target).max() > 0.05
+    want = target if deploy == "target" else online
+    np.testing.assert_allclose(from_agent(agent).act(o, {}), want, atol=1e-5)
+    agent.save(tmp_path / "p.safetensors")
+    np.testing.assert_allclose(load_policy(str(tmp_path / "p.safetensors")).act(o, {}), want, atol=1e-5)
+    np.testing.assert_allclose(agent.predict(o), online, atol=1e-5)
+    with pytest.raises(ValueError, match="deploy must be one of target, online, got 'best'"):
+        TD3(12, 1, TD3Config(deploy="best"))

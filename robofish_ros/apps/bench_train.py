@@ -1,13 +1,15 @@
 """``robofish bench train``: wall time until TD3-CPG reaches a success rate on the target benchmark.
 
-Ours: ``robofish train --task target --algo td3`` with its defaults, evaluated every
-``eval_every`` episodes on the target benchmark itself (seed 0, 100 targets, no early stop);
-the clock includes the evaluations. Reference: Stable-Baselines3's TD3 on the same environment
-(``RoboFishEnv``, the same 8 fish as a ``DummyVecEnv``, early stop on), with our hyperparameters
-taken from the same :class:`~robofish_ros.learning.config.TD3Config` that ``ours`` trains with
-(two 128-unit layers, batch 256, gamma 0.99, tau 5e-3, lr 3e-4, learning starts 4000, 0.5
-gradient updates per transition, ...) and evaluated by the same runner on the same benchmark, at
-the same cadence as ours (every 50 finished episodes). Both run with one torch thread.
+Ours: ``robofish train --task target --algo td3`` with its defaults (32 fish, 1 update per 8
+transitions, lr 1e-3, the Polyak-averaged actor validated; :mod:`robofish_ros.learning.config`),
+evaluated every ``eval_every`` finished episodes on the target benchmark itself (seed 0, 100
+targets, no early stop); the clock includes the evaluations. Reference: Stable-Baselines3's TD3 on
+the same environment (``RoboFishEnv``, early stop on) with the paper's hyperparameters (two 128-unit
+layers, batch 256, gamma 0.99, tau 5e-3, lr 3e-4: :class:`~robofish_ros.learning.config.TD3Config`'s
+defaults) and, for what the paper leaves open, the setup the training-speed issue measured it in:
+8 fish as a ``DummyVecEnv``, 0.5 gradient updates per transition, 4000 random transitions first.
+It is evaluated by the same runner on the same benchmark at the same cadence as ours. Both sides
+run with the same torch threads.
 """
 
 from __future__ import annotations
@@ -22,22 +24,26 @@ import torch
 
 from ..core import config as _config
 from ..evaluation import protocols, runner
-from ..learning.config import TD3Config
+from ..learning.config import TRAIN_THREADS, TD3Config
 from ..learning.train import TrainArgs, td3_config
 from .output import Terminated, emit, json_safe, machine, save_json
 
 EVAL_EVERY = 50  # finished episodes between evaluations, both sides
 EVAL_SEED = 0  # the benchmark draw both sides are evaluated on (the report's seed)
-THREADS = 1  # torch threads, both sides
+THREADS = TRAIN_THREADS  # torch threads, both sides
+#: the Stable-Baselines3 reference's fish and updates per transition (see the module doc)
+SB3_NUM_FISH, SB3_UTD = 8, 0.5
 #: torch threads of the K-seed batched run: the whole machine (one process trains every seed; its
 #: batched matmuls split across cores, where one seed's small ones do not gain from a second thread)
 THREADS_BATCHED = max(1, os.cpu_count() or 1)
 
 
 def settings() -> dict:
-    """What both sides of the benchmark share by default (the report states these)."""
-    return {"num_fish": TrainArgs.num_fish, "utd": TrainArgs.utd, "eval_every": EVAL_EVERY, "eval_seed": EVAL_SEED,
-            "threads": THREADS}
+    """What each side runs with by default (the report states these)."""
+    c = td3_config(TrainArgs())
+    return {"num_fish": TrainArgs.num_fish, "utd": TrainArgs.utd, "lr": c.actor_lr, "deploy": c.deploy,
+            "eval_every": EVAL_EVERY, "eval_seed": EVAL_SEED, "threads": THREADS,
+            "sb3": {"num_fish": SB3_NUM_FISH, "utd": SB3_UTD, "lr": TD3Config.actor_lr, "deploy": "online"}}
 
 
 def _args(out: str, minutes: float, target: float, seed: int, num_fish: int, utd: float, eval_every: int,
@@ -100,7 +106,7 @@ class _SB3Policy:
         return a
 
 
-def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.num_fish, utd: float = TrainArgs.utd,
+def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = SB3_NUM_FISH, utd: float = SB3_UTD,
         eval_every: int = EVAL_EVERY) -> dict:
     try:
         from stable_baselines3 import TD3 as SB3TD3
@@ -115,7 +121,7 @@ def sb3(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.
     bench = protocols.build("target", 0, cfg)
     venv = DummyVecEnv([lambda: RoboFishEnv("target", early_stop=True) for _ in range(num_fish)])
     venv.seed(seed)
-    c = td3_config(_args("", minutes, target, seed, num_fish, utd, eval_every))
+    c = TD3Config(updates_per_step=utd)  # the paper's hyperparameters
     model = SB3TD3("MlpPolicy", venv, **sb3_hyperparameters(c, num_fish),
                    action_noise=NormalActionNoise(np.zeros(1), c.exploration_noise * np.ones(1)),
                    seed=seed, device="cpu", verbose=0)
@@ -194,13 +200,13 @@ def profile(seconds: float = 2.0) -> dict:
     return out
 
 
-def ratios(ours_runs: list[dict], sb3_runs: list[dict], budget: float) -> dict:
+def ratios(ours_runs: list[dict], sb3_runs: list[dict], budget: float, sb3_budget: float | None = None) -> dict:
     """Per-seed SB3 / ours time ratios, each exact, a lower bound (SB3 ran out of time), an upper bound (ours
     did) or unknown (both did); the median is stated only when it does not rest on an unknown or mixed bound."""
     per = []
     for o, sr in zip(ours_runs, sb3_runs):
         to = o["time_to_target_s"] if o["reached"] else budget
-        ts = sr["time_to_target_s"] if sr["reached"] else budget
+        ts = sr["time_to_target_s"] if sr["reached"] else (budget if sb3_budget is None else sb3_budget)
         kind = ("exact" if o["reached"] and sr["reached"] else "at least" if o["reached"] else
                 "at most" if sr["reached"] else "unknown")
         v = ts / to
@@ -233,7 +239,8 @@ def command(a) -> int:
         emit(json_safe(res), a.json, lines)
         return 0
     seeds = list(a.seeds) if a.seeds else [a.seed]
-    res = {"minutes_budget": a.minutes, "target_success": a.target, "seeds": seeds, "settings": settings()}
+    sb3_minutes = a.minutes if a.sb3_minutes is None else a.sb3_minutes
+    res = {"minutes_budget": a.minutes, "sb3_minutes_budget": sb3_minutes, "target_success": a.target, "seeds": seeds, "settings": settings()}
     lines = [f"bench train: TD3-CPG to {100 * a.target:.0f} % on the target benchmark (seed {EVAL_SEED}), budget "
              f"{a.minutes:g} min a run, seeds {', '.join(map(str, seeds))}"]
     budget = 60.0 * a.minutes
@@ -241,9 +248,9 @@ def command(a) -> int:
     def t_or_budget(r):
         return r["time_to_target_s"] if r["reached"] else budget
 
-    def line(r, who=None):
+    def line(r, who=None, minutes=a.minutes):
         got = f"{r['time_to_target_s']:.0f} s" if r["reached"] else \
-            f"not in {a.minutes:g} min (best {100 * (r['best_score'] or 0):.0f} %)"
+            f"not in {minutes:g} min (best {100 * (r['best_score'] or 0):.0f} %)"
         return f"  {who or r['impl']:<34} seed {r['seed']}: {got}"
     if not a.sb3_only:
         res["ours"] = []
@@ -276,13 +283,13 @@ def command(a) -> int:
     if a.sb3 or a.sb3_only:
         res["sb3"] = []
         for s in seeds:
-            r = sb3(a.minutes, a.target, s)
+            r = sb3(sb3_minutes, a.target, s)
             r["seed"] = s
             res["sb3"].append(r)
-            lines.append(line(r))
+            lines.append(line(r, minutes=sb3_minutes))
             print(lines[-1], flush=True)
         if res.get("ours"):
-            res.update(ratios(res["ours"], res["sb3"], budget))
+            res.update(ratios(res["ours"], res["sb3"], budget, 60.0 * sb3_minutes))
             lines.append("  speed-up vs SB3 per seed (SB3 time / ours; >= or <= where a side ran out of time): "
                          + ", ".join(r["text"] for r in res["speedup_vs_sb3_per_seed"]))
             lines.append(f"  median over seeds: {res['speedup_vs_sb3_median_text']}")

@@ -3,9 +3,22 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 ALGOS = ("td3", "ddpg", "ppo", "td3-nocpg")
+# ``robofish train``'s defaults for what the paper leaves open, and its learning rate (ours, not the
+# paper's 3e-4, which stays TD3Config's default and the Stable-Baselines3 reference's). Measured with
+# ``robofish bench train --seeds 0-4`` (README, "Training speed"): 32 fish at 1 gradient update per 8
+# transitions reach 95 % on the target benchmark in about as many updates as 8 fish at 1 per 2, with
+# 4x the data, so in less wall time; lr 1e-3 then cut the updates needed by about a fifth.
+TRAIN_NUM_FISH = 32  # fish per seed
+TRAIN_UTD = 0.125  # gradient updates per transition
+TRAIN_LR = 1e-3  # TD3/DDPG actor and critic learning rate
+#: torch threads: two (a TD3 update of one seed took 5.7 ms on one thread, 4.6 ms on two, here);
+#: more do not help 128-unit nets
+TRAIN_THREADS = min(2, os.cpu_count() or 1)
+DEPLOY = ("target", "online")
 
 
 @dataclass
@@ -24,6 +37,11 @@ class TD3Config:
     buffer_size: int = 1_000_000
     learning_starts: int = 4_000  # transitions of uniform-random actions first (the one default: train, bench)
     updates_per_step: float = 1.0  # gradient updates per environment step (all fish together count n)
+    #: the actor that is validated and shipped: "target", the Polyak average of the online actor
+    #: (tau above; the paper leaves this open) -- its validation score swings less between
+    #: evaluations, so a run reaches a score sooner and keeps what it reached -- or "online", the
+    #: actor the last gradient step left. Exploration always uses the online actor.
+    deploy: str = "target"
 
     @classmethod
     def ddpg(cls, **kw) -> "TD3Config":

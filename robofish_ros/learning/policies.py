@@ -19,9 +19,9 @@ from ..core import config as _config
 
 
 def from_agent(agent, name: str = "", k: int = 0) -> NetPolicy:
-    """The deterministic actor of a TD3/DDPG/PPO agent (of its k-th seed, for a K-seed TD3) as a float32
-    numpy :class:`~robofish_ros.control.NetPolicy`."""
-    actor = agent.seed_nets(k)["actor"] if hasattr(agent, "seed_nets") else agent.actor
+    """The deterministic actor of a TD3/DDPG/PPO agent (of its k-th seed, for a K-seed TD3: the actor it
+    deploys, see ``TD3Config.deploy``) as a float32 numpy :class:`~robofish_ros.control.NetPolicy`."""
+    actor = agent.deploy_actor(k) if hasattr(agent, "deploy_actor") else agent.actor
     layers = [(m.weight.detach().cpu().numpy().astype(np.float32), m.bias.detach().cpu().numpy().astype(np.float32))
               for m in actor if hasattr(m, "weight")]
     squash = type(list(actor)[-1]).__name__ == "Tanh"

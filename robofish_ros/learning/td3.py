@@ -28,7 +28,7 @@ import torch
 from torch import nn
 
 from . import io
-from .config import TD3Config
+from .config import DEPLOY, TD3Config
 
 __all__ = ["TD3", "TD3Config", "ReplayBuffer", "Stack", "mlp"]
 
@@ -147,6 +147,8 @@ class TD3:
             raise ValueError(f"seeds must be distinct and at least one, got {self.seeds}")
         self.obs_dim, self.act_dim, self.seed, self.device = obs_dim, act_dim, self.seeds[0], torch.device(device)
         self.meta = dict(meta or {})
+        if c.deploy not in DEPLOY:
+            raise ValueError(f"TD3Config.deploy must be one of {', '.join(DEPLOY)}, got {c.deploy!r}")
         self.n_critics = 2 if c.twin_critics else 1
         # every seed's nets are made as a lone run makes them: torch.manual_seed(seed), actor, q1, q2; its
         # torch generator then continues from there (target smoothing noise)
@@ -344,12 +346,18 @@ class TD3:
             nets.update(q2=self.critic_s.member(k * C + 1), q2_t=self.critic_ts.member(k * C + 1))
         return nets
 
+    def deploy_actor(self, k: int = 0) -> nn.Sequential:
+        """Seed k's actor that is validated and shipped (``cfg.deploy``: the Polyak-averaged target or the online one)."""
+        return (self.actor_ts if self.cfg.deploy == "target" else self.actor_s).member(k)
+
     def _nets(self) -> dict:
         return self.seed_nets(0)
 
     def save(self, path: str | Path, k: int = 0, meta: dict | None = None) -> Path:
-        """Seed k's policy file: actor and critics, safetensors + sidecar (atomic, see :mod:`.io`)."""
+        """Seed k's policy file: its deployed actor (:meth:`deploy_actor`) and critics, safetensors + sidecar
+        (atomic, see :mod:`.io`)."""
         state = {name: v.state_dict() for name, v in self.seed_nets(k).items() if not name.endswith("_t")}
+        state["actor"] = self.deploy_actor(k).state_dict()
         return io.save(path, state, {**self.sidecar(k), **(meta or {})})
 
     def save_checkpoint(self, path: str | Path, extra: dict | None = None) -> Path:

@@ -47,7 +47,7 @@ from ..control.io import atomic_write, json_safe
 from ..core import config as _config
 from ..envs import RoboFishVectorEnv
 from . import io
-from .config import ALGOS, PPOConfig, TD3Config
+from .config import ALGOS, DEPLOY, TRAIN_LR, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, PPOConfig, TD3Config
 from .policies import from_agent
 
 POLICY_FILE = "policy.safetensors"
@@ -64,15 +64,18 @@ class TrainArgs:
     seed: int = 0
     #: K seeds trained together as one batched computation (TD3/DDPG/TD3 without CPG); None: ``seed`` alone
     seeds: tuple[int, ...] | None = None
-    num_fish: int = 8  # per seed
-    utd: float = 0.5  # gradient updates per transition (off-policy)
+    num_fish: int = TRAIN_NUM_FISH  # per seed (the defaults' reasons: learning.config)
+    utd: float = TRAIN_UTD  # gradient updates per transition (off-policy)
+    #: TD3/DDPG actor and critic learning rate; None: TRAIN_LR (ours; the paper's is 3e-4)
+    lr: float | None = None
+    deploy: str = "target"  # the actor validated and shipped (TD3Config.deploy): "target" or "online"
     learning_starts: int = TD3Config.learning_starts  # the one default lives in TD3Config
     eval_every: int = 200  # episodes
     eval_seed: int = 100
     stop_score: float | None = None  # stop once a validation score reaches this
     early_stop: bool = True
     device: str = "cpu"
-    threads: int = 1
+    threads: int = TRAIN_THREADS
     resume: bool = False
     force: bool = False  # start afresh in a folder that already holds a run
     progress: bool = True
@@ -84,14 +87,15 @@ class TrainArgs:
 #: what a resumed run may change; every other field must match the saved run
 RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "progress")
 #: the fields that define a run (what --resume compares), with their flags
-RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "seeds": "--seeds", "num_fish": "--num-fish", "utd": "--utd",
+RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "seeds": "--seeds", "num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "deploy": "--deploy",
               "learning_starts": "--learning-starts", "eval_every": "--eval-every", "eval_seed": "--eval-seed",
               "early_stop": "--no-early-stop"}
 
 
 def td3_config(a: TrainArgs) -> TD3Config:
-    """The TD3/DDPG hyperparameters of a run: TD3Config's defaults plus the run's --learning-starts and --utd."""
-    kw = dict(learning_starts=a.learning_starts, updates_per_step=a.utd)
+    """The TD3/DDPG hyperparameters of a run: TD3Config's defaults plus the run's --learning-starts, --utd and --lr."""
+    lr = TRAIN_LR if a.lr is None else a.lr
+    kw = dict(learning_starts=a.learning_starts, updates_per_step=a.utd, actor_lr=lr, critic_lr=lr, deploy=a.deploy)
     return TD3Config.ddpg(**kw) if a.algo == "ddpg" else TD3Config(**kw)
 
 
@@ -149,6 +153,13 @@ def validate(a: TrainArgs) -> None:
     check_device(a.device)
     if a.utd <= 0 or not math.isfinite(a.utd):
         raise ValueError(f"--utd must be a finite number > 0, got {a.utd}")
+    if a.deploy not in DEPLOY:
+        raise ValueError(f"--deploy must be one of {', '.join(DEPLOY)}, got {a.deploy!r}")
+    if a.lr is not None:
+        if a.algo == "ppo":
+            raise ValueError(f"--lr sets TD3/DDPG's learning rate; PPO's is PPOConfig.lr ({PPOConfig.lr}), got --lr {a.lr}")
+        if not (0 < a.lr <= 1 and math.isfinite(a.lr)):
+            raise ValueError(f"--lr must be in (0, 1], got {a.lr}")
     if a.learning_starts < 0:
         raise ValueError(f"--learning-starts must be >= 0, got {a.learning_starts}")
     if a.minutes is not None and not (a.minutes > 0 and math.isfinite(a.minutes)):
