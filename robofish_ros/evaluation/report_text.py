@@ -475,13 +475,30 @@ def _bench_runs(files: list[dict]) -> tuple[list[dict], list[dict]]:
                 for x in f.get(key) or []:
                     by_seed.setdefault(x["seed"], {})[key] = x
             for seed, d in sorted(by_seed.items()):
-                runs.append({"seed": seed, "minutes_budget": f["minutes_budget"], "target_success": f["target_success"],
-                             "machine": f.get("machine"), **d})
+                runs.append({"seed": seed, "minutes_budget": f["minutes_budget"],
+                             "sb3_minutes_budget": f.get("sb3_minutes_budget", f["minutes_budget"]),
+                             "target_success": f["target_success"], "machine": f.get("machine"), **d})
         else:
             runs.append(f)
         if f.get("batched"):
             batched.append(f)
     return runs, batched
+
+
+def _budget(run: dict, key: str) -> float:
+    """The minutes a run of side ``key`` ("ours", "sb3") had."""
+    return run.get("sb3_minutes_budget", run["minutes_budget"]) if key == "sb3" else run["minutes_budget"]
+
+
+def _bench_settings(st: dict) -> str:
+    """What each side of ``bench train`` ran with (files before the sides differed: one setting for both)."""
+    if "sb3" not in st:
+        return f"Both sides: {st['num_fish']} fish, {st['utd']:g} updates per transition."
+    sb = st["sb3"]
+    return (f"Ours: `robofish train`'s defaults, {st['num_fish']} fish, {st['utd']:g} updates per transition, "
+            f"learning rate {st['lr']:g}, the {st['deploy']} actor validated. Stable-Baselines3: the paper's "
+            f"hyperparameters (learning rate {sb['lr']:g}) and {sb['num_fish']} fish, {sb['utd']:g} updates per "
+            f"transition (the setup the training-speed issue measured), the {sb['deploy']} actor.")
 
 
 def bench(R: dict) -> list[str]:
@@ -498,20 +515,20 @@ def bench(R: dict) -> list[str]:
                 if key in r:
                     x = r[key]
                     rows.append([r["seed"], x["impl"], f"{x['time_to_target_s']:.0f} s" if x["reached"] else
-                                 f"not reached in {r['minutes_budget']:g} min (best {100 * x['best_score']:.0f} %)",
+                                 f"not reached in {_budget(r, key):g} min (best {100 * x['best_score']:.0f} %)",
                                  x.get("episodes") or "–", f"{x['updates']:,}" if isinstance(x.get("updates"), int) else "–"])
 
         def med(key):
-            t = [r[key]["time_to_target_s"] if r[key]["reached"] else 60.0 * r["minutes_budget"] for r in runs if key in r]
+            t = [r[key]["time_to_target_s"] if r[key]["reached"] else 60.0 * _budget(r, key) for r in runs if key in r]
             return float(statistics.median(t)) if t else math.nan
         st = b["settings"]
         md += [f"## Training speed — wall time to ≥ {tgt:.0f} % on the target benchmark", "",
                f"`robofish bench train --minutes {r0['minutes_budget']:g} --seeds "
                f"{','.join(str(r['seed']) for r in sorted(runs, key=lambda r: r['seed']))} [--batched] [--sb3]` on "
                f"{r0.get('machine', 'this machine')}; paper: {paper.TRAINING_MINUTES} min ({paper.TRAINING_PLATFORM}, "
-               f"{paper.TRAINING_HARDWARE}). Both sides: {st['num_fish']} fish, {st['utd']:g} updates per transition, "
-               f"{_count(st['threads'], 'torch thread')}, evaluated every {st['eval_every']} episodes on the benchmark "
-               f"(seed {st['eval_seed']}) with the same runner; the clock includes the evaluations.", "",
+               f"{paper.TRAINING_HARDWARE}). " + _bench_settings(st)
+               + f" Both: {_count(st['threads'], 'torch thread')}, evaluated every {st['eval_every']} episodes on the "
+               f"benchmark (seed {st['eval_seed']}) with the same runner; the clock includes the evaluations.", "",
                _table(["seed", "implementation", f"time to {tgt:.0f} %", "episodes", "gradient updates"], rows), ""]
         for r in batched:
             x = r["batched"]
@@ -532,10 +549,8 @@ def bench(R: dict) -> list[str]:
                        + f"; median over seeds: **{f['speedup_vs_sb3_median_text']}**.", ""]
             cut = any(not r[k]["reached"] for r in runs for k in ("ours", "sb3") if k in r)
             md += [f"Median over seeds: ours {mo:.0f} s, Stable-Baselines3 {ms:.0f} s"
-                   + (" (a run that ran out of the budget counts as the budget, so both are lower bounds and their "
-                      "ratio is not a measurement). " if cut else f" — **{ms / mo:.1f}×**. ")
-                   + "The spread between seeds is larger than the per-update cost difference: most of the gap is how "
-                   "many episodes a seed needs.", ""]
+                   + (" (a run that ran out of its budget counts as the budget there: a bound, not a measurement)."
+                      if cut else f" — **{ms / mo:.1f}×**."), ""]
     rows = []
     pend = R.get("pendulum", {})
     for algo in ("td3", "ppo"):
