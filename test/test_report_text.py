@@ -150,3 +150,28 @@ def test_no_measured_figure_is_typed_into_the_text():
                   and n.body and isinstance(n.body[0], ast.Expr)}
     found = [(ln, t) for ln, t in found if ln not in docstrings]
     assert not found, found
+
+
+def test_training_speed_states_each_sides_settings_and_budget(R):
+    """A bench file where the sides differ (settings.sb3, sb3_minutes_budget): each side's settings
+    and each side's own budget in the text; the old one-setting files still read 'Both sides'."""
+    old = section(render(R), "Training speed")
+    assert "Both sides: " in old
+    run = lambda impl, seed, t: {"impl": impl, "seed": seed, "reached": t is not None, "time_to_target_s": t,
+                                 "best_score": 1.0 if t else 0.81, "episodes": 100 if t else None, "updates": 1000}
+    R["bench"] = {"settings": {"num_fish": 31, "utd": 0.25, "lr": 0.002, "deploy": "target", "eval_every": 40,
+                               "eval_seed": 0, "threads": 2,
+                               "sb3": {"num_fish": 7, "utd": 0.75, "lr": 0.0003, "deploy": "online"}},
+                  "runs": [{"minutes_budget": 3.0, "sb3_minutes_budget": 5.0, "target_success": 0.95, "seeds": [0, 1],
+                            "ours": [run("ours", 0, 40.0), run("ours", 1, None)],
+                            "sb3": [run("sb3", 0, None), run("sb3", 1, 150.0)]}]}
+    text = section(render(R), "Training speed")
+    assert "Ours: `robofish train`'s defaults, 31 fish, 0.25 updates per transition, learning rate 0.002, " \
+           "the Polyak-averaged (target) actor validated" in text
+    assert "the paper's hyperparameters (learning rate 0.0003) and 7 fish, 0.75 updates per transition" in text
+    assert "the online actor" in text and "evaluated every 40 episodes" in text and "--sb3-minutes 5" in text
+    assert row(text, "0").count("40 s") == 1
+    ours1 = next(ln for ln in text.splitlines() if ln.startswith("| 1 | ours"))
+    sb30 = next(ln for ln in text.splitlines() if ln.startswith("| 0 | sb3"))
+    assert "not reached in 3 min (best 81 %)" in ours1 and "not reached in 5 min (best 81 %)" in sb30
+    assert "Median over seeds: ours 110 s, Stable-Baselines3 225 s" in text  # (40 + 180) / 2, (300 + 150) / 2

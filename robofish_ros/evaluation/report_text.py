@@ -490,15 +490,18 @@ def _budget(run: dict, key: str) -> float:
     return run.get("sb3_minutes_budget", run["minutes_budget"]) if key == "sb3" else run["minutes_budget"]
 
 
+_ACTOR = {"target": "Polyak-averaged (target) actor", "online": "online actor"}
+
+
 def _bench_settings(st: dict) -> str:
     """What each side of ``bench train`` ran with (files before the sides differed: one setting for both)."""
     if "sb3" not in st:
         return f"Both sides: {st['num_fish']} fish, {st['utd']:g} updates per transition."
     sb = st["sb3"]
     return (f"Ours: `robofish train`'s defaults, {st['num_fish']} fish, {st['utd']:g} updates per transition, "
-            f"learning rate {st['lr']:g}, the {st['deploy']} actor validated. Stable-Baselines3: the paper's "
+            f"learning rate {st['lr']:g}, the {_ACTOR[st['deploy']]} validated. Stable-Baselines3: the paper's "
             f"hyperparameters (learning rate {sb['lr']:g}) and {sb['num_fish']} fish, {sb['utd']:g} updates per "
-            f"transition (the setup the training-speed issue measured), the {sb['deploy']} actor.")
+            f"transition (the setup the training-speed issue measured), the {_ACTOR[sb['deploy']]}.")
 
 
 def bench(R: dict) -> list[str]:
@@ -524,8 +527,9 @@ def bench(R: dict) -> list[str]:
         st = b["settings"]
         md += [f"## Training speed — wall time to ≥ {tgt:.0f} % on the target benchmark", "",
                f"`robofish bench train --minutes {r0['minutes_budget']:g} --seeds "
-               f"{','.join(str(r['seed']) for r in sorted(runs, key=lambda r: r['seed']))} [--batched] [--sb3]` on "
-               f"{r0.get('machine', 'this machine')}; paper: {paper.TRAINING_MINUTES} min ({paper.TRAINING_PLATFORM}, "
+               f"{','.join(str(r['seed']) for r in sorted(runs, key=lambda r: r['seed']))} [--batched] [--sb3"
+               + (f" --sb3-minutes {_budget(r0, 'sb3'):g}" if _budget(r0, "sb3") != r0["minutes_budget"] else "")
+               + f"]` on {r0.get('machine', 'this machine')}; paper: {paper.TRAINING_MINUTES} min ({paper.TRAINING_PLATFORM}, "
                f"{paper.TRAINING_HARDWARE}). " + _bench_settings(st)
                + f" Both: {_count(st['threads'], 'torch thread')}, evaluated every {st['eval_every']} episodes on the "
                f"benchmark (seed {st['eval_seed']}) with the same runner; the clock includes the evaluations.", "",
