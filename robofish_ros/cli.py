@@ -326,6 +326,12 @@ def build_parser() -> argparse.ArgumentParser:
     bt = bsub.add_parser("train", help="wall time for TD3-CPG to reach a success rate on the target benchmark")
     bt.add_argument("--minutes", type=_number("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True), default=20.0,
                     help="budget of each run")
+    for flag, kw in (("--num-fish", dict(type=_count("--num-fish", 4096))),
+                     ("--utd", dict(type=_number("--utd", float, 0.0, 64.0, open_lo=True))),
+                     ("--lr", dict(type=_number("--lr", float, 0.0, 1.0, open_lo=True))),
+                     ("--deploy", dict(choices=DEPLOY))):
+        bt.add_argument(flag, **kw, help=f"our side only: train with this {flag} instead of robofish train's default "
+                        "(an ablation of the recipe; the reference keeps its setup)")
     bt.add_argument("--sb3-minutes", type=_number("--sb3-minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
                     help="budget of each Stable-Baselines3 run (default: --minutes)")
     bt.add_argument("--target", type=_number("--target", float, 0.0, 1.0, open_lo=True), default=0.95,

@@ -38,20 +38,25 @@ SB3_NUM_FISH, SB3_UTD = 8, 0.5
 THREADS_BATCHED = max(1, os.cpu_count() or 1)
 
 
-def settings() -> dict:
-    """What each side runs with by default (the report states these)."""
-    c = td3_config(TrainArgs())
-    return {"num_fish": TrainArgs.num_fish, "utd": TrainArgs.utd, "lr": c.actor_lr, "deploy": c.deploy,
+#: what ``bench train --num-fish/--utd/--lr/--deploy`` may change on our side (an ablation of the recipe)
+RECIPE = ("num_fish", "utd", "lr", "deploy")
+
+
+def settings(recipe: dict | None = None) -> dict:
+    """What each side runs with (the report states these); ``recipe``: our side's overrides."""
+    a = TrainArgs(**(recipe or {}))
+    c = td3_config(a)
+    return {"num_fish": a.num_fish, "utd": a.utd, "lr": c.actor_lr, "deploy": c.deploy, "changed": dict(recipe or {}),
             "eval_every": EVAL_EVERY, "eval_seed": EVAL_SEED, "threads": THREADS,
             "sb3": {"num_fish": SB3_NUM_FISH, "utd": SB3_UTD, "lr": TD3Config.actor_lr, "deploy": "online"}}
 
 
-def _args(out: str, minutes: float, target: float, seed: int, num_fish: int, utd: float, eval_every: int,
-          progress: bool = False, seeds: tuple[int, ...] | None = None) -> TrainArgs:
-    """The training run both sides share: ``robofish train --task target --algo td3`` with its defaults."""
+def _args(out: str, minutes: float, target: float, seed: int, eval_every: int, progress: bool = False,
+          seeds: tuple[int, ...] | None = None, recipe: dict | None = None) -> TrainArgs:
+    """Our side's run: ``robofish train --task target --algo td3`` with its defaults (``recipe`` changes some)."""
     return TrainArgs(task="target", algo="td3", out=out, episodes=10**9, minutes=minutes, seed=seed, seeds=seeds,
-                     num_fish=num_fish, utd=utd, eval_every=eval_every, eval_seed=EVAL_SEED, stop_score=target,
-                     threads=THREADS_BATCHED if seeds else THREADS, progress=progress)
+                     eval_every=eval_every, eval_seed=EVAL_SEED, stop_score=target,
+                     threads=THREADS_BATCHED if seeds else THREADS, progress=progress, **(recipe or {}))
 
 
 def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
@@ -67,12 +72,12 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
                 policy_kwargs={"net_arch": [c.hidden, c.hidden]})
 
 
-def ours(minutes: float, target: float, seed: int = 0, num_fish: int = TrainArgs.num_fish, utd: float = TrainArgs.utd,
-         eval_every: int = EVAL_EVERY, progress: bool = False, seeds: tuple[int, ...] | None = None) -> dict:
+def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EVERY, progress: bool = False,
+         seeds: tuple[int, ...] | None = None, recipe: dict | None = None) -> dict:
     """One seed's run, or with ``seeds`` one K-seed batched run (then ``per_seed`` and the time until all reached)."""
     from .train import train
     with tempfile.TemporaryDirectory() as d:
-        r = train(_args(d, minutes, target, seed, num_fish, utd, eval_every, progress, seeds))
+        r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe))
     if r.get("interrupted"):  # Ctrl-C / SIGTERM stopped our side: no benchmark result, exit 130 / 143
         raise Terminated() if r["interrupted"] == "SIGTERM" else KeyboardInterrupt()
 
@@ -240,7 +245,9 @@ def command(a) -> int:
         return 0
     seeds = list(a.seeds) if a.seeds else [a.seed]
     sb3_minutes = a.minutes if a.sb3_minutes is None else a.sb3_minutes
-    res = {"minutes_budget": a.minutes, "sb3_minutes_budget": sb3_minutes, "target_success": a.target, "seeds": seeds, "settings": settings()}
+    recipe = {k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}
+    res = {"minutes_budget": a.minutes, "sb3_minutes_budget": sb3_minutes, "target_success": a.target, "seeds": seeds,
+           "settings": settings(recipe)}
     lines = [f"bench train: TD3-CPG to {100 * a.target:.0f} % on the target benchmark (seed {EVAL_SEED}), budget "
              f"{a.minutes:g} min a run, seeds {', '.join(map(str, seeds))}"]
     budget = 60.0 * a.minutes
@@ -255,7 +262,7 @@ def command(a) -> int:
     if not a.sb3_only:
         res["ours"] = []
         for s in seeds:
-            r = ours(a.minutes, a.target, s, progress=not a.no_progress)
+            r = ours(a.minutes, a.target, s, progress=not a.no_progress, recipe=recipe)
             res["ours"].append(r)
             lines.append(line(r))
             print(lines[-1], flush=True)
@@ -265,7 +272,7 @@ def command(a) -> int:
         lines.append(f"  ours: median {res['ours_median_s']:.0f} s, slowest {res['ours_max_s']:.0f} s"
                      + ("" if res["ours_all_reached"] else " (a seed that did not reach counts as the budget)"))
     if a.batched:
-        b = ours(a.minutes, a.target, seeds[0], progress=not a.no_progress, seeds=tuple(seeds))
+        b = ours(a.minutes, a.target, seeds[0], progress=not a.no_progress, seeds=tuple(seeds), recipe=recipe)
         res["batched"] = b
         for p in b["per_seed"]:
             lines.append(line({**p, "impl": b["impl"]}))

@@ -190,8 +190,9 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
 
 def bench_section(out: Path) -> dict:
     """The training-speed data: every ``bench train --save OUT/bench_train*.json`` file, and the shared settings."""
-    return {"runs": [json.loads(f.read_text()) for f in sorted(Path(out).glob("bench_train*.json"))],
-            "settings": bench_train.settings()}
+    runs = [json.loads(f.read_text()) for f in sorted(Path(out).glob("bench_train*.json"))]
+    # the settings the first file was measured with (files before they were saved: today's)
+    return {"runs": runs, "settings": (runs[0].get("settings") if runs else None) or bench_train.settings()}
 
 
 def refresh_bench(results: str | Path) -> None:

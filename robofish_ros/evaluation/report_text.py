@@ -498,7 +498,9 @@ def _bench_settings(st: dict) -> str:
     if "sb3" not in st:
         return f"Both sides: {st['num_fish']} fish, {st['utd']:g} updates per transition."
     sb = st["sb3"]
-    return (f"Ours: `robofish train`'s defaults, {st['num_fish']} fish, {st['utd']:g} updates per transition, "
+    changed = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in (st.get("changed") or {}).items())
+    ours = f"`robofish train` with {changed} (an ablation)" if changed else "`robofish train`'s defaults"
+    return (f"Ours: {ours}, {st['num_fish']} fish, {st['utd']:g} updates per transition, "
             f"learning rate {st['lr']:g}, the {_ACTOR[st['deploy']]} validated. Stable-Baselines3: the paper's "
             f"hyperparameters (learning rate {sb['lr']:g}) and {sb['num_fish']} fish, {sb['utd']:g} updates per "
             f"transition (the setup the training-speed issue measured), the {_ACTOR[sb['deploy']]}.")
