@@ -15,7 +15,7 @@ ALGOS = ("td3", "ddpg", "ppo", "td3-nocpg")
 TRAIN_NUM_FISH = 32  # fish per seed
 TRAIN_UTD = 0.125  # gradient updates per transition
 TRAIN_LR = 1e-3  # TD3/DDPG actor and critic learning rate
-#: torch threads: two (a TD3 update of one seed took 5.7 ms on one thread, 4.6 ms on two, here);
+#: torch threads: two (a TD3 update of one seed: 6.1 ms on one thread, 4.8 ms on two, `bench train --profile` here);
 #: more do not help 128-unit nets
 TRAIN_THREADS = min(2, os.cpu_count() or 1)
 DEPLOY = ("target", "online")
