@@ -190,7 +190,7 @@ def test_resume_refuses_conflicting_flags_and_says_what_it_resumes(small_run, tm
 def test_resume_from_the_command_line_compares_only_given_flags(small_run, capsys):
     out, _ = small_run
     code, _, err = run_cli(capsys, "train", "--out", out, "--resume", "--seed", "0", "--utd", "2", "--no-progress")
-    assert code == 2 and "--utd 2.0 (the run has 0.5)" in err and "--seed" not in err.split("settings:")[1]
+    assert code == 2 and "--utd 2.0 (the run has 0.125)" in err and "--seed" not in err.split("settings:")[1]
 
 
 def test_a_run_without_updates_says_so(tmp_path, capsys):
@@ -522,3 +522,26 @@ def test_ctrl_c_in_tune_pid_keeps_the_finished_gain_sets(tmp_path, capsys, monke
     assert "after 2 of 4 gain sets" in r["error"]
     rows = (out / "tune_pid.csv").read_text().splitlines()
     assert len(rows) == 3 and (out / "tune_pid.png").is_file()
+
+
+def test_a_run_saved_before_lr_and_deploy_resumes_as_it_was_trained(small_run, tmp_path):
+    """A checkpoint whose sidecar predates --lr/--deploy goes on with the paper's learning rate and the
+    online actor (what that code used), not with today's defaults."""
+    import shutil
+
+    from robofish_ros.learning.td3 import TD3
+    from robofish_ros.learning.train import resume_args
+    out = tmp_path / "old"
+    shutil.copytree(small_run[0], out)
+    side_path = out / "checkpoint.pt.json"
+    side = json.loads(side_path.read_text())
+    for key in ("lr", "deploy"):
+        side["train_args"].pop(key)
+    side["config"].pop("deploy")
+    side["config"]["actor_lr"] = side["config"]["critic_lr"] = 3e-4
+    side_path.write_text(json.dumps(side))
+    b, _, _ = resume_args(TrainArgs(out=str(out), resume=True, episodes=10**6, progress=False, given=("episodes",)), out)
+    assert (b.deploy, b.lr) == ("online", 3e-4)
+    assert TD3.load(out / "checkpoint.pt", checkpoint=True).cfg.deploy == "online"
+    fresh = json.loads((small_run[0] / "checkpoint.pt.json").read_text())
+    assert fresh["train_args"]["deploy"] == "target" and fresh["config"]["deploy"] == "target"

@@ -381,7 +381,9 @@ class TD3:
              task: str | None = None, checkpoint: bool = False) -> "TD3":
         side = io.read_sidecar(path, obs_dim, act_dim, task, algo=("td3", "ddpg"))
         known = TD3Config.__dataclass_fields__
-        cfg = TD3Config(**{k: v for k, v in side.get("config", {}).items() if k in known})
+        # files written before TD3Config.deploy existed validated and shipped the online actor
+        saved_cfg = {"deploy": "online", **side.get("config", {})}
+        cfg = TD3Config(**{k: v for k, v in saved_cfg.items() if k in known})
         skip = ("obs_dim", "act_dim", "seed", "seeds", "config", "algo", "n_updates", "np_rng", "np_rngs", "replay")
         agent = cls(side["obs_dim"], side["act_dim"], cfg, seed=side.get("seed", 0), seeds=side.get("seeds"),
                     meta={k: v for k, v in side.items() if k not in skip})

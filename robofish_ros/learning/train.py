@@ -234,6 +234,12 @@ def resume_args(a: TrainArgs, out: Path) -> tuple[TrainArgs, dict, list[str]]:
     for k in ("episodes", "stop_score"):
         if k not in given and k in saved:
             kw[k] = saved[k]
+    # a run saved before --lr and --deploy existed trained with the paper's learning rate and shipped
+    # the online actor: it goes on so (its checkpoint's TD3Config says the same)
+    if "deploy" not in saved and "deploy" not in given:
+        kw["deploy"] = "online"
+    if "lr" not in saved and "lr" not in given and kw["algo"] != "ppo":
+        kw["lr"] = TD3Config.actor_lr
     b = TrainArgs(**kw)
     st = side["train_state"]
     done = int(st.get("episodes", 0))
