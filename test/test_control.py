@@ -216,8 +216,18 @@ def test_net_policy_is_the_mlp_row_by_row(squash):
     assert np.array_equal(np.stack([pol.forward_one(o) for o in obs]), got)
 
 
+def test_net_policy_defaults_and_refusals():
+    layers = [(np.ones((4, 3)), np.zeros(4)), (np.ones((2, 4)), np.zeros(2))]
+    pol = NetPolicy(layers, True)
+    assert (pol.name, pol.task, pol.direct, pol.meta, pol.obs_dim, pol.act_dim) == ("net", None, False, {}, 3, 2)
+    meta = {"seed": 4}
+    assert NetPolicy(layers, False, name="x", direct=True, meta=meta).meta == meta
+    with pytest.raises(ValueError, match="^NetPolicy needs at least one layer$"):
+        NetPolicy([], True)
+
+
 def test_net_policy_refuses_layers_that_do_not_chain():
-    with pytest.raises(ValueError, match="layer 1: weight \\(4, 6\\)"):
+    with pytest.raises(ValueError, match="^NetPolicy layer 1: weight \\(4, 6\\) and bias \\(4,\\) do not chain$"):
         NetPolicy([(np.zeros((5, 3)), np.zeros(5)), (np.zeros((4, 6)), np.zeros(4))], True)
     with pytest.raises(ValueError, match="layer 0"):
         NetPolicy([(np.zeros((5, 3)), np.zeros(4))], True)

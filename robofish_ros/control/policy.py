@@ -56,7 +56,7 @@ def _forward_rows(X, WTs, bs, squash):
                     if acc[j] < 0.0:
                         acc[j] = 0.0
             h = acc
-        for j in range(h.shape[0]):
+        for j in range(out.shape[1]):  # out's own width: a wrong layer count cannot write past it
             v = np.tanh(h[j]) if squash else h[j]
             out[r, j] = min(max(v, np.float32(-1.0)), np.float32(1.0))
     return out
