@@ -64,3 +64,34 @@ def test_bench_train_profile_times_every_part():
     p = profile(seconds=0.05)
     assert p["update_ms_K5_threads1"] > p["update_ms_K1_threads1"] > 0  # five seeds' update costs more than one
     assert p["validation_s"] > 0 and p["env_step_ms_32_fish"] > 0 and p["act_ms_32_fish"] > 0
+
+
+def test_bench_train_ratios_are_exact_or_bounded_by_each_sides_budget():
+    from robofish_ros.apps.bench_train import ratios
+    run = lambda seed, t: {"seed": seed, "reached": t is not None, "time_to_target_s": t}
+    ours = [run(0, 30.0), run(1, 60.0), run(2, None), run(3, None)]
+    sb3 = [run(0, 90.0), run(1, None), run(2, 100.0), run(3, None)]
+    r = ratios(ours, sb3, budget=180.0, sb3_budget=240.0)
+    per = r["speedup_vs_sb3_per_seed"]
+    assert [p["kind"] for p in per] == ["exact", "at least", "at most", "unknown"]
+    assert per[0]["ratio"] == pytest.approx(3.0) and per[0]["text"] == "3.00x"
+    assert per[1]["ratio"] == pytest.approx(4.0) and per[1]["text"] == ">= 4.00x"  # SB3's own 240 s budget
+    assert per[2]["ratio"] == pytest.approx(100 / 180) and per[2]["text"] == "<= 0.56x"  # ours' 180 s
+    assert per[3]["ratio"] is None and r["speedup_vs_sb3_median"] is None
+    r = ratios(ours[:2], sb3[:2], budget=180.0)  # one budget for both sides when SB3's is not given
+    assert r["speedup_vs_sb3_per_seed"][1]["ratio"] == pytest.approx(3.0)
+    assert r["speedup_vs_sb3_median"] == pytest.approx(3.0) and r["speedup_vs_sb3_median_text"] == ">= 3.00x"
+    r = ratios([run(0, 30.0), run(1, 10.0), run(2, 20.0)], [run(0, 60.0), run(1, 50.0), run(2, None)], 100.0)
+    assert r["speedup_vs_sb3_median"] == pytest.approx(5.0) and r["speedup_vs_sb3_median_text"] == ">= 5.00x"
+
+
+def test_bench_train_settings_state_each_side_and_the_changed_recipe():
+    from robofish_ros.apps.bench_train import settings
+    from robofish_ros.learning.config import TRAIN_LR, TRAIN_NUM_FISH, TRAIN_UTD
+    d = settings()
+    assert (d["num_fish"], d["utd"], d["lr"], d["deploy"], d["changed"]) == (TRAIN_NUM_FISH, TRAIN_UTD, TRAIN_LR,
+                                                                             "target", {})
+    assert d["sb3"] == {"num_fish": 8, "utd": 0.5, "lr": 3e-4, "deploy": "online"}
+    a = settings({"lr": 3e-4, "deploy": "online", "num_fish": 8})
+    assert (a["lr"], a["deploy"], a["num_fish"], a["utd"]) == (3e-4, "online", 8, TRAIN_UTD)
+    assert a["changed"] == {"lr": 3e-4, "deploy": "online", "num_fish": 8} and a["sb3"] == d["sb3"]

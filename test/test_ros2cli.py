@@ -428,3 +428,15 @@ def test_bag_play_reaches_echo(bag, procs):
         start = time.monotonic()
         ros2("bag", "play", str(path), "--rate", "2", "--topics", "/bag/odom", "--spin-time", "0")
         assert time.monotonic() - start > 0.9 / 2
+
+
+def test_discovery_patience_comes_from_the_environment(monkeypatch):
+    from robofish_ros.ros2cli.direct import PATIENCE_ENV, _patience_from_env
+    monkeypatch.delenv(PATIENCE_ENV, raising=False)
+    assert _patience_from_env() == 5.0
+    monkeypatch.setenv(PATIENCE_ENV, "12.5")
+    assert _patience_from_env() == 12.5
+    for bad in ("abc", "0", "-1", "inf", "nan"):
+        monkeypatch.setenv(PATIENCE_ENV, bad)
+        with pytest.raises(SystemExit, match=f"ROBOFISH_ROS2CLI_PATIENCE='{bad}': expected seconds, a finite number > 0"):
+            _patience_from_env()
