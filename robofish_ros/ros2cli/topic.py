@@ -364,6 +364,9 @@ def type_main(args):
     return 0
 
 
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"  # rmw's name for an endpoint whose node it has not heard of yet
+
+
 def info_main(args):
     with DirectNode(0.0) as direct:
         node = direct.node
@@ -372,6 +375,10 @@ def info_main(args):
         if types is None:
             return f"Unknown topic '{args.topic_name}'"
         end = "\n\n" if args.verbose else "\n"
+        if args.verbose:  # an endpoint is discovered before its node's name (a second discovery message)
+            direct.wait_for(lambda: all(i.node_name != UNKNOWN_NODE_NAME for i in
+                                        node.get_publishers_info_by_topic(topic)
+                                        + node.get_subscriptions_info_by_topic(topic)), DISCOVERY_PATIENCE)
         print(f"Type: {types[0] if len(types) == 1 else types}", end=end)
         print(f"Publisher count: {node.count_publishers(topic)}", end=end)
         if args.verbose:
