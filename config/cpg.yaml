@@ -9,7 +9,7 @@
 # (w_LR, w_RL) = (alpha, gamma) / (alpha + gamma): the excitatory LIN->LIN and inhibitory EIN->LIN
 # intersegmental synapses of eq. 20; their ratio sets the phase lag of joint 2 behind joint 1.
 oscillator:
-  tau:          {value: 0.110, unit: s,   why: "calibrated: limit-cycle frequency = 0.1537 / tau -> 1.40 Hz at kappa = 1"}
+  tau:          {value: 0.105, unit: s,   why: "calibrated: limit-cycle frequency = 0.1537 / tau -> 1.46 Hz at kappa = 1, the paper's Fig. 9 (~1.46 Hz)"}
   amplitude_A:  {value: 20.0,  unit: deg, why: "paper eq. 17: A = 20 deg (EIN and MN potentials are in degree units)"}
   beta:         {value: 0.05,  unit: "1", why: "calibrated: MN offset beta A = 1 keeps both MNs above 0 so y_j is smooth"}
   w_ein_cin:    {value: 0.60,  unit: "1", why: "calibrated: loop gain w A/4 = 3 > 2 makes the half-centre unstable -> limit cycle"}

@@ -16,7 +16,7 @@ inertia:
   added_yaw_inertia: {value: 0.018, unit: kg m^2, why: "calibrated: -N_rdot; rigid + added = 0.03 kg m^2 sets the yaw recoil (SPEC 2)"}
 damping:
   surge_linear:     {value: 0.05,  unit: kg/s,   why: "calibrated: small skin friction; top speed is set by tail kinematics"}
-  surge_quadratic:  {value: 0.60,  unit: kg/m,   why: "calibrated: 0.5 rho C_D A with C_D ~ 0.3 on a 40 cm^2 frontal area"}
+  surge_quadratic:  {value: 0.375, unit: kg/m,   why: "calibrated: open-loop swim 0.475 m/s (mean over 20 s from rest) at 1.46 Hz, the paper's Fig. 9 (~0.47 m/s); 0.5 rho C_D A with C_D ~ 0.19 on a 40 cm^2 streamlined frontal area"}
   sway_linear:      {value: 0.50,  unit: kg/s,   why: "calibrated: viscous cross-flow on the body"}
   sway_quadratic:   {value: 4.20,  unit: kg/m,   why: "calibrated: 0.5 rho C_D A with C_D ~ 1 on the 84 cm^2 body side"}
   yaw_linear:       {value: 0.002, unit: kg m^2/s, why: "calibrated: small viscous yaw damping of the hull"}
@@ -30,6 +30,9 @@ water:
   density:          {value: 1000.0, unit: kg/m^3, why: "SPEC 2: rho = 1000 kg/m^3"}
 integration:
   dt:               {value: 0.01,  unit: s, why: "paper 3.3: integration step 0.01 s; RK4 on the coupled fish + CPG state"}
+joints:
+  angle_limit:      {value: 40.0,  unit: deg, why: "decision (not in the paper): mechanical stop of each tail joint; the CPG's output theta_j = sat(delta_j y_j) approaches it smoothly and never reaches it (core/cpg.py)"}
+  soft_knee:        {value: 30.0,  unit: deg, why: "decision: sat is the identity below this angle, above every straight-swimming amplitude (18 / 22 deg), so eq. 14 holds as written except in the hardest turns"}
 joint_servo:
   time_constant:    {value: 0.05,  unit: s,   why: "TD3-without-CPG baseline: first-order joint servo so joint rates exist as state"}
   angle_limit:      {value: 30.0,  unit: deg, why: "TD3-without-CPG baseline: joint command range (paper Fig. 6 shows saturation at a limit)"}

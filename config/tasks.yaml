@@ -5,7 +5,7 @@ control:
   period:        {value: 0.10, unit: s, why: "decision: policy at 10 Hz = 10 physics steps; 300 decisions per 30 s episode"}
   episode_time:  {value: 30.0, unit: s, why: "paper 3.1: maximum episode duration 30 s"}
 modulation:
-  lambda_max_target:   {value: 3.0, unit: "1", why: "decision: task-specific lambda_max (eq. 26); turns a rear target in a few seconds"}
+  lambda_max_target:   {value: 4.5, unit: "1", why: "calibrated: the obstacle task's value (the paper's traces reach +-4.5); 3.0 left the benchmark's stretch at 1.20 against the paper's 1.139, 4.5 gives 1.14 (largest |theta| 36 deg, within fish.joints.angle_limit)"}
   lambda_max_obstacle: {value: 4.5, unit: "1", why: "decision: 'turning authority expanded' for obstacles (paper 2.4); traces reach +-4.5"}
   lambda_max_station:  {value: 6.0, unit: "1", why: "decision: lambda_max tanh(a) with |a| <= 1 reaches +-4.57, the range of paper Fig. 14"}
   dlambda_max:         {value: 0.5, unit: "1 per control step", why: "decision: rate limit of eq. 26; full swing in ~1.2 s, matching SN response"}
@@ -56,7 +56,7 @@ reward_obstacle:   # eq. 33 = eq. 32 with task-2 weights + safety terms, Table A
   repulsion_gain:  {value: 0.05, unit: "m", why: "decision: beta of eq. 34, repulsion of obstacle i ~ beta / (d_clr + eps)^2"}
   repulsion_eps:   {value: 0.05, unit: m, why: "decision: epsilon of eq. 34"}
   proximity_range: {value: 1.0,  unit: m, why: "decision: rho_k = max(0, 1 - d_clr / proximity_range)"}
-  near_range:      {value: 0.4,  unit: m, why: "decision: eta_k = max(0, 1 - d_clr / near_range)^2"}
+  near_range:      {value: 0.8,  unit: m, why: "calibrated: eta_k = max(0, 1 - d_clr / near_range)^2; 0.4 m let the policy pass circles at 0.29 m (centre of mass) against the paper's 0.551 m, 0.8 m asks for the paper's margin"}
   safe_pass_clearance: {value: 0.10, unit: m, why: "decision: C_k fires once per obstacle when it falls behind with d_clr > this all along"}
   collision_clearance: {value: 0.0, unit: m, why: "decision: d_coll; clearance is measured from the fish's hull (nose, body, tail), so touching = 0"}
 reward_station:    # eq. 35, Table A1 task 3

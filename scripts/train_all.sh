@@ -2,25 +2,22 @@
 # Retrain every shipped policy with the command recorded in its sidecar, then ship it: each run
 # writes runs/NAME/policy.safetensors (+ .json sidecar), which ship_policy.py copies to
 # robofish_ros/policies/NAME.safetensors(.json).
-# About 45 min on a 2-core CPU machine, one run at a time. Training is deterministic per seed.
+# About 25 min on a 2-core CPU machine, one run at a time. Training is deterministic per seed.
 #   bash scripts/train_all.sh            all six
 #   bash scripts/train_all.sh td3-target only the named ones
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup_venv.sh
 R=.venv/bin/robofish
-# The settings the shipped policies were trained with, written out: `robofish train`'s defaults have
-# since moved (32 fish, 1 update per 8 transitions, lr 1e-3, the Polyak-averaged actor: README,
-# "Training speed"); OLD keeps them so this script reproduces what ships until the policies are
-# retrained on the new defaults.
-OLD="--num-fish 8 --utd 0.5 --lr 3e-4 --deploy online --threads 1"
+# Every TD3/DDPG run uses `robofish train`'s defaults (32 fish, 1 update per 8 transitions, lr 1e-3,
+# the Polyak-averaged actor, 2 threads: README, "Training speed"); PPO keeps its own batch.
 declare -A CMD=(
-  [td3-target]="--task target --algo td3 --episodes 1000 --eval-every 100 $OLD"
-  [ddpg-target]="--task target --algo ddpg --episodes 1000 --eval-every 100 $OLD"
+  [td3-target]="--task target --algo td3 --episodes 1000 --eval-every 100"
+  [ddpg-target]="--task target --algo ddpg --episodes 1000 --eval-every 100"
   [ppo-target]="--task target --algo ppo --num-fish 16 --utd 0.5 --threads 1 --episodes 5000 --eval-every 250"
-  [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100 $OLD"
-  [td3-obstacle]="--task obstacle --algo td3 --episodes 1250 --eval-every 250 $OLD"
-  [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 $OLD"
+  [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100"
+  [td3-obstacle]="--task obstacle --algo td3 --episodes 1250 --eval-every 250"
+  [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100"
 )
 names=("$@")
 [ ${#names[@]} -gt 0 ] || names=(td3-target ddpg-target ppo-target td3nocpg-target td3-obstacle td3-station)

@@ -177,6 +177,8 @@ RULES: dict[str, object] = {
     "fish.water.density": Num(100.0, 2000.0),  # fresh water 1000, sea water 1025
     # RK4 on the CPG: the fastest time constant is tau / kappa_max ~ 0.078 s; dt <= 0.02 s keeps it resolved
     "fish.integration.dt": Num(1e-4, 0.02),
+    "fish.joints.angle_limit": Num(0.0, 90.0, open_lo=True),
+    "fish.joints.soft_knee": Num(0.0, 90.0, open_lo=True),  # and below angle_limit (params.pack)
     "fish.joint_servo.time_constant": Num(0.0, 1.0, open_lo=True),
     "fish.joint_servo.angle_limit": Num(0.0, 90.0, open_lo=True),
     # ---------------------------------------------------------------- cpg.yaml
@@ -267,6 +269,13 @@ RULES: dict[str, object] = {
     "protocols.target.distance_range": Pair(0.0, 1000.0),
     "protocols.target.sectors.*": Row((Num(-180.0, 180.0), Num(-180.0, 180.0), _COUNT),
                                       ("bearing low (deg)", "bearing high (deg)", "count")),
+    "protocols.target_hard.episodes": _EPISODES,  # and the sum of the sector counts (cross-check)
+    "protocols.target_hard.time_limit": Num(0.0, 3600.0, open_lo=True),  # and >= tasks.control.period
+    "protocols.target_hard.distance_range": Pair(0.0, 1000.0),
+    "protocols.target_hard.sectors.*": Row((Num(-180.0, 180.0), Num(-180.0, 180.0), _COUNT),
+                                           ("bearing low (deg)", "bearing high (deg)", "count")),
+    "protocols.target_hard.current_speed_range": Pair(0.0, 10.0),
+    "protocols.target_hard.cross_angle_range": Pair(0.0, 180.0),
     "protocols.random_start.episodes": _EPISODES,
     "protocols.random_start.start_box": Num(0.0, 1000.0),
     "protocols.random_start.heading_range": _ANGLE,
@@ -331,14 +340,22 @@ def problems(values: dict, units: dict | None = None) -> list[tuple[str, object,
     if out:
         return out
     # cross-checks between keys (once every key is in range)
-    tgt = values["protocols"]["target"]
-    total = sum(int(s[2]) for s in tgt["sectors"].values())
-    if total != tgt["episodes"]:
-        out.append(("protocols.target.episodes", tgt["episodes"], f"must equal the sum of the target.sectors counts "
-                    f"({total})"))
-    for name, (lo, hi, _) in tgt["sectors"].items():
-        if lo > hi:
-            out.append((f"protocols.target.sectors.{name}", tgt["sectors"][name], "must have bearing low <= high"))
+    for proto in ("target", "target_hard"):
+        tgt = values["protocols"][proto]
+        total = sum(int(s[2]) for s in tgt["sectors"].values())
+        if total != tgt["episodes"]:
+            out.append((f"protocols.{proto}.episodes", tgt["episodes"], f"must equal the sum of the {proto}.sectors "
+                        f"counts ({total})"))
+        for name, (lo, hi, _) in tgt["sectors"].items():
+            if lo > hi:
+                out.append((f"protocols.{proto}.sectors.{name}", tgt["sectors"][name], "must have bearing low <= high"))
+    joints, servo = values["fish"]["joints"], values["fish"]["joint_servo"]
+    if joints["soft_knee"] >= joints["angle_limit"]:
+        out.append(("fish.joints.soft_knee", joints["soft_knee"], f"must be below fish.joints.angle_limit = "
+                    f"{joints['angle_limit']!r} deg"))
+    if servo["angle_limit"] > joints["angle_limit"]:
+        out.append(("fish.joint_servo.angle_limit", servo["angle_limit"], f"must not exceed the mechanical limit "
+                    f"fish.joints.angle_limit = {joints['angle_limit']!r} deg"))
     dt = values["fish"]["integration"]["dt"]
     ctl = values["tasks"]["control"]
     if ctl["period"] < dt or abs(round(ctl["period"] / dt) * dt - ctl["period"]) > 1e-9:
@@ -347,4 +364,7 @@ def problems(values: dict, units: dict | None = None) -> list[tuple[str, object,
     elif ctl["episode_time"] < ctl["period"]:
         out.append(("tasks.control.episode_time", ctl["episode_time"], f"must be >= tasks.control.period = "
                     f"{ctl['period']!r} s"))
+    elif values["protocols"]["target_hard"]["time_limit"] < ctl["period"]:
+        out.append(("protocols.target_hard.time_limit", values["protocols"]["target_hard"]["time_limit"],
+                    f"must be >= tasks.control.period = {ctl['period']!r} s"))
     return out

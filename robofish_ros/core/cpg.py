@@ -6,7 +6,15 @@ For joint j and side i (contralateral side i'), tau = tau_0 / kappa (eq. 29):
     tau CIN_i' = -CIN_i + w_ec EIN_i - w_lc LIN_i                              (15)
     tau LIN_i' = -LIN_i + w_el EIN_i + [j = 2] k_c (A/2) (w_LR LIN_1,i / LIN_ref + w_RL EIN_1,i / (A/2))  (16, 20)
     tau MN_i'  = -MN_i + beta A + w_em EIN_i + w_sm SN_i                       (18)
-    y_j = max(MN_L, 0) - max(MN_R, 0),  theta_j = delta_j y_j                  (19, 14)
+    y_j = max(MN_L, 0) - max(MN_R, 0),  theta_j = sat(delta_j y_j)             (19, 14)
+
+sat is the fish's mechanical joint limit (``config/fish.yaml: joints``), not in the paper: the
+identity up to the knee (above the straight-swimming amplitudes, so eq. 14 holds as written there)
+and a tanh approach to the limit beyond it, continuous in value and slope, so joint rates stay
+continuous and |theta| < limit whatever lambda does:
+
+    sat(x) = x                                         |x| <= knee
+    sat(x) = sign(x) (knee + w tanh((|x| - knee) / w)) |x| >  knee,   w = limit - knee
 
 Sensory neurons (eq. 21), left driven by lambda+ = max(lambda, 0), right by lambda- = max(-lambda, 0):
 
@@ -31,6 +39,18 @@ from . import params as PP
 @njit(cache=True)
 def ein(cin_contra, A):
     return A / (1.0 + math.exp(cin_contra)) - 0.5 * A
+
+
+@njit(cache=True)
+def joint_saturation(x, P):
+    """(sat(x), sat'(x)): the mechanical joint limit applied to an unlimited joint angle x (rad)."""
+    knee = P[PP.P_JOINT_KNEE]
+    ax = abs(x)
+    if ax <= knee:
+        return x, 1.0
+    w = P[PP.P_JOINT_LIMIT] - knee
+    t = math.tanh((ax - knee) / w)
+    return math.copysign(knee + w * t, x), 1.0 - t * t
 
 
 @njit(cache=True)
@@ -74,22 +94,24 @@ def cpg_derivatives(s, lam, kappa, P, ds):
             if mn > 0.0:
                 yj += sgn * mn
                 dyj += sgn * dmn
+        d = P[PP.P_DELTA1] if j == 0 else P[PP.P_DELTA2]
+        th, slope = joint_saturation(d * yj, P)
         if j == 0:
-            th1, dth1 = P[PP.P_DELTA1] * yj, P[PP.P_DELTA1] * dyj
+            th1, dth1 = th, slope * d * dyj
         else:
-            th2, dth2 = P[PP.P_DELTA2] * yj, P[PP.P_DELTA2] * dyj
+            th2, dth2 = th, slope * d * dyj
     return th1, th2, dth1, dth2
 
 
 @njit(cache=True)
 def joint_angles(s, P):
-    """theta_j = delta_j (max(MN_L, 0) - max(MN_R, 0)) from a CPG state (eq. 19, 14)."""
+    """theta_j = sat(delta_j (max(MN_L, 0) - max(MN_R, 0))) from a CPG state (eq. 19, 14)."""
     out = [0.0, 0.0]
     for j in range(2):
         base = L.CPG0 + 6 * j
         ml, mr = s[base + 2], s[base + 5]
         y = (ml if ml > 0.0 else 0.0) - (mr if mr > 0.0 else 0.0)
-        out[j] = y * (P[PP.P_DELTA1] if j == 0 else P[PP.P_DELTA2])
+        out[j] = joint_saturation(y * (P[PP.P_DELTA1] if j == 0 else P[PP.P_DELTA2]), P)[0]
     return out[0], out[1]
 
 

@@ -130,6 +130,16 @@ def hull_clearance(x, y, psi, joints, circles, cmask, rects, rmask, P, half_widt
     return np.where(d < BIG / 2, d - half_width, BIG)
 
 
+def com_clearance(x, y, circles, cmask, rects, rmask) -> np.ndarray:
+    """Centre-of-mass clearance: signed distance of the CoM point to the nearest obstacle surface,
+    (N,); BIG if free. The single-point reading of eq. 34's "clearance from p_k" (the hull
+    clearance, :func:`hull_clearance`, is what decides collisions)."""
+    if not (cmask.any() or rmask.any()):
+        return np.full(len(x), BIG)
+    d = obstacle_sdf(np.asarray(x, float)[:, None], np.asarray(y, float)[:, None], circles, cmask, rects, rmask)
+    return d.min(axis=(1, 2))
+
+
 def episode_events(task: str, d, clearance, goal_radius: float, collision_clearance: float):
     """(success, collision) after a control step: success when d <= r_g (never for station keeping,
     which runs to its time limit), collision when the hull clearance <= d_coll (obstacle task)."""

@@ -12,29 +12,65 @@ import numpy as np
 
 from . import config as _config
 
-_NAMES = [
-    # geometry
-    "L_BODY", "L1", "L2", "A_JOINT",
-    # inertia (diagonal M = M_RB + M_A)
-    "M11", "M22", "M33",
-    # damping
-    "DU", "DUU", "DV", "DVV", "DR", "DRR",
-    # tail
-    "AREA1", "AREA2", "CN", "CT", "RHO",
-    # servo (no-CPG baseline)
-    "TAU_SERVO", "SERVO_LIMIT",
-    # CPG
-    "TAU0", "AMP", "BETA", "W_EC", "W_LC", "W_EL", "W_EM", "W_SM",
-    "W_LR", "W_RL", "K_C", "LIN_REF", "DELTA1", "DELTA2",
-    "TAU_RES", "TAU_REC", "SN_RHO", "SN_OMEGA",
-    # estimators
-    "TAU_YDOT", "TAU_EST", "TAU_MEAN",
-    # gust shape
-    "GUST_T1", "GUST_T2", "GUST_SIGMA", "GUST_PEAK_K",
-]
-for _i, _n in enumerate(_NAMES):
-    globals()["P_" + _n] = _i
-N_PARAMS = len(_NAMES)
+# Indices into P, written out so that readers and linters find every name (numba reads them as constants).
+# geometry
+P_L_BODY = 0
+P_L1 = 1
+P_L2 = 2
+P_A_JOINT = 3
+# inertia (diagonal M = M_RB + M_A)
+P_M11 = 4
+P_M22 = 5
+P_M33 = 6
+# damping
+P_DU = 7
+P_DUU = 8
+P_DV = 9
+P_DVV = 10
+P_DR = 11
+P_DRR = 12
+# tail
+P_AREA1 = 13
+P_AREA2 = 14
+P_CN = 15
+P_CT = 16
+P_RHO = 17
+# mechanical joint limit and its soft knee (both joints, both drive modes), rad
+P_JOINT_LIMIT = 18
+P_JOINT_KNEE = 19
+# servo (no-CPG baseline)
+P_TAU_SERVO = 20
+P_SERVO_LIMIT = 21
+# CPG
+P_TAU0 = 22
+P_AMP = 23
+P_BETA = 24
+P_W_EC = 25
+P_W_LC = 26
+P_W_EL = 27
+P_W_EM = 28
+P_W_SM = 29
+P_W_LR = 30
+P_W_RL = 31
+P_K_C = 32
+P_LIN_REF = 33
+P_DELTA1 = 34
+P_DELTA2 = 35
+P_TAU_RES = 36
+P_TAU_REC = 37
+P_SN_RHO = 38
+P_SN_OMEGA = 39
+# estimators
+P_TAU_YDOT = 40
+P_TAU_EST = 41
+P_TAU_MEAN = 42
+# gust shape
+P_GUST_T1 = 43
+P_GUST_T2 = 44
+P_GUST_SIGMA = 45
+P_GUST_PEAK_K = 46
+N_PARAMS = 47
+_NAMES = ["L_BODY", "L1", "L2", "A_JOINT", "M11", "M22", "M33", "DU", "DUU", "DV", "DVV", "DR", "DRR", "AREA1", "AREA2", "CN", "CT", "RHO", "JOINT_LIMIT", "JOINT_KNEE", "TAU_SERVO", "SERVO_LIMIT", "TAU0", "AMP", "BETA", "W_EC", "W_LC", "W_EL", "W_EM", "W_SM", "W_LR", "W_RL", "K_C", "LIN_REF", "DELTA1", "DELTA2", "TAU_RES", "TAU_REC", "SN_RHO", "SN_OMEGA", "TAU_YDOT", "TAU_EST", "TAU_MEAN", "GUST_T1", "GUST_T2", "GUST_SIGMA", "GUST_PEAK_K"]
 
 
 def pack(cfg: _config.Config | None = None) -> np.ndarray:
@@ -59,6 +95,10 @@ def pack(cfg: _config.Config | None = None) -> np.ndarray:
     P[P_AREA1], P[P_AREA2] = nonneg(t + "link1_area"), nonneg(t + "link2_area")
     P[P_CN], P[P_CT] = nonneg(t + "normal_drag_coeff"), nonneg(t + "tangential_drag_coeff")
     P[P_RHO] = pos("fish.water.density")
+    P[P_JOINT_LIMIT] = math.radians(pos("fish.joints.angle_limit"))
+    P[P_JOINT_KNEE] = math.radians(pos("fish.joints.soft_knee"))
+    if not P[P_JOINT_KNEE] < P[P_JOINT_LIMIT]:  # load() refuses this already; an override() may not have
+        raise _config.ConfigError("config key 'fish.joints.soft_knee' must be below 'fish.joints.angle_limit'")
     P[P_TAU_SERVO] = pos("fish.joint_servo.time_constant")
     P[P_SERVO_LIMIT] = math.radians(pos("fish.joint_servo.angle_limit"))
     o = "cpg.oscillator."

@@ -15,11 +15,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import config as _config
+from . import currents
 from .scenarios import Scenario, path_frame, sample_station, slalom_bars
 
-PROTOCOLS = ("target", "random-start", "circle", "rect", "constant", "gust")
+PROTOCOLS = ("target", "random-start", "circle", "rect", "constant", "gust", "target-hard")
 TASK_OF = {"target": "target", "random-start": "target", "circle": "obstacle", "rect": "obstacle",
-           "constant": "station", "gust": "station"}
+           "constant": "station", "gust": "station", "target-hard": "target"}
+#: protocols beyond the paper (kept apart from its tables in the report)
+BEYOND_PAPER = ("target-hard",)
 
 
 @dataclass
@@ -30,13 +33,16 @@ class Protocol:
     scenarios: list[Scenario]
     groups: list[str]
     noise_seeds: list[int] = field(default_factory=list)
+    #: episode time limit in s; None: the task's (``tasks.control.episode_time``)
+    time_limit: float | None = None
 
     def __len__(self) -> int:
         return len(self.scenarios)
 
     def head(self, n: int) -> "Protocol":
         """The first n episodes (the same episodes whatever n: draws never depend on the count)."""
-        return Protocol(self.name, self.task, self.seed, self.scenarios[:n], self.groups[:n], self.noise_seeds[:n])
+        return Protocol(self.name, self.task, self.seed, self.scenarios[:n], self.groups[:n], self.noise_seeds[:n],
+                        self.time_limit)
 
 
 def _range(cfg, key):
@@ -44,8 +50,7 @@ def _range(cfg, key):
     return float(lo), float(hi)
 
 
-def _target(rng, cfg):
-    p = "protocols.target."
+def _target(rng, cfg, p="protocols.target."):
     dlo, dhi = _range(cfg, p + "distance_range")
     sc, gr = [], []
     for name, (lo, hi, count) in cfg[p + "sectors"].items():
@@ -54,6 +59,20 @@ def _target(rng, cfg):
             d = rng.uniform(dlo, dhi)
             sc.append(Scenario(start=(0.0, 0.0, 0.0), target=(d * math.cos(a), d * math.sin(a))))
             gr.append(name)
+    return sc, gr
+
+
+def _target_hard(rng, cfg):
+    """The benchmark's sectors, farther targets and a constant cross-current: the water flows at
+    an angle to the start-target line drawn from ``cross_angle_range`` (either side)."""
+    p = "protocols.target_hard."
+    sc, gr = _target(rng, cfg, p)
+    vlo, vhi = _range(cfg, p + "current_speed_range")
+    alo, ahi = _range(cfg, p + "cross_angle_range")
+    for s in sc:
+        bearing = math.atan2(s.target[1], s.target[0])
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        s.current = currents.make("constant", rng.uniform(vlo, vhi), bearing + side * math.radians(rng.uniform(alo, ahi)))
     return sc, gr
 
 
@@ -107,7 +126,8 @@ def _station(kind):
 
 
 _DRAW = {"target": _target, "random-start": _random_start, "circle": _circle, "rect": _rect,
-         "constant": _station("constant"), "gust": _station("gust")}
+         "constant": _station("constant"), "gust": _station("gust"), "target-hard": _target_hard}
+_TIME_LIMIT = {"target-hard": "protocols.target_hard.time_limit"}
 
 
 def build(name: str, seed: int = 0, cfg: _config.Config | None = None) -> Protocol:
@@ -119,4 +139,5 @@ def build(name: str, seed: int = 0, cfg: _config.Config | None = None) -> Protoc
     rng = np.random.default_rng([int(seed), salt])
     scenarios, groups = _DRAW[name](rng, cfg)
     noise = [int(s) for s in rng.integers(0, 2**63, len(scenarios))]
-    return Protocol(name, TASK_OF[name], int(seed), scenarios, groups, noise)
+    limit = cfg.num(_TIME_LIMIT[name], lo=1e-9) if name in _TIME_LIMIT else None
+    return Protocol(name, TASK_OF[name], int(seed), scenarios, groups, noise, limit)

@@ -47,21 +47,25 @@ __all__ = ["BASE_OBS_DIM", "TASKS", "BatchTask", "control_timing", "safety_rewar
            "wrap"]
 
 
-def control_timing(cfg: _config.Config, dt: float) -> tuple[int, float, int]:
-    """(physics steps per control period, control period in s, control steps per episode)."""
+def control_timing(cfg: _config.Config, dt: float, episode_time: float | None = None) -> tuple[int, float, int]:
+    """(physics steps per control period, control period in s, control steps per episode).
+    ``episode_time``: a protocol's own limit (s) instead of ``tasks.control.episode_time``."""
     period = cfg.num("tasks.control.period", lo=dt)
     n_sub = int(round(period / dt))
     if abs(n_sub * dt - period) > 1e-9:
         raise _config.ConfigError("tasks.control.period must be a whole number of fish.integration.dt steps")
     control_period = n_sub * dt
-    return n_sub, control_period, int(round(cfg.num("tasks.control.episode_time", lo=period) / control_period))
+    limit = cfg.num("tasks.control.episode_time", lo=period) if episode_time is None else float(episode_time)
+    if not limit >= period:
+        raise _config.ConfigError(f"an episode time limit of {limit!r} s is shorter than one control period ({period} s)")
+    return n_sub, control_period, int(round(limit / control_period))
 
 
 class BatchTask:
     """N episodes of one task. All arrays have a leading batch axis."""
 
     def __init__(self, task: str, n: int = 1, cfg: _config.Config | None = None, direct: bool = False,
-                 early_stop: bool = False):
+                 early_stop: bool = False, episode_time: float | None = None):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
         if n < 1:
@@ -70,7 +74,7 @@ class BatchTask:
         self.cfg = c = cfg if cfg is not None else _config.default()
         self.model = FishModel.from_config(c)
         self.sensor = RangeSensor.from_config(c)
-        self.n_sub, self.control_period, self.max_steps = control_timing(c, self.model.dt)
+        self.n_sub, self.control_period, self.max_steps = control_timing(c, self.model.dt, episode_time)
         m = "tasks.modulation."
         self.lam_max = c.num(m + f"lambda_max_{task}", lo=0.0)
         self.dlam_max = c.num(m + "dlambda_max", lo=0.0)
@@ -164,6 +168,12 @@ class BatchTask:
         return O.hull_clearance(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.model.joint_angles(S, self.INP[idx]),
                                 self.circles[idx], self.cmask[idx], self.rects[idx], self.rmask[idx],
                                 self.model.P, self.half_width)
+
+    def com_clearance(self, idx: np.ndarray) -> np.ndarray:
+        """Centre-of-mass clearance (BIG if free): reported beside the hull clearance."""
+        S = self.S[idx]
+        return O.com_clearance(S[:, L.X], S[:, L.Y], self.circles[idx], self.cmask[idx], self.rects[idx],
+                               self.rmask[idx])
 
     # ---------------------------------------------------------- observation
     def observe(self, idx: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
@@ -283,6 +293,7 @@ class BatchTask:
             "lambda": self.INP[idx, L.IN_LAMBDA].copy(), "kappa": self.INP[idx, L.IN_KAPPA].copy(),
             "theta1": th[:, 0], "theta2": th[:, 1], "distance": ex["distance"],
             "heading_error": ex["heading_error"], "clearance": _inf(clear),
+            "com_clearance": _inf(self.com_clearance(idx)),
             "min_clearance": _inf(np.minimum(self.min_clear[idx], clear)), "ydot_tail": S[:, L.YDOT_LP].copy(),
             "energy": S[:, L.ENERGY].copy(), "path_length": S[:, L.PATH].copy(),
             "f_hat": ex["f_hat"], "A_hat": ex["A_hat"], "current": ex["current"], "target": self.target[idx].copy(),

@@ -25,7 +25,7 @@ from . import stats
 from .protocols import Protocol
 
 TRACE_KEYS = ("t", "x", "y", "psi", "lambda", "kappa", "theta1", "theta2", "f_hat", "distance", "clearance",
-              "in_station", "u", "v")
+              "com_clearance", "in_station", "u", "v")
 
 
 @dataclass
@@ -40,7 +40,7 @@ class EvalResult:
 def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress: bool = False) -> EvalResult:
     cfg = cfg if cfg is not None else _config.default()
     n = len(protocol)
-    task = BatchTask(protocol.task, n, cfg=cfg, direct=policy.direct)
+    task = BatchTask(protocol.task, n, cfg=cfg, direct=policy.direct, episode_time=protocol.time_limit)
     if policy.obs_dim is not None and policy.obs_dim != task.obs_dim:
         raise ValueError(f"policy {policy.name} expects {policy.obs_dim} observations; task {protocol.task} gives "
                          f"{task.obs_dim}")
@@ -98,7 +98,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
     """
     cfg = cfg if cfg is not None else _config.default()
     model = FishModel.from_config(cfg)
-    n_sub, period, max_steps = control_timing(cfg, model.dt)
+    n_sub, period, max_steps = control_timing(cfg, model.dt, protocol.time_limit)
     n = len(protocol)
     K = max([len(e["t"]) - 1 for e in episodes] + [1])
     tr = {k: np.full((K, n), np.nan) for k in TRACE_KEYS}
@@ -118,6 +118,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
         d, _ = O.target_geometry(S[:, L.X], S[:, L.Y], S[:, L.PSI], target)
         th = model.joint_angles(S, INP)
         clear = np.full(m, BIG)
+        com_clear = np.full(m, BIG)
         if protocol.task == "obstacle":
             c = np.asarray(sc.circles, float).reshape(-1, 3)
             r = np.asarray(sc.rects, float).reshape(-1, 5)
@@ -128,6 +129,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
             circles[:, :len(c)], cm[:, :len(c)] = c, True
             rects[:, :len(r)], rm[:, :len(r)] = r, True
             clear = O.hull_clearance(S[:, L.X], S[:, L.Y], S[:, L.PSI], th, circles, cm, rects, rm, model.P, half)
+            com_clear = O.com_clearance(S[:, L.X], S[:, L.Y], circles, cm, rects, rm)
         ok, hit = O.episode_events(protocol.task, d, clear, goal, coll)
         d0[i] = d[0]
         steps = m - 1
@@ -135,6 +137,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
         vals = {"t": np.asarray(e["t"], float), "x": S[:, L.X], "y": S[:, L.Y], "psi": S[:, L.PSI],
                 "lambda": INP[:, L.IN_LAMBDA], "kappa": INP[:, L.IN_KAPPA], "theta1": th[:, 0], "theta2": th[:, 1],
                 "f_hat": model.beat_frequency(S), "distance": d, "clearance": np.where(clear >= BIG / 2, np.inf, clear),
+                "com_clearance": np.where(com_clear >= BIG / 2, np.inf, com_clear),
                 "in_station": (d <= station_r).astype(float), "u": S[:, L.U], "v": S[:, L.V]}
         for k in TRACE_KEYS:
             tr[k][:steps, i] = vals[k][1:]
@@ -161,6 +164,10 @@ def episode_metrics(protocol, control_period, direct, tr, live, end, success, co
     lam_abs = M.masked_mean(np.abs(np.nan_to_num(tr["lambda"])), live)
     f_mean = M.masked_mean(np.nan_to_num(tr["f_hat"]), live)
     station = protocol.task == "station"
+    # over the control steps an episode was live (the same samples as the hull clearance's minimum)
+    com_min = np.where(live, np.nan_to_num(tr["com_clearance"], nan=np.inf, posinf=np.inf), np.inf).min(axis=0)
+    th_max = np.degrees(np.where(live[..., None], np.abs(np.stack([tr["theta1"], tr["theta2"]], axis=-1)),
+                                 0.0).max(axis=(0, 2)))
     out = []
     for i in range(len(protocol)):
         sc = protocol.scenarios[i]
@@ -175,6 +182,8 @@ def episode_metrics(protocol, control_period, direct, tr, live, end, success, co
             "path_stretch": end["path"][i] / d0[i] if d0[i] > 1e-9 else math.nan,
             "energy_proxy_m2ps": end["energy"][i],
             "min_clearance_m": end["min_clear"][i] if np.isfinite(end["min_clear"][i]) else math.nan,
+            "min_com_clearance_m": float(com_min[i]) if np.isfinite(com_min[i]) else math.nan,
+            "max_abs_theta_deg": float(th_max[i]),
             "mean_speed_mps": end["path"][i] / end["t"][i] if end["t"][i] > 0 else math.nan,
             "mean_abs_lambda": lam_abs[i], "frequency_mean_hz": f_mean[i],
             "stay_ratio": in_st[i], "distance_mean_m": dist_mean[i],
@@ -215,6 +224,9 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
         out[f"{name}_mean{unit}"], out[f"{name}_std{unit}"] = m, s
     m, s = _mean_std(e["min_clearance_m"] for e in eps)
     out["min_clearance_mean_m"], out["min_clearance_std_m"] = m, s
+    m, s = _mean_std(e["min_com_clearance_m"] for e in eps)
+    out["min_com_clearance_mean_m"], out["min_com_clearance_std_m"] = m, s
+    out["max_abs_theta_deg"] = max(e["max_abs_theta_deg"] for e in eps)
     if result.protocol.task == "obstacle":
         ks = sum(e["safe_pass"] for e in eps)
         out.update(safe_passes=ks, safe_pass_rate=ks / n, safe_pass_wilson_ci=list(stats.wilson(ks, n)))
@@ -244,7 +256,8 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
                      "arrival_time_mean_s": _mean_std(at)[0], "arrival_time_std_s": _mean_std(at)[1],
                      "arrival_time_p50_s": float(np.percentile(at, 50)) if at else math.nan,
                      "arrival_time_p90_s": float(np.percentile(at, 90)) if at else math.nan,
-                     "min_clearance_mean_m": _mean_std(e["min_clearance_m"] for e in ge)[0]}
+                     "min_clearance_mean_m": _mean_std(e["min_clearance_m"] for e in ge)[0],
+                     "min_com_clearance_mean_m": _mean_std(e["min_com_clearance_m"] for e in ge)[0]}
         if result.protocol.task == "station":
             groups[g]["stay_ratio_mean"] = _mean_std(e["stay_ratio"] for e in ge)[0]
     out["groups"] = groups

@@ -168,7 +168,7 @@ class EpisodeManager(C.GraphNode):
         if not self.protocol:
             tgt = [float(v) for v in self.idle_target]
             sc = Scenario(start=tuple(float(v) for v in self.start_pose), target=(tgt[0], tgt[1])).validate()
-            return [("target", sc, "idle", 0, "idle")]
+            return [("target", sc, "idle", 0, "idle", None)]
         out = []
         for name in self.protocol.split(","):
             if name not in PR.PROTOCOLS:
@@ -177,7 +177,7 @@ class EpisodeManager(C.GraphNode):
             p = PR.build(name, self.seed, self.cfg)
             if self.n_episodes:
                 p = p.head(self.n_episodes)
-            out += [(p.task, sc, g, int(s), name) for sc, g, s in zip(p.scenarios, p.groups, p.noise_seeds)]
+            out += [(p.task, sc, g, int(s), name, p.time_limit) for sc, g, s in zip(p.scenarios, p.groups, p.noise_seeds)]
         return out
 
     def _direct(self) -> bool:
@@ -307,8 +307,9 @@ class EpisodeManager(C.GraphNode):
             self.phase = "finished"
             self.done = True
             return
-        task, sc, group, noise_seed, protocol = self.episodes[self.ep]
+        task, sc, group, noise_seed, protocol, time_limit = self.episodes[self.ep]
         self.task = task
+        self.max_steps = control_timing(self.cfg, self.model.dt, time_limit)[2]
         self.scenario = scenario_json(sc)
         self.target = np.asarray(sc.target, float).reshape(1, 2)
         self.obst = obstacle_slots(self.scenario)
