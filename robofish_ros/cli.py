@@ -295,6 +295,17 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--seed", type=_seed("--seed"), default=0)
     _finish(c, _app("compare"))
 
+    sd = sub.add_parser("seeds", help="every seed's policy of every learner in sweeps, on one protocol: IQM and "
+                        "stratified-bootstrap CIs across seeds, arrival-time profile")
+    sd.add_argument("--sweeps", nargs="+", required=True, help="sweep folders (robofish sweep --out DIR)")
+    sd.add_argument("--protocol", choices=PROTOCOLS, default="target")
+    sd.add_argument("--seed", type=_seed("--seed"), default=0, help="protocol seed (0: the report's draw)")
+    sd.add_argument("--episodes", type=_count("--episodes"), help="first N episodes of the protocol (default all)")
+    sd.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),
+                    help="write the study (robofish report renders reports/seeds.json)")
+    sd.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the profile figure")
+    _finish(sd, _app("seeds"))
+
     rp = sub.add_parser("report", help="regenerate REPORT.md: every paper table as paper | ours, with figures")
     rp.add_argument("--out", default="reports", type=_out_dir("--out"), help="folder (default reports/)")
     rp.add_argument("--no-tune-pid", action="store_true", help="skip the retuned-PID row (saves ~30 s)")

@@ -7,6 +7,7 @@ import pytest
 
 from robofish_ros.core import config
 from robofish_ros.core import layout as L
+from robofish_ros.core import params as PP
 from robofish_ros.core.openloop import gait_metrics, simulate
 from robofish_ros.core.sim import FishModel
 
@@ -77,7 +78,7 @@ def test_frequency_follows_tau(model):
     m2 = FishModel.from_config(cfg)
     f1 = gait_metrics(simulate(20.0))["tail_beat_hz"]
     f2 = gait_metrics(simulate(20.0, cfg=cfg))["tail_beat_hz"]
-    assert f2 / f1 == pytest.approx(0.110 / 0.09, rel=0.01)
+    assert f2 / f1 == pytest.approx(config.default().num("cpg.oscillator.tau") / 0.09, rel=0.01)
     assert m2.P[0] == model.P[0]
 
 
@@ -141,3 +142,77 @@ def test_calibration_targets():
 
     kmax = kappa_range(config.default().num("tasks.modulation.k_f"))[1]
     assert gait_metrics(simulate(20.0, freq_gain=kmax))["mean_speed_mps"] >= 0.55
+
+
+# ----------------------------------------------------------------- the mechanical joint limit
+def test_joint_saturation_is_the_identity_below_the_knee_and_bounded_above():
+    """sat (fish.joints): identity up to the knee, odd, continuous in value and slope at the knee,
+    strictly below the limit however far the unlimited angle goes; sat' is its derivative
+    (checked against a central difference, not against the formula)."""
+    from robofish_ros.core.cpg import joint_saturation
+
+    m = FishModel.from_config()
+    knee, lim = m.P[PP.P_JOINT_KNEE], m.P[PP.P_JOINT_LIMIT]
+    assert math.radians(20.0) < knee < lim  # the config's reading: knee above the straight-swim amplitudes
+    for x in (0.0, 0.1, -0.3, knee, -knee):
+        assert joint_saturation(x, m.P) == (x, 1.0)
+    h = 1e-6
+    for x in np.linspace(-3.0, 3.0, 601):
+        y, dy = joint_saturation(x, m.P)
+        assert abs(y) < lim
+        assert joint_saturation(-x, m.P)[0] == pytest.approx(-y, abs=1e-15)
+        fd = (joint_saturation(x + h, m.P)[0] - joint_saturation(x - h, m.P)[0]) / (2 * h)
+        assert dy == pytest.approx(fd, abs=1e-6)
+    eps = 1e-9
+    assert joint_saturation(knee + eps, m.P)[0] == pytest.approx(knee, abs=1e-8)
+    assert joint_saturation(knee + eps, m.P)[1] == pytest.approx(1.0, abs=1e-8)
+    assert lim - joint_saturation(10.0, m.P)[0] < 1e-6  # it approaches the limit
+
+
+def test_joint_rates_are_the_derivative_of_the_limited_angles_in_a_hard_turn():
+    """lambda = 8 pushes joint 1 far past the knee: the rates the CPG hands to the body equal the
+    time derivative of the limited angles (central difference along the trajectory), and no
+    angle ever reaches the mechanical limit."""
+    from robofish_ros.core.integrator import advance, cpg_rhs
+
+    m = FishModel.from_config()
+    inp = m.inputs(1, lam=8.0)
+    S = m.initial_state(1)
+    th, dth = [], []
+    ds = np.zeros(L.STATE_DIM)
+    h = 0.001  # a fine step, so the central difference is accurate also where an MN crosses 0 (the ReLU kink)
+    for _ in range(4000):
+        advance(S, np.zeros(1), h, 1, inp, np.zeros((1, L.CURRENT_DIM)), m.P, 0)
+        k = cpg_rhs(S[0], inp[0], m.P, ds)
+        th.append(k[:2])
+        dth.append(k[2:])
+    th, dth = np.array(th), np.array(dth)
+    assert np.abs(th).max() < m.P[PP.P_JOINT_LIMIT]
+    assert np.abs(th[:, 0]).max() > m.P[PP.P_JOINT_KNEE] + math.radians(3.0)
+    fd = (th[2:] - th[:-2]) / (2 * h)
+    np.testing.assert_allclose(dth[1:-1], fd, atol=0.02 * np.abs(dth).max())
+
+
+def test_the_joint_limit_leaves_straight_swimming_untouched():
+    """With lambda = 0 the joints stay below the knee: the same angles with the limit far away."""
+    far = config.default().override("fish.joints.angle_limit", 89.0).override("fish.joints.soft_knee", 88.0)
+    a, _ = cpg_only(FishModel.from_config(), 5.0)
+    b, _ = cpg_only(FishModel.from_config(far), 5.0)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_joint_limit_config_is_checked(tmp_path):
+    import shutil
+
+    import yaml
+
+    for section, key, value, words in (
+            ("joints", "soft_knee", 45.0, r"fish.yaml: joints.soft_knee = 45.0: must be below fish.joints.angle_limit = 40"),
+            ("joint_servo", "angle_limit", 41.0, r"fish.yaml: joint_servo.angle_limit = 41.0: must not exceed the mechanical limit")):
+        d = tmp_path / f"{section}-{key}"
+        shutil.copytree(config.config_dir(), d)
+        doc = yaml.safe_load((d / "fish.yaml").read_text())
+        doc[section][key]["value"] = value
+        (d / "fish.yaml").write_text(yaml.safe_dump(doc))
+        with pytest.raises(config.ConfigError, match=words):
+            config.load(d)

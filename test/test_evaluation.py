@@ -220,3 +220,66 @@ def test_evaluate_station_json_and_plot(tmp_path, capsys):
     assert r["protocol"] == "gust" and r["episodes"] == 4
     assert 0.0 <= r["stay_ratio_mean"] <= 1.0 and r["distance_mean_m"] > 0.0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_centre_of_mass_and_hull_clearance_of_a_straight_pass():
+    """lambda = 0 past a circle 0.8 m beside the path: the CoM clearance is the closest approach
+    of the CoM track to the circle (|y| - r, the track stays near y = 0), the hull clearance is
+    smaller by at least the half width (the hull holds the CoM and the tail swings toward it)."""
+    r, off = 0.3, 0.8
+    sc = Scenario(target=(6.0, 0.0), circles=np.array([[3.0, off, r]]))
+    res = runner.run(ConstantPolicy(), Protocol("c", "obstacle", 0, [sc], ["c"], [3]))
+    e = res.episodes[0]
+    x, y = res.traces["x"][:, 0], res.traces["y"][:, 0]
+    live = np.isfinite(x)
+    closest = float(np.min(np.hypot(x[live] - 3.0, y[live] - off)) - r)
+    assert e["success"] and not e["collision"]
+    assert e["min_com_clearance_m"] == pytest.approx(closest, abs=1e-12)
+    assert 0.4 < e["min_com_clearance_m"] < off - r + 0.05
+    half = runner._config.default().num("fish.geometry.body_half_width")
+    assert e["min_clearance_m"] <= e["min_com_clearance_m"] - half + 1e-12
+    s = runner.summarize(res)
+    assert s["min_com_clearance_mean_m"] == pytest.approx(e["min_com_clearance_m"])
+    # no obstacle: no clearance at all (NaN per episode, like the hull's)
+    free = runner.run(ConstantPolicy(), Protocol("t", "target", 0, [Scenario(target=(4.0, 0.0))], ["a"], [1]))
+    assert math.isnan(free.episodes[0]["min_com_clearance_m"]) and math.isnan(free.episodes[0]["min_clearance_m"])
+
+
+def test_largest_joint_angle_is_reported_and_within_the_limit():
+    """max_abs_theta_deg: the largest |theta| of either joint over an episode's control steps."""
+    pr = Protocol("t", "target", 0, [Scenario(target=(4.0, 0.0)), Scenario(target=(-4.0, 0.0))], ["a", "b"], [1, 2])
+    straight = runner.run(ConstantPolicy(0.0), pr)
+    turning = runner.run(ConstantPolicy(1.0), pr)  # lambda_max held: the hardest turn
+    for res in (straight, turning):
+        for i, e in enumerate(res.episodes):
+            th = np.abs(np.stack([res.traces["theta1"][:, i], res.traces["theta2"][:, i]]))
+            assert e["max_abs_theta_deg"] == pytest.approx(math.degrees(np.nanmax(th)))
+    lim = runner._config.default().num("fish.joints.angle_limit")
+    knee = runner._config.default().num("fish.joints.soft_knee")
+    assert straight.episodes[0]["max_abs_theta_deg"] < knee
+    assert knee < turning.episodes[0]["max_abs_theta_deg"] < lim
+    assert runner.summarize(turning)["max_abs_theta_deg"] == max(e["max_abs_theta_deg"] for e in turning.episodes)
+
+
+def test_target_hard_protocol():
+    """Beyond the paper: the benchmark's sectors at 6-8 m, a constant cross-current of 0.1-0.2 m/s at
+    60-120 deg to the start-target line, and a 22 s limit that ends every episode by then."""
+    from robofish_ros.core import layout as L
+
+    pr = protocols.build("target-hard", 0)
+    assert len(pr) == 100 and pr.task == "target" and pr.time_limit == 22.0
+    assert {g: pr.groups.count(g) for g in set(pr.groups)}["front"] == 50
+    sides = set()
+    for sc in pr.scenarios:
+        assert 6.0 <= math.hypot(*sc.target) <= 8.0
+        assert sc.current[L.CUR_KIND] == L.CURRENT_CONSTANT and 0.1 <= sc.current[L.CUR_SPEED] <= 0.2
+        rel = math.degrees(sc.current[L.CUR_DIR] - math.atan2(sc.target[1], sc.target[0]))
+        rel = (rel + 180.0) % 360.0 - 180.0
+        assert 60.0 - 1e-9 <= abs(rel) <= 120.0 + 1e-9
+        sides.add(rel > 0)
+    assert sides == {True, False}
+    res = runner.run(ConstantPolicy(0.0), pr.head(6))
+    assert all(e["end_time_s"] <= 22.0 + 1e-9 for e in res.episodes)
+    assert any(e["timeout"] and e["end_time_s"] == pytest.approx(22.0) for e in res.episodes)
+    # the recorded-states path ends episodes at the same limit
+    assert runner.control_timing(runner._config.default(), 0.01, pr.time_limit)[2] == 220

@@ -68,9 +68,14 @@ def test_headline_verdicts_and_claims_follow_the_numbers(R):
     assert "slower and less direct" not in md2
     # clearance claims: passing wider than the paper removes the "closer" bullet
     wide = copy.deepcopy(R)
-    wide["circle"]["min_clearance_mean_m"] = 0.6
+    wide["circle"].update(min_clearance_mean_m=0.6, min_com_clearance_mean_m=0.62)
     assert "Obstacles are passed closer" in md and "Obstacles are passed closer" not in render(wide)
-    assert row(render(wide), "circle minimum clearance, m").endswith("| 0.600 | **better** |")
+    assert row(render(wide), "circle minimum clearance, centre of mass, m").endswith("| 0.620 | **better** |")
+    assert row(render(wide), "circle minimum clearance, hull, m").endswith("| 0.600 | **better** |")
+    # the bullet names which reading falls short: here only the centre of mass
+    com_only = copy.deepcopy(R)
+    com_only["circle"].update(min_clearance_mean_m=0.6, min_com_clearance_mean_m=0.3)
+    assert "passed closer than in the paper** (centre of mass):" in render(com_only)
     # "although nothing collides" only when nothing collides
     hit = copy.deepcopy(R)
     hit["circle"]["collisions"] = 3
@@ -175,3 +180,26 @@ def test_training_speed_states_each_sides_settings_and_budget(R):
     sb30 = next(ln for ln in text.splitlines() if ln.startswith("| 0 | sb3"))
     assert "not reached in 3 min (best 81 %)" in ours1 and "not reached in 5 min (best 81 %)" in sb30
     assert "Median over seeds: ours 110 s, Stable-Baselines3 225 s" in text  # (40 + 180) / 2, (300 + 150) / 2
+
+
+def test_beyond_the_paper_sections_follow_the_numbers(R):
+    """Seeds: IQM, CI, every seed and the shipped value; target-hard: ranking and McNemar claims from the data."""
+    md = render(R)
+    beyond = md[md.index("# Beyond the paper"):]
+    assert beyond.index("## Seeds") < beyond.index("## target-hard")
+    r = row(md, "TD3-CPG | 5")
+    shipped = R["target_seed0"]["TD3-CPG"]["success_rate"]
+    assert f"**0.990** [0.960, 1.000] (1.000, 0.980, 1.000, 0.930, 0.990); shipped {shipped:.3f}" in r
+    assert "**14.71** [14.50, 15.00]" in r
+    hard = section(md, "target-hard")
+    # ranking by success: TD3 (no CPG) 88 % > TD3-CPG 81 % > PID-CPG 52 %
+    assert "Ranking by success (then arrival): TD3 (no CPG) > TD3-CPG > PID-CPG." in hard
+    assert "TD3-CPG differs from PID-CPG at p < 0.05 (McNemar)." in hard
+    assert "+29 pts [+21, +37]" in row(hard, "PID-CPG")
+    none = copy.deepcopy(R)
+    none["paired_hard"]["PID-CPG"]["mcnemar_p"] = 0.2
+    assert "McNemar separates none of them from TD3-CPG at p < 0.05." in render(none)
+    # results written before these studies: no section, no error
+    old = copy.deepcopy(R)
+    del old["seeds"], old["target_hard"]
+    assert "## Seeds" not in render(old) and "## target-hard" not in render(old)

@@ -149,3 +149,40 @@ def test_bootstrap_and_mean_ci_of_tiny_samples():
     assert (m, lo, hi) == pytest.approx((2.0, *ref))
     m, lo, hi = stats.mean_ci([1.0, 3.0, np.nan, 5.0], level=0.8)
     assert (m, lo, hi) == pytest.approx((3.0, *st.t.interval(0.8, 2, loc=3.0, scale=2.0 / math.sqrt(3))))
+
+
+# ------------------------------------------------------------------ across seeds (rliable)
+def test_iqm_is_the_25_percent_trimmed_mean():
+    from scipy.stats import trim_mean
+
+    rng = np.random.default_rng(3)
+    for n in (4, 5, 8, 13):
+        x = rng.normal(size=n)
+        assert stats.iqm(x) == pytest.approx(trim_mean(x, 0.25))
+    # by hand: 8 values, the 2 lowest and 2 highest go, the middle 4 are averaged
+    assert stats.iqm([100.0, 1.0, 2.0, 3.0, 4.0, -50.0, 5.0, 6.0]) == pytest.approx((2 + 3 + 4 + 5) / 4)
+    assert stats.iqm([1.0, np.nan, 3.0, 2.0, 4.0]) == pytest.approx(2.5)  # NaN dropped: 1..4 -> (2 + 3) / 2
+    assert math.isnan(stats.iqm([np.nan]))
+
+
+def test_stratified_bootstrap_resamples_runs_within_each_task():
+    """Against a hand-written loop with the same generator draws: within each task (column) runs
+    are drawn with replacement independently; the statistic sees the whole resampled matrix."""
+    rng = np.random.default_rng(0)
+    s = rng.normal(size=(5, 3))
+    m, lo, hi = stats.stratified_bootstrap(s, np.mean, resamples=500, seed=7)
+    g = np.random.default_rng(7)
+    idx = g.integers(0, 5, (500, 5, 3))
+    ref = [np.mean(np.stack([s[idx[b, :, j], j] for j in range(3)], axis=1)) for b in range(500)]
+    assert m == pytest.approx(s.mean())
+    assert (lo, hi) == pytest.approx(tuple(np.quantile(ref, [0.025, 0.975])))
+    assert lo < m < hi
+    # identical seeds: no spread; a 1-D input is one task
+    assert stats.stratified_bootstrap([2.0] * 5, stats.iqm, 200) == (2.0, 2.0, 2.0)
+
+
+def test_performance_profile_counts_failures_as_never_arriving():
+    times = [5.0, 10.0, np.inf, np.nan]  # two failures
+    prof = stats.performance_profile(times, [0.0, 5.0, 7.0, 10.0, 1e9], higher_is_better=False)
+    np.testing.assert_allclose(prof, [0.0, 0.25, 0.25, 0.5, 0.5])
+    np.testing.assert_allclose(stats.performance_profile([0.2, 0.9, np.nan], [0.0, 0.5, 0.9]), [2 / 3, 1 / 3, 0.0])

@@ -116,6 +116,20 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
             if name != "TD3-CPG":
                 R["paired"][name] = _compare.paired(res0["TD3-CPG"], r, n_boot, seed=REPORT_SEED)
 
+    # ---------------------------------------------------------------- beyond the paper: target-hard
+    hard = {}
+    for name, spec in methods:
+        r = run(name, spec, "target-hard", REPORT_SEED, policy=pid_tuned if spec is None else None)
+        if r is not None:
+            hard[name] = r
+    R["target_hard"] = {k: runner.summarize(v, cfg) for k, v in hard.items()}
+    R["paired_hard"] = ({name: _compare.paired(hard["TD3-CPG"], r, n_boot, seed=REPORT_SEED)
+                         for name, r in hard.items() if name != "TD3-CPG"} if "TD3-CPG" in hard else {})
+
+    # ---------------------------------------------------------------- seeds (measured by `robofish seeds`)
+    seeds_file = out / "seeds.json"
+    R["seeds"] = json.loads(seeds_file.read_text()) if seeds_file.is_file() else None
+
     # ---------------------------------------------------------------- Table 5
     rs = run("TD3-CPG", "builtin:td3-target", "random-start", REPORT_SEED)
     if rs is not None:
@@ -132,8 +146,8 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
         R["circle"] = runner.summarize(circ, cfg)
         parts = {"all": circ.episodes, "ok": [e for e in circ.episodes if e["success"]],
                  "bad": [e for e in circ.episodes if not e["success"]]}
-        keys = ("arrival_time_s", "path_stretch", "min_clearance_m", "mean_speed_mps", "energy_proxy_m2ps",
-                "mean_abs_lambda")
+        keys = ("arrival_time_s", "path_stretch", "min_clearance_m", "min_com_clearance_m", "mean_speed_mps",
+                "energy_proxy_m2ps", "mean_abs_lambda")
         R["circle_detail"] = {"n_ok": len(parts["ok"]), "n_bad": len(parts["bad"]),
                               **{p: {k: _mean_std(e[k] for e in es) for k in keys} for p, es in parts.items()}}
     if rect is not None:
@@ -173,7 +187,7 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
                      for a in ("td3", "ppo") if (out / f"pendulum_{a}.json").is_file()}
 
     # ---------------------------------------------------------------- figures
-    R["figures"] = [[cap, Path(p).name] for cap, p in _figures(out, res0, circ, rect, cst, gst)]
+    R["figures"] = [[cap, Path(p).name] for cap, p in _figures(out, res0, circ, rect, cst, gst, R["seeds"])]
     R["missing"] = run.missing
     R["meta"] = {"seeds": seeds, "cpu_count": os.cpu_count(), "wall_s": time.time() - t0}
     (out / "results.json").write_text(json.dumps(json_safe(R), indent=1))
@@ -214,7 +228,7 @@ def render_file(results: str | Path, cfg: _config.Config | None = None) -> Path:
     return path
 
 
-def _figures(out: Path, res0, circ, rect, cst, gst) -> list[tuple[str, str]]:
+def _figures(out: Path, res0, circ, rect, cst, gst, seeds=None) -> list[tuple[str, str]]:
     figs = []
     if "TD3-CPG" in res0:
         figs.append(("Target benchmark, TD3-CPG (Figs. 5, 7)", figures.target_trajectories(
@@ -241,6 +255,9 @@ def _figures(out: Path, res0, circ, rect, cst, gst) -> list[tuple[str, str]]:
                      figures.obstacle_scenes(rect, out / "figures/rect.png", "TD3-CPG, Table 7 scenarios")))
     if cst is not None and gst is not None:
         figs.append(("Station keeping (Figs. 13–15)", figures.station_figure(cst, gst, out / "figures/station.png")))
+    if seeds:
+        figs.append((f"Seeds: arrival-time profile and per-seed figures, {seeds['protocol']} (beyond the paper)",
+                     figures.seeds_profile(seeds, out / "figures/seeds_profile.png")))
     logs = _training_logs()
     if any(logs.values()):
         figs.append(("Training curves", figures.training_curves(logs, out / "figures/training.png")))

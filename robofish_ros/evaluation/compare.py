@@ -27,6 +27,9 @@ def paired(a: runner.EvalResult, b: runner.EvalResult, resamples: int = 10_000, 
     both = sa & sb
     out = {"policy": b.policy, "against": a.policy, "episodes": len(sa), "both_solved": int(both.sum()),
            "a_only": n_b, "b_only": n_c, "success_rate_difference": float(sa.mean() - sb.mean()),
+           # paired bootstrap over episodes of the success indicators
+           "success_rate_difference_ci": list(stats.paired_bootstrap(sa.astype(float), sb.astype(float), resamples,
+                                                                    seed)[1:]),
            "mcnemar_p": stats.mcnemar(n_b, n_c), "mcnemar_exact_p": stats.mcnemar(n_b, n_c, exact=True),
            "metrics": {}}
     for key, label in PAIRED_METRICS:

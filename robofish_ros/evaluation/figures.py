@@ -201,3 +201,38 @@ def training_curves(logs: dict[str, list[dict]], path) -> Path:
     ax.legend(fontsize=8)
     ax.set_title("training: validation score (success rate; stay ratio for station keeping)")
     return _save(fig, path)
+
+
+def seeds_profile(res: dict, path) -> Path:
+    """Across seeds (``robofish seeds``): the arrival-time performance profile of every learner with
+    its 95 % bootstrap band, and every seed's success rate and mean arrival time with the IQM and CI."""
+    learners = res["learners"]
+    fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.2), gridspec_kw={"width_ratios": [1.6, 1, 1]})
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    ax = axes[0]
+    for k, (name, L) in enumerate(learners.items()):
+        p, c = L["profile"], colours[k % len(colours)]
+        ax.plot(p["tau_s"], p["fraction"], color=c, label=f"{name} ({L['seeds']} seeds)")
+        ax.fill_between(p["tau_s"], p["lo"], p["hi"], color=c, alpha=0.2, linewidth=0)
+    ax.set_xlabel("time τ (s)")
+    ax.set_ylabel("fraction of episodes at the target by τ")
+    ax.set_ylim(0.0, 1.02)
+    ax.set_title(f"Arrival-time profile, {res['protocol']} (protocol seed {res['protocol_seed']})")
+    ax.legend(loc="upper left", fontsize=8, frameon=True)
+    ax.grid(alpha=0.3)
+    for ax, key, label in ((axes[1], "success_rate", "success rate"),
+                           (axes[2], "arrival_time_mean_s", "mean arrival time (s)")):
+        for k, (name, L) in enumerate(learners.items()):
+            m = L[key]
+            vals = [v for v in m["per_seed"] if v is not None]
+            ax.scatter(np.full(len(vals), k) + np.linspace(-0.12, 0.12, len(vals)), vals, s=14,
+                       color=colours[k % len(colours)], alpha=0.7)
+            if m["iqm"] is not None and np.isfinite(m["iqm"]):
+                lo, hi = m["ci"]
+                ax.errorbar([k + 0.3], [m["iqm"]], yerr=[[m["iqm"] - lo], [hi - m["iqm"]]], fmt="D", color="k",
+                            markersize=4, capsize=3)
+        ax.set_xticks(range(len(learners)), list(learners), rotation=20, fontsize=8)
+        ax.set_ylabel(label)
+        ax.set_title(f"{label}: seeds (dots), IQM ± 95 % CI (◆)", fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    return _save(fig, path)

@@ -81,6 +81,8 @@ def render(R: dict, cfg: _config.Config | None = None) -> str:
     md += headline(R, cfg)
     md += table2(R) + table3(R) + table4(R, cfg) + table5(R) + table6(R, cfg) + table7(R, cfg) + table9(R, cfg)
     md += joints(R, cfg) + training(R) + bench(R)
+    md += ["# Beyond the paper", "", "Kept apart from the paper's tables: a study the paper does not make.", ""]
+    md += seeds_section(R) + target_hard(R, cfg)
     if R.get("figures"):
         md += ["## Figures", ""]
         for cap, name in R["figures"]:
@@ -125,7 +127,8 @@ def headline(R: dict, cfg: _config.Config) -> list[str]:
         add("circle success", p6["success"] / 100, c["success_rate"], pct)
         add("circle collisions (lower is better)", p6["collision"] / 100, c["collision_rate"], pct, True)
         add("circle safe-pass rate", p6["safe_pass"] / 100, c["safe_pass_rate"], pct)
-        add("circle minimum clearance, m", p6["min_clearance"][0], c["min_clearance_mean_m"], num)
+        add("circle minimum clearance, centre of mass, m", p6["min_clearance"][0], c.get("min_com_clearance_mean_m"), num)
+        add("circle minimum clearance, hull, m", p6["min_clearance"][0], c["min_clearance_mean_m"], num)
     if "rect" in R:
         add("rectangles success", paper.TABLE7_TOTAL["successes"] / paper.TABLE7_TOTAL["n"], R["rect"]["success_rate"], pct)
     if "constant" in R:
@@ -199,17 +202,18 @@ def shortfalls(R: dict, cfg: _config.Config) -> list[str]:
         out.append(text)
     if "circle" in R:
         c, p6 = R["circle"], paper.TABLE6
-        if _fin(c["min_clearance_mean_m"]) and c["min_clearance_mean_m"] < p6["min_clearance"][0]:
-            text = (f"- **Obstacles are passed closer than in the paper**: mean minimum clearance "
-                    f"{c['min_clearance_mean_m']:.2f} m vs {p6['min_clearance'][0]:.2f} m")
+        com, hull = c.get("min_com_clearance_mean_m"), c["min_clearance_mean_m"]
+        closer = [w for w, v in (("centre of mass", com), ("hull", hull)) if _fin(v) and v < p6["min_clearance"][0]]
+        if closer:
+            text = (f"- **Obstacles are passed closer than in the paper** ({' and '.join(closer)}): mean minimum clearance "
+                    f"{_f(com, 2)} m from the centre of mass, {_f(hull, 2)} m from the hull, vs the paper's "
+                    f"{p6['min_clearance'][0]:.2f} m")
             if c["safe_pass_rate"] < p6["safe_pass"] / 100:
-                text += (f", so the safe-pass rate ({100 * c['safe_pass_rate']:.0f} %, hull ≥ "
+                text += (f", and the safe-pass rate ({100 * c['safe_pass_rate']:.0f} %, hull ≥ "
                          f"{cfg.num('tasks.reward_obstacle.safe_pass_clearance'):.2f} m) is below the paper's "
                          f"{p6['safe_pass']:.0f} %")
-                text += " although nothing collides." if c["collisions"] == 0 else "."
-            else:
-                text += "."
-            out.append(text + " Our clearance is measured from the hull, the paper's definition is not given.")
+                text += " although nothing collides" if c["collisions"] == 0 else ""
+            out.append(text + ".")
     if "rect" in R and R["rect"]["success_rate"] >= paper.TABLE7_TOTAL["successes"] / paper.TABLE7_TOTAL["n"]:
         t50 = R.get("rect_detail", {}).get("arrival_time_p50_s")
         out.append("- **Our rectangle reading is mild**: with the opening on or near the straight path the fish threads it "
@@ -354,7 +358,10 @@ def table6(R: dict, cfg: _config.Config) -> list[str]:
                  col("arrival_time_s", "ok"), "–"],
                 ["path stretch", _ms(*p["stretch"]), _ms(s["path_stretch_mean"], s["path_stretch_std"]), "",
                  col("path_stretch", "ok"), col("path_stretch", "bad")],
-                ["min clearance (m)", _ms(*p["min_clearance"]), _ms(s["min_clearance_mean_m"], s["min_clearance_std_m"]),
+                ["min clearance, centre of mass (m)", _ms(*p["min_clearance"]),
+                 _ms(s.get("min_com_clearance_mean_m"), s.get("min_com_clearance_std_m")), "",
+                 col("min_com_clearance_m", "ok"), col("min_com_clearance_m", "bad")],
+                ["min clearance, hull (m)", "–", _ms(s["min_clearance_mean_m"], s["min_clearance_std_m"]),
                  "", col("min_clearance_m", "ok"), col("min_clearance_m", "bad")],
                 ["mean speed (m/s)", _ms(*p["speed"]), col("mean_speed_mps", "all"), "",
                  col("mean_speed_mps", "ok"), col("mean_speed_mps", "bad")],
@@ -362,7 +369,11 @@ def table6(R: dict, cfg: _config.Config) -> list[str]:
                  col("energy_proxy_m2ps", "ok"), col("energy_proxy_m2ps", "bad")],
                 ["mean abs(lambda)", _ms(*p["abs_lambda"]), col("mean_abs_lambda", "all"), "",
                  col("mean_abs_lambda", "ok"), col("mean_abs_lambda", "bad")]]),
-            "", "Safe pass: success with the hull never closer than "
+            "", "Clearance: the paper's eq. 34 measures it \"from p_k\", the fish's position, so the centre-of-mass "
+            "row is the one that compares with its numbers; the hull clearance (nose, CoM, joints, tail tip, minus "
+            f"the {cfg.num('fish.geometry.body_half_width'):.3f} m half width) is what decides a collision "
+            f"(≤ {cfg.num('tasks.reward_obstacle.collision_clearance'):g} m) and a safe pass, because the body, not "
+            "its centre, is what hits an obstacle. Safe pass: success with the hull never closer than "
             f"{cfg.num('tasks.reward_obstacle.safe_pass_clearance'):.2f} m. Placement rule: circle centre on the "
             f"start–target segment at {100 * flo:.0f}–{100 * fhi:.0f} % of the way, within {lat:.2f} m of the straight "
             "path (`config/protocols.yaml`).", ""]
@@ -381,7 +392,7 @@ def table7(R: dict, cfg: _config.Config) -> list[str]:
         rows.append([k, str(pg[0]), f"{pg[1]}/{trials}, {pg[2]} coll.", f"{g['successes']}/{g['episodes']}, "
                      f"{g['collisions']} coll.", f"{pg[3]:.2f} / {pg[4]:.2f}",
                      f"{_f(g['arrival_time_p50_s'], 2)} / {_f(g['arrival_time_p90_s'], 2)}",
-                     f"{pg[5]:.3f}", _f(g["min_clearance_mean_m"])])
+                     f"{pg[5]:.3f}", f"{_f(g.get('min_com_clearance_mean_m'))} / {_f(g['min_clearance_mean_m'])}"])
     pt = paper.TABLE7_TOTAL
     rows.append(["all", "", f"{pt['successes']}/{pt['n']} = {100 * pt['successes'] / pt['n']:.1f} % {_pci(pt['success_ci'])}",
                  f"{s['successes']}/{s['episodes']} = {_pct(s['success_rate'])} % {_ci(s['wilson_ci'])}", "", "", "", ""])
@@ -400,7 +411,7 @@ def table7(R: dict, cfg: _config.Config) -> list[str]:
             f"width `gap`; per trial the opening is shifted sideways by {_minus(f'U[{olo:g}, {ohi:g}]')} m and the start "
             f"heading by {_minus(f'U[{hlo:g}°, {hhi:g}°]')}.", "",
             _table(["scenario", "(s1, s2, gap, w, h)", "paper success", "ours success", "paper T50 / T90 (s)",
-                    "ours T50 / T90 (s)", "paper min clear. (m)", "ours min clear. (m)"], rows), "",
+                    "ours T50 / T90 (s)", "paper min clear. (m)", "ours min clear., CoM / hull (m)"], rows), "",
             _capital("; ".join(gaps)) + f". Collisions overall: paper {pt['collisions']}/{pt['n']}, ours {s['collisions']}/{s['episodes']} "
             f"{_ci(s['collision_wilson_ci'])}.", ""]
 
@@ -448,7 +459,97 @@ def joints(R: dict, cfg: _config.Config) -> list[str]:
             f"{min(SINE_FIT_MAX_HZ, 0.45 / period):g} Hz on the {1 / period:g} Hz control samples; saturation: "
             f"|θ| ≥ {100 * sat:g} % of the {cfg.num('fish.joint_servo.angle_limit'):g}° joint limit "
             "(`config/fish.yaml: joint_servo.angle_limit`); biomimetic: both R² ≥ "
-            f"{cfg.num('protocols.metrics.sine_r2_threshold'):g}.", ""]
+            f"{cfg.num('protocols.metrics.sine_r2_threshold'):g}.", "", *joint_limit(R, cfg)]
+
+
+def joint_limit(R: dict, cfg: _config.Config) -> list[str]:
+    """The largest |theta| of every controller against the fish's mechanical joint limit."""
+    lim, knee = cfg.num("fish.joints.angle_limit"), cfg.num("fish.joints.soft_knee")
+    seed = R["meta"]["seeds"]["report"]
+    rows = [[name, _f(s.get("max_abs_theta_deg"), 1)] for name, s in R.get("target_seed0", {}).items()]
+    for key, label in (("circle", "TD3-CPG, circle"), ("rect", "TD3-CPG, rectangles"), ("constant", "TD3-CPG, "
+                       "constant current"), ("gust", "TD3-CPG, gust")):
+        if key in R:
+            rows.append([label, _f(R[key].get("max_abs_theta_deg"), 1)])
+    if not rows:
+        return []
+    return [f"Mechanical joint limit ±{lim:g}° (`config/fish.yaml: joints`, not in the paper): the CPG's output "
+            f"θ_j = sat(δ_j y_j) is eq. 14 up to {knee:g}° (above every straight-swimming amplitude) and approaches "
+            f"the limit smoothly beyond it, so no λ can drive a joint past it; direct joint commands are clipped to "
+            f"±{cfg.num('fish.joint_servo.angle_limit'):g}°. Largest |θ| of either joint in any episode (control "
+            "samples):", "", _table([f"controller (benchmark, seed {seed}, unless named)", "largest |θ| (°)"], rows), ""]
+
+
+ALPHA = 0.05  # significance level of the McNemar statements
+SEED_LEARNERS = {"td3": "TD3-CPG", "ddpg": "DDPG-CPG", "ppo": "PPO-CPG", "td3-nocpg": "TD3 (no CPG)"}
+
+
+def seeds_section(R: dict) -> list[str]:
+    """Five (or K) seeds per learner: IQM and stratified-bootstrap CI next to the shipped policy's number."""
+    S = R.get("seeds")
+    if not S:
+        return []
+    shipped = R.get("target_seed0", {}) if S["protocol"] == "target" and S["protocol_seed"] == 0 else {}
+    rows = []
+    for algo, L in S["learners"].items():
+        name = SEED_LEARNERS.get(algo, algo)
+        sh = shipped.get(name, {})
+        cells = [name, str(L["seeds"])]
+        for key, d in (("success_rate", 3), ("arrival_time_mean_s", 2), ("path_stretch_mean", 3)):
+            m = L[key]
+            per = ", ".join(_f(v, d) for v in m["per_seed"])
+            cells.append(f"**{_f(m['iqm'], d)}** [{_f(m['ci'][0], d)}, {_f(m['ci'][1], d)}] ({per}); shipped "
+                         f"{_f(sh.get(key), d)}")
+        rows.append(cells)
+    return [f"## Seeds: every learner trained with {max(L['seeds'] for L in S['learners'].values())} seeds "
+            f"({S['protocol']}, protocol seed {S['protocol_seed']}, {S['episodes']} episodes)", "",
+            "A shipped policy is one draw of its learner. Per learner: the interquartile mean across seeds (rliable's "
+            f"IQM), its 95 % stratified-bootstrap CI ({format(S['resamples'], ',').replace(',', ' ')} resamples) and "
+            "every seed's value (seed order), then the shipped policy's value (`robofish seeds`, "
+            "`reports/seeds.json`; per seed, arrival and stretch are means over that seed's successful episodes).", "",
+            _table(["learner", "seeds", "success rate", "arrival time (s)", "path stretch"], rows), ""]
+
+
+def target_hard(R: dict, cfg: _config.Config) -> list[str]:
+    """The target-hard protocol: every learner and PID, McNemar and paired bootstrap against TD3-CPG."""
+    H = R.get("target_hard")
+    if not H:
+        return []
+    p = "protocols.target_hard."
+    dlo, dhi = cfg[p + "distance_range"]
+    vlo, vhi = cfg[p + "current_speed_range"]
+    alo, ahi = cfg[p + "cross_angle_range"]
+    n_boot = int(cfg.num("protocols.metrics.bootstrap_resamples"))
+    rows = []
+    for name, s in H.items():
+        c = R.get("paired_hard", {}).get(name)
+        arr = c["metrics"]["arrival_time_s"] if c else None
+        rows.append([name, f"**{_pct(s['success_rate'])}** {_ci(s['wilson_ci'])}",
+                     _ms(s["arrival_time_mean_s"], s["arrival_time_std_s"], 2),
+                     _ms(s["path_stretch_mean"], s["path_stretch_std"]),
+                     "reference" if c is None else
+                     f"{100 * c['success_rate_difference']:+.0f} pts [{100 * c['success_rate_difference_ci'][0]:+.0f}, "
+                     f"{100 * c['success_rate_difference_ci'][1]:+.0f}]",
+                     "–" if c is None else f"{c['mcnemar_p']:.3g} ({c['a_only']}/{c['b_only']})",
+                     "–" if c is None else f"{_f(arr['mean_difference'], 2)} [{_f(arr['bootstrap_ci'][0], 2)}, "
+                     f"{_f(arr['bootstrap_ci'][1], 2)}] (n={c['both_solved']})"])
+    ranked = sorted(H.items(), key=lambda kv: (-kv[1]["success_rate"], kv[1]["arrival_time_mean_s"]))
+    sig = [n for n, c in R.get("paired_hard", {}).items() if c["mcnemar_p"] < ALPHA]
+    n = next(iter(H.values()))["episodes"]
+    return [f"## target-hard: a benchmark on which learners can differ ({n} targets, seed "
+            f"{R['meta']['seeds']['report']})", "",
+            f"The benchmark's sectors at {dlo:g}–{dhi:g} m, a constant current of {vlo:g}–{vhi:g} m/s flowing at "
+            f"{alo:g}–{ahi:g}° to the start–target line (either side), and {cfg.num(p + 'time_limit'):g} s instead of "
+            f"{cfg.num('tasks.control.episode_time'):g} s (`config/protocols.yaml: target_hard`). The policies are the "
+            "shipped target-task ones, trained without currents. Differences are TD3-CPG minus the row (success in "
+            "percentage points, paired bootstrap over episodes; arrival over the episodes both solved, "
+            f"{format(n_boot, ',').replace(',', ' ')} resamples); McNemar: χ² with continuity correction "
+            "(discordant pairs TD3-CPG only / row only).", "",
+            _table(["controller", "success % [Wilson]", "arrival (s)", "stretch", "success diff [95 % CI]",
+                    "McNemar p (discordant)", "arrival diff (s) [95 % CI]"], rows), "",
+            "Ranking by success (then arrival): " + " > ".join(k for k, _ in ranked) + ". "
+            + (f"TD3-CPG differs from {', '.join(sig)} at p < {ALPHA:g} (McNemar)." if sig else
+               f"McNemar separates none of them from TD3-CPG at p < {ALPHA:g}."), ""]
 
 
 def training(R: dict) -> list[str]:

@@ -85,3 +85,47 @@ def mean_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
     m, se = float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x)))
     h = float(_st.t.ppf(0.5 + level / 2, len(x) - 1)) * se
     return m, m - h, m + h
+
+
+# --------------------------------------------------------------- across seeds (rliable's methodology)
+def iqm(x) -> float:
+    """Interquartile mean: the mean of the middle 50 % (25 % trimmed from each end, as
+    ``scipy.stats.trim_mean(x, 0.25)`` and rliable's ``aggregate_iqm``); NaN values dropped."""
+    x = np.asarray(x, float).ravel()
+    x = x[np.isfinite(x)]
+    return float(_st.trim_mean(x, 0.25)) if len(x) else float("nan")
+
+
+def stratified_bootstrap(scores, statistic=iqm, resamples: int = 10_000, seed: int = 0,
+                         level: float = 0.95) -> tuple[float, float, float]:
+    """statistic(scores) and its percentile CI under rliable's stratified bootstrap.
+
+    ``scores``: (runs, tasks), one row per seed; each resample draws runs with replacement within
+    every task (column) independently and applies ``statistic`` to the whole resampled matrix.
+    With one task it is the ordinary bootstrap over seeds.
+    """
+    s = np.asarray(scores, float)
+    if s.ndim == 1:
+        s = s[:, None]
+    runs, tasks = s.shape
+    if runs == 0:
+        return float("nan"), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, runs, (resamples, runs, tasks))
+    cols = np.arange(tasks)[None, None, :]
+    vals = np.array([statistic(s[idx[b], cols[0]]) for b in range(resamples)])
+    vals = vals[np.isfinite(vals)]
+    if len(vals) == 0:
+        return float(statistic(s)), float("nan"), float("nan")
+    a = (1.0 - level) / 2
+    lo, hi = np.quantile(vals, [a, 1.0 - a])
+    return float(statistic(s)), float(lo), float(hi)
+
+
+def performance_profile(values, taus, higher_is_better: bool = True) -> np.ndarray:
+    """Fraction of ``values`` better than each threshold tau (> tau, or <= tau when lower is
+    better, e.g. arrival times with a failure as +inf); NaN values count as failures."""
+    v = np.asarray(values, float).ravel()
+    v = np.where(np.isnan(v), -np.inf if higher_is_better else np.inf, v)
+    t = np.asarray(taus, float)[:, None]
+    return ((v[None, :] > t) if higher_is_better else (v[None, :] <= t)).mean(axis=1)
