@@ -83,7 +83,7 @@ def assert_same(got, want, key):
 
 # one stack runs the first episode(s) of every protocol after one another; a second stack, at the
 # same time on a domain of its own, runs the no-CPG baseline (the CPG node as the servo)
-MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2}
+MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2, "target-hard": 2}  # target-hard: its own 22 s limit
 
 
 @pytest.fixture(scope="module")

@@ -122,8 +122,12 @@ def _evaluate(path, eps, data, cfg):
                      circles=np.asarray(e["start"]["scenario"]["circles"], float),
                      rects=np.asarray(e["start"]["scenario"]["rects"], float),
                      current=np.asarray(e["start"]["scenario"]["current"], float)).validate() for e in eps]
+    # the episode limit as the run had it (the start event carries it: a protocol may have its own, e.g. target-hard)
+    steps, period = first.get("max_steps"), first.get("control_period")
+    limit = float(steps) * float(period) if steps and period else None
     proto = Protocol(first.get("protocol", "bag"), first["task"], int(first.get("seed", 0)), scen,
-                     [e["start"].get("group", "") for e in eps], [int(e["start"].get("noise_seed", 0)) for e in eps])
+                     [e["start"].get("group", "") for e in eps], [int(e["start"].get("noise_seed", 0)) for e in eps],
+                     limit)
     res = result_from_states(proto, first.get("policy") or "(from bag)", [states_of(e) for e in eps], cfg,
                              direct=bool(first.get("direct")))
     for m, e in zip(res.episodes, eps):
