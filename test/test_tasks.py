@@ -359,3 +359,23 @@ def test_an_episode_that_succeeds_is_not_also_stopped_early():
             break
     assert term[0] and info["success"][0] and not trunc[0] and not info["early_stop"][0]
     assert trunc[1] and info["early_stop"][1] and not term[1]
+
+
+def test_step_with_an_active_mask_integrates_only_those_fish():
+    """active=mask: masked-out fish keep their state and time exactly; the others get the same
+    state as a step of the whole batch (the fish are independent)."""
+    a, b = BatchTask("target", 4), BatchTask("target", 4)
+    for t in (a, b):
+        for i in range(4):
+            t.reset_one(i, seed=i)
+    act = np.array([[0.3], [-0.5], [1.0], [0.0]])
+    for _ in range(3):
+        a.step(act)
+        b.step(act)
+    frozen_S, frozen_T = b.S[[1, 3]].copy(), b.T[[1, 3]].copy()
+    a.step(act)
+    b.step(act, active=np.array([True, False, True, False]))
+    np.testing.assert_array_equal(b.S[[0, 2]], a.S[[0, 2]])
+    np.testing.assert_array_equal(b.T[[0, 2]], a.T[[0, 2]])
+    np.testing.assert_array_equal(b.S[[1, 3]], frozen_S)
+    np.testing.assert_array_equal(b.T[[1, 3]], frozen_T)

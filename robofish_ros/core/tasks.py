@@ -219,10 +219,19 @@ class BatchTask:
         self.INP[:, L.IN_LAMBDA] = self.lam
         return lam_prev
 
-    def step(self, actions: np.ndarray):
-        """Advance every episode one control period. Returns obs, reward, terminated, truncated, info."""
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None):
+        """Advance every episode one control period. Returns obs, reward, terminated, truncated, info.
+
+        ``active`` (bool, (N,)): integrate only these fish; the others keep their state (an evaluation
+        passes the episodes still running, so finished ones cost nothing; their outputs are not used)."""
         lam_prev = self.apply_action(actions)
-        self.model.advance(self.S, self.T, self.INP, self.CP, self.n_sub)
+        if active is None or active.all():
+            self.model.advance(self.S, self.T, self.INP, self.CP, self.n_sub)
+        else:
+            idx = np.flatnonzero(active)
+            S, T = self.S[idx], self.T[idx]
+            self.model.advance(S, T, self.INP[idx], self.CP[idx], self.n_sub)
+            self.S[idx], self.T[idx] = S, T
         self.steps += 1
         idx = np.arange(self.n)
         obs, ex = self.observe(idx)

@@ -62,7 +62,7 @@ def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress:
         bar = tqdm(total=task.max_steps, desc=f"{protocol.name} x{n}", unit="step", leave=False)
     for _ in range(task.max_steps):
         a = np.asarray(policy.act(obs, info), dtype=np.float64).reshape(n, task.act_dim)
-        obs, _, term, trunc, info = task.step(a)
+        obs, _, term, trunc, info = task.step(a, active=alive)
         alive_tr.append(alive.copy())
         for k in TRACE_KEYS:
             tr[k].append(np.where(alive, np.asarray(info[k], float), np.nan))
