@@ -35,7 +35,8 @@ def summary_lines(s: dict) -> list[str]:
              f"  collisions {s['collisions']}  timeouts {s['timeouts']}  "
              f"arrival {_fmt(s['arrival_time_mean_s'])} +- {_fmt(s['arrival_time_std_s'])} s  "
              f"stretch {_fmt(s['path_stretch_mean'])}  energy {_fmt(s['energy_proxy_mean'])} m^2/s  "
-             f"min clearance {_fmt(s['min_clearance_mean_m'])} m"]
+             f"min clearance {_fmt(s.get('min_com_clearance_mean_m'))} m (centre of mass) / "
+             f"{_fmt(s['min_clearance_mean_m'])} m (hull)  largest |theta| {_fmt(s.get('max_abs_theta_deg'), '.1f')} deg"]
     if "stay_ratio_mean" in s:
         lo, hi = s["stay_ratio_bootstrap_ci"]
         lines.append(f"  stay ratio {100 * s['stay_ratio_mean']:.2f} +- {100 * s['stay_ratio_std']:.2f} %  "

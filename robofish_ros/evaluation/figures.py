@@ -155,7 +155,8 @@ def circle_scenes(res: EvalResult, path, title: str, n: int = 12) -> Path:
         _draw_obstacles(a, sc)
         a.plot(res.traces["x"][:, i], res.traces["y"][:, i], color=_outcome_colour(e), lw=1.2)
         a.add_patch(Circle(sc.target, 0.15, fill=False, color="k"))
-        a.set_title(f"episode {i}: min clearance {e['min_clearance_m']:.2f} m", fontsize=8)
+        a.set_title(f"episode {i}: min clearance {e['min_com_clearance_m']:.2f} m CoM, "
+                    f"{e['min_clearance_m']:.2f} m hull", fontsize=8)
         a.set_aspect("equal")
         a.grid(alpha=0.3)
     fig.suptitle(title + " (failures first)")
