@@ -1,7 +1,9 @@
 # Fish body, tail and water: every physical constant of the planar model (paper eqs. 1-14).
 # Each entry: value, unit, why (paper value, or "calibrated: ..." with the reason).
-# Calibration targets (SPEC section 2): 0.40-0.50 m/s at 1.3-1.5 Hz with lambda = 0, kappa = 1;
-# joints within +-25 deg; >= 0.55 m/s at the largest kappa; a 150 deg turn costs a few seconds.
+# Calibration targets (SPEC section 2): 0.40-0.50 m/s at 1.3-1.5 Hz with lambda = 0, kappa = 1,
+# narrowed to the paper's Fig. 9 (0.47 +- 0.02 m/s at 1.46 +- 0.05 Hz, `robofish swim`: 0.475 m/s at
+# 1.464 Hz); joints +-18 / +-22 deg when swimming straight and always inside the mechanical limit
+# (joints.angle_limit); >= 0.55 m/s at the largest kappa; a 150 deg turn costs a few seconds.
 geometry:
   body_length:      {value: 0.14,  unit: m, why: "paper section 3: L_b = 0.14 m"}
   link1_length:     {value: 0.12,  unit: m, why: "paper section 3: L_1 = 0.12 m"}

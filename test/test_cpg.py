@@ -131,10 +131,12 @@ def test_output_bounded(model):
 
 
 def test_calibration_targets():
-    """SPEC 2 calibration targets at lambda = 0, kappa = 1 and at the largest kappa."""
+    """SPEC 2 calibration targets at lambda = 0, kappa = 1 and at the largest kappa, narrowed to the
+    paper's Fig. 9 (0.47 +- 0.02 m/s at 1.46 +- 0.05 Hz) with the joint amplitudes of before (18 / 22 deg)."""
     m = gait_metrics(simulate(20.0))
-    assert 0.40 <= m["mean_speed_mps"] <= 0.50
-    assert 1.3 <= m["tail_beat_hz"] <= 1.5
+    assert 0.45 <= m["mean_speed_mps"] <= 0.49
+    assert 1.41 <= m["tail_beat_hz"] <= 1.51
+    assert m["joint_amplitude_deg"] == pytest.approx([18.0, 22.0], abs=0.1)
     assert max(m["joint_max_abs_deg"]) <= 25.0
     assert 20.0 < m["phase_lag_deg"] < 90.0  # joint 2 behind joint 1: a travelling wave
     assert m["f_hat_hz"] == pytest.approx(m["tail_beat_hz"], rel=0.02)

@@ -64,14 +64,24 @@ def test_headline_verdicts_and_claims_follow_the_numbers(R):
     fast = copy.deepcopy(R)
     fast["target_seed0"]["TD3-CPG"].update(arrival_time_mean_s=13.5, path_stretch_mean=1.05)
     md2 = render(fast)
-    assert row(md2, "TD3-CPG arrival time (lower is better)") == "| TD3-CPG arrival time (lower is better) | 14.76 s | 13.50 s | **better** |"
+    assert row(md2, "TD3-CPG arrival time (lower is better)") == "| TD3-CPG arrival time (lower is better) | 14.76 s | 13.50 s | – | **better** |"
     assert "slower and less direct" not in md2
     # clearance claims: passing wider than the paper removes the "closer" bullet
     wide = copy.deepcopy(R)
     wide["circle"].update(min_clearance_mean_m=0.6, min_com_clearance_mean_m=0.62)
     assert "Obstacles are passed closer" in md and "Obstacles are passed closer" not in render(wide)
-    assert row(render(wide), "circle minimum clearance, centre of mass, m").endswith("| 0.620 | **better** |")
-    assert row(render(wide), "circle minimum clearance, hull, m").endswith("| 0.600 | **better** |")
+    assert row(render(wide), "circle minimum clearance, centre of mass, m").endswith("| 0.620 | – | **better** |")
+    assert row(render(wide), "circle minimum clearance, hull, m").endswith("| 0.600 | – | **better** |")
+    # the verdict covers the fresh seed too: better on both, mixed, worse on both
+    both = copy.deepcopy(fast)
+    both["target_seed1"]["TD3-CPG"]["arrival_time_mean_s"] = 14.0
+    assert row(render(both), "TD3-CPG arrival time (lower is better)").endswith("| 13.50 s | 14.00 s | **better** |")
+    both["target_seed1"]["TD3-CPG"]["arrival_time_mean_s"] = 15.0
+    assert row(render(both), "TD3-CPG arrival time (lower is better)").endswith("| 13.50 s | 15.00 s | mixed |")
+    both["fresh"] = {"circle": {"success_rate": 0.5}}
+    assert row(render(both), "circle success").endswith("| 100.0 % | 50.0 % | mixed |")
+    both["circle"]["success_rate"] = 0.9
+    assert row(render(both), "circle success").endswith("| 90.0 % | 50.0 % | worse |")
     # the bullet names which reading falls short: here only the centre of mass
     com_only = copy.deepcopy(R)
     com_only["circle"].update(min_clearance_mean_m=0.6, min_com_clearance_mean_m=0.3)

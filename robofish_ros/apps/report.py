@@ -165,6 +165,15 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
                       "collisions": sum(bool(e["collision"]) for e in rect.episodes if gap_of[e["group"]] == g)}
                      for g in gaps]}
 
+    # ---------------------------------------------------------------- every protocol on a fresh seed too
+    R["fresh"] = {}
+    for proto, spec in (("random-start", "builtin:td3-target"), ("circle", "builtin:td3-obstacle"),
+                        ("rect", "builtin:td3-obstacle"), ("constant", "builtin:td3-station"),
+                        ("gust", "builtin:td3-station")):
+        r = run("TD3-CPG", spec, proto, FRESH_SEED)
+        if r is not None:
+            R["fresh"][proto] = runner.summarize(r, cfg)
+
     # ---------------------------------------------------------------- Table 9
     cst = run("TD3-CPG", "builtin:td3-station", "constant", REPORT_SEED)
     gst = run("TD3-CPG", "builtin:td3-station", "gust", REPORT_SEED)

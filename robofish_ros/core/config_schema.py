@@ -206,7 +206,7 @@ RULES: dict[str, object] = {
     # ---------------------------------------------------------------- tasks.yaml
     "tasks.control.period": Num(0.0, 10.0, open_lo=True),  # and a whole number of dt steps (cross-check)
     "tasks.control.episode_time": Num(0.0, 3600.0, open_lo=True),
-    "tasks.modulation.lambda_max_target": Num(0.0, 10.0, open_lo=True),  # |lambda| = 10 already bends joint 2 by 56 deg
+    "tasks.modulation.lambda_max_target": Num(0.0, 10.0, open_lo=True),  # |lambda| = 10 would bend joint 2 by 56 deg without the joint limit
     "tasks.modulation.lambda_max_obstacle": Num(0.0, 10.0, open_lo=True),
     "tasks.modulation.lambda_max_station": Num(0.0, 10.0, open_lo=True),
     "tasks.modulation.dlambda_max": Num(0.0, 10.0, open_lo=True),
