@@ -35,6 +35,22 @@ def test_td3_target_benchmark(seed, floor):
     assert _score("builtin:td3-target", "target", seed) >= floor
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_td3_target_reproduces_table_2(seed):
+    """Issue 11's bars on the report's seed and a fresh one: arrival within 5 % of the paper's
+    14.76 s, stretch within 3 % of 1.139, energy within 10 % of 1.325 m^2/s (Table 2)."""
+    from robofish_ros.core import config
+    from robofish_ros.evaluation import paper
+
+    p = paper.TABLE2["TD3-CPG"]
+    pr = protocols.build("target", seed)
+    s = runner.summarize(runner.run(policies.load_policy("builtin:td3-target"), pr))
+    assert s["arrival_time_mean_s"] == pytest.approx(p[2][0], rel=0.05)
+    assert s["path_stretch_mean"] == pytest.approx(p[3][0], rel=0.03)
+    assert s["energy_proxy_mean"] == pytest.approx(p[4][0], rel=0.10)
+    assert s["max_abs_theta_deg"] < config.default().num("fish.joints.angle_limit")
+
+
 def test_td3_obstacle_circles():
     pr = protocols.build("circle", 0)
     s = runner.summarize(runner.run(policies.load_policy("builtin:td3-obstacle"), pr))
@@ -68,8 +84,8 @@ def test_train_all_reproduces_each_sidecar_command(tmp_path):
     from robofish_ros.learning.train import td3_config
 
     script = (Path(__file__).resolve().parents[1] / "scripts" / "train_all.sh").read_text()
-    old = re.search(r'^OLD="([^"]+)"', script, re.M).group(1)
-    cmds = {k: v.replace("$OLD", old) for k, v in re.findall(r'\[([\w-]+)\]="([^"]+)"', script)}
+    paper = re.search(r'^PAPER="([^"]+)"', script, re.M).group(1)
+    cmds = {k: v.replace("$PAPER", paper) for k, v in re.findall(r'\[([\w-]+)\]="([^"]+)"', script)}
     assert set(cmds) == set(NETS)
     for name, args in cmds.items():
         side = json.loads((policies.POLICY_DIR / f"{name}.safetensors.json").read_text())
@@ -85,6 +101,6 @@ def test_train_all_reproduces_each_sidecar_command(tmp_path):
             if key not in skip:
                 assert now[key] == value, (name, key, now[key], value)
         if side["algo"] in ("td3", "ddpg"):
-            cfg = asdict(td3_config(a))
-            assert cfg.pop("deploy") == side["config"].get("deploy", "online"), name
-            assert cfg == side["config"], name
+            cfg, recorded_cfg = asdict(td3_config(a)), dict(side["config"])
+            assert cfg.pop("deploy") == recorded_cfg.pop("deploy", "online"), name  # sidecars before --deploy: online
+            assert cfg == recorded_cfg, name
