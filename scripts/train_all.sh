@@ -2,7 +2,7 @@
 # Retrain every shipped policy with the command recorded in its sidecar, then ship it: each run
 # writes runs/NAME/policy.safetensors (+ .json sidecar), which ship_policy.py copies to
 # robofish_ros/policies/NAME.safetensors(.json).
-# About 25 min on a 2-core CPU machine, one run at a time. Training is deterministic per seed.
+# About 50 min on a 2-core CPU machine (the obstacle run alone ~25), one run at a time. Training is deterministic per seed.
 #   bash scripts/train_all.sh            all six
 #   bash scripts/train_all.sh td3-target only the named ones
 set -euo pipefail
@@ -12,7 +12,8 @@ R=.venv/bin/robofish
 # The target-task TD3/DDPG runs use `robofish train`'s defaults (32 fish, 1 update per 8 transitions,
 # lr 1e-3, the Polyak-averaged actor: README, "Training speed"). The obstacle task keeps the paper's
 # settings (PAPER): on the default recipe it had 0.5 % validation success after 1000 episodes
-# (12 % at 750), where these reach it within the 1250. PPO keeps its own batch. One thread each,
+# (12 % at 750), where these reach 92 % by 750; 2000 episodes, validated every 125, because the
+# validation score swings (0.99 at 625, 0.40 at 1125, 1.00 at 2000: the shipped one). PPO keeps its own batch. One thread each,
 # so that two of these can run at once on two cores (the results do not depend on it).
 PAPER="--num-fish 8 --utd 0.5 --lr 3e-4 --deploy online"
 declare -A CMD=(
@@ -20,7 +21,7 @@ declare -A CMD=(
   [ddpg-target]="--task target --algo ddpg --episodes 1000 --eval-every 100 --threads 1"
   [ppo-target]="--task target --algo ppo --num-fish 16 --utd 0.5 --threads 1 --episodes 5000 --eval-every 250"
   [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100 --threads 1"
-  [td3-obstacle]="--task obstacle --algo td3 --episodes 1250 --eval-every 250 $PAPER --threads 1"
+  [td3-obstacle]="--task obstacle --algo td3 --episodes 2000 --eval-every 125 $PAPER --threads 1 --seed 0"
   [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1"
 )
 names=("$@")

@@ -51,10 +51,14 @@ def test_td3_target_reproduces_table_2(seed):
     assert s["max_abs_theta_deg"] < config.default().num("fish.joints.angle_limit")
 
 
-def test_td3_obstacle_circles():
-    pr = protocols.build("circle", 0)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_td3_obstacle_circles(seed):
+    """Issue 11: >= 98 % success, <= 2 % collisions, mean minimum clearance >= 0.45 m from the centre
+    of mass (the hull, which decides collisions, is closer by at least the half width)."""
+    pr = protocols.build("circle", seed)
     s = runner.summarize(runner.run(policies.load_policy("builtin:td3-obstacle"), pr))
-    assert s["success_rate"] >= 0.95 and s["collision_rate"] <= 0.02
+    assert s["success_rate"] >= 0.98 and s["collision_rate"] <= 0.02
+    assert s["min_com_clearance_mean_m"] >= 0.45 and s["min_clearance_mean_m"] < s["min_com_clearance_mean_m"]
 
 
 def test_td3_obstacle_rectangles():
