@@ -45,7 +45,7 @@ def inprocess(protocol: str, policy: str | None, n: int):
     proto = build(protocol, 0).head(n)
     spec = policy or default_policy_spec(proto.task)
     pol = load_policy(spec, task=proto.task)
-    task = BatchTask(proto.task, n, direct=pol.direct)
+    task = BatchTask(proto.task, n, direct=pol.direct, episode_time=proto.time_limit)
     for i, (sc, seed) in enumerate(zip(proto.scenarios, proto.noise_seeds)):
         task.reset_one(i, seed=seed, scenario=sc)
     obs, info = task.reset_obs(np.arange(n))

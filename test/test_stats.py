@@ -186,3 +186,15 @@ def test_performance_profile_counts_failures_as_never_arriving():
     prof = stats.performance_profile(times, [0.0, 5.0, 7.0, 10.0, 1e9], higher_is_better=False)
     np.testing.assert_allclose(prof, [0.0, 0.25, 0.25, 0.5, 0.5])
     np.testing.assert_allclose(stats.performance_profile([0.2, 0.9, np.nan], [0.0, 0.5, 0.9]), [2 / 3, 1 / 3, 0.0])
+
+
+def test_stratified_bootstrap_of_the_iqm_is_the_same_vectorised_or_not():
+    """The vectorised IQM path (finite scores) gives the resample-by-resample loop's interval."""
+    s = np.random.default_rng(4).normal(size=(6, 2))
+    fast = stats.stratified_bootstrap(s, stats.iqm, resamples=400, seed=3)
+    slow = stats.stratified_bootstrap(s, lambda x: stats.iqm(x), resamples=400, seed=3)
+    assert fast == pytest.approx(slow, abs=1e-12)
+    with_nan = s.copy()
+    with_nan[0, 0] = np.nan  # NaN: the loop, which drops it
+    m, lo, hi = stats.stratified_bootstrap(with_nan, stats.iqm, resamples=400, seed=3)
+    assert np.isfinite([m, lo, hi]).all() and lo <= m <= hi

@@ -207,8 +207,10 @@ def training_curves(logs: dict[str, list[dict]], path) -> Path:
 def seeds_profile(res: dict, path) -> Path:
     """Across seeds (``robofish seeds``): the arrival-time performance profile of every learner with
     its 95 % bootstrap band, and every seed's success rate and mean arrival time with the IQM and CI."""
-    learners = res["learners"]
-    fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.2), gridspec_kw={"width_ratios": [1.6, 1, 1]})
+    from .seeds import LEARNER_NAMES
+
+    learners = {LEARNER_NAMES.get(k, k): v for k, v in res["learners"].items()}
+    fig, axes = plt.subplots(1, 3, figsize=(14.5, 4.4), gridspec_kw={"width_ratios": [1.6, 1, 1]})
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     ax = axes[0]
     for k, (name, L) in enumerate(learners.items()):
@@ -234,6 +236,6 @@ def seeds_profile(res: dict, path) -> Path:
                             markersize=4, capsize=3)
         ax.set_xticks(range(len(learners)), list(learners), rotation=20, fontsize=8)
         ax.set_ylabel(label)
-        ax.set_title(f"{label}: seeds (dots), IQM ± 95 % CI (◆)", fontsize=9)
+        ax.set_title(f"{label}:\nseeds (dots), IQM ± 95 % CI (◆)", fontsize=9)
         ax.grid(alpha=0.3, axis="y")
     return _save(fig, path)

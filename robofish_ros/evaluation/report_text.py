@@ -15,6 +15,7 @@ import statistics
 
 from ..core import config as _config
 from . import paper
+from .seeds import LEARNER_NAMES
 from .compare import PAIRED_METRICS
 from .metrics import SINE_FIT_MAX_HZ, SINE_FIT_MIN_HZ
 
@@ -498,11 +499,10 @@ def joint_limit(R: dict, cfg: _config.Config) -> list[str]:
             f"θ_j = sat(δ_j y_j) is eq. 14 up to {knee:g}° (above every straight-swimming amplitude) and approaches "
             f"the limit smoothly beyond it, so no λ can drive a joint past it; direct joint commands are clipped to "
             f"±{cfg.num('fish.joint_servo.angle_limit'):g}°. Largest |θ| of either joint in any episode (control "
-            "samples):", "", _table([f"controller (benchmark, seed {seed}, unless named)", "largest |θ| (°)"], rows), ""]
+            "samples):", "", _table([f"controller (benchmark, seed {seed}, unless named)", "largest abs(θ) (°)"], rows), ""]
 
 
 ALPHA = 0.05  # significance level of the McNemar statements
-SEED_LEARNERS = {"td3": "TD3-CPG", "ddpg": "DDPG-CPG", "ppo": "PPO-CPG", "td3-nocpg": "TD3 (no CPG)"}
 
 
 def seeds_section(R: dict) -> list[str]:
@@ -513,7 +513,7 @@ def seeds_section(R: dict) -> list[str]:
     shipped = R.get("target_seed0", {}) if S["protocol"] == "target" and S["protocol_seed"] == 0 else {}
     rows = []
     for algo, L in S["learners"].items():
-        name = SEED_LEARNERS.get(algo, algo)
+        name = LEARNER_NAMES.get(algo, algo)
         sh = shipped.get(name, {})
         cells = [name, str(L["seeds"])]
         for key, d in (("success_rate", 3), ("arrival_time_mean_s", 2), ("path_stretch_mean", 3)):
@@ -552,8 +552,9 @@ def target_hard(R: dict, cfg: _config.Config) -> list[str]:
                      f"{100 * c['success_rate_difference']:+.0f} pts [{100 * c['success_rate_difference_ci'][0]:+.0f}, "
                      f"{100 * c['success_rate_difference_ci'][1]:+.0f}]",
                      "–" if c is None else f"{c['mcnemar_p']:.3g} ({c['a_only']}/{c['b_only']})",
-                     "–" if c is None else f"{_f(arr['mean_difference'], 2)} [{_f(arr['bootstrap_ci'][0], 2)}, "
-                     f"{_f(arr['bootstrap_ci'][1], 2)}] (n={c['both_solved']})"])
+                     "–" if c is None else ("none solved by both" if not c["both_solved"] else
+                                            f"{_f(arr['mean_difference'], 2)} [{_f(arr['bootstrap_ci'][0], 2)}, "
+                                            f"{_f(arr['bootstrap_ci'][1], 2)}] (n={c['both_solved']})")])
     ranked = sorted(H.items(), key=lambda kv: (-kv[1]["success_rate"], kv[1]["arrival_time_mean_s"]))
     sig = [n for n, c in R.get("paired_hard", {}).items() if c["mcnemar_p"] < ALPHA]
     n = next(iter(H.values()))["episodes"]

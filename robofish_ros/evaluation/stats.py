@@ -112,8 +112,11 @@ def stratified_bootstrap(scores, statistic=iqm, resamples: int = 10_000, seed: i
         return float("nan"), float("nan"), float("nan")
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, runs, (resamples, runs, tasks))
-    cols = np.arange(tasks)[None, None, :]
-    vals = np.array([statistic(s[idx[b], cols[0]]) for b in range(resamples)])
+    boot = s[idx, np.arange(tasks)[None, None, :]]  # (resamples, runs, tasks)
+    if statistic is iqm and np.isfinite(s).all():  # the same numbers, vectorised over the resamples
+        vals = _st.trim_mean(boot.reshape(resamples, -1), 0.25, axis=1)
+    else:
+        vals = np.array([statistic(boot[b]) for b in range(resamples)])
     vals = vals[np.isfinite(vals)]
     if len(vals) == 0:
         return float(statistic(s)), float("nan"), float("nan")
