@@ -28,7 +28,7 @@ RUNNERS = {
     "robofish_ros/learning/td3.py": "test/test_agent_mechanics.py test/test_multi_seed.py -k 'td3 or seed'",
     "robofish_ros/learning/ppo.py": "test/test_agent_mechanics.py -k ppo",
     "robofish_ros/evaluation/stats.py": "test/test_stats.py",
-    "robofish_ros/evaluation/seeds.py": "test/test_seeds.py -k summary",
+    "robofish_ros/evaluation/seeds.py": "test/test_seeds.py test/test_report_text.py -k 'summary or command or beyond'",
     "robofish_ros/control/policy.py": "test/test_control.py",
 }
 

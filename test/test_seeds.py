@@ -35,8 +35,14 @@ def test_summary_across_seeds():
     assert p["fraction"][-1] == pytest.approx(np.mean([1.0, 0.5, 1.0, 0.0, 1.0]))
     k10 = int(np.argmin(np.abs(tau - 10.0)))
     assert p["fraction"][k10] == pytest.approx(np.mean([0.5, 0.0, 0.5, 0.0, 1.0]))
+    assert len(p["lo"]) == len(p["hi"]) == len(p["fraction"]) == len(tau)
     assert all(a <= f + 1e-12 and f <= b + 1e-12 for a, f, b in zip(p["lo"], p["fraction"], p["hi"]))
     assert np.all(np.diff(p["fraction"]) >= 0)
+    # only seed 0 arrives by 9.5 s: its bootstrap band must reach above 0 there (seed 0 is resampled too)
+    k9 = int(np.argmin(np.abs(tau - 9.5)))
+    early = [_row(0, 1.0, [9.0, 9.0])] + [_row(s, 1.0, [20.0, 20.0]) for s in (1, 2, 3, 4)]
+    pe = summarize_learner(early, resamples=300, seed=0, time_limit=30.0)["profile"]
+    assert pe["fraction"][k9] == pytest.approx(0.2) and pe["hi"][k9] >= 0.4 and pe["lo"][k9] == 0.0
 
 
 def test_seeds_command_over_sweep_tables(tmp_path, capsys):
@@ -55,7 +61,10 @@ def test_seeds_command_over_sweep_tables(tmp_path, capsys):
     assert rc == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert set(res["learners"]) == {"pid", "constant"} and res["episodes"] == 3
-    assert res["learners"]["pid"]["seeds"] == 2 and len(res["learners"]["pid"]["runs"][0]["arrival_times_s"]) == 3
+    run0 = res["learners"]["pid"]["runs"][0]
+    assert res["learners"]["pid"]["seeds"] == 2 and len(run0["arrival_times_s"]) == 3 and run0["episodes"] == 3
+    # an arrival time exactly for each successful episode
+    assert sum(a is not None for a in run0["arrival_times_s"]) == round(3 * run0["success_rate"])
     assert json.loads(out.read_text())["learners"]["pid"]["success_rate"]["per_seed"] == \
         res["learners"]["pid"]["success_rate"]["per_seed"]
     assert png.stat().st_size > 10_000

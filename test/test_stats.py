@@ -198,3 +198,10 @@ def test_stratified_bootstrap_of_the_iqm_is_the_same_vectorised_or_not():
     with_nan[0, 0] = np.nan  # NaN: the loop, which drops it
     m, lo, hi = stats.stratified_bootstrap(with_nan, stats.iqm, resamples=400, seed=3)
     assert np.isfinite([m, lo, hi]).all() and lo <= m <= hi
+
+
+def test_stratified_bootstrap_edge_cases():
+    """No runs: all NaN. One run: no spread. Every score NaN: the statistic is NaN and so is the CI."""
+    assert all(math.isnan(v) for v in stats.stratified_bootstrap(np.zeros((0, 1)), stats.iqm, 50))
+    assert stats.stratified_bootstrap([[0.7]], stats.iqm, 50) == (0.7, 0.7, 0.7)
+    assert all(math.isnan(v) for v in stats.stratified_bootstrap([[np.nan], [np.nan]], stats.iqm, 50))

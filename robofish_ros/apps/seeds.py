@@ -69,7 +69,7 @@ def _lines(res: dict) -> list[str]:
            f"bootstrap CI]"]
     for name, L in res["learners"].items():
         parts = []
-        for k, (label, _) in METRICS.items():
+        for k, label in METRICS.items():
             m = L[k]
             parts.append(f"{label} {m['iqm']:.3f} [{m['ci'][0]:.3f}, {m['ci'][1]:.3f}]")
         out.append(f"  {name:<12} {L['seeds']} seeds  " + "  ".join(parts))

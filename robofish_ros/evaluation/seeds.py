@@ -20,9 +20,8 @@ from . import protocols, runner, stats
 
 #: the report's names of the learners (``robofish train --algo``)
 LEARNER_NAMES = {"td3": "TD3-CPG", "ddpg": "DDPG-CPG", "ppo": "PPO-CPG", "td3-nocpg": "TD3 (no CPG)"}
-#: per-seed summary keys -> (label, higher is better)
-METRICS = {"success_rate": ("success rate", True), "arrival_time_mean_s": ("arrival time (s)", False),
-           "path_stretch_mean": ("path stretch", False)}
+#: per-seed summary keys -> label
+METRICS = {"success_rate": "success rate", "arrival_time_mean_s": "arrival time (s)", "path_stretch_mean": "path stretch"}
 
 
 def seed_result(policy, protocol: protocols.Protocol, cfg) -> dict:
