@@ -242,3 +242,11 @@ def test_settings_follow_the_given_config_and_are_immutable():
     for obj, field in ((sc, "speed"), (sensor, "max_range")):
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(obj, field, 1.0)
+
+
+def test_parameter_indices_are_each_slot_once():
+    """core/params.py writes its indices out by hand: every P_* is a distinct slot of 0..N_PARAMS-1."""
+    from robofish_ros.core import params
+
+    idx = sorted(v for k, v in vars(params).items() if k.startswith("P_") and isinstance(v, int))
+    assert idx == list(range(params.N_PARAMS))

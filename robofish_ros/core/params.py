@@ -70,7 +70,6 @@ P_GUST_T2 = 44
 P_GUST_SIGMA = 45
 P_GUST_PEAK_K = 46
 N_PARAMS = 47
-_NAMES = ["L_BODY", "L1", "L2", "A_JOINT", "M11", "M22", "M33", "DU", "DUU", "DV", "DVV", "DR", "DRR", "AREA1", "AREA2", "CN", "CT", "RHO", "JOINT_LIMIT", "JOINT_KNEE", "TAU_SERVO", "SERVO_LIMIT", "TAU0", "AMP", "BETA", "W_EC", "W_LC", "W_EL", "W_EM", "W_SM", "W_LR", "W_RL", "K_C", "LIN_REF", "DELTA1", "DELTA2", "TAU_RES", "TAU_REC", "SN_RHO", "SN_OMEGA", "TAU_YDOT", "TAU_EST", "TAU_MEAN", "GUST_T1", "GUST_T2", "GUST_SIGMA", "GUST_PEAK_K"]
 
 
 def pack(cfg: _config.Config | None = None) -> np.ndarray:
