@@ -210,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     _finish(bs, _app("bench", "command_sim"), progress=False)
 
     from .evaluation.protocols import PROTOCOLS
-    from .learning.config import ALGOS, DEPLOY, TRAIN_LR, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, TD3Config
+    from .learning.config import ALGOS, DEPLOY, MAX_N_STEP, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, TD3Config
     t = sub.add_parser("train", help="train a policy (TD3, DDPG, PPO, TD3 without CPG) on a task")
     t.add_argument("--task", choices=("target", "obstacle", "station"), default="target")
     t.add_argument("--algo", choices=ALGOS, default="td3")
@@ -229,6 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"gradient updates per transition (TD3/DDPG; default {TRAIN_UTD})")
     t.add_argument("--lr", type=_number("--lr", float, 0.0, 1.0, open_lo=True),
                    help=f"actor and critic learning rate (TD3/DDPG; default {TRAIN_LR}, the paper's 3e-4)")
+    t.add_argument("--n-step", type=_count("--n-step", MAX_N_STEP),
+                   help=f"n-step returns, 1 to {MAX_N_STEP} (TD3/DDPG; default {TRAIN_N_STEP}; the paper's TD3 is 1)")
     t.add_argument("--deploy", choices=DEPLOY, default="target",
                    help="TD3/DDPG: the actor validated and shipped, the Polyak-averaged target actor (default) or "
                    "the online one")
@@ -340,6 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     for flag, kw in (("--num-fish", dict(type=_count("--num-fish", 4096))),
                      ("--utd", dict(type=_number("--utd", float, 0.0, 64.0, open_lo=True))),
                      ("--lr", dict(type=_number("--lr", float, 0.0, 1.0, open_lo=True))),
+                     ("--n-step", dict(type=_count("--n-step", MAX_N_STEP))),
                      ("--deploy", dict(choices=DEPLOY))):
         bt.add_argument(flag, **kw, help=f"our side only: train with this {flag} instead of robofish train's default "
                         "(an ablation of the recipe; the reference keeps its setup)")

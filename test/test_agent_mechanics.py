@@ -212,3 +212,70 @@ def test_ppo_rollout_storage_order_and_log_probs():
     with torch.no_grad():
         lp = agent._dist(torch.as_tensor(seen["O"])).log_prob(torch.as_tensor(seen["A"])).sum(-1).numpy()
     np.testing.assert_allclose(seen["LP"], lp, atol=1e-5)
+
+
+# ------------------------------------------------------------------------ n-step returns
+def _nstep_expected(n_fish, T, ends, n, gamma):
+    """Every n-step transition of a ScriptedEnv stream, written from the definition: for each fish and
+    each start step j, the rewards of steps j .. min(j + n - 1, episode end), discounted from j; done only
+    when the episode ended there by termination. Keys (fish, obs count k at j, steps m); values (R, done,
+    next obs count)."""
+    out = {}
+    for i in range(n_fish):
+        end_steps = sorted(t for (t, f) in ends if f == i)
+        k = 0
+        for j in range(1, T + 1):  # step j takes the obs with count k to the next
+            e = next((t for t in end_steps if t >= j), None)
+            last = j + n - 1
+            m = n
+            if e is not None and e <= last:
+                last, m = e, e - j + 1
+            elif last > T:
+                k = 0 if (e == j) else k + 1
+                continue
+            R = sum(gamma ** q * (10.0 * (j + q) + i) for q in range(m))
+            done = float(e == last and ends.get((e, i)) == "term")
+            out[(i, j)] = (k, m, R, done, k + m)
+            k = 0 if e == j else k + 1
+    return out
+
+
+def test_td3_n_step_transitions_sum_discounted_rewards_and_stop_at_episode_ends():
+    ends = {(2, 0): "trunc", (3, 1): "term", (7, 0): "term", (8, 1): "trunc", (9, 0): "trunc"}
+    n, gamma, T = 3, 0.5, 12
+    env = ScriptedEnv(2, ends)
+    agent = TD3(2, 1, TD3Config(learning_starts=10 ** 6, buffer_size=64, n_step=n, gamma=gamma), seed=0)
+    agent.learn(env, total_steps=2 * T)
+    b = agent.buffer
+    want = _nstep_expected(2, T, ends, n, gamma)
+    got = {}
+    for row in range(len(b)):
+        i, k = int(b.obs[row, 1]), int(b.obs[row, 0])
+        got.setdefault(i, []).append((k, int(b.horizon[row]), round(float(b.rew[row]), 3), float(b.done[row]),
+                                      int(b.nxt[row, 0])))
+    for i in (0, 1):
+        exp = sorted((k, m, round(R, 3), d, k2) for (f, _), (k, m, R, d, k2) in want.items() if f == i)
+        assert sorted(got[i]) == exp
+    # one n-step transition per one-step transition, except the last n - 1 starts still open
+    assert len(b) == len(want) == 2 * T - sum(1 for i in (0, 1) for j in range(T - n + 2, T + 1)
+                                               if not any((t, i) in ends for t in range(j, T + 1)))
+
+
+def test_td3_n_step_target_bootstraps_with_gamma_to_the_horizon():
+    torch.manual_seed(0)
+    c = TD3Config(gamma=0.9, n_step=3, policy_noise=0.0, noise_clip=0.0)
+    agent = TD3(2, 1, c, seed=0)
+    B = 8
+    o, a, o2 = torch.randn(B, 2), torch.rand(B, 1) * 2 - 1, torch.randn(B, 2)
+    r, d = torch.randn(B), torch.zeros(B)
+    m = torch.tensor([1.0, 2.0, 3.0, 3.0, 3.0, 1.0, 2.0, 3.0])
+    with torch.no_grad():
+        x2 = torch.cat([o2, agent.actor_t(o2)], 1)
+        qn = torch.min(agent.q1_t(x2), agent.q2_t(x2))[:, 0]
+        y = r + 0.9 ** m * qn
+        x = torch.cat([o, a], 1)
+        want = float(((agent.q1(x)[:, 0] - y) ** 2).mean() + ((agent.q2(x)[:, 0] - y) ** 2).mean())
+        y1 = r + 0.9 * qn  # the one-step target: what a dropped horizon would give
+        one = float(((agent.q1(x)[:, 0] - y1) ** 2).mean() + ((agent.q2(x)[:, 0] - y1) ** 2).mean())
+    out = agent.update((o, a, r, o2, d, m))
+    assert out["critic_loss"] == pytest.approx(want, rel=1e-5) and abs(want - one) > 1e-3

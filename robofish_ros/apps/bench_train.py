@@ -39,16 +39,18 @@ THREADS_BATCHED = max(1, os.cpu_count() or 1)
 
 
 #: what ``bench train --num-fish/--utd/--lr/--deploy`` may change on our side (an ablation of the recipe)
-RECIPE = ("num_fish", "utd", "lr", "deploy")
+RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 
 
 def settings(recipe: dict | None = None) -> dict:
     """What each side runs with (the report states these); ``recipe``: our side's overrides."""
     a = TrainArgs(**(recipe or {}))
     c = td3_config(a)
-    return {"num_fish": a.num_fish, "utd": a.utd, "lr": c.actor_lr, "deploy": c.deploy, "changed": dict(recipe or {}),
+    return {"num_fish": a.num_fish, "utd": a.utd, "lr": c.actor_lr, "n_step": c.n_step, "deploy": c.deploy,
+            "changed": dict(recipe or {}),
             "eval_every": EVAL_EVERY, "eval_seed": EVAL_SEED, "threads": THREADS,
-            "sb3": {"num_fish": SB3_NUM_FISH, "utd": SB3_UTD, "lr": TD3Config.actor_lr, "deploy": "online"}}
+            "sb3": {"num_fish": SB3_NUM_FISH, "utd": SB3_UTD, "lr": TD3Config.actor_lr, "n_step": TD3Config.n_step,
+                    "deploy": "online"}}
 
 
 def _args(out: str, minutes: float, target: float, seed: int, eval_every: int, progress: bool = False,

@@ -15,7 +15,7 @@ from .output import emit, json_safe
 
 __all__ = ["TrainArgs", "command", "train"]
 
-_FIELDS = ("task", "algo", "out", "episodes", "minutes", "seed", "seeds", "num_fish", "utd", "lr", "deploy", "learning_starts", "eval_every",
+_FIELDS = ("task", "algo", "out", "episodes", "minutes", "seed", "seeds", "num_fish", "utd", "lr", "n_step", "deploy", "learning_starts", "eval_every",
            "eval_seed", "stop_score", "device", "threads", "resume", "force")
 
 
@@ -33,7 +33,7 @@ def args_from_cli(a) -> TrainArgs:
     seeds = tuple(a.seeds) if a.seeds is not None and len(a.seeds) > 1 else None
     seed = a.seeds[0] if a.seeds is not None else a.seed
     return TrainArgs(task=a.task, algo=a.algo, out=a.out, episodes=a.episodes, minutes=a.minutes, seed=seed, seeds=seeds,
-                     num_fish=a.num_fish, utd=a.utd, lr=a.lr, deploy=a.deploy, learning_starts=a.learning_starts, eval_every=a.eval_every,
+                     num_fish=a.num_fish, utd=a.utd, lr=a.lr, n_step=a.n_step, deploy=a.deploy, learning_starts=a.learning_starts, eval_every=a.eval_every,
                      eval_seed=a.eval_seed, stop_score=a.stop_score, early_stop=not a.no_early_stop,
                      device=a.device, threads=a.threads, resume=a.resume, force=a.force,
                      progress=not a.no_progress, given=tuple(sorted(given & set(_FIELDS + ("early_stop",)))))

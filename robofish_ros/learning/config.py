@@ -15,6 +15,8 @@ ALGOS = ("td3", "ddpg", "ppo", "td3-nocpg")
 TRAIN_NUM_FISH = 32  # fish per seed
 TRAIN_UTD = 0.125  # gradient updates per transition
 TRAIN_LR = 1e-3  # TD3/DDPG actor and critic learning rate
+MAX_N_STEP = 64  # --n-step's upper bound (a return over 6.4 s of 0.1 s control steps)
+TRAIN_N_STEP = 3  # TD3/DDPG n-step returns (TD3Config.n_step; the paper's TD3 is one-step)
 #: torch threads: two (a TD3 update of one seed: 6.1 ms on one thread, 4.8 ms on two, `bench train --profile` here);
 #: more do not help 128-unit nets
 TRAIN_THREADS = min(2, os.cpu_count() or 1)
@@ -36,6 +38,9 @@ class TD3Config:
     twin_critics: bool = True
     buffer_size: int = 1_000_000
     learning_starts: int = 4_000  # transitions of uniform-random actions first (the one default: train, bench)
+    #: n-step returns (1: TD3's one-step target, the paper's); n > 1 sums n discounted rewards before
+    #: bootstrapping with gamma^n (td3.NStep)
+    n_step: int = 1
     updates_per_step: float = 1.0  # gradient updates per environment step (all fish together count n)
     #: the actor that is validated and shipped: "target", the Polyak average of the online actor
     #: (tau above; the paper leaves this open) -- its validation score swings less between

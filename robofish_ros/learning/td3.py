@@ -57,11 +57,15 @@ class Stack(nn.Module):
         self.b = nn.ParameterList(nn.Parameter(torch.stack([ls[j].bias.detach() for ls in linears]))
                                   for j in range(len(linears[0])))
 
-    def forward(self, x: torch.Tensor, members: slice | None = None) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, members: slice | None = None, frozen: bool = False) -> torch.Tensor:
+        """``frozen``: the parameters as constants (gradients flow to ``x`` only: the actor's loss through
+        the critic needs no critic weight gradients, a third of that backward pass)."""
         last = len(self.W) - 1
         for j, (W, b) in enumerate(zip(self.W, self.b)):
             if members is not None:
                 W, b = W[members], b[members]
+            if frozen:
+                W, b = W.detach(), b.detach()
             x = torch.baddbmm(b[:, None, :], x, W.transpose(1, 2))
             if j < last:
                 x = torch.relu(x)
@@ -87,18 +91,23 @@ class Stack(nn.Module):
 
 
 class ReplayBuffer:
+    """Transitions (o, a, r, o', done) and, for n-step returns, ``horizon``: the steps m between o and o'
+    (r is then the discounted sum of m rewards and the target bootstraps with gamma^m; 1 for one-step)."""
+
     def __init__(self, obs_dim, act_dim, size, rng):
         self.obs = np.zeros((size, obs_dim), np.float32)
         self.nxt = np.zeros((size, obs_dim), np.float32)
         self.act = np.zeros((size, act_dim), np.float32)
         self.rew = np.zeros(size, np.float32)
         self.done = np.zeros(size, np.float32)
+        self.horizon = np.ones(size, np.float32)
         self.size, self.ptr, self.full, self.rng = size, 0, False, rng
 
-    def add(self, o, a, r, o2, d):
+    def add(self, o, a, r, o2, d, m=None):
         n = len(o)
         idx = (self.ptr + np.arange(n)) % self.size
         self.obs[idx], self.act[idx], self.rew[idx], self.nxt[idx], self.done[idx] = o, a, r, o2, d
+        self.horizon[idx] = 1.0 if m is None else m
         self.full |= self.ptr + n >= self.size
         self.ptr = (self.ptr + n) % self.size
 
@@ -108,7 +117,7 @@ class ReplayBuffer:
     def save(self, path) -> None:
         k = len(self)
         io.save_arrays(path, obs=self.obs[:k], nxt=self.nxt[:k], act=self.act[:k], rew=self.rew[:k],
-                       done=self.done[:k], ptr=np.array(self.ptr), full=np.array(self.full))
+                       done=self.done[:k], horizon=self.horizon[:k], ptr=np.array(self.ptr), full=np.array(self.full))
 
     @classmethod
     def load(cls, path, size, rng) -> "ReplayBuffer":
@@ -117,15 +126,52 @@ class ReplayBuffer:
         k = len(z["obs"])
         if k > size:
             raise ValueError(f"{path}: replay holds {k} transitions, more than the buffer size {size}")
-        for name in ("obs", "nxt", "act", "rew", "done"):
-            getattr(buf, name)[:k] = z[name]
+        for name in ("obs", "nxt", "act", "rew", "done", "horizon"):
+            if name in z:  # replays saved before n-step returns hold one-step transitions (horizon 1)
+                getattr(buf, name)[:k] = z[name]
         buf.ptr, buf.full = int(z["ptr"]), bool(z["full"])
         return buf
 
-    def sample(self, n):
+    def sample(self, n, horizon: bool = False):
+        """n transitions drawn uniformly: (o, a, r, o', done), plus the horizons m when ``horizon``."""
         i = self.rng.integers(0, len(self), n)
-        return (torch.as_tensor(self.obs[i]), torch.as_tensor(self.act[i]), torch.as_tensor(self.rew[i]),
-                torch.as_tensor(self.nxt[i]), torch.as_tensor(self.done[i]))
+        out = (torch.as_tensor(self.obs[i]), torch.as_tensor(self.act[i]), torch.as_tensor(self.rew[i]),
+               torch.as_tensor(self.nxt[i]), torch.as_tensor(self.done[i]))
+        return out + (torch.as_tensor(self.horizon[i]),) if horizon else out
+
+
+class NStep:
+    """n-step returns over a vector env (Sutton & Barto 7.1; as in Rainbow and D4PG): from the last n
+    one-step transitions of every fish it makes (o_t, a_t, sum_i gamma^i r_{t+i}, o_{t+m}, done, m) with
+    m = n, or m < n for the last starts of an episode (ended by a terminal state, done = 1, or a time
+    limit, done = 0 and the target bootstraps from the final observation). Each one-step transition
+    starts exactly one n-step transition, so the buffer grows as with one-step returns, n - 1 steps late."""
+
+    def __init__(self, n: int, gamma: float, num_envs: int):
+        self.n, self.gamma = int(n), float(gamma)
+        self.hist: list[tuple] = []  # the last (up to n) steps: (obs, act, rew, alive-since-then mask)
+        self.num_envs = num_envs
+
+    def push(self, o, a, r, o2, term, ended):
+        """One vector step; returns the transitions it completes, (o, a, R, o', done, m) row arrays."""
+        N = self.num_envs
+        self.hist.append((np.array(o), np.array(a), np.array(r, float), np.ones(N, bool)))
+        del self.hist[:-self.n]
+        out = []
+        L = len(self.hist)
+        # start j = L - 1 - k steps back: its return sums the rewards from there to now
+        ret = np.zeros(N)
+        for k in range(L):
+            ho, ha, hr, live = self.hist[L - 1 - k]
+            ret = hr + self.gamma * ret
+            m = k + 1
+            emit = live & ((m == self.n) | ended)
+            if emit.any():
+                out.append((ho[emit], ha[emit], ret[emit], o2[emit], term[emit].astype(np.float32),
+                            np.full(int(emit.sum()), m, np.float32), np.flatnonzero(emit)))
+        for _, _, _, live in self.hist:  # an ended episode's starts are all emitted: none of them goes on
+            live &= ~ended
+        return out
 
 
 def _adam(params, lr: float) -> torch.optim.Adam:
@@ -242,9 +288,12 @@ class TD3:
     def update(self, batch) -> dict:
         """One gradient step of every seed; ``batch`` = (obs, act, rew, next obs, done), each (K, B, ...) or (B, ...)."""
         c, K, C = self.cfg, self.n_seeds, self.n_critics
-        o, a, r, o2, d = (t.to(self.device) for t in batch)
-        if o.dim() == 2:  # one seed's batch
-            o, a, r, o2, d = o[None], a[None], r[None], o2[None], d[None]
+        batch = tuple(t.to(self.device) for t in batch)
+        if batch[0].dim() == 2:  # one seed's batch
+            batch = tuple(t[None] for t in batch)
+        o, a, r, o2, d = batch[:5]
+        # n-step transitions bootstrap with gamma^m (m: their horizon); one-step ones with gamma
+        discount = c.gamma if len(batch) == 5 else (c.gamma ** batch[5])[..., None]
         with torch.no_grad():
             a2 = self.actor_ts(o2)
             if c.policy_noise > 0:
@@ -252,7 +301,7 @@ class TD3:
                 a2 = (a2 + (eps * c.policy_noise).clamp(-c.noise_clip, c.noise_clip)).clamp(-1.0, 1.0)
             q_next = self._critics(self.critic_ts, torch.cat([o2, a2], 2))
             q_next = q_next[:, 0] if C == 1 else torch.min(q_next[:, 0], q_next[:, 1])
-            y = r[..., None] + c.gamma * (1.0 - d[..., None]) * q_next  # eq. 36
+            y = r[..., None] + discount * (1.0 - d[..., None]) * q_next  # eq. 36
         q = self._critics(self.critic_s, torch.cat([o, a], 2))
         losses = ((q - y[:, None]) ** 2).mean(dim=(2, 3))  # eq. 37, (K, C)
         self.critic_opt.zero_grad()
@@ -263,22 +312,22 @@ class TD3:
         out = {"critic_loss": per_seed[0].item(), "critic_losses": per_seed.tolist()}
         if self.n_updates % c.policy_delay == 0:
             x = torch.cat([o, self.actor_s(o)], 2)
-            q1 = self.critic_s(x, members=slice(0, K * C, C))  # every seed's first critic
+            q1 = self.critic_s(x, members=slice(0, K * C, C), frozen=True)  # every seed's first critic
             actor_losses = -q1.mean(dim=(1, 2))  # eq. 38, (K,)
             self.actor_opt.zero_grad()
             actor_losses.sum().backward()
             self.actor_opt.step()
             with torch.no_grad():
                 for net, tgt in ((self.actor_s, self.actor_ts), (self.critic_s, self.critic_ts)):
-                    for p, pt in zip(net.parameters(), tgt.parameters()):
-                        pt.lerp_(p, c.tau)  # Polyak averaging: target += tau (online - target)
+                    # Polyak averaging: target += tau (online - target), every tensor in one call
+                    torch._foreach_lerp_(list(tgt.parameters()), list(net.parameters()), c.tau)
             out["actor_loss"] = actor_losses[0].item()
             out["actor_losses"] = actor_losses.detach().tolist()
         return out
 
     def sample(self, n: int):
         """A batch of n transitions from every seed's buffer, stacked (K, n, ...)."""
-        parts = [b.sample(n) for b in self.buffers]
+        parts = [b.sample(n, horizon=self.cfg.n_step > 1) for b in self.buffers]
         return tuple(torch.stack(x) for x in zip(*parts))
 
     def learn(self, env, total_steps: int, callback=None, env_seed: int | list[int] | None = None) -> "TD3":
@@ -298,6 +347,7 @@ class TD3:
         if self.buffers is None:
             self.buffers = [ReplayBuffer(self.obs_dim, self.act_dim, c.buffer_size, r) for r in self.rngs]
         seeds = self.seeds if env_seed is None else env_seed
+        nstep = NStep(c.n_step, c.gamma, env.num_envs) if c.n_step > 1 else None
         obs, _ = env.reset(seed=seeds[0] if K == 1 and isinstance(seeds, list) else seeds)
         steps = 0
         debt = 0.0
@@ -319,8 +369,15 @@ class TD3:
                 if m.any():  # Gymnasium's own vector envs hand an object array of observations
                     real_next[m] = np.stack(list(info["final_obs"][m]))
             done = term.astype(np.float32)  # truncation bootstraps
-            for b, g in zip(self.buffers, rows):
-                b.add(obs[g], act[g], rew[g], real_next[g], done[g])
+            if nstep is None:
+                for b, g in zip(self.buffers, rows):
+                    b.add(obs[g], act[g], rew[g], real_next[g], done[g])
+            else:
+                for o_, a_, r_, o2_, d_, m_, fish in nstep.push(obs, act, rew, real_next, term, term | trunc):
+                    for b, g in zip(self.buffers, rows):
+                        sel = (fish >= g.start) & (fish < g.stop)
+                        if sel.any():
+                            b.add(o_[sel], a_[sel], r_[sel], o2_[sel], d_[sel], m_[sel])
             obs = nxt
             steps += n
             if len(self.buffers[0]) >= max(c.learning_starts, c.batch_size):

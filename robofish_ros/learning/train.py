@@ -47,7 +47,7 @@ from ..control.io import atomic_write, json_safe
 from ..core import config as _config
 from ..envs import RoboFishVectorEnv
 from . import io
-from .config import ALGOS, DEPLOY, TRAIN_LR, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, PPOConfig, TD3Config
+from .config import ALGOS, DEPLOY, MAX_N_STEP, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, PPOConfig, TD3Config
 from .policies import from_agent
 
 POLICY_FILE = "policy.safetensors"
@@ -68,6 +68,8 @@ class TrainArgs:
     utd: float = TRAIN_UTD  # gradient updates per transition (off-policy)
     #: TD3/DDPG actor and critic learning rate; None: TRAIN_LR (ours; the paper's is 3e-4)
     lr: float | None = None
+    #: TD3/DDPG n-step returns; None: TRAIN_N_STEP (ours; the paper's TD3 is one-step, n = 1)
+    n_step: int | None = None
     deploy: str = "target"  # the actor validated and shipped (TD3Config.deploy): "target" or "online"
     learning_starts: int = TD3Config.learning_starts  # the one default lives in TD3Config
     eval_every: int = 200  # episodes
@@ -87,15 +89,17 @@ class TrainArgs:
 #: what a resumed run may change; every other field must match the saved run
 RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "progress")
 #: the fields that define a run (what --resume compares), with their flags
-RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "seeds": "--seeds", "num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "deploy": "--deploy",
+RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "seeds": "--seeds", "num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "n_step": "--n-step", "deploy": "--deploy",
               "learning_starts": "--learning-starts", "eval_every": "--eval-every", "eval_seed": "--eval-seed",
               "early_stop": "--no-early-stop"}
 
 
 def td3_config(a: TrainArgs) -> TD3Config:
-    """The TD3/DDPG hyperparameters of a run: TD3Config's defaults plus the run's --learning-starts, --utd and --lr."""
+    """The TD3/DDPG hyperparameters of a run: TD3Config's defaults plus the run's --learning-starts, --utd, --lr
+    and --n-step."""
     lr = TRAIN_LR if a.lr is None else a.lr
-    kw = dict(learning_starts=a.learning_starts, updates_per_step=a.utd, actor_lr=lr, critic_lr=lr, deploy=a.deploy)
+    kw = dict(learning_starts=a.learning_starts, updates_per_step=a.utd, actor_lr=lr, critic_lr=lr, deploy=a.deploy,
+              n_step=TRAIN_N_STEP if a.n_step is None else a.n_step)
     return TD3Config.ddpg(**kw) if a.algo == "ddpg" else TD3Config(**kw)
 
 
@@ -160,6 +164,12 @@ def validate(a: TrainArgs) -> None:
             raise ValueError(f"--lr sets TD3/DDPG's learning rate; PPO's is PPOConfig.lr ({PPOConfig.lr}), got --lr {a.lr}")
         if not (0 < a.lr <= 1 and math.isfinite(a.lr)):
             raise ValueError(f"--lr must be in (0, 1], got {a.lr}")
+    if a.n_step is not None:
+        if a.algo == "ppo":
+            raise ValueError(f"--n-step sets TD3/DDPG's return horizon; PPO uses GAE (PPOConfig.gae_lambda), got "
+                             f"--n-step {a.n_step}")
+        if not (isinstance(a.n_step, int) and 1 <= a.n_step <= MAX_N_STEP):
+            raise ValueError(f"--n-step must be an integer from 1 to {MAX_N_STEP}, got {a.n_step!r}")
     if a.learning_starts < 0:
         raise ValueError(f"--learning-starts must be >= 0, got {a.learning_starts}")
     if a.minutes is not None and not (a.minutes > 0 and math.isfinite(a.minutes)):
@@ -240,6 +250,9 @@ def resume_args(a: TrainArgs, out: Path) -> tuple[TrainArgs, dict, list[str]]:
         kw["deploy"] = "online"
     if "lr" not in saved and "lr" not in given and kw["algo"] != "ppo":
         kw["lr"] = TD3Config.actor_lr
+    # and one before --n-step existed used one-step returns
+    if "n_step" not in saved and "n_step" not in given and kw["algo"] != "ppo":
+        kw["n_step"] = 1
     b = TrainArgs(**kw)
     st = side["train_state"]
     done = int(st.get("episodes", 0))
