@@ -87,11 +87,12 @@ def test_bench_train_ratios_are_exact_or_bounded_by_each_sides_budget():
 
 def test_bench_train_settings_state_each_side_and_the_changed_recipe():
     from robofish_ros.apps.bench_train import settings
-    from robofish_ros.learning.config import TRAIN_LR, TRAIN_NUM_FISH, TRAIN_UTD
+    from robofish_ros.learning.config import TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_UTD
     d = settings()
     assert (d["num_fish"], d["utd"], d["lr"], d["deploy"], d["changed"]) == (TRAIN_NUM_FISH, TRAIN_UTD, TRAIN_LR,
                                                                              "target", {})
-    assert d["sb3"] == {"num_fish": 8, "utd": 0.5, "lr": 3e-4, "deploy": "online"}
+    assert d["sb3"] == {"num_fish": 8, "utd": 0.5, "lr": 3e-4, "n_step": 1, "deploy": "online"}
+    assert d["n_step"] == TRAIN_N_STEP
     a = settings({"lr": 3e-4, "deploy": "online", "num_fish": 8})
     assert (a["lr"], a["deploy"], a["num_fish"], a["utd"]) == (3e-4, "online", 8, TRAIN_UTD)
     assert a["changed"] == {"lr": 3e-4, "deploy": "online", "num_fish": 8} and a["sb3"] == d["sb3"]

@@ -107,4 +107,5 @@ def test_train_all_reproduces_each_sidecar_command(tmp_path):
         if side["algo"] in ("td3", "ddpg"):
             cfg, recorded_cfg = asdict(td3_config(a)), dict(side["config"])
             assert cfg.pop("deploy") == recorded_cfg.pop("deploy", "online"), name  # sidecars before --deploy: online
+            assert cfg.pop("n_step") == recorded_cfg.pop("n_step", 1), name  # and before --n-step: one-step
             assert cfg == recorded_cfg, name

@@ -624,9 +624,15 @@ def _bench_settings(st: dict) -> str:
     changed = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in (st.get("changed") or {}).items())
     ours = f"`robofish train` with {changed} (an ablation)" if changed else "`robofish train`'s defaults"
     return (f"Ours: {ours}, {st['num_fish']} fish, {st['utd']:g} updates per transition, "
-            f"learning rate {st['lr']:g}, the {_ACTOR[st['deploy']]} validated. Stable-Baselines3: the paper's "
-            f"hyperparameters (learning rate {sb['lr']:g}) and {sb['num_fish']} fish, {sb['utd']:g} updates per "
+            f"learning rate {st['lr']:g}, {_returns(st.get('n_step', 1))}, the {_ACTOR[st['deploy']]} validated. "
+            f"Stable-Baselines3: the paper's hyperparameters (learning rate {sb['lr']:g}, "
+            f"{_returns(sb.get('n_step', 1))}) and {sb['num_fish']} fish, {sb['utd']:g} updates per "
             f"transition (the setup the training-speed issue measured), the {_ACTOR[sb['deploy']]}.")
+
+
+def _returns(n: int) -> str:
+    """The TD target's horizon in words (files before --n-step: one-step)."""
+    return "one-step returns" if n == 1 else f"{n}-step returns"
 
 
 def bench(R: dict) -> list[str]:

@@ -7,11 +7,14 @@ import os
 from dataclasses import dataclass
 
 ALGOS = ("td3", "ddpg", "ppo", "td3-nocpg")
-# ``robofish train``'s defaults for what the paper leaves open, and its learning rate (ours, not the
-# paper's 3e-4, which stays TD3Config's default and the Stable-Baselines3 reference's). Measured with
-# ``robofish bench train --seeds 0-4`` (README, "Training speed"): 32 fish at 1 gradient update per 8
-# transitions reach 95 % on the target benchmark in about as many updates as 8 fish at 1 per 2, with
-# 4x the data, so in less wall time; lr 1e-3 then cut the updates needed by about a fifth.
+# ``robofish train``'s defaults for what the paper leaves open, and its learning rate and return horizon
+# (ours, not the paper's 3e-4 and one-step TD targets, which stay TD3Config's defaults and the
+# Stable-Baselines3 reference's). Measured with ``robofish bench train --seeds 0-4`` (README, "Training
+# speed"): 32 fish at 1 gradient update per 8 transitions reach 95 % on the target benchmark in about as
+# many updates as 8 fish at 1 per 2, with 4x the data, so in less wall time; lr 1e-3 then cut the
+# updates needed by about a fifth; 3-step returns (on the recalibrated model) cut them by more than half
+# again (median 12.1 k -> 3.4 k updates over seeds 0-4; 1/4 updates per transition or 5-step returns did
+# worse, 1/16 no better).
 TRAIN_NUM_FISH = 32  # fish per seed
 TRAIN_UTD = 0.125  # gradient updates per transition
 TRAIN_LR = 1e-3  # TD3/DDPG actor and critic learning rate
