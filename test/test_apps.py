@@ -51,6 +51,8 @@ def test_sb3_reference_uses_our_td3_config():
     assert (kw2["batch_size"], kw2["learning_starts"], kw2["policy_kwargs"]["net_arch"]) == (64, 123, [32, 32])
     with pytest.raises(ValueError, match="one learning rate"):
         sb3_hyperparameters(dataclasses.replace(c, critic_lr=1e-3), 8)
+    with pytest.raises(ValueError, match="one-step targets"):
+        sb3_hyperparameters(dataclasses.replace(c, n_step=3), 8)
     sb3 = pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import DummyVecEnv
 

@@ -184,3 +184,22 @@ def test_the_replay_buffer_stays_full_after_wrapping_and_samples_every_row():
     two = ReplayBuffer(1, 1, 10, np.random.default_rng(0))
     two.add(np.array([[0.0], [1.0]], np.float32), np.zeros((2, 1)), np.zeros(2), np.zeros((2, 1)), np.zeros(2))
     assert set(two.sample(200)[0][:, 0].tolist()) == {0.0, 1.0}
+
+
+def test_each_seeds_n_step_replay_is_its_lone_runs():
+    """3-step transitions of a K-seed run land in each seed's own buffer exactly as in its lone run
+    (warm-up actions, so no learning to round differently; episodes end and autoreset meanwhile)."""
+    n, steps = 3, 120  # fish per seed, vector steps
+    cfg = TD3Config(n_step=3, learning_starts=10 ** 6, buffer_size=4096)
+    seeds = [4, 9]
+    many = TD3(12, 1, cfg, seeds=seeds)
+    many.learn(RoboFishVectorEnv("target", num_envs=2 * n, early_stop=True, groups=2), total_steps=steps * n,
+               env_seed=seeds)
+    for k, s in enumerate(seeds):
+        lone = TD3(12, 1, cfg, seed=s)
+        lone.learn(RoboFishVectorEnv("target", num_envs=n, early_stop=True), total_steps=steps * n, env_seed=s)
+        a, b = lone.buffer, many.buffers[k]
+        assert len(a) == len(b) > 0
+        for name in ("obs", "act", "rew", "nxt", "done", "horizon"):
+            assert np.array_equal(getattr(a, name)[:len(a)], getattr(b, name)[:len(b)]), (s, name)
+        assert (a.horizon[:len(a)] < cfg.n_step).any()  # some episodes ended inside the window (short horizons)

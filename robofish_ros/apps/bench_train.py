@@ -1,11 +1,11 @@
 """``robofish bench train``: wall time until TD3-CPG reaches a success rate on the target benchmark.
 
 Ours: ``robofish train --task target --algo td3`` with its defaults (32 fish, 1 update per 8
-transitions, lr 1e-3, the Polyak-averaged actor validated; :mod:`robofish_ros.learning.config`),
+transitions, lr 1e-3, 3-step returns, the Polyak-averaged actor validated; :mod:`robofish_ros.learning.config`),
 evaluated every ``eval_every`` finished episodes on the target benchmark itself (seed 0, 100
 targets, no early stop); the clock includes the evaluations. Reference: Stable-Baselines3's TD3 on
 the same environment (``RoboFishEnv``, early stop on) with the paper's hyperparameters (two 128-unit
-layers, batch 256, gamma 0.99, tau 5e-3, lr 3e-4: :class:`~robofish_ros.learning.config.TD3Config`'s
+layers, batch 256, gamma 0.99, tau 5e-3, lr 3e-4, one-step targets: :class:`~robofish_ros.learning.config.TD3Config`'s
 defaults) and, for what the paper leaves open, the setup the training-speed issue measured it in:
 8 fish as a ``DummyVecEnv``, 0.5 gradient updates per transition, 4000 random transitions first.
 It is evaluated by the same runner on the same benchmark at the same cadence as ours. Both sides
@@ -38,7 +38,7 @@ SB3_NUM_FISH, SB3_UTD = 8, 0.5
 THREADS_BATCHED = max(1, os.cpu_count() or 1)
 
 
-#: what ``bench train --num-fish/--utd/--lr/--deploy`` may change on our side (an ablation of the recipe)
+#: what ``bench train --num-fish/--utd/--lr/--n-step/--deploy`` may change on our side (an ablation of the recipe)
 RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 
 
@@ -67,6 +67,8 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
         raise ValueError(f"Stable-Baselines3 uses one learning rate; TD3Config has actor {c.actor_lr}, critic {c.critic_lr}")
     if not c.twin_critics:
         raise ValueError("the Stable-Baselines3 reference is TD3 (twin critics)")
+    if c.n_step != 1:
+        raise ValueError(f"the Stable-Baselines3 reference keeps the paper's one-step targets, got n_step {c.n_step}")
     return dict(learning_rate=c.actor_lr, buffer_size=c.buffer_size, learning_starts=c.learning_starts,
                 batch_size=c.batch_size, tau=c.tau, gamma=c.gamma, train_freq=1,
                 gradient_steps=max(1, int(round(c.updates_per_step * num_fish))),

@@ -145,7 +145,9 @@ class NStep:
     one-step transitions of every fish it makes (o_t, a_t, sum_i gamma^i r_{t+i}, o_{t+m}, done, m) with
     m = n, or m < n for the last starts of an episode (ended by a terminal state, done = 1, or a time
     limit, done = 0 and the target bootstraps from the final observation). Each one-step transition
-    starts exactly one n-step transition, so the buffer grows as with one-step returns, n - 1 steps late."""
+    starts exactly one n-step transition, so the buffer grows as with one-step returns, n - 1 steps late.
+    Not part of a checkpoint: ``learn`` starts with a reset, so a resumed run drops the last n - 1
+    starts of the episodes that were running when it stopped (their one-step transitions end there too)."""
 
     def __init__(self, n: int, gamma: float, num_envs: int):
         self.n, self.gamma = int(n), float(gamma)
