@@ -182,8 +182,11 @@ def test_training_speed_states_each_sides_settings_and_budget(R):
                             "sb3": [run("sb3", 0, None), run("sb3", 1, 150.0)]}]}
     text = section(render(R), "Training speed")
     assert "Ours: `robofish train`'s defaults, 31 fish, 0.25 updates per transition, learning rate 0.002, " \
-           "the Polyak-averaged (target) actor validated" in text
-    assert "the paper's hyperparameters (learning rate 0.0003) and 7 fish, 0.75 updates per transition" in text
+           "one-step returns, the Polyak-averaged (target) actor validated" in text  # a file before --n-step
+    assert "the paper's hyperparameters (learning rate 0.0003, one-step returns) and 7 fish, 0.75 updates per " \
+           "transition" in text
+    R["bench"]["settings"]["n_step"] = 3  # a file since --n-step: ours as recorded
+    assert "learning rate 0.002, 3-step returns, the Polyak" in section(render(R), "Training speed")
     assert "the online actor" in text and "evaluated every 40 episodes" in text and "--sb3-minutes 5" in text
     assert row(text, "0").count("40 s") == 1
     ours1 = next(ln for ln in text.splitlines() if ln.startswith("| 1 | ours"))

@@ -276,7 +276,13 @@ def play_main(args):
                     wait = due - time.monotonic()
                     if wait > 0:
                         time.sleep(wait)
-                    publishers[conn.topic].publish(bytes(raw))
+                    try:
+                        publishers[conn.topic].publish(bytes(raw))
+                    except Exception:
+                        if not rclpy.ok():  # Ctrl-C reached rclpy's handler between the check and this publish
+                            from rclpy.executors import ExternalShutdownException
+                            raise ExternalShutdownException() from None
+                        raise
                 if not args.loop:
                     break
             time.sleep(0.2)  # let the last messages reach the wire
