@@ -269,6 +269,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a run stops once its validation score reaches this")
     sw.add_argument("--num-fish", type=_count("--num-fish", 4096), default=TRAIN_NUM_FISH, help="fish per seed")
     sw.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=TRAIN_UTD)
+    sw.add_argument("--lr", type=_number("--lr", float, 0.0, 1.0, open_lo=True),
+                    help=f"TD3/DDPG learning rate (default {TRAIN_LR}; PPO runs keep their own)")
+    sw.add_argument("--n-step", type=_count("--n-step", MAX_N_STEP),
+                    help=f"TD3/DDPG n-step returns (default {TRAIN_N_STEP}; PPO runs use GAE)")
     sw.add_argument("--eval-every", type=_count("--eval-every"), default=200)
     sw.add_argument("--eval-seed", type=_seed("--eval-seed"), default=100)
     sw.add_argument("--backend", choices=("local", "ray"), default="local")

@@ -24,7 +24,8 @@ def _run(capsys, *argv):
 def test_a_local_sweep_runs_the_grid_in_its_own_folders_and_writes_one_table(tmp_path, capsys):
     out = tmp_path / "sw"
     code, stdout, _ = _run(capsys, "sweep", "--out", out, "--algos", "td3,ppo", "--seeds", "3,5",
-                           "--set", "tasks.modulation.lambda_max_target=3,4.5", *TINY, "--json")
+                           "--set", "tasks.modulation.lambda_max_target=3,4.5", "--n-step", "2", "--lr", "0.002",
+                           *TINY, "--json")
     assert code == 0, stdout
     res = json.loads(stdout.strip().splitlines()[-1])
     runs = sorted(p.name for p in out.iterdir() if p.is_dir())
@@ -42,6 +43,7 @@ def test_a_local_sweep_runs_the_grid_in_its_own_folders_and_writes_one_table(tmp
     side = json.loads((out / "run-target-td3-lambda_max_target=3-s3" / "policy.safetensors.json").read_text())
     assert side["config_hash"] == cfg_hash(config.default().override("tasks.modulation.lambda_max_target", 3))
     assert side["config_hash"] != cfg_hash(config.default())
+    assert (side["config"]["n_step"], side["config"]["actor_lr"]) == (2, 0.002)  # TD3's flags reached TD3 (PPO ran too)
     assert {(g["algo"], g["tag"], g["runs"]) for g in res["groups"]} == {
         (a, f"lambda_max_target={v}", 2) for a in ("td3", "ppo") for v in (3, 4.5)}
     assert json.loads((out / ".robofish-run.json").read_text())["status"] == "finished"

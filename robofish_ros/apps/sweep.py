@@ -119,6 +119,8 @@ def run_job(job: Job) -> list[dict]:
     for k, v in job.overrides.items():
         cfg = cfg.override(k, v)
     kw = dict(job.train)
+    if job.algo == "ppo":  # --lr and --n-step are TD3/DDPG's (PPO has its own learning rate and GAE)
+        kw.update(lr=None, n_step=None)
     if len(job.seeds) == 1:
         kw.update(seed=job.seeds[0], seeds=None)
     else:
@@ -278,7 +280,8 @@ def command(a) -> int:
     seeds = list(a.seeds)
     axes = parse_sets(a.set, _config.default())
     train = {"episodes": a.episodes, "minutes": a.minutes, "stop_score": a.stop_score, "num_fish": a.num_fish,
-             "utd": a.utd, "eval_every": a.eval_every, "eval_seed": a.eval_seed, "threads": 1}
+             "utd": a.utd, "lr": a.lr, "n_step": a.n_step, "eval_every": a.eval_every, "eval_seed": a.eval_seed,
+             "threads": 1}
     out = Path(a.out)
     jobs = grid(tasks, algos, seeds, axes, a.batch_seeds, out, train)
     lines = [f"sweep: {len(jobs)} job(s) ({len(tasks)} task(s) x {len(algos)} learner(s) x "
