@@ -35,10 +35,17 @@ RUNNERS = {
 # file -> the functions (``Class.method`` or ``function``) whose lines are mutated; files not
 # listed are mutated whole
 SCOPE = {
-    "robofish_ros/learning/td3.py": ("ReplayBuffer.", "Stack.", "TD3.update", "TD3.learn", "TD3.sample", "TD3.keep",
-                                     "TD3._critics", "TD3.predict"),
+    "robofish_ros/learning/td3.py": ("ReplayBuffer.", "NStep.", "Stack.", "TD3.update", "TD3.learn", "TD3.sample",
+                                     "TD3.keep", "TD3._critics", "TD3.predict"),
     "robofish_ros/learning/ppo.py": ("PPO.learn",),
 }
+
+# a narrower run for one piece of a file (its functions and its tests), e.g. the n-step returns:
+#   MUTMUT_SCOPE=NStep. MUTMUT_TESTS="test/test_agent_mechanics.py -k n_step" bash scripts/mutation.sh --paths ...
+if os.environ.get("MUTMUT_SCOPE"):
+    SCOPE = {f: tuple(os.environ["MUTMUT_SCOPE"].split(",")) for f in SCOPE}
+if os.environ.get("MUTMUT_TESTS"):
+    RUNNERS = {f: os.environ["MUTMUT_TESTS"] for f in RUNNERS}
 
 _spans: dict[str, list[tuple[int, int, str]]] = {}
 
