@@ -1,5 +1,6 @@
 import os
 import random
+import signal
 
 import numpy as np
 import pytest
@@ -9,6 +10,12 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
 # The `ros2` stand-in's discovery patience: a loaded CI machine was seen to need over 3 s.
 os.environ.setdefault("ROBOFISH_ROS2CLI_PATIENCE", "20")
+# A suite started in the background of a non-interactive shell (`bash scripts/test.sh &`, nohup)
+# inherits SIGINT *ignored* (POSIX does that to asynchronous commands), and so would every process
+# it starts: the Ctrl-C tests (in process and of commands and nodes) would see no Ctrl-C at all.
+# The commands rightly keep an inherited SIG_IGN; the tests need Ctrl-C delivered.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")

@@ -75,6 +75,16 @@ def make(kind: str = "none", speed: float = 0.0, direction: float = 0.0, **kw) -
     return row
 
 
+@njit(cache=True)
+def _velocities(CP, T, P):
+    out = np.empty((CP.shape[0], 2))
+    for b in range(CP.shape[0]):
+        out[b, 0], out[b, 1] = current_velocity(CP[b], T[b], P)
+    return out
+
+
 def velocities(CP: np.ndarray, T: np.ndarray, P: np.ndarray) -> np.ndarray:
-    """(N, 2) world current velocities of a batch, each fish at its own time."""
-    return np.array([current_velocity(CP[b], float(T[b]), P) for b in range(CP.shape[0])]).reshape(-1, 2)
+    """(N, 2) world current velocities of a batch, each fish at its own time (one compiled loop: a
+    Python loop over the fish was a tenth of a validation's time)."""
+    return _velocities(np.ascontiguousarray(CP, np.float64), np.ascontiguousarray(T, np.float64).reshape(-1),
+                       np.ascontiguousarray(P, np.float64))
