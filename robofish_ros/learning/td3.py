@@ -155,7 +155,8 @@ class NStep:
         self.num_envs = num_envs
 
     def push(self, o, a, r, o2, term, ended):
-        """One vector step; returns the transitions it completes, (o, a, R, o', done, m) row arrays."""
+        """One vector step; returns the transitions it completes as tuples of row arrays
+        (o, a, R, o', done, m, the fish's rows in the vector env), one tuple per horizon m."""
         N = self.num_envs
         self.hist.append((np.array(o), np.array(a), np.array(r, float), np.ones(N, bool)))
         del self.hist[:-self.n]
