@@ -229,7 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"gradient updates per transition (TD3/DDPG; default {TRAIN_UTD})")
     t.add_argument("--lr", type=_number("--lr", float, 0.0, 1.0, open_lo=True),
                    help=f"actor and critic learning rate (TD3/DDPG; default {TRAIN_LR}, the paper's 3e-4)")
-    t.add_argument("--n-step", type=_count("--n-step", MAX_N_STEP),
+    n_step = _count("--n-step", MAX_N_STEP)  # one range for train, sweep and bench train
+    t.add_argument("--n-step", type=n_step,
                    help=f"n-step returns, 1 to {MAX_N_STEP} (TD3/DDPG; default {TRAIN_N_STEP}; the paper's TD3 is 1)")
     t.add_argument("--deploy", choices=DEPLOY, default="target",
                    help="TD3/DDPG: the actor validated and shipped, the Polyak-averaged target actor (default) or "
@@ -271,7 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=TRAIN_UTD)
     sw.add_argument("--lr", type=_number("--lr", float, 0.0, 1.0, open_lo=True),
                     help=f"TD3/DDPG learning rate (default {TRAIN_LR}; PPO runs keep their own)")
-    sw.add_argument("--n-step", type=_count("--n-step", MAX_N_STEP),
+    sw.add_argument("--n-step", type=n_step,
                     help=f"TD3/DDPG n-step returns (default {TRAIN_N_STEP}; PPO runs use GAE)")
     sw.add_argument("--eval-every", type=_count("--eval-every"), default=200)
     sw.add_argument("--eval-seed", type=_seed("--eval-seed"), default=100)
@@ -346,7 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
     for flag, kw in (("--num-fish", dict(type=_count("--num-fish", 4096))),
                      ("--utd", dict(type=_number("--utd", float, 0.0, 64.0, open_lo=True))),
                      ("--lr", dict(type=_number("--lr", float, 0.0, 1.0, open_lo=True))),
-                     ("--n-step", dict(type=_count("--n-step", MAX_N_STEP))),
+                     ("--n-step", dict(type=n_step)),
                      ("--deploy", dict(choices=DEPLOY))):
         bt.add_argument(flag, **kw, help=f"our side only: train with this {flag} instead of robofish train's default "
                         "(an ablation of the recipe; the reference keeps its setup)")

@@ -528,8 +528,8 @@ def test_ctrl_c_in_tune_pid_keeps_the_finished_gain_sets(tmp_path, capsys, monke
 
 
 def test_a_run_saved_before_lr_and_deploy_resumes_as_it_was_trained(small_run, tmp_path):
-    """A checkpoint whose sidecar predates --lr/--deploy goes on with the paper's learning rate and the
-    online actor (what that code used), not with today's defaults."""
+    """A checkpoint whose sidecar predates --lr/--deploy/--n-step goes on with the paper's learning rate,
+    the online actor and one-step targets (what that code used), not with today's defaults."""
     import shutil
 
     from robofish_ros.learning.td3 import TD3
@@ -538,13 +538,15 @@ def test_a_run_saved_before_lr_and_deploy_resumes_as_it_was_trained(small_run, t
     shutil.copytree(small_run[0], out)
     side_path = out / "checkpoint.pt.json"
     side = json.loads(side_path.read_text())
-    for key in ("lr", "deploy"):
+    for key in ("lr", "deploy", "n_step"):
         side["train_args"].pop(key)
     side["config"].pop("deploy")
+    side["config"].pop("n_step")
     side["config"]["actor_lr"] = side["config"]["critic_lr"] = 3e-4
     side_path.write_text(json.dumps(side))
     b, _, _ = resume_args(TrainArgs(out=str(out), resume=True, episodes=10**6, progress=False, given=("episodes",)), out)
-    assert (b.deploy, b.lr) == ("online", 3e-4)
-    assert TD3.load(out / "checkpoint.pt", checkpoint=True).cfg.deploy == "online"
+    assert (b.deploy, b.lr, b.n_step) == ("online", 3e-4, 1)
+    old = TD3.load(out / "checkpoint.pt", checkpoint=True).cfg
+    assert (old.deploy, old.n_step) == ("online", 1)
     fresh = json.loads((small_run[0] / "checkpoint.pt.json").read_text())
     assert fresh["train_args"]["deploy"] == "target" and fresh["config"]["deploy"] == "target"
