@@ -1,8 +1,11 @@
 """``robofish bag-eval BAG``: the evaluation metrics of every episode in a bag, from the bag alone.
 
-The bag holds the episode events (``/episode/event``: scenario, noise seed, group, outcome), the
-body state (``/fish/state``) and the CPG side with its inputs (``/cpg/state``) at every control
-step. They are put back together into the model's state vector and measured with the same
+The bag holds the episode events (``episode/event``: scenario, noise seed, group, outcome), the
+body state (``fish/state``) and the CPG side with its inputs (``cpg/state``) at every control
+step, for each fish in its namespace (``/episode/event`` for a stack in the root namespace,
+``/fish1/episode/event``, ... for several fish or a namespaced stack). Each fish's messages are
+split into its episodes, and the episodes of all fish are measured together in the order of the
+run's episode numbers, so a run of N fish gives the numbers of the same episodes run one by one. They are put back together into the model's state vector and measured with the same
 functions as ``robofish evaluate`` (``evaluation.runner.result_from_states``), so the JSON keys
 and the numbers are the same. An episode whose end is not in the bag (a killed run) is left out
 and named; a bag without episodes is an error.
@@ -23,7 +26,13 @@ from ..evaluation.runner import result_from_states, summarize
 from ..nodes import wire as W
 from .output import emit, json_safe
 
-TOPIC_EVENT, TOPIC_FISH, TOPIC_CPG = "/episode/event", "/fish/state", "/cpg/state"
+TOPIC_EVENT, TOPIC_FISH, TOPIC_CPG = "episode/event", "fish/state", "cpg/state"
+
+
+def fish_namespaces(topics) -> list[str]:
+    """The namespaces ('/' or '/fish1/', ...) of the fish whose episode events a bag holds."""
+    suffix = "/" + TOPIC_EVENT
+    return sorted(t[:-len(TOPIC_EVENT)] for t in topics if t == suffix or t.endswith(suffix))
 
 
 def _runs(rows: list[list[float]]) -> list[list[list[float]]]:
@@ -43,26 +52,41 @@ def _runs(rows: list[list[float]]) -> list[list[list[float]]]:
 
 
 def read_bag(path) -> dict:
-    """Episodes of a bag: [{'start': ev, 'end': ev | None, 'fish': rows, 'cpg': rows}], plus what was missing."""
+    """Episodes of a bag: [{'start': ev, 'end': ev | None, 'fish': rows, 'cpg': rows}] of every fish, in
+    the run's episode order, plus what was missing."""
+    with open_bag(path) as b:
+        spaces = fish_namespaces(b.info.topics)
+        if not spaces:
+            raise BagError(f"{path}: no episode start events on {TOPIC_EVENT} in any namespace "
+                           "(is it a robofish_ros bag?)")
+        parts = [_read_fish(b, path, ns) for ns in spaces]
+    episodes = sorted((e for p in parts for e in p["episodes"]),
+                      key=lambda e: (str(e["start"].get("run")), e["start"]["episode"]))
+    return {"episodes": episodes, "missing": [m for p in parts for m in p["missing"]],
+            "started": sum(p["started"] for p in parts), "fish": spaces}
+
+
+def _read_fish(b, path, ns: str) -> dict:
+    """One fish's episodes (topics under namespace ``ns``)."""
+    event_topic, fish_topic = ns + TOPIC_EVENT, ns + TOPIC_FISH
     starts: dict[tuple, dict] = {}
     ends: dict[tuple, dict] = {}
     fish, cpg = [], []
-    with open_bag(path) as b:
-        for topic, _, msg in b.messages([TOPIC_EVENT, TOPIC_FISH, TOPIC_CPG]):
-            if topic == TOPIC_EVENT:
-                try:
-                    ev = json.loads(msg.data)
-                except ValueError:
-                    continue
-                key = (ev.get("run"), ev.get("episode"))
-                if ev.get("event") == "start":
-                    starts.setdefault(key, ev)
-                elif ev.get("event") == "end":
-                    ends[key] = ev
-            else:
-                (fish if topic == TOPIC_FISH else cpg).append(list(np.asarray(msg.data, float)))
+    for topic, _, msg in b.messages([event_topic, fish_topic, ns + TOPIC_CPG]):
+        if topic == event_topic:
+            try:
+                ev = json.loads(msg.data)
+            except ValueError:
+                continue
+            key = (ev.get("run"), ev.get("episode"))
+            if ev.get("event") == "start":
+                starts.setdefault(key, ev)
+            elif ev.get("event") == "end":
+                ends[key] = ev
+        else:
+            (fish if topic == fish_topic else cpg).append(list(np.asarray(msg.data, float)))
     if not starts:
-        raise BagError(f"{path}: no episode start events on {TOPIC_EVENT} (is it a robofish_ros bag?)")
+        raise BagError(f"{path}: no episode start events on {event_topic} (is it a robofish_ros bag?)")
     keys = sorted(starts, key=lambda k: (str(k[0]), k[1]))
     fr, cr = _runs(fish), _runs(cpg)
     out, missing = [], []
@@ -75,10 +99,10 @@ def read_bag(path) -> dict:
             c = c[:len(f)]  # the CPG had gone on one period when the body left its bounds
             steps = len(f) - 1
         if end is None or len(f) != steps + 1 or len(c) != steps + 1:
-            missing.append({"episode": ev["episode"], "reason": "no end event" if end is None else
+            missing.append({"episode": ev["episode"], "fish": ns.rstrip("/") or "/", "reason": "no end event" if end is None else
                             f"{len(f)} body / {len(c)} CPG states for {steps} steps"})
             continue
-        out.append({"start": ev, "end": end, "fish": f, "cpg": c})
+        out.append({"start": ev, "end": end, "fish": f, "cpg": c, "namespace": ns.rstrip("/") or "/"})
     return {"episodes": out, "missing": missing, "started": len(keys)}
 
 
@@ -132,6 +156,7 @@ def _evaluate(path, eps, data, cfg):
                              direct=bool(first.get("direct")))
     for m, e in zip(res.episodes, eps):
         m["episode_in_run"] = e["start"]["episode"]
+        m["fish"] = e["namespace"]
         m["outcome_in_bag"] = e["end"]["outcome"]
         m["diverged"] = e["end"]["outcome"] == "diverged"
         if m["diverged"]:

@@ -17,8 +17,9 @@ import time
 from pathlib import Path
 
 from ..core.protocols import PROTOCOLS, TASK_OF
+from ..nodes.episode_manager import RANGES
 from .output import emit, json_safe
-from .stack import EventListener, Stack, StackConfig
+from .stack import MAX_FISH, EventListener, Stack, StackConfig
 
 
 def parse(argv):
@@ -27,16 +28,24 @@ def parse(argv):
                     help=f"evaluation protocol: {', '.join(PROTOCOLS)}, or several comma-separated (default target)")
     ap.add_argument("--policy", default="", help="builtin:NAME, a policy file, or pid (default: the protocol's task's "
                     "shipped TD3 policy)")
-    ap.add_argument("--episodes", type=_count, default=10, help="first N episodes of each protocol (default 10)")
-    ap.add_argument("--seed", type=_count0, default=0, help="protocol seed (default 0, the report's draw)")
+    ap.add_argument("--episodes", type=_in_range("episodes", low=1), default=10,
+                    help="first N episodes of each protocol (default 10)")
+    ap.add_argument("--seed", type=_in_range("seed"), default=0, help="protocol seed (default 0, the report's draw)")
     ap.add_argument("--bag", type=Path, default=None, help="bag folder to write (must not exist; default RUN/bag)")
     ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="rosbag2 storage (default mcap)")
-    ap.add_argument("--real-time-factor", type=_rtf, default=None, metavar="F",
+    ap.add_argument("--real-time-factor", type=_in_range("real_time_factor", open_low=True), default=None, metavar="F",
                     help="pace control periods at F x real time (default: lockstep, as fast as it goes; --idle: 1)")
     ap.add_argument("--idle", action="store_true", help="bring the graph up with one open-ended episode and wait "
                     "(steer it by publishing /goal_pose); Ctrl-C ends it")
     ap.add_argument("--out", type=Path, default=None, help="run folder (default out/stack/<date-time>); must not exist")
-    ap.add_argument("--stall-timeout", type=_rtf, default=10.0, help="seconds without progress before the run fails")
+    ap.add_argument("--stall-timeout", type=_in_range("stall_timeout"), default=10.0,
+                    help="seconds without progress before the run fails")
+    ap.add_argument("--namespace", default="", type=_namespace, metavar="NS",
+                    help="put the whole stack in namespace NS: topics /NS/odom, ..., nodes /NS/cpg, ..., frames "
+                    "NS/base_link (world stays shared); another stack may run beside it in the same ROS domain")
+    ap.add_argument("--fish", type=_number(int, lambda v: 1 <= v <= MAX_FISH, f"a whole number in [1, {MAX_FISH}]"),
+                    default=1, metavar="N", help="N fish in one world: node sets fish1 .. fishN, one episode manager, "
+                    "one /clock; the protocol's episodes N at a time (default 1)")
     ap.add_argument("--set", action="append", default=[], type=_node_param, metavar="NODE.PARAM=VALUE",
                     help="a node parameter (YAML value), e.g. fish_dynamics.max_speed=2.0 or current_source.speed=0.3; "
                     "repeatable")
@@ -55,7 +64,7 @@ def _protocols(text):
 def _node_param(text):
     import yaml
 
-    from .stack import GRAPH
+    from ..nodes import GRAPH_NODES as GRAPH
     node, dot, rest = text.partition(".")
     name, eq, value = rest.partition("=")
     if not dot or not eq or not name or node not in GRAPH:
@@ -79,9 +88,22 @@ def _number(cast, ok, need):
     return conv
 
 
-_count = _number(int, lambda v: v >= 1, "a whole number >= 1")
-_count0 = _number(int, lambda v: v >= 0, "a whole number >= 0")
-_rtf = _number(float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
+def _in_range(parameter: str, low=None, open_low: bool = False):
+    """argparse type for a flag that sets the episode manager's ``parameter``: its descriptor's range
+    (``low`` narrows the lower end; ``open_low`` excludes it: 0 is the manager's 'lockstep')."""
+    lo, hi = RANGES[parameter]
+    lo = lo if low is None else low
+    cast = int if isinstance(hi, int) else float
+    text = f"a whole number in [{lo}, {hi}]" if cast is int else f"a number in {'(' if open_low else '['}{lo:g}, {hi:g}]"
+    return _number(cast, lambda v: math.isfinite(v) and (lo < v if open_low else lo <= v) and v <= hi, text)
+
+
+def _namespace(text):
+    parts = [p for p in text.strip("/").split("/") if p]
+    if text and (not parts or not all(p.replace("_", "a").isalnum() and not p[0].isdigit() for p in parts)):
+        raise argparse.ArgumentTypeError(f"must be a ROS namespace (letters, digits, _, separated by /; "
+                                         f"no part starting with a digit), got {text!r}")
+    return "/".join(parts)
 
 
 def _fresh_folder(p: Path, what: str) -> None:
@@ -95,11 +117,13 @@ def main(argv=None) -> int:
 
     tasks = ["target"] if a.idle else list(dict.fromkeys(TASK_OF[p] for p in a.protocol.split(",")))
     spec = a.policy
+    direct = False
     for task in tasks:  # refuse a policy that cannot run here before any node starts
         try:
-            load_policy(spec or default_policy_spec(task), task=task)
+            policy = load_policy(spec or default_policy_spec(task), task=task)
         except (ValueError, FileNotFoundError, OSError) as e:
             return _error(a, f"--policy {spec or default_policy_spec(task)}: {e}")
+        direct = direct or bool(getattr(policy, "direct", False))
     run = a.out or Path("out/stack") / time.strftime("%Y%m%d-%H%M%S")
     bag = a.bag or run / "bag"
     try:
@@ -114,31 +138,36 @@ def main(argv=None) -> int:
         extra.setdefault(node, {})[name] = value
     cfg = StackConfig(protocol=a.protocol, policy=spec, episodes=a.episodes, seed=a.seed, bag=bag, storage=a.storage,
                       real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
-                      extra_params=extra)
+                      extra_params=extra, namespace=a.namespace, fish=a.fish, direct=direct)
     stack = Stack(cfg)
     mode = "lockstep" if rtf == 0 else f"real-time factor {rtf:g}"
     what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"
+    if a.fish > 1 or a.namespace:
+        what += f", {a.fish} fish in {', '.join(cfg.lane_namespace(lane) for lane in cfg.lanes)}"
     shown = spec or "per task: " + ", ".join(default_policy_spec(t) for t in tasks)
     print(f"node graph: {what}, policy {shown}, {mode}; ROS_DOMAIN_ID={stack.env['ROS_DOMAIN_ID']} "
           f"(discovery {stack.env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}); run folder {run}", flush=True)
     if a.idle:
+        ns = cfg.lane_namespace(cfg.lanes[0]).rstrip("/")
         print("  steer it from another shell (same ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE):\n"
-              "    ros2 topic pub --once /goal_pose geometry_msgs/msg/PoseStamped "
+              f"    ros2 topic pub --once {ns}/goal_pose geometry_msgs/msg/PoseStamped "
               "'{header: {frame_id: world}, pose: {position: {x: 3.0, y: 2.0}}}'\n"
-              "    ros2 topic echo /odom   |   Ctrl-C here stops the graph", flush=True)
+              f"    ros2 topic echo {ns}/odom   |   Ctrl-C here stops the graph", flush=True)
     t_wall = time.monotonic()
     sim = {"t": 0.0, "n": 0}
 
     def on_event(ev):
-        if ev.get("event") == "start" and sim["n"] == 0:
-            print(f"  {'ep':>3} {'group':<16} {'target (m)':>16} {'outcome':<10} {'t (s)':>6}", flush=True)
+        if ev.get("event") == "start" and not stack_events:
+            print(f"  {'ep':>3} {'group':<16} {'target (m)':>16} {'outcome':<10} {'t (s)':>6}"
+                  + ("  fish" if a.fish > 1 else ""), flush=True)
         if ev.get("event") == "end":
             sim["t"] += ev["t"]
             sim["n"] += 1
             st = stack_events.get(ev["episode"], {})
             tgt = st.get("scenario", {}).get("target", [math.nan, math.nan])
             print(f"  {ev['episode']:>3} {st.get('group', ''):<16} ({tgt[0]:6.2f}, {tgt[1]:6.2f}) "
-                  f"{ev['outcome']:<10} {ev['t']:6.1f}", flush=True)
+                  f"{ev['outcome']:<10} {ev['t']:6.1f}" + (f"  {ev.get('fish', '')}" if a.fish > 1 else ""),
+                  flush=True)
         elif ev.get("event") == "start":
             stack_events[ev["episode"]] = ev
         elif ev.get("event") == "goal_reached":
@@ -150,7 +179,7 @@ def main(argv=None) -> int:
         stack.interrupted = sig
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    listener = EventListener(stack.env, on_event)
+    listener = EventListener(stack.env, on_event, cfg.event_topics())
     rc = 1
     try:
         stack.start()

@@ -4,9 +4,12 @@
 ``scripts/run_stack.py`` runs). It
 
 * picks a fresh ``ROS_DOMAIN_ID`` and localhost-only discovery unless the caller set them;
-* writes one ROS 2 parameters file for all nodes (``<run>/params.yaml``, rcl's own format) and
-  starts each node as ``python -m robofish_ros.nodes.NAME --ros-args --params-file ...``, its
-  output in ``<run>/logs/NAME.log``;
+* writes one ROS 2 parameters file for all nodes (``<run>/params.yaml``, rcl's own format, keyed
+  by fully qualified node names) and starts each node as ``python -m robofish_ros.nodes.NAME
+  --ros-args -r __ns:=NAMESPACE --params-file ...``, its output in ``<run>/logs/NAME.log``;
+* puts the whole stack in ``namespace`` (topics, nodes, the recorder's status; frames prefixed
+  ``namespace/``), and with ``fish`` N > 1 runs N node sets ``fish1`` .. ``fishN`` under one
+  episode manager, one recorder and one /clock;
 * prints a line per finished episode (it listens to ``/episode/event``);
 * stops everything within a few seconds when a node dies (naming it, with its last log lines)
   or on Ctrl-C / SIGTERM: nodes first (SIGTERM, then SIGKILL after a grace period), the recorder
@@ -18,6 +21,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -28,13 +32,13 @@ from pathlib import Path
 
 import yaml
 
-GRAPH = ("recorder", "fish_dynamics", "cpg", "current_source", "range_sensor", "policy", "episode_manager")
-STEPPING = ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy")
+from ..core.protocols import TASK_OF
+from ..nodes import STEPPING_NODES as STEPPING
+
 GRACE_S = 2.0  # SIGTERM -> SIGKILL
-
-
-class StackError(RuntimeError):
-    pass
+MAX_FISH = 16  # fish in one world (each fish is five processes)
+# topics a namespaced stack's recorder takes from outside its namespace (global by convention)
+GLOBAL_TOPICS = ("/clock", "/tf", "/tf_static", "/diagnostics")
 
 
 @dataclass
@@ -65,6 +69,45 @@ class StackConfig:
     stall_timeout: float = 10.0
     record: bool = True
     extra_params: dict = field(default_factory=dict)  # node -> {param: value}
+    namespace: str = ""  # of the whole stack ('' = the root namespace)
+    fish: int = 1  # node sets of fish (> 1: fish1 .. fishN inside the namespace)
+    direct: bool | None = None  # the policy drives the joints directly (no-CPG baseline); None: ask the policy
+
+    def is_direct(self) -> bool:
+        if self.direct is None:
+            from ..control import default_policy_spec, load_policy
+            task = "target" if self.idle else TASK_OF[self.protocol.split(",")[0]]
+            policy = load_policy(self.policy or default_policy_spec(task), task=task)
+            self.direct = bool(getattr(policy, "direct", False))
+        return self.direct
+
+    @property
+    def root(self) -> str:
+        """The stack's namespace, absolute ('/' for the root)."""
+        return "/" + self.namespace.strip("/")
+
+    @property
+    def lanes(self) -> list[str]:
+        """Each fish's namespace relative to the stack's ('' when one fish shares it)."""
+        return [""] if self.fish == 1 else [f"fish{j}" for j in range(1, self.fish + 1)]
+
+    def lane_namespace(self, lane: str) -> str:
+        return "/" + "/".join(p for p in (self.namespace.strip("/"), lane) if p)
+
+    def frame_prefix(self, lane: str) -> str:
+        ns = self.lane_namespace(lane).strip("/")
+        return f"{ns}/" if ns else ""
+
+    def event_topics(self) -> list[str]:
+        return [self.lane_namespace(lane).rstrip("/") + "/episode/event" for lane in self.lanes]
+
+    def processes(self) -> list[tuple[str, str, str]]:
+        """(key, node, namespace) of every process: the recorder, each fish's stepping nodes, the manager."""
+        out = [("recorder", "recorder", self.root)] if self.record else []
+        for lane in self.lanes:
+            out += [(f"{lane}.{n}" if lane else n, n, self.lane_namespace(lane)) for n in STEPPING]
+        out.append(("episode_manager", "episode_manager", self.root))
+        return out
 
 
 def ros_env() -> dict:
@@ -77,44 +120,55 @@ def ros_env() -> dict:
     return env
 
 
+def _fq(namespace: str, node: str) -> str:
+    return namespace.rstrip("/") + "/" + node
+
+
 def params_for(cfg: StackConfig) -> dict:
-    """Every node's parameters, as one ROS 2 parameters file."""
-    sim = {"use_sim_time": True, "recorded": bool(cfg.record)}
-    p = {n: {"ros__parameters": dict(sim)} for n in GRAPH}
-    p["recorder"]["ros__parameters"].pop("recorded")
-    mgr = p["episode_manager"]["ros__parameters"]
-    mgr.update(use_sim_time=False, protocol="" if cfg.idle else cfg.protocol, seed=cfg.seed,
-               episodes=0 if cfg.idle else cfg.episodes, policy=cfg.policy,
-               real_time_factor=float(cfg.real_time_factor), stall_timeout=float(cfg.stall_timeout),
-               recorder="recorder" if cfg.record else "")
-    p["policy"]["ros__parameters"]["policy"] = cfg.policy
-    if cfg.record:
-        p["recorder"]["ros__parameters"].update(bag=str(cfg.bag), storage=cfg.storage)
-    for node, extra in cfg.extra_params.items():
-        p.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(extra)
+    """Every node's parameters, as one ROS 2 parameters file keyed by fully qualified node names."""
+    p: dict = {}
+    for _, node, ns in cfg.processes():
+        prm = {"use_sim_time": True}
+        if node in STEPPING:
+            lane = ns[len(cfg.root.rstrip("/")):].strip("/") if cfg.fish > 1 else ""
+            prm.update(recorded=bool(cfg.record), frame_prefix=cfg.frame_prefix(lane))
+        if node == "policy":
+            prm["policy"] = cfg.policy
+        if node == "episode_manager":
+            prm.update(use_sim_time=False, recorded=bool(cfg.record), protocol="" if cfg.idle else cfg.protocol,
+                       seed=cfg.seed, episodes=0 if cfg.idle else cfg.episodes, policy=cfg.policy,
+                       direct=cfg.is_direct(), real_time_factor=float(cfg.real_time_factor),
+                       stall_timeout=float(cfg.stall_timeout), recorder="recorder" if cfg.record else "",
+                       fish=cfg.lanes)
+        if node == "recorder":
+            odoms = [(lane + "/odom") if lane else "odom" for lane in cfg.lanes]
+            prm.update(bag=str(cfg.bag), storage=cfg.storage, tf_from=",".join(odoms))
+            if cfg.namespace.strip("/"):  # this stack's topics only, beside any other stack in the domain
+                prm["regex"] = "^(" + "|".join([re.escape(cfg.root) + "/.*"] + [re.escape(t) for t in GLOBAL_TOPICS]) + ")$"
+        prm.update(cfg.extra_params.get(node, {}))
+        p[_fq(ns, node)] = {"ros__parameters": prm}
     return p
 
 
 class Stack:
-    def __init__(self, cfg: StackConfig, on_event=None):
+    def __init__(self, cfg: StackConfig):
         self.cfg = cfg
         self.env = ros_env()
         self.children: dict[str, Child] = {}
-        self.on_event = on_event
-        self.events: list[dict] = []
         self.interrupted = 0
         self.failure: str | None = None
 
     # ------------------------------------------------------------ processes
-    def spawn(self, name: str, params_file: Path) -> Child:
-        log = self.cfg.run_dir / "logs" / f"{name}.log"
+    def spawn(self, key: str, node: str, namespace: str, params_file: Path) -> Child:
+        log = self.cfg.run_dir / "logs" / f"{key}.log"
         f = open(log, "w")
-        cmd = [sys.executable, "-m", f"robofish_ros.nodes.{name}", "--ros-args", "--params-file", str(params_file)]
+        cmd = [sys.executable, "-m", f"robofish_ros.nodes.{node}", "--ros-args", "-r", f"__ns:={namespace}",
+               "--params-file", str(params_file)]
         # a session of its own: Ctrl-C in the terminal reaches the supervisor, which stops the nodes in order
         proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
         f.close()
-        ch = Child(name, proc, log)
-        self.children[name] = ch
+        ch = Child(key, proc, log)
+        self.children[key] = ch
         return ch
 
     def start(self) -> None:
@@ -124,9 +178,8 @@ class Stack:
         tmp = pf.with_suffix(".tmp")
         tmp.write_text(yaml.safe_dump(params_for(self.cfg), sort_keys=False))
         os.replace(tmp, pf)
-        names = [n for n in GRAPH if n != "recorder" or self.cfg.record]
-        for n in names:
-            self.spawn(n, pf)
+        for key, node, namespace in self.cfg.processes():
+            self.spawn(key, node, namespace, pf)
 
     def stop(self, names=None, grace: float = GRACE_S) -> None:
         """SIGTERM, then SIGKILL after ``grace`` seconds, for the named (default: all but the recorder)."""
@@ -164,7 +217,7 @@ class Stack:
 
     def run(self, on_event) -> int:
         """Start, watch (``on_event`` gets every episode event), shut down: the exit code."""
-        listener = EventListener(self.env, on_event)
+        listener = EventListener(self.env, on_event, self.cfg.event_topics())
         try:
             self.start()
             return self.watch(listener)
@@ -194,7 +247,8 @@ class Stack:
                 # the manager is done; the stepping nodes (and this listener) follow the 'done' event
                 end = time.monotonic() + 3.0
                 while time.monotonic() < end and (not listener.done or any(
-                        self.children[n].proc.poll() is None for n in STEPPING if n in self.children)):
+                        ch.proc.poll() is None for n, ch in self.children.items()
+                        if n not in ("recorder", "episode_manager"))):
                     listener.spin(0.05)
                 return 0
 
@@ -210,22 +264,23 @@ def _signal(proc, sig):
 
 
 class EventListener:
-    """An rclpy node in the supervisor, hearing /episode/event (for the per-episode lines)."""
+    """An rclpy node in the supervisor, hearing every fish's episode/event (for the per-episode lines)."""
 
-    def __init__(self, env: dict, on_event):
+    def __init__(self, env: dict, on_event, topics=("/episode/event",)):
         # the listener must be on the graph's domain
         os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
         import rclpy
         from std_msgs.msg import String
 
-        from ..nodes.common import QOS_EVENTS, TOPIC_EVENT
+        from ..nodes.common import QOS_EVENTS
 
         self.rclpy = rclpy
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.node = rclpy.create_node("_run_stack", context=self.ctx)
-        self.node.create_subscription(String, TOPIC_EVENT, self._cb, QOS_EVENTS)
+        for topic in topics:
+            self.node.create_subscription(String, topic, self._cb, QOS_EVENTS)
         from rclpy.executors import SingleThreadedExecutor
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
@@ -239,8 +294,8 @@ class EventListener:
         except ValueError:
             return
         key = (ev.get("run"), ev.get("event"), ev.get("episode"))
-        if ev.get("event") == "start" and key in self.seen:
-            return
+        if ev.get("event") in ("start", "done", "error") and key in self.seen:
+            return  # a start repeated while acknowledgements are missing; done and error go to every fish
         self.seen.add(key)
         if ev.get("event") == "done":
             self.done = True

@@ -154,6 +154,34 @@ def episode_events(task: str, d, clearance, goal_radius: float, collision_cleara
     return success, collision
 
 
+def episode_end(task: str, steps, max_steps, d, clearance, goal_radius: float, collision_clearance: float):
+    """(success, collision, timeout) of episodes that have run ``steps`` control steps: the one
+    end-of-episode rule of the tasks, the policy node and the episode manager.
+
+    The end is checked after a step, never at the reset (``steps`` 0 ends nothing); success and
+    collision as :func:`episode_events`; timeout when ``steps >= max_steps`` and neither came first
+    (``max_steps`` None: no time limit, the open-ended episode of the node graph)."""
+    steps = np.asarray(steps)
+    stepped = np.broadcast_to(steps > 0, np.shape(d))
+    success, collision = episode_events(task, d, clearance, goal_radius, collision_clearance)
+    success, collision = success & stepped, collision & stepped
+    timeout = np.zeros(np.shape(d), bool)
+    if max_steps is not None:
+        timeout = stepped & (steps >= max_steps) & ~success & ~collision
+    return success, collision, timeout
+
+
+OUTCOMES = ("collision", "success", "timeout")  # the order a single episode's end is named in
+
+
+def outcome_of(success, collision, timeout, index: int = 0) -> str | None:
+    """The name of episode ``index``'s end (``None``: still running)."""
+    for name, hit in zip(OUTCOMES, (collision, success, timeout)):
+        if hit[index]:
+            return name
+    return None
+
+
 def lambda_slot(direct: bool, lam, cmd1, lam_max: float, servo_limit: float):
     """Entry 11: lambda_{k-1} / lambda_max, or in direct drive the previous joint-1 command / limit."""
     return cmd1 / servo_limit if direct else lam / max(lam_max, 1e-9)

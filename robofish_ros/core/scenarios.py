@@ -41,6 +41,29 @@ class Scenario:
         return self
 
 
+def scenario_json(sc: Scenario) -> dict:
+    """A scenario as plain JSON lists (what the node graph's episode start event carries)."""
+    return {"start": [float(v) for v in sc.start], "target": [float(v) for v in sc.target],
+            "circles": np.asarray(sc.circles, float).reshape(-1, 3).tolist(),
+            "rects": np.asarray(sc.rects, float).reshape(-1, 5).tolist(),
+            "current": np.asarray(sc.current, float).reshape(-1).tolist()}
+
+
+def obstacle_slots(scenario: dict):
+    """Scenario JSON -> padded obstacle arrays (1, M, .) + masks, as the tasks hold them."""
+    circles = np.zeros((1, MAX_CIRCLES, 3))
+    rects = np.zeros((1, MAX_RECTS, 5))
+    cm = np.zeros((1, MAX_CIRCLES), bool)
+    rm = np.zeros((1, MAX_RECTS), bool)
+    c = np.asarray(scenario.get("circles", []), float).reshape(-1, 3)
+    r = np.asarray(scenario.get("rects", []), float).reshape(-1, 5)
+    circles[0, :len(c)] = c
+    cm[0, :len(c)] = True
+    rects[0, :len(r)] = r
+    rm[0, :len(r)] = True
+    return circles, cm, rects, rm
+
+
 def _rng_range(rng, pair):
     lo, hi = float(pair[0]), float(pair[1])
     return rng.uniform(lo, hi)

@@ -245,8 +245,8 @@ class BatchTask:
         w = self.w
         clear = ex["clearance"]
         in_station = d <= self.station_radius
-        success, collision = O.episode_events(self.task, d, clear, self.goal_radius,
-                                              w.get("collision_clearance", 0.0))
+        success, collision, timeout = O.episode_end(self.task, self.steps, self.max_steps, d, clear, self.goal_radius,
+                                                    w.get("collision_clearance", 0.0))
         if self.task == "station":
             rew = station_reward(w, self.d_prev, d, in_station, vwx ** 2 + vwy ** 2, r, ydot)
         else:
@@ -262,7 +262,6 @@ class BatchTask:
         self.best_d = np.where(improved, d, self.best_d)
         self.t_best = np.where(improved, self.T, self.t_best)
         terminated = success | collision
-        timeout = (self.steps >= self.max_steps) & ~terminated
         early = np.zeros(self.n, bool)
         if self.early_stop:
             if self.task == "station":

@@ -1,1 +1,12 @@
-"""rclpy nodes: thin wrappers over robofish_ros.core and robofish_ros.control (see docs/graph.md)."""
+"""rclpy nodes: thin wrappers over robofish_ros.core and robofish_ros.control (see docs/graph.md).
+
+The one list of the graph's nodes: the supervisor (apps/stack.py), the episode manager's
+``nodes`` default, setup.py's entry points and config/graph.yaml are checked against it
+(test/test_config_cli.py).
+"""
+
+# every node of one fish that steps the model and acknowledges each episode start
+STEPPING_NODES = ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy")
+# the nodes of a world: one recorder and one episode manager, the stepping nodes of each fish
+WORLD_NODES = ("recorder", "episode_manager")
+GRAPH_NODES = ("recorder", *STEPPING_NODES, "episode_manager")

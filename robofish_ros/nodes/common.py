@@ -37,31 +37,42 @@ QOS_EVENTS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST, reliability=
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 QOS_LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# Display only: a slow viewer must never hold the loop back.
-QOS_DISPLAY = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+# What a person or a standard tool publishes to (RViz's "2D Goal Pose", `ros2 topic pub`): they
+# write with the default profile (reliable, volatile, depth 10), which a TRANSIENT_LOCAL reader
+# never matches. A volatile reliable reader matches volatile and transient-local writers alike.
+QOS_INPUT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+# Display only: keep-last 5, so a slow viewer never holds the loop back (a keep-last writer
+# overwrites its oldest sample instead of blocking); reliable, because RViz's displays subscribe
+# reliable by default and a reliable reader never matches a best-effort writer.
+QOS_DISPLAY = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 
-WORLD_FRAME = "world"
-BODY_FRAME = "base_link"
+WORLD_FRAME = "world"  # shared by every fish: never prefixed
+BODY_FRAME = "base_link"  # prefixed with the node's frame_prefix (robot_state_publisher's convention)
 
+# Global by convention (REP 2002 / rosgraph): one world, one clock, one tf tree, one diagnostics bus.
 TOPIC_CLOCK = "/clock"
-TOPIC_EVENT = "/episode/event"
-TOPIC_ACK = "/episode/ack"
-TOPIC_ODOM = "/odom"
-TOPIC_FISH_STATE = "/fish/state"
-TOPIC_JOINTS = "/joint_states"
-TOPIC_CPG_STATE = "/cpg/state"
-TOPIC_KINEMATICS = "/cpg/joint_kinematics"
-TOPIC_MODULATION = "/cpg/modulation"
-TOPIC_JOINT_COMMANDS = "/joint_commands"
-TOPIC_FORECAST = "/current/forecast"
-TOPIC_CURRENT = "/current"
-TOPIC_SCAN = "/scan"
-TOPIC_GOAL = "/goal_pose"
-TOPIC_OBSTACLES = "/obstacles"
-TOPIC_MARKERS = "/markers"
-TOPIC_PATH = "/path"
 TOPIC_DIAGNOSTICS = "/diagnostics"
+# The fish's own topics are relative: they resolve in the node's namespace (`-r __ns:=/fish1`
+# moves them to /fish1/odom, ...), and a node in the root namespace gets the plain /odom.
+TOPIC_EVENT = "episode/event"
+TOPIC_ACK = "episode/ack"
+TOPIC_TICK = "episode/tick"
+TOPIC_ODOM = "odom"
+TOPIC_FISH_STATE = "fish/state"
+TOPIC_JOINTS = "joint_states"
+TOPIC_CPG_STATE = "cpg/state"
+TOPIC_KINEMATICS = "cpg/joint_kinematics"
+TOPIC_MODULATION = "cpg/modulation"
+TOPIC_JOINT_COMMANDS = "joint_commands"
+TOPIC_FORECAST = "current/forecast"
+TOPIC_CURRENT = "current"
+TOPIC_SCAN = "scan"
+TOPIC_GOAL = "goal_pose"
+TOPIC_OBSTACLES = "obstacles"
+TOPIC_MARKERS = "markers"
+TOPIC_PATH = "path"
 
 JOINT_NAMES = ["joint1", "joint2"]
 
@@ -104,8 +115,18 @@ def finite(*vals) -> bool:
     return all(math.isfinite(float(v)) for v in vals)
 
 
+def lane_topic(lane: str, topic: str) -> str:
+    """The topic of one fish: ``topic`` itself for the node's own fish (lane ''), else ``lane/topic``
+    (relative still, so a manager in a namespace keeps its fish inside it)."""
+    return f"{lane}/{topic}" if lane and not topic.startswith("/") else topic
+
+
 class GraphNode(Node):
-    """Base class: config, episode events (start/end + ack), counters on /diagnostics, parameters."""
+    """Base class: config, episode events (start/end + ack), counters on /diagnostics, parameters.
+
+    A node joins the episode protocol (subscribes to the events, offers its acknowledgements) only
+    after :meth:`warm_up`: the manager sees a node whose numba kernels are still compiling as not
+    yet up, so a cold cache costs start-up time, never a stall verdict."""
 
     stepping = True  # acknowledges episode starts (the manager waits for every stepping node)
 
@@ -119,6 +140,9 @@ class GraphNode(Node):
             raise SystemExit(f"{name}: {e}") from None
         self.recorded = self.declare("recorded", False, "a recorder records this run: every publisher of the loop "
                                      "waits for it to match before an episode starts", read_only=True)
+        self.frame_prefix = self.declare("frame_prefix", "", "prefix of this fish's frames (robot_state_publisher's "
+                                         "convention: 'fish1/' gives fish1/base_link); the world frame is shared",
+                                         read_only=True)
         self.counters: dict[str, int] = {}
         self.offset_ns = 0
         self._needs: list = []
@@ -126,12 +150,21 @@ class GraphNode(Node):
         self.episode: dict | None = None
         self.done = False
         self.exit_code = 0
+        self.joined = False
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_DATA)
         self._next_diag_ns = 0
+
+    def join_graph(self) -> None:
+        """Take part in the episode protocol: hear the events, offer acknowledgements (after warm_up)."""
         if self.stepping:
             self._ack_pub = self.create_publisher(String, TOPIC_ACK, QoSProfile(
                 depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
         self.create_subscription(String, TOPIC_EVENT, self._on_event, QOS_EVENTS)
+        self.joined = True
+
+    def frame(self, name: str) -> str:
+        """This fish's frame ``name`` with the node's frame prefix."""
+        return self.frame_prefix + name
 
     # ------------------------------------------------------------------ parameters
     def declare(self, name, default, description, lo=None, hi=None, read_only=False, step=0):
@@ -201,7 +234,8 @@ class GraphNode(Node):
         pass
 
     def all_done(self, ev: dict) -> None:
-        pass
+        """The run is over: a stepping node leaves its loop."""
+        self.done = True
 
     # ------------------------------------------------------------------------ time
     def stamp(self, t: float) -> Time:
@@ -287,6 +321,9 @@ def run(node_cls, args=None) -> int:
     code = 0
     try:
         node = node_cls()
+        if isinstance(node, GraphNode) and not node.done:
+            node.warm_up()
+            node.join_graph()
         ex = _executor()
         ex.add_node(node)
         while rclpy.ok() and not node.done and not stop["sig"]:

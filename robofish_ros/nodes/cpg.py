@@ -65,9 +65,8 @@ class CPGNode(C.GraphNode):
         self.need(self.state_pub, 2)  # policy, episode_manager
         self.create_subscription(Float64MultiArray, C.TOPIC_MODULATION, self.on_modulation, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, self.on_commands, C.QOS_DATA)
-        self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
+        self.create_subscription(Clock, C.TOPIC_TICK, self.on_tick, C.QOS_DATA)
         self.kin_dims = list(zip(KINEMATICS_DIMS_LABELS, (self.n_sub, 4, 4)))
-        self.warm_up()
 
     def warm_up(self):
         for mode in (L.MODE_CPG, L.MODE_DIRECT):
@@ -86,16 +85,13 @@ class CPGNode(C.GraphNode):
         self.t = 0.0
         self.k = 0
 
-    def on_clock(self, msg: Clock):
+    def on_tick(self, msg: Clock):
         # the episode's first tick: every node has reset, the state of t_0 may go out
         if self.k == 0 and self.rel_ns(msg.clock) == 0:
             self.publish_joints()
 
     def end_episode(self, ev):
         self.k = -1
-
-    def all_done(self, ev):
-        self.done = True
 
     def on_modulation(self, msg: Float64MultiArray):
         if self.k < 0:
@@ -168,7 +164,7 @@ class CPGNode(C.GraphNode):
         js = JointState(name=list(C.JOINT_NAMES), position=[float(th[0]), float(th[1])],
                         velocity=[float(kin[2]), float(kin[3])])
         js.header.stamp = self.stamp(self.t)
-        js.header.frame_id = C.BODY_FRAME
+        js.header.frame_id = self.frame(C.BODY_FRAME)
         self.joint_pub.publish(js)
         self.state_pub.publish(cpg_state_array(self.t, self.S, self.INP))
         self.count("periods")

@@ -81,12 +81,14 @@ class CurrentSource(C.GraphNode):
         self.cur_pub = self.create_publisher(TwistStamped, C.TOPIC_CURRENT, C.QOS_DATA)
         self.need(self.fc_pub, 1)  # fish_dynamics
         self.need(self.cur_pub, 0)
-        self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
+        self.create_subscription(Clock, C.TOPIC_TICK, self.on_tick, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_FISH_STATE, self.on_state, C.QOS_DATA)
-        for kind in KINDS:  # numba: compile or load the current kernels now
-            self.model.current_period(params_to_row({**self.p, "kind": kind}), 0.0, self.n_sub)
         self.fc_dims = [("half-step sample (t_k, t_k + dt/2, ..., t_k+1)", 2 * self.n_sub + 1),
                         ("vx, vy (m/s, world)", 2)]
+
+    def warm_up(self):
+        for kind in KINDS:  # numba: compile or load the current kernels now
+            self.model.current_period(params_to_row({**self.p, "kind": kind}), 0.0, self.n_sub)
 
     def on_set(self, params):
         new = dict(self.p)
@@ -112,10 +114,7 @@ class CurrentSource(C.GraphNode):
     def end_episode(self, ev):
         self.k_next = -1
 
-    def all_done(self, ev):
-        self.done = True
-
-    def on_clock(self, msg: Clock):
+    def on_tick(self, msg: Clock):
         # the episode's first tick (the go) sends the forecast of period 0
         if self.k_next == 0 and self.rel_ns(msg.clock) == 0:
             self.publish_forecast()

@@ -23,7 +23,6 @@ from ..core.tasks import control_timing
 from . import common as C
 from . import wire as W
 
-FISH_STATE_FIELDS = ["t", "x", "y", "psi", "u_r", "v_r", "r", "path_length"]
 
 
 FISH_STATE_DIMS = [("x,y,psi,u_r,v_r,r,path_length", len(L.BODY_SIDE))]
@@ -62,7 +61,6 @@ class FishDynamics(C.GraphNode):
         self.create_subscription(Float64MultiArray, C.TOPIC_KINEMATICS, self.on_kinematics, C.QOS_DATA)
         self.create_subscription(Float64MultiArray, C.TOPIC_FORECAST, self.on_forecast, C.QOS_DATA)
         self.started = False
-        self.warm_up()
 
     def warm_up(self):
         s, K = self.model.cpg_period(self.S, self.model.inputs(1)[0], self.n_sub)
@@ -84,9 +82,6 @@ class FishDynamics(C.GraphNode):
 
     def end_episode(self, ev):
         self.k = -1
-
-    def all_done(self, ev):
-        self.done = True
 
     # ------------------------------------------------------------------- inputs
     def on_kinematics(self, msg: Float64MultiArray):
@@ -147,7 +142,7 @@ class FishDynamics(C.GraphNode):
         o = Odometry()
         o.header.stamp = self.stamp(t)
         o.header.frame_id = C.WORLD_FRAME
-        o.child_frame_id = C.BODY_FRAME
+        o.child_frame_id = self.frame(C.BODY_FRAME)
         o.pose.pose.position.x = float(S[L.X])
         o.pose.pose.position.y = float(S[L.Y])
         o.pose.pose.orientation.z = math.sin(0.5 * S[L.PSI])

@@ -1,14 +1,16 @@
 """``policy``: the task observation (eqs. 30-31), the policy, and the modulation (eqs. 26-28).
 
-With every input of t_k in hand — ``/odom``, ``/cpg/state`` (f_hat, A_hat, y_dot_tail, and the
-joint angles for the hull clearance) and, for the obstacle task, ``/scan`` — and, in real-time mode, the tick of period k
-(``/clock`` = t_k), it checks the episode's end with the tasks' own function (the manager reaches
+With every input of t_k in hand — ``odom``, ``cpg/state`` (f_hat, A_hat, y_dot_tail, and the
+joint angles for the hull clearance) and, for the obstacle task, ``scan`` — and, in real-time mode, the tick of period k
+(``episode/tick`` = t_k), it checks the episode's end with the tasks' own function (the manager reaches
 the same verdict from the same numbers and publishes it; in lockstep the loop runs
 policy -> cpg -> fish_dynamics -> policy, three hops, with the manager beside it), builds the observation with the same pure functions as the environments
 (``core.observation``), asks the policy (``control.load_policy``: ``builtin:NAME``, a file, or
-``pid``) and publishes ``/cpg/modulation`` ``[lambda_k, kappa_k]`` (or ``/joint_commands`` for
-the no-CPG baseline). The target comes with the episode and follows ``/goal_pose`` (RViz's
-"2D Goal Pose"); a goal farther than ``max_goal_distance`` or in another frame is rejected.
+``pid``) and publishes ``cpg/modulation`` ``[lambda_k, kappa_k]`` (or ``joint_commands`` for
+the no-CPG baseline). The target comes with the episode and follows ``goal_pose`` (RViz's
+"2D Goal Pose" and ``ros2 topic pub`` alike: the subscription is volatile, so default-QoS writers
+match); a goal farther than ``max_goal_distance`` or in another frame is rejected. Topic names
+are relative (they move with the node's namespace).
 """
 
 from __future__ import annotations
@@ -27,11 +29,11 @@ from ..core import layout as L
 from ..core import observation as O
 from ..core import params as PP
 from ..core.modulation import modulate
+from ..core.scenarios import obstacle_slots
 from ..core.sensor import RangeSensor
 from ..core.sim import FishModel
 from . import common as C
 from . import wire as W
-from .range_sensor import obstacle_slots
 
 
 class PolicyNode(C.GraphNode):
@@ -65,15 +67,17 @@ class PolicyNode(C.GraphNode):
         self.cmd_pub = self.create_publisher(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, C.QOS_DATA)
         self.need(self.mod_pub, 1)  # cpg
         self.need(self.cmd_pub, 1)
-        self.create_subscription(Clock, C.TOPIC_CLOCK, self.on_clock, C.QOS_DATA)
+        self.create_subscription(Clock, C.TOPIC_TICK, self.on_tick, C.QOS_DATA)
         # raw: the eight numbers it needs are read from the CDR bytes (wire.odometry_fields), and a
         # scan is deserialized only in the obstacle task, where the observation uses it
         self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA, raw=True)
         self.create_subscription(Float64MultiArray, C.TOPIC_CPG_STATE, self.on_cpg, C.QOS_DATA)
         self.create_subscription(LaserScan, C.TOPIC_SCAN, self.on_scan, C.QOS_DATA, raw=True)
-        self.create_subscription(PoseStamped, C.TOPIC_GOAL, self.on_goal, C.QOS_LATCHED)
+        self.create_subscription(PoseStamped, C.TOPIC_GOAL, self.on_goal, C.QOS_INPUT)
         if self.spec:  # fail at start, not at the first episode
             self._load(self.spec, None, False)
+
+    def warm_up(self):
         z = np.zeros(1)
         O.hull_points_world(z, z, z, np.zeros((1, 2)), self.model.P)  # numba: compile or load now
         self.model.joint_angles(self.model.initial_state(1), self.model.inputs(1))
@@ -124,11 +128,8 @@ class PolicyNode(C.GraphNode):
     def end_episode(self, ev):
         self.active = False
 
-    def all_done(self, ev):
-        self.done = True
-
     # ------------------------------------------------------------------- inputs
-    def on_clock(self, msg):
+    def on_tick(self, msg):
         self.tick = self.rel_ns(msg.clock)
         self.try_act()
 
@@ -203,10 +204,10 @@ class PolicyNode(C.GraphNode):
         clear = np.full(1, np.inf)
         if obstacle:
             clear = O.hull_clearance(x, y, psi, joints, *self.obst, self.model.P, self.half_width)
-        if self.steps > 0 and self.max_steps is not None:  # the end is checked after a step, never at the reset
-            success, collision = O.episode_events(self.task, d, clear, self.goal_radius, self.coll)
-            if success[0] or collision[0] or self.steps >= self.max_steps:
-                return  # the episode is over: the manager says so on /episode/event
+        if self.max_steps is not None:  # (the open-ended episode has no end)
+            if O.outcome_of(*O.episode_end(self.task, self.steps, self.max_steps, d, clear, self.goal_radius,
+                                           self.coll)):
+                return  # the episode is over: the manager says so on episode/event
         lam_slot = O.lambda_slot(self.direct, self.lam, self.cmd1, self.lam_max, self.servo_limit)
         obs = O.base_observation(ug, r, psi, d, e, self.model.beat_frequency(S), self.model.beat_amplitude(S),
                                  S[:, L.YDOT_LP], lam_slot, self.scales)

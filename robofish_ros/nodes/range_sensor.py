@@ -13,28 +13,13 @@ import numpy as np
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
 
-from ..core.scenarios import MAX_CIRCLES, MAX_RECTS
+from ..core.scenarios import obstacle_slots
 from ..core.sensor import RangeSensor
 from ..core import layout as L
 from . import common as C
 from . import wire as W
 
 SENSOR_FRAME = "range_sensor"
-
-
-def obstacle_slots(scenario: dict):
-    """Scenario JSON -> padded obstacle arrays (1, M, .) + masks, as the tasks hold them."""
-    circles = np.zeros((1, MAX_CIRCLES, 3))
-    rects = np.zeros((1, MAX_RECTS, 5))
-    cm = np.zeros((1, MAX_CIRCLES), bool)
-    rm = np.zeros((1, MAX_RECTS), bool)
-    c = np.asarray(scenario.get("circles", []), float).reshape(-1, 3)
-    r = np.asarray(scenario.get("rects", []), float).reshape(-1, 5)
-    circles[0, :len(c)] = c
-    cm[0, :len(c)] = True
-    rects[0, :len(r)] = r
-    rm[0, :len(r)] = True
-    return circles, cm, rects, rm
 
 
 class RangeSensorNode(C.GraphNode):
@@ -52,7 +37,7 @@ class RangeSensorNode(C.GraphNode):
         self.scan = LaserScan(angle_min=float(-0.5 * s.fov), angle_max=float(0.5 * s.fov),
                               angle_increment=float(s.fov / (s.beams - 1)), range_min=0.0,
                               range_max=float(s.max_range))
-        self.scan.header.frame_id = SENSOR_FRAME
+        self.scan.header.frame_id = self.frame(SENSOR_FRAME)
 
     def start_episode(self, ev):
         self.rng = np.random.default_rng(int(ev.get("noise_seed", 0)))
@@ -61,9 +46,6 @@ class RangeSensorNode(C.GraphNode):
 
     def end_episode(self, ev):
         self.active = False
-
-    def all_done(self, ev):
-        self.done = True
 
     def on_state(self, msg: Float64MultiArray):
         if not self.active:

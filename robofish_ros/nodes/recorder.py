@@ -1,7 +1,7 @@
 """``recorder``: every topic of the graph, serialized CDR, into a rosbag2 bag (MCAP default).
 
     recorder --ros-args -p bag:=runs/bag1 [-p storage:=sqlite3] [-p topics:="[/odom, /scan]"]
-             [-p exclude:='/rosout|/parameter_events'] [-p tf_from:=/odom] [-p use_sim_time:=true]
+             [-p exclude:='/rosout|/parameter_events'] [-p tf_from:=odom] [-p regex:='^/fish1/'] [-p use_sim_time:=true]
 
 Like ``ros2 bag record``: topics are discovered through the graph API every ``discovery_period``
 seconds (wall time) and subscribed raw (no deserialization) with a QoS that matches what the
@@ -94,9 +94,13 @@ class Recorder(Node):
         exclude = self.declare_parameter(
             "exclude", "", desc("regular expression (re.search) of topics not to record; '' = none",
                                 read_only=True)).value
-        self.tf_from = self.declare_parameter(
-            "tf_from", "/odom", desc("nav_msgs/Odometry topic to derive /tf (world -> base_link) from; "
-                                     "'' = off", read_only=True)).value
+        tf_from = self.declare_parameter(
+            "tf_from", "odom", desc("nav_msgs/Odometry topic(s), comma-separated, to derive /tf (odometry frame -> "
+                                    "child frame) from; relative names resolve in this node's namespace; '' = off",
+                                    read_only=True)).value
+        regex = self.declare_parameter(
+            "regex", "", desc("regular expression (re.search) a topic must match to be recorded, as rosbag2's "
+                              "--regex; '' = every topic", read_only=True)).value
         flush = self.declare_parameter(
             "flush_interval", 0.5, desc("seconds of wall time between flushes (what a SIGKILL may lose)",
                                         read_only=True,
@@ -108,11 +112,15 @@ class Recorder(Node):
                                                                                    to_value=60.0)])).value
 
         self.topics = {self._absolute(t) for t in topics if t}
-        try:
-            self.exclude = re.compile(exclude) if exclude else None
-        except re.error as e:
-            self._fail(f"exclude: not a regular expression ({e})")
-            return
+        self.tf_from = {self._absolute(t.strip()) for t in tf_from.split(",") if t.strip()}
+        patterns = {}
+        for key, text in (("exclude", exclude), ("regex", regex)):
+            try:
+                patterns[key] = re.compile(text) if text else None
+            except re.error as e:
+                self._fail(f"{key}: {text!r} is not a regular expression ({e})")
+                return
+        self.exclude, self.include = patterns["exclude"], patterns["regex"]
         if storage not in ("mcap", "sqlite3"):
             self._fail(f"storage {storage!r}: expected mcap or sqlite3")
             return
@@ -142,7 +150,7 @@ class Recorder(Node):
         self.get_logger().info(f"recording into {path} ({storage}); topics: "
                                f"{', '.join(sorted(self.topics)) or 'all'}"
                                + (f", excluding /{exclude}/" if exclude else "")
-                               + (f"; /tf from {self.tf_from}" if self.tf_from else ""))
+                               + (f"; /tf from {', '.join(sorted(self.tf_from))}" if self.tf_from else ""))
         self._publish_status()
         self._discover()
 
@@ -152,12 +160,14 @@ class Recorder(Node):
         self.done = True
 
     def _absolute(self, topic: str) -> str:
-        return topic if topic.startswith("/") else "/" + topic
+        return self.resolve_topic_name(topic)
 
     def _wanted(self, topic: str) -> bool:
         if topic == self._status_name or hidden(topic):
             return False
         if self.topics and topic not in self.topics:
+            return False
+        if self.include and not self.include.search(topic):
             return False
         return not (self.exclude and self.exclude.search(topic))
 
@@ -172,7 +182,8 @@ class Recorder(Node):
             if topic in self._subs or topic in self._skipped or not self._wanted(topic):
                 continue
             if topic == TF_TOPIC and self.tf_from:
-                self._skip(topic, f"{TF_TOPIC} is derived from {self.tf_from}; not recording the published one")
+                self._skip(topic, f"{TF_TOPIC} is derived from {', '.join(sorted(self.tf_from))}; not recording the "
+                           "published one")
                 continue
             if len(types) != 1:
                 self._skip(topic, f"{topic} carries several types ({', '.join(types)}); not recorded")
@@ -225,7 +236,7 @@ class Recorder(Node):
 
     def _record(self, topic: str, t: int, data: bytes) -> None:
         self.writer.write(topic, t, data)
-        if topic == self.tf_from:
+        if topic in self.tf_from:
             try:
                 write_tf_from_odometry(self.writer, data, t)
             except (ValueError, KeyError, IndexError, TypeError, AttributeError, struct.error) as e:
