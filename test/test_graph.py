@@ -3,6 +3,8 @@
 * equivalence: on the same protocol and seed, the states recorded in the bag equal the in-process
   task's at every control step to 1e-9, and bag-eval's metrics equal evaluate's (target, circle,
   rect, constant, gust, and the no-CPG baseline through the servo mode of the CPG node);
+* namespaces and many fish: three stacks in one ROS domain under three namespaces, one of them
+  two fish in one world, hear nothing of each other and each gives the in-process numbers;
 * supervision: a node killed with SIGKILL makes run_stack exit non-zero within 5 s naming it, and
   the bag stays readable;
 * parameters from a standard ROS 2 params file, changed at run time; `ros2 topic echo` of /odom.
@@ -81,30 +83,31 @@ def assert_same(got, want, key):
         assert got == want, key
 
 
-# one stack runs the first episode(s) of every protocol after one another; a second stack, at the
-# same time on a domain of its own, runs the no-CPG baseline (the CPG node as the servo)
+# Three stacks at once in ONE domain, each in a namespace of its own: the first runs the first
+# episode(s) of every protocol after one another; the second the no-CPG baseline (the CPG node as
+# the servo); the third the same target episodes as the first, as two fish in one world.
 MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2, "target-hard": 2}  # target-hard: its own 22 s limit
+STACKS = {"multi": ["--namespace", "multi", "--protocol", ",".join(MULTI), "--episodes", "2"],
+          "nocpg": ["--namespace", "nocpg", "--episodes", "1", "--policy", "builtin:td3nocpg-target"],
+          "school": ["--namespace", "school", "--fish", "2", "--episodes", "2"]}
 
 
 @pytest.fixture(scope="module")
-def two_stacks(tmp_path_factory):
-    """Both runs at once, on two domains: (multi-protocol run, no-CPG run), each (process, json)."""
+def stacks(tmp_path_factory):
+    """The three runs at once, on one domain: {name: (exit code, stderr, json)}."""
     tmp = tmp_path_factory.mktemp("graph")
-    env_a, env_b = graph_env(), graph_env()
-    env_b["ROS_DOMAIN_ID"] = str(int(env_a["ROS_DOMAIN_ID"]) % 100 + 1)
-    a = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(tmp / "multi"),
-                          "--json", "--protocol", ",".join(MULTI), "--episodes", "2"], env=env_a,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    b = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(tmp / "nocpg"),
-                          "--json", "--episodes", "1", "--policy", "builtin:td3nocpg-target"], env=env_b,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    out = []
+    env = graph_env()
+    procs = {name: subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(tmp / name),
+                                     "--json", *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                    text=True)
+             for name, args in STACKS.items()}
+    out = {}
     try:
-        for p in (a, b):
-            o, e = p.communicate(timeout=200)
-            out.append((p.returncode, e, json.loads(o.strip().splitlines()[-1]) if o.strip() else {}))
+        for name, p in procs.items():
+            o, e = p.communicate(timeout=400)
+            out[name] = (p.returncode, e, json.loads(o.strip().splitlines()[-1]) if o.strip() else {})
     finally:
-        for p in (a, b):
+        for p in procs.values():
             if p.poll() is None:
                 p.kill()
     return out
@@ -128,37 +131,66 @@ def _check_equivalence(bag, protocol, policy, n, summary):
             assert_same(summary[k], v, f"{protocol}.{k}")
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(500)
 @pytest.mark.parametrize("protocol", list(MULTI))
-def test_graph_equals_inprocess(two_stacks, protocol):
-    rc, err, s = two_stacks[0]
+def test_graph_equals_inprocess(stacks, protocol):
+    rc, err, s = stacks["multi"]
     assert rc == 0, err[-3000:]
     _check_equivalence(s["bag"], protocol, None, MULTI[protocol], s["protocols"][protocol])
     assert Path(s["run_folder"], f"trajectories-{protocol}.png").stat().st_size > 10_000
 
 
-@pytest.mark.timeout(300)
-def test_no_cpg_baseline_through_the_servo_equals_inprocess(two_stacks):
-    rc, err, s = two_stacks[1]
+@pytest.mark.timeout(500)
+def test_no_cpg_baseline_through_the_servo_equals_inprocess(stacks):
+    rc, err, s = stacks["nocpg"]
     assert rc == 0, err[-3000:]
     _check_equivalence(s["bag"], "target", "builtin:td3nocpg-target", 1, s)
 
 
-@pytest.mark.timeout(300)
-def test_two_stacks_at_once_do_not_hear_each_other(two_stacks):
-    """Each bag holds only its own run's episodes, nodes and topics' messages."""
+@pytest.mark.timeout(500)
+def test_two_fish_in_one_world_equal_the_episodes_run_one_by_one(stacks):
+    """--fish 2: episodes 0 and 1 at once, one per fish; each equals the in-process episode and the
+    first stack's (one fish) metrics exactly; the bag holds /tf of both fish in the shared world."""
+    from robofish_ros.bag import open_bag
+
+    rc, err, s = stacks["school"]
+    assert rc == 0, err[-3000:]
+    _check_equivalence(s["bag"], "target", None, 2, s)
+    alone = stacks["multi"][2]["protocols"]["target"]["episode_metrics"]
+    assert [m["fish"] for m in s["episode_metrics"]] == ["/school/fish1", "/school/fish2"]
+    for got, want in zip(s["episode_metrics"], alone):
+        for k, v in want.items():
+            if k != "fish":
+                assert_same(got[k], v, f"episode {want['episode']}.{k}")
+    with open_bag(s["bag"]) as b:
+        frames = {(t.header.frame_id, t.child_frame_id) for _, _, m in b.messages(["/tf"]) for t in m.transforms}
+        odom_frames = {m.child_frame_id for _, _, m in b.messages(["/school/fish1/odom", "/school/fish2/odom"])}
+    assert frames == {("world", "school/fish1/base_link"), ("world", "school/fish2/base_link")}
+    assert odom_frames == {"school/fish1/base_link", "school/fish2/base_link"}
+
+
+@pytest.mark.timeout(500)
+def test_stacks_in_one_domain_do_not_hear_each_other(stacks):
+    """Each bag holds only its own namespace's topics (and the global ones), its own run's episodes,
+    and exactly one odometry message per state of its own episodes."""
+    from robofish_ros.apps.bag_eval import fish_namespaces
     from robofish_ros.bag import open_bag
 
     runs = []
-    for rc, err, s in two_stacks:
+    for name, (rc, err, s) in stacks.items():
         assert rc == 0, err[-2000:]
         with open_bag(s["bag"]) as b:
-            ids = {json.loads(m.data).get("run") for _, _, m in b.messages(["/episode/event"])}
-            n_odom = sum(1 for _ in b.raw_messages(["/odom"]))
+            topics = set(b.info.topics)
+            spaces = fish_namespaces(topics)
+            ids = {json.loads(m.data).get("run") for _, _, m in b.messages([ns + "episode/event" for ns in spaces])}
+            n_odom = sum(1 for _ in b.raw_messages([ns + "odom" for ns in spaces]))
+        assert spaces == ([f"/{name}/fish1/", f"/{name}/fish2/"] if name == "school" else [f"/{name}/"])
+        strangers = {t for t in topics if not t.startswith(f"/{name}/")} - {"/clock", "/tf", "/diagnostics"}
+        assert not strangers, strangers
         assert len(ids) == 1, ids
         runs.append((ids.pop(), n_odom, s))
-    assert runs[0][0] != runs[1][0]
-    # every /odom in a bag belongs to its own episodes: one per state of each of its episodes
+    assert len({r[0] for r in runs}) == len(runs)
+    # every odometry message in a bag belongs to its own episodes: one per state of each of its episodes
     for _, n_odom, s in runs:
         summaries = s["protocols"].values() if "protocols" in s else [s]
         states = sum(m["end_time_s"] / 0.1 + 1 for sm in summaries for m in sm["episode_metrics"])
@@ -321,7 +353,10 @@ def test_run_stack_refuses_before_any_node_starts(tmp_path):
     cases = [(["--policy", "builtin:td3-station", "--protocol", "target"], "trained for task 'station'"),
              (["--protocol", "circle,nonsense"], "unknown protocol"),
              (["--out", str(busy)], "already exists"),
-             (["--episodes", "0"], "must be a whole number >= 1"),
+             (["--episodes", "0"], "must be a whole number in [1, 100000]"),
+             (["--real-time-factor", "5000"], "must be a number in (0, 1000]"),
+             (["--fish", "0"], "must be a whole number in [1, 16]"),
+             (["--namespace", "9lives"], "must be a ROS namespace"),
              (["--set", "cpg.lambda_limit"], "NODE.PARAM=VALUE")]
     for args, words in cases:
         r = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--json", *args], env=graph_env(),

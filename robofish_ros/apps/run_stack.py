@@ -223,7 +223,8 @@ def _finish(a, rc, stack, bag, run, spec, wall, sim) -> int:
             lines += summary_lines(s)
             if rc == 0:  # a failed or interrupted run reports at once; its bag can be plotted with bag-eval
                 png = run / ("trajectories.png" if len(runs) == 1 else f"trajectories-{name}.png")
-                lines.append(f"  figure {plot_result(res, png, f'{spec or res.policy} (node graph)')}")
+                title = f"{s['policy']}, {name}, node graph"
+                lines.append(f"  figure {plot_result(res, png, title)}")
         summaries = {name: s for name, (_, s) in runs.items()}
         missing = next(iter(summaries.values()))["episodes_missing"]
         if missing:

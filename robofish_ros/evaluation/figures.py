@@ -43,25 +43,36 @@ def _draw_obstacles(ax, sc, **kw):
 
 
 def target_trajectories(res: EvalResult, path, title: str) -> Path:
-    """Fig. 5/7: the 100 targets by sector, every trajectory coloured by outcome."""
-    fig, ax = plt.subplots(1, 2, figsize=(13, 6))
+    """Fig. 5/7 in one panel: every trajectory coloured by outcome, ending at its target (a dot in
+    its sector's colour when reached, a cross when missed); the legend, of the sectors that occur,
+    beside the data."""
+    fig, ax = plt.subplots(figsize=(10, 6.5))
     for i, e in enumerate(res.episodes):
         x, y = res.traces["x"][:, i], res.traces["y"][:, i]
-        ax[1].plot(x, y, color=_outcome_colour(e), lw=0.8, alpha=0.7)
-        ax[0].scatter(*res.protocol.scenarios[i].target, s=25, color=SECTOR_COLOURS.get(e["group"], "k"),
-                      marker="o" if e["success"] else "x")
-    for g, c in SECTOR_COLOURS.items():
-        ax[0].scatter([], [], color=c, label=g.replace("_", " "))
-    ax[0].scatter([0], [0], marker=">", s=120, color="k", label="start (heading +x)")
-    for a in ax:
-        a.set_aspect("equal")
-        a.set_xlabel("x (m)")
-        a.set_ylabel("y (m)")
-        a.grid(alpha=0.3)
-    ax[0].legend(fontsize=8, loc="lower left")
-    ax[0].set_title("target layout (x = missed)")
+        ax.plot(x, y, color=_outcome_colour(e), lw=0.8, alpha=0.7, zorder=2)
+        tx, ty = res.protocol.scenarios[i].target
+        if not e["success"]:  # a dotted line from where the fish stopped to the target it missed
+            ax.plot([x[np.isfinite(x)][-1], tx], [y[np.isfinite(y)][-1], ty], color=BAD, lw=0.6, ls=":", zorder=2)
+        ax.scatter(tx, ty, s=36 if e["success"] else 60, color=SECTOR_COLOURS.get(e["group"], "k"),
+                   marker="o" if e["success"] else "X", edgecolors="k" if not e["success"] else "none",
+                   linewidths=0.6, zorder=3)
+    groups = list(dict.fromkeys(e["group"] for e in res.episodes))
+    for g in groups:
+        ax.scatter([], [], color=SECTOR_COLOURS.get(g, "k"), label=f"target, {g.replace('_', ' ')}")
+    outcomes = {_outcome_colour(e) for e in res.episodes}
+    if any(not e["success"] for e in res.episodes):
+        ax.scatter([], [], marker="X", color="0.6", edgecolors="k", s=60, label="target missed")
+    for colour, label in ((OK, "path, reached"), (BAD, "path, missed"), (COLL, "path, collision")):
+        if colour in outcomes:
+            ax.plot([], [], color=colour, label=label)
+    ax.scatter([0], [0], marker=">", s=120, color="k", label="start (heading +x)", zorder=4)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     k = sum(e["success"] for e in res.episodes)
-    ax[1].set_title(f"{title}: {k}/{len(res.episodes)} reached (green), missed (red)")
+    ax.set_title(f"{title}: {k}/{len(res.episodes)} targets reached")
     return _save(fig, path)
 
 

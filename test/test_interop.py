@@ -1,0 +1,246 @@
+"""The graph as the rest of ROS meets it (issue 17): default-QoS goals from RViz and `ros2 topic pub`,
+namespaced names through the `ros2` stand-in, and the README's topic table against the QoS the
+nodes declare on a live graph.
+
+One idle stack (an open-ended episode, 4x real time) runs in the namespace ``tank`` on a domain of
+its own for the whole module; the tests talk to it as outside tools do.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+NS = "/tank"
+GOAL_RADIUS = 0.15  # config/tasks.yaml tasks.success.goal_radius (checked below)
+
+
+def graph_env() -> dict:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 101))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+@pytest.fixture(scope="module")
+def tank(tmp_path_factory):
+    """(env, stack process) of an idle stack in /tank; stopped (Ctrl-C) after the module."""
+    env = graph_env()
+    out = tmp_path_factory.mktemp("interop") / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--idle", "--namespace", "tank",
+                             "--real-time-factor", "4", "--out", str(out)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        r = ros2(env, "topic", "echo", f"{NS}/odom", "--once", timeout=120)
+        assert r.returncode == 0, r.stderr[-2000:]
+        yield env, proc, out
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def ros2(env, *args, timeout=60):
+    return subprocess.run([str(BIN / "ros2"), *args], env=env, capture_output=True, text=True, timeout=timeout)
+
+
+class Client:
+    """An rclpy node of the test on the stack's domain (as RViz or a user's script would be)."""
+
+    def __init__(self, env):
+        os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("rviz_like_client", context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+
+    def spin_until(self, cond, seconds: float) -> bool:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            if cond():
+                return True
+            self.ex.spin_once(timeout_sec=0.05)
+        return cond()
+
+    def close(self):
+        self.node.destroy_node()
+        self.ex.shutdown()
+        self.rclpy.try_shutdown(context=self.ctx)
+
+
+def _swims_to(client: Client, goal: tuple[float, float], seconds: float) -> float:
+    """Closest approach (m) of the fish to ``goal`` within ``seconds`` of wall time, read from odometry
+    with the default QoS (as `ros2 topic echo` and RViz subscribe)."""
+    from nav_msgs.msg import Odometry
+
+    best = {"d": math.inf}
+
+    def on_odom(m):
+        best["d"] = min(best["d"], math.hypot(m.pose.pose.position.x - goal[0], m.pose.pose.position.y - goal[1]))
+
+    sub = client.node.create_subscription(Odometry, f"{NS}/odom", on_odom, 10)
+    client.spin_until(lambda: best["d"] <= GOAL_RADIUS, seconds)
+    client.node.destroy_subscription(sub)
+    return best["d"]
+
+
+def test_goal_radius_constant_matches_config():
+    from robofish_ros.core import config
+
+    assert config.default().num("tasks.success.goal_radius") == GOAL_RADIUS
+
+
+@pytest.mark.timeout(180)
+def test_goal_as_rviz_publishes_it_reaches_the_fish(tank):
+    """RViz's "2D Goal Pose": PoseStamped in frame world, default QoS (reliable, volatile, depth 10)."""
+    from geometry_msgs.msg import PoseStamped
+
+    env, _, _ = tank
+    client = Client(env)
+    try:
+        pub = client.node.create_publisher(PoseStamped, f"{NS}/goal_pose", 10)
+        assert client.spin_until(lambda: pub.get_subscription_count() >= 2, 30), "no reader of a default-QoS goal"
+        goal = PoseStamped()
+        goal.header.frame_id = "world"
+        goal.pose.position.x, goal.pose.position.y = 1.5, 2.5
+        goal.pose.orientation.w = 1.0
+        pub.publish(goal)
+        assert _swims_to(client, (1.5, 2.5), 60) <= GOAL_RADIUS
+    finally:
+        client.close()
+
+
+@pytest.mark.timeout(180)
+def test_goal_from_ros2_topic_pub_once_reaches_the_fish(tank):
+    env, _, _ = tank
+    r = ros2(env, "topic", "pub", "--once", f"{NS}/goal_pose", "geometry_msgs/msg/PoseStamped",
+             "{header: {frame_id: world}, pose: {position: {x: -1.0, y: 3.0}, orientation: {w: 1.0}}}", timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    client = Client(env)
+    try:
+        assert _swims_to(client, (-1.0, 3.0), 60) <= GOAL_RADIUS
+    finally:
+        client.close()
+
+
+@pytest.mark.timeout(180)
+def test_ros2_standin_with_namespaced_names(tank):
+    """`ros2 node list`, `topic list`, `topic echo`, `param set/get` with the stack's namespace; the
+    frames carry the namespace as their prefix, the world frame stays shared."""
+    env, _, _ = tank
+    nodes = ros2(env, "node", "list").stdout.split()
+    for n in ("recorder", "episode_manager", "fish_dynamics", "cpg", "current_source", "range_sensor", "policy"):
+        assert f"{NS}/{n}" in nodes, nodes
+    topics = ros2(env, "topic", "list").stdout.split()
+    assert {f"{NS}/odom", f"{NS}/goal_pose", f"{NS}/episode/tick", "/clock"} <= set(topics), topics
+    assert "/odom" not in topics
+    echo = ros2(env, "topic", "echo", f"{NS}/odom", "--once")
+    assert echo.returncode == 0 and "frame_id: world" in echo.stdout and "child_frame_id: tank/base_link" in echo.stdout
+    r = ros2(env, "param", "set", f"{NS}/current_source", "speed", "0.3")
+    assert "successful" in r.stdout.lower(), r.stdout + r.stderr
+    assert ros2(env, "param", "get", f"{NS}/current_source", "speed").stdout.strip() == "Double value is: 0.3"
+    ros2(env, "param", "set", f"{NS}/current_source", "speed", "0.0")
+
+
+# ------------------------------------------------------------------ the README's topic table
+QOS_WORDS = {"reliable": ("reliability", 1), "best effort": ("reliability", 2), "volatile": ("durability", 2),
+             "transient local": ("durability", 1)}
+
+
+def _qos(text: str) -> dict:
+    """'reliable, transient local, 1' -> {'reliability': 1, 'durability': 1} (rmw enum values); 'data'
+    is the loop's profile (reliable, volatile, keep last 1000)."""
+    if text.startswith("data"):
+        text = "reliable, volatile"
+    out = {}
+    for word, (key, value) in QOS_WORDS.items():
+        if word in text:
+            out[key] = value
+    return out
+
+
+def readme_topics() -> dict[str, dict]:
+    """The README's topic table: {topic: {type, pub_qos, sub_qos, tools}}."""
+    text = (ROOT / "README.md").read_text()
+    block = text.split("### Topics", 1)[1].split("\n\n", 2)[1]
+    rows = [r for r in block.splitlines() if r.startswith("| `")]
+    out = {}
+    for r in rows:
+        cells = [c.strip() for c in r.strip("|").split("|")]
+        out[cells[0].strip("`")] = {"type": cells[1], "pub_qos": cells[3], "sub_qos": cells[4], "tools": cells[7]}
+    return out
+
+
+def test_readme_topic_table_is_complete():
+    rows = readme_topics()
+    from robofish_ros.nodes import common
+
+    declared = {v for k, v in vars(common).items() if k.startswith("TOPIC_")}
+    for t in declared:
+        assert t in rows, f"{t} is declared in nodes/common.py but not in the README's table"
+    assert set(rows) - declared == {"recorder/status", "/tf"}
+
+
+@pytest.mark.timeout(180)
+def test_readme_topic_table_matches_the_live_graph(tank):
+    """Every endpoint a node of the graph holds has the QoS the README says; each tool the table
+    lists can talk to it with that tool's defaults (ros2 topic echo and Foxglove adapt to the
+    publisher; RViz subscribes reliable and volatile; `ros2 topic pub` writes reliable and volatile)."""
+    env, _, _ = tank
+    client = Client(env)
+    ours = {"recorder", "episode_manager", "fish_dynamics", "cpg", "current_source", "range_sensor", "policy"}
+    try:
+        time.sleep(1.0)
+        client.spin_until(lambda: False, 1.0)
+        checked = 0
+        for topic, row in readme_topics().items():
+            if "bag only" in row["tools"]:
+                continue
+            name = topic if topic.startswith("/") else f"{NS}/{topic}"
+            pubs = [i for i in client.node.get_publishers_info_by_topic(name) if i.node_name in ours]
+            subs = [i for i in client.node.get_subscriptions_info_by_topic(name)
+                    if i.node_name in ours and i.node_name != "recorder"]  # the recorder adapts to the publishers
+            want_pub, want_sub = _qos(row["pub_qos"]), _qos(row["sub_qos"])
+            assert pubs or subs, f"{name}: no endpoint of the graph"
+            for i in pubs:
+                got = {"reliability": int(i.qos_profile.reliability), "durability": int(i.qos_profile.durability)}
+                assert got == want_pub, f"{name} publisher {i.node_name}: {got}, README says {row['pub_qos']!r}"
+            for i in subs:
+                got = {"reliability": int(i.qos_profile.reliability), "durability": int(i.qos_profile.durability)}
+                assert got == want_sub, f"{name} subscriber {i.node_name}: {got}, README says {row['sub_qos']!r}"
+            tools = row["tools"]
+            if "RViz" in tools:  # RViz's displays read reliable + volatile: the writer must be reliable
+                assert want_pub.get("reliability") == 1, name
+            if "pub" in tools:  # ros2 topic pub / RViz's tools write reliable + volatile: the reader must be volatile
+                assert want_sub.get("durability") == 2, name
+            checked += 1
+        assert checked >= 15
+    finally:
+        client.close()
+
+
+def test_readme_states_the_tools_for_every_topic():
+    for topic, row in readme_topics().items():
+        assert re.search(r"echo|pub|RViz|Foxglove|bag only|none", row["tools"]), topic
