@@ -11,7 +11,7 @@
     robofish bench sim [--envs 1024] [--seconds 5]
     robofish bench pendulum --algo {td3,ppo} [--steps N] [--save JSON]
     robofish bench train [--seeds 0-4] [--batched] [--minutes 6] [--sb3 | --sb3-only] [--save JSON]
-    robofish bench graph [--episodes 10] [--rt-episodes 1] [--save JSON]
+    robofish bench graph [--episodes 10] [--rt-episodes 1] [--fish N] [--save JSON]
     robofish bench soak [--episodes 200] [--save JSON]
     robofish bag-eval BAG [--out DIR] [--list] [--plot PNG]
     robofish swim --duration 20 --bias 0 --freq-gain 1 [--plot out.png]
@@ -371,6 +371,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="lockstep target episodes (default 10)")
     bg.add_argument("--rt-episodes", type=_count("--rt-episodes", 100_000, lo=0), default=1,
                     help="episodes paced at real-time factor 1 for the deadline-miss rate (default 1; 0 skips)")
+    bg.add_argument("--fish", type=_count("--fish", 16), default=1, metavar="N",
+                    help="also run 2, 4, ... up to N fish in one world, --episodes episodes each: the aggregate "
+                    "real-time factor, fish-seconds per wall second (default 1: one fish only)")
     bg.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
     _finish(bg, _app("bench_graph"), progress=False)
 

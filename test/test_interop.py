@@ -184,8 +184,8 @@ def _qos(text: str) -> dict:
 def readme_topics() -> dict[str, dict]:
     """The README's topic table: {topic: {type, pub_qos, sub_qos, tools}}."""
     text = (ROOT / "README.md").read_text()
-    block = text.split("### Topics", 1)[1].split("\n\n", 2)[1]
-    rows = [r for r in block.splitlines() if r.startswith("| `")]
+    section = text.split("### Topics", 1)[1].split("\n#", 1)[0]
+    rows = [r for r in section.splitlines() if r.startswith("| `")]
     out = {}
     for r in rows:
         cells = [c.strip() for c in r.strip("|").split("|")]

@@ -6,7 +6,9 @@ latency is the wall time from the tick of period k to the state of t_{k+1} at th
 round trip of the loop), ``messages_per_s`` the bag's messages over that wall time. Real time: one
 episode paced at factor 1, ``deadline_miss_rate`` = periods whose state came after their deadline.
 CPU per node and period is read from the processes (psutil) between the first start and the last
-end, so it says which node costs what.
+end, so it says which node costs what. ``--fish N`` also runs N = 2, 4, ... up to N fish in one
+world (each fish ``--episodes`` episodes, in waves) and reports the aggregate real-time factor:
+fish-seconds simulated per wall second.
 """
 
 from __future__ import annotations
@@ -24,18 +26,22 @@ def _cpu(stack) -> dict[str, float]:
     return {n: v["cpu_s"] for n, v in stack.process_stats().items()}
 
 
-def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path) -> dict:
-    run = workdir / f"{protocol}-{rtf:g}-{int(record)}"
-    cfg = StackConfig(protocol=protocol, episodes=episodes, seed=0, bag=run / "bag", real_time_factor=rtf,
-                      run_dir=run, record=record)
+def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1) -> dict:
+    """One stack of ``fish`` fish, ``episodes`` episodes each (``episodes`` x ``fish`` in all)."""
+    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}"
+    total = episodes * fish
+    cfg = StackConfig(protocol=protocol, episodes=total, seed=0, bag=run / "bag", real_time_factor=rtf,
+                      run_dir=run, record=record, fish=fish)
     stack = Stack(cfg)
-    marks = {}
+    marks = {"ends": 0}
 
     def on_event(ev):
         if ev.get("event") == "start" and ev.get("episode") == 0 and "cpu0" not in marks:
             marks["cpu0"] = _cpu(stack)
-        elif ev.get("event") == "end" and ev.get("episode") == episodes - 1:
-            marks["cpu1"] = _cpu(stack)
+        elif ev.get("event") == "end":
+            marks["ends"] += 1
+            if marks["ends"] == total:
+                marks["cpu1"] = _cpu(stack)
         elif ev.get("event") == "done":
             marks["done"] = ev
 
@@ -45,7 +51,7 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
     done = marks["done"]
     out = {k: done[k] for k in ("periods", "late_periods", "simulated_s", "episode_wall_s", "period_latency_ms_p50",
                                 "period_latency_ms_p99")}
-    out["real_time_factor"] = done["simulated_s"] / done["episode_wall_s"]
+    out["real_time_factor"] = done["simulated_s"] / done["episode_wall_s"]  # fish-seconds per wall second
     if record:
         from ..bag import check_bag
         out["bag_messages"] = check_bag(run / "bag").message_count
@@ -61,12 +67,18 @@ def command(a) -> int:
     try:
         lock = run_once("target", a.episodes, 0.0, True, work)
         rt = run_once("target", a.rt_episodes, 1.0, True, work) if a.rt_episodes else None
+        counts = [n for n in (2, 4, 8, 16) if n <= a.fish] + ([a.fish] if a.fish not in (1, 2, 4, 8, 16) else [])
+        school = {n: run_once("target", a.episodes, 0.0, True, work, fish=n) for n in sorted(set(counts))}
     finally:
         shutil.rmtree(work, ignore_errors=True)
     r = {"episodes": a.episodes, "real_time_factor": lock["real_time_factor"],
          "period_latency_ms_p50": lock["period_latency_ms_p50"], "period_latency_ms_p99": lock["period_latency_ms_p99"],
          "messages_per_s": lock["messages_per_s"], "periods": lock["periods"],
          "cpu_ms_per_period": lock["cpu_ms_per_period"], "wall_s": time.monotonic() - t0}
+    if school:
+        r["fish"] = {"1": {"real_time_factor": lock["real_time_factor"], "periods": lock["periods"]},
+                     **{str(n): {"real_time_factor": v["real_time_factor"], "periods": v["periods"],
+                                 "cpu_ms_per_period": v["cpu_ms_per_period"]} for n, v in school.items()}}
     if rt is not None:
         r.update(deadline_miss_rate=rt["late_periods"] / max(rt["periods"], 1), realtime_periods=rt["periods"],
                  realtime_late_periods=rt["late_periods"], realtime_factor_achieved=rt["real_time_factor"])
@@ -77,6 +89,9 @@ def command(a) -> int:
              "  CPU per period       " + "  ".join(f"{n} {v:.2f}" for n, v in
                                                    sorted(r["cpu_ms_per_period"].items(), key=lambda kv: -kv[1]))
              + "  (ms)"]
+    for n, v in (r.get("fish") or {}).items():
+        lines.append(f"  {n:>2} fish in one world: {v['real_time_factor']:.1f} fish-seconds per wall second "
+                     f"({a.episodes} episodes each, {v['periods']} periods)")
     if rt is not None:
         lines.append(f"real time, factor 1, {a.rt_episodes} episode(s): deadline misses {rt['late_periods']} / "
                      f"{rt['periods']} = {100 * r['deadline_miss_rate']:.2f} %")
