@@ -145,6 +145,10 @@ def params_for(cfg: StackConfig) -> dict:
             prm.update(bag=str(cfg.bag), storage=cfg.storage, tf_from=",".join(odoms))
             if cfg.namespace.strip("/"):  # this stack's topics only, beside any other stack in the domain
                 prm["regex"] = "^(" + "|".join([re.escape(cfg.root) + "/.*"] + [re.escape(t) for t in GLOBAL_TOPICS]) + ")$"
+                # /clock is global: another stack in the domain publishes its own, and log times stamped
+                # from both would interleave the episodes. Receive time, as `ros2 bag record` without
+                # --use-sim-time, keeps every topic in the order it was published.
+                prm["use_sim_time"] = False
         prm.update(cfg.extra_params.get(node, {}))
         p[_fq(ns, node)] = {"ros__parameters": prm}
     return p

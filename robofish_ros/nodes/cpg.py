@@ -18,19 +18,19 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ..core import layout as L
-from ..core import params as PP
+from ..core import layout
+from ..core import params
 from ..core.modulation import kappa_range
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
-from . import common as C
-from . import wire as W
+from . import common
+from . import wire
 
 
 
 
 
-CPG_STATE_DIMS = [(",".join(W.CPG_STATE_HEAD[1:]) + ",state[6:29] (core.layout)", W.CPG_STATE_LEN - 1)]
+CPG_STATE_DIMS = [(",".join(wire.CPG_STATE_HEAD[1:]) + ",state[6:29] (core.layout)", wire.CPG_STATE_LEN - 1)]
 KINEMATICS_DIMS_LABELS = ("physics step", "RK4 stage (offsets 0, dt/2, dt/2, dt)",
                           "theta1 (rad), theta2 (rad), dtheta1 (rad/s), dtheta2 (rad/s)")
 
@@ -38,10 +38,10 @@ KINEMATICS_DIMS_LABELS = ("physics step", "RK4 stage (offsets 0, dt/2, dt/2, dt)
 def cpg_state_array(t: float, S: np.ndarray, INP: np.ndarray) -> Float64MultiArray:
     """t, then [lambda, kappa, theta1_cmd, theta2_cmd, state[6:29]]: the CPG side at t and the inputs
     it integrated the period ending at t with (what bag-eval and the equivalence tests read)."""
-    return C.timed_array(t, W.cpg_row(S, INP), CPG_STATE_DIMS)
+    return common.timed_array(t, wire.cpg_row(S, INP), CPG_STATE_DIMS)
 
 
-class CPGNode(C.GraphNode):
+class CPGNode(common.GraphNode):
     def __init__(self):
         super().__init__("cpg")
         self.model = FishModel.from_config(self.cfg)
@@ -52,24 +52,24 @@ class CPGNode(C.GraphNode):
         k_f = self.cfg.num("tasks.modulation.k_f", lo=0.0, hi=0.99)
         lo, hi = kappa_range(k_f)
         self.kappa_lo, self.kappa_hi = float(lo) - 1e-9, float(hi) + 1e-9
-        self.servo_limit = float(self.model.P[PP.P_SERVO_LIMIT])
+        self.servo_limit = float(self.model.P[params.P_SERVO_LIMIT])
         self.S = self.model.initial_state(1)[0]
         self.INP = self.model.inputs(1)[0]
         self.t = 0.0
         self.k = -1
-        self.kin_pub = self.create_publisher(Float64MultiArray, C.TOPIC_KINEMATICS, C.QOS_DATA)
-        self.joint_pub = self.create_publisher(JointState, C.TOPIC_JOINTS, C.QOS_DATA)
-        self.state_pub = self.create_publisher(Float64MultiArray, C.TOPIC_CPG_STATE, C.QOS_DATA)
+        self.kin_pub = self.create_publisher(Float64MultiArray, common.TOPIC_KINEMATICS, common.QOS_DATA)
+        self.joint_pub = self.create_publisher(JointState, common.TOPIC_JOINTS, common.QOS_DATA)
+        self.state_pub = self.create_publisher(Float64MultiArray, common.TOPIC_CPG_STATE, common.QOS_DATA)
         self.need(self.kin_pub, 1)    # fish_dynamics
         self.need(self.joint_pub, 0)  # (users, the recorder)
         self.need(self.state_pub, 2)  # policy, episode_manager
-        self.create_subscription(Float64MultiArray, C.TOPIC_MODULATION, self.on_modulation, C.QOS_DATA)
-        self.create_subscription(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, self.on_commands, C.QOS_DATA)
-        self.create_subscription(Clock, C.TOPIC_TICK, self.on_tick, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, self.on_modulation, common.QOS_DATA)
+        self.create_subscription(Float64MultiArray, common.TOPIC_JOINT_COMMANDS, self.on_commands, common.QOS_DATA)
+        self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA)
         self.kin_dims = list(zip(KINEMATICS_DIMS_LABELS, (self.n_sub, 4, 4)))
 
     def warm_up(self):
-        for mode in (L.MODE_CPG, L.MODE_DIRECT):
+        for mode in (layout.MODE_CPG, layout.MODE_DIRECT):
             inp = self.model.inputs(1, mode=mode)[0]
             self.model.cpg_period(self.S, inp, self.n_sub)
             self.model.joint_angles(self.S[None, :], inp[None, :])
@@ -81,7 +81,7 @@ class CPGNode(C.GraphNode):
 
     def start_episode(self, ev):
         self.S = self.model.initial_state(1)[0]
-        self.INP = self.model.inputs(1, mode=L.MODE_DIRECT if ev.get("direct") else L.MODE_CPG)[0]
+        self.INP = self.model.inputs(1, mode=layout.MODE_DIRECT if ev.get("direct") else layout.MODE_CPG)[0]
         self.t = 0.0
         self.k = 0
 
@@ -97,18 +97,18 @@ class CPGNode(C.GraphNode):
         if self.k < 0:
             return
         if self.direct:
-            self.reject("modulation", f"{C.TOPIC_MODULATION} ignored: the CPG node is in servo mode this episode")
+            self.reject("modulation", f"{common.TOPIC_MODULATION} ignored: the CPG node is in servo mode this episode")
             return
-        d = self.command_of(msg, C.TOPIC_MODULATION)
+        d = self.command_of(msg, common.TOPIC_MODULATION)
         if d is None:
             return
-        if not C.finite(*d) or abs(d[0]) > self.lambda_limit or not self.kappa_lo <= d[1] <= self.kappa_hi:
-            self.reject("modulation", f"{C.TOPIC_MODULATION}: need [lambda, kappa] finite with |lambda| <= "
+        if not common.finite(*d) or abs(d[0]) > self.lambda_limit or not self.kappa_lo <= d[1] <= self.kappa_hi:
+            self.reject("modulation", f"{common.TOPIC_MODULATION}: need [lambda, kappa] finite with |lambda| <= "
                         f"{self.lambda_limit:g} and kappa in [{self.kappa_lo:.3f}, {self.kappa_hi:.3f}], got {d}")
             return
-        if not self.for_this_period(msg, C.TOPIC_MODULATION):
+        if not self.for_this_period(msg, common.TOPIC_MODULATION):
             return
-        self.INP[L.IN_LAMBDA], self.INP[L.IN_KAPPA] = d
+        self.INP[layout.IN_LAMBDA], self.INP[layout.IN_KAPPA] = d
         self.step()
 
     def command_of(self, msg: Float64MultiArray, topic: str):
@@ -124,9 +124,9 @@ class CPGNode(C.GraphNode):
         """A command counts only for the period starting now: a stale one (or a duplicate) or one for
         the future is rejected and counted."""
         t = msg.data[0]
-        if C.finite(t) and C.ns_of(t) == C.ns_of(self.t):
+        if common.finite(t) and common.ns_of(t) == common.ns_of(self.t):
             return True
-        kind = "stale" if C.finite(t) and t < self.t else "future"
+        kind = "stale" if common.finite(t) and t < self.t else "future"
         self.reject(f"{kind}_command", f"{topic}: command for t = {t!r} s while the CPG is at t = {self.t:.2f} s "
                     f"({kind}); ignored")
         return False
@@ -135,19 +135,19 @@ class CPGNode(C.GraphNode):
         if self.k < 0:
             return
         if not self.direct:
-            self.reject("joint_commands", f"{C.TOPIC_JOINT_COMMANDS} ignored: the CPG node is in CPG mode this episode")
+            self.reject("joint_commands", f"{common.TOPIC_JOINT_COMMANDS} ignored: the CPG node is in CPG mode this episode")
             return
-        d = self.command_of(msg, C.TOPIC_JOINT_COMMANDS)
+        d = self.command_of(msg, common.TOPIC_JOINT_COMMANDS)
         if d is None:
             return
         lim = self.servo_limit + 1e-9
-        if not C.finite(*d) or abs(d[0]) > lim or abs(d[1]) > lim:
-            self.reject("joint_commands", f"{C.TOPIC_JOINT_COMMANDS}: need [theta1, theta2] finite within "
+        if not common.finite(*d) or abs(d[0]) > lim or abs(d[1]) > lim:
+            self.reject("joint_commands", f"{common.TOPIC_JOINT_COMMANDS}: need [theta1, theta2] finite within "
                         f"+-{self.servo_limit:.4f} rad, got {d}")
             return
-        if not self.for_this_period(msg, C.TOPIC_JOINT_COMMANDS):
+        if not self.for_this_period(msg, common.TOPIC_JOINT_COMMANDS):
             return
-        self.INP[L.IN_CMD1], self.INP[L.IN_CMD2] = d
+        self.INP[layout.IN_CMD1], self.INP[layout.IN_CMD2] = d
         self.step()
 
     def step(self):
@@ -155,16 +155,16 @@ class CPGNode(C.GraphNode):
         self.S, K = self.model.cpg_period(self.S, self.INP, self.n_sub)
         self.t = self.model.period_end_time(t0, self.n_sub)
         self.k += 1
-        self.kin_pub.publish(C.timed_array(t0, K.ravel().tolist(), self.kin_dims))
+        self.kin_pub.publish(common.timed_array(t0, K.ravel().tolist(), self.kin_dims))
         self.publish_joints()
 
     def publish_joints(self):
         th = self.model.joint_angles(self.S[None, :], self.INP[None, :])[0]
         kin = self.model.joint_kinematics(self.S, self.INP)
-        js = JointState(name=list(C.JOINT_NAMES), position=[float(th[0]), float(th[1])],
+        js = JointState(name=list(common.JOINT_NAMES), position=[float(th[0]), float(th[1])],
                         velocity=[float(kin[2]), float(kin[3])])
         js.header.stamp = self.stamp(self.t)
-        js.header.frame_id = self.frame(C.BODY_FRAME)
+        js.header.frame_id = self.frame(common.BODY_FRAME)
         self.joint_pub.publish(js)
         self.state_pub.publish(cpg_state_array(self.t, self.S, self.INP))
         self.count("periods")
@@ -172,7 +172,7 @@ class CPGNode(C.GraphNode):
 
 
 def main(args=None):
-    raise SystemExit(C.run(CPGNode, args))
+    raise SystemExit(common.run(CPGNode, args))
 
 
 if __name__ == "__main__":

@@ -25,23 +25,23 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from ..core import currents
-from ..core import layout as L
+from ..core import layout
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
-from . import common as C
+from . import common
 
 KINDS = ("none", "constant", "gust", "sine")
-KIND_NAME = {L.CURRENT_NONE: "none", L.CURRENT_CONSTANT: "constant", L.CURRENT_GUST: "gust", L.CURRENT_SINE: "sine"}
+KIND_NAME = {layout.CURRENT_NONE: "none", layout.CURRENT_CONSTANT: "constant", layout.CURRENT_GUST: "gust", layout.CURRENT_SINE: "sine"}
 
 
 def row_to_params(row) -> dict:
     """A core current row (layout.CUR_*) -> this node's parameter values."""
-    kind = KIND_NAME[int(row[L.CUR_KIND])]
-    p = {"kind": kind, "speed": float(row[L.CUR_SPEED]), "direction": float(row[L.CUR_DIR])}
+    kind = KIND_NAME[int(row[layout.CUR_KIND])]
+    p = {"kind": kind, "speed": float(row[layout.CUR_SPEED]), "direction": float(row[layout.CUR_DIR])}
     if kind == "gust":
-        p.update(amplitude=float(row[L.CUR_A]), shift=float(row[L.CUR_B]))
+        p.update(amplitude=float(row[layout.CUR_A]), shift=float(row[layout.CUR_B]))
     elif kind == "sine":
-        p.update(amplitude=float(row[L.CUR_A]), frequency=float(row[L.CUR_B]), phase=float(row[L.CUR_C]))
+        p.update(amplitude=float(row[layout.CUR_A]), frequency=float(row[layout.CUR_B]), phase=float(row[layout.CUR_C]))
     return p
 
 
@@ -55,7 +55,7 @@ def params_to_row(p: dict):
     return currents.make(kind, p["speed"], p["direction"], **kw)
 
 
-class CurrentSource(C.GraphNode):
+class CurrentSource(common.GraphNode):
     RANGES = {"speed": (0.0, 2.0), "direction": (-2 * math.pi, 2 * math.pi), "amplitude": (0.0, 5.0),
               "shift": (-30.0, 30.0), "frequency": (0.0, 10.0), "phase": (-2 * math.pi, 2 * math.pi)}
 
@@ -77,12 +77,12 @@ class CurrentSource(C.GraphNode):
         self.t_next = 0.0  # start of the period whose forecast goes out next
         self.t_pub = -1.0  # start of the period whose forecast went out last
         self.k_next = -1
-        self.fc_pub = self.create_publisher(Float64MultiArray, C.TOPIC_FORECAST, C.QOS_DATA)
-        self.cur_pub = self.create_publisher(TwistStamped, C.TOPIC_CURRENT, C.QOS_DATA)
+        self.fc_pub = self.create_publisher(Float64MultiArray, common.TOPIC_FORECAST, common.QOS_DATA)
+        self.cur_pub = self.create_publisher(TwistStamped, common.TOPIC_CURRENT, common.QOS_DATA)
         self.need(self.fc_pub, 1)  # fish_dynamics
         self.need(self.cur_pub, 0)
-        self.create_subscription(Clock, C.TOPIC_TICK, self.on_tick, C.QOS_DATA)
-        self.create_subscription(Float64MultiArray, C.TOPIC_FISH_STATE, self.on_state, C.QOS_DATA)
+        self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA)
+        self.create_subscription(Float64MultiArray, common.TOPIC_FISH_STATE, self.on_state, common.QOS_DATA)
         self.fc_dims = [("half-step sample (t_k, t_k + dt/2, ..., t_k+1)", 2 * self.n_sub + 1),
                         ("vx, vy (m/s, world)", 2)]
 
@@ -121,16 +121,16 @@ class CurrentSource(C.GraphNode):
 
     def on_state(self, msg: Float64MultiArray):
         # the fish at t_k: the forecast of period k+1 goes out (period k's went out a period earlier)
-        if self.k_next > 0 and len(msg.data) and C.ns_of(msg.data[0]) == C.ns_of(self.t_pub):
+        if self.k_next > 0 and len(msg.data) and common.ns_of(msg.data[0]) == common.ns_of(self.t_pub):
             self.publish_forecast()
 
     def publish_forecast(self):
         t = self.t_pub = self.t_next
         F = self.model.current_period(self.row, t, self.n_sub)
-        self.fc_pub.publish(C.timed_array(t, F.ravel().tolist(), self.fc_dims))
+        self.fc_pub.publish(common.timed_array(t, F.ravel().tolist(), self.fc_dims))
         cur = TwistStamped()
         cur.header.stamp = self.stamp(t)
-        cur.header.frame_id = C.WORLD_FRAME
+        cur.header.frame_id = common.WORLD_FRAME
         cur.twist.linear.x, cur.twist.linear.y = F[0]
         self.cur_pub.publish(cur)
         self.t_next = self.model.period_end_time(t, self.n_sub)
@@ -140,7 +140,7 @@ class CurrentSource(C.GraphNode):
 
 
 def main(args=None):
-    raise SystemExit(C.run(CurrentSource, args))
+    raise SystemExit(common.run(CurrentSource, args))
 
 
 if __name__ == "__main__":

@@ -16,20 +16,20 @@ import numpy as np
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 
-from ..core import layout as L
+from ..core import layout
 from ..core.integrator import FLAGS_ALL
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
-from . import common as C
-from . import wire as W
+from . import common
+from . import wire
 
 
 
-FISH_STATE_DIMS = [("x,y,psi,u_r,v_r,r,path_length", len(L.BODY_SIDE))]
+FISH_STATE_DIMS = [("x,y,psi,u_r,v_r,r,path_length", len(layout.BODY_SIDE))]
 
 
 def state_array(t: float, S: np.ndarray) -> Float64MultiArray:
-    return C.timed_array(t, W.fish_row(S), FISH_STATE_DIMS)
+    return common.timed_array(t, wire.fish_row(S), FISH_STATE_DIMS)
 
 
 def array_of(msg: Float64MultiArray, shape: tuple) -> tuple[float, np.ndarray] | None:
@@ -40,7 +40,7 @@ def array_of(msg: Float64MultiArray, shape: tuple) -> tuple[float, np.ndarray] |
     return float(d[0]), d[1:].reshape(shape)
 
 
-class FishDynamics(C.GraphNode):
+class FishDynamics(common.GraphNode):
     def __init__(self):
         super().__init__("fish_dynamics")
         self.model = FishModel.from_config(self.cfg)
@@ -54,18 +54,18 @@ class FishDynamics(C.GraphNode):
         self.k = -1  # period index of the state held; -1: no episode
         self.K: dict[int, np.ndarray] = {}
         self.F: dict[int, np.ndarray] = {}
-        self.odom_pub = self.create_publisher(Odometry, C.TOPIC_ODOM, C.QOS_DATA)
-        self.state_pub = self.create_publisher(Float64MultiArray, C.TOPIC_FISH_STATE, C.QOS_DATA)
+        self.odom_pub = self.create_publisher(Odometry, common.TOPIC_ODOM, common.QOS_DATA)
+        self.state_pub = self.create_publisher(Float64MultiArray, common.TOPIC_FISH_STATE, common.QOS_DATA)
         self.need(self.odom_pub, 1)   # policy
         self.need(self.state_pub, 3)  # episode_manager, range_sensor, current_source
-        self.create_subscription(Float64MultiArray, C.TOPIC_KINEMATICS, self.on_kinematics, C.QOS_DATA)
-        self.create_subscription(Float64MultiArray, C.TOPIC_FORECAST, self.on_forecast, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, common.TOPIC_KINEMATICS, self.on_kinematics, common.QOS_DATA)
+        self.create_subscription(Float64MultiArray, common.TOPIC_FORECAST, self.on_forecast, common.QOS_DATA)
         self.started = False
 
     def warm_up(self):
         s, K = self.model.cpg_period(self.S, self.model.inputs(1)[0], self.n_sub)
-        F = self.model.current_period(np.zeros(L.CURRENT_DIM), 0.0, self.n_sub)
-        got = array_of(C.timed_array(0.0, K.ravel().tolist(), [("k", K.size)]), K.shape)
+        F = self.model.current_period(np.zeros(layout.CURRENT_DIM), 0.0, self.n_sub)
+        got = array_of(common.timed_array(0.0, K.ravel().tolist(), [("k", K.size)]), K.shape)
         self.model.body_period(self.S, 0.0, got[1], F, self.n_sub, self.flags)
         self.model.ground_velocity_body(self.S[None, :], F[-1:])
 
@@ -89,10 +89,10 @@ class FishDynamics(C.GraphNode):
             return
         got = array_of(msg, (self.n_sub, 4, 4))
         if got is None or not np.all(np.isfinite(got[1])):
-            self.reject("kinematics", f"{C.TOPIC_KINEMATICS}: expected t + {self.n_sub} x 4 x 4 finite values, "
+            self.reject("kinematics", f"{common.TOPIC_KINEMATICS}: expected t + {self.n_sub} x 4 x 4 finite values, "
                         f"got {len(msg.data)} values")
             return
-        self.K[C.ns_of(got[0])] = got[1]
+        self.K[common.ns_of(got[0])] = got[1]
         self.step_if_ready()
 
     def on_forecast(self, msg: Float64MultiArray):
@@ -100,10 +100,10 @@ class FishDynamics(C.GraphNode):
             return
         got = array_of(msg, (2 * self.n_sub + 1, 2))
         if got is None or not np.all(np.isfinite(got[1])):
-            self.reject("forecast", f"{C.TOPIC_FORECAST}: expected t + {2 * self.n_sub + 1} x 2 finite values, "
+            self.reject("forecast", f"{common.TOPIC_FORECAST}: expected t + {2 * self.n_sub + 1} x 2 finite values, "
                         f"got {len(msg.data)} values")
             return
-        self.F[C.ns_of(got[0])] = got[1]
+        self.F[common.ns_of(got[0])] = got[1]
         if not self.started:
             self.publish_if_ready()
         self.step_if_ready()
@@ -111,13 +111,13 @@ class FishDynamics(C.GraphNode):
     # --------------------------------------------------------------------- step
     def publish_if_ready(self):
         """The episode's first state goes out once the current at t_0 is known."""
-        key = C.ns_of(self.t)
+        key = common.ns_of(self.t)
         if self.k == 0 and not self.started and key in self.F:
             self.started = True
             self.publish_state(self.F[key][0])
 
     def step_if_ready(self):
-        key = C.ns_of(self.t)
+        key = common.ns_of(self.t)
         if not self.started or key not in self.K or key not in self.F:
             return
         K, F = self.K.pop(key), self.F.pop(key)
@@ -130,8 +130,8 @@ class FishDynamics(C.GraphNode):
 
     def publish_state(self, current_xy):
         S, t = self.S, self.t
-        body = [S[i] for i in L.BODY_SIDE]
-        if not (np.all(np.isfinite(body)) and math.hypot(S[L.U], S[L.V]) <= self.max_speed):
+        body = [S[i] for i in layout.BODY_SIDE]
+        if not (np.all(np.isfinite(body)) and math.hypot(S[layout.U], S[layout.V]) <= self.max_speed):
             # never publish NaN: the manager ends the episode as diverged when no state comes
             self.count("diverged")
             self.get_logger().error(f"state diverged at t = {t:.2f} s: {np.round(body, 3).tolist()}")
@@ -141,15 +141,15 @@ class FishDynamics(C.GraphNode):
         ug = self.model.ground_velocity_body(S[None, :], np.asarray(current_xy, float).reshape(1, 2))[0]
         o = Odometry()
         o.header.stamp = self.stamp(t)
-        o.header.frame_id = C.WORLD_FRAME
-        o.child_frame_id = self.frame(C.BODY_FRAME)
-        o.pose.pose.position.x = float(S[L.X])
-        o.pose.pose.position.y = float(S[L.Y])
-        o.pose.pose.orientation.z = math.sin(0.5 * S[L.PSI])
-        o.pose.pose.orientation.w = math.cos(0.5 * S[L.PSI])
+        o.header.frame_id = common.WORLD_FRAME
+        o.child_frame_id = self.frame(common.BODY_FRAME)
+        o.pose.pose.position.x = float(S[layout.X])
+        o.pose.pose.position.y = float(S[layout.Y])
+        o.pose.pose.orientation.z = math.sin(0.5 * S[layout.PSI])
+        o.pose.pose.orientation.w = math.cos(0.5 * S[layout.PSI])
         o.twist.twist.linear.x = float(ug[0])
         o.twist.twist.linear.y = float(ug[1])
-        o.twist.twist.angular.z = float(S[L.R])
+        o.twist.twist.angular.z = float(S[layout.R])
         self.odom_pub.publish(o)
         self.state_pub.publish(state_array(t, S))
         self.count("periods")
@@ -157,7 +157,7 @@ class FishDynamics(C.GraphNode):
 
 
 def main(args=None):
-    raise SystemExit(C.run(FishDynamics, args))
+    raise SystemExit(common.run(FishDynamics, args))
 
 
 if __name__ == "__main__":

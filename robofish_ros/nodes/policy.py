@@ -25,18 +25,18 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
 
 from ..control import default_policy_spec, load_policy
-from ..core import layout as L
-from ..core import observation as O
-from ..core import params as PP
+from ..core import layout
+from ..core import observation
+from ..core import params
 from ..core.modulation import modulate
 from ..core.scenarios import obstacle_slots
 from ..core.sensor import RangeSensor
 from ..core.sim import FishModel
-from . import common as C
-from . import wire as W
+from . import common
+from . import wire
 
 
-class PolicyNode(C.GraphNode):
+class PolicyNode(common.GraphNode):
     def __init__(self):
         super().__init__("policy")
         self.spec = self.declare("policy", "", "policy: builtin:NAME, a policy file, or pid; '' follows the task "
@@ -47,8 +47,8 @@ class PolicyNode(C.GraphNode):
                                      "rejected", lo=0.0, hi=1e4)
         self.model = FishModel.from_config(self.cfg)
         self.sensor = RangeSensor.from_config(self.cfg)
-        self.scales = O.Scales.from_config(self.cfg)
-        self.servo_limit = float(self.model.P[PP.P_SERVO_LIMIT])
+        self.scales = observation.Scales.from_config(self.cfg)
+        self.servo_limit = float(self.model.P[params.P_SERVO_LIMIT])
         self.half_width = self.cfg.num("fish.geometry.body_half_width", lo=0.0)
         self._policies: dict[tuple, object] = {}
         self.pol = None
@@ -63,23 +63,23 @@ class PolicyNode(C.GraphNode):
         self.acted = -1
         self.odom = self.cpg = self.scan = None
         self._t_exact = None
-        self.mod_pub = self.create_publisher(Float64MultiArray, C.TOPIC_MODULATION, C.QOS_DATA)
-        self.cmd_pub = self.create_publisher(Float64MultiArray, C.TOPIC_JOINT_COMMANDS, C.QOS_DATA)
+        self.mod_pub = self.create_publisher(Float64MultiArray, common.TOPIC_MODULATION, common.QOS_DATA)
+        self.cmd_pub = self.create_publisher(Float64MultiArray, common.TOPIC_JOINT_COMMANDS, common.QOS_DATA)
         self.need(self.mod_pub, 1)  # cpg
         self.need(self.cmd_pub, 1)
-        self.create_subscription(Clock, C.TOPIC_TICK, self.on_tick, C.QOS_DATA)
+        self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA)
         # raw: the eight numbers it needs are read from the CDR bytes (wire.odometry_fields), and a
         # scan is deserialized only in the obstacle task, where the observation uses it
-        self.create_subscription(Odometry, C.TOPIC_ODOM, self.on_odom, C.QOS_DATA, raw=True)
-        self.create_subscription(Float64MultiArray, C.TOPIC_CPG_STATE, self.on_cpg, C.QOS_DATA)
-        self.create_subscription(LaserScan, C.TOPIC_SCAN, self.on_scan, C.QOS_DATA, raw=True)
-        self.create_subscription(PoseStamped, C.TOPIC_GOAL, self.on_goal, C.QOS_INPUT)
+        self.create_subscription(Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_DATA, raw=True)
+        self.create_subscription(Float64MultiArray, common.TOPIC_CPG_STATE, self.on_cpg, common.QOS_DATA)
+        self.create_subscription(LaserScan, common.TOPIC_SCAN, self.on_scan, common.QOS_DATA, raw=True)
+        self.create_subscription(PoseStamped, common.TOPIC_GOAL, self.on_goal, common.QOS_INPUT)
         if self.spec:  # fail at start, not at the first episode
             self._load(self.spec, None, False)
 
     def warm_up(self):
         z = np.zeros(1)
-        O.hull_points_world(z, z, z, np.zeros((1, 2)), self.model.P)  # numba: compile or load now
+        observation.hull_points_world(z, z, z, np.zeros((1, 2)), self.model.P)  # numba: compile or load now
         self.model.joint_angles(self.model.initial_state(1), self.model.inputs(1))
 
     # ------------------------------------------------------------------ episode
@@ -135,19 +135,19 @@ class PolicyNode(C.GraphNode):
 
     def on_odom(self, raw: bytes):
         try:
-            f = W.odometry_fields(raw)
+            f = wire.odometry_fields(raw)
         except (ValueError, IndexError) as e:  # struct.error is a ValueError
-            self.reject("odom", f"{C.TOPIC_ODOM}: unreadable Odometry ({e})")
+            self.reject("odom", f"{common.TOPIC_ODOM}: unreadable Odometry ({e})")
             return
-        if not C.finite(*f[1:]):
-            self.reject("odom", f"{C.TOPIC_ODOM}: non-finite pose or twist {f[1:]}")
+        if not common.finite(*f[1:]):
+            self.reject("odom", f"{common.TOPIC_ODOM}: non-finite pose or twist {f[1:]}")
             return
         self.odom = f
         self.try_act()
 
     def on_cpg(self, msg):
-        if len(msg.data) != W.CPG_STATE_LEN or not np.all(np.isfinite(msg.data)):
-            self.reject("cpg_state", f"{C.TOPIC_CPG_STATE}: expected {W.CPG_STATE_LEN} finite values")
+        if len(msg.data) != wire.CPG_STATE_LEN or not np.all(np.isfinite(msg.data)):
+            self.reject("cpg_state", f"{common.TOPIC_CPG_STATE}: expected {wire.CPG_STATE_LEN} finite values")
             return
         self.cpg = msg
         self.try_act()
@@ -160,19 +160,19 @@ class PolicyNode(C.GraphNode):
         msg = deserialize_message(raw, LaserScan)
         r = np.asarray(msg.ranges, float)
         if len(r) != self.sensor.beams or not np.all(np.isfinite(r)):
-            self.reject("scan", f"{C.TOPIC_SCAN}: expected {self.sensor.beams} finite ranges, got {len(r)}")
+            self.reject("scan", f"{common.TOPIC_SCAN}: expected {self.sensor.beams} finite ranges, got {len(r)}")
             return
         self.scan = msg
         self.try_act()
 
     def on_goal(self, msg: PoseStamped):
         g = (msg.pose.position.x, msg.pose.position.y)
-        if msg.header.frame_id not in ("", C.WORLD_FRAME, "map"):
-            self.reject("goal", f"{C.TOPIC_GOAL}: frame {msg.header.frame_id!r} is not {C.WORLD_FRAME!r}; goal ignored")
+        if msg.header.frame_id not in ("", common.WORLD_FRAME, "map"):
+            self.reject("goal", f"{common.TOPIC_GOAL}: frame {msg.header.frame_id!r} is not {common.WORLD_FRAME!r}; goal ignored")
             return
         here = (self.odom[1], self.odom[2]) if self.odom else (0.0, 0.0)
-        if not C.finite(*g) or math.hypot(g[0] - here[0], g[1] - here[1]) > self.max_goal:
-            self.reject("goal", f"{C.TOPIC_GOAL}: goal {g} is not finite or farther than {self.max_goal:g} m; ignored")
+        if not common.finite(*g) or math.hypot(g[0] - here[0], g[1] - here[1]) > self.max_goal:
+            self.reject("goal", f"{common.TOPIC_GOAL}: goal {g} is not finite or farther than {self.max_goal:g} m; ignored")
             return
         self.target = np.array([g], float)
         self.count("goals")
@@ -184,7 +184,7 @@ class PolicyNode(C.GraphNode):
         t = self.odom[0] - self.offset_ns
         if t == self.acted or (self.gate and self.tick != t):
             return
-        if self.cpg is None or C.ns_of(self.cpg.data[0]) != t:
+        if self.cpg is None or common.ns_of(self.cpg.data[0]) != t:
             return
         obstacle = self.task == "obstacle"
         if obstacle and (self.scan is None or (self.wait_scan and self.rel_ns(self.scan.header.stamp) != t)):
@@ -198,22 +198,22 @@ class PolicyNode(C.GraphNode):
         x, y, psi = np.array([px]), np.array([py]), np.array([2.0 * math.atan2(qz, qw)])
         r = np.array([wz])
         ug = np.array([[vx, vy]])
-        S, INP = W.states_from_rows(None, np.asarray(self.cpg.data, float)[None, :], self.direct)
-        d, e = O.target_geometry(x, y, psi, self.target)
+        S, INP = wire.states_from_rows(None, np.asarray(self.cpg.data, float)[None, :], self.direct)
+        d, e = observation.target_geometry(x, y, psi, self.target)
         joints = self.model.joint_angles(S, INP)
         clear = np.full(1, np.inf)
         if obstacle:
-            clear = O.hull_clearance(x, y, psi, joints, *self.obst, self.model.P, self.half_width)
+            clear = observation.hull_clearance(x, y, psi, joints, *self.obst, self.model.P, self.half_width)
         if self.max_steps is not None:  # (the open-ended episode has no end)
-            if O.outcome_of(*O.episode_end(self.task, self.steps, self.max_steps, d, clear, self.goal_radius,
+            if observation.outcome_of(*observation.episode_end(self.task, self.steps, self.max_steps, d, clear, self.goal_radius,
                                            self.coll)):
                 return  # the episode is over: the manager says so on episode/event
-        lam_slot = O.lambda_slot(self.direct, self.lam, self.cmd1, self.lam_max, self.servo_limit)
-        obs = O.base_observation(ug, r, psi, d, e, self.model.beat_frequency(S), self.model.beat_amplitude(S),
-                                 S[:, L.YDOT_LP], lam_slot, self.scales)
+        lam_slot = observation.lambda_slot(self.direct, self.lam, self.cmd1, self.lam_max, self.servo_limit)
+        obs = observation.base_observation(ug, r, psi, d, e, self.model.beat_frequency(S), self.model.beat_amplitude(S),
+                                 S[:, layout.YDOT_LP], lam_slot, self.scales)
         if obstacle:
             beams = np.asarray(self.scan.ranges, float)[None, :]
-            obs = np.concatenate([obs, O.obstacle_features(beams, clear, self.sensor.offsets, self.sensor.max_range)],
+            obs = np.concatenate([obs, observation.obstacle_features(beams, clear, self.sensor.offsets, self.sensor.max_range)],
                                  axis=1)
         a = np.asarray(self.pol.act(obs, {"heading_error": e, "r": r}), dtype=np.float64).reshape(1, -1)
         if not np.all(np.isfinite(a)):
@@ -226,15 +226,15 @@ class PolicyNode(C.GraphNode):
         self.steps += 1
         t = self.acted * 1e-9 if self._t_exact is None else self._t_exact
         if self.direct:
-            self.cmd_pub.publish(C.timed_array(t, [cmd1[0], cmd2[0]], [("theta1_cmd,theta2_cmd (rad)", 2)]))
+            self.cmd_pub.publish(common.timed_array(t, [cmd1[0], cmd2[0]], [("theta1_cmd,theta2_cmd (rad)", 2)]))
         else:
-            self.mod_pub.publish(C.timed_array(t, [lam[0], kappa[0]], [("lambda,kappa", 2)]))
+            self.mod_pub.publish(common.timed_array(t, [lam[0], kappa[0]], [("lambda,kappa", 2)]))
         self.count("actions")
         self.maybe_publish_diagnostics(self.acted * 1e-9)
 
 
 def main(args=None):
-    raise SystemExit(C.run(PolicyNode, args))
+    raise SystemExit(common.run(PolicyNode, args))
 
 
 if __name__ == "__main__":

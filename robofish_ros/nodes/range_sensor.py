@@ -15,14 +15,14 @@ from std_msgs.msg import Float64MultiArray
 
 from ..core.scenarios import obstacle_slots
 from ..core.sensor import RangeSensor
-from ..core import layout as L
-from . import common as C
-from . import wire as W
+from ..core import layout
+from . import common
+from . import wire
 
 SENSOR_FRAME = "range_sensor"
 
 
-class RangeSensorNode(C.GraphNode):
+class RangeSensorNode(common.GraphNode):
     def __init__(self):
         super().__init__("range_sensor")
         self.sensor = RangeSensor.from_config(self.cfg)
@@ -30,9 +30,9 @@ class RangeSensorNode(C.GraphNode):
         self.rng = np.random.default_rng(0)
         self.obst = obstacle_slots({})
         self.active = False
-        self.pub = self.create_publisher(LaserScan, C.TOPIC_SCAN, C.QOS_DATA)
+        self.pub = self.create_publisher(LaserScan, common.TOPIC_SCAN, common.QOS_DATA)
         self.need(self.pub, 1)  # policy
-        self.create_subscription(Float64MultiArray, C.TOPIC_FISH_STATE, self.on_state, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, common.TOPIC_FISH_STATE, self.on_state, common.QOS_DATA)
         s = self.sensor
         self.scan = LaserScan(angle_min=float(-0.5 * s.fov), angle_max=float(0.5 * s.fov),
                               angle_increment=float(s.fov / (s.beams - 1)), range_min=0.0,
@@ -51,11 +51,11 @@ class RangeSensorNode(C.GraphNode):
         if not self.active:
             return
         d = msg.data
-        if len(d) != W.FISH_STATE_LEN:
-            self.reject("fish_state", f"{C.TOPIC_FISH_STATE}: expected {W.FISH_STATE_LEN} values, got {len(d)}")
+        if len(d) != wire.FISH_STATE_LEN:
+            self.reject("fish_state", f"{common.TOPIC_FISH_STATE}: expected {wire.FISH_STATE_LEN} values, got {len(d)}")
             return
         t = float(d[0])
-        x, y, psi = np.array([d[1 + L.X]]), np.array([d[1 + L.Y]]), np.array([d[1 + L.PSI]])
+        x, y, psi = np.array([d[1 + layout.X]]), np.array([d[1 + layout.Y]]), np.array([d[1 + layout.PSI]])
         noise = self.rng.standard_normal((1, self.sensor.beams)) if self.noise else None
         beams = self.sensor.read(x, y, psi, *self.obst, noise)[0]
         self.scan.header.stamp = self.stamp(t)
@@ -66,7 +66,7 @@ class RangeSensorNode(C.GraphNode):
 
 
 def main(args=None):
-    raise SystemExit(C.run(RangeSensorNode, args))
+    raise SystemExit(common.run(RangeSensorNode, args))
 
 
 if __name__ == "__main__":

@@ -11,20 +11,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core import layout as L
+from ..core import layout
 
-FISH_STATE_LEN = 1 + len(L.BODY_SIDE)
+FISH_STATE_LEN = 1 + len(layout.BODY_SIDE)
 CPG_STATE_HEAD = ["t", "lambda", "kappa", "theta1_cmd", "theta2_cmd"]
-CPG_STATE_LEN = len(CPG_STATE_HEAD) + L.CPG_SIDE_END - L.CPG_SIDE_START
+CPG_STATE_LEN = len(CPG_STATE_HEAD) + layout.CPG_SIDE_END - layout.CPG_SIDE_START
 
 
 def fish_row(S: np.ndarray) -> list[float]:
-    return [float(S[i]) for i in L.BODY_SIDE]
+    return [float(S[i]) for i in layout.BODY_SIDE]
 
 
 def cpg_row(S: np.ndarray, INP: np.ndarray) -> list[float]:
-    return [float(INP[L.IN_LAMBDA]), float(INP[L.IN_KAPPA]), float(INP[L.IN_CMD1]), float(INP[L.IN_CMD2]),
-            *S[L.CPG_SIDE_START:L.CPG_SIDE_END].tolist()]
+    return [float(INP[layout.IN_LAMBDA]), float(INP[layout.IN_KAPPA]), float(INP[layout.IN_CMD1]), float(INP[layout.IN_CMD2]),
+            *S[layout.CPG_SIDE_START:layout.CPG_SIDE_END].tolist()]
 
 
 def states_from_rows(fish: np.ndarray, cpg: np.ndarray | None, direct: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -32,17 +32,17 @@ def states_from_rows(fish: np.ndarray, cpg: np.ndarray | None, direct: bool) -> 
     Either may be None (its side stays zero)."""
     rows = fish if fish is not None else cpg
     m = len(rows)
-    S = np.zeros((m, L.STATE_DIM))
-    INP = np.zeros((m, L.INPUT_DIM))
-    INP[:, L.IN_MODE] = L.MODE_DIRECT if direct else L.MODE_CPG
-    INP[:, L.IN_KAPPA] = 1.0
+    S = np.zeros((m, layout.STATE_DIM))
+    INP = np.zeros((m, layout.INPUT_DIM))
+    INP[:, layout.IN_MODE] = layout.MODE_DIRECT if direct else layout.MODE_CPG
+    INP[:, layout.IN_KAPPA] = 1.0
     if fish is not None:
-        S[:, list(L.BODY_SIDE)] = np.asarray(fish, float)[:, 1:FISH_STATE_LEN]
+        S[:, list(layout.BODY_SIDE)] = np.asarray(fish, float)[:, 1:FISH_STATE_LEN]
     if cpg is not None:
         c = np.asarray(cpg, float)
-        S[:, L.CPG_SIDE_START:L.CPG_SIDE_END] = c[:, len(CPG_STATE_HEAD):]
-        INP[:, L.IN_LAMBDA], INP[:, L.IN_KAPPA] = c[:, 1], c[:, 2]
-        INP[:, L.IN_CMD1], INP[:, L.IN_CMD2] = c[:, 3], c[:, 4]
+        S[:, layout.CPG_SIDE_START:layout.CPG_SIDE_END] = c[:, len(CPG_STATE_HEAD):]
+        INP[:, layout.IN_LAMBDA], INP[:, layout.IN_KAPPA] = c[:, 1], c[:, 2]
+        INP[:, layout.IN_CMD1], INP[:, layout.IN_CMD2] = c[:, 3], c[:, 4]
     return S, INP
 
 
