@@ -18,6 +18,15 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def warm_numba_cache():
+    """Every kernel of the graph compiled (or loaded) once, here: a test that starts nodes then finds a
+    warm cache whatever ran before it (CI starts from a fresh clone, with no cache at all)."""
+    from robofish_ros.control.warm import graph_kernels
+
+    graph_kernels()
+
+
 @pytest.fixture(scope="session")
 def model():
     from robofish_ros.core.sim import FishModel

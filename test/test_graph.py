@@ -236,7 +236,7 @@ def test_killed_node_stops_the_run_naming_it(tmp_path):
         pid = _children(proc.pid)["cpg"]
         os.kill(pid, signal.SIGKILL)
         t0 = time.monotonic()
-        rest, err = proc.communicate(timeout=30)
+        rest, err = proc.communicate(timeout=60)  # the bound asserted below: stop, bag check, bag-eval
         took = time.monotonic() - t0
     finally:
         if proc.poll() is None:

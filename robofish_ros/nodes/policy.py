@@ -78,9 +78,16 @@ class PolicyNode(common.GraphNode):
             self._load(self.spec, None, False)
 
     def warm_up(self):
-        z = np.zeros(1)
-        observation.hull_points_world(z, z, z, np.zeros((1, 2)), self.model.P)  # numba: compile or load now
+        z = np.zeros(1)  # numba: compile or load now, not in the first period
+        observation.hull_points_world(z, z, z, np.zeros((1, 2)), self.model.P)
+        observation.hull_clearance(z, z, z, np.zeros((1, 2)), *obstacle_slots({"circles": [[2.0, 0.0, 0.5]]}),
+                                   self.model.P, self.half_width)
         self.model.joint_angles(self.model.initial_state(1), self.model.inputs(1))
+        if not self._policies:  # '' follows the task: the shipped actors share one kernel
+            self._load(default_policy_spec("target"), "target", False)
+        for policy in self._policies.values():  # the actor's kernel
+            if getattr(policy, "obs_dim", None):
+                policy.act(np.zeros((1, policy.obs_dim)), {})
 
     # ------------------------------------------------------------------ episode
     def _load(self, spec, task, direct):

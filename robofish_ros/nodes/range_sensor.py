@@ -39,6 +39,11 @@ class RangeSensorNode(common.GraphNode):
                               range_max=float(s.max_range))
         self.scan.header.frame_id = self.frame(SENSOR_FRAME)
 
+    def warm_up(self):
+        zero = np.zeros(1)  # numba: the ray caster, compiled or loaded now
+        self.sensor.read(zero, zero, zero, *obstacle_slots({"circles": [[2.0, 0.0, 0.5]]}),
+                         np.zeros((1, self.sensor.beams)))
+
     def start_episode(self, ev):
         self.rng = np.random.default_rng(int(ev.get("noise_seed", 0)))
         self.obst = obstacle_slots(ev["scenario"])
