@@ -2,16 +2,22 @@
 
 ``check_bag`` raises one ``BagError`` naming the path and the fault (empty folder, foreign files,
 truncated or unfinalised storage, stale metadata) and otherwise returns a ``BagInfo``;
-``open_bag`` checks and then reads through rosbags' AnyReader.
+``open_bag`` checks and then reads the storage files themselves: MCAP with the ``mcap`` library,
+sqlite3 with ``sqlite3``. That is the one reading path of the project (bag-eval, ``ros2 bag play``,
+recovery's checks, the tests): rosbags' AnyReader yields nothing for some bags rosbag2 itself
+wrote (its Foxy-era ``talker`` test bags, metadata version 4), so it is used only to decode CDR.
 """
 
 from __future__ import annotations
 
+import heapq
 import sqlite3
 import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
+
 
 from .metadata import (
     EXTENSIONS,
@@ -19,6 +25,7 @@ from .metadata import (
     STORAGES,
     BagError,
     Topic,
+    normalize_type,
     qos_profiles,
     read_metadata,
     topics_from_metadata,
@@ -28,6 +35,7 @@ from .metadata import (
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 SQLITE_MAGIC = b"SQLite format 3\x00"
 RECOVER_HINT = "recover it with `python -m robofish_ros.bag recover {folder}`"
+NEWEST_VERSION = 9  # the newest rosbag2 metadata version this reader knows (rosbag2 Jazzy writes 9)
 
 
 @dataclass
@@ -39,6 +47,14 @@ class BagInfo:
     message_count: int = 0
     start_ns: int = 0
     end_ns: int = 0
+    version: int = 0  # metadata.yaml's version; 0 for a bare storage file without metadata.yaml
+    ros_distro: str = ""
+
+    @property
+    def bag_size(self) -> int:
+        """Bytes of the storage files (what ``ros2 bag info`` calls the bag size)."""
+        folder = self.path if self.path.is_dir() else self.path.parent
+        return sum((folder / f).stat().st_size for f in self.files if (folder / f).is_file())
 
     @property
     def duration_s(self) -> float:
@@ -149,9 +165,103 @@ def _describe(entries: Iterable[Path]) -> str:
     return ", ".join(names[:6]) + (f" and {len(names) - 6} more" if len(names) > 6 else "")
 
 
-def check_bag(folder) -> BagInfo:
-    """Validate a bag folder; a ``BagError`` names the path and what is wrong."""
+def _storage_file_topics(f: Path, storage: str, hint: str) -> tuple[list[Topic], int, int]:
+    """Topics with counts and the time range of one storage file, or a BagError naming its fault."""
+    if storage == "mcap":
+        state = mcap_state(f)
+        if state == "foreign":
+            raise BagError(f"{f}: not an MCAP file (bad magic)")
+        if state == "empty":
+            raise BagError(f"{f}: empty file (writer killed before its first chunk?); {hint}")
+        if state == "truncated":
+            raise BagError(f"{f}: truncated, no MCAP footer/summary (writer killed or file cut); {hint}")
+        try:
+            return mcap_topics(f)
+        except BagError:
+            raise
+        except Exception as e:  # noqa: BLE001 - the mcap library's errors differ by fault; one BagError
+            raise BagError(f"{f}: unreadable MCAP ({type(e).__name__}: {e})") from None
+    with open(f, "rb") as fh:
+        if fh.read(16) != SQLITE_MAGIC:
+            raise BagError(f"{f}: not an SQLite database (bad magic)")
+    if left := sqlite_leftovers(f):
+        raise BagError(f"{f}: not finalised ({_describe(left)} beside it: writer killed?); {hint}")
+    db = _sqlite_ro(f)
+    try:
+        return sqlite_topics(db, f)
+    finally:
+        db.close()
+
+
+def _merge_topics(stored: dict[str, Topic], topics: list[Topic]) -> None:
+    for t in topics:
+        if t.name in stored:
+            stored[t.name].count += t.count
+        else:
+            stored[t.name] = t
+
+
+def _storage_distro(f: Path, storage: str) -> str:
+    """The ROS distro a storage file names (MCAP ``rosbag2`` metadata record, sqlite ``schema``)."""
+    try:
+        if storage == "mcap":
+            from mcap.reader import make_reader
+
+            with open(f, "rb") as fh:
+                for record in make_reader(fh).iter_metadata():
+                    if record.name == "rosbag2" and record.metadata.get("ROS_DISTRO"):
+                        return record.metadata["ROS_DISTRO"]
+            return ""
+        db = _sqlite_ro(f)
+        try:
+            row = db.execute("SELECT ros_distro FROM schema").fetchone()
+        finally:
+            db.close()
+        return row[0] if row else ""
+    except Exception:  # noqa: BLE001 - the distro is informative only; older storages lack it
+        return ""
+
+
+def bare_storage_file(path) -> Path | None:
+    """The storage file of a bag given without metadata.yaml: a ``.mcap``/``.db3`` itself, or a
+    folder without metadata.yaml that holds exactly one (a recording cut short); else None."""
+    p = Path(path)
+    if p.is_file() and p.suffix in EXTENSIONS.values():
+        return p
+    if p.is_dir() and not (p / METADATA_FILE).exists():
+        files = sorted(e for e in p.iterdir() if e.is_file() and e.suffix in EXTENSIONS.values())
+        if len(files) == 1:
+            return files[0]
+    return None
+
+
+def check_storage_file(path) -> BagInfo:
+    """A ``BagInfo`` from one storage file alone (no metadata.yaml: counts from the file itself)."""
+    f = Path(path)
+    storage = {suffix: name for name, suffix in EXTENSIONS.items()}.get(f.suffix)
+    if storage is None or not f.is_file():
+        raise BagError(f"{f}: not a .mcap or .db3 storage file")
+    hint = RECOVER_HINT.format(folder=f.parent)
+    topics, start, end = _storage_file_topics(f, storage, hint)
+    stored: dict[str, Topic] = {}
+    _merge_topics(stored, topics)
+    out = BagInfo(path=f, storage=storage, files=[f.name], topics=stored,
+                  ros_distro=_storage_distro(f, storage))
+    out.message_count = sum(t.count for t in stored.values())
+    out.start_ns, out.end_ns = (start, end) if out.message_count else (0, 0)
+    return out
+
+
+def check_bag(folder, *, bare_ok: bool = False) -> BagInfo:
+    """Validate a bag folder; a ``BagError`` names the path and what is wrong.
+
+    Any rosbag2 bag: metadata versions 1 to 9, split into several files, MCAP or sqlite3. With
+    ``bare_ok`` a single storage file (or a folder holding just one, without metadata.yaml) is
+    accepted too, as ``ros2 bag`` accepts it; by default that is refused with a recovery hint.
+    """
     p = Path(folder)
+    if bare_ok and (bare := bare_storage_file(p)) is not None:
+        return check_storage_file(bare)
     hint = RECOVER_HINT.format(folder=p)
     if not p.exists():
         raise BagError(f"{p}: no such bag folder")
@@ -173,44 +283,31 @@ def check_bag(folder) -> BagInfo:
     storage = info["storage_identifier"]
     if storage not in STORAGES:
         raise BagError(f"{p / METADATA_FILE}: storage {storage!r} not supported (expected mcap or sqlite3)")
-    if int(info["version"]) > 9:
-        raise BagError(f"{p / METADATA_FILE}: rosbag2 metadata version {info['version']} is newer than "
-                       "rosbags reads (9)")
+    try:
+        version = int(info["version"])
+    except (TypeError, ValueError):
+        raise BagError(f"{p / METADATA_FILE}: version {info['version']!r} is not an integer (1 to "
+                       f"{NEWEST_VERSION})") from None
+    if not 1 <= version <= NEWEST_VERSION:
+        raise BagError(f"{p / METADATA_FILE}: rosbag2 metadata version {version} is outside the versions "
+                       f"this reader knows (1 to {NEWEST_VERSION})")
+    if info.get("compression_format") or info.get("compression_mode"):
+        raise BagError(f"{p / METADATA_FILE}: compressed bag (compression_format "
+                       f"{info.get('compression_format')!r}, mode {info.get('compression_mode')!r}) not "
+                       "supported; decompress it first (rosbag2: `ros2 bag convert`)")
     files = [Path(f).name for f in info["relative_file_paths"] or []]
     if not files:
         raise BagError(f"{p / METADATA_FILE}: lists no data file")
-    out = BagInfo(path=p, storage=storage, files=files)
+    out = BagInfo(path=p, storage=storage, files=files, version=version,
+                  ros_distro=str(info.get("ros_distro") or ""))
     start, end = 2**63 - 1, 0
     stored: dict[str, Topic] = {}
     for name in files:
         f = p / name
         if not f.exists():
             raise BagError(f"{p}: {METADATA_FILE} names {name}, which is missing")
-        if storage == "mcap":
-            state = mcap_state(f)
-            if state == "foreign":
-                raise BagError(f"{f}: not an MCAP file (bad magic)")
-            if state == "empty":
-                raise BagError(f"{f}: empty file (writer killed before its first chunk?); {hint}")
-            if state == "truncated":
-                raise BagError(f"{f}: truncated, no MCAP footer/summary (writer killed or file cut); {hint}")
-            topics, s, e = mcap_topics(f)
-        else:
-            with open(f, "rb") as fh:
-                if fh.read(16) != SQLITE_MAGIC:
-                    raise BagError(f"{f}: not an SQLite database (bad magic)")
-            if left := sqlite_leftovers(f):
-                raise BagError(f"{f}: not finalised ({_describe(left)} beside it: writer killed?); {hint}")
-            db = _sqlite_ro(f)
-            try:
-                topics, s, e = sqlite_topics(db, f)
-            finally:
-                db.close()
-        for t in topics:
-            if t.name in stored:
-                stored[t.name].count += t.count
-            else:
-                stored[t.name] = t
+        topics, s, e = _storage_file_topics(f, storage, hint)
+        _merge_topics(stored, topics)
         if any(t.count for t in topics):
             start, end = min(start, s), max(end, e)
     meta_topics = {t.name: t for t in topics_from_metadata(info)}
@@ -229,54 +326,148 @@ def check_bag(folder) -> BagInfo:
 
 # ---- read --------------------------------------------------------------------------------------
 
+class Record(NamedTuple):
+    """One stored message, as a player publishes it and a reader decodes it."""
+
+    topic: str
+    type: str  # pkg/msg/Type
+    data: bytes  # the serialized message as stored (CDR for serialization format cdr)
+    log_time: int  # ns, the storage's timestamp (rosbag2: reception time at the recorder)
+
+
+def _mcap_records(path: Path, topics: list[str] | None, start: int | None, stop: int | None
+                  ) -> Iterator[tuple[str, bytes, int]]:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for _, channel, message in reader.iter_messages(topics=topics, start_time=start, end_time=stop,
+                                                        log_time_order=True):
+            yield channel.topic, message.data, message.log_time
+
+
+def _sqlite_records(path: Path, topics: list[str] | None, start: int | None, stop: int | None
+                    ) -> Iterator[tuple[str, bytes, int]]:
+    where, params = [], []
+    if topics is not None:
+        where.append(f"topics.name IN ({', '.join('?' * len(topics))})")
+        params += topics
+    if start is not None:
+        where.append("messages.timestamp >= ?")
+        params.append(start)
+    if stop is not None:
+        where.append("messages.timestamp < ?")
+        params.append(stop)
+    query = ("SELECT topics.name, messages.data, messages.timestamp FROM messages "
+             "JOIN topics ON topics.id = messages.topic_id"
+             + (" WHERE " + " AND ".join(where) if where else "")
+             + " ORDER BY messages.timestamp, messages.id")
+    db = _sqlite_ro(path)
+    try:
+        for name, data, stamp in db.execute(query, params):
+            yield name, bytes(data), stamp
+    finally:
+        db.close()
+
+
+def _definition_types(msgtype: str, msgdef: str) -> dict:
+    """rosbags type definitions from a bag's ros2msg text (the type and its ``MSG:`` dependencies)."""
+    from rosbags.typesys import get_types_from_msg
+
+    return get_types_from_msg(msgdef, msgtype)
+
+
 class Bag:
-    """A checked bag, read through rosbags' AnyReader (messages in log-time order)."""
+    """A checked bag read from its storage files (``mcap`` library / ``sqlite3``), in log-time order
+    across split files; CDR decoded by rosbags with ROS 2 Jazzy's types, and with the bag's own
+    message definitions for types Jazzy lacks."""
 
-    def __init__(self, folder):
-        from rosbags.highlevel import AnyReader
-
-        self.info = check_bag(folder)
+    def __init__(self, folder, *, bare_ok: bool = False):
+        self.info = check_bag(folder, bare_ok=bare_ok)
         self.path = self.info.path
-        self._reader = AnyReader([self.path], default_typestore=typestore())
-        try:
-            self._reader.open()
-        except Exception as e:  # noqa: BLE001 - rosbags' errors differ by storage; one BagError for all
-            raise BagError(f"{self.path}: rosbags cannot read it ({type(e).__name__}: {e})") from None
+        folder = self.path if self.path.is_dir() else self.path.parent
+        self._files = [folder / name for name in self.info.files]
+        self._typestore = None
+        self._open = True
 
-    @property
-    def reader(self):
-        return self._reader
-
-    def _connections(self, topics):
-        conns = self._reader.connections
+    def _names(self, topics) -> list[str] | None:
         if topics is None:
-            return conns
+            return None
         if isinstance(topics, str):
             topics = [topics]
-        topics = set(topics)
-        return [c for c in conns if c.topic in topics]
+        return [t for t in dict.fromkeys(topics) if t in self.info.topics]
+
+    def type_of(self, topic: str) -> str:
+        return normalize_type(self.info.topics[topic].type)
+
+    def records(self, topics=None, start: int | None = None, stop: int | None = None) -> Iterator[Record]:
+        """Every stored message (``Record``: topic, type, data, log time) in log-time order, optionally
+        for some topics and for log times in [start, stop) only."""
+        if not self._open:
+            raise BagError(f"{self.path}: bag is closed")
+        names = self._names(topics)
+        if names == []:
+            return
+        read = _mcap_records if self.info.storage == "mcap" else _sqlite_records
+        streams = [read(f, names, start, stop) for f in self._files]
+        types: dict[str, str] = {}
+        # split files are consecutive in rosbag2, but a merge costs little and is right either way
+        for topic, data, stamp in heapq.merge(*streams, key=lambda item: item[2]):
+            msgtype = types.get(topic)
+            if msgtype is None:
+                msgtype = types[topic] = self.type_of(topic) if topic in self.info.topics else ""
+            yield Record(topic, msgtype, data, stamp)
 
     def raw_messages(self, topics=None, start: int | None = None, stop: int | None = None
                      ) -> Iterator[tuple[str, int, bytes]]:
         """(topic, log time ns, CDR bytes) in log-time order, optionally for some topics only."""
-        conns = self._connections(topics)
-        if not conns:
-            return
-        for conn, t, raw in self._reader.messages(connections=conns, start=start, stop=stop):
-            yield conn.topic, t, raw
+        for r in self.records(topics, start, stop):
+            yield r.topic, r.log_time, r.data
+
+    @property
+    def typestore(self):
+        """rosbags' ROS 2 Jazzy type store, plus the bag's own definitions of types it lacks."""
+        if self._typestore is None:
+            jazzy = typestore()
+            missing = [t for t in self.info.topics.values()
+                       if normalize_type(t.type) not in jazzy.types and t.msgdef]
+            if not missing:
+                self._typestore = jazzy
+            else:
+                from rosbags.typesys import Stores, get_typestore
+
+                store = get_typestore(Stores.ROS2_JAZZY)  # a fresh instance: the shared one stays Jazzy's
+                for t in missing:
+                    try:
+                        store.register(_definition_types(normalize_type(t.type), t.msgdef))
+                    except Exception:  # noqa: BLE001 - a definition rosbags cannot parse: that topic stays undecodable
+                        continue
+                self._typestore = store
+        return self._typestore
+
+    def decode(self, record: Record):
+        """The message of a ``Record``, deserialized by rosbags; a BagError naming topic and type if it cannot be."""
+        topic = self.info.topics.get(record.topic)
+        if topic is not None and topic.serialization_format != "cdr":
+            raise BagError(f"{self.path}: topic {record.topic}: serialization format "
+                           f"{topic.serialization_format!r} cannot be decoded (only cdr)")
+        store = self.typestore
+        if record.type not in store.types:
+            raise BagError(f"{self.path}: topic {record.topic}: message type {record.type!r} is neither a "
+                           "ROS 2 Jazzy type nor defined in the bag")
+        try:
+            return store.deserialize_cdr(record.data, record.type)
+        except Exception as e:  # noqa: BLE001 - rosbags' errors differ by fault; one BagError for all
+            raise BagError(f"{self.path}: topic {record.topic}: a {record.type} message at {record.log_time} "
+                           f"ns does not decode ({type(e).__name__}: {e})") from None
 
     def messages(self, topics=None, start: int | None = None, stop: int | None = None) -> Iterator[tuple]:
         """(topic, log time ns, message) with the message deserialized by rosbags."""
-        conns = self._connections(topics)
-        if not conns:
-            return
-        for conn, t, raw in self._reader.messages(connections=conns, start=start, stop=stop):
-            yield conn.topic, t, self._reader.deserialize(raw, conn.msgtype)
+        for r in self.records(topics, start, stop):
+            yield r.topic, r.log_time, self.decode(r)
 
     def close(self) -> None:
-        if self._reader is not None:
-            self._reader.close()
-            self._reader = None
+        self._open = False
 
     def __enter__(self):
         return self
@@ -286,6 +477,6 @@ class Bag:
         return False
 
 
-def open_bag(folder) -> Bag:
-    """Check and open a bag folder for reading (use as a context manager)."""
-    return Bag(folder)
+def open_bag(folder, *, bare_ok: bool = False) -> Bag:
+    """Check and open a bag for reading (use as a context manager); ``bare_ok`` as in ``check_bag``."""
+    return Bag(folder, bare_ok=bare_ok)

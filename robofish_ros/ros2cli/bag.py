@@ -1,17 +1,26 @@
-"""``ros2 bag info | play`` on rosbag2 recordings (MCAP or sqlite3), read with ``rosbags``.
+"""``ros2 bag info | play`` on rosbag2 recordings (MCAP or sqlite3), read by ``robofish_ros.bag``.
 
-A bag is a rosbag2 folder (``metadata.yaml`` + storage files), a single ``.mcap``/``.db3`` file,
-or a folder without ``metadata.yaml`` that holds one storage file (a recording cut short).
+A bag is a rosbag2 folder (``metadata.yaml`` + storage files, metadata versions 1 to 9, one file
+or split into several), a single ``.mcap``/``.db3`` file, or a folder without ``metadata.yaml``
+that holds one storage file (a recording cut short).
+
+Playing is three steps, kept apart so other outputs can hook in: ``playback`` yields the bag's
+``Record``s (topic, type, CDR bytes, log time) at their recorded timing scaled by the rate, a
+``Player`` turns each into a ROS publication, and ``play_main`` compares what was published with
+what the bag holds (fewer: it says which and exits 1).
 """
 
 import sys
 import time
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from robofish_ros.ros2cli import msgutil
+from robofish_ros.ros2cli.direct import DISCOVERY_PATIENCE, ENDPOINT_SETTLE, DirectNode
+
+# robofish_ros.bag (and yaml, mcap) are imported by the bag verbs only: every `ros2` call builds
+# this parser, and the other verbs should not pay for them
 
 INDENT = 19  # ros2 bag info: the longest label ("Topic information: ") plus nothing
 
@@ -47,9 +56,17 @@ def add_parser(commands):
                    help="Start the playback player this many seconds into the bag file")
     p.add_argument("--disable-keyboard-controls", action="store_true",
                    help="accepted for compatibility (there are no keyboard controls here)")
-    p.add_argument("--spin-time", type=float, default=0.5,
+    p.add_argument("--wait-for-all-acked", type=_nonnegative_int, default=-1, metavar="TIMEOUT",
+                   help="Wait until all published messages are acknowledged by all subscribers or "
+                        "until the timeout elapses in millisecond before play is terminated (0: "
+                        "forever). Valid only for RELIABLE publishers. A timeout is an error (exit 1)")
+    p.add_argument("--spin-time", type=_nonnegative_float, default=0.5,
                    help="seconds given to discovery between creating the publishers and the "
-                        "first message (default: %(default)s)")
+                        "first message (default: %(default)s); see --no-wait-for-readers")
+    p.add_argument("--no-wait-for-readers", action="store_true",
+                   help="publish right after --spin-time, as rosbag2 does; by default play first "
+                        "waits (up to ROBOFISH_ROS2CLI_PATIENCE s) until the graph shows a node "
+                        "and every subscription on a played topic is matched by its publisher")
     p.set_defaults(func=play_main)
 
 
@@ -62,6 +79,18 @@ def _positive_float(text):
     return value
 
 
+def _nonnegative_int(text):
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError("Value must be non-negative")
+    return value
+
+
 def _nonnegative_float(text):
     import argparse
 
@@ -69,35 +98,6 @@ def _nonnegative_float(text):
     if value < 0.0:
         raise argparse.ArgumentTypeError("Value must be non-negative")
     return value
-
-
-# --------------------------------------------------------------------------------------------
-# opening a bag
-# --------------------------------------------------------------------------------------------
-_STORAGE_BY_SUFFIX = {".mcap": "mcap", ".db3": "sqlite3"}
-
-
-def _storage_path(path):
-    """What rosbags opens: the folder with metadata.yaml, or the one storage file."""
-    if path.is_file():
-        return path
-    if not path.is_dir():
-        raise RuntimeError(f"Bag '{path}' does not exist")
-    if (path / "metadata.yaml").is_file():
-        return path
-    files = sorted(p for p in path.iterdir() if p.suffix in _STORAGE_BY_SUFFIX)
-    if len(files) != 1:
-        raise RuntimeError(f"'{path}' has no metadata.yaml and not exactly one .mcap/.db3 file")
-    return files[0]
-
-
-def _open_reader(path):
-    from rosbags.highlevel import AnyReader
-
-    try:
-        return AnyReader([_storage_path(Path(path))])
-    except Exception as e:  # noqa: BLE001 - rosbags' errors differ by storage; report them all
-        raise RuntimeError(f"Could not open bag '{path}': {e}") from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -120,39 +120,39 @@ def _is_service_event(name, msgtype):
 
 
 def summarize(path):
-    """The fields ``ros2 bag info`` prints: from metadata.yaml when there is one, else the file."""
+    """The fields ``ros2 bag info`` prints: from metadata.yaml when there is one (as rosbag2 does,
+    any version), else from the one storage file."""
+    from robofish_ros.bag import BagError
+    from robofish_ros.bag.metadata import read_metadata
+    from robofish_ros.bag.reader import bare_storage_file, check_storage_file
+
     path = Path(path)
-    target = _storage_path(path)
-    if target.is_dir():
-        meta = yaml.safe_load((target / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-        files = list(meta.get("relative_file_paths") or [])
+    bare = bare_storage_file(path)
+    if bare is None:
+        if not path.exists():
+            raise BagError(f"Bag '{path}' does not exist")
+        meta = read_metadata(path)
+        files = [Path(f).name for f in meta.get("relative_file_paths") or []]
         return BagSummary(
             files=files,
-            bag_size=sum((target / f).stat().st_size for f in files if (target / f).is_file()),
+            bag_size=sum((path / f).stat().st_size for f in files if (path / f).is_file()),
             storage_id=meta.get("storage_identifier", ""),
             ros_distro=meta.get("ros_distro") or "unknown",
-            duration_ns=int(meta["duration"]["nanoseconds"]),
-            start_ns=int(meta["starting_time"]["nanoseconds_since_epoch"]),
+            duration_ns=int((meta.get("duration") or {}).get("nanoseconds", 0)),
+            start_ns=int((meta.get("starting_time") or {}).get("nanoseconds_since_epoch", 0)),
             message_count=int(meta.get("message_count", 0)),
             topics=[(t["topic_metadata"]["name"], t["topic_metadata"]["type"],
-                     int(t["message_count"]), t["topic_metadata"].get("serialization_format", ""))
+                     int(t.get("message_count", 0)), t["topic_metadata"].get("serialization_format", ""))
                     for t in meta.get("topics_with_message_count") or []],
         )
-    with _open_reader(target) as reader:
-        count = reader.message_count
-        topics = [(c.topic, c.msgtype, c.msgcount, getattr(c.ext, "serialization_format", "cdr"))
-                  for c in reader.connections]
-        distro = getattr(reader.readers[0], "ros_distro", None) or "unknown"
-        return BagSummary(
-            files=[target.name],
-            bag_size=target.stat().st_size,
-            storage_id=_STORAGE_BY_SUFFIX.get(target.suffix, target.suffix.lstrip(".")),
-            ros_distro=distro,
-            duration_ns=max(reader.duration - 1, 0) if count else 0,  # rosbags counts end + 1
-            start_ns=reader.start_time if count else 0,
-            message_count=count,
-            topics=topics,
-        )
+    info = check_storage_file(bare)
+    return BagSummary(
+        files=list(info.files), bag_size=info.bag_size, storage_id=info.storage,
+        ros_distro=info.ros_distro or "unknown",
+        duration_ns=info.end_ns - info.start_ns, start_ns=info.start_ns,
+        message_count=info.message_count,
+        topics=[(t.name, t.type, t.count, t.serialization_format) for t in info.topics.values()],
+    )
 
 
 def _file_size(n):
@@ -214,16 +214,29 @@ def info_main(args):
 # --------------------------------------------------------------------------------------------
 # play
 # --------------------------------------------------------------------------------------------
-def _publisher_qos(offers):
-    """ros2 bag play's choice from the recorded offers: reliable / transient local only if all
-    publishers offered it; history KEEP_LAST with the largest recorded depth (10 without offers)."""
+def playback(bag, topics: Iterable[str], start_ns: int, rate: float, *, clock=time.monotonic,
+             sleep=time.sleep) -> Iterator:
+    """The bag's ``Record``s of ``topics`` from log time ``start_ns`` on, each yielded when it is due:
+    its recorded distance from ``start_ns``, divided by ``rate``, after the first ``next()``."""
+    t0 = clock()
+    for record in bag.records(list(topics), start=start_ns):
+        wait = t0 + (record.log_time - start_ns) / 1e9 / rate - clock()
+        if wait > 0:
+            sleep(wait)
+        yield record
+
+
+def publisher_qos(offers):
+    """ros2 bag play's choice from the recorded offers (rosbag2 dicts, any metadata version):
+    reliable / transient local only if all publishers offered it; history KEEP_LAST with the
+    largest recorded depth (10 without offers or depths)."""
     from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
     if not offers:
         return QoSProfile(depth=10)
-    reliable = all(q.reliability.name == "RELIABLE" for q in offers)
-    latched = all(q.durability.name == "TRANSIENT_LOCAL" for q in offers)
-    depth = max((q.depth for q in offers if q.depth > 0), default=10)
+    reliable = all(q.get("reliability") == "reliable" for q in offers)
+    latched = all(q.get("durability") == "transient_local" for q in offers)
+    depth = max((int(q.get("depth") or 0) for q in offers), default=0) or 10
     return QoSProfile(
         history=QoSHistoryPolicy.KEEP_LAST, depth=depth,
         reliability=QoSReliabilityPolicy.RELIABLE if reliable else QoSReliabilityPolicy.BEST_EFFORT,
@@ -235,55 +248,152 @@ def _warn(text):
     print(f"[WARN] [ros2bag]: {text}", file=sys.stderr)
 
 
+class Player:
+    """The ROS side of ``bag play``: one publisher per playable topic of a bag, on the node
+    ``rosbag2_player``, with the QoS the bag recorded as offered. ``skipped`` maps each topic that
+    cannot be published to the reason."""
+
+    def __init__(self, direct, bag, topics):
+        self.direct = direct
+        self.publishers = {}
+        self.skipped = {}
+        for name in topics:
+            topic = bag.info.topics[name]
+            msgtype = bag.type_of(name)
+            if topic.serialization_format != "cdr":
+                self.skipped[name] = f"serialization format '{topic.serialization_format}' is not cdr"
+                continue
+            try:
+                cls = msgutil.get_message_class(msgtype)
+            except ValueError:
+                self.skipped[name] = f"message type '{msgtype}' is not available"
+                continue
+            self.publishers[name] = direct.node.create_publisher(
+                cls, name, publisher_qos(topic.offered_qos_profiles))
+
+    def unmatched(self):
+        """{topic: (subscriptions the graph shows with a compatible QoS, matched ones)} where the
+        publisher has not matched them all yet."""
+        from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+        out = {}
+        node = self.direct.node
+        for name, pub in self.publishers.items():
+            wanted = sum(1 for sub in node.get_subscriptions_info_by_topic(name)
+                         if qos_check_compatible(pub.qos_profile, sub.qos_profile)[0]
+                         != QoSCompatibility.ERROR)
+            matched = pub.get_subscription_count()
+            if matched < wanted:
+                out[name] = (wanted, matched)
+        return out
+
+    def wait_for_readers(self, spin_time, patience):
+        """Let discovery find the subscribers that already exist before the first message: spin
+        ``spin_time``; if the graph shows no other node yet, wait for one (an empty graph is more
+        likely undiscovered than empty); then until each publisher has matched every subscription
+        on its topic with a compatible QoS. Returns what is still unmatched after ``patience``."""
+        direct, node = self.direct, self.direct.node
+        start = time.monotonic()
+        direct.spin(spin_time)
+
+        def others():  # the player's node is not hidden (rosbag2's name): leave it out
+            return [n for n in direct.remote_nodes() if n != (node.get_name(), node.get_namespace())]
+
+        if not others() and direct.wait_for(others, patience - (time.monotonic() - start)):
+            direct.spin(ENDPOINT_SETTLE)
+        left = max(patience - (time.monotonic() - start), 0.0)
+        if direct.wait_for(lambda: not self.unmatched(), left):
+            return {}
+        return self.unmatched()
+
+    def publish(self, record):
+        import rclpy
+
+        try:
+            self.publishers[record.topic].publish(record.data)
+        except Exception:
+            if not rclpy.ok():  # Ctrl-C reached rclpy's handler between the check and this publish
+                from rclpy.executors import ExternalShutdownException
+                raise ExternalShutdownException() from None
+            raise
+
+    def wait_for_all_acked(self, timeout_s):
+        """Topics whose reliable publisher still has unacknowledged messages after ``timeout_s``
+        (None: wait forever)."""
+        from rclpy.duration import Duration
+        from rclpy.qos import QoSReliabilityPolicy
+
+        late = []
+        for name, pub in self.publishers.items():
+            if pub.qos_profile.reliability != QoSReliabilityPolicy.RELIABLE:
+                continue
+            timeout = Duration(nanoseconds=-1) if timeout_s is None else Duration(seconds=timeout_s)
+            if not pub.wait_for_all_acked(timeout):
+                late.append(name)
+        return late
+
+
+def _plural(n, word):
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
 def play_main(args):
     import rclpy
 
-    from robofish_ros.ros2cli.direct import DirectNode
+    from robofish_ros.bag import open_bag
 
-    with _open_reader(args.bag_path) as reader:
-        wanted = set(args.topics)
-        by_topic = {}
-        for conn in reader.connections:
-            if not wanted or conn.topic in wanted:
-                by_topic.setdefault(conn.topic, []).append(conn)
-        for topic in sorted(wanted - set(by_topic)):
+    bag = open_bag(args.bag_path, bare_ok=True)
+    wanted = list(dict.fromkeys(args.topics)) or list(bag.info.topics)
+    for topic in wanted:
+        if topic not in bag.info.topics:
             _warn(f"Topic '{topic}' is not in the bag")
+    selected = [t for t in wanted if t in bag.info.topics]
+    start = bag.info.start_ns + int(args.start_offset * 1e9)
+    # what one pass must publish: every message of the chosen topics from the start offset on,
+    # counted by the bag's metadata (checked against the storage when the bag was opened)
+    before = sum(1 for _ in bag.records(selected, stop=start)) if args.start_offset else 0
+    expected = sum(bag.info.topics[t].count for t in selected) - before
 
-        with DirectNode(0.0, node_name="rosbag2_player") as direct:
-            node = direct.node
-            publishers = {}
-            for topic, conns in by_topic.items():
-                msgtype = conns[0].msgtype
-                try:
-                    cls = msgutil.get_message_class(msgtype)
-                except ValueError:
-                    _warn(f"Ignoring topic '{topic}': message type '{msgtype}' is not available")
-                    continue
-                offers = [q for c in conns for q in getattr(c.ext, "offered_qos_profiles", [])]
-                publishers[topic] = node.create_publisher(cls, topic, _publisher_qos(offers))
-            if not publishers:
-                return "No topics to play"
-            selected = [c for conns in by_topic.values() for c in conns if c.topic in publishers]
-            direct.spin(args.spin_time)  # let the subscribers discover the publishers
+    with DirectNode(0.0, node_name="rosbag2_player") as direct:
+        player = Player(direct, bag, selected)
+        for name, reason in player.skipped.items():
+            _warn(f"Ignoring topic '{name}': {reason}")
+        if not player.publishers:
+            return (f"No topics to play in '{args.bag_path}': none of its {len(selected)} topics "
+                    f"can be published ({expected} messages not played)" if expected else
+                    f"No topics to play in '{args.bag_path}'")
+        if not args.no_wait_for_readers:
+            for name, (want, have) in player.wait_for_readers(args.spin_time, DISCOVERY_PATIENCE).items():
+                _warn(f"Topic '{name}': {have} of {want} subscriptions matched after "
+                      f"{DISCOVERY_PATIENCE:g} s; playing anyway")
+        else:
+            direct.spin(args.spin_time)
 
-            start = reader.start_time + int(args.start_offset * 1e9)
-            while rclpy.ok():
-                if args.delay:
-                    time.sleep(args.delay)
-                t0 = time.monotonic()
-                for conn, stamp, raw in reader.messages(connections=selected, start=start):
-                    due = t0 + (stamp - start) / 1e9 / args.rate
-                    wait = due - time.monotonic()
-                    if wait > 0:
-                        time.sleep(wait)
-                    try:
-                        publishers[conn.topic].publish(bytes(raw))
-                    except Exception:
-                        if not rclpy.ok():  # Ctrl-C reached rclpy's handler between the check and this publish
-                            from rclpy.executors import ExternalShutdownException
-                            raise ExternalShutdownException() from None
-                        raise
-                if not args.loop:
-                    break
-            time.sleep(0.2)  # let the last messages reach the wire
-    return 0
+        played_topics = list(player.publishers)
+        shortfall = []
+        while rclpy.ok():
+            if args.delay:
+                time.sleep(args.delay)
+            published = 0
+            for record in playback(bag, played_topics, start, args.rate):
+                player.publish(record)
+                published += 1
+            if published < expected:
+                shortfall.append(published)
+            if not args.loop:
+                break
+        # the last messages must reach the wire before the publishers go
+        acked = args.wait_for_all_acked
+        late = player.wait_for_all_acked(1.0 if acked < 0 else (None if acked == 0 else acked / 1000))
+        bag.close()
+    problems = []
+    if shortfall:
+        lost = {name: bag.info.topics[name].count for name in player.skipped}
+        detail = "; ".join(f"{name}: {_plural(n, 'message')} ({player.skipped[name]})"
+                           for name, n in lost.items() if n)
+        problems.append(f"played {min(shortfall)} of the {expected} messages in '{args.bag_path}'"
+                        + (f" (not played: {detail})" if detail else ""))
+    if late and acked >= 0:
+        problems.append(f"not every subscriber acknowledged the messages on {', '.join(late)} "
+                        f"within {acked} ms")
+    return "; ".join(problems) if problems else 0
