@@ -426,8 +426,14 @@ def test_bag_play_reaches_echo(bag, procs):
     assert "Ignoring topic '/bag/unknown'" in err and "nobody_msgs/msg/Unknown" in err
     if storage == "mcap":  # once through, at the recorded timing scaled by --rate
         start = time.monotonic()
-        ros2("bag", "play", str(path), "--rate", "2", "--topics", "/bag/odom", "--spin-time", "0")
+        ros2("bag", "play", str(path), "--rate", "2", "--topics", "/bag/odom", "--spin-time", "0",
+             "--no-wait-for-readers")
         assert time.monotonic() - start > 0.9 / 2
+    # the whole bag, once: /bag/unknown cannot be published, so play says so and fails
+    r = ros2("bag", "play", str(path), "--rate", "20", "--no-wait-for-readers", check=False)
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert ("played 20 of the 21 messages in '" + str(path) + "' (not played: /bag/unknown: 1 message "
+            "(message type 'nobody_msgs/msg/Unknown' is not available))") in r.stderr, r.stderr
 
 
 def test_discovery_patience_comes_from_the_environment(monkeypatch):

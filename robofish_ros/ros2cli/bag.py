@@ -296,8 +296,9 @@ class Player:
         start = time.monotonic()
         direct.spin(spin_time)
 
-        def others():  # the player's node is not hidden (rosbag2's name): leave it out
-            return [n for n in direct.remote_nodes() if n != (node.get_name(), node.get_namespace())]
+        def others():  # every node but the player, hidden ones too (`ros2 topic echo`'s _ros2cli_...)
+            return [n for n in node.get_node_names_and_namespaces()
+                    if n != (node.get_name(), node.get_namespace())]
 
         if not others() and direct.wait_for(others, patience - (time.monotonic() - start)):
             direct.spin(ENDPOINT_SETTLE)
