@@ -344,7 +344,9 @@ def play_main(args):
     from robofish_ros.bag import open_bag
 
     bag = open_bag(args.bag_path, bare_ok=True)
-    wanted = list(dict.fromkeys(args.topics)) or list(bag.info.topics)
+    # like rosbag2, service events (``<service>/_service_event``) are not played unless named
+    wanted = list(dict.fromkeys(args.topics)) or [
+        name for name, topic in bag.info.topics.items() if not _is_service_event(name, bag.type_of(name))]
     for topic in wanted:
         if topic not in bag.info.topics:
             _warn(f"Topic '{topic}' is not in the bag")

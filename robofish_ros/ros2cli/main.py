@@ -1,7 +1,7 @@
 """The ``ros2`` command: the real ros2cli where it is installed, else this stand-in.
 
 The stand-in covers ``run``, ``topic``, ``node``, ``param`` and ``bag`` on rclpy's graph API, the
-installed message packages and rosbags (see docs/ros2cli.md). ``ROBOFISH_ROS2CLI_STANDIN=1``
+installed message packages and robofish_ros.bag (see docs/ros2cli.md). ``ROBOFISH_ROS2CLI_STANDIN=1``
 forces the stand-in even where ros2cli is importable.
 """
 
