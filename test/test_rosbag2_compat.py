@@ -111,6 +111,30 @@ def test_split_bag_reads_across_files_in_order():
     assert [r.log_time for r in late] == sorted(r.log_time for r in late) and len(late) == 4
 
 
+@pytest.mark.parametrize("chunked", [True, False])
+def test_mcap_out_of_log_time_order_comes_out_in_order(tmp_path, chunked):
+    """An MCAP written by the mcap library with log times shuffled over many small chunks (and one
+    without chunks): records come in log-time order, every message once, [start, stop) honoured."""
+    from mcap.writer import Writer
+
+    shuffled = list(range(500))
+    random.Random(7).shuffle(shuffled)
+    path = tmp_path / "shuffled.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=256, use_chunking=chunked)
+        w.start(profile="ros2", library="test")
+        schema = w.register_schema(name="std_msgs/msg/Int32", encoding="ros2msg", data=b"int32 data\n")
+        channels = [w.register_channel(topic=t, message_encoding="cdr", schema_id=schema) for t in ("/a", "/b")]
+        for k in shuffled:
+            w.add_message(channels[k % 2], log_time=10_000 + k, publish_time=10_000 + k,
+                          data=b"\x00\x01\x00\x00" + k.to_bytes(4, "little"))
+        w.finish()
+    with open_bag(path, bare_ok=True) as bag:
+        assert [r.log_time - 10_000 for r in bag.records()] == list(range(500))
+        assert [m.data for _, _, m in bag.messages("/b")] == list(range(1, 500, 2))
+        assert [r.log_time - 10_000 for r in bag.records(["/a"], start=10_100, stop=10_110)] == list(range(100, 110, 2))
+
+
 def test_bag_eval_reads_through_the_same_path(tmp_path):
     """bag-eval of a bag without episodes: the one clear error, not a rosbags failure."""
     from robofish_ros.apps.bag_eval import read_bag

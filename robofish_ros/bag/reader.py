@@ -335,37 +335,105 @@ class Record(NamedTuple):
     log_time: int  # ns, the storage's timestamp (rosbag2: reception time at the recorder)
 
 
+_CHUNK, _MESSAGE = 0x06, 0x05  # MCAP opcodes
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == "":
+        return data
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == "lz4":
+        import lz4.frame
+
+        return lz4.frame.decompress(data)
+    raise BagError(f"MCAP chunk compression {compression!r} not supported (zstd, lz4 or none)")
+
+
+def _chunk_messages(f, index, wanted: dict[int, str] | None, start, stop) -> list[tuple]:
+    """(log time, sequence in file, topic, data) of one chunk's messages that pass the filters."""
+    f.seek(index.chunk_start_offset)
+    head = f.read(9)
+    if len(head) < 9 or head[0] != _CHUNK:
+        raise BagError(f"{f.name}: no chunk at offset {index.chunk_start_offset} named by the chunk index")
+    body = f.read(struct.unpack_from("<Q", head, 1)[0])
+    pos = 8 + 8 + 8 + 4  # message start/end time, uncompressed size, crc
+    (n,) = struct.unpack_from("<I", body, pos)
+    compression = body[pos + 4:pos + 4 + n].decode()
+    pos += 4 + n
+    (n,) = struct.unpack_from("<Q", body, pos)
+    records = _decompress(compression, body[pos + 8:pos + 8 + n], index.uncompressed_size)
+    out, pos, end = [], 0, len(records)
+    base = index.chunk_start_offset << 24  # file order of equal log times: chunk, then place in it
+    while pos + 9 <= end:
+        opcode = records[pos]
+        (length,) = struct.unpack_from("<Q", records, pos + 1)
+        pos += 9
+        if opcode == _MESSAGE:
+            channel, _, log_time = struct.unpack_from("<HIQ", records, pos)
+            topic = wanted.get(channel) if wanted is not None else channel
+            if topic is not None and (start is None or log_time >= start) and (stop is None or log_time < stop):
+                out.append((log_time, base + pos, topic, records[pos + 22:pos + length]))
+        pos += length
+    return out
+
+
 def _mcap_records(path: Path, topics: list[str] | None, start: int | None, stop: int | None
                   ) -> Iterator[tuple[str, bytes, int]]:
+    """Messages in log-time order. With chunk indexes (rosbag2 and BagWriter write them) the chunks
+    are read here, in start-time order, through one heap of tuples (the mcap library's own
+    log-time ordering compares Python objects and was 5x slower); otherwise by the mcap library."""
+    import heapq
+
     from mcap.reader import make_reader
 
     with open(path, "rb") as f:
         reader = make_reader(f)
-        for _, channel, message in reader.iter_messages(topics=topics, start_time=start, end_time=stop,
-                                                        log_time_order=True):
-            yield channel.topic, message.data, message.log_time
+        summary = reader.get_summary()
+        if summary is None or not summary.chunk_indexes:
+            for _, channel, message in reader.iter_messages(topics=topics, start_time=start, end_time=stop,
+                                                            log_time_order=True):
+                yield channel.topic, message.data, message.log_time
+            return
+        names = {cid: ch.topic for cid, ch in summary.channels.items()}
+        wanted = names if topics is None else {cid: t for cid, t in names.items() if t in set(topics)}
+        chunks = sorted((c for c in summary.chunk_indexes
+                         if (stop is None or c.message_start_time < stop)
+                         and (start is None or c.message_end_time >= start)),
+                        key=lambda c: (c.message_start_time, c.chunk_start_offset))
+        pending: list[tuple] = []
+        for index in chunks:
+            # nothing in this or a later chunk is older than its start time: yield what is older
+            while pending and pending[0][0] < index.message_start_time:
+                log_time, _, topic, data = heapq.heappop(pending)
+                yield topic, data, log_time
+            for item in _chunk_messages(f, index, wanted, start, stop):
+                heapq.heappush(pending, item)
+        while pending:
+            log_time, _, topic, data = heapq.heappop(pending)
+            yield topic, data, log_time
 
 
 def _sqlite_records(path: Path, topics: list[str] | None, start: int | None, stop: int | None
                     ) -> Iterator[tuple[str, bytes, int]]:
-    where, params = [], []
-    if topics is not None:
-        where.append(f"topics.name IN ({', '.join('?' * len(topics))})")
-        params += topics
-    if start is not None:
-        where.append("messages.timestamp >= ?")
-        params.append(start)
-    if stop is not None:
-        where.append("messages.timestamp < ?")
-        params.append(stop)
-    query = ("SELECT topics.name, messages.data, messages.timestamp FROM messages "
-             "JOIN topics ON topics.id = messages.topic_id"
-             + (" WHERE " + " AND ".join(where) if where else "")
-             + " ORDER BY messages.timestamp, messages.id")
     db = _sqlite_ro(path)
     try:
-        for name, data, stamp in db.execute(query, params):
-            yield name, bytes(data), stamp
+        names = dict(db.execute("SELECT id, name FROM topics"))
+        if topics is not None:
+            names = {i: n for i, n in names.items() if n in set(topics)}
+        where, params = [f"topic_id IN ({', '.join('?' * len(names))})"], list(names)
+        if start is not None:
+            where.append("timestamp >= ?")
+            params.append(start)
+        if stop is not None:
+            where.append("timestamp < ?")
+            params.append(stop)
+        query = ("SELECT topic_id, data, timestamp FROM messages WHERE " + " AND ".join(where)
+                 + " ORDER BY timestamp, id")
+        for topic_id, data, stamp in db.execute(query, params):
+            yield names[topic_id], bytes(data), stamp
     finally:
         db.close()
 
