@@ -122,7 +122,7 @@ def _is_service_event(name, msgtype):
 def summarize(path):
     """The fields ``ros2 bag info`` prints: from metadata.yaml when there is one (as rosbag2 does,
     any version), else from the one storage file."""
-    from robofish_ros.bag import BagError
+    from robofish_ros.bag import BagError, check_bag
     from robofish_ros.bag.metadata import read_metadata
     from robofish_ros.bag.reader import bare_storage_file, check_storage_file
 
@@ -131,6 +131,8 @@ def summarize(path):
     if bare is None:
         if not path.exists():
             raise BagError(f"Bag '{path}' does not exist")
+        if not (path / "metadata.yaml").is_file():
+            check_bag(path)  # raises the one error that names what the folder holds instead
         meta = read_metadata(path)
         files = [Path(f).name for f in meta.get("relative_file_paths") or []]
         return BagSummary(
