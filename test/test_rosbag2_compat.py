@@ -139,7 +139,7 @@ def test_bag_eval_reads_through_the_same_path(tmp_path):
     """bag-eval of a bag without episodes: the one clear error, not a rosbags failure."""
     from robofish_ros.apps.bag_eval import read_bag
 
-    with pytest.raises(BagError, match=r"talker_mcap: no episode start events on /episode/event"):
+    with pytest.raises(BagError, match=r"talker_mcap: no episode start events on episode/event in any namespace"):
         read_bag(FIXTURES / "talker_mcap")
 
 
