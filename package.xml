@@ -21,7 +21,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
+  <!-- the live view (the foxglove_bridge node) needs foxglove-sdk from PyPI (setup.py's ros extra; no rosdep key) -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-websockets</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -15,7 +15,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.json")),
     ],
     python_requires=">=3.10",
     install_requires=[
@@ -47,13 +47,17 @@ setup(
             "mcap>=1.1",
             "mcap-ros2-support>=0.5",
             "psutil>=5.9",
+            # the live view (--foxglove): the Foxglove WebSocket server, as foxglove_bridge serves ROS 2 topics
+            "foxglove-sdk>=0.30",
         ],
         # Pinned: the CPU wheel; an unpinned torch pulls a multi-GB CUDA build.
         "learn": ["torch==2.13.0"],
         # robofish sweep --backend ray (sweeps beyond one machine); the local backend needs nothing more
         "ray": ["ray>=2.9"],
         "dev": ["pytest>=7", "pytest-timeout>=2.2", "stable-baselines3>=2.3", "import-linter>=2.0", "ruff>=0.5",
-                "mutmut>=2.4,<3", "hypothesis>=6"],  # SB3: the training-speed reference (bench train --sb3)
+                "mutmut>=2.4,<3", "hypothesis>=6",
+                # a Foxglove WebSocket client: the live view's tests and bench graph --foxglove
+                "websockets>=12"],  # SB3: the training-speed reference (bench train --sb3)
     },
     zip_safe=False,
     maintainer="robofish_ros developers",
@@ -71,6 +75,7 @@ setup(
             "policy = robofish_ros.nodes.policy:main",
             "episode_manager = robofish_ros.nodes.episode_manager:main",
             "recorder = robofish_ros.nodes.recorder:main",
+            "foxglove_bridge = robofish_ros.nodes.foxglove_bridge:main",
             # ros2cli stand-in where the real one is not installed (it defers to ros2cli when present)
             "ros2 = robofish_ros.ros2cli.main:main",
         ],

@@ -40,6 +40,11 @@ def parse(argv):
     ap.add_argument("--set", action="append", default=[], type=_node_param, metavar="NODE.PARAM=VALUE",
                     help="a node parameter (YAML value), e.g. fish_dynamics.max_speed=2.0 or current_source.speed=0.3; "
                     "repeatable")
+    ap.add_argument("--foxglove", nargs="?", const=8765, default=None, type=_port, metavar="PORT",
+                    help="serve every topic live over the Foxglove WebSocket protocol (as foxglove_bridge) on PORT "
+                    "(default 8765; 0 = any free port, named in logs/foxglove_bridge.log); see docs/foxglove.md")
+    ap.add_argument("--foxglove-host", default="127.0.0.1", metavar="HOST",
+                    help="address the --foxglove server listens on (default 127.0.0.1, this machine only)")
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     return ap.parse_args(argv)
 
@@ -82,6 +87,7 @@ def _number(cast, ok, need):
 _count = _number(int, lambda v: v >= 1, "a whole number >= 1")
 _count0 = _number(int, lambda v: v >= 0, "a whole number >= 0")
 _rtf = _number(float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
+_port = _number(int, lambda v: 0 <= v <= 65535, "a TCP port 0..65535")
 
 
 def _fresh_folder(p: Path, what: str) -> None:
@@ -114,13 +120,16 @@ def main(argv=None) -> int:
         extra.setdefault(node, {})[name] = value
     cfg = StackConfig(protocol=a.protocol, policy=spec, episodes=a.episodes, seed=a.seed, bag=bag, storage=a.storage,
                       real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
-                      extra_params=extra)
+                      extra_params=extra, foxglove_port=a.foxglove, foxglove_host=a.foxglove_host)
     stack = Stack(cfg)
     mode = "lockstep" if rtf == 0 else f"real-time factor {rtf:g}"
     what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"
     shown = spec or "per task: " + ", ".join(default_policy_spec(t) for t in tasks)
     print(f"node graph: {what}, policy {shown}, {mode}; ROS_DOMAIN_ID={stack.env['ROS_DOMAIN_ID']} "
           f"(discovery {stack.env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}); run folder {run}", flush=True)
+    if a.foxglove is not None:
+        print(f"  live view: Foxglove WebSocket on ws://{a.foxglove_host}:{a.foxglove or '<free port>'} "
+              f"(layout config/foxglove_layout.json; see docs/foxglove.md)", flush=True)
     if a.idle:
         print("  steer it from another shell (same ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE):\n"
               "    ros2 topic pub --once /goal_pose geometry_msgs/msg/PoseStamped "

@@ -30,6 +30,7 @@ import yaml
 
 GRAPH = ("recorder", "fish_dynamics", "cpg", "current_source", "range_sensor", "policy", "episode_manager")
 STEPPING = ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy")
+FOXGLOVE_BRIDGE = "foxglove_bridge"  # started beside the graph on request (StackConfig.foxglove_port)
 GRACE_S = 2.0  # SIGTERM -> SIGKILL
 
 
@@ -65,6 +66,8 @@ class StackConfig:
     stall_timeout: float = 10.0
     record: bool = True
     extra_params: dict = field(default_factory=dict)  # node -> {param: value}
+    foxglove_port: int | None = None  # serve the graph live over the Foxglove WebSocket protocol (nodes.foxglove_bridge)
+    foxglove_host: str = "127.0.0.1"
 
 
 def ros_env() -> dict:
@@ -90,6 +93,9 @@ def params_for(cfg: StackConfig) -> dict:
     p["policy"]["ros__parameters"]["policy"] = cfg.policy
     if cfg.record:
         p["recorder"]["ros__parameters"].update(bag=str(cfg.bag), storage=cfg.storage)
+    if cfg.foxglove_port is not None:
+        p[FOXGLOVE_BRIDGE] = {"ros__parameters": {"use_sim_time": True, "port": int(cfg.foxglove_port),
+                                                  "host": cfg.foxglove_host}}
     for node, extra in cfg.extra_params.items():
         p.setdefault(node, {"ros__parameters": {}})["ros__parameters"].update(extra)
     return p
@@ -125,6 +131,8 @@ class Stack:
         tmp.write_text(yaml.safe_dump(params_for(self.cfg), sort_keys=False))
         os.replace(tmp, pf)
         names = [n for n in GRAPH if n != "recorder" or self.cfg.record]
+        if self.cfg.foxglove_port is not None:
+            names.append(FOXGLOVE_BRIDGE)
         for n in names:
             self.spawn(n, pf)
 

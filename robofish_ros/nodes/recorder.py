@@ -20,7 +20,6 @@ folder that exists and is not empty is refused (exit 2). A SIGKILL leaves a bag 
 
 from __future__ import annotations
 
-import importlib
 import json
 import re
 import struct
@@ -40,6 +39,10 @@ from std_msgs.msg import String
 from robofish_ros.bag import BagError, BagWriter
 from robofish_ros.bag.tf import TF_TOPIC, tf_from_odometry, write_tf_from_odometry
 
+from .topic_discovery import TopicDiscovery, hidden, matching_qos, message_class
+
+__all__ = ["Recorder", "hidden", "message_class", "subscription_qos"]  # the last three: topic_discovery's
+
 STATUS_TOPIC = "~/status"
 QOS_STATUS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -50,22 +53,7 @@ PENDING_MAX = 10_000  # messages held while use_sim_time waits for the first /cl
 
 def subscription_qos(offered) -> QoSProfile:
     """rosbag2's adaptation to the offers: reliable only if every publisher is, likewise transient local."""
-    offered = list(offered)
-    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
-def message_class(msgtype: str):
-    """``pkg/msg/Name`` -> the generated Python class (ImportError/AttributeError when not installed)."""
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-
-
-def hidden(topic: str) -> bool:
-    return any(part.startswith("_") for part in topic.split("/"))
+    return matching_qos(offered, SUBSCRIPTION_DEPTH)
 
 
 def default_bag_name() -> str:
@@ -124,8 +112,8 @@ class Recorder(Node):
             return
         self.bag_path = path
         self.storage = storage
-        self._subs: dict[str, object] = {}
-        self._skipped: set[str] = set()
+        self._discovery = TopicDiscovery(self, self._wanted)
+        self._subs = self._discovery.subscriptions
         self._tf_errors = 0
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._pending: list[tuple[str, bytes]] = []
@@ -168,31 +156,17 @@ class Recorder(Node):
         if self._pending and (t := self.get_clock().now().nanoseconds):
             self._drain(t)
         new = []
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self._subs or topic in self._skipped or not self._wanted(topic):
-                continue
+        for found in self._discovery.new_topics():
+            topic = found.name
             if topic == TF_TOPIC and self.tf_from:
                 self._skip(topic, f"{TF_TOPIC} is derived from {self.tf_from}; not recording the published one")
                 continue
-            if len(types) != 1:
-                self._skip(topic, f"{topic} carries several types ({', '.join(types)}); not recorded")
-                continue
-            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
-            if not offered:
-                continue  # subscribers only, so far: subscribed once a publisher offers its QoS
-            msgtype = types[0]
             try:
-                cls = message_class(msgtype)
-            except (ImportError, AttributeError, ValueError):
-                self._skip(topic, f"{topic}: message type {msgtype} is not installed here; not recorded")
-                continue
-            try:
-                self.writer.add_topic(topic, msgtype, offered)
+                self.writer.add_topic(topic, found.type, found.offered)
             except BagError as e:
                 self._skip(topic, f"{topic}: {e}; not recorded")
                 continue
-            self._subs[topic] = self.create_subscription(cls, topic, partial(self._on_message, topic),
-                                                         subscription_qos(offered), raw=True)
+            self._discovery.subscribe(found, partial(self._on_message, topic), subscription_qos(found.offered))
             new.append(topic)
         if new:
             names = sorted(self._subs)
@@ -200,8 +174,7 @@ class Recorder(Node):
             self._publish_status()
 
     def _skip(self, topic: str, text: str) -> None:
-        self._skipped.add(topic)
-        self.get_logger().warning(text)
+        self._discovery.skip(topic, text)
 
     # ------------------------------------------------------------------ messages
     def _on_message(self, topic: str, data: bytes) -> None:
@@ -259,8 +232,7 @@ class Recorder(Node):
     def close(self) -> None:
         if self.writer is None:
             return
-        for sub in self._subs.values():
-            self.destroy_subscription(sub)
+        self._discovery.close()
         if self._pending:
             self._drain(self.get_clock().now().nanoseconds)
         counts = self.writer.close()

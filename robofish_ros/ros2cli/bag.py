@@ -50,6 +50,11 @@ def add_parser(commands):
     p.add_argument("--spin-time", type=float, default=0.5,
                    help="seconds given to discovery between creating the publishers and the "
                         "first message (default: %(default)s)")
+    p.add_argument("--foxglove", nargs="?", const=8765, default=None, type=_port, metavar="PORT",
+                   help="also serve the played topics over the Foxglove WebSocket protocol on PORT (default "
+                        "8765; 0 = any free port), times as recorded; see docs/foxglove.md")
+    p.add_argument("--foxglove-host", default="127.0.0.1", metavar="HOST",
+                   help="address the --foxglove server listens on (default: 127.0.0.1, this machine only)")
     p.set_defaults(func=play_main)
 
 
@@ -59,6 +64,15 @@ def _positive_float(text):
     value = float(text)
     if value <= 0.0:
         raise argparse.ArgumentTypeError("Value must be positive")
+    return value
+
+
+def _port(text):
+    import argparse
+
+    value = int(text)
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError("Value must be a TCP port 0..65535")
     return value
 
 
@@ -264,6 +278,7 @@ def play_main(args):
             if not publishers:
                 return "No topics to play"
             selected = [c for conns in by_topic.values() for c in conns if c.topic in publishers]
+            live = _foxglove(args, by_topic, publishers)
             direct.spin(args.spin_time)  # let the subscribers discover the publishers
 
             start = reader.start_time + int(args.start_offset * 1e9)
@@ -278,6 +293,8 @@ def play_main(args):
                         time.sleep(wait)
                     try:
                         publishers[conn.topic].publish(bytes(raw))
+                        if live is not None:
+                            live.log(conn.topic, raw, stamp)
                     except Exception:
                         if not rclpy.ok():  # Ctrl-C reached rclpy's handler between the check and this publish
                             from rclpy.executors import ExternalShutdownException
@@ -286,4 +303,26 @@ def play_main(args):
                 if not args.loop:
                     break
             time.sleep(0.2)  # let the last messages reach the wire
+            if live is not None:
+                live.close()
     return 0
+
+
+def _foxglove(args, by_topic, publishers):
+    """``--foxglove``: the played topics served live (robofish_ros.bag.foxglove_server), or None."""
+    if args.foxglove is None:
+        return None
+    from rclpy.qos import QoSDurabilityPolicy
+
+    from robofish_ros.bag.foxglove_server import serve_topics
+
+    def definition(conn):
+        msgdef = getattr(conn, "msgdef", None)
+        return msgdef.data if msgdef is not None and getattr(msgdef.format, "name", "") == "MSG" else None
+
+    live = serve_topics([(t, by_topic[t][0].msgtype, definition(by_topic[t][0]),
+                          pub.qos_profile.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL)
+                         for t, pub in publishers.items()], host=args.foxglove_host, port=args.foxglove, warn=_warn)
+    print(f"[INFO] [ros2bag]: serving {len(live.topics)} topics over the Foxglove WebSocket protocol on {live.url}",
+          flush=True)
+    return live

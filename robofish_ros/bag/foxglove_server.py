@@ -1,0 +1,166 @@
+"""A live view over the Foxglove WebSocket protocol: ROS 2 topics as foxglove_bridge serves them.
+
+Each topic becomes one channel with message encoding ``cdr`` (the serialized message exactly as it
+travels on DDS or lies in a bag) and a ``ros2msg`` schema named like the type (``nav_msgs/msg/Odometry``)
+holding the message definition with its dependencies, the same text the bag writer stores as an MCAP
+schema (``metadata.type_info``). The graph's bridge node (``robofish_ros.nodes.foxglove_bridge``) and
+``ros2 bag play --foxglove`` both serve through this class, so it sits in the bag layer (no rclpy).
+
+Bound to 127.0.0.1 unless another host is asked for: a viewer on this machine, nothing exposed.
+Sending never waits for a client (foxglove-sdk queues per client and drops the oldest data when a
+client falls behind), so a slow or stalled viewer cannot hold back whoever calls ``log``.
+Latched topics (every publisher transient local: the goal, the obstacles) keep their newest message,
+which is sent again when a client subscribes, as DDS would replay it to a late joiner.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from .metadata import BagError, normalize_type, type_info
+
+DEFAULT_PORT = 8765  # foxglove_bridge's default
+DEFAULT_HOST = "127.0.0.1"
+MESSAGE_ENCODING = "cdr"
+SCHEMA_ENCODING = "ros2msg"
+REPLAY_DELAY_S = 0.1  # a subscription is registered just after the listener hears of it
+
+
+class LiveViewError(RuntimeError):
+    """The server cannot start (port taken, unknown host) or a topic cannot be served; names which."""
+
+
+class _Listener:
+    """foxglove-sdk calls this from its own threads when a client subscribes."""
+
+    def __init__(self, server: FoxgloveServer):
+        self.server = server
+
+    def on_subscribe(self, client, channel) -> None:
+        self.server._replay_later(channel.topic)
+
+    def on_unsubscribe(self, client, channel) -> None:
+        return None
+
+
+class FoxgloveServer:
+    """One Foxglove WebSocket server with its own foxglove-sdk context (several may run in one process)."""
+
+    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, name: str = "robofish_ros"):
+        import foxglove
+
+        if not 0 <= int(port) <= 65535:
+            raise LiveViewError(f"foxglove port {port}: expected 0..65535 (0 = any free port)")
+        self._foxglove = foxglove
+        self._context = foxglove.Context()
+        self._channels: dict[str, object] = {}
+        self._types: dict[str, str] = {}
+        self._latched: dict[str, bytes | None] = {}
+        self._latched_time: dict[str, int] = {}
+        self._lock = threading.Lock()
+        self._timers: list[threading.Timer] = []
+        self.host = host
+        try:
+            self._server = foxglove.start_server(name=name, host=host, port=int(port), context=self._context,
+                                                 server_listener=_Listener(self),
+                                                 supported_encodings=[MESSAGE_ENCODING])
+        except RuntimeError as e:  # FoxgloveError: bind failed, host unknown
+            raise LiveViewError(f"foxglove server on {host}:{port}: {e}") from None
+        self.port = int(self._server.port)
+        self.closed = False
+
+    @property
+    def url(self) -> str:
+        return f"ws://{self.host}:{self.port}"
+
+    # -- channels -------------------------------------------------------------------------------
+
+    def advertise(self, topic: str, msgtype: str, *, msgdef: str | None = None, latched: bool = False) -> None:
+        """Serve ``topic`` (once; the same topic and type again is a no-op). ``msgdef``: the ros2msg text
+        when known (a bag's own); else the bag writer's from rosbags' Jazzy type store (LiveViewError
+        when the type is not there)."""
+        msgtype = normalize_type(msgtype)
+        if topic in self._channels:
+            if self._types[topic] != msgtype:
+                raise LiveViewError(f"{topic}: already served as {self._types[topic]}, not {msgtype}")
+            return
+        if msgdef is None:
+            try:
+                msgdef, _ = type_info(msgtype)
+            except BagError as e:
+                raise LiveViewError(f"{topic}: {e}") from None
+        schema = self._foxglove.Schema(name=msgtype, encoding=SCHEMA_ENCODING, data=msgdef.encode())
+        self._channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding=MESSAGE_ENCODING,
+                                                       context=self._context)
+        self._types[topic] = msgtype
+        if latched:
+            self._latched[topic] = None
+
+    def has(self, topic: str) -> bool:
+        return topic in self._channels
+
+    @property
+    def topics(self) -> dict[str, str]:
+        """topic -> type of every channel served."""
+        return dict(self._types)
+
+    # -- messages -------------------------------------------------------------------------------
+
+    def log(self, topic: str, data, log_time_ns: int) -> None:
+        """Send one serialized (CDR) message received or recorded at ``log_time_ns`` to every subscribed
+        client. A topic that was not advertised (its type refused) is not served: ignored."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            return
+        data = bytes(data)
+        if topic in self._latched:
+            with self._lock:
+                self._latched[topic] = data
+                self._latched_time[topic] = int(log_time_ns)
+        channel.log(data, log_time=int(log_time_ns))
+
+    def _replay_later(self, topic: str) -> None:
+        if topic not in self._latched or self.closed:
+            return
+        timer = threading.Timer(REPLAY_DELAY_S, self._replay, args=(topic,))
+        timer.daemon = True
+        self._timers.append(timer)
+        timer.start()
+
+    def _replay(self, topic: str) -> None:
+        with self._lock:
+            data, t = self._latched.get(topic), self._latched_time.get(topic, 0)
+        if data is not None and not self.closed:
+            self._channels[topic].log(data, log_time=t)
+
+    # -- close ----------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Stop serving (clients see the connection close). Idempotent."""
+        if self.closed:
+            return
+        self.closed = True
+        for timer in self._timers:
+            timer.cancel()
+        for channel in self._channels.values():
+            channel.close()
+        self._server.stop()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def serve_topics(topics, *, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, warn=print) -> FoxgloveServer:
+    """A server for a fixed set of topics (a bag's): ``topics`` are (name, type, ros2msg text or None,
+    latched) tuples; a topic whose definition is unknown is ``warn``-ed about and not served."""
+    server = FoxgloveServer(host=host, port=port, name="robofish_ros ros2 bag play")
+    for name, msgtype, msgdef, is_latched in topics:
+        try:
+            server.advertise(name, msgtype, msgdef=msgdef or None, latched=is_latched)
+        except LiveViewError as e:
+            warn(f"{e}; not served over Foxglove")
+    return server

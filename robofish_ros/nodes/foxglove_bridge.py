@@ -1,0 +1,143 @@
+"""``foxglove_bridge``: every topic of the graph, live, over the Foxglove WebSocket protocol.
+
+    foxglove_bridge --ros-args [-p port:=8765] [-p host:=127.0.0.1] [-p use_sim_time:=true]
+
+What foxglove_bridge does for a ROS 2 graph, for the Foxglove app (or any client of the protocol):
+topics are discovered as the recorder discovers them (``topic_discovery``), subscribed raw and sent
+on as they came, one channel per topic with encoding ``cdr`` and a ``ros2msg`` schema
+(``robofish_ros.bag.foxglove_server``). The log time of a message is the node's clock at reception
+(``use_sim_time``: /clock time, the graph's simulation time). As in the bag, ``/tf`` is derived from
+each nav_msgs/Odometry topic (its own frames, e.g. world -> base_link) while no node publishes /tf,
+so the 3D panel can place the fish.
+
+It never holds the lockstep loop back: every subscription is best effort (a reliable writer waits
+for no acknowledgement from it and never resends to it), and sending to the clients never blocks
+(foxglove-sdk drops the oldest data of a client that falls behind). Latched topics are subscribed
+transient local and their newest message is sent again to each client that subscribes later.
+
+Bound to 127.0.0.1 unless ``host`` says otherwise. A port that cannot be bound is one error line and
+exit code 2. ``port:=0`` takes any free port; the log line ``serving on ws://HOST:PORT`` names it.
+"""
+
+from __future__ import annotations
+
+import struct
+import sys
+from functools import partial
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from robofish_ros.bag.foxglove_server import DEFAULT_HOST, DEFAULT_PORT, FoxgloveServer, LiveViewError
+from robofish_ros.bag.tf import ODOM_TYPE, TF_TOPIC, TF_TYPE, tf_from_odometry
+
+from .topic_discovery import TopicDiscovery, latched, matching_qos
+
+SUBSCRIPTION_DEPTH = 100  # absorbs a burst while the bridge is descheduled; best effort drops beyond it
+
+
+class FoxgloveBridge(Node):
+    def __init__(self):
+        super().__init__("foxglove_bridge")
+        self.done = False
+        self.exit_code = 0
+        self.server: FoxgloveServer | None = None
+
+        def desc(text, **kw):
+            return ParameterDescriptor(description=text, read_only=True, **kw)
+
+        port = self.declare_parameter(
+            "port", DEFAULT_PORT, desc("TCP port of the WebSocket server (0 = any free port, named in the log)",
+                                       integer_range=[IntegerRange(from_value=0, to_value=65535, step=1)])).value
+        host = self.declare_parameter(
+            "host", DEFAULT_HOST, desc("address to listen on (127.0.0.1: this machine only; 0.0.0.0: every "
+                                       "interface)")).value
+        self.derive_tf = self.declare_parameter(
+            "tf_from_odometry", True, desc(f"derive {TF_TOPIC} from every nav_msgs/Odometry topic while no node "
+                                           f"publishes {TF_TOPIC}")).value
+        period = self.declare_parameter(
+            "discovery_period", 0.5, desc("seconds of wall time between topic discoveries",
+                                          floating_point_range=[FloatingPointRange(from_value=0.05,
+                                                                                   to_value=60.0)])).value
+        if not host.strip():
+            self._fail("host '': expected an address or host name, e.g. 127.0.0.1")
+            return
+        try:
+            self.server = FoxgloveServer(host=host, port=port, name="robofish_ros foxglove_bridge")
+        except LiveViewError as e:
+            self._fail(str(e))
+            return
+        self._discovery = TopicDiscovery(self)
+        self._tf_sources: set[str] = set()
+        self._tf_errors = 0
+        self.create_timer(period, self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"serving on {self.server.url} (Foxglove WebSocket protocol; "
+                               "open it in Foxglove: Open connection > Foxglove WebSocket)")
+        self._discover()
+
+    def _fail(self, text: str) -> None:
+        self.get_logger().error(text)
+        self.exit_code = 2
+        self.done = True
+
+    # ------------------------------------------------------------------ discovery
+    def _discover(self) -> None:
+        new = []
+        for found in self._discovery.new_topics():
+            topic = found.name
+            if topic == TF_TOPIC and self._tf_sources:
+                self._discovery.skip(topic, f"{TF_TOPIC} is already derived from {', '.join(sorted(self._tf_sources))}; "
+                                     "not serving the published one beside it")
+                continue
+            try:
+                self.server.advertise(topic, found.type, latched=latched(found.offered))
+            except LiveViewError as e:
+                self._discovery.skip(topic, f"{e}; not served")
+                continue
+            if found.type == ODOM_TYPE and self.derive_tf and not self._discovery.subscriptions.get(TF_TOPIC):
+                self.server.advertise(TF_TOPIC, TF_TYPE)
+                self._tf_sources.add(topic)
+            self._discovery.subscribe(found, partial(self._on_message, topic),
+                                      matching_qos(found.offered, SUBSCRIPTION_DEPTH, best_effort=True))
+            new.append(topic)
+        if new:
+            self.get_logger().info(f"serving {len(self._discovery.subscriptions)} topics: "
+                                   f"{', '.join(sorted(self._discovery.subscriptions))}"
+                                   + (f"; {TF_TOPIC} from {', '.join(sorted(self._tf_sources))}"
+                                      if self._tf_sources else ""))
+
+    # ------------------------------------------------------------------ messages
+    def _on_message(self, topic: str, data: bytes) -> None:
+        t = self.get_clock().now().nanoseconds
+        self.server.log(topic, data, t)
+        if topic in self._tf_sources:
+            try:
+                self.server.log(TF_TOPIC, tf_from_odometry(data), t)
+            except (ValueError, KeyError, IndexError, TypeError, AttributeError, struct.error) as e:
+                self._tf_errors += 1
+                self.get_logger().warning(f"{TF_TOPIC} from {topic}: {type(e).__name__}: {e}",
+                                          throttle_duration_sec=2.0)
+
+    # ------------------------------------------------------------------ close
+    def poll(self):
+        return None
+
+    def close(self) -> None:
+        if self.server is None:
+            return
+        self._discovery.close()
+        self.server.close()
+        self.get_logger().info("stopped serving")
+        self.server = None
+
+
+def main(args=None) -> int:
+    """Spin until SIGINT/SIGTERM (handled in common.run), then close the server."""
+    from .common import run
+
+    return run(FoxgloveBridge, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,321 @@
+"""The live view: the Foxglove WebSocket protocol as a client outside the project speaks it.
+
+The client here is written from the protocol's description only (the ``websockets`` package, no
+foxglove code): a JSON ``serverInfo`` and ``advertise`` messages, the client's ``subscribe``, binary
+messageData frames (opcode 1, subscription id u32, receive time u64, payload; little endian). What
+it receives is decoded twice, by rclpy (the graph's own type support) and by mcap_ros2 from the
+advertised ``ros2msg`` schema text alone (what the Foxglove app does), so a wrong schema fails.
+
+* the server module alone: channels with schemas, a message sent and received byte for byte, a
+  latched message replayed to a late subscriber, a port that is taken is one clear error;
+* ``run_stack.py --idle --foxglove 0``: every topic of the graph advertised as foxglove_bridge does,
+  /odom received and decoded to a finite pose, every topic of the shipped layout served;
+* ``ros2 bag play --foxglove 0`` of a bag written here: the bag's messages, with their recorded times;
+* the layout file: the format Foxglove exports (configById + layout tree), panel settings named as
+  foxglove-sdk's layout model names them, plot paths into the fields the graph publishes.
+"""
+
+import asyncio
+import json
+import math
+import re
+import signal
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+LAYOUT = ROOT / "config" / "foxglove_layout.json"
+# foxglove_bridge >= 3 (and foxglove-sdk) speak "foxglove.sdk.v1", the same protocol as
+# "foxglove.websocket.v1" renamed; the Foxglove app offers both, and so does this client.
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+websockets = pytest.importorskip("websockets")
+pytest.importorskip("foxglove")
+
+
+class Client:
+    """A minimal Foxglove WebSocket client: channels advertised, subscriptions, messageData frames."""
+
+    def __init__(self, ws):
+        self.ws = ws
+        self.server_info: dict | None = None
+        self.channels: dict[str, dict] = {}   # topic -> advertised channel
+        self.subscribed: dict[int, str] = {}  # subscription id -> topic
+
+    async def pump(self, until, timeout: float):
+        """Read frames until ``until(frame)`` returns a value (frame: dict for JSON, tuple for data)."""
+        end = time.monotonic() + timeout
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                raise TimeoutError(f"nothing wanted within {timeout} s; channels {sorted(self.channels)}")
+            raw = await asyncio.wait_for(self.ws.recv(), left)
+            if isinstance(raw, str):
+                frame = json.loads(raw)
+                if frame.get("op") == "serverInfo":
+                    self.server_info = frame
+                elif frame.get("op") == "advertise":
+                    for c in frame["channels"]:
+                        self.channels[c["topic"]] = c
+                elif frame.get("op") == "unadvertise":
+                    gone = set(frame["channelIds"])
+                    self.channels = {t: c for t, c in self.channels.items() if c["id"] not in gone}
+            else:
+                assert raw[0] == 1, f"binary opcode {raw[0]}, expected 1 (messageData)"
+                sub, stamp = struct.unpack_from("<IQ", raw, 1)
+                frame = (self.subscribed[sub], stamp, bytes(raw[13:]))
+            got = until(frame)
+            if got:
+                return got
+
+    async def subscribe(self, topics) -> None:
+        subs = []
+        for topic in topics:
+            sid = len(self.subscribed) + 1
+            self.subscribed[sid] = topic
+            subs.append({"id": sid, "channelId": self.channels[topic]["id"]})
+        await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+
+
+def connect(url: str):
+    return websockets.connect(url, subprotocols=SUBPROTOCOLS, max_size=None, open_timeout=10)
+
+
+def decode_with_schema(channel: dict, payload: bytes):
+    """Decode CDR with nothing but the advertised schema (mcap_ros2 builds its decoder from the text)."""
+    from mcap_ros2._dynamic import generate_dynamic
+
+    return generate_dynamic(channel["schemaName"], channel["schema"])[channel["schemaName"]](payload)
+
+
+def odometry_bytes(x: float, y: float, stamp_s: int) -> bytes:
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    m = Odometry()
+    m.header.frame_id, m.child_frame_id = "world", "base_link"
+    m.header.stamp.sec = stamp_s
+    m.pose.pose.position.x, m.pose.pose.position.y = x, y
+    m.pose.pose.orientation.w = 1.0
+    return serialize_message(m)
+
+
+# ---------------------------------------------------------------------------------- server alone
+def test_server_advertises_sends_and_replays_latched():
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from robofish_ros.bag.foxglove_server import FoxgloveServer, LiveViewError
+
+    goal = PoseStamped()
+    goal.header.frame_id = "world"
+    goal.pose.position.x = 3.0
+    goal_cdr = serialize_message(goal)
+    odom_cdr = odometry_bytes(1.5, -2.0, 7)
+
+    async def scenario(server):
+        async with connect(server.url) as ws:
+            assert ws.subprotocol in SUBPROTOCOLS
+            client = Client(ws)
+            await client.pump(lambda f: {"/odom", "/goal_pose"} <= set(client.channels), 5)
+            assert client.server_info["supportedEncodings"] == ["cdr"]
+            for topic, msgtype in (("/odom", "nav_msgs/msg/Odometry"), ("/goal_pose", "geometry_msgs/msg/PoseStamped")):
+                c = client.channels[topic]
+                assert (c["encoding"], c["schemaName"], c["schemaEncoding"]) == ("cdr", msgtype, "ros2msg")
+            # the dependencies travel with the definition, as in an MCAP schema of ros2 bag record
+            assert "MSG: geometry_msgs/PoseWithCovariance" in client.channels["/odom"]["schema"]
+            await client.subscribe(["/odom", "/goal_pose"])
+            # the goal was sent before anyone subscribed: it comes again, with its time
+            latched = await client.pump(lambda f: isinstance(f, tuple) and f[0] == "/goal_pose" and f, 5)
+            assert latched[1:] == (11, goal_cdr)
+            await asyncio.sleep(0.2)
+            server.log("/odom", odom_cdr, 123_456_789_000)
+            topic, stamp, payload = await client.pump(lambda f: isinstance(f, tuple) and f[0] == "/odom" and f, 5)
+            assert stamp == 123_456_789_000 and payload == odom_cdr
+            assert deserialize_message(payload, Odometry).pose.pose.position.x == 1.5
+            assert decode_with_schema(client.channels["/odom"], payload).pose.pose.position.y == -2.0
+
+    with FoxgloveServer(port=0) as server:
+        assert server.url.startswith("ws://127.0.0.1:")  # localhost unless asked
+        server.advertise("/odom", "nav_msgs/msg/Odometry")
+        server.advertise("/goal_pose", "geometry_msgs/msg/PoseStamped", latched=True)
+        server.log("/goal_pose", goal_cdr, 11)
+        with pytest.raises(LiveViewError, match="/odom: already served as nav_msgs/msg/Odometry"):
+            server.advertise("/odom", "std_msgs/msg/String")
+        with pytest.raises(LiveViewError, match="/x: message type 'no_msgs/msg/Nothing'"):
+            server.advertise("/x", "no_msgs/msg/Nothing")
+        with pytest.raises(LiveViewError, match=rf"127\.0\.0\.1:{server.port}: .*(in use|bind)"):
+            FoxgloveServer(port=server.port)
+        asyncio.run(scenario(server))
+
+
+# ---------------------------------------------------------------------------------- the graph live
+def _served_url(log: Path, proc, timeout: float) -> str:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            raise AssertionError(f"run_stack exited {proc.returncode}: {proc.stderr.read()[-2000:]}")
+        m = re.search(r"serving on (ws://\S+:\d+)", log.read_text() if log.exists() else "")
+        if m:
+            return m.group(1)
+        time.sleep(0.2)
+    raise AssertionError(f"no 'serving on' line in {log} within {timeout} s")
+
+
+def layout_topics() -> set[str]:
+    cfg = json.loads(LAYOUT.read_text())["configById"]
+    topics = set()
+    for panel in cfg.values():
+        topics |= {t for t in panel.get("topics", {})}
+        topics |= {p["value"].split(".")[0] for p in panel.get("paths", [])}
+        if panel.get("topicPath"):
+            topics.add(panel["topicPath"].split(".")[0])
+    return topics
+
+
+@pytest.mark.timeout(150)
+def test_run_stack_foxglove_serves_the_graph(tmp_path):
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+
+    sys.path.insert(0, str(ROOT / "test"))
+    from test_graph import graph_env
+
+    env = graph_env()
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--idle", "--foxglove", "0",
+                             "--out", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wanted = layout_topics() | {"/odom"}
+
+    async def scenario(url):
+        async with connect(url) as ws:
+            client = Client(ws)
+            await client.pump(lambda f: wanted <= set(client.channels), 60)
+            for topic, c in client.channels.items():
+                assert c["encoding"] == "cdr" and c["schemaEncoding"] == "ros2msg", topic
+                assert c["schemaName"].count("/msg/") == 1 and c["schema"].strip(), topic
+            await client.subscribe(["/odom", "/cpg/state"])
+            seen = {}
+            await client.pump(lambda f: isinstance(f, tuple) and seen.setdefault(f[0], f) and len(seen) == 2, 30)
+            return client.channels, seen
+
+    try:
+        url = _served_url(out / "logs" / "foxglove_bridge.log", proc, 60)
+        assert url.startswith("ws://127.0.0.1:")
+        channels, seen = asyncio.run(scenario(url))
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, err[-2000:]
+    _, stamp, payload = seen["/odom"]
+    odom = deserialize_message(payload, Odometry)
+    p = odom.pose.pose
+    assert all(math.isfinite(v) for v in (p.position.x, p.position.y, p.orientation.z, p.orientation.w))
+    assert (odom.header.frame_id, odom.child_frame_id) == ("world", "base_link")
+    assert decode_with_schema(channels["/odom"], payload).pose.pose.position.x == p.position.x
+    state = decode_with_schema(channels["/cpg/state"], seen["/cpg/state"][2]).data
+    assert len(state) >= 5 and all(math.isfinite(v) for v in state)  # t, λ, κ, θ1_cmd, θ2_cmd, ...
+    assert channels["/tf"]["schemaName"] == "tf2_msgs/msg/TFMessage"  # derived from /odom, as in the bag
+
+
+# ---------------------------------------------------------------------------------- bag play
+@pytest.mark.timeout(90)
+def test_bag_play_foxglove_serves_the_bag(tmp_path):
+    from robofish_ros.bag import BagWriter
+
+    bag = tmp_path / "bag"
+    sent = {}
+    with BagWriter(bag) as w:
+        w.add_topic("/odom", "nav_msgs/msg/Odometry", [])
+        for i in range(20):
+            t = 1_000_000_000 * 100 + i * 50_000_000  # 20 Hz from t = 100 s
+            sent[t] = odometry_bytes(0.1 * i, 0.0, 100)
+            w.write("/odom", t, sent[t])
+    proc = subprocess.Popen([str(BIN / "ros2"), "bag", "play", str(bag), "--loop", "--foxglove", "0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+    async def scenario(url):
+        async with connect(url) as ws:
+            client = Client(ws)
+            await client.pump(lambda f: "/odom" in client.channels, 10)
+            assert client.channels["/odom"]["schemaName"] == "nav_msgs/msg/Odometry"
+            await client.subscribe(["/odom"])
+            got = []
+            await client.pump(lambda f: isinstance(f, tuple) and got.append(f) is None and len(got) >= 5, 20)
+            return client.channels["/odom"], got
+
+    try:
+        url = None
+        end = time.monotonic() + 30
+        lines = []
+        while url is None and time.monotonic() < end and proc.poll() is None:
+            line = proc.stdout.readline()
+            lines.append(line)
+            m = re.search(r"(ws://\S+:\d+)", line)
+            url = m.group(1) if m else None
+        assert url, "".join(lines)
+        channel, got = asyncio.run(scenario(url))
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    for _, stamp, payload in got:
+        assert sent[stamp] == payload  # the recorded time and the recorded bytes
+    assert decode_with_schema(channel, got[-1][2]).header.frame_id == "world"
+
+
+# ---------------------------------------------------------------------------------- the layout
+def _sdk_keys(config_class) -> set[str]:
+    """The JSON keys foxglove-sdk's layout model writes for a panel config (its own field list)."""
+    import dataclasses
+
+    fields = {f.name: None for f in dataclasses.fields(config_class) if f.init}
+    required = {f.name for f in dataclasses.fields(config_class)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+    return set(config_class(**{k: fields[k] for k in required})._to_dict())
+
+
+def test_layout_is_a_foxglove_layout_of_the_graph():
+    import foxglove.layouts as fl
+
+    layout = json.loads(LAYOUT.read_text())
+    assert {"configById", "layout", "globalVariables", "userNodes", "playbackConfig"} <= set(layout)
+    cfg = layout["configById"]
+
+    def leaves(node):  # the layout tree: a panel id, or {first, second, direction, splitPercentage}
+        if isinstance(node, str):
+            return [node]
+        assert node["direction"] in ("row", "column") and 0 < node.get("splitPercentage", 50) < 100
+        return leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(cfg)  # every panel placed, none missing
+    models = {"3D": fl.ThreeDeeConfig, "Plot": fl.PlotConfig, "RawMessages": fl.RawMessagesConfig}
+    kinds = {}
+    for pid, panel in cfg.items():
+        kind = pid.split("!")[0]
+        kinds.setdefault(kind, []).append(panel)
+        assert kind in models, f"{pid}: panel type {kind} not checked here"
+        unknown = set(panel) - _sdk_keys(models[kind])
+        assert not unknown, f"{pid}: settings foxglove-sdk's {models[kind].__name__} does not have: {unknown}"
+    (three_d,) = kinds["3D"]
+    assert three_d["followTf"] == "world"
+    assert {"/markers", "/obstacles", "/path", "/tf", "/scan"} <= set(three_d["topics"])
+    plotted = {p["value"] for panel in kinds["Plot"] for p in panel["paths"]}
+    # README "Topics": /cpg/state data[0] is t, then λ, κ; /joint_states position; /odom twist
+    assert {"/cpg/state.data[1]", "/cpg/state.data[2]"} <= plotted
+    assert any(v.startswith("/joint_states.position[") for v in plotted)
+    assert any(v.startswith("/odom.twist.twist.linear.x") for v in plotted)
+    assert any(p.get("topicPath", "").startswith("/scan") for p in kinds.get("RawMessages", [])) or \
+        "/scan" in three_d["topics"]
