@@ -371,6 +371,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="lockstep target episodes (default 10)")
     bg.add_argument("--rt-episodes", type=_count("--rt-episodes", 100_000, lo=0), default=1,
                     help="episodes paced at real-time factor 1 for the deadline-miss rate (default 1; 0 skips)")
+    bg.add_argument("--foxglove", type=_count("--foxglove", 100, lo=0), nargs="?", const=2, default=0, metavar="PAIRS",
+                    help="also measure the lockstep real-time factor with the live view on (foxglove_bridge + one "
+                    "WebSocket client subscribed to every topic) against off, PAIRS runs of each alternating (default 2)")
     bg.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
     _finish(bg, _app("bench_graph"), progress=False)
 

@@ -24,22 +24,33 @@ def _cpu(stack) -> dict[str, float]:
     return {n: v["cpu_s"] for n, v in stack.process_stats().items()}
 
 
-def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path) -> dict:
-    run = workdir / f"{protocol}-{rtf:g}-{int(record)}"
+def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, foxglove: bool = False,
+             tag: str = "") -> dict:
+    run = workdir / f"{protocol}-{rtf:g}-{int(record)}{'-foxglove' if foxglove else ''}{tag}"
     cfg = StackConfig(protocol=protocol, episodes=episodes, seed=0, bag=run / "bag", real_time_factor=rtf,
-                      run_dir=run, record=record)
+                      run_dir=run, record=record, foxglove_port=0 if foxglove else None)
     stack = Stack(cfg)
     marks = {}
+    viewer = None
+    if foxglove:  # one client subscribed to everything, connected as soon as the bridge listens
+        from .foxglove_client import SubscribeAll
+
+        viewer = SubscribeAll(run / "logs" / "foxglove_bridge.log")
 
     def on_event(ev):
         if ev.get("event") == "start" and ev.get("episode") == 0 and "cpu0" not in marks:
             marks["cpu0"] = _cpu(stack)
+            marks["t0"] = time.monotonic()
         elif ev.get("event") == "end" and ev.get("episode") == episodes - 1:
             marks["cpu1"] = _cpu(stack)
         elif ev.get("event") == "done":
             marks["done"] = ev
 
-    rc = stack.run(on_event)
+    try:
+        rc = stack.run(on_event)
+    finally:
+        if viewer is not None:
+            viewer.close()
     if rc != 0 or "done" not in marks:
         raise RuntimeError(f"bench run failed ({stack.failure or rc}); logs in {run / 'logs'}")
     done = marks["done"]
@@ -52,6 +63,11 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
         out["messages_per_s"] = out["bag_messages"] / done["episode_wall_s"]
     c0, c1 = marks.get("cpu0", {}), marks.get("cpu1", {})
     out["cpu_ms_per_period"] = {n: 1e3 * (c1[n] - c0[n]) / done["periods"] for n in c1 if n in c0}
+    if viewer is not None:
+        late = [t for t, at in viewer.subscribed_at.items() if at > marks.get("t0", 0.0)]
+        out["foxglove_client"] = {"messages": viewer.messages, "bytes": viewer.bytes, "topics": len(viewer.per_topic),
+                                  "odom_messages": viewer.per_topic.get("/odom", 0),
+                                  "subscribed_after_first_episode_start": sorted(late)}
     return out
 
 
@@ -80,6 +96,12 @@ def command(a) -> int:
     if rt is not None:
         lines.append(f"real time, factor 1, {a.rt_episodes} episode(s): deadline misses {rt['late_periods']} / "
                      f"{rt['periods']} = {100 * r['deadline_miss_rate']:.2f} %")
+    if getattr(a, "foxglove", 0):  # the live view's cost: runs with and without it
+        from .bench_foxglove import foxglove_comparison, foxglove_lines
+
+        r["foxglove"] = foxglove_comparison(a.episodes, a.foxglove)
+        lines += foxglove_lines(r["foxglove"], a.episodes)
     save_json(a.save, r, lines)
     emit(json_safe(r), a.json, lines)
     return 0
+

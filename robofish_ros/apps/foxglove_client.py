@@ -1,0 +1,86 @@
+"""A Foxglove WebSocket client in a thread, subscribed to every channel as it is advertised: the
+viewer that ``robofish bench graph --foxglove`` connects while it measures (needs ``websockets``)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import struct
+import threading
+import time
+from pathlib import Path
+
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]  # foxglove-sdk's name, and the protocol's older one
+
+
+def served_url(log: Path, timeout: float, alive=lambda: True) -> str:
+    """The ``ws://HOST:PORT`` the bridge node logs once it listens (port 0 picks a free one)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and alive():
+        m = re.search(r"serving on (ws://\S+:\d+)", log.read_text() if log.exists() else "")
+        if m:
+            return m.group(1)
+        time.sleep(0.1)
+    raise RuntimeError(f"the Foxglove bridge did not report its address in {log} within {timeout:.0f} s")
+
+
+class SubscribeAll:
+    """Connects to the server the bridge names in ``log`` (as soon as it does) and subscribes to every
+    channel; counts what arrives (messages, bytes, per topic)."""
+
+    def __init__(self, log: Path, timeout: float = 60.0):
+        self.log = Path(log)
+        self.timeout = timeout
+        self.url = ""
+        self.messages = 0
+        self.bytes = 0
+        self.per_topic: dict[str, int] = {}
+        self.subscribed_at: dict[str, float] = {}  # topic -> time.monotonic() of its subscribe
+        self.error: BaseException | None = None
+        self.closed_by_server = False
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="foxglove-client", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            self.url = served_url(self.log, self.timeout, alive=lambda: not self._stop.is_set())
+            asyncio.run(self._client())
+        except BaseException as e:  # noqa: BLE001 - reported by close()
+            self.error = e
+
+    async def _client(self) -> None:
+        import websockets
+
+        async with websockets.connect(self.url, subprotocols=SUBPROTOCOLS, max_size=None, open_timeout=10) as ws:
+            topics: dict[int, str] = {}
+            while not self._stop.is_set():
+                try:
+                    raw = await asyncio.wait_for(ws.recv(), 0.2)
+                except asyncio.TimeoutError:
+                    continue
+                except websockets.ConnectionClosed:  # the bridge stopped (the run ended)
+                    self.closed_by_server = True
+                    return
+                if isinstance(raw, str):
+                    frame = json.loads(raw)
+                    if frame.get("op") == "advertise":
+                        subs = []
+                        for c in frame["channels"]:
+                            topics[c["id"]] = c["topic"]
+                            subs.append({"id": c["id"], "channelId": c["id"]})
+                            self.subscribed_at[c["topic"]] = time.monotonic()
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                elif raw[:1] == b"\x01":
+                    (sub,) = struct.unpack_from("<I", raw, 1)
+                    topic = topics.get(sub, "?")
+                    self.per_topic[topic] = self.per_topic.get(topic, 0) + 1
+                    self.messages += 1
+                    self.bytes += len(raw)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        if self.error is not None:
+            raise RuntimeError(f"Foxglove client of {self.url or self.log}: {type(self.error).__name__}: {self.error}")
