@@ -277,14 +277,25 @@ def test_bag_play_foxglove_serves_the_bag(tmp_path):
 
 
 # ---------------------------------------------------------------------------------- the layout
-def _sdk_keys(config_class) -> set[str]:
-    """The JSON keys foxglove-sdk's layout model writes for a panel config (its own field list)."""
-    import dataclasses
+def _snake(key: str) -> str:
+    return re.sub(r"([A-Z])", lambda m: "_" + m.group(1).lower(), key)
 
-    fields = {f.name: None for f in dataclasses.fields(config_class) if f.init}
-    required = {f.name for f in dataclasses.fields(config_class)
-                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
-    return set(config_class(**{k: fields[k] for k in required})._to_dict())
+
+def check_against_sdk(where: str, settings: dict, *models) -> None:
+    """Every key of ``settings`` is a field of one of foxglove-sdk's layout ``models`` (its camelCase JSON
+    name), and a value of a field typed as a set of choices (Literal) is one of them."""
+    import typing
+
+    hints = {}
+    for model in models:
+        for name, hint in typing.get_type_hints(model).items():
+            hints.setdefault(name, []).append(hint)
+    for key, value in settings.items():
+        assert _snake(key) in hints, f"{where}: {key!r} is not a setting of {[m.__name__ for m in models]}"
+        choices = [a for hint in hints[_snake(key)] for part in (typing.get_args(hint) or (hint,))
+                   if typing.get_origin(part) is typing.Literal for a in typing.get_args(part)]
+        if choices:
+            assert value in choices, f"{where}.{key} = {value!r}: expected one of {choices}"
 
 
 def test_layout_is_a_foxglove_layout_of_the_graph():
@@ -302,13 +313,22 @@ def test_layout_is_a_foxglove_layout_of_the_graph():
 
     assert sorted(leaves(layout["layout"])) == sorted(cfg)  # every panel placed, none missing
     models = {"3D": fl.ThreeDeeConfig, "Plot": fl.PlotConfig, "RawMessages": fl.RawMessagesConfig}
+    topic_models = [m for m in vars(fl).values() if isinstance(m, type) and m.__name__.startswith("BaseRenderer")
+                    and m.__name__.endswith("TopicSettings")]
     kinds = {}
     for pid, panel in cfg.items():
         kind = pid.split("!")[0]
         kinds.setdefault(kind, []).append(panel)
         assert kind in models, f"{pid}: panel type {kind} not checked here"
-        unknown = set(panel) - _sdk_keys(models[kind])
-        assert not unknown, f"{pid}: settings foxglove-sdk's {models[kind].__name__} does not have: {unknown}"
+        check_against_sdk(pid, panel, models[kind])
+        for topic, settings in panel.get("topics", {}).items():
+            check_against_sdk(f"{pid}.topics.{topic}", settings, *topic_models)
+        for i, series in enumerate(panel.get("paths", [])):
+            check_against_sdk(f"{pid}.paths[{i}]", series, fl.PlotSeries)
+        for name, settings in panel.get("layers", {}).items():
+            check_against_sdk(f"{pid}.layers.{name}", settings, fl.BaseRendererGridLayerSettings)
+        if "cameraState" in panel:
+            check_against_sdk(f"{pid}.cameraState", panel["cameraState"], fl.ThreeDeeCameraState)
     (three_d,) = kinds["3D"]
     assert three_d["followTf"] == "world"
     assert {"/markers", "/obstacles", "/path", "/tf", "/scan"} <= set(three_d["topics"])
@@ -317,5 +337,4 @@ def test_layout_is_a_foxglove_layout_of_the_graph():
     assert {"/cpg/state.data[1]", "/cpg/state.data[2]"} <= plotted
     assert any(v.startswith("/joint_states.position[") for v in plotted)
     assert any(v.startswith("/odom.twist.twist.linear.x") for v in plotted)
-    assert any(p.get("topicPath", "").startswith("/scan") for p in kinds.get("RawMessages", [])) or \
-        "/scan" in three_d["topics"]
+    assert "/scan.ranges[:]" in plotted  # the latest scan, range per beam
