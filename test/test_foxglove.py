@@ -9,7 +9,8 @@ advertised ``ros2msg`` schema text alone (what the Foxglove app does), so a wron
 * the server module alone: channels with schemas, a message sent and received byte for byte, a
   latched message replayed to a late subscriber, a port that is taken is one clear error;
 * ``run_stack.py --idle --foxglove 0``: every topic of the graph advertised as foxglove_bridge does,
-  /odom received and decoded to a finite pose, every topic of the shipped layout served;
+  /odom received and decoded to a finite pose, every topic of the shipped layout served; a second
+  bridge started after the episode began still serves the latched goal and obstacles;
 * ``ros2 bag play --foxglove 0`` of a bag written here: the bag's messages, with their recorded times;
 * the layout file: the format Foxglove exports (configById + layout tree), panel settings named as
   foxglove-sdk's layout model names them, plot paths into the fields the graph publishes.
@@ -206,17 +207,38 @@ def test_run_stack_foxglove_serves_the_graph(tmp_path):
             await client.pump(lambda f: isinstance(f, tuple) and seen.setdefault(f[0], f) and len(seen) == 2, 30)
             return client.channels, seen
 
+    async def latecomer(url):  # a bridge started after the episode began: the latched topics still come
+        async with connect(url) as ws:
+            client = Client(ws)
+            await client.pump(lambda f: {"/goal_pose", "/obstacles"} <= set(client.channels), 60)
+            await client.subscribe(["/goal_pose", "/obstacles"])
+            seen = {}
+            await client.pump(lambda f: isinstance(f, tuple) and seen.setdefault(f[0], f) and len(seen) == 2, 30)
+            return client.channels, seen
+
+    late = None
     try:
         url = _served_url(out / "logs" / "foxglove_bridge.log", proc, 60)
         assert url.startswith("ws://127.0.0.1:")
         channels, seen = asyncio.run(scenario(url))
+        late_log = tmp_path / "late_bridge.log"
+        with open(late_log, "w") as f:
+            late = subprocess.Popen([sys.executable, "-m", "robofish_ros.nodes.foxglove_bridge", "--ros-args",
+                                     "-p", "port:=0"], env=env, stdout=f, stderr=subprocess.STDOUT)
+        late_channels, late_seen = asyncio.run(latecomer(_served_url(late_log, late, 60)))
+        late.send_signal(signal.SIGINT)
+        assert late.wait(timeout=20) == 0
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        for p in (late, proc):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
     assert proc.returncode == 130, err[-2000:]
+    goal = decode_with_schema(late_channels["/goal_pose"], late_seen["/goal_pose"][2])
+    assert goal.header.frame_id == "world" and math.isfinite(goal.pose.position.x)
+    assert decode_with_schema(late_channels["/obstacles"], late_seen["/obstacles"][2]).markers  # DELETEALL at least
     _, stamp, payload = seen["/odom"]
     odom = deserialize_message(payload, Odometry)
     p = odom.pose.pose

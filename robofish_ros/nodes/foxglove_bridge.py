@@ -10,10 +10,14 @@ on as they came, one channel per topic with encoding ``cdr`` and a ``ros2msg`` s
 each nav_msgs/Odometry topic (its own frames, e.g. world -> base_link) while no node publishes /tf,
 so the 3D panel can place the fish.
 
-It never holds the lockstep loop back: every subscription is best effort (a reliable writer waits
-for no acknowledgement from it and never resends to it), and sending to the clients never blocks
-(foxglove-sdk drops the oldest data of a client that falls behind). Latched topics are subscribed
-transient local and their newest message is sent again to each client that subscribes later.
+It never holds the lockstep loop back: the subscriptions to the loop's data are best effort (a
+reliable writer waits for no acknowledgement from such a reader and never resends to it), and
+sending to the clients never blocks (foxglove-sdk drops the oldest data of a client that falls
+behind). Latched topics (every publisher transient local: the goal, the obstacles, the episode
+events; a few messages per episode) are subscribed as offered, reliable and transient local, since
+DDS replays its history to reliable readers only (a best-effort reader started after an episode's
+start never got its obstacles); their writers keep the last N (KEEP_LAST), so a reader never blocks
+them. The newest latched message is sent again to each client that subscribes later.
 
 Bound to 127.0.0.1 unless ``host`` says otherwise. A port that cannot be bound is one error line and
 exit code 2. ``port:=0`` takes any free port; the log line ``serving on ws://HOST:PORT`` names it.
@@ -98,8 +102,9 @@ class FoxgloveBridge(Node):
             if found.type == ODOM_TYPE and self.derive_tf and not self._discovery.subscriptions.get(TF_TOPIC):
                 self.server.advertise(TF_TOPIC, TF_TYPE)
                 self._tf_sources.add(topic)
-            self._discovery.subscribe(found, partial(self._on_message, topic),
-                                      matching_qos(found.offered, SUBSCRIPTION_DEPTH, best_effort=True))
+            # best effort, but latched topics as offered: DDS replays history to reliable readers only
+            qos = matching_qos(found.offered, SUBSCRIPTION_DEPTH, best_effort=not latched(found.offered))
+            self._discovery.subscribe(found, partial(self._on_message, topic), qos)
             new.append(topic)
         if new:
             self.get_logger().info(f"serving {len(self._discovery.subscriptions)} topics: "
