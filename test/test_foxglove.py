@@ -360,3 +360,18 @@ def test_layout_is_a_foxglove_layout_of_the_graph():
     assert any(v.startswith("/joint_states.position[") for v in plotted)
     assert any(v.startswith("/odom.twist.twist.linear.x") for v in plotted)
     assert "/scan.ranges[:]" in plotted  # the latest scan, range per beam
+
+
+# ---------------------------------------------------------------------------------- flags
+def test_foxglove_flags(capsys):
+    from robofish_ros.apps.run_stack import parse
+
+    assert parse([]).foxglove is None
+    a = parse(["--foxglove"])
+    assert (a.foxglove, a.foxglove_host) == (8765, "127.0.0.1")  # foxglove_bridge's port, this machine only
+    assert parse(["--foxglove", "0", "--foxglove-host", "0.0.0.0"]).foxglove == 0
+    for bad, says in ((["--foxglove", "70000"], "TCP port 0..65535, got '70000'"),
+                      (["--foxglove-host", "0.0.0.0"], "--foxglove-host needs --foxglove")):
+        with pytest.raises(SystemExit) as e:
+            parse(bad)
+        assert e.value.code == 2 and says in capsys.readouterr().err

@@ -46,7 +46,10 @@ def parse(argv):
     ap.add_argument("--foxglove-host", default="127.0.0.1", metavar="HOST",
                     help="address the --foxglove server listens on (default 127.0.0.1, this machine only)")
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
-    return ap.parse_args(argv)
+    a = ap.parse_args(argv)
+    if a.foxglove is None and a.foxglove_host != "127.0.0.1":
+        ap.error("--foxglove-host needs --foxglove")
+    return a
 
 
 def _protocols(text):

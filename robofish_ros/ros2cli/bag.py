@@ -311,6 +311,8 @@ def play_main(args):
 def _foxglove(args, by_topic, publishers):
     """``--foxglove``: the played topics served live (robofish_ros.bag.foxglove_server), or None."""
     if args.foxglove is None:
+        if args.foxglove_host != "127.0.0.1":
+            raise RuntimeError("--foxglove-host needs --foxglove")
         return None
     from rclpy.qos import QoSDurabilityPolicy
 
