@@ -30,7 +30,7 @@ def foxglove_comparison(episodes: int, pairs: int) -> dict:
     mean = {k: sum(v) / len(v) for k, v in rtf.items()}
     return {"real_time_factor_off": rtf["off"], "real_time_factor_on": rtf["on"],
             "mean_off": mean["off"], "mean_on": mean["on"], "ratio_on_off": mean["on"] / mean["off"],
-            "client": [r["foxglove_client"] for r in runs["on"]],
+            "client": [dict(r["foxglove_client"], periods=r["periods"]) for r in runs["on"]],
             "cpu_ms_per_period_bridge": [r["cpu_ms_per_period"].get("foxglove_bridge") for r in runs["on"]]}
 
 
@@ -43,6 +43,6 @@ def foxglove_lines(fox: dict, episodes: int) -> list[str]:
             + f"   mean {fox['mean_on']:.1f} x   (bridge + 1 client subscribed to every topic)",
             f"  on / off             {fox['ratio_on_off']:.3f}   ({100 * (fox['ratio_on_off'] - 1):+.1f} %)",
             "  client received      " + "  ".join(f"{c['messages']} msgs ({c['bytes'] / 2**20:.1f} MiB, "
-                                                  f"/odom {c['odom_messages']})" for c in client),
+                                                  f"/odom {c['odom_messages']} of {c['periods']} periods)" for c in client),
             "  bridge CPU / period  " + "  ".join(f"{v:.2f}" for v in fox["cpu_ms_per_period_bridge"] if v is not None)
             + "  (ms)"]

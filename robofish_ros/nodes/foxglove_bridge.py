@@ -19,12 +19,18 @@ DDS replays its history to reliable readers only (a best-effort reader started a
 start never got its obstacles); their writers keep the last N (KEEP_LAST), so a reader never blocks
 them. The newest latched message is sent again to each client that subscribes later.
 
+What it costs the loop is CPU (a raw subscription costs rclpy about as much per message as the
+recorder's): on a machine whose cores the graph fills, the bridge runs at niceness ``nice`` (10)
+so that it takes the CPU the nodes leave; a starved bridge loses messages (best effort), the loop
+does not wait. ``robofish bench graph --foxglove`` measures the difference.
+
 Bound to 127.0.0.1 unless ``host`` says otherwise. A port that cannot be bound is one error line and
 exit code 2. ``port:=0`` takes any free port; the log line ``serving on ws://HOST:PORT`` names it.
 """
 
 from __future__ import annotations
 
+import os
 import struct
 import sys
 from functools import partial
@@ -39,6 +45,7 @@ from robofish_ros.bag.tf import ODOM_TYPE, TF_TOPIC, TF_TYPE, tf_from_odometry
 from .topic_discovery import TopicDiscovery, latched, matching_qos
 
 SUBSCRIPTION_DEPTH = 100  # absorbs a burst while the bridge is descheduled; best effort drops beyond it
+DEFAULT_NICE = 10  # a viewer yields the CPU to the loop (CFS: a nice-10 process weighs ~1/10 of a nice-0 one)
 
 
 class FoxgloveBridge(Node):
@@ -60,6 +67,14 @@ class FoxgloveBridge(Node):
         self.derive_tf = self.declare_parameter(
             "tf_from_odometry", True, desc(f"derive {TF_TOPIC} from every nav_msgs/Odometry topic while no node "
                                            f"publishes {TF_TOPIC}")).value
+        nice = self.declare_parameter(
+            "nice", DEFAULT_NICE, desc("niceness added to this process (Linux nice; 0 = none): where the "
+                                       "graph's nodes and the bridge contend for the CPU, the nodes come first "
+                                       "and the bridge takes what is left (dropping messages, never delaying "
+                                       "the loop)", integer_range=[IntegerRange(from_value=0, to_value=19,
+                                                                                step=1)])).value
+        if nice and hasattr(os, "nice"):
+            os.nice(nice)
         period = self.declare_parameter(
             "discovery_period", 0.5, desc("seconds of wall time between topic discoveries",
                                           floating_point_range=[FloatingPointRange(from_value=0.05,
