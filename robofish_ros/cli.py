@@ -374,6 +374,9 @@ def build_parser() -> argparse.ArgumentParser:
     bg.add_argument("--fish", type=_count("--fish", 16), default=1, metavar="N",
                     help="also run 2, 4, ... up to N fish in one world, --episodes episodes each: the aggregate "
                     "real-time factor, fish-seconds per wall second (default 1: one fish only)")
+    bg.add_argument("--foxglove", type=_count("--foxglove", 100, lo=0), nargs="?", const=2, default=0, metavar="PAIRS",
+                    help="also measure the lockstep real-time factor with the live view on (foxglove_bridge + one "
+                    "WebSocket client subscribed to every topic) against off, PAIRS runs of each alternating (default 2)")
     bg.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
     _finish(bg, _app("bench_graph"), progress=False)
 

@@ -26,18 +26,26 @@ def _cpu(stack) -> dict[str, float]:
     return {n: v["cpu_s"] for n, v in stack.process_stats().items()}
 
 
-def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1) -> dict:
-    """One stack of ``fish`` fish, ``episodes`` episodes each (``episodes`` x ``fish`` in all)."""
-    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}"
+def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,
+             foxglove: bool = False, tag: str = "") -> dict:
+    """One stack of ``fish`` fish, ``episodes`` episodes each (``episodes`` x ``fish`` in all); with
+    ``foxglove``, the live view on and one client subscribed to everything."""
+    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}{'-foxglove' if foxglove else ''}{tag}"
     total = episodes * fish
     cfg = StackConfig(protocol=protocol, episodes=total, seed=0, bag=run / "bag", real_time_factor=rtf,
-                      run_dir=run, record=record, fish=fish)
+                      run_dir=run, record=record, fish=fish, foxglove_port=0 if foxglove else None)
     stack = Stack(cfg)
     marks = {"ends": 0}
+    viewer = None
+    if foxglove:  # one client subscribed to everything, connected as soon as the bridge listens
+        from .foxglove_client import SubscribeAll
+
+        viewer = SubscribeAll(run / "logs" / "foxglove_bridge.log")
 
     def on_event(ev):
         if ev.get("event") == "start" and ev.get("episode") == 0 and "cpu0" not in marks:
             marks["cpu0"] = _cpu(stack)
+            marks["t0"] = time.monotonic()
         elif ev.get("event") == "end":
             marks["ends"] += 1
             if marks["ends"] == total:
@@ -45,7 +53,11 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
         elif ev.get("event") == "done":
             marks["done"] = ev
 
-    rc = stack.run(on_event)
+    try:
+        rc = stack.run(on_event)
+    finally:
+        if viewer is not None:
+            viewer.close()
     if rc != 0 or "done" not in marks:
         raise RuntimeError(f"bench run failed ({stack.failure or rc}); logs in {run / 'logs'}")
     done = marks["done"]
@@ -58,6 +70,11 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
         out["messages_per_s"] = out["bag_messages"] / done["episode_wall_s"]
     c0, c1 = marks.get("cpu0", {}), marks.get("cpu1", {})
     out["cpu_ms_per_period"] = {n: 1e3 * (c1[n] - c0[n]) / done["periods"] for n in c1 if n in c0}
+    if viewer is not None:
+        late = [t for t, at in viewer.subscribed_at.items() if at > marks.get("t0", 0.0)]
+        out["foxglove_client"] = {"messages": viewer.messages, "bytes": viewer.bytes, "topics": len(viewer.per_topic),
+                                  "odom_messages": viewer.per_topic.get("/odom", 0),
+                                  "subscribed_after_first_episode_start": sorted(late)}
     return out
 
 
@@ -95,6 +112,11 @@ def command(a) -> int:
     if rt is not None:
         lines.append(f"real time, factor 1, {a.rt_episodes} episode(s): deadline misses {rt['late_periods']} / "
                      f"{rt['periods']} = {100 * r['deadline_miss_rate']:.2f} %")
+    if getattr(a, "foxglove", 0):  # the live view's cost: runs with and without it
+        from .bench_foxglove import foxglove_comparison, foxglove_lines
+
+        r["foxglove"] = foxglove_comparison(a.episodes, a.foxglove)
+        lines += foxglove_lines(r["foxglove"], a.episodes)
     save_json(a.save, r, lines)
     emit(json_safe(r), a.json, lines)
     return 0

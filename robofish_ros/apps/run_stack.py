@@ -49,8 +49,16 @@ def parse(argv):
     ap.add_argument("--set", action="append", default=[], type=_node_param, metavar="NODE.PARAM=VALUE",
                     help="a node parameter (YAML value), e.g. fish_dynamics.max_speed=2.0 or current_source.speed=0.3; "
                     "repeatable")
+    ap.add_argument("--foxglove", nargs="?", const=8765, default=None, type=_port, metavar="PORT",
+                    help="serve every topic live over the Foxglove WebSocket protocol (as foxglove_bridge) on PORT "
+                    "(default 8765; 0 = any free port, named in logs/foxglove_bridge.log); see docs/foxglove.md")
+    ap.add_argument("--foxglove-host", default="127.0.0.1", metavar="HOST",
+                    help="address the --foxglove server listens on (default 127.0.0.1, this machine only)")
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
-    return ap.parse_args(argv)
+    a = ap.parse_args(argv)
+    if a.foxglove is None and a.foxglove_host != "127.0.0.1":
+        ap.error("--foxglove-host needs --foxglove")
+    return a
 
 
 def _protocols(text):
@@ -106,6 +114,9 @@ def _namespace(text):
     return "/".join(parts)
 
 
+_port = _number(int, lambda v: 0 <= v <= 65535, "a TCP port 0..65535")
+
+
 def _fresh_folder(p: Path, what: str) -> None:
     if p.exists() and (not p.is_dir() or any(p.iterdir())):
         raise SystemExit(f"run_stack: {what} {p} already exists; choose another (nothing is overwritten)")
@@ -138,7 +149,8 @@ def main(argv=None) -> int:
         extra.setdefault(node, {})[name] = value
     cfg = StackConfig(protocol=a.protocol, policy=spec, episodes=a.episodes, seed=a.seed, bag=bag, storage=a.storage,
                       real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
-                      extra_params=extra, namespace=a.namespace, fish=a.fish, direct=direct)
+                      extra_params=extra, namespace=a.namespace, fish=a.fish, direct=direct,
+                      foxglove_port=a.foxglove, foxglove_host=a.foxglove_host)
     stack = Stack(cfg)
     mode = "lockstep" if rtf == 0 else f"real-time factor {rtf:g}"
     what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"
@@ -147,6 +159,9 @@ def main(argv=None) -> int:
     shown = spec or "per task: " + ", ".join(default_policy_spec(t) for t in tasks)
     print(f"node graph: {what}, policy {shown}, {mode}; ROS_DOMAIN_ID={stack.env['ROS_DOMAIN_ID']} "
           f"(discovery {stack.env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}); run folder {run}", flush=True)
+    if a.foxglove is not None:
+        print(f"  live view: Foxglove WebSocket on ws://{a.foxglove_host}:{a.foxglove or '<free port>'} "
+              f"(layout config/foxglove_layout.json; see docs/foxglove.md)", flush=True)
     if a.idle:
         ns = cfg.lane_namespace(cfg.lanes[0]).rstrip("/")
         print("  steer it from another shell (same ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE):\n"

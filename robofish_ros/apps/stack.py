@@ -35,6 +35,7 @@ import yaml
 from ..core.protocols import TASK_OF
 from ..nodes import STEPPING_NODES as STEPPING
 
+FOXGLOVE_BRIDGE = "foxglove_bridge"  # started beside the graph on request (StackConfig.foxglove_port)
 GRACE_S = 2.0  # SIGTERM -> SIGKILL
 MAX_FISH = 16  # fish in one world (each fish is five processes)
 # topics a namespaced stack's recorder takes from outside its namespace (global by convention)
@@ -72,6 +73,8 @@ class StackConfig:
     namespace: str = ""  # of the whole stack ('' = the root namespace)
     fish: int = 1  # node sets of fish (> 1: fish1 .. fishN inside the namespace)
     direct: bool | None = None  # the policy drives the joints directly (no-CPG baseline); None: ask the policy
+    foxglove_port: int | None = None  # serve the graph live over the Foxglove WebSocket protocol (nodes.foxglove_bridge)
+    foxglove_host: str = "127.0.0.1"
 
     def is_direct(self) -> bool:
         if self.direct is None:
@@ -107,6 +110,8 @@ class StackConfig:
         for lane in self.lanes:
             out += [(f"{lane}.{n}" if lane else n, n, self.lane_namespace(lane)) for n in STEPPING]
         out.append(("episode_manager", "episode_manager", self.root))
+        if self.foxglove_port is not None:
+            out.append((FOXGLOVE_BRIDGE, FOXGLOVE_BRIDGE, self.root))
         return out
 
 
@@ -149,6 +154,8 @@ def params_for(cfg: StackConfig) -> dict:
                 # from both would interleave the episodes. Receive time, as `ros2 bag record` without
                 # --use-sim-time, keeps every topic in the order it was published.
                 prm["use_sim_time"] = False
+        if node == FOXGLOVE_BRIDGE:
+            prm.update(port=int(cfg.foxglove_port), host=cfg.foxglove_host)
         prm.update(cfg.extra_params.get(node, {}))
         p[_fq(ns, node)] = {"ros__parameters": prm}
     return p
@@ -252,7 +259,7 @@ class Stack:
                 end = time.monotonic() + 3.0
                 while time.monotonic() < end and (not listener.done or any(
                         ch.proc.poll() is None for n, ch in self.children.items()
-                        if n not in ("recorder", "episode_manager"))):
+                        if n not in ("recorder", "episode_manager", FOXGLOVE_BRIDGE))):
                     listener.spin(0.05)
                 return 0
 

@@ -67,6 +67,11 @@ def add_parser(commands):
                    help="publish right after --spin-time, as rosbag2 does; by default play first "
                         "waits (up to ROBOFISH_ROS2CLI_PATIENCE s) until the graph shows a node "
                         "and every subscription on a played topic is matched by its publisher")
+    p.add_argument("--foxglove", nargs="?", const=8765, default=None, type=_port, metavar="PORT",
+                   help="also serve the played topics over the Foxglove WebSocket protocol on PORT (default "
+                        "8765; 0 = any free port), times as recorded; see docs/foxglove.md")
+    p.add_argument("--foxglove-host", default="127.0.0.1", metavar="HOST",
+                   help="address the --foxglove server listens on (default: 127.0.0.1, this machine only)")
     p.set_defaults(func=play_main)
 
 
@@ -88,6 +93,15 @@ def _nonnegative_int(text):
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if value < 0:
         raise argparse.ArgumentTypeError("Value must be non-negative")
+    return value
+
+
+def _port(text):
+    import argparse
+
+    value = int(text)
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError("Value must be a TCP port 0..65535")
     return value
 
 
@@ -367,6 +381,7 @@ def play_main(args):
             return (f"No topics to play in '{args.bag_path}': none of its {len(selected)} topics "
                     f"can be published ({expected} messages not played)" if expected else
                     f"No topics to play in '{args.bag_path}'")
+        live = _foxglove(args, bag, player.publishers)
         if not args.no_wait_for_readers:
             for name, (want, have) in player.wait_for_readers(args.spin_time, DISCOVERY_PATIENCE).items():
                 _warn(f"Topic '{name}': {have} of {want} subscriptions matched after "
@@ -382,6 +397,8 @@ def play_main(args):
             published = 0
             for record in playback(bag, played_topics, start, args.rate):
                 player.publish(record)
+                if live is not None:
+                    live.log(record.topic, record.data, record.log_time)
                 published += 1
             if published < expected:
                 shortfall.append(published)
@@ -390,6 +407,8 @@ def play_main(args):
         # the last messages must reach the wire before the publishers go
         acked = args.wait_for_all_acked
         late = player.wait_for_all_acked(1.0 if acked < 0 else (None if acked == 0 else acked / 1000))
+        if live is not None:
+            live.close()
         bag.close()
     problems = []
     if shortfall:
@@ -402,3 +421,21 @@ def play_main(args):
         problems.append(f"not every subscriber acknowledged the messages on {', '.join(late)} "
                         f"within {acked} ms")
     return "; ".join(problems) if problems else 0
+
+
+def _foxglove(args, bag, publishers):
+    """``--foxglove``: the played topics served live (robofish_ros.bag.foxglove_server), or None."""
+    if args.foxglove is None:
+        if args.foxglove_host != "127.0.0.1":
+            raise RuntimeError("--foxglove-host needs --foxglove")
+        return None
+    from rclpy.qos import QoSDurabilityPolicy
+
+    from robofish_ros.bag.foxglove_server import serve_topics
+
+    live = serve_topics([(t, bag.type_of(t), bag.info.topics[t].msgdef or None,
+                          pub.qos_profile.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL)
+                         for t, pub in publishers.items()], host=args.foxglove_host, port=args.foxglove, warn=_warn)
+    print(f"[INFO] [ros2bag]: serving {len(live.topics)} topics over the Foxglove WebSocket protocol on {live.url}",
+          flush=True)
+    return live
