@@ -34,8 +34,9 @@ import yaml
 
 from ..core.protocols import TASK_OF
 from ..nodes import STEPPING_NODES as STEPPING
+from ..nodes import VIEWER_NODES
 
-FOXGLOVE_BRIDGE = "foxglove_bridge"  # started beside the graph on request (StackConfig.foxglove_port)
+FOXGLOVE_BRIDGE = VIEWER_NODES[0]  # started beside the graph on request (StackConfig.foxglove_port)
 GRACE_S = 2.0  # SIGTERM -> SIGKILL
 MAX_FISH = 16  # fish in one world (each fish is five processes)
 # topics a namespaced stack's recorder takes from outside its namespace (global by convention)

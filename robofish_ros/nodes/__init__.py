@@ -7,6 +7,7 @@ The one list of the graph's nodes: the supervisor (apps/stack.py), the episode m
 
 # every node of one fish that steps the model and acknowledges each episode start
 STEPPING_NODES = ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy")
-# the nodes of a world: one recorder and one episode manager, the stepping nodes of each fish
-WORLD_NODES = ("recorder", "episode_manager")
+# the graph: one recorder and one episode manager, the stepping nodes of each fish
 GRAPH_NODES = ("recorder", *STEPPING_NODES, "episode_manager")
+# beside the graph on request: the live view (run_stack.py --foxglove)
+VIEWER_NODES = ("foxglove_bridge",)
