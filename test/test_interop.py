@@ -150,9 +150,13 @@ def test_ros2_standin_with_namespaced_names(tank):
     """`ros2 node list`, `topic list`, `topic echo`, `param set/get` with the stack's namespace; the
     frames carry the namespace as their prefix, the world frame stays shared."""
     env, _, _ = tank
-    nodes = ros2(env, "node", "list").stdout.split()
-    for n in ("recorder", "episode_manager", "fish_dynamics", "cpg", "current_source", "range_sensor", "policy"):
-        assert f"{NS}/{n}" in nodes, nodes
+    want = {f"{NS}/{n}" for n in ("recorder", "episode_manager", "fish_dynamics", "cpg", "current_source",
+                                  "range_sensor", "policy")}
+    for _ in range(5):  # as a person would: DDS discovery on a loaded machine can take a few seconds
+        nodes = ros2(env, "node", "list").stdout.split()
+        if want <= set(nodes):
+            break
+    assert want <= set(nodes), nodes
     topics = ros2(env, "topic", "list").stdout.split()
     assert {f"{NS}/odom", f"{NS}/goal_pose", f"{NS}/episode/tick", "/clock"} <= set(topics), topics
     assert "/odom" not in topics

@@ -303,11 +303,12 @@ class Player:
                 out[name] = (wanted, matched)
         return out
 
-    def wait_for_readers(self, spin_time, patience):
+    def wait_for_readers(self, spin_time, patience, expect_nodes: bool = True):
         """Let discovery find the subscribers that already exist before the first message: spin
         ``spin_time``; if the graph shows no other node yet, wait for one (an empty graph is more
         likely undiscovered than empty); then until each publisher has matched every subscription
-        on its topic with a compatible QoS. Returns what is still unmatched after ``patience``."""
+        on its topic with a compatible QoS. Returns what is still unmatched after ``patience``.
+        ``expect_nodes`` False (the Foxglove clients are the audience): no wait for a first node."""
         direct, node = self.direct, self.direct.node
         start = time.monotonic()
         direct.spin(spin_time)
@@ -316,7 +317,7 @@ class Player:
             return [n for n in node.get_node_names_and_namespaces()
                     if n != (node.get_name(), node.get_namespace())]
 
-        if not others() and direct.wait_for(others, patience - (time.monotonic() - start)):
+        if expect_nodes and not others() and direct.wait_for(others, patience - (time.monotonic() - start)):
             direct.spin(ENDPOINT_SETTLE)
         left = max(patience - (time.monotonic() - start), 0.0)
         if direct.wait_for(lambda: not self.unmatched(), left):
@@ -383,7 +384,8 @@ def play_main(args):
                     f"No topics to play in '{args.bag_path}'")
         live = _foxglove(args, bag, player.publishers)
         if not args.no_wait_for_readers:
-            for name, (want, have) in player.wait_for_readers(args.spin_time, DISCOVERY_PATIENCE).items():
+            for name, (want, have) in player.wait_for_readers(args.spin_time, DISCOVERY_PATIENCE,
+                                                              expect_nodes=live is None).items():
                 _warn(f"Topic '{name}': {have} of {want} subscriptions matched after "
                       f"{DISCOVERY_PATIENCE:g} s; playing anyway")
         else:
