@@ -117,11 +117,15 @@ def joint_angles(s, P):
 
 @njit(cache=True)
 def joint_angles_batch(S, INP, P):
-    """(N, 2) joint angles: from the CPG, or the servo state for fish in direct-drive mode."""
+    """(N, 2) joint angles: the servo angles (core/actuator.py); in direct-drive mode the servo
+    state, under the CPG its command theta_j plus the servo's lag behind it."""
     out = np.empty((S.shape[0], 2))
     for b in range(S.shape[0]):
         if INP[b, L.IN_MODE] == L.MODE_DIRECT:
             out[b, 0], out[b, 1] = S[b, L.SERVO1], S[b, L.SERVO2]
         else:
-            out[b, 0], out[b, 1] = joint_angles(S[b], P)
+            c1, c2 = joint_angles(S[b], P)
+            e1, e2 = S[b, L.SERVO1], S[b, L.SERVO2]
+            out[b, 0] = c1 if e1 == 0.0 else c1 + e1
+            out[b, 1] = c2 if e2 == 0.0 else c2 + e2
     return out

@@ -17,6 +17,7 @@ from numba import njit, prange
 
 from . import layout as L
 from . import params as PP
+from .actuator import servo_direct, servo_follow
 from .cpg import cpg_derivatives
 from .currents import current_velocity
 from .dynamics import body_acceleration, tail_forces, tail_points, tip_lateral_velocity
@@ -27,21 +28,23 @@ FLAGS_ALL = FLAG_DAMPING | FLAG_TAIL | FLAG_CURRENT
 
 @njit(cache=True)
 def cpg_rhs(s, inp, P, ds):
-    """CPG side of the ODE: d/dt of the CPG, sensory neurons, joint servo and tail filters (the
+    """CPG side of the ODE: d/dt of the CPG, sensory neurons, joint servos and tail filters (the
     indices ``layout.CPG_SIDE``) into ds. None of them reads the body, so the CPG side integrates
     on its own. Returns the joint kinematics (theta1, theta2, dtheta1, dtheta2) at this state."""
     for k in range(L.CPG_SIDE_START, L.CPG_SIDE_END):
         ds[k] = 0.0
+    # every controller's command goes through the same joint servo (core/actuator.py)
     if inp[L.IN_MODE] == L.MODE_DIRECT:
         lim = P[PP.P_SERVO_LIMIT]
         c1 = min(max(inp[L.IN_CMD1], -lim), lim)
         c2 = min(max(inp[L.IN_CMD2], -lim), lim)
-        th1, th2 = s[L.SERVO1], s[L.SERVO2]
-        dth1 = (c1 - th1) / P[PP.P_TAU_SERVO]
-        dth2 = (c2 - th2) / P[PP.P_TAU_SERVO]
+        th1, dth1 = servo_direct(s[L.SERVO1], c1, 0, P)
+        th2, dth2 = servo_direct(s[L.SERVO2], c2, 1, P)
         ds[L.SERVO1], ds[L.SERVO2] = dth1, dth2
     else:
-        th1, th2, dth1, dth2 = cpg_derivatives(s, inp[L.IN_LAMBDA], inp[L.IN_KAPPA], P, ds)
+        c1, c2, dc1, dc2 = cpg_derivatives(s, inp[L.IN_LAMBDA], inp[L.IN_KAPPA], P, ds)
+        th1, dth1, ds[L.SERVO1] = servo_follow(s[L.SERVO1], c1, dc1, 0, P)
+        th2, dth2, ds[L.SERVO2] = servo_follow(s[L.SERVO2], c2, dc2, 1, P)
     # observation filters and the energy integral ride along: they depend on the joints only
     pts = tail_points(th1, th2, P)
     ytip = pts[5]

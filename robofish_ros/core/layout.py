@@ -17,7 +17,7 @@ def cpg_index(joint: int, side: int, neuron: int) -> int:
 
 
 SN_L, SN_R = 18, 19           # sensory neurons
-SERVO1, SERVO2 = 20, 21       # joint angles of the direct-drive (no-CPG) baseline, rad
+SERVO1, SERVO2 = 20, 21       # joint servos (core/actuator.py), rad: direct drive their angle, CPG their lag behind theta_j
 YDOT_LP = 22                  # low-pass lateral tail-tip speed, m/s (observation y_dot_tail)
 TIP_MEAN = 23                 # running mean of lateral tail-tip position, m
 TIP_VAR = 24                  # running variance of tail-tip position, m^2

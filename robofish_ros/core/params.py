@@ -69,7 +69,17 @@ P_GUST_T1 = 43
 P_GUST_T2 = 44
 P_GUST_SIGMA = 45
 P_GUST_PEAK_K = 46
-N_PARAMS = 47
+# joint actuator (core/actuator.py) and the joint-torque read-out (core/joint_load.py)
+P_LINK1_MASS = 47
+P_LINK2_MASS = 48
+P_ACT_STALL = 49      # stall torque, N m
+P_ACT_NO_LOAD = 50    # no-load speed, rad/s
+P_ACT_LOAD1 = 51      # sweep-load coefficient k_j of joint j, N m s^2 (tau = k_j w |w|)
+P_ACT_LOAD2 = 52
+P_ACT_TOP1 = 53       # loaded top speed of joint j, rad/s, that the actuator enforces (inf: envelope off)
+P_ACT_TOP2 = 54
+P_ACT_KNEE = 55       # fraction of the top speed below which the speed is not limited at all
+N_PARAMS = 56
 
 
 def pack(cfg: _config.Config | None = None) -> np.ndarray:
@@ -127,4 +137,37 @@ def pack(cfg: _config.Config | None = None) -> np.ndarray:
     P[P_GUST_T1], P[P_GUST_T2] = nonneg(gu + "pulse1_time"), nonneg(gu + "pulse2_time")
     P[P_GUST_SIGMA] = pos(gu + "pulse_width")
     P[P_GUST_PEAK_K] = nonneg(gu + "peak_gain")
+    _pack_actuator(c, P)
     return P
+
+
+def sweep_load_coefficients(P: np.ndarray) -> tuple[float, float]:
+    """(k_1, k_2), N m s^2: the drag moment k_j w |w| of the links beyond joint j swept broadside at
+    w rad/s through still water, tail straight (eqs. 10-12 with u = v = r = 0; the tangential
+    drag does no work broadside). Joint 1 carries both links (its largest lever: a straight tail)."""
+    half_rho_cn = 0.5 * P[P_RHO] * P[P_CN]
+    l1, l2 = P[P_L1], P[P_L2]
+    k1 = half_rho_cn * (P[P_AREA1] * (0.5 * l1) ** 3 + P[P_AREA2] * (l1 + 0.5 * l2) ** 3)
+    k2 = half_rho_cn * P[P_AREA2] * (0.5 * l2) ** 3
+    return k1, k2
+
+
+def loaded_top_speed(k: float, stall: float, no_load: float) -> float:
+    """The speed (rad/s) where the servo's torque-speed line tau = stall (1 - w / no_load) meets the
+    sweep load k w^2: the root of k w^2 + (stall / no_load) w - stall = 0 (stable form)."""
+    b = stall / no_load
+    return 2.0 * stall / (b + math.sqrt(b * b + 4.0 * k * stall))
+
+
+def _pack_actuator(c: _config.Config, P: np.ndarray) -> None:
+    a = "fish.joint_actuator."
+    P[P_LINK1_MASS], P[P_LINK2_MASS] = c.num(a + "link1_mass", lo=0.0), c.num(a + "link2_mass", lo=0.0)
+    P[P_ACT_STALL] = c.num(a + "stall_torque", lo=1e-9)
+    P[P_ACT_NO_LOAD] = math.radians(c.num(a + "no_load_speed", lo=1e-9))
+    P[P_ACT_KNEE] = c.num(a + "speed_knee", lo=0.0, hi=0.999)
+    P[P_ACT_LOAD1], P[P_ACT_LOAD2] = sweep_load_coefficients(P)
+    on = c[a + "envelope"]
+    if on not in (0, 1) or isinstance(on, float):
+        raise _config.ConfigError(f"config key '{a}envelope' must be 0 (off: no speed limit) or 1 (on), got {on!r}")
+    for top, load in ((P_ACT_TOP1, P_ACT_LOAD1), (P_ACT_TOP2, P_ACT_LOAD2)):
+        P[top] = loaded_top_speed(P[load], P[P_ACT_STALL], P[P_ACT_NO_LOAD]) if on else math.inf

@@ -1,0 +1,80 @@
+r"""The torque each tail joint must deliver, from the model's own tail forces (eqs. 10-12).
+
+The body dynamics (eq. 5) treat the tail as massless: its mass is in m, and the links act on the
+body only through their drag F_i (eqs. 10-12, applied at the link centres c_i). A real joint
+drive must still deliver the moment of that drag, and accelerate the links. With the body frame
+of :mod:`.dynamics` (joint 1 at J_1 = (-a, 0), J_2 = J_1 + L_1 t_1, absolute link angles
+phi_1 = theta_1, phi_2 = theta_1 + theta_2, t_i = (-cos phi_i, sin phi_i), n_i = dt_i/dphi_i):
+
+* a positive theta turns a link *clockwise* seen from above (t_i(0) = (-1, 0) goes to +y), so a
+  joint torque tau_j (the theta_j sense) is a z-moment -tau_j on the links beyond joint j;
+* the angular-momentum balance of the links i >= j about J_j (valid about any point when a_i is
+  the absolute acceleration of the link centre):
+
+      -tau_j + M_j = sum_{i>=j} [(c_i - J_j) x m_i a_i]_z - I_i phi_i''
+      M_j = sum_{i>=j} [(c_i - J_j) x F_i]_z                         (the drag's moment, z up)
+
+  so  tau_j = M_j - sum_{i>=j} [(c_i - J_j) x m_i a_i]_z + sum_{i>=j} I_i phi_i'',  I_i = m_i L_i^2 / 12,
+  with c_1'' = (L_1/2)(n_1 phi_1'' - t_1 phi_1'^2),
+       c_2'' = L_1 (n_1 phi_1'' - t_1 phi_1'^2) + (L_2/2)(n_2 phi_2'' - t_2 phi_2'^2)
+  (dn/dphi = -t). Check: link 2 alone about a fixed joint gives m_2 L_2^2 / 3 phi_2'', a rod about its end.
+* equivalently (tested against it, independently, by finite differences of ``tail_points``):
+  tau_j = -sum_i F_i . dc_i/dtheta_j (virtual work: the drive cancels the drag's generalised force).
+* the mechanical power the joints deliver is P = tau_1 theta_1' + tau_2 theta_2'.
+
+What is left out, and why it is small: the link accelerations are taken relative to the body
+frame (the body's own acceleration and rotation act on link masses of 0.1 kg and less); the tail
+has no added mass in the model (quasi-steady drag only), so none is in the torque either. The link
+masses (``fish.joint_actuator.link*_mass``) enter only this read-out, never eq. 5.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from . import params as PP
+from .dynamics import _link_force
+
+
+@njit(cache=True)
+def _cross(ax, ay, bx, by):
+    return ax * by - ay * bx
+
+
+@njit(cache=True)
+def joint_torques(u, v, r, th1, th2, dth1, dth2, ddth1, ddth2, P):
+    """(tau_1, tau_2), N m, in the theta sense: what joints 1 and 2 must deliver against the drag
+    of eqs. 10-12 (body velocity relative to the water u, v, r) and the links' inertia."""
+    a, L1, L2 = P[PP.P_A_JOINT], P[PP.P_L1], P[PP.P_L2]
+    m1, m2 = P[PP.P_LINK1_MASS], P[PP.P_LINK2_MASS]
+    p1, p2 = th1, th1 + th2
+    dp1, dp2 = dth1, dth1 + dth2
+    ddp1, ddp2 = ddth1, ddth1 + ddth2
+    t1x, t1y = -math.cos(p1), math.sin(p1)
+    t2x, t2y = -math.cos(p2), math.sin(p2)
+    n1x, n1y = math.sin(p1), math.cos(p1)
+    n2x, n2y = math.sin(p2), math.cos(p2)
+    j1x, j1y = -a, 0.0
+    j2x, j2y = j1x + L1 * t1x, j1y + L1 * t1y
+    c1x, c1y = j1x + 0.5 * L1 * t1x, j1y + 0.5 * L1 * t1y
+    c2x, c2y = j2x + 0.5 * L2 * t2x, j2y + 0.5 * L2 * t2y
+    # the drag of each link, exactly as tail_forces computes it
+    c1dx, c1dy = 0.5 * L1 * n1x * dp1, 0.5 * L1 * n1y * dp1
+    c2dx = L1 * n1x * dp1 + 0.5 * L2 * n2x * dp2
+    c2dy = L1 * n1y * dp1 + 0.5 * L2 * n2y * dp2
+    f1x, f1y = _link_force(u, v, r, c1x, c1y, c1dx, c1dy, p1, P[PP.P_AREA1], P)
+    f2x, f2y = _link_force(u, v, r, c2x, c2y, c2dx, c2dy, p2, P[PP.P_AREA2], P)
+    # link-centre accelerations in the body frame
+    e1x = n1x * ddp1 - t1x * dp1 * dp1
+    e1y = n1y * ddp1 - t1y * dp1 * dp1
+    a1x, a1y = 0.5 * L1 * e1x, 0.5 * L1 * e1y
+    a2x = L1 * e1x + 0.5 * L2 * (n2x * ddp2 - t2x * dp2 * dp2)
+    a2y = L1 * e1y + 0.5 * L2 * (n2y * ddp2 - t2y * dp2 * dp2)
+    i1, i2 = m1 * L1 * L1 / 12.0, m2 * L2 * L2 / 12.0
+    tau2 = _cross(c2x - j2x, c2y - j2y, f2x, f2y) - m2 * _cross(c2x - j2x, c2y - j2y, a2x, a2y) + i2 * ddp2
+    tau1 = (_cross(c1x - j1x, c1y - j1y, f1x, f1y) + _cross(c2x - j1x, c2y - j1y, f2x, f2y)
+            - m1 * _cross(c1x - j1x, c1y - j1y, a1x, a1y) - m2 * _cross(c2x - j1x, c2y - j1y, a2x, a2y)
+            + i1 * ddp1 + i2 * ddp2)
+    return tau1, tau2
