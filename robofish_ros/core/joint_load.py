@@ -26,16 +26,35 @@ What is left out, and why it is small: the link accelerations are taken relative
 frame (the body's own acceleration and rotation act on link masses of 0.1 kg and less); the tail
 has no added mass in the model (quasi-steady drag only), so none is in the torque either. The link
 masses (``fish.joint_actuator.link*_mass``) enter only this read-out, never eq. 5.
+
+Measured in every evaluation (:func:`advance_measured`): the joint rates, torques and power at the
+start of every RK4 step (100 Hz, the stage-1 values the body integrates with); the joint
+accelerations by central differences along the flow of the CPG side (theta'' = d theta'/dt =
+grad(theta') . s', step ``FD_TIME`` s). The integration itself is the split's, step by step, so the
+states are those of :func:`core.integrator.advance` to the bit.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
+from . import layout as L
 from . import params as PP
 from .dynamics import _link_force
+from .integrator import body_advance_one, cpg_advance_one, cpg_rhs, current_forecast_one
+
+# per-fish accumulators of advance_measured (J[b, k])
+JS_PEAK_W1, JS_PEAK_W2 = 0, 1          # max |theta_j'|, rad/s
+JS_SUM_W1SQ, JS_SUM_W2SQ = 2, 3        # sum of theta_j'^2 over the samples, rad^2/s^2
+JS_PEAK_TAU1, JS_PEAK_TAU2 = 4, 5      # max |tau_j|, N m
+JS_SUM_POWER = 6                       # sum of tau_1 theta_1' + tau_2 theta_2' over the samples, W
+JS_SAMPLES = 7                         # number of samples (RK4 steps)
+JS_OVER1, JS_OVER2 = 8, 9              # samples where |tau_j| > stall (1 - |theta_j'| / no_load)
+JOINT_STATS_DIM = 10
+FD_TIME = 1e-6  # s, the central-difference step of the joint accelerations
 
 
 @njit(cache=True)
@@ -78,3 +97,57 @@ def joint_torques(u, v, r, th1, th2, dth1, dth2, ddth1, ddth2, P):
             - m1 * _cross(c1x - j1x, c1y - j1y, a1x, a1y) - m2 * _cross(c2x - j1x, c2y - j1y, a2x, a2y)
             + i1 * ddp1 + i2 * ddp2)
     return tau1, tau2
+
+
+@njit(cache=True)
+def _sample(s, inp, P, ds, sp, J):
+    """Joint rates, torques and power at state s into J (the stage-1 kinematics of the step from s)."""
+    th1, th2, w1, w2 = cpg_rhs(s, inp, P, ds)
+    a, b = L.CPG_SIDE_START, L.CPG_SIDE_END
+    scratch = np.zeros(L.STATE_DIM)
+    for i in range(a, b):
+        sp[i] = s[i] + FD_TIME * ds[i]
+    _, _, wp1, wp2 = cpg_rhs(sp, inp, P, scratch)
+    for i in range(a, b):
+        sp[i] = s[i] - FD_TIME * ds[i]
+    _, _, wm1, wm2 = cpg_rhs(sp, inp, P, scratch)
+    acc1 = (wp1 - wm1) / (2.0 * FD_TIME)
+    acc2 = (wp2 - wm2) / (2.0 * FD_TIME)
+    tau1, tau2 = joint_torques(s[L.U], s[L.V], s[L.R], th1, th2, w1, w2, acc1, acc2, P)
+    J[JS_PEAK_W1] = max(J[JS_PEAK_W1], abs(w1))
+    J[JS_PEAK_W2] = max(J[JS_PEAK_W2], abs(w2))
+    J[JS_SUM_W1SQ] += w1 * w1
+    J[JS_SUM_W2SQ] += w2 * w2
+    J[JS_PEAK_TAU1] = max(J[JS_PEAK_TAU1], abs(tau1))
+    J[JS_PEAK_TAU2] = max(J[JS_PEAK_TAU2], abs(tau2))
+    J[JS_SUM_POWER] += tau1 * w1 + tau2 * w2
+    J[JS_SAMPLES] += 1.0
+    stall, w0 = P[PP.P_ACT_STALL], P[PP.P_ACT_NO_LOAD]
+    if abs(tau1) > stall * (1.0 - abs(w1) / w0):
+        J[JS_OVER1] += 1.0
+    if abs(tau2) > stall * (1.0 - abs(w2) / w0):
+        J[JS_OVER2] += 1.0
+
+
+@njit(cache=True)
+def advance_measured_one(s, t0, dt, n_steps, inp, cp, P, flags, J):
+    """The split integration of one fish (as integrator._advance_one, to the bit), sampling the joints
+    into J (JOINT_STATS_DIM,) at the start of every step. Returns the new time."""
+    K = np.empty((1, 4, 4))
+    F = np.empty((3, 2))
+    ds = np.zeros(L.STATE_DIM)
+    sp = s.copy()
+    t = t0
+    for _ in range(n_steps):
+        _sample(s, inp, P, ds, sp, J)
+        cpg_advance_one(s, dt, 1, inp, P, K)
+        current_forecast_one(cp, t, dt, 1, P, F)
+        t = body_advance_one(s, t, dt, 1, K, F, P, flags)
+    return t
+
+
+@njit(cache=True)
+def advance_measured(S, T, dt, n_steps, INP, CP, P, flags, J):
+    """Every fish n_steps RK4 steps in place, its joint figures accumulated into J (N, JOINT_STATS_DIM)."""
+    for b in range(S.shape[0]):
+        T[b] = advance_measured_one(S[b], T[b], dt, n_steps, INP[b], CP[b], P, flags, J[b])

@@ -34,6 +34,7 @@ from . import params as PP
 from . import observation as O
 from . import rewards as RW
 from .currents import velocities
+from .joint_load import JOINT_STATS_DIM
 from .modulation import modulate
 from .obstacles import BIG
 from .observation import BASE_OBS_DIM, wrap
@@ -65,7 +66,7 @@ class BatchTask:
     """N episodes of one task. All arrays have a leading batch axis."""
 
     def __init__(self, task: str, n: int = 1, cfg: _config.Config | None = None, direct: bool = False,
-                 early_stop: bool = False, episode_time: float | None = None):
+                 early_stop: bool = False, episode_time: float | None = None, measure_joints: bool = False):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
         if n < 1:
@@ -109,6 +110,8 @@ class BatchTask:
         self.min_clear = np.full(N, BIG)
         self.passed = np.zeros((N, MAX_CIRCLES + MAX_RECTS), bool)
         self.rngs = [np.random.default_rng(i) for i in range(N)]
+        # the joints' rates, torques and power per episode (core.joint_load), for evaluations
+        self.joint_stats = np.zeros((N, JOINT_STATS_DIM)) if measure_joints else None
 
     # ------------------------------------------------------------ scenarios
     def sample_scenario(self, i: int) -> Scenario:
@@ -137,6 +140,8 @@ class BatchTask:
         self.INP[i, L.IN_KAPPA] = 1.0
         self.INP[i, L.IN_CMD1] = self.INP[i, L.IN_CMD2] = 0.0
         self.steps[i] = 0
+        if self.joint_stats is not None:
+            self.joint_stats[i] = 0.0
         d = float(np.hypot(*(self.target[i] - self.S[i, :2])))
         self.d_prev[i] = self.best_d[i] = d
         self.t_best[i] = 0.0
@@ -226,11 +231,19 @@ class BatchTask:
         passes the episodes still running, so finished ones cost nothing; their outputs are not used)."""
         lam_prev = self.apply_action(actions)
         if active is None or active.all():
-            self.model.advance(self.S, self.T, self.INP, self.CP, self.n_sub)
+            if self.joint_stats is None:
+                self.model.advance(self.S, self.T, self.INP, self.CP, self.n_sub)
+            else:
+                self.model.advance_measured(self.S, self.T, self.INP, self.CP, self.n_sub, self.joint_stats)
         else:
             idx = np.flatnonzero(active)
             S, T = self.S[idx], self.T[idx]
-            self.model.advance(S, T, self.INP[idx], self.CP[idx], self.n_sub)
+            if self.joint_stats is None:
+                self.model.advance(S, T, self.INP[idx], self.CP[idx], self.n_sub)
+            else:
+                J = self.joint_stats[idx]
+                self.model.advance_measured(S, T, self.INP[idx], self.CP[idx], self.n_sub, J)
+                self.joint_stats[idx] = J
             self.S[idx], self.T[idx] = S, T
         self.steps += 1
         idx = np.arange(self.n)

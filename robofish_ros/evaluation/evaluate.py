@@ -37,6 +37,16 @@ def summary_lines(s: dict) -> list[str]:
              f"stretch {_fmt(s['path_stretch_mean'])}  energy {_fmt(s['energy_proxy_mean'])} m^2/s  "
              f"min clearance {_fmt(s.get('min_com_clearance_mean_m'))} m (centre of mass) / "
              f"{_fmt(s['min_clearance_mean_m'])} m (hull)  largest |theta| {_fmt(s.get('max_abs_theta_deg'), '.1f')} deg"]
+    if math.isfinite(s.get("peak_speed_theta1_dps_mean", math.nan)):
+        lines.append(f"  joints 1 / 2: peak speed {_fmt(s['peak_speed_theta1_dps_mean'], '.0f')} / "
+                     f"{_fmt(s['peak_speed_theta2_dps_mean'], '.0f')} deg/s (largest {_fmt(s['peak_speed_theta1_dps_max'], '.0f')}"
+                     f" / {_fmt(s['peak_speed_theta2_dps_max'], '.0f')})  RMS {_fmt(s['rms_speed_theta1_dps_mean'], '.0f')} / "
+                     f"{_fmt(s['rms_speed_theta2_dps_mean'], '.0f')} deg/s  peak torque "
+                     f"{_fmt(s['peak_torque_theta1_nm_mean'])} / {_fmt(s['peak_torque_theta2_nm_mean'])} N m (largest "
+                     f"{_fmt(s['peak_torque_theta1_nm_max'])} / {_fmt(s['peak_torque_theta2_nm_max'])})  mean power "
+                     f"{_fmt(s['mean_power_w_mean'])} W  outside the servo envelope "
+                     f"{_fmt(100 * s['over_envelope_theta1_mean'], '.1f')} / {_fmt(100 * s['over_envelope_theta2_mean'], '.1f')} %"
+                     " of the time")
     if "stay_ratio_mean" in s:
         lo, hi = s["stay_ratio_bootstrap_ci"]
         lines.append(f"  stay ratio {100 * s['stay_ratio_mean']:.2f} +- {100 * s['stay_ratio_std']:.2f} %  "

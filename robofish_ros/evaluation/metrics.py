@@ -3,12 +3,18 @@ r"""Per-episode metrics (SPEC 7) from the control-step traces of a batch of epis
 All functions are pure: they take arrays shaped (steps, episodes) sampled at the control
 period and return one value per episode. Joint-motion analysis (TD3 without CPG, Table 2's
 discussion): the sine-fit R^2 of each joint over a frequency grid, and the saturation ratio
-(fraction of time |theta| >= saturation_fraction x joint limit).
+(fraction of time |theta| >= saturation_fraction x joint limit). Joint load (issue 18): each
+joint's peak and RMS angular speed, peak torque, the mean mechanical power, and the share of the
+time the torque lies outside the servo's torque-speed envelope (:func:`joint_figures`).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from ..core import joint_load as JL
 
 SINE_FIT_MIN_HZ, SINE_FIT_MAX_HZ = 0.3, 4.5  # the sine-fit frequency grid (capped at 0.9 x Nyquist)
 
@@ -47,3 +53,28 @@ def masked_mean(x: np.ndarray, alive: np.ndarray) -> np.ndarray:
     """Per-episode mean over the steps each episode was alive (x, alive: steps x episodes)."""
     n = alive.sum(axis=0)
     return np.where(n > 0, (np.where(alive, x, 0.0)).sum(axis=0) / np.maximum(n, 1), np.nan)
+
+
+#: the per-episode joint figures, in the order a report lists them
+JOINT_KEYS = ("peak_speed_theta1_dps", "peak_speed_theta2_dps", "rms_speed_theta1_dps", "rms_speed_theta2_dps",
+              "peak_torque_theta1_nm", "peak_torque_theta2_nm", "mean_power_w",
+              "over_envelope_theta1", "over_envelope_theta2")
+
+
+def joint_figures(stats: np.ndarray | None) -> dict:
+    """The episode's joint figures from its ``joint_load`` accumulators (sampled at every RK4 step):
+    peak and RMS |theta_j'| (deg/s), peak |tau_j| (N m, drag of eqs. 10-12 and link inertia), mean
+    mechanical power tau_1 theta_1' + tau_2 theta_2' (W), and the fraction of samples where |tau_j|
+    exceeds what the servo delivers at that speed, stall (1 - |theta_j'| / no_load). NaN without stats."""
+    if stats is None or stats[JL.JS_SAMPLES] <= 0:
+        return {k: math.nan for k in JOINT_KEYS}
+    n = stats[JL.JS_SAMPLES]
+    return {"peak_speed_theta1_dps": math.degrees(stats[JL.JS_PEAK_W1]),
+            "peak_speed_theta2_dps": math.degrees(stats[JL.JS_PEAK_W2]),
+            "rms_speed_theta1_dps": math.degrees(math.sqrt(stats[JL.JS_SUM_W1SQ] / n)),
+            "rms_speed_theta2_dps": math.degrees(math.sqrt(stats[JL.JS_SUM_W2SQ] / n)),
+            "peak_torque_theta1_nm": float(stats[JL.JS_PEAK_TAU1]),
+            "peak_torque_theta2_nm": float(stats[JL.JS_PEAK_TAU2]),
+            "mean_power_w": float(stats[JL.JS_SUM_POWER] / n),
+            "over_envelope_theta1": float(stats[JL.JS_OVER1] / n),
+            "over_envelope_theta2": float(stats[JL.JS_OVER2] / n)}

@@ -40,7 +40,8 @@ class EvalResult:
 def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress: bool = False) -> EvalResult:
     cfg = cfg if cfg is not None else _config.default()
     n = len(protocol)
-    task = BatchTask(protocol.task, n, cfg=cfg, direct=policy.direct, episode_time=protocol.time_limit)
+    task = BatchTask(protocol.task, n, cfg=cfg, direct=policy.direct, episode_time=protocol.time_limit,
+                     measure_joints=True)
     if policy.obs_dim is not None and policy.obs_dim != task.obs_dim:
         raise ValueError(f"policy {policy.name} expects {policy.obs_dim} observations; task {protocol.task} gives "
                          f"{task.obs_dim}")
@@ -83,7 +84,7 @@ def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress:
     traces = {k: np.array(v) for k, v in tr.items()}
     live = np.array(alive_tr)
     return EvalResult(protocol, policy.name, episode_metrics(protocol, task.control_period, task.direct, traces, live,
-                                                             end, success, collision, d0, cfg),
+                                                             end, success, collision, d0, cfg, task.joint_stats),
                       traces, task.control_period)
 
 
@@ -152,8 +153,10 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
                                                         d0, cfg), tr, period)
 
 
-def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg):
-    """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded."""
+def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg, joint_stats=None):
+    """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded. ``joint_stats``
+    (N, ``joint_load.JOINT_STATS_DIM``), measured at every RK4 step of a live run: the joint figures
+    (:func:`metrics.joint_figures`); without them (recorded states hold only the control steps) NaN."""
     dt = control_period
     lim = FishModel.from_config(cfg).P[PP.P_SERVO_LIMIT]
     sat_f = cfg.num("protocols.metrics.saturation_fraction", lo=0.0, hi=1.0)
@@ -190,6 +193,7 @@ def episode_metrics(protocol, control_period, direct, tr, live, end, success, co
         }
         if protocol.task == "obstacle":
             m["safe_pass"] = bool(success[i] and m["min_clearance_m"] > safe_c)
+        m.update(M.joint_figures(None if joint_stats is None else joint_stats[i]))
         if direct:
             th1, th2 = tr["theta1"][live[:, i], i], tr["theta2"][live[:, i], i]
             m.update(r2_theta1=M.sine_fit_r2(th1, dt), r2_theta2=M.sine_fit_r2(th2, dt),
@@ -240,6 +244,12 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
             out[f"{key}_all"] = mm
             out[f"{key}_all_std"] = ss
         out["distance_mean_m"] = out["distance_mean_m_all"]
+    for key in M.JOINT_KEYS:
+        vals = [e[key] for e in eps]
+        out[f"{key}_mean"] = _mean_std(vals)[0]
+        fin = [v for v in vals if np.isfinite(v)]
+        if key.startswith("peak_"):
+            out[f"{key}_max"] = max(fin) if fin else math.nan
     if "r2_theta1" in eps[0]:
         thr = cfg.num("protocols.metrics.sine_r2_threshold", lo=0.0, hi=1.0)
         for key in ("r2_theta1", "r2_theta2", "saturation_theta1", "saturation_theta2"):

@@ -1,0 +1,192 @@
+"""The joint servo every controller drives through (core/actuator.py): off, it is the model of before
+to the bit; on, no RK4 stage of a benchmark episode leaves its torque-speed envelope, straight CPG
+swimming never touches it, and RK4 still converges to an independent solver at fourth order."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from robofish_ros.core import config
+from robofish_ros.core import currents
+from robofish_ros.core import layout as L
+from robofish_ros.core import params as PP
+from robofish_ros.core.actuator import speed_limit
+from robofish_ros.core.integrator import FLAGS_ALL, advance, rhs_py
+from robofish_ros.core.sim import FishModel
+
+sys.path.insert(0, str(Path(__file__).parent))
+from actuator_reference import trajectories  # noqa: E402
+
+FIXTURE = Path(__file__).parent / "fixtures" / "model_before_actuator.npz"
+
+
+@pytest.fixture(scope="module")
+def model_on():
+    return FishModel.from_config(config.default().override("fish.joint_actuator.envelope", 1))
+
+
+def test_envelope_off_is_the_model_before_the_actuator_to_the_bit(model):
+    """400 RK4 steps of a CPG fish (hard turns past the joint knee, kappa 0.6-1.4, a gust) and of a
+    direct-drive fish (3 Hz commands beyond the +-30 deg range) equal, bit for bit, the states the
+    model wrote before the actuator existed (test/actuator_reference.py, commit ad70357)."""
+    assert model.P[PP.P_ACT_TOP1] == math.inf and model.P[PP.P_ACT_TOP2] == math.inf
+    ref = np.load(FIXTURE, allow_pickle=False)
+    inp, states = trajectories(model, L, currents)
+    assert np.array_equal(inp, ref["inputs"])
+    assert np.array_equal(states.view(np.int64), ref["states"].view(np.int64))
+    # and the reference is not trivial: both fish moved, the CPG one past the knee
+    assert np.abs(states[-1, :, L.X]).min() > 0.05
+    th = model.joint_angles(states[:, 0], np.repeat(ref["inputs"][:1, 0], len(states), axis=0))
+    assert np.abs(th[:, 0]).max() > model.P[PP.P_JOINT_KNEE]
+
+
+def test_envelope_on_changes_those_trajectories(model_on):
+    """The same schedule with the envelope on: the servo limits both fish (the switch does something)."""
+    ref = np.load(FIXTURE, allow_pickle=False)
+    _, states = trajectories(model_on, L, currents)
+    assert np.abs(states[-1] - ref["states"][-1]).max(axis=1).min() > 1e-3
+
+
+def test_speed_limit_shape():
+    """Identity to the knee, never beyond the top speed, continuous in value and slope, odd."""
+    top, knee = 4.0, 0.9
+    w = np.linspace(-20, 20, 4001)
+    out = np.array([speed_limit(x, top, knee) for x in w])
+    inside = np.abs(w) <= knee * top
+    assert np.array_equal(out[inside], w[inside])
+    assert np.all(np.abs(out) <= top) and np.abs(out[np.abs(w) < 8]).max() < top
+    assert np.allclose(out, -out[::-1])
+    slope = np.diff(out) / np.diff(w)
+    assert np.all(slope >= 0) and np.abs(np.diff(slope)).max() < 0.02  # monotone, no kink at the knee
+    assert speed_limit(1e6, math.inf, knee) == 1e6
+
+
+def test_loaded_top_speed_sits_on_the_torque_speed_line(model_on):
+    """w*: the servo's available torque stall (1 - w / w0) equals the sweep load k w^2 there."""
+    P = model_on.P
+    for top, k in ((PP.P_ACT_TOP1, PP.P_ACT_LOAD1), (PP.P_ACT_TOP2, PP.P_ACT_LOAD2)):
+        w = P[top]
+        assert P[k] * w * w == pytest.approx(P[PP.P_ACT_STALL] * (1 - w / P[PP.P_ACT_NO_LOAD]), rel=1e-12)
+        assert 0 < w < P[PP.P_ACT_NO_LOAD]
+
+
+class _StageChecked(FishModel):
+    """The split integration, fish by fish, recording the joint rates at every RK4 stage (the split
+    is the production integration to the bit, test_model.py)."""
+
+    def advance(self, S, T, INP, CP, n_steps, flags=FLAGS_ALL):
+        for b in range(S.shape[0]):
+            s, K = self.cpg_period(S[b], INP[b], n_steps)
+            self.stages.append(K.reshape(-1, 4))
+            F = self.current_period(CP[b], T[b], n_steps)
+            S[b], T[b] = self.body_period(s, T[b], K, F, n_steps, flags)
+
+
+def _run_benchmark(spec, episodes, cfg):
+    from robofish_ros.control import load_policy
+    from robofish_ros.core.tasks import BatchTask
+    from robofish_ros.evaluation import protocols
+
+    pr = protocols.build("target", 0, cfg).head(episodes)
+    pol = load_policy(spec, task="target", cfg=cfg)
+    task = BatchTask("target", len(pr), cfg=cfg, direct=pol.direct, episode_time=pr.time_limit)
+    base = task.model
+    task.model = _StageChecked(P=base.P, dt=base.dt, cin0=base.cin0)
+    object.__setattr__(task.model, "stages", [])
+    for i, (sc, seed) in enumerate(zip(pr.scenarios, pr.noise_seeds)):
+        task.reset_one(i, seed=seed, scenario=sc)
+    obs, info = task.reset_obs(np.arange(len(pr)))
+    pol.reset(len(pr))
+    alive = np.ones(len(pr), bool)
+    for _ in range(task.max_steps):
+        obs, _, term, trunc, info = task.step(np.asarray(pol.act(obs, info)).reshape(len(pr), -1), active=alive)
+        alive &= ~(term | trunc)
+        if not alive.any():
+            break
+    return np.concatenate(task.model.stages), info, task.model.P
+
+
+@pytest.mark.parametrize("spec", ["builtin:td3nocpg-target", "builtin:td3-target"])
+def test_no_rk4_stage_of_a_benchmark_episode_leaves_the_envelope(spec):
+    """Envelope on, the first episodes of the target benchmark: at every RK4 stage each joint's speed is
+    below its loaded top speed, i.e. the sweep load k w^2 is inside stall (1 - |w| / w0); the limit
+    is really reached by direct drive (the test is not vacuous), and every joint stays inside its
+    mechanical limit."""
+    cfg = config.default().override("fish.joint_actuator.envelope", 1)
+    stages, info, P = _run_benchmark(spec, 6, cfg)
+    w = np.abs(stages[:, 2:4])
+    top = np.array([P[PP.P_ACT_TOP1], P[PP.P_ACT_TOP2]])
+    k = np.array([P[PP.P_ACT_LOAD1], P[PP.P_ACT_LOAD2]])
+    assert np.all(w <= top)
+    assert np.all(k * w ** 2 <= P[PP.P_ACT_STALL] * (1 - w / P[PP.P_ACT_NO_LOAD]) + 1e-12)  # rounding at w = top
+    assert np.all(np.abs(stages[:, :2]) < P[PP.P_JOINT_LIMIT])
+    if spec == "builtin:td3nocpg-target":
+        assert w[:, 0].max() > 0.99 * top[0]  # direct drive runs joint 1 against its top speed
+
+
+def test_straight_cpg_swimming_never_touches_the_envelope(model, model_on):
+    """Lambda 0, kappa 1 for 30 s (the calibration swim at 1.46 Hz): with the envelope on the servo never
+    lags its command (the lag stays 0.0 exactly), so theta_j is eq. 14's and every state is the
+    envelope-off model's to the bit; the joints' peak speed stays below the knee of the limit."""
+    S_on, S_off = model_on.initial_state(1), model.initial_state(1)
+    T_on, T_off = np.zeros(1), np.zeros(1)
+    INP, CP = model.inputs(1), np.zeros((1, L.CURRENT_DIM))
+    peak = np.zeros(2)
+    for _ in range(300):
+        model_on.advance(S_on, T_on, INP, CP, 10)
+        model.advance(S_off, T_off, INP, CP, 10)
+        peak = np.maximum(peak, np.abs(model_on.joint_kinematics(S_on[0], INP[0])[2:]))
+    assert S_on[0, L.SERVO1] == 0.0 and S_on[0, L.SERVO2] == 0.0
+    assert np.array_equal(S_on.view(np.int64), S_off.view(np.int64))
+    top = np.array([model_on.P[PP.P_ACT_TOP1], model_on.P[PP.P_ACT_TOP2]])
+    assert np.all(peak < model_on.P[PP.P_ACT_KNEE] * top)
+    assert 1.41 < model_on.beat_frequency(S_on)[0] < 1.51
+
+
+def _rk4_vs_solve_ivp(model, dt, t_end, inp):
+    cp = np.zeros(L.CURRENT_DIM)
+    s0 = model.initial_state(1)[0]
+    s0[L.U] = 0.2
+    ref = solve_ivp(rhs_py, (0.0, t_end), s0, method="DOP853", rtol=1e-11, atol=1e-13, args=(inp, cp, model.P, FLAGS_ALL))
+    S = s0.reshape(1, -1).copy()
+    advance(S, np.zeros(1), dt, int(round(t_end / dt)), inp.reshape(1, -1), cp.reshape(1, -1), model.P, FLAGS_ALL)
+    return S[0], ref.y[:, -1]
+
+
+@pytest.mark.parametrize("drive", ["cpg", "direct"])
+def test_rk4_agrees_with_solve_ivp_against_the_envelope(model_on, drive):
+    """Envelope on and reached (a fast hard CPG turn; a held 25 deg direct-drive step), RK4 converges to
+    DOP853 at fourth order (the limit is continuous in value and slope) and agrees to 1e-8 at fine dt."""
+    if drive == "cpg":
+        inp = model_on.inputs(1, lam=6.0, kappa=1.4)[0]
+    else:
+        inp = model_on.inputs(1, mode=L.MODE_DIRECT, cmd1=math.radians(25.0), cmd2=math.radians(-25.0))[0]
+    # the limit is reached on this input
+    S = model_on.initial_state(1)
+    S[0, L.U] = 0.2
+    peak = 0.0
+    for _ in range(150):
+        advance(S, np.zeros(1), 0.01, 1, inp.reshape(1, -1), np.zeros((1, L.CURRENT_DIM)), model_on.P, FLAGS_ALL)
+        peak = max(peak, abs(model_on.joint_kinematics(S[0], inp)[2]))
+    assert peak > model_on.P[PP.P_ACT_KNEE] * model_on.P[PP.P_ACT_TOP1]
+    errs = []
+    for dt in (0.01, 0.005, 0.0005):
+        ours, ref = _rk4_vs_solve_ivp(model_on, dt, 1.5, inp)
+        errs.append(np.max(np.abs(ours - ref) / np.maximum(np.abs(ref), 1.0)))
+    assert errs[0] / errs[1] > 12.0, errs
+    assert errs[2] < 1e-8, errs
+
+
+def test_envelope_switch_is_checked(tmp_path):
+    import shutil
+
+    d = tmp_path / "cfg"
+    shutil.copytree(config.config_dir(), d)
+    f = d / "fish.yaml"
+    f.write_text(f.read_text().replace("envelope:         {value: 0,", "envelope:         {value: 2,"))
+    with pytest.raises(config.ConfigError, match=r"fish.yaml: joint_actuator.envelope = 2: must be a whole number in \[0, 1\]"):
+        config.load(d)
