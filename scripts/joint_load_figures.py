@@ -18,7 +18,7 @@ import numpy as np
 from robofish_ros.control.pid import PIDCPGPolicy, PIDConfig
 from robofish_ros.core import config as _config
 from robofish_ros.core import layout as L
-from robofish_ros.core.joint_load import JOINT_STATS_DIM
+from robofish_ros.core.joint_meter import JOINT_STATS_DIM
 from robofish_ros.core.sim import FishModel
 from robofish_ros.evaluation import metrics, protocols, runner
 from robofish_ros.evaluation.evaluate import evaluate

@@ -14,8 +14,9 @@ from robofish_ros.core import config
 from robofish_ros.core import currents
 from robofish_ros.core import layout as L
 from robofish_ros.core import params as PP
-from robofish_ros.core.actuator import speed_limit
+from robofish_ros.core.actuator import demand, envelope_scale, knee_limit
 from robofish_ros.core.integrator import FLAGS_ALL, advance, rhs_py
+from robofish_ros.core.joint_load import drag_torques
 from robofish_ros.core.sim import FishModel
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -33,7 +34,7 @@ def test_envelope_off_is_the_model_before_the_actuator_to_the_bit(model):
     """400 RK4 steps of a CPG fish (hard turns past the joint knee, kappa 0.6-1.4, a gust) and of a
     direct-drive fish (3 Hz commands beyond the +-30 deg range) equal, bit for bit, the states the
     model wrote before the actuator existed (test/actuator_reference.py, commit ad70357)."""
-    assert model.P[PP.P_ACT_TOP1] == math.inf and model.P[PP.P_ACT_TOP2] == math.inf
+    assert model.P[PP.P_ACT_ON] == 0.0
     ref = np.load(FIXTURE, allow_pickle=False)
     inp, states = trajectories(model, L, currents)
     assert np.array_equal(inp, ref["inputs"])
@@ -45,38 +46,64 @@ def test_envelope_off_is_the_model_before_the_actuator_to_the_bit(model):
 
 
 def test_envelope_on_changes_those_trajectories(model_on):
-    """The same schedule with the envelope on: the servo limits both fish (the switch does something)."""
+    """The same schedule with the envelope on: the servos limit both fish (the switch does something)."""
     ref = np.load(FIXTURE, allow_pickle=False)
     _, states = trajectories(model_on, L, currents)
     assert np.abs(states[-1] - ref["states"][-1]).max(axis=1).min() > 1e-3
 
 
-def test_speed_limit_shape():
-    """Identity to the knee, never beyond the top speed, continuous in value and slope, odd."""
-    top, knee = 4.0, 0.9
-    w = np.linspace(-20, 20, 4001)
-    out = np.array([speed_limit(x, top, knee) for x in w])
-    inside = np.abs(w) <= knee * top
-    assert np.array_equal(out[inside], w[inside])
-    assert np.all(np.abs(out) <= top) and np.abs(out[np.abs(w) < 8]).max() < top
+def test_knee_limit_shape():
+    """Identity to the knee, never beyond the top, continuous in value and slope, odd, monotone."""
+    top, knee = 1.0, 0.9
+    x = np.linspace(-5, 5, 4001)
+    out = np.array([knee_limit(v, top, knee) for v in x])
+    inside = np.abs(x) <= knee * top
+    assert np.array_equal(out[inside], x[inside])
+    assert np.all(np.abs(out) <= top) and np.abs(out[np.abs(x) < 2]).max() < top
     assert np.allclose(out, -out[::-1])
-    slope = np.diff(out) / np.diff(w)
-    assert np.all(slope >= 0) and np.abs(np.diff(slope)).max() < 0.02  # monotone, no kink at the knee
-    assert speed_limit(1e6, math.inf, knee) == 1e6
+    slope = np.diff(out) / np.diff(x)
+    assert np.all(slope >= 0) and np.abs(np.diff(slope)).max() < 0.05  # no kink: a slope jump would be ~1
 
 
-def test_loaded_top_speed_sits_on_the_torque_speed_line(model_on):
-    """w*: the servo's available torque stall (1 - w / w0) equals the sweep load k w^2 there."""
+def test_demand_is_one_on_the_torque_speed_line(model_on):
+    """rho = 1 where the drag of the demanded speed equals what the servo gives at that speed; the
+    drag is quadratic in the rates, so scaling the rates by 1 / rho lands on the envelope."""
     P = model_on.P
-    for top, k in ((PP.P_ACT_TOP1, PP.P_ACT_LOAD1), (PP.P_ACT_TOP2, PP.P_ACT_LOAD2)):
-        w = P[top]
-        assert P[k] * w * w == pytest.approx(P[PP.P_ACT_STALL] * (1 - w / P[PP.P_ACT_NO_LOAD]), rel=1e-12)
-        assert 0 < w < P[PP.P_ACT_NO_LOAD]
+    stall, w0 = P[PP.P_ACT_STALL], P[PP.P_ACT_NO_LOAD]
+    k1, k2 = PP.sweep_load_coefficients(P)
+    # joint 2 alone, straight tail: M_2 = k_2 w^2 (the single-joint sizing law)
+    w = PP.loaded_top_speed(k2, stall, w0)
+    _, m2 = drag_torques(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w, P)
+    assert m2 == pytest.approx(k2 * w * w, rel=1e-12)
+    assert demand(w, m2, P) == pytest.approx(1.0, rel=1e-12)
+    w = PP.loaded_top_speed(k1, stall, w0)
+    m1, _ = drag_torques(0.0, 0.0, 0.0, 0.0, 0.0, w, 0.0, P)
+    assert demand(w, m1, P) == pytest.approx(1.0, rel=1e-12)
+    # any demanded motion, scaled by 1 / rho_j, sits on joint j's envelope
+    for th1, th2, w1, w2 in ((0.3, -0.4, 9.0, -4.0), (-0.2, 0.5, -3.0, 12.0)):
+        m = drag_torques(0.0, 0.0, 0.0, th1, th2, w1, w2, P)
+        for j, wj in enumerate((w1, w2)):
+            r = demand(wj, m[j], P)
+            ms = drag_torques(0.0, 0.0, 0.0, th1, th2, w1 / r, w2 / r, P)[j]
+            assert abs(ms) == pytest.approx(stall * (1 - abs(wj / r) / w0), rel=1e-9)
+
+
+def test_envelope_scale_is_one_below_the_knee_and_with_the_envelope_off(model, model_on):
+    assert envelope_scale(0.1, 0.1, 2.0, 2.0, model_on.P) == 1.0
+    assert envelope_scale(0.1, 0.1, 200.0, 200.0, model.P) == 1.0
+    assert 0.0 < envelope_scale(0.1, 0.1, 20.0, 20.0, model_on.P) < 0.5
+
+
+def _load_and_demand(P, stages):
+    """Per stage and joint: the drag of the stage's servo rates (body at rest) and its demand rho."""
+    m = np.array([drag_torques(0.0, 0.0, 0.0, *row, P) for row in stages])
+    rho = np.array([[demand(w, mm, P) for w, mm in zip(rw, rm)] for rw, rm in zip(stages[:, 2:4], m)])
+    return np.abs(m), rho
 
 
 class _StageChecked(FishModel):
-    """The split integration, fish by fish, recording the joint rates at every RK4 stage (the split
-    is the production integration to the bit, test_model.py)."""
+    """The split integration, fish by fish, recording the joint kinematics at every RK4 stage (the
+    split is the production integration to the bit, test_model.py)."""
 
     def advance(self, S, T, INP, CP, n_steps, flags=FLAGS_ALL):
         for b in range(S.shape[0]):
@@ -107,43 +134,41 @@ def _run_benchmark(spec, episodes, cfg):
         alive &= ~(term | trunc)
         if not alive.any():
             break
-    return np.concatenate(task.model.stages), info, task.model.P
+    return np.concatenate(task.model.stages), task.model.P
 
 
 @pytest.mark.parametrize("spec", ["builtin:td3nocpg-target", "builtin:td3-target"])
 def test_no_rk4_stage_of_a_benchmark_episode_leaves_the_envelope(spec):
-    """Envelope on, the first episodes of the target benchmark: at every RK4 stage each joint's speed is
-    below its loaded top speed, i.e. the sweep load k w^2 is inside stall (1 - |w| / w0); the limit
-    is really reached by direct drive (the test is not vacuous), and every joint stays inside its
-    mechanical limit."""
+    """Envelope on, the first episodes of the target benchmark: at every RK4 stage each joint is
+    inside its envelope (the links' drag at the stage's joint angles and rates, body at rest -- the
+    load the servo model takes -- is at most stall (1 - |w| / w0)); the envelope is really reached,
+    and every joint stays inside its mechanical limit."""
     cfg = config.default().override("fish.joint_actuator.envelope", 1)
-    stages, info, P = _run_benchmark(spec, 6, cfg)
-    w = np.abs(stages[:, 2:4])
-    top = np.array([P[PP.P_ACT_TOP1], P[PP.P_ACT_TOP2]])
-    k = np.array([P[PP.P_ACT_LOAD1], P[PP.P_ACT_LOAD2]])
-    assert np.all(w <= top)
-    assert np.all(k * w ** 2 <= P[PP.P_ACT_STALL] * (1 - w / P[PP.P_ACT_NO_LOAD]) + 1e-12)  # rounding at w = top
+    stages, P = _run_benchmark(spec, 6, cfg)
+    load, rho = _load_and_demand(P, stages)
+    assert np.all(load <= P[PP.P_ACT_STALL] * (1 - np.abs(stages[:, 2:4]) / P[PP.P_ACT_NO_LOAD]) * (1 + 1e-12))
+    assert np.all(rho <= 1.0 + 1e-12)
     assert np.all(np.abs(stages[:, :2]) < P[PP.P_JOINT_LIMIT])
-    if spec == "builtin:td3nocpg-target":
-        assert w[:, 0].max() > 0.99 * top[0]  # direct drive runs joint 1 against its top speed
+    assert rho.max() > (0.95 if spec == "builtin:td3nocpg-target" else 0.8)  # not vacuous
 
 
 def test_straight_cpg_swimming_never_touches_the_envelope(model, model_on):
-    """Lambda 0, kappa 1 for 30 s (the calibration swim at 1.46 Hz): with the envelope on the servo never
-    lags its command (the lag stays 0.0 exactly), so theta_j is eq. 14's and every state is the
-    envelope-off model's to the bit; the joints' peak speed stays below the knee of the limit."""
+    """Lambda 0, kappa 1 for 30 s (the calibration swim at 1.46 Hz): with the envelope on the servos
+    never lag their commands (the lag stays 0.0 exactly), so theta_j is eq. 14's and every state is
+    the envelope-off model's to the bit; the demand stays below the knee."""
     S_on, S_off = model_on.initial_state(1), model.initial_state(1)
     T_on, T_off = np.zeros(1), np.zeros(1)
     INP, CP = model.inputs(1), np.zeros((1, L.CURRENT_DIM))
-    peak = np.zeros(2)
+    rho = 0.0
     for _ in range(300):
         model_on.advance(S_on, T_on, INP, CP, 10)
         model.advance(S_off, T_off, INP, CP, 10)
-        peak = np.maximum(peak, np.abs(model_on.joint_kinematics(S_on[0], INP[0])[2:]))
+        th1, th2, w1, w2 = model_on.joint_kinematics(S_on[0], INP[0])
+        m = drag_torques(0.0, 0.0, 0.0, th1, th2, w1, w2, model_on.P)
+        rho = max(rho, demand(w1, m[0], model_on.P), demand(w2, m[1], model_on.P))
     assert S_on[0, L.SERVO1] == 0.0 and S_on[0, L.SERVO2] == 0.0
     assert np.array_equal(S_on.view(np.int64), S_off.view(np.int64))
-    top = np.array([model_on.P[PP.P_ACT_TOP1], model_on.P[PP.P_ACT_TOP2]])
-    assert np.all(peak < model_on.P[PP.P_ACT_KNEE] * top)
+    assert 0.5 < rho < model_on.P[PP.P_ACT_KNEE]  # joint 1 asks for ~83 % of the envelope
     assert 1.41 < model_on.beat_frequency(S_on)[0] < 1.51
 
 
@@ -165,14 +190,19 @@ def test_rk4_agrees_with_solve_ivp_against_the_envelope(model_on, drive):
         inp = model_on.inputs(1, lam=6.0, kappa=1.4)[0]
     else:
         inp = model_on.inputs(1, mode=L.MODE_DIRECT, cmd1=math.radians(25.0), cmd2=math.radians(-25.0))[0]
-    # the limit is reached on this input
+    # the envelope is reached on this input: the servos lag, or turn slower than asked
     S = model_on.initial_state(1)
     S[0, L.U] = 0.2
-    peak = 0.0
+    lag, slowest = 0.0, 1.0
     for _ in range(150):
         advance(S, np.zeros(1), 0.01, 1, inp.reshape(1, -1), np.zeros((1, L.CURRENT_DIM)), model_on.P, FLAGS_ALL)
-        peak = max(peak, abs(model_on.joint_kinematics(S[0], inp)[2]))
-    assert peak > model_on.P[PP.P_ACT_KNEE] * model_on.P[PP.P_ACT_TOP1]
+        th1, th2 = model_on.joint_angles(S, inp.reshape(1, -1))[0]
+        lag = max(lag, abs(S[0, L.SERVO1]))
+        if drive == "direct":
+            tau = model_on.P[PP.P_TAU_SERVO]
+            slowest = min(slowest, envelope_scale(th1, th2, (inp[L.IN_CMD1] - th1) / tau,
+                                                  (inp[L.IN_CMD2] - th2) / tau, model_on.P))
+    assert lag > math.radians(1.0) if drive == "cpg" else slowest < 0.9
     errs = []
     for dt in (0.01, 0.005, 0.0005):
         ours, ref = _rk4_vs_solve_ivp(model_on, dt, 1.5, inp)

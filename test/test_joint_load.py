@@ -11,7 +11,8 @@ import pytest
 from robofish_ros.core import layout as L
 from robofish_ros.core import params as PP
 from robofish_ros.core.dynamics import _link_force, tail_points
-from robofish_ros.core.joint_load import JOINT_STATS_DIM, JS_SAMPLES, joint_torques
+from robofish_ros.core.joint_load import joint_torques
+from robofish_ros.core.joint_meter import JOINT_STATS_DIM, JS_SAMPLES
 
 
 def _massless(P):
@@ -66,11 +67,12 @@ def test_broadside_sweep_by_hand(model):
     assert tau1 == pytest.approx(F * (P[PP.P_L1] + P[PP.P_L2] / 2), rel=1e-12)
     # the joint drives the motion: positive power
     assert tau2 * w > 0
-    # the actuator's sweep-load coefficient k_2 is the same law: tau_2 = k_2 w |w|
-    assert tau2 == pytest.approx(P[PP.P_ACT_LOAD2] * w * w, rel=1e-12)
-    # joint 1 sweeping a straight tail: k_1 w |w|
+    # the sizing coefficients (params.sweep_load_coefficients) are the same law: tau_2 = k_2 w |w|,
+    # and joint 1 sweeping a straight tail with joint 2 still: k_1 w |w|
+    k1, k2 = PP.sweep_load_coefficients(P)
+    assert tau2 == pytest.approx(k2 * w * w, rel=1e-12)
     tau1, _ = joint_torques(0.0, 0.0, 0.0, 0.0, 0.0, -w, 0.0, 0.0, 0.0, P)
-    assert tau1 == pytest.approx(-P[PP.P_ACT_LOAD1] * w * w, rel=1e-12)
+    assert tau1 == pytest.approx(-k1 * w * w, rel=1e-12)
 
 
 def test_a_single_link_is_a_rod_about_its_end(model):

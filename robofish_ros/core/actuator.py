@@ -2,32 +2,42 @@ r"""The joint actuator: one waterproof servo per tail joint, the same for every 
 
 Every controller's joint command becomes the servo's position command c_j: the CPG's
 theta_j = sat(delta_j y_j) (eq. 14), or a direct-drive command (TD3 without CPG, clipped to
-``fish.joint_servo.angle_limit``). The servo runs its own position loop with the command's rate
+``fish.joint_servo.angle_limit``). Each servo runs its own position loop with the command's rate
 as feed-forward,
 
-    w_des = c_j' + (c_j - theta_j) / T_loop        (T_loop = ``fish.joint_servo.time_constant``)
+    w_des,j = c_j' + (c_j - theta_j) / T_loop        (T_loop = ``fish.joint_servo.time_constant``)
 
-and turns at w = speed_limit(w_des): the torque-speed envelope of the servo (stall torque tau_s,
-no-load speed w_0, linear between: tau_avail(w) = tau_s (1 - |w| / w_0)) against the load the
-joint feels from its own motion, the links' drag k_j w |w| when swept broadside through still
-water (``params.sweep_load_coefficients``, from eqs. 10-12), meet at the loaded top speed w*_j:
-k_j w*^2 = tau_s (1 - w* / w_0). Faster the servo cannot turn that load. The limit is the identity
-up to a knee (``speed_knee`` x w*) and approaches w* with a tanh beyond it, continuous in value
-and slope (the form of the joint limit, core/cpg.py), so RK4 keeps its order:
+Torque-speed envelope (``fish.joint_actuator``): at speed w a servo delivers at most
+tau_avail(w) = tau_s (1 - |w| / w_0) (stall torque tau_s, no-load speed w_0, linear between). The
+load is the links' drag (eqs. 10-12, ``joint_load.drag_torques``) at the servo angles and speeds,
+with the body at rest in the water. Both links' velocities are linear in the joint rates, so that
+drag is quadratic: the load of the rates s w is s^2 M_j(w). The largest s for which joint j stays
+inside its envelope solves s^2 |M_j| + s tau_s |w_j| / w_0 = tau_s; its inverse, the demand
 
-    |w_des| <= q w*:  w = w_des;   else  w = sign(w_des) (q w* + (1 - q) w* tanh((|w_des| - q w*) / ((1 - q) w*)))
+    rho_j = (b_j + sqrt(b_j^2 + 4 |M_j| tau_s)) / (2 tau_s),   b_j = tau_s |w_des,j| / w_0,
 
-The load is the still-water sweep because the actuator lives on the CPG side of the model split
-(core.integrator: the CPG side never reads the body, so the ROS graph's CPG node runs it); the
-torque the joint really sees while swimming, with the body's motion through the water, is
-measured by :mod:`.joint_load` in every evaluation (and how often it lies outside the envelope).
+is <= 1 exactly when joint j can follow (rho_j = 1 on its envelope). The servos turn at
+
+    w = w_des g(rho) / rho,   rho = (rho_1^8 + rho_2^8)^(1/8)  (a smooth max, >= both),
+
+g the identity up to the knee q = ``speed_knee`` and a tanh approach to 1 beyond it (the form of
+the joint limit, core/cpg.py): continuous in value and slope, so RK4 keeps its order, and g < 1, so
+every joint stays inside its envelope. Below the knee w = w_des exactly. The pair slows together
+along the commanded motion (one overloaded joint slows the other: the load of each depends on
+both rates, link 2's drag loading joint 1).
+
+The body's motion through the water is not in the actuator's load: the actuator lives on the CPG
+side of the model split (core.integrator: the CPG side never reads the body, so the ROS graph's CPG
+node runs it). The torque the joint sees while swimming, with the body's motion and the links'
+inertia, is measured in every evaluation (:mod:`.joint_meter`), with how often it lies outside the
+envelope.
 
 State (the CPG side, ``layout.SERVO1/2``): in direct drive the servo angle theta_j itself
-(theta_j' = w, with c_j' = 0 for a command held over the control period: exactly the
-first-order servo of before when nothing saturates); under the CPG the servo's lag behind its
-command, e_j = theta_j - c_j (e_j' = w - c_j'), which is 0.0 exactly while the limit is not
-reached, so theta_j = c_j to the bit and eq. 14 holds as written in normal swimming. With the
-envelope off (``envelope: 0``) w* is infinite and the model is today's, bit for bit.
+(theta_j' = w, c_j' = 0 for a command held over the control period: the first-order servo of before
+when nothing saturates); under the CPG the servo's lag behind its command, e_j = theta_j - c_j
+(e_j' = w - c_j'), which stays 0.0 exactly while the demand is below the knee, so theta_j = c_j to
+the bit and eq. 14 holds as written in normal swimming. With ``envelope: 0`` nothing limits the
+speed and the model is the one before the actuator, bit for bit.
 """
 
 from __future__ import annotations
@@ -37,31 +47,69 @@ import math
 from numba import njit
 
 from . import params as PP
+from .joint_load import drag_torques
+
+SMOOTH_MAX_POWER = 8.0
 
 
 @njit(cache=True)
-def speed_limit(w_des, top, knee):
-    """The speed (rad/s) the servo turns at when its position loop asks for w_des: w_des below
-    knee x top, a smooth approach to the loaded top speed ``top`` above (inf: no limit)."""
+def knee_limit(x, top, knee):
+    """x up to knee x top, then a smooth approach to ``top`` (continuous value and slope; odd in x)."""
     lin = knee * top
-    aw = abs(w_des)
-    if aw <= lin:
-        return w_des
+    ax = abs(x)
+    if ax <= lin:
+        return x
     span = top - lin
-    return math.copysign(lin + span * math.tanh((aw - lin) / span), w_des)
+    return math.copysign(lin + span * math.tanh((ax - lin) / span), x)
 
 
 @njit(cache=True)
-def servo_direct(x, cmd, joint, P):
-    """Direct drive: (theta, theta') of a servo at angle x holding the command cmd (rad)."""
-    top = P[PP.P_ACT_TOP1] if joint == 0 else P[PP.P_ACT_TOP2]
-    return x, speed_limit((cmd - x) / P[PP.P_TAU_SERVO], top, P[PP.P_ACT_KNEE])
+def demand(w_des, load, P):
+    """rho_j: the factor by which joint j's demanded speed (with its drag ``load``) exceeds what the
+    servo's torque-speed line allows along the same motion (1: on the envelope)."""
+    stall = P[PP.P_ACT_STALL]
+    b = stall * abs(w_des) / P[PP.P_ACT_NO_LOAD]
+    return (b + math.sqrt(b * b + 4.0 * abs(load) * stall)) / (2.0 * stall)
 
 
 @njit(cache=True)
-def servo_follow(lag, c, dc, joint, P):
-    """CPG drive: (theta, theta', lag') of a servo lagging ``lag`` behind the command c (rate dc)."""
-    top = P[PP.P_ACT_TOP1] if joint == 0 else P[PP.P_ACT_TOP2]
-    w = speed_limit(dc - lag / P[PP.P_TAU_SERVO], top, P[PP.P_ACT_KNEE])
-    th = c if lag == 0.0 else c + lag  # c + 0.0 would turn a -0.0 command into +0.0
-    return th, w, w - dc
+def envelope_scale(th1, th2, w1, w2, P):
+    """The factor (<= 1) the servos' demanded speeds w1, w2 are scaled by at joint angles th1, th2;
+    exactly 1.0 below the knee, and always 1.0 with the envelope off."""
+    if P[PP.P_ACT_ON] == 0.0:
+        return 1.0
+    m1, m2 = drag_torques(0.0, 0.0, 0.0, th1, th2, w1, w2, P)
+    r1, r2 = demand(w1, m1, P), demand(w2, m2, P)
+    p = SMOOTH_MAX_POWER
+    rho = (r1 ** p + r2 ** p) ** (1.0 / p)
+    if rho <= P[PP.P_ACT_KNEE]:
+        return 1.0
+    return knee_limit(rho, 1.0, P[PP.P_ACT_KNEE]) / rho
+
+
+@njit(cache=True)
+def servo_rates(th1, th2, w1, w2, P):
+    """(theta_1', theta_2'): the servos' speeds when their position loops ask for w1, w2."""
+    k = envelope_scale(th1, th2, w1, w2, P)
+    if k == 1.0:
+        return w1, w2
+    return w1 * k, w2 * k
+
+
+@njit(cache=True)
+def servos_direct(x1, x2, c1, c2, P):
+    """Direct drive: (theta1, theta2, theta1', theta2') of servos at angles x holding commands c (rad)."""
+    tau = P[PP.P_TAU_SERVO]
+    w1, w2 = servo_rates(x1, x2, (c1 - x1) / tau, (c2 - x2) / tau, P)
+    return x1, x2, w1, w2
+
+
+@njit(cache=True)
+def servos_follow(e1, e2, c1, c2, dc1, dc2, P):
+    """CPG drive: (theta1, theta2, theta1', theta2', e1', e2') of servos lagging e behind commands c
+    (rates dc)."""
+    tau = P[PP.P_TAU_SERVO]
+    th1 = c1 if e1 == 0.0 else c1 + e1  # c + 0.0 would turn a -0.0 command into +0.0
+    th2 = c2 if e2 == 0.0 else c2 + e2
+    w1, w2 = servo_rates(th1, th2, dc1 - e1 / tau, dc2 - e2 / tau, P)
+    return th1, th2, w1, w2, w1 - dc1, w2 - dc2

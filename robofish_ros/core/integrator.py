@@ -17,7 +17,7 @@ from numba import njit, prange
 
 from . import layout as L
 from . import params as PP
-from .actuator import servo_direct, servo_follow
+from .actuator import servos_direct, servos_follow
 from .cpg import cpg_derivatives
 from .currents import current_velocity
 from .dynamics import body_acceleration, tail_forces, tail_points, tip_lateral_velocity
@@ -38,13 +38,11 @@ def cpg_rhs(s, inp, P, ds):
         lim = P[PP.P_SERVO_LIMIT]
         c1 = min(max(inp[L.IN_CMD1], -lim), lim)
         c2 = min(max(inp[L.IN_CMD2], -lim), lim)
-        th1, dth1 = servo_direct(s[L.SERVO1], c1, 0, P)
-        th2, dth2 = servo_direct(s[L.SERVO2], c2, 1, P)
+        th1, th2, dth1, dth2 = servos_direct(s[L.SERVO1], s[L.SERVO2], c1, c2, P)
         ds[L.SERVO1], ds[L.SERVO2] = dth1, dth2
     else:
         c1, c2, dc1, dc2 = cpg_derivatives(s, inp[L.IN_LAMBDA], inp[L.IN_KAPPA], P, ds)
-        th1, dth1, ds[L.SERVO1] = servo_follow(s[L.SERVO1], c1, dc1, 0, P)
-        th2, dth2, ds[L.SERVO2] = servo_follow(s[L.SERVO2], c2, dc2, 1, P)
+        th1, th2, dth1, dth2, ds[L.SERVO1], ds[L.SERVO2] = servos_follow(s[L.SERVO1], s[L.SERVO2], c1, c2, dc1, dc2, P)
     # observation filters and the energy integral ride along: they depend on the joints only
     pts = tail_points(th1, th2, P)
     ytip = pts[5]

@@ -72,14 +72,11 @@ P_GUST_PEAK_K = 46
 # joint actuator (core/actuator.py) and the joint-torque read-out (core/joint_load.py)
 P_LINK1_MASS = 47
 P_LINK2_MASS = 48
-P_ACT_STALL = 49      # stall torque, N m
-P_ACT_NO_LOAD = 50    # no-load speed, rad/s
-P_ACT_LOAD1 = 51      # sweep-load coefficient k_j of joint j, N m s^2 (tau = k_j w |w|)
-P_ACT_LOAD2 = 52
-P_ACT_TOP1 = 53       # loaded top speed of joint j, rad/s, that the actuator enforces (inf: envelope off)
-P_ACT_TOP2 = 54
-P_ACT_KNEE = 55       # fraction of the top speed below which the speed is not limited at all
-N_PARAMS = 56
+P_ACT_ON = 49         # 1.0: the torque-speed envelope limits the joint speeds; 0.0: nothing does
+P_ACT_STALL = 50      # stall torque, N m
+P_ACT_NO_LOAD = 51    # no-load speed, rad/s
+P_ACT_KNEE = 52       # demand (fraction of the envelope) below which the speed is not limited at all
+N_PARAMS = 53
 
 
 def pack(cfg: _config.Config | None = None) -> np.ndarray:
@@ -143,8 +140,9 @@ def pack(cfg: _config.Config | None = None) -> np.ndarray:
 
 def sweep_load_coefficients(P: np.ndarray) -> tuple[float, float]:
     """(k_1, k_2), N m s^2: the drag moment k_j w |w| of the links beyond joint j swept broadside at
-    w rad/s through still water, tail straight (eqs. 10-12 with u = v = r = 0; the tangential
-    drag does no work broadside). Joint 1 carries both links (its largest lever: a straight tail)."""
+    w rad/s through still water, tail straight and the other joint still (eqs. 10-12 with
+    u = v = r = 0; the tangential drag does no work broadside). Sizing figures for one joint alone
+    (the servo, core/actuator.py, takes the load of both joints' motion)."""
     half_rho_cn = 0.5 * P[P_RHO] * P[P_CN]
     l1, l2 = P[P_L1], P[P_L2]
     k1 = half_rho_cn * (P[P_AREA1] * (0.5 * l1) ** 3 + P[P_AREA2] * (l1 + 0.5 * l2) ** 3)
@@ -153,7 +151,7 @@ def sweep_load_coefficients(P: np.ndarray) -> tuple[float, float]:
 
 
 def loaded_top_speed(k: float, stall: float, no_load: float) -> float:
-    """The speed (rad/s) where the servo's torque-speed line tau = stall (1 - w / no_load) meets the
+    """The speed (rad/s) where the servo's torque-speed line tau = stall (1 - w / no_load) meets a
     sweep load k w^2: the root of k w^2 + (stall / no_load) w - stall = 0 (stable form)."""
     b = stall / no_load
     return 2.0 * stall / (b + math.sqrt(b * b + 4.0 * k * stall))
@@ -165,9 +163,7 @@ def _pack_actuator(c: _config.Config, P: np.ndarray) -> None:
     P[P_ACT_STALL] = c.num(a + "stall_torque", lo=1e-9)
     P[P_ACT_NO_LOAD] = math.radians(c.num(a + "no_load_speed", lo=1e-9))
     P[P_ACT_KNEE] = c.num(a + "speed_knee", lo=0.0, hi=0.999)
-    P[P_ACT_LOAD1], P[P_ACT_LOAD2] = sweep_load_coefficients(P)
     on = c[a + "envelope"]
-    if on not in (0, 1) or isinstance(on, float):
+    if isinstance(on, bool) or on not in (0, 1):
         raise _config.ConfigError(f"config key '{a}envelope' must be 0 (off: no speed limit) or 1 (on), got {on!r}")
-    for top, load in ((P_ACT_TOP1, P_ACT_LOAD1), (P_ACT_TOP2, P_ACT_LOAD2)):
-        P[top] = loaded_top_speed(P[load], P[P_ACT_STALL], P[P_ACT_NO_LOAD]) if on else math.inf
+    P[P_ACT_ON] = float(on)

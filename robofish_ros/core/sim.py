@@ -18,7 +18,7 @@ from . import params as PP
 from .cpg import joint_angles_batch
 from .integrator import (FLAGS_ALL, advance, advance_time, body_advance_one, cpg_advance_one, cpg_rhs,
                          current_forecast_one)
-from .joint_load import advance_measured
+from .joint_meter import advance_measured
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ class FishModel:
 
     def advance_measured(self, S, T, INP, CP, n_steps: int, J: np.ndarray, flags: int = FLAGS_ALL) -> None:
         """``advance`` (the same states, to the bit) that also accumulates each fish's joint rates, torques
-        and power into J (N, ``joint_load.JOINT_STATS_DIM``): :func:`core.joint_load.advance_measured`."""
+        and power into J (N, ``joint_meter.JOINT_STATS_DIM``): :func:`core.joint_meter.advance_measured`."""
         if not np.all(INP[:, L.IN_KAPPA] > 0.0):
             raise ValueError("frequency gain kappa must be > 0 for every fish")
         advance_measured(S, T, self.dt, int(n_steps), INP, CP, self.P, flags, J)

@@ -34,7 +34,7 @@ from . import params as PP
 from . import observation as O
 from . import rewards as RW
 from .currents import velocities
-from .joint_load import JOINT_STATS_DIM
+from .joint_meter import JOINT_STATS_DIM
 from .modulation import modulate
 from .obstacles import BIG
 from .observation import BASE_OBS_DIM, wrap
@@ -110,7 +110,7 @@ class BatchTask:
         self.min_clear = np.full(N, BIG)
         self.passed = np.zeros((N, MAX_CIRCLES + MAX_RECTS), bool)
         self.rngs = [np.random.default_rng(i) for i in range(N)]
-        # the joints' rates, torques and power per episode (core.joint_load), for evaluations
+        # the joints' rates, torques and power per episode (core.joint_meter), for evaluations
         self.joint_stats = np.zeros((N, JOINT_STATS_DIM)) if measure_joints else None
 
     # ------------------------------------------------------------ scenarios

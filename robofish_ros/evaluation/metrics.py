@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..core import joint_load as JL
+from ..core import joint_meter as JL
 
 SINE_FIT_MIN_HZ, SINE_FIT_MAX_HZ = 0.3, 4.5  # the sine-fit frequency grid (capped at 0.9 x Nyquist)
 
@@ -62,7 +62,7 @@ JOINT_KEYS = ("peak_speed_theta1_dps", "peak_speed_theta2_dps", "rms_speed_theta
 
 
 def joint_figures(stats: np.ndarray | None) -> dict:
-    """The episode's joint figures from its ``joint_load`` accumulators (sampled at every RK4 step):
+    """The episode's joint figures from its ``joint_meter`` accumulators (sampled at every RK4 step):
     peak and RMS |theta_j'| (deg/s), peak |tau_j| (N m, drag of eqs. 10-12 and link inertia), mean
     mechanical power tau_1 theta_1' + tau_2 theta_2' (W), and the fraction of samples where |tau_j|
     exceeds what the servo delivers at that speed, stall (1 - |theta_j'| / no_load). NaN without stats."""

@@ -155,7 +155,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
 
 def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg, joint_stats=None):
     """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded. ``joint_stats``
-    (N, ``joint_load.JOINT_STATS_DIM``), measured at every RK4 step of a live run: the joint figures
+    (N, ``joint_meter.JOINT_STATS_DIM``), measured at every RK4 step of a live run: the joint figures
     (:func:`metrics.joint_figures`); without them (recorded states hold only the control steps) NaN."""
     dt = control_period
     lim = FishModel.from_config(cfg).P[PP.P_SERVO_LIMIT]
