@@ -283,3 +283,38 @@ def test_target_hard_protocol():
     assert any(e["timeout"] and e["end_time_s"] == pytest.approx(22.0) for e in res.episodes)
     # the recorded-states path ends episodes at the same limit
     assert runner.control_timing(runner._config.default(), 0.01, pr.time_limit)[2] == 220
+
+
+@pytest.mark.parametrize("spec", ["builtin:td3-target", "builtin:td3nocpg-target"])
+def test_joint_figures_from_recorded_states_equal_the_live_run(spec):
+    """bag-eval's path (recorded control-step states, each period replayed) gives every joint figure of
+    the live evaluation; the figures are finite and the direct-drive ones far larger."""
+    from robofish_ros.control import load_policy
+    from robofish_ros.core.tasks import BatchTask
+
+    pr = protocols.build("target-hard", 0).head(2)  # with cross-currents: the replay must use them
+    pol = load_policy(spec, task=pr.task)
+    task = BatchTask(pr.task, len(pr), direct=pol.direct, episode_time=pr.time_limit)
+    for i, (sc, seed) in enumerate(zip(pr.scenarios, pr.noise_seeds)):
+        task.reset_one(i, seed=seed, scenario=sc)
+    obs, info = task.reset_obs(np.arange(len(pr)))
+    pol.reset(len(pr))
+    rec = [{"t": [0.0], "S": [task.S[i].copy()], "INP": [task.INP[i].copy()]} for i in range(len(pr))]
+    alive = np.ones(len(pr), bool)
+    for _ in range(task.max_steps):
+        obs, _, term, trunc, info = task.step(pol.act(obs, info), active=alive)
+        for i in np.flatnonzero(alive):
+            rec[i]["t"].append(task.T[i])
+            rec[i]["S"].append(task.S[i].copy())
+            rec[i]["INP"].append(task.INP[i].copy())
+        alive &= ~(term | trunc)
+        if not alive.any():
+            break
+    replayed = runner.result_from_states(pr, spec, rec, direct=pol.direct)
+    live = runner.run(load_policy(spec, task=pr.task), pr)
+    for a, b in zip(replayed.episodes, live.episodes):
+        for key in metrics.JOINT_KEYS:
+            assert math.isfinite(b[key]), key
+            assert a[key] == pytest.approx(b[key], rel=1e-12, abs=1e-15), key
+    peak = live.episodes[0]["peak_speed_theta1_dps"]
+    assert (peak > 600) if pol.direct else (150 < peak < 400)

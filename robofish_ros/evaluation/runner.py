@@ -16,6 +16,7 @@ from ..core import config as _config
 from ..core import params as PP
 from ..core import layout as L
 from ..core import observation as O
+from ..core.joint_meter import JOINT_STATS_DIM
 from ..core.obstacles import BIG
 from ..core.scenarios import MAX_CIRCLES, MAX_RECTS
 from ..core.sim import FishModel
@@ -95,7 +96,9 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
     ``episodes[i]``: ``t`` (K+1,), ``S`` (K+1, STATE_DIM) and ``INP`` (K+1, INPUT_DIM), the state at
     the reset and after each of K control steps with the inputs of the step that led there, and
     optionally ``ended`` (the episode ended at its last state for another reason: it diverged). The
-    read-outs are the ones :meth:`BatchTask.info` computes, through the same functions.
+    read-outs are the ones :meth:`BatchTask.info` computes, through the same functions. The joint
+    figures (sampled at every RK4 step, finer than the recording) come from replaying each recorded
+    control period from its recorded start state with its inputs and the scenario's current.
     """
     cfg = cfg if cfg is not None else _config.default()
     model = FishModel.from_config(cfg)
@@ -108,6 +111,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
     success = np.zeros(n, bool)
     collision = np.zeros(n, bool)
     d0 = np.full(n, np.nan)
+    joint_stats = np.zeros((n, JOINT_STATS_DIM))
     goal = cfg.num("tasks.success.goal_radius", lo=0.0)
     station_r = cfg.num("tasks.success.station_radius", lo=0.0)
     coll = cfg.num("tasks.reward_obstacle.collision_clearance")
@@ -134,6 +138,8 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
         ok, hit = O.episode_events(protocol.task, d, clear, goal, coll)
         d0[i] = d[0]
         steps = m - 1
+        _replay_joints(model, S, INP, np.asarray(e["t"], float), np.asarray(sc.current, float), n_sub,
+                       joint_stats[i:i + 1])
         live[:steps, i] = True
         vals = {"t": np.asarray(e["t"], float), "x": S[:, L.X], "y": S[:, L.Y], "psi": S[:, L.PSI],
                 "lambda": INP[:, L.IN_LAMBDA], "kappa": INP[:, L.IN_KAPPA], "theta1": th[:, 0], "theta2": th[:, 1],
@@ -150,13 +156,22 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
             mc = clear.min()
             end["min_clear"][i] = np.inf if mc >= BIG / 2 else mc
     return EvalResult(protocol, policy, episode_metrics(protocol, period, direct, tr, live, end, success, collision,
-                                                        d0, cfg), tr, period)
+                                                        d0, cfg, joint_stats), tr, period)
+
+
+def _replay_joints(model, S, INP, t, current, n_sub, J):
+    """Accumulate into J (1, JOINT_STATS_DIM) the joint figures of every recorded period k -> k + 1,
+    integrated again from the recorded state S[k] at t[k] with the inputs INP[k + 1] that drove it."""
+    cp = current.reshape(1, L.CURRENT_DIM)
+    for k in range(len(S) - 1):
+        s = np.array(S[k], dtype=np.float64).reshape(1, L.STATE_DIM)
+        model.advance_measured(s, np.array([t[k]]), np.ascontiguousarray(INP[k + 1].reshape(1, -1)), cp, n_sub, J)
 
 
 def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg, joint_stats=None):
     """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded. ``joint_stats``
-    (N, ``joint_meter.JOINT_STATS_DIM``), measured at every RK4 step of a live run: the joint figures
-    (:func:`metrics.joint_figures`); without them (recorded states hold only the control steps) NaN."""
+    (N, ``joint_meter.JOINT_STATS_DIM``), measured at every RK4 step: the joint figures
+    (:func:`metrics.joint_figures`); NaN without them."""
     dt = control_period
     lim = FishModel.from_config(cfg).P[PP.P_SERVO_LIMIT]
     sat_f = cfg.num("protocols.metrics.saturation_fraction", lo=0.0, hi=1.0)
