@@ -216,3 +216,25 @@ def test_beyond_the_paper_sections_follow_the_numbers(R):
     old = copy.deepcopy(R)
     del old["seeds"], old["target_hard"]
     assert "## Seeds" not in render(old) and "## target-hard" not in render(old)
+
+
+def test_joint_load_section_follows_the_numbers(R):
+    """No joint figures in the results: no section. With them: one row per controller and protocol,
+    each figure from the file, the servo's figures and the switch from the config."""
+    assert "Joint load" not in render(R)
+    R = copy.deepcopy(R)
+    name = next(iter(R["target_seed0"]))
+    R["target_seed0"][name].update(
+        peak_speed_theta1_dps_mean=224.4, peak_speed_theta2_dps_mean=295.2, peak_speed_theta1_dps_max=229.0,
+        peak_speed_theta2_dps_max=298.0, rms_speed_theta1_dps_mean=125.0, rms_speed_theta2_dps_mean=155.0,
+        peak_torque_theta1_nm_mean=0.572, peak_torque_theta2_nm_mean=0.162, peak_torque_theta1_nm_max=0.585,
+        peak_torque_theta2_nm_max=0.166, mean_power_w_mean=0.54, over_envelope_theta1_mean=0.0,
+        over_envelope_theta2_mean=0.25)
+    md = render(R)
+    text = section(md, "Joint load")
+    ln = row(text, name)
+    assert "| target | 224 / 295 | 229 / 298 | 125 / 155 | 0.57 / 0.16 | 0.58 / 0.17 | 0.54 | 0.0 / 25.0 |" in ln
+    cfg = config.default()
+    assert f"{cfg['fish.joint_actuator.stall_torque']:g} N m stall" in text and "`envelope` is off" in text
+    on = config.default().override("fish.joint_actuator.envelope", 1)
+    assert "limits the joint speeds" in section(render(R, on), "Joint load")

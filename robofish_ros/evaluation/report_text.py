@@ -81,7 +81,7 @@ def render(R: dict, cfg: _config.Config | None = None) -> str:
           f"(seed {seeds['validation']}) only.", ""]
     md += headline(R, cfg)
     md += table2(R) + table3(R) + table4(R, cfg) + table5(R) + table6(R, cfg) + table7(R, cfg) + table9(R, cfg)
-    md += joints(R, cfg) + training(R) + bench(R)
+    md += joints(R, cfg) + joint_load(R, cfg) + training(R) + bench(R)
     md += ["# Beyond the paper", "", "Kept apart from the paper's tables: a study the paper does not make.", ""]
     md += seeds_section(R) + target_hard(R, cfg)
     if R.get("figures"):
@@ -500,6 +500,50 @@ def joint_limit(R: dict, cfg: _config.Config) -> list[str]:
             f"the limit smoothly beyond it, so no λ can drive a joint past it; direct joint commands are clipped to "
             f"±{cfg.num('fish.joint_servo.angle_limit'):g}°. Largest |θ| of either joint in any episode (control "
             "samples):", "", _table([f"controller (benchmark, seed {seed}, unless named)", "largest abs(θ) (°)"], rows), ""]
+
+
+JOINT_LOAD_PROTOCOLS = (("target_seed0", "target"), ("target_seed1", "target, fresh seed"), ("target_hard", "target-hard"))
+JOINT_LOAD_TD3 = (("random_start", "random-start"), ("circle", "circle"), ("rect", "rectangles"),
+                  ("constant", "constant current"), ("gust", "gust"))
+
+
+def joint_load(R: dict, cfg: _config.Config) -> list[str]:
+    """Each joint's speed, torque and power, per controller and protocol (issue 18), where measured."""
+    rows = []
+
+    def pair(s, what, stat, d):
+        """Joint 1 / joint 2 of one figure (keys ``WHAT_thetaJ_STAT``)."""
+        return " / ".join(_f(s[f"{what}_theta{j}_{stat}"], d) for j in (1, 2))
+
+    def add(name, label, s):
+        if not (isinstance(s, dict) and _fin(s.get(f"peak_speed_theta{1}_dps_mean"))):
+            return
+        over = " / ".join(_pct(s[f"over_envelope_theta{j}_mean"]) for j in (1, 2))
+        rows.append([name, label, pair(s, "peak_speed", "dps_mean", 0), pair(s, "peak_speed", "dps_max", 0),
+                     pair(s, "rms_speed", "dps_mean", 0), pair(s, "peak_torque", "nm_mean", 2),
+                     pair(s, "peak_torque", "nm_max", 2), _f(s["mean_power_w_mean"], 2), over])
+
+    for key, label in JOINT_LOAD_PROTOCOLS:
+        for name, s in (R.get(key) or {}).items():
+            add(name, label, s)
+    for key, label in JOINT_LOAD_TD3:
+        add("TD3-CPG", label, R.get(key))
+    if not rows:
+        return []
+    a = "fish.joint_actuator."
+    on = int(cfg[a + "envelope"]) == 1
+    return ["## Joint load", "",
+            "Each joint's angular speed, the torque it must deliver against the links' drag (the model's eq. 12, "
+            "with the body's motion through the water) and their inertia, and the mechanical power Σ τ_j θ_j', "
+            "sampled at every integration step (`core/joint_load.py`, `core/joint_meter.py`). Per joint (first / second): "
+            "the mean over episodes of each episode's peak, the largest peak of any episode, the RMS speed, and "
+            "the share of the time the torque lies outside the servo's torque-speed envelope "
+            f"({cfg.num(a + 'stall_torque'):g} N m stall, {cfg.num(a + 'no_load_speed'):g}°/s no-load, "
+            "`config/fish.yaml: joint_actuator`). The envelope "
+            + ("limits the joint speeds in these runs." if on else
+               "does not limit the joint speeds in these runs (its switch `envelope` is off)."), "",
+            _table(["controller", "protocol", "peak speed (°/s)", "largest (°/s)", "RMS speed (°/s)",
+                    "peak torque (N m)", "largest (N m)", "mean power (W)", "outside envelope (%)"], rows), ""]
 
 
 ALPHA = 0.05  # significance level of the McNemar statements
