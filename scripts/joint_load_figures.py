@@ -6,7 +6,11 @@ controller on the target benchmark, under the configuration in effect ($ROBOFISH
     ROBOFISH_CONFIG=/tmp/cfg-envelope-off PYTHONPATH=. python scripts/joint_load_figures.py --out /tmp/joints-off.json
 
 The same runs as ``robofish evaluate --protocol target --seed 0 --policy P`` (one process, so numba
-compiles once), plus the retuned PID of reports/results.json and an open-loop straight swim.
+compiles once), plus the retuned PID of reports/results.json and an open-loop straight swim. Then
+the before / after tables (figures from the two files, none typed in):
+
+    PYTHONPATH=. python scripts/joint_load_figures.py --render /tmp/joints-off.json /tmp/joints-on.json \
+        --md reports/joint-load.md --json reports/joint_load.json
 """
 
 import argparse
@@ -46,11 +50,59 @@ def straight_swim(cfg, seconds=20.0, settle=10.0):
     return out
 
 
+def _pair(s, what, stat, d):
+    return " / ".join(f"{s[f'{what}_theta{j}_{stat}']:.{d}f}" for j in (1, 2))
+
+
+def _row(name, s):
+    arr = s["arrival_time_mean_s"]
+    return (f"| {name} | {100 * s['success_rate']:.0f} % | {arr:.2f} s | {s['path_stretch_mean']:.3f} | "
+            f"{s['energy_proxy_mean']:.3f} | {_pair(s, 'peak_speed', 'dps_mean', 0)} | {_pair(s, 'peak_speed', 'dps_max', 0)} | "
+            f"{_pair(s, 'rms_speed', 'dps_mean', 0)} | {_pair(s, 'peak_torque', 'nm_mean', 2)} | "
+            f"{_pair(s, 'peak_torque', 'nm_max', 2)} | {s['mean_power_w_mean']:.2f} | "
+            f"{100 * s['over_envelope_theta1_mean']:.1f} / {100 * s['over_envelope_theta2_mean']:.1f} |")
+
+
+def render(off, on) -> str:
+    head = ("| controller | success | arrival | stretch | energy (m²/s) | peak speed (°/s) | largest (°/s) | "
+            "RMS speed (°/s) | peak torque (N m) | largest (N m) | mean power (W) | outside envelope (%) |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|")
+    out = []
+    for title, R in (("Before: no envelope (`joint_actuator.envelope: 0`, the model before the actuator, bit for bit)", off),
+                     ("After: the servo envelope on (`envelope: 1`, the default)", on)):
+        out += [f"### {title}", "", head] + [_row(n, s) for n, s in R["target_seed0"].items()] + [""]
+        w = R["straight_swim"]
+        out += [f"Open-loop straight swim (lambda 0, kappa 1, figures over 10-20 s): beat estimator f_hat {w['f_hat_hz']:.3f} Hz, speed at 20 s "
+                f"{w['speed_mps']:.3f} m/s, peak speed {w['peak_speed_theta1_dps']:.0f} / {w['peak_speed_theta2_dps']:.0f} "
+                f"deg/s, RMS {w['rms_speed_theta1_dps']:.0f} / {w['rms_speed_theta2_dps']:.0f} deg/s, peak torque "
+                f"{w['peak_torque_theta1_nm']:.3f} / {w['peak_torque_theta2_nm']:.3f} N m, mean power "
+                f"{w['mean_power_w']:.3f} W, largest servo lag {w['max_servo_lag_deg']:.1f} deg.", ""]
+    a, b = off["target_seed0"]["TD3 (no CPG)"], on["target_seed0"]["TD3 (no CPG)"]
+    out += ["### TD3 without CPG, joint motion (before / after)", "",
+            "| figure | before | after |", "|---|---|---|"]
+    for key, label in (("r2_theta1_mean", "sine-fit R² θ1"), ("r2_theta2_mean", "sine-fit R² θ2"),
+                       ("saturation_theta1_mean", "saturation θ1"), ("saturation_theta2_mean", "saturation θ2"),
+                       ("biomimetic_rate", "biomimetic rate")):
+        out.append(f"| {label} | {a[key]:.3f} | {b[key]:.3f} |")
+    return "\n".join(out) + "\n"
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--out")
     ap.add_argument("--episodes", type=int, default=None)
+    ap.add_argument("--render", nargs=2, metavar=("OFF_JSON", "ON_JSON"))
+    ap.add_argument("--md")
+    ap.add_argument("--json")
     a = ap.parse_args()
+    if a.render:
+        off, on = (json.loads(Path(f).read_text()) for f in a.render)
+        Path(a.md).write_text(render(off, on))
+        if a.json:
+            Path(a.json).write_text(json.dumps({"envelope_off": off, "envelope_on": on}, indent=1))
+        return
+    if not a.out:
+        ap.error("--out is required (or --render OFF_JSON ON_JSON --md FILE)")
     cfg = _config.default()
     res = {"config": str(_config.config_dir()), "envelope": cfg["fish.joint_actuator.envelope"],
            "straight_swim": straight_swim(cfg), "target_seed0": {}}
