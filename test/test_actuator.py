@@ -233,3 +233,16 @@ def test_envelope_switch_is_checked(tmp_path):
     f.write_text(text.replace("envelope:         {value: 1,", "envelope:         {value: 2,"))
     with pytest.raises(config.ConfigError, match=r"fish.yaml: joint_actuator.envelope = 2: must be a whole number in \[0, 1\]"):
         config.load(d)
+
+
+def test_the_cheap_load_bound_is_an_upper_bound(model_on, rng):
+    """envelope_scale skips the exact drag when a bound of it is below the knee: the bound must hold."""
+    P = model_on.P
+    L1, L2 = P[PP.P_L1], P[PP.P_L2]
+    k = 0.5 * P[PP.P_RHO] * max(P[PP.P_CN], P[PP.P_CT])
+    for th1, th2, w1, w2 in rng.uniform([-0.7, -0.7, -15, -15], [0.7, 0.7, 15, 15], size=(2000, 4)):
+        m1, m2 = drag_torques(0.0, 0.0, 0.0, th1, th2, w1, w2, P)
+        v1, v2 = 0.5 * L1 * abs(w1), L1 * abs(w1) + 0.5 * L2 * abs(w1 + w2)
+        f2 = k * P[PP.P_AREA2] * v2 * v2
+        assert abs(m1) <= (k * P[PP.P_AREA1] * v1 * v1 * 0.5 * L1 + f2 * (L1 + 0.5 * L2)) * (1 + 1e-12)
+        assert abs(m2) <= f2 * 0.5 * L2 * (1 + 1e-12)

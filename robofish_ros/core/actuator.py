@@ -78,13 +78,24 @@ def envelope_scale(th1, th2, w1, w2, P):
     exactly 1.0 below the knee, and always 1.0 with the envelope off."""
     if P[PP.P_ACT_ON] == 0.0:
         return 1.0
+    p, knee = SMOOTH_MAX_POWER, P[PP.P_ACT_KNEE]
+    # a cheap upper bound of both loads first (|F_i| <= 1/2 rho A_i max(C_N, C_T) |c_i'|^2 times the
+    # longest lever): below the knee even so, the exact load cannot be above it -- same result, less work
+    L1, L2 = P[PP.P_L1], P[PP.P_L2]
+    k = 0.5 * P[PP.P_RHO] * max(P[PP.P_CN], P[PP.P_CT])
+    v1 = 0.5 * L1 * abs(w1)
+    v2 = L1 * abs(w1) + 0.5 * L2 * abs(w1 + w2)
+    f2 = k * P[PP.P_AREA2] * v2 * v2
+    b1 = demand(w1, k * P[PP.P_AREA1] * v1 * v1 * 0.5 * L1 + f2 * (L1 + 0.5 * L2), P)
+    b2 = demand(w2, f2 * 0.5 * L2, P)
+    if (b1 ** p + b2 ** p) ** (1.0 / p) <= knee:
+        return 1.0
     m1, m2 = drag_torques(0.0, 0.0, 0.0, th1, th2, w1, w2, P)
     r1, r2 = demand(w1, m1, P), demand(w2, m2, P)
-    p = SMOOTH_MAX_POWER
     rho = (r1 ** p + r2 ** p) ** (1.0 / p)
-    if rho <= P[PP.P_ACT_KNEE]:
+    if rho <= knee:
         return 1.0
-    return knee_limit(rho, 1.0, P[PP.P_ACT_KNEE]) / rho
+    return knee_limit(rho, 1.0, knee) / rho
 
 
 @njit(cache=True)
