@@ -16,6 +16,7 @@ from ..core import config as _config
 from ..core import params as PP
 from ..core import layout as L
 from ..core import observation as O
+from ..core.joint_meter import JOINT_STATS_DIM
 from ..core.obstacles import BIG
 from ..core.scenarios import MAX_CIRCLES, MAX_RECTS
 from ..core.sim import FishModel
@@ -40,7 +41,8 @@ class EvalResult:
 def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress: bool = False) -> EvalResult:
     cfg = cfg if cfg is not None else _config.default()
     n = len(protocol)
-    task = BatchTask(protocol.task, n, cfg=cfg, direct=policy.direct, episode_time=protocol.time_limit)
+    task = BatchTask(protocol.task, n, cfg=cfg, direct=policy.direct, episode_time=protocol.time_limit,
+                     measure_joints=True)
     if policy.obs_dim is not None and policy.obs_dim != task.obs_dim:
         raise ValueError(f"policy {policy.name} expects {policy.obs_dim} observations; task {protocol.task} gives "
                          f"{task.obs_dim}")
@@ -83,7 +85,7 @@ def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress:
     traces = {k: np.array(v) for k, v in tr.items()}
     live = np.array(alive_tr)
     return EvalResult(protocol, policy.name, episode_metrics(protocol, task.control_period, task.direct, traces, live,
-                                                             end, success, collision, d0, cfg),
+                                                             end, success, collision, d0, cfg, task.joint_stats),
                       traces, task.control_period)
 
 
@@ -94,7 +96,9 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
     ``episodes[i]``: ``t`` (K+1,), ``S`` (K+1, STATE_DIM) and ``INP`` (K+1, INPUT_DIM), the state at
     the reset and after each of K control steps with the inputs of the step that led there, and
     optionally ``ended`` (the episode ended at its last state for another reason: it diverged). The
-    read-outs are the ones :meth:`BatchTask.info` computes, through the same functions.
+    read-outs are the ones :meth:`BatchTask.info` computes, through the same functions. The joint
+    figures (sampled at every RK4 step, finer than the recording) come from replaying each recorded
+    control period from its recorded start state with its inputs and the scenario's current.
     """
     cfg = cfg if cfg is not None else _config.default()
     model = FishModel.from_config(cfg)
@@ -107,6 +111,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
     success = np.zeros(n, bool)
     collision = np.zeros(n, bool)
     d0 = np.full(n, np.nan)
+    joint_stats = np.zeros((n, JOINT_STATS_DIM))
     goal = cfg.num("tasks.success.goal_radius", lo=0.0)
     station_r = cfg.num("tasks.success.station_radius", lo=0.0)
     coll = cfg.num("tasks.reward_obstacle.collision_clearance")
@@ -133,6 +138,8 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
         ok, hit = O.episode_events(protocol.task, d, clear, goal, coll)
         d0[i] = d[0]
         steps = m - 1
+        _replay_joints(model, S, INP, np.asarray(e["t"], float), np.asarray(sc.current, float), n_sub,
+                       joint_stats[i:i + 1])
         live[:steps, i] = True
         vals = {"t": np.asarray(e["t"], float), "x": S[:, L.X], "y": S[:, L.Y], "psi": S[:, L.PSI],
                 "lambda": INP[:, L.IN_LAMBDA], "kappa": INP[:, L.IN_KAPPA], "theta1": th[:, 0], "theta2": th[:, 1],
@@ -149,11 +156,22 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
             mc = clear.min()
             end["min_clear"][i] = np.inf if mc >= BIG / 2 else mc
     return EvalResult(protocol, policy, episode_metrics(protocol, period, direct, tr, live, end, success, collision,
-                                                        d0, cfg), tr, period)
+                                                        d0, cfg, joint_stats), tr, period)
 
 
-def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg):
-    """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded."""
+def _replay_joints(model, S, INP, t, current, n_sub, J):
+    """Accumulate into J (1, JOINT_STATS_DIM) the joint figures of every recorded period k -> k + 1,
+    integrated again from the recorded state S[k] at t[k] with the inputs INP[k + 1] that drove it."""
+    cp = current.reshape(1, L.CURRENT_DIM)
+    for k in range(len(S) - 1):
+        s = np.array(S[k], dtype=np.float64).reshape(1, L.STATE_DIM)
+        model.advance_measured(s, np.array([t[k]]), np.ascontiguousarray(INP[k + 1].reshape(1, -1)), cp, n_sub, J)
+
+
+def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg, joint_stats=None):
+    """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded. ``joint_stats``
+    (N, ``joint_meter.JOINT_STATS_DIM``), measured at every RK4 step: the joint figures
+    (:func:`metrics.joint_figures`); NaN without them."""
     dt = control_period
     lim = FishModel.from_config(cfg).P[PP.P_SERVO_LIMIT]
     sat_f = cfg.num("protocols.metrics.saturation_fraction", lo=0.0, hi=1.0)
@@ -190,6 +208,7 @@ def episode_metrics(protocol, control_period, direct, tr, live, end, success, co
         }
         if protocol.task == "obstacle":
             m["safe_pass"] = bool(success[i] and m["min_clearance_m"] > safe_c)
+        m.update(M.joint_figures(None if joint_stats is None else joint_stats[i]))
         if direct:
             th1, th2 = tr["theta1"][live[:, i], i], tr["theta2"][live[:, i], i]
             m.update(r2_theta1=M.sine_fit_r2(th1, dt), r2_theta2=M.sine_fit_r2(th2, dt),
@@ -240,6 +259,12 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
             out[f"{key}_all"] = mm
             out[f"{key}_all_std"] = ss
         out["distance_mean_m"] = out["distance_mean_m_all"]
+    for key in M.JOINT_KEYS:
+        vals = [e[key] for e in eps]
+        out[f"{key}_mean"] = _mean_std(vals)[0]
+        fin = [v for v in vals if np.isfinite(v)]
+        if key.startswith("peak_"):
+            out[f"{key}_max"] = max(fin) if fin else math.nan
     if "r2_theta1" in eps[0]:
         thr = cfg.num("protocols.metrics.sine_r2_threshold", lo=0.0, hi=1.0)
         for key in ("r2_theta1", "r2_theta2", "saturation_theta1", "saturation_theta2"):
