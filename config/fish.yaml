@@ -48,7 +48,7 @@ joint_actuator:
   # envelope (below the 0.9 knee: untouched). The weaker 11-13 kg cm class (Hitec HS-5646WP, IP67:
   # 0.18 s / 60 deg and 12.9 kg cm at 7.4 V, 0.20 s and 11.3 kg cm at 6 V) cannot drive this tail:
   # straight swimming would ask 121 % (132 % at 6 V) of its envelope.
-  envelope:         {value: 1,     unit: "1",   why: "1: the torque-speed envelope limits the joint speeds (on: the shipped policies still meet their bars, test_shipped_policies.py); 0: no limit, the model before the actuator bit for bit"}
+  envelope:         {value: 0,     unit: "1",   why: "1: the torque-speed envelope limits the joint speed; 0: no limit (the model before the actuator, bit for bit). 0 until the shipped policies are retrained on it (issue 18 section 3)"}
   stall_torque:     {value: 2.94,  unit: N m,   why: "SW-1210SG at 7.4 V: 30 kg cm stall torque"}
   no_load_speed:    {value: 461.5, unit: deg/s, why: "SW-1210SG at 7.4 V: 0.13 s per 60 deg unloaded"}
   speed_knee:       {value: 0.9,   unit: "1",   why: "decision: a demand below 0.9 of the envelope is not slowed at all (eq. 14 untouched); above, a smooth approach to the envelope (continuous slope, so RK4 keeps its order)"}

@@ -1,9 +1,8 @@
 """The joint figures of issue 18 (peak / RMS joint speed, peak torque, mean power) for each target
 controller on the target benchmark, under the configuration in effect ($ROBOFISH_CONFIG or config/):
 
-    PYTHONPATH=. python scripts/joint_load_figures.py --out /tmp/joints-on.json
-    cp -r config /tmp/cfg-envelope-off   # and set fish.yaml joint_actuator.envelope to 0
-    ROBOFISH_CONFIG=/tmp/cfg-envelope-off PYTHONPATH=. python scripts/joint_load_figures.py --out /tmp/joints-off.json
+    PYTHONPATH=. python scripts/joint_load_figures.py --out /tmp/joints-today.json
+    ROBOFISH_CONFIG=/tmp/cfg-envelope-on PYTHONPATH=. python scripts/joint_load_figures.py --out /tmp/joints-on.json
 
 The same runs as ``robofish evaluate --protocol target --seed 0 --policy P`` (one process, so numba
 compiles once), plus the retuned PID of reports/results.json and an open-loop straight swim. Then
@@ -28,8 +27,7 @@ from robofish_ros.core.sim import FishModel
 from robofish_ros.evaluation import metrics, protocols, runner
 from robofish_ros.evaluation.evaluate import evaluate
 
-CONTROLLERS = [("TD3-CPG", "builtin:td3-target"), ("DDPG-CPG", "builtin:ddpg-target"), ("PPO-CPG", "builtin:ppo-target"),
-               ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target")]
+CONTROLLERS = [("TD3-CPG", "builtin:td3-target"), ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target")]
 
 
 def straight_swim(cfg, seconds=20.0, settle=10.0):

@@ -288,7 +288,7 @@ def test_target_hard_protocol():
 @pytest.mark.parametrize("spec", ["builtin:td3-target", "builtin:td3nocpg-target"])
 def test_joint_figures_from_recorded_states_equal_the_live_run(spec):
     """bag-eval's path (recorded control-step states, each period replayed) gives every joint figure of
-    the live evaluation; the figures are finite and plausible."""
+    the live evaluation; the figures are finite and the direct-drive ones far larger."""
     from robofish_ros.control import load_policy
     from robofish_ros.core.tasks import BatchTask
 
@@ -317,4 +317,4 @@ def test_joint_figures_from_recorded_states_equal_the_live_run(spec):
             assert math.isfinite(b[key]), key
             assert a[key] == pytest.approx(b[key], rel=1e-12, abs=1e-15), key
     peak = live.episodes[0]["peak_speed_theta1_dps"]
-    assert 150 < peak < 1500
+    assert (peak > 600) if pol.direct else (150 < peak < 400)
