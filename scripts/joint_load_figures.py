@@ -67,7 +67,7 @@ def render(off, on) -> str:
             "|---|---|---|---|---|---|---|---|---|---|---|---|")
     out = []
     for title, R in (("Before: no envelope (`joint_actuator.envelope: 0`, the model before the actuator, bit for bit)", off),
-                     ("After: the servo envelope on (`envelope: 1`, the default)", on)):
+                     ("After: the servo envelope on (`envelope: 1`)", on)):
         out += [f"### {title}", "", head] + [_row(n, s) for n, s in R["target_seed0"].items()] + [""]
         w = R["straight_swim"]
         out += [f"Open-loop straight swim (lambda 0, kappa 1, figures over 10-20 s): beat estimator f_hat {w['f_hat_hz']:.3f} Hz, speed at 20 s "
