@@ -464,17 +464,17 @@ class EpisodeManager(common.GraphNode):
             self.tick(lane)
 
     def on_fish(self, lane: FishLane, msg: Float64MultiArray):
-        if lane.episode is not None and not lane.ended and len(msg.data) == wire.FISH_STATE_LEN:
-            key = common.ns_of(msg.data[0])
-            lane.seen[common.TOPIC_FISH_STATE] = max(lane.seen.get(common.TOPIC_FISH_STATE, -1), key)
-            lane.fish[key] = list(msg.data)
-            self.check(lane)
+        self._on_state(lane, msg, common.TOPIC_FISH_STATE, lane.fish, wire.FISH_STATE_LEN)
 
     def on_cpg(self, lane: FishLane, msg: Float64MultiArray):
-        if lane.episode is not None and not lane.ended and len(msg.data) == wire.CPG_STATE_LEN:
+        self._on_state(lane, msg, common.TOPIC_CPG_STATE, lane.cpg, wire.CPG_STATE_LEN)
+
+    def _on_state(self, lane: FishLane, msg, topic: str, rows: dict, length: int):
+        """A state row of the fish's episode (kept by the ns of its t) and, maybe, the period's check."""
+        if lane.episode is not None and not lane.ended and len(msg.data) == length:
             key = common.ns_of(msg.data[0])
-            lane.seen[common.TOPIC_CPG_STATE] = max(lane.seen.get(common.TOPIC_CPG_STATE, -1), key)
-            lane.cpg[key] = list(msg.data)
+            lane.seen[topic] = max(lane.seen.get(topic, -1), key)
+            rows[key] = list(msg.data)
             self.check(lane)
 
     def on_scan(self, lane: FishLane, msg: LaserScan):
