@@ -152,10 +152,12 @@ def test_ros2_standin_with_namespaced_names(tank):
     env, _, _ = tank
     want = {f"{NS}/{n}" for n in ("recorder", "episode_manager", "fish_dynamics", "cpg", "current_source",
                                   "range_sensor", "policy")}
-    for _ in range(5):  # as a person would: DDS discovery on a loaded machine can take a few seconds
+    end = time.monotonic() + 60
+    while True:  # as a person would: DDS discovery on a loaded machine can take a while
         nodes = ros2(env, "node", "list").stdout.split()
-        if want <= set(nodes):
+        if want <= set(nodes) or time.monotonic() > end:
             break
+        time.sleep(1.0)
     assert want <= set(nodes), nodes
     topics = ros2(env, "topic", "list").stdout.split()
     assert {f"{NS}/odom", f"{NS}/goal_pose", f"{NS}/episode/tick", "/clock"} <= set(topics), topics
@@ -215,17 +217,24 @@ def test_readme_topic_table_matches_the_live_graph(tank):
     env, _, _ = tank
     client = Client(env)
     ours = {"recorder", "episode_manager", "fish_dynamics", "cpg", "current_source", "range_sensor", "policy"}
+    rows = {(topic if topic.startswith("/") else f"{NS}/{topic}"): row for topic, row in readme_topics().items()
+            if "bag only" not in row["tools"]}
+
+    def endpoints(name):
+        pubs = [i for i in client.node.get_publishers_info_by_topic(name) if i.node_name in ours]
+        subs = [i for i in client.node.get_subscriptions_info_by_topic(name)
+                if i.node_name in ours and i.node_name != "recorder"]  # the recorder adapts to the publishers
+        return pubs, subs
+
+    def discovered():  # every endpoint the table names, seen by this client (discovery takes its time)
+        return all(endpoints(name)[0] and (endpoints(name)[1] or row["sub_qos"] in ("—", ""))
+                   for name, row in rows.items())
+
     try:
-        time.sleep(1.0)
-        client.spin_until(lambda: False, 1.0)
+        client.spin_until(discovered, 60)
         checked = 0
-        for topic, row in readme_topics().items():
-            if "bag only" in row["tools"]:
-                continue
-            name = topic if topic.startswith("/") else f"{NS}/{topic}"
-            pubs = [i for i in client.node.get_publishers_info_by_topic(name) if i.node_name in ours]
-            subs = [i for i in client.node.get_subscriptions_info_by_topic(name)
-                    if i.node_name in ours and i.node_name != "recorder"]  # the recorder adapts to the publishers
+        for name, row in rows.items():
+            pubs, subs = endpoints(name)
             want_pub, want_sub = _qos(row["pub_qos"]), _qos(row["sub_qos"])
             assert pubs or subs, f"{name}: no endpoint of the graph"
             for i in pubs:
