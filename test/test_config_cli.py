@@ -10,7 +10,6 @@ import pytest
 import yaml
 
 from robofish_ros.core import config
-from robofish_ros.core.params import pack
 from robofish_ros.core.sim import FishModel
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,8 +47,52 @@ def test_bad_config_names_the_key(tmp_path):
         (d / "fish.yaml").write_text(t)
     with pytest.raises(config.ConfigError, match=r"fish\.yaml: inertia\.mass = -1\.0: must be in \(0, 100\] kg"):
         config.load(copy_config(tmp_path, neg_mass))  # refused on load, before anything runs
-    with pytest.raises(config.ConfigError, match=r"fish\.inertia\.mass"):
-        pack(config.default().override("fish.inertia.mass", -1.0))  # and by the packer, for overrides
+    with pytest.raises(config.ConfigError, match=r"fish\.yaml: inertia\.mass = -1\.0: must be in \(0, 100\] kg "
+                                                 r"\(after overriding fish\.inertia\.mass\)$"):
+        config.default().override("fish.inertia.mass", -1.0)  # and by override(), before the model sees it
+
+
+def test_a_typo_in_a_config_file_is_refused(tmp_path):
+    """``beamz`` next to ``beams``: refused naming the file, the key and the nearest known key (not ignored)."""
+    def typo(d):
+        t = (d / "sensor.yaml").read_text()
+        (d / "sensor.yaml").write_text(t + '  beamz:        {value: 3,     unit: "1",  why: "a typo"}\n')
+    d = copy_config(tmp_path, typo)
+    with pytest.raises(config.ConfigError) as e:
+        config.load(d)
+    assert yaml.safe_load((ROOT / "config" / "sensor.yaml").read_text())["range_sensor"].keys() >= {"beams"}
+    assert str(e.value) == f"{d / 'sensor.yaml'}: range_sensor.beamz is not a known key (did you mean " \
+                           "'range_sensor.beams'?)"
+
+    def group_typo(d):  # a misspelt group is one problem (plus the group it should have been, now missing)
+        (d / "sensor.yaml").write_text((d / "sensor.yaml").read_text().replace("range_sensor:", "range_sensr:"))
+    with pytest.raises(config.ConfigError, match=r"sensor\.yaml: range_sensr is not a known key \(did you mean "
+                                                 r"'range_sensor'\?\)"):
+        config.load(copy_config(tmp_path, group_typo))
+
+
+def test_every_shipped_config_loads():
+    cfg = config.load(ROOT / "config")
+    assert cfg["sensor.range_sensor.beams"] == 11 and cfg.directory == ROOT / "config"
+
+
+def test_override_runs_the_schema_and_its_cross_checks():
+    cfg = config.default()
+    with pytest.raises(config.ConfigError, match=r"sensor\.yaml: range_sensor\.beams = 0: must be a whole number "
+                                                 r"in \[1, 361\]"):
+        cfg.override("sensor.range_sensor.beams", 0)
+    with pytest.raises(config.ConfigError, match=r"fish\.yaml: joints\.soft_knee = 50\.0: must be below "
+                                                 r"fish\.joints\.angle_limit"):
+        cfg.override("fish.joints.soft_knee", 50.0)  # in its own range, but above the joint limit
+    with pytest.raises(config.ConfigError, match="missing config key 'sensor.range_sensor.beamz'"):
+        cfg.override("sensor.range_sensor.beamz", 3)
+    with pytest.raises(config.ConfigError, match=r"sensor\.yaml: range_sensor\.max_range must be \(0, 1000\], "
+                                                 r"not a group of keys \(after overriding"):
+        cfg.override("sensor.range_sensor.max_range", {"x": 1.0})
+    # changes that are consistent only together go in one call
+    both = cfg.override({"fish.joints.angle_limit": 89.0, "fish.joints.soft_knee": 88.0})
+    assert (both["fish.joints.angle_limit"], both["fish.joints.soft_knee"]) == (89.0, 88.0)
+    assert cfg["fish.joints.angle_limit"] != 89.0  # the original is untouched
 
 
 def test_missing_key_and_bad_yaml(tmp_path):
@@ -58,8 +101,8 @@ def test_missing_key_and_bad_yaml(tmp_path):
         config.load(d)
     with pytest.raises(config.ConfigError, match="missing config key 'fish.nothing.here'"):
         config.default()["fish.nothing.here"]
-    with pytest.raises(config.ConfigError, match="delta"):
-        pack(config.default().override("cpg.output.delta", [0.1]))
+    with pytest.raises(config.ConfigError, match=r"cpg\.yaml: output\.delta = \[0\.1\]: must be 2 numbers"):
+        config.default().override("cpg.output.delta", [0.1])
 
 
 def test_override_changes_the_model():

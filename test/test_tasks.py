@@ -307,7 +307,9 @@ def test_control_timing():
     assert control_timing(config.default().override("tasks.control.period", 0.05), 0.01)[::2] == (5, 600)
     with pytest.raises(config.ConfigError, match=r"^tasks.control.period must be a whole number of "
                                                  r"fish.integration.dt steps$"):
-        control_timing(config.default().override("tasks.control.period", 0.105), 0.01)
+        control_timing(config.default(), 0.03)  # a model step the config's period is no multiple of
+    with pytest.raises(config.ConfigError, match=r"tasks\.yaml: control\.period = 0\.105: must be a whole number"):
+        config.default().override("tasks.control.period", 0.105)  # the config's own step: refused at once
 
 
 def test_collision_clearance_comes_from_the_config():

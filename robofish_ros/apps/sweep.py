@@ -81,20 +81,13 @@ def parse_sets(items: list[str] | None, cfg: _config.Config) -> list[tuple[str, 
         if isinstance(node, dict):
             raise ValueError(f"--set {key}: a group of keys ({', '.join(node)}), not one value")
         values = [_value(v.strip()) for v in vals.split(",")]
-        for v in values:
-            _checked(cfg.override(key, v), key, v)
+        for v in values:  # override() validates as config/*.yaml is (ranges, types, cross-checks)
+            try:
+                cfg.override(key, v)
+            except _config.ConfigError as e:
+                raise ValueError(f"--set {key}={v}: {e}") from None
         axes.append((key, values))
     return axes
-
-
-def _checked(cfg: _config.Config, key: str, value) -> _config.Config:
-    """A config with an override, validated as config/*.yaml is (ranges, types)."""
-    from ..core.config_schema import problems
-    bad = problems(cfg.values, cfg.units)
-    if bad:
-        k, v, why = bad[0]
-        raise ValueError(f"--set {key}={value}: {k}{'' if v is None else f' = {v!r}'}: {why}")
-    return cfg
 
 
 def grid(tasks, algos, seeds, axes, batch_seeds: bool, out: Path, train: dict) -> list[Job]:

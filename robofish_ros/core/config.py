@@ -62,9 +62,11 @@ def _strip(node: Any, path: str, units: dict) -> Any:
 class Config:
     """Nested parameter values with dotted access: ``cfg['fish.geometry.body_length']``."""
 
-    def __init__(self, values: dict, units: dict):
+    def __init__(self, values: dict, units: dict, directory: str | Path | None = None):
         self.values = values
         self.units = units
+        #: the folder the values were read from (named in errors); None for values built in code
+        self.directory = directory
 
     def __getitem__(self, key: str) -> Any:
         node: Any = self.values
@@ -89,15 +91,21 @@ class Config:
             raise ConfigError(f"config key '{key}' = {f} is above its maximum {hi}")
         return f
 
-    def override(self, key: str, value: Any) -> "Config":
-        """A copy with one value replaced (for experiments and tests)."""
-        new = Config(copy.deepcopy(self.values), dict(self.units))
-        self[key]  # raises if absent
-        parts = key.split(".")
-        node = new.values
-        for p in parts[:-1]:
-            node = node[p]
-        node[parts[-1]] = value
+    def override(self, key: str | dict, value: Any = None) -> "Config":
+        """A copy with one value replaced (``override(key, value)``) or several at once
+        (``override({key: value, ...})``, for changes that are only consistent together), for
+        experiments and tests. The copy passes the same schema and cross-checks as the files
+        (:func:`check`), so nothing reaches the model that config/*.yaml could not hold."""
+        changes = key if isinstance(key, dict) else {key: value}
+        new = Config(copy.deepcopy(self.values), dict(self.units), self.directory)
+        for k, v in changes.items():
+            self[k]  # raises if absent
+            parts = k.split(".")
+            node = new.values
+            for p in parts[:-1]:
+                node = node[p]
+            node[parts[-1]] = v
+        check(new.values, new.units, self.directory, overridden=tuple(changes))
         return new
 
 
@@ -117,11 +125,12 @@ def load(directory: str | Path | None = None) -> Config:
             raise ConfigError(f"{f}: top level must be a mapping")
         values[name] = _strip(raw, name, units)
     check(values, units, d)
-    return Config(values, units)
+    return Config(values, units, d)
 
 
-def check(values: dict, units: dict, directory: str | Path) -> None:
-    """Refuse values outside :mod:`.config_schema`'s ranges: one message per bad key, naming file, key, value, range."""
+def check(values: dict, units: dict, directory: str | Path | None, overridden: tuple = ()) -> None:
+    """Refuse unknown keys and values outside :mod:`.config_schema`'s ranges: one message per bad key,
+    naming file, key, value, range (and, after :meth:`Config.override`, the keys overridden)."""
     from .config_schema import problems
 
     bad = problems(values, units)
@@ -130,9 +139,12 @@ def check(values: dict, units: dict, directory: str | Path) -> None:
         for key, v, why in bad:
             name, rest = key.split(".", 1)
             shown = "" if v is None else f" = {v!r}:"
-            lines.append(f"{Path(directory) / (name + '.yaml')}: {rest}{shown} {why}")
-        raise ConfigError("\n".join(lines) if len(lines) == 1 else
-                          f"{len(lines)} config values are out of range:\n  " + "\n  ".join(lines))
+            file = name + ".yaml" if directory is None else Path(directory) / (name + ".yaml")
+            lines.append(f"{file}: {rest}{shown} {why}")
+        after = f" (after overriding {', '.join(overridden)})" if overridden else ""
+        if len(lines) == 1:
+            raise ConfigError(lines[0] + after)
+        raise ConfigError(f"{len(lines)} config entries are refused{after}:\n  " + "\n  ".join(lines))
 
 
 _DEFAULT: Config | None = None

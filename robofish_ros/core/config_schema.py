@@ -18,6 +18,7 @@ Rule kinds:
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 
@@ -318,10 +319,41 @@ def rule_for(key: str):
     return RULES.get(parent + ".*")
 
 
-def problems(values: dict, units: dict | None = None) -> list[tuple[str, object, str]]:
-    """Every (dotted key, value, reason) of ``values`` that breaks a rule, is missing, or fails a cross-check."""
-    units = units or {}
+def _children(prefix: str) -> set[str]:
+    """The names the rules know directly under a dotted prefix (``"sensor.range_sensor"`` -> beams, ...)."""
+    depth = prefix.count(".") + 1 if prefix else 0
+    return {key.split(".")[depth] for key in RULES
+            if (not prefix or key.startswith(prefix + ".")) and key.count(".") >= depth}
+
+
+def unknown(values: dict, prefix: str = "") -> list[tuple[str, object, str]]:
+    """(dotted key, value, reason) of every key no rule knows -- a typo ("beamz") would otherwise be
+    silently ignored while the model runs on the default. Only the outermost unknown name is named
+    (a misspelt group is one problem, not one per key inside it), with the nearest known name."""
     out = []
+    known = _children(prefix)
+    for name, v in values.items():
+        key = f"{prefix}.{name}" if prefix else name
+        if name in known and "*" not in known:
+            if isinstance(v, dict) and key not in RULES:
+                out += unknown(v, key)
+            elif isinstance(v, dict):
+                out.append((key, None, f"must be {RULES[key].allowed()}, not a group of keys"))
+            continue
+        if "*" in known:  # a free-named entry (a sector): its value is the rule's to check
+            continue
+        near = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.5)
+        where = prefix.split(".", 1)[1] + "." if "." in prefix else ""
+        hint = f"did you mean '{where}{near[0]}'?" if near else f"known here: {', '.join(sorted(known))}"
+        out.append((key, None, f"is not a known key ({hint})"))
+    return out
+
+
+def problems(values: dict, units: dict | None = None) -> list[tuple[str, object, str]]:
+    """Every (dotted key, value, reason) of ``values`` that is unknown, breaks a rule, is missing, or fails a
+    cross-check."""
+    units = units or {}
+    out = unknown(values)
     seen = set()
     for key, v in leaves(values):
         rule = rule_for(key)
@@ -335,7 +367,7 @@ def problems(values: dict, units: dict | None = None) -> list[tuple[str, object,
             with_unit = unit and unit != "1" and isinstance(rule, (Num, Pair, Vec))
             out.append((key, v, str(e) + (f" {unit}" if with_unit else "")))
     for key in RULES:
-        if key not in seen:
+        if key not in seen and key not in {k for k, _, _ in out}:
             out.append((key.removesuffix(".*"), None, f"is missing; it must be {RULES[key].allowed()}"))
     if out:
         return out

@@ -1,7 +1,8 @@
 """Pack the YAML configuration into the flat parameter vector the compiled kernels read.
 
-Kernels index ``P`` with the module constants below; ``pack`` converts units (deg -> rad) and
-validates ranges so that a bad config fails here with the key's name, not inside the physics.
+Kernels index ``P`` with the module constants below; ``pack`` converts units (deg -> rad). It checks
+no ranges: every :class:`~robofish_ros.core.config.Config` has passed the schema
+(:mod:`.config_schema`, on load and on every ``override``), which owns them.
 """
 
 from __future__ import annotations
@@ -74,57 +75,52 @@ N_PARAMS = 47
 
 def pack(cfg: _config.Config | None = None) -> np.ndarray:
     c = cfg if cfg is not None else _config.default()
-    pos = lambda k: c.num(k, lo=1e-12)  # noqa: E731 - strictly positive
-    nonneg = lambda k: c.num(k, lo=0.0)  # noqa: E731
+    num = c.num
     P = np.zeros(N_PARAMS)
     g = "fish.geometry."
-    P[P_L_BODY] = pos(g + "body_length")
-    P[P_L1] = pos(g + "link1_length")
-    P[P_L2] = pos(g + "link2_length")
-    P[P_A_JOINT] = nonneg(g + "com_to_joint1")
+    P[P_L_BODY] = num(g + "body_length")
+    P[P_L1] = num(g + "link1_length")
+    P[P_L2] = num(g + "link2_length")
+    P[P_A_JOINT] = num(g + "com_to_joint1")
     i = "fish.inertia."
-    P[P_M11] = pos(i + "mass") + nonneg(i + "added_mass_surge")
-    P[P_M22] = pos(i + "mass") + nonneg(i + "added_mass_sway")
-    P[P_M33] = pos(i + "yaw_inertia") + nonneg(i + "added_yaw_inertia")
+    P[P_M11] = num(i + "mass") + num(i + "added_mass_surge")
+    P[P_M22] = num(i + "mass") + num(i + "added_mass_sway")
+    P[P_M33] = num(i + "yaw_inertia") + num(i + "added_yaw_inertia")
     d = "fish.damping."
-    P[P_DU], P[P_DUU] = nonneg(d + "surge_linear"), nonneg(d + "surge_quadratic")
-    P[P_DV], P[P_DVV] = nonneg(d + "sway_linear"), nonneg(d + "sway_quadratic")
-    P[P_DR], P[P_DRR] = nonneg(d + "yaw_linear"), nonneg(d + "yaw_quadratic")
+    P[P_DU], P[P_DUU] = num(d + "surge_linear"), num(d + "surge_quadratic")
+    P[P_DV], P[P_DVV] = num(d + "sway_linear"), num(d + "sway_quadratic")
+    P[P_DR], P[P_DRR] = num(d + "yaw_linear"), num(d + "yaw_quadratic")
     t = "fish.tail."
-    P[P_AREA1], P[P_AREA2] = nonneg(t + "link1_area"), nonneg(t + "link2_area")
-    P[P_CN], P[P_CT] = nonneg(t + "normal_drag_coeff"), nonneg(t + "tangential_drag_coeff")
-    P[P_RHO] = pos("fish.water.density")
-    P[P_JOINT_LIMIT] = math.radians(pos("fish.joints.angle_limit"))
-    P[P_JOINT_KNEE] = math.radians(pos("fish.joints.soft_knee"))
-    if not P[P_JOINT_KNEE] < P[P_JOINT_LIMIT]:  # load() refuses this already; an override() may not have
-        raise _config.ConfigError("config key 'fish.joints.soft_knee' must be below 'fish.joints.angle_limit'")
-    P[P_TAU_SERVO] = pos("fish.joint_servo.time_constant")
-    P[P_SERVO_LIMIT] = math.radians(pos("fish.joint_servo.angle_limit"))
+    P[P_AREA1], P[P_AREA2] = num(t + "link1_area"), num(t + "link2_area")
+    P[P_CN], P[P_CT] = num(t + "normal_drag_coeff"), num(t + "tangential_drag_coeff")
+    P[P_RHO] = num("fish.water.density")
+    P[P_JOINT_LIMIT] = math.radians(num("fish.joints.angle_limit"))
+    P[P_JOINT_KNEE] = math.radians(num("fish.joints.soft_knee"))
+    P[P_TAU_SERVO] = num("fish.joint_servo.time_constant")
+    P[P_SERVO_LIMIT] = math.radians(num("fish.joint_servo.angle_limit"))
     o = "cpg.oscillator."
-    P[P_TAU0] = pos(o + "tau")
-    P[P_AMP] = pos(o + "amplitude_A")
-    P[P_BETA] = nonneg(o + "beta")
-    P[P_W_EC], P[P_W_LC] = nonneg(o + "w_ein_cin"), nonneg(o + "w_lin_cin")
-    P[P_W_EL], P[P_W_EM] = nonneg(o + "w_ein_lin"), nonneg(o + "w_ein_mn")
-    P[P_W_SM] = nonneg(o + "w_sn_mn")
-    alpha = c.num("cpg.coupling.alpha", lo=1e-9, hi=1.0)
-    gamma = c.num("cpg.coupling.gamma", lo=1e-9, hi=1.0)
+    P[P_TAU0] = num(o + "tau")
+    P[P_AMP] = num(o + "amplitude_A")
+    P[P_BETA] = num(o + "beta")
+    P[P_W_EC], P[P_W_LC] = num(o + "w_ein_cin"), num(o + "w_lin_cin")
+    P[P_W_EL], P[P_W_EM] = num(o + "w_ein_lin"), num(o + "w_ein_mn")
+    P[P_W_SM] = num(o + "w_sn_mn")
+    alpha = num("cpg.coupling.alpha")
+    gamma = num("cpg.coupling.gamma")
     P[P_W_LR] = alpha / (alpha + gamma)  # eq. 20, excitatory LIN -> LIN
     P[P_W_RL] = -gamma / (alpha + gamma)  # eq. 20, inhibitory EIN -> LIN
-    P[P_K_C] = nonneg("cpg.coupling.k_c")
-    P[P_LIN_REF] = pos("cpg.coupling.lin_ref")
+    P[P_K_C] = num("cpg.coupling.k_c")
+    P[P_LIN_REF] = num("cpg.coupling.lin_ref")
     delta = c["cpg.output.delta"]
-    if not (isinstance(delta, list) and len(delta) == 2):
-        raise _config.ConfigError(f"config key 'cpg.output.delta' must be a list of 2 numbers, got {delta!r}")
     P[P_DELTA1], P[P_DELTA2] = float(delta[0]), float(delta[1])
     s = "cpg.sensory."
-    P[P_TAU_RES], P[P_TAU_REC] = pos(s + "tau_res"), pos(s + "tau_rec")
-    P[P_SN_RHO], P[P_SN_OMEGA] = nonneg(s + "rho"), nonneg(s + "threshold")
-    P[P_TAU_YDOT] = pos("cpg.estimators.tail_speed_filter_tau")
-    P[P_TAU_EST] = pos("cpg.estimators.beat_estimator_tau")
-    P[P_TAU_MEAN] = pos("cpg.estimators.tail_mean_tau")
+    P[P_TAU_RES], P[P_TAU_REC] = num(s + "tau_res"), num(s + "tau_rec")
+    P[P_SN_RHO], P[P_SN_OMEGA] = num(s + "rho"), num(s + "threshold")
+    P[P_TAU_YDOT] = num("cpg.estimators.tail_speed_filter_tau")
+    P[P_TAU_EST] = num("cpg.estimators.beat_estimator_tau")
+    P[P_TAU_MEAN] = num("cpg.estimators.tail_mean_tau")
     gu = "currents.gust."
-    P[P_GUST_T1], P[P_GUST_T2] = nonneg(gu + "pulse1_time"), nonneg(gu + "pulse2_time")
-    P[P_GUST_SIGMA] = pos(gu + "pulse_width")
-    P[P_GUST_PEAK_K] = nonneg(gu + "peak_gain")
+    P[P_GUST_T1], P[P_GUST_T2] = num(gu + "pulse1_time"), num(gu + "pulse2_time")
+    P[P_GUST_SIGMA] = num(gu + "pulse_width")
+    P[P_GUST_PEAK_K] = num(gu + "peak_gain")
     return P
