@@ -36,9 +36,8 @@ import sys
 import threading
 from pathlib import Path
 
-#: the largest seed any command takes (numpy, torch and the environments all accept it)
-MAX_SEED = 2**31 - 1
-MAX_EPISODES = 10_000_000
+from .learning.config import MAX_EPISODES, MAX_SEED, RANGES, Range
+
 _WANT_JSON = False  # set by main(): the command line asks for --json, so errors are JSON objects too
 
 
@@ -76,28 +75,19 @@ class _StoreTrue(argparse._StoreTrueAction):
         _mark(namespace, self.dest)
 
 
-def _g(x) -> str:
-    return str(x) if isinstance(x, int) else f"{x:g}"
+def _flag(allowed: Range):
+    """argparse type of a declared range (learning.config.RANGES): the text parsed, or refused with the range."""
+    def conv(text):
+        try:
+            return allowed.parse(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    return conv
 
 
 def _number(name, cast, lo=None, hi=None, open_lo=False, unit=""):
     """argparse type: parse with ``cast``; a value outside [lo, hi] (``open_lo``: (lo, hi]) is refused with the range."""
-    lo_s = "-inf" if lo is None else _g(lo)
-    hi_s = "inf" if hi is None else _g(hi)
-    rng = f"{'(' if open_lo else '['}{lo_s}, {hi_s}{']' if hi is not None else ')'}" + (f" {unit}" if unit else "")
-
-    def conv(text):
-        kind = "a whole number" if cast is int else "a number"
-        try:
-            v = cast(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be {kind} in {rng}, got {text!r}") from None
-        if cast is float and not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, {kind} in {rng}; got {text!r}")
-        if (lo is not None and (v < lo or (open_lo and v == lo))) or (hi is not None and v > hi):
-            raise argparse.ArgumentTypeError(f"{name} must be in {rng}, got {text!r}")
-        return v
-    return conv
+    return _flag(Range(name, cast, lo, hi, open_lo, unit))
 
 
 def _seed(name):
@@ -114,7 +104,7 @@ def _seed_list(name):
                 out += list(range(int(lo), int(hi) + 1)) if sep else [int(lo)]
             except ValueError:
                 raise argparse.ArgumentTypeError(f"{name} {text!r}: write seeds as 0,1,2 or 0-4") from None
-        if not out or min(out) < 0 or max(out) > 2**31 - 1 or len(set(out)) != len(out):
+        if not out or min(out) < 0 or max(out) > MAX_SEED or len(set(out)) != len(out):
             raise argparse.ArgumentTypeError(f"{name} {text!r}: distinct integers from 0 to 2147483647, e.g. 0-4")
         return tuple(out)
     return conv
@@ -189,9 +179,11 @@ def _finish(p, func, progress: bool = True) -> None:
     p.set_defaults(func=func)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="robofish", description="Robotic fish: lamprey CPG + deep RL modulation")
-    sub = p.add_subparsers(dest="cmd", required=True)
+#: the flags of ``robofish train``'s settings, each parsed by its one declared range (learning.config.RANGES)
+_TRAIN = {name: _flag(allowed) for name, allowed in RANGES.items()}
+
+
+def _swim(sub) -> None:
     s = sub.add_parser("swim", help="open-loop swim from rest at fixed lambda, kappa")
     s.add_argument("--duration", type=_number("--duration", float, 0.1, 600.0, unit="s"), default=20.0,
                    help="seconds, 0.1 to 600 (default 20)")
@@ -202,47 +194,39 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print a JSON object as the last line")
     s.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write a trajectory / joint / speed figure")
     s.set_defaults(func=_app("swim"))
-    b = sub.add_parser("bench", help="benchmarks")
-    bsub = b.add_subparsers(dest="what", required=True)
-    bs = bsub.add_parser("sim", help="physics throughput")
-    bs.add_argument("--envs", type=_count("--envs", 65536), default=1024, help="fish in one batch, 1 to 65536")
-    bs.add_argument("--seconds", type=_number("--seconds", float, 0.0, 600.0, open_lo=True, unit="s"), default=5.0)
-    _finish(bs, _app("bench", "command_sim"), progress=False)
 
-    from .evaluation.protocols import PROTOCOLS
+
+def _train(sub) -> None:
     from .learning.config import ALGOS, DEPLOY, MAX_N_STEP, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, TD3Config
     t = sub.add_parser("train", help="train a policy (TD3, DDPG, PPO, TD3 without CPG) on a task")
     t.add_argument("--task", choices=("target", "obstacle", "station"), default="target")
     t.add_argument("--algo", choices=ALGOS, default="td3")
     t.add_argument("--out", required=True, type=_out_dir("--out"),
                    help="run folder (new or empty): logs, checkpoints, policy.safetensors")
-    t.add_argument("--episodes", type=_count("--episodes"), default=1000, help="training episodes, all fish together")
-    t.add_argument("--minutes", type=_number("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
+    t.add_argument("--episodes", type=_TRAIN["episodes"], default=1000, help="training episodes, all fish together")
+    t.add_argument("--minutes", type=_TRAIN["minutes"],
                    help="wall-time budget of this invocation (stops at whichever comes first)")
-    t.add_argument("--seed", type=_seed("--seed"), default=0)
+    t.add_argument("--seed", type=_TRAIN["seed"], default=0)
     t.add_argument("--seeds", type=_seed_list("--seeds"),
                    help="train these seeds together as one batched computation (td3, ddpg, td3-nocpg): 0-4 or "
                    "0,3,7; each seed's files go to OUT/seed-S/")
-    t.add_argument("--num-fish", type=_count("--num-fish", 4096), default=TRAIN_NUM_FISH,
+    t.add_argument("--num-fish", type=_TRAIN["num_fish"], default=TRAIN_NUM_FISH,
                    help=f"fish simulated in parallel per seed (1-4096; default {TRAIN_NUM_FISH})")
-    t.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=TRAIN_UTD,
+    t.add_argument("--utd", type=_TRAIN["utd"], default=TRAIN_UTD,
                    help=f"gradient updates per transition (TD3/DDPG; default {TRAIN_UTD})")
-    t.add_argument("--lr", type=_number("--lr", float, 0.0, 1.0, open_lo=True),
+    t.add_argument("--lr", type=_TRAIN["lr"],
                    help=f"actor and critic learning rate (TD3/DDPG; default {TRAIN_LR}, the paper's 3e-4)")
-    n_step = _count("--n-step", MAX_N_STEP)  # one range for train, sweep and bench train
-    t.add_argument("--n-step", type=n_step,
+    t.add_argument("--n-step", type=_TRAIN["n_step"],
                    help=f"n-step returns, 1 to {MAX_N_STEP} (TD3/DDPG; default {TRAIN_N_STEP}; the paper's TD3 is 1)")
     t.add_argument("--deploy", choices=DEPLOY, default="target",
                    help="TD3/DDPG: the actor validated and shipped, the Polyak-averaged target actor (default) or "
                    "the online one")
-    t.add_argument("--learning-starts", type=_count("--learning-starts", TD3Config.buffer_size, lo=0),
-                   default=TD3Config.learning_starts,
+    t.add_argument("--learning-starts", type=_TRAIN["learning_starts"], default=TD3Config.learning_starts,
                    help=f"random-action transitions before learning (TD3/DDPG; default {TD3Config.learning_starts})")
-    t.add_argument("--eval-every", type=_count("--eval-every"), default=200, help="episodes between evaluations")
-    t.add_argument("--eval-seed", type=_seed("--eval-seed"), default=100,
+    t.add_argument("--eval-every", type=_TRAIN["eval_every"], default=200, help="episodes between evaluations")
+    t.add_argument("--eval-seed", type=_TRAIN["eval_seed"], default=100,
                    help="validation protocol seed (the report uses 0 and 1)")
-    t.add_argument("--stop-score", type=_number("--stop-score", float, 0.0, 1.0),
-                   help="stop once the validation score reaches this")
+    t.add_argument("--stop-score", type=_TRAIN["stop_score"], help="stop once the validation score reaches this")
     t.add_argument("--no-early-stop", action="store_true", help="train without the no-progress early stop")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N")
     t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=TRAIN_THREADS,
@@ -253,6 +237,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT (other files are kept)")
     _finish(t, _app("train"))
 
+
+def _sweep(sub) -> None:
+    from .learning.config import ALGOS, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_UTD
     sw = sub.add_parser("sweep", help="training runs over tasks x learners x config overrides x seeds, one table "
                         "(local, or on a Ray cluster)")
     sw.add_argument("--out", required=True, type=_out_dir("--out"), help="sweep folder: sweep.csv, sweep.json, run-*/")
@@ -263,19 +250,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help="config override axis over config/*.yaml keys (repeatable)")
     sw.add_argument("--batch-seeds", action="store_true",
                     help="train the seeds of td3/ddpg/td3-nocpg together as one batched K-seed run")
-    sw.add_argument("--episodes", type=_count("--episodes"), default=1000, help="episodes per run (per seed)")
-    sw.add_argument("--minutes", type=_number("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
-                    help="wall-time budget of each run")
-    sw.add_argument("--stop-score", type=_number("--stop-score", float, 0.0, 1.0),
-                    help="a run stops once its validation score reaches this")
-    sw.add_argument("--num-fish", type=_count("--num-fish", 4096), default=TRAIN_NUM_FISH, help="fish per seed")
-    sw.add_argument("--utd", type=_number("--utd", float, 0.0, 64.0, open_lo=True), default=TRAIN_UTD)
-    sw.add_argument("--lr", type=_number("--lr", float, 0.0, 1.0, open_lo=True),
-                    help=f"TD3/DDPG learning rate (default {TRAIN_LR}; PPO runs keep their own)")
-    sw.add_argument("--n-step", type=n_step,
+    sw.add_argument("--episodes", type=_TRAIN["episodes"], default=1000, help="episodes per run (per seed)")
+    sw.add_argument("--minutes", type=_TRAIN["minutes"], help="wall-time budget of each run")
+    sw.add_argument("--stop-score", type=_TRAIN["stop_score"], help="a run stops once its validation score reaches this")
+    sw.add_argument("--num-fish", type=_TRAIN["num_fish"], default=TRAIN_NUM_FISH, help="fish per seed")
+    sw.add_argument("--utd", type=_TRAIN["utd"], default=TRAIN_UTD)
+    sw.add_argument("--lr", type=_TRAIN["lr"], help=f"TD3/DDPG learning rate (default {TRAIN_LR}; PPO runs keep their own)")
+    sw.add_argument("--n-step", type=_TRAIN["n_step"],
                     help=f"TD3/DDPG n-step returns (default {TRAIN_N_STEP}; PPO runs use GAE)")
-    sw.add_argument("--eval-every", type=_count("--eval-every"), default=200)
-    sw.add_argument("--eval-seed", type=_seed("--eval-seed"), default=100)
+    sw.add_argument("--eval-every", type=_TRAIN["eval_every"], default=200)
+    sw.add_argument("--eval-seed", type=_TRAIN["eval_seed"], default=100)
     sw.add_argument("--backend", choices=("local", "ray"), default="local")
     sw.add_argument("--workers", type=_count("--workers", 256), default=1,
                     help="local backend: runs at once (a process pool; 1 = one after another here)")
@@ -284,6 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT")
     _finish(sw, _app("sweep"), progress=False)
 
+
+def _evaluate(sub) -> None:
+    from .core.protocols import PROTOCOLS
     e = sub.add_parser("evaluate", help="run a policy on an evaluation protocol")
     e.add_argument("--protocol", choices=PROTOCOLS, default="target")
     e.add_argument("--policy", help="builtin:NAME, pid, or a policy .safetensors path (default: the shipped policy "
@@ -296,12 +283,18 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--list", action="store_true", help="print one line per episode")
     _finish(e, _app("evaluate"))
 
+
+def _compare(sub) -> None:
+    from .core.protocols import PROTOCOLS
     c = sub.add_parser("compare", help="paired McNemar and bootstrap comparison against the first policy")
     c.add_argument("--protocol", choices=PROTOCOLS, default="target")
     c.add_argument("--policies", nargs="+", required=True, help="reference first, e.g. builtin:td3-target pid")
     c.add_argument("--seed", type=_seed("--seed"), default=0)
     _finish(c, _app("compare"))
 
+
+def _seeds(sub) -> None:
+    from .core.protocols import PROTOCOLS
     sd = sub.add_parser("seeds", help="every seed's policy of every learner in sweeps, on one protocol: IQM and "
                         "stratified-bootstrap CIs across seeds, arrival-time profile")
     sd.add_argument("--sweeps", nargs="+", required=True, help="sweep folders (robofish sweep --out DIR)")
@@ -313,6 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
     sd.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the profile figure")
     _finish(sd, _app("seeds"))
 
+
+def _report(sub) -> None:
     rp = sub.add_parser("report", help="regenerate REPORT.md: every paper table as paper | ours, with figures")
     rp.add_argument("--out", default="reports", type=_out_dir("--out"), help="folder (default reports/)")
     rp.add_argument("--no-tune-pid", action="store_true", help="skip the retuned-PID row (saves ~30 s)")
@@ -322,7 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --render-only: first take the training-speed data from OUT/bench_train*.json")
     _finish(rp, _app("report"))
 
-    from .apps.tune_pid import DEFAULT_GRID
+
+def _tune_pid(sub) -> None:
+    from .control.pid import DEFAULT_GRID
     tp = sub.add_parser("tune-pid", help="grid-search PID-CPG gains on the target distribution")
     for k in ("kp", "ki", "kd"):
         tp.add_argument(f"--{k}", type=_floats(f"--{k}"), default=DEFAULT_GRID[k],
@@ -333,6 +330,15 @@ def build_parser() -> argparse.ArgumentParser:
     tp.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT (other files are kept)")
     _finish(tp, _app("tune_pid"))
 
+
+def _bench_sim(bsub) -> None:
+    bs = bsub.add_parser("sim", help="physics throughput")
+    bs.add_argument("--envs", type=_count("--envs", 65536), default=1024, help="fish in one batch, 1 to 65536")
+    bs.add_argument("--seconds", type=_number("--seconds", float, 0.0, 600.0, open_lo=True, unit="s"), default=5.0)
+    _finish(bs, _app("bench", "command_sim"), progress=False)
+
+
+def _bench_pendulum(bsub) -> None:
     bp = bsub.add_parser("pendulum", help="our TD3/PPO on Gymnasium's Pendulum-v1 (solved: mean return >= -250)")
     bp.add_argument("--algo", choices=("td3", "ppo"), default="td3")
     bp.add_argument("--steps", type=_count("--steps"), help="training steps (default: the documented budget)")
@@ -341,13 +347,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write the result here (the report reads reports/pendulum_ALGO.json)")
     _finish(bp, _app("bench", "command_pendulum"), progress=False)
 
+
+def _bench_train(bsub) -> None:
+    from .learning.config import DEPLOY
     bt = bsub.add_parser("train", help="wall time for TD3-CPG to reach a success rate on the target benchmark")
-    bt.add_argument("--minutes", type=_number("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True), default=20.0,
-                    help="budget of each run")
-    for flag, kw in (("--num-fish", dict(type=_count("--num-fish", 4096))),
-                     ("--utd", dict(type=_number("--utd", float, 0.0, 64.0, open_lo=True))),
-                     ("--lr", dict(type=_number("--lr", float, 0.0, 1.0, open_lo=True))),
-                     ("--n-step", dict(type=n_step)),
+    bt.add_argument("--minutes", type=_TRAIN["minutes"], default=20.0, help="budget of each run")
+    for flag, kw in (("--num-fish", dict(type=_TRAIN["num_fish"])),
+                     ("--utd", dict(type=_TRAIN["utd"])),
+                     ("--lr", dict(type=_TRAIN["lr"])),
+                     ("--n-step", dict(type=_TRAIN["n_step"])),
                      ("--deploy", dict(choices=DEPLOY))):
         bt.add_argument(flag, **kw, help=f"our side only: train with this {flag} instead of robofish train's default "
                         "(an ablation of the recipe; the reference keeps its setup)")
@@ -365,6 +373,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write the result here (the report reads reports/bench_train.json)")
     _finish(bt, _app("bench_train"))
 
+
+def _bench_graph(bsub) -> None:
     bg = bsub.add_parser("graph", help="the ROS 2 node graph: real-time factor, period latency, messages/s, "
                          "real-time deadline misses, CPU per node")
     bg.add_argument("--episodes", type=_count("--episodes", 100_000), default=10,
@@ -374,6 +384,8 @@ def build_parser() -> argparse.ArgumentParser:
     bg.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
     _finish(bg, _app("bench_graph"), progress=False)
 
+
+def _bench_soak(bsub) -> None:
     bk = bsub.add_parser("soak", help="many lockstep episodes back to back: memory growth, lost/duplicated messages, "
                          "slow-down")
     bk.add_argument("--episodes", type=_count("--episodes"), default=200, help="episodes (default 200)")
@@ -381,6 +393,15 @@ def build_parser() -> argparse.ArgumentParser:
     bk.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
     _finish(bk, _app("bench_soak"), progress=False)
 
+
+def _bench(sub) -> None:
+    b = sub.add_parser("bench", help="benchmarks")
+    bsub = b.add_subparsers(dest="what", required=True)
+    for add in (_bench_sim, _bench_pendulum, _bench_train, _bench_graph, _bench_soak):
+        add(bsub)
+
+
+def _bag_eval(sub) -> None:
     be = sub.add_parser("bag-eval", help="evaluation metrics of every episode in a bag recorded by the node graph")
     be.add_argument("bag", help="rosbag2 folder (scripts/run_stack.py writes RUN/bag)")
     be.add_argument("--out", type=_out_dir("--out"), help="folder for episodes.csv and summary.json")
@@ -388,12 +409,25 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the protocol's figure")
     _finish(be, _app("bag_eval"), progress=False)
 
+
+def _convert_policy(sub) -> None:
     cp = sub.add_parser("convert-policy", help="convert a torch .pt policy (and its .pt.json sidecar) to safetensors")
     cp.add_argument("source", metavar="OLD.pt", help="policy file written by torch (read with weights_only=True)")
     cp.add_argument("dest", metavar="NEW.safetensors", nargs="?",
                     help="output (default: OLD with the suffix .safetensors); its sidecar is NEW.safetensors.json")
     cp.add_argument("--force", action="store_true", help="replace NEW (and its sidecar) if it exists")
     _finish(cp, _app("convert_policy"), progress=False)
+
+
+#: one function per command, each adding its parser (in the order ``robofish --help`` lists them)
+COMMANDS = (_swim, _bench, _train, _sweep, _evaluate, _compare, _seeds, _report, _tune_pid, _bag_eval, _convert_policy)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="robofish", description="Robotic fish: lamprey CPG + deep RL modulation")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    for add in COMMANDS:
+        add(sub)
     return p
 
 

@@ -18,12 +18,11 @@ from tqdm import tqdm
 
 from ..control import PIDCPGPolicy, PIDConfig
 from ..control.io import atomic_write
+from ..control.pid import DEFAULT_GRID
 from ..control.rundir import claim
 from ..core import config as _config
 from ..evaluation import protocols, runner
 from .output import emit, interrupt_code, json_safe, save_figure
-
-DEFAULT_GRID = {"kp": (0.5, 1.0, 1.65, 2.5, 4.0), "ki": (0.0, 0.07, 0.2), "kd": (0.0, 0.25, 0.5, 1.0, 2.0)}
 
 
 def _protocol(seed, episodes, cfg):

@@ -23,6 +23,10 @@ class PIDConfig:
     integral_limit: float = 3.0  # rad s, anti-windup clamp
 
 
+#: ``robofish tune-pid``'s grid; the paper's gains (PIDConfig's defaults) are on it, so their rank shows
+DEFAULT_GRID = {"kp": (0.5, 1.0, 1.65, 2.5, 4.0), "ki": (0.0, 0.07, 0.2), "kd": (0.0, 0.25, 0.5, 1.0, 2.0)}
+
+
 @dataclass
 class PIDPolicy:
     lam_max: float

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
@@ -24,6 +25,63 @@ TRAIN_N_STEP = 3  # TD3/DDPG n-step returns (TD3Config.n_step; the paper's TD3 i
 #: more do not help 128-unit nets
 TRAIN_THREADS = min(2, os.cpu_count() or 1)
 DEPLOY = ("target", "online")
+#: the largest seed any command takes (numpy, torch and the environments all accept it)
+MAX_SEED = 2**31 - 1
+MAX_EPISODES = 10_000_000
+
+
+def _g(x) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+@dataclass(frozen=True)
+class Range:
+    """The allowed values of one setting, declared once: the command line parses its flag with
+    :meth:`parse` (an argparse ``type``) and :meth:`check` checks a value given in code
+    (``TrainArgs`` in :func:`robofish_ros.learning.train.validate`), so both refuse the same values with
+    the same message: the flag, the range and what was given."""
+
+    flag: str
+    cast: type  # int (a whole number) or float
+    lo: float | None = None
+    hi: float | None = None
+    open_lo: bool = False  # (lo, hi] instead of [lo, hi]
+    unit: str = ""
+
+    def allowed(self) -> str:
+        lo_s = "-inf" if self.lo is None else _g(self.lo)
+        hi_s = "inf" if self.hi is None else _g(self.hi)
+        return (f"{'(' if self.open_lo else '['}{lo_s}, {hi_s}{']' if self.hi is not None else ')'}"
+                + (f" {self.unit}" if self.unit else ""))
+
+    def _kind(self) -> str:
+        return "a whole number" if self.cast is int else "a number"
+
+    def _in_range(self, v, shown) -> None:
+        if self.cast is float and not math.isfinite(v):
+            raise ValueError(f"{self.flag} must be finite, {self._kind()} in {self.allowed()}; got {shown!r}")
+        lo, hi = self.lo, self.hi
+        if (lo is not None and (v < lo or (self.open_lo and v == lo))) or (hi is not None and v > hi):
+            raise ValueError(f"{self.flag} must be in {self.allowed()}, got {shown!r}")
+
+    def parse(self, text: str):
+        """The value of the flag's text, or a ValueError naming the flag, the range and the text."""
+        try:
+            v = self.cast(text)
+        except ValueError:
+            raise ValueError(f"{self.flag} must be {self._kind()} in {self.allowed()}, got {text!r}") from None
+        self._in_range(v, text)
+        return v
+
+    def check(self, value):
+        """``value`` itself if it is allowed, else the ValueError :meth:`parse` raises for its text."""
+        whole = isinstance(value, int) and not isinstance(value, bool)
+        if not (whole or (self.cast is float and isinstance(value, float))):
+            raise ValueError(f"{self.flag} must be {self._kind()} in {self.allowed()}, got {value!r}")
+        self._in_range(value, value)
+        return value
+
+
 
 
 @dataclass
@@ -72,3 +130,19 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     init_log_std: float = -0.5  # exploration std ~0.6 in action units at the start
     norm_adv: bool = True
+
+
+#: the ranges of ``robofish train``'s settings (TrainArgs' fields); sweep and bench train take the same
+RANGES = {
+    "episodes": Range("--episodes", int, 1, MAX_EPISODES),
+    "minutes": Range("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
+    "seed": Range("--seed", int, 0, MAX_SEED),
+    "num_fish": Range("--num-fish", int, 1, 4096),
+    "utd": Range("--utd", float, 0.0, 64.0, open_lo=True),
+    "lr": Range("--lr", float, 0.0, 1.0, open_lo=True),
+    "n_step": Range("--n-step", int, 1, MAX_N_STEP),
+    "learning_starts": Range("--learning-starts", int, 0, TD3Config.buffer_size),
+    "eval_every": Range("--eval-every", int, 1, MAX_EPISODES),
+    "eval_seed": Range("--eval-seed", int, 0, MAX_SEED),
+    "stop_score": Range("--stop-score", float, 0.0, 1.0),
+}

@@ -47,7 +47,7 @@ from ..control.io import atomic_write, json_safe
 from ..core import config as _config
 from ..envs import RoboFishVectorEnv
 from . import io
-from .config import ALGOS, DEPLOY, MAX_N_STEP, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, PPOConfig, TD3Config
+from .config import ALGOS, DEPLOY, RANGES, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, PPOConfig, TD3Config
 from .policies import from_agent
 
 POLICY_FILE = "policy.safetensors"
@@ -86,6 +86,8 @@ class TrainArgs:
     given: tuple[str, ...] | None = None
 
 
+#: the settings that may be None (then a default applies), so their range is checked only when given
+OPTIONAL = ("minutes", "lr", "n_step", "stop_score")
 #: what a resumed run may change; every other field must match the saved run
 RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "progress")
 #: the fields that define a run (what --resume compares), with their flags
@@ -140,8 +142,9 @@ def validate(a: TrainArgs) -> None:
         raise ValueError(f"--task must be one of {', '.join(TASKS)}, got {a.task!r}")
     if a.algo not in ALGOS:
         raise ValueError(f"--algo must be one of {', '.join(ALGOS)}, got {a.algo!r}")
-    if a.num_fish < 1 or a.episodes < 1 or a.eval_every < 1:
-        raise ValueError("--num-fish, --episodes and --eval-every must be >= 1")
+    for name, allowed in RANGES.items():  # the command line's ranges, declared once in learning.config
+        if getattr(a, name) is not None or name not in OPTIONAL:
+            allowed.check(getattr(a, name))
     if a.resume and a.force:
         raise ValueError(f"--resume and --force contradict each other: --resume continues the run in {a.out}, "
                          "--force replaces it; give one")
@@ -155,27 +158,13 @@ def validate(a: TrainArgs) -> None:
             raise ValueError("--resume continues one-seed runs; a K-seed run (--seeds) does not resume: its "
                              "seeds' policy files and logs are in OUT/seed-S/")
     check_device(a.device)
-    if a.utd <= 0 or not math.isfinite(a.utd):
-        raise ValueError(f"--utd must be a finite number > 0, got {a.utd}")
     if a.deploy not in DEPLOY:
         raise ValueError(f"--deploy must be one of {', '.join(DEPLOY)}, got {a.deploy!r}")
-    if a.lr is not None:
-        if a.algo == "ppo":
-            raise ValueError(f"--lr sets TD3/DDPG's learning rate; PPO's is PPOConfig.lr ({PPOConfig.lr}), got --lr {a.lr}")
-        if not (0 < a.lr <= 1 and math.isfinite(a.lr)):
-            raise ValueError(f"--lr must be in (0, 1], got {a.lr}")
-    if a.n_step is not None:
-        if a.algo == "ppo":
-            raise ValueError(f"--n-step sets TD3/DDPG's return horizon; PPO uses GAE (PPOConfig.gae_lambda), got "
-                             f"--n-step {a.n_step}")
-        if not (isinstance(a.n_step, int) and 1 <= a.n_step <= MAX_N_STEP):
-            raise ValueError(f"--n-step must be an integer from 1 to {MAX_N_STEP}, got {a.n_step!r}")
-    if a.learning_starts < 0:
-        raise ValueError(f"--learning-starts must be >= 0, got {a.learning_starts}")
-    if a.minutes is not None and not (a.minutes > 0 and math.isfinite(a.minutes)):
-        raise ValueError(f"--minutes must be a number > 0, got {a.minutes}")
-    if a.stop_score is not None and not 0.0 <= a.stop_score <= 1.0:
-        raise ValueError(f"--stop-score must be in [0, 1], got {a.stop_score}")
+    if a.lr is not None and a.algo == "ppo":
+        raise ValueError(f"--lr sets TD3/DDPG's learning rate; PPO's is PPOConfig.lr ({PPOConfig.lr}), got --lr {a.lr}")
+    if a.n_step is not None and a.algo == "ppo":
+        raise ValueError(f"--n-step sets TD3/DDPG's return horizon; PPO uses GAE (PPOConfig.gae_lambda), got "
+                         f"--n-step {a.n_step}")
 
 
 class _CSV:
