@@ -16,28 +16,19 @@ import numpy as np
 from ..control import NetPolicy, load_policy
 from ..control import policy_file as pf
 from ..core import config as _config
+from .agent import Agent, agent_class
 
 
-def from_agent(agent, name: str = "", k: int = 0) -> NetPolicy:
+def from_agent(agent: Agent, name: str = "", k: int = 0) -> NetPolicy:
     """The deterministic actor of a TD3/DDPG/PPO agent (of its k-th seed, for a K-seed TD3: the actor it
     deploys, see ``TD3Config.deploy``) as a float32 numpy :class:`~robofish_ros.control.NetPolicy`."""
-    actor = agent.deploy_actor(k) if hasattr(agent, "deploy_actor") else agent.actor
+    actor = agent.deploy_actor(k)
     layers = [(m.weight.detach().cpu().numpy().astype(np.float32), m.bias.detach().cpu().numpy().astype(np.float32))
               for m in actor if hasattr(m, "weight")]
     squash = type(list(actor)[-1]).__name__ == "Tanh"
-    meta = agent.sidecar(k) if hasattr(agent, "seed_nets") else agent.sidecar()
+    meta = agent.sidecar(k)
     return NetPolicy(layers, squash, name=name or agent.meta.get("name", "net"), task=agent.meta.get("task"),
                      direct=bool(agent.meta.get("direct", False)), meta=meta)
-
-
-def agent_class(algo: str | None):
-    if algo in ("td3", "ddpg"):
-        from .td3 import TD3
-        return TD3
-    if algo == "ppo":
-        from .ppo import PPO
-        return PPO
-    return None
 
 
 def load_agent(path: str | Path, **required):
@@ -52,10 +43,9 @@ def load_agent(path: str | Path, **required):
         algo = json.loads(side.read_text()).get("algo")
     except json.JSONDecodeError as e:
         raise ValueError(f"{side}: not valid JSON ({e})") from None
-    cls = agent_class(algo)
-    if cls is None:
+    if algo not in ("td3", "ddpg", "ppo"):  # what a policy file's sidecar says (td3-nocpg is a td3)
         raise ValueError(f"{side}: unknown algo {algo!r} (expected td3, ddpg or ppo)")
-    return cls.load(path, **required)
+    return agent_class(algo).load(path, **required)
 
 
 def load(spec: str, task: str | None = None, cfg: _config.Config | None = None):

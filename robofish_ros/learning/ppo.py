@@ -46,8 +46,10 @@ class PPO:
     def _dist(self, o):
         return torch.distributions.Normal(self.actor(o), self.log_std.exp())
 
-    def learn(self, env, total_steps: int, callback=None, env_seed: int | None = None) -> "PPO":
+    def learn(self, env, total_steps: int, callback=None, env_seed: int | list[int] | None = None) -> "PPO":
         c = self.cfg
+        if isinstance(env_seed, list):  # the Agent protocol's per-seed list: one seed here
+            (env_seed,) = env_seed
         n = env.num_envs
         obs, _ = env.reset(seed=self.seed if env_seed is None else env_seed)
         steps = 0
@@ -122,15 +124,30 @@ class PPO:
                 self.n_updates += 1
 
     # ------------------------------------------------------------ persistence
-    def sidecar(self) -> dict:
+    @property
+    def seeds(self) -> list[int]:
+        return [self.seed]  # one seed per agent (Agent protocol: k = 0 only)
+
+    def deploy_actor(self, k: int = 0) -> nn.Sequential:
+        """The actor that is validated and shipped: the policy's mean."""
+        self._one_seed(k)
+        return self.actor
+
+    def _one_seed(self, k: int) -> None:
+        if k != 0:
+            raise ValueError(f"a PPO agent trains one seed (k = 0), not k = {k}")
+
+    def sidecar(self, k: int = 0) -> dict:
+        self._one_seed(k)
         return {"algo": "ppo", "obs_dim": self.obs_dim, "act_dim": self.act_dim, "seed": self.seed,
                 "config": asdict(self.cfg), **self.meta}
 
     def _state(self) -> dict:
         return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(), "log_std": self.log_std.data}
 
-    def save(self, path: str | Path) -> Path:
-        return io.save(path, self._state(), self.sidecar())
+    def save(self, path: str | Path, k: int = 0, meta: dict | None = None) -> Path:
+        """The policy file: actor, critic and log-std, safetensors + sidecar (``meta`` added to it)."""
+        return io.save(path, self._state(), {**self.sidecar(k), **(meta or {})})
 
     def save_checkpoint(self, path: str | Path, extra: dict | None = None) -> Path:
         state = {**self._state(), "opt": self.opt.state_dict(), "torch_rng": torch.get_rng_state()}

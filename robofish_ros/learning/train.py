@@ -47,6 +47,7 @@ from ..control.io import atomic_write, json_safe
 from ..core import config as _config
 from ..envs import RoboFishVectorEnv
 from . import io
+from .agent import agent_class
 from .config import ALGOS, DEPLOY, RANGES, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, PPOConfig, TD3Config
 from .policies import from_agent
 
@@ -106,20 +107,12 @@ def td3_config(a: TrainArgs) -> TD3Config:
 
 
 def make_agent(a: TrainArgs, obs_dim: int, act_dim: int, meta: dict):
+    """A fresh agent of the run's algorithm (:func:`.agent.agent_class`) with its hyperparameters."""
+    cls = agent_class(a.algo)
     if a.algo == "ppo":
-        from .ppo import PPO
-        return PPO(obs_dim, act_dim, PPOConfig(), seed=a.seed, device=a.device, meta=meta)
-    from .td3 import TD3
-    return TD3(obs_dim, act_dim, td3_config(a), seed=a.seed, device=a.device, meta=meta,
+        return cls(obs_dim, act_dim, PPOConfig(), seed=a.seed, device=a.device, meta=meta)
+    return cls(obs_dim, act_dim, td3_config(a), seed=a.seed, device=a.device, meta=meta,
                seeds=list(a.seeds) if a.seeds else None)
-
-
-def _agent_class(algo):
-    if algo == "ppo":
-        from .ppo import PPO
-        return PPO
-    from .td3 import TD3
-    return TD3
 
 
 def check_device(device: str) -> None:
@@ -329,7 +322,7 @@ def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) 
     with rundir.claim(out, "train", force=a.force, resume=a.resume) as rd, _Stop(lambda m: print(m, flush=True)) as stop:
         for ln in lines + rd.notes:
             print(ln, flush=True)
-        summary = _train(a, cfg, make_validator, out, side, stop)
+        summary = _Trainer(a, cfg, make_validator, out, side, stop).run()
         summary["start_notes"] = lines + rd.notes
         rd.status = "interrupted" if summary["interrupted"] else "finished"
     return summary
@@ -385,62 +378,44 @@ class _SeedRun:
             self.tb[0].close()
 
 
-def _train(a: TrainArgs, cfg, make_validator, out: Path, side: dict | None, stop: _Stop) -> dict:
-    torch.set_num_threads(max(1, a.threads))  # small nets: one thread is fastest (see README)
-    direct = a.algo == "td3-nocpg"
-    seeds = list(a.seeds) if a.seeds else [a.seed]
-    K = len(seeds)
-    env = RoboFishVectorEnv(a.task, num_envs=a.num_fish * K, direct=direct, early_stop=a.early_stop, cfg=cfg, groups=K)
-    obs_dim, act_dim = env.single_observation_space.shape[0], env.single_action_space.shape[0]
-    ckpt = out / "checkpoint.pt"
-    if a.resume:
-        agent = _agent_class(a.algo).load(ckpt, obs_dim, act_dim, a.task, checkpoint=True)
-        if side.get("train_algo") != a.algo:
-            raise ValueError(f"--resume: {ckpt} was trained with --algo {side.get('train_algo')}, not {a.algo}")
-        agent.meta["train_args"] = {k: v for k, v in asdict(a).items() if k not in ("progress", "force", "given")}
-    else:
-        meta = {"task": a.task, "direct": direct, "name": f"{a.algo}-{a.task}",
-                "normalisation": {"observation_scales": dict(cfg["tasks.observation"]),
-                                  "note": "fixed scales of config/tasks.yaml, applied inside the env"},
-                "config_hash": cfg_hash(cfg), "command": io.command_line(), "code_version": io.code_version(),
-                "train_args": {k: v for k, v in asdict(a).items() if k not in ("progress", "force", "given")}}
-        agent = make_agent(a, obs_dim, act_dim, meta)
-    runs = [_SeedRun(a, s, out if K == 1 else out / f"seed-{s}", a.num_fish,
-                     side["train_state"] if a.resume else None) for s in seeds]
-    validator = make_validator(a.task, a.eval_seed, cfg)
-    for r in runs:
-        r.open_logs(validator.fields)
-    t_session = time.time()
-    t0 = t_session - runs[0].state["wall_s"]
-    n0_updates = agent.n_updates
-    bar = None
-    if a.progress:
-        from tqdm import tqdm
-        total = a.episodes * K
-        bar = tqdm(total=total, initial=min(sum(r.state["episodes"] for r in runs), total), unit="ep",
-                   desc=f"{a.algo} {a.task}" + (f" x{K} seeds" if K > 1 else ""), dynamic_ncols=True)
-    stop.say = lambda m: bar.write(m) if bar is not None else print(m, flush=True)
-    say = stop.say
-    run_stop = ["episodes"]
-    active = list(runs)  # the seeds still learning, in the agent's order
+class _Checkpoint:
+    """What ``--resume`` needs, written after every validation and at the end: the agent's checkpoint with
+    the run's counters (one-seed runs; a K-seed run does not resume, so it writes none)."""
 
-    def position(r: _SeedRun) -> int:
-        return agent.seeds.index(r.seed) if K > 1 else 0
+    def __init__(self, agent, runs: list[_SeedRun], path: Path, algo: str, t0: float):
+        self.agent, self.runs, self.path, self.algo, self.t0 = agent, runs, path, algo, t0
 
-    def checkpoint():
-        for r in runs:
-            r.state["wall_s"] = time.time() - t0
-        if K == 1:
-            agent.save_checkpoint(ckpt, {"train_state": runs[0].state, "train_algo": a.algo})
+    def __call__(self) -> None:
+        for r in self.runs:
+            r.state["wall_s"] = time.time() - self.t0
+        if len(self.runs) == 1:
+            self.agent.save_checkpoint(self.path, {"train_state": self.runs[0].state, "train_algo": self.algo})
 
-    def evaluate(r: _SeedRun) -> dict:
+
+class _Validation:
+    """Every ``eval_every`` episodes of a seed: score its deployed actor with the validator, log the row
+    (eval.csv, TensorBoard), keep the best-scoring policy as ``policy.safetensors`` (ties: the lower
+    tiebreak), then write the checkpoint."""
+
+    def __init__(self, trainer: "_Trainer", validator):
+        self.t, self.validator = trainer, validator
+
+    def due(self, r: _SeedRun) -> bool:
+        """Whether seed r has reached its next validation (and schedules the one after)."""
+        if r.state["episodes"] >= r.next_eval and self.t.stop.signum is None:
+            r.next_eval += self.t.a.eval_every
+            return True
+        return False
+
+    def __call__(self, r: _SeedRun) -> dict:
+        t, a, agent = self.t, self.t.a, self.t.agent
         te = time.time()
-        k = position(r)
-        ev = validator(from_agent(agent, "training", k))
+        k = t.position(r)
+        ev = self.validator(from_agent(agent, "training", k))
         torch.set_num_threads(max(1, a.threads))  # guard: nothing in evaluation may widen torch's pool
         st = r.state
         st["last_eval_episodes"] = st["episodes"]
-        st["wall_s"] = time.time() - t0
+        st["wall_s"] = time.time() - t.t0
         row = {"wall_s": round(st["wall_s"], 2), "env_steps": st["env_steps"], "episodes": st["episodes"],
                "updates": agent.n_updates, **ev}
         r.elog.row(row)
@@ -452,126 +427,217 @@ def _train(a: TrainArgs, cfg, make_validator, out: Path, side: dict | None, stop
         if (ev["score"], -ev["tiebreak"]) > (st["best_score"], -st.get("best_tiebreak", math.inf)):
             st["best_score"], st["best_tiebreak"] = ev["score"], ev["tiebreak"]
             validation = {"seed": a.eval_seed, **ev, "episodes": st["episodes"], "wall_s": row["wall_s"]}
-            if K == 1:
+            if t.K == 1:  # a one-seed agent's last file and checkpoint carry it too
                 agent.meta["validation"] = validation
-                agent.save(r.out / POLICY_FILE)
-            else:
-                agent.save(r.out / POLICY_FILE, k=k, meta={"validation": validation})
-        checkpoint()
-        msg = (f"[eval]{f' seed {r.seed}' if K > 1 else ''} episodes {st['episodes']}  wall {row['wall_s']:.0f} s  "
-               f"score {ev['score']:.3f}  best {st['best_score']:.3f}  ({time.time() - te:.1f} s)  "
-               + "  ".join(f"{key} {v:.3f}" for key, v in ev.items() if key not in ("score", "tiebreak")))
-        say(msg)
+            agent.save(r.out / POLICY_FILE, k=k, meta={"validation": validation})
+        t.checkpoint()
+        t.say(f"[eval]{f' seed {r.seed}' if t.K > 1 else ''} episodes {st['episodes']}  wall {row['wall_s']:.0f} s  "
+              f"score {ev['score']:.3f}  best {st['best_score']:.3f}  ({time.time() - te:.1f} s)  "
+              + "  ".join(f"{key} {v:.3f}" for key, v in ev.items() if key not in ("score", "tiebreak")))
         return ev
 
-    def finish(r: _SeedRun, reason: str) -> None:
+
+class _StopAtScore:
+    """A seed stops learning once a validation score reaches ``--stop-score``."""
+
+    def __init__(self, score: float | None):
+        self.score = score
+
+    def reason(self, ev: dict) -> str | None:
+        if self.score is not None and ev["score"] >= self.score:
+            return f"validation score {ev['score']:.3f} >= {self.score}"
+        return None
+
+
+class _Trainer:
+    """One training run, read top to bottom: :meth:`run` lets the agent learn with :meth:`on_step` as its
+    callback, then writes the last files and the summary. Per seed, :meth:`on_step` counts finished
+    episodes (train.csv every 5 s), validates when due (:class:`_Validation`, then :class:`_StopAtScore`)
+    and stops the seed at its episodes; the run stops when every seed is done, on a signal, or at
+    ``--minutes``."""
+
+    def __init__(self, a: TrainArgs, cfg, make_validator, out: Path, side: dict | None, stop: _Stop):
+        torch.set_num_threads(max(1, a.threads))  # small nets: one thread is fastest (see README)
+        self.a, self.out, self.stop = a, out, stop
+        self.seeds = list(a.seeds) if a.seeds else [a.seed]
+        self.K = K = len(self.seeds)
+        self.env = RoboFishVectorEnv(a.task, num_envs=a.num_fish * K, direct=a.algo == "td3-nocpg",
+                                     early_stop=a.early_stop, cfg=cfg, groups=K)
+        self.ckpt = out / "checkpoint.pt"
+        self.agent = self._agent(cfg, side)
+        self.runs = [_SeedRun(a, s, out if K == 1 else out / f"seed-{s}", a.num_fish,
+                              side["train_state"] if a.resume else None) for s in self.seeds]
+        self.validation = _Validation(self, make_validator(a.task, a.eval_seed, cfg))
+        self.stop_at_score = _StopAtScore(a.stop_score)
+        for r in self.runs:
+            r.open_logs(self.validation.validator.fields)
+        self.t_session = time.time()
+        self.t0 = self.t_session - self.runs[0].state["wall_s"]
+        self.checkpoint = _Checkpoint(self.agent, self.runs, self.ckpt, a.algo, self.t0)
+        self.n0_updates = self.agent.n_updates
+        self.bar = None
+        if a.progress:
+            from tqdm import tqdm
+            total = a.episodes * K
+            self.bar = tqdm(total=total, initial=min(sum(r.state["episodes"] for r in self.runs), total), unit="ep",
+                            desc=f"{a.algo} {a.task}" + (f" x{K} seeds" if K > 1 else ""), dynamic_ncols=True)
+        stop.say = self.say
+        self.run_stop = "episodes"
+        self.active = list(self.runs)  # the seeds still learning, in the agent's order
+
+    def _agent(self, cfg, side: dict | None):
+        a, env = self.a, self.env
+        obs_dim, act_dim = env.single_observation_space.shape[0], env.single_action_space.shape[0]
+        train_args = {k: v for k, v in asdict(a).items() if k not in ("progress", "force", "given")}
+        if a.resume:
+            agent = agent_class(a.algo).load(self.ckpt, obs_dim, act_dim, a.task, checkpoint=True)
+            if side.get("train_algo") != a.algo:
+                raise ValueError(f"--resume: {self.ckpt} was trained with --algo {side.get('train_algo')}, not {a.algo}")
+            agent.meta["train_args"] = train_args
+            return agent
+        meta = {"task": a.task, "direct": a.algo == "td3-nocpg", "name": f"{a.algo}-{a.task}",
+                "normalisation": {"observation_scales": dict(cfg["tasks.observation"]),
+                                  "note": "fixed scales of config/tasks.yaml, applied inside the env"},
+                "config_hash": cfg_hash(cfg), "command": io.command_line(), "code_version": io.code_version(),
+                "train_args": train_args}
+        return make_agent(a, obs_dim, act_dim, meta)
+
+    def say(self, message: str) -> None:
+        if self.bar is not None:
+            self.bar.write(message)
+        else:
+            print(message, flush=True)
+
+    def position(self, r: _SeedRun) -> int:
+        """Seed r's position in the agent (seeds that stopped are gone from it)."""
+        return self.agent.seeds.index(r.seed) if self.K > 1 else 0
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> dict:
+        try:
+            if self.stop.signum is None:
+                resumes = self.runs[0].state["resumes"]
+                env_seed = [s + 7919 * resumes for s in self.seeds]
+                self.agent.learn(self.env, 10**12, callback=self.on_step,
+                                 env_seed=env_seed[0] if self.K == 1 else env_seed)
+        except KeyboardInterrupt:  # a second signal: stop at once
+            pass
+        finally:
+            if self.bar is not None:
+                self.bar.close()
+        self.stop.final = True
+        return self._finish()
+
+    def on_step(self, agent, steps, rew, term, trunc, info) -> bool:
+        """The agent's callback after every vector step; False stops learning."""
+        done = term | trunc
+        for r in list(self.active):
+            g = slice(self.seeds.index(r.seed) * self.a.num_fish, (self.seeds.index(r.seed) + 1) * self.a.num_fish)
+            r.state["env_steps"] = r.n0_steps + steps
+            r.ret[:] += rew[g]
+            if not done[g].any():
+                continue
+            self._count_episodes(r, done[g], info, g)
+            if self.validation.due(r):
+                reason = self.stop_at_score.reason(self.validation(r))
+                if reason is not None:
+                    self._finish_seed(r, reason)
+                    continue
+            if r.state["episodes"] >= self.a.episodes:
+                self._finish_seed(r, "episodes")
+        return self._keep_going()
+
+    def _count_episodes(self, r: _SeedRun, ended: np.ndarray, info: dict, g: slice) -> None:
+        """Seed r's finished episodes: success and return of the last 100, the progress bar, train.csv every 5 s."""
+        st = r.state
+        key = "in_station" if self.a.task == "station" else "success"
+        for i in np.flatnonzero(ended):
+            r.recent_succ.append(bool(info["final_info"][key][g][i]))
+            r.recent_ret.append(float(r.ret[i]))
+            r.ret[i] = 0.0
+        del r.recent_succ[:-100], r.recent_ret[:-100]
+        nd = int(ended.sum())
+        st["episodes"] += nd
+        bar = self.bar
+        if bar is not None:
+            bar.update(min(nd, max(0, bar.total - bar.n)))
+        now = time.time()
+        if now - r.last_log[0] < 5.0:
+            return
+        sps = (st["env_steps"] - r.last_log[1]) / (now - r.last_log[0])
+        r.last_log[:] = [now, st["env_steps"]]
+        row = {"wall_s": round(now - self.t0, 2), "env_steps": st["env_steps"], "episodes": st["episodes"],
+               "updates": self.agent.n_updates, "return_mean": float(np.mean(r.recent_ret)),
+               "success_rate": float(np.mean(r.recent_succ)), "steps_per_s": round(sps, 1)}
+        r.log.row(row)
+        for name in ("return_mean", "success_rate", "steps_per_s"):
+            r.scalar(f"train/{name}", row[name], st["env_steps"])
+        if bar is not None and r is self.active[0]:
+            bar.set_postfix(ret=f"{row['return_mean']:.1f}", succ=f"{row['success_rate']:.2f}", sps=f"{sps:.0f}",
+                            upd=self.agent.n_updates)
+
+    def _finish_seed(self, r: _SeedRun, reason: str) -> None:
         """Seed r stops learning: its last policy now; the others go on without it."""
         r.done, r.stop_reason = True, reason
-        if K > 1:
+        if self.K > 1:
             if r.state.get("last_eval_episodes") != r.state["episodes"]:
-                evaluate(r)
-            agent.save(r.out / LAST_FILE, k=position(r))
-            active.remove(r)
-            if active:
-                agent.keep([position(x) for x in active])
-                say(f"seed {r.seed}: {reason}; {len(active)} seed(s) go on")
+                self.validation(r)
+            self.agent.save(r.out / LAST_FILE, k=self.position(r))
+            self.active.remove(r)
+            if self.active:
+                self.agent.keep([self.position(x) for x in self.active])
+                self.say(f"seed {r.seed}: {reason}; {len(self.active)} seed(s) go on")
 
-    def callback(ag, steps, rew, term, trunc, info):
-        done = term | trunc
-        n = a.num_fish
-        for r in list(active):
-            st = r.state
-            g = slice(seeds.index(r.seed) * n, (seeds.index(r.seed) + 1) * n)
-            st["env_steps"] = r.n0_steps + steps
-            r.ret[:] += rew[g]
-            d = done[g]
-            if not d.any():
-                continue
-            fi = info["final_info"]
-            key = "in_station" if a.task == "station" else "success"
-            for i in np.flatnonzero(d):
-                r.recent_succ.append(bool(fi[key][g][i]))
-                r.recent_ret.append(float(r.ret[i]))
-                r.ret[i] = 0.0
-            del r.recent_succ[:-100], r.recent_ret[:-100]
-            nd = int(d.sum())
-            st["episodes"] += nd
-            if bar is not None:
-                bar.update(min(nd, max(0, bar.total - bar.n)))
-            now = time.time()
-            if now - r.last_log[0] >= 5.0:
-                sps = (st["env_steps"] - r.last_log[1]) / (now - r.last_log[0])
-                r.last_log[:] = [now, st["env_steps"]]
-                row = {"wall_s": round(now - t0, 2), "env_steps": st["env_steps"], "episodes": st["episodes"],
-                       "updates": ag.n_updates, "return_mean": float(np.mean(r.recent_ret)),
-                       "success_rate": float(np.mean(r.recent_succ)), "steps_per_s": round(sps, 1)}
-                r.log.row(row)
-                for key2 in ("return_mean", "success_rate", "steps_per_s"):
-                    r.scalar(f"train/{key2}", row[key2], st["env_steps"])
-                if bar is not None and r is active[0]:
-                    bar.set_postfix(ret=f"{row['return_mean']:.1f}", succ=f"{row['success_rate']:.2f}",
-                                    sps=f"{sps:.0f}", upd=ag.n_updates)
-            if st["episodes"] >= r.next_eval and stop.signum is None:
-                r.next_eval += a.eval_every
-                ev = evaluate(r)
-                if a.stop_score is not None and ev["score"] >= a.stop_score:
-                    finish(r, f"validation score {ev['score']:.3f} >= {a.stop_score}")
-                    continue
-            if st["episodes"] >= a.episodes:
-                finish(r, "episodes")
-        if not active or (K == 1 and runs[0].done):
-            run_stop[0] = runs[0].stop_reason if K == 1 else "every seed done"
+    def _keep_going(self) -> bool:
+        if not self.active or (self.K == 1 and self.runs[0].done):
+            self.run_stop = self.runs[0].stop_reason if self.K == 1 else "every seed done"
             return False
-        if stop.signum is not None:
+        if self.stop.signum is not None:
             return False
-        if a.minutes is not None and time.time() - t_session >= 60.0 * a.minutes:
-            run_stop[0] = f"time budget {a.minutes:g} min"
+        a = self.a
+        if a.minutes is not None and time.time() - self.t_session >= 60.0 * a.minutes:
+            self.run_stop = f"time budget {a.minutes:g} min"
             return False
         return True
 
-    try:
-        if stop.signum is None:
-            resumes = runs[0].state["resumes"]
-            env_seed = [s + 7919 * resumes for s in seeds]
-            agent.learn(env, 10**12, callback=callback, env_seed=env_seed[0] if K == 1 else env_seed)
-    except KeyboardInterrupt:  # a second signal: stop at once
-        pass
-    finally:
-        if bar is not None:
-            bar.close()
-    stop.final = True
-    interrupted = stop.name
-    if interrupted:
-        run_stop[0] = f"interrupted ({interrupted})"
-    for r in runs:
-        if not r.done:
-            r.stop_reason = run_stop[0]
-        r.state["stop_reason"] = r.stop_reason
-    did = any(r.state["env_steps"] > r.n0_steps for r in runs)
-    if did:
-        checkpoint()
+    # ------------------------------------------------------------------ the end
+    def _finish(self) -> dict:
+        """The checkpoint, the last policies, a last validation, and the summaries (only what was done is written)."""
+        a, agent, runs, K, out = self.a, self.agent, self.runs, self.K, self.out
+        interrupted = self.stop.name
+        if interrupted:
+            self.run_stop = f"interrupted ({interrupted})"
+        for r in runs:
+            if not r.done:
+                r.stop_reason = self.run_stop
+            r.state["stop_reason"] = r.stop_reason
+        did = any(r.state["env_steps"] > r.n0_steps for r in runs)
+        if did:
+            self.checkpoint()
+            if K == 1:
+                agent.save(out / LAST_FILE)
+            for r in self.active:
+                if K > 1:
+                    agent.save(r.out / LAST_FILE, k=self.position(r))
+                if not interrupted and r.state.get("last_eval_episodes") != r.state["episodes"]:
+                    self.validation(r)
+        for r in runs:
+            r.close()
+        ckpt = self.ckpt if K == 1 else None
+        summaries = [_seed_summary(a, r, agent, self.n0_updates, self.t0, interrupted, ckpt) for r in runs]
         if K == 1:
-            agent.save(out / LAST_FILE)
-        for r in active:
-            if K > 1:
-                agent.save(r.out / LAST_FILE, k=position(r))
-            if not interrupted and r.state.get("last_eval_episodes") != r.state["episodes"]:
-                evaluate(r)
-    for r in runs:
-        r.close()
-    summaries = [_seed_summary(a, r, agent, n0_updates, t0, interrupted, ckpt if K == 1 else None) for r in runs]
-    if K == 1:
-        summary = summaries[0]
-    else:
-        summary = _seeds_summary(a, seeds, summaries, agent, n0_updates, t0, interrupted, run_stop[0], out)
-    if did:
-        for r, sm in zip(runs, summaries):
-            if K > 1 and r.state["env_steps"] > r.n0_steps:
-                data = json.dumps(json_safe(sm), indent=2, allow_nan=False).encode()
-                atomic_write(r.out / "summary.json", lambda f, data=data: f.write(data))
-        data = json.dumps(json_safe(summary), indent=2, allow_nan=False).encode()
-        atomic_write(out / "summary.json", lambda f: f.write(data))
-    return summary
+            summary = summaries[0]
+        else:
+            summary = _seeds_summary(a, self.seeds, summaries, agent, self.n0_updates, self.t0, interrupted,
+                                     self.run_stop, out)
+        if did:
+            for r, sm in zip(runs, summaries):
+                if K > 1 and r.state["env_steps"] > r.n0_steps:
+                    data = json.dumps(json_safe(sm), indent=2, allow_nan=False).encode()
+                    atomic_write(r.out / "summary.json", lambda f, data=data: f.write(data))
+            data = json.dumps(json_safe(summary), indent=2, allow_nan=False).encode()
+            atomic_write(out / "summary.json", lambda f: f.write(data))
+        return summary
 
 
 def _seed_summary(a: TrainArgs, r: _SeedRun, agent, n0_updates: int, t0: float, interrupted, ckpt: Path | None) -> dict:
