@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from robofish_ros.control import BUILTINS, POLICY_DIR, load_policy  # noqa: E402
 from robofish_ros.control import policy_file as pf  # noqa: E402
-from robofish_ros.control.io import atomic_write  # noqa: E402
+from robofish_ros.files.atomic import atomic_write  # noqa: E402
 
 
 def main() -> int:

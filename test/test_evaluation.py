@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from robofish_ros.core.scenarios import Scenario
-from robofish_ros.evaluation import metrics, protocols, runner
-from robofish_ros.evaluation.protocols import Protocol
+from robofish_ros.core import protocols
+from robofish_ros.evaluation import metrics, runner
+from robofish_ros.core.protocols import Protocol
 from robofish_ros.control import PIDCPGPolicy
 
 

@@ -35,12 +35,13 @@ def test_import_contracts_hold():
 
 
 def test_a_planted_function_local_violation_is_caught(tmp_path):
-    """A copy of the package with three imports hidden inside functions: each contract must break."""
+    """A copy of the package with imports hidden inside functions: each contract must break."""
     pkg = tmp_path / "robofish_ros"
     shutil.copytree(ROOT / "robofish_ros", pkg, ignore=shutil.ignore_patterns("__pycache__", "policies"))
     shutil.copy(ROOT / ".importlinter", tmp_path / ".importlinter")
     plants = {"control/planted.py": "from ..apps import output", "learning/planted.py": "from ..evaluation import stats",
-              "core/planted.py": "import torch"}
+              "core/planted.py": "import torch", "files/planted.py": "from ..core import config",
+              "bag/planted.py": "from ..core import config", "ros2cli/planted.py": "from ..files import atomic"}
     for rel, line in plants.items():
         (pkg / rel).write_text(f"def f():\n    {line}\n    return None\n")
     r = _lint_imports(tmp_path, env_path=tmp_path)
@@ -49,6 +50,10 @@ def test_a_planted_function_local_violation_is_caught(tmp_path):
     assert "robofish_ros.control.planted -> robofish_ros.apps.output" in out, out[-4000:]
     assert "robofish_ros.learning.planted -> robofish_ros.evaluation.stats" in out, out[-4000:]
     assert "robofish_ros.core.planted -> torch" in out, out[-4000:]
+    for line in ("robofish_ros.files.planted -> robofish_ros.core.config",  # files is the lowest layer
+                 "robofish_ros.bag.planted -> robofish_ros.core.config",  # bag and ros2cli stand alone
+                 "robofish_ros.ros2cli.planted -> robofish_ros.files.atomic"):
+        assert line in out, out[-4000:]
 
 
 def test_control_imports_neither_torch_nor_rclpy_nor_gymnasium():

@@ -20,7 +20,7 @@ import yaml
 
 from robofish_ros import cli
 from robofish_ros.apps.train import TrainArgs, train
-from robofish_ros.control import rundir
+from robofish_ros.files import rundir
 from robofish_ros.core import config, config_schema
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,7 +66,7 @@ def test_a_folder_is_locked_while_a_run_holds_it(tmp_path):
     with pytest.raises(rundir.RunDirError, match="in use"):
         rundir.claim(d, "evaluate", force=True)  # --force never breaks a live lock
     # another process is refused too, and told who holds the folder
-    code = ("import sys; from robofish_ros.control import rundir\n"
+    code = ("import sys; from robofish_ros.files import rundir\n"
             "try:\n    rundir.claim(sys.argv[1], 'train')\nexcept rundir.RunDirError as e:\n    print(e); sys.exit(3)")
     r = subprocess.run([sys.executable, "-c", code, str(d)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 3 and f"pid {os.getpid()}" in r.stdout
@@ -77,7 +77,7 @@ def test_a_folder_is_locked_while_a_run_holds_it(tmp_path):
 
 def test_a_killed_holder_leaves_no_stale_lock(tmp_path):
     d = tmp_path / "run"
-    code = ("import sys, time; from robofish_ros.control import rundir\n"
+    code = ("import sys, time; from robofish_ros.files import rundir\n"
             "rd = rundir.claim(sys.argv[1], 'evaluate'); open(sys.argv[1] + '/episodes.csv', 'w').write('x');"
             "print('held', flush=True); time.sleep(60)")
     p = subprocess.Popen([sys.executable, "-c", code, str(d)], stdout=subprocess.PIPE, text=True)

@@ -8,7 +8,8 @@ import json
 
 import pytest
 
-from robofish_ros.evaluation import protocols, runner
+from robofish_ros.core import protocols
+from robofish_ros.evaluation import runner
 from robofish_ros import control as policies
 
 NETS = {"td3-target": ("target", 12, 1), "td3-obstacle": ("obstacle", 27, 1), "td3-station": ("station", 12, 2),

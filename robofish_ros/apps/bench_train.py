@@ -23,7 +23,8 @@ import numpy as np
 import torch
 
 from ..core import config as _config
-from ..evaluation import protocols, runner
+from ..core import protocols
+from ..evaluation import runner
 from ..learning.config import TRAIN_THREADS, TD3Config
 from ..learning.train import TrainArgs, td3_config
 from .output import Terminated, emit, json_safe, machine, save_json

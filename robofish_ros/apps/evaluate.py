@@ -2,7 +2,7 @@
 
 The default policy is the shipped one of the protocol's task (target, random-start ->
 ``builtin:td3-target``; circle, rect -> ``builtin:td3-obstacle``; constant, gust ->
-``builtin:td3-station``). ``--out`` is claimed as a run folder (:mod:`robofish_ros.control.rundir`):
+``builtin:td3-station``). ``--out`` is claimed as a run folder (:mod:`robofish_ros.files.rundir`):
 a folder holding another run or foreign files is refused unless ``--force``. Every argument and
 the policy are checked before any episode runs. The files are written before the figure, so
 Ctrl-C during the plot keeps them (exit 130); Ctrl-C while the episodes run writes nothing (they
@@ -14,11 +14,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..control import default_policy_spec
-from ..control.rundir import claim
+from ..files.rundir import claim
 from ..core import config as _config
 from ..evaluation import runner
 from ..evaluation.evaluate import episode_lines, prepare, summary_lines, write_episodes
-from ..evaluation.protocols import TASK_OF
+from ..core.protocols import TASK_OF
 from .output import emit, interrupt_code, json_safe, save_figure, write_json
 
 

@@ -13,7 +13,7 @@ import platform
 import signal
 from pathlib import Path
 
-from ..control.io import atomic_write, json_safe
+from ..files.atomic import atomic_write, json_safe
 
 __all__ = ["Terminated", "dumps", "emit", "interrupt_code", "json_safe", "machine", "save_figure", "save_json",
            "write_json"]

@@ -25,13 +25,14 @@ from ..control.policy_file import SUFFIX
 from ..core import config as _config
 from ..core.openloop import gait_metrics, simulate, turn_time
 from ..evaluation import compare as _compare
-from ..evaluation import figures, protocols, runner, stats
+from ..core import protocols
+from ..evaluation import figures, runner, stats
 from ..evaluation.evaluate import write_episodes
 from ..evaluation.metrics import sine_fit_r2
 from ..evaluation.report_text import render
 from ..learning.train import TrainArgs
 from . import bench_train
-from ..control.io import atomic_write
+from ..files.atomic import atomic_write
 from .output import emit, json_safe
 from .tune_pid import grid_search
 

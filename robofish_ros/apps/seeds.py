@@ -15,9 +15,10 @@ import sys
 from pathlib import Path
 
 from ..control import load_policy
-from ..control.io import atomic_write
+from ..files.atomic import atomic_write
 from ..core import config as _config
-from ..evaluation import figures, protocols
+from ..core import protocols
+from ..evaluation import figures
 from ..evaluation.seeds import METRICS, seed_result, summarize_learner
 from .output import emit, json_safe
 

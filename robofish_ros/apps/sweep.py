@@ -30,8 +30,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from ..control import rundir
-from ..control.io import atomic_write
+from ..files import rundir
+from ..files.atomic import atomic_write
 from ..core import config as _config
 from .output import emit, json_safe
 

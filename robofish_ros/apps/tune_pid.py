@@ -17,11 +17,12 @@ import numpy as np
 from tqdm import tqdm
 
 from ..control import PIDCPGPolicy, PIDConfig
-from ..control.io import atomic_write
+from ..files.atomic import atomic_write
 from ..control.pid import DEFAULT_GRID
-from ..control.rundir import claim
+from ..files.rundir import claim
 from ..core import config as _config
-from ..evaluation import protocols, runner
+from ..core import protocols
+from ..evaluation import runner
 from .output import emit, interrupt_code, json_safe, save_figure
 
 

@@ -10,7 +10,7 @@ format, safetensors + JSON sidecar (:mod:`.policy_file`). Training (torch) sits 
 ``robofish_ros.learning``; both evaluation and the ROS policy node load policies from here.
 """
 
-from .io import json_safe
+from ..files.atomic import json_safe
 from .loading import BUILTINS, POLICY_DIR, default_policy_spec, load_net, load_policy, resolve_path
 from .pid import PIDCPGPolicy, PIDConfig, PIDPolicy
 from .policy import NetPolicy, Policy

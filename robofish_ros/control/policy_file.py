@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import atomic_write, json_default, json_safe
+from ..files.atomic import atomic_write, json_default, json_safe
 
 FORMAT = "robofish_ros-policy-1"
 SUFFIX = ".safetensors"

@@ -12,7 +12,8 @@ import numpy as np
 
 from ..control import load_policy
 from ..core import config as _config
-from . import protocols, runner, stats
+from ..core import protocols
+from . import runner, stats
 
 PAIRED_METRICS = (("arrival_time_s", "Arrival time (s)"), ("path_stretch", "Path stretch"),
                   ("path_length_m", "Path length (m)"), ("energy_proxy_m2ps", "Energy proxy (m^2/s)"))

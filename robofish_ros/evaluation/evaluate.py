@@ -9,9 +9,10 @@ import math
 from pathlib import Path
 
 from ..control import load_policy
-from ..control.io import atomic_write
+from ..files.atomic import atomic_write
 from ..core import config as _config
-from . import protocols, runner
+from ..core import protocols
+from . import runner
 
 
 def write_episodes(path: Path, episodes: list[dict]) -> None:

@@ -22,7 +22,7 @@ from ..core.sim import FishModel
 from ..core.tasks import BatchTask, control_timing
 from . import metrics as M
 from . import stats
-from .protocols import Protocol
+from ..core.protocols import Protocol
 
 TRACE_KEYS = ("t", "x", "y", "psi", "lambda", "kappa", "theta1", "theta2", "f_hat", "distance", "clearance",
               "com_clearance", "in_station", "u", "v")

@@ -16,7 +16,8 @@ import math
 
 import numpy as np
 
-from . import protocols, runner, stats
+from ..core import protocols
+from . import runner, stats
 
 #: the report's names of the learners (``robofish train --algo``)
 LEARNER_NAMES = {"td3": "TD3-CPG", "ddpg": "DDPG-CPG", "ppo": "PPO-CPG", "td3-nocpg": "TD3 (no CPG)"}

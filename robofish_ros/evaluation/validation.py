@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 
-from . import protocols, runner
+from ..core import protocols
+from . import runner
 
 VALIDATION_PROTOCOLS = {"target": ("target",), "obstacle": ("circle", "rect"), "station": ("constant", "gust")}
 

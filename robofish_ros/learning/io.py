@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from ..control import policy_file as pf
-from ..control.io import atomic_write, json_default, json_safe
+from ..files.atomic import atomic_write, json_default, json_safe
 from ..control.policy_file import read_sidecar  # noqa: F401  (re-exported: the agents' loaders call io.read_sidecar)
 
 

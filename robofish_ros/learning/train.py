@@ -12,7 +12,7 @@ Layout of ``--out DIR``::
     .robofish-run.json         the manifest: this folder belongs to a training run (command, start, status)
     .robofish.lock             held (flock) while the run writes here; a second command is refused
 
-The folder is claimed first (:mod:`robofish_ros.control.rundir`): another run's folder, an
+The folder is claimed first (:mod:`robofish_ros.files.rundir`): another run's folder, an
 evaluation's or one with foreign files is refused unless ``--force``, which removes only what
 robofish wrote. ``--resume`` continues with the saved run's settings; a given flag that differs
 (``--seed``, ``--num-fish``, ...) is refused, ``--episodes`` must exceed what was done.
@@ -42,8 +42,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..control import rundir
-from ..control.io import atomic_write, json_safe
+from ..files import rundir
+from ..files.atomic import atomic_write, json_safe
 from ..core import config as _config
 from ..envs import RoboFishVectorEnv
 from . import io
@@ -298,7 +298,7 @@ def _max_transitions(a: TrainArgs, cfg) -> int:
 def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) -> dict:
     """Train, validating every ``a.eval_every`` episodes with ``make_validator(task, seed, cfg)`` (see the module doc).
 
-    The run folder is claimed first (:func:`robofish_ros.control.rundir.claim`: one run per folder,
+    The run folder is claimed first (:func:`robofish_ros.files.rundir.claim`: one run per folder,
     refused if it holds another run or foreign files unless ``force``). SIGINT/SIGTERM stop the
     loop after its current step; the checkpoint and ``last`` are written and the summary says
     ``interrupted`` (the command exits non-zero). Nothing is written when nothing was done.

@@ -1,4 +1,4 @@
-"""Small file helpers shared by every layer above: atomic writes and strict-JSON values.
+"""Atomic writes and strict-JSON values, shared by every layer above.
 
 A crash never leaves half a file: :func:`atomic_write` writes to a temp file in the same folder
 and renames it over the target.

@@ -15,7 +15,7 @@ claims it first with :func:`claim`:
   manifest, or for older runs whose own files, show robofish made them; a training run's replay
   buffer included), keeps every other file and says so.
 
-Layer: a file helper like :mod:`.io` (no torch), usable from learning, evaluation and apps.
+Layer: files, the lowest, next to :mod:`.atomic` (no torch); usable from every layer above.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from .io import atomic_write, json_safe
+from .atomic import atomic_write, json_safe
 
 LOCK = ".robofish.lock"
 MANIFEST = ".robofish-run.json"
