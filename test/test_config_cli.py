@@ -79,16 +79,22 @@ def test_every_shipped_config_loads():
 def test_override_runs_the_schema_and_its_cross_checks():
     cfg = config.default()
     with pytest.raises(config.ConfigError, match=r"sensor\.yaml: range_sensor\.beams = 0: must be a whole number "
-                                                 r"in \[1, 361\]"):
+                                                 r"in \[2, 361\]"):
         cfg.override("sensor.range_sensor.beams", 0)
     with pytest.raises(config.ConfigError, match=r"fish\.yaml: joints\.soft_knee = 50\.0: must be below "
                                                  r"fish\.joints\.angle_limit"):
         cfg.override("fish.joints.soft_knee", 50.0)  # in its own range, but above the joint limit
     with pytest.raises(config.ConfigError, match="missing config key 'sensor.range_sensor.beamz'"):
         cfg.override("sensor.range_sensor.beamz", 3)
-    with pytest.raises(config.ConfigError, match=r"sensor\.yaml: range_sensor\.max_range must be \(0, 1000\], "
+    with pytest.raises(config.ConfigError, match=r"sensor\.yaml: range_sensor\.max_range must be \[0\.001, 1000\], "
                                                  r"not a group of keys \(after overriding"):
         cfg.override("sensor.range_sensor.max_range", {"x": 1.0})
+    # the ranges the model's constructors used to repeat (and tighten) are the schema's now
+    for key, value, why in (("sensor.range_sensor.beams", 1, r"must be a whole number in \[2, 361\]"),
+                            ("tasks.modulation.k_f", 1.0, r"must be in \[0, 0\.99\]"),
+                            ("tasks.early_stop.window", 0.05, r"must be >= tasks\.control\.period = 0\.1 s")):
+        with pytest.raises(config.ConfigError, match=why):
+            cfg.override(key, value)
     # changes that are consistent only together go in one call
     both = cfg.override({"fish.joints.angle_limit": 89.0, "fish.joints.soft_knee": 88.0})
     assert (both["fish.joints.angle_limit"], both["fish.joints.soft_knee"]) == (89.0, 88.0)

@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from ..bag import BagError, open_bag
+from ..core import config as _config
 from ..core.protocols import Protocol
 from ..core.scenarios import Scenario
+from ..core.sim import FishModel
 from ..evaluation.evaluate import episode_lines, summary_lines, write_episodes
 from ..evaluation.runner import result_from_states, summarize
 from ..nodes import wire as W
@@ -113,10 +115,12 @@ def evaluate_bag_all(path, cfg=None) -> dict:
     groups: dict[str, list] = {}
     for e in eps:
         groups.setdefault(e["start"].get("protocol", "bag"), []).append(e)
-    return {name: _evaluate(path, g, data, cfg) for name, g in groups.items()}
+    cfg = cfg if cfg is not None else _config.default()
+    model = FishModel.from_config(cfg)  # one model of the config for every protocol in the bag
+    return {name: _evaluate(path, g, data, cfg, model) for name, g in groups.items()}
 
 
-def _evaluate(path, eps, data, cfg):
+def _evaluate(path, eps, data, cfg, model):
     first = eps[0]["start"]
     scen = [Scenario(start=tuple(e["start"]["scenario"]["start"]), target=tuple(e["start"]["scenario"]["target"]),
                      circles=np.asarray(e["start"]["scenario"]["circles"], float),
@@ -129,7 +133,7 @@ def _evaluate(path, eps, data, cfg):
                      [e["start"].get("group", "") for e in eps], [int(e["start"].get("noise_seed", 0)) for e in eps],
                      limit)
     res = result_from_states(proto, first.get("policy") or "(from bag)", [states_of(e) for e in eps], cfg,
-                             direct=bool(first.get("direct")))
+                             direct=bool(first.get("direct")), model=model)
     for m, e in zip(res.episodes, eps):
         m["episode_in_run"] = e["start"]["episode"]
         m["outcome_in_bag"] = e["end"]["outcome"]

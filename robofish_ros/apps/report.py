@@ -110,7 +110,7 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
     R["methods"] = [name for name, _ in methods]
     R["target_seed0"] = {k: runner.summarize(v, cfg) for k, v in res0.items()}
     R["target_seed1"] = {k: runner.summarize(v, cfg) for k, v in res1.items()}
-    n_boot = int(cfg.num("protocols.metrics.bootstrap_resamples", lo=100))
+    n_boot = int(cfg.num("protocols.metrics.bootstrap_resamples"))
     R["paired"] = {}
     if "TD3-CPG" in res0:
         for name, r in res0.items():

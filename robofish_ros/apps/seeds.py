@@ -60,7 +60,7 @@ def study(sweeps: list[str], protocol: str, seed: int, cfg, progress: bool = Fal
         pol = load_policy(r["policy"], task=task, cfg=cfg)
         learners.setdefault(name, []).append({"seed": r["seed"], "policy": r["policy"],
                                               **seed_result(pol, pr, cfg)})
-    resamples = int(cfg.num("protocols.metrics.bootstrap_resamples", lo=100))
+    resamples = int(cfg.num("protocols.metrics.bootstrap_resamples"))
     return {"protocol": protocol, "protocol_seed": seed, "episodes": len(pr), "resamples": resamples, "time_limit_s": limit,
             "learners": {k: {"runs": v, **summarize_learner(v, resamples, seed, limit)} for k, v in learners.items()}}
 

@@ -64,8 +64,8 @@ class PIDCPGPolicy:
 
     def __init__(self, cfg: _config.Config | None = None, pid_cfg: PIDConfig | None = None, name: str = "pid"):
         c = cfg if cfg is not None else _config.default()
-        self.lam_max = c.num("tasks.modulation.lambda_max_target", lo=1e-9)
-        self.dt = c.num("tasks.control.period", lo=1e-9)
+        self.lam_max = c.num("tasks.modulation.lambda_max_target")
+        self.dt = c.num("tasks.control.period")
         self.pid_cfg = pid_cfg or PIDConfig()
         self.name = name
         self.reset(1)

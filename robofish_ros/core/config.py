@@ -77,7 +77,9 @@ class Config:
         return node
 
     def num(self, key: str, lo: float | None = None, hi: float | None = None) -> float:
-        """A finite float, optionally range-checked, with an error that names the key."""
+        """A finite float, with an error that names the key. The ranges of config keys are the schema's
+        (:mod:`.config_schema`, checked on load and on every override); ``lo`` / ``hi`` are for callers
+        that hold values the schema did not see."""
         v = self[key]
         try:
             f = float(v)

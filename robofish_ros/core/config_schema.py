@@ -211,7 +211,7 @@ RULES: dict[str, object] = {
     "tasks.modulation.lambda_max_obstacle": Num(0.0, 10.0, open_lo=True),
     "tasks.modulation.lambda_max_station": Num(0.0, 10.0, open_lo=True),
     "tasks.modulation.dlambda_max": Num(0.0, 10.0, open_lo=True),
-    "tasks.modulation.k_f": Num(0.0, 1.0),  # kappa = 1 + k_f tanh(a) stays > 0
+    "tasks.modulation.k_f": Num(0.0, 0.99),  # kappa = 1 + k_f tanh(a) stays well above 0
     "tasks.observation.speed_scale": Num(0.0, 100.0, open_lo=True),
     "tasks.observation.yaw_rate_scale": Num(0.0, 100.0, open_lo=True),
     "tasks.observation.distance_scale": Num(0.0, 1000.0, open_lo=True),
@@ -219,7 +219,7 @@ RULES: dict[str, object] = {
     "tasks.observation.amplitude_scale": Num(0.0, 10.0, open_lo=True),
     "tasks.success.goal_radius": Num(0.0, 10.0, open_lo=True),
     "tasks.success.station_radius": Num(0.0, 10.0, open_lo=True),
-    "tasks.early_stop.window": Num(0.0, 3600.0, open_lo=True),
+    "tasks.early_stop.window": Num(0.0, 3600.0, open_lo=True),  # and >= tasks.control.period (cross-check)
     "tasks.early_stop.min_progress": Num(0.0, 100.0),
     "tasks.early_stop.station_max_distance": Num(0.0, 1000.0, open_lo=True),
     **{f"tasks.reward_target.{k}": _W for k in ("w_d", "w_h", "w_v", "w_s", "w_r", "w_lambda", "w_dlambda", "w_e",
@@ -245,9 +245,9 @@ RULES: dict[str, object] = {
     "tasks.scenario_obstacle.rect_probability": Num(0.0, 1.0),
     "tasks.scenario_station.gust_probability": Num(0.0, 1.0),
     # ---------------------------------------------------------------- sensor.yaml
-    "sensor.range_sensor.beams": Int(1, 361),
-    "sensor.range_sensor.field_of_view": Num(0.0, 360.0, open_lo=True),
-    "sensor.range_sensor.max_range": Num(0.0, 1000.0, open_lo=True),
+    "sensor.range_sensor.beams": Int(2, 361),  # two at least: the beams span the field of view, edge to edge
+    "sensor.range_sensor.field_of_view": Num(1.0, 360.0),
+    "sensor.range_sensor.max_range": Num(1e-3, 1000.0),
     "sensor.range_sensor.noise_std": Num(0.0, 100.0),
     "sensor.range_sensor.mount_forward": Num(-2.0, 2.0),
     # ---------------------------------------------------------------- currents.yaml
@@ -398,5 +398,8 @@ def problems(values: dict, units: dict | None = None) -> list[tuple[str, object,
                     f"{ctl['period']!r} s"))
     elif values["protocols"]["target_hard"]["time_limit"] < ctl["period"]:
         out.append(("protocols.target_hard.time_limit", values["protocols"]["target_hard"]["time_limit"],
+                    f"must be >= tasks.control.period = {ctl['period']!r} s"))
+    elif values["tasks"]["early_stop"]["window"] < ctl["period"]:
+        out.append(("tasks.early_stop.window", values["tasks"]["early_stop"]["window"],
                     f"must be >= tasks.control.period = {ctl['period']!r} s"))
     return out

@@ -74,7 +74,7 @@ class Scales:
     def from_config(cls, cfg: _config.Config | None = None) -> "Scales":
         c = cfg if cfg is not None else _config.default()
         o = "tasks.observation."
-        return cls(*(c.num(o + k, lo=1e-9) for k in
+        return cls(*(c.num(o + k) for k in
                      ("speed_scale", "yaw_rate_scale", "distance_scale", "frequency_scale", "amplitude_scale")))
 
 

@@ -78,11 +78,11 @@ def _target_hard(rng, cfg):
 
 def _random_start(rng, cfg):
     p = "protocols.random_start."
-    box = cfg.num(p + "start_box", lo=0.0)
+    box = cfg.num(p + "start_box")
     hlo, hhi = _range(cfg, p + "heading_range")
     tx, ty = cfg[p + "target"]
     sc = []
-    for _ in range(int(cfg.num(p + "episodes", lo=1))):
+    for _ in range(int(cfg.num(p + "episodes"))):
         x0, y0 = rng.uniform(-box, box, 2)
         psi0 = math.radians(rng.uniform(hlo, hhi))
         sc.append(Scenario(start=(float(x0), float(y0), psi0), target=(float(tx), float(ty))))
@@ -92,7 +92,7 @@ def _random_start(rng, cfg):
 def _circle(rng, cfg):
     p = "protocols.circle."
     sc = []
-    for _ in range(int(cfg.num(p + "episodes", lo=1))):
+    for _ in range(int(cfg.num(p + "episodes"))):
         d = rng.uniform(*_range(cfg, p + "distance_range"))
         a = math.radians(rng.uniform(*_range(cfg, p + "bearing_range")))
         target = (d * math.cos(a), d * math.sin(a))
@@ -109,7 +109,7 @@ def _rect(rng, cfg):
     tx, ty = (float(v) for v in cfg[p + "target"])
     sc, gr = [], []
     for k, (s1, s2, gap, w, h) in enumerate(cfg[p + "scenarios"], start=1):
-        for _ in range(int(cfg.num(p + "trials", lo=1))):
+        for _ in range(int(cfg.num(p + "trials"))):
             off = rng.uniform(*_range(cfg, p + "opening_offset_range"))
             psi0 = math.radians(rng.uniform(*_range(cfg, p + "heading_range")))
             rects = slalom_bars((0.0, 0.0), (tx, ty), s1, s2, gap, w, h, opening_offset=off)
@@ -120,7 +120,7 @@ def _rect(rng, cfg):
 
 def _station(kind):
     def draw(rng, cfg):
-        n = int(cfg.num("protocols.station.episodes", lo=1))
+        n = int(cfg.num("protocols.station.episodes"))
         return [sample_station(rng, cfg, kind=kind) for _ in range(n)], [kind] * n
     return draw
 
@@ -139,5 +139,5 @@ def build(name: str, seed: int = 0, cfg: _config.Config | None = None) -> Protoc
     rng = np.random.default_rng([int(seed), salt])
     scenarios, groups = _DRAW[name](rng, cfg)
     noise = [int(s) for s in rng.integers(0, 2**63, len(scenarios))]
-    limit = cfg.num(_TIME_LIMIT[name], lo=1e-9) if name in _TIME_LIMIT else None
+    limit = cfg.num(_TIME_LIMIT[name]) if name in _TIME_LIMIT else None
     return Protocol(name, TASK_OF[name], int(seed), scenarios, groups, noise, limit)

@@ -71,7 +71,7 @@ def slalom_bars(start_xy, target_xy, s1, s2, gap, w, h, opening_offset=0.0):
 
 def sample_target(rng: np.random.Generator, cfg: _config.Config) -> Scenario:
     dist = _rng_range(rng, cfg["tasks.scenario_target.distance_range"])
-    box = cfg.num("tasks.scenario_target.start_box", lo=0.0)
+    box = cfg.num("tasks.scenario_target.start_box")
     if rng.random() < 0.5:
         x0, y0 = rng.uniform(-box, box, size=2)
     else:
@@ -89,7 +89,7 @@ def sample_obstacle(rng: np.random.Generator, cfg: _config.Config) -> Scenario:
     target = (dist * math.cos(bearing), dist * math.sin(bearing))
     g, n, D = path_frame(start[:2], target)
     c = "tasks.scenario_obstacle."
-    if rng.random() < cfg.num(c + "rect_probability", lo=0.0, hi=1.0):
+    if rng.random() < cfg.num(c + "rect_probability"):
         s1 = rng.uniform(0.45, 0.6)
         s2 = s1 + rng.uniform(0.1, 0.15)
         rects = slalom_bars(start[:2], target, s1, s2, gap=rng.uniform(0.6, 1.0), w=0.30, h=1.60,
@@ -104,7 +104,7 @@ def sample_obstacle(rng: np.random.Generator, cfg: _config.Config) -> Scenario:
 
 def sample_station(rng: np.random.Generator, cfg: _config.Config, kind: str | None = None) -> Scenario:
     if kind is None:
-        kind = "gust" if rng.random() < cfg.num("tasks.scenario_station.gust_probability", lo=0.0, hi=1.0) else "constant"
+        kind = "gust" if rng.random() < cfg.num("tasks.scenario_station.gust_probability") else "constant"
     key = "currents.station_gust." if kind == "gust" else "currents.station_constant."
     speed = _rng_range(rng, cfg[key + "speed_range"])
     direction = math.pi + math.radians(_rng_range(rng, cfg[key + "direction_range"]))  # head-on: flows toward -x

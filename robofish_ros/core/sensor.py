@@ -28,10 +28,10 @@ class RangeSensor:
     @classmethod
     def from_config(cls, cfg: _config.Config | None = None) -> "RangeSensor":
         c = cfg if cfg is not None else _config.default()
-        beams = int(c.num("sensor.range_sensor.beams", lo=2))
-        return cls(beams=beams, fov=math.radians(c.num("sensor.range_sensor.field_of_view", lo=1.0, hi=360.0)),
-                   max_range=c.num("sensor.range_sensor.max_range", lo=1e-3),
-                   noise_std=c.num("sensor.range_sensor.noise_std", lo=0.0),
+        beams = int(c.num("sensor.range_sensor.beams"))
+        return cls(beams=beams, fov=math.radians(c.num("sensor.range_sensor.field_of_view")),
+                   max_range=c.num("sensor.range_sensor.max_range"),
+                   noise_std=c.num("sensor.range_sensor.noise_std"),
                    mount_forward=c.num("sensor.range_sensor.mount_forward"))
 
     @property

@@ -29,7 +29,7 @@ class FishModel:
     @classmethod
     def from_config(cls, cfg: _config.Config | None = None) -> "FishModel":
         c = cfg if cfg is not None else _config.default()
-        return cls(P=PP.pack(c), dt=c.num("fish.integration.dt", lo=1e-5, hi=0.1), cin0=c.num("cpg.initial.cin_left"))
+        return cls(P=PP.pack(c), dt=c.num("fish.integration.dt"), cin0=c.num("cpg.initial.cin_left"))
 
     # ---------------------------------------------------------------- state
     def initial_state(self, n: int = 1, x=0.0, y=0.0, psi=0.0) -> np.ndarray:

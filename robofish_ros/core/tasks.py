@@ -50,12 +50,12 @@ __all__ = ["BASE_OBS_DIM", "TASKS", "BatchTask", "control_timing", "safety_rewar
 def control_timing(cfg: _config.Config, dt: float, episode_time: float | None = None) -> tuple[int, float, int]:
     """(physics steps per control period, control period in s, control steps per episode).
     ``episode_time``: a protocol's own limit (s) instead of ``tasks.control.episode_time``."""
-    period = cfg.num("tasks.control.period", lo=dt)
+    period = cfg.num("tasks.control.period")
     n_sub = int(round(period / dt))
     if abs(n_sub * dt - period) > 1e-9:
         raise _config.ConfigError("tasks.control.period must be a whole number of fish.integration.dt steps")
     control_period = n_sub * dt
-    limit = cfg.num("tasks.control.episode_time", lo=period) if episode_time is None else float(episode_time)
+    limit = cfg.num("tasks.control.episode_time") if episode_time is None else float(episode_time)
     if not limit >= period:
         raise _config.ConfigError(f"an episode time limit of {limit!r} s is shorter than one control period ({period} s)")
     return n_sub, control_period, int(round(limit / control_period))
@@ -76,17 +76,17 @@ class BatchTask:
         self.sensor = RangeSensor.from_config(c)
         self.n_sub, self.control_period, self.max_steps = control_timing(c, self.model.dt, episode_time)
         m = "tasks.modulation."
-        self.lam_max = c.num(m + f"lambda_max_{task}", lo=0.0)
-        self.dlam_max = c.num(m + "dlambda_max", lo=0.0)
-        self.k_f = c.num(m + "k_f", lo=0.0, hi=0.99)
+        self.lam_max = c.num(m + f"lambda_max_{task}")
+        self.dlam_max = c.num(m + "dlambda_max")
+        self.k_f = c.num(m + "k_f")
         self.w = dict(c[f"tasks.reward_{task}"])
         self.scales = O.Scales.from_config(c)
-        self.goal_radius = c.num("tasks.success.goal_radius", lo=0.0)
-        self.station_radius = c.num("tasks.success.station_radius", lo=0.0)
-        self.es_window = c.num("tasks.early_stop.window", lo=self.control_period)
-        self.es_progress = c.num("tasks.early_stop.min_progress", lo=0.0)
-        self.es_station = c.num("tasks.early_stop.station_max_distance", lo=0.0)
-        self.half_width = c.num("fish.geometry.body_half_width", lo=0.0)
+        self.goal_radius = c.num("tasks.success.goal_radius")
+        self.station_radius = c.num("tasks.success.station_radius")
+        self.es_window = c.num("tasks.early_stop.window")
+        self.es_progress = c.num("tasks.early_stop.min_progress")
+        self.es_station = c.num("tasks.early_stop.station_max_distance")
+        self.half_width = c.num("fish.geometry.body_half_width")
         self.obs_dim = BASE_OBS_DIM + (self.sensor.beams + 4 if task == "obstacle" else 0)
         self.act_dim = 2 if (direct or task == "station") else 1
         N = self.n

@@ -53,7 +53,7 @@ def compare(protocol: str, specs: list[str], seed: int = 0, cfg: _config.Config 
         r = runner.run(pol, pr, cfg, progress=progress)
         r.policy = spec
         res.append(r)
-    n = int(cfg.num("protocols.metrics.bootstrap_resamples", lo=100))
+    n = int(cfg.num("protocols.metrics.bootstrap_resamples"))
     return {"protocol": protocol, "seed": seed, "reference": specs[0],
             "summaries": [runner.summarize(r, cfg) for r in res],
             "comparisons": [paired(res[0], r, n, seed) for r in res[1:]]}

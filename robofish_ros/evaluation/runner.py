@@ -83,21 +83,22 @@ def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress:
     traces = {k: np.array(v) for k, v in tr.items()}
     live = np.array(alive_tr)
     return EvalResult(protocol, policy.name, episode_metrics(protocol, task.control_period, task.direct, traces, live,
-                                                             end, success, collision, d0, cfg),
+                                                             end, success, collision, d0, cfg, task.model),
                       traces, task.control_period)
 
 
 def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cfg: _config.Config | None = None,
-                       direct: bool = False) -> EvalResult:
+                       direct: bool = False, model: FishModel | None = None) -> EvalResult:
     """The same metrics from recorded states instead of a live task (``robofish bag-eval``).
 
     ``episodes[i]``: ``t`` (K+1,), ``S`` (K+1, STATE_DIM) and ``INP`` (K+1, INPUT_DIM), the state at
     the reset and after each of K control steps with the inputs of the step that led there, and
     optionally ``ended`` (the episode ended at its last state for another reason: it diverged). The
-    read-outs are the ones :meth:`BatchTask.info` computes, through the same functions.
+    read-outs are the ones :meth:`BatchTask.info` computes, through the same functions. ``model``: the
+    run's model of ``cfg`` (made here if not given).
     """
     cfg = cfg if cfg is not None else _config.default()
-    model = FishModel.from_config(cfg)
+    model = model if model is not None else FishModel.from_config(cfg)
     n_sub, period, max_steps = control_timing(cfg, model.dt, protocol.time_limit)
     n = len(protocol)
     K = max([len(e["t"]) - 1 for e in episodes] + [1])
@@ -107,10 +108,10 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
     success = np.zeros(n, bool)
     collision = np.zeros(n, bool)
     d0 = np.full(n, np.nan)
-    goal = cfg.num("tasks.success.goal_radius", lo=0.0)
-    station_r = cfg.num("tasks.success.station_radius", lo=0.0)
+    goal = cfg.num("tasks.success.goal_radius")
+    station_r = cfg.num("tasks.success.station_radius")
     coll = cfg.num("tasks.reward_obstacle.collision_clearance")
-    half = cfg.num("fish.geometry.body_half_width", lo=0.0)
+    half = cfg.num("fish.geometry.body_half_width")
     for i, (sc, e) in enumerate(zip(protocol.scenarios, episodes)):
         S, INP = np.asarray(e["S"], float), np.asarray(e["INP"], float)
         m = len(S)
@@ -149,16 +150,16 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
             mc = clear.min()
             end["min_clear"][i] = np.inf if mc >= BIG / 2 else mc
     return EvalResult(protocol, policy, episode_metrics(protocol, period, direct, tr, live, end, success, collision,
-                                                        d0, cfg), tr, period)
+                                                        d0, cfg, model), tr, period)
 
 
-def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg):
-    """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded."""
+def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg, model):
+    """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded, with the run's model of ``cfg``."""
     dt = control_period
-    lim = FishModel.from_config(cfg).P[PP.P_SERVO_LIMIT]
-    sat_f = cfg.num("protocols.metrics.saturation_fraction", lo=0.0, hi=1.0)
-    safe_c = cfg.num("tasks.reward_obstacle.safe_pass_clearance", lo=0.0)
-    stay_ok = cfg.num("protocols.metrics.station_success_stay_ratio", lo=0.0, hi=1.0)
+    lim = model.P[PP.P_SERVO_LIMIT]
+    sat_f = cfg.num("protocols.metrics.saturation_fraction")
+    safe_c = cfg.num("tasks.reward_obstacle.safe_pass_clearance")
+    stay_ok = cfg.num("protocols.metrics.station_success_stay_ratio")
     in_st = M.masked_mean(np.nan_to_num(tr["in_station"]), live)
     dist_mean = M.masked_mean(np.nan_to_num(tr["distance"]), live)
     lam_abs = M.masked_mean(np.abs(np.nan_to_num(tr["lambda"])), live)
@@ -231,7 +232,7 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
         ks = sum(e["safe_pass"] for e in eps)
         out.update(safe_passes=ks, safe_pass_rate=ks / n, safe_pass_wilson_ci=list(stats.wilson(ks, n)))
     if result.protocol.task == "station":
-        res = int(cfg.num("protocols.metrics.bootstrap_resamples", lo=100))
+        res = int(cfg.num("protocols.metrics.bootstrap_resamples"))
         sr = [e["stay_ratio"] for e in eps]
         m, lo, hi = stats.bootstrap_mean(sr, res, seed=result.protocol.seed)
         out.update(stay_ratio_mean=m, stay_ratio_std=_mean_std(sr)[1], stay_ratio_bootstrap_ci=[lo, hi])
@@ -241,7 +242,7 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
             out[f"{key}_all_std"] = ss
         out["distance_mean_m"] = out["distance_mean_m_all"]
     if "r2_theta1" in eps[0]:
-        thr = cfg.num("protocols.metrics.sine_r2_threshold", lo=0.0, hi=1.0)
+        thr = cfg.num("protocols.metrics.sine_r2_threshold")
         for key in ("r2_theta1", "r2_theta2", "saturation_theta1", "saturation_theta2"):
             out[f"{key}_mean"], out[f"{key}_std"] = _mean_std(e[key] for e in eps)
         out["biomimetic_rate"] = float(np.mean([e["r2_theta1"] >= thr and e["r2_theta2"] >= thr for e in eps]))
