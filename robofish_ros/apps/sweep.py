@@ -109,8 +109,8 @@ def run_job(job: Job) -> list[dict]:
     from ..learning.train import TrainArgs
     from .train import train
     cfg = _config.default()
-    for k, v in job.overrides.items():
-        cfg = cfg.override(k, v)
+    if job.overrides:  # all at once: a combination is checked as a whole (override runs the schema)
+        cfg = cfg.override(dict(job.overrides))
     kw = dict(job.train)
     if job.algo == "ppo":  # --lr and --n-step are TD3/DDPG's (PPO has its own learning rate and GAE)
         kw.update(lr=None, n_step=None)
