@@ -13,31 +13,16 @@ import numpy as np
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64MultiArray
 
-from ..core.scenarios import MAX_CIRCLES, MAX_RECTS
+from ..core.scenarios import obstacle_slots
 from ..core.sensor import RangeSensor
-from ..core import layout as L
-from . import common as C
-from . import wire as W
+from ..core import layout
+from . import common
+from . import wire
 
 SENSOR_FRAME = "range_sensor"
 
 
-def obstacle_slots(scenario: dict):
-    """Scenario JSON -> padded obstacle arrays (1, M, .) + masks, as the tasks hold them."""
-    circles = np.zeros((1, MAX_CIRCLES, 3))
-    rects = np.zeros((1, MAX_RECTS, 5))
-    cm = np.zeros((1, MAX_CIRCLES), bool)
-    rm = np.zeros((1, MAX_RECTS), bool)
-    c = np.asarray(scenario.get("circles", []), float).reshape(-1, 3)
-    r = np.asarray(scenario.get("rects", []), float).reshape(-1, 5)
-    circles[0, :len(c)] = c
-    cm[0, :len(c)] = True
-    rects[0, :len(r)] = r
-    rm[0, :len(r)] = True
-    return circles, cm, rects, rm
-
-
-class RangeSensorNode(C.GraphNode):
+class RangeSensorNode(common.GraphNode):
     def __init__(self):
         super().__init__("range_sensor")
         self.sensor = RangeSensor.from_config(self.cfg)
@@ -45,14 +30,19 @@ class RangeSensorNode(C.GraphNode):
         self.rng = np.random.default_rng(0)
         self.obst = obstacle_slots({})
         self.active = False
-        self.pub = self.create_publisher(LaserScan, C.TOPIC_SCAN, C.QOS_DATA)
+        self.pub = self.create_publisher(LaserScan, common.TOPIC_SCAN, common.QOS_DATA)
         self.need(self.pub, 1)  # policy
-        self.create_subscription(Float64MultiArray, C.TOPIC_FISH_STATE, self.on_state, C.QOS_DATA)
+        self.create_subscription(Float64MultiArray, common.TOPIC_FISH_STATE, self.on_state, common.QOS_DATA)
         s = self.sensor
         self.scan = LaserScan(angle_min=float(-0.5 * s.fov), angle_max=float(0.5 * s.fov),
                               angle_increment=float(s.fov / (s.beams - 1)), range_min=0.0,
                               range_max=float(s.max_range))
-        self.scan.header.frame_id = SENSOR_FRAME
+        self.scan.header.frame_id = self.frame(SENSOR_FRAME)
+
+    def warm_up(self):
+        zero = np.zeros(1)  # numba: the ray caster, compiled or loaded now
+        self.sensor.read(zero, zero, zero, *obstacle_slots({"circles": [[2.0, 0.0, 0.5]]}),
+                         np.zeros((1, self.sensor.beams)))
 
     def start_episode(self, ev):
         self.rng = np.random.default_rng(int(ev.get("noise_seed", 0)))
@@ -62,18 +52,15 @@ class RangeSensorNode(C.GraphNode):
     def end_episode(self, ev):
         self.active = False
 
-    def all_done(self, ev):
-        self.done = True
-
     def on_state(self, msg: Float64MultiArray):
         if not self.active:
             return
         d = msg.data
-        if len(d) != W.FISH_STATE_LEN:
-            self.reject("fish_state", f"{C.TOPIC_FISH_STATE}: expected {W.FISH_STATE_LEN} values, got {len(d)}")
+        if len(d) != wire.FISH_STATE_LEN:
+            self.reject("fish_state", f"{common.TOPIC_FISH_STATE}: expected {wire.FISH_STATE_LEN} values, got {len(d)}")
             return
         t = float(d[0])
-        x, y, psi = np.array([d[1 + L.X]]), np.array([d[1 + L.Y]]), np.array([d[1 + L.PSI]])
+        x, y, psi = np.array([d[1 + layout.X]]), np.array([d[1 + layout.Y]]), np.array([d[1 + layout.PSI]])
         noise = self.rng.standard_normal((1, self.sensor.beams)) if self.noise else None
         beams = self.sensor.read(x, y, psi, *self.obst, noise)[0]
         self.scan.header.stamp = self.stamp(t)
@@ -84,7 +71,7 @@ class RangeSensorNode(C.GraphNode):
 
 
 def main(args=None):
-    raise SystemExit(C.run(RangeSensorNode, args))
+    raise SystemExit(common.run(RangeSensorNode, args))
 
 
 if __name__ == "__main__":

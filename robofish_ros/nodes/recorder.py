@@ -1,7 +1,7 @@
 """``recorder``: every topic of the graph, serialized CDR, into a rosbag2 bag (MCAP default).
 
     recorder --ros-args -p bag:=runs/bag1 [-p storage:=sqlite3] [-p topics:="[/odom, /scan]"]
-             [-p exclude:='/rosout|/parameter_events'] [-p tf_from:=/odom] [-p use_sim_time:=true]
+             [-p exclude:='/rosout|/parameter_events'] [-p tf_from:=odom] [-p regex:='^/fish1/'] [-p use_sim_time:=true]
 
 Like ``ros2 bag record``: topics are discovered through the graph API every ``discovery_period``
 seconds (wall time) and subscribed raw (no deserialization) with a QoS that matches what the
@@ -20,7 +20,6 @@ folder that exists and is not empty is refused (exit 2). A SIGKILL leaves a bag 
 
 from __future__ import annotations
 
-import importlib
 import json
 import re
 import struct
@@ -40,6 +39,10 @@ from std_msgs.msg import String
 from robofish_ros.bag import BagError, BagWriter
 from robofish_ros.bag.tf import TF_TOPIC, tf_from_odometry, write_tf_from_odometry
 
+from .topic_discovery import TopicDiscovery, hidden, matching_qos, message_class
+
+__all__ = ["Recorder", "hidden", "message_class", "subscription_qos"]  # the last three: topic_discovery's
+
 STATUS_TOPIC = "~/status"
 QOS_STATUS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -50,22 +53,7 @@ PENDING_MAX = 10_000  # messages held while use_sim_time waits for the first /cl
 
 def subscription_qos(offered) -> QoSProfile:
     """rosbag2's adaptation to the offers: reliable only if every publisher is, likewise transient local."""
-    offered = list(offered)
-    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
-def message_class(msgtype: str):
-    """``pkg/msg/Name`` -> the generated Python class (ImportError/AttributeError when not installed)."""
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-
-
-def hidden(topic: str) -> bool:
-    return any(part.startswith("_") for part in topic.split("/"))
+    return matching_qos(offered, SUBSCRIPTION_DEPTH)
 
 
 def default_bag_name() -> str:
@@ -94,9 +82,13 @@ class Recorder(Node):
         exclude = self.declare_parameter(
             "exclude", "", desc("regular expression (re.search) of topics not to record; '' = none",
                                 read_only=True)).value
-        self.tf_from = self.declare_parameter(
-            "tf_from", "/odom", desc("nav_msgs/Odometry topic to derive /tf (world -> base_link) from; "
-                                     "'' = off", read_only=True)).value
+        tf_from = self.declare_parameter(
+            "tf_from", "odom", desc("nav_msgs/Odometry topic(s), comma-separated, to derive /tf (odometry frame -> "
+                                    "child frame) from; relative names resolve in this node's namespace; '' = off",
+                                    read_only=True)).value
+        regex = self.declare_parameter(
+            "regex", "", desc("regular expression (re.search) a topic must match to be recorded, as rosbag2's "
+                              "--regex; '' = every topic", read_only=True)).value
         flush = self.declare_parameter(
             "flush_interval", 0.5, desc("seconds of wall time between flushes (what a SIGKILL may lose)",
                                         read_only=True,
@@ -108,11 +100,15 @@ class Recorder(Node):
                                                                                    to_value=60.0)])).value
 
         self.topics = {self._absolute(t) for t in topics if t}
-        try:
-            self.exclude = re.compile(exclude) if exclude else None
-        except re.error as e:
-            self._fail(f"exclude: not a regular expression ({e})")
-            return
+        self.tf_from = {self._absolute(t.strip()) for t in tf_from.split(",") if t.strip()}
+        patterns = {}
+        for key, text in (("exclude", exclude), ("regex", regex)):
+            try:
+                patterns[key] = re.compile(text) if text else None
+            except re.error as e:
+                self._fail(f"{key}: {text!r} is not a regular expression ({e})")
+                return
+        self.exclude, self.include = patterns["exclude"], patterns["regex"]
         if storage not in ("mcap", "sqlite3"):
             self._fail(f"storage {storage!r}: expected mcap or sqlite3")
             return
@@ -124,8 +120,8 @@ class Recorder(Node):
             return
         self.bag_path = path
         self.storage = storage
-        self._subs: dict[str, object] = {}
-        self._skipped: set[str] = set()
+        self._discovery = TopicDiscovery(self, self._wanted)
+        self._subs = self._discovery.subscriptions
         self._tf_errors = 0
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._pending: list[tuple[str, bytes]] = []
@@ -142,7 +138,7 @@ class Recorder(Node):
         self.get_logger().info(f"recording into {path} ({storage}); topics: "
                                f"{', '.join(sorted(self.topics)) or 'all'}"
                                + (f", excluding /{exclude}/" if exclude else "")
-                               + (f"; /tf from {self.tf_from}" if self.tf_from else ""))
+                               + (f"; /tf from {', '.join(sorted(self.tf_from))}" if self.tf_from else ""))
         self._publish_status()
         self._discover()
 
@@ -152,12 +148,14 @@ class Recorder(Node):
         self.done = True
 
     def _absolute(self, topic: str) -> str:
-        return topic if topic.startswith("/") else "/" + topic
+        return self.resolve_topic_name(topic)
 
     def _wanted(self, topic: str) -> bool:
         if topic == self._status_name or hidden(topic):
             return False
         if self.topics and topic not in self.topics:
+            return False
+        if self.include and not self.include.search(topic):
             return False
         return not (self.exclude and self.exclude.search(topic))
 
@@ -168,31 +166,18 @@ class Recorder(Node):
         if self._pending and (t := self.get_clock().now().nanoseconds):
             self._drain(t)
         new = []
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self._subs or topic in self._skipped or not self._wanted(topic):
-                continue
+        for found in self._discovery.new_topics():
+            topic = found.name
             if topic == TF_TOPIC and self.tf_from:
-                self._skip(topic, f"{TF_TOPIC} is derived from {self.tf_from}; not recording the published one")
-                continue
-            if len(types) != 1:
-                self._skip(topic, f"{topic} carries several types ({', '.join(types)}); not recorded")
-                continue
-            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
-            if not offered:
-                continue  # subscribers only, so far: subscribed once a publisher offers its QoS
-            msgtype = types[0]
-            try:
-                cls = message_class(msgtype)
-            except (ImportError, AttributeError, ValueError):
-                self._skip(topic, f"{topic}: message type {msgtype} is not installed here; not recorded")
+                self._skip(topic, f"{TF_TOPIC} is derived from {', '.join(sorted(self.tf_from))}; not recording the "
+                           "published one")
                 continue
             try:
-                self.writer.add_topic(topic, msgtype, offered)
+                self.writer.add_topic(topic, found.type, found.offered)
             except BagError as e:
                 self._skip(topic, f"{topic}: {e}; not recorded")
                 continue
-            self._subs[topic] = self.create_subscription(cls, topic, partial(self._on_message, topic),
-                                                         subscription_qos(offered), raw=True)
+            self._discovery.subscribe(found, partial(self._on_message, topic), subscription_qos(found.offered))
             new.append(topic)
         if new:
             names = sorted(self._subs)
@@ -200,8 +185,7 @@ class Recorder(Node):
             self._publish_status()
 
     def _skip(self, topic: str, text: str) -> None:
-        self._skipped.add(topic)
-        self.get_logger().warning(text)
+        self._discovery.skip(topic, text)
 
     # ------------------------------------------------------------------ messages
     def _on_message(self, topic: str, data: bytes) -> None:
@@ -225,7 +209,7 @@ class Recorder(Node):
 
     def _record(self, topic: str, t: int, data: bytes) -> None:
         self.writer.write(topic, t, data)
-        if topic == self.tf_from:
+        if topic in self.tf_from:
             try:
                 write_tf_from_odometry(self.writer, data, t)
             except (ValueError, KeyError, IndexError, TypeError, AttributeError, struct.error) as e:
@@ -259,8 +243,7 @@ class Recorder(Node):
     def close(self) -> None:
         if self.writer is None:
             return
-        for sub in self._subs.values():
-            self.destroy_subscription(sub)
+        self._discovery.close()
         if self._pending:
             self._drain(self.get_clock().now().nanoseconds)
         counts = self.writer.close()
