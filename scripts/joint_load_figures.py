@@ -24,7 +24,8 @@ from robofish_ros.core import config as _config
 from robofish_ros.core import layout as L
 from robofish_ros.core.joint_meter import JOINT_STATS_DIM
 from robofish_ros.core.sim import FishModel
-from robofish_ros.evaluation import metrics, protocols, runner
+from robofish_ros.core import protocols
+from robofish_ros.evaluation import metrics, runner
 from robofish_ros.evaluation.evaluate import evaluate
 
 CONTROLLERS = [("TD3-CPG", "builtin:td3-target"), ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target")]

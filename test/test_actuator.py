@@ -116,7 +116,7 @@ class _StageChecked(FishModel):
 def _run_benchmark(spec, episodes, cfg):
     from robofish_ros.control import load_policy
     from robofish_ros.core.tasks import BatchTask
-    from robofish_ros.evaluation import protocols
+    from robofish_ros.core import protocols
 
     pr = protocols.build("target", 0, cfg).head(episodes)
     pol = load_policy(spec, task="target", cfg=cfg)

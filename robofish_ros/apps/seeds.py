@@ -15,9 +15,10 @@ import sys
 from pathlib import Path
 
 from ..control import load_policy
-from ..control.io import atomic_write
+from ..files.atomic import atomic_write
 from ..core import config as _config
-from ..evaluation import figures, protocols
+from ..core import protocols
+from ..evaluation import figures
 from ..evaluation.seeds import METRICS, seed_result, summarize_learner
 from .output import emit, json_safe
 
@@ -59,7 +60,7 @@ def study(sweeps: list[str], protocol: str, seed: int, cfg, progress: bool = Fal
         pol = load_policy(r["policy"], task=task, cfg=cfg)
         learners.setdefault(name, []).append({"seed": r["seed"], "policy": r["policy"],
                                               **seed_result(pol, pr, cfg)})
-    resamples = int(cfg.num("protocols.metrics.bootstrap_resamples", lo=100))
+    resamples = int(cfg.num("protocols.metrics.bootstrap_resamples"))
     return {"protocol": protocol, "protocol_seed": seed, "episodes": len(pr), "resamples": resamples, "time_limit_s": limit,
             "learners": {k: {"runs": v, **summarize_learner(v, resamples, seed, limit)} for k, v in learners.items()}}
 

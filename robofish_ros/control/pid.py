@@ -23,6 +23,10 @@ class PIDConfig:
     integral_limit: float = 3.0  # rad s, anti-windup clamp
 
 
+#: ``robofish tune-pid``'s grid; the paper's gains (PIDConfig's defaults) are on it, so their rank shows
+DEFAULT_GRID = {"kp": (0.5, 1.0, 1.65, 2.5, 4.0), "ki": (0.0, 0.07, 0.2), "kd": (0.0, 0.25, 0.5, 1.0, 2.0)}
+
+
 @dataclass
 class PIDPolicy:
     lam_max: float
@@ -60,8 +64,8 @@ class PIDCPGPolicy:
 
     def __init__(self, cfg: _config.Config | None = None, pid_cfg: PIDConfig | None = None, name: str = "pid"):
         c = cfg if cfg is not None else _config.default()
-        self.lam_max = c.num("tasks.modulation.lambda_max_target", lo=1e-9)
-        self.dt = c.num("tasks.control.period", lo=1e-9)
+        self.lam_max = c.num("tasks.modulation.lambda_max_target")
+        self.dt = c.num("tasks.control.period")
         self.pid_cfg = pid_cfg or PIDConfig()
         self.name = name
         self.reset(1)

@@ -18,6 +18,7 @@ Rule kinds:
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 
@@ -217,7 +218,7 @@ RULES: dict[str, object] = {
     "tasks.modulation.lambda_max_obstacle": Num(0.0, 10.0, open_lo=True),
     "tasks.modulation.lambda_max_station": Num(0.0, 10.0, open_lo=True),
     "tasks.modulation.dlambda_max": Num(0.0, 10.0, open_lo=True),
-    "tasks.modulation.k_f": Num(0.0, 1.0),  # kappa = 1 + k_f tanh(a) stays > 0
+    "tasks.modulation.k_f": Num(0.0, 0.99),  # kappa = 1 + k_f tanh(a) stays well above 0
     "tasks.observation.speed_scale": Num(0.0, 100.0, open_lo=True),
     "tasks.observation.yaw_rate_scale": Num(0.0, 100.0, open_lo=True),
     "tasks.observation.distance_scale": Num(0.0, 1000.0, open_lo=True),
@@ -225,7 +226,7 @@ RULES: dict[str, object] = {
     "tasks.observation.amplitude_scale": Num(0.0, 10.0, open_lo=True),
     "tasks.success.goal_radius": Num(0.0, 10.0, open_lo=True),
     "tasks.success.station_radius": Num(0.0, 10.0, open_lo=True),
-    "tasks.early_stop.window": Num(0.0, 3600.0, open_lo=True),
+    "tasks.early_stop.window": Num(0.0, 3600.0, open_lo=True),  # and >= tasks.control.period (cross-check)
     "tasks.early_stop.min_progress": Num(0.0, 100.0),
     "tasks.early_stop.station_max_distance": Num(0.0, 1000.0, open_lo=True),
     **{f"tasks.reward_target.{k}": _W for k in ("w_d", "w_h", "w_v", "w_s", "w_r", "w_lambda", "w_dlambda", "w_e",
@@ -251,9 +252,9 @@ RULES: dict[str, object] = {
     "tasks.scenario_obstacle.rect_probability": Num(0.0, 1.0),
     "tasks.scenario_station.gust_probability": Num(0.0, 1.0),
     # ---------------------------------------------------------------- sensor.yaml
-    "sensor.range_sensor.beams": Int(1, 361),
-    "sensor.range_sensor.field_of_view": Num(0.0, 360.0, open_lo=True),
-    "sensor.range_sensor.max_range": Num(0.0, 1000.0, open_lo=True),
+    "sensor.range_sensor.beams": Int(2, 361),  # two at least: the beams span the field of view, edge to edge
+    "sensor.range_sensor.field_of_view": Num(1.0, 360.0),
+    "sensor.range_sensor.max_range": Num(1e-3, 1000.0),
     "sensor.range_sensor.noise_std": Num(0.0, 100.0),
     "sensor.range_sensor.mount_forward": Num(-2.0, 2.0),
     # ---------------------------------------------------------------- currents.yaml
@@ -325,10 +326,41 @@ def rule_for(key: str):
     return RULES.get(parent + ".*")
 
 
-def problems(values: dict, units: dict | None = None) -> list[tuple[str, object, str]]:
-    """Every (dotted key, value, reason) of ``values`` that breaks a rule, is missing, or fails a cross-check."""
-    units = units or {}
+def _children(prefix: str) -> set[str]:
+    """The names the rules know directly under a dotted prefix (``"sensor.range_sensor"`` -> beams, ...)."""
+    depth = prefix.count(".") + 1 if prefix else 0
+    return {key.split(".")[depth] for key in RULES
+            if (not prefix or key.startswith(prefix + ".")) and key.count(".") >= depth}
+
+
+def unknown(values: dict, prefix: str = "") -> list[tuple[str, object, str]]:
+    """(dotted key, value, reason) of every key no rule knows -- a typo ("beamz") would otherwise be
+    silently ignored while the model runs on the default. Only the outermost unknown name is named
+    (a misspelt group is one problem, not one per key inside it), with the nearest known name."""
     out = []
+    known = _children(prefix)
+    for name, v in values.items():
+        key = f"{prefix}.{name}" if prefix else name
+        if name in known and "*" not in known:
+            if isinstance(v, dict) and key not in RULES:
+                out += unknown(v, key)
+            elif isinstance(v, dict):
+                out.append((key, None, f"must be {RULES[key].allowed()}, not a group of keys"))
+            continue
+        if "*" in known:  # a free-named entry (a sector): its value is the rule's to check
+            continue
+        near = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.5)
+        where = prefix.split(".", 1)[1] + "." if "." in prefix else ""
+        hint = f"did you mean '{where}{near[0]}'?" if near else f"known here: {', '.join(sorted(known))}"
+        out.append((key, None, f"is not a known key ({hint})"))
+    return out
+
+
+def problems(values: dict, units: dict | None = None) -> list[tuple[str, object, str]]:
+    """Every (dotted key, value, reason) of ``values`` that is unknown, breaks a rule, is missing, or fails a
+    cross-check."""
+    units = units or {}
+    out = unknown(values)
     seen = set()
     for key, v in leaves(values):
         rule = rule_for(key)
@@ -342,7 +374,7 @@ def problems(values: dict, units: dict | None = None) -> list[tuple[str, object,
             with_unit = unit and unit != "1" and isinstance(rule, (Num, Pair, Vec))
             out.append((key, v, str(e) + (f" {unit}" if with_unit else "")))
     for key in RULES:
-        if key not in seen:
+        if key not in seen and key not in {k for k, _, _ in out}:
             out.append((key.removesuffix(".*"), None, f"is missing; it must be {RULES[key].allowed()}"))
     if out:
         return out
@@ -373,5 +405,8 @@ def problems(values: dict, units: dict | None = None) -> list[tuple[str, object,
                     f"{ctl['period']!r} s"))
     elif values["protocols"]["target_hard"]["time_limit"] < ctl["period"]:
         out.append(("protocols.target_hard.time_limit", values["protocols"]["target_hard"]["time_limit"],
+                    f"must be >= tasks.control.period = {ctl['period']!r} s"))
+    elif values["tasks"]["early_stop"]["window"] < ctl["period"]:
+        out.append(("tasks.early_stop.window", values["tasks"]["early_stop"]["window"],
                     f"must be >= tasks.control.period = {ctl['period']!r} s"))
     return out

@@ -23,7 +23,7 @@ from ..core.sim import FishModel
 from ..core.tasks import BatchTask, control_timing
 from . import metrics as M
 from . import stats
-from .protocols import Protocol
+from ..core.protocols import Protocol
 
 TRACE_KEYS = ("t", "x", "y", "psi", "lambda", "kappa", "theta1", "theta2", "f_hat", "distance", "clearance",
               "com_clearance", "in_station", "u", "v")
@@ -85,12 +85,13 @@ def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress:
     traces = {k: np.array(v) for k, v in tr.items()}
     live = np.array(alive_tr)
     return EvalResult(protocol, policy.name, episode_metrics(protocol, task.control_period, task.direct, traces, live,
-                                                             end, success, collision, d0, cfg, task.joint_stats),
+                                                             end, success, collision, d0, cfg, task.joint_stats,
+                                                             model=task.model),
                       traces, task.control_period)
 
 
 def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cfg: _config.Config | None = None,
-                       direct: bool = False) -> EvalResult:
+                       direct: bool = False, model: FishModel | None = None) -> EvalResult:
     """The same metrics from recorded states instead of a live task (``robofish bag-eval``).
 
     ``episodes[i]``: ``t`` (K+1,), ``S`` (K+1, STATE_DIM) and ``INP`` (K+1, INPUT_DIM), the state at
@@ -98,10 +99,11 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
     optionally ``ended`` (the episode ended at its last state for another reason: it diverged). The
     read-outs are the ones :meth:`BatchTask.info` computes, through the same functions. The joint
     figures (sampled at every RK4 step, finer than the recording) come from replaying each recorded
-    control period from its recorded start state with its inputs and the scenario's current.
+    control period from its recorded start state with its inputs and the scenario's current. ``model``: the run's model of
+    ``cfg`` (made here if not given).
     """
     cfg = cfg if cfg is not None else _config.default()
-    model = FishModel.from_config(cfg)
+    model = model if model is not None else FishModel.from_config(cfg)
     n_sub, period, max_steps = control_timing(cfg, model.dt, protocol.time_limit)
     n = len(protocol)
     K = max([len(e["t"]) - 1 for e in episodes] + [1])
@@ -112,10 +114,10 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
     collision = np.zeros(n, bool)
     d0 = np.full(n, np.nan)
     joint_stats = np.zeros((n, JOINT_STATS_DIM))
-    goal = cfg.num("tasks.success.goal_radius", lo=0.0)
-    station_r = cfg.num("tasks.success.station_radius", lo=0.0)
+    goal = cfg.num("tasks.success.goal_radius")
+    station_r = cfg.num("tasks.success.station_radius")
     coll = cfg.num("tasks.reward_obstacle.collision_clearance")
-    half = cfg.num("fish.geometry.body_half_width", lo=0.0)
+    half = cfg.num("fish.geometry.body_half_width")
     for i, (sc, e) in enumerate(zip(protocol.scenarios, episodes)):
         S, INP = np.asarray(e["S"], float), np.asarray(e["INP"], float)
         m = len(S)
@@ -156,7 +158,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
             mc = clear.min()
             end["min_clear"][i] = np.inf if mc >= BIG / 2 else mc
     return EvalResult(protocol, policy, episode_metrics(protocol, period, direct, tr, live, end, success, collision,
-                                                        d0, cfg, joint_stats), tr, period)
+                                                        d0, cfg, joint_stats, model=model), tr, period)
 
 
 def _replay_joints(model, S, INP, t, current, n_sub, J):
@@ -168,15 +170,17 @@ def _replay_joints(model, S, INP, t, current, n_sub, J):
         model.advance_measured(s, np.array([t[k]]), np.ascontiguousarray(INP[k + 1].reshape(1, -1)), cp, n_sub, J)
 
 
-def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg, joint_stats=None):
+def episode_metrics(protocol, control_period, direct, tr, live, end, success, collision, d0, cfg, joint_stats=None,
+                    model: FishModel | None = None):
     """Per-episode metrics (SPEC 7) from the traces of a run, live or recorded. ``joint_stats``
     (N, ``joint_meter.JOINT_STATS_DIM``), measured at every RK4 step: the joint figures
-    (:func:`metrics.joint_figures`); NaN without them."""
+    (:func:`metrics.joint_figures`); NaN without them. ``model``: the run's model of ``cfg`` (made
+    here if not given)."""
     dt = control_period
-    lim = FishModel.from_config(cfg).P[PP.P_SERVO_LIMIT]
-    sat_f = cfg.num("protocols.metrics.saturation_fraction", lo=0.0, hi=1.0)
-    safe_c = cfg.num("tasks.reward_obstacle.safe_pass_clearance", lo=0.0)
-    stay_ok = cfg.num("protocols.metrics.station_success_stay_ratio", lo=0.0, hi=1.0)
+    lim = (model if model is not None else FishModel.from_config(cfg)).P[PP.P_SERVO_LIMIT]
+    sat_f = cfg.num("protocols.metrics.saturation_fraction")
+    safe_c = cfg.num("tasks.reward_obstacle.safe_pass_clearance")
+    stay_ok = cfg.num("protocols.metrics.station_success_stay_ratio")
     in_st = M.masked_mean(np.nan_to_num(tr["in_station"]), live)
     dist_mean = M.masked_mean(np.nan_to_num(tr["distance"]), live)
     lam_abs = M.masked_mean(np.abs(np.nan_to_num(tr["lambda"])), live)
@@ -250,7 +254,7 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
         ks = sum(e["safe_pass"] for e in eps)
         out.update(safe_passes=ks, safe_pass_rate=ks / n, safe_pass_wilson_ci=list(stats.wilson(ks, n)))
     if result.protocol.task == "station":
-        res = int(cfg.num("protocols.metrics.bootstrap_resamples", lo=100))
+        res = int(cfg.num("protocols.metrics.bootstrap_resamples"))
         sr = [e["stay_ratio"] for e in eps]
         m, lo, hi = stats.bootstrap_mean(sr, res, seed=result.protocol.seed)
         out.update(stay_ratio_mean=m, stay_ratio_std=_mean_std(sr)[1], stay_ratio_bootstrap_ci=[lo, hi])
@@ -266,7 +270,7 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
         if key.startswith("peak_"):
             out[f"{key}_max"] = max(fin) if fin else math.nan
     if "r2_theta1" in eps[0]:
-        thr = cfg.num("protocols.metrics.sine_r2_threshold", lo=0.0, hi=1.0)
+        thr = cfg.num("protocols.metrics.sine_r2_threshold")
         for key in ("r2_theta1", "r2_theta2", "saturation_theta1", "saturation_theta2"):
             out[f"{key}_mean"], out[f"{key}_std"] = _mean_std(e[key] for e in eps)
         out["biomimetic_rate"] = float(np.mean([e["r2_theta1"] >= thr and e["r2_theta2"] >= thr for e in eps]))
