@@ -251,6 +251,40 @@ def test_killed_node_stops_the_run_naming_it(tmp_path):
     assert not _children(proc.pid)
 
 
+@pytest.mark.timeout(120)
+def test_nodes_do_not_outlive_a_killed_supervisor(tmp_path):
+    """run_stack killed with SIGKILL (no chance to stop anything): every node it started gets SIGTERM
+    from the kernel (PR_SET_PDEATHSIG) and exits; none runs on alone on the domain."""
+    import psutil
+
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(tmp_path / "run"),
+                             "--idle"], env=graph_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    kids = {}
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(kids) < 7:
+            kids = _children(proc.pid)
+            time.sleep(0.2)
+        assert len(kids) == 7, kids
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        gone_by = time.monotonic() + 20
+        alive = dict(kids)
+        while alive and time.monotonic() < gone_by:
+            alive = {n: pid for n, pid in alive.items() if psutil.pid_exists(pid) and
+                     psutil.Process(pid).status() != psutil.STATUS_ZOMBIE}
+            time.sleep(0.2)
+        assert not alive, f"still running after the supervisor's SIGKILL: {alive}"
+    finally:
+        for pid in kids.values():  # whatever the kernel did not stop (a failing run) stops here
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if proc.poll() is None:
+            proc.kill()
+
+
 @pytest.mark.timeout(90)
 def test_params_file_and_runtime_param_set(tmp_path):
     """current_source loads a standard --params-file (rcl's parser) and takes `ros2 param set`."""

@@ -176,8 +176,10 @@ class Stack:
         f = open(log, "w")
         cmd = [sys.executable, "-m", f"robofish_ros.nodes.{node}", "--ros-args", "-r", f"__ns:={namespace}",
                "--params-file", str(params_file)]
-        # a session of its own: Ctrl-C in the terminal reaches the supervisor, which stops the nodes in order
-        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self.env, start_new_session=True)
+        # a session of its own: Ctrl-C in the terminal reaches the supervisor, which stops the nodes in order;
+        # and a node that outlives its supervisor (killed with SIGKILL) gets SIGTERM, never runs on alone
+        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self.env, start_new_session=True,
+                                preexec_fn=_die_with_parent)
         f.close()
         ch = Child(key, proc, log)
         self.children[key] = ch
@@ -263,6 +265,17 @@ class Stack:
                         if n not in ("recorder", "episode_manager", FOXGLOVE_BRIDGE))):
                     listener.spin(0.05)
                 return 0
+
+
+def _die_with_parent() -> None:
+    """In the child before exec (Linux): SIGTERM when the supervisor dies, whatever killed it."""
+    try:
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # not Linux: the supervisor's own shutdown still stops the nodes
+        pass
 
 
 def _signal(proc, sig):
