@@ -83,6 +83,10 @@ class Client:
             subs.append({"id": sid, "channelId": self.channels[topic]["id"]})
         await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
+    async def unsubscribe(self, topics) -> None:
+        ids = [sid for sid, topic in self.subscribed.items() if topic in set(topics)]
+        await self.ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": ids}))
+
 
 def connect(url: str):
     return websockets.connect(url, subprotocols=SUBPROTOCOLS, max_size=None, open_timeout=10)
@@ -248,6 +252,131 @@ def test_run_stack_foxglove_serves_the_graph(tmp_path):
     state = decode_with_schema(channels["/cpg/state"], seen["/cpg/state"][2]).data
     assert len(state) >= 5 and all(math.isfinite(v) for v in state)  # t, λ, κ, θ1_cmd, θ2_cmd, ...
     assert channels["/tf"]["schemaName"] == "tf2_msgs/msg/TFMessage"  # derived from /odom, as in the bag
+
+
+# ---------------------------------------------------------------------------------- on demand
+class GraphProbe:
+    """An rclpy node of the test on a domain of its own: publishers, and the graph's view of who
+    subscribes (``get_subscriptions_info_by_topic``, what ``ros2 topic info -v`` shows)."""
+
+    def __init__(self, domain: int):
+        import rclpy
+
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, args=[], domain_id=domain,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("on_demand_probe", context=self.ctx)
+
+    def bridge_readers(self, topic: str) -> int:
+        return sum(i.node_name == "foxglove_bridge" for i in self.node.get_subscriptions_info_by_topic(topic))
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.ctx)
+
+
+async def _until(cond, timeout: float, what: str):
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            raise AssertionError(f"{what}: not within {timeout} s")
+        await asyncio.sleep(0.05)
+
+
+@pytest.mark.timeout(90)
+def test_bridge_subscribes_only_to_what_clients_watch(tmp_path):
+    """Every topic advertised, none subscribed in ROS until a client subscribes; /tf alone needs the
+    odometry; a latched topic subscribed late still brings its message (from DDS for the first
+    client, from the bridge for the second); the last client leaving ends the subscription."""
+    import threading
+
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
+
+    sys.path.insert(0, str(ROOT / "test"))
+    from test_graph import graph_env
+
+    env = graph_env()
+    probe = GraphProbe(int(env["ROS_DOMAIN_ID"]))
+    node = probe.node
+    odom_pub = node.create_publisher(Odometry, "/odom", 10)
+    latched_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    goal_pub = node.create_publisher(PoseStamped, "/goal_pose", latched_qos)
+    goal = PoseStamped()
+    goal.header.frame_id = "world"
+    goal.pose.position.x = 4.25
+    goal_pub.publish(goal)  # before the bridge exists: only DDS's history can bring it
+    stop = threading.Event()
+
+    def publish_odometry():
+        odom = Odometry()
+        odom.header.frame_id, odom.child_frame_id = "world", "base_link"
+        odom.pose.pose.orientation.w = 1.0
+        while not stop.wait(0.05):
+            odom.pose.pose.position.x += 0.01
+            odom_pub.publish(odom)
+
+    publisher = threading.Thread(target=publish_odometry, daemon=True)
+    publisher.start()
+    log = tmp_path / "bridge.log"
+    with open(log, "w") as f:
+        bridge = subprocess.Popen([sys.executable, "-m", "robofish_ros.nodes.foxglove_bridge", "--ros-args",
+                                   "-p", "port:=0", "-p", "nice:=0"], env=env, stdout=f, stderr=subprocess.STDOUT)
+
+    def data(topic):
+        return lambda f: isinstance(f, tuple) and f[0] == topic and f
+
+    async def scenario(url):
+        async with connect(url) as ws:
+            client = Client(ws)
+            await client.pump(lambda f: {"/odom", "/tf", "/goal_pose"} <= set(client.channels), 30)
+            await asyncio.sleep(1.5)  # three discovery periods: nothing subscribed meanwhile
+            assert (probe.bridge_readers("/odom"), probe.bridge_readers("/goal_pose")) == (0, 0)
+            # /tf alone: the bridge needs /odom for it, and sends /tf but no /odom
+            await client.subscribe(["/tf"])
+            await _until(lambda: probe.bridge_readers("/odom") == 1, 10, "the bridge's /odom reader for /tf")
+            got = []
+            await client.pump(lambda f: isinstance(f, tuple) and got.append(f) is None and len(got) >= 5, 10)
+            assert {f[0] for f in got} == {"/tf"}
+            assert probe.bridge_readers("/goal_pose") == 0
+            # /odom as well: still one reader, now its own messages come
+            await client.subscribe(["/odom"])
+            odom = await client.pump(data("/odom"), 10)
+            assert deserialize_message(odom[2], Odometry).child_frame_id == "base_link"
+            assert probe.bridge_readers("/odom") == 1
+            # the latched goal, published before the bridge started, subscribed now
+            await client.subscribe(["/goal_pose"])
+            first = await client.pump(data("/goal_pose"), 10)
+            assert deserialize_message(first[2], PoseStamped).pose.position.x == 4.25
+            assert probe.bridge_readers("/goal_pose") == 1
+            async with connect(url) as ws2:  # a second client joins the existing reader
+                second = Client(ws2)
+                await second.pump(lambda f: "/goal_pose" in second.channels, 10)
+                await second.subscribe(["/goal_pose"])
+                again = await second.pump(data("/goal_pose"), 10)
+                assert again[2] == first[2]
+            assert probe.bridge_readers("/goal_pose") == 1  # the first client still watches it
+            await client.unsubscribe(["/tf", "/odom"])
+            await _until(lambda: probe.bridge_readers("/odom") == 0, 10, "the /odom reader gone")
+            assert probe.bridge_readers("/goal_pose") == 1
+        await _until(lambda: probe.bridge_readers("/goal_pose") == 0, 10, "the /goal_pose reader gone")
+
+    try:
+        asyncio.run(scenario(_served_url(log, bridge, 30)))
+        bridge.send_signal(signal.SIGINT)
+        assert bridge.wait(timeout=20) == 0, log.read_text()[-2000:]
+    finally:
+        stop.set()
+        publisher.join(timeout=5)
+        if bridge.poll() is None:
+            bridge.kill()
+            bridge.wait()
+        probe.close()
+    assert "subscribed to 0 of" in log.read_text()
 
 
 # ---------------------------------------------------------------------------------- bag play

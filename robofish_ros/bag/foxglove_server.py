@@ -11,6 +11,12 @@ Sending never waits for a client (foxglove-sdk queues per client and drops the o
 client falls behind), so a slow or stalled viewer cannot hold back whoever calls ``log``.
 Latched topics (every publisher transient local: the goal, the obstacles) keep their newest message,
 which is sent again when a client subscribes, as DDS would replay it to a late joiner.
+
+Subscribing on demand (the graph's bridge): with ``on_subscription`` the owner hears of every client's
+subscribe and unsubscribe (``on_subscription(topic, subscribed)``, called from foxglove-sdk's threads)
+and decides itself when a latched message is sent again (``replay``): a reader created for the
+first client gets the publishers' history from DDS, so only a client joining an existing reader
+needs the copy kept here.
 """
 
 from __future__ import annotations
@@ -31,22 +37,31 @@ class LiveViewError(RuntimeError):
 
 
 class _Listener:
-    """foxglove-sdk calls this from its own threads when a client subscribes."""
+    """foxglove-sdk calls this from its own threads when a client subscribes or unsubscribes (also when
+    it disconnects, or the channel is closed)."""
 
     def __init__(self, server: FoxgloveServer):
         self.server = server
 
     def on_subscribe(self, client, channel) -> None:
-        self.server._replay_later(channel.topic)
+        if self.server.on_subscription is None:
+            self.server._replay_later(channel.topic)
+        elif not self.server.closed:
+            self.server.on_subscription(channel.topic, True)
 
     def on_unsubscribe(self, client, channel) -> None:
-        return None
+        if self.server.on_subscription is not None and not self.server.closed:
+            self.server.on_subscription(channel.topic, False)
 
 
 class FoxgloveServer:
     """One Foxglove WebSocket server with its own foxglove-sdk context (several may run in one process)."""
 
-    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, name: str = "robofish_ros"):
+    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, name: str = "robofish_ros",
+                 on_subscription=None):
+        """``on_subscription(topic, subscribed: bool)``: called from foxglove-sdk's threads on each
+        client's subscribe (True) and unsubscribe (False); with it, latched messages are sent again only
+        on ``replay``. Without it, a subscribing client gets the newest latched message by itself."""
         import foxglove
 
         if not 0 <= int(port) <= 65535:
@@ -60,6 +75,8 @@ class FoxgloveServer:
         self._lock = threading.Lock()
         self._timers: list[threading.Timer] = []
         self.host = host
+        self.on_subscription = on_subscription
+        self.closed = False
         try:
             self._server = foxglove.start_server(name=name, host=host, port=int(port), context=self._context,
                                                  server_listener=_Listener(self),
@@ -67,7 +84,6 @@ class FoxgloveServer:
         except RuntimeError as e:  # FoxgloveError: bind failed, host unknown
             raise LiveViewError(f"foxglove server on {host}:{port}: {e}") from None
         self.port = int(self._server.port)
-        self.closed = False
 
     @property
     def url(self) -> str:
@@ -119,12 +135,24 @@ class FoxgloveServer:
                 self._latched_time[topic] = int(log_time_ns)
         channel.log(data, log_time=int(log_time_ns))
 
+    def replay(self, topic: str) -> None:
+        """Send ``topic``'s newest latched message again (with its time) to its subscribed clients, a
+        moment later (a client's subscription is registered just after ``on_subscription`` hears of
+        it); a topic that is not latched, or has no message yet, sends nothing."""
+        self._replay_later(topic)
+
+    def forget(self, topic: str) -> None:
+        """Drop ``topic``'s newest latched message (its source is gone: a new one will bring its own)."""
+        with self._lock:
+            if topic in self._latched:
+                self._latched[topic] = None
+
     def _replay_later(self, topic: str) -> None:
         if topic not in self._latched or self.closed:
             return
         timer = threading.Timer(REPLAY_DELAY_S, self._replay, args=(topic,))
         timer.daemon = True
-        self._timers.append(timer)
+        self._timers = [t for t in self._timers if t.is_alive()] + [timer]
         timer.start()
 
     def _replay(self, topic: str) -> None:

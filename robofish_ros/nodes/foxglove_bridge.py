@@ -3,12 +3,18 @@
     foxglove_bridge --ros-args [-p port:=8765] [-p host:=127.0.0.1] [-p use_sim_time:=true]
 
 What foxglove_bridge does for a ROS 2 graph, for the Foxglove app (or any client of the protocol):
-topics are discovered as the recorder discovers them (``topic_discovery``), subscribed raw and sent
-on as they came, one channel per topic with encoding ``cdr`` and a ``ros2msg`` schema
-(``robofish_ros.bag.foxglove_server``). The log time of a message is the node's clock at reception
+topics are discovered as the recorder discovers them (``topic_discovery``) and advertised, one
+channel per topic with encoding ``cdr`` and a ``ros2msg`` schema (``robofish_ros.bag.foxglove_server``);
+a topic is subscribed raw only while a client subscribes to its channel (created when the first
+client subscribes, destroyed when the last one leaves, as foxglove_bridge does), and its messages
+are sent on as they came. The log time of a message is the node's clock at reception
 (``use_sim_time``: /clock time, the graph's simulation time). As in the bag, ``/tf`` is derived from
 each nav_msgs/Odometry topic (its own frames, e.g. world -> base_link) while no node publishes /tf,
-so the 3D panel can place the fish.
+so the 3D panel can place the fish; a client of /tf alone makes the bridge subscribe to those
+odometry topics.
+
+foxglove-sdk reports subscribes and unsubscribes from its own threads; they are queued and served
+in the node's own loop (``poll``), the only thread that creates or destroys rclpy subscriptions.
 
 It never holds the lockstep loop back: the subscriptions to the loop's data are best effort (a
 reliable writer waits for no acknowledgement from such a reader and never resends to it), and
@@ -17,10 +23,12 @@ behind). Latched topics (every publisher transient local: the goal, the obstacle
 events; a few messages per episode) are subscribed as offered, reliable and transient local, since
 DDS replays its history to reliable readers only (a best-effort reader started after an episode's
 start never got its obstacles); their writers keep the last N (KEEP_LAST), so a reader never blocks
-them. The newest latched message is sent again to each client that subscribes later.
+them. The reader created for a channel's first client gets that history from DDS; a client joining
+an existing reader gets the newest latched message again from the bridge.
 
-What it costs the loop is CPU (a raw subscription costs rclpy about as much per message as the
-recorder's): on a machine whose cores the graph fills, the bridge runs at niceness ``nice`` (10)
+What it costs the loop is CPU, for the topics a client watches (a raw subscription costs rclpy
+about as much per message as the recorder's): on a machine whose cores the graph fills, the bridge
+runs at niceness ``nice`` (10)
 so that it takes the CPU the nodes leave; a starved bridge loses messages (best effort), the loop
 does not wait. ``robofish bench graph --foxglove`` measures the difference.
 
@@ -31,6 +39,7 @@ exit code 2. ``port:=0`` takes any free port; the log line ``serving on ws://HOS
 from __future__ import annotations
 
 import os
+import queue
 import struct
 import sys
 from functools import partial
@@ -54,6 +63,8 @@ class FoxgloveBridge(Node):
         self.done = False
         self.exit_code = 0
         self.server: FoxgloveServer | None = None
+        # (topic, subscribed) from foxglove-sdk's threads; served in poll(), on this node's thread
+        self._requests: queue.SimpleQueue = queue.SimpleQueue()
 
         def desc(text, **kw):
             return ParameterDescriptor(description=text, read_only=True, **kw)
@@ -82,14 +93,17 @@ class FoxgloveBridge(Node):
         if not host.strip():
             self._fail("host '': expected an address or host name, e.g. 127.0.0.1")
             return
+        self._watchers: dict[str, int] = {}  # channel -> clients subscribed to it (not _clients: Node has that)
+        self._discovery = TopicDiscovery(self)
+        self._tf_sources: set[str] = set()
+        self._send_tf = False  # a client subscribes to the derived /tf
+        self._tf_errors = 0
         try:
-            self.server = FoxgloveServer(host=host, port=port, name="robofish_ros foxglove_bridge")
+            self.server = FoxgloveServer(host=host, port=port, name="robofish_ros foxglove_bridge",
+                                         on_subscription=self._on_subscription)
         except LiveViewError as e:
             self._fail(str(e))
             return
-        self._discovery = TopicDiscovery(self)
-        self._tf_sources: set[str] = set()
-        self._tf_errors = 0
         self.create_timer(period, self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"serving on {self.server.url} (Foxglove WebSocket protocol; "
                                "open it in Foxglove: Open connection > Foxglove WebSocket)")
@@ -114,24 +128,69 @@ class FoxgloveBridge(Node):
             except LiveViewError as e:
                 self._discovery.skip(topic, f"{e}; not served")
                 continue
-            if found.type == ODOM_TYPE and self.derive_tf and not self._discovery.subscriptions.get(TF_TOPIC):
+            if found.type == ODOM_TYPE and self.derive_tf and TF_TOPIC not in self._discovery.taken:
                 self.server.advertise(TF_TOPIC, TF_TYPE)
                 self._tf_sources.add(topic)
+            self._discovery.take(found)  # advertised; subscribed when a client subscribes
+            new.append(topic)
+        if new:
+            self.get_logger().info(f"serving {len(self._discovery.taken)} topics (subscribed while a client "
+                                   f"watches them): {', '.join(sorted(self._discovery.taken))}"
+                                   + (f"; {TF_TOPIC} from {', '.join(sorted(self._tf_sources))}"
+                                      if self._tf_sources else ""))
+            self._reconcile(set())  # a new odometry topic may be needed for a /tf client already there
+
+    # ------------------------------------------------------------------ subscriptions on demand
+    def _on_subscription(self, topic: str, subscribed: bool) -> None:
+        """foxglove-sdk's thread: only queue it (rclpy entities are made on the node's own thread)."""
+        self._requests.put((topic, subscribed))
+
+    def _serve_requests(self) -> None:
+        joined, changed = set(), False
+        while True:
+            try:
+                topic, subscribed = self._requests.get_nowait()
+            except queue.Empty:
+                break
+            changed = True
+            self._watchers[topic] = max(0, self._watchers.get(topic, 0) + (1 if subscribed else -1))
+            if subscribed:
+                joined.add(topic)
+        if changed:
+            self._reconcile(joined)
+
+    def _needed(self) -> set[str]:
+        """The ROS topics the clients' channels need: their own, and the odometry behind a derived /tf."""
+        watched = {t for t, n in self._watchers.items() if n > 0}
+        needed = watched & set(self._discovery.taken)
+        if TF_TOPIC in watched and self._tf_sources:
+            needed |= self._tf_sources
+        return needed
+
+    def _reconcile(self, joined: set[str]) -> None:
+        """Subscriptions for exactly the needed topics; ``joined``: channels that got a client since."""
+        needed = self._needed()
+        self._send_tf = bool(self._tf_sources) and self._watchers.get(TF_TOPIC, 0) > 0
+        current = set(self._discovery.subscriptions)
+        for topic in sorted(current - needed):
+            self._discovery.unsubscribe(topic)
+            self.server.forget(topic)  # the next reader brings the history anew
+        for topic in sorted(joined & current & needed):
+            self.server.replay(topic)  # an existing reader gets no history again: the newest latched one
+        for topic in sorted(needed - current):
+            found = self._discovery.taken[topic]
             # best effort, but latched topics as offered: DDS replays history to reliable readers only
             qos = matching_qos(found.offered, SUBSCRIPTION_DEPTH, best_effort=not latched(found.offered))
             self._discovery.subscribe(found, partial(self._on_message, topic), qos)
-            new.append(topic)
-        if new:
-            self.get_logger().info(f"serving {len(self._discovery.subscriptions)} topics: "
-                                   f"{', '.join(sorted(self._discovery.subscriptions))}"
-                                   + (f"; {TF_TOPIC} from {', '.join(sorted(self._tf_sources))}"
-                                      if self._tf_sources else ""))
+        if needed != current:
+            self.get_logger().info(f"subscribed to {len(needed)} of {len(self._discovery.taken)} topics "
+                                   f"(those clients watch): {', '.join(sorted(needed)) or 'none'}")
 
     # ------------------------------------------------------------------ messages
     def _on_message(self, topic: str, data: bytes) -> None:
         t = self.get_clock().now().nanoseconds
         self.server.log(topic, data, t)
-        if topic in self._tf_sources:
+        if self._send_tf and topic in self._tf_sources:
             try:
                 self.server.log(TF_TOPIC, tf_from_odometry(data), t)
             except (ValueError, KeyError, IndexError, TypeError, AttributeError, struct.error) as e:
@@ -141,13 +200,15 @@ class FoxgloveBridge(Node):
 
     # ------------------------------------------------------------------ close
     def poll(self):
+        if not self._requests.empty():
+            self._serve_requests()
         return None
 
     def close(self) -> None:
         if self.server is None:
             return
+        self.server.close()  # first: no more requests (the server ignores its clients' leaving now)
         self._discovery.close()
-        self.server.close()
         self.get_logger().info("stopped serving")
         self.server = None
 

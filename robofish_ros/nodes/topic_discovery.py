@@ -3,8 +3,8 @@
 Like ``ros2 bag record``: the graph API is asked for topics (the caller's timer decides how often);
 a topic is taken once a publisher offers its QoS (subscribers alone say nothing about what will be
 sent), when it carries exactly one type and that type's Python class is installed. The caller says
-which names it wants and what to do with each new topic (``subscribe`` it raw, or ``skip`` it with a
-reason logged once).
+which names it wants and what to do with each new topic (``subscribe`` it raw, ``take`` it to
+subscribe later, on demand, or ``skip`` it with a reason logged once).
 """
 
 from __future__ import annotations
@@ -57,13 +57,15 @@ class TopicDiscovery:
         self.node = node
         self.wanted = wanted
         self.subscriptions: dict[str, object] = {}
+        self.taken: dict[str, FoundTopic] = {}  # accepted without a subscription yet (subscribed on demand)
         self.skipped: set[str] = set()
 
     def new_topics(self) -> list[FoundTopic]:
         """Topics neither subscribed nor skipped yet that now have a publisher and one installed type."""
         found = []
         for topic, types in self.node.get_topic_names_and_types():
-            if topic in self.subscriptions or topic in self.skipped or hidden(topic) or not self.wanted(topic):
+            if (topic in self.subscriptions or topic in self.taken or topic in self.skipped or hidden(topic)
+                    or not self.wanted(topic)):
                 continue
             if len(types) != 1:
                 self.skip(topic, f"{topic} carries several types ({', '.join(types)}); not taken")
@@ -85,6 +87,16 @@ class TopicDiscovery:
         self.subscriptions[found.name] = sub
         return sub
 
+    def take(self, found: FoundTopic) -> None:
+        """Accept ``found`` without subscribing (it is not reported again); ``subscribe`` it later."""
+        self.taken[found.name] = found
+
+    def unsubscribe(self, topic: str) -> None:
+        """Destroy ``topic``'s subscription (if any); a taken topic stays taken."""
+        sub = self.subscriptions.pop(topic, None)
+        if sub is not None:
+            self.node.destroy_subscription(sub)
+
     def skip(self, topic: str, text: str) -> None:
         """Never take ``topic``; ``text`` is logged once."""
         self.skipped.add(topic)
@@ -93,3 +105,4 @@ class TopicDiscovery:
     def close(self) -> None:
         for sub in self.subscriptions.values():
             self.node.destroy_subscription(sub)
+        self.subscriptions.clear()
