@@ -376,7 +376,11 @@ def build_parser() -> argparse.ArgumentParser:
                     "real-time factor, fish-seconds per wall second (default 1: one fish only)")
     bg.add_argument("--foxglove", type=_count("--foxglove", 100, lo=0), nargs="?", const=2, default=0, metavar="PAIRS",
                     help="also measure the lockstep real-time factor with the live view on (foxglove_bridge + one "
-                    "WebSocket client subscribed to every topic) against off, PAIRS runs of each alternating (default 2)")
+                    "WebSocket client, see --foxglove-client) against off, PAIRS runs of each alternating (default 2)")
+    bg.add_argument("--foxglove-client", choices=("layout", "all", "both"), default=None,
+                    help="what the --foxglove client subscribes to: the topics of config/foxglove_layout.json's "
+                    "panels (layout, default: a person watching), every topic (all: the worst case), or a run "
+                    "of each (both)")
     bg.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
     _finish(bg, _app("bench_graph"), progress=False)
 

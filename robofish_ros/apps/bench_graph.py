@@ -14,6 +14,7 @@ fish-seconds simulated per wall second.
 from __future__ import annotations
 
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,20 +28,24 @@ def _cpu(stack) -> dict[str, float]:
 
 
 def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,
-             foxglove: bool = False, tag: str = "") -> dict:
+             foxglove: bool = False, tag: str = "", foxglove_client: str = "layout") -> dict:
     """One stack of ``fish`` fish, ``episodes`` episodes each (``episodes`` x ``fish`` in all); with
-    ``foxglove``, the live view on and one client subscribed to everything."""
-    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}{'-foxglove' if foxglove else ''}{tag}"
+    ``foxglove``, the live view on and one client subscribed to every topic (``foxglove_client``
+    ``all``) or to the shipped layout's (``layout``)."""
+    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}{f'-foxglove-{foxglove_client}' if foxglove else ''}{tag}"
     total = episodes * fish
     cfg = StackConfig(protocol=protocol, episodes=total, seed=0, bag=run / "bag", real_time_factor=rtf,
                       run_dir=run, record=record, fish=fish, foxglove_port=0 if foxglove else None)
     stack = Stack(cfg)
     marks = {"ends": 0}
     viewer = None
-    if foxglove:  # one client subscribed to everything, connected as soon as the bridge listens
-        from .foxglove_client import SubscribeAll
+    if foxglove:  # one client, connected as soon as the bridge listens
+        from .foxglove_client import Viewer, layout_topics
 
-        viewer = SubscribeAll(run / "logs" / "foxglove_bridge.log")
+        if foxglove_client not in ("all", "layout"):
+            raise ValueError(f"foxglove_client {foxglove_client!r}: expected 'all' or 'layout'")
+        viewer = Viewer(run / "logs" / "foxglove_bridge.log",
+                        topics=layout_topics() if foxglove_client == "layout" else None)
 
     def on_event(ev):
         if ev.get("event") == "start" and ev.get("episode") == 0 and "cpu0" not in marks:
@@ -72,13 +77,17 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
     out["cpu_ms_per_period"] = {n: 1e3 * (c1[n] - c0[n]) / done["periods"] for n in c1 if n in c0}
     if viewer is not None:
         late = [t for t, at in viewer.subscribed_at.items() if at > marks.get("t0", 0.0)]
-        out["foxglove_client"] = {"messages": viewer.messages, "bytes": viewer.bytes, "topics": len(viewer.per_topic),
+        out["foxglove_client"] = {"kind": foxglove_client, "subscribed": sorted(viewer.subscribed_at),
+                                  "messages": viewer.messages, "bytes": viewer.bytes, "topics": len(viewer.per_topic),
                                   "odom_messages": viewer.per_topic.get("/odom", 0),
                                   "subscribed_after_first_episode_start": sorted(late)}
     return out
 
 
 def command(a) -> int:
+    if getattr(a, "foxglove_client", None) and not getattr(a, "foxglove", 0):
+        print(f"robofish bench graph: --foxglove-client {a.foxglove_client} needs --foxglove PAIRS", file=sys.stderr)
+        return 2
     work = Path(tempfile.mkdtemp(prefix="robofish-bench-graph-"))
     t0 = time.monotonic()
     try:
@@ -113,9 +122,10 @@ def command(a) -> int:
         lines.append(f"real time, factor 1, {a.rt_episodes} episode(s): deadline misses {rt['late_periods']} / "
                      f"{rt['periods']} = {100 * r['deadline_miss_rate']:.2f} %")
     if getattr(a, "foxglove", 0):  # the live view's cost: runs with and without it
-        from .bench_foxglove import foxglove_comparison, foxglove_lines
+        from .bench_foxglove import client_kinds, foxglove_comparison, foxglove_lines
 
-        r["foxglove"] = foxglove_comparison(a.episodes, a.foxglove)
+        r["foxglove"] = foxglove_comparison(a.episodes, a.foxglove,
+                                            client_kinds(getattr(a, "foxglove_client", None) or "layout"))
         lines += foxglove_lines(r["foxglove"], a.episodes)
     save_json(a.save, r, lines)
     emit(json_safe(r), a.json, lines)

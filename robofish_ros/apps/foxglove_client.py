@@ -1,5 +1,7 @@
-"""A Foxglove WebSocket client in a thread, subscribed to every channel as it is advertised: the
-viewer that ``robofish bench graph --foxglove`` connects while it measures (needs ``websockets``)."""
+"""A Foxglove WebSocket client in a thread: the viewer that ``robofish bench graph --foxglove``
+connects while it measures (needs ``websockets``). It subscribes to every channel as it is advertised
+(``all``: the worst case), or to the topics the shipped layout's panels show (``layout``: what a
+person watching with config/foxglove_layout.json costs)."""
 
 from __future__ import annotations
 
@@ -7,11 +9,41 @@ import asyncio
 import json
 import re
 import struct
+import sys
 import threading
 import time
 from pathlib import Path
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]  # foxglove-sdk's name, and the protocol's older one
+CLIENT_KINDS = ("layout", "all")
+LAYOUT_NAME = "foxglove_layout.json"
+
+
+def layout_file() -> Path:
+    """config/foxglove_layout.json of the source tree, else of the installed share folder."""
+    candidates = [Path(__file__).resolve().parents[2] / "config" / LAYOUT_NAME,
+                  Path(sys.prefix) / "share" / "robofish_ros" / "config" / LAYOUT_NAME]
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise FileNotFoundError(f"no {LAYOUT_NAME}; looked in {', '.join(map(str, candidates))}")
+
+
+def layout_topics(path: Path | None = None) -> set[str]:
+    """The topics a Foxglove layout's panels subscribe to: a 3D panel's visible topics, every plot
+    path's topic (``/odom.twist.twist.linear.x`` -> ``/odom``), a raw-messages panel's topic path."""
+    path = Path(path) if path is not None else layout_file()
+    try:
+        panels = json.loads(path.read_text())["configById"]
+    except (OSError, ValueError, KeyError) as e:
+        raise ValueError(f"{path}: not a Foxglove layout ({type(e).__name__}: {e})") from None
+    topics = set()
+    for panel in panels.values():
+        topics |= {t for t, settings in panel.get("topics", {}).items() if settings.get("visible", True)}
+        topics |= {series["value"].split(".")[0] for series in panel.get("paths", [])}
+        if panel.get("topicPath"):
+            topics.add(panel["topicPath"].split(".")[0])
+    return topics
 
 
 def served_url(log: Path, timeout: float, alive=lambda: True) -> str:
@@ -25,12 +57,14 @@ def served_url(log: Path, timeout: float, alive=lambda: True) -> str:
     raise RuntimeError(f"the Foxglove bridge did not report its address in {log} within {timeout:.0f} s")
 
 
-class SubscribeAll:
+class Viewer:
     """Connects to the server the bridge names in ``log`` (as soon as it does) and subscribes to every
-    channel; counts what arrives (messages, bytes, per topic)."""
+    channel (``topics`` None) or to the channels of ``topics``; counts what arrives (messages, bytes,
+    per topic)."""
 
-    def __init__(self, log: Path, timeout: float = 60.0):
+    def __init__(self, log: Path, topics: set[str] | None = None, timeout: float = 60.0):
         self.log = Path(log)
+        self.topics = None if topics is None else set(topics)
         self.timeout = timeout
         self.url = ""
         self.messages = 0
@@ -68,10 +102,13 @@ class SubscribeAll:
                     if frame.get("op") == "advertise":
                         subs = []
                         for c in frame["channels"]:
+                            if self.topics is not None and c["topic"] not in self.topics:
+                                continue
                             topics[c["id"]] = c["topic"]
                             subs.append({"id": c["id"], "channelId": c["id"]})
                             self.subscribed_at[c["topic"]] = time.monotonic()
-                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                        if subs:
+                            await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
                 elif raw[:1] == b"\x01":
                     (sub,) = struct.unpack_from("<I", raw, 1)
                     topic = topics.get(sub, "?")
