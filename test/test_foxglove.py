@@ -11,6 +11,10 @@ advertised ``ros2msg`` schema text alone (what the Foxglove app does), so a wron
 * ``run_stack.py --idle --foxglove 0``: every topic of the graph advertised as foxglove_bridge does,
   /odom received and decoded to a finite pose, every topic of the shipped layout served; a second
   bridge started after the episode began still serves the latched goal and obstacles;
+* the bridge beside a publisher of the test's own: every topic advertised but subscribed in ROS only
+  while a client watches it (counted on the graph, as ``ros2 topic info -v`` sees the bridge), /tf
+  alone subscribing the odometry, a latched message published before the bridge started reaching a
+  first and a second client, the subscriptions gone when the clients leave;
 * ``ros2 bag play --foxglove 0`` of a bag written here: the bag's messages, with their recorded times;
 * the layout file: the format Foxglove exports (configById + layout tree), panel settings named as
   foxglove-sdk's layout model names them, plot paths into the fields the graph publishes.
