@@ -52,6 +52,7 @@ class Client:
         self.server_info: dict | None = None
         self.channels: dict[str, dict] = {}   # topic -> advertised channel
         self.subscribed: dict[int, str] = {}  # subscription id -> topic
+        self.refused: dict[int, int] = {}     # channel id -> subscribes refused as unknown
 
     async def pump(self, until, timeout: float):
         """Read frames until ``until(frame)`` returns a value (frame: dict for JSON, tuple for data)."""
@@ -71,6 +72,8 @@ class Client:
                 elif frame.get("op") == "unadvertise":
                     gone = set(frame["channelIds"])
                     self.channels = {t: c for t, c in self.channels.items() if c["id"] not in gone}
+                elif frame.get("op") == "status" and re.match(r"Unknown channel ID: \d+$", frame.get("message", "")):
+                    await self._resubscribe(int(frame["message"].rsplit(" ", 1)[1]))
             else:
                 assert raw[0] == 1, f"binary opcode {raw[0]}, expected 1 (messageData)"
                 sub, stamp = struct.unpack_from("<IQ", raw, 1)
@@ -86,6 +89,17 @@ class Client:
             self.subscribed[sid] = topic
             subs.append({"id": sid, "channelId": self.channels[topic]["id"]})
         await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+
+    async def _resubscribe(self, channel_id: int) -> None:
+        """foxglove-sdk (0.30) can refuse a subscribe to a channel it has just advertised, when the
+        client answers before the server has filed the channel (seen on a loaded machine: "Unknown
+        channel ID: 7"); a moment later it knows the channel. Not the bridge's doing: subscribe again."""
+        subs = [{"id": sid, "channelId": channel_id} for sid, topic in self.subscribed.items()
+                if self.channels.get(topic, {}).get("id") == channel_id]
+        self.refused[channel_id] = self.refused.get(channel_id, 0) + 1
+        if subs and self.refused[channel_id] <= 5:  # a channel it never files stays refused: the test fails
+            await asyncio.sleep(0.05)
+            await self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
     async def unsubscribe(self, topics) -> None:
         ids = [sid for sid, topic in self.subscribed.items() if topic in set(topics)]

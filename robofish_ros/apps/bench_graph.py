@@ -78,6 +78,7 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
     if viewer is not None:
         late = [t for t, at in viewer.subscribed_at.items() if at > marks.get("t0", 0.0)]
         out["foxglove_client"] = {"kind": foxglove_client, "subscribed": sorted(viewer.subscribed_at),
+                                  "subscribes_refused": sum(viewer.refused.values()),
                                   "messages": viewer.messages, "bytes": viewer.bytes, "topics": len(viewer.per_topic),
                                   "odom_messages": viewer.per_topic.get("/odom", 0),
                                   "subscribed_after_first_episode_start": sorted(late)}

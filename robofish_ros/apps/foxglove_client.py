@@ -71,6 +71,7 @@ class Viewer:
         self.bytes = 0
         self.per_topic: dict[str, int] = {}
         self.subscribed_at: dict[str, float] = {}  # topic -> time.monotonic() of its subscribe
+        self.refused: dict[int, int] = {}  # channel id -> subscribes the server refused as unknown
         self.error: BaseException | None = None
         self.closed_by_server = False
         self._stop = threading.Event()
@@ -99,7 +100,17 @@ class Viewer:
                     return
                 if isinstance(raw, str):
                     frame = json.loads(raw)
-                    if frame.get("op") == "advertise":
+                    refused = re.match(r"Unknown channel ID: (\d+)$", str(frame.get("message", "")))
+                    if (frame.get("op") == "status" and refused and int(refused.group(1)) in topics
+                            and self.refused.setdefault(int(refused.group(1)), 0) < 5):
+                        # foxglove-sdk (0.30) can refuse a subscribe to a channel it has just advertised,
+                        # when the answer comes before the server filed the channel: ask again (5 times)
+                        await asyncio.sleep(0.05)
+                        channel = int(refused.group(1))
+                        self.refused[channel] += 1
+                        await ws.send(json.dumps({"op": "subscribe",
+                                                  "subscriptions": [{"id": channel, "channelId": channel}]}))
+                    elif frame.get("op") == "advertise":
                         subs = []
                         for c in frame["channels"]:
                             if self.topics is not None and c["topic"] not in self.topics:
