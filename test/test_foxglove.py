@@ -23,6 +23,7 @@ advertised ``ros2msg`` schema text alone (what the Foxglove app does), so a wron
 import asyncio
 import json
 import math
+import os
 import re
 import signal
 import struct
@@ -410,8 +411,12 @@ def test_bag_play_foxglove_serves_the_bag(tmp_path):
             t = 1_000_000_000 * 100 + i * 50_000_000  # 20 Hz from t = 100 s
             sent[t] = odometry_bytes(0.1 * i, 0.0, 100)
             w.write("/odom", t, sent[t])
+    # play waits up to ROBOFISH_ROS2CLI_PATIENCE for ROS readers before the first message; none will
+    # come here (the Foxglove client is no ROS reader), and the suite's 20 s (conftest) would use up
+    # the client's whole wait below
+    env = dict(os.environ, ROBOFISH_ROS2CLI_PATIENCE="2")
     proc = subprocess.Popen([str(BIN / "ros2"), "bag", "play", str(bag), "--loop", "--foxglove", "0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
     async def scenario(url):
         async with connect(url) as ws:
