@@ -256,8 +256,12 @@ def test_run_stack_foxglove_serves_the_graph(tmp_path):
     finally:
         for p in (late, proc):
             if p is not None and p.poll() is None:
-                p.kill()
-                p.wait()
+                p.send_signal(signal.SIGINT)  # run_stack stops its nodes (a SIGKILL would orphan them)
+                try:
+                    p.communicate(timeout=30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.communicate()
     assert proc.returncode == 130, err[-2000:]
     goal = decode_with_schema(late_channels["/goal_pose"], late_seen["/goal_pose"][2])
     assert goal.header.frame_id == "world" and math.isfinite(goal.pose.position.x)
