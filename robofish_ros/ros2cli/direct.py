@@ -28,6 +28,7 @@ def _patience_from_env(default=5.0):
 
 DISCOVERY_PATIENCE = _patience_from_env()
 ENDPOINT_SETTLE = 0.3  # after a participant shows up, its endpoints follow within ~0.1 s
+GRAPH_QUIET = 0.6  # s without a new node before the graph counts as discovered
 
 
 def add_spin_time_argument(parser):
@@ -84,6 +85,16 @@ class DirectNode:
             left = patience - (time.monotonic() - start)
             if left > 0 and self.wait_for(self.remote_nodes, left):
                 self.spin(ENDPOINT_SETTLE)
+        # participants keep turning up for a while after the first (a graph of ten processes on a
+        # loaded machine was seen to need seconds): spin until the node set has been still for
+        # GRAPH_QUIET, within the patience, so `node list` does not print half a graph
+        seen = set(self.remote_nodes())
+        quiet_until = time.monotonic() + GRAPH_QUIET
+        while seen and time.monotonic() < quiet_until and time.monotonic() - start < patience:
+            self._rclpy.spin_once(self.node, timeout_sec=0.05)
+            now = set(self.remote_nodes())
+            if now != seen:
+                seen, quiet_until = now, time.monotonic() + GRAPH_QUIET
 
     def wait_for(self, predicate, timeout):
         """Spin until ``predicate()`` holds or ``timeout`` (None: forever) passes; its last value."""

@@ -549,6 +549,14 @@ def pub_main(args):
             ticks = (ticks + 1) % 10
             time.sleep(DEFAULT_WAIT_TIME)
             waited += DEFAULT_WAIT_TIME
+        if wait_subs:
+            # ros2cli stops waiting at the first N; a --once sent then reaches only the readers matched
+            # so far (RViz's goal tool has the same race). The stand-in gives the readers the graph
+            # already shows for the topic a moment more to match (at most 1 s).
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end and pub.get_subscription_count() < len(
+                    [i for i in node.get_subscriptions_info_by_topic(pub.topic_name) if i.node_name != node.get_name()]):
+                time.sleep(0.05)
 
         msg = cls()
         stamp_setters = []
