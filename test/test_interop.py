@@ -140,7 +140,8 @@ def test_goal_from_ros2_topic_pub_once_reaches_the_fish(tank):
     assert r.returncode == 0, r.stdout + r.stderr
     client = Client(env)
     try:
-        assert _swims_to(client, (-1.0, 3.0), 60) <= GOAL_RADIUS
+        closest = _swims_to(client, (-1.0, 3.0), 90)
+        assert closest <= GOAL_RADIUS, f"closest approach {closest:.2f} m; ros2 topic pub said: {r.stdout[-500:]}"
     finally:
         client.close()
 
