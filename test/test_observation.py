@@ -250,3 +250,24 @@ def test_parameter_indices_are_each_slot_once():
 
     idx = sorted(v for k, v in vars(params).items() if k.startswith("P_") and isinstance(v, int))
     assert idx == list(range(params.N_PARAMS))
+
+
+def test_episode_end_is_checked_after_a_step_never_at_the_reset():
+    """core.observation.episode_end, the one end rule of the tasks, the policy node and the manager."""
+    import numpy as np
+
+    from robofish_ros.core.observation import episode_end, outcome_of
+
+    at_goal, far = np.array([0.1]), np.array([3.0])
+    inf = np.full(1, np.inf)
+    assert outcome_of(*episode_end("target", 0, 300, at_goal, inf, 0.15, 0.0)) is None  # the reset ends nothing
+    assert outcome_of(*episode_end("target", 1, 300, at_goal, inf, 0.15, 0.0)) == "success"
+    assert outcome_of(*episode_end("target", 300, 300, at_goal, inf, 0.15, 0.0)) == "success"  # success beats timeout
+    assert outcome_of(*episode_end("target", 300, 300, far, inf, 0.15, 0.0)) == "timeout"
+    assert outcome_of(*episode_end("target", 299, 300, far, inf, 0.15, 0.0)) is None
+    assert outcome_of(*episode_end("target", 10_000, None, far, inf, 0.15, 0.0)) is None  # open-ended: no limit
+    hit = np.array([-0.01])
+    assert outcome_of(*episode_end("obstacle", 5, 300, at_goal, hit, 0.15, 0.0)) == "collision"
+    assert outcome_of(*episode_end("station", 5, 300, at_goal, inf, 0.15, 0.0)) is None  # runs to its limit
+    s, c, t = episode_end("target", np.array([0, 2]), 300, np.array([0.1, 0.1]), np.full(2, np.inf), 0.15, 0.0)
+    assert s.tolist() == [False, True] and not c.any() and not t.any()
