@@ -76,10 +76,10 @@ class Config:
             node = node[part]
         return node
 
-    def num(self, key: str, lo: float | None = None, hi: float | None = None) -> float:
-        """A finite float, with an error that names the key. The ranges of config keys are the schema's
-        (:mod:`.config_schema`, checked on load and on every override); ``lo`` / ``hi`` are for callers
-        that hold values the schema did not see."""
+    def num(self, key: str) -> float:
+        """A finite float, with an error that names the key. Ranges are the schema's alone
+        (:mod:`.config_schema`, checked on load and on every override): no use site re-checks them,
+        so there is one validator per value."""
         v = self[key]
         try:
             f = float(v)
@@ -87,10 +87,6 @@ class Config:
             raise ConfigError(f"config key '{key}' must be a number, got {v!r}") from None
         if f != f or f in (float("inf"), float("-inf")):
             raise ConfigError(f"config key '{key}' must be finite, got {v!r}")
-        if lo is not None and f < lo:
-            raise ConfigError(f"config key '{key}' = {f} is below its minimum {lo}")
-        if hi is not None and f > hi:
-            raise ConfigError(f"config key '{key}' = {f} is above its maximum {hi}")
         return f
 
     def override(self, key: str | dict, value: Any = None) -> "Config":

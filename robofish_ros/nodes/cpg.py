@@ -49,7 +49,7 @@ class CPGNode(common.GraphNode):
         self.dt = self.model.dt
         self.lambda_limit = self.declare("lambda_limit", 10.0, "largest |lambda| accepted on /cpg/modulation",
                                          lo=0.0, hi=100.0)
-        k_f = self.cfg.num("tasks.modulation.k_f", lo=0.0, hi=0.99)
+        k_f = self.cfg.num("tasks.modulation.k_f")
         lo, hi = kappa_range(k_f)
         self.kappa_lo, self.kappa_hi = float(lo) - 1e-9, float(hi) + 1e-9
         self.servo_limit = float(self.model.P[params.P_SERVO_LIMIT])

@@ -163,9 +163,9 @@ class EpisodeManager(common.GraphNode):
         self.model = FishModel.from_config(self.cfg)
         self.sensor = RangeSensor.from_config(self.cfg)
         self.n_sub, self.period, _ = control_timing(self.cfg, self.model.dt)
-        self.goal_radius = self.cfg.num("tasks.success.goal_radius", lo=0.0)
+        self.goal_radius = self.cfg.num("tasks.success.goal_radius")
         self.coll = self.cfg.num("tasks.reward_obstacle.collision_clearance")
-        self.half_width = self.cfg.num("fish.geometry.body_half_width", lo=0.0)
+        self.half_width = self.cfg.num("fish.geometry.body_half_width")
         self.run_id = uuid.uuid4().hex[:12]
         self.episodes = self._episodes()
         names = [n.strip("/") for n in self.fish_names] or [""]

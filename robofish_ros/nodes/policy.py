@@ -49,7 +49,7 @@ class PolicyNode(common.GraphNode):
         self.sensor = RangeSensor.from_config(self.cfg)
         self.scales = observation.Scales.from_config(self.cfg)
         self.servo_limit = float(self.model.P[params.P_SERVO_LIMIT])
-        self.half_width = self.cfg.num("fish.geometry.body_half_width", lo=0.0)
+        self.half_width = self.cfg.num("fish.geometry.body_half_width")
         self._policies: dict[tuple, object] = {}
         self.pol = None
         self.task = "target"
@@ -115,9 +115,9 @@ class PolicyNode(common.GraphNode):
             self.exit_code, self.done = 2, True
             return
         self.pol.reset(1)
-        self.lam_max = self.cfg.num(f"tasks.modulation.lambda_max_{self.task}", lo=0.0)
-        self.dlam_max = self.cfg.num("tasks.modulation.dlambda_max", lo=0.0)
-        self.k_f = self.cfg.num("tasks.modulation.k_f", lo=0.0, hi=0.99)
+        self.lam_max = self.cfg.num(f"tasks.modulation.lambda_max_{self.task}")
+        self.dlam_max = self.cfg.num("tasks.modulation.dlambda_max")
+        self.k_f = self.cfg.num("tasks.modulation.k_f")
         sc = ev["scenario"]
         self.target = np.asarray(sc["target"], float).reshape(1, 2)
         self.obst = obstacle_slots(sc)
@@ -127,7 +127,7 @@ class PolicyNode(common.GraphNode):
         self.steps = 0
         self.gate = float(ev.get("real_time_factor") or 0.0) > 0.0  # real time: wait for the paced tick
         self.max_steps = ev.get("max_steps")
-        self.goal_radius = self.cfg.num("tasks.success.goal_radius", lo=0.0)
+        self.goal_radius = self.cfg.num("tasks.success.goal_radius")
         self.coll = self.cfg.num("tasks.reward_obstacle.collision_clearance")
         self.odom = self.cpg = self.scan = None
         self.active = True
