@@ -3,6 +3,7 @@
 
     robofish evaluate --protocol target --policy builtin:td3-target [--episodes N] [--seed S] [--out DIR] [--list] [--plot PNG]
     robofish compare --protocol target --policies builtin:td3-target pid ...
+    robofish robustness [--policy SPEC ...] [--perturbations NAME ...] [--seed S] [--episodes N] [--save JSON] [--plot PNG]
     robofish report [--out reports/] [--no-tune-pid] [--render-only]
     robofish train --task {target,obstacle,station} --algo {td3,ddpg,ppo,td3-nocpg} --out DIR [--seeds 0-4] [...]
     robofish sweep --out DIR [--tasks target] [--algos td3,ddpg] [--seeds 0-4] [--set KEY=V1,V2] [--backend ray]
@@ -293,6 +294,24 @@ def _compare(sub) -> None:
     _finish(c, _app("compare"))
 
 
+def _robustness(sub) -> None:
+    from .core.protocols import PROTOCOLS
+    from .evaluation.robustness import BY_NAME, CONTROLLERS
+    r = sub.add_parser("robustness", help="every shipped controller under changes it was not trained on (mass, drag, "
+                       "CPG tau, noise, delay, servo torque, current): Wilson CIs, McNemar against the nominal run")
+    r.add_argument("--protocol", choices=PROTOCOLS, default="target")
+    r.add_argument("--policy", nargs="+", help="builtin:NAME, pid or policy files (default: "
+                   + ", ".join(spec for _, spec in CONTROLLERS) + ")")
+    r.add_argument("--perturbations", nargs="+", choices=list(BY_NAME), metavar="NAME",
+                   help="a subset, in this order (default all: " + ", ".join(BY_NAME) + ")")
+    r.add_argument("--seed", type=_seed("--seed"), default=0, help="protocol seed (another seed = fresh draw)")
+    r.add_argument("--episodes", type=_count("--episodes"), help="first N episodes of the protocol (default all)")
+    r.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),
+                   help="write the table (robofish report renders reports/robustness.json)")
+    r.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the figure")
+    _finish(r, _app("robustness"))
+
+
 def _seeds(sub) -> None:
     from .core.protocols import PROTOCOLS
     sd = sub.add_parser("seeds", help="every seed's policy of every learner in sweeps, on one protocol: IQM and "
@@ -430,7 +449,7 @@ def _convert_policy(sub) -> None:
 
 
 #: one function per command, each adding its parser (in the order ``robofish --help`` lists them)
-COMMANDS = (_swim, _bench, _train, _sweep, _evaluate, _compare, _seeds, _report, _tune_pid, _bag_eval, _convert_policy)
+COMMANDS = (_swim, _bench, _train, _sweep, _evaluate, _compare, _robustness, _seeds, _report, _tune_pid, _bag_eval, _convert_policy)
 
 
 def build_parser() -> argparse.ArgumentParser:

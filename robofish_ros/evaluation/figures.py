@@ -250,3 +250,55 @@ def seeds_profile(res: dict, path) -> Path:
         ax.set_title(f"{label}:\nseeds (dots), IQM ± 95 % CI (◆)", fontsize=9)
         ax.grid(alpha=0.3, axis="y")
     return _save(fig, path)
+
+
+def robustness_figure(table: dict, path) -> Path:
+    """The robustness table (``robofish robustness``): per perturbation (rows, nominal on top) and
+    controller (bars), the success rate with its Wilson 95 % CI and the median arrival time over the
+    successful episodes; "n/a" where the perturbation means nothing for that controller. The legend
+    sits under the panels, off the data."""
+    names = {p["name"]: p["label"] for p in table["perturbations"]}
+    order = ["nominal", *names]
+    labels = {"nominal": "nominal (unperturbed)", **names}
+    ctrls = [c["name"] for c in table["controllers"]]
+    rows = {(r["controller"], r["perturbation"]): r for r in table["rows"]}
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    height = 0.8 / max(len(ctrls), 1)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 0.5 * len(order) * max(1, len(ctrls) / 3) + 2.4), sharey=True)
+    y0 = np.arange(len(order))[::-1].astype(float)
+    for k, c in enumerate(ctrls):
+        off = (k - (len(ctrls) - 1) / 2) * height
+        for j, p in enumerate(order):
+            r = rows.get((c, p))
+            y = y0[j] - off
+            if r is None:
+                continue
+            if "not_applicable" in r:
+                axes[0].text(1.0, y, "n/a", fontsize=6, va="center", color=colours[k % len(colours)])
+                continue
+            rate = 100 * r["success_rate"]
+            lo, hi = (100 * v for v in r["wilson_ci"])
+            axes[0].barh(y, rate, height, color=colours[k % len(colours)], label=c if j == 0 else None)
+            axes[0].errorbar(rate, y, xerr=[[rate - lo], [hi - rate]], fmt="none", ecolor="k", elinewidth=0.7, capsize=1.5)
+            a = r.get("arrival_median_s")
+            if a is not None and math.isfinite(a):
+                axes[1].barh(y, a, height, color=colours[k % len(colours)])
+    axes[0].set_yticks(y0, [labels[p] for p in order], fontsize=8)
+    axes[0].set_xlim(0, 105)
+    axes[0].set_xlabel("success rate (%); error bars: Wilson 95 % CI")
+    axes[1].set_xlabel("arrival time (s), median over the successful episodes")
+    for ax in axes:
+        ax.grid(alpha=0.3, axis="x")
+        for y in y0[:-1] - 0.5:
+            ax.axhline(y, color="0.85", lw=0.6)
+    axes[0].set_title(f"Success under perturbations, {table['protocol']} (seed {table['seed']}, "
+                      f"{table['episodes']} episodes)", fontsize=10)
+    axes[1].set_title("Arrival time", fontsize=10)
+    handles, names_ = axes[0].get_legend_handles_labels()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.legend(handles, names_, loc="lower center", ncol=len(ctrls), fontsize=8, frameon=False)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
