@@ -244,3 +244,58 @@ def test_tiny_end_to_end_run_writes_the_table(tmp_path, capsys):
         assert t["rows"][2]["arrival_change_median_s"] < 0
     assert t["figure"] == "figures/r.png" and fig.stat().st_size > 10_000
     assert "--perturbations hull-drag+30 cpg-tau-10" in t["command"]
+
+
+def _table(worse_p=0.001):
+    """A hand-made robustness table: two controllers, two perturbations (one n/a for the second)."""
+    cfg_tau = {"cpg.oscillator.tau": {"from": 0.105, "to": 0.1155, "unit": "s"}}
+    def row(c, p, k, arr, **kw):
+        return {"controller": c, "perturbation": p, "episodes": 100, "successes": k, "success_rate": k / 100,
+                "wilson_ci": list(stats.wilson(k, 100)), "timeouts": 100 - k, "collisions": 0,
+                "arrival_median_s": arr, "arrival_mean_s": arr, **kw}
+    return {"protocol": "target", "seed": 0, "episodes": 100, "task": "target",
+            "arrival_statistic": "median over the successful episodes (arrival_mean_s: their mean)",
+            "nominal": {"envelope": 1, "control_period_s": 0.1},
+            "controllers": [{"name": "TD3-CPG", "spec": "builtin:td3-target", "direct": False},
+                            {"name": "TD3 (no CPG)", "spec": "builtin:td3nocpg-target", "direct": True}],
+            "perturbations": [{"name": "cpg-tau+10", "label": "CPG τ +10 %", "unit": "x1.1", "reason": "clock",
+                               "config": cfg_tau, "delay_steps": 0, "current": None, "needs": "cpg", "reference": None},
+                              {"name": "delay-1", "label": "observation delay 1 period", "unit": "1 period",
+                               "reason": "late", "config": {}, "delay_steps": 1, "current": None, "needs": None,
+                               "reference": None}],
+            "rows": [row("TD3-CPG", "nominal", 99, 14.6),
+                     row("TD3-CPG", "cpg-tau+10", 97, 16.0, nominal_only=2, perturbed_only=0, both_solved=97,
+                         mcnemar_exact_p=0.5, arrival_change_median_s=1.4),
+                     row("TD3-CPG", "delay-1", 80, 15.0, nominal_only=19, perturbed_only=0, both_solved=80,
+                         mcnemar_exact_p=worse_p, arrival_change_median_s=0.4),
+                     row("TD3 (no CPG)", "nominal", 100, 7.8),
+                     {"controller": "TD3 (no CPG)", "perturbation": "cpg-tau+10",
+                      "not_applicable": "direct joint drive: the CPG drives no joint"},
+                     row("TD3 (no CPG)", "delay-1", 100, 11.4, nominal_only=0, perturbed_only=0, both_solved=100,
+                         mcnemar_exact_p=1.0, arrival_change_median_s=3.6)],
+            "command": "robofish robustness --protocol target --seed 0", "figure": "figures/robustness.png"}
+
+
+def test_the_report_section_follows_the_table():
+    from robofish_ros.evaluation.report_text import robustness_section
+    md = "\n".join(robustness_section({"robustness": _table()}))
+    assert "| nominal | **99** [95, 100] · 14.6 s | **100** [96, 100] · 7.8 s |" in md
+    assert "| CPG τ +10 % | **97** [92, 99] · 16.0 s · p 0.5 | n/a |" in md
+    assert "worse: TD3-CPG under observation delay 1 period (19/0, p 0.001)." in md
+    assert "Largest loss of success: TD3-CPG under observation delay 1 period, 80 % against 99 % nominal" in md
+    assert "`cpg.oscillator.tau` 0.105 → 0.1155 s" in md and "(0.1 s) ago" in md
+    assert "![Robustness" in md and "figures/robustness.png" in md and "envelope` is off" not in md
+    quiet = "\n".join(robustness_section({"robustness": _table(worse_p=0.2)}))
+    assert "McNemar separates no perturbed run from its nominal run at p < 0.05." in quiet
+    assert robustness_section({}) == []
+
+
+def test_render_only_picks_up_the_table_beside_the_results(tmp_path):
+    from pathlib import Path
+
+    from robofish_ros.apps.report import render_file
+    fixture = Path(__file__).parent / "fixtures" / "report_results.json"
+    (tmp_path / "results.json").write_text(fixture.read_text())
+    assert "## Robustness" not in render_file(tmp_path / "results.json").read_text()
+    (tmp_path / "robustness.json").write_text(json.dumps(_table()))
+    assert "## Robustness" in render_file(tmp_path / "results.json").read_text()

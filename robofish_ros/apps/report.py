@@ -130,6 +130,7 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
     # ---------------------------------------------------------------- seeds (measured by `robofish seeds`)
     seeds_file = out / "seeds.json"
     R["seeds"] = json.loads(seeds_file.read_text()) if seeds_file.is_file() else None
+    R["robustness"] = _robustness(out)  # measured by `robofish robustness --save OUT/robustness.json`
 
     # ---------------------------------------------------------------- Table 5
     rs = run("TD3-CPG", "builtin:td3-target", "random-start", REPORT_SEED)
@@ -229,10 +230,21 @@ def refresh_bench(results: str | Path) -> None:
     atomic_write(results, lambda f: f.write(data))
 
 
+def _robustness(folder: Path) -> dict | None:
+    """The robustness table beside the results (``robofish robustness --save``), or None."""
+    f = Path(folder) / "robustness.json"
+    return json.loads(f.read_text()) if f.is_file() else None
+
+
 def render_file(results: str | Path, cfg: _config.Config | None = None) -> Path:
-    """REPORT.md next to ``results``, rendered from that file alone."""
+    """REPORT.md next to ``results``, rendered from that file (and the robustness table beside it, which
+    ``robofish robustness`` writes on its own, so a re-run table shows without re-running the report)."""
     results = Path(results)
-    md = render(json.loads(results.read_text()), cfg)
+    R = json.loads(results.read_text())
+    rb = _robustness(results.parent)
+    if rb is not None:
+        R["robustness"] = rb
+    md = render(R, cfg)
     path = results.parent / "REPORT.md"
     path.write_text(md)
     return path

@@ -83,7 +83,7 @@ def render(R: dict, cfg: _config.Config | None = None) -> str:
     md += table2(R) + table3(R) + table4(R, cfg) + table5(R) + table6(R, cfg) + table7(R, cfg) + table9(R, cfg)
     md += joints(R, cfg) + joint_load(R, cfg) + training(R) + bench(R)
     md += ["# Beyond the paper", "", "Kept apart from the paper's tables: a study the paper does not make.", ""]
-    md += seeds_section(R) + target_hard(R, cfg)
+    md += seeds_section(R) + target_hard(R, cfg) + robustness_section(R)
     if R.get("figures"):
         md += ["## Figures", ""]
         for cap, name in R["figures"]:
@@ -745,3 +745,88 @@ def bench(R: dict) -> list[str]:
                f"{_minus(format(x['threshold'], 'g'))}.", "",
                _table(["agent", "training steps", "wall", "mean return", ""], rows), ""]
     return md
+
+
+def robustness_section(R: dict) -> list[str]:
+    """The robustness table (``robofish robustness``, ``reports/robustness.json``): every controller under
+    every declared perturbation, McNemar against its own nominal run; the claims follow the numbers."""
+    T = R.get("robustness")
+    if not T:
+        return []
+    ctrls = [c["name"] for c in T["controllers"]]
+    rows = {(r["controller"], r["perturbation"]): r for r in T["rows"]}
+    perts = T["perturbations"]
+    env_off = T["nominal"].get("envelope") == 0
+
+    def cell(r, nominal=False):
+        if r is None:
+            return "–"
+        if "not_applicable" in r:
+            return "n/a"
+        s = f"**{_pct(r['success_rate'], 0)}** {_ci(r['wilson_ci'], 0)} · {_f(r['arrival_median_s'], 1)} s"
+        if nominal:
+            return s
+        s += f" · p {r['mcnemar_exact_p']:.3g}"
+        ref = r.get("reference")
+        return s + (f" (p {ref['mcnemar_exact_p']:.3g} vs {ref['perturbation']})" if ref else "")
+
+    table = [["nominal"] + [cell(rows.get((c, "nominal")), True) for c in ctrls]]
+    table += [[p["label"]] + [cell(rows.get((c, p["name"]))) for c in ctrls] for p in perts]
+    defs = []
+    for p in perts:
+        what = [f"`{k}` {_g(v['from'])} → {_g(v['to'])} {'' if v['unit'] == '1' else v['unit']}".rstrip()
+                for k, v in p["config"].items()]
+        if p["delay_steps"]:
+            what.append(f"the policy sees the observation of {p['delay_steps']} control period(s) "
+                        f"({p['delay_steps'] * T['nominal']['control_period_s']:g} s) ago")
+        if p["current"]:
+            what.append(f"constant current {p['current']['speed_mps']:g} m/s toward {p['current']['direction_deg']:g}° "
+                        "(world frame) in every episode")
+        defs.append([p["label"], "; ".join(what), p["reason"]])
+    worse, better = [], []
+    for (c, name), r in rows.items():
+        if name == "nominal" or "mcnemar_exact_p" not in r or r["mcnemar_exact_p"] >= ALPHA:
+            continue
+        label = next(p["label"] for p in perts if p["name"] == name)
+        (worse if r["perturbed_only"] < r["nominal_only"] else better).append(
+            f"{c} under {label} ({r['nominal_only']}/{r['perturbed_only']}, p {r['mcnemar_exact_p']:.3g})")
+    drops = [(r["success_rate"] - rows[(r["controller"], "nominal")]["success_rate"], r) for r in T["rows"]
+             if r["perturbation"] != "nominal" and "success_rate" in r]
+    lo = min(drops, key=lambda d: d[0]) if drops else None
+    md = [f"## Robustness: the shipped controllers under changes they were not trained on ({T['protocol']}, seed "
+          f"{T['seed']}, {T['episodes']} episodes)", "",
+          "Every controller runs its nominal episodes, then the same episodes (same targets, same noise seeds) under "
+          "each perturbation, one change at a time, declared once in `robofish_ros/evaluation/robustness.py` and "
+          "applied through `Config.override` (the schema re-checks every value), the scenario's current or a "
+          "delaying wrapper around the policy; no model code is touched. Cell: success % with its Wilson 95 % CI · "
+          "arrival time, " + T["arrival_statistic"].split(" (")[0] + " · McNemar's exact p against the controller's "
+          "own nominal run (paired over episodes). n/a: the change means nothing for that controller (the reason is "
+          "in `reports/robustness.json`).", ""]
+    if env_off:
+        md += ["The nominal configuration runs without the servo's torque-speed envelope "
+               "(`fish.joint_actuator.envelope` is off); a lower stall torque means nothing there, so the stall-torque row "
+               "switches the envelope on, and the *servo envelope on* row (nominal torque) separates the two: the "
+               "stall-torque row's second p is against that row.", ""]
+    md += [_table(["perturbation", *ctrls], table), ""]
+    if worse or better:
+        md += [f"At p < {ALPHA:g} (McNemar exact; discordant pairs nominal only / perturbed only): "
+               + (f"worse: {'; '.join(worse)}." if worse else "none worse.")
+               + (f" Better: {'; '.join(better)}." if better else ""), ""]
+    else:
+        md += [f"McNemar separates no perturbed run from its nominal run at p < {ALPHA:g}.", ""]
+    if lo is not None and lo[0] < 0:
+        r = lo[1]
+        label = next(p["label"] for p in perts if p["name"] == r["perturbation"])
+        md += [f"Largest loss of success: {r['controller']} under {label}, {_pct(r['success_rate'], 0)} % against "
+               f"{_pct(rows[(r['controller'], 'nominal')]['success_rate'], 0)} % nominal "
+               f"({_count(r['timeouts'], 'timeout')}, {_count(r['collisions'], 'collision')}).", ""]
+    md += [_table(["perturbation", "what changes", "why"], defs), ""]
+    if T.get("figure"):
+        md += [f"![Robustness: success and arrival per perturbation and controller]({T['figure']})", ""]
+    if T.get("command"):
+        md += [f"Regenerate: `{T['command']}` (then `robofish report --render-only`).", ""]
+    return md
+
+
+def _g(v):
+    return f"{v:g}" if isinstance(v, (int, float)) else str(v)
