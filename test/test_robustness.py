@@ -298,4 +298,7 @@ def test_render_only_picks_up_the_table_beside_the_results(tmp_path):
     (tmp_path / "results.json").write_text(fixture.read_text())
     assert "## Robustness" not in render_file(tmp_path / "results.json").read_text()
     (tmp_path / "robustness.json").write_text(json.dumps(_table()))
-    assert "## Robustness" in render_file(tmp_path / "results.json").read_text()
+    other = {**_table(), "protocol": "circle"}
+    (tmp_path / "robustness-circle.json").write_text(json.dumps(other))
+    md = render_file(tmp_path / "results.json").read_text()
+    assert md.index("under changes they were not trained on (target,") < md.index("not trained on (circle,")

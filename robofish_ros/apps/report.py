@@ -130,7 +130,7 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
     # ---------------------------------------------------------------- seeds (measured by `robofish seeds`)
     seeds_file = out / "seeds.json"
     R["seeds"] = json.loads(seeds_file.read_text()) if seeds_file.is_file() else None
-    R["robustness"] = _robustness(out)  # measured by `robofish robustness --save OUT/robustness.json`
+    R["robustness"] = _robustness(out)  # measured by `robofish robustness --save OUT/robustness*.json`
 
     # ---------------------------------------------------------------- Table 5
     rs = run("TD3-CPG", "builtin:td3-target", "random-start", REPORT_SEED)
@@ -230,10 +230,11 @@ def refresh_bench(results: str | Path) -> None:
     atomic_write(results, lambda f: f.write(data))
 
 
-def _robustness(folder: Path) -> dict | None:
-    """The robustness table beside the results (``robofish robustness --save``), or None."""
-    f = Path(folder) / "robustness.json"
-    return json.loads(f.read_text()) if f.is_file() else None
+def _robustness(folder: Path) -> list[dict] | None:
+    """The robustness tables beside the results (``robofish robustness --save robustness*.json``: the target
+    benchmark's, then any other protocol's), or None."""
+    files = sorted(Path(folder).glob("robustness*.json"), key=lambda f: (f.name != "robustness.json", f.name))
+    return [json.loads(f.read_text()) for f in files] or None
 
 
 def render_file(results: str | Path, cfg: _config.Config | None = None) -> Path:

@@ -748,11 +748,16 @@ def bench(R: dict) -> list[str]:
 
 
 def robustness_section(R: dict) -> list[str]:
-    """The robustness table (``robofish robustness``, ``reports/robustness.json``): every controller under
+    """The robustness tables (``robofish robustness``, ``reports/robustness*.json``): every controller under
     every declared perturbation, McNemar against its own nominal run; the claims follow the numbers."""
-    T = R.get("robustness")
-    if not T:
-        return []
+    tables = R.get("robustness") or []
+    md = []
+    for T in [tables] if isinstance(tables, dict) else tables:
+        md += _robustness_table(T)
+    return md
+
+
+def _robustness_table(T: dict) -> list[str]:
     ctrls = [c["name"] for c in T["controllers"]]
     rows = {(r["controller"], r["perturbation"]): r for r in T["rows"]}
     perts = T["perturbations"]
