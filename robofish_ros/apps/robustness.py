@@ -25,8 +25,8 @@ from .output import emit, interrupt_code, json_safe, save_figure, write_json
 def _controllers(specs) -> list[tuple[str, str]]:
     if not specs:
         return list(RB.CONTROLLERS)
-    names = {spec: label for label, spec in RB.CONTROLLERS}
-    names.update({spec.replace("builtin:", ""): label for label, spec in RB.CONTROLLERS})
+    names = {**{spec: label for label, spec in RB.CONTROLLERS}, **RB.OTHER_NAMES}
+    names.update({spec.replace("builtin:", ""): label for spec, label in list(names.items())})
     return [(names.get(s, s), s) for s in specs]
 
 
@@ -34,10 +34,10 @@ def _cell(r) -> str:
     if r is None:
         return "-"
     if "not_applicable" in r:
-        return "n/a" + " " * 8
+        return "n/a" + " " * 10
     a = r["arrival_median_s"]
     s = f"{100 * r['success_rate']:5.1f} % {'-' if not math.isfinite(a) else format(a, '5.1f')} s"
-    return s + (f" p={r['mcnemar_exact_p']:<5.2g}" if "mcnemar_exact_p" in r else " " * 8)
+    return s + (f" p={r['mcnemar_exact_p']:<7.2g}" if "mcnemar_exact_p" in r else " " * 10)
 
 
 def table_lines(t: dict) -> list[str]:

@@ -34,6 +34,9 @@ from . import runner, stats
 CONTROLLERS = (("TD3-CPG", "builtin:td3-target"), ("DDPG-CPG", "builtin:ddpg-target"),
                ("PPO-CPG", "builtin:ppo-target"), ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target"))
 
+#: the names of the other shipped policies, for a table on their protocols (``--protocol circle``)
+OTHER_NAMES = {"builtin:td3-obstacle": "TD3-CPG (obstacle)", "builtin:td3-station": "TD3-CPG (station)"}
+
 ENVELOPE_KEY = "fish.joint_actuator.envelope"
 NOMINAL = "nominal"
 
