@@ -283,6 +283,8 @@ def test_the_report_section_follows_the_table():
     assert "| CPG τ +10 % | **97** [92, 99] · 16.0 s · p 0.5 | n/a |" in md
     assert "worse: TD3-CPG under observation delay 1 period (19/0, p 0.001)." in md
     assert "Largest loss of success: TD3-CPG under observation delay 1 period, 80 % against 99 % nominal" in md
+    assert "Largest slow-down: TD3 (no CPG) under observation delay 1 period, 3.60 s (median paired change of " \
+        "arrival over the 100 episodes both runs solved)." in md
     assert "`cpg.oscillator.tau` 0.105 → 0.1155 s" in md and "(0.1 s) ago" in md
     assert "![Robustness" in md and "figures/robustness.png" in md and "envelope` is off" not in md
     quiet = "\n".join(robustness_section({"robustness": _table(worse_p=0.2)}))

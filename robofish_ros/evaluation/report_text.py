@@ -825,6 +825,13 @@ def _robustness_table(T: dict) -> list[str]:
         md += [f"Largest loss of success: {r['controller']} under {label}, {_pct(r['success_rate'], 0)} % against "
                f"{_pct(rows[(r['controller'], 'nominal')]['success_rate'], 0)} % nominal "
                f"({_count(r['timeouts'], 'timeout')}, {_count(r['collisions'], 'collision')}).", ""]
+    slow = [r for r in T["rows"] if _fin(r.get("arrival_change_median_s"))]
+    if slow:
+        r = max(slow, key=lambda r: r["arrival_change_median_s"])
+        if r["arrival_change_median_s"] > 0:
+            label = next(p["label"] for p in perts if p["name"] == r["perturbation"])
+            md += [f"Largest slow-down: {r['controller']} under {label}, {_f(r['arrival_change_median_s'], 2)} s "
+                   f"(median paired change of arrival over the {r['both_solved']} episodes both runs solved).", ""]
     md += [_table(["perturbation", "what changes", "why"], defs), ""]
     if T.get("figure"):
         md += [f"![Robustness: success and arrival per perturbation and controller]({T['figure']})", ""]
