@@ -7,7 +7,9 @@
   two fish in one world, hear nothing of each other and each gives the in-process numbers;
 * supervision: a node killed with SIGKILL makes run_stack exit non-zero within 5 s naming it, and
   the bag stays readable;
-* parameters from a standard ROS 2 params file, changed at run time; `ros2 topic echo` of /odom.
+* the README's by-hand recipe from config/graph.yaml; run_stack's refusals before any node starts.
+  (A params file changed at run time, `ros2 topic echo` of /odom and Ctrl-C of an idle stack:
+  test_interop.py, on its idle stack.)
 """
 
 from __future__ import annotations
@@ -285,70 +287,6 @@ def test_nodes_do_not_outlive_a_killed_supervisor(tmp_path):
             proc.kill()
 
 
-@pytest.mark.timeout(90)
-def test_params_file_and_runtime_param_set(tmp_path):
-    """current_source loads a standard --params-file (rcl's parser) and takes `ros2 param set`."""
-    env = graph_env()
-    pf = tmp_path / "p.yaml"
-    pf.write_text("current_source:\n  ros__parameters:\n    kind: constant\n    speed: 0.25\n    direction: 3.0\n")
-    node = subprocess.Popen([sys.executable, "-m", "robofish_ros.nodes.current_source", "--ros-args", "--params-file",
-                             str(pf)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        ros2 = str(BIN / "ros2")
-
-        def get(name):
-            deadline = time.monotonic() + 30
-            while True:
-                r = subprocess.run([ros2, "param", "get", "/current_source", name], env=env, capture_output=True,
-                                   text=True, timeout=30)
-                if r.returncode == 0 or time.monotonic() > deadline:
-                    return r.stdout.strip()
-                time.sleep(0.5)
-
-        assert get("kind") == "String value is: constant"
-        assert get("speed") == "Double value is: 0.25"
-        r = subprocess.run([ros2, "param", "set", "/current_source", "speed", "0.3"], env=env, capture_output=True,
-                           text=True, timeout=30)
-        assert "successful" in r.stdout.lower(), r.stdout + r.stderr
-        assert get("speed") == "Double value is: 0.3"
-        r = subprocess.run([ros2, "param", "set", "/current_source", "speed", "7.0"], env=env, capture_output=True,
-                           text=True, timeout=30)
-        assert "successful" not in r.stdout.lower() or "failed" in r.stdout.lower(), r.stdout
-        assert get("speed") == "Double value is: 0.3"
-    finally:
-        node.send_signal(signal.SIGTERM)
-        try:
-            node.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            node.kill()
-    assert node.returncode == 0, node.stdout.read()[-2000:]
-
-
-@pytest.mark.timeout(120)
-def test_idle_graph_topic_echo_odom(tmp_path):
-    """--idle brings the graph up in real time; `ros2 topic echo /odom --once` prints a message; Ctrl-C
-    (SIGINT) stops it cleanly with the bag finalised."""
-    from robofish_ros.bag import check_bag
-
-    env = graph_env()
-    out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--idle", "--out", str(out)],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        r = subprocess.run([str(BIN / "ros2"), "topic", "echo", "/odom", "--once"], env=env, capture_output=True,
-                           text=True, timeout=60)
-        assert r.returncode == 0, r.stderr
-        assert "pose:" in r.stdout and "frame_id: world" in r.stdout and "child_frame_id: base_link" in r.stdout
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, err[-2000:]
-    info = check_bag(out / "bag")
-    assert info.message_count > 0
-
-
 @pytest.mark.timeout(120)
 def test_nodes_by_hand_from_config_graph_yaml(tmp_path):
     """The README's by-hand recipe: every node from `ros2 run` with config/graph.yaml, one episode."""
@@ -380,7 +318,7 @@ def test_nodes_by_hand_from_config_graph_yaml(tmp_path):
 
 
 @pytest.mark.timeout(60)
-def test_run_stack_refuses_before_any_node_starts(tmp_path):
+def test_run_stack_refuses_before_any_node_starts(tmp_path, capfd):
     busy = tmp_path / "busy"
     busy.mkdir()
     (busy / "mine.txt").write_text("a user's file")
@@ -392,10 +330,23 @@ def test_run_stack_refuses_before_any_node_starts(tmp_path):
              (["--fish", "0"], "must be a whole number in [1, 16]"),
              (["--namespace", "9lives"], "must be a ROS namespace"),
              (["--set", "cpg.lambda_limit"], "NODE.PARAM=VALUE")]
-    for args, words in cases:
-        r = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--json", *args], env=graph_env(),
-                           capture_output=True, text=True, timeout=60)
-        assert r.returncode == 2, (args, r.stdout, r.stderr)
-        assert words in r.stdout + r.stderr, (args, r.stdout[-500:], r.stderr[-500:])
-        assert "ROS_DOMAIN_ID=" not in r.stdout  # no graph was started
+    # the script as a person runs it, once; the other cases through its main() in this process (the same
+    # code path, without paying a Python start-up per case)
+    args, words = cases[0]
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--json", *args], env=graph_env(),
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, (args, r.stdout, r.stderr)
+    assert words in r.stdout + r.stderr, (args, r.stdout[-500:], r.stderr[-500:])
+    assert "ROS_DOMAIN_ID=" not in r.stdout  # no graph was started
+    from robofish_ros.apps.run_stack import main
+
+    for args, words in cases[1:]:
+        try:
+            code = main(["--json", *args])
+        except SystemExit as e:  # argparse's refusals
+            code = e.code
+        out, err = capfd.readouterr()
+        assert code == 2, (args, out, err)
+        assert words in out + err, (args, out[-500:], err[-500:])
+        assert "ROS_DOMAIN_ID=" not in out  # no graph was started
     assert [p.name for p in busy.iterdir()] == ["mine.txt"]

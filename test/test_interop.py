@@ -168,6 +168,9 @@ def test_ros2_standin_with_namespaced_names(tank):
     r = ros2(env, "param", "set", f"{NS}/current_source", "speed", "0.3")
     assert "successful" in r.stdout.lower(), r.stdout + r.stderr
     assert ros2(env, "param", "get", f"{NS}/current_source", "speed").stdout.strip() == "Double value is: 0.3"
+    r = ros2(env, "param", "set", f"{NS}/current_source", "speed", "7.0")  # outside its descriptor's range
+    assert "successful" not in r.stdout.lower() or "failed" in r.stdout.lower(), r.stdout
+    assert ros2(env, "param", "get", f"{NS}/current_source", "speed").stdout.strip() == "Double value is: 0.3"
     ros2(env, "param", "set", f"{NS}/current_source", "speed", "0.0")
 
 
@@ -258,3 +261,18 @@ def test_readme_topic_table_matches_the_live_graph(tank):
 def test_readme_states_the_tools_for_every_topic():
     for topic, row in readme_topics().items():
         assert re.search(r"echo|pub|RViz|Foxglove|bag only|none", row["tools"]), topic
+
+
+@pytest.mark.timeout(120)
+def test_ctrl_c_stops_the_idle_stack_cleanly_with_its_bag_finalised(tank):
+    """Last in the module: Ctrl-C (SIGINT) stops the idle stack with exit 130 and a finalised bag
+    holding the namespaced topics (the idle graph's own shutdown path)."""
+    from robofish_ros.bag import check_bag
+
+    env, proc, out = tank
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err[-2000:]
+    info = check_bag(out / "bag")
+    assert info.message_count > 0 and info.topics[f"{NS}/odom"].count > 0, info.topics
+    assert "/odom" not in info.topics

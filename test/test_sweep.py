@@ -76,6 +76,7 @@ def test_bad_sweeps_are_refused_before_anything_runs(tmp_path, capsys, argv, mes
     assert code == 2 and message in err and not out.exists()
 
 
+@pytest.mark.slow  # ray starts a cluster (~30 s on 2 cores); the local backend runs the same jobs in the default suite
 def test_the_ray_backend_runs_the_same_jobs(tmp_path, capsys):
     pytest.importorskip("ray")  # installed by scripts/setup_venv.sh ('.[ray]'), so this runs in CI
     out = tmp_path / "sw"
