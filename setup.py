@@ -54,7 +54,7 @@ setup(
         "learn": ["torch==2.13.0"],
         # robofish sweep --backend ray (sweeps beyond one machine); the local backend needs nothing more
         "ray": ["ray>=2.9"],
-        "dev": ["pytest>=7", "pytest-timeout>=2.2", "stable-baselines3>=2.3", "import-linter>=2.0", "ruff>=0.5",
+        "dev": ["pytest>=7", "pytest-timeout>=2.2", "pytest-xdist>=3.5", "stable-baselines3>=2.3", "import-linter>=2.0", "ruff>=0.5",
                 "mutmut>=2.4,<3", "hypothesis>=6",
                 # a Foxglove WebSocket client: the live view's tests and bench graph --foxglove
                 "websockets>=12"],  # SB3: the training-speed reference (bench train --sb3)

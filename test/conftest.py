@@ -18,13 +18,33 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+# The modules whose tests start ROS nodes or talk DDS. `bash scripts/test.sh` runs the suite on two
+# pytest-xdist workers with --dist loadgroup: these form one group, so they run one after another on
+# one worker (one node graph at a time, as on a person's machine), while the other worker takes the
+# CPU-bound rest (training, evaluation, the model's checks), a module at a time.
+ROS_MODULES = {"test_graph", "test_graph_faults", "test_interop", "test_docs_commands", "test_foxglove",
+               "test_recorder", "test_ros2cli", "test_rosbag2_compat", "test_wire"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:  # every other module is a group of its own: its module fixtures are built once
+        module = item.module.__name__.rpartition(".")[2]
+        item.add_marker(pytest.mark.xdist_group("ros" if module in ROS_MODULES else module))
+
+
 @pytest.fixture(scope="session", autouse=True)
 def warm_numba_cache():
     """Every kernel of the graph compiled (or loaded) once, here: a test that starts nodes then finds a
-    warm cache whatever ran before it (CI starts from a fresh clone, with no cache at all)."""
+    warm cache whatever ran before it (CI starts from a fresh clone, with no cache at all). Each xdist
+    worker loads them; scripts/test.sh compiles them once before the workers start, so the two do not
+    compile the same kernels side by side."""
     from robofish_ros.control.warm import graph_kernels
 
     graph_kernels()
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # two workers on two cores: one torch thread each
+        import torch
+
+        torch.set_num_threads(1)
 
 
 @pytest.fixture(scope="session")
