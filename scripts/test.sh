@@ -14,6 +14,6 @@ fi
 # the graph's numba kernels compiled once, here (a fresh clone has no cache), before two workers
 # (pytest-xdist) load them: node tests run one after another on one worker, the rest on the other
 # (test/conftest.py: ROS_MODULES); one numba and one torch thread per worker on the two cores
-export NUMBA_NUM_THREADS=1
+export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1
 .venv/bin/python -c "from robofish_ros.control.warm import graph_kernels; graph_kernels()"
 exec .venv/bin/python -m pytest -n 2 --dist loadgroup "$@"

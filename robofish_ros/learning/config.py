@@ -22,8 +22,16 @@ TRAIN_LR = 1e-3  # TD3/DDPG actor and critic learning rate
 MAX_N_STEP = 64  # --n-step's upper bound (a return over 6.4 s of 0.1 s control steps)
 TRAIN_N_STEP = 3  # TD3/DDPG n-step returns (TD3Config.n_step; the paper's TD3 is one-step)
 #: torch threads: two (a TD3 update of one seed: 6.1 ms on one thread, 4.8 ms on two, `bench train --profile` here);
-#: more do not help 128-unit nets
-TRAIN_THREADS = min(2, os.cpu_count() or 1)
+#: more do not help 128-unit nets. OMP_NUM_THREADS, where set, caps it (the usual knob: two jobs side by
+#: side on two cores, as the test suite's two workers, each get one -- torch's spinning threads slow
+#: down many-fold when oversubscribed)
+def _omp_threads() -> int:
+    """OMP_NUM_THREADS as a whole number >= 1, or 2 where it is unset or not one (OpenMP's own business)."""
+    text = os.environ.get("OMP_NUM_THREADS", "").strip()
+    return int(text) if text.isdigit() and int(text) >= 1 else 2
+
+
+TRAIN_THREADS = min(2, os.cpu_count() or 1, _omp_threads())
 DEPLOY = ("target", "online")
 #: the largest seed any command takes (numpy, torch and the environments all accept it)
 MAX_SEED = 2**31 - 1
