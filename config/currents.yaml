@@ -18,3 +18,10 @@ station_gust:
 sine:
   relative_amplitude: {value: 0.3, unit: "1", why: "decision: time-varying example current, U (1 + a sin(2 pi f t + phi))"}
   frequency:          {value: 0.1, unit: Hz,  why: "decision: a slow 10 s tidal-like period"}
+# Training scenarios with water (`robofish train --train-currents NAME` reads train_NAME; issue 18 section 4).
+# Per training episode: with `probability` a constant current at an angle to that episode's start-target line,
+# otherwise still water. Evaluation protocols draw their own currents (protocols.yaml).
+train_cross:
+  probability:  {value: 0.75, unit: "1", why: "decision: a quarter of the training episodes in still water, so the still-water swim stays in the replay buffer"}
+  speed_range:  {value: [0.05, 0.25], unit: m/s, why: "decision: wider than target-current's 0.10-0.20 m/s on both ends, so its currents lie inside what training saw"}
+  angle_range:  {value: [0.0, 180.0], unit: deg, why: "decision: any angle to the start-target line, either side (following, cross and head-on water), not only target-current's 60-120 deg, so the policy does not learn one protocol's geometry"}

@@ -228,6 +228,11 @@ def _train(sub) -> None:
                    help="validation protocol seed (the report uses 0 and 1)")
     t.add_argument("--stop-score", type=_TRAIN["stop_score"], help="stop once the validation score reaches this")
     t.add_argument("--no-early-stop", action="store_true", help="train without the no-progress early stop")
+    from .core.scenarios import TRAIN_CURRENTS
+    t.add_argument("--train-currents", choices=TRAIN_CURRENTS, metavar="NAME",
+                   help=f"draw each training episode's water from config/currents.yaml's train_NAME "
+                   f"({', '.join(TRAIN_CURRENTS)}; target and obstacle tasks) and validate the target task on "
+                   "target-current too (default: still water)")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N")
     t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=TRAIN_THREADS,
                    help=f"torch threads, up to this machine's CPU count (default {TRAIN_THREADS}: more do not "

@@ -286,6 +286,38 @@ def test_target_hard_protocol():
     assert runner.control_timing(runner._config.default(), 0.01, pr.time_limit)[2] == 220
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_target_current_protocol(seed):
+    """Issue 18 section 4: the benchmark's 100 targets and noise seeds (the same draw as `target`, seed for
+    seed), its 30 s limit, and per episode a constant current of 0.1-0.2 m/s at 60-120 deg to the
+    start-target line, either side."""
+    from robofish_ros.core import layout as L
+
+    still, wet = protocols.build("target", seed), protocols.build("target-current", seed)
+    assert len(wet) == 100 and wet.task == "target" and wet.time_limit is None
+    assert wet.groups == still.groups and wet.noise_seeds == still.noise_seeds
+    rels, speeds = [], []
+    for a, b in zip(still.scenarios, wet.scenarios):
+        assert a.start == b.start and a.target == b.target
+        assert a.current[L.CUR_KIND] == L.CURRENT_NONE
+        assert b.current[L.CUR_KIND] == L.CURRENT_CONSTANT and 0.1 <= b.current[L.CUR_SPEED] <= 0.2
+        rel = math.degrees(b.current[L.CUR_DIR] - math.atan2(b.target[1], b.target[0]))
+        rels.append((rel + 180.0) % 360.0 - 180.0)
+        speeds.append(b.current[L.CUR_SPEED])
+    assert all(60.0 - 1e-9 <= abs(r) <= 120.0 + 1e-9 for r in rels)
+    assert any(r > 0 for r in rels) and any(r < 0 for r in rels)
+    assert len(set(speeds)) == 100  # one draw per episode
+    # a fresh seed, fresh water (and targets); the same seed, the same protocol
+    other = protocols.build("target-current", seed + 1)
+    assert [s.current.tolist() for s in other.scenarios] != [s.current.tolist() for s in wet.scenarios]
+    assert [s.current.tolist() for s in protocols.build("target-current", seed).scenarios] == \
+        [s.current.tolist() for s in wet.scenarios]
+    # the water acts: the same episodes with the same actions end elsewhere than in still water
+    a, b = runner.run(ConstantPolicy(0.0), still.head(2)), runner.run(ConstantPolicy(0.0), wet.head(2))
+    assert all(x["end_time_s"] <= 30.0 + 1e-9 for x in b.episodes)
+    assert not np.allclose(a.traces["y"][20], b.traces["y"][20])  # 2 s in: every episode still swims
+
+
 @pytest.mark.parametrize("spec", ["builtin:td3-target", "builtin:td3nocpg-target"])
 def test_joint_figures_from_recorded_states_equal_the_live_run(spec):
     """bag-eval's path (recorded control-step states, each period replayed) gives every joint figure of

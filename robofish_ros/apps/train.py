@@ -16,7 +16,7 @@ from .output import emit, json_safe
 __all__ = ["TrainArgs", "command", "train"]
 
 _FIELDS = ("task", "algo", "out", "episodes", "minutes", "seed", "seeds", "num_fish", "utd", "lr", "n_step", "deploy", "learning_starts", "eval_every",
-           "eval_seed", "stop_score", "device", "threads", "resume", "force")
+           "eval_seed", "stop_score", "train_currents", "device", "threads", "resume", "force")
 
 
 def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
@@ -35,6 +35,7 @@ def args_from_cli(a) -> TrainArgs:
     return TrainArgs(task=a.task, algo=a.algo, out=a.out, episodes=a.episodes, minutes=a.minutes, seed=seed, seeds=seeds,
                      num_fish=a.num_fish, utd=a.utd, lr=a.lr, n_step=a.n_step, deploy=a.deploy, learning_starts=a.learning_starts, eval_every=a.eval_every,
                      eval_seed=a.eval_seed, stop_score=a.stop_score, early_stop=not a.no_early_stop,
+                     train_currents=a.train_currents,
                      device=a.device, threads=a.threads, resume=a.resume, force=a.force,
                      progress=not a.no_progress, given=tuple(sorted(given & set(_FIELDS + ("early_stop",)))))
 

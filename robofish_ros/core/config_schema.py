@@ -272,6 +272,9 @@ RULES: dict[str, object] = {
     "currents.station_gust.phase_shift_range": Pair(-3600.0, 3600.0),
     "currents.sine.relative_amplitude": Num(0.0, 1.0),  # above 1 the current would reverse
     "currents.sine.frequency": Num(0.0, 100.0),
+    "currents.train_cross.probability": Num(0.0, 1.0),
+    "currents.train_cross.speed_range": Pair(0.0, 10.0),
+    "currents.train_cross.angle_range": Pair(0.0, 180.0),
     # ---------------------------------------------------------------- protocols.yaml
     "protocols.target.episodes": _EPISODES,  # and the sum of the sector counts (cross-check)
     "protocols.target.distance_range": Pair(0.0, 1000.0),
@@ -284,6 +287,8 @@ RULES: dict[str, object] = {
                                            ("bearing low (deg)", "bearing high (deg)", "count")),
     "protocols.target_hard.current_speed_range": Pair(0.0, 10.0),
     "protocols.target_hard.cross_angle_range": Pair(0.0, 180.0),
+    "protocols.target_current.current_speed_range": Pair(0.0, 10.0),
+    "protocols.target_current.cross_angle_range": Pair(0.0, 180.0),
     "protocols.random_start.episodes": _EPISODES,
     "protocols.random_start.start_box": Num(0.0, 1000.0),
     "protocols.random_start.heading_range": _ANGLE,

@@ -18,11 +18,11 @@ from . import config as _config
 from . import currents
 from .scenarios import Scenario, path_frame, sample_station, slalom_bars
 
-PROTOCOLS = ("target", "random-start", "circle", "rect", "constant", "gust", "target-hard")
+PROTOCOLS = ("target", "random-start", "circle", "rect", "constant", "gust", "target-hard", "target-current")
 TASK_OF = {"target": "target", "random-start": "target", "circle": "obstacle", "rect": "obstacle",
-           "constant": "station", "gust": "station", "target-hard": "target"}
+           "constant": "station", "gust": "station", "target-hard": "target", "target-current": "target"}
 #: protocols beyond the paper (kept apart from its tables in the report)
-BEYOND_PAPER = ("target-hard",)
+BEYOND_PAPER = ("target-hard", "target-current")
 
 
 @dataclass
@@ -62,17 +62,23 @@ def _target(rng, cfg, p="protocols.target."):
     return sc, gr
 
 
+def cross_currents(rng, scenarios, cfg, p: str) -> None:
+    """Give each scenario a constant current from ``p + current_speed_range``, flowing at an angle to
+    its start-target line drawn from ``p + cross_angle_range``, to either side (with equal odds)."""
+    vlo, vhi = _range(cfg, p + "current_speed_range")
+    alo, ahi = _range(cfg, p + "cross_angle_range")
+    for s in scenarios:
+        bearing = math.atan2(s.target[1] - s.start[1], s.target[0] - s.start[0])
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        s.current = currents.make("constant", rng.uniform(vlo, vhi), bearing + side * math.radians(rng.uniform(alo, ahi)))
+
+
 def _target_hard(rng, cfg):
     """The benchmark's sectors, farther targets and a constant cross-current: the water flows at
     an angle to the start-target line drawn from ``cross_angle_range`` (either side)."""
     p = "protocols.target_hard."
     sc, gr = _target(rng, cfg, p)
-    vlo, vhi = _range(cfg, p + "current_speed_range")
-    alo, ahi = _range(cfg, p + "cross_angle_range")
-    for s in sc:
-        bearing = math.atan2(s.target[1], s.target[0])
-        side = 1.0 if rng.random() < 0.5 else -1.0
-        s.current = currents.make("constant", rng.uniform(vlo, vhi), bearing + side * math.radians(rng.uniform(alo, ahi)))
+    cross_currents(rng, sc, cfg, p)
     return sc, gr
 
 
@@ -126,18 +132,29 @@ def _station(kind):
 
 
 _DRAW = {"target": _target, "random-start": _random_start, "circle": _circle, "rect": _rect,
-         "constant": _station("constant"), "gust": _station("gust"), "target-hard": _target_hard}
+         "constant": _station("constant"), "gust": _station("gust"), "target-hard": _target_hard,
+         "target-current": _target}
 _TIME_LIMIT = {"target-hard": "protocols.target_hard.time_limit"}
+#: protocols that replay another's draw (its episodes and noise seeds, seed for seed) and add water to it:
+#: the currents come from a generator of their own, so the shared draw stays the other protocol's
+_SAME_DRAW_AS = {"target-current": "target"}
+_ADD_CURRENTS = {"target-current": "protocols.target_current."}
+
+
+def _generator(name: str, seed: int) -> np.random.Generator:
+    # one generator per protocol and seed, salted by the name so 'circle' seed 0 and 'rect' seed 0 differ
+    salt = sum(ord(ch) * 131 ** i for i, ch in enumerate(name)) % (2**31)
+    return np.random.default_rng([int(seed), salt])
 
 
 def build(name: str, seed: int = 0, cfg: _config.Config | None = None) -> Protocol:
     if name not in _DRAW:
         raise ValueError(f"unknown protocol {name!r}; choose one of {', '.join(PROTOCOLS)}")
     cfg = cfg if cfg is not None else _config.default()
-    # one generator per protocol and seed, salted by the name so 'circle' seed 0 and 'rect' seed 0 differ
-    salt = sum(ord(ch) * 131 ** i for i, ch in enumerate(name)) % (2**31)
-    rng = np.random.default_rng([int(seed), salt])
+    rng = _generator(_SAME_DRAW_AS.get(name, name), seed)
     scenarios, groups = _DRAW[name](rng, cfg)
     noise = [int(s) for s in rng.integers(0, 2**63, len(scenarios))]
+    if name in _ADD_CURRENTS:
+        cross_currents(_generator(name, seed), scenarios, cfg, _ADD_CURRENTS[name])
     limit = cfg.num(_TIME_LIMIT[name]) if name in _TIME_LIMIT else None
     return Protocol(name, TASK_OF[name], int(seed), scenarios, groups, noise, limit)

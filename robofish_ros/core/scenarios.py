@@ -140,4 +140,28 @@ def sample_station(rng: np.random.Generator, cfg: _config.Config, kind: str | No
     return Scenario(start=(0.0, 0.0, psi0), target=(0.0, 0.0), current=cur)
 
 
+#: training scenarios with water, ``robofish train --train-currents NAME``: config/currents.yaml's ``train_NAME``
+TRAIN_CURRENTS = ("cross",)
+#: the tasks they apply to (station keeping's training scenarios have currents of their own)
+TRAIN_CURRENT_TASKS = ("target", "obstacle")
+
+
+def add_training_current(rng: np.random.Generator, sc: Scenario, cfg: _config.Config, name: str) -> Scenario:
+    """Give a training scenario the water of training scenario ``name`` (``currents.train_NAME``): with
+    its ``probability`` a constant current of a speed from ``speed_range``, flowing at an angle from
+    ``angle_range`` to the start-target line, to either side; otherwise still water. The four numbers
+    are drawn every time, so what follows in the generator does not depend on the coin."""
+    if name not in TRAIN_CURRENTS:
+        raise ValueError(f"unknown training current {name!r}; choose one of {', '.join(TRAIN_CURRENTS)}")
+    p = f"currents.train_{name}."
+    wet = rng.random() < cfg.num(p + "probability")
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    speed = _rng_range(rng, cfg[p + "speed_range"])
+    angle = math.radians(_rng_range(rng, cfg[p + "angle_range"]))
+    if wet:
+        bearing = math.atan2(sc.target[1] - sc.start[1], sc.target[0] - sc.start[0])
+        sc.current = currents.make("constant", speed, bearing + side * angle)
+    return sc
+
+
 SAMPLERS = {"target": sample_target, "obstacle": sample_obstacle, "station": sample_station}

@@ -39,7 +39,7 @@ from .modulation import modulate
 from .obstacles import BIG
 from .observation import BASE_OBS_DIM, wrap
 from .rewards import safety_reward, station_reward, target_reward
-from .scenarios import MAX_CIRCLES, MAX_RECTS, SAMPLERS, Scenario
+from .scenarios import MAX_CIRCLES, MAX_RECTS, SAMPLERS, TRAIN_CURRENT_TASKS, TRAIN_CURRENTS, Scenario, add_training_current
 from .sensor import RangeSensor
 from .sim import FishModel
 
@@ -66,12 +66,18 @@ class BatchTask:
     """N episodes of one task. All arrays have a leading batch axis."""
 
     def __init__(self, task: str, n: int = 1, cfg: _config.Config | None = None, direct: bool = False,
-                 early_stop: bool = False, episode_time: float | None = None, measure_joints: bool = False):
+                 early_stop: bool = False, episode_time: float | None = None, measure_joints: bool = False,
+                 train_currents: str | None = None):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
         if n < 1:
             raise ValueError(f"number of fish must be >= 1, got {n}")
         self.task, self.n, self.direct, self.early_stop = task, int(n), bool(direct), bool(early_stop)
+        if train_currents is not None and (train_currents not in TRAIN_CURRENTS or task not in TRAIN_CURRENT_TASKS):
+            raise ValueError(f"train_currents {train_currents!r}: choose one of {', '.join(TRAIN_CURRENTS)}, for the "
+                             f"tasks {', '.join(TRAIN_CURRENT_TASKS)} (got task {task!r})")
+        #: the training scenario whose water the drawn (not the given) scenarios get; None: the task's own
+        self.train_currents = train_currents
         self.cfg = c = cfg if cfg is not None else _config.default()
         self.model = FishModel.from_config(c)
         self.sensor = RangeSensor.from_config(c)
@@ -115,7 +121,10 @@ class BatchTask:
 
     # ------------------------------------------------------------ scenarios
     def sample_scenario(self, i: int) -> Scenario:
-        return SAMPLERS[self.task](self.rngs[i], self.cfg)
+        sc = SAMPLERS[self.task](self.rngs[i], self.cfg)
+        if self.train_currents is not None:
+            sc = add_training_current(self.rngs[i], sc, self.cfg, self.train_currents)
+        return sc
 
     def reset_one(self, i: int, seed: int | None = None, scenario: Scenario | None = None) -> None:
         if seed is not None:

@@ -100,10 +100,11 @@ class RoboFishVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, task: str = "target", num_envs: int = 16, direct: bool = False, early_stop: bool = False,
-                 cfg: _config.Config | None = None, groups: int = 1):
+                 cfg: _config.Config | None = None, groups: int = 1, train_currents: str | None = None):
         if groups < 1 or num_envs % groups:
             raise ValueError(f"groups must be >= 1 and divide num_envs ({num_envs}), got {groups}")
-        self.core = BatchTask(task, num_envs, cfg=cfg, direct=direct, early_stop=early_stop)
+        self.core = BatchTask(task, num_envs, cfg=cfg, direct=direct, early_stop=early_stop,
+                              train_currents=train_currents)
         self.num_envs, self.groups, self.group_size = num_envs, groups, num_envs // groups
         self.single_observation_space, self.single_action_space = _spaces(self.core)
         self.observation_space = batch_space(self.single_observation_space, num_envs)

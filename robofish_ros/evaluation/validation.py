@@ -15,16 +15,19 @@ from ..core import protocols
 from . import runner
 
 VALIDATION_PROTOCOLS = {"target": ("target",), "obstacle": ("circle", "rect"), "station": ("constant", "gust")}
+#: what a run trained with currents (``--train-currents``) is validated on besides: the target task's
+#: benchmark in cross-currents, so the kept checkpoint is the one good in still and moving water
+CURRENT_VALIDATION_PROTOCOLS = {"target": ("target-current",), "obstacle": (), "station": ()}
 
 
 class Validator:
     """Validation protocols for one task under one seed; ``validator(policy)`` -> scores."""
 
-    def __init__(self, task: str, seed: int, cfg):
-        self.protocols = [protocols.build(p, seed, cfg) for p in VALIDATION_PROTOCOLS[task]]
+    def __init__(self, task: str, seed: int, cfg, currents: bool = False):
+        names = VALIDATION_PROTOCOLS[task] + (CURRENT_VALIDATION_PROTOCOLS[task] if currents else ())
+        self.protocols = [protocols.build(p, seed, cfg) for p in names]
         self.task, self.cfg = task, cfg
         key = self._key()
-        names = VALIDATION_PROTOCOLS[task]
         #: the result columns besides ``score`` and ``tiebreak``, in the order of ``eval.csv``
         self.fields = [f"{p}_{key}" for p in names] + ([f"{p}_collision_rate" for p in names] if task == "obstacle" else [])
 

@@ -77,6 +77,10 @@ class TrainArgs:
     eval_seed: int = 100
     stop_score: float | None = None  # stop once a validation score reaches this
     early_stop: bool = True
+    #: a training scenario with water (core.scenarios.TRAIN_CURRENTS, config/currents.yaml's train_NAME)
+    #: whose currents every drawn training episode gets; it also adds target-current to the validation
+    #: of the target task. None: the task's own scenarios (still water for target and obstacle)
+    train_currents: str | None = None
     device: str = "cpu"
     threads: int = TRAIN_THREADS
     resume: bool = False
@@ -94,7 +98,7 @@ RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "
 #: the fields that define a run (what --resume compares), with their flags
 RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "seeds": "--seeds", "num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "n_step": "--n-step", "deploy": "--deploy",
               "learning_starts": "--learning-starts", "eval_every": "--eval-every", "eval_seed": "--eval-seed",
-              "early_stop": "--no-early-stop"}
+              "early_stop": "--no-early-stop", "train_currents": "--train-currents"}
 
 
 def td3_config(a: TrainArgs) -> TD3Config:
@@ -150,6 +154,14 @@ def validate(a: TrainArgs) -> None:
         if a.resume and len(a.seeds) > 1:
             raise ValueError("--resume continues one-seed runs; a K-seed run (--seeds) does not resume: its "
                              "seeds' policy files and logs are in OUT/seed-S/")
+    if a.train_currents is not None:
+        from ..core.scenarios import TRAIN_CURRENT_TASKS, TRAIN_CURRENTS
+        if a.train_currents not in TRAIN_CURRENTS:
+            raise ValueError(f"--train-currents must be one of {', '.join(TRAIN_CURRENTS)} (config/currents.yaml: "
+                             f"train_NAME), got {a.train_currents!r}")
+        if a.task not in TRAIN_CURRENT_TASKS:
+            raise ValueError(f"--train-currents applies to the tasks {', '.join(TRAIN_CURRENT_TASKS)}; --task {a.task}'s "
+                             "training scenarios have currents of their own")
     check_device(a.device)
     if a.deploy not in DEPLOY:
         raise ValueError(f"--deploy must be one of {', '.join(DEPLOY)}, got {a.deploy!r}")
@@ -462,12 +474,14 @@ class _Trainer:
         self.seeds = list(a.seeds) if a.seeds else [a.seed]
         self.K = K = len(self.seeds)
         self.env = RoboFishVectorEnv(a.task, num_envs=a.num_fish * K, direct=a.algo == "td3-nocpg",
-                                     early_stop=a.early_stop, cfg=cfg, groups=K)
+                                     early_stop=a.early_stop, cfg=cfg, groups=K, train_currents=a.train_currents)
         self.ckpt = out / "checkpoint.pt"
         self.agent = self._agent(cfg, side)
         self.runs = [_SeedRun(a, s, out if K == 1 else out / f"seed-{s}", a.num_fish,
                               side["train_state"] if a.resume else None) for s in self.seeds]
-        self.validation = _Validation(self, make_validator(a.task, a.eval_seed, cfg))
+        validator = (make_validator(a.task, a.eval_seed, cfg) if a.train_currents is None else
+                     make_validator(a.task, a.eval_seed, cfg, currents=True))
+        self.validation = _Validation(self, validator)
         self.stop_at_score = _StopAtScore(a.stop_score)
         for r in self.runs:
             r.open_logs(self.validation.validator.fields)
