@@ -320,6 +320,9 @@ def _report(sub) -> None:
                     help="re-render REPORT.md from OUT/results.json without running anything")
     rp.add_argument("--refresh-bench", action="store_true",
                     help="with --render-only: first take the training-speed data from OUT/bench_train*.json")
+    rp.add_argument("--refresh-currents", action="store_true",
+                    help="run only the currents sections again (target-hard, target-current: every target learner, PID "
+                    "and td3-target-current) into OUT/results.json, keep the rest, and re-render REPORT.md")
     _finish(rp, _app("report"))
 
 

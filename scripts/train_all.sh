@@ -24,6 +24,7 @@ declare -A CMD=(
   [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100 --threads 1 --n-step 1"
   [td3-obstacle]="--task obstacle --algo td3 --episodes 2000 --eval-every 125 $PAPER --threads 1 --seed 0"
   [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 1"
+  [td3-target-current]="--task target --algo td3 --episodes 400 --eval-every 100 --train-currents cross --threads 1"
 )
 names=("$@")
 [ ${#names[@]} -gt 0 ] || names=(td3-target ddpg-target ppo-target td3nocpg-target td3-obstacle td3-station)

@@ -238,3 +238,61 @@ def test_joint_load_section_follows_the_numbers(R):
     assert f"{cfg['fish.joint_actuator.stall_torque']:g} N m stall" in text and "`envelope` is off" in text
     on = config.default().override("fish.joint_actuator.envelope", 1)
     assert "limits the joint speeds" in section(render(R, on), "Joint load")
+
+
+def _currents_results(R):
+    """The fixture plus target-current (two seeds) and the target-hard reach table, built from its own rows."""
+    R = copy.deepcopy(R)
+    name = "TD3-CPG (trained in currents)"
+    wet = copy.deepcopy(R["target_hard"]["TD3-CPG"])
+    wet.update(success_rate=0.93, successes=93, timeouts=7, wilson_ci=[0.862, 0.966], arrival_time_mean_s=16.2)
+    seed0 = {**copy.deepcopy(R["target_hard"]), name: wet}
+    seed1 = copy.deepcopy(seed0)
+    seed1[name].update(success_rate=0.97, successes=97, timeouts=3)
+    paired = {n: copy.deepcopy(R["paired_hard"]["PID-CPG"]) for n in seed0 if n != "TD3-CPG"}
+    still = copy.deepcopy(R["target_seed0"]["TD3-CPG"])
+    still.update(success_rate=1.0, wilson_ci=[0.963, 1.0], arrival_time_mean_s=14.37, arrival_time_std_s=1.8)
+    far = copy.deepcopy(still)
+    far.update(success_rate=0.98, arrival_time_mean_s=16.0)
+    R["target_hard"][name] = copy.deepcopy(wet)
+    R["target_current"] = {"seeds": {"0": seed0, "1": seed1}, "paired": {"0": paired, "1": paired},
+                           "still_water": {"0": still, "1": far}}
+    row = lambda i, t, solved: {"episode": i, "group": "front", "distance_m": 7.5, "bearing_deg": 40.0,
+                                "current_mps": 0.2, "along_mps": -0.1, "across_mps": 0.17,
+                                "straight_time_top_s": t * 0.7 if t is not None else None,
+                                "straight_time_nominal_s": t, "turn_s": 2.0,
+                                "turn_then_straight_nominal_s": None if t is None else t + 2.0,
+                                "makeable_top": True, "makeable_nominal": t is not None and t <= 22.0,
+                                "solved_by": solved}
+    R["target_hard_reach"] = {"time_limit_s": 22.0, "goal_radius_m": 0.15, "nominal_speed_mps": 0.47,
+                              "kappa_max": 1.419, "top_speed_mps": 0.640, "top_beat_hz": 2.08,
+                              "unit_gain_speed_mps": 0.466, "unit_gain_beat_hz": 1.46, "turn_lambda": 4.5,
+                              "episodes": [row(0, 15.0, ["TD3-CPG"]), row(1, 21.0, []), row(2, 23.5, ["TD3 (no CPG)"]),
+                                           row(3, None, [])],
+                              "cannot_nominal": [2, 3], "cannot_top": [], "over_limit_with_turn": [1, 2, 3],
+                              "solved_though_cannot_nominal": {"TD3-CPG": [], "TD3 (no CPG)": [2]}}
+    return R
+
+
+def test_currents_sections_follow_the_numbers(R):
+    """target-current: one table per seed with every controller, the bars judged from the numbers (a miss says
+    by how much); target-hard's reach: the counts and lists from the rows, an unmakeable swim shown as never."""
+    md = render(_currents_results(R))
+    cur = section(md, "target-current")
+    assert cur.count("| TD3-CPG (trained in currents) |") == 2 and cur.count("| PID-CPG |") == 2
+    assert "seed 0: target-current **93.0 %** [86.20, 96.60] (misses the 95 % bar by 2 pts)" in cur
+    assert "seed 1: target-current **97.0 %**" in cur and "(meets the 95 % bar)" in cur
+    assert "still water (`target`) **100.0 %** [96.30, 100.00] (meets 99 %), arrival 14.37 ± 1.80 s, -2.6 %" in cur
+    assert "(misses 99 %), arrival 16.00" in cur and "outside 5 %" in cur
+    assert "| 7 |" in row(cur, "TD3-CPG (trained in currents)")  # timeouts
+    reach = section(md, "target-hard: what a straight swim")
+    assert "**2 of 4 episodes cannot be made at all** in 22 s" in reach and ": episodes 2, 3;" in reach
+    assert "0 of 4 episodes cannot be made in 22 s" in reach and "**0.640 m/s**" in reach
+    assert "**3 of 4 episodes take longer than 22 s** (1, 2, 3)" in reach
+    assert "solved although a straight swim at that speed cannot make them: TD3 (no CPG) 1." in reach
+    assert "never" in row(reach, "3") and "nobody" in row(reach, "3") and "| TD3 (no CPG) |" in row(reach, "2") + " |"
+    assert md.index("## target-hard") < md.index("### target-hard: what") < md.index("## target-current")
+    # results written before these studies: no section, no error
+    plain = render(R)
+    assert "## target-current" not in plain and "what a straight swim" not in plain and "see target-current" not in plain
+    assert "see target-current" in md

@@ -13,7 +13,8 @@ from robofish_ros.evaluation import runner
 from robofish_ros import control as policies
 
 NETS = {"td3-target": ("target", 12, 1), "td3-obstacle": ("obstacle", 27, 1), "td3-station": ("station", 12, 2),
-        "ddpg-target": ("target", 12, 1), "ppo-target": ("target", 12, 1), "td3nocpg-target": ("target", 12, 2)}
+        "ddpg-target": ("target", 12, 1), "ppo-target": ("target", 12, 1), "td3nocpg-target": ("target", 12, 2),
+        "td3-target-current": ("target", 12, 1)}
 
 
 @pytest.mark.parametrize("name", list(NETS))

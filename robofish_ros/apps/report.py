@@ -23,10 +23,12 @@ import numpy as np
 from ..control import POLICY_DIR, PIDCPGPolicy, PIDConfig, load_policy
 from ..control.policy_file import SUFFIX
 from ..core import config as _config
+from ..core import layout as L
+from ..core.modulation import kappa_range
 from ..core.openloop import gait_metrics, simulate, turn_time
 from ..evaluation import compare as _compare
 from ..core import protocols
-from ..evaluation import figures, runner, stats
+from ..evaluation import figures, reach, runner, stats
 from ..evaluation.evaluate import write_episodes
 from ..evaluation.metrics import sine_fit_r2
 from ..evaluation.report_text import render
@@ -38,6 +40,9 @@ from .tune_pid import grid_search
 
 TARGET_METHODS = [("TD3-CPG", "builtin:td3-target"), ("DDPG-CPG", "builtin:ddpg-target"),
                   ("PPO-CPG", "builtin:ppo-target"), ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target")]
+#: beyond the paper, in currents (issue 18 section 4): the target learners and the TD3-CPG trained with currents
+CURRENT_POLICY = ("TD3-CPG (trained in currents)", "builtin:td3-target-current")
+CURRENT_SEEDS = (0, 1)
 REPORT_SEED, FRESH_SEED = 0, 1
 TUNE_SEED = inspect.signature(grid_search).parameters["seed"].default
 TURN_DEG = 150.0  # the turn quoted next to the target benchmark's arrival times
@@ -117,15 +122,8 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
             if name != "TD3-CPG":
                 R["paired"][name] = _compare.paired(res0["TD3-CPG"], r, n_boot, seed=REPORT_SEED)
 
-    # ---------------------------------------------------------------- beyond the paper: target-hard
-    hard = {}
-    for name, spec in methods:
-        r = run(name, spec, "target-hard", REPORT_SEED, policy=pid_tuned if spec is None else None)
-        if r is not None:
-            hard[name] = r
-    R["target_hard"] = {k: runner.summarize(v, cfg) for k, v in hard.items()}
-    R["paired_hard"] = ({name: _compare.paired(hard["TD3-CPG"], r, n_boot, seed=REPORT_SEED)
-                         for name, r in hard.items() if name != "TD3-CPG"} if "TD3-CPG" in hard else {})
+    # ---------------------------------------------------------------- beyond the paper: target-hard, target-current
+    currents_parts(R, cfg, run, methods, pid_tuned)
 
     # ---------------------------------------------------------------- seeds (measured by `robofish seeds`)
     seeds_file = out / "seeds.json"
@@ -202,6 +200,109 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
     R["meta"] = {"seeds": seeds, "cpu_count": os.cpu_count(), "wall_s": time.time() - t0}
     (out / "results.json").write_text(json.dumps(json_safe(R), indent=1))
     return R
+
+
+def currents_parts(R: dict, cfg, run, methods, pid_tuned) -> None:
+    """target-hard and target-current (issue 18 section 4) into R: every learner, PID and the TD3-CPG trained
+    in currents, Wilson CIs, McNemar and paired bootstrap against TD3-CPG; the currents policy in still
+    water too; and per target-hard episode the straight-swim times at the model's top speed and at
+    0.47 m/s (:mod:`robofish_ros.evaluation.reach`)."""
+    n_boot = int(cfg.num("protocols.metrics.bootstrap_resamples"))
+    everyone = list(methods) + [CURRENT_POLICY]
+
+    def play(protocol, seed):
+        got = {}
+        for name, spec in everyone:
+            r = run(name, spec, protocol, seed, policy=pid_tuned if spec is None else None)
+            if r is not None:
+                got[name] = r
+        paired = ({name: _compare.paired(got["TD3-CPG"], r, n_boot, seed=seed) for name, r in got.items()
+                   if name != "TD3-CPG"} if "TD3-CPG" in got else {})
+        return got, {k: runner.summarize(v, cfg) for k, v in got.items()}, paired
+
+    hard, R["target_hard"], R["paired_hard"] = play("target-hard", REPORT_SEED)
+    R["target_hard_reach"] = hard_reach(cfg, hard)
+    R["target_current"] = {"seeds": {}, "paired": {}, "still_water": {}}
+    for seed in CURRENT_SEEDS:
+        _, summaries, paired = play("target-current", seed)
+        R["target_current"]["seeds"][str(seed)], R["target_current"]["paired"][str(seed)] = summaries, paired
+        still = run(CURRENT_POLICY[0], CURRENT_POLICY[1], "target", seed)
+        if still is not None:
+            R["target_current"]["still_water"][str(seed)] = runner.summarize(still, cfg)
+
+
+def top_speed(cfg) -> dict:
+    """The fish's top speed from the model: the net speed of a straight open-loop swim (bias 0) at the largest
+    CPG frequency gain the modulation allows (kappa_max = 1 + k_f tanh 1, eq. 28), over the second half of
+    30 s; and the same at kappa = 1, the target task's only gait (eq. 26 keeps kappa = 1)."""
+    k_max = float(kappa_range(cfg.num("tasks.modulation.k_f"))[1])
+    top, nominal = (gait_metrics(simulate(30.0, freq_gain=k, cfg=cfg)) for k in (k_max, 1.0))
+    return {"kappa_max": k_max, "top_speed_mps": top["net_speed_mps"], "top_beat_hz": top["tail_beat_hz"],
+            "unit_gain_speed_mps": nominal["net_speed_mps"], "unit_gain_beat_hz": nominal["tail_beat_hz"]}
+
+
+def hard_reach(cfg, results: dict) -> dict:
+    """Per target-hard episode: distance, the current's along/across components, the straight-swim time at the
+    top speed and at 0.47 m/s (inf: cannot be made), within the limit or not; and which learners solved it."""
+    pr = protocols.build("target-hard", REPORT_SEED, cfg)
+    limit = pr.time_limit
+    goal = cfg.num("tasks.success.goal_radius")
+    speeds = top_speed(cfg)
+    lam = cfg.num("tasks.modulation.lambda_max_target")
+    turned, turn_t = _turn_curve(cfg, lam, limit)
+    rows = []
+    for i, sc in enumerate(pr.scenarios):
+        along, across = reach.cross_component(sc.start, sc.target, sc.current)
+        t_top = reach.straight_swim_time(sc.start, sc.target, sc.current, speeds["top_speed_mps"], goal)
+        t_nom = reach.straight_swim_time(sc.start, sc.target, sc.current, reach.NOMINAL_SPEED, goal)
+        bearing = math.degrees(math.atan2(sc.target[1] - sc.start[1], sc.target[0] - sc.start[0]) - sc.start[2])
+        bearing = abs((bearing + 180.0) % 360.0 - 180.0)
+        k = int(np.searchsorted(turned, bearing))
+        t_turn = float(turn_t[k]) if k < len(turned) else math.inf
+        rows.append({"episode": i, "group": pr.groups[i],
+                     "distance_m": float(math.hypot(sc.target[0] - sc.start[0], sc.target[1] - sc.start[1])),
+                     "bearing_deg": bearing, "current_mps": float(sc.current[L.CUR_SPEED]), "along_mps": along,
+                     "across_mps": across, "straight_time_top_s": t_top, "straight_time_nominal_s": t_nom,
+                     "turn_s": t_turn, "turn_then_straight_nominal_s": t_turn + t_nom,
+                     "makeable_top": bool(t_top <= limit), "makeable_nominal": bool(t_nom <= limit),
+                     "solved_by": [name for name, r in results.items() if r.episodes[i]["success"]]})
+    cannot = [r["episode"] for r in rows if not r["makeable_nominal"]]
+    return {"time_limit_s": limit, "goal_radius_m": goal, "nominal_speed_mps": reach.NOMINAL_SPEED, **speeds,
+            "turn_lambda": lam, "episodes": rows, "cannot_nominal": cannot,
+            "over_limit_with_turn": [r["episode"] for r in rows if not r["turn_then_straight_nominal_s"] <= limit],
+            "cannot_top": [r["episode"] for r in rows if not r["makeable_top"]],
+            "solved_though_cannot_nominal": {name: [i for i in cannot if r.episodes[i]["success"]]
+                                         for name, r in results.items()}}
+
+
+def _turn_curve(cfg, lam: float, limit: float):
+    """(degrees turned so far, time) of a fish that starts from rest with the full bias ``lam`` (open loop): the
+    time to face a target at a given bearing, non-decreasing in the angle."""
+    run = simulate(limit, bias=lam, cfg=cfg)
+    turned = np.abs(np.degrees(np.unwrap(run["states"][:, L.PSI] - run["states"][0, L.PSI])))
+    return np.maximum.accumulate(turned), run["t"]
+
+
+def refresh_currents(out: str | Path = "reports", cfg: _config.Config | None = None, progress: bool = True) -> Path:
+    """Run only the currents parts again (:func:`currents_parts`: target-hard, target-current) into
+    ``out/results.json``, keeping everything else there (the retuned PID's gains too, so no grid search),
+    write their episode CSVs, and render REPORT.md."""
+    cfg = cfg if cfg is not None else _config.default()
+    out = Path(out)
+    results = out / "results.json"
+    R = json.loads(results.read_text())
+    methods = [m for m in TARGET_METHODS if m[0] in R.get("methods", [m[0] for m in TARGET_METHODS])]
+    pid_tuned = None
+    t = R.get("tuned_pid")
+    if t and "PID-CPG (retuned)" in R.get("methods", []):
+        pid_tuned = PIDCPGPolicy(cfg, PIDConfig(kp=t["kp"], ki=t["ki"], kd=t["kd"]), name="PID-CPG retuned")
+        methods.append(("PID-CPG (retuned)", None))
+    run = _Runner(cfg, progress, out)
+    currents_parts(R, cfg, run, methods, pid_tuned)
+    R["missing"] = sorted(set(R.get("missing", [])) | set(run.missing))
+    data = json.dumps(json_safe(R), indent=1).encode()
+    atomic_write(results, lambda f: f.write(data))
+    return render_file(results, cfg)
 
 
 def generate(out: str | Path = "reports", cfg: _config.Config | None = None, progress: bool = True,
@@ -303,7 +404,9 @@ def _training_rows() -> list[dict]:
 
 def command(a) -> int:
     t0 = time.time()
-    if getattr(a, "render_only", False):
+    if getattr(a, "refresh_currents", False):
+        path = refresh_currents(a.out, progress=not a.no_progress)
+    elif getattr(a, "render_only", False):
         if getattr(a, "refresh_bench", False):
             refresh_bench(Path(a.out) / "results.json")
         path = render_file(Path(a.out) / "results.json")
