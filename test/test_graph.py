@@ -86,7 +86,8 @@ def assert_same(got, want, key):
 # Three stacks at once in ONE domain, each in a namespace of its own: the first runs the first
 # episode(s) of every protocol after one another; the second the no-CPG baseline (the CPG node as
 # the servo); the third the same target episodes as the first, as two fish in one world.
-MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2, "target-hard": 2}  # target-hard: its own 22 s limit
+MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2, "target-hard": 2,
+         "target-current": 2}  # target-hard: its own 22 s limit; target-current: the current source follows each episode
 STACKS = {"multi": ["--namespace", "multi", "--protocol", ",".join(MULTI), "--episodes", "2"],
           "nocpg": ["--namespace", "nocpg", "--episodes", "1", "--policy", "builtin:td3nocpg-target"],
           "school": ["--namespace", "school", "--fish", "2", "--episodes", "2"]}

@@ -54,6 +54,19 @@ def test_td3_target_reproduces_table_2(seed):
 
 
 @pytest.mark.parametrize("seed", [0, 1])
+def test_td3_target_current_holds_up_in_currents_and_in_still_water(seed):
+    """Issue 18 section 4: the TD3-CPG trained in currents reaches >= 95 % on target-current, and in still water
+    keeps issue 11's Table-2 bars: >= 99 % on the benchmark, arrival within 5 % of the paper's 14.76 s."""
+    from robofish_ros.evaluation import paper
+
+    pol = "builtin:td3-target-current"
+    assert _score(pol, "target-current", seed) >= 0.95
+    s = runner.summarize(runner.run(policies.load_policy(pol), protocols.build("target", seed)))
+    assert s["success_rate"] >= 0.99
+    assert s["arrival_time_mean_s"] == pytest.approx(paper.TABLE2["TD3-CPG"][2][0], rel=0.05)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
 def test_td3_obstacle_circles(seed):
     """Issue 11: >= 98 % success, <= 2 % collisions, mean minimum clearance >= 0.45 m from the centre
     of mass (the hull, which decides collisions, is closer by at least the half width)."""
