@@ -85,4 +85,31 @@ def test_the_reports_target_hard_table():
         assert row["solved_by"] == []
     assert H["cannot_nominal"] == [r["episode"] for r in H["episodes"] if not r["makeable_nominal"]]
     assert set(H["cannot_top"]) <= set(H["cannot_nominal"])
-    assert 0 < len(H["cannot_nominal"]) < len(pr)  # the 22 s limit rules some out, not all
+    assert H["over_limit_with_turn"] == [r["episode"] for r in H["episodes"]
+                                         if not r["turn_then_straight_nominal_s"] <= pr.time_limit]
+    by_bearing = sorted(H["episodes"], key=lambda r: r["bearing_deg"])
+    turns = [r["turn_s"] for r in by_bearing]
+    assert turns == sorted(turns) and turns[0] < 1.0 < turns[-1]  # a wider turn takes longer; a small one is quick
+
+
+def test_the_cpg_learners_never_beat_the_top_speed_bound():
+    """The bound holds for the fish it describes: TD3-CPG (κ = 1) and the TD3-CPG trained in currents arrive no
+    sooner than a straight swim at the CPG's top speed (κ_max) would, on target-hard and target-current."""
+    from robofish_ros.apps.report import top_speed
+    from robofish_ros.control import load_policy
+    from robofish_ros.core import config, protocols
+    from robofish_ros.evaluation import runner
+
+    cfg = config.default()
+    top = top_speed(cfg)["top_speed_mps"]
+    goal = cfg.num("tasks.success.goal_radius")
+    arrived = 0
+    for spec in ("builtin:td3-target", "builtin:td3-target-current"):
+        for name in ("target-hard", "target-current"):
+            pr = protocols.build(name, 0, cfg).head(30)
+            res = runner.run(load_policy(spec, task="target", cfg=cfg), pr, cfg)
+            for e, sc in zip(res.episodes, pr.scenarios):
+                if e["success"]:
+                    arrived += 1
+                    assert e["arrival_time_s"] >= reach.straight_swim_time(sc.start, sc.target, sc.current, top, goal)
+    assert arrived >= 40

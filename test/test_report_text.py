@@ -270,7 +270,10 @@ def _currents_results(R):
                               "episodes": [row(0, 15.0, ["TD3-CPG"]), row(1, 21.0, []), row(2, 23.5, ["TD3 (no CPG)"]),
                                            row(3, None, [])],
                               "cannot_nominal": [2, 3], "cannot_top": [], "over_limit_with_turn": [1, 2, 3],
-                              "solved_though_cannot_nominal": {"TD3-CPG": [], "TD3 (no CPG)": [2]}}
+                              "solved_though_cannot_nominal": {"TD3-CPG": [], "TD3 (no CPG)": [2]},
+                              "faster_than_top": {"TD3-CPG": [], "TD3 (no CPG)": [0, 2]},
+                              "faster_than_nominal": {"TD3-CPG": [], "TD3 (no CPG)": [0, 1, 2]},
+                              "mean_speed_mps": {"TD3-CPG": 0.41, "TD3 (no CPG)": 0.787}}
     return R
 
 
@@ -290,6 +293,8 @@ def test_currents_sections_follow_the_numbers(R):
     assert "0 of 4 episodes cannot be made in 22 s" in reach and "**0.640 m/s**" in reach
     assert "**3 of 4 episodes take longer than 22 s** (1, 2, 3)" in reach
     assert "solved although a straight swim at that speed cannot make them: TD3 (no CPG) 1." in reach
+    assert ("arrived sooner than the top-speed bound allows — TD3 (no CPG) on 2 episodes (mean speed over ground "
+            "0.787 m/s over its successes); sooner than the 0.47 m/s bound — TD3 (no CPG) 3.") in reach
     assert "never" in row(reach, "3") and "nobody" in row(reach, "3") and "| TD3 (no CPG) |" in row(reach, "2") + " |"
     assert md.index("## target-hard") < md.index("### target-hard: what") < md.index("## target-current")
     # results written before these studies: no section, no error

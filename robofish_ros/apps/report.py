@@ -272,7 +272,15 @@ def hard_reach(cfg, results: dict) -> dict:
             "over_limit_with_turn": [r["episode"] for r in rows if not r["turn_then_straight_nominal_s"] <= limit],
             "cannot_top": [r["episode"] for r in rows if not r["makeable_top"]],
             "solved_though_cannot_nominal": {name: [i for i in cannot if r.episodes[i]["success"]]
-                                         for name, r in results.items()}}
+                                             for name, r in results.items()},
+            # a controller that arrives sooner than a bound swims faster than that bound's speed
+            "faster_than_top": {name: [i for i, e in enumerate(r.episodes)
+                                       if e["success"] and e["arrival_time_s"] < rows[i]["straight_time_top_s"]]
+                                for name, r in results.items()},
+            "faster_than_nominal": {name: [i for i, e in enumerate(r.episodes)
+                                           if e["success"] and e["arrival_time_s"] < rows[i]["straight_time_nominal_s"]]
+                                    for name, r in results.items()},
+            "mean_speed_mps": {name: runner.summarize(r, cfg)["mean_speed_mean_mps"] for name, r in results.items()}}
 
 
 def _turn_curve(cfg, lam: float, limit: float):

@@ -685,6 +685,17 @@ def target_hard_reach(R: dict, cfg: _config.Config) -> list[str]:
                   f"{H['turn_lambda']:g}, open loop; the fish also drifts while it turns), then the straight swim at {nom}: "
                   f"**{len(over)} of {len(rows_all)} episodes take longer than {limit:g} s**"
                   + (f" ({', '.join(map(str, over))})" if over else "") + ".")
+    if "faster_than_top" in H:
+        beat_top = {k: len(v) for k, v in H["faster_than_top"].items() if v}
+        beat_nom = {k: len(v) for k, v in H["faster_than_nominal"].items() if v}
+        speed = H.get("mean_speed_mps", {})
+        md.append("- the bounds against the runs: arrived sooner than the top-speed bound allows — "
+                  + ("; ".join(f"{k} on {n} episodes (mean speed over ground {_f(speed.get(k), 3)} m/s over its "
+                               "successes)" for k, n in beat_top.items()) if beat_top else "no controller")
+                  + f"; sooner than the {nom} bound — "
+                  + ("; ".join(f"{k} {n}" for k, n in beat_nom.items()) if beat_nom else "no controller")
+                  + ". A controller that beats a bound swims faster than that speed: the CPG's top speed bounds the "
+                  "CPG learners, not direct drive.")
     md.append("")
     if rows:
         md += [_table(["episode", "sector", "distance (m)", "bearing (°)", "current (m/s)", "along (m/s)",
