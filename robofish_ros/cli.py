@@ -229,6 +229,11 @@ def _train(sub) -> None:
                    help="validation protocol seed (the report uses 0 and 1)")
     t.add_argument("--stop-score", type=_TRAIN["stop_score"], help="stop once the validation score reaches this")
     t.add_argument("--no-early-stop", action="store_true", help="train without the no-progress early stop")
+    from .core.scenarios import TRAIN_CURRENTS
+    t.add_argument("--train-currents", choices=TRAIN_CURRENTS, metavar="NAME",
+                   help=f"draw each training episode's water from config/currents.yaml's train_NAME "
+                   f"({', '.join(TRAIN_CURRENTS)}; target and obstacle tasks) and validate the target task on "
+                   "target-current too (default: still water)")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N")
     t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=TRAIN_THREADS,
                    help=f"torch threads, up to this machine's CPU count (default {TRAIN_THREADS}: more do not "
@@ -334,6 +339,9 @@ def _report(sub) -> None:
                     help="re-render REPORT.md from OUT/results.json without running anything")
     rp.add_argument("--refresh-bench", action="store_true",
                     help="with --render-only: first take the training-speed data from OUT/bench_train*.json")
+    rp.add_argument("--refresh-currents", action="store_true",
+                    help="run only the currents sections again (target-hard, target-current: every target learner, PID "
+                    "and td3-target-current) into OUT/results.json, keep the rest, and re-render REPORT.md")
     _finish(rp, _app("report"))
 
 
