@@ -258,10 +258,15 @@ def robustness_figure(table: dict, path) -> Path:
     successful episodes; "n/a" where the perturbation means nothing for that controller. The legend
     sits under the panels, off the data."""
     names = {p["name"]: p["label"] for p in table["perturbations"]}
-    order = ["nominal", *names]
-    labels = {"nominal": "nominal (unperturbed)", **names}
     ctrls = [c["name"] for c in table["controllers"]]
     rows = {(r["controller"], r["perturbation"]): r for r in table["rows"]}
+
+    def measured(p):  # a perturbation that means nothing for every controller gets no empty row
+        return any((c, p) in rows and "not_applicable" not in rows[(c, p)] for c in ctrls)
+
+    skipped = [names[p] for p in names if not measured(p)]
+    order = ["nominal", *(p for p in names if measured(p))]
+    labels = {"nominal": "nominal (unperturbed)", **names}
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     height = 0.8 / max(len(ctrls), 1)
     fig, axes = plt.subplots(1, 2, figsize=(13, 0.5 * len(order) * max(1, len(ctrls) / 3) + 2.4), sharey=True)
@@ -297,6 +302,9 @@ def robustness_figure(table: dict, path) -> Path:
     handles, names_ = axes[0].get_legend_handles_labels()
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.legend(handles, names_, loc="lower center", ncol=len(ctrls), fontsize=8, frameon=False)
+    if skipped:
+        fig.text(0.01, 0.005, "not applicable to any controller on this protocol: " + ", ".join(skipped),
+                 fontsize=7, color="0.4")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
