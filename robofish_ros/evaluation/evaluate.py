@@ -66,14 +66,20 @@ def prepare(protocol: str, policy_spec: str, episodes: int | None = None, seed: 
             cfg: _config.Config | None = None):
     """The protocol's episodes and the loaded policy, every argument checked (nothing runs yet)."""
     cfg = cfg if cfg is not None else _config.default()
+    pr = episodes_of(protocol, seed, cfg, episodes)
+    pol = load_policy(policy_spec, task=pr.task, cfg=cfg)
+    return pr, pol
+
+
+def episodes_of(protocol: str, seed: int, cfg: _config.Config, episodes: int | None = None):
+    """The protocol's draw, or its first ``episodes`` (checked against the protocol's size)."""
     pr = protocols.build(protocol, seed, cfg)
     if episodes is not None:
         if not 1 <= episodes <= len(pr):
             raise ValueError(f"--episodes {episodes}: protocol {protocol} has {len(pr)} episodes (allowed 1 to "
                              f"{len(pr)})")
         pr = pr.head(episodes)
-    pol = load_policy(policy_spec, task=pr.task, cfg=cfg)
-    return pr, pol
+    return pr
 
 
 def evaluate(protocol: str, policy_spec: str, episodes: int | None = None, seed: int = 0, progress: bool = False,

@@ -588,17 +588,9 @@ def target_hard(R: dict, cfg: _config.Config) -> list[str]:
     rows = []
     for name, s in H.items():
         c = R.get("paired_hard", {}).get(name)
-        arr = c["metrics"]["arrival_time_s"] if c else None
         rows.append([name, f"**{_pct(s['success_rate'])}** {_ci(s['wilson_ci'])}",
                      _ms(s["arrival_time_mean_s"], s["arrival_time_std_s"], 2),
-                     _ms(s["path_stretch_mean"], s["path_stretch_std"]),
-                     "reference" if c is None else
-                     f"{100 * c['success_rate_difference']:+.0f} pts [{100 * c['success_rate_difference_ci'][0]:+.0f}, "
-                     f"{100 * c['success_rate_difference_ci'][1]:+.0f}]",
-                     "–" if c is None else f"{c['mcnemar_p']:.3g} ({c['a_only']}/{c['b_only']})",
-                     "–" if c is None else ("none solved by both" if not c["both_solved"] else
-                                            f"{_f(arr['mean_difference'], 2)} [{_f(arr['bootstrap_ci'][0], 2)}, "
-                                            f"{_f(arr['bootstrap_ci'][1], 2)}] (n={c['both_solved']})")])
+                     _ms(s["path_stretch_mean"], s["path_stretch_std"]), *_comparison_cells(c)])
     ranked = sorted(H.items(), key=lambda kv: (-kv[1]["success_rate"], kv[1]["arrival_time_mean_s"]))
     sig = [n for n, c in R.get("paired_hard", {}).items() if c["mcnemar_p"] < ALPHA]
     n = next(iter(H.values()))["episodes"]
@@ -625,10 +617,15 @@ STILL_BAR, ARRIVAL_TOLERANCE = 0.99, 0.05  # issue 11's Table-2 bars in still wa
 
 
 def _paired_row(name, s, c):
-    arr = c["metrics"]["arrival_time_s"] if c else None
     return [name, f"**{_pct(s['success_rate'])}** {_ci(s['wilson_ci'])}", s["timeouts"],
-            _ms(s["arrival_time_mean_s"], s["arrival_time_std_s"], 2),
-            "reference" if c is None else
+            _ms(s["arrival_time_mean_s"], s["arrival_time_std_s"], 2), *_comparison_cells(c)]
+
+
+def _comparison_cells(c):
+    """A row's paired comparison with TD3-CPG (None: the reference row): success difference with its
+    bootstrap CI, McNemar p with the discordant pairs, arrival difference over the episodes both solved."""
+    arr = c["metrics"]["arrival_time_s"] if c else None
+    return ["reference" if c is None else
             f"{100 * c['success_rate_difference']:+.0f} pts [{100 * c['success_rate_difference_ci'][0]:+.0f}, "
             f"{100 * c['success_rate_difference_ci'][1]:+.0f}]",
             "–" if c is None else f"{c['mcnemar_p']:.3g} ({c['a_only']}/{c['b_only']})",

@@ -29,6 +29,7 @@ from ..core import config as _config
 from ..core import currents
 from ..core import protocols
 from . import runner, stats
+from .evaluate import episodes_of
 
 #: the shipped controllers the table runs by default: (label, policy spec), as the report names them
 CONTROLLERS = (("TD3-CPG", "builtin:td3-target"), ("DDPG-CPG", "builtin:ddpg-target"),
@@ -231,12 +232,7 @@ def run_table(controllers, protocol: str = "target", seed: int = 0, episodes: in
     ``controllers``: (label, policy spec) pairs; ``log``: called with one line per finished run.
     Every policy, config and protocol is built (and so checked) before the first episode runs."""
     cfg = cfg if cfg is not None else _config.default()
-    base_pr = protocols.build(protocol, seed, cfg)
-    if episodes is not None:
-        if not 1 <= episodes <= len(base_pr):
-            raise ValueError(f"--episodes {episodes}: protocol {protocol} has {len(base_pr)} episodes (allowed 1 to "
-                             f"{len(base_pr)})")
-        base_pr = base_pr.head(episodes)
+    base_pr = episodes_of(protocol, seed, cfg, episodes)
     perturbations = list(perturbations)
     configs = {p.name: perturbed_config(p, cfg) for p in perturbations}
     prs = {p.name: perturbed_protocol(p, base_pr) for p in perturbations}
