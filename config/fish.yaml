@@ -43,14 +43,15 @@ joint_actuator:
   # linear between, against the links' drag at the servo speeds (body at rest). Class:
   # standard-size waterproof (IP67) high-voltage digital servo, 25-35 kg cm, the drive class of
   # 0.3-0.5 m two-joint robotic fish. Figures: Savox SW-1210SG at 7.4 V, 0.13 s / 60 deg no-load
-  # (461 deg/s), 30 kg cm stall (2.94 N m), as the maker publishes them (not re-checked against the
-  # datasheet in this session). Straight CPG swimming at 1.46 Hz asks joint 1 for 83 % of this
+  # (461 deg/s), 30 kg cm stall (2.94 N m), as the maker is reported to publish them: NOT checked
+  # against a datasheet (issue 18 session: the stored pages/docs searched name the SW1210SGP as an IP67
+  # servo used on an ROV, but none carried its torque or speed figures). Straight CPG swimming at 1.46 Hz asks joint 1 for 83 % of this
   # envelope (below the 0.9 knee: untouched). The weaker 11-13 kg cm class (Hitec HS-5646WP, IP67:
   # 0.18 s / 60 deg and 12.9 kg cm at 7.4 V, 0.20 s and 11.3 kg cm at 6 V) cannot drive this tail:
   # straight swimming would ask 121 % (132 % at 6 V) of its envelope.
-  envelope:         {value: 0,     unit: "1",   why: "1: the torque-speed envelope limits the joint speed; 0: no limit (the model before the actuator, bit for bit). 0 until the shipped policies are retrained on it (issue 18 section 3)"}
-  stall_torque:     {value: 2.94,  unit: N m,   why: "SW-1210SG at 7.4 V: 30 kg cm stall torque"}
-  no_load_speed:    {value: 461.5, unit: deg/s, why: "SW-1210SG at 7.4 V: 0.13 s per 60 deg unloaded"}
+  envelope:         {value: 1,     unit: "1",   why: "1: the torque-speed envelope limits the joint speed (on since issue 18 section 3: the shipped policies are trained on it); 0: no limit (the model before the actuator, bit for bit)"}
+  stall_torque:     {value: 2.94,  unit: N m,   why: "SW-1210SG at 7.4 V: 30 kg cm stall torque, as quoted for the servo (not checked against a datasheet, see above)"}
+  no_load_speed:    {value: 461.5, unit: deg/s, why: "SW-1210SG at 7.4 V: 0.13 s per 60 deg unloaded, as quoted (not checked against a datasheet)"}
   speed_knee:       {value: 0.9,   unit: "1",   why: "decision: a demand below 0.9 of the envelope is not slowed at all (eq. 14 untouched); above, a smooth approach to the envelope (continuous slope, so RK4 keeps its order)"}
   link1_mass:       {value: 0.12,  unit: kg,    why: "decision: peduncle link with the joint-2 servo (~60-70 g) and its frame; used only by the joint-torque read-out (core/joint_load.py), the body dynamics lump it into fish.inertia.mass"}
   link2_mass:       {value: 0.05,  unit: kg,    why: "decision: caudal link and fin; joint-torque read-out only"}

@@ -30,10 +30,21 @@ def model_on():
     return FishModel.from_config(config.default().override("fish.joint_actuator.envelope", 1))
 
 
-def test_envelope_off_is_the_model_before_the_actuator_to_the_bit(model):
+@pytest.fixture(scope="module")
+def model_off():
+    """The envelope switched off (the default is on since issue 18 section 3): the model before the actuator."""
+    return FishModel.from_config(config.default().override("fish.joint_actuator.envelope", 0))
+
+
+def test_the_envelope_is_on_by_default(model):
+    assert model.P[PP.P_ACT_ON] == 1.0
+
+
+def test_envelope_off_is_the_model_before_the_actuator_to_the_bit(model_off):
     """400 RK4 steps of a CPG fish (hard turns past the joint knee, kappa 0.6-1.4, a gust) and of a
     direct-drive fish (3 Hz commands beyond the +-30 deg range) equal, bit for bit, the states the
     model wrote before the actuator existed (test/actuator_reference.py, commit ad70357)."""
+    model = model_off
     assert model.P[PP.P_ACT_ON] == 0.0
     ref = np.load(FIXTURE, allow_pickle=False)
     inp, states = trajectories(model, L, currents)
@@ -88,9 +99,9 @@ def test_demand_is_one_on_the_torque_speed_line(model_on):
             assert abs(ms) == pytest.approx(stall * (1 - abs(wj / r) / w0), rel=1e-9)
 
 
-def test_envelope_scale_is_one_below_the_knee_and_with_the_envelope_off(model, model_on):
+def test_envelope_scale_is_one_below_the_knee_and_with_the_envelope_off(model_off, model_on):
     assert envelope_scale(0.1, 0.1, 2.0, 2.0, model_on.P) == 1.0
-    assert envelope_scale(0.1, 0.1, 200.0, 200.0, model.P) == 1.0
+    assert envelope_scale(0.1, 0.1, 200.0, 200.0, model_off.P) == 1.0
     assert 0.0 < envelope_scale(0.1, 0.1, 20.0, 20.0, model_on.P) < 0.5
 
 
@@ -152,10 +163,11 @@ def test_no_rk4_stage_of_a_benchmark_episode_leaves_the_envelope(spec):
     assert rho.max() > (0.95 if spec == "builtin:td3nocpg-target" else 0.8)  # not vacuous
 
 
-def test_straight_cpg_swimming_never_touches_the_envelope(model, model_on):
+def test_straight_cpg_swimming_never_touches_the_envelope(model_off, model_on):
     """Lambda 0, kappa 1 for 30 s (the calibration swim at 1.46 Hz): with the envelope on the servos
     never lag their commands (the lag stays 0.0 exactly), so theta_j is eq. 14's and every state is
     the envelope-off model's to the bit; the demand stays below the knee."""
+    model = model_off
     S_on, S_off = model_on.initial_state(1), model.initial_state(1)
     T_on, T_off = np.zeros(1), np.zeros(1)
     INP, CP = model.inputs(1), np.zeros((1, L.CURRENT_DIM))
@@ -217,7 +229,9 @@ def test_envelope_switch_is_checked(tmp_path):
     d = tmp_path / "cfg"
     shutil.copytree(config.config_dir(), d)
     f = d / "fish.yaml"
-    f.write_text(f.read_text().replace("envelope:         {value: 0,", "envelope:         {value: 2,"))
+    text = f.read_text()
+    assert "envelope:         {value: 1," in text  # the replace below must hit
+    f.write_text(text.replace("envelope:         {value: 1,", "envelope:         {value: 2,"))
     with pytest.raises(config.ConfigError, match=r"fish.yaml: joint_actuator.envelope = 2: must be a whole number in \[0, 1\]"):
         config.load(d)
 

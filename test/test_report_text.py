@@ -234,7 +234,7 @@ def test_joint_load_section_follows_the_numbers(R):
     text = section(md, "Joint load")
     ln = row(text, name)
     assert "| target | 224 / 295 | 229 / 298 | 125 / 155 | 0.57 / 0.16 | 0.58 / 0.17 | 0.54 | 0.0 / 25.0 |" in ln
-    cfg = config.default()
-    assert f"{cfg['fish.joint_actuator.stall_torque']:g} N m stall" in text and "`envelope` is off" in text
-    on = config.default().override("fish.joint_actuator.envelope", 1)
-    assert "limits the joint speeds" in section(render(R, on), "Joint load")
+    cfg = config.default()  # the envelope is on by default (issue 18 section 3)
+    assert f"{cfg['fish.joint_actuator.stall_torque']:g} N m stall" in text and "limits the joint speeds" in text
+    off = config.default().override("fish.joint_actuator.envelope", 0)
+    assert "`envelope` is off" in section(render(R, off), "Joint load")
