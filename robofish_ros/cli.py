@@ -228,6 +228,9 @@ def _train(sub) -> None:
                    help="validation protocol seed (the report uses 0 and 1)")
     t.add_argument("--stop-score", type=_TRAIN["stop_score"], help="stop once the validation score reaches this")
     t.add_argument("--no-early-stop", action="store_true", help="train without the no-progress early stop")
+    t.add_argument("--no-confirm", action="store_true",
+                   help="judge checkpoints on the validation draw alone (default: the lower of it and a second, "
+                   "independent draw's score, so a checkpoint that passes once by luck is not selected)")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N")
     t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=TRAIN_THREADS,
                    help=f"torch threads, up to this machine's CPU count (default {TRAIN_THREADS}: more do not "
@@ -350,7 +353,11 @@ def _bench_pendulum(bsub) -> None:
 
 def _bench_train(bsub) -> None:
     from .learning.config import DEPLOY
-    bt = bsub.add_parser("train", help="wall time for TD3-CPG to reach a success rate on the target benchmark")
+    bt = bsub.add_parser("train", help="wall time for TD3-CPG to reach a success rate on the target benchmark "
+                         "(or, --task obstacle|station, its training command to its validation bar)")
+    bt.add_argument("--task", choices=("target", "obstacle", "station"), default="target",
+                    help="target: the benchmark's success rate (--target); obstacle, station: scripts/train_all.sh's "
+                    "recipe to the task's validation bar, confirmed by the selection rule")
     bt.add_argument("--minutes", type=_TRAIN["minutes"], default=20.0, help="budget of each run")
     for flag, kw in (("--num-fish", dict(type=_TRAIN["num_fish"])),
                      ("--utd", dict(type=_TRAIN["utd"])),
@@ -361,8 +368,8 @@ def _bench_train(bsub) -> None:
                         "(an ablation of the recipe; the reference keeps its setup)")
     bt.add_argument("--sb3-minutes", type=_number("--sb3-minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
                     help="budget of each Stable-Baselines3 run (default: --minutes)")
-    bt.add_argument("--target", type=_number("--target", float, 0.0, 1.0, open_lo=True), default=0.95,
-                    help="success rate to reach")
+    bt.add_argument("--target", type=_number("--target", float, 0.0, 1.0, open_lo=True),
+                    help="score to reach (default: 0.95 on target; the task's validation bar on obstacle, station)")
     bt.add_argument("--seed", type=_seed("--seed"), default=0)
     bt.add_argument("--seeds", type=_seed_list("--seeds"), help="run each of these seeds (0-4 for the issue's figures)")
     bt.add_argument("--batched", action="store_true", help="also train all --seeds together as one K-seed run")

@@ -18,12 +18,12 @@ R=.venv/bin/robofish
 # so that two of these can run at once on two cores (the results do not depend on it).
 PAPER="--num-fish 8 --utd 0.5 --lr 3e-4 --deploy online --n-step 1"
 declare -A CMD=(
-  [td3-target]="--task target --algo td3 --episodes 1000 --eval-every 100 --n-step 1"
+  [td3-target]="--task target --algo td3 --episodes 1000 --eval-every 100 --n-step 1 --threads 1"
   [ddpg-target]="--task target --algo ddpg --episodes 1000 --eval-every 100 --threads 1 --n-step 1"
   [ppo-target]="--task target --algo ppo --num-fish 16 --utd 0.5 --threads 1 --episodes 5000 --eval-every 250"
   [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100 --threads 1 --n-step 1"
-  [td3-obstacle]="--task obstacle --algo td3 --episodes 2000 --eval-every 125 $PAPER --threads 1 --seed 0"
-  [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 1"
+  [td3-obstacle]="--task obstacle --algo td3 --episodes 2000 --eval-every 125 $PAPER --threads 1 --seed 0 --stop-score 0.95"
+  [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 1 --stop-score 0.935"
 )
 names=("$@")
 [ ${#names[@]} -gt 0 ] || names=(td3-target ddpg-target ppo-target td3nocpg-target td3-obstacle td3-station)

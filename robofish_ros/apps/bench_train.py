@@ -25,7 +25,7 @@ import torch
 from ..core import config as _config
 from ..core import protocols
 from ..evaluation import runner
-from ..learning.config import TRAIN_THREADS, TD3Config
+from ..learning.config import MAX_EPISODES, TRAIN_THREADS, TD3Config
 from ..learning.train import TrainArgs, td3_config
 from .output import Terminated, emit, json_safe, machine, save_json
 
@@ -42,6 +42,19 @@ THREADS_BATCHED = max(1, os.cpu_count() or 1)
 #: what ``bench train --num-fish/--utd/--lr/--n-step/--deploy`` may change on our side (an ablation of the recipe)
 RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 
+#: ``bench train --task obstacle|station``: each task's shipped TD3-CPG training command
+#: (scripts/train_all.sh, whose test checks the two agree) and its validation bar, the score that command
+#: stops at (``--stop-score``): the mean of the issue-11 bars of the task's validation protocols
+#: (obstacle: circle 0.98 and rectangles 0.92; station: stay ratio 0.90 constant, 0.97 gust). These runs
+#: are validated as ``robofish train`` validates (seed 100, the second draw of the selection rule at
+#: 1100), not on the report's seeds; target keeps its benchmark on seed 0 (the module doc).
+TASK_RUNS = {
+    "obstacle": {"recipe": {"num_fish": 8, "utd": 0.5, "lr": 3e-4, "deploy": "online", "n_step": 1},
+                 "eval_every": 125, "bar": 0.95},
+    "station": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.935},
+}
+TRAIN_EVAL_SEED = TrainArgs.eval_seed
+
 
 def settings(recipe: dict | None = None) -> dict:
     """What each side runs with (the report states these); ``recipe``: our side's overrides."""
@@ -55,11 +68,12 @@ def settings(recipe: dict | None = None) -> dict:
 
 
 def _args(out: str, minutes: float, target: float, seed: int, eval_every: int, progress: bool = False,
-          seeds: tuple[int, ...] | None = None, recipe: dict | None = None) -> TrainArgs:
-    """Our side's run: ``robofish train --task target --algo td3`` with its defaults (``recipe`` changes some)."""
-    return TrainArgs(task="target", algo="td3", out=out, episodes=10**9, minutes=minutes, seed=seed, seeds=seeds,
-                     eval_every=eval_every, eval_seed=EVAL_SEED, stop_score=target,
-                     threads=THREADS_BATCHED if seeds else THREADS, progress=progress, **(recipe or {}))
+          seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target") -> TrainArgs:
+    """Our side's run: ``robofish train --task TASK --algo td3`` with its defaults (``recipe`` changes some)."""
+    return TrainArgs(task=task, algo="td3", out=out, episodes=MAX_EPISODES, minutes=minutes, seed=seed, seeds=seeds,
+                     eval_every=eval_every, eval_seed=EVAL_SEED if task == "target" else TRAIN_EVAL_SEED,
+                     stop_score=target, threads=THREADS_BATCHED if seeds else THREADS, progress=progress,
+                     **(recipe or {}))
 
 
 def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
@@ -78,11 +92,16 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
 
 
 def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EVERY, progress: bool = False,
-         seeds: tuple[int, ...] | None = None, recipe: dict | None = None) -> dict:
-    """One seed's run, or with ``seeds`` one K-seed batched run (then ``per_seed`` and the time until all reached)."""
+         seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target") -> dict:
+    """One seed's run, or with ``seeds`` one K-seed batched run (then ``per_seed`` and the time until all reached).
+
+    Besides the wall time to the bar it states the process CPU time of the whole run and the machine's
+    1-minute load before and after (the wall time on a shared machine depends on both)."""
     from .train import train
+    load0, cpu0 = os.getloadavg()[0], time.process_time()
     with tempfile.TemporaryDirectory() as d:
-        r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe))
+        r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe, task))
+    cpu_s, load1 = time.process_time() - cpu0, os.getloadavg()[0]
     if r.get("interrupted"):  # Ctrl-C / SIGTERM stopped our side: no benchmark result, exit 130 / 143
         raise Terminated() if r["interrupted"] == "SIGTERM" else KeyboardInterrupt()
 
@@ -92,7 +111,9 @@ def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EV
         return {"seed": s.get("seed", seed), "reached": bool(reached), "time_to_target_s": min(reached) if reached else None,
                 "best_score": s["best_validation_score"], "episodes": s["episodes"]}
     if not seeds:
-        return {"impl": "robofish_ros TD3", **one(r), "wall_s": r["wall_s"], "updates": r["updates"]}
+        return {"impl": "robofish_ros TD3", **one(r), "wall_s": r["wall_s"], "updates": r["updates"],
+                "cpu_s": round(cpu_s, 1), "load_1min": [round(load0, 2), round(load1, 2)],
+                "stop_reason": r["stop_reason"]}
     per = [one(s) for s in r["per_seed"]]
     every = all(p["reached"] for p in per)
     return {"impl": f"robofish_ros TD3, {len(seeds)} seeds batched", "seeds": list(seeds), "per_seed": per,
@@ -248,11 +269,15 @@ def command(a) -> int:
         save_json(a.save, json_safe(res), lines)
         emit(json_safe(res), a.json, lines)
         return 0
+    task = getattr(a, "task", "target")
+    if task != "target":
+        return task_command(a, task)
     seeds = list(a.seeds) if a.seeds else [a.seed]
     sb3_minutes = a.minutes if a.sb3_minutes is None else a.sb3_minutes
     recipe = {k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}
-    res = {"minutes_budget": a.minutes, "sb3_minutes_budget": sb3_minutes, "target_success": a.target, "seeds": seeds,
-           "settings": settings(recipe)}
+    a.target = 0.95 if a.target is None else a.target
+    res = {"task": "target", "minutes_budget": a.minutes, "sb3_minutes_budget": sb3_minutes, "target_success": a.target,
+           "seeds": seeds, "settings": settings(recipe)}
     lines = [f"bench train: TD3-CPG to {100 * a.target:.0f} % on the target benchmark (seed {EVAL_SEED}), budget "
              f"{a.minutes:g} min a run, seeds {', '.join(map(str, seeds))}"]
     budget = 60.0 * a.minutes
@@ -305,6 +330,45 @@ def command(a) -> int:
             lines.append("  speed-up vs SB3 per seed (SB3 time / ours; >= or <= where a side ran out of time): "
                          + ", ".join(r["text"] for r in res["speedup_vs_sb3_per_seed"]))
             lines.append(f"  median over seeds: {res['speedup_vs_sb3_median_text']}")
+    res["machine"] = machine()
+    save_json(a.save, json_safe(res), lines)
+    emit(json_safe(res), a.json, lines)
+    return 0
+
+
+def task_command(a, task: str) -> int:
+    """``bench train --task obstacle|station``: wall time of the task's shipped training command to its
+    validation bar (:data:`TASK_RUNS`), one run per seed; the median and the slowest (a seed that does
+    not reach the bar counts as the budget, and says so)."""
+    if a.sb3 or a.sb3_only or a.batched:
+        raise ValueError(f"bench train --task {task}: --sb3, --sb3-only and --batched compare on the target task only")
+    run = TASK_RUNS[task]
+    recipe = {**run["recipe"], **{k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}}
+    bar = run["bar"] if a.target is None else a.target
+    seeds = list(a.seeds) if a.seeds else [a.seed]
+    a_ = TrainArgs(**recipe)
+    res = {"task": task, "minutes_budget": a.minutes, "bar": bar, "seeds": seeds,
+           "settings": {"num_fish": a_.num_fish, "utd": a_.utd, "lr": td3_config(a_).actor_lr,
+                        "n_step": td3_config(a_).n_step, "deploy": a_.deploy, "eval_every": run["eval_every"],
+                        "eval_seed": TRAIN_EVAL_SEED, "threads": THREADS, "selection": "confirmed (learning.train.Selection)",
+                        "changed": {k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}},
+           "ours": []}
+    lines = [f"bench train --task {task}: TD3-CPG, train_all.sh's recipe, to a confirmed validation score of {bar:g} "
+             f"(validation seed {TRAIN_EVAL_SEED}), budget {a.minutes:g} min a run, seeds {', '.join(map(str, seeds))}"]
+    budget = 60.0 * a.minutes
+    for s in seeds:
+        r = ours(a.minutes, bar, s, eval_every=run["eval_every"], progress=not a.no_progress, recipe=recipe, task=task)
+        res["ours"].append(r)
+        got = f"{r['time_to_target_s']:.0f} s" if r["reached"] else \
+            f"not in {a.minutes:g} min (best {100 * (r['best_score'] if r['best_score'] is not None and math.isfinite(r['best_score']) else 0):.0f} %)"
+        lines.append(f"  seed {s}: {got}  ({r['episodes']} episodes, {r['cpu_s']:.0f} s CPU, load "
+                     f"{r['load_1min'][0]:.1f} -> {r['load_1min'][1]:.1f})")
+        print(lines[-1], flush=True)
+    ts = [r["time_to_target_s"] if r["reached"] else budget for r in res["ours"]]
+    res["median_s"], res["slowest_s"] = _median(ts), max(ts)
+    res["all_reached"] = all(r["reached"] for r in res["ours"])
+    lines.append(f"  median {res['median_s']:.0f} s, slowest {res['slowest_s']:.0f} s"
+                 + ("" if res["all_reached"] else " (a seed that did not reach counts as the budget)"))
     res["machine"] = machine()
     save_json(a.save, json_safe(res), lines)
     emit(json_safe(res), a.json, lines)

@@ -75,7 +75,10 @@ class TrainArgs:
     learning_starts: int = TD3Config.learning_starts  # the one default lives in TD3Config
     eval_every: int = 200  # episodes
     eval_seed: int = 100
-    stop_score: float | None = None  # stop once a validation score reaches this
+    stop_score: float | None = None  # stop once a (confirmed) validation score reaches this
+    #: the selection rule (:class:`Selection`): a checkpoint counts (best policy, stop score) on the lower of
+    #: its validation score and a second, independent validation draw's; False: the first score alone
+    confirm: bool = True
     early_stop: bool = True
     device: str = "cpu"
     threads: int = TRAIN_THREADS
@@ -94,7 +97,7 @@ RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "
 #: the fields that define a run (what --resume compares), with their flags
 RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "seeds": "--seeds", "num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "n_step": "--n-step", "deploy": "--deploy",
               "learning_starts": "--learning-starts", "eval_every": "--eval-every", "eval_seed": "--eval-seed",
-              "early_stop": "--no-early-stop"}
+              "early_stop": "--no-early-stop", "confirm": "--no-confirm"}
 
 
 def td3_config(a: TrainArgs) -> TD3Config:
@@ -235,6 +238,9 @@ def resume_args(a: TrainArgs, out: Path) -> tuple[TrainArgs, dict, list[str]]:
     # and one before --n-step existed used one-step returns
     if "n_step" not in saved and "n_step" not in given and kw["algo"] != "ppo":
         kw["n_step"] = 1
+    # and one before the selection rule judged checkpoints on the first validation draw alone
+    if "confirm" not in saved and "confirm" not in given:
+        kw["confirm"] = False
     b = TrainArgs(**kw)
     st = side["train_state"]
     done = int(st.get("episodes", 0))
@@ -361,8 +367,8 @@ class _SeedRun:
         self.out.mkdir(exist_ok=True)
         self.log = _CSV(self.out / "train.csv", ["wall_s", "env_steps", "episodes", "updates", "return_mean",
                                                  "success_rate", "steps_per_s"], self.a.resume)
-        self.elog = _CSV(self.out / "eval.csv", ["wall_s", "env_steps", "episodes", "updates", "score", *eval_fields],
-                         self.a.resume)
+        self.elog = _CSV(self.out / "eval.csv", ["wall_s", "env_steps", "episodes", "updates", "score", *eval_fields,
+                                                 "confirm_score", "selected_score"], self.a.resume)
 
     def scalar(self, key, v, step):
         if not self.tb[1]:
@@ -392,13 +398,48 @@ class _Checkpoint:
             self.agent.save_checkpoint(self.path, {"train_state": self.runs[0].state, "train_algo": self.algo})
 
 
-class _Validation:
-    """Every ``eval_every`` episodes of a seed: score its deployed actor with the validator, log the row
-    (eval.csv, TensorBoard), keep the best-scoring policy as ``policy.safetensors`` (ties: the lower
-    tiebreak), then write the checkpoint."""
+#: the second validation draw's seed is the validation seed plus this (far from the report's seeds 0 and 1)
+CONFIRM_SEED_OFFSET = 1000
 
-    def __init__(self, trainer: "_Trainer", validator):
-        self.t, self.validator = trainer, validator
+
+class Selection:
+    """The selection rule: which validation makes a checkpoint the best one (``policy.safetensors``) and
+    counts towards ``--stop-score``.
+
+    One validation draw of 100-odd episodes can pass a policy by luck (the obstacle task's score went
+    0.99 -> 0.40 -> 1.00 between checkpoints). So a checkpoint is judged on its *confirmed* score: the
+    lower of its score on the validation draw (``eval_seed``) and on a second, independent draw
+    (``eval_seed + CONFIRM_SEED_OFFSET``); the tiebreak is the mean of the two. The second draw runs
+    only when the first score is at least the best confirmed score so far -- below it, the confirmed
+    score (never above the first) cannot win, so skipping it changes no choice. ``confirm`` False: the
+    first draw alone (the rule before issue 18).
+    """
+
+    def __init__(self, second_validator=None):
+        self.second = second_validator  # None: no confirmation
+
+    def __call__(self, policy, ev: dict, best: tuple[float, float]) -> dict:
+        """``ev``: the first draw's result; ``best``: (score, tiebreak) of the best checkpoint so far.
+
+        Returns ``{"score", "tiebreak", "confirm_score"}``: what the checkpoint is judged on (the
+        confirmed score, or the first score when no second draw ran: then it cannot beat ``best``),
+        and the second draw's score (None when it did not run)."""
+        if self.second is None or ev["score"] < best[0]:
+            return {"score": ev["score"], "tiebreak": ev["tiebreak"], "confirm_score": None,
+                    "confirmed": self.second is None}
+        ev2 = self.second(policy)
+        ties = [t for t in (ev["tiebreak"], ev2["tiebreak"]) if math.isfinite(t)]
+        return {"score": min(ev["score"], ev2["score"]), "tiebreak": float(np.mean(ties)) if ties else math.inf,
+                "confirm_score": ev2["score"], "confirmed": True}
+
+
+class _Validation:
+    """Every ``eval_every`` episodes of a seed: score its deployed actor with the validator, judge it by
+    the selection rule (:class:`Selection`), log the row (eval.csv, TensorBoard), keep the best policy as
+    ``policy.safetensors`` (ties: the lower tiebreak), then write the checkpoint."""
+
+    def __init__(self, trainer: "_Trainer", validator, selection: Selection):
+        self.t, self.validator, self.selection = trainer, validator, selection
 
     def due(self, r: _SeedRun) -> bool:
         """Whether seed r has reached its next validation (and schedules the one after)."""
@@ -411,30 +452,40 @@ class _Validation:
         t, a, agent = self.t, self.t.a, self.t.agent
         te = time.time()
         k = t.position(r)
-        ev = self.validator(from_agent(agent, "training", k))
-        torch.set_num_threads(max(1, a.threads))  # guard: nothing in evaluation may widen torch's pool
+        policy = from_agent(agent, "training", k)
+        ev = self.validator(policy)
         st = r.state
+        judged = self.selection(policy, ev, (st["best_score"], st.get("best_tiebreak", math.inf)))
+        torch.set_num_threads(max(1, a.threads))  # guard: nothing in evaluation may widen torch's pool
         st["last_eval_episodes"] = st["episodes"]
         st["wall_s"] = time.time() - t.t0
         row = {"wall_s": round(st["wall_s"], 2), "env_steps": st["env_steps"], "episodes": st["episodes"],
-               "updates": agent.n_updates, **ev}
+               "updates": agent.n_updates, **ev, "confirm_score": judged["confirm_score"],
+               "selected_score": judged["score"] if judged["confirmed"] else None}
         r.elog.row(row)
         for key, v in ev.items():
             r.scalar(f"eval/{key}", v, st["env_steps"])
-        for thr in (0.90, 0.95, 0.99, 1.0):
-            if ev["score"] >= thr and str(thr) not in st["first_time_to"]:
+        if judged["confirm_score"] is not None:
+            r.scalar("eval/confirm_score", judged["confirm_score"], st["env_steps"])
+        thresholds = (0.90, 0.95, 0.99, 1.0) + ((a.stop_score,) if a.stop_score is not None else ())
+        for thr in thresholds:
+            if judged["confirmed"] and judged["score"] >= thr and str(thr) not in st["first_time_to"]:
                 st["first_time_to"][str(thr)] = row["wall_s"]
-        if (ev["score"], -ev["tiebreak"]) > (st["best_score"], -st.get("best_tiebreak", math.inf)):
-            st["best_score"], st["best_tiebreak"] = ev["score"], ev["tiebreak"]
+        if (judged["score"], -judged["tiebreak"]) > (st["best_score"], -st.get("best_tiebreak", math.inf)):
+            st["best_score"], st["best_tiebreak"] = judged["score"], judged["tiebreak"]
             validation = {"seed": a.eval_seed, **ev, "episodes": st["episodes"], "wall_s": row["wall_s"]}
+            if judged["confirm_score"] is not None:
+                validation.update(confirm_seed=a.eval_seed + CONFIRM_SEED_OFFSET, confirm_score=judged["confirm_score"],
+                                  selected_score=judged["score"])
             if t.K == 1:  # a one-seed agent's last file and checkpoint carry it too
                 agent.meta["validation"] = validation
             agent.save(r.out / POLICY_FILE, k=k, meta={"validation": validation})
         t.checkpoint()
+        confirm = "" if judged["confirm_score"] is None else f"  confirm {judged['confirm_score']:.3f}"
         t.say(f"[eval]{f' seed {r.seed}' if t.K > 1 else ''} episodes {st['episodes']}  wall {row['wall_s']:.0f} s  "
-              f"score {ev['score']:.3f}  best {st['best_score']:.3f}  ({time.time() - te:.1f} s)  "
+              f"score {ev['score']:.3f}{confirm}  best {st['best_score']:.3f}  ({time.time() - te:.1f} s)  "
               + "  ".join(f"{key} {v:.3f}" for key, v in ev.items() if key not in ("score", "tiebreak")))
-        return ev
+        return judged
 
 
 class _StopAtScore:
@@ -443,9 +494,11 @@ class _StopAtScore:
     def __init__(self, score: float | None):
         self.score = score
 
-    def reason(self, ev: dict) -> str | None:
-        if self.score is not None and ev["score"] >= self.score:
-            return f"validation score {ev['score']:.3f} >= {self.score}"
+    def reason(self, judged: dict) -> str | None:
+        """``judged``: a validation as the selection rule judged it (an unconfirmed score never stops a seed)."""
+        if self.score is not None and judged["confirmed"] and judged["score"] >= self.score:
+            what = "confirmed validation score" if judged["confirm_score"] is not None else "validation score"
+            return f"{what} {judged['score']:.3f} >= {self.score}"
         return None
 
 
@@ -467,7 +520,8 @@ class _Trainer:
         self.agent = self._agent(cfg, side)
         self.runs = [_SeedRun(a, s, out if K == 1 else out / f"seed-{s}", a.num_fish,
                               side["train_state"] if a.resume else None) for s in self.seeds]
-        self.validation = _Validation(self, make_validator(a.task, a.eval_seed, cfg))
+        second = make_validator(a.task, a.eval_seed + CONFIRM_SEED_OFFSET, cfg) if a.confirm else None
+        self.validation = _Validation(self, make_validator(a.task, a.eval_seed, cfg), Selection(second))
         self.stop_at_score = _StopAtScore(a.stop_score)
         for r in self.runs:
             r.open_logs(self.validation.validator.fields)

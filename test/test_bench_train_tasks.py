@@ -1,0 +1,45 @@
+"""``robofish bench train --task obstacle|station``: it runs the task's shipped training command (the one
+scripts/train_all.sh trains with) and states what it measured."""
+
+import json
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from robofish_ros.apps.bench_train import TASK_RUNS
+from robofish_ros.cli import main
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "train_all.sh"
+
+
+@pytest.mark.slow  # ~25 s of CPU: two obstacle validations (the draw and the selection rule's second one)
+def test_bench_train_obstacle_runs_and_states_what_it_measured(tmp_path):
+    """A tiny budget (3 s, before the first periodic validation): the bar is not reached, and the run
+    still reports its wall and CPU time, the load, its episodes and the final validation's score."""
+    out = tmp_path / "bench.json"
+    assert main(["bench", "train", "--task", "obstacle", "--minutes", "0.05", "--seeds", "0", "--no-progress",
+                 "--save", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert (r["task"], r["bar"], r["seeds"], r["minutes_budget"]) == ("obstacle", TASK_RUNS["obstacle"]["bar"], [0], 0.05)
+    assert r["settings"]["num_fish"] == 8 and r["settings"]["eval_seed"] == 100
+    (run,) = r["ours"]
+    assert run["reached"] is False and run["time_to_target_s"] is None and run["stop_reason"] == "time budget 0.05 min"
+    assert run["wall_s"] >= 3.0 and run["cpu_s"] > 0 and run["episodes"] > 0 and len(run["load_1min"]) == 2
+    assert 0.0 <= run["best_score"] <= 1.0 and math.isfinite(run["best_score"])  # the final validation ran
+    assert r["median_s"] == r["slowest_s"] == 3.0 and r["all_reached"] is False
+
+
+def test_each_task_bench_runs_the_command_train_all_ships():
+    """The bench's recipe and bar per task are train_all.sh's flags for that policy (--stop-score the bar)."""
+    script = SCRIPT.read_text()
+    paper = re.search(r'^PAPER="([^"]+)"', script, re.M).group(1)
+    cmds = {k: v.replace("$PAPER", paper).split() for k, v in re.findall(r'\[([\w-]+)\]="([^"]+)"', script)}
+    flag = {"num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "deploy": "--deploy", "n_step": "--n-step"}
+    for task, run in TASK_RUNS.items():
+        c = cmds[f"td3-{task}"]
+        value = lambda f: c[c.index(f) + 1]  # noqa: E731
+        assert float(value("--stop-score")) == run["bar"] and int(value("--eval-every")) == run["eval_every"], task
+        for key, v in run["recipe"].items():
+            assert type(v)(value(flag[key])) == v, (task, key)

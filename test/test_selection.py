@@ -1,0 +1,70 @@
+"""The selection rule (learning/train.py: Selection): a checkpoint that passes the validation draw once
+by luck is neither selected as the best policy nor stops the run; one that passes both draws is."""
+
+import csv
+import json
+
+import pytest
+
+from robofish_ros.learning.train import CONFIRM_SEED_OFFSET, Selection, TrainArgs, train
+
+
+class _Draw:
+    """A stand-in validator: the score it gives depends only on its seed (the draw), so a 'lucky' draw
+    can be told from a fair one; it counts its calls."""
+
+    fields: list[str] = []
+
+    def __init__(self, scores_by_seed: dict, seed: int):
+        self.score, self.calls = scores_by_seed[seed], 0
+
+    def __call__(self, policy) -> dict:
+        self.calls += 1
+        return {"score": self.score, "tiebreak": 10.0}
+
+
+def test_a_lucky_first_draw_is_judged_on_the_second():
+    second = _Draw({1: 0.40}, 1)
+    judged = Selection(second)(object(), {"score": 1.0, "tiebreak": 9.0}, (-float("inf"), float("inf")))
+    assert judged == {"score": 0.40, "tiebreak": 9.5, "confirm_score": 0.40, "confirmed": True}
+    # below the best confirmed score the second draw is skipped: it could only lower the score
+    judged = Selection(second)(object(), {"score": 0.3, "tiebreak": 9.0}, (0.40, 9.5))
+    assert judged["confirmed"] is False and judged["confirm_score"] is None and second.calls == 1
+    # without confirmation (--no-confirm) the first draw decides, as before issue 18
+    assert Selection(None)(object(), {"score": 1.0, "tiebreak": 9.0}, (0.5, 1.0))["score"] == 1.0
+
+
+def _run(tmp_path, scores, **kw):
+    draws = {}
+
+    def make_validator(task, seed, cfg):
+        draws[seed] = _Draw(scores, seed)
+        return draws[seed]
+    out = tmp_path / "run"
+    args = TrainArgs(task="target", algo="td3", out=str(out), episodes=8, num_fish=4, learning_starts=10**6,
+                     eval_every=4, eval_seed=7, stop_score=0.95, progress=False, force=True, **kw)
+    r = train(args, make_validator=make_validator)
+    with open(out / "eval.csv") as f:
+        rows = list(csv.DictReader(f))
+    return r, rows, draws, out
+
+
+def test_the_trainer_rejects_a_checkpoint_that_passes_once_by_luck(tmp_path):
+    """Validation draw 1.00, second draw 0.40: the run does not stop at its stop score, the best
+    score it reports is 0.40, and the policy's sidecar says both draws."""
+    r, rows, draws, out = _run(tmp_path, {7: 1.0, 7 + CONFIRM_SEED_OFFSET: 0.40})
+    assert r["stop_reason"] == "episodes" and r["episodes"] >= 8  # not "validation score 1.000 >= 0.95"
+    assert r["best_validation_score"] == pytest.approx(0.40) and "0.95" not in r["first_time_to_score_s"]
+    assert [float(x["score"]) for x in rows] == [1.0] * len(rows) and float(rows[0]["confirm_score"]) == 0.40
+    side = json.loads((out / "policy.safetensors.json").read_text())["validation"]
+    assert (side["score"], side["confirm_score"], side["selected_score"]) == (1.0, 0.40, 0.40)
+    assert side["confirm_seed"] == 7 + CONFIRM_SEED_OFFSET
+
+
+def test_the_trainer_stops_when_both_draws_pass(tmp_path):
+    r, rows, draws, _ = _run(tmp_path, {7: 0.97, 7 + CONFIRM_SEED_OFFSET: 0.96})
+    assert r["stop_reason"].startswith("confirmed validation score 0.960 >= 0.95") and len(rows) == 1
+    assert r["first_time_to_score_s"]["0.95"] == float(rows[0]["wall_s"])
+    # the rule off: the first draw alone decides (and no second validator is made)
+    r, rows, draws, _ = _run(tmp_path, {7: 1.0, 7 + CONFIRM_SEED_OFFSET: 0.40}, confirm=False)
+    assert r["stop_reason"].startswith("validation score 1.000") and set(draws) == {7}
