@@ -69,6 +69,52 @@ class _Runner:
         return self.cache[key]
 
 
+#: bins of the target's bearing from the fish's start heading (deg) in the PID failure breakdown
+BEARING_BINS = (0, 30, 60, 90, 120, 150, 180)
+
+
+def target_bearing_deg(e: dict) -> float:
+    """|bearing| of the target from the start heading (0: dead ahead, 180: straight behind), degrees."""
+    b = math.degrees(math.atan2(e["target_y"] - e["start_y"], e["target_x"] - e["start_x"])) - e["start_psi_deg"]
+    return abs((b + 180.0) % 360.0 - 180.0)
+
+
+def pid_failures(episodes: list[dict]) -> dict:
+    """Which targets the PID with the paper's gains misses, and how: per start sector and per bearing of
+    the target, successes and failures, each failure's kind (timeout, collision), and the failures'
+    path stretch, mean distance to the target and mean |lambda| next to the successes'."""
+    def kind(e):
+        return "success" if e["success"] else "collision" if e["collision"] else "timeout" if e["timeout"] else "other"
+    groups = sorted({e["group"] for e in episodes})
+    by_group = {g: {"episodes": sum(e["group"] == g for e in episodes),
+                    "failures": sum(e["group"] == g and not e["success"] for e in episodes)} for g in groups}
+    bins = []
+    for lo, hi in zip(BEARING_BINS[:-1], BEARING_BINS[1:]):
+        es = [e for e in episodes if lo <= target_bearing_deg(e) < hi or (hi == 180 and target_bearing_deg(e) == 180)]
+        bins.append({"bearing_deg": [lo, hi], "episodes": len(es), "failures": sum(not e["success"] for e in es)})
+    fail = [e for e in episodes if not e["success"]]
+    ok = [e for e in episodes if e["success"]]
+
+    def med(es, k):
+        v = [float(e[k]) for e in es if _finite(e[k])]
+        return float(np.median(v)) if v else math.nan
+    return {"episodes": len(episodes), "failures": len(fail),
+            "kinds": {k: sum(kind(e) == k for e in fail) for k in ("timeout", "collision", "other")},
+            "by_group": by_group, "by_bearing": bins,
+            "min_failed_bearing_deg": min((target_bearing_deg(e) for e in fail), default=math.nan),
+            "failed": {k: med(fail, k) for k in ("path_stretch", "distance_mean_m", "mean_abs_lambda",
+                                                  "initial_distance_m", "end_time_s")},
+            "succeeded": {k: med(ok, k) for k in ("path_stretch", "distance_mean_m", "mean_abs_lambda",
+                                                   "initial_distance_m", "arrival_time_s")}}
+
+
+def _finite(x) -> bool:
+    try:
+        return math.isfinite(float(x))
+    except (TypeError, ValueError):
+        return False
+
+
 def _mean_std(values) -> list:
     v = np.asarray(list(values), float)
     return [float(np.nanmean(v)) if len(v) else math.nan, float(np.nanstd(v, ddof=1)) if len(v) > 1 else math.nan]
@@ -116,6 +162,9 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
         for name, r in res0.items():
             if name != "TD3-CPG":
                 R["paired"][name] = _compare.paired(res0["TD3-CPG"], r, n_boot, seed=REPORT_SEED)
+
+    if "PID-CPG" in res0:
+        R["pid_failures"] = pid_failures(res0["PID-CPG"].episodes)
 
     # ---------------------------------------------------------------- beyond the paper: target-hard
     hard = {}

@@ -288,7 +288,35 @@ def table2(R: dict) -> list[str]:
                f"(seed {tuned['seed']}, {tuned['grid_size']} gain sets) picks Kp {tuned['kp']:g}, Ki {tuned['ki']:g}, "
                f"Kd {tuned['kd']:g} on our model ({_pct(tuned['success_rate'], 0)} % on the tuning draw); the retuned row "
                "shows how much of the PID gap is tuning rather than method.", ""]
-    return md
+    return md + pid_failures(R)
+
+
+def pid_failures(R: dict) -> list[str]:
+    """Which targets PID-CPG with the paper's gains misses, and why (apps/report.py: pid_failures)."""
+    f, p2 = R.get("pid_failures"), paper.TABLE2.get("PID-CPG")
+    if not f or not f["failures"]:
+        return []
+    n, k = f["episodes"], f["failures"]
+    kinds = ", ".join(_count(v, name) for name, v in f["kinds"].items() if v)
+    bins = "; ".join(f"{b['bearing_deg'][0]}–{b['bearing_deg'][1]}°: {b['failures']} of {b['episodes']}"
+                     for b in f["by_bearing"] if b["episodes"])
+    groups = "; ".join(f"{g} {v['failures']} of {v['episodes']}" for g, v in f["by_group"].items())
+    a, b = f["failed"], f["succeeded"]
+    all_timeouts = f["kinds"]["timeout"] == k
+    why = (f"Every failure is a timeout: the fish keeps swimming (path stretch {_f(a['path_stretch'], 2)} against "
+           f"{_f(b['path_stretch'], 2)} in the successes; mean |λ| {_f(a['mean_abs_lambda'], 2)} against "
+           f"{_f(b['mean_abs_lambda'], 2)}) but its mean distance to the target stays {_f(a['distance_mean_m'], 2)} m "
+           f"(successes {_f(b['distance_mean_m'], 2)} m): it turns hard for the whole episode without closing on the "
+           "target, which reads as circling it (episode means, `episodes/target_seed0_PID-CPG.csv`). A target "
+           "near the start heading is always reached; every miss is one the fish must first turn towards. "
+           if all_timeouts else f"The failures are {kinds}. ")
+    return [f"**Why PID-CPG with the paper's gains reaches {100 * (n - k) / n:.0f} %"
+            + (f" (paper {p2[0]:.0f} %)" if p2 else "") + f".** It misses {k} of {n} targets ({kinds}). "
+            f"By the target's bearing from the start heading: {bins} (no miss below "
+            f"{f['min_failed_bearing_deg']:.0f}°). By start sector: {groups}. " + why
+            + "The paper does not break its 11 % of failures down, so which part of the gap is our model's turn "
+            "dynamics and which the gains' cannot be told from its text; the retuned row above measures the gains' "
+            "share on our model.", ""]
 
 
 def table3(R: dict) -> list[str]:
