@@ -5,8 +5,8 @@
 # (config/fish.yaml: joint_actuator.envelope 1, issue 18). Each run's checkpoint is chosen by the
 # selection rule (a validation score confirmed on a second, independent draw: docs/training.md).
 # Time: on an idle 2-core machine the target runs take a few minutes each; the obstacle run on the
-# paper's settings took ~40 min before issue 18 (it now stops at its bar, --stop-score 0.95), so the
-# issue's "whole script <= 15 min" is NOT met yet (docs/training.md, Status). Training is deterministic per seed.
+# paper's settings took ~40 min before issue 18, so the issue's "whole script <= 15 min" is NOT met
+# yet (docs/training.md, Status). Training is deterministic per seed.
 #   bash scripts/train_all.sh            all six
 #   bash scripts/train_all.sh td3-target only the named ones
 set -euo pipefail
@@ -18,8 +18,9 @@ R=.venv/bin/robofish
 # shipped policies were trained before n-step returns became the default; the paper's TD3). The obstacle task keeps the paper's
 # settings (PAPER): on the default recipe it had 0.5 % validation success after 1000 episodes
 # (12 % at 750), where these reach 92 % by 750; 2000 episodes, validated every 125, because the
-# validation score swings (0.99 at 625, 0.40 at 1125, 1.00 at 2000, before the selection rule). Obstacle and
-# station stop at their validation bars (the mean of their protocols' issue-11 bars). PPO keeps its own batch. One thread each,
+# validation score swings (0.99 at 625, 0.40 at 1125, 1.00 at 2000, before the selection rule). Station stops
+# at its validation bar (the mean of its protocols' issue-11 bars); obstacle's line is still the one of the
+# policy shipped before the envelope (not retrained on it yet: docs/training.md). PPO keeps its own batch. One thread each,
 # so that two of these can run at once on two cores (the results do not depend on it).
 PAPER="--num-fish 8 --utd 0.5 --lr 3e-4 --deploy online --n-step 1"
 declare -A CMD=(
@@ -27,7 +28,7 @@ declare -A CMD=(
   [ddpg-target]="--task target --algo ddpg --episodes 1000 --eval-every 100 --threads 1 --n-step 1"
   [ppo-target]="--task target --algo ppo --num-fish 16 --utd 0.5 --threads 1 --episodes 5000 --eval-every 250"
   [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100 --threads 1 --n-step 1"
-  [td3-obstacle]="--task obstacle --algo td3 --episodes 2000 --eval-every 125 $PAPER --threads 1 --seed 0 --stop-score 0.95"
+  [td3-obstacle]="--task obstacle --algo td3 --episodes 2000 --eval-every 125 $PAPER --threads 1 --seed 0"
   [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 1 --stop-score 0.935"
 )
 names=("$@")

@@ -40,6 +40,8 @@ def test_each_task_bench_runs_the_command_train_all_ships():
     for task, run in TASK_RUNS.items():
         c = cmds[f"td3-{task}"]
         value = lambda f: c[c.index(f) + 1]  # noqa: E731
-        assert float(value("--stop-score")) == run["bar"] and int(value("--eval-every")) == run["eval_every"], task
+        # obstacle's line has no --stop-score until its policy is retrained on the servo envelope (docs/training.md)
+        assert "--stop-score" not in c if task == "obstacle" else float(value("--stop-score")) == run["bar"], task
+        assert int(value("--eval-every")) == run["eval_every"], task
         for key, v in run["recipe"].items():
             assert type(v)(value(flag[key])) == v, (task, key)
