@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from robofish_ros.core.scenarios import Scenario
-from robofish_ros.core import protocols
+from robofish_ros.core import config, protocols
 from robofish_ros.evaluation import metrics, runner
 from robofish_ros.core.protocols import Protocol
 from robofish_ros.control import PIDCPGPolicy
@@ -317,5 +317,11 @@ def test_joint_figures_from_recorded_states_equal_the_live_run(spec):
         for key in metrics.JOINT_KEYS:
             assert math.isfinite(b[key]), key
             assert a[key] == pytest.approx(b[key], rel=1e-12, abs=1e-15), key
-    peak = live.episodes[0]["peak_speed_theta1_dps"]
-    assert (peak > 600) if pol.direct else (150 < peak < 400)
+    peak1, peak2 = live.episodes[0]["peak_speed_theta1_dps"], live.episodes[0]["peak_speed_theta2_dps"]
+    if pol.direct:
+        # the servo envelope (on by default since issue 18) caps every joint at its no-load speed; direct drive
+        # still runs into it (~460 deg/s on joint 2) where the CPG stays far below (~230 / ~300 deg/s)
+        w0 = config.default().num("fish.joint_actuator.no_load_speed")
+        assert 280 < peak1 <= w0 * (1 + 1e-9) and 0.95 * w0 < peak2 <= w0 * (1 + 1e-9)
+    else:
+        assert 150 < peak1 < 260 and 150 < peak2 < 400

@@ -314,9 +314,9 @@ def pid_failures(R: dict) -> list[str]:
             + (f" (paper {p2[0]:.0f} %)" if p2 else "") + f".** It misses {k} of {n} targets ({kinds}). "
             f"By the target's bearing from the start heading: {bins} (no miss below "
             f"{f['min_failed_bearing_deg']:.0f}°). By start sector: {groups}. " + why
-            + "The paper does not break its 11 % of failures down, so which part of the gap is our model's turn "
-            "dynamics and which the gains' cannot be told from its text; the retuned row above measures the gains' "
-            "share on our model.", ""]
+            + (f"The paper does not break its {100 - p2[0]:.0f} % of failures down, so" if p2 else "So") +
+            " which part of the gap is our model's turn dynamics and which the gains' cannot be told from its text; "
+            "the retuned row above measures the gains' share on our model.", ""]
 
 
 def table3(R: dict) -> list[str]:
