@@ -72,14 +72,15 @@ def test_training_episodes_see_the_declared_currents(tmp_path, monkeypatch):
     assert np.all(np.abs(angles) >= alo - 1e-9) and np.all(np.abs(angles) <= ahi + 1e-9)
     assert (angles > 0).any() and (angles < 0).any()  # both sides of the line
     assert len({round(float(v), 9) for v in speeds}) == len(speeds)  # one draw per episode
-    assert _StubValidator.made == [{"currents": True}]  # and the validation adds target-current
+    # the validation adds target-current, for its confirming second draw too (the selection rule)
+    assert _StubValidator.made == [{"currents": True}] * 2
 
 
 def test_without_the_option_training_is_in_still_water(tmp_path, monkeypatch):
     seen = _train(tmp_path, monkeypatch)
     assert len(seen) >= 48
     assert all(cp[L.CUR_KIND] == L.CURRENT_NONE and cp[L.CUR_SPEED] == 0.0 for cp, _, _ in seen)
-    assert _StubValidator.made == [{}]
+    assert _StubValidator.made == [{}] * 2  # the validation draw and its confirming second draw
 
 
 def test_the_option_leaves_the_task_draw_alone():
