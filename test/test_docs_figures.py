@@ -1,0 +1,115 @@
+"""Every figure in docs/*.md comes from a file in reports/ (issue 19): each page's figures blocks equal
+what their files give today, a number typed over a generated one is caught, and a placeholder the file
+cannot fill is one clear error naming the page, the line and the key."""
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from robofish_ros.apps import docs_figures
+from robofish_ros.apps.docs_figures import FiguresError, render, stale
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = docs_figures.pages(ROOT)
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[p.name for p in PAGES])
+def test_every_page_matches_its_reports_files(page):
+    problems = stale(page.read_text(), ROOT, page.name)
+    assert not problems, "\n".join(problems) + "\nre-render: python -m robofish_ros.apps.docs_figures"
+
+
+def test_the_pages_hold_figures_blocks():
+    blocks = {p.name: docs_figures.parse(p.read_text(), p.name) for p in PAGES}
+    assert len(blocks["results.md"]) >= 5 and blocks["performance.md"]
+
+
+def _generated_lines(text):
+    out, inside = [], None
+    for i, line in enumerate(text.split("\n")):
+        if line.startswith("<!-- figures "):
+            inside = "template"
+        elif inside == "template" and line == "-->":
+            inside = "body"
+        elif line == "<!-- /figures -->":
+            inside = None
+        elif inside == "body":
+            out.append(i)
+    return out
+
+
+def test_a_planted_wrong_number_is_caught():
+    """Against the real results page: change one digit of a generated line; the check names that line."""
+    text = (ROOT / "docs/results.md").read_text()
+    lines = text.split("\n")
+    target = next(i for i in _generated_lines(text) if "14.55 s" in lines[i])
+    lines[target] = lines[target].replace("14.55 s", "14.56 s", 1)
+    problems = stale("\n".join(lines), ROOT, "results.md")
+    assert len(problems) == 1 and f"results.md:{target + 1}:" in problems[0] and "14.56" in problems[0], problems
+    # and rendering puts the file's value back
+    assert render("\n".join(lines), ROOT, "results.md") == text
+
+
+def test_a_changed_reports_file_makes_the_page_stale(tmp_path):
+    """The other way round: the page is unchanged, the file holds a new figure."""
+    (tmp_path / "reports").mkdir()
+    (tmp_path / "reports/r.json").write_text(json.dumps({"a": {"rate": 0.5, "t": [1.234, 2.5, None]}}))
+    page = ("intro\n<!-- figures reports/r.json\n| rate | {{/a/rate:pct1}} | {{/a/t/*:.1f?–}} s |\n-->\n"
+            "| rate | 50.0 % | 1.2 / 2.5 / – s |\n<!-- /figures -->\nend")
+    assert stale(page, tmp_path, "p.md") == []
+    (tmp_path / "reports/r.json").write_text(json.dumps({"a": {"rate": 0.51, "t": [1.234, 2.5, None]}}))
+    (problem,) = stale(page, tmp_path, "p.md")
+    assert "p.md:5:" in problem and "51.0 %" in problem
+    assert render(page, tmp_path, "p.md").split("\n")[4] == "| rate | 51.0 % | 1.2 / 2.5 / – s |"
+
+
+def test_named_files_jsonl_and_pointer_escapes(tmp_path):
+    (tmp_path / "a.json").write_text(json.dumps({"x/y": 3, "m~n": 4.0}))
+    (tmp_path / "b.jsonl").write_text('{"u": 1}\n\n{"u": 20000}\n')
+    page = "<!-- figures a.json b=b.jsonl\n{{/x~1y:d}} {{/m~0n:x1}} {{b/1/u:,}} {{b/*/u|+}}\n-->\n<!-- /figures -->"
+    assert render(page, tmp_path).split("\n")[3] == "3 4.0× 20,000 1+20000"
+
+
+@pytest.mark.parametrize("placeholder, needle", [
+    ("{{/a/rat}}", "no key 'rat' (nearest: 'rate')"),
+    ("{{/a/t/2:.1f}}", "/a/t/2 is null"),
+    ("{{/a/t/9}}", "no index '9' in a list of 3"),
+    ("{{/a/name:.2f}}", "format '.2f' needs a number"),
+    ("{{c/a}}", "no file named 'c'"),
+    ("{{a/rate}}", "no file named 'a'"),
+])
+def test_a_placeholder_the_file_cannot_fill_names_page_line_and_key(tmp_path, placeholder, needle):
+    (tmp_path / "r.json").write_text(json.dumps({"a": {"rate": 0.5, "t": [1, 2, None], "name": "x"}}))
+    page = f"one\ntwo\n<!-- figures r.json\n{placeholder}\n-->\n<!-- /figures -->"
+    with pytest.raises(FiguresError) as e:
+        render(page, tmp_path, "p.md")
+    assert str(e.value).startswith("p.md:3: ") and needle in str(e.value), str(e.value)
+
+
+@pytest.mark.parametrize("page, needle", [
+    ("<!-- figures r.json\nx\n", "has no '-->' line"),
+    ("<!-- figures r.json\nx\n-->\nbody\n", "no '<!-- /figures -->' line"),
+    ("<!-- figures\nx\n-->\n<!-- /figures -->", "a figures marker is"),
+    ("<!-- figures missing.json\nx\n-->\n<!-- /figures -->", "missing.json does not exist"),
+])
+def test_a_broken_block_is_refused(tmp_path, page, needle):
+    (tmp_path / "r.json").write_text("{}")
+    with pytest.raises(FiguresError, match=re.escape(needle)):
+        render(page, tmp_path, "p.md")
+
+
+def test_the_command_checks_and_renders(tmp_path, capsys, monkeypatch):
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "reports").mkdir()
+    (tmp_path / "reports/r.json").write_text('{"v": 2}')
+    page = tmp_path / "docs/p.md"
+    page.write_text("<!-- figures reports/r.json\nv = {{/v}}\n-->\nv = 1\n<!-- /figures -->\n")
+    monkeypatch.setattr(docs_figures, "ROOT", tmp_path)
+    assert docs_figures.main(["--check"]) == 1
+    assert "docs/p.md:4:" in capsys.readouterr().err
+    assert docs_figures.main([]) == 0 and "v = 2\n" in page.read_text()
+    assert docs_figures.main(["--check"]) == 0
+    page.write_text("<!-- figures reports/r.json\nv = {{/w}}\n-->\n<!-- /figures -->\n")
+    assert docs_figures.main([]) == 2 and "no key 'w'" in capsys.readouterr().err
