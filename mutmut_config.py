@@ -30,6 +30,26 @@ RUNNERS = {
     "robofish_ros/evaluation/stats.py": "test/test_stats.py",
     "robofish_ros/evaluation/seeds.py": "test/test_seeds.py test/test_report_text.py -k 'summary or command or beyond'",
     "robofish_ros/control/policy.py": "test/test_control.py",
+    # issue 19's refactor: the config schema, the run folders, the training settings. These tests need no
+    # conftest fixture, and --noconftest skips the session's numba warm-up (seconds per mutant on 2 cores)
+    "robofish_ros/core/config_schema.py": "--noconftest test/test_config_schema.py test/test_config_cli.py::test_a_typo_in_a_config_file_is_refused"
+                                          " test/test_config_cli.py::test_override_runs_the_schema_and_its_cross_checks"
+                                          " test/test_reliability.py::test_every_config_key_has_a_rule_and_the_shipped_values_pass"
+                                          " test/test_reliability.py::test_every_config_key_refuses_a_value_outside_its_range"
+                                          " test/test_reliability.py::test_a_negative_episode_count_in_protocols_yaml_is_refused"
+                                          " test/test_reliability.py::test_sector_counts_must_add_up_to_the_target_episodes",
+    "robofish_ros/core/config.py": "--noconftest test/test_config_schema.py test/test_config_cli.py::test_every_config_entry_has_unit_and_why"
+                                   " test/test_config_cli.py::test_bad_config_names_the_key"
+                                   " test/test_config_cli.py::test_a_typo_in_a_config_file_is_refused"
+                                   " test/test_config_cli.py::test_every_shipped_config_loads"
+                                   " test/test_config_cli.py::test_override_runs_the_schema_and_its_cross_checks"
+                                   " test/test_config_cli.py::test_missing_key_and_bad_yaml",
+    "robofish_ros/files/": "--noconftest test/test_files.py test/test_reliability.py::test_a_folder_is_locked_while_a_run_holds_it"
+                           " test/test_reliability.py::test_a_killed_holder_leaves_no_stale_lock"
+                           " test/test_reliability.py::test_another_run_an_evaluation_or_foreign_files_are_refused"
+                           " test/test_reliability.py::test_force_clears_only_what_robofish_wrote_replay_buffer_included"
+                           " test/test_reliability.py::test_an_unused_new_folder_is_removed_again",
+    "robofish_ros/learning/config.py": "--noconftest test/test_flag_ranges.py",
 }
 
 # file -> the functions (``Class.method`` or ``function``) whose lines are mutated; files not
@@ -38,6 +58,10 @@ SCOPE = {
     "robofish_ros/learning/td3.py": ("ReplayBuffer.", "NStep.", "Stack.", "TD3.update", "TD3.learn", "TD3.sample",
                                      "TD3.keep", "TD3._critics", "TD3.predict"),
     "robofish_ros/learning/ppo.py": ("PPO.learn",),
+    # the rule kinds and the functions that apply them; the RULES table itself (≈ 500 mutants of bounds,
+    # each caught only by a test that restates the bound) is not mutated
+    "robofish_ros/core/config_schema.py": ("_fmt", "_number", "Num.", "Int.", "Pair.", "Vec.", "Row.", "Rows.", "leaves",
+                                           "rule_for", "_children", "unknown", "problems"),
 }
 
 # a narrower run for one piece of a file (its functions and its tests), e.g. the n-step returns:
@@ -76,10 +100,18 @@ def runner_for(path: str) -> str | None:
     return None
 
 
-def baseline_runner() -> str:
-    """Every module's tests in one run (mutmut's baseline, which also sets its time-out)."""
-    files = sorted({w for tests in RUNNERS.values() for w in tests.split(" -k")[0].split()})
-    return f"{PYTEST} {' '.join(files)}"
+def baseline_runner(paths: str = "") -> str:
+    """Every mutated module's tests in one run (mutmut's baseline, which also sets its time-out).
+
+    ``paths`` (scripts/mutation.sh --paths, comma separated) narrows it to those modules' runners; a
+    ``--noconftest`` runner keeps it only if every runner chosen has it."""
+    wanted = [p for p in paths.split(",") if p]
+    chosen = [tests for prefix, tests in RUNNERS.items()
+              if not wanted or any(w.startswith(prefix) or prefix.startswith(w) for w in wanted)] or list(RUNNERS.values())
+    words = [w for tests in chosen for w in tests.split(" -k")[0].split()]
+    flags = ["--noconftest"] if all("--noconftest" in tests for tests in chosen) else []
+    files = sorted({w for w in words if not w.startswith("-")})
+    return f"{PYTEST} {' '.join(flags + files)}"
 
 
 def in_scope(path: str, line: int) -> bool:

@@ -36,8 +36,8 @@ cd "$WORK"
 # the copy's package first; a numba cache of its own (only numba-free modules are mutated); no
 # pytest plugins (hypothesis and timeout are not used by these tests, and cost a second a run)
 export PYTHONPATH="$WORK" NUMBA_CACHE_DIR="$WORK/.numba-cache" PYTEST_DISABLE_PLUGIN_AUTOLOAD=1
-# the baseline run (and its time-out) uses every module's tests, with this venv's python
-RUNNER="$("$PY" -c 'import mutmut_config as m; print(m.baseline_runner())')"
+# the baseline run (and its time-out) uses the tests of every module mutated, with this venv's python
+RUNNER="$("$PY" -c 'import sys, mutmut_config as m; print(m.baseline_runner(sys.argv[1]))' "$PATHS")"
 ARGS=(--simple-output --no-progress --runner "$RUNNER")
 [ -n "$PATHS" ] && ARGS+=(--paths-to-mutate "$PATHS")
 "$ROOT/.venv/bin/mutmut" run "${ARGS[@]}" > mutmut.log 2>&1 || true
