@@ -12,6 +12,7 @@ from __future__ import annotations
 import ast
 import os
 import sys
+import zlib
 
 # pytest-timeout loaded explicitly (scripts/mutation.sh turns plugin autoloading off): a mutant that makes a
 # test loop for ever fails in 120 s instead of costing mutmut's 10x-baseline time-out
@@ -44,11 +45,8 @@ RUNNERS = {
                                    " test/test_config_cli.py::test_every_shipped_config_loads"
                                    " test/test_config_cli.py::test_override_runs_the_schema_and_its_cross_checks"
                                    " test/test_config_cli.py::test_missing_key_and_bad_yaml",
-    "robofish_ros/files/": "--noconftest test/test_files.py test/test_reliability.py::test_a_folder_is_locked_while_a_run_holds_it"
-                           " test/test_reliability.py::test_a_killed_holder_leaves_no_stale_lock"
-                           " test/test_reliability.py::test_another_run_an_evaluation_or_foreign_files_are_refused"
-                           " test/test_reliability.py::test_force_clears_only_what_robofish_wrote_replay_buffer_included"
-                           " test/test_reliability.py::test_an_unused_new_folder_is_removed_again",
+    # the cross-process lock tests of test_reliability.py import torch (through cli): seconds per mutant
+    "robofish_ros/files/": "--noconftest test/test_files.py",
     "robofish_ros/learning/config.py": "--noconftest test/test_flag_ranges.py",
 }
 
@@ -122,9 +120,18 @@ def in_scope(path: str, line: int) -> bool:
                for lo, hi, name in _functions(path))
 
 
+# MUTMUT_SAMPLE=N tests about one in-scope mutant in N, chosen by its place (line, index in the line), the
+# rest skipped: a score within a time budget on 2 shared cores (docs/testing.md says which rows are sampled)
+SAMPLE = int(os.environ.get("MUTMUT_SAMPLE", "1"))
+
+
 def pre_mutation(context):
     path = os.path.relpath(context.filename)
     if not in_scope(path, context.current_line_index):
+        context.skip = True
+        return
+    place = f"{context.mutation_id.line_number}:{context.mutation_id.index}".encode()
+    if SAMPLE > 1 and zlib.crc32(place) % SAMPLE:
         context.skip = True
         return
     cmd = runner_for(path)
