@@ -47,7 +47,7 @@ RUNNERS = {
                                    " test/test_config_cli.py::test_missing_key_and_bad_yaml",
     # the cross-process lock tests of test_reliability.py import torch (through cli): seconds per mutant
     "robofish_ros/files/": "--noconftest test/test_files.py",
-    "robofish_ros/learning/config.py": "--noconftest test/test_flag_ranges.py",
+    "robofish_ros/learning/config.py": "--noconftest test/test_setting_ranges.py test/test_flag_ranges.py",
 }
 
 # file -> the functions (``Class.method`` or ``function``) whose lines are mutated; files not
@@ -60,6 +60,8 @@ SCOPE = {
     # each caught only by a test that restates the bound) is not mutated
     "robofish_ros/core/config_schema.py": ("_fmt", "_number", "Num.", "Int.", "Pair.", "Vec.", "Row.", "Rows.", "leaves",
                                            "rule_for", "_children", "unknown", "problems"),
+    # the Range class and DDPG's derivation; the defaults and the RANGES table are settings, not logic
+    "robofish_ros/learning/config.py": ("_g", "Range.", "TD3Config.ddpg"),
 }
 
 # a narrower run for one piece of a file (its functions and its tests), e.g. the n-step returns:
