@@ -4,7 +4,6 @@ bounds, open or closed, the message for text and for values given in code. No to
 
 import math
 
-import pytest
 
 from robofish_ros.learning.config import RANGES, Range, TD3Config
 
