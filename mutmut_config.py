@@ -16,7 +16,11 @@ import zlib
 
 # pytest-timeout loaded explicitly (scripts/mutation.sh turns plugin autoloading off): a mutant that makes a
 # test loop for ever fails in 120 s instead of costing mutmut's 10x-baseline time-out
-PYTEST = f"{sys.executable} -m pytest -x -q -p no:cacheprovider --no-header -p pytest_timeout --timeout=120"
+# pytest run through pytest.main so that every failing exit status reads as 1: mutmut 2.x kills a mutant
+# only on exit status 1, and counted a mutant that breaks the import of a test module (a collection
+# error, status 2) as a survivor
+PYTEST = (f"{sys.executable} -c 'import sys, pytest; sys.exit(1 if pytest.main() else 0)'"
+          " -x -q -p no:cacheprovider --no-header -p pytest_timeout --timeout=120")
 
 # mutated file (prefix) -> the tests that run against each of its mutants
 RUNNERS = {

@@ -7,6 +7,7 @@ kernel, no torch, no file but the shipped config (run with --noconftest in scrip
 """
 
 import copy
+import functools
 import math
 
 import pytest
@@ -14,7 +15,13 @@ import pytest
 from robofish_ros.core import config
 from robofish_ros.core.config_schema import Int, Num, Pair, Row, Rows, Vec, _Bad, leaves, problems, rule_for, unknown
 
-SHIPPED = config.load()
+
+
+@functools.cache
+def shipped() -> config.Config:
+    """The shipped config, loaded in the first test that needs it: a module-level load that fails is a
+    collection error, exit status 2, which mutmut 2.x counts as a surviving mutant (it kills on 1 only)."""
+    return config.load()
 
 
 def refused(rule, value) -> str | None:
@@ -27,7 +34,7 @@ def refused(rule, value) -> str | None:
 
 
 def values():
-    return copy.deepcopy(SHIPPED.values)
+    return copy.deepcopy(shipped().values)
 
 
 # ------------------------------------------------------------------------------------------ rule kinds
@@ -115,7 +122,7 @@ def test_rule_for_exact_wildcard_and_none():
 
 
 def test_the_shipped_values_have_no_problem():
-    assert problems(values(), SHIPPED.units) == []
+    assert problems(values(), shipped().units) == []
 
 
 def test_a_typo_is_named_with_the_nearest_key_under_its_group():
@@ -161,7 +168,7 @@ def test_a_bad_value_names_key_value_and_unit_where_the_unit_says_something():
     v["fish"]["geometry"]["body_length"] = 0.0
     v["sensor"]["range_sensor"]["beams"] = 1
     v["cpg"]["output"]["delta"] = [0.0, 9.0]
-    bad = {key: (value, why) for key, value, why in problems(v, SHIPPED.units)}
+    bad = {key: (value, why) for key, value, why in problems(v, shipped().units)}
     assert bad["fish.geometry.body_length"] == (0.0, "must be in (0, 2] m")
     assert bad["sensor.range_sensor.beams"] == (1, "must be a whole number in [2, 361]")  # an Int has no unit
     assert bad["cpg.output.delta"] == ([0.0, 9.0], "must be 2 numbers, each in [-2, 2] rad per unit")
@@ -169,7 +176,7 @@ def test_a_bad_value_names_key_value_and_unit_where_the_unit_says_something():
     # a dimensionless "1" is not printed, nor a unit without units given
     v = values()
     v["tasks"]["scenario_obstacle"]["path_fraction_range"] = [0.5, 2.0]
-    assert problems(v, SHIPPED.units)[0][2] == "must be [low, high] with 0 <= low <= high <= 1"
+    assert problems(v, shipped().units)[0][2] == "must be [low, high] with 0 <= low <= high <= 1"
     v["fish"]["geometry"]["body_length"] = 0.0
     assert ("fish.geometry.body_length", 0.0, "must be in (0, 2]") in problems(v)
 
@@ -288,44 +295,44 @@ def test_several_bad_entries_are_counted_and_listed_one_a_line():
     msg_lines = None
     bad = {"sensor.range_sensor.beams": 1, "fish.geometry.body_length": -1.0}
     with pytest.raises(config.ConfigError) as e:
-        SHIPPED.override(bad)
+        shipped().override(bad)
     msg_lines = str(e.value).split("\n")
     assert msg_lines[0] == ("2 config entries are refused (after overriding sensor.range_sensor.beams, "
                             "fish.geometry.body_length):")
-    where = SHIPPED.directory
+    where = shipped().directory
     assert sorted(msg_lines[1:]) == sorted([f"  {where / 'sensor.yaml'}: range_sensor.beams = 1: must be a whole number in [2, 361]",
                                             f"  {where / 'fish.yaml'}: geometry.body_length = -1.0: must be in (0, 2] m"])
 
 
 def test_override_copies_checks_and_leaves_the_original():
-    new = SHIPPED.override("sensor.range_sensor.beams", 5)
-    assert new["sensor.range_sensor.beams"] == 5 and SHIPPED["sensor.range_sensor.beams"] != 5
-    assert new.units == SHIPPED.units and new.units is not SHIPPED.units and new.directory == SHIPPED.directory
+    new = shipped().override("sensor.range_sensor.beams", 5)
+    assert new["sensor.range_sensor.beams"] == 5 and shipped()["sensor.range_sensor.beams"] != 5
+    assert new.units == shipped().units and new.units is not shipped().units and new.directory == shipped().directory
     with pytest.raises(config.ConfigError) as e:
-        SHIPPED.override("sensor.range_sensor.beams", 1)
-    assert str(e.value) == (f"{SHIPPED.directory / 'sensor.yaml'}: range_sensor.beams = 1: must be a whole number in "
+        shipped().override("sensor.range_sensor.beams", 1)
+    assert str(e.value) == (f"{shipped().directory / 'sensor.yaml'}: range_sensor.beams = 1: must be a whole number in "
                             "[2, 361] (after overriding sensor.range_sensor.beams)")
     with pytest.raises(config.ConfigError, match="missing config key 'sensor.range_sensor.beamz' \\(no 'beamz'\\)"):
-        SHIPPED.override("sensor.range_sensor.beamz", 5)
+        shipped().override("sensor.range_sensor.beamz", 5)
     # several values that are consistent only together
-    limit = SHIPPED["fish.joints.angle_limit"]
-    both = SHIPPED.override({"fish.joints.angle_limit": limit + 5, "fish.joints.soft_knee": limit + 1})
+    limit = shipped()["fish.joints.angle_limit"]
+    both = shipped().override({"fish.joints.angle_limit": limit + 5, "fish.joints.soft_knee": limit + 1})
     assert both["fish.joints.soft_knee"] == limit + 1 and both["fish.joints.angle_limit"] == limit + 5
 
 
 def test_values_built_in_code_name_the_file_without_a_folder():
-    loose = config.Config(values(), SHIPPED.units, None)
+    loose = config.Config(values(), shipped().units, None)
     with pytest.raises(config.ConfigError) as e:
         loose.override("sensor.range_sensor.beams", 1)
     assert str(e.value).startswith("sensor.yaml: range_sensor.beams = 1: ")
 
 
 def test_num_names_the_key():
-    assert SHIPPED.num("fish.integration.dt") == 0.01
+    assert shipped().num("fish.integration.dt") == 0.01
     for lo, hi, needle in ((0.02, None, "= 0.01 is below its minimum 0.02"), (None, 0.005, "= 0.01 is above its maximum 0.005")):
         with pytest.raises(config.ConfigError, match=f"config key 'fish.integration.dt' {needle}"):
-            SHIPPED.num("fish.integration.dt", lo=lo, hi=hi)
-    assert SHIPPED.num("fish.integration.dt", lo=0.01, hi=0.01) == 0.01
+            shipped().num("fish.integration.dt", lo=lo, hi=hi)
+    assert shipped().num("fish.integration.dt", lo=0.01, hi=0.01) == 0.01
     loose = config.Config({"a": {"s": "x", "n": math.nan, "i": -math.inf, "d": {"e": 1}}}, {})
     with pytest.raises(config.ConfigError, match="config key 'a.s' must be a number, got 'x'"):
         loose.num("a.s")
