@@ -75,6 +75,16 @@ if os.environ.get("MUTMUT_SCOPE"):
 if os.environ.get("MUTMUT_TESTS"):
     RUNNERS = {f: os.environ["MUTMUT_TESTS"] for f in RUNNERS}
 
+# file -> {(source line, stripped; mutmut's index of the mutation in that line): why no test can tell the
+# mutant from the code}; scripts/mutation.sh counts such survivors as equivalent, apart from the others
+_NUMBER_TEXT = "_number's message is never shown: each caller catches its _Bad and raises its own 'must be ...'"
+EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
+    "robofish_ros/core/config_schema.py": {
+        ('raise _Bad("a number")', 0): _NUMBER_TEXT,
+        ('raise _Bad("a finite number")', 0): _NUMBER_TEXT,
+    },
+}
+
 _spans: dict[str, list[tuple[int, int, str]]] = {}
 
 

@@ -113,3 +113,35 @@ def test_the_command_checks_and_renders(tmp_path, capsys, monkeypatch):
     assert docs_figures.main(["--check"]) == 0
     page.write_text("<!-- figures reports/r.json\nv = {{/w}}\n-->\n<!-- /figures -->\n")
     assert docs_figures.main([]) == 2 and "no key 'w'" in capsys.readouterr().err
+
+
+# a measured-looking figure: a number with a unit of time, a share, a ratio or a size
+TYPED = re.compile(r"(?<![\w./-])\d[\d,]*(\.\d+)? ?(s|ms|µs|min|%|×|x|MB|m/s|k)(?![\w/])")
+
+
+def _prose(text):
+    """The page without its figures blocks, code fences and code spans: what a person typed."""
+    text = re.sub(r"<!-- figures .*?<!-- /figures -->", "", text, flags=re.S)
+    text = re.sub(r"```.*?```", "", text, flags=re.S)
+    return re.sub(r"`[^`]*`", "", text)
+
+
+#: what these pages may type: settings and bars, not measurements
+NOT_MEASURED = {
+    "results.md": {"95 %"},  # the success a run must reach, and the confidence level of the intervals
+    "performance.md": {"20×", "50×", "1 %", "20 MB", "100 µs",  # SPEC's bars
+                       "100 ms"},  # the control period
+    "training.md": set(),
+}
+
+
+@pytest.mark.parametrize("name", sorted(NOT_MEASURED))
+def test_the_results_pages_type_no_measured_figure(name):
+    """The pages of measurements hold their figures only in blocks (settings and bars aside)."""
+    found = [m.group(0) for m in TYPED.finditer(_prose((ROOT / "docs" / name).read_text()))]
+    assert not [f for f in found if f not in NOT_MEASURED[name]], f"docs/{name}: typed figures outside a block: {found}"
+
+
+def test_a_typed_figure_in_prose_is_found():
+    page = "a run took 14.55 s\n<!-- figures r.json\n{{/a}}\n-->\n3.5 ×\n<!-- /figures -->\n`9 ms` and 7× faster, 12 %"
+    assert [m.group(0) for m in TYPED.finditer(_prose(page))] == ["14.55 s", "7×", "12 %"]
