@@ -3,10 +3,14 @@
 # by its module's fast test subset (mutmut_config.py), in a throw-away copy of the tree (mutmut
 # edits the sources in place, so the working tree and anyone's tests in it stay untouched).
 #
-#   bash scripts/mutation.sh [--paths robofish_ros/evaluation/stats.py,...] [--rev HEAD] [--keep DIR]
+#   bash scripts/mutation.sh [--paths robofish_ros/evaluation/stats.py,...] [--rev HEAD] [--keep DIR] [--save JSON]
 #
 # --rev measures a commit (git archive) instead of the working tree; --keep leaves the copy and its
-# .mutmut-cache in DIR (then `cd DIR && mutmut show ID` shows a mutant).
+# .mutmut-cache in DIR (then `cd DIR && mutmut show ID` shows a mutant). --save merges each module's
+# counts and survivors into JSON (reports/mutation.json, which docs/testing.md's table is rendered from);
+# a survivor mutmut_config.EQUIVALENT declares equivalent (with its reason) is counted apart.
+# MUTMUT_SAMPLE=N tests about one mutant in N (mutmut_config.py). --report-only (with --keep DIR) runs
+# nothing: it prints (and --save saves) the counts of the run kept in DIR.
 #
 # Prints one line per module: killed / total (survived, timeouts, suspicious). Several minutes per
 # module on 2 cores; the whole set ~2 h.
@@ -16,15 +20,23 @@ PY="$ROOT/.venv/bin/python"
 PATHS=""
 WORK=""
 REV=""
+SAVE=""
+REPORT_ONLY=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --paths) PATHS="$2"; shift 2 ;;
     --keep) WORK="$2"; shift 2 ;;
     --rev) REV="$2"; shift 2 ;;
+    --save) SAVE="$(realpath -m "$2")"; shift 2 ;;
+    --report-only) REPORT_ONLY=1; shift ;;
     *) echo "unknown argument $1" >&2; exit 2 ;;
   esac
 done
+if [ -n "$REPORT_ONLY" ] && [ ! -f "$WORK/.mutmut-cache" ]; then
+  echo "--report-only needs --keep DIR of an earlier run (no ${WORK:-DIR}/.mutmut-cache)" >&2; exit 2
+fi
 if [ -z "$WORK" ]; then WORK="$(mktemp -d)"; trap 'rm -rf "$WORK"' EXIT; fi
+if [ -z "$REPORT_ONLY" ]; then
 mkdir -p "$WORK"
 cd "$ROOT"
 if [ -n "$REV" ]; then
@@ -40,21 +52,61 @@ export PYTHONPATH="$WORK" NUMBA_CACHE_DIR="$WORK/.numba-cache" PYTEST_DISABLE_PL
 RUNNER="$("$PY" -c 'import sys, mutmut_config as m; print(m.baseline_runner(sys.argv[1]))' "$PATHS")"
 ARGS=(--simple-output --no-progress --runner "$RUNNER")
 [ -n "$PATHS" ] && ARGS+=(--paths-to-mutate "$PATHS")
+REVISION="$(git -C "$ROOT" rev-parse --short HEAD)${REV:+ (--rev $REV)}"
+[ -z "$REV" ] && [ -n "$(git -C "$ROOT" status --porcelain -- robofish_ros test mutmut_config.py)" ] && REVISION="$REVISION + working tree"
+printf '%s\n%s\n' "$REVISION" "${MUTMUT_SAMPLE:-1}" > .mutation-run  # what --report-only reports
 "$ROOT/.venv/bin/mutmut" run "${ARGS[@]}" > mutmut.log 2>&1 || true
-"$PY" - <<'EOF'
+else
+  cd "$WORK"
+fi
+# the equivalent mutants as declared now (ROOT's mutmut_config.py), the revision and sample of the run
+SAVE="$SAVE" ROOT="$ROOT" "$PY" - <<'EOF'
+import datetime
+import json
+import os
 import sqlite3
 from collections import Counter, defaultdict
+
+import sys
+
+sys.path.insert(0, os.environ["ROOT"])
+import mutmut_config  # noqa: E402
+
+revision, sample = (open(".mutation-run").read().split("\n")[:2] if os.path.exists(".mutation-run")
+                    else ("unknown", "1"))
 db = sqlite3.connect(".mutmut-cache")
-rows = db.execute("select f.filename, m.status from Mutant m join Line l on m.line = l.id "
-                  "join SourceFile f on l.sourcefile = f.id")
+rows = db.execute("select f.filename, m.status, l.line_number, l.line, m.\"index\" from Mutant m "
+                  "join Line l on m.line = l.id join SourceFile f on l.sourcefile = f.id")
 by = defaultdict(Counter)
-for f, s in rows:
-    by[f][s] += 1
-print(f"{'module':45s} {'killed/total':>14s}  survived timeout suspicious (skipped: out of scope)")
+survivors = defaultdict(list)
+for f, s, number, line, index in rows:
+    reason = mutmut_config.EQUIVALENT.get(f, {}).get((line.strip(), index)) if s == "bad_survived" else None
+    by[f]["equivalent" if reason else s] += 1
+    if s == "bad_survived":
+        survivors[f].append({"line": number + 1, "index": index, "code": line.strip(), "equivalent": reason})
+print(f"{'module':45s} {'killed/total':>14s}  survived equivalent timeout suspicious (skipped: out of scope or sample)")
+modules = {}
 for f in sorted(by):
     c = by[f]
     total = sum(v for k, v in c.items() if k not in ("skipped", "untested"))
     killed = c["ok_killed"] + c["ok_suspicious"] + c["bad_timeout"]  # a mutant that hangs the tests is caught
-    print(f"{f:45s} {killed:6d}/{total:<6d} {killed / max(total, 1):5.0%}  {c['bad_survived']:8d} {c['bad_timeout']:7d}"
-          f" {c['ok_suspicious']:10d} ({c['skipped']})" + (f" untested {c['untested']}" if c["untested"] else ""))
+    print(f"{f:45s} {killed:6d}/{total:<6d} {killed / max(total - c['equivalent'], 1):5.0%}  {c['bad_survived']:8d}"
+          f" {c['equivalent']:10d} {c['bad_timeout']:7d} {c['ok_suspicious']:10d} ({c['skipped']})"
+          + (f" untested {c['untested']}" if c["untested"] else ""))
+    modules[f] = {"mutants": total, "killed": killed, "survived": c["bad_survived"], "equivalent": c["equivalent"],
+                  "timeout": c["bad_timeout"], "suspicious": c["ok_suspicious"], "skipped": c["skipped"],
+                  "untested": c["untested"], "score": killed / max(total - c["equivalent"], 1),
+                  "sample": int(sample), "tests": (mutmut_config.runner_for(f) or "").split("--timeout=120 ")[-1],
+                  "revision": revision, "date": datetime.date.today().isoformat(),
+                  "survivors": sorted(survivors[f], key=lambda x: (x["line"], x["index"]))}
+if os.environ.get("SAVE"):
+    path = os.environ["SAVE"]
+    old = json.load(open(path)) if os.path.exists(path) else {}
+    old.setdefault("modules", {}).update(modules)
+    old["modules"] = dict(sorted(old["modules"].items()))
+    with open(path + ".tmp", "w") as out:
+        json.dump(old, out, indent=1, allow_nan=False)
+        out.write("\n")
+    os.replace(path + ".tmp", path)
+    print(f"saved {path}")
 EOF
