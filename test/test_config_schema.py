@@ -330,8 +330,9 @@ def test_values_built_in_code_name_the_file_without_a_folder():
 def test_num_names_the_key():
     assert shipped().num("fish.integration.dt") == 0.01
     for lo, hi, needle in ((0.02, None, "= 0.01 is below its minimum 0.02"), (None, 0.005, "= 0.01 is above its maximum 0.005")):
-        with pytest.raises(config.ConfigError, match=f"config key 'fish.integration.dt' {needle}"):
+        with pytest.raises(config.ConfigError) as e:
             shipped().num("fish.integration.dt", lo=lo, hi=hi)
+        assert str(e.value) == f"config key 'fish.integration.dt' {needle}"
     assert shipped().num("fish.integration.dt", lo=0.01, hi=0.01) == 0.01
     loose = config.Config({"a": {"s": "x", "n": math.nan, "i": -math.inf, "d": {"e": 1}}}, {})
     with pytest.raises(config.ConfigError, match="config key 'a.s' must be a number, got 'x'"):
@@ -360,13 +361,14 @@ def test_a_leaf_needs_a_unit_and_a_group_must_be_a_mapping(tmp_path):
 
 
 def test_config_dir_from_the_environment_is_used_or_refused(tmp_path, monkeypatch):
-    monkeypatch.setenv("ROBOFISH_CONFIG", str(tmp_path / "nowhere"))
-    with pytest.raises(config.ConfigError, match="no such folder"):
-        config.config_dir()
-    (tmp_path / "file").write_text("")
-    monkeypatch.setenv("ROBOFISH_CONFIG", str(tmp_path / "file"))
-    with pytest.raises(config.ConfigError, match="not a folder"):
-        config.config_dir()
+    files = ", ".join(f"{n}.yaml" for n in config.CONFIG_FILES)
+    for name, what in (("nowhere", "no such folder"), ("file", "not a folder")):
+        (tmp_path / "file").write_text("")
+        monkeypatch.setenv("ROBOFISH_CONFIG", str(tmp_path / name))
+        with pytest.raises(config.ConfigError) as e:
+            config.config_dir()
+        assert str(e.value) == (f"ROBOFISH_CONFIG={tmp_path / name}: {what} (it must hold {files}; unset it for the "
+                                "defaults)")
     monkeypatch.setenv("ROBOFISH_CONFIG", str(tmp_path))
     (tmp_path / "fish.yaml").write_text("")
     with pytest.raises(config.ConfigError) as e:
@@ -378,3 +380,16 @@ def test_config_dir_from_the_environment_is_used_or_refused(tmp_path, monkeypatc
     assert config.config_dir() == tmp_path
     monkeypatch.delenv("ROBOFISH_CONFIG")
     assert (config.config_dir() / "fish.yaml").is_file()
+
+
+def test_a_missing_file_or_bad_yaml_names_the_file(tmp_path):
+    for name in config.CONFIG_FILES:
+        (tmp_path / f"{name}.yaml").write_text((config.config_dir() / f"{name}.yaml").read_text())
+    (tmp_path / "cpg.yaml").write_text("a: [1, 2\n")
+    with pytest.raises(config.ConfigError) as e:
+        config.load(tmp_path)
+    assert str(e.value).startswith(f"{tmp_path / 'cpg.yaml'}: not valid YAML: ")
+    (tmp_path / "cpg.yaml").unlink()
+    with pytest.raises(config.ConfigError) as e:
+        config.load(tmp_path)
+    assert str(e.value) == f"missing config file {tmp_path / 'cpg.yaml'}"
