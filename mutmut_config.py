@@ -86,6 +86,15 @@ EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
             "the tolerance 1e-9 -> 2e-9: it only absorbs the float rounding of period / dt (~1e-17); both refuse "
             "any period a person writes off the grid (0.1 + 1e-7 refused, 0.1 + 1e-12 accepted, tested)",
     },
+    "robofish_ros/files/atomic.py": {
+        ("m = os.umask(0)", 0): "the umask set for a moment to read the old one: any value reads the same old umask",
+    },
+    "robofish_ros/files/rundir.py": {
+        ("data = json.dumps(json_safe(m), indent=2, allow_nan=False).encode()", 0):
+            "json_safe has already turned every NaN and infinity into null, so allow_nan never sees one",
+        ('holder = ""', 0): "the initial text is always replaced by what pread read (empty or not); it would show only "
+                            "if reading the held lock file failed",
+    },
 }
 
 _spans: dict[str, list[tuple[int, int, str]]] = {}

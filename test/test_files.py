@@ -60,13 +60,16 @@ def test_json_default_turns_numpy_into_python_and_names_what_it_cannot():
         '{"i": 4, "f": 0.5, "a": [0, 1, 2]}'
     assert type(json_default(np.int64(4))) is int and type(json_default(np.float16(1))) is float
     assert json.dumps(np.float64(math.nan), default=json_default) == "NaN"  # kept: Python's json reads it back
-    with pytest.raises(TypeError, match="not JSON serialisable: set"):
+    with pytest.raises(TypeError) as e:
         json_default({1})
+    assert str(e.value) == "not JSON serialisable: set"
 
 
 # ------------------------------------------------------------------------------------------ rundir.py
 @pytest.mark.parametrize("name, kinds, ours", [
     ("train.csv", ["train"], True), ("train.csv", ["evaluate"], False), ("seed-3", ["train"], True),
+    ("policy.safetensors", ["train"], True), ("policy.safetensors.json", ["train"], True),
+    ("checkpoint.pt", ["train"], True), ("policy.safetensors", ["evaluate"], False),
     ("checkpoint.pt.replay-2.npz", ["train"], True), ("checkpoint.pt.replay.npz", ["train"], True),
     ("run-td3-s0", ["sweep"], True), ("run-td3-s0", ["train"], False), ("tb", ["train"], True),
     ("summary.json.ab12.tmp", ["evaluate"], True), ("summary.jsonx.tmp", ["evaluate"], False),
@@ -121,8 +124,9 @@ def test_inspect_sorts_ours_from_foreign_and_skips_the_lock_and_manifest(tmp_pat
                     "ours": ["episodes.csv", "summary.json"], "foreign": ["aa.txt", "zz.txt"]}
     (d / rundir.MANIFEST).unlink()
     assert rundir.inspect(d)["ours"] == [] and len(rundir.inspect(d)["foreign"]) == 4  # no kind: nothing is ours
-    with pytest.raises(rundir.RunDirError, match="zz.txt is a file, not a folder; give --out a folder"):
+    with pytest.raises(rundir.RunDirError) as e:
         rundir.inspect(d / "zz.txt")
+    assert str(e.value) == f"{d / 'zz.txt'} is a file, not a folder; give --out a folder (new or empty)"
 
 
 def test_describe_and_list():
@@ -276,7 +280,12 @@ def test_force_removes_robofish_s_files_and_folders_and_keeps_the_rest(tmp_path)
 
 def test_a_held_folder_names_its_holder(tmp_path):
     d = tmp_path / "run"
-    rd = rundir.claim(d, "evaluate")
+    old = os.umask(0o022)
+    try:
+        rd = rundir.claim(d, "evaluate")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((d / rundir.LOCK).stat().st_mode) == 0o644
     assert (d / rundir.LOCK).read_text() == f"pid {os.getpid()} on {os.uname().nodename}: {rundir.command_line()}\n"
     with pytest.raises(rundir.RunDirError) as e:
         rundir.claim(d, "evaluate", force=True)
@@ -301,3 +310,19 @@ def test_a_refusal_under_the_lock_leaves_a_new_folder_as_it_was(tmp_path, monkey
     with pytest.raises(rundir.RunDirError, match="appeared.txt"):
         rundir.claim(d, "evaluate")
     assert sorted(p.name for p in d.iterdir()) == ["appeared.txt"]  # no lock, no manifest left
+
+
+def test_a_holder_that_has_not_written_its_name_yet_is_not_named(tmp_path):
+    """Between a holder's flock and its write the lock file is empty: the refusal then names no one."""
+    import fcntl
+
+    d = tmp_path / "run"
+    d.mkdir()
+    fd = os.open(d / rundir.LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(rundir.RunDirError) as e:
+            rundir.claim(d, "evaluate")
+        assert str(e.value) == f"{d} is in use by another robofish command; wait for it to finish, or choose another --out"
+    finally:
+        os.close(fd)
