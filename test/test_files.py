@@ -32,6 +32,28 @@ def test_atomic_write_makes_the_folders_and_gives_the_usual_permissions(tmp_path
     os.umask(old)
 
 
+def test_a_written_file_gets_the_permissions_the_umask_allows(tmp_path):
+    old = os.umask(0o002)
+    try:
+        atomic_write(tmp_path / "f", lambda f: f.write(b"x"))
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "f").stat().st_mode) == 0o664  # never executable
+
+
+def test_the_temp_file_is_one_a_run_folder_knows_as_its_own(tmp_path):
+    """A write killed half-way leaves NAME.xxxx.tmp; --force must recognise it as robofish's."""
+    seen = []
+
+    def write(f):
+        seen.extend(p.name for p in tmp_path.iterdir())
+        f.write(b"x")
+    atomic_write(tmp_path / "summary.json", write)
+    (tmp,) = seen
+    assert tmp.startswith("summary.json.") and tmp.endswith(".tmp") and len(tmp) > len("summary.json..tmp")
+    assert rundir._ours(tmp, ["evaluate"]) and not rundir._ours(tmp, ["tune-pid"])
+
+
 @pytest.mark.parametrize("error", [ValueError("disk full"), KeyboardInterrupt()])
 def test_a_failed_write_leaves_the_old_file_and_no_temp_file(tmp_path, error):
     target = tmp_path / "out.json"
