@@ -90,8 +90,12 @@ EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
         ("m = os.umask(0)", 0): "the umask set for a moment to read the old one: any value reads the same old umask",
     },
     "robofish_ros/files/rundir.py": {
-        ("data = json.dumps(json_safe(m), indent=2, allow_nan=False).encode()", 0):
+        ("data = json.dumps(json_safe(m), indent=2, allow_nan=False).encode()", 1):
             "json_safe has already turned every NaN and infinity into null, so allow_nan never sees one",
+        ('self.status = "running"', 1): "claim() writes the 'running' manifest (write_manifest sets the status) "
+                                        "before it returns the RunDir, so the initial value is never read",
+        ("os.ftruncate(fd, 0)", 0): "truncating to 1 byte instead of 0 changes nothing: the holder line written "
+                                    "next from offset 0 is longer than 1 byte",
         ('holder = ""', 0): "the initial text is always replaced by what pread read (empty or not); it would show only "
                             "if reading the held lock file failed",
     },

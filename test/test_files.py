@@ -92,6 +92,10 @@ def test_json_default_turns_numpy_into_python_and_names_what_it_cannot():
     ("train.csv", ["train"], True), ("train.csv", ["evaluate"], False), ("seed-3", ["train"], True),
     ("policy.safetensors", ["train"], True), ("policy.safetensors.json", ["train"], True),
     ("checkpoint.pt", ["train"], True), ("policy.safetensors", ["evaluate"], False),
+    # a training run before manifests (torch policies), a PID tuning, a sweep: --force must know each
+    ("checkpoint.pt.json", ["train"], True), ("policy.pt", ["train"], True), ("policy.pt.json", ["train"], True),
+    ("last.pt", ["train"], True), ("tune_pid.csv", ["tune-pid"], True), ("tune_pid.png", ["tune-pid"], True),
+    ("sweep.csv", ["sweep"], True), ("sweep.json", ["sweep"], True),
     ("checkpoint.pt.replay-2.npz", ["train"], True), ("checkpoint.pt.replay.npz", ["train"], True),
     ("run-td3-s0", ["sweep"], True), ("run-td3-s0", ["train"], False), ("tb", ["train"], True),
     ("summary.json.ab12.tmp", ["evaluate"], True), ("summary.jsonx.tmp", ["evaluate"], False),
@@ -225,16 +229,20 @@ def test_a_folder_left_empty_is_removed_only_if_the_run_made_it(tmp_path):
     assert d.is_dir() and list(d.iterdir()) == []  # no manifest, no lock left behind
 
 
+def _message(call, *args, **kwargs) -> str:
+    with pytest.raises((rundir.RunDirError, ValueError)) as e:
+        call(*args, **kwargs)
+    return str(e.value)
+
+
 def test_claim_refusals_name_the_folder_and_the_option(tmp_path):
-    with pytest.raises(ValueError, match="unknown run kind 'bake'"):
-        rundir.claim(tmp_path / "x", "bake")
+    assert _message(rundir.claim, tmp_path / "x", "bake") == "unknown run kind 'bake'"
     assert not (tmp_path / "x").exists()
     with pytest.raises(rundir.RunDirError, match=f"--resume and --force contradict each other: --resume continues the "
                                                  f"run in {tmp_path / 'x'}"):
         rundir.claim(tmp_path / "x", "train", force=True, resume=True)
-    with pytest.raises(rundir.RunDirError, match=f"--resume: {tmp_path / 'x'} does not exist; nothing to resume "
-                                                 f"\\(start a run with --out {tmp_path / 'x'}\\)"):
-        rundir.claim(tmp_path / "x", "train", resume=True)
+    assert _message(rundir.claim, tmp_path / "x", "train", resume=True) == \
+        f"--resume: {tmp_path / 'x'} does not exist; nothing to resume (start a run with --out {tmp_path / 'x'})"
     (tmp_path / "plain").mkdir()
     with pytest.raises(rundir.RunDirError, match="holds no training run; nothing to resume"):
         rundir.claim(tmp_path / "plain", "train", resume=True)
@@ -242,8 +250,9 @@ def test_claim_refusals_name_the_folder_and_the_option(tmp_path):
     with pytest.raises(rundir.RunDirError, match=f"^--dir {tmp_path / 'file' / 'sub'}: a parent of it is a file"):
         rundir.claim(tmp_path / "file" / "sub", "evaluate", option="--dir")
     (tmp_path / "plain" / "notes.txt").write_text("x")
-    with pytest.raises(rundir.RunDirError, match="choose a new or empty --dir, or pass --force"):
-        rundir.claim(tmp_path / "plain", "evaluate", option="--dir")
+    assert _message(rundir.claim, tmp_path / "plain", "evaluate", option="--dir") == (
+        f"{tmp_path / 'plain'} holds 1 file(s) robofish did not write (notes.txt); choose a new or empty --dir, or "
+        "pass --force to write beside them (they are kept)")
     assert sorted(p.name for p in (tmp_path / "plain").iterdir()) == ["notes.txt"]  # nothing left by the refusal
 
 
@@ -348,3 +357,40 @@ def test_a_holder_that_has_not_written_its_name_yet_is_not_named(tmp_path):
         assert str(e.value) == f"{d} is in use by another robofish command; wait for it to finish, or choose another --out"
     finally:
         os.close(fd)
+
+
+def test_the_command_line_is_the_program_name_and_its_arguments(monkeypatch):
+    monkeypatch.setattr(rundir.sys, "argv", ["/opt/venv/bin/robofish", "train", "--out", "runs/a b"])
+    assert rundir.command_line() == "robofish train --out runs/a b"
+
+
+def test_a_garbled_lock_file_still_gives_the_refusal(tmp_path):
+    import fcntl
+
+    d = tmp_path / "run"
+    d.mkdir()
+    fd = os.open(d / rundir.LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, b"pid \xff\xfe 7")
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        assert _message(rundir.claim, d, "evaluate").startswith(f"{d} is in use by another robofish command (pid \ufffd\ufffd 7)")
+    finally:
+        os.close(fd)
+
+
+def test_a_run_gone_under_the_lock_is_not_resumed(tmp_path, monkeypatch):
+    """--resume decides again under the lock: a training run removed in between is not resumed."""
+    d = tmp_path / "run"
+    with rundir.claim(d, "train"):
+        (d / "train.csv").write_text("x")
+    real = rundir.inspect
+    calls = []
+
+    def inspect(path):
+        calls.append(path)
+        if len(calls) == 2:
+            (d / "train.csv").unlink()
+            (d / rundir.MANIFEST).unlink()
+        return real(path)
+    monkeypatch.setattr(rundir, "inspect", inspect)
+    assert _message(rundir.claim, d, "train", resume=True) == f"--resume: {d} holds no training run"
