@@ -84,6 +84,8 @@ for f, s, number, line, index in rows:
     by[f]["equivalent" if reason else s] += 1
     if s == "bad_survived":
         survivors[f].append({"line": number + 1, "index": index, "code": line.strip(), "equivalent": reason})
+surviving = {f: [x for x in v if not x["equivalent"]] for f, v in survivors.items()}
+equivalents = {f: [x for x in v if x["equivalent"]] for f, v in survivors.items()}
 print(f"{'module':45s} {'killed/total':>14s}  survived equivalent timeout suspicious (skipped: out of scope or sample)")
 modules = {}
 for f in sorted(by):
@@ -98,7 +100,8 @@ for f in sorted(by):
                   "untested": c["untested"], "score": killed / max(total - c["equivalent"], 1),
                   "sample": int(sample), "tests": (mutmut_config.runner_for(f) or "").split("--timeout=120 ")[-1],
                   "revision": revision, "date": datetime.date.today().isoformat(),
-                  "survivors": sorted(survivors[f], key=lambda x: (x["line"], x["index"]))}
+                  "survivors": sorted(surviving.get(f, []), key=lambda x: (x["line"], x["index"])),
+                  "equivalents": sorted(equivalents.get(f, []), key=lambda x: (x["line"], x["index"]))}
 if os.environ.get("SAVE"):
     path = os.environ["SAVE"]
     old = json.load(open(path)) if os.path.exists(path) else {}

@@ -158,6 +158,7 @@ def test_inspect_sorts_ours_from_foreign_and_skips_the_lock_and_manifest(tmp_pat
 def test_describe_and_list():
     assert rundir._describe({"kind": "train", "manifest": None}) == "a training run"
     assert rundir._describe({"kind": None, "manifest": None}) == "robofish output"
+    assert rundir._describe({"kind": "tune-pid", "manifest": {}}) == "a PID tuning"
     m = {"command": "robofish train --out x", "started": "2026-01-01T00:00:00", "status": "finished"}
     assert rundir._describe({"kind": "sweep", "manifest": m}) == \
         "a sweep (robofish train --out x; started 2026-01-01T00:00:00; finished)"
