@@ -3,6 +3,7 @@
 
     robofish evaluate --protocol target --policy builtin:td3-target [--episodes N] [--seed S] [--out DIR] [--list] [--plot PNG]
     robofish compare --protocol target --policies builtin:td3-target pid ...
+    robofish robustness [--policy SPEC ...] [--perturbations NAME ...] [--seed S] [--episodes N] [--save JSON] [--plot PNG]
     robofish report [--out reports/] [--no-tune-pid] [--render-only]
     robofish train --task {target,obstacle,station} --algo {td3,ddpg,ppo,td3-nocpg} --out DIR [--seeds 0-4] [...]
     robofish sweep --out DIR [--tasks target] [--algos td3,ddpg] [--seeds 0-4] [--set KEY=V1,V2] [--backend ray]
@@ -228,6 +229,11 @@ def _train(sub) -> None:
                    help="validation protocol seed (the report uses 0 and 1)")
     t.add_argument("--stop-score", type=_TRAIN["stop_score"], help="stop once the validation score reaches this")
     t.add_argument("--no-early-stop", action="store_true", help="train without the no-progress early stop")
+    from .core.scenarios import TRAIN_CURRENTS
+    t.add_argument("--train-currents", choices=TRAIN_CURRENTS, metavar="NAME",
+                   help=f"draw each training episode's water from config/currents.yaml's train_NAME "
+                   f"({', '.join(TRAIN_CURRENTS)}; target and obstacle tasks) and validate the target task on "
+                   "target-current too (default: still water)")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N")
     t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=TRAIN_THREADS,
                    help=f"torch threads, up to this machine's CPU count (default {TRAIN_THREADS}: more do not "
@@ -293,6 +299,24 @@ def _compare(sub) -> None:
     _finish(c, _app("compare"))
 
 
+def _robustness(sub) -> None:
+    from .core.protocols import PROTOCOLS
+    from .evaluation.robustness import BY_NAME, CONTROLLERS
+    r = sub.add_parser("robustness", help="every shipped controller under changes it was not trained on (mass, drag, "
+                       "CPG tau, noise, delay, servo torque, current): Wilson CIs, McNemar against the nominal run")
+    r.add_argument("--protocol", choices=PROTOCOLS, default="target")
+    r.add_argument("--policy", nargs="+", help="builtin:NAME, pid or policy files (default: "
+                   + ", ".join(spec for _, spec in CONTROLLERS) + ")")
+    r.add_argument("--perturbations", nargs="+", choices=list(BY_NAME), metavar="NAME",
+                   help="a subset, in this order (default all: " + ", ".join(BY_NAME) + ")")
+    r.add_argument("--seed", type=_seed("--seed"), default=0, help="protocol seed (another seed = fresh draw)")
+    r.add_argument("--episodes", type=_count("--episodes"), help="first N episodes of the protocol (default all)")
+    r.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),
+                   help="write the table (robofish report renders reports/robustness.json)")
+    r.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the figure")
+    _finish(r, _app("robustness"))
+
+
 def _seeds(sub) -> None:
     from .core.protocols import PROTOCOLS
     sd = sub.add_parser("seeds", help="every seed's policy of every learner in sweeps, on one protocol: IQM and "
@@ -315,6 +339,9 @@ def _report(sub) -> None:
                     help="re-render REPORT.md from OUT/results.json without running anything")
     rp.add_argument("--refresh-bench", action="store_true",
                     help="with --render-only: first take the training-speed data from OUT/bench_train*.json")
+    rp.add_argument("--refresh-currents", action="store_true",
+                    help="run only the currents sections again (target-hard, target-current: every target learner, PID "
+                    "and td3-target-current) into OUT/results.json, keep the rest, and re-render REPORT.md")
     _finish(rp, _app("report"))
 
 
@@ -430,7 +457,7 @@ def _convert_policy(sub) -> None:
 
 
 #: one function per command, each adding its parser (in the order ``robofish --help`` lists them)
-COMMANDS = (_swim, _bench, _train, _sweep, _evaluate, _compare, _seeds, _report, _tune_pid, _bag_eval, _convert_policy)
+COMMANDS = (_swim, _bench, _train, _sweep, _evaluate, _compare, _robustness, _seeds, _report, _tune_pid, _bag_eval, _convert_policy)
 
 
 def build_parser() -> argparse.ArgumentParser:

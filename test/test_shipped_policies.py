@@ -13,7 +13,8 @@ from robofish_ros.evaluation import runner
 from robofish_ros import control as policies
 
 NETS = {"td3-target": ("target", 12, 1), "td3-obstacle": ("obstacle", 27, 1), "td3-station": ("station", 12, 2),
-        "ddpg-target": ("target", 12, 1), "ppo-target": ("target", 12, 1), "td3nocpg-target": ("target", 12, 2)}
+        "ddpg-target": ("target", 12, 1), "ppo-target": ("target", 12, 1), "td3nocpg-target": ("target", 12, 2),
+        "td3-target-current": ("target", 12, 1)}
 
 
 @pytest.mark.parametrize("name", list(NETS))
@@ -50,6 +51,19 @@ def test_td3_target_reproduces_table_2(seed):
     assert s["path_stretch_mean"] == pytest.approx(p[3][0], rel=0.03)
     assert s["energy_proxy_mean"] == pytest.approx(p[4][0], rel=0.10)
     assert s["max_abs_theta_deg"] < config.default().num("fish.joints.angle_limit")
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_td3_target_current_holds_up_in_currents_and_in_still_water(seed):
+    """Issue 18 section 4: the TD3-CPG trained in currents reaches >= 95 % on target-current, and in still water
+    keeps issue 11's Table-2 bars: >= 99 % on the benchmark, arrival within 5 % of the paper's 14.76 s."""
+    from robofish_ros.evaluation import paper
+
+    pol = "builtin:td3-target-current"
+    assert _score(pol, "target-current", seed) >= 0.95
+    s = runner.summarize(runner.run(policies.load_policy(pol), protocols.build("target", seed)))
+    assert s["success_rate"] >= 0.99
+    assert s["arrival_time_mean_s"] == pytest.approx(paper.TABLE2["TD3-CPG"][2][0], rel=0.05)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
