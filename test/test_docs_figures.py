@@ -145,3 +145,13 @@ def test_the_results_pages_type_no_measured_figure(name):
 def test_a_typed_figure_in_prose_is_found():
     page = "a run took 14.55 s\n<!-- figures r.json\n{{/a}}\n-->\n3.5 ×\n<!-- /figures -->\n`9 ms` and 7× faster, 12 %"
     assert [m.group(0) for m in TYPED.finditer(_prose(page))] == ["14.55 s", "7×", "12 %"]
+
+
+def test_an_absent_key_reads_as_null_only_where_the_block_says_so(tmp_path):
+    (tmp_path / "r.json").write_text(json.dumps({"rows": [{"rate": 0.5}, {"not_applicable": "why"}]}))
+    page = "<!-- figures r.json\n{{/rows/*/rate:pct??n/a}}\n-->\n<!-- /figures -->"
+    assert render(page, tmp_path).split("\n")[3] == "50 % / n/a"
+    with pytest.raises(FiguresError, match="no key 'rate'"):
+        render(page.replace("??", "?"), tmp_path)
+    with pytest.raises(FiguresError, match="no key 'rows_'"):  # only the last key may be absent
+        render(page.replace("/rows/", "/rows_/"), tmp_path)

@@ -16,7 +16,7 @@ the block's file (a ``*`` segment takes every entry of a list or object, in orde
 " / ", joins them); FORMAT is a Python format spec (``.2f``, ``,``, ``d``) or ``pct`` / ``pct1`` /
 ``pct2`` (a fraction as "99.9 %") or ``x`` / ``x2`` (a ratio as "4.25×"); NONE is the text for a
 JSON null (without it a null is an error: a figure the file does not hold is never printed as
-"None"). A ``.jsonl`` file is read as a list of its lines' objects.
+"None"); ``??NONE`` also stands for an object's last key that is absent (a row marked not applicable). A ``.jsonl`` file is read as a list of its lines' objects.
 
 ``python -m robofish_ros.apps.docs_figures`` re-renders docs/*.md in place after the reports
 changed; ``--check`` only compares, lists every stale block (page, line, first differing line) and
@@ -61,22 +61,27 @@ def _load(path: Path):
     return json.loads(text)
 
 
-def _resolve(data, pointer: str) -> list:
-    """The values POINTER names (one, or several through ``*`` segments)."""
+def _resolve(data, pointer: str, absent_ok: bool = False) -> list:
+    """The values POINTER names (one, or several through ``*`` segments); with ``absent_ok`` a missing last
+    key of an object reads as null."""
     if pointer and not pointer.startswith("/"):
         raise KeyError(f"a JSON pointer starts with '/', got {pointer!r}")
     values = [data]
-    for raw in pointer.split("/")[1:]:
+    segments = pointer.split("/")[1:]
+    for depth, raw in enumerate(segments):
         key = raw.replace("~1", "/").replace("~0", "~")
         nxt = []
         for v in values:
             if key == "*":
                 nxt.extend(v.values() if isinstance(v, dict) else v)
             elif isinstance(v, dict):
-                if key not in v:
+                if key not in v and absent_ok and depth == len(segments) - 1:
+                    nxt.append(None)
+                elif key not in v:
                     near = difflib.get_close_matches(key, [str(k) for k in v], n=1)
                     raise KeyError(f"no key {key!r}" + (f" (nearest: {near[0]!r})" if near else ""))
-                nxt.append(v[key])
+                else:
+                    nxt.append(v[key])
             elif isinstance(v, list):
                 if not key.isdigit() or int(key) >= len(v):
                     raise KeyError(f"no index {key!r} in a list of {len(v)}")
@@ -102,14 +107,17 @@ def _format(value, spec: str) -> str:
 
 
 def _placeholder(data, body: str) -> str:
-    none_text = None
-    if "?" in body:
+    none_text, absent_ok = None, False
+    if "??" in body:
+        body, none_text = body.split("??", 1)
+        absent_ok = True
+    elif "?" in body:
         body, none_text = body.split("?", 1)
     join = " / "
     if "|" in body:
         body, join = body.split("|", 1)
     pointer, _, spec = body.partition(":")
-    values = _resolve(data, pointer.strip())
+    values = _resolve(data, pointer.strip(), absent_ok)
     out = []
     for v in values:
         if v is None:
