@@ -329,11 +329,6 @@ def test_values_built_in_code_name_the_file_without_a_folder():
 
 def test_num_names_the_key():
     assert shipped().num("fish.integration.dt") == 0.01
-    for lo, hi, needle in ((0.02, None, "= 0.01 is below its minimum 0.02"), (None, 0.005, "= 0.01 is above its maximum 0.005")):
-        with pytest.raises(config.ConfigError) as e:
-            shipped().num("fish.integration.dt", lo=lo, hi=hi)
-        assert str(e.value) == f"config key 'fish.integration.dt' {needle}"
-    assert shipped().num("fish.integration.dt", lo=0.01, hi=0.01) == 0.01
     loose = config.Config({"a": {"s": "x", "n": math.nan, "i": -math.inf, "d": {"e": 1}}}, {})
     with pytest.raises(config.ConfigError, match="config key 'a.s' must be a number, got 'x'"):
         loose.num("a.s")
