@@ -82,6 +82,8 @@ EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
     "robofish_ros/core/config_schema.py": {
         ('raise _Bad("a number")', 0): _NUMBER_TEXT,
         ('raise _Bad("a finite number")', 0): _NUMBER_TEXT,
+        ("near = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.5)", 0):
+            "n=1 -> n=2: only near[0], the best match, is used, and it is the same whatever n",
         ('if ctl["period"] < dt or abs(round(ctl["period"] / dt) * dt - ctl["period"]) > 1e-9:', 8):
             "the tolerance 1e-9 -> 2e-9: it only absorbs the float rounding of period / dt (~1e-17); both refuse "
             "any period a person writes off the grid (0.1 + 1e-7 refused, 0.1 + 1e-12 accepted, tested)",
