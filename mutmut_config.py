@@ -12,10 +12,15 @@ from __future__ import annotations
 import ast
 import os
 import sys
+import zlib
 
 # pytest-timeout loaded explicitly (scripts/mutation.sh turns plugin autoloading off): a mutant that makes a
 # test loop for ever fails in 120 s instead of costing mutmut's 10x-baseline time-out
-PYTEST = f"{sys.executable} -m pytest -x -q -p no:cacheprovider --no-header -p pytest_timeout --timeout=120"
+# pytest run through pytest.main so that every failing exit status reads as 1: mutmut 2.x kills a mutant
+# only on exit status 1, and counted a mutant that breaks the import of a test module (a collection
+# error, status 2) as a survivor
+PYTEST = (f"{sys.executable} -c 'import sys, pytest; sys.exit(1 if pytest.main() else 0)'"
+          " -x -q -p no:cacheprovider --no-header -p pytest_timeout --timeout=120")
 
 # mutated file (prefix) -> the tests that run against each of its mutants
 RUNNERS = {
@@ -30,6 +35,23 @@ RUNNERS = {
     "robofish_ros/evaluation/stats.py": "test/test_stats.py",
     "robofish_ros/evaluation/seeds.py": "test/test_seeds.py test/test_report_text.py -k 'summary or command or beyond'",
     "robofish_ros/control/policy.py": "test/test_control.py",
+    # issue 19's refactor: the config schema, the run folders, the training settings. These tests need no
+    # conftest fixture, and --noconftest skips the session's numba warm-up (seconds per mutant on 2 cores)
+    "robofish_ros/core/config_schema.py": "--noconftest test/test_config_schema.py test/test_config_cli.py::test_a_typo_in_a_config_file_is_refused"
+                                          " test/test_config_cli.py::test_override_runs_the_schema_and_its_cross_checks"
+                                          " test/test_reliability.py::test_every_config_key_has_a_rule_and_the_shipped_values_pass"
+                                          " test/test_reliability.py::test_every_config_key_refuses_a_value_outside_its_range"
+                                          " test/test_reliability.py::test_a_negative_episode_count_in_protocols_yaml_is_refused"
+                                          " test/test_reliability.py::test_sector_counts_must_add_up_to_the_target_episodes",
+    "robofish_ros/core/config.py": "--noconftest test/test_config_schema.py test/test_config_cli.py::test_every_config_entry_has_unit_and_why"
+                                   " test/test_config_cli.py::test_bad_config_names_the_key"
+                                   " test/test_config_cli.py::test_a_typo_in_a_config_file_is_refused"
+                                   " test/test_config_cli.py::test_every_shipped_config_loads"
+                                   " test/test_config_cli.py::test_override_runs_the_schema_and_its_cross_checks"
+                                   " test/test_config_cli.py::test_missing_key_and_bad_yaml",
+    # the cross-process lock tests of test_reliability.py import torch (through cli): seconds per mutant
+    "robofish_ros/files/": "--noconftest test/test_files.py",
+    "robofish_ros/learning/config.py": "--noconftest test/test_setting_ranges.py test/test_flag_ranges.py",
 }
 
 # file -> the functions (``Class.method`` or ``function``) whose lines are mutated; files not
@@ -38,6 +60,12 @@ SCOPE = {
     "robofish_ros/learning/td3.py": ("ReplayBuffer.", "NStep.", "Stack.", "TD3.update", "TD3.learn", "TD3.sample",
                                      "TD3.keep", "TD3._critics", "TD3.predict"),
     "robofish_ros/learning/ppo.py": ("PPO.learn",),
+    # the rule kinds and the functions that apply them; the RULES table itself (≈ 500 mutants of bounds,
+    # each caught only by a test that restates the bound) is not mutated
+    "robofish_ros/core/config_schema.py": ("_fmt", "_number", "Num.", "Int.", "Pair.", "Vec.", "Row.", "Rows.", "leaves",
+                                           "rule_for", "_children", "unknown", "problems"),
+    # the Range class and DDPG's derivation; the defaults and the RANGES table are settings, not logic
+    "robofish_ros/learning/config.py": ("_g", "Range.", "TD3Config.ddpg"),
 }
 
 # a narrower run for one piece of a file (its functions and its tests), e.g. the n-step returns:
@@ -46,6 +74,34 @@ if os.environ.get("MUTMUT_SCOPE"):
     SCOPE = {f: tuple(os.environ["MUTMUT_SCOPE"].split(",")) for f in SCOPE}
 if os.environ.get("MUTMUT_TESTS"):
     RUNNERS = {f: os.environ["MUTMUT_TESTS"] for f in RUNNERS}
+
+# file -> {(source line, stripped; mutmut's index of the mutation in that line): why no test can tell the
+# mutant from the code}; scripts/mutation.sh counts such survivors as equivalent, apart from the others
+_NUMBER_TEXT = "_number's message is never shown: each caller catches its _Bad and raises its own 'must be ...'"
+EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
+    "robofish_ros/core/config_schema.py": {
+        ('raise _Bad("a number")', 0): _NUMBER_TEXT,
+        ('raise _Bad("a finite number")', 0): _NUMBER_TEXT,
+        ("near = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.5)", 0):
+            "n=1 -> n=2: only near[0], the best match, is used, and it is the same whatever n",
+        ('if ctl["period"] < dt or abs(round(ctl["period"] / dt) * dt - ctl["period"]) > 1e-9:', 8):
+            "the tolerance 1e-9 -> 2e-9: it only absorbs the float rounding of period / dt (~1e-17); both refuse "
+            "any period a person writes off the grid (0.1 + 1e-7 refused, 0.1 + 1e-12 accepted, tested)",
+    },
+    "robofish_ros/files/atomic.py": {
+        ("m = os.umask(0)", 0): "the umask set for a moment to read the old one: any value reads the same old umask",
+    },
+    "robofish_ros/files/rundir.py": {
+        ("data = json.dumps(json_safe(m), indent=2, allow_nan=False).encode()", 1):
+            "json_safe has already turned every NaN and infinity into null, so allow_nan never sees one",
+        ('self.status = "running"', 1): "claim() writes the 'running' manifest (write_manifest sets the status) "
+                                        "before it returns the RunDir, so the initial value is never read",
+        ("os.ftruncate(fd, 0)", 0): "truncating to 1 byte instead of 0 changes nothing: the holder line written "
+                                    "next from offset 0 is longer than 1 byte",
+        ('holder = ""', 0): "the initial text is always replaced by what pread read (empty or not); it would show only "
+                            "if reading the held lock file failed",
+    },
+}
 
 _spans: dict[str, list[tuple[int, int, str]]] = {}
 
@@ -76,10 +132,18 @@ def runner_for(path: str) -> str | None:
     return None
 
 
-def baseline_runner() -> str:
-    """Every module's tests in one run (mutmut's baseline, which also sets its time-out)."""
-    files = sorted({w for tests in RUNNERS.values() for w in tests.split(" -k")[0].split()})
-    return f"{PYTEST} {' '.join(files)}"
+def baseline_runner(paths: str = "") -> str:
+    """Every mutated module's tests in one run (mutmut's baseline, which also sets its time-out).
+
+    ``paths`` (scripts/mutation.sh --paths, comma separated) narrows it to those modules' runners; a
+    ``--noconftest`` runner keeps it only if every runner chosen has it."""
+    wanted = [p for p in paths.split(",") if p]
+    chosen = [tests for prefix, tests in RUNNERS.items()
+              if not wanted or any(w.startswith(prefix) or prefix.startswith(w) for w in wanted)] or list(RUNNERS.values())
+    words = [w for tests in chosen for w in tests.split(" -k")[0].split()]
+    flags = ["--noconftest"] if all("--noconftest" in tests for tests in chosen) else []
+    files = sorted({w for w in words if not w.startswith("-")})
+    return f"{PYTEST} {' '.join(flags + files)}"
 
 
 def in_scope(path: str, line: int) -> bool:
@@ -90,9 +154,18 @@ def in_scope(path: str, line: int) -> bool:
                for lo, hi, name in _functions(path))
 
 
+# MUTMUT_SAMPLE=N tests about one in-scope mutant in N, chosen by its place (line, index in the line), the
+# rest skipped: a score within a time budget on 2 shared cores (docs/testing.md says which rows are sampled)
+SAMPLE = int(os.environ.get("MUTMUT_SAMPLE", "1"))
+
+
 def pre_mutation(context):
     path = os.path.relpath(context.filename)
     if not in_scope(path, context.current_line_index):
+        context.skip = True
+        return
+    place = f"{context.mutation_id.line_number}:{context.mutation_id.index}".encode()
+    if SAMPLE > 1 and zlib.crc32(place) % SAMPLE:
         context.skip = True
         return
     cmd = runner_for(path)
