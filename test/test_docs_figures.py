@@ -44,10 +44,12 @@ def test_a_planted_wrong_number_is_caught():
     """Against the real results page: change one digit of a generated line; the check names that line."""
     text = (ROOT / "docs/results.md").read_text()
     lines = text.split("\n")
-    target = next(i for i in _generated_lines(text) if "14.55 s" in lines[i])
-    lines[target] = lines[target].replace("14.55 s", "14.56 s", 1)
+    arrival = json.loads((ROOT / "reports/results.json").read_text())["target_seed0"]["TD3-CPG"]["arrival_time_mean_s"]
+    shown, planted = f"{arrival:.2f} s", f"{arrival + 0.01:.2f} s"
+    target = next(i for i in _generated_lines(text) if shown in lines[i])
+    lines[target] = lines[target].replace(shown, planted, 1)
     problems = stale("\n".join(lines), ROOT, "results.md")
-    assert len(problems) == 1 and f"results.md:{target + 1}:" in problems[0] and "14.56" in problems[0], problems
+    assert len(problems) == 1 and f"results.md:{target + 1}:" in problems[0] and planted[:-2] in problems[0], problems
     # and rendering puts the file's value back
     assert render("\n".join(lines), ROOT, "results.md") == text
 
