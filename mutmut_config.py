@@ -52,6 +52,17 @@ RUNNERS = {
     # the cross-process lock tests of test_reliability.py import torch (through cli): seconds per mutant
     "robofish_ros/files/": "--noconftest test/test_files.py",
     "robofish_ros/learning/config.py": "--noconftest test/test_setting_ranges.py test/test_flag_ranges.py",
+    # the training loop's settings check, selection rule, stop-at-score and the refusals (test_selection's
+    # trainer runs a few seconds of TD3 per mutant; the resume round trip is left to the suite)
+    "robofish_ros/learning/train.py": "--noconftest test/test_train_settings.py test/test_selection.py test/test_flag_ranges.py"
+                                      " test/test_train_currents.py::test_bad_training_currents_are_refused_in_one_line"
+                                      " test/test_training.py::test_resume_without_checkpoint_is_refused"
+                                      " test/test_training.py::test_train_refuses_bad_arguments",
+    # the Agent protocol's one dispatch, and the policies of an agent (validation, shipping, loading)
+    "robofish_ros/learning/agent.py": "--noconftest test/test_agent_protocol.py test/test_training.py::test_train_refuses_bad_arguments",
+    "robofish_ros/learning/policies.py": "--noconftest test/test_agent_protocol.py test/test_td3.py::test_the_deployed_actor_is_validated_and_shipped"
+                                         " test/test_training.py::test_ppo_save_load_round_trip_and_refusals"
+                                         " test/test_training.py::test_policy_file_errors test/test_training.py::test_numpy_actor_matches_torch",
 }
 
 # file -> the functions (``Class.method`` or ``function``) whose lines are mutated; files not
@@ -66,6 +77,9 @@ SCOPE = {
                                            "rule_for", "_children", "unknown", "problems"),
     # the Range class and DDPG's derivation; the defaults and the RANGES table are settings, not logic
     "robofish_ros/learning/config.py": ("_g", "Range.", "TD3Config.ddpg"),
+    # what issue 19's refactor wrote: the settings check, the selection rule, the stop step, the agent's settings
+    "robofish_ros/learning/train.py": ("validate", "check_device", "td3_config", "Selection.", "_StopAtScore.",
+                                       "_max_transitions"),
 }
 
 # a narrower run for one piece of a file (its functions and its tests), e.g. the n-step returns:

@@ -1,0 +1,78 @@
+"""The training run's settings (learning/train.py): each refusal of ``validate`` with its whole message,
+the hyperparameters ``td3_config`` hands the agent, and ``check_device``. No training runs here; the
+mutants of these functions (scripts/mutation.sh, mutmut_config.RUNNERS) are caught in seconds."""
+
+import pytest
+import torch
+
+from robofish_ros.learning.config import TRAIN_LR, TRAIN_N_STEP, TD3Config
+from robofish_ros.learning.train import TrainArgs, check_device, td3_config, validate
+
+
+def refused(match, **settings):
+    with pytest.raises(ValueError, match=match):
+        validate(TrainArgs(**settings))
+
+
+def test_the_defaults_pass():
+    validate(TrainArgs())
+    validate(TrainArgs(algo="ppo"))
+    validate(TrainArgs(algo="td3", seeds=(0, 3)))  # a K-seed run
+
+
+def test_each_refusal_names_the_flag_and_what_was_given():
+    refused(r"^--task must be one of target, obstacle, station, got 'tarjet'$", task="tarjet")
+    refused(r"^--algo must be one of .*, got 'td4'$", algo="td4")
+    refused(r"^--resume and --force contradict each other: --resume continues the run in runs/x, --force replaces "
+            r"it; give one$", resume=True, force=True, out="runs/x")
+    refused(r"^--seeds trains several seeds as one batched computation for td3, ddpg and td3-nocpg; for ppo run one "
+            r"seed at a time", algo="ppo", seeds=(0, 1))
+    refused(r"^--seeds must be distinct non-negative integers, got \[1, 1\]$", seeds=(1, 1))
+    refused(r"^--seeds must be distinct non-negative integers, got \[-1, 2\]$", seeds=(-1, 2))
+    refused(r"^--seeds must be distinct non-negative integers, got \[\]$", seeds=())
+    refused(r"^--resume continues one-seed runs; a K-seed run \(--seeds\) does not resume", seeds=(0, 1), resume=True)
+    refused(r"^--deploy must be one of target, online, got 'best'$", deploy="best")
+    refused(r"^--lr sets TD3/DDPG's learning rate; PPO's is PPOConfig.lr \(.*\), got --lr 0.001$", algo="ppo", lr=1e-3)
+    refused(r"^--n-step sets TD3/DDPG's return horizon; PPO uses GAE", algo="ppo", n_step=3)
+
+
+def test_edges_that_pass():
+    validate(TrainArgs(seeds=(0,)))  # one seed given as a K-seed list
+    validate(TrainArgs(seeds=(0,), resume=True))  # a one-seed list resumes like a lone seed
+    validate(TrainArgs(seeds=(0, 1), force=True))
+    validate(TrainArgs(lr=1e-3, n_step=5))  # TD3 takes both
+    validate(TrainArgs(algo="ddpg", lr=1e-3, n_step=1))
+
+
+def test_td3_config_carries_the_runs_settings():
+    c = td3_config(TrainArgs(learning_starts=77, utd=0.25, lr=2e-4, n_step=4, deploy="online"))
+    assert (c.learning_starts, c.updates_per_step, c.actor_lr, c.critic_lr, c.n_step, c.deploy) == \
+        (77, 0.25, 2e-4, 2e-4, 4, "online")
+    assert c.twin_critics and c.policy_delay == TD3Config().policy_delay  # TD3 proper
+    d = td3_config(TrainArgs())  # unset lr and n-step: ours
+    assert (d.actor_lr, d.critic_lr, d.n_step) == (TRAIN_LR, TRAIN_LR, TRAIN_N_STEP)
+
+
+def test_ddpg_gets_ddpgs_config_with_the_same_settings():
+    c = td3_config(TrainArgs(algo="ddpg", learning_starts=77, utd=0.25, lr=2e-4, n_step=2))
+    ref = TD3Config.ddpg()
+    assert (c.twin_critics, c.policy_noise, c.policy_delay) == (ref.twin_critics, ref.policy_noise, ref.policy_delay)
+    assert not c.twin_critics and c.policy_delay == 1
+    assert (c.learning_starts, c.updates_per_step, c.actor_lr, c.critic_lr, c.n_step) == (77, 0.25, 2e-4, 2e-4, 2)
+
+
+def test_devices():
+    check_device("cpu")
+    for bad in ("gpu", "cuda:", "cuda:x", "CPU", " cpu", 3):
+        with pytest.raises(ValueError, match=r"^--device .*: choose cpu, or cuda \(cuda:N for the N-th GPU\)$"):
+            check_device(bad)
+    if not torch.cuda.is_available():  # this machine and CI: no GPU
+        for dev in ("cuda", "cuda:1"):
+            with pytest.raises(ValueError, match=rf"^--device {dev}: no CUDA device is available to this torch build "
+                                                 r"\(use --device cpu\)$"):
+                check_device(dev)
+    else:  # a machine with GPUs: one index past the last is refused with the range
+        n = torch.cuda.device_count()
+        check_device("cuda")
+        with pytest.raises(ValueError, match=rf"this machine has {n} CUDA device\(s\) \(cuda:0 to cuda:{n - 1}\)$"):
+            check_device(f"cuda:{n}")
