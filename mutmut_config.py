@@ -92,7 +92,18 @@ if os.environ.get("MUTMUT_TESTS"):
 # file -> {(source line, stripped; mutmut's index of the mutation in that line): why no test can tell the
 # mutant from the code}; scripts/mutation.sh counts such survivors as equivalent, apart from the others
 _NUMBER_TEXT = "_number's message is never shown: each caller catches its _Bad and raises its own 'must be ...'"
+_NO_GPU = ("reached only with a CUDA device present: this machine and CI have none (not equivalent: untestable "
+           "here; test_train_settings.test_devices checks it on a machine with GPUs)")
+
 EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
+    "robofish_ros/learning/train.py": {
+        ('idx = int(device.split(":")[1]) if ":" in device else 0', 4): _NO_GPU,
+        ('idx = int(device.split(":")[1]) if ":" in device else 0', 5): _NO_GPU,
+        ("if idx >= torch.cuda.device_count():", 0): _NO_GPU,
+        ('f"(cuda:0 to cuda:{torch.cuda.device_count() - 1})")', 0): _NO_GPU,
+        ('f"(cuda:0 to cuda:{torch.cuda.device_count() - 1})")', 1): _NO_GPU,
+        ('f"(cuda:0 to cuda:{torch.cuda.device_count() - 1})")', 2): _NO_GPU,
+    },
     "robofish_ros/core/config_schema.py": {
         ('raise _Bad("a number")', 0): _NUMBER_TEXT,
         ('raise _Bad("a finite number")', 0): _NUMBER_TEXT,

@@ -34,6 +34,8 @@ def test_each_refusal_names_the_flag_and_what_was_given():
     refused(r"^--deploy must be one of target, online, got 'best'$", deploy="best")
     refused(r"^--lr sets TD3/DDPG's learning rate; PPO's is PPOConfig.lr \(.*\), got --lr 0.001$", algo="ppo", lr=1e-3)
     refused(r"^--n-step sets TD3/DDPG's return horizon; PPO uses GAE", algo="ppo", n_step=3)
+    refused(r"^--train-currents applies to the tasks target, obstacle; --task station's training scenarios have "
+            r"currents of their own$", task="station", train_currents="cross")
 
 
 def test_edges_that_pass():
