@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from robofish_ros.learning.config import TRAIN_LR, TRAIN_N_STEP, TD3Config
-from robofish_ros.learning.train import TrainArgs, check_device, td3_config, validate
+from robofish_ros.core import config
+from robofish_ros.learning.train import TrainArgs, _max_transitions, _StopAtScore, check_device, td3_config, validate
 
 
 def refused(match, **settings):
@@ -33,7 +34,8 @@ def test_each_refusal_names_the_flag_and_what_was_given():
     refused(r"^--resume continues one-seed runs; a K-seed run \(--seeds\) does not resume", seeds=(0, 1), resume=True)
     refused(r"^--deploy must be one of target, online, got 'best'$", deploy="best")
     refused(r"^--lr sets TD3/DDPG's learning rate; PPO's is PPOConfig.lr \(.*\), got --lr 0.001$", algo="ppo", lr=1e-3)
-    refused(r"^--n-step sets TD3/DDPG's return horizon; PPO uses GAE", algo="ppo", n_step=3)
+    refused(r"^--n-step sets TD3/DDPG's return horizon; PPO uses GAE \(PPOConfig.gae_lambda\), got --n-step 3$",
+            algo="ppo", n_step=3)
     refused(r"^--train-currents applies to the tasks target, obstacle; --task station's training scenarios have "
             r"currents of their own$", task="station", train_currents="cross")
 
@@ -78,3 +80,20 @@ def test_devices():
         check_device("cuda")
         with pytest.raises(ValueError, match=rf"this machine has {n} CUDA device\(s\) \(cuda:0 to cuda:{n - 1}\)$"):
             check_device(f"cuda:{n}")
+
+
+def test_the_most_transitions_a_run_can_give():
+    """30 s episodes of 0.1 s control periods (config/tasks.yaml): 300 steps each."""
+    assert _max_transitions(TrainArgs(episodes=7), config.default()) == 7 * 300
+    short = config.default().override("tasks.control.episode_time", 12.0)
+    assert _max_transitions(TrainArgs(episodes=7), short) == 7 * 120
+
+
+def test_stop_at_score_stops_at_the_score_itself_and_only_when_confirmed():
+    stop = _StopAtScore(0.95)
+    assert stop.reason({"score": 0.95, "confirmed": True, "confirm_score": 0.97}) == \
+        "confirmed validation score 0.950 >= 0.95"
+    assert stop.reason({"score": 0.96, "confirmed": True, "confirm_score": None}) == "validation score 0.960 >= 0.95"
+    assert stop.reason({"score": 0.9499, "confirmed": True, "confirm_score": 0.99}) is None
+    assert stop.reason({"score": 1.0, "confirmed": False, "confirm_score": None}) is None
+    assert _StopAtScore(None).reason({"score": 1.0, "confirmed": True, "confirm_score": 1.0}) is None
