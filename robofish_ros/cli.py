@@ -312,12 +312,17 @@ def _robustness(sub) -> None:
                    + ", ".join(spec for _, spec in CONTROLLERS) + ")")
     r.add_argument("--perturbations", nargs="+", choices=list(BY_NAME), metavar="NAME",
                    help="a subset, in this order (default all: " + ", ".join(BY_NAME) + ")")
-    r.add_argument("--seed", type=_seed("--seed"), default=0, help="protocol seed (another seed = fresh draw)")
-    r.add_argument("--episodes", type=_count("--episodes"), help="first N episodes of the protocol (default all)")
-    r.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),
-                   help="write the table (robofish report renders reports/robustness.json)")
-    r.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the figure")
+    _study_args(r, "protocol seed (another seed = fresh draw)", "table", "robustness", "the figure")
     _finish(r, _app("robustness"))
+
+
+def _study_args(p, seed_help: str, what: str, report_file: str, figure: str) -> None:
+    """--seed, --episodes, --save and --plot of a study that robofish report renders (robustness, seeds)."""
+    p.add_argument("--seed", type=_seed("--seed"), default=0, help=seed_help)
+    p.add_argument("--episodes", type=_count("--episodes"), help="first N episodes of the protocol (default all)")
+    p.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),
+                   help=f"write the {what} (robofish report renders reports/{report_file}.json)")
+    p.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help=f"write {figure}")
 
 
 def _seeds(sub) -> None:
@@ -326,11 +331,7 @@ def _seeds(sub) -> None:
                         "stratified-bootstrap CIs across seeds, arrival-time profile")
     sd.add_argument("--sweeps", nargs="+", required=True, help="sweep folders (robofish sweep --out DIR)")
     sd.add_argument("--protocol", choices=PROTOCOLS, default="target")
-    sd.add_argument("--seed", type=_seed("--seed"), default=0, help="protocol seed (0: the report's draw)")
-    sd.add_argument("--episodes", type=_count("--episodes"), help="first N episodes of the protocol (default all)")
-    sd.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),
-                    help="write the study (robofish report renders reports/seeds.json)")
-    sd.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the profile figure")
+    _study_args(sd, "protocol seed (0: the report's draw)", "study", "seeds", "the profile figure")
     _finish(sd, _app("seeds"))
 
 
