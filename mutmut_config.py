@@ -96,6 +96,12 @@ _NO_GPU = ("reached only with a CUDA device present: this machine and CI have no
            "here; test_train_settings.test_devices checks it on a machine with GPUs)")
 
 EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
+    "robofish_ros/learning/agent.py": {
+        ('StepCallback = Callable[..., "bool | None"]', 0): "a type alias for readers and type checkers: nothing "
+                                                           "at run time reads it",
+        ('StepCallback = Callable[..., "bool | None"]', 1): "a type alias for readers and type checkers: nothing "
+                                                           "at run time reads it",
+    },
     "robofish_ros/learning/train.py": {
         ('idx = int(device.split(":")[1]) if ":" in device else 0', 4): _NO_GPU,
         ('idx = int(device.split(":")[1]) if ":" in device else 0', 5): _NO_GPU,

@@ -28,7 +28,7 @@ def test_td3_and_ppo_have_the_protocols_signatures(name):
 
 def test_one_dispatch_from_algorithm_to_class():
     assert {algo: agent_class(algo) for algo in ALGOS} == {"td3": TD3, "ddpg": TD3, "ppo": PPO, "td3-nocpg": TD3}
-    with pytest.raises(ValueError, match=r"unknown algo 'sac' \(expected one of td3, ddpg, ppo, td3-nocpg\)"):
+    with pytest.raises(ValueError, match=r"^unknown algo 'sac' \(expected one of td3, ddpg, ppo, td3-nocpg\)$"):
         agent_class("sac")
 
 
@@ -45,3 +45,14 @@ def test_save_takes_a_seed_and_extra_sidecar_fields(tmp_path, cls):
     if cls is PPO:
         with pytest.raises(ValueError, match="one seed"):
             agent.save(tmp_path / "b.safetensors", k=1)
+
+
+@pytest.mark.parametrize("cls", [TD3, PPO])
+def test_an_agents_policy_takes_its_name_and_sidecar_from_the_agent(cls):
+    from robofish_ros.learning.policies import from_agent
+
+    named = cls(5, 1, seed=0, meta={"task": "target", "name": "td3-target"})
+    assert from_agent(named).name == "td3-target"
+    assert from_agent(named, name="mine").name == "mine"
+    assert from_agent(cls(5, 1, seed=0, meta={"task": "target"})).name == "net"
+    assert from_agent(named).meta == named.sidecar(0) and from_agent(named).meta["seed"] == 0  # what it ships with

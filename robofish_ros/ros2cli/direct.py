@@ -86,15 +86,21 @@ class DirectNode:
             if left > 0 and self.wait_for(self.remote_nodes, left):
                 self.spin(ENDPOINT_SETTLE)
         # participants keep turning up for a while after the first (a graph of ten processes on a
-        # loaded machine was seen to need seconds): spin until the node set has been still for
-        # GRAPH_QUIET, within the patience, so `node list` does not print half a graph
-        seen = set(self.remote_nodes())
+        # loaded machine was seen to need seconds), and a node's endpoints after the node: spin until
+        # the nodes and the topics have been still for GRAPH_QUIET, within the patience, so `node list`
+        # and `topic list` do not print half a graph (a topic list once lacked /tank/odom)
+        seen = self._graph()
         quiet_until = time.monotonic() + GRAPH_QUIET
-        while seen and time.monotonic() < quiet_until and time.monotonic() - start < patience:
+        while seen[0] and time.monotonic() < quiet_until and time.monotonic() - start < patience:
             self._rclpy.spin_once(self.node, timeout_sec=0.05)
-            now = set(self.remote_nodes())
+            now = self._graph()
             if now != seen:
                 seen, quiet_until = now, time.monotonic() + GRAPH_QUIET
+
+    def _graph(self):
+        """What discovery has shown so far: the visible nodes and every topic name."""
+        return (frozenset(self.remote_nodes()),
+                frozenset(name for name, _ in self.node.get_topic_names_and_types()))
 
     def wait_for(self, predicate, timeout):
         """Spin until ``predicate()`` holds or ``timeout`` (None: forever) passes; its last value."""
