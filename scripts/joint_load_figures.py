@@ -21,7 +21,7 @@ import numpy as np
 
 from robofish_ros.control.pid import PIDCPGPolicy, PIDConfig
 from robofish_ros.core import config as _config
-from robofish_ros.core import layout as L
+from robofish_ros.core import layout
 from robofish_ros.core.joint_meter import JOINT_STATS_DIM
 from robofish_ros.core.sim import FishModel
 from robofish_ros.core import protocols
@@ -36,16 +36,16 @@ def straight_swim(cfg, seconds=20.0, settle=10.0):
     ``seconds - settle`` s, the largest servo lag and the beat frequency."""
     model = FishModel.from_config(cfg)
     S, T = model.initial_state(1), np.zeros(1)
-    INP, CP = model.inputs(1), np.zeros((1, L.CURRENT_DIM))
+    INP, CP = model.inputs(1), np.zeros((1, layout.CURRENT_DIM))
     model.advance(S, T, INP, CP, int(round(settle / model.dt)))
     J = np.zeros((1, JOINT_STATS_DIM))
     lag = 0.0
     for _ in range(int(round((seconds - settle) / 0.1))):
         model.advance_measured(S, T, INP, CP, int(round(0.1 / model.dt)), J)
-        lag = max(lag, float(np.abs(S[0, [L.SERVO1, L.SERVO2]]).max()))
+        lag = max(lag, float(np.abs(S[0, [layout.SERVO1, layout.SERVO2]]).max()))
     out = metrics.joint_figures(J[0])
     out.update(max_servo_lag_deg=math.degrees(lag), f_hat_hz=float(model.beat_frequency(S)[0]),
-               speed_mps=float(math.hypot(S[0, L.U], S[0, L.V])))
+               speed_mps=float(math.hypot(S[0, layout.U], S[0, layout.V])))
     return out
 
 

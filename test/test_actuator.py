@@ -12,8 +12,8 @@ from scipy.integrate import solve_ivp
 
 from robofish_ros.core import config
 from robofish_ros.core import currents
-from robofish_ros.core import layout as L
-from robofish_ros.core import params as PP
+from robofish_ros.core import layout
+from robofish_ros.core import params
 from robofish_ros.core.actuator import demand, envelope_scale, knee_limit
 from robofish_ros.core.integrator import FLAGS_ALL, advance, rhs_py
 from robofish_ros.core.joint_load import drag_torques
@@ -37,7 +37,7 @@ def model_off():
 
 
 def test_the_envelope_is_on_by_default(model):
-    assert model.P[PP.P_ACT_ON] == 1.0
+    assert model.P[params.P_ACT_ON] == 1.0
 
 
 def test_envelope_off_is_the_model_before_the_actuator_to_the_bit(model_off):
@@ -45,21 +45,21 @@ def test_envelope_off_is_the_model_before_the_actuator_to_the_bit(model_off):
     direct-drive fish (3 Hz commands beyond the +-30 deg range) equal, bit for bit, the states the
     model wrote before the actuator existed (test/actuator_reference.py, commit ad70357)."""
     model = model_off
-    assert model.P[PP.P_ACT_ON] == 0.0
+    assert model.P[params.P_ACT_ON] == 0.0
     ref = np.load(FIXTURE, allow_pickle=False)
-    inp, states = trajectories(model, L, currents)
+    inp, states = trajectories(model, layout, currents)
     assert np.array_equal(inp, ref["inputs"])
     assert np.array_equal(states.view(np.int64), ref["states"].view(np.int64))
     # and the reference is not trivial: both fish moved, the CPG one past the knee
-    assert np.abs(states[-1, :, L.X]).min() > 0.05
+    assert np.abs(states[-1, :, layout.X]).min() > 0.05
     th = model.joint_angles(states[:, 0], np.repeat(ref["inputs"][:1, 0], len(states), axis=0))
-    assert np.abs(th[:, 0]).max() > model.P[PP.P_JOINT_KNEE]
+    assert np.abs(th[:, 0]).max() > model.P[params.P_JOINT_KNEE]
 
 
 def test_envelope_on_changes_those_trajectories(model_on):
     """The same schedule with the envelope on: the servos limit both fish (the switch does something)."""
     ref = np.load(FIXTURE, allow_pickle=False)
-    _, states = trajectories(model_on, L, currents)
+    _, states = trajectories(model_on, layout, currents)
     assert np.abs(states[-1] - ref["states"][-1]).max(axis=1).min() > 1e-3
 
 
@@ -80,14 +80,14 @@ def test_demand_is_one_on_the_torque_speed_line(model_on):
     """rho = 1 where the drag of the demanded speed equals what the servo gives at that speed; the
     drag is quadratic in the rates, so scaling the rates by 1 / rho lands on the envelope."""
     P = model_on.P
-    stall, w0 = P[PP.P_ACT_STALL], P[PP.P_ACT_NO_LOAD]
-    k1, k2 = PP.sweep_load_coefficients(P)
+    stall, w0 = P[params.P_ACT_STALL], P[params.P_ACT_NO_LOAD]
+    k1, k2 = params.sweep_load_coefficients(P)
     # joint 2 alone, straight tail: M_2 = k_2 w^2 (the single-joint sizing law)
-    w = PP.loaded_top_speed(k2, stall, w0)
+    w = params.loaded_top_speed(k2, stall, w0)
     _, m2 = drag_torques(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w, P)
     assert m2 == pytest.approx(k2 * w * w, rel=1e-12)
     assert demand(w, m2, P) == pytest.approx(1.0, rel=1e-12)
-    w = PP.loaded_top_speed(k1, stall, w0)
+    w = params.loaded_top_speed(k1, stall, w0)
     m1, _ = drag_torques(0.0, 0.0, 0.0, 0.0, 0.0, w, 0.0, P)
     assert demand(w, m1, P) == pytest.approx(1.0, rel=1e-12)
     # any demanded motion, scaled by 1 / rho_j, sits on joint j's envelope
@@ -157,9 +157,9 @@ def test_no_rk4_stage_of_a_benchmark_episode_leaves_the_envelope(spec):
     cfg = config.default().override("fish.joint_actuator.envelope", 1)
     stages, P = _run_benchmark(spec, 6, cfg)
     load, rho = _load_and_demand(P, stages)
-    assert np.all(load <= P[PP.P_ACT_STALL] * (1 - np.abs(stages[:, 2:4]) / P[PP.P_ACT_NO_LOAD]) * (1 + 1e-12))
+    assert np.all(load <= P[params.P_ACT_STALL] * (1 - np.abs(stages[:, 2:4]) / P[params.P_ACT_NO_LOAD]) * (1 + 1e-12))
     assert np.all(rho <= 1.0 + 1e-12)
-    assert np.all(np.abs(stages[:, :2]) < P[PP.P_JOINT_LIMIT])
+    assert np.all(np.abs(stages[:, :2]) < P[params.P_JOINT_LIMIT])
     assert rho.max() > (0.95 if spec == "builtin:td3nocpg-target" else 0.8)  # not vacuous
 
 
@@ -170,7 +170,7 @@ def test_straight_cpg_swimming_never_touches_the_envelope(model_off, model_on):
     model = model_off
     S_on, S_off = model_on.initial_state(1), model.initial_state(1)
     T_on, T_off = np.zeros(1), np.zeros(1)
-    INP, CP = model.inputs(1), np.zeros((1, L.CURRENT_DIM))
+    INP, CP = model.inputs(1), np.zeros((1, layout.CURRENT_DIM))
     rho = 0.0
     for _ in range(300):
         model_on.advance(S_on, T_on, INP, CP, 10)
@@ -178,16 +178,16 @@ def test_straight_cpg_swimming_never_touches_the_envelope(model_off, model_on):
         th1, th2, w1, w2 = model_on.joint_kinematics(S_on[0], INP[0])
         m = drag_torques(0.0, 0.0, 0.0, th1, th2, w1, w2, model_on.P)
         rho = max(rho, demand(w1, m[0], model_on.P), demand(w2, m[1], model_on.P))
-    assert S_on[0, L.SERVO1] == 0.0 and S_on[0, L.SERVO2] == 0.0
+    assert S_on[0, layout.SERVO1] == 0.0 and S_on[0, layout.SERVO2] == 0.0
     assert np.array_equal(S_on.view(np.int64), S_off.view(np.int64))
-    assert 0.5 < rho < model_on.P[PP.P_ACT_KNEE]  # joint 1 asks for ~83 % of the envelope
+    assert 0.5 < rho < model_on.P[params.P_ACT_KNEE]  # joint 1 asks for ~83 % of the envelope
     assert 1.41 < model_on.beat_frequency(S_on)[0] < 1.51
 
 
 def _rk4_vs_solve_ivp(model, dt, t_end, inp):
-    cp = np.zeros(L.CURRENT_DIM)
+    cp = np.zeros(layout.CURRENT_DIM)
     s0 = model.initial_state(1)[0]
-    s0[L.U] = 0.2
+    s0[layout.U] = 0.2
     ref = solve_ivp(rhs_py, (0.0, t_end), s0, method="DOP853", rtol=1e-11, atol=1e-13, args=(inp, cp, model.P, FLAGS_ALL))
     S = s0.reshape(1, -1).copy()
     advance(S, np.zeros(1), dt, int(round(t_end / dt)), inp.reshape(1, -1), cp.reshape(1, -1), model.P, FLAGS_ALL)
@@ -201,19 +201,19 @@ def test_rk4_agrees_with_solve_ivp_against_the_envelope(model_on, drive):
     if drive == "cpg":
         inp = model_on.inputs(1, lam=6.0, kappa=1.4)[0]
     else:
-        inp = model_on.inputs(1, mode=L.MODE_DIRECT, cmd1=math.radians(25.0), cmd2=math.radians(-25.0))[0]
+        inp = model_on.inputs(1, mode=layout.MODE_DIRECT, cmd1=math.radians(25.0), cmd2=math.radians(-25.0))[0]
     # the envelope is reached on this input: the servos lag, or turn slower than asked
     S = model_on.initial_state(1)
-    S[0, L.U] = 0.2
+    S[0, layout.U] = 0.2
     lag, slowest = 0.0, 1.0
     for _ in range(150):
-        advance(S, np.zeros(1), 0.01, 1, inp.reshape(1, -1), np.zeros((1, L.CURRENT_DIM)), model_on.P, FLAGS_ALL)
+        advance(S, np.zeros(1), 0.01, 1, inp.reshape(1, -1), np.zeros((1, layout.CURRENT_DIM)), model_on.P, FLAGS_ALL)
         th1, th2 = model_on.joint_angles(S, inp.reshape(1, -1))[0]
-        lag = max(lag, abs(S[0, L.SERVO1]))
+        lag = max(lag, abs(S[0, layout.SERVO1]))
         if drive == "direct":
-            tau = model_on.P[PP.P_TAU_SERVO]
-            slowest = min(slowest, envelope_scale(th1, th2, (inp[L.IN_CMD1] - th1) / tau,
-                                                  (inp[L.IN_CMD2] - th2) / tau, model_on.P))
+            tau = model_on.P[params.P_TAU_SERVO]
+            slowest = min(slowest, envelope_scale(th1, th2, (inp[layout.IN_CMD1] - th1) / tau,
+                                                  (inp[layout.IN_CMD2] - th2) / tau, model_on.P))
     assert lag > math.radians(1.0) if drive == "cpg" else slowest < 0.9
     errs = []
     for dt in (0.01, 0.005, 0.0005):
@@ -239,11 +239,11 @@ def test_envelope_switch_is_checked(tmp_path):
 def test_the_cheap_load_bound_is_an_upper_bound(model_on, rng):
     """envelope_scale skips the exact drag when a bound of it is below the knee: the bound must hold."""
     P = model_on.P
-    L1, L2 = P[PP.P_L1], P[PP.P_L2]
-    k = 0.5 * P[PP.P_RHO] * max(P[PP.P_CN], P[PP.P_CT])
+    L1, L2 = P[params.P_L1], P[params.P_L2]
+    k = 0.5 * P[params.P_RHO] * max(P[params.P_CN], P[params.P_CT])
     for th1, th2, w1, w2 in rng.uniform([-0.7, -0.7, -15, -15], [0.7, 0.7, 15, 15], size=(2000, 4)):
         m1, m2 = drag_torques(0.0, 0.0, 0.0, th1, th2, w1, w2, P)
         v1, v2 = 0.5 * L1 * abs(w1), L1 * abs(w1) + 0.5 * L2 * abs(w1 + w2)
-        f2 = k * P[PP.P_AREA2] * v2 * v2
-        assert abs(m1) <= (k * P[PP.P_AREA1] * v1 * v1 * 0.5 * L1 + f2 * (L1 + 0.5 * L2)) * (1 + 1e-12)
+        f2 = k * P[params.P_AREA2] * v2 * v2
+        assert abs(m1) <= (k * P[params.P_AREA1] * v1 * v1 * 0.5 * L1 + f2 * (L1 + 0.5 * L2)) * (1 + 1e-12)
         assert abs(m2) <= f2 * 0.5 * L2 * (1 + 1e-12)

@@ -56,3 +56,52 @@ def test_an_agents_policy_takes_its_name_and_sidecar_from_the_agent(cls):
     assert from_agent(named, name="mine").name == "mine"
     assert from_agent(cls(5, 1, seed=0, meta={"task": "target"})).name == "net"
     assert from_agent(named).meta == named.sidecar(0) and from_agent(named).meta["seed"] == 0  # what it ships with
+
+
+def test_load_agent_refuses_by_name_and_dispatches_on_the_sidecars_algorithm(tmp_path):
+    import json
+
+    from robofish_ros.learning.policies import load_agent
+
+    missing = tmp_path / "none.safetensors"
+    with pytest.raises(FileNotFoundError, match=r"^policy file .*none\.safetensors not found$"):
+        load_agent(missing)
+    ppo = PPO(5, 1, seed=2, meta={"task": "station"}).save(tmp_path / "p.safetensors")
+    td3 = TD3(5, 1, seed=4, meta={"task": "target"}).save(tmp_path / "t.safetensors")
+    assert type(load_agent(ppo)) is PPO and load_agent(ppo).seeds == [2]
+    assert type(load_agent(td3)) is TD3 and load_agent(td3).seeds == [4]
+    # a DDPG sidecar says ddpg; it loads as a one-critic TD3
+    from robofish_ros.learning.config import TD3Config
+    ddpg = TD3(5, 1, TD3Config.ddpg(), seed=1).save(tmp_path / "d.safetensors")
+    assert json.loads((tmp_path / "d.safetensors.json").read_text())["algo"] == "ddpg"
+    assert load_agent(ddpg).n_critics == 1
+    (tmp_path / "t.safetensors.json").unlink()
+    with pytest.raises(FileNotFoundError, match=r"^policy file .*t\.safetensors has no sidecar t\.safetensors\.json "
+                                                r"\(it says which algorithm and task\)$"):
+        load_agent(td3)
+    (tmp_path / "t.safetensors.json").write_text(json.dumps({"obs_dim": 5}))
+    with pytest.raises(ValueError, match=r"t\.safetensors\.json: unknown algo None \(expected td3, ddpg or ppo\)$"):
+        load_agent(td3)
+    # what load_agent is asked to require reaches the class's load
+    with pytest.raises(ValueError, match="obs"):
+        load_agent(ppo, obs_dim=7)
+
+
+def test_an_old_torch_policy_file_loads_under_its_stem_and_its_task(tmp_path):
+    import json
+
+    from robofish_ros.learning import io
+    from robofish_ros.learning.policies import load
+
+    agent = TD3(5, 1, seed=0, meta={"task": "obstacle", "name": "trained"})
+    state = {k: v.state_dict() for k, v in agent._nets().items() if not k.endswith("_t")}
+    src = tmp_path / "old-one.pt"
+    io.save_torch(src, state, agent.sidecar(0))
+    assert json.loads((tmp_path / "old-one.pt.json").read_text())["algo"] == "td3"
+    pol = load(str(src))
+    assert pol.name == "old-one" and pol.task == "obstacle"
+    o = np.linspace(-1, 1, 10, dtype=np.float32).reshape(2, 5)
+    np.testing.assert_allclose(pol.act(o, {}), agent.predict(o), atol=1e-6)
+    assert load(str(src), task="obstacle").name == "old-one"
+    with pytest.raises(ValueError, match=r"^policy .*old-one\.pt was trained for task 'obstacle', not 'target'$"):
+        load(str(src), task="target")

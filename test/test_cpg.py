@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from robofish_ros.core import config
-from robofish_ros.core import layout as L
-from robofish_ros.core import params as PP
+from robofish_ros.core import layout
+from robofish_ros.core import params
 from robofish_ros.core.openloop import gait_metrics, simulate
 from robofish_ros.core.sim import FishModel
 
@@ -20,7 +20,7 @@ def cpg_only(model, seconds, lam=0.0, kappa=1.0, S=None):
     T = np.zeros(1)
     th = []
     for _ in range(int(round(seconds / model.dt))):
-        advance(S, T, model.dt, 1, model.inputs(1, lam=lam, kappa=kappa), np.zeros((1, L.CURRENT_DIM)), model.P, 0)
+        advance(S, T, model.dt, 1, model.inputs(1, lam=lam, kappa=kappa), np.zeros((1, layout.CURRENT_DIM)), model.P, 0)
         th.append(model.joint_angles(S)[0])
     return np.array(th), S
 
@@ -37,8 +37,8 @@ def test_limit_cycle_from_asymmetric_start(model):
     assert np.all(a2 > math.radians(10))
     # a different asymmetric start lands on the same cycle (an attractor, not a neutral orbit)
     S = model.initial_state(1)
-    S[0, L.cpg_index(0, 1, 0)] = 2.0
-    S[0, L.cpg_index(1, 1, 1)] = -1.0
+    S[0, layout.cpg_index(0, 1, 0)] = 2.0
+    S[0, layout.cpg_index(1, 1, 1)] = -1.0
     th_b, _ = cpg_only(model, 30.0, S=S)
     np.testing.assert_allclose(amplitude(th_b[2500:3000]), a2, rtol=1e-3)
 
@@ -46,7 +46,7 @@ def test_limit_cycle_from_asymmetric_start(model):
 def test_symmetric_start_stays_silent(model):
     """The rhythm needs the paper's asymmetric initialisation: a symmetric state is an equilibrium."""
     S = model.initial_state(1)
-    S[0, L.cpg_index(0, 0, 0)] = S[0, L.cpg_index(1, 0, 0)] = 0.0
+    S[0, layout.cpg_index(0, 0, 0)] = S[0, layout.cpg_index(1, 0, 0)] = 0.0
     th, _ = cpg_only(model, 5.0, S=S)
     assert np.abs(th).max() < 1e-12
 
@@ -68,8 +68,8 @@ def test_kappa_is_an_exact_time_scaling(model):
     for kappa in (1.0, 1.35):
         S = model.initial_state(1)
         advance(S, np.zeros(1), model.dt / kappa, 700, model.inputs(1, lam=0.0, kappa=kappa),
-                np.zeros((1, L.CURRENT_DIM)), model.P, 0)
-        outs.append(S[0, L.CPG0:L.SN_R + 1])
+                np.zeros((1, layout.CURRENT_DIM)), model.P, 0)
+        outs.append(S[0, layout.CPG0:layout.SN_R + 1])
     np.testing.assert_allclose(outs[1], outs[0], rtol=1e-10, atol=1e-12)
 
 
@@ -100,7 +100,7 @@ def test_below_threshold_lambda_does_nothing(model):
     om = config.default().num("cpg.sensory.threshold")
     th0, S0 = cpg_only(model, 5.0, lam=0.0)
     th1, S1 = cpg_only(model, 5.0, lam=0.9 * om)
-    assert S1[0, L.SN_L] == 0.0 and S1[0, L.SN_R] == 0.0
+    assert S1[0, layout.SN_L] == 0.0 and S1[0, layout.SN_R] == 0.0
     np.testing.assert_array_equal(th0, th1)
 
 
@@ -113,13 +113,13 @@ def test_sensory_neuron_time_constants(model):
 
     T = np.zeros(1)
     n = int(round(tres / 0.001))
-    advance(S, T, 0.001, n, model.inputs(1, lam=2.0), np.zeros((1, L.CURRENT_DIM)), model.P, 0)
-    assert S[0, L.SN_L] == pytest.approx(rho * 2.0 * (1 - math.exp(-n * 0.001 / tres)), rel=1e-6)
-    assert S[0, L.SN_R] == 0.0
-    x0 = S[0, L.SN_L]
+    advance(S, T, 0.001, n, model.inputs(1, lam=2.0), np.zeros((1, layout.CURRENT_DIM)), model.P, 0)
+    assert S[0, layout.SN_L] == pytest.approx(rho * 2.0 * (1 - math.exp(-n * 0.001 / tres)), rel=1e-6)
+    assert S[0, layout.SN_R] == 0.0
+    x0 = S[0, layout.SN_L]
     m = int(round(trec / 0.001))
-    advance(S, T, 0.001, m, model.inputs(1, lam=0.0), np.zeros((1, L.CURRENT_DIM)), model.P, 0)
-    assert S[0, L.SN_L] == pytest.approx(x0 * math.exp(-m * 0.001 / trec), rel=1e-6)
+    advance(S, T, 0.001, m, model.inputs(1, lam=0.0), np.zeros((1, layout.CURRENT_DIM)), model.P, 0)
+    assert S[0, layout.SN_L] == pytest.approx(x0 * math.exp(-m * 0.001 / trec), rel=1e-6)
 
 
 def test_output_bounded(model):
@@ -154,7 +154,7 @@ def test_joint_saturation_is_the_identity_below_the_knee_and_bounded_above():
     from robofish_ros.core.cpg import joint_saturation
 
     m = FishModel.from_config()
-    knee, lim = m.P[PP.P_JOINT_KNEE], m.P[PP.P_JOINT_LIMIT]
+    knee, lim = m.P[params.P_JOINT_KNEE], m.P[params.P_JOINT_LIMIT]
     assert math.radians(20.0) < knee < lim  # the config's reading: knee above the straight-swim amplitudes
     for x in (0.0, 0.1, -0.3, knee, -knee):
         assert joint_saturation(x, m.P) == (x, 1.0)
@@ -181,16 +181,16 @@ def test_joint_rates_are_the_derivative_of_the_limited_angles_in_a_hard_turn():
     inp = m.inputs(1, lam=8.0)
     S = m.initial_state(1)
     th, dth = [], []
-    ds = np.zeros(L.STATE_DIM)
+    ds = np.zeros(layout.STATE_DIM)
     h = 0.001  # a fine step, so the central difference is accurate also where an MN crosses 0 (the ReLU kink)
     for _ in range(4000):
-        advance(S, np.zeros(1), h, 1, inp, np.zeros((1, L.CURRENT_DIM)), m.P, 0)
+        advance(S, np.zeros(1), h, 1, inp, np.zeros((1, layout.CURRENT_DIM)), m.P, 0)
         k = cpg_rhs(S[0], inp[0], m.P, ds)
         th.append(k[:2])
         dth.append(k[2:])
     th, dth = np.array(th), np.array(dth)
-    assert np.abs(th).max() < m.P[PP.P_JOINT_LIMIT]
-    assert np.abs(th[:, 0]).max() > m.P[PP.P_JOINT_KNEE] + math.radians(3.0)
+    assert np.abs(th).max() < m.P[params.P_JOINT_LIMIT]
+    assert np.abs(th[:, 0]).max() > m.P[params.P_JOINT_KNEE] + math.radians(3.0)
     fd = (th[2:] - th[:-2]) / (2 * h)
     np.testing.assert_allclose(dth[1:-1], fd, atol=0.02 * np.abs(dth).max())
 

@@ -265,16 +265,15 @@ def test_largest_joint_angle_is_reported_and_within_the_limit():
 def test_target_hard_protocol():
     """Beyond the paper: the benchmark's sectors at 6-8 m, a constant cross-current of 0.1-0.2 m/s at
     60-120 deg to the start-target line, and a 22 s limit that ends every episode by then."""
-    from robofish_ros.core import layout as L
-
+    from robofish_ros.core import layout
     pr = protocols.build("target-hard", 0)
     assert len(pr) == 100 and pr.task == "target" and pr.time_limit == 22.0
     assert {g: pr.groups.count(g) for g in set(pr.groups)}["front"] == 50
     sides = set()
     for sc in pr.scenarios:
         assert 6.0 <= math.hypot(*sc.target) <= 8.0
-        assert sc.current[L.CUR_KIND] == L.CURRENT_CONSTANT and 0.1 <= sc.current[L.CUR_SPEED] <= 0.2
-        rel = math.degrees(sc.current[L.CUR_DIR] - math.atan2(sc.target[1], sc.target[0]))
+        assert sc.current[layout.CUR_KIND] == layout.CURRENT_CONSTANT and 0.1 <= sc.current[layout.CUR_SPEED] <= 0.2
+        rel = math.degrees(sc.current[layout.CUR_DIR] - math.atan2(sc.target[1], sc.target[0]))
         rel = (rel + 180.0) % 360.0 - 180.0
         assert 60.0 - 1e-9 <= abs(rel) <= 120.0 + 1e-9
         sides.add(rel > 0)
@@ -291,19 +290,18 @@ def test_target_current_protocol(seed):
     """Issue 18 section 4: the benchmark's 100 targets and noise seeds (the same draw as `target`, seed for
     seed), its 30 s limit, and per episode a constant current of 0.1-0.2 m/s at 60-120 deg to the
     start-target line, either side."""
-    from robofish_ros.core import layout as L
-
+    from robofish_ros.core import layout
     still, wet = protocols.build("target", seed), protocols.build("target-current", seed)
     assert len(wet) == 100 and wet.task == "target" and wet.time_limit is None
     assert wet.groups == still.groups and wet.noise_seeds == still.noise_seeds
     rels, speeds = [], []
     for a, b in zip(still.scenarios, wet.scenarios):
         assert a.start == b.start and a.target == b.target
-        assert a.current[L.CUR_KIND] == L.CURRENT_NONE
-        assert b.current[L.CUR_KIND] == L.CURRENT_CONSTANT and 0.1 <= b.current[L.CUR_SPEED] <= 0.2
-        rel = math.degrees(b.current[L.CUR_DIR] - math.atan2(b.target[1], b.target[0]))
+        assert a.current[layout.CUR_KIND] == layout.CURRENT_NONE
+        assert b.current[layout.CUR_KIND] == layout.CURRENT_CONSTANT and 0.1 <= b.current[layout.CUR_SPEED] <= 0.2
+        rel = math.degrees(b.current[layout.CUR_DIR] - math.atan2(b.target[1], b.target[0]))
         rels.append((rel + 180.0) % 360.0 - 180.0)
-        speeds.append(b.current[L.CUR_SPEED])
+        speeds.append(b.current[layout.CUR_SPEED])
     assert all(60.0 - 1e-9 <= abs(r) <= 120.0 + 1e-9 for r in rels)
     assert any(r > 0 for r in rels) and any(r < 0 for r in rels)
     assert len(set(speeds)) == 100  # one draw per episode

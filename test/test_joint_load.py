@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from robofish_ros.core import layout as L
-from robofish_ros.core import params as PP
+from robofish_ros.core import layout
+from robofish_ros.core import params
 from robofish_ros.core.dynamics import _link_force, tail_points
 from robofish_ros.core.joint_load import joint_torques
 from robofish_ros.core.joint_meter import JOINT_STATS_DIM, JS_SAMPLES
@@ -17,7 +17,7 @@ from robofish_ros.core.joint_meter import JOINT_STATS_DIM, JS_SAMPLES
 
 def _massless(P):
     P = P.copy()
-    P[PP.P_LINK1_MASS] = P[PP.P_LINK2_MASS] = 0.0
+    P[params.P_LINK1_MASS] = P[params.P_LINK2_MASS] = 0.0
     return P
 
 
@@ -47,7 +47,7 @@ def test_drag_torque_is_minus_the_generalised_drag_force(model, state):
     Jc = _jacobian(th, P)
     c = _centres(th, P)
     tau_ref = np.zeros(2)
-    for i, (phi, area) in enumerate(((th1, P[PP.P_AREA1]), (th1 + th2, P[PP.P_AREA2]))):
+    for i, (phi, area) in enumerate(((th1, P[params.P_AREA1]), (th1 + th2, P[params.P_AREA2]))):
         cd = Jc[i, 0] * w[0] + Jc[i, 1] * w[1]
         f = np.array(_link_force(u, v, r, c[i, 0], c[i, 1], cd[0], cd[1], phi, area, P))
         tau_ref -= Jc[i] @ f
@@ -61,15 +61,15 @@ def test_broadside_sweep_by_hand(model):
     its normal, F = 1/2 rho C_N A2 (w L2/2)^2 against it; tau_2 = F L2/2, tau_1 = F (L1 + L2/2)."""
     P = _massless(model.P)
     w = 3.0
-    F = 0.5 * P[PP.P_RHO] * P[PP.P_CN] * P[PP.P_AREA2] * (w * P[PP.P_L2] / 2) ** 2
+    F = 0.5 * P[params.P_RHO] * P[params.P_CN] * P[params.P_AREA2] * (w * P[params.P_L2] / 2) ** 2
     tau1, tau2 = joint_torques(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w, 0.0, 0.0, P)
-    assert tau2 == pytest.approx(F * P[PP.P_L2] / 2, rel=1e-12)
-    assert tau1 == pytest.approx(F * (P[PP.P_L1] + P[PP.P_L2] / 2), rel=1e-12)
+    assert tau2 == pytest.approx(F * P[params.P_L2] / 2, rel=1e-12)
+    assert tau1 == pytest.approx(F * (P[params.P_L1] + P[params.P_L2] / 2), rel=1e-12)
     # the joint drives the motion: positive power
     assert tau2 * w > 0
     # the sizing coefficients (params.sweep_load_coefficients) are the same law: tau_2 = k_2 w |w|,
     # and joint 1 sweeping a straight tail with joint 2 still: k_1 w |w|
-    k1, k2 = PP.sweep_load_coefficients(P)
+    k1, k2 = params.sweep_load_coefficients(P)
     assert tau2 == pytest.approx(k2 * w * w, rel=1e-12)
     tau1, _ = joint_torques(0.0, 0.0, 0.0, 0.0, 0.0, -w, 0.0, 0.0, 0.0, P)
     assert tau1 == pytest.approx(-k1 * w * w, rel=1e-12)
@@ -78,8 +78,8 @@ def test_broadside_sweep_by_hand(model):
 def test_a_single_link_is_a_rod_about_its_end(model):
     """No drag, link 2 alone accelerating from rest about joint 2: tau_2 = m2 L2^2 / 3 theta_2''."""
     P = model.P.copy()
-    P[PP.P_CN] = P[PP.P_CT] = 0.0
-    m2, L2 = P[PP.P_LINK2_MASS], P[PP.P_L2]
+    P[params.P_CN] = P[params.P_CT] = 0.0
+    m2, L2 = P[params.P_LINK2_MASS], P[params.P_L2]
     _, tau2 = joint_torques(0.0, 0.0, 0.0, 0.3, -0.2, 0.0, 0.0, 0.0, 7.0, P)
     assert tau2 == pytest.approx(m2 * L2 ** 2 / 3 * 7.0, rel=1e-12)
 
@@ -88,9 +88,9 @@ def test_inertia_torques_follow_lagrange(model):
     """No drag: tau = d/dt dT/dtheta' - dT/dtheta with T = sum 1/2 m_i |c_i'|^2 + 1/2 I_i phi_i'^2, every
     derivative by finite differences of tail_points along a two-joint motion."""
     P = model.P.copy()
-    P[PP.P_CN] = P[PP.P_CT] = 0.0
-    m = np.array([P[PP.P_LINK1_MASS], P[PP.P_LINK2_MASS]])
-    inertia = m * np.array([P[PP.P_L1], P[PP.P_L2]]) ** 2 / 12
+    P[params.P_CN] = P[params.P_CT] = 0.0
+    m = np.array([P[params.P_LINK1_MASS], P[params.P_LINK2_MASS]])
+    inertia = m * np.array([P[params.P_L1], P[params.P_L2]]) ** 2 / 12
 
     def kinetic(th, w):
         Jc = _jacobian(th, P, 1e-5)
@@ -126,7 +126,8 @@ def test_measured_advance_is_advance_to_the_bit_and_counts_every_step(model):
     S1 = model.initial_state(3)
     S2 = S1.copy()
     T1, T2 = np.zeros(3), np.zeros(3)
-    INP = np.concatenate([model.inputs(2, lam=2.0, kappa=1.2), model.inputs(1, mode=L.MODE_DIRECT, cmd1=0.4, cmd2=-0.3)])
+    INP = np.concatenate([model.inputs(2, lam=2.0, kappa=1.2), model.inputs(1, mode=layout.MODE_DIRECT, cmd1=0.4,
+                                                                            cmd2=-0.3)])
     CP = np.stack([currents.make("gust", 0.3, 2.0, amplitude=1.0, shift=-7.0)] * 3)
     J = np.zeros((3, JOINT_STATS_DIM))
     for _ in range(30):
@@ -142,7 +143,7 @@ def test_joint_figures_of_a_steady_swim(model):
     from robofish_ros.evaluation.metrics import joint_figures
 
     S, T = model.initial_state(1), np.zeros(1)
-    INP, CP = model.inputs(1), np.zeros((1, L.CURRENT_DIM))
+    INP, CP = model.inputs(1), np.zeros((1, layout.CURRENT_DIM))
     model.advance(S, T, INP, CP, 1000)
     J = np.zeros((1, JOINT_STATS_DIM))
     rates = []

@@ -7,17 +7,15 @@ import numpy as np
 import pytest
 
 from robofish_ros.core import currents
-from robofish_ros.core import layout as L
-
-
+from robofish_ros.core import layout
 def _batch(model):
     """Three different fish: CPG turning left, CPG at high kappa in a sine current, direct drive in a gust."""
     S = model.initial_state(3)
-    S[:, L.X] = [0.0, 1.0, -2.0]
-    S[:, L.PSI] = [0.0, 1.0, -2.5]
+    S[:, layout.X] = [0.0, 1.0, -2.0]
+    S[:, layout.PSI] = [0.0, 1.0, -2.5]
     T = np.array([0.0, 3.0, 7.5])
     INP = np.stack([model.inputs(1, lam=2.0)[0], model.inputs(1, lam=-1.0, kappa=1.4)[0],
-                    model.inputs(1, mode=L.MODE_DIRECT, cmd1=0.3, cmd2=-0.2)[0]])
+                    model.inputs(1, mode=layout.MODE_DIRECT, cmd1=0.3, cmd2=-0.2)[0]])
     CP = np.stack([currents.make("none"), currents.make("sine", 0.2, 0.5, amplitude=0.4, frequency=0.3, phase=1.0),
                    currents.make("gust", 0.3, -1.0, amplitude=1.0, shift=0.1)])
     return S, T, INP, CP
@@ -34,7 +32,7 @@ def test_step_equals_the_batched_path(model):
         np.testing.assert_array_equal(s, S[i])
         assert t == T[i]
     # the fish really moved, turned and beat its tail (the comparison is not of resting states)
-    assert np.all(np.hypot(S[:, L.X] - [0.0, 1.0, -2.0], S[:, L.Y]) > 0.2)
+    assert np.all(np.hypot(S[:, layout.X] - [0.0, 1.0, -2.0], S[:, layout.Y]) > 0.2)
     assert T[0] == pytest.approx(20 * 10 * model.dt)
 
 
@@ -49,7 +47,7 @@ def test_step_leaves_its_inputs_alone(model):
 def test_step_refuses_a_non_positive_kappa(model):
     S, T, INP, CP = _batch(model)
     inp = INP[0].copy()
-    inp[L.IN_KAPPA] = 0.0
+    inp[layout.IN_KAPPA] = 0.0
     with pytest.raises(ValueError, match="kappa"):
         model.step(S[0], 0.0, inp, CP[0], 1)
 
@@ -84,16 +82,17 @@ def test_sine_current_drifts_a_passive_fish_by_its_integral(model):
     cp = currents.make("sine", U, d, amplitude=a, frequency=f, phase=phi)
     S = model.initial_state(1, psi=0.4)
     T = np.zeros(1)
-    model.advance(S, T, model.inputs(1, mode=L.MODE_DIRECT), cp[None], 1200)
+    model.advance(S, T, model.inputs(1, mode=layout.MODE_DIRECT), cp[None], 1200)
     t = T[0]
     drift = U * (t + a * (math.cos(phi) - math.cos(2 * math.pi * f * t + phi)) / (2 * math.pi * f))
-    np.testing.assert_allclose(S[0, [L.X, L.Y]], [drift * math.cos(d), drift * math.sin(d)], rtol=0, atol=1e-10)
-    np.testing.assert_allclose(S[0, [L.U, L.V, L.R]], 0.0, atol=1e-15)
+    np.testing.assert_allclose(S[0, [layout.X, layout.Y]], [drift * math.cos(d), drift * math.sin(d)], rtol=0,
+                               atol=1e-10)
+    np.testing.assert_allclose(S[0, [layout.U, layout.V, layout.R]], 0.0, atol=1e-15)
 
 
 def test_current_defaults_and_refusals():
     row = currents.make("sine", 0.2, 0.0)
-    assert (row[L.CUR_A], row[L.CUR_B], row[L.CUR_C]) == (0.3, 0.1, 0.0)
+    assert (row[layout.CUR_A], row[layout.CUR_B], row[layout.CUR_C]) == (0.3, 0.1, 0.0)
     with pytest.raises(ValueError, match="unknown current kind"):
         currents.make("tidal")
     with pytest.raises(ValueError, match="unexpected current parameters"):

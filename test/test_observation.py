@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from robofish_ros.core import config
-from robofish_ros.core import layout as L
-from robofish_ros.core import observation as O
+from robofish_ros.core import layout
+from robofish_ros.core import observation
 from robofish_ros.core.modulation import bias_from_action, kappa_range, modulate, rate_limited, station_modulation
 from robofish_ros.core.obstacles import BIG
 from robofish_ros.core.params import P_SERVO_LIMIT
@@ -25,17 +25,18 @@ def a(*v):
 @pytest.mark.parametrize("x, w", [(0.5, 0.5), (math.pi, -math.pi), (-math.pi, -math.pi), (3 * math.pi, -math.pi),
                                   (2 * math.pi + 0.1, 0.1), (-2 * math.pi - 0.1, -0.1), (4.0, 4.0 - 2 * math.pi)])
 def test_wrap(x, w):
-    assert O.wrap(x) == pytest.approx(w, abs=1e-12)
+    assert observation.wrap(x) == pytest.approx(w, abs=1e-12)
 
 
 def test_target_geometry():
-    d, e = O.target_geometry(a(1.0, 0.0), a(1.0, 0.0), a(math.pi / 2, 3.0), np.array([[4.0, 5.0], [-1.0, 0.0]]))
+    d, e = observation.target_geometry(a(1.0, 0.0), a(1.0, 0.0), a(math.pi / 2, 3.0),
+                                       np.array([[4.0, 5.0], [-1.0, 0.0]]))
     np.testing.assert_allclose(d, [5.0, 1.0])
     np.testing.assert_allclose(e, [math.atan2(4, 3) - math.pi / 2, math.pi - 3.0], atol=1e-12)
 
 
 def test_scales_come_from_the_config():
-    s = O.Scales.from_config(CFG)
+    s = observation.Scales.from_config(CFG)
     o = "tasks.observation."
     assert (s.speed, s.yaw_rate, s.distance, s.frequency, s.amplitude) == tuple(
         CFG.num(o + k) for k in ("speed_scale", "yaw_rate_scale", "distance_scale", "frequency_scale", "amplitude_scale"))
@@ -43,22 +44,24 @@ def test_scales_come_from_the_config():
 
 # ---------------------------------------------------------------------- eq. 30
 def test_base_observation_entries_and_scaling():
-    sc = O.Scales(speed=2.0, yaw_rate=4.0, distance=8.0, frequency=2.0, amplitude=0.1)
-    obs = O.base_observation(np.array([[0.5, -0.25]]), a(1.0), a(math.pi / 6), a(4.0), a(-math.pi / 3), a(1.5), a(0.05),
+    sc = observation.Scales(speed=2.0, yaw_rate=4.0, distance=8.0, frequency=2.0, amplitude=0.1)
+    obs = observation.base_observation(np.array([[0.5, -0.25]]), a(1.0), a(math.pi / 6), a(4.0), a(-math.pi / 3),
+                                       a(1.5), a(0.05),
                              a(0.3), a(0.6), sc)
-    assert obs.dtype == np.float32 and obs.shape == (1, O.BASE_OBS_DIM)
-    want = {O.OBS_U: 0.25, O.OBS_V: -0.125, O.OBS_R: 0.25, O.OBS_COS_PSI: math.sqrt(3) / 2, O.OBS_SIN_PSI: 0.5,
-            O.OBS_COS_E: 0.5, O.OBS_SIN_E: -math.sqrt(3) / 2, O.OBS_DIST: 0.5, O.OBS_F_HAT: 0.75, O.OBS_A_HAT: 0.5,
-            O.OBS_YDOT: 0.15, O.OBS_LAMBDA_PREV: 0.6}
+    assert obs.dtype == np.float32 and obs.shape == (1, observation.BASE_OBS_DIM)
+    want = {observation.OBS_U: 0.25, observation.OBS_V: -0.125, observation.OBS_R: 0.25,
+            observation.OBS_COS_PSI: math.sqrt(3) / 2, observation.OBS_SIN_PSI: 0.5,
+            observation.OBS_COS_E: 0.5, observation.OBS_SIN_E: -math.sqrt(3) / 2, observation.OBS_DIST: 0.5, observation.OBS_F_HAT: 0.75, observation.OBS_A_HAT: 0.5,
+            observation.OBS_YDOT: 0.15, observation.OBS_LAMBDA_PREV: 0.6}
     assert sorted(want) == list(range(12))
     for k, v in want.items():
         assert obs[0, k] == np.float32(v), k
 
 
 def test_lambda_slot():
-    assert O.lambda_slot(False, a(1.5), a(0.2), 3.0, 0.5)[0] == 0.5
-    assert O.lambda_slot(True, a(1.5), a(0.2), 3.0, 0.5)[0] == pytest.approx(0.4)
-    assert O.lambda_slot(False, a(0.0), a(0.0), 0.0, 0.5)[0] == 0.0  # lambda_max = 0 does not divide by zero
+    assert observation.lambda_slot(False, a(1.5), a(0.2), 3.0, 0.5)[0] == 0.5
+    assert observation.lambda_slot(True, a(1.5), a(0.2), 3.0, 0.5)[0] == pytest.approx(0.4)
+    assert observation.lambda_slot(False, a(0.0), a(0.0), 0.0, 0.5)[0] == 0.0  # lambda_max = 0 does not divide by zero
 
 
 # ---------------------------------------------------------------------- eq. 31
@@ -69,11 +72,12 @@ def test_obstacle_features_by_hand():
     beams = np.full((3, 11), 4.0)
     beams[0, 2], beams[0, 8] = 1.0, 2.0  # something right (beam 2) and left (beam 8)
     beams[1, 5] = 0.5  # the centre beam: nearest, and not counted left or right
-    f = O.obstacle_features(beams, a(0.3, BIG, 6.0), OFFSETS, 4.0)
+    f = observation.obstacle_features(beams, a(0.3, BIG, 6.0), OFFSETS, 4.0)
     assert f.dtype == np.float32 and f.shape == (3, 15)
     np.testing.assert_array_equal(f[:, :11], (beams / 4.0).astype(np.float32))
-    c, dlr, ce, se = (f[:, O.OBS_CLEARANCE - 12], f[:, O.OBS_DELTA_LR - 12], f[:, O.OBS_COS_E_OBS - 12],
-                      f[:, O.OBS_SIN_E_OBS - 12])
+    c, dlr, ce, se = (f[:, observation.OBS_CLEARANCE - 12], f[:, observation.OBS_DELTA_LR - 12],
+                      f[:, observation.OBS_COS_E_OBS - 12],
+                      f[:, observation.OBS_SIN_E_OBS - 12])
     np.testing.assert_allclose(c, [0.075, 1.0, 1.0], rtol=1e-6)  # clearance capped at the range
     # left mean (beams 6-10) minus right mean (beams 0-4), in range units
     np.testing.assert_allclose(dlr, [(18.0 / 5 - 17.0 / 5) / 4, 0.0, 0.0], atol=1e-7)
@@ -83,7 +87,8 @@ def test_obstacle_features_by_hand():
 
 
 def test_obstacle_feature_indices():
-    assert (O.OBS_BEAMS, O.OBS_CLEARANCE, O.OBS_DELTA_LR, O.OBS_COS_E_OBS, O.OBS_SIN_E_OBS) == (12, 23, 24, 25, 26)
+    assert (observation.OBS_BEAMS, observation.OBS_CLEARANCE, observation.OBS_DELTA_LR, observation.OBS_COS_E_OBS,
+            observation.OBS_SIN_E_OBS) == (12, 23, 24, 25, 26)
 
 
 # ------------------------------------------------------------ hull and clearance
@@ -91,15 +96,15 @@ def test_hull_points_world(model):
     P = model.P
     lb, l1, l2 = (CFG.num("fish.geometry." + k) for k in ("body_length", "link1_length", "link2_length"))
     aj = CFG.num("fish.geometry.com_to_joint1")
-    h = O.hull_points_world(a(1.0), a(2.0), a(math.pi / 2), np.zeros((1, 2)), P)[0]
+    h = observation.hull_points_world(a(1.0), a(2.0), a(math.pi / 2), np.zeros((1, 2)), P)[0]
     # straight fish heading +y from (1, 2): nose ahead, the tail behind along -y
     np.testing.assert_allclose(h, [[1, 2 + lb / 2], [1, 2], [1, 2 - aj], [1, 2 - aj - l1], [1, 2 - aj - l1 - l2]],
                                atol=1e-12)
-    h = O.hull_points_world(a(0.0), a(0.0), a(0.0), np.array([[math.pi / 2, 0.0]]), P)[0]
+    h = observation.hull_points_world(a(0.0), a(0.0), a(0.0), np.array([[math.pi / 2, 0.0]]), P)[0]
     np.testing.assert_allclose(h[3], [-aj, l1], atol=1e-12)  # theta1 = 90 deg: link 1 points left
     np.testing.assert_allclose(h[4], [-aj, l1 + l2], atol=1e-12)
     # both at once: heading +y, link 1 bent to the fish's left, which is world -x
-    h = O.hull_points_world(a(1.0), a(2.0), a(math.pi / 2), np.array([[math.pi / 2, 0.0]]), P)[0]
+    h = observation.hull_points_world(a(1.0), a(2.0), a(math.pi / 2), np.array([[math.pi / 2, 0.0]]), P)[0]
     np.testing.assert_allclose(h[3], [1.0 - l1, 2.0 - aj], atol=1e-12)
 
 
@@ -117,24 +122,25 @@ def test_hull_clearance_by_hand(model):
     l1, l2, aj = (CFG.num("fish.geometry." + k) for k in ("link1_length", "link2_length", "com_to_joint1"))
     straight = np.zeros((1, 2))
     # circle beside the CoM: the CoM is the hull point nearest to it
-    c = O.hull_clearance(a(0.0), a(0.0), a(0.0), straight, *_one(circles=[(0.0, 0.5, 0.2)]), model.P, hw)
+    c = observation.hull_clearance(a(0.0), a(0.0), a(0.0), straight, *_one(circles=[(0.0, 0.5, 0.2)]), model.P, hw)
     assert c[0] == pytest.approx(0.3 - hw, abs=1e-12)
     # a wall behind the tail tip
     tip = aj + l1 + l2
-    c = O.hull_clearance(a(0.0), a(0.0), a(0.0), straight, *_one(rects=[(-tip - 0.5, 0.0, 0.4, 2.0, 0.0)]), model.P, hw)
+    c = observation.hull_clearance(a(0.0), a(0.0), a(0.0), straight, *_one(rects=[(-tip - 0.5, 0.0, 0.4, 2.0, 0.0)]),
+                                   model.P, hw)
     assert c[0] == pytest.approx(0.3 - hw, abs=1e-12)
     # overlap is negative clearance
-    c = O.hull_clearance(a(0.0), a(0.0), a(0.0), straight, *_one(circles=[(0.0, 0.0, 0.1)]), model.P, hw)
+    c = observation.hull_clearance(a(0.0), a(0.0), a(0.0), straight, *_one(circles=[(0.0, 0.0, 0.1)]), model.P, hw)
     assert c[0] == pytest.approx(-0.1 - hw, abs=1e-12)
 
 
 def test_hull_clearance_without_obstacles_is_big(model):
     hw = 0.025
-    assert O.hull_clearance(a(0.0), a(0.0), a(0.0), np.zeros((1, 2)), *_one(), model.P, hw)[0] == BIG
+    assert observation.hull_clearance(a(0.0), a(0.0), a(0.0), np.zeros((1, 2)), *_one(), model.P, hw)[0] == BIG
     # in a batch with obstacles, the fish without any still reads BIG
     c1, m1, r1, q1 = _one(circles=[(0.0, 0.5, 0.2)])
     c2, m2, r2, q2 = _one()
-    cl = O.hull_clearance(a(0.0, 0.0), a(0.0, 0.0), a(0.0, 0.0), np.zeros((2, 2)), np.concatenate([c1, c2]),
+    cl = observation.hull_clearance(a(0.0, 0.0), a(0.0, 0.0), a(0.0, 0.0), np.zeros((2, 2)), np.concatenate([c1, c2]),
                           np.concatenate([m1, m2]), np.concatenate([r1, r2]), np.concatenate([q1, q2]), model.P, hw)
     assert cl[0] == pytest.approx(0.3 - hw) and cl[1] == BIG
 
@@ -142,14 +148,14 @@ def test_hull_clearance_without_obstacles_is_big(model):
 # ------------------------------------------------------------------------ events
 def test_episode_events():
     d, c = a(0.10, 0.15, 0.16, 0.05), a(1.0, 0.0, -0.1, 0.0)
-    s, k = O.episode_events("target", d, c, 0.15, 0.0)
+    s, k = observation.episode_events("target", d, c, 0.15, 0.0)
     assert s.tolist() == [True, True, False, True] and not k.any()
-    s, k = O.episode_events("obstacle", d, c, 0.15, 0.0)
+    s, k = observation.episode_events("obstacle", d, c, 0.15, 0.0)
     assert k.tolist() == [False, True, True, True]  # clearance <= 0 is a collision
     assert s.tolist() == [True, False, False, False]  # arriving while colliding is not a success
-    s, k = O.episode_events("obstacle", d, c, 0.15, -0.05)
+    s, k = observation.episode_events("obstacle", d, c, 0.15, -0.05)
     assert k.tolist() == [False, False, True, False]
-    s, k = O.episode_events("station", a(0.0, 2.0), a(-1.0, -1.0), 0.15, 0.0)
+    s, k = observation.episode_events("station", a(0.0, 2.0), a(-1.0, -1.0), 0.15, 0.0)
     assert not s.any() and not k.any()
 
 
@@ -224,9 +230,9 @@ def test_sensor_noise_scaling_and_clipping():
 
 
 def test_state_of_names_the_columns(model):
-    S = np.arange(2 * L.STATE_DIM, dtype=float).reshape(2, L.STATE_DIM)
-    x, y, psi, r, yd = O.state_of(S)
-    for got, col in ((x, L.X), (y, L.Y), (psi, L.PSI), (r, L.R), (yd, L.YDOT_LP)):
+    S = np.arange(2 * layout.STATE_DIM, dtype=float).reshape(2, layout.STATE_DIM)
+    x, y, psi, r, yd = observation.state_of(S)
+    for got, col in ((x, layout.X), (y, layout.Y), (psi, layout.PSI), (r, layout.R), (yd, layout.YDOT_LP)):
         np.testing.assert_array_equal(got, S[:, col])
 
 
@@ -237,7 +243,7 @@ def test_servo_limit_is_the_configured_angle(model):
 def test_settings_follow_the_given_config_and_are_immutable():
     import dataclasses
     cfg = CFG.override("tasks.observation.speed_scale", 0.7).override("sensor.range_sensor.max_range", 3.0)
-    sc, sensor = O.Scales.from_config(cfg), RangeSensor.from_config(cfg)
+    sc, sensor = observation.Scales.from_config(cfg), RangeSensor.from_config(cfg)
     assert sc.speed == 0.7 and sensor.max_range == 3.0
     for obj, field in ((sc, "speed"), (sensor, "max_range")):
         with pytest.raises(dataclasses.FrozenInstanceError):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from robofish_ros.core import config
-from robofish_ros.core import rewards as RW
+from robofish_ros.core import rewards
 from robofish_ros.core.obstacles import BIG
 from robofish_ros.core.scenarios import Scenario
 from robofish_ros.core.tasks import BatchTask
@@ -32,7 +32,7 @@ def slots(circles=(), rects=()):
 
 # ----------------------------------------------------------------- e_free (eq. 34)
 def test_free_space_error_without_obstacles_is_the_goal_bearing():
-    e = RW.free_space_error(a(1.0), a(2.0), a(0.25), a(4.0, 6.0)[None], *slots(), 0.05, 0.05)
+    e = rewards.free_space_error(a(1.0), a(2.0), a(0.25), a(4.0, 6.0)[None], *slots(), 0.05, 0.05)
     assert e[0] == pytest.approx(math.atan2(4.0, 3.0) - 0.25, abs=1e-12)
 
 
@@ -40,18 +40,20 @@ def test_free_space_error_without_obstacles_is_the_goal_bearing():
 def test_free_space_error_repulsion_from_a_circle(psi, expect):
     """Circle of radius 0.5 centred 1 m to the right of the fish (below it): sd = 0.5, with eps = 0.5
     the gain is beta / 1^2 / 1 = beta, pushing along +y. Goal along +x, beta = 1: d_free = (1, 1)."""
-    e = RW.free_space_error(a(0.0), a(0.0), a(psi), a(3.0, 0.0)[None], *slots(circles=[(0.0, -1.0, 0.5)]), 1.0, 0.5)
+    e = rewards.free_space_error(a(0.0), a(0.0), a(psi), a(3.0, 0.0)[None], *slots(circles=[(0.0, -1.0, 0.5)]), 1.0,
+                                 0.5)
     assert e[0] == pytest.approx(expect, abs=1e-12)
 
 
 def test_free_space_error_inside_an_obstacle_and_distance_law():
     # CoM 0.2 m inside a circle centred 0.3 m below: max(sd, 0) = 0 -> gain beta / eps^2 / |r|
     beta, eps = 0.02, 0.1
-    e = RW.free_space_error(a(0.0), a(0.0), a(0.0), a(5.0, 0.0)[None], *slots(circles=[(0.0, -0.3, 0.5)]), beta, eps)
+    e = rewards.free_space_error(a(0.0), a(0.0), a(0.0), a(5.0, 0.0)[None], *slots(circles=[(0.0, -0.3, 0.5)]), beta,
+                                 eps)
     assert math.tan(e[0]) == pytest.approx(beta / eps ** 2, rel=1e-12)  # |r| cancels: k r_y = beta / eps^2
     # a rectangle 2 m ahead-left: sd to its face, repulsion along centre -> CoM
     rect = (2.0, 2.0, 2.0, 2.0, 0.0)  # face at x = 1 / y = 1, nearest point (1, 1): sd = sqrt(2)
-    e = RW.free_space_error(a(0.0), a(0.0), a(0.0), a(0.0, -5.0)[None], *slots(rects=[rect]), 1.0, 0.0)
+    e = rewards.free_space_error(a(0.0), a(0.0), a(0.0), a(0.0, -5.0)[None], *slots(rects=[rect]), 1.0, 0.0)
     k = 1.0 / 2.0 / math.hypot(2, 2)
     assert e[0] == pytest.approx(math.atan2(-1.0 - 2 * k, -2 * k), abs=1e-12)
 
@@ -59,20 +61,21 @@ def test_free_space_error_inside_an_obstacle_and_distance_law():
 def test_free_space_error_symmetric_obstacles_cancel_and_empty_slots_count_nothing():
     c, cm, r, rm = slots(circles=[(2.0, 1.0, 0.4), (2.0, -1.0, 0.4), (9.0, 9.0, 0.5)])
     cm[0, 2] = False  # an unused slot with stale numbers in it
-    e = RW.free_space_error(a(0.0), a(0.0), a(0.1), a(5.0, 0.0)[None], c, cm, r, rm, 0.3, 0.05)
+    e = rewards.free_space_error(a(0.0), a(0.0), a(0.1), a(5.0, 0.0)[None], c, cm, r, rm, 0.3, 0.05)
     assert e[0] == pytest.approx(-0.1, abs=1e-12)
 
 
 # ------------------------------------------------------------------------ e_obs
 def test_obstacle_bearing_points_at_the_nearest_surface():
     # circle 2 m to the east, fish heading north: the obstacle is at -90 deg
-    e = RW.obstacle_bearing(a(0.0), a(0.0), a(math.pi / 2), *slots(circles=[(2.0, 0.0, 0.5)]))
+    e = rewards.obstacle_bearing(a(0.0), a(0.0), a(math.pi / 2), *slots(circles=[(2.0, 0.0, 0.5)]))
     assert e[0] == pytest.approx(-math.pi / 2, abs=1e-12)
     # rectangle's nearest point is its corner (1, 1): 45 deg, fish heading -45 deg -> +90 deg
-    e = RW.obstacle_bearing(a(0.0), a(0.0), a(-math.pi / 4), *slots(rects=[(2.0, 2.0, 2.0, 2.0, 0.0)]))
+    e = rewards.obstacle_bearing(a(0.0), a(0.0), a(-math.pi / 4), *slots(rects=[(2.0, 2.0, 2.0, 2.0, 0.0)]))
     assert e[0] == pytest.approx(math.pi / 2, abs=1e-12)
     # the nearer of two: a face straight behind (x = -1) beats a circle 3 m ahead
-    e = RW.obstacle_bearing(a(0.0), a(0.0), a(0.0), *slots(circles=[(3.5, 0.0, 0.5)], rects=[(-2.0, 0.0, 2.0, 4.0, 0.0)]))
+    e = rewards.obstacle_bearing(a(0.0), a(0.0), a(0.0),
+                                 *slots(circles=[(3.5, 0.0, 0.5)], rects=[(-2.0, 0.0, 2.0, 4.0, 0.0)]))
     assert abs(e[0]) == pytest.approx(math.pi, abs=1e-12)
 
 
@@ -81,14 +84,14 @@ def test_obstacle_bearing_points_at_the_nearest_surface():
                                          (0.7, 0.125, 0.0), (0.8, 0.0, 0.0), (1.5, 0.0, 0.0), (BIG, 0.0, 0.0),
                                          (-0.1, 1.125, 1.5625)])
 def test_proximity_and_nearness(c, rho, eta):
-    assert RW.proximity(a(c), 0.8)[0] == pytest.approx(rho, abs=1e-12)
-    assert RW.nearness(a(c), 0.4)[0] == pytest.approx(eta, abs=1e-12)
+    assert rewards.proximity(a(c), 0.8)[0] == pytest.approx(rho, abs=1e-12)
+    assert rewards.nearness(a(c), 0.4)[0] == pytest.approx(eta, abs=1e-12)
 
 
 def test_clearance_recovery_and_its_state():
     c = a(0.35, 0.30, 0.95, 1.20, 0.50, BIG, 1.0)
     prev = a(0.30, 0.35, 0.90, 1.00, BIG, BIG, 0.9)
-    rec, state = RW.clearance_recovery(c, prev, 1.0)
+    rec, state = rewards.clearance_recovery(c, prev, 1.0)
     # regained 5 cm | lost ground | regained 5 cm just inside the range | outside the range |
     # first step after reset (previous = BIG) | no obstacle at all | at the range itself (outside)
     np.testing.assert_allclose(rec, [0.05, 0.0, 0.05, 0.0, 0.0, 0.0, 0.0], atol=1e-12)
@@ -100,7 +103,7 @@ def test_safe_pass_fires_once_per_obstacle_behind_the_fish():
     start, target = a(0.0, 0.0, 0.0)[None], a(10.0, 0.0)[None]
     # circle at s = 5 with radius 0.5 (passed beyond s = 5.5); 0.6 x 0.8 bar at s = 3 (half-diagonal 0.5)
     c, cm, r, rm = slots(circles=[(5.0, 1.0, 0.5)], rects=[(3.0, -1.0, 0.6, 0.8, 0.3)])
-    cen, valid, ext = RW.obstacle_slots(c, cm, r, rm)
+    cen, valid, ext = rewards.obstacle_slots(c, cm, r, rm)
     assert ext[0, 0] == pytest.approx(0.5) and ext[0, 4] == pytest.approx(0.5)
     assert valid[0].tolist() == [True, False, False, False, True, False, False, False]
     np.testing.assert_array_equal(cen[0, [0, 4]], [[5.0, 1.0], [3.0, -1.0]])
@@ -108,17 +111,17 @@ def test_safe_pass_fires_once_per_obstacle_behind_the_fish():
     clear = a(0.5)
     expect = [(3.4, []), (3.6, [4]), (4.0, []), (5.5, []), (5.6, [0]), (8.0, []), (9.0, [])]  # 5.5: at the edge
     for x, fired in expect:
-        safe, passed = RW.safe_pass_events(a(x), a(0.2), start, target, cen, valid, ext, passed, clear, 0.1)
+        safe, passed = rewards.safe_pass_events(a(x), a(0.2), start, target, cen, valid, ext, passed, clear, 0.1)
         assert np.flatnonzero(safe[0]).tolist() == fired, x
     assert np.flatnonzero(passed[0]).tolist() == [0, 4]
 
 
 def test_an_unsafe_pass_is_booked_but_not_paid():
     start, target = a(0.0, 0.0, 0.0)[None], a(10.0, 0.0)[None]
-    cen, valid, ext = RW.obstacle_slots(*slots(circles=[(5.0, 1.0, 0.5)]))
+    cen, valid, ext = rewards.obstacle_slots(*slots(circles=[(5.0, 1.0, 0.5)]))
     passed = np.zeros((1, 8), bool)
     for x, mc in ((5.6, 0.10), (7.0, 0.5)):  # clearance at the bar (0.10 is not > 0.10), then far away
-        safe, passed = RW.safe_pass_events(a(x), a(0.0), start, target, cen, valid, ext, passed, a(mc), 0.1)
+        safe, passed = rewards.safe_pass_events(a(x), a(0.0), start, target, cen, valid, ext, passed, a(mc), 0.1)
         assert not safe.any()
         assert passed[0, 0]
 
@@ -127,21 +130,22 @@ def test_safe_pass_along_an_oblique_line():
     """Start (1, 1), target 5 m away along (0.6, 0.8): an obstacle 2 m down the line with radius 0.3
     is passed at 2.3 m along it, whatever the fish's lateral offset."""
     start, target = a(1.0, 1.0, 0.0)[None], a(4.0, 5.0)[None]
-    cen, valid, ext = RW.obstacle_slots(*slots(circles=[(1.0 + 1.2, 1.0 + 1.6, 0.3)]))
-    assert RW.along_track(a(2.2), a(2.6), start, target)[0] == pytest.approx(2.0, abs=1e-12)
+    cen, valid, ext = rewards.obstacle_slots(*slots(circles=[(1.0 + 1.2, 1.0 + 1.6, 0.3)]))
+    assert rewards.along_track(a(2.2), a(2.6), start, target)[0] == pytest.approx(2.0, abs=1e-12)
     for s, lateral, fires in ((2.25, 1.0, False), (2.35, 1.0, True), (2.35, -2.0, True)):
         x, y = 1.0 + 0.6 * s - 0.8 * lateral, 1.0 + 0.8 * s + 0.6 * lateral
-        safe, _ = RW.safe_pass_events(a(x), a(y), start, target, cen, valid, ext, np.zeros((1, 8), bool), a(1.0), 0.1)
+        safe, _ = rewards.safe_pass_events(a(x), a(y), start, target, cen, valid, ext, np.zeros((1, 8), bool), a(1.0),
+                                           0.1)
         assert bool(safe[0, 0]) == fires, (s, lateral)
 
 
 def test_progress_and_world_velocity():
-    vx, vy = RW.world_velocity(a(math.pi / 2, 0.6), np.array([[0.4, 0.1], [0.4, 0.1]]))
+    vx, vy = rewards.world_velocity(a(math.pi / 2, 0.6), np.array([[0.4, 0.1], [0.4, 0.1]]))
     assert (vx[0], vy[0]) == pytest.approx((-0.1, 0.4), abs=1e-12)
     c, s = math.cos(0.6), math.sin(0.6)  # R(psi) (u, v)
     assert (vx[1], vy[1]) == pytest.approx((c * 0.4 - s * 0.1, s * 0.4 + c * 0.1), abs=1e-12)
-    assert RW.progress_speed(a(0.3), a(0.4), a(6.0), a(8.0), a(10.0))[0] == pytest.approx(0.5, abs=1e-12)
-    assert RW.progress_speed(a(0.3), a(0.4), a(0.0), a(0.0), a(0.0))[0] == 0.0  # at the target
+    assert rewards.progress_speed(a(0.3), a(0.4), a(6.0), a(8.0), a(10.0))[0] == pytest.approx(0.5, abs=1e-12)
+    assert rewards.progress_speed(a(0.3), a(0.4), a(0.0), a(0.0), a(0.0))[0] == 0.0  # at the target
 
 
 # --------------------------------------------------------- the task's reward stream
@@ -254,8 +258,8 @@ def test_along_track_per_fish_for_points_and_slots():
     """Two fish with their own start-target lines; one point per fish and two per fish (obstacle slots)."""
     start = np.array([[1.0, 2.0, 0.0], [-1.0, 0.0, 0.0]])
     target = np.array([[4.0, 6.0], [-1.0, 5.0]])  # directions (0.6, 0.8) and (0, 1)
-    s = RW.along_track(a(1.0 + 0.6 * 2 - 0.8, -3.0), a(2.0 + 0.8 * 2 + 0.6, 1.5), start, target)
+    s = rewards.along_track(a(1.0 + 0.6 * 2 - 0.8, -3.0), a(2.0 + 0.8 * 2 + 0.6, 1.5), start, target)
     np.testing.assert_allclose(s, [2.0, 1.5], atol=1e-12)
     px = np.array([[1.0, 4.0], [7.0, -1.0]])
     py = np.array([[2.0, 6.0], [0.5, -2.0]])
-    np.testing.assert_allclose(RW.along_track(px, py, start, target), [[0.0, 5.0], [0.5, -2.0]], atol=1e-12)
+    np.testing.assert_allclose(rewards.along_track(px, py, start, target), [[0.0, 5.0], [0.5, -2.0]], atol=1e-12)

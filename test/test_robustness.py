@@ -13,12 +13,12 @@ from robofish_ros.cli import main
 from robofish_ros.control import load_policy
 from robofish_ros.core import config as _config
 from robofish_ros.core import currents
-from robofish_ros.core import params as PP
+from robofish_ros.core import params
 from robofish_ros.core import protocols
 from robofish_ros.core.scenarios import Scenario
 from robofish_ros.core.sensor import RangeSensor
 from robofish_ros.core.tasks import BatchTask
-from robofish_ros.evaluation import robustness as RB
+from robofish_ros.evaluation import robustness
 from robofish_ros.evaluation import runner, stats
 
 CFG = _config.default()
@@ -42,12 +42,12 @@ def _differing(a: _config.Config, b: _config.Config) -> dict:
 
 
 # the packed parameters each config key reaches (an independent list, written out here)
-P_OF = {"fish.inertia.added_mass_surge": PP.P_M11, "fish.inertia.added_mass_sway": PP.P_M22,
-        "fish.inertia.added_yaw_inertia": PP.P_M33, "fish.damping.surge_linear": PP.P_DU,
-        "fish.damping.surge_quadratic": PP.P_DUU, "fish.damping.sway_linear": PP.P_DV,
-        "fish.damping.sway_quadratic": PP.P_DVV, "fish.damping.yaw_linear": PP.P_DR,
-        "fish.damping.yaw_quadratic": PP.P_DRR, "cpg.oscillator.tau": PP.P_TAU0,
-        "fish.joint_actuator.stall_torque": PP.P_ACT_STALL, "fish.joint_actuator.envelope": PP.P_ACT_ON}
+P_OF = {"fish.inertia.added_mass_surge": params.P_M11, "fish.inertia.added_mass_sway": params.P_M22,
+        "fish.inertia.added_yaw_inertia": params.P_M33, "fish.damping.surge_linear": params.P_DU,
+        "fish.damping.surge_quadratic": params.P_DUU, "fish.damping.sway_linear": params.P_DV,
+        "fish.damping.sway_quadratic": params.P_DVV, "fish.damping.yaw_linear": params.P_DR,
+        "fish.damping.yaw_quadratic": params.P_DRR, "cpg.oscillator.tau": params.P_TAU0,
+        "fish.joint_actuator.stall_torque": params.P_ACT_STALL, "fish.joint_actuator.envelope": params.P_ACT_ON}
 EXPECTED = {  # perturbation -> {config key: factor} it must apply, and nothing else
     "added-mass-20": {k: 0.8 for k in list(P_OF)[:3]}, "added-mass+20": {k: 1.2 for k in list(P_OF)[:3]},
     "hull-drag-30": {k: 0.7 for k in list(P_OF)[3:9]}, "hull-drag+30": {k: 1.3 for k in list(P_OF)[3:9]},
@@ -58,8 +58,8 @@ EXPECTED = {  # perturbation -> {config key: factor} it must apply, and nothing 
 
 
 def test_every_declared_perturbation_is_checked_here():
-    assert set(EXPECTED) == set(RB.BY_NAME)
-    for p in RB.PERTURBATIONS:
+    assert set(EXPECTED) == set(robustness.BY_NAME)
+    for p in robustness.PERTURBATIONS:
         assert p.reason and p.unit and p.label
 
 
@@ -67,8 +67,8 @@ def test_every_declared_perturbation_is_checked_here():
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_a_perturbation_changes_exactly_its_fields_by_its_factor(name, envelope):
     base = CFG.override("fish.joint_actuator.envelope", envelope)
-    p = RB.BY_NAME[name]
-    pert = RB.perturbed_config(p, base)
+    p = robustness.BY_NAME[name]
+    pert = robustness.perturbed_config(p, base)
     diff = _differing(base, pert)
     want = dict(EXPECTED[name])
     # the torque loss means nothing without the torque-speed envelope: it switches it on
@@ -80,7 +80,7 @@ def test_a_perturbation_changes_exactly_its_fields_by_its_factor(name, envelope)
         assert new == pytest.approx(old * factor, rel=1e-15)
     assert int(pert["fish.joint_actuator.envelope"]) == (1 if name in ("stall-torque-30", "servo-envelope") else envelope)
     # the packed parameters: exactly the slots these keys reach move
-    Pb, Pp = PP.pack(base), PP.pack(pert)
+    Pb, Pp = params.pack(base), params.pack(pert)
     moved = set(np.flatnonzero(Pb != Pp))
     assert moved == {P_OF[k] for k in expected_keys if k in P_OF}
     for key, factor in want.items():
@@ -89,11 +89,11 @@ def test_a_perturbation_changes_exactly_its_fields_by_its_factor(name, envelope)
         elif key.startswith("fish.inertia"):  # M = rigid + added: only the added part scales
             assert Pp[P_OF[key]] - Pb[P_OF[key]] == pytest.approx((factor - 1.0) * base.num(key), rel=1e-12)
     if forced_on:
-        assert (Pb[PP.P_ACT_ON], Pp[PP.P_ACT_ON]) == (0.0, 1.0)
+        assert (Pb[params.P_ACT_ON], Pp[params.P_ACT_ON]) == (0.0, 1.0)
 
 
 def test_range_noise_x3_triples_the_readings_deviation():
-    pert = RB.perturbed_config(RB.BY_NAME["range-noise-x3"], CFG)
+    pert = robustness.perturbed_config(robustness.BY_NAME["range-noise-x3"], CFG)
     assert RangeSensor.from_config(pert).noise_std == pytest.approx(3 * RangeSensor.from_config(CFG).noise_std)
     sc = Scenario(start=(0.0, 0.0, 0.0), target=(5.0, 0.0), circles=np.array([[2.0, 0.2, 0.6]]),
                   rects=np.array([[1.0, 1.5, 0.4, 2.0, 0.0]]))
@@ -143,7 +143,7 @@ class _Spy(_Recorder):
 def test_delay_shows_the_policy_the_observation_of_one_period_ago():
     pr = protocols.build("target", 0, CFG).head(2)
     inner = _Recorder()
-    outer = _Spy(RB.DelayedPolicy(inner, 1))
+    outer = _Spy(robustness.DelayedPolicy(inner, 1))
     res = runner.run(outer, pr, CFG)
     k = len(outer.seen)
     assert k > 10 and len(inner.seen) == k
@@ -161,30 +161,30 @@ def test_delay_shows_the_policy_the_observation_of_one_period_ago():
 def test_current_replaces_only_the_scenarios_current():
     pr = protocols.build("target", 0, CFG).head(5)
     before = [sc.current.copy() for sc in pr.scenarios]
-    p = RB.BY_NAME["current-0.10"]
-    pp = RB.perturbed_protocol(p, pr)
-    want = currents.make("constant", RB.CURRENT_SPEED, math.radians(RB.CURRENT_DIRECTION))
+    p = robustness.BY_NAME["current-0.10"]
+    pp = robustness.perturbed_protocol(p, pr)
+    want = currents.make("constant", robustness.CURRENT_SPEED, math.radians(robustness.CURRENT_DIRECTION))
     for a, b, old in zip(pr.scenarios, pp.scenarios, before):
         np.testing.assert_array_equal(b.current, want)
         np.testing.assert_array_equal(a.current, old)  # the nominal protocol is untouched
         assert (a.start, a.target) == (b.start, b.target)
     assert (pp.groups, pp.noise_seeds, pp.time_limit) == (pr.groups, pr.noise_seeds, pr.time_limit)
-    assert RB.perturbed_protocol(RB.BY_NAME["delay-1"], pr) is pr
-    assert RB.perturbed_config(RB.BY_NAME["current-0.10"], CFG) is CFG
+    assert robustness.perturbed_protocol(robustness.BY_NAME["delay-1"], pr) is pr
+    assert robustness.perturbed_config(robustness.BY_NAME["current-0.10"], CFG) is CFG
 
 
 def test_not_applicable_says_why():
     nocpg = load_policy("builtin:td3nocpg-target", task="target", cfg=CFG)
     pid = load_policy("pid", task="target", cfg=CFG)
-    tau = RB.BY_NAME["cpg-tau+10"]
-    assert "direct joint drive" in RB.not_applicable(tau, nocpg, "target", CFG)
-    assert RB.not_applicable(tau, pid, "target", CFG) is None
-    assert "range beams" in RB.not_applicable(RB.BY_NAME["range-noise-x3"], pid, "target", CFG)
-    assert RB.not_applicable(RB.BY_NAME["range-noise-x3"], pid, "obstacle", CFG) is None
-    env = RB.BY_NAME["servo-envelope"]
+    tau = robustness.BY_NAME["cpg-tau+10"]
+    assert "direct joint drive" in robustness.not_applicable(tau, nocpg, "target", CFG)
+    assert robustness.not_applicable(tau, pid, "target", CFG) is None
+    assert "range beams" in robustness.not_applicable(robustness.BY_NAME["range-noise-x3"], pid, "target", CFG)
+    assert robustness.not_applicable(robustness.BY_NAME["range-noise-x3"], pid, "obstacle", CFG) is None
+    env = robustness.BY_NAME["servo-envelope"]
     on = CFG.override("fish.joint_actuator.envelope", 1)
-    assert RB.not_applicable(env, pid, "target", on) is not None
-    assert RB.not_applicable(env, pid, "target", CFG.override("fish.joint_actuator.envelope", 0)) is None
+    assert robustness.not_applicable(env, pid, "target", on) is not None
+    assert robustness.not_applicable(env, pid, "target", CFG.override("fish.joint_actuator.envelope", 0)) is None
 
 
 def _fake(success, arrival):
@@ -195,22 +195,22 @@ def _fake(success, arrival):
 def test_paired_counts_and_exact_mcnemar_by_hand():
     base = _fake([1, 1, 1, 0, 0, 1, 1], [10, 11, 12, 0, 0, 13, 14])
     pert = _fake([0, 0, 1, 0, 1, 0, 1], [0, 0, 15, 0, 9, 0, 14.5])
-    r = RB.paired(base, pert)
+    r = robustness.paired(base, pert)
     assert (r["nominal_only"], r["perturbed_only"], r["both_solved"]) == (3, 1, 2)
     assert r["mcnemar_exact_p"] == pytest.approx(2 * 5 / 16)  # 2 P(Binom(4, 1/2) <= 1) = 0.625
     assert r["arrival_change_median_s"] == pytest.approx((3.0 + 0.5) / 2)  # episodes 2 and 6: +3, +0.5
-    r = RB.paired(base, base)
+    r = robustness.paired(base, base)
     assert (r["nominal_only"], r["perturbed_only"], r["mcnemar_exact_p"]) == (0, 0, 1.0)
     # 8 discordant, all one way: 2 / 2^8
-    r = RB.paired(_fake([1] * 8 + [0], [10] * 9), _fake([0] * 9, [0] * 9))
+    r = robustness.paired(_fake([1] * 8 + [0], [10] * 9), _fake([0] * 9, [0] * 9))
     assert r["mcnemar_exact_p"] == pytest.approx(2 / 256)
     with pytest.raises(ValueError):
-        RB.paired(base, _fake([1], [1]))
+        robustness.paired(base, _fake([1], [1]))
 
 
 def test_unknown_perturbation_is_refused():
     with pytest.raises(ValueError, match="unknown perturbation 'mass'"):
-        RB.by_name(["mass"])
+        robustness.by_name(["mass"])
     with pytest.raises(SystemExit) as e:
         main(["robustness", "--perturbations", "mass"])
     assert e.value.code == 2

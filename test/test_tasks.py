@@ -283,7 +283,7 @@ def test_batch_task_defaults_and_reset_state():
 
 def test_obstacle_observation_carries_seeded_sensor_noise():
     """The beams the observation uses are the true ranges plus noise_std x the episode's own normal draws."""
-    from robofish_ros.core import layout as L
+    from robofish_ros.core import layout
     from robofish_ros.core.sensor import RangeSensor
     t = BatchTask("obstacle", 2)
     sc = Scenario(start=(0, 0, 0), target=(5.0, 0.0), circles=[[2.0, 0.3, 0.5]], rects=[[1.5, -1.2, 1.0, 0.4, 0.3]])
@@ -292,7 +292,7 @@ def test_obstacle_observation_carries_seeded_sensor_noise():
     obs, ex = t.observe(np.array([0, 1]))
     s = RangeSensor.from_config()
     S = t.S
-    true = s.true_ranges(S[:, L.X], S[:, L.Y], S[:, L.PSI], t.circles, t.cmask, t.rects, t.rmask)
+    true = s.true_ranges(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI], t.circles, t.cmask, t.rects, t.rmask)
     for i in range(2):
         noise = np.random.default_rng(40 + i).standard_normal(11)
         want = np.clip(true[i] + s.noise_std * noise, 0.0, s.max_range).astype(np.float32)

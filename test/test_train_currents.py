@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from robofish_ros.core import config as _config
-from robofish_ros.core import layout as L
+from robofish_ros.core import layout
 from robofish_ros.core import tasks as core_tasks
 from robofish_ros.learning.train import TrainArgs, train, validate
 
 
 def _relative_angle_deg(current, start, target):
     line = math.atan2(target[1] - start[1], target[0] - start[0])
-    return (math.degrees(current[L.CUR_DIR] - line) + 180.0) % 360.0 - 180.0
+    return (math.degrees(current[layout.CUR_DIR] - line) + 180.0) % 360.0 - 180.0
 
 
 class _Recorder:
@@ -61,13 +61,13 @@ def test_training_episodes_see_the_declared_currents(tmp_path, monkeypatch):
     alo, ahi = (float(v) for v in cfg["currents.train_cross.angle_range"])
     seen = _train(tmp_path, monkeypatch, train_currents="cross")
     assert len(seen) >= 48
-    wet = [(cp, s, t) for cp, s, t in seen if cp[L.CUR_KIND] != L.CURRENT_NONE]
+    wet = [(cp, s, t) for cp, s, t in seen if cp[layout.CUR_KIND] != layout.CURRENT_NONE]
     share = len(wet) / len(seen)
     p = cfg.num("currents.train_cross.probability")
     assert abs(share - p) < 4 * math.sqrt(p * (1 - p) / len(seen)) + 1e-9, (share, p)
-    speeds = np.array([cp[L.CUR_SPEED] for cp, _, _ in wet])
+    speeds = np.array([cp[layout.CUR_SPEED] for cp, _, _ in wet])
     angles = np.array([_relative_angle_deg(cp, s, t) for cp, s, t in wet])
-    assert all(cp[L.CUR_KIND] == L.CURRENT_CONSTANT for cp, _, _ in wet)
+    assert all(cp[layout.CUR_KIND] == layout.CURRENT_CONSTANT for cp, _, _ in wet)
     assert speeds.min() >= lo and speeds.max() <= hi and speeds.std() > 0.02  # drawn, not one value
     assert np.all(np.abs(angles) >= alo - 1e-9) and np.all(np.abs(angles) <= ahi + 1e-9)
     assert (angles > 0).any() and (angles < 0).any()  # both sides of the line
@@ -79,7 +79,7 @@ def test_training_episodes_see_the_declared_currents(tmp_path, monkeypatch):
 def test_without_the_option_training_is_in_still_water(tmp_path, monkeypatch):
     seen = _train(tmp_path, monkeypatch)
     assert len(seen) >= 48
-    assert all(cp[L.CUR_KIND] == L.CURRENT_NONE and cp[L.CUR_SPEED] == 0.0 for cp, _, _ in seen)
+    assert all(cp[layout.CUR_KIND] == layout.CURRENT_NONE and cp[layout.CUR_SPEED] == 0.0 for cp, _, _ in seen)
     assert _StubValidator.made == [{}] * 2  # the validation draw and its confirming second draw
 
 

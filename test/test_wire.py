@@ -30,15 +30,14 @@ def test_odometry_fields_match_rclpy(frame, child):
 
 
 def test_state_rows_round_trip():
-    from robofish_ros.core import layout as L
+    from robofish_ros.core import layout
     from robofish_ros.core.sim import FishModel
-    from robofish_ros.nodes import wire as W
-
+    from robofish_ros.nodes import wire
     m = FishModel.from_config()
-    S = np.random.default_rng(0).normal(size=(1, L.STATE_DIM))
+    S = np.random.default_rng(0).normal(size=(1, layout.STATE_DIM))
     INP = m.inputs(1, lam=0.7, kappa=1.2)
-    fish = np.array([[1.5, *W.fish_row(S[0])]])
-    cpg = np.array([[1.5, *W.cpg_row(S[0], INP[0])]])
-    S2, INP2 = W.states_from_rows(fish, cpg, direct=False)
+    fish = np.array([[1.5, *wire.fish_row(S[0])]])
+    cpg = np.array([[1.5, *wire.cpg_row(S[0], INP[0])]])
+    S2, INP2 = wire.states_from_rows(fish, cpg, direct=False)
     np.testing.assert_array_equal(S2, S)
     np.testing.assert_array_equal(INP2, INP)

@@ -25,7 +25,7 @@ from ..core.scenarios import Scenario
 from ..core.sim import FishModel
 from ..evaluation.evaluate import episode_lines, summary_lines, write_episodes
 from ..evaluation.runner import result_from_states, summarize
-from ..nodes import wire as W
+from ..nodes import wire
 from .output import emit, json_safe
 
 TOPIC_EVENT, TOPIC_FISH, TOPIC_CPG = "episode/event", "fish/state", "cpg/state"
@@ -114,7 +114,7 @@ def states_of(ep: dict) -> dict:
     c = np.asarray(ep["cpg"], float)
     if not np.array_equal(f[:, 0], c[:, 0]):
         raise BagError(f"episode {ep['start']['episode']}: body and CPG states are at different times")
-    S, INP = W.states_from_rows(f, c, bool(ep["start"].get("direct")))
+    S, INP = wire.states_from_rows(f, c, bool(ep["start"].get("direct")))
     return {"t": f[:, 0], "S": S, "INP": INP, "ended": ep["end"].get("outcome") == "diverged"}
 
 

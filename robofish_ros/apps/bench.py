@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from ..core import layout as L
+from ..core import layout
 from ..core.sim import FishModel
 from .output import emit, save_json
 
@@ -22,7 +22,7 @@ def bench_sim(envs: int = 1024, seconds: float = 5.0, substeps: int = 10) -> dic
     S = m.initial_state(envs, psi=0.0)
     T = np.zeros(envs)
     INP = m.inputs(envs, lam=rng.uniform(-3, 3, envs), kappa=rng.uniform(0.6, 1.4, envs))
-    CP = np.zeros((envs, L.CURRENT_DIM))
+    CP = np.zeros((envs, layout.CURRENT_DIM))
     m.advance(S, T, INP, CP, substeps)  # compile / warm up
     steps = 0
     t0 = time.perf_counter()
@@ -33,7 +33,7 @@ def bench_sim(envs: int = 1024, seconds: float = 5.0, substeps: int = 10) -> dic
     # one fish, one physics step per call, through the public single-fish API
     s1 = m.initial_state(1)[0]
     inp1 = m.inputs(1)[0]
-    cp1 = np.zeros(L.CURRENT_DIM)
+    cp1 = np.zeros(layout.CURRENT_DIM)
     t1 = 0.0
     for _ in range(200):
         s1, t1 = m.step(s1, t1, inp1, cp1, 1)
@@ -47,7 +47,7 @@ def bench_sim(envs: int = 1024, seconds: float = 5.0, substeps: int = 10) -> dic
     S1 = m.initial_state(1)
     T1 = np.zeros(1)
     I1 = m.inputs(1)
-    C1 = np.zeros((1, L.CURRENT_DIM))
+    C1 = np.zeros((1, layout.CURRENT_DIM))
     k = 0
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < min(seconds, 2.0):

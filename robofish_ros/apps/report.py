@@ -23,7 +23,7 @@ import numpy as np
 from ..control import POLICY_DIR, PIDCPGPolicy, PIDConfig, load_policy
 from ..control.policy_file import SUFFIX
 from ..core import config as _config
-from ..core import layout as L
+from ..core import layout
 from ..core.modulation import kappa_range
 from ..core.openloop import gait_metrics, simulate, turn_time
 from ..evaluation import compare as _compare
@@ -311,7 +311,7 @@ def hard_reach(cfg, results: dict) -> dict:
         t_turn = float(turn_t[k]) if k < len(turned) else math.inf
         rows.append({"episode": i, "group": pr.groups[i],
                      "distance_m": float(math.hypot(sc.target[0] - sc.start[0], sc.target[1] - sc.start[1])),
-                     "bearing_deg": bearing, "current_mps": float(sc.current[L.CUR_SPEED]), "along_mps": along,
+                     "bearing_deg": bearing, "current_mps": float(sc.current[layout.CUR_SPEED]), "along_mps": along,
                      "across_mps": across, "straight_time_top_s": t_top, "straight_time_nominal_s": t_nom,
                      "turn_s": t_turn, "turn_then_straight_nominal_s": t_turn + t_nom,
                      "makeable_top": bool(t_top <= limit), "makeable_nominal": bool(t_nom <= limit),
@@ -337,7 +337,7 @@ def _turn_curve(cfg, lam: float, limit: float):
     """(degrees turned so far, time) of a fish that starts from rest with the full bias ``lam`` (open loop): the
     time to face a target at a given bearing, non-decreasing in the angle."""
     run = simulate(limit, bias=lam, cfg=cfg)
-    turned = np.abs(np.degrees(np.unwrap(run["states"][:, L.PSI] - run["states"][0, L.PSI])))
+    turned = np.abs(np.degrees(np.unwrap(run["states"][:, layout.PSI] - run["states"][0, layout.PSI])))
     return np.maximum.accumulate(turned), run["t"]
 
 

@@ -18,14 +18,14 @@ from pathlib import Path
 
 from ..core import config as _config
 from ..evaluation import figures
-from ..evaluation import robustness as RB
+from ..evaluation import robustness
 from .output import emit, interrupt_code, json_safe, save_figure, write_json
 
 
 def _controllers(specs) -> list[tuple[str, str]]:
     if not specs:
-        return list(RB.CONTROLLERS)
-    names = {**{spec: label for label, spec in RB.CONTROLLERS}, **RB.OTHER_NAMES}
+        return list(robustness.CONTROLLERS)
+    names = {**{spec: label for label, spec in robustness.CONTROLLERS}, **robustness.OTHER_NAMES}
     names.update({spec.replace("builtin:", ""): label for spec, label in list(names.items())})
     return [(names.get(s, s), s) for s in specs]
 
@@ -69,10 +69,10 @@ def command_line(a) -> str:
 
 def command(a) -> int:
     cfg = _config.default()
-    perts = RB.by_name(a.perturbations) if a.perturbations else list(RB.PERTURBATIONS)
+    perts = robustness.by_name(a.perturbations) if a.perturbations else list(robustness.PERTURBATIONS)
     log = (lambda line: print(line, file=sys.stderr, flush=True)) if not a.no_progress else None
     try:
-        t = RB.run_table(_controllers(a.policy), a.protocol, a.seed, a.episodes, perts, cfg, log=log)
+        t = robustness.run_table(_controllers(a.policy), a.protocol, a.seed, a.episodes, perts, cfg, log=log)
     except KeyboardInterrupt as e:
         code, name = interrupt_code(e)
         r = {"error": f"interrupted ({name}) before every run finished; nothing written", "interrupted": name}

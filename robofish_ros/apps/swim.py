@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core import config as _config
-from ..core import layout as L
+from ..core import layout
 from ..core.modulation import kappa_range
 from ..core.openloop import gait_metrics, simulate
 from .output import emit, save_figure
@@ -23,9 +23,9 @@ def swim_figure(run: dict, metrics: dict, path: str | Path, title: str = "") -> 
 
     t, S, th = run["t"], run["states"], run["theta"]
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.4))
-    ax[0].plot(S[:, L.X], S[:, L.Y], lw=1.5)
-    ax[0].plot(S[0, L.X], S[0, L.Y], "go", label="start")
-    ax[0].plot(S[-1, L.X], S[-1, L.Y], "rs", label="end")
+    ax[0].plot(S[:, layout.X], S[:, layout.Y], lw=1.5)
+    ax[0].plot(S[0, layout.X], S[0, layout.Y], "go", label="start")
+    ax[0].plot(S[-1, layout.X], S[-1, layout.Y], "rs", label="end")
     ax[0].set_aspect("equal", adjustable="datalim")
     ax[0].set_xlabel("x (m)")
     ax[0].set_ylabel("y (m)")

@@ -46,7 +46,7 @@ import math
 
 from numba import njit
 
-from . import params as PP
+from . import params
 from .joint_load import drag_torques
 
 SMOOTH_MAX_POWER = 8.0
@@ -67,8 +67,8 @@ def knee_limit(x, top, knee):
 def demand(w_des, load, P):
     """rho_j: the factor by which joint j's demanded speed (with its drag ``load``) exceeds what the
     servo's torque-speed line allows along the same motion (1: on the envelope)."""
-    stall = P[PP.P_ACT_STALL]
-    b = stall * abs(w_des) / P[PP.P_ACT_NO_LOAD]
+    stall = P[params.P_ACT_STALL]
+    b = stall * abs(w_des) / P[params.P_ACT_NO_LOAD]
     return (b + math.sqrt(b * b + 4.0 * abs(load) * stall)) / (2.0 * stall)
 
 
@@ -76,17 +76,17 @@ def demand(w_des, load, P):
 def envelope_scale(th1, th2, w1, w2, P):
     """The factor (<= 1) the servos' demanded speeds w1, w2 are scaled by at joint angles th1, th2;
     exactly 1.0 below the knee, and always 1.0 with the envelope off."""
-    if P[PP.P_ACT_ON] == 0.0:
+    if P[params.P_ACT_ON] == 0.0:
         return 1.0
-    p, knee = SMOOTH_MAX_POWER, P[PP.P_ACT_KNEE]
+    p, knee = SMOOTH_MAX_POWER, P[params.P_ACT_KNEE]
     # a cheap upper bound of both loads first (|F_i| <= 1/2 rho A_i max(C_N, C_T) |c_i'|^2 times the
     # longest lever): below the knee even so, the exact load cannot be above it -- same result, less work
-    L1, L2 = P[PP.P_L1], P[PP.P_L2]
-    k = 0.5 * P[PP.P_RHO] * max(P[PP.P_CN], P[PP.P_CT])
+    L1, L2 = P[params.P_L1], P[params.P_L2]
+    k = 0.5 * P[params.P_RHO] * max(P[params.P_CN], P[params.P_CT])
     v1 = 0.5 * L1 * abs(w1)
     v2 = L1 * abs(w1) + 0.5 * L2 * abs(w1 + w2)
-    f2 = k * P[PP.P_AREA2] * v2 * v2
-    b1 = demand(w1, k * P[PP.P_AREA1] * v1 * v1 * 0.5 * L1 + f2 * (L1 + 0.5 * L2), P)
+    f2 = k * P[params.P_AREA2] * v2 * v2
+    b1 = demand(w1, k * P[params.P_AREA1] * v1 * v1 * 0.5 * L1 + f2 * (L1 + 0.5 * L2), P)
     b2 = demand(w2, f2 * 0.5 * L2, P)
     if (b1 ** p + b2 ** p) ** (1.0 / p) <= knee:
         return 1.0
@@ -110,7 +110,7 @@ def servo_rates(th1, th2, w1, w2, P):
 @njit(cache=True)
 def servos_direct(x1, x2, c1, c2, P):
     """Direct drive: (theta1, theta2, theta1', theta2') of servos at angles x holding commands c (rad)."""
-    tau = P[PP.P_TAU_SERVO]
+    tau = P[params.P_TAU_SERVO]
     w1, w2 = servo_rates(x1, x2, (c1 - x1) / tau, (c2 - x2) / tau, P)
     return x1, x2, w1, w2
 
@@ -119,7 +119,7 @@ def servos_direct(x1, x2, c1, c2, P):
 def servos_follow(e1, e2, c1, c2, dc1, dc2, P):
     """CPG drive: (theta1, theta2, theta1', theta2', e1', e2') of servos lagging e behind commands c
     (rates dc)."""
-    tau = P[PP.P_TAU_SERVO]
+    tau = P[params.P_TAU_SERVO]
     th1 = c1 if e1 == 0.0 else c1 + e1  # c + 0.0 would turn a -0.0 command into +0.0
     th2 = c2 if e2 == 0.0 else c2 + e2
     w1, w2 = servo_rates(th1, th2, dc1 - e1 / tau, dc2 - e2 / tau, P)

@@ -32,10 +32,8 @@ import math
 import numpy as np
 from numba import njit
 
-from . import layout as L
-from . import params as PP
-
-
+from . import layout
+from . import params
 @njit(cache=True)
 def ein(cin_contra, A):
     return A / (1.0 + math.exp(cin_contra)) - 0.5 * A
@@ -44,11 +42,11 @@ def ein(cin_contra, A):
 @njit(cache=True)
 def joint_saturation(x, P):
     """(sat(x), sat'(x)): the mechanical joint limit applied to an unlimited joint angle x (rad)."""
-    knee = P[PP.P_JOINT_KNEE]
+    knee = P[params.P_JOINT_KNEE]
     ax = abs(x)
     if ax <= knee:
         return x, 1.0
-    w = P[PP.P_JOINT_LIMIT] - knee
+    w = P[params.P_JOINT_LIMIT] - knee
     t = math.tanh((ax - knee) / w)
     return math.copysign(knee + w * t, x), 1.0 - t * t
 
@@ -56,24 +54,24 @@ def joint_saturation(x, P):
 @njit(cache=True)
 def cpg_derivatives(s, lam, kappa, P, ds):
     """Write d/dt of the 12 CPG and 2 SN states into ds; return (theta1, theta2, dtheta1, dtheta2)."""
-    A = P[PP.P_AMP]
-    tau = P[PP.P_TAU0] / kappa
+    A = P[params.P_AMP]
+    tau = P[params.P_TAU0] / kappa
     half = 0.5 * A
     # sensory neurons
     lp = lam if lam > 0.0 else 0.0
     lm = -lam if lam < 0.0 else 0.0
-    om = P[PP.P_SN_OMEGA]
-    rho = P[PP.P_SN_RHO]
+    om = P[params.P_SN_OMEGA]
+    rho = P[params.P_SN_RHO]
     for side in range(2):
         inp = lp if side == 0 else lm
-        x = s[L.SN_L + side]
+        x = s[layout.SN_L + side]
         if inp >= om and inp > 0.0:
-            ds[L.SN_L + side] = (-x + rho * inp) * kappa / P[PP.P_TAU_RES]
+            ds[layout.SN_L + side] = (-x + rho * inp) * kappa / P[params.P_TAU_RES]
         else:
-            ds[L.SN_L + side] = -x * kappa / P[PP.P_TAU_REC]
+            ds[layout.SN_L + side] = -x * kappa / P[params.P_TAU_REC]
     th1 = th2 = dth1 = dth2 = 0.0
     for j in range(2):
-        base = L.CPG0 + 6 * j
+        base = layout.CPG0 + 6 * j
         yj = 0.0
         dyj = 0.0
         for side in range(2):
@@ -81,20 +79,20 @@ def cpg_derivatives(s, lam, kappa, P, ds):
             oc = base + 3 * (1 - side)
             cin, lin, mn = s[o], s[o + 1], s[o + 2]
             e = ein(s[oc], A)
-            lin_in = P[PP.P_W_EL] * e
+            lin_in = P[params.P_W_EL] * e
             if j == 1:
-                e1 = ein(s[L.CPG0 + 3 * (1 - side)], A)
-                lin1 = s[L.CPG0 + 3 * side + 1]
-                lin_in += P[PP.P_K_C] * half * (P[PP.P_W_LR] * lin1 / P[PP.P_LIN_REF] + P[PP.P_W_RL] * e1 / half)
-            dcin = (-cin + P[PP.P_W_EC] * e - P[PP.P_W_LC] * lin) / tau
+                e1 = ein(s[layout.CPG0 + 3 * (1 - side)], A)
+                lin1 = s[layout.CPG0 + 3 * side + 1]
+                lin_in += P[params.P_K_C] * half * (P[params.P_W_LR] * lin1 / P[params.P_LIN_REF] + P[params.P_W_RL] * e1 / half)
+            dcin = (-cin + P[params.P_W_EC] * e - P[params.P_W_LC] * lin) / tau
             dlin = (-lin + lin_in) / tau
-            dmn = (-mn + P[PP.P_BETA] * A + P[PP.P_W_EM] * e + P[PP.P_W_SM] * s[L.SN_L + side]) / tau
+            dmn = (-mn + P[params.P_BETA] * A + P[params.P_W_EM] * e + P[params.P_W_SM] * s[layout.SN_L + side]) / tau
             ds[o], ds[o + 1], ds[o + 2] = dcin, dlin, dmn
             sgn = 1.0 if side == 0 else -1.0
             if mn > 0.0:
                 yj += sgn * mn
                 dyj += sgn * dmn
-        d = P[PP.P_DELTA1] if j == 0 else P[PP.P_DELTA2]
+        d = P[params.P_DELTA1] if j == 0 else P[params.P_DELTA2]
         th, slope = joint_saturation(d * yj, P)
         if j == 0:
             th1, dth1 = th, slope * d * dyj
@@ -108,10 +106,10 @@ def joint_angles(s, P):
     """theta_j = sat(delta_j (max(MN_L, 0) - max(MN_R, 0))) from a CPG state (eq. 19, 14)."""
     out = [0.0, 0.0]
     for j in range(2):
-        base = L.CPG0 + 6 * j
+        base = layout.CPG0 + 6 * j
         ml, mr = s[base + 2], s[base + 5]
         y = (ml if ml > 0.0 else 0.0) - (mr if mr > 0.0 else 0.0)
-        out[j] = joint_saturation(y * (P[PP.P_DELTA1] if j == 0 else P[PP.P_DELTA2]), P)[0]
+        out[j] = joint_saturation(y * (P[params.P_DELTA1] if j == 0 else P[params.P_DELTA2]), P)[0]
     return out[0], out[1]
 
 
@@ -121,11 +119,11 @@ def joint_angles_batch(S, INP, P):
     state, under the CPG its command theta_j plus the servo's lag behind it."""
     out = np.empty((S.shape[0], 2))
     for b in range(S.shape[0]):
-        if INP[b, L.IN_MODE] == L.MODE_DIRECT:
-            out[b, 0], out[b, 1] = S[b, L.SERVO1], S[b, L.SERVO2]
+        if INP[b, layout.IN_MODE] == layout.MODE_DIRECT:
+            out[b, 0], out[b, 1] = S[b, layout.SERVO1], S[b, layout.SERVO2]
         else:
             c1, c2 = joint_angles(S[b], P)
-            e1, e2 = S[b, L.SERVO1], S[b, L.SERVO2]
+            e1, e2 = S[b, layout.SERVO1], S[b, layout.SERVO2]
             out[b, 0] = c1 if e1 == 0.0 else c1 + e1
             out[b, 1] = c2 if e2 == 0.0 else c2 + e2
     return out

@@ -16,28 +16,26 @@ import math
 import numpy as np
 from numba import njit
 
-from . import layout as L
-from . import params as PP
-
-
+from . import layout
+from . import params
 @njit(cache=True)
 def current_speed(cp, t, P):
-    kind = int(cp[L.CUR_KIND])
-    U = cp[L.CUR_SPEED]
-    if kind == L.CURRENT_NONE:
+    kind = int(cp[layout.CUR_KIND])
+    U = cp[layout.CUR_SPEED]
+    if kind == layout.CURRENT_NONE:
         return 0.0
-    if kind == L.CURRENT_CONSTANT:
+    if kind == layout.CURRENT_CONSTANT:
         return U
-    if kind == L.CURRENT_GUST:
+    if kind == layout.CURRENT_GUST:
         # CUR_A: A_g, CUR_B: phase shift s
-        sig = P[PP.P_GUST_SIGMA]
-        s = cp[L.CUR_B]
-        g1 = math.exp(-0.5 * ((t - P[PP.P_GUST_T1] - s) / sig) ** 2)
-        g2 = math.exp(-0.5 * ((t - P[PP.P_GUST_T2] - s) / sig) ** 2)
-        return U * (1.0 + P[PP.P_GUST_PEAK_K] * cp[L.CUR_A] * (g1 + g2))
-    if kind == L.CURRENT_SINE:
+        sig = P[params.P_GUST_SIGMA]
+        s = cp[layout.CUR_B]
+        g1 = math.exp(-0.5 * ((t - P[params.P_GUST_T1] - s) / sig) ** 2)
+        g2 = math.exp(-0.5 * ((t - P[params.P_GUST_T2] - s) / sig) ** 2)
+        return U * (1.0 + P[params.P_GUST_PEAK_K] * cp[layout.CUR_A] * (g1 + g2))
+    if kind == layout.CURRENT_SINE:
         # CUR_A: relative amplitude a, CUR_B: frequency f (Hz), CUR_C: phase (rad)
-        return U * (1.0 + cp[L.CUR_A] * math.sin(2.0 * math.pi * cp[L.CUR_B] * t + cp[L.CUR_C]))
+        return U * (1.0 + cp[layout.CUR_A] * math.sin(2.0 * math.pi * cp[layout.CUR_B] * t + cp[layout.CUR_C]))
     return 0.0
 
 
@@ -45,7 +43,7 @@ def current_speed(cp, t, P):
 def current_velocity(cp, t, P):
     """World-frame current velocity (vx, vy) at time t."""
     s = current_speed(cp, t, P)
-    d = cp[L.CUR_DIR]
+    d = cp[layout.CUR_DIR]
     return s * math.cos(d), s * math.sin(d)
 
 
@@ -54,22 +52,23 @@ def make(kind: str = "none", speed: float = 0.0, direction: float = 0.0, **kw) -
 
     gust: amplitude (A_g), shift (s); sine: amplitude (a), frequency (Hz), phase (rad).
     """
-    row = np.zeros(L.CURRENT_DIM)
-    kinds = {"none": L.CURRENT_NONE, "constant": L.CURRENT_CONSTANT, "gust": L.CURRENT_GUST, "sine": L.CURRENT_SINE}
+    row = np.zeros(layout.CURRENT_DIM)
+    kinds = {"none": layout.CURRENT_NONE, "constant": layout.CURRENT_CONSTANT, "gust": layout.CURRENT_GUST,
+             "sine": layout.CURRENT_SINE}
     if kind not in kinds:
         raise ValueError(f"unknown current kind {kind!r}; choose one of {sorted(kinds)}")
     if not (np.isfinite(speed) and speed >= 0.0):
         raise ValueError(f"current speed must be finite and >= 0, got {speed!r}")
-    row[L.CUR_KIND] = kinds[kind]
-    row[L.CUR_SPEED] = speed
-    row[L.CUR_DIR] = direction
+    row[layout.CUR_KIND] = kinds[kind]
+    row[layout.CUR_SPEED] = speed
+    row[layout.CUR_DIR] = direction
     if kind == "gust":
-        row[L.CUR_A] = kw.pop("amplitude", 1.0)
-        row[L.CUR_B] = kw.pop("shift", 0.0)
+        row[layout.CUR_A] = kw.pop("amplitude", 1.0)
+        row[layout.CUR_B] = kw.pop("shift", 0.0)
     elif kind == "sine":
-        row[L.CUR_A] = kw.pop("amplitude", 0.3)
-        row[L.CUR_B] = kw.pop("frequency", 0.1)
-        row[L.CUR_C] = kw.pop("phase", 0.0)
+        row[layout.CUR_A] = kw.pop("amplitude", 0.3)
+        row[layout.CUR_B] = kw.pop("frequency", 0.1)
+        row[layout.CUR_C] = kw.pop("phase", 0.0)
     if kw:
         raise ValueError(f"unexpected current parameters for {kind!r}: {sorted(kw)}")
     return row

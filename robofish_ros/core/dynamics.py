@@ -25,13 +25,11 @@ import math
 import numpy as np
 from numba import njit
 
-from . import params as PP
-
-
+from . import params
 @njit(cache=True)
 def tail_points(th1, th2, P):
     """Body-frame link centres, joint 2 and tail tip: (c1x, c1y, c2x, c2y, tipx, tipy)."""
-    a, L1, L2 = P[PP.P_A_JOINT], P[PP.P_L1], P[PP.P_L2]
+    a, L1, L2 = P[params.P_A_JOINT], P[params.P_L1], P[params.P_L2]
     p1, p2 = th1, th1 + th2
     t1x, t1y = -math.cos(p1), math.sin(p1)
     t2x, t2y = -math.cos(p2), math.sin(p2)
@@ -46,11 +44,11 @@ def hull_points_body(TH, P):
     """Body-frame nose, CoM, joint 1, joint 2 and tail tip of every fish: (N, 5, 2) from joint angles (N, 2)."""
     n = TH.shape[0]
     out = np.zeros((n, 5, 2))
-    a, L1 = P[PP.P_A_JOINT], P[PP.P_L1]
+    a, L1 = P[params.P_A_JOINT], P[params.P_L1]
     for b in range(n):
         th1, th2 = TH[b, 0], TH[b, 1]
         pts = tail_points(th1, th2, P)
-        out[b, 0, 0] = 0.5 * P[PP.P_L_BODY]
+        out[b, 0, 0] = 0.5 * P[params.P_L_BODY]
         out[b, 2, 0] = -a
         out[b, 3, 0] = -a - L1 * math.cos(th1)
         out[b, 3, 1] = L1 * math.sin(th1)
@@ -63,7 +61,7 @@ def hull_points_body(TH, P):
 def tip_lateral_velocity(th1, th2, dth1, dth2, P):
     """Body-frame lateral velocity of the tail tip due to joint motion (y component of p_dot)."""
     p1, p2 = th1, th1 + th2
-    return P[PP.P_L1] * math.cos(p1) * dth1 + P[PP.P_L2] * math.cos(p2) * (dth1 + dth2)
+    return P[params.P_L1] * math.cos(p1) * dth1 + P[params.P_L2] * math.cos(p2) * (dth1 + dth2)
 
 
 @njit(cache=True)
@@ -74,16 +72,16 @@ def _link_force(u, v, r, cx, cy, cdx, cdy, phi, area, P):
     vy = v + r * cx + cdy
     vt = vx * tx + vy * ty
     vn = vx * nx + vy * ny
-    k = -0.5 * P[PP.P_RHO] * area
-    fn = k * P[PP.P_CN] * vn * abs(vn)
-    ft = k * P[PP.P_CT] * vt * abs(vt)
+    k = -0.5 * P[params.P_RHO] * area
+    fn = k * P[params.P_CN] * vn * abs(vn)
+    ft = k * P[params.P_CT] * vt * abs(vt)
     return fn * nx + ft * tx, fn * ny + ft * ty
 
 
 @njit(cache=True)
 def tail_forces(u, v, r, th1, th2, dth1, dth2, P):
     """tau_hyd = (X, Y, N) of eq. 13 from the two links (body frame, about the CoM)."""
-    a, L1, L2 = P[PP.P_A_JOINT], P[PP.P_L1], P[PP.P_L2]
+    a, L1, L2 = P[params.P_A_JOINT], P[params.P_L1], P[params.P_L2]
     p1, p2 = th1, th1 + th2
     dp1, dp2 = dth1, dth1 + dth2
     n1x, n1y = math.sin(p1), math.cos(p1)
@@ -95,8 +93,8 @@ def tail_forces(u, v, r, th1, th2, dth1, dth2, P):
     c1dx, c1dy = 0.5 * L1 * n1x * dp1, 0.5 * L1 * n1y * dp1
     c2dx = L1 * n1x * dp1 + 0.5 * L2 * n2x * dp2
     c2dy = L1 * n1y * dp1 + 0.5 * L2 * n2y * dp2
-    f1x, f1y = _link_force(u, v, r, c1x, c1y, c1dx, c1dy, p1, P[PP.P_AREA1], P)
-    f2x, f2y = _link_force(u, v, r, c2x, c2y, c2dx, c2dy, p2, P[PP.P_AREA2], P)
+    f1x, f1y = _link_force(u, v, r, c1x, c1y, c1dx, c1dy, p1, P[params.P_AREA1], P)
+    f2x, f2y = _link_force(u, v, r, c2x, c2y, c2dx, c2dy, p2, P[params.P_AREA2], P)
     X = f1x + f2x
     Y = f1y + f2y
     N = (c1x * f1y - c1y * f1x) + (c2x * f2y - c2y * f2x)
@@ -106,13 +104,13 @@ def tail_forces(u, v, r, th1, th2, dth1, dth2, P):
 @njit(cache=True)
 def body_acceleration(u, v, r, X, Y, N, P, damping_on):
     """nu_r_dot from eq. 5 given the generalised tail force."""
-    m11, m22, m33 = P[PP.P_M11], P[PP.P_M22], P[PP.P_M33]
+    m11, m22, m33 = P[params.P_M11], P[params.P_M22], P[params.P_M33]
     cu = -m22 * v * r
     cv = m11 * u * r
     cr = (m22 - m11) * u * v
     du = dv = dr = 0.0
     if damping_on:
-        du = (P[PP.P_DU] + P[PP.P_DUU] * abs(u)) * u
-        dv = (P[PP.P_DV] + P[PP.P_DVV] * abs(v)) * v
-        dr = (P[PP.P_DR] + P[PP.P_DRR] * abs(r)) * r
+        du = (P[params.P_DU] + P[params.P_DUU] * abs(u)) * u
+        dv = (P[params.P_DV] + P[params.P_DVV] * abs(v)) * v
+        dr = (P[params.P_DR] + P[params.P_DRR] * abs(r)) * r
     return (X - cu - du) / m11, (Y - cv - dv) / m22, (N - cr - dr) / m33

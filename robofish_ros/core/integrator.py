@@ -15,8 +15,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from . import layout as L
-from . import params as PP
+from . import layout
+from . import params
 from .actuator import servos_direct, servos_follow
 from .cpg import cpg_derivatives
 from .currents import current_velocity
@@ -31,31 +31,32 @@ def cpg_rhs(s, inp, P, ds):
     """CPG side of the ODE: d/dt of the CPG, sensory neurons, joint servos and tail filters (the
     indices ``layout.CPG_SIDE``) into ds. None of them reads the body, so the CPG side integrates
     on its own. Returns the joint kinematics (theta1, theta2, dtheta1, dtheta2) at this state."""
-    for k in range(L.CPG_SIDE_START, L.CPG_SIDE_END):
+    for k in range(layout.CPG_SIDE_START, layout.CPG_SIDE_END):
         ds[k] = 0.0
     # every controller's command goes through the same joint servo (core/actuator.py)
-    if inp[L.IN_MODE] == L.MODE_DIRECT:
-        lim = P[PP.P_SERVO_LIMIT]
-        c1 = min(max(inp[L.IN_CMD1], -lim), lim)
-        c2 = min(max(inp[L.IN_CMD2], -lim), lim)
-        th1, th2, dth1, dth2 = servos_direct(s[L.SERVO1], s[L.SERVO2], c1, c2, P)
-        ds[L.SERVO1], ds[L.SERVO2] = dth1, dth2
+    if inp[layout.IN_MODE] == layout.MODE_DIRECT:
+        lim = P[params.P_SERVO_LIMIT]
+        c1 = min(max(inp[layout.IN_CMD1], -lim), lim)
+        c2 = min(max(inp[layout.IN_CMD2], -lim), lim)
+        th1, th2, dth1, dth2 = servos_direct(s[layout.SERVO1], s[layout.SERVO2], c1, c2, P)
+        ds[layout.SERVO1], ds[layout.SERVO2] = dth1, dth2
     else:
-        c1, c2, dc1, dc2 = cpg_derivatives(s, inp[L.IN_LAMBDA], inp[L.IN_KAPPA], P, ds)
-        th1, th2, dth1, dth2, ds[L.SERVO1], ds[L.SERVO2] = servos_follow(s[L.SERVO1], s[L.SERVO2], c1, c2, dc1, dc2, P)
+        c1, c2, dc1, dc2 = cpg_derivatives(s, inp[layout.IN_LAMBDA], inp[layout.IN_KAPPA], P, ds)
+        th1, th2, dth1, dth2, ds[layout.SERVO1], ds[layout.SERVO2] = servos_follow(s[layout.SERVO1], s[layout.SERVO2],
+                                                                                   c1, c2, dc1, dc2, P)
     # observation filters and the energy integral ride along: they depend on the joints only
     pts = tail_points(th1, th2, P)
     ytip = pts[5]
     vtip = tip_lateral_velocity(th1, th2, dth1, dth2, P)
-    ds[L.YDOT_LP] = (vtip - s[L.YDOT_LP]) / P[PP.P_TAU_YDOT]
-    te = P[PP.P_TAU_EST]
-    dev = ytip - s[L.TIP_MEAN]
-    ds[L.TIP_MEAN] = dev / P[PP.P_TAU_MEAN]
-    ds[L.TIP_VAR] = (dev * dev - s[L.TIP_VAR]) / te
-    ds[L.TIPV_SQ] = (vtip * vtip - s[L.TIPV_SQ]) / te
-    ds[L.TIP_VAR2] = (s[L.TIP_VAR] - s[L.TIP_VAR2]) / te
-    ds[L.TIPV_SQ2] = (s[L.TIPV_SQ] - s[L.TIPV_SQ2]) / te
-    ds[L.ENERGY] = s[L.YDOT_LP] * s[L.YDOT_LP]
+    ds[layout.YDOT_LP] = (vtip - s[layout.YDOT_LP]) / P[params.P_TAU_YDOT]
+    te = P[params.P_TAU_EST]
+    dev = ytip - s[layout.TIP_MEAN]
+    ds[layout.TIP_MEAN] = dev / P[params.P_TAU_MEAN]
+    ds[layout.TIP_VAR] = (dev * dev - s[layout.TIP_VAR]) / te
+    ds[layout.TIPV_SQ] = (vtip * vtip - s[layout.TIPV_SQ]) / te
+    ds[layout.TIP_VAR2] = (s[layout.TIP_VAR] - s[layout.TIP_VAR2]) / te
+    ds[layout.TIPV_SQ2] = (s[layout.TIPV_SQ] - s[layout.TIPV_SQ2]) / te
+    ds[layout.ENERGY] = s[layout.YDOT_LP] * s[layout.YDOT_LP]
     return th1, th2, dth1, dth2
 
 
@@ -63,7 +64,7 @@ def cpg_rhs(s, inp, P, ds):
 def body_rhs(s, th1, th2, dth1, dth2, cx, cy, P, flags, ds):
     """Body side of the ODE (indices ``layout.BODY_SIDE``): driven by the joint kinematics and the
     world current (cx, cy) at this instant."""
-    psi, u, v, r = s[L.PSI], s[L.U], s[L.V], s[L.R]
+    psi, u, v, r = s[layout.PSI], s[layout.U], s[layout.V], s[layout.R]
     X = Y = N = 0.0
     if flags & FLAG_TAIL:
         X, Y, N = tail_forces(u, v, r, th1, th2, dth1, dth2, P)
@@ -73,9 +74,9 @@ def body_rhs(s, th1, th2, dth1, dth2, cx, cy, P, flags, ds):
     c, sn = math.cos(psi), math.sin(psi)
     xd = c * u - sn * v + cx
     yd = sn * u + c * v + cy
-    ds[L.X], ds[L.Y], ds[L.PSI] = xd, yd, r
-    ds[L.U], ds[L.V], ds[L.R] = du, dv, dr
-    ds[L.PATH] = math.sqrt(xd * xd + yd * yd)
+    ds[layout.X], ds[layout.Y], ds[layout.PSI] = xd, yd, r
+    ds[layout.U], ds[layout.V], ds[layout.R] = du, dv, dr
+    ds[layout.PATH] = math.sqrt(xd * xd + yd * yd)
 
 
 @njit(cache=True)
@@ -89,7 +90,7 @@ def rhs(s, t, inp, cp, P, flags, ds):
 @njit(cache=True)
 def rk4_step(s, t, dt, inp, cp, P, flags, out, k1, k2, k3, k4, tmp):
     """One coupled RK4 step: the reference the split integration below must equal to the bit."""
-    n = L.STATE_DIM
+    n = layout.STATE_DIM
     rhs(s, t, inp, cp, P, flags, k1)
     for i in range(n):
         tmp[i] = s[i] + 0.5 * dt * k1[i]
@@ -114,13 +115,13 @@ def rk4_step(s, t, dt, inp, cp, P, flags, out, k1, k2, k3, k4, tmp):
 def cpg_advance_one(s, dt, n_steps, inp, P, K):
     """In place on the CPG side of s: n_steps RK4 steps. K (n_steps, 4, 4) receives, per step and
     RK4 stage (offsets 0, dt/2, dt/2, dt), the joint kinematics (theta1, theta2, dtheta1, dtheta2)."""
-    n = L.STATE_DIM
+    n = layout.STATE_DIM
     k1 = np.zeros(n)
     k2 = np.zeros(n)
     k3 = np.zeros(n)
     k4 = np.zeros(n)
     tmp = s.copy()
-    a, b = L.CPG_SIDE_START, L.CPG_SIDE_END
+    a, b = layout.CPG_SIDE_START, layout.CPG_SIDE_END
     for j in range(n_steps):
         K[j, 0, 0], K[j, 0, 1], K[j, 0, 2], K[j, 0, 3] = cpg_rhs(s, inp, P, k1)
         for i in range(a, b):
@@ -152,7 +153,7 @@ def current_forecast_one(cp, t0, dt, n_steps, P, F):
 def body_advance_one(s, t0, dt, n_steps, K, F, P, flags):
     """In place on the body side of s: n_steps RK4 steps driven by K (cpg_advance_one) and F
     (current_forecast_one). Returns the new time."""
-    n = L.STATE_DIM
+    n = layout.STATE_DIM
     k1 = np.zeros(n)
     k2 = np.zeros(n)
     k3 = np.zeros(n)
@@ -162,16 +163,16 @@ def body_advance_one(s, t0, dt, n_steps, K, F, P, flags):
     for j in range(n_steps):
         f0, fh, f1 = 2 * j, 2 * j + 1, 2 * j + 2
         body_rhs(s, K[j, 0, 0], K[j, 0, 1], K[j, 0, 2], K[j, 0, 3], F[f0, 0], F[f0, 1], P, flags, k1)
-        for i in L.BODY_SIDE:
+        for i in layout.BODY_SIDE:
             tmp[i] = s[i] + 0.5 * dt * k1[i]
         body_rhs(tmp, K[j, 1, 0], K[j, 1, 1], K[j, 1, 2], K[j, 1, 3], F[fh, 0], F[fh, 1], P, flags, k2)
-        for i in L.BODY_SIDE:
+        for i in layout.BODY_SIDE:
             tmp[i] = s[i] + 0.5 * dt * k2[i]
         body_rhs(tmp, K[j, 2, 0], K[j, 2, 1], K[j, 2, 2], K[j, 2, 3], F[fh, 0], F[fh, 1], P, flags, k3)
-        for i in L.BODY_SIDE:
+        for i in layout.BODY_SIDE:
             tmp[i] = s[i] + dt * k3[i]
         body_rhs(tmp, K[j, 3, 0], K[j, 3, 1], K[j, 3, 2], K[j, 3, 3], F[f1, 0], F[f1, 1], P, flags, k4)
-        for i in L.BODY_SIDE:
+        for i in layout.BODY_SIDE:
             s[i] = s[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         t += dt
     return t
@@ -201,7 +202,7 @@ def advance_batch_serial(S, T, dt, n_steps, INP, CP, P, flags):
 @njit(cache=True)
 def advance_coupled_one(s, t0, dt, n_steps, inp, cp, P, flags):
     """The coupled RK4 over n_steps (reference for the split; tests only)."""
-    n = L.STATE_DIM
+    n = layout.STATE_DIM
     k1 = np.empty(n)
     k2 = np.empty(n)
     k3 = np.empty(n)
@@ -240,6 +241,6 @@ def advance(S, T, dt, n_steps, INP, CP, P, flags=FLAGS_ALL):
 
 def rhs_py(t: float, s: np.ndarray, inp: np.ndarray, cp: np.ndarray, P: np.ndarray, flags: int = FLAGS_ALL) -> np.ndarray:
     """f(t, s) with solve_ivp's argument order, for cross-checks."""
-    ds = np.empty(L.STATE_DIM)
+    ds = np.empty(layout.STATE_DIM)
     rhs(np.ascontiguousarray(s, dtype=np.float64), float(t), inp, cp, P, flags, ds)
     return ds

@@ -37,7 +37,7 @@ import math
 
 from numba import njit
 
-from . import params as PP
+from . import params
 from .dynamics import _link_force
 
 
@@ -47,12 +47,10 @@ def _cross(ax, ay, bx, by):
 
 
 @njit(cache=True)
-def drag_torques(u, v, r, th1, th2, dth1, dth2, P):
-    """(M_1, M_2), N m, theta sense: the moment of the links' drag (eqs. 10-12, exactly as
-    ``tail_forces`` computes it) about joints 1 and 2, body velocity relative to the water u, v, r."""
-    a, L1, L2 = P[PP.P_A_JOINT], P[PP.P_L1], P[PP.P_L2]
-    p1, p2 = th1, th1 + th2
-    dp1, dp2 = dth1, dth1 + dth2
+def _links(p1, p2, P):
+    """The tail's geometry in the body frame at absolute link angles p1, p2: the link directions t_i,
+    their normals n_i, joint 1's x (J_1 = (-a, 0)), joint 2 and the link centres c_i."""
+    a, L1, L2 = P[params.P_A_JOINT], P[params.P_L1], P[params.P_L2]
     t1x, t1y = -math.cos(p1), math.sin(p1)
     t2x, t2y = -math.cos(p2), math.sin(p2)
     n1x, n1y = math.sin(p1), math.cos(p1)
@@ -61,11 +59,22 @@ def drag_torques(u, v, r, th1, th2, dth1, dth2, P):
     j2x, j2y = j1x + L1 * t1x, L1 * t1y
     c1x, c1y = j1x + 0.5 * L1 * t1x, 0.5 * L1 * t1y
     c2x, c2y = j2x + 0.5 * L2 * t2x, j2y + 0.5 * L2 * t2y
+    return t1x, t1y, t2x, t2y, n1x, n1y, n2x, n2y, j1x, j2x, j2y, c1x, c1y, c2x, c2y
+
+
+@njit(cache=True)
+def drag_torques(u, v, r, th1, th2, dth1, dth2, P):
+    """(M_1, M_2), N m, theta sense: the moment of the links' drag (eqs. 10-12, exactly as
+    ``tail_forces`` computes it) about joints 1 and 2, body velocity relative to the water u, v, r."""
+    L1, L2 = P[params.P_L1], P[params.P_L2]
+    p1, p2 = th1, th1 + th2
+    dp1, dp2 = dth1, dth1 + dth2
+    t1x, t1y, t2x, t2y, n1x, n1y, n2x, n2y, j1x, j2x, j2y, c1x, c1y, c2x, c2y = _links(p1, p2, P)
     c1dx, c1dy = 0.5 * L1 * n1x * dp1, 0.5 * L1 * n1y * dp1
     c2dx = L1 * n1x * dp1 + 0.5 * L2 * n2x * dp2
     c2dy = L1 * n1y * dp1 + 0.5 * L2 * n2y * dp2
-    f1x, f1y = _link_force(u, v, r, c1x, c1y, c1dx, c1dy, p1, P[PP.P_AREA1], P)
-    f2x, f2y = _link_force(u, v, r, c2x, c2y, c2dx, c2dy, p2, P[PP.P_AREA2], P)
+    f1x, f1y = _link_force(u, v, r, c1x, c1y, c1dx, c1dy, p1, P[params.P_AREA1], P)
+    f2x, f2y = _link_force(u, v, r, c2x, c2y, c2dx, c2dy, p2, P[params.P_AREA2], P)
     m2 = _cross(c2x - j2x, c2y - j2y, f2x, f2y)
     m1 = _cross(c1x - j1x, c1y, f1x, f1y) + _cross(c2x - j1x, c2y, f2x, f2y)
     return m1, m2
@@ -75,19 +84,12 @@ def drag_torques(u, v, r, th1, th2, dth1, dth2, P):
 def joint_torques(u, v, r, th1, th2, dth1, dth2, ddth1, ddth2, P):
     """(tau_1, tau_2), N m, in the theta sense: what joints 1 and 2 must deliver against the drag
     of eqs. 10-12 (body velocity relative to the water u, v, r) and the links' inertia."""
-    a, L1, L2 = P[PP.P_A_JOINT], P[PP.P_L1], P[PP.P_L2]
-    m1, m2 = P[PP.P_LINK1_MASS], P[PP.P_LINK2_MASS]
+    L1, L2 = P[params.P_L1], P[params.P_L2]
+    m1, m2 = P[params.P_LINK1_MASS], P[params.P_LINK2_MASS]
     p1, p2 = th1, th1 + th2
     dp1, dp2 = dth1, dth1 + dth2
     ddp1, ddp2 = ddth1, ddth1 + ddth2
-    t1x, t1y = -math.cos(p1), math.sin(p1)
-    t2x, t2y = -math.cos(p2), math.sin(p2)
-    n1x, n1y = math.sin(p1), math.cos(p1)
-    n2x, n2y = math.sin(p2), math.cos(p2)
-    j1x = -a
-    j2x, j2y = j1x + L1 * t1x, L1 * t1y
-    c1x, c1y = j1x + 0.5 * L1 * t1x, 0.5 * L1 * t1y
-    c2x, c2y = j2x + 0.5 * L2 * t2x, j2y + 0.5 * L2 * t2y
+    t1x, t1y, t2x, t2y, n1x, n1y, n2x, n2y, j1x, j2x, j2y, c1x, c1y, c2x, c2y = _links(p1, p2, P)
     # link-centre accelerations in the body frame
     e1x = n1x * ddp1 - t1x * dp1 * dp1
     e1y = n1y * ddp1 - t1y * dp1 * dp1

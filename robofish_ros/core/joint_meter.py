@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import layout as L
-from . import params as PP
+from . import layout
+from . import params
 from .integrator import body_advance_one, cpg_advance_one, cpg_rhs, current_forecast_one
 from .joint_load import joint_torques
 
@@ -33,8 +33,8 @@ FD_TIME = 1e-6  # s, the central-difference step of the joint accelerations
 def _sample(s, inp, P, ds, sp, J):
     """Joint rates, torques and power at state s into J (the stage-1 kinematics of the step from s)."""
     th1, th2, w1, w2 = cpg_rhs(s, inp, P, ds)
-    a, b = L.CPG_SIDE_START, L.CPG_SIDE_END
-    scratch = np.zeros(L.STATE_DIM)
+    a, b = layout.CPG_SIDE_START, layout.CPG_SIDE_END
+    scratch = np.zeros(layout.STATE_DIM)
     for i in range(a, b):
         sp[i] = s[i] + FD_TIME * ds[i]
     _, _, wp1, wp2 = cpg_rhs(sp, inp, P, scratch)
@@ -43,7 +43,7 @@ def _sample(s, inp, P, ds, sp, J):
     _, _, wm1, wm2 = cpg_rhs(sp, inp, P, scratch)
     acc1 = (wp1 - wm1) / (2.0 * FD_TIME)
     acc2 = (wp2 - wm2) / (2.0 * FD_TIME)
-    tau1, tau2 = joint_torques(s[L.U], s[L.V], s[L.R], th1, th2, w1, w2, acc1, acc2, P)
+    tau1, tau2 = joint_torques(s[layout.U], s[layout.V], s[layout.R], th1, th2, w1, w2, acc1, acc2, P)
     J[JS_PEAK_W1] = max(J[JS_PEAK_W1], abs(w1))
     J[JS_PEAK_W2] = max(J[JS_PEAK_W2], abs(w2))
     J[JS_SUM_W1SQ] += w1 * w1
@@ -52,7 +52,7 @@ def _sample(s, inp, P, ds, sp, J):
     J[JS_PEAK_TAU2] = max(J[JS_PEAK_TAU2], abs(tau2))
     J[JS_SUM_POWER] += tau1 * w1 + tau2 * w2
     J[JS_SAMPLES] += 1.0
-    stall, w0 = P[PP.P_ACT_STALL], P[PP.P_ACT_NO_LOAD]
+    stall, w0 = P[params.P_ACT_STALL], P[params.P_ACT_NO_LOAD]
     if abs(tau1) > stall * (1.0 - abs(w1) / w0):
         J[JS_OVER1] += 1.0
     if abs(tau2) > stall * (1.0 - abs(w2) / w0):
@@ -65,7 +65,7 @@ def advance_measured_one(s, t0, dt, n_steps, inp, cp, P, flags, J):
     into J (JOINT_STATS_DIM,) at the start of every step. Returns the new time."""
     K = np.empty((1, 4, 4))
     F = np.empty((3, 2))
-    ds = np.zeros(L.STATE_DIM)
+    ds = np.zeros(layout.STATE_DIM)
     sp = s.copy()
     t = t0
     for _ in range(n_steps):

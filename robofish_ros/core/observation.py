@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import config as _config
-from . import layout as L
+from . import layout
 from .dynamics import hull_points_body
 from .obstacles import BIG, sdf_circles, sdf_rects
 
@@ -189,4 +189,4 @@ def lambda_slot(direct: bool, lam, cmd1, lam_max: float, servo_limit: float):
 
 def state_of(S):
     """Named views used by the observation: x, y, psi, r, y_dot_tail of a state batch."""
-    return S[:, L.X], S[:, L.Y], S[:, L.PSI], S[:, L.R], S[:, L.YDOT_LP]
+    return S[:, layout.X], S[:, layout.Y], S[:, layout.PSI], S[:, layout.R], S[:, layout.YDOT_LP]

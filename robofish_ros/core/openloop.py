@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from . import config as _config
-from . import layout as L
+from . import layout
 from .currents import velocities
 from .sim import FishModel
 
@@ -30,8 +30,8 @@ def simulate(duration: float, bias: float = 0.0, freq_gain: float = 1.0, cfg: _c
     S = m.initial_state(1, *start)
     T = np.zeros(1)
     INP = m.inputs(1, lam=bias, kappa=freq_gain)
-    CP = np.zeros((1, L.CURRENT_DIM)) if current is None else np.asarray(current, float).reshape(1, -1)
-    states = np.empty((n + 1, L.STATE_DIM))
+    CP = np.zeros((1, layout.CURRENT_DIM)) if current is None else np.asarray(current, float).reshape(1, -1)
+    states = np.empty((n + 1, layout.STATE_DIM))
     theta = np.empty((n + 1, 2))
     states[0] = S[0]
     theta[0] = m.joint_angles(S)[0]
@@ -41,9 +41,9 @@ def simulate(duration: float, bias: float = 0.0, freq_gain: float = 1.0, cfg: _c
         theta[k + 1] = m.joint_angles(S)[0]
     t = np.arange(n + 1) * m.dt
     cur = velocities(np.repeat(CP, len(t), axis=0), t, m.P)
-    c, s = np.cos(states[:, L.PSI]), np.sin(states[:, L.PSI])
-    vx = c * states[:, L.U] - s * states[:, L.V] + cur[:, 0]
-    vy = s * states[:, L.U] + c * states[:, L.V] + cur[:, 1]
+    c, s = np.cos(states[:, layout.PSI]), np.sin(states[:, layout.PSI])
+    vx = c * states[:, layout.U] - s * states[:, layout.V] + cur[:, 0]
+    vy = s * states[:, layout.U] + c * states[:, layout.V] + cur[:, 1]
     return {"t": t, "states": states, "theta": theta, "vx": vx, "vy": vy, "model": m}
 
 
@@ -63,10 +63,11 @@ def gait_metrics(run: dict) -> dict:
         lag = math.degrees((ph[0] - ph[1] + math.pi) % (2 * math.pi) - math.pi)  # > 0: joint 2 behind joint 1
     m = run["model"]
     # least-squares slope: the head yaws ~10 deg each beat, so end points alone would be biased
-    yaw = np.polyfit(t[h:], S[h:, L.PSI], 1)[0]
+    yaw = np.polyfit(t[h:], S[h:, layout.PSI], 1)[0]
     return {
         "mean_speed_mps": float(speed.mean()),
-        "net_speed_mps": float(np.hypot(S[-1, L.X] - S[h, L.X], S[-1, L.Y] - S[h, L.Y]) / (t[-1] - t[h])),
+        "net_speed_mps": float(np.hypot(S[-1, layout.X] - S[h, layout.X],
+                                        S[-1, layout.Y] - S[h, layout.Y]) / (t[-1] - t[h])),
         "tail_beat_hz": float(f),
         "joint_amplitude_deg": [float(math.degrees(a)) for a in amp],
         "joint_max_abs_deg": [float(math.degrees(a)) for a in np.abs(th[h:]).max(axis=0)],
@@ -75,8 +76,8 @@ def gait_metrics(run: dict) -> dict:
         "mean_yaw_rate_dps": float(math.degrees(yaw)),
         "f_hat_hz": float(m.beat_frequency(S[-1:])[0]),
         "A_hat_m": float(m.beat_amplitude(S[-1:])[0]),
-        "energy_proxy_m2ps": float(S[-1, L.ENERGY]),
-        "path_length_m": float(S[-1, L.PATH]),
+        "energy_proxy_m2ps": float(S[-1, layout.ENERGY]),
+        "path_length_m": float(S[-1, layout.PATH]),
     }
 
 
@@ -87,14 +88,14 @@ def turn_time(angle_deg: float, bias: float, settle: float = 10.0, cfg: _config.
     m = FishModel.from_config(cfg)
     S = m.initial_state(1)
     T = np.zeros(1)
-    CP = np.zeros((1, L.CURRENT_DIM))
+    CP = np.zeros((1, layout.CURRENT_DIM))
     m.advance(S, T, m.inputs(1), CP, int(round(settle / m.dt)))
     INP = m.inputs(1, lam=bias)
-    prev, turned = S[0, L.PSI], 0.0
+    prev, turned = S[0, layout.PSI], 0.0
     for k in range(1, int(round(limit / m.dt)) + 1):
         m.advance(S, T, INP, CP, 1)
-        turned += (S[0, L.PSI] - prev + math.pi) % (2 * math.pi) - math.pi
-        prev = S[0, L.PSI]
+        turned += (S[0, layout.PSI] - prev + math.pi) % (2 * math.pi) - math.pi
+        prev = S[0, layout.PSI]
         if abs(turned) >= math.radians(angle_deg):
             return k * m.dt
     return float("nan")

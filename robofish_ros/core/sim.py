@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import config as _config
-from . import layout as L
-from . import params as PP
+from . import layout
+from . import params
 from .cpg import joint_angles_batch
 from .integrator import (FLAGS_ALL, advance, advance_time, body_advance_one, cpg_advance_one, cpg_rhs,
                          current_forecast_one)
@@ -30,52 +30,52 @@ class FishModel:
     @classmethod
     def from_config(cls, cfg: _config.Config | None = None) -> "FishModel":
         c = cfg if cfg is not None else _config.default()
-        return cls(P=PP.pack(c), dt=c.num("fish.integration.dt"), cin0=c.num("cpg.initial.cin_left"))
+        return cls(P=params.pack(c), dt=c.num("fish.integration.dt"), cin0=c.num("cpg.initial.cin_left"))
 
     # ---------------------------------------------------------------- state
     def initial_state(self, n: int = 1, x=0.0, y=0.0, psi=0.0) -> np.ndarray:
         """Fish at rest at (x, y, psi); the CPG starts from its asymmetric seed (left CIN > 0)."""
-        S = np.zeros((n, L.STATE_DIM))
-        S[:, L.X] = x
-        S[:, L.Y] = y
-        S[:, L.PSI] = psi
-        S[:, L.cpg_index(0, 0, 0)] = self.cin0
-        S[:, L.cpg_index(1, 0, 0)] = self.cin0
+        S = np.zeros((n, layout.STATE_DIM))
+        S[:, layout.X] = x
+        S[:, layout.Y] = y
+        S[:, layout.PSI] = psi
+        S[:, layout.cpg_index(0, 0, 0)] = self.cin0
+        S[:, layout.cpg_index(1, 0, 0)] = self.cin0
         # MNs at their resting potential beta A: the rectifier of eq. 19 is never at its kink,
         # so the joint rates are continuous from t = 0 (and RK4 keeps its order)
-        rest = self.P[PP.P_BETA] * self.P[PP.P_AMP]
+        rest = self.P[params.P_BETA] * self.P[params.P_AMP]
         for j in range(2):
             for side in range(2):
-                S[:, L.cpg_index(j, side, 2)] = rest
+                S[:, layout.cpg_index(j, side, 2)] = rest
         return S
 
     @staticmethod
-    def inputs(n: int, lam=0.0, kappa=1.0, mode=L.MODE_CPG, cmd1=0.0, cmd2=0.0) -> np.ndarray:
-        INP = np.zeros((n, L.INPUT_DIM))
-        INP[:, L.IN_LAMBDA] = lam
-        INP[:, L.IN_KAPPA] = kappa
-        INP[:, L.IN_MODE] = mode
-        INP[:, L.IN_CMD1] = cmd1
-        INP[:, L.IN_CMD2] = cmd2
+    def inputs(n: int, lam=0.0, kappa=1.0, mode=layout.MODE_CPG, cmd1=0.0, cmd2=0.0) -> np.ndarray:
+        INP = np.zeros((n, layout.INPUT_DIM))
+        INP[:, layout.IN_LAMBDA] = lam
+        INP[:, layout.IN_KAPPA] = kappa
+        INP[:, layout.IN_MODE] = mode
+        INP[:, layout.IN_CMD1] = cmd1
+        INP[:, layout.IN_CMD2] = cmd2
         return INP
 
     # ----------------------------------------------------------------- step
     def advance(self, S, T, INP, CP, n_steps: int, flags: int = FLAGS_ALL) -> None:
         """In place: integrate every fish n_steps physics steps with inputs held constant."""
-        if not np.all(INP[:, L.IN_KAPPA] > 0.0):
+        if not np.all(INP[:, layout.IN_KAPPA] > 0.0):
             raise ValueError("frequency gain kappa must be > 0 for every fish")
         advance(S, T, self.dt, int(n_steps), INP, CP, self.P, flags)
 
     def advance_measured(self, S, T, INP, CP, n_steps: int, J: np.ndarray, flags: int = FLAGS_ALL) -> None:
         """``advance`` (the same states, to the bit) that also accumulates each fish's joint rates, torques
         and power into J (N, ``joint_meter.JOINT_STATS_DIM``): :func:`core.joint_meter.advance_measured`."""
-        if not np.all(INP[:, L.IN_KAPPA] > 0.0):
+        if not np.all(INP[:, layout.IN_KAPPA] > 0.0):
             raise ValueError("frequency gain kappa must be > 0 for every fish")
         advance_measured(S, T, self.dt, int(n_steps), INP, CP, self.P, flags, J)
 
     def step(self, state: np.ndarray, t: float, inp: np.ndarray, cp: np.ndarray, n_steps: int) -> tuple[np.ndarray, float]:
         """Single-fish, functional form for nodes: (state, t) -> (new state, new t)."""
-        S = np.array(state, dtype=np.float64).reshape(1, L.STATE_DIM)
+        S = np.array(state, dtype=np.float64).reshape(1, layout.STATE_DIM)
         T = np.array([float(t)])
         self.advance(S, T, np.asarray(inp, dtype=np.float64).reshape(1, -1),
                      np.asarray(cp, dtype=np.float64).reshape(1, -1), n_steps)
@@ -85,10 +85,10 @@ class FishModel:
     def cpg_period(self, state: np.ndarray, inp: np.ndarray, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """CPG side of one control period: (new state, K) with K (n_steps, 4, 4) the joint kinematics
         (theta1, theta2, dtheta1, dtheta2) at every RK4 stage. Only the CPG-side entries of state matter."""
-        inp = np.asarray(inp, dtype=np.float64).reshape(L.INPUT_DIM)
-        if not inp[L.IN_KAPPA] > 0.0:
+        inp = np.asarray(inp, dtype=np.float64).reshape(layout.INPUT_DIM)
+        if not inp[layout.IN_KAPPA] > 0.0:
             raise ValueError("frequency gain kappa must be > 0")
-        s = np.array(state, dtype=np.float64).reshape(L.STATE_DIM)
+        s = np.array(state, dtype=np.float64).reshape(layout.STATE_DIM)
         K = np.empty((int(n_steps), 4, 4))
         cpg_advance_one(s, self.dt, int(n_steps), inp, self.P, K)
         return s, K
@@ -96,7 +96,7 @@ class FishModel:
     def current_period(self, cp: np.ndarray, t: float, n_steps: int) -> np.ndarray:
         """World current at the 2 n_steps + 1 half-step times of a control period starting at t: (2n+1, 2)."""
         F = np.empty((2 * int(n_steps) + 1, 2))
-        current_forecast_one(np.asarray(cp, dtype=np.float64).reshape(L.CURRENT_DIM), float(t), self.dt,
+        current_forecast_one(np.asarray(cp, dtype=np.float64).reshape(layout.CURRENT_DIM), float(t), self.dt,
                              int(n_steps), self.P, F)
         return F
 
@@ -108,7 +108,7 @@ class FishModel:
         # view of a message buffer would make numba compile a second one, seconds into an episode)
         K = np.array(K, dtype=np.float64, order="C").reshape(n, 4, 4)
         F = np.array(F, dtype=np.float64, order="C").reshape(2 * n + 1, 2)
-        s = np.array(state, dtype=np.float64).reshape(L.STATE_DIM)
+        s = np.array(state, dtype=np.float64).reshape(layout.STATE_DIM)
         t1 = body_advance_one(s, float(t), self.dt, n, K, F, self.P, int(flags))
         return s, float(t1)
 
@@ -118,9 +118,9 @@ class FishModel:
 
     def joint_kinematics(self, state: np.ndarray, inp: np.ndarray) -> np.ndarray:
         """(theta1, theta2, dtheta1, dtheta2) of one fish at this state under these inputs."""
-        ds = np.zeros(L.STATE_DIM)
-        s = np.ascontiguousarray(state, dtype=np.float64).reshape(L.STATE_DIM)
-        return np.array(cpg_rhs(s, np.asarray(inp, dtype=np.float64).reshape(L.INPUT_DIM), self.P, ds))
+        ds = np.zeros(layout.STATE_DIM)
+        s = np.ascontiguousarray(state, dtype=np.float64).reshape(layout.STATE_DIM)
+        return np.array(cpg_rhs(s, np.asarray(inp, dtype=np.float64).reshape(layout.INPUT_DIM), self.P, ds))
 
     # ------------------------------------------------------------ read-outs
     def joint_angles(self, S: np.ndarray, INP: np.ndarray | None = None) -> np.ndarray:
@@ -132,20 +132,20 @@ class FishModel:
     @staticmethod
     def beat_amplitude(S: np.ndarray) -> np.ndarray:
         """A_hat: tail-tip lateral amplitude estimate, sqrt(2 var), m."""
-        return np.sqrt(2.0 * np.maximum(S[:, L.TIP_VAR2], 0.0))
+        return np.sqrt(2.0 * np.maximum(S[:, layout.TIP_VAR2], 0.0))
 
     @staticmethod
     def beat_frequency(S: np.ndarray) -> np.ndarray:
         """f_hat: RMS(tip speed) / RMS(tip deviation) / 2 pi, Hz (exact for a sinusoid)."""
-        var = S[:, L.TIP_VAR2]
+        var = S[:, layout.TIP_VAR2]
         ok = var > 1e-8
         f = np.zeros(S.shape[0])
-        f[ok] = np.sqrt(np.maximum(S[ok, L.TIPV_SQ2], 0.0) / var[ok]) / (2.0 * math.pi)
+        f[ok] = np.sqrt(np.maximum(S[ok, layout.TIPV_SQ2], 0.0) / var[ok]) / (2.0 * math.pi)
         return f
 
     @staticmethod
     def ground_velocity_body(S: np.ndarray, current: np.ndarray) -> np.ndarray:
         """Body-frame velocity over ground nu = nu_r + R(psi)^T V_c, (N, 2); current: (N, 2) world."""
-        c, s = np.cos(S[:, L.PSI]), np.sin(S[:, L.PSI])
-        return np.stack([S[:, L.U] + c * current[:, 0] + s * current[:, 1],
-                         S[:, L.V] - s * current[:, 0] + c * current[:, 1]], axis=1)
+        c, s = np.cos(S[:, layout.PSI]), np.sin(S[:, layout.PSI])
+        return np.stack([S[:, layout.U] + c * current[:, 0] + s * current[:, 1],
+                         S[:, layout.V] - s * current[:, 0] + c * current[:, 1]], axis=1)

@@ -29,10 +29,10 @@ from __future__ import annotations
 import numpy as np
 
 from . import config as _config
-from . import layout as L
-from . import params as PP
-from . import observation as O
-from . import rewards as RW
+from . import layout
+from . import params
+from . import observation
+from . import rewards
 from .currents import velocities
 from .joint_meter import JOINT_STATS_DIM
 from .modulation import modulate
@@ -87,7 +87,7 @@ class BatchTask:
         self.dlam_max = c.num(m + "dlambda_max")
         self.k_f = c.num(m + "k_f")
         self.w = dict(c[f"tasks.reward_{task}"])
-        self.scales = O.Scales.from_config(c)
+        self.scales = observation.Scales.from_config(c)
         self.goal_radius = c.num("tasks.success.goal_radius")
         self.station_radius = c.num("tasks.success.station_radius")
         self.es_window = c.num("tasks.early_stop.window")
@@ -99,8 +99,8 @@ class BatchTask:
         N = self.n
         self.S = self.model.initial_state(N)
         self.T = np.zeros(N)
-        self.INP = self.model.inputs(N, mode=L.MODE_DIRECT if direct else L.MODE_CPG)
-        self.CP = np.zeros((N, L.CURRENT_DIM))
+        self.INP = self.model.inputs(N, mode=layout.MODE_DIRECT if direct else layout.MODE_CPG)
+        self.CP = np.zeros((N, layout.CURRENT_DIM))
         self.target = np.zeros((N, 2))
         self.start = np.zeros((N, 3))
         self.circles = np.zeros((N, MAX_CIRCLES, 3))
@@ -145,9 +145,9 @@ class BatchTask:
         self.rmask[i, : len(sc.rects)] = True
         self.CP[i] = sc.current
         self.lam[i] = 0.0
-        self.INP[i, L.IN_LAMBDA] = 0.0
-        self.INP[i, L.IN_KAPPA] = 1.0
-        self.INP[i, L.IN_CMD1] = self.INP[i, L.IN_CMD2] = 0.0
+        self.INP[i, layout.IN_LAMBDA] = 0.0
+        self.INP[i, layout.IN_KAPPA] = 1.0
+        self.INP[i, layout.IN_CMD1] = self.INP[i, layout.IN_CMD2] = 0.0
         self.steps[i] = 0
         if self.joint_stats is not None:
             self.joint_stats[i] = 0.0
@@ -167,26 +167,29 @@ class BatchTask:
     def hull_points(self, idx: np.ndarray) -> np.ndarray:
         """World positions of nose, CoM, joint 1, joint 2 and tail tip: (n, 5, 2)."""
         S = self.S[idx]
-        return O.hull_points_world(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.model.joint_angles(S, self.INP[idx]),
+        return observation.hull_points_world(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI],
+                                             self.model.joint_angles(S, self.INP[idx]),
                                    self.model.P)
 
     def obstacle_sdf(self, px, py, idx):
         """(n, M, K) signed distances from (n, M) points to every obstacle slot."""
-        return O.obstacle_sdf(px, py, self.circles[idx], self.cmask[idx], self.rects[idx], self.rmask[idx])
+        return observation.obstacle_sdf(px, py, self.circles[idx], self.cmask[idx], self.rects[idx], self.rmask[idx])
 
     def clearance(self, idx: np.ndarray) -> np.ndarray:
         """Hull clearance: min signed distance of the hull points minus the half width (BIG if free)."""
         if self.task != "obstacle":
             return np.full(len(idx), BIG)
         S = self.S[idx]
-        return O.hull_clearance(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.model.joint_angles(S, self.INP[idx]),
+        return observation.hull_clearance(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI],
+                                          self.model.joint_angles(S, self.INP[idx]),
                                 self.circles[idx], self.cmask[idx], self.rects[idx], self.rmask[idx],
                                 self.model.P, self.half_width)
 
     def com_clearance(self, idx: np.ndarray) -> np.ndarray:
         """Centre-of-mass clearance (BIG if free): reported beside the hull clearance."""
         S = self.S[idx]
-        return O.com_clearance(S[:, L.X], S[:, L.Y], self.circles[idx], self.cmask[idx], self.rects[idx],
+        return observation.com_clearance(S[:, layout.X], S[:, layout.Y], self.circles[idx], self.cmask[idx],
+                                         self.rects[idx],
                                self.rmask[idx])
 
     # ---------------------------------------------------------- observation
@@ -195,12 +198,13 @@ class BatchTask:
         S = self.S[idx]
         cur = velocities(self.CP[idx], self.T[idx], self.model.P)
         ug = self.model.ground_velocity_body(S, cur)
-        d, e = O.target_geometry(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.target[idx])
+        d, e = observation.target_geometry(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI], self.target[idx])
         f_hat = self.model.beat_frequency(S)
         a_hat = self.model.beat_amplitude(S)
-        lam_slot = O.lambda_slot(self.direct, self.lam[idx], self.INP[idx, L.IN_CMD1], self.lam_max,
-                                 self.model.P[PP.P_SERVO_LIMIT])
-        obs = O.base_observation(ug, S[:, L.R], S[:, L.PSI], d, e, f_hat, a_hat, S[:, L.YDOT_LP], lam_slot,
+        lam_slot = observation.lambda_slot(self.direct, self.lam[idx], self.INP[idx, layout.IN_CMD1], self.lam_max,
+                                 self.model.P[params.P_SERVO_LIMIT])
+        obs = observation.base_observation(ug, S[:, layout.R], S[:, layout.PSI], d, e, f_hat, a_hat,
+                                           S[:, layout.YDOT_LP], lam_slot,
                                  self.scales)
         # computed once per step here; step() and info() reuse them (the hull clearance is the costly part)
         clear = self.clearance(idx)
@@ -208,9 +212,12 @@ class BatchTask:
                  "current": cur, "clearance": clear}
         if self.task == "obstacle":
             noise = np.stack([self.rngs[i].standard_normal(self.sensor.beams) for i in idx])
-            beams = self.sensor.read(S[:, L.X], S[:, L.Y], S[:, L.PSI], self.circles[idx], self.cmask[idx],
+            beams = self.sensor.read(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI], self.circles[idx],
+                                     self.cmask[idx],
                                      self.rects[idx], self.rmask[idx], noise)
-            obs = np.concatenate([obs, O.obstacle_features(beams, clear, self.sensor.offsets, self.sensor.max_range)],
+            obs = np.concatenate([obs,
+                                  observation.obstacle_features(beams, clear, self.sensor.offsets,
+                                                                self.sensor.max_range)],
                                  axis=1)
             extra["beams"] = beams
         return obs, extra
@@ -223,14 +230,14 @@ class BatchTask:
             raise ValueError("actions must be finite")
         lam_prev = self.lam.copy()
         lam, kappa, cmd1, cmd2 = modulate(self.task, self.direct, a, lam_prev, self.lam_max, self.dlam_max, self.k_f,
-                                          self.model.P[PP.P_SERVO_LIMIT])
+                                          self.model.P[params.P_SERVO_LIMIT])
         if self.direct:
-            self.INP[:, L.IN_CMD1] = cmd1
-            self.INP[:, L.IN_CMD2] = cmd2
+            self.INP[:, layout.IN_CMD1] = cmd1
+            self.INP[:, layout.IN_CMD2] = cmd2
         elif self.task == "station":
-            self.INP[:, L.IN_KAPPA] = kappa
+            self.INP[:, layout.IN_KAPPA] = kappa
         self.lam = lam
-        self.INP[:, L.IN_LAMBDA] = self.lam
+        self.INP[:, layout.IN_LAMBDA] = self.lam
         return lam_prev
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None):
@@ -259,21 +266,22 @@ class BatchTask:
         obs, ex = self.observe(idx)
         S = self.S
         d = ex["distance"]
-        r = S[:, L.R]
-        ydot = S[:, L.YDOT_LP]
-        gx = self.target[:, 0] - S[:, L.X]
-        gy = self.target[:, 1] - S[:, L.Y]
-        vwx, vwy = RW.world_velocity(S[:, L.PSI], ex["ground_velocity"])
+        r = S[:, layout.R]
+        ydot = S[:, layout.YDOT_LP]
+        gx = self.target[:, 0] - S[:, layout.X]
+        gy = self.target[:, 1] - S[:, layout.Y]
+        vwx, vwy = rewards.world_velocity(S[:, layout.PSI], ex["ground_velocity"])
         w = self.w
         clear = ex["clearance"]
         in_station = d <= self.station_radius
-        success, collision, timeout = O.episode_end(self.task, self.steps, self.max_steps, d, clear, self.goal_radius,
+        success, collision, timeout = observation.episode_end(self.task, self.steps, self.max_steps, d, clear,
+                                                              self.goal_radius,
                                                     w.get("collision_clearance", 0.0))
         if self.task == "station":
             rew = station_reward(w, self.d_prev, d, in_station, vwx ** 2 + vwy ** 2, r, ydot)
         else:
-            vp = RW.progress_speed(vwx, vwy, gx, gy, d)
-            rew = target_reward(w, self.d_prev, d, ex["heading_error"], vp, S[:, L.V], r, self.lam, lam_prev, ydot,
+            vp = rewards.progress_speed(vwx, vwy, gx, gy, d)
+            rew = target_reward(w, self.d_prev, d, ex["heading_error"], vp, S[:, layout.V], r, self.lam, lam_prev, ydot,
                                 d <= self.goal_radius)
             if self.task == "obstacle":
                 rew = rew + self._safety_reward(clear)
@@ -301,15 +309,15 @@ class BatchTask:
         """Eq. 33's extra terms for the obstacle task (:mod:`.rewards`); carries the bookkeeping
         (previous clearance, obstacles passed) to the next step."""
         w = self.w
-        x, y, psi = self.S[:, L.X], self.S[:, L.Y], self.S[:, L.PSI]
+        x, y, psi = self.S[:, layout.X], self.S[:, layout.Y], self.S[:, layout.PSI]
         obs = self.circles, self.cmask, self.rects, self.rmask
-        e_free = RW.free_space_error(x, y, psi, self.target, *obs, w["repulsion_gain"], w["repulsion_eps"])
-        e_obs = RW.obstacle_bearing(x, y, psi, *obs)
-        rho = RW.proximity(clear, w["proximity_range"])
-        eta = RW.nearness(clear, w["near_range"])
-        recovery, self.clear_prev = RW.clearance_recovery(clear, self.clear_prev, w["proximity_range"])
-        centres, valid, extent = RW.obstacle_slots(*obs)
-        safe, self.passed = RW.safe_pass_events(x, y, self.start, self.target, centres, valid, extent, self.passed,
+        e_free = rewards.free_space_error(x, y, psi, self.target, *obs, w["repulsion_gain"], w["repulsion_eps"])
+        e_obs = rewards.obstacle_bearing(x, y, psi, *obs)
+        rho = rewards.proximity(clear, w["proximity_range"])
+        eta = rewards.nearness(clear, w["near_range"])
+        recovery, self.clear_prev = rewards.clearance_recovery(clear, self.clear_prev, w["proximity_range"])
+        centres, valid, extent = rewards.obstacle_slots(*obs)
+        safe, self.passed = rewards.safe_pass_events(x, y, self.start, self.target, centres, valid, extent, self.passed,
                                                 np.minimum(self.min_clear, clear), w["safe_pass_clearance"])
         return safety_reward(w, e_free, e_obs, rho, eta, recovery, safe.sum(axis=1))
 
@@ -318,14 +326,15 @@ class BatchTask:
         th = self.model.joint_angles(S, self.INP[idx])
         clear = ex["clearance"]
         return {
-            "t": self.T[idx].copy(), "x": S[:, L.X].copy(), "y": S[:, L.Y].copy(), "psi": S[:, L.PSI].copy(),
-            "u": S[:, L.U].copy(), "v": S[:, L.V].copy(), "r": S[:, L.R].copy(),
-            "lambda": self.INP[idx, L.IN_LAMBDA].copy(), "kappa": self.INP[idx, L.IN_KAPPA].copy(),
+            "t": self.T[idx].copy(), "x": S[:, layout.X].copy(), "y": S[:, layout.Y].copy(), "psi": S[:,
+                                                                                                      layout.PSI].copy(),
+            "u": S[:, layout.U].copy(), "v": S[:, layout.V].copy(), "r": S[:, layout.R].copy(),
+            "lambda": self.INP[idx, layout.IN_LAMBDA].copy(), "kappa": self.INP[idx, layout.IN_KAPPA].copy(),
             "theta1": th[:, 0], "theta2": th[:, 1], "distance": ex["distance"],
             "heading_error": ex["heading_error"], "clearance": _inf(clear),
             "com_clearance": _inf(self.com_clearance(idx)),
-            "min_clearance": _inf(np.minimum(self.min_clear[idx], clear)), "ydot_tail": S[:, L.YDOT_LP].copy(),
-            "energy": S[:, L.ENERGY].copy(), "path_length": S[:, L.PATH].copy(),
+            "min_clearance": _inf(np.minimum(self.min_clear[idx], clear)), "ydot_tail": S[:, layout.YDOT_LP].copy(),
+            "energy": S[:, layout.ENERGY].copy(), "path_length": S[:, layout.PATH].copy(),
             "f_hat": ex["f_hat"], "A_hat": ex["A_hat"], "current": ex["current"], "target": self.target[idx].copy(),
         }
 

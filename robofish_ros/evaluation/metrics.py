@@ -14,8 +14,7 @@ import math
 
 import numpy as np
 
-from ..core import joint_meter as JL
-
+from ..core import joint_meter
 SINE_FIT_MIN_HZ, SINE_FIT_MAX_HZ = 0.3, 4.5  # the sine-fit frequency grid (capped at 0.9 x Nyquist)
 
 
@@ -66,15 +65,15 @@ def joint_figures(stats: np.ndarray | None) -> dict:
     peak and RMS |theta_j'| (deg/s), peak |tau_j| (N m, drag of eqs. 10-12 and link inertia), mean
     mechanical power tau_1 theta_1' + tau_2 theta_2' (W), and the fraction of samples where |tau_j|
     exceeds what the servo delivers at that speed, stall (1 - |theta_j'| / no_load). NaN without stats."""
-    if stats is None or stats[JL.JS_SAMPLES] <= 0:
+    if stats is None or stats[joint_meter.JS_SAMPLES] <= 0:
         return {k: math.nan for k in JOINT_KEYS}
-    n = stats[JL.JS_SAMPLES]
-    return {"peak_speed_theta1_dps": math.degrees(stats[JL.JS_PEAK_W1]),
-            "peak_speed_theta2_dps": math.degrees(stats[JL.JS_PEAK_W2]),
-            "rms_speed_theta1_dps": math.degrees(math.sqrt(stats[JL.JS_SUM_W1SQ] / n)),
-            "rms_speed_theta2_dps": math.degrees(math.sqrt(stats[JL.JS_SUM_W2SQ] / n)),
-            "peak_torque_theta1_nm": float(stats[JL.JS_PEAK_TAU1]),
-            "peak_torque_theta2_nm": float(stats[JL.JS_PEAK_TAU2]),
-            "mean_power_w": float(stats[JL.JS_SUM_POWER] / n),
-            "over_envelope_theta1": float(stats[JL.JS_OVER1] / n),
-            "over_envelope_theta2": float(stats[JL.JS_OVER2] / n)}
+    n = stats[joint_meter.JS_SAMPLES]
+    return {"peak_speed_theta1_dps": math.degrees(stats[joint_meter.JS_PEAK_W1]),
+            "peak_speed_theta2_dps": math.degrees(stats[joint_meter.JS_PEAK_W2]),
+            "rms_speed_theta1_dps": math.degrees(math.sqrt(stats[joint_meter.JS_SUM_W1SQ] / n)),
+            "rms_speed_theta2_dps": math.degrees(math.sqrt(stats[joint_meter.JS_SUM_W2SQ] / n)),
+            "peak_torque_theta1_nm": float(stats[joint_meter.JS_PEAK_TAU1]),
+            "peak_torque_theta2_nm": float(stats[joint_meter.JS_PEAK_TAU2]),
+            "mean_power_w": float(stats[joint_meter.JS_SUM_POWER] / n),
+            "over_envelope_theta1": float(stats[joint_meter.JS_OVER1] / n),
+            "over_envelope_theta2": float(stats[joint_meter.JS_OVER2] / n)}

@@ -15,8 +15,7 @@ from __future__ import annotations
 
 import math
 
-from ..core import layout as L
-
+from ..core import layout
 #: the paper's straight-swimming speed (Table 2's arrival times rest on it; issue 18 calibrates to it)
 NOMINAL_SPEED = 0.47
 
@@ -27,8 +26,8 @@ def straight_swim_time(start, target, current, speed: float, goal_radius: float 
     or constant); ``math.inf`` when the current's cross or head component is too strong for that speed."""
     if not (speed > 0 and math.isfinite(speed)):
         raise ValueError(f"speed must be a positive number of m/s, got {speed!r}")
-    kind = int(current[L.CUR_KIND])
-    if kind not in (L.CURRENT_NONE, L.CURRENT_CONSTANT):
+    kind = int(current[layout.CUR_KIND])
+    if kind not in (layout.CURRENT_NONE, layout.CURRENT_CONSTANT):
         raise ValueError(f"straight_swim_time: only still water or a constant current, got current kind {kind}")
     dx, dy = float(target[0]) - float(start[0]), float(target[1]) - float(start[1])
     distance = math.hypot(dx, dy)
@@ -36,8 +35,8 @@ def straight_swim_time(start, target, current, speed: float, goal_radius: float 
     if to_go == 0.0:
         return 0.0
     gx, gy = dx / distance, dy / distance
-    u = 0.0 if kind == L.CURRENT_NONE else float(current[L.CUR_SPEED])
-    cx, cy = u * math.cos(current[L.CUR_DIR]), u * math.sin(current[L.CUR_DIR])
+    u = 0.0 if kind == layout.CURRENT_NONE else float(current[layout.CUR_SPEED])
+    cx, cy = u * math.cos(current[layout.CUR_DIR]), u * math.sin(current[layout.CUR_DIR])
     along, across = cx * gx + cy * gy, -cx * gy + cy * gx
     if abs(across) > speed:
         return math.inf
@@ -50,6 +49,6 @@ def cross_component(start, target, current) -> tuple[float, float]:
     dx, dy = float(target[0]) - float(start[0]), float(target[1]) - float(start[1])
     d = math.hypot(dx, dy)
     gx, gy = dx / d, dy / d
-    u = float(current[L.CUR_SPEED]) if int(current[L.CUR_KIND]) == L.CURRENT_CONSTANT else 0.0
-    cx, cy = u * math.cos(current[L.CUR_DIR]), u * math.sin(current[L.CUR_DIR])
+    u = float(current[layout.CUR_SPEED]) if int(current[layout.CUR_KIND]) == layout.CURRENT_CONSTANT else 0.0
+    cx, cy = u * math.cos(current[layout.CUR_DIR]), u * math.sin(current[layout.CUR_DIR])
     return cx * gx + cy * gy, -cx * gy + cy * gx

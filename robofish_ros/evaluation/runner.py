@@ -13,15 +13,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import config as _config
-from ..core import params as PP
-from ..core import layout as L
-from ..core import observation as O
+from ..core import params
+from ..core import layout
+from ..core import observation
 from ..core.joint_meter import JOINT_STATS_DIM
 from ..core.obstacles import BIG
 from ..core.scenarios import MAX_CIRCLES, MAX_RECTS
 from ..core.sim import FishModel
 from ..core.tasks import BatchTask, control_timing
-from . import metrics as M
+from . import metrics
 from . import stats
 from ..core.protocols import Protocol
 
@@ -122,7 +122,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
         S, INP = np.asarray(e["S"], float), np.asarray(e["INP"], float)
         m = len(S)
         target = np.repeat(np.asarray(sc.target, float).reshape(1, 2), m, axis=0)
-        d, _ = O.target_geometry(S[:, L.X], S[:, L.Y], S[:, L.PSI], target)
+        d, _ = observation.target_geometry(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI], target)
         th = model.joint_angles(S, INP)
         clear = np.full(m, BIG)
         com_clear = np.full(m, BIG)
@@ -135,26 +135,29 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
             rm = np.zeros((m, MAX_RECTS), bool)
             circles[:, :len(c)], cm[:, :len(c)] = c, True
             rects[:, :len(r)], rm[:, :len(r)] = r, True
-            clear = O.hull_clearance(S[:, L.X], S[:, L.Y], S[:, L.PSI], th, circles, cm, rects, rm, model.P, half)
-            com_clear = O.com_clearance(S[:, L.X], S[:, L.Y], circles, cm, rects, rm)
-        ok, hit = O.episode_events(protocol.task, d, clear, goal, coll)
+            clear = observation.hull_clearance(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI], th, circles, cm,
+                                               rects, rm, model.P, half)
+            com_clear = observation.com_clearance(S[:, layout.X], S[:, layout.Y], circles, cm, rects, rm)
+        ok, hit = observation.episode_events(protocol.task, d, clear, goal, coll)
         d0[i] = d[0]
         steps = m - 1
         _replay_joints(model, S, INP, np.asarray(e["t"], float), np.asarray(sc.current, float), n_sub,
                        joint_stats[i:i + 1])
         live[:steps, i] = True
-        vals = {"t": np.asarray(e["t"], float), "x": S[:, L.X], "y": S[:, L.Y], "psi": S[:, L.PSI],
-                "lambda": INP[:, L.IN_LAMBDA], "kappa": INP[:, L.IN_KAPPA], "theta1": th[:, 0], "theta2": th[:, 1],
+        vals = {"t": np.asarray(e["t"], float), "x": S[:, layout.X], "y": S[:, layout.Y], "psi": S[:, layout.PSI],
+                "lambda": INP[:, layout.IN_LAMBDA], "kappa": INP[:, layout.IN_KAPPA], "theta1": th[:,
+                                                                                                   0], "theta2": th[:,
+                                                                                                                    1],
                 "f_hat": model.beat_frequency(S), "distance": d, "clearance": np.where(clear >= BIG / 2, np.inf, clear),
                 "com_clearance": np.where(com_clear >= BIG / 2, np.inf, com_clear),
-                "in_station": (d <= station_r).astype(float), "u": S[:, L.U], "v": S[:, L.V]}
+                "in_station": (d <= station_r).astype(float), "u": S[:, layout.U], "v": S[:, layout.V]}
         for k in TRACE_KEYS:
             tr[k][:steps, i] = vals[k][1:]
         if steps >= 1 and (ok[-1] or hit[-1] or steps >= max_steps or e.get("ended")):
             success[i], collision[i] = ok[-1], hit[-1]
             end["t"][i] = vals["t"][-1]
-            end["path"][i] = S[-1, L.PATH]
-            end["energy"][i] = S[-1, L.ENERGY]
+            end["path"][i] = S[-1, layout.PATH]
+            end["energy"][i] = S[-1, layout.ENERGY]
             mc = clear.min()
             end["min_clear"][i] = np.inf if mc >= BIG / 2 else mc
     return EvalResult(protocol, policy, episode_metrics(protocol, period, direct, tr, live, end, success, collision,
@@ -164,9 +167,9 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
 def _replay_joints(model, S, INP, t, current, n_sub, J):
     """Accumulate into J (1, JOINT_STATS_DIM) the joint figures of every recorded period k -> k + 1,
     integrated again from the recorded state S[k] at t[k] with the inputs INP[k + 1] that drove it."""
-    cp = current.reshape(1, L.CURRENT_DIM)
+    cp = current.reshape(1, layout.CURRENT_DIM)
     for k in range(len(S) - 1):
-        s = np.array(S[k], dtype=np.float64).reshape(1, L.STATE_DIM)
+        s = np.array(S[k], dtype=np.float64).reshape(1, layout.STATE_DIM)
         model.advance_measured(s, np.array([t[k]]), np.ascontiguousarray(INP[k + 1].reshape(1, -1)), cp, n_sub, J)
 
 
@@ -177,14 +180,14 @@ def episode_metrics(protocol, control_period, direct, tr, live, end, success, co
     (:func:`metrics.joint_figures`); NaN without them. ``model``: the run's model of ``cfg`` (made
     here if not given)."""
     dt = control_period
-    lim = (model if model is not None else FishModel.from_config(cfg)).P[PP.P_SERVO_LIMIT]
+    lim = (model if model is not None else FishModel.from_config(cfg)).P[params.P_SERVO_LIMIT]
     sat_f = cfg.num("protocols.metrics.saturation_fraction")
     safe_c = cfg.num("tasks.reward_obstacle.safe_pass_clearance")
     stay_ok = cfg.num("protocols.metrics.station_success_stay_ratio")
-    in_st = M.masked_mean(np.nan_to_num(tr["in_station"]), live)
-    dist_mean = M.masked_mean(np.nan_to_num(tr["distance"]), live)
-    lam_abs = M.masked_mean(np.abs(np.nan_to_num(tr["lambda"])), live)
-    f_mean = M.masked_mean(np.nan_to_num(tr["f_hat"]), live)
+    in_st = metrics.masked_mean(np.nan_to_num(tr["in_station"]), live)
+    dist_mean = metrics.masked_mean(np.nan_to_num(tr["distance"]), live)
+    lam_abs = metrics.masked_mean(np.abs(np.nan_to_num(tr["lambda"])), live)
+    f_mean = metrics.masked_mean(np.nan_to_num(tr["f_hat"]), live)
     station = protocol.task == "station"
     # over the control steps an episode was live (the same samples as the hull clearance's minimum)
     com_min = np.where(live, np.nan_to_num(tr["com_clearance"], nan=np.inf, posinf=np.inf), np.inf).min(axis=0)
@@ -212,12 +215,12 @@ def episode_metrics(protocol, control_period, direct, tr, live, end, success, co
         }
         if protocol.task == "obstacle":
             m["safe_pass"] = bool(success[i] and m["min_clearance_m"] > safe_c)
-        m.update(M.joint_figures(None if joint_stats is None else joint_stats[i]))
+        m.update(metrics.joint_figures(None if joint_stats is None else joint_stats[i]))
         if direct:
             th1, th2 = tr["theta1"][live[:, i], i], tr["theta2"][live[:, i], i]
-            m.update(r2_theta1=M.sine_fit_r2(th1, dt), r2_theta2=M.sine_fit_r2(th2, dt),
-                     saturation_theta1=M.saturation_ratio(th1, lim, sat_f),
-                     saturation_theta2=M.saturation_ratio(th2, lim, sat_f))
+            m.update(r2_theta1=metrics.sine_fit_r2(th1, dt), r2_theta2=metrics.sine_fit_r2(th2, dt),
+                     saturation_theta1=metrics.saturation_ratio(th1, lim, sat_f),
+                     saturation_theta2=metrics.saturation_ratio(th2, lim, sat_f))
         out.append(m)
     return out
 
@@ -263,7 +266,7 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
             out[f"{key}_all"] = mm
             out[f"{key}_all_std"] = ss
         out["distance_mean_m"] = out["distance_mean_m_all"]
-    for key in M.JOINT_KEYS:
+    for key in metrics.JOINT_KEYS:
         vals = [e[key] for e in eps]
         out[f"{key}_mean"] = _mean_std(vals)[0]
         fin = [v for v in vals if np.isfinite(v)]
