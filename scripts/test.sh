@@ -16,4 +16,4 @@ fi
 # (test/conftest.py: ROS_MODULES); one numba and one torch thread per worker on the two cores
 export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1
 .venv/bin/python -c "from robofish_ros.control.warm import graph_kernels; graph_kernels()"
-exec .venv/bin/python -m pytest -n 2 --dist loadgroup "$@"
+exec .venv/bin/python -m pytest -n 2 --dist loadgroup --durations=15 "$@"

@@ -4,31 +4,30 @@
 # robofish_ros/policies/NAME.safetensors(.json). The model is the default one: the servo envelope on
 # (config/fish.yaml: joint_actuator.envelope 1, issue 18). Each run's checkpoint is chosen by the
 # selection rule (a validation score confirmed on a second, independent draw: docs/training.md).
-# Time: on an idle 2-core machine the target runs take a few minutes each; the obstacle run on the
-# paper's settings took ~40 min before issue 18, so the issue's "whole script <= 15 min" is NOT met
-# yet (docs/training.md, Status). Training is deterministic per seed.
+# Time: measured per task by `robofish bench train --task ...` (docs/training.md, "How long each takes").
+# Training is deterministic per seed.
 #   bash scripts/train_all.sh            all six
 #   bash scripts/train_all.sh td3-target only the named ones
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup_venv.sh
 R=.venv/bin/robofish
-# The target-task TD3/DDPG runs use `robofish train`'s defaults (32 fish, 1 update per 8 transitions,
-# lr 1e-3, the Polyak-averaged actor: README, "Training speed") with one-step returns (--n-step 1: the
-# shipped policies were trained before n-step returns became the default; the paper's TD3). The obstacle task keeps the paper's
-# settings (PAPER): on the default recipe it had 0.5 % validation success after 1000 episodes
-# (12 % at 750), where these reach 92 % by 750; 2000 episodes, validated every 125, because the
-# validation score swings (0.99 at 625, 0.40 at 1125, 1.00 at 2000, before the selection rule). Station stops
-# at its validation bar (the mean of its protocols' issue-11 bars); obstacle's line is still the one of the
-# policy shipped before the envelope (not retrained on it yet: docs/training.md). PPO keeps its own batch. One thread each,
-# so that two of these can run at once on two cores (the results do not depend on it).
-PAPER="--num-fish 8 --utd 0.5 --lr 3e-4 --deploy online --n-step 1"
+# Every TD3/DDPG run uses `robofish train`'s defaults (32 fish, 1 update per 8 transitions, lr 1e-3, the
+# Polyak-averaged actor: docs/performance.md) with one-step returns (--n-step 1, the paper's TD3). On the
+# obstacle task the default 3-step returns do not learn (0.5 % validation success after 1000 episodes);
+# with one-step returns the same recipe reaches a confirmed 0.99 at ~1500 episodes (issue 18 section 6),
+# where the paper's settings (8 fish, 0.5 updates per transition, lr 3e-4, the online actor) took 2000
+# episodes and ~40 min. The obstacle and station runs stop at their validation bar (--stop-score: obstacle
+# 0.99, each of circle and rectangles at least 0.98, because a checkpoint at the mean of the issue-11 bars,
+# 0.95, was measured at 92 % on the circle benchmark with 7 % collisions; station 0.935, the mean of its
+# protocols' bars). PPO keeps its own batch. One thread each, so that two of these can run at once on two
+# cores (the results do not depend on it).
 declare -A CMD=(
   [td3-target]="--task target --algo td3 --episodes 1000 --eval-every 100 --n-step 1 --threads 1"
   [ddpg-target]="--task target --algo ddpg --episodes 1000 --eval-every 100 --threads 1 --n-step 1"
   [ppo-target]="--task target --algo ppo --num-fish 16 --utd 0.5 --threads 1 --episodes 5000 --eval-every 250"
   [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100 --threads 1 --n-step 1"
-  [td3-obstacle]="--task obstacle --algo td3 --episodes 2000 --eval-every 125 $PAPER --threads 1 --seed 0"
+  [td3-obstacle]="--task obstacle --algo td3 --episodes 3000 --eval-every 100 --n-step 1 --threads 1 --seed 0 --stop-score 0.99"
   [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 1 --stop-score 0.935"
   [td3-target-current]="--task target --algo td3 --episodes 400 --eval-every 100 --train-currents cross --threads 1"
 )

@@ -105,3 +105,41 @@ def test_an_old_torch_policy_file_loads_under_its_stem_and_its_task(tmp_path):
     assert load(str(src), task="obstacle").name == "old-one"
     with pytest.raises(ValueError, match=r"^policy .*old-one\.pt was trained for task 'obstacle', not 'target'$"):
         load(str(src), task="target")
+
+
+@pytest.mark.parametrize("cls", [TD3, PPO])
+def test_an_agents_policy_takes_its_task_and_drive_from_the_agent(cls):
+    from robofish_ros.learning.policies import from_agent
+
+    direct = from_agent(cls(5, 1, seed=0, meta={"task": "obstacle", "direct": True}))
+    assert (direct.task, direct.direct) == ("obstacle", True)
+    cpg = from_agent(cls(5, 1, seed=0, meta={}))
+    assert (cpg.task, cpg.direct) == (None, False)
+
+
+def test_a_broken_sidecar_is_named_in_the_error(tmp_path):
+    from robofish_ros.learning.policies import load_agent
+
+    path = TD3(5, 1, seed=0).save(tmp_path / "t.safetensors")
+    (tmp_path / "t.safetensors.json").write_text("{broken")
+    with pytest.raises(ValueError, match=r"^\S*t\.safetensors\.json: not valid JSON \(Expecting"):
+        load_agent(path)
+
+
+@pytest.mark.parametrize("spec", ["pid", "builtin:td3-target"])
+def test_the_names_of_builtin_policies_win_over_a_file_of_that_name(tmp_path, monkeypatch, spec):
+    """``pid`` and ``builtin:NAME`` are names, never paths: a stray file of that name in the working folder
+    is not read (here it is a torch file with a sidecar, which the .pt path would load)."""
+    import shutil
+
+    from robofish_ros.learning import io
+    from robofish_ros.learning.policies import load
+
+    monkeypatch.chdir(tmp_path)
+    agent = TD3(5, 1, seed=0, meta={"task": "station"})
+    io.save_torch(tmp_path / "x.pt", {k: v.state_dict() for k, v in agent._nets().items() if not k.endswith("_t")},
+                  agent.sidecar(0))
+    shutil.copy(tmp_path / "x.pt", tmp_path / spec)
+    shutil.copy(tmp_path / "x.pt.json", tmp_path / f"{spec}.json")
+    pol = load(spec)
+    assert pol.task != "station"  # the stray file's task: it was not read

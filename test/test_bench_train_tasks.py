@@ -23,7 +23,7 @@ def test_bench_train_obstacle_runs_and_states_what_it_measured(tmp_path):
                  "--save", str(out)]) == 0
     r = json.loads(out.read_text())
     assert (r["task"], r["bar"], r["seeds"], r["minutes_budget"]) == ("obstacle", TASK_RUNS["obstacle"]["bar"], [0], 0.05)
-    assert r["settings"]["num_fish"] == 8 and r["settings"]["eval_seed"] == 100
+    assert r["settings"]["num_fish"] == 32 and r["settings"]["n_step"] == 1 and r["settings"]["eval_seed"] == 100
     (run,) = r["ours"]
     assert run["reached"] is False and run["time_to_target_s"] is None and run["stop_reason"] == "time budget 0.05 min"
     assert run["wall_s"] >= 3.0 and run["cpu_s"] > 0 and run["episodes"] > 0 and len(run["load_1min"]) == 2
@@ -34,14 +34,14 @@ def test_bench_train_obstacle_runs_and_states_what_it_measured(tmp_path):
 def test_each_task_bench_runs_the_command_train_all_ships():
     """The bench's recipe and bar per task are train_all.sh's flags for that policy (--stop-score the bar)."""
     script = SCRIPT.read_text()
-    paper = re.search(r'^PAPER="([^"]+)"', script, re.M).group(1)
-    cmds = {k: v.replace("$PAPER", paper).split() for k, v in re.findall(r'\[([\w-]+)\]="([^"]+)"', script)}
+    cmds = {k: v.split() for k, v in re.findall(r'\[([\w-]+)\]="([^"]+)"', script)}
     flag = {"num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "deploy": "--deploy", "n_step": "--n-step"}
     for task, run in TASK_RUNS.items():
         c = cmds[f"td3-{task}"]
         value = lambda f: c[c.index(f) + 1]  # noqa: E731
-        # obstacle's line has no --stop-score until its policy is retrained on the servo envelope (docs/training.md)
-        assert "--stop-score" not in c if task == "obstacle" else float(value("--stop-score")) == run["bar"], task
+        assert float(value("--stop-score")) == run["bar"], task
         assert int(value("--eval-every")) == run["eval_every"], task
+        # the line changes exactly the recipe's settings (the others are robofish train's defaults, as in the bench)
+        assert {k for k, f in flag.items() if f in c} == set(run["recipe"]), task
         for key, v in run["recipe"].items():
             assert type(v)(value(flag[key])) == v, (task, key)

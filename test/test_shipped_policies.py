@@ -103,8 +103,7 @@ def test_train_all_reproduces_each_sidecar_command(tmp_path):
     from robofish_ros.learning.train import td3_config
 
     script = (Path(__file__).resolve().parents[1] / "scripts" / "train_all.sh").read_text()
-    paper = re.search(r'^PAPER="([^"]+)"', script, re.M).group(1)
-    cmds = {k: v.replace("$PAPER", paper) for k, v in re.findall(r'\[([\w-]+)\]="([^"]+)"', script)}
+    cmds = dict(re.findall(r'\[([\w-]+)\]="([^"]+)"', script))
     assert set(cmds) == set(NETS)
     for name, args in cmds.items():
         side = json.loads((policies.POLICY_DIR / f"{name}.safetensors.json").read_text())

@@ -44,13 +44,14 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 
 #: ``bench train --task obstacle|station``: each task's shipped TD3-CPG training command
 #: (scripts/train_all.sh, whose test checks the two agree) and its validation bar, the score that command
-#: stops at (``--stop-score``): the mean of the issue-11 bars of the task's validation protocols
-#: (obstacle: circle 0.98 and rectangles 0.92; station: stay ratio 0.90 constant, 0.97 gust). These runs
+#: stops at (``--stop-score``). Station: the mean of the issue-11 bars of its validation protocols (stay
+#: ratio 0.90 constant, 0.97 gust). Obstacle: 0.99, circle and rectangles each at least 0.98 (the mean of
+#: their issue-11 bars, 0.95, let a checkpoint pass at 94 % circle validation success that had 7 %
+#: collisions on the circle benchmark, below issue 11's bars; docs/training.md). These runs
 #: are validated as ``robofish train`` validates (seed 100, the second draw of the selection rule at
 #: 1100), not on the report's seeds; target keeps its benchmark on seed 0 (the module doc).
 TASK_RUNS = {
-    "obstacle": {"recipe": {"num_fish": 8, "utd": 0.5, "lr": 3e-4, "deploy": "online", "n_step": 1},
-                 "eval_every": 125, "bar": 0.95},
+    "obstacle": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.99},
     "station": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.935},
 }
 TRAIN_EVAL_SEED = TrainArgs.eval_seed
