@@ -58,6 +58,11 @@ RUNNERS = {
                                       " test/test_train_currents.py::test_bad_training_currents_are_refused_in_one_line"
                                       " test/test_training.py::test_resume_without_checkpoint_is_refused"
                                       " test/test_training.py::test_train_refuses_bad_arguments",
+    # the command line's flag types (each range declared once, learning/config.RANGES), its parser and its errors
+    "robofish_ros/cli.py": "--noconftest test/test_flag_ranges.py test/test_cli_flags.py"
+                           " test/test_reliability.py::test_errors_under_json_are_one_object"
+                           " test/test_reliability.py::test_flags_out_of_range_are_refused_with_the_range"
+                           " test/test_reliability.py::test_unclear_messages_are_clear",
     # the Agent protocol's one dispatch, and the policies of an agent (validation, shipping, loading)
     "robofish_ros/learning/agent.py": "--noconftest test/test_agent_protocol.py test/test_training.py::test_train_refuses_bad_arguments",
     "robofish_ros/learning/policies.py": "--noconftest test/test_agent_protocol.py test/test_td3.py::test_the_deployed_actor_is_validated_and_shipped"
@@ -78,6 +83,10 @@ SCOPE = {
     # the Range class and DDPG's derivation; the defaults and the RANGES table are settings, not logic
     "robofish_ros/learning/config.py": ("_g", "Range.", "TD3Config.ddpg"),
     # what issue 19's refactor wrote: the settings check, the selection rule, the stop step, the agent's settings
+    # the flag types, the parser's marks of given flags, the error path; each command's add_argument lines are
+    # declarations (their help texts and defaults), checked where a test reads them
+    "robofish_ros/cli.py": ("_Parser.", "_mark", "_Store.", "_StoreTrue.", "_flag", "_number", "_seed", "_seed_list",
+                            "_count", "_floats", "_out_dir", "_out_file", "_error"),
     "robofish_ros/learning/train.py": ("validate", "check_device", "td3_config", "Selection.", "_StopAtScore.",
                                        "_max_transitions"),
 }

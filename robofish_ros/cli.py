@@ -401,6 +401,9 @@ def _bench_train(bsub) -> None:
     bt.add_argument("--seed", type=_seed("--seed"), default=0)
     bt.add_argument("--seeds", type=_seed_list("--seeds"), help="run each of these seeds (0-4 for the issue's figures)")
     bt.add_argument("--batched", action="store_true", help="also train all --seeds together as one K-seed run")
+    bt.add_argument("--jobs", type=_count("--jobs", os.cpu_count() or 1), default=1,
+                    help="--task obstacle|station: run this many seeds at once, one process (one core) each "
+                    f"(1 to {os.cpu_count() or 1}; default 1: one after another)")
     bt.add_argument("--profile", action="store_true", help="only time the parts: an update, a step, a validation")
     bt.add_argument("--sb3", action="store_true", help="also run Stable-Baselines3's TD3 (budget --sb3-minutes)")
     bt.add_argument("--sb3-only", action="store_true", help="run only Stable-Baselines3's TD3 (more seeds of the reference)")

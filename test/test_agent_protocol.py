@@ -2,6 +2,7 @@
 from an algorithm's name to its class."""
 
 import inspect
+import re
 
 import numpy as np
 import pytest
@@ -122,8 +123,21 @@ def test_a_broken_sidecar_is_named_in_the_error(tmp_path):
 
     path = TD3(5, 1, seed=0).save(tmp_path / "t.safetensors")
     (tmp_path / "t.safetensors.json").write_text("{broken")
-    with pytest.raises(ValueError, match=r"^\S*t\.safetensors\.json: not valid JSON \(Expecting"):
+    with pytest.raises(ValueError, match="^" + re.escape(f"{tmp_path / 't.safetensors.json'}: not valid JSON (Expecting")):
         load_agent(path)
+
+
+def test_a_safetensors_file_is_read_by_the_control_layer_not_through_torch(tmp_path, monkeypatch):
+    """learning.policies.load hands safetensors files (and builtin:, pid) to control.load_policy, the numpy
+    reader; only old .pt files go through the torch agent."""
+    from robofish_ros.learning import policies
+
+    path = TD3(5, 1, seed=0, meta={"task": "target"}).save(tmp_path / "t.safetensors")
+
+    def no_torch(*a, **k):
+        raise AssertionError("read through the torch agent")
+    monkeypatch.setattr(policies, "load_agent", no_torch)
+    assert policies.load(str(path)).task == "target" and policies.load(str(path), task="target").name == "t"
 
 
 @pytest.mark.parametrize("spec", ["pid", "builtin:td3-target"])

@@ -45,3 +45,23 @@ def test_each_task_bench_runs_the_command_train_all_ships():
         assert {k for k, f in flag.items() if f in c} == set(run["recipe"]), task
         for key, v in run["recipe"].items():
             assert type(v)(value(flag[key])) == v, (task, key)
+
+
+@pytest.mark.slow  # two processes, each starting torch and a station validation
+def test_bench_train_task_runs_seeds_side_by_side(tmp_path):
+    """--jobs 2: both seeds run (each in its own process, one thread each), reported in seed order."""
+    out = tmp_path / "bench.json"
+    assert main(["bench", "train", "--task", "station", "--minutes", "0.05", "--seeds", "3,1", "--jobs", "2",
+                 "--no-progress", "--save", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert [run["seed"] for run in r["ours"]] == [3, 1] and r["settings"]["jobs"] == 2
+    assert all(run["episodes"] > 0 and run["stop_reason"] == "time budget 0.05 min" for run in r["ours"])
+
+
+def test_bench_train_jobs_outside_the_cores_are_refused(capsys):
+    import os
+
+    for bad in ("0", str((os.cpu_count() or 1) + 1)):
+        with pytest.raises(SystemExit):
+            main(["bench", "train", "--task", "station", "--jobs", bad])
+        assert "--jobs must be" in capsys.readouterr().err

@@ -142,7 +142,7 @@ def test_render_only_rewrites_the_report_from_the_file(tmp_path, R):
 # words and labels with digits that are not measured figures
 ALLOWED = re.compile(r"Tables? \d|Figs?\. [\d, –]+|95 %|m²|R²|χ²|θ[12]|s[12]\b|§\d|2πft|"
                      r"T[59]0|Pendulum-v1|eq\. \d+|TD3|td3|target_seed\d|r2_theta\d|_p[59]0_|m2ps|"
-                     r"sb3|Baselines3|bar [12]|κ = 1|pulse[12]_|r2_|theta2|\.3g")
+                     r"sb3|Baselines3|bar [12]|κ = 1|pulse[12]_|r2_|theta2|\.3g|1-minute load|load_1min")
 
 
 def _literal_texts(tree):
@@ -301,3 +301,47 @@ def test_currents_sections_follow_the_numbers(R):
     plain = render(R)
     assert "## target-current" not in plain and "what a straight swim" not in plain and "see target-current" not in plain
     assert "see target-current" in md
+
+
+def test_the_ranking_bullet_says_earlier_or_later_from_the_sign(R):
+    """TD3-CPG's arrival against DDPG-CPG and PPO-CPG (paired mean difference, TD3-CPG minus the other's
+    negated): a controller that arrives before TD3-CPG is 'later', never 'earlier' by a negative time."""
+    R = copy.deepcopy(R)
+    for name, diff in (("DDPG-CPG", -0.27), ("PPO-CPG", 0.11)):
+        R["target_seed0"][name] = copy.deepcopy(R["target_seed0"]["TD3-CPG"])
+        R["paired"][name] = copy.deepcopy(R["paired"]["TD3 (no CPG)"])
+        R["paired"][name]["metrics"]["arrival_time_s"]["mean_difference"] = diff
+    md = render(R)
+    assert "TD3-CPG arrives 0.27 s earlier than DDPG-CPG and 0.11 s later than PPO-CPG (Table 4)" in md
+    assert "s earlier than PPO-CPG" not in md and "-0." not in md.split("ranking of learners")[1].split("\n")[0]
+
+
+def _task_bench(task, times, budget_min=8.0):
+    """A ``bench train --task`` file: one run per seed, None for a seed that did not reach the bar."""
+    ours = [{"seed": s, "reached": t is not None, "time_to_target_s": t, "best_score": 0.97 if t is None else 0.99,
+             "episodes": 1500 + 100 * s, "cpu_s": 300.0 + s, "load_1min": [2.0, 2.1 + s]} for s, t in enumerate(times)]
+    spent = [budget_min * 60 if t is None else t for t in times]
+    return {"task": task, "minutes_budget": budget_min, "bar": 0.99, "seeds": list(range(len(times))),
+            "settings": {"num_fish": 32, "utd": 0.125, "lr": 0.001, "n_step": 1, "deploy": "target", "eval_every": 100,
+                         "eval_seed": 100, "jobs": 2},
+            "ours": ours, "median_s": sorted(spent)[len(spent) // 2], "slowest_s": max(spent),
+            "all_reached": all(t is not None for t in times), "machine": "x86_64, 2 CPUs"}
+
+
+def test_task_training_times_get_their_own_section_beside_the_target_speed(R):
+    """bench train --task files: a section per task (seed rows, median, slowest, the 3-minute bar), and the
+    target-speed section keeps only the target runs (a task file has no target success rate)."""
+    R = copy.deepcopy(R)
+    target_rows = len(section(render(R), "Training speed").splitlines())
+    R["bench"]["runs"] = R["bench"]["runs"] + [_task_bench("obstacle", [400.0, None, 350.0]),
+                                               _task_bench("station", [150.0, 170.0, 120.0])]
+    md = render(R)
+    assert len(section(md, "Training speed").splitlines()) == target_rows
+    obst = section(md, "Training time — obstacle")
+    assert "--task obstacle --seeds 0,1,2 --jobs 2 --minutes 8" in obst and "1-step returns" in obst
+    assert row(obst, "1") == "| 1 | not reached in 8 min (best 97 %) | 1,600 | 301 s | 2.0 → 3.1 |"
+    assert row(obst, "0") == "| 0 | 400 s | 1,500 | 300 s | 2.0 → 2.1 |"
+    assert "Median 400 s, slowest 480 s (a seed that did not reach the bar counts as the budget): the issue's bar of " \
+           "3 min for every seed is **not met**." in obst
+    assert "Median 150 s, slowest 170 s: the issue's bar of 3 min for every seed is **met**." in \
+           section(md, "Training time — station")

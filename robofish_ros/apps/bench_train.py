@@ -337,6 +337,27 @@ def command(a) -> int:
     return 0
 
 
+def _in_parallel(jobs: int, calls: list[tuple], kw: dict):
+    """(seed, result) of ``ours(*call, **kw)`` for each call, ``jobs`` processes at a time, one torch and one
+    numba thread each (a process a core, as two train_all.sh lines can run at once on two cores)."""
+    import concurrent.futures as cf
+    import multiprocessing
+
+    saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}
+    os.environ.update(OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")  # read by each worker as it starts (spawn)
+    try:
+        with cf.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(ours, *call, **kw): call[2] for call in calls}
+            for f in cf.as_completed(futures):
+                yield futures[f], f.result()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def task_command(a, task: str) -> int:
     """``bench train --task obstacle|station``: wall time of the task's shipped training command to its
     validation bar (:data:`TASK_RUNS`), one run per seed; the median and the slowest (a seed that does
@@ -357,14 +378,24 @@ def task_command(a, task: str) -> int:
     lines = [f"bench train --task {task}: TD3-CPG, train_all.sh's recipe, to a confirmed validation score of {bar:g} "
              f"(validation seed {TRAIN_EVAL_SEED}), budget {a.minutes:g} min a run, seeds {', '.join(map(str, seeds))}"]
     budget = 60.0 * a.minutes
-    for s in seeds:
-        r = ours(a.minutes, bar, s, eval_every=run["eval_every"], progress=not a.no_progress, recipe=recipe, task=task)
+    jobs = min(getattr(a, "jobs", 1), len(seeds))
+    res["settings"]["jobs"] = jobs
+
+    def report(s, r):
         res["ours"].append(r)
         got = f"{r['time_to_target_s']:.0f} s" if r["reached"] else \
             f"not in {a.minutes:g} min (best {100 * (r['best_score'] if r['best_score'] is not None and math.isfinite(r['best_score']) else 0):.0f} %)"
         lines.append(f"  seed {s}: {got}  ({r['episodes']} episodes, {r['cpu_s']:.0f} s CPU, load "
                      f"{r['load_1min'][0]:.1f} -> {r['load_1min'][1]:.1f})")
         print(lines[-1], flush=True)
+    kw = dict(eval_every=run["eval_every"], recipe=recipe, task=task)
+    if jobs == 1:
+        for s in seeds:
+            report(s, ours(a.minutes, bar, s, progress=not a.no_progress, **kw))
+    else:
+        for s, r in _in_parallel(jobs, [(a.minutes, bar, s) for s in seeds], kw):  # reported as each ends
+            report(s, r)
+        res["ours"].sort(key=lambda r: seeds.index(r["seed"]))
     ts = [r["time_to_target_s"] if r["reached"] else budget for r in res["ours"]]
     res["median_s"], res["slowest_s"] = _median(ts), max(ts)
     res["all_reached"] = all(r["reached"] for r in res["ours"])

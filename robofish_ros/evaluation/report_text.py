@@ -210,8 +210,8 @@ def shortfalls(R: dict, cfg: _config.Config) -> list[str]:
         gains = [(k, -R["paired"][k]["metrics"]["arrival_time_s"]["mean_difference"]) for k in ("DDPG-CPG", "PPO-CPG")
                  if k in same and k in R.get("paired", {})]
         if gains:
-            text += ("; TD3-CPG arrives only " + " and ".join(f"{g:.2f} s earlier than {k}" for k, g in gains) +
-                     " (Table 4)")
+            text += ("; TD3-CPG arrives " + " and ".join(f"{abs(g):.2f} s {'earlier' if g > 0 else 'later'} than {k}"
+                                                          for k, g in gains) + " (Table 4)")
         text += (f". Our target task is easier for every learner ({cfg.num('tasks.control.episode_time'):g} s for a "
                  f"~{td3['arrival_time_mean_s']:.0f} s swim).")
         pid = t0.get("PID-CPG")
@@ -795,6 +795,8 @@ def _bench_runs(files: list[dict]) -> tuple[list[dict], list[dict]]:
     """One entry per seed (a file of ``bench train --seeds`` holds several), and the files with a batched run."""
     runs, batched = [], []
     for f in files:
+        if f.get("task", "target") != "target":  # bench train --task obstacle|station: its own section
+            continue
         if isinstance(f.get("ours"), list) or isinstance(f.get("sb3"), list):
             by_seed: dict = {}
             for key in ("ours", "sb3"):
@@ -809,6 +811,36 @@ def _bench_runs(files: list[dict]) -> tuple[list[dict], list[dict]]:
         if f.get("batched"):
             batched.append(f)
     return runs, batched
+
+
+#: issue 18 section 6: each shipped policy's training command reaches its validation bar within this wall time
+TASK_TRAINING_BAR_S = 180.0
+
+
+def _task_training_times(files: list[dict]) -> list[str]:
+    """``bench train --task obstacle|station``: each seed's wall time of the task's train_all.sh command to its
+    validation bar, the median and the slowest, against the three-minute bar; the load beside each."""
+    md = []
+    for f in sorted(files, key=lambda f: f["task"]):
+        st = f["settings"]
+        rows = [[r["seed"], f"{r['time_to_target_s']:.0f} s" if r["reached"] else
+                 f"not reached in {f['minutes_budget']:g} min (best {100 * (r['best_score'] or 0):.0f} %)",
+                 f"{r['episodes']:,}", f"{r['cpu_s']:.0f} s", " → ".join(f"{x:.1f}" for x in r["load_1min"])]
+                for r in f["ours"]]
+        met = f["all_reached"] and f["slowest_s"] <= TASK_TRAINING_BAR_S
+        md += [f"## Training time — {f['task']}: train_all.sh's command to its validation bar", "",
+               f"`robofish bench train --task {f['task']} --seeds {','.join(str(x) for x in f['seeds'])} --jobs "
+               f"{st.get('jobs', 1)} --minutes {f['minutes_budget']:g}` on {f.get('machine', 'this machine')}: "
+               f"{st['num_fish']} fish, {st['utd']:g} updates per transition, learning rate {st['lr']:g}, "
+               f"{st['n_step']}-step returns, the {st['deploy']} actor, validated every {st['eval_every']} "
+               f"episodes (seed {st['eval_seed']}) until the selection rule's confirmed score reaches {f['bar']:g}; "
+               f"{_count(st.get('jobs', 1), 'run')} at a time, one core each.", "",
+               _table(["seed", "time to the bar", "episodes", "CPU", "1-minute load before → after"], rows), "",
+               f"Median {f['median_s']:.0f} s, slowest {f['slowest_s']:.0f} s"
+               + ("" if f["all_reached"] else " (a seed that did not reach the bar counts as the budget)")
+               + f": the issue's bar of {TASK_TRAINING_BAR_S / 60:g} min for every seed is "
+               + ("**met**." if met else "**not met**."), ""]
+    return md
 
 
 def _budget(run: dict, key: str) -> float:
@@ -889,6 +921,7 @@ def bench(R: dict) -> list[str]:
             md += [f"Median over seeds: ours {mo:.0f} s, Stable-Baselines3 {ms:.0f} s"
                    + (" (a run that ran out of its budget counts as the budget there: a bound, not a measurement)."
                       if cut else f" — **{ms / mo:.1f}×**."), ""]
+    md += _task_training_times([f for f in b.get("runs", []) if f.get("task", "target") != "target"])
     rows = []
     pend = R.get("pendulum", {})
     for algo in ("td3", "ppo"):
