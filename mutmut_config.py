@@ -111,6 +111,15 @@ EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
         ('StepCallback = Callable[..., "bool | None"]', 1): "a type alias for readers and type checkers: nothing "
                                                            "at run time reads it",
     },
+    "robofish_ros/cli.py": {
+        ('self.register("action", "store", _Store)', 0): "no flag declares action='store' explicitly: every store flag "
+                                                         "takes the default action, which the line above registers",
+        ('self.register("action", "store", _Store)', 1): "no flag declares action='store' explicitly: every store flag "
+                                                         "takes the default action, which the line above registers",
+        ('print(json.dumps({"error": f"{self.prog}: {message}", "exit_code": 2}), flush=True)', 4):
+            "argparse's error() exits the process right after this line (sys.exit flushes stdout); flush only orders "
+            "it before the usage text on stderr, which no test can see through one capture",
+    },
     "robofish_ros/learning/train.py": {
         ('idx = int(device.split(":")[1]) if ":" in device else 0', 4): _NO_GPU,
         ('idx = int(device.split(":")[1]) if ":" in device else 0', 5): _NO_GPU,
@@ -142,6 +151,37 @@ EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
                             "if reading the held lock file failed",
     },
 }
+
+UNRECORDED = ".mutmut-unrecorded"  # one JSON line per mutant whose status mutmut's cache cannot hold
+
+
+def _tolerate_unregistered_lines() -> None:
+    """mutmut 2.x stores a mutant under its line's text; for a few lines (an f-string with a format spec,
+    ``{hi:g}``, in cli.py; one line of learning/policies.py) the text it mutates is not the text it registered,
+    and recording that one mutant's status raised ``ValueError: Attribute Mutant.line is required`` and ended
+    the whole run, leaving every later mutant untested. Such a mutant's status goes to :data:`UNRECORDED`
+    instead (scripts/mutation.sh counts it with the others)."""
+    try:
+        import mutmut
+    except ImportError:  # imported by the suite's own tools, without mutmut
+        return
+    if getattr(mutmut, "_robofish_tolerant", False):
+        return
+    record = mutmut.update_mutant_status
+
+    def update(file_to_mutate, mutation_id, status, tests_hash):
+        try:
+            record(file_to_mutate=file_to_mutate, mutation_id=mutation_id, status=status, tests_hash=tests_hash)
+        except ValueError:
+            import json
+            with open(UNRECORDED, "a") as out:
+                out.write(json.dumps({"file": file_to_mutate, "line_number": mutation_id.line_number,
+                                      "line": mutation_id.line, "index": mutation_id.index, "status": status}) + "\n")
+    mutmut.update_mutant_status = update
+    mutmut._robofish_tolerant = True
+
+
+_tolerate_unregistered_lines()
 
 _spans: dict[str, list[tuple[int, int, str]]] = {}
 

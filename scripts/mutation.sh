@@ -79,6 +79,12 @@ rows = db.execute("select f.filename, m.status, l.line_number, l.line, m.\"index
                   "join Line l on m.line = l.id join SourceFile f on l.sourcefile = f.id")
 by = defaultdict(Counter)
 survivors = defaultdict(list)
+rows = list(rows)
+if os.path.exists(mutmut_config.UNRECORDED):  # mutants mutmut tested but could not store (mutmut_config.py)
+    for ln in open(mutmut_config.UNRECORDED):
+        u = json.loads(ln)
+        rows.append((u["file"], u["status"], u["line_number"], u["line"], u["index"]))
+        print(f"recorded apart (mutmut could not store it): {u['file']}:{u['line_number'] + 1} #{u['index']} {u['status']}")
 for f, s, number, line, index in rows:
     reason = mutmut_config.EQUIVALENT.get(f, {}).get((line.strip(), index)) if s == "bad_survived" else None
     by[f]["equivalent" if reason else s] += 1

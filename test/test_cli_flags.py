@@ -102,3 +102,15 @@ def test_a_command_error_names_the_command_once(capsys):
     assert cli.main(["evaluate", "--policy", "/no/such/file.safetensors"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err.startswith("robofish evaluate: error: ")
+
+
+def test_number_flags_state_their_range_and_unit():
+    assert _refusal(cli._number("--x", int, 0, 5), "9") == "--x must be in [0, 5], got '9'"
+    assert _refusal(cli._number("--x", int, 0, 5), "x") == "--x must be a whole number in [0, 5], got 'x'"
+    assert _refusal(cli._number("--y", float, 0, 5, unit="s"), "9") == "--y must be in [0, 5] s, got '9'"
+
+
+def test_float_lists_take_at_most_twenty_values_by_default():
+    conv = cli._floats("--kp")
+    assert len(conv(",".join(["1"] * 20))) == 20
+    assert _refusal(conv, ",".join(["1"] * 21)) == "--kp takes at most 20 values, got 21"
