@@ -112,6 +112,8 @@ EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
                                                            "at run time reads it",
     },
     "robofish_ros/cli.py": {
+        ("break", 0): "_out_dir/_out_file stop at the first existing folder on the path; continue -> every parent "
+                      "of an existing folder is a folder too, so checking them finds nothing more",
         ('self.register("action", "store", _Store)', 0): "no flag declares action='store' explicitly: every store flag "
                                                          "takes the default action, which the line above registers",
         ('self.register("action", "store", _Store)', 1): "no flag declares action='store' explicitly: every store flag "
@@ -161,13 +163,11 @@ def _tolerate_unregistered_lines() -> None:
     and recording that one mutant's status raised ``ValueError: Attribute Mutant.line is required`` and ended
     the whole run, leaving every later mutant untested. Such a mutant's status goes to :data:`UNRECORDED`
     instead (scripts/mutation.sh counts it with the others)."""
-    try:
-        import mutmut
-    except ImportError:  # imported by the suite's own tools, without mutmut
+    from mutmut import cache  # run_mutation_tests imports update_mutant_status from here when it starts
+
+    if getattr(cache, "_robofish_tolerant", False):
         return
-    if getattr(mutmut, "_robofish_tolerant", False):
-        return
-    record = mutmut.update_mutant_status
+    record = cache.update_mutant_status
 
     def update(file_to_mutate, mutation_id, status, tests_hash):
         try:
@@ -177,11 +177,13 @@ def _tolerate_unregistered_lines() -> None:
             with open(UNRECORDED, "a") as out:
                 out.write(json.dumps({"file": file_to_mutate, "line_number": mutation_id.line_number,
                                       "line": mutation_id.line, "index": mutation_id.index, "status": status}) + "\n")
-    mutmut.update_mutant_status = update
-    mutmut._robofish_tolerant = True
+    cache.update_mutant_status = update
+    cache._robofish_tolerant = True
 
 
-_tolerate_unregistered_lines()
+def init() -> None:
+    """mutmut's hook, called once before the run (mutmut itself is imported by then)."""
+    _tolerate_unregistered_lines()
 
 _spans: dict[str, list[tuple[int, int, str]]] = {}
 

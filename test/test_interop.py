@@ -128,6 +128,15 @@ def test_goal_as_rviz_publishes_it_reaches_the_fish(tank):
         goal.pose.orientation.w = 1.0
         pub.publish(goal)
         assert _swims_to(client, (1.5, 2.5), 60) <= GOAL_RADIUS
+        # the episode manager passed the goal on, latched: a reader that missed the click (a one-shot
+        # writer sends at its first match) still gets it, as a late joiner does here
+        from robofish_ros.nodes import common
+
+        got = []
+        late = client.node.create_subscription(PoseStamped, f"{NS}/goal_pose", got.append, common.QOS_LATCHED)
+        assert client.spin_until(lambda: any(abs(m.pose.position.x - 1.5) < 1e-9 and abs(m.pose.position.y - 2.5) < 1e-9
+                                             for m in got), 20), [(m.pose.position.x, m.pose.position.y) for m in got]
+        client.node.destroy_subscription(late)
     finally:
         client.close()
 

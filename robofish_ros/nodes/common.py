@@ -49,6 +49,8 @@ QOS_DISPLAY = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=R
                          durability=DurabilityPolicy.VOLATILE)
 
 WORLD_FRAME = "world"  # shared by every fish: never prefixed
+# the frames a goal may come in: the world frame, none (a bare `ros2 topic pub`), and RViz's default fixed frame
+GOAL_FRAMES = ("", WORLD_FRAME, "map")
 BODY_FRAME = "base_link"  # prefixed with the node's frame_prefix (robot_state_publisher's convention)
 
 # Global by convention (REP 2002 / rosgraph): one world, one clock, one tf tree, one diagnostics bus.

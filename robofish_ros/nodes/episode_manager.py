@@ -484,10 +484,14 @@ class EpisodeManager(common.GraphNode):
     def on_goal(self, lane: FishLane, msg: PoseStamped):
         x, y = msg.pose.position.x, msg.pose.position.y
         if self.idle and lane.episode is not None and common.finite(x, y) and \
-                not np.allclose(lane.target[0], (x, y)):
+                msg.header.frame_id in common.GOAL_FRAMES and not np.allclose(lane.target[0], (x, y)):
             lane.target = np.array([[x, y]])
             lane.scenario["target"] = lane.target[0].tolist()
             self.get_logger().info(f"{lane.namespace}: new goal ({x:.2f}, {y:.2f})")
+            # a goal sent once (RViz's click, `ros2 topic pub --once`: a one-shot writer sends as soon as it
+            # matches its first reader) may reach this node and not the policy: passed on, latched, it
+            # reaches every reader of goal_pose; this node's own copy comes back equal and is ignored
+            lane.goal_pub.publish(msg)
 
     # ---------------------------------------------------------------- step
     def check(self, lane: FishLane):

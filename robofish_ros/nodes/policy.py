@@ -174,13 +174,15 @@ class PolicyNode(common.GraphNode):
 
     def on_goal(self, msg: PoseStamped):
         g = (msg.pose.position.x, msg.pose.position.y)
-        if msg.header.frame_id not in ("", common.WORLD_FRAME, "map"):
+        if msg.header.frame_id not in common.GOAL_FRAMES:
             self.reject("goal", f"{common.TOPIC_GOAL}: frame {msg.header.frame_id!r} is not {common.WORLD_FRAME!r}; goal ignored")
             return
         here = (self.odom[1], self.odom[2]) if self.odom else (0.0, 0.0)
         if not common.finite(*g) or math.hypot(g[0] - here[0], g[1] - here[1]) > self.max_goal:
             self.reject("goal", f"{common.TOPIC_GOAL}: goal {g} is not finite or farther than {self.max_goal:g} m; ignored")
             return
+        if self.target is not None and np.allclose(self.target[0], g):
+            return  # the same goal again (the episode manager passes on what it received)
         self.target = np.array([g], float)
         self.count("goals")
 
