@@ -104,6 +104,9 @@ _NUMBER_TEXT = "_number's message is never shown: each caller catches its _Bad a
 _NO_GPU = ("reached only with a CUDA device present: this machine and CI have none (not equivalent: untestable "
            "here; test_train_settings.test_devices checks it on a machine with GPUs)")
 
+_FLUSH = ("flush=False: the command returns and the process exits next, which flushes both streams; the order of "
+          "lines across stdout and stderr (two pipes) is not defined either way")
+
 EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
     "robofish_ros/learning/agent.py": {
         ('StepCallback = Callable[..., "bool | None"]', 0): "a type alias for readers and type checkers: nothing "
@@ -112,6 +115,9 @@ EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
                                                            "at run time reads it",
     },
     "robofish_ros/cli.py": {
+        ('print(f"robofish {cmd}: error: {message}", file=sys.stderr, flush=True)', 1): _FLUSH,
+        ('print(json.dumps({"error": message, "command": cmd, "exit_code": code, **(extra or {})}), flush=True)', 5):
+            _FLUSH,
         ("break", 0): "_out_dir/_out_file stop at the first existing folder on the path; continue -> every parent "
                       "of an existing folder is a folder too, so checking them finds nothing more",
         ('self.register("action", "store", _Store)', 0): "no flag declares action='store' explicitly: every store flag "
