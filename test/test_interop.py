@@ -169,8 +169,12 @@ def test_ros2_standin_with_namespaced_names(tank):
             break
         time.sleep(1.0)
     assert want <= set(nodes), nodes
-    topics = ros2(env, "topic", "list").stdout.split()
-    assert {f"{NS}/odom", f"{NS}/goal_pose", f"{NS}/episode/tick", "/clock"} <= set(topics), topics
+    expected = {f"{NS}/odom", f"{NS}/goal_pose", f"{NS}/episode/tick", "/clock"}
+    for _ in range(3):  # the same patience for topics (ros2cli without its daemon discovers afresh each call)
+        topics = ros2(env, "topic", "list").stdout.split()
+        if expected <= set(topics):
+            break
+    assert expected <= set(topics), topics
     assert "/odom" not in topics
     echo = ros2(env, "topic", "echo", f"{NS}/odom", "--once")
     assert echo.returncode == 0 and "frame_id: world" in echo.stdout and "child_frame_id: tank/base_link" in echo.stdout

@@ -28,7 +28,7 @@ def _patience_from_env(default=5.0):
 
 DISCOVERY_PATIENCE = _patience_from_env()
 ENDPOINT_SETTLE = 0.3  # after a participant shows up, its endpoints follow within ~0.1 s
-GRAPH_QUIET = 0.6  # s without a new node before the graph counts as discovered
+GRAPH_QUIET = 1.0  # s without a change (node, topic, a node's publisher) before the graph counts as discovered
 
 
 def add_spin_time_argument(parser):
@@ -89,18 +89,29 @@ class DirectNode:
         # loaded machine was seen to need seconds), and a node's endpoints after the node: spin until
         # the nodes and the topics have been still for GRAPH_QUIET, within the patience, so `node list`
         # and `topic list` do not print half a graph (a topic list once lacked /tank/odom)
+        # A node's endpoints arrive one by one after the node (a fresh-clone run once listed /tank's topics
+        # without /tank/odom after 0.6 s of stillness), so each node's own publishers count too, and the
+        # graph is not still while a node shows none yet (every rclpy node publishes /rosout)
         seen = self._graph()
         quiet_until = time.monotonic() + GRAPH_QUIET
-        while seen[0] and time.monotonic() < quiet_until and time.monotonic() - start < patience:
+        while seen[0] and time.monotonic() - start < patience and (
+                time.monotonic() < quiet_until or not all(pubs for _, pubs in seen[2])):
             self._rclpy.spin_once(self.node, timeout_sec=0.05)
             now = self._graph()
             if now != seen:
                 seen, quiet_until = now, time.monotonic() + GRAPH_QUIET
 
+    def _publishers_of(self, name, namespace):
+        try:
+            return frozenset(t for t, _ in self.node.get_publisher_names_and_types_by_node(name, namespace))
+        except Exception:  # noqa: BLE001 - the node left the graph between the two calls
+            return frozenset()
+
     def _graph(self):
-        """What discovery has shown so far: the visible nodes and every topic name."""
-        return (frozenset(self.remote_nodes()),
-                frozenset(name for name, _ in self.node.get_topic_names_and_types()))
+        """What discovery has shown so far: the visible nodes, every topic name, and each node's publishers."""
+        nodes = frozenset(self.remote_nodes())
+        return (nodes, frozenset(name for name, _ in self.node.get_topic_names_and_types()),
+                frozenset((node, self._publishers_of(*node)) for node in nodes))
 
     def wait_for(self, predicate, timeout):
         """Spin until ``predicate()`` holds or ``timeout`` (None: forever) passes; its last value."""
