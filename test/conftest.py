@@ -1,5 +1,4 @@
 import os
-import random
 import signal
 
 import numpy as np
@@ -7,7 +6,10 @@ import pytest
 
 # Nodes started by tests talk only on localhost, on a DDS domain of this session's own.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 101)))
+if not os.environ.get("ROS_DOMAIN_ID"):  # claimed: a suite running beside this one never gets it (graph_domains)
+    from graph_domains import fresh_domain
+
+    os.environ["ROS_DOMAIN_ID"] = fresh_domain()
 # The `ros2` stand-in's discovery patience: a loaded CI machine was seen to need over 3 s.
 os.environ.setdefault("ROBOFISH_ROS2CLI_PATIENCE", "20")
 # A suite started in the background of a non-interactive shell (`bash scripts/test.sh &`, nohup)

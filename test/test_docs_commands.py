@@ -11,13 +11,14 @@ exception: its two commands are what CI and the fresh-clone trial run (the secon
 from __future__ import annotations
 
 import os
-import random
 import re
 import signal
 import subprocess
 from pathlib import Path
 
 import pytest
+
+from graph_domains import fresh_domain
 
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = "# not run by the tests:"
@@ -64,7 +65,7 @@ def test_block_runs_as_written(block, tmp_path):
     page, line, _, text = block
     for name in (".venv", "scripts", "config"):
         (tmp_path / name).symlink_to(ROOT / name)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.SystemRandom().randint(1, 101)),
+    env = dict(os.environ, ROS_DOMAIN_ID=fresh_domain(),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(["bash", "-e", "-c", text], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -27,13 +26,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from graph_domains import fresh_domain
+
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
 
 def graph_env() -> dict:
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(102, 200) % 101 + 1)
+    env["ROS_DOMAIN_ID"] = fresh_domain()
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env

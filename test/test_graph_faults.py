@@ -206,3 +206,71 @@ def test_bag_eval_on_broken_bags(small_bag, tmp_path):
     r = _bag_eval(other)
     err = json.loads(r.stdout.splitlines()[-1])["error"]
     assert r.returncode == 2 and "no episode start events" in err, err
+
+
+def _two_runs(small_bag, out, shift_ns):
+    """small_bag's run and a copy of it under another run id, ``shift_ns`` later in log time."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from robofish_ros.bag import BagWriter, open_bag
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with open_bag(small_bag) as b:
+        writer = BagWriter(out, "mcap")
+        for name, topic in b.info.topics.items():
+            writer.add_topic(name, topic.type, topic.offered_qos_profiles)
+        records = list(b.records())
+        for r in records:
+            writer.write(r.topic, r.log_time, r.data)
+        for r in records:
+            data = r.data
+            if r.topic == "/episode/event":
+                ev = json.loads(b.decode(r).data)
+                ev["run"] = "another-run"
+                data = store.serialize_cdr(store.types["std_msgs/msg/String"](data=json.dumps(ev)), "std_msgs/msg/String")
+            writer.write(r.topic, r.log_time + shift_ns, data)
+        writer.close()
+    return out
+
+
+def test_bag_eval_tells_runs_apart_by_time_and_refuses_two_at_once(small_bag, tmp_path):
+    """Two runs one after the other in one namespace are measured in the order they ran; two at once
+    (two graphs on one domain) interleave their states and are refused, naming both runs."""
+    from robofish_ros.bag import open_bag
+
+    with open_bag(small_bag) as b:
+        times = [r.log_time for r in b.records()]
+    span = max(times) - min(times)
+    after = _two_runs(small_bag, tmp_path / "after", span + 1_000_000_000)
+    r = _bag_eval(after)
+    s = json.loads(r.stdout.splitlines()[-1])
+    assert r.returncode == 0 and s["episodes"] == 4 and not s["episodes_missing"], s
+    metrics = s["episode_metrics"]
+    assert [m["episode_in_run"] for m in metrics] == [0, 1, 0, 1]
+    assert [m["arrival_time_s"] for m in metrics[:2]] == [m["arrival_time_s"] for m in metrics[2:]]
+    at_once = _two_runs(small_bag, tmp_path / "at_once", 1)
+    r = _bag_eval(at_once)
+    err = json.loads(r.stdout.splitlines()[-1])["error"]
+    assert r.returncode == 2 and "another-run" in err and "at the same time" in err and "ROS_DOMAIN_ID" in err, err
+
+
+@pytest.mark.timeout(150)
+def test_a_second_graph_on_the_same_domain_and_names_is_refused(tmp_path):
+    """Two graphs on one domain and namespace hear each other: a recorder would take the other's fish
+    states between its own (fresh-clone run 12). The episode manager names the doubled nodes and the
+    run stops. The other graph here: one node named as a stepping node, in the root namespace."""
+    env = graph_env()
+    code = ("import rclpy, time; rclpy.init(); node = rclpy.create_node('cpg'); print('up', flush=True); "
+            "time.sleep(140)")
+    other = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True,
+                             start_new_session=True)
+    try:
+        assert other.stdout.readline().strip() == "up"
+        p = subprocess.run(RUN_STACK + ["--out", str(tmp_path / "run"), "--episodes", "1"], env=env,
+                           capture_output=True, text=True, timeout=130)
+    finally:
+        other.kill()
+        other.wait()
+    assert p.returncode != 0, p.stdout[-2000:]
+    assert f"another node graph shares ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}" in p.stderr, p.stderr[-2000:]
+    assert "/cpg appear twice" in p.stderr, p.stderr[-2000:]

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import os
-import random
 import re
 import signal
 import subprocess
@@ -20,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from graph_domains import fresh_domain
+
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 NS = "/tank"
@@ -28,7 +29,7 @@ GOAL_RADIUS = 0.15  # config/tasks.yaml tasks.success.goal_radius (checked below
 
 def graph_env() -> dict:
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 101))
+    env["ROS_DOMAIN_ID"] = fresh_domain()
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env

@@ -7,7 +7,6 @@ Run as a script (``python test/test_recorder.py talker N``) this file is the tal
 
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -15,6 +14,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from graph_domains import fresh_domain
 
 HERE = Path(__file__).resolve()
 ROOT = HERE.parent.parent
@@ -99,7 +100,7 @@ EXCLUDE = "^/(rosout|parameter_events)$"
 @pytest.fixture
 def procs():
     """Start processes on a DDS domain of this test's own; whatever is left is stopped at the end."""
-    domain = random.SystemRandom().choice([d for d in range(1, 102) if not 71 <= d <= 80])
+    domain = fresh_domain([d for d in range(1, 102) if not 71 <= d <= 80])
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
     started = []

@@ -4,7 +4,6 @@ Every ros2 call is a subprocess on this module's own DDS domain, localhost disco
 """
 
 import os
-import random
 import re
 import signal
 import subprocess
@@ -15,13 +14,15 @@ from pathlib import Path
 
 import pytest
 
+from graph_domains import fresh_domain
+
 pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 # conftest's session domain is drawn from 1..101; this module keeps to one of its own
-DOMAIN = str(random.SystemRandom().randint(102, 200))
+DOMAIN = fresh_domain(range(102, 201))
 ENV = {**os.environ, "ROS_DOMAIN_ID": DOMAIN, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
        "ROBOFISH_ROS2CLI_STANDIN": "1", "PYTHONUNBUFFERED": "1",
        # several fresh DDS participants at once on a loaded CI machine: discovery was seen to

@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from graph_domains import fresh_domain
 import yaml
 
 from robofish_ros.bag import BagError, BagWriter, check_bag, open_bag, qos_like
@@ -173,7 +175,7 @@ def test_unknown_versions_and_compression_are_refused_by_name(tmp_path):
 # --------------------------------------------------------------------------------------------
 # ros2 bag play, to subscribers that exist before it starts
 # --------------------------------------------------------------------------------------------
-DOMAIN = str(random.SystemRandom().randint(201, 232))
+DOMAIN = fresh_domain(range(201, 233))
 ENV = {**os.environ, "ROS_DOMAIN_ID": DOMAIN, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
        "ROBOFISH_ROS2CLI_STANDIN": "1", "PYTHONUNBUFFERED": "1", "ROBOFISH_ROS2CLI_PATIENCE": "20"}
 ROS2 = [sys.executable, "-m", "robofish_ros.ros2cli.main"]

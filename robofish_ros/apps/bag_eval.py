@@ -69,12 +69,14 @@ def read_bag(path) -> dict:
 
 
 def _read_fish(b, path, ns: str) -> dict:
-    """One fish's episodes (topics under namespace ``ns``)."""
+    """One fish's episodes (topics under namespace ``ns``), in the order they started."""
     event_topic, fish_topic = ns + TOPIC_EVENT, ns + TOPIC_FISH
     starts: dict[tuple, dict] = {}
     ends: dict[tuple, dict] = {}
+    started_at: dict[tuple, int] = {}  # log time of each episode's first start event
+    ended_at: dict[tuple, int] = {}
     fish, cpg = [], []
-    for topic, _, msg in b.messages([event_topic, fish_topic, ns + TOPIC_CPG]):
+    for topic, t, msg in b.messages([event_topic, fish_topic, ns + TOPIC_CPG]):
         if topic == event_topic:
             try:
                 ev = json.loads(msg.data)
@@ -83,13 +85,16 @@ def _read_fish(b, path, ns: str) -> dict:
             key = (ev.get("run"), ev.get("episode"))
             if ev.get("event") == "start":
                 starts.setdefault(key, ev)
+                started_at.setdefault(key, t)
             elif ev.get("event") == "end":
                 ends[key] = ev
+                ended_at[key] = t
         else:
             (fish if topic == fish_topic else cpg).append(list(np.asarray(msg.data, float)))
     if not starts:
         raise BagError(f"{path}: no episode start events on {event_topic} (is it a robofish_ros bag?)")
-    keys = sorted(starts, key=lambda k: (str(k[0]), k[1]))
+    _refuse_mixed_runs(path, event_topic, started_at, ended_at)
+    keys = sorted(starts, key=lambda k: started_at[k])
     fr, cr = _runs(fish), _runs(cpg)
     out, missing = [], []
     for j, key in enumerate(keys):
@@ -106,6 +111,24 @@ def _read_fish(b, path, ns: str) -> dict:
             continue
         out.append({"start": ev, "end": end, "fish": f, "cpg": c, "namespace": ns.rstrip("/") or "/"})
     return {"episodes": out, "missing": missing, "started": len(keys)}
+
+
+def _refuse_mixed_runs(path, event_topic: str, started_at: dict, ended_at: dict) -> None:
+    """Runs one after another in one namespace are told apart by time; runs at the same time are two
+    node graphs on one ROS domain, whose states interleave on one topic: no episode can be measured."""
+    spans: dict = {}
+    for (run, _), t in started_at.items():
+        lo, hi = spans.get(run, (t, t))
+        spans[run] = (min(lo, t), max(hi, t))
+    for (run, _), t in ended_at.items():
+        if run in spans:
+            spans[run] = (spans[run][0], max(spans[run][1], t))
+    ordered = sorted(spans.items(), key=lambda item: item[1][0])
+    for (run_a, (_, end_a)), (run_b, (start_b, _)) in zip(ordered, ordered[1:]):
+        if start_b < end_a:
+            raise BagError(f"{path}: runs {run_a} and {run_b} ran at the same time on {event_topic}: two node graphs "
+                           "on one ROS domain and namespace, whose messages mixed; their episodes cannot be told "
+                           "apart (run each graph on its own ROS_DOMAIN_ID or --namespace)")
 
 
 def states_of(ep: dict) -> dict:

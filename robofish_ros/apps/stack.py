@@ -3,7 +3,8 @@
 ``launch`` is not installable here, so this is a small supervisor in plain Python (what
 ``scripts/run_stack.py`` runs). It
 
-* picks a fresh ``ROS_DOMAIN_ID`` and localhost-only discovery unless the caller set them;
+* picks a fresh ``ROS_DOMAIN_ID`` (one that no other robofish_ros graph of this machine holds:
+  ``files.domains``) and localhost-only discovery, unless the caller set them;
 * writes one ROS 2 parameters file for all nodes (``<run>/params.yaml``, rcl's own format, keyed
   by fully qualified node names) and starts each node as ``python -m robofish_ros.nodes.NAME
   --ros-args -r __ns:=NAMESPACE --params-file ...``, its output in ``<run>/logs/NAME.log``;
@@ -20,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import re
 import signal
 import subprocess
@@ -33,6 +33,7 @@ from pathlib import Path
 import yaml
 
 from ..core.protocols import TASK_OF
+from ..files.domains import DomainClaim, claim_domain
 from ..nodes import STEPPING_NODES as STEPPING
 from ..nodes import VIEWER_NODES
 
@@ -116,14 +117,18 @@ class StackConfig:
         return out
 
 
-def ros_env() -> dict:
-    """The environment for the graph: a domain of its own and localhost discovery, unless set."""
+def ros_env() -> tuple[dict, DomainClaim | None]:
+    """The environment for the graph and the claim that holds its domain: a domain of its own (claimed,
+    so that no other graph started here takes it while this one runs) and localhost discovery, unless
+    the caller set them (then no claim: the caller chose)."""
     env = dict(os.environ)
+    claim = None
     if not env.get("ROS_DOMAIN_ID"):
-        env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+        claim = claim_domain()
+        env["ROS_DOMAIN_ID"] = str(claim.domain)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("PYTHONUNBUFFERED", "1")
-    return env
+    return env, claim
 
 
 def _fq(namespace: str, node: str) -> str:
@@ -165,7 +170,7 @@ def params_for(cfg: StackConfig) -> dict:
 class Stack:
     def __init__(self, cfg: StackConfig):
         self.cfg = cfg
-        self.env = ros_env()
+        self.env, self.domain_claim = ros_env()  # held for the life of this supervisor
         self.children: dict[str, Child] = {}
         self.interrupted = 0
         self.failure: str | None = None

@@ -24,6 +24,7 @@ whose target follows ``goal_pose`` — for watching and for manual use.
 from __future__ import annotations
 
 import json
+import os
 import time
 import uuid
 
@@ -55,6 +56,10 @@ RANGES = {"seed": (0, 2**31 - 1), "episodes": (0, 100000), "real_time_factor": (
 
 # The loop's other arrays, heard only to name the node that stalls (kept raw, read only then).
 WATCHED_RAW = (common.TOPIC_MODULATION, common.TOPIC_JOINT_COMMANDS, common.TOPIC_FORECAST)
+
+
+SHARED_CHECK_S = 0.5  # wall seconds between looks for another graph with this one's names
+SHARED_FOR_S = 2.0  # a doubled name must persist this long (a restarted node's old entry may linger a moment)
 
 
 def join_names(*parts: str) -> str:
@@ -178,6 +183,9 @@ class EpisodeManager(common.GraphNode):
         self.wave = -1
         self.waiting_since = time.monotonic()
         self.last_start_pub = 0.0
+        self.last_shared_check = 0.0
+        self.shared_since = None
+        self.doubled: list[str] = []  # our node names that another graph also uses
         self.wall0 = None
         self.clock_ns = -1
         self.late = 0
@@ -236,6 +244,11 @@ class EpisodeManager(common.GraphNode):
     # ------------------------------------------------------------- the loop
     def poll(self):
         now = time.monotonic()
+        if self.phase in ("discover", "ack", "run") and (now - self.last_shared_check > SHARED_CHECK_S
+                                                         or self.phase == "discover"):
+            self.last_shared_check = now
+            if self._shared_graph(now):
+                return None
         if self.phase == "discover":
             if self._discovered():
                 self.next_wave()
@@ -272,6 +285,27 @@ class EpisodeManager(common.GraphNode):
             return min(waits) if waits else None
         return None
 
+    def _shared_graph(self, now: float) -> bool:
+        """Fail when another graph shares this one's domain and names (its node names appear twice, for
+        SHARED_FOR_S): their messages would mix, and the bag would measure neither. While names are
+        doubled no episode starts (``_discovered``)."""
+        names = [join_names(ns, n) for n, ns in self.get_node_names_and_namespaces()]
+        ours = {self.get_fully_qualified_name(), *(n for lane in self.lanes for n in lane.node_names)}
+        if self.recorder:
+            ours.add(self._recorder_name())
+        self.doubled = sorted(n for n in ours if names.count(n) > 1)
+        if not self.doubled:
+            self.shared_since = None
+            return False
+        self.shared_since = self.shared_since or now
+        if now - self.shared_since < SHARED_FOR_S:
+            return False
+        domain = os.environ.get("ROS_DOMAIN_ID", "0")
+        self.fail(f"another node graph shares ROS_DOMAIN_ID={domain} and these names: {', '.join(self.doubled)} "
+                  "appear twice; the two graphs' messages would mix. Run one of them on another ROS_DOMAIN_ID or in "
+                  "another namespace (run_stack.py --namespace)")
+        return True
+
     def _graph_nodes(self) -> set[str]:
         return {join_names(ns, n) for n, ns in self.get_node_names_and_namespaces()}
 
@@ -286,7 +320,7 @@ class EpisodeManager(common.GraphNode):
         return {join_names(i.node_namespace, i.node_name) for i in infos}
 
     def _discovered(self) -> bool:
-        if self._missing_nodes() or not self.ready():
+        if self.doubled or self._missing_nodes() or not self.ready():
             return False
         for lane in self.lanes:  # every stepping node hears the events, and the manager hears its acks
             event = self.resolve_topic_name(lane.topic(common.TOPIC_EVENT))
