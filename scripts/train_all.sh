@@ -30,6 +30,12 @@ declare -A CMD=(
   [td3-obstacle]="--task obstacle --algo td3 --episodes 3000 --eval-every 100 --n-step 1 --threads 1 --seed 0 --stop-score 0.99"
   [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 1 --stop-score 0.935"
   [td3-target-current]="--task target --algo td3 --episodes 400 --eval-every 100 --train-currents cross --threads 1"
+  # the other learners trained with currents for a fair comparison on target-current: td3-target-current's
+  # command with another --algo, TD3 without CPG with its still-water budget (1000 episodes: 400 reach a
+  # confirmed 0.83 only), PPO with ppo-target's own batch and budget
+  [ddpg-target-current]="--task target --algo ddpg --episodes 400 --eval-every 100 --train-currents cross --threads 1"
+  [td3nocpg-target-current]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100 --train-currents cross --threads 1"
+  [ppo-target-current]="--task target --algo ppo --num-fish 16 --utd 0.5 --threads 1 --episodes 5000 --eval-every 250 --train-currents cross"
 )
 names=("$@")
 [ ${#names[@]} -gt 0 ] || names=(td3-target ddpg-target ppo-target td3nocpg-target td3-obstacle td3-station)

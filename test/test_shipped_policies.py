@@ -14,7 +14,8 @@ from robofish_ros import control as policies
 
 NETS = {"td3-target": ("target", 12, 1), "td3-obstacle": ("obstacle", 27, 1), "td3-station": ("station", 12, 2),
         "ddpg-target": ("target", 12, 1), "ppo-target": ("target", 12, 1), "td3nocpg-target": ("target", 12, 2),
-        "td3-target-current": ("target", 12, 1)}
+        "td3-target-current": ("target", 12, 1), "ddpg-target-current": ("target", 12, 1),
+        "ppo-target-current": ("target", 12, 1), "td3nocpg-target-current": ("target", 12, 2)}
 
 
 @pytest.mark.parametrize("name", list(NETS))
@@ -22,7 +23,7 @@ def test_builtin_loads_with_its_task_and_dims(name):
     task, obs_dim, act_dim = NETS[name]
     pol = policies.load_policy(f"builtin:{name}")
     assert (pol.task, pol.obs_dim, pol.act_dim) == (task, obs_dim, act_dim)
-    assert pol.direct == (name == "td3nocpg-target")
+    assert pol.direct == name.startswith("td3nocpg-")
     side = json.loads((policies.POLICY_DIR / f"{name}.safetensors.json").read_text())
     assert side["command"].startswith("robofish train") and side["code_version"] and side["config_hash"]
 

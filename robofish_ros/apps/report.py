@@ -31,7 +31,7 @@ from ..core import protocols
 from ..evaluation import figures, reach, runner, stats
 from ..evaluation.evaluate import write_episodes
 from ..evaluation.metrics import sine_fit_r2
-from ..evaluation.report_text import render
+from ..evaluation.report_text import CURRENT_BARRED, render
 from ..learning.train import TrainArgs
 from . import bench_train
 from ..files.atomic import atomic_write
@@ -40,8 +40,14 @@ from .tune_pid import grid_search
 
 TARGET_METHODS = [("TD3-CPG", "builtin:td3-target"), ("DDPG-CPG", "builtin:ddpg-target"),
                   ("PPO-CPG", "builtin:ppo-target"), ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target")]
-#: beyond the paper, in currents (issue 18 section 4): the target learners and the TD3-CPG trained with currents
-CURRENT_POLICY = ("TD3-CPG (trained in currents)", "builtin:td3-target-current")
+#: beyond the paper, in currents (issue 18 section 4): the target learners, and each learner again trained with
+#: currents (`robofish train --train-currents cross`, the same command with another --algo); the first is the one
+#: issue 18 sets bars for (and the one measured in still water too)
+CURRENT_POLICIES = [("TD3-CPG (trained in currents)", "builtin:td3-target-current"),
+                    ("DDPG-CPG (trained in currents)", "builtin:ddpg-target-current"),
+                    ("PPO-CPG (trained in currents)", "builtin:ppo-target-current"),
+                    ("TD3 (no CPG, trained in currents)", "builtin:td3nocpg-target-current")]
+CURRENT_POLICY = next(p for p in CURRENT_POLICIES if p[0] == CURRENT_BARRED)
 CURRENT_SEEDS = (0, 1)
 REPORT_SEED, FRESH_SEED = 0, 1
 TUNE_SEED = inspect.signature(grid_search).parameters["seed"].default
@@ -258,7 +264,7 @@ def currents_parts(R: dict, cfg, run, methods, pid_tuned) -> None:
     water too; and per target-hard episode the straight-swim times at the model's top speed and at
     0.47 m/s (:mod:`robofish_ros.evaluation.reach`)."""
     n_boot = int(cfg.num("protocols.metrics.bootstrap_resamples"))
-    everyone = list(methods) + [CURRENT_POLICY]
+    everyone = list(methods) + CURRENT_POLICIES
 
     def play(protocol, seed):
         got = {}

@@ -10,7 +10,8 @@ from .pid import PIDCPGPolicy
 from .policy import NetPolicy
 
 POLICY_DIR = Path(__file__).resolve().parents[1] / "policies"
-BUILTINS = ("td3-target", "td3-obstacle", "td3-station", "ddpg-target", "ppo-target", "td3nocpg-target", "td3-target-current", "pid")
+BUILTINS = ("td3-target", "td3-obstacle", "td3-station", "ddpg-target", "ppo-target", "td3nocpg-target", "td3-target-current",
+            "ddpg-target-current", "ppo-target-current", "td3nocpg-target-current", "pid")
 TASKS = ("target", "obstacle", "station")
 
 

@@ -627,7 +627,7 @@ def target_hard(R: dict, cfg: _config.Config) -> list[str]:
             f"The benchmark's sectors at {dlo:g}–{dhi:g} m, a constant current of {vlo:g}–{vhi:g} m/s flowing at "
             f"{alo:g}–{ahi:g}° to the start–target line (either side), and {cfg.num(p + 'time_limit'):g} s instead of "
             f"{cfg.num('tasks.control.episode_time'):g} s (`config/protocols.yaml: target_hard`). The policies are the "
-            "shipped target-task ones, trained without currents" + (", and the TD3-CPG trained in currents (see target-current)"
+            "shipped target-task ones, trained without currents" + (", and each learner trained in currents (see target-current)"
                                                        if any("currents" in k for k in H) else "") + ". Differences are TD3-CPG minus the row (success in "
             "percentage points, paired bootstrap over episodes; arrival over the episodes both solved, "
             f"{format(n_boot, ',').replace(',', ' ')} resamples); McNemar: χ² with continuity correction "
@@ -639,7 +639,9 @@ def target_hard(R: dict, cfg: _config.Config) -> list[str]:
                f"McNemar separates none of them from TD3-CPG at p < {ALPHA:g}."), ""]
 
 
-#: issue 18 section 4's bars for the TD3-CPG trained in currents
+#: issue 18 section 4's bars for the TD3-CPG trained in currents (the other learners trained in currents are compared,
+#: not held to bars)
+CURRENT_BARRED = "TD3-CPG (trained in currents)"
 CURRENT_BAR = 0.95  # success on target-current, each seed
 STILL_BAR, ARRIVAL_TOLERANCE = 0.99, 0.05  # issue 11's Table-2 bars in still water: success, arrival within 5 %
 
@@ -743,17 +745,18 @@ def target_current(R: dict, cfg: _config.Config) -> list[str]:
           f"The benchmark's {n} targets, sectors, noise seeds and {cfg.num('tasks.control.episode_time'):g} s limit (the "
           f"same draw as `target`, seed for seed), each with a constant current of {vlo:g}–{vhi:g} m/s at "
           f"{alo:g}–{ahi:g}° to the start–target line, either side (`config/protocols.yaml: target_current`). Every "
-          "shipped target policy was trained in still water except **TD3-CPG (trained in currents)** "
-          "(`td3-target-current`: `robofish train --train-currents cross`, `config/currents.yaml: train_cross`). "
-          "Differences and McNemar as in target-hard, against TD3-CPG.", ""]
+          "shipped target policy was trained in still water except the rows **trained in currents** "
+          "(`td3-target-current`, `ddpg-target-current`, `ppo-target-current`, `td3nocpg-target-current`: each "
+          "learner's command with `--train-currents cross`, `config/currents.yaml: train_cross`). Differences and "
+          "McNemar as in target-hard, against TD3-CPG (trained in still water).", ""]
     for seed, S in C["seeds"].items():
         paired = C.get("paired", {}).get(seed, {})
         rows = [_paired_row(n, s, paired.get(n)) for n, s in S.items()]
         md += [f"Seed {seed}:", "", _table(["controller", "success % [Wilson]", "timeouts", "arrival (s)",
                                             "success diff [95 % CI]", "McNemar p (discordant)",
                                             "arrival diff (s) [95 % CI]"], rows), ""]
-    name = next((n for n in next(iter(C["seeds"].values())) if "currents" in n), None)
-    if name is None:
+    name = CURRENT_BARRED
+    if not any(name in S for S in C["seeds"].values()):
         return md
     wet = {seed: S[name] for seed, S in C["seeds"].items() if name in S}
     still = C.get("still_water", {})
