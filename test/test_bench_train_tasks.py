@@ -65,3 +65,41 @@ def test_bench_train_jobs_outside_the_cores_are_refused(capsys):
         with pytest.raises(SystemExit):
             main(["bench", "train", "--task", "station", "--jobs", bad])
         assert "--jobs must be" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(120)
+def test_a_killed_bench_takes_its_seed_processes_with_it():
+    """``bench train --jobs 2`` runs seeds in worker processes; a bench killed outright (SIGKILL: no
+    handler runs) must not leave them training on, holding the cores (seen: two orphans ran a whole
+    budget beside a test suite)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+
+    bench = subprocess.Popen([sys.executable, "-m", "robofish_ros.cli", "bench", "train", "--task", "station",
+                              "--seeds", "0,1", "--jobs", "2", "--minutes", "1", "--no-progress"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers = []
+    try:
+        parent = psutil.Process(bench.pid)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(workers) < 2:
+            time.sleep(0.5)
+            workers = [p for p in parent.children(recursive=True) if "spawn_main" in " ".join(p.cmdline())]
+        assert len(workers) == 2, "the two seed processes never started"
+        time.sleep(3)  # past their start-up: the pool's initializer has run
+        bench.send_signal(signal.SIGKILL)
+        bench.wait()
+        gone, alive = psutil.wait_procs(workers, timeout=20)
+        assert not alive, [p.pid for p in alive]
+    finally:
+        if bench.poll() is None:
+            bench.kill()
+        for p in workers:  # orphans are no longer this process's children: by pid
+            try:
+                p.kill()
+            except psutil.NoSuchProcess:
+                pass

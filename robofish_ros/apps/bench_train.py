@@ -343,10 +343,14 @@ def _in_parallel(jobs: int, calls: list[tuple], kw: dict):
     import concurrent.futures as cf
     import multiprocessing
 
+    from .stack import die_with_parent
+
     saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}
     os.environ.update(OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")  # read by each worker as it starts (spawn)
     try:
-        with cf.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        # a killed bench (kill, not Ctrl-C, which reaches the whole process group) takes its seeds with it
+        with cf.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                                    initializer=die_with_parent) as pool:
             futures = {pool.submit(ours, *call, **kw): call[2] for call in calls}
             for f in cf.as_completed(futures):
                 yield futures[f], f.result()

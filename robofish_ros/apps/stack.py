@@ -184,7 +184,7 @@ class Stack:
         # a session of its own: Ctrl-C in the terminal reaches the supervisor, which stops the nodes in order;
         # and a node that outlives its supervisor (killed with SIGKILL) gets SIGTERM, never runs on alone
         proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self.env, start_new_session=True,
-                                preexec_fn=_die_with_parent)
+                                preexec_fn=die_with_parent)
         f.close()
         ch = Child(key, proc, log)
         self.children[key] = ch
@@ -272,8 +272,9 @@ class Stack:
                 return 0
 
 
-def _die_with_parent() -> None:
-    """In the child before exec (Linux): SIGTERM when the supervisor dies, whatever killed it."""
+def die_with_parent() -> None:
+    """In a child (before exec, or as a process pool's initializer; Linux): SIGTERM when the process that
+    started it dies, whatever killed it, so that no child runs on alone."""
     try:
         import ctypes
 
