@@ -90,7 +90,7 @@ def test_a_killed_bench_takes_its_seed_processes_with_it():
             time.sleep(0.5)
             workers = [p for p in parent.children(recursive=True) if "spawn_main" in " ".join(p.cmdline())]
         assert len(workers) == 2, "the two seed processes never started"
-        time.sleep(3)  # past their start-up: the pool's initializer has run
+        time.sleep(12)  # into training, whose SIGTERM handler would let a run finish its step and wait on
         bench.send_signal(signal.SIGKILL)
         bench.wait()
         gone, alive = psutil.wait_procs(workers, timeout=20)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import tempfile
 import time
 
@@ -348,9 +349,11 @@ def _in_parallel(jobs: int, calls: list[tuple], kw: dict):
     saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}
     os.environ.update(OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")  # read by each worker as it starts (spawn)
     try:
-        # a killed bench (kill, not Ctrl-C, which reaches the whole process group) takes its seeds with it
+        # a killed bench (kill, not Ctrl-C, which reaches the whole process group) takes its seeds with it:
+        # SIGKILL, since a seed's run has nothing to save once nobody reads its result (SIGTERM would let it
+        # finish its step and then wait on the dead pool's queue for good)
         with cf.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
-                                    initializer=die_with_parent) as pool:
+                                    initializer=die_with_parent, initargs=(signal.SIGKILL,)) as pool:
             futures = {pool.submit(ours, *call, **kw): call[2] for call in calls}
             for f in cf.as_completed(futures):
                 yield futures[f], f.result()

@@ -272,14 +272,14 @@ class Stack:
                 return 0
 
 
-def die_with_parent() -> None:
-    """In a child (before exec, or as a process pool's initializer; Linux): SIGTERM when the process that
-    started it dies, whatever killed it, so that no child runs on alone."""
+def die_with_parent(sig: int = signal.SIGTERM) -> None:
+    """In a child (before exec, or as a process pool's initializer; Linux): signal ``sig`` when the process
+    that started it dies, whatever killed it, so that no child runs on alone."""
     try:
         import ctypes
 
         PR_SET_PDEATHSIG = 1
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig))
     except (OSError, AttributeError):  # not Linux: the supervisor's own shutdown still stops the nodes
         pass
 
