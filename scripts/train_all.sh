@@ -13,7 +13,8 @@ cd "$(dirname "$0")/.."
 bash scripts/setup_venv.sh
 R=.venv/bin/robofish
 # Every TD3/DDPG run uses `robofish train`'s defaults (32 fish, 1 update per 8 transitions, lr 1e-3, the
-# Polyak-averaged actor: docs/performance.md) with one-step returns (--n-step 1, the paper's TD3). On the
+# Polyak-averaged actor: docs/performance.md) with one-step returns (--n-step 1, the paper's TD3), except
+# the runs trained in currents (*-current), which keep the default 3-step returns as td3-target-current did. On the
 # obstacle task the default 3-step returns do not learn (0.5 % validation success after 1000 episodes);
 # with one-step returns the same recipe reaches a confirmed 0.99 at ~1500 episodes (issue 18 section 6),
 # where the paper's settings (8 fish, 0.5 updates per transition, lr 3e-4, the online actor) took 2000

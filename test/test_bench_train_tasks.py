@@ -67,7 +67,9 @@ def test_bench_train_jobs_outside_the_cores_are_refused(capsys):
         assert "--jobs must be" in capsys.readouterr().err
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.slow  # two torch processes training side by side for some seconds
+@pytest.mark.timeout(150)
+@pytest.mark.skipif(len(__import__("os").sched_getaffinity(0)) < 2, reason="--jobs 2 needs two cores")
 def test_a_killed_bench_takes_its_seed_processes_with_it():
     """``bench train --jobs 2`` runs seeds in worker processes; a bench killed outright (SIGKILL: no
     handler runs) must not leave them training on, holding the cores (seen: two orphans ran a whole
@@ -90,7 +92,10 @@ def test_a_killed_bench_takes_its_seed_processes_with_it():
             time.sleep(0.5)
             workers = [p for p in parent.children(recursive=True) if "spawn_main" in " ".join(p.cmdline())]
         assert len(workers) == 2, "the two seed processes never started"
-        time.sleep(12)  # into training, whose SIGTERM handler would let a run finish its step and wait on
+        # into training (past torch's import and the env's kernels): its SIGTERM handler would let a run
+        # finish its step and then wait on the dead pool's queue
+        while time.monotonic() < deadline + 60 and min(sum(p.cpu_times()[:2]) for p in workers) < 8.0:
+            time.sleep(0.5)
         bench.send_signal(signal.SIGKILL)
         bench.wait()
         gone, alive = psutil.wait_procs(workers, timeout=20)

@@ -79,3 +79,18 @@ def test_the_supervisor_claims_its_domain_unless_one_is_given(monkeypatch):
     monkeypatch.setenv("ROS_DOMAIN_ID", "33")
     env, claim = ros_env()
     assert env["ROS_DOMAIN_ID"] == "33" and claim is None
+
+
+def test_children_given_the_claim_hold_it_after_the_parent_lets_go():
+    """The supervisor hands its claim to every node (pass_fds): killed outright, it leaves the domain
+    claimed until its last node has stopped."""
+    c = domains.claim_domain(range(50, 51))
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"], pass_fds=c.fds())
+    try:
+        c.release()
+        assert not domains.claim_domain(range(50, 51)).held
+    finally:
+        child.kill()
+        child.wait()
+    assert domains.claim_domain(range(50, 51)).held
+

@@ -209,7 +209,9 @@ def test_bag_eval_on_broken_bags(small_bag, tmp_path):
 
 
 def _two_runs(small_bag, out, shift_ns):
-    """small_bag's run and a copy of it under another run id, ``shift_ns`` later in log time."""
+    """small_bag's run (episodes 0 and 1), and ``shift_ns`` later in log time a copy of its episode 0 alone
+    under run id "000" (which sorts before any other: an order by run id would pair the copy's start
+    with the first run's states, and the first run's episode 0 with episode 1's)."""
     from rosbags.typesys import Stores, get_typestore
 
     from robofish_ros.bag import BagWriter, open_bag
@@ -220,13 +222,17 @@ def _two_runs(small_bag, out, shift_ns):
         for name, topic in b.info.topics.items():
             writer.add_topic(name, topic.type, topic.offered_qos_profiles)
         records = list(b.records())
+        # episode 0 alone: every record before episode 1's first start event (in the bag's order: log times
+        # stamped from /clock are equal across an episode's end and the next start)
+        cut = next(i for i, r in enumerate(records) if r.topic == "/episode/event"
+                   and json.loads(b.decode(r).data) == {**json.loads(b.decode(r).data), "event": "start", "episode": 1})
         for r in records:
             writer.write(r.topic, r.log_time, r.data)
-        for r in records:
+        for r in records[:cut]:
             data = r.data
             if r.topic == "/episode/event":
                 ev = json.loads(b.decode(r).data)
-                ev["run"] = "another-run"
+                ev["run"] = "000"
                 data = store.serialize_cdr(store.types["std_msgs/msg/String"](data=json.dumps(ev)), "std_msgs/msg/String")
             writer.write(r.topic, r.log_time + shift_ns, data)
         writer.close()
@@ -240,18 +246,19 @@ def test_bag_eval_tells_runs_apart_by_time_and_refuses_two_at_once(small_bag, tm
 
     with open_bag(small_bag) as b:
         times = [r.log_time for r in b.records()]
-    span = max(times) - min(times)
-    after = _two_runs(small_bag, tmp_path / "after", span + 1_000_000_000)
+    alone = json.loads(_bag_eval(small_bag).stdout.splitlines()[-1])["episode_metrics"]
+    after = _two_runs(small_bag, tmp_path / "after", max(times) - min(times) + 1_000_000_000)
     r = _bag_eval(after)
     s = json.loads(r.stdout.splitlines()[-1])
-    assert r.returncode == 0 and s["episodes"] == 4 and not s["episodes_missing"], s
+    assert r.returncode == 0 and s["episodes"] == 3 and not s["episodes_missing"], s
     metrics = s["episode_metrics"]
-    assert [m["episode_in_run"] for m in metrics] == [0, 1, 0, 1]
-    assert [m["arrival_time_s"] for m in metrics[:2]] == [m["arrival_time_s"] for m in metrics[2:]]
+    assert [m["episode_in_run"] for m in metrics] == [0, 1, 0]
+    want = [alone[0]["arrival_time_s"], alone[1]["arrival_time_s"], alone[0]["arrival_time_s"]]
+    assert [m["arrival_time_s"] for m in metrics] == want
     at_once = _two_runs(small_bag, tmp_path / "at_once", 1)
     r = _bag_eval(at_once)
     err = json.loads(r.stdout.splitlines()[-1])["error"]
-    assert r.returncode == 2 and "another-run" in err and "at the same time" in err and "ROS_DOMAIN_ID" in err, err
+    assert r.returncode == 2 and "000" in err and "at the same time" in err and "ROS_DOMAIN_ID" in err, err
 
 
 @pytest.mark.timeout(150)
@@ -266,7 +273,8 @@ def test_a_second_graph_on_the_same_domain_and_names_is_refused(tmp_path):
                              start_new_session=True)
     try:
         assert other.stdout.readline().strip() == "up"
-        p = subprocess.run(RUN_STACK + ["--out", str(tmp_path / "run"), "--episodes", "1"], env=env,
+        p = subprocess.run(RUN_STACK + ["--out", str(tmp_path / "run"), "--episodes", "1",
+                                        "--set", "episode_manager.shared_graph_timeout=3.0"], env=env,
                            capture_output=True, text=True, timeout=130)
     finally:
         other.kill()
@@ -274,3 +282,4 @@ def test_a_second_graph_on_the_same_domain_and_names_is_refused(tmp_path):
     assert p.returncode != 0, p.stdout[-2000:]
     assert f"another node graph shares ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}" in p.stderr, p.stderr[-2000:]
     assert "/cpg appear twice" in p.stderr, p.stderr[-2000:]
+    assert "outcome" not in p.stdout, p.stdout  # no episode started (run_stack prints its table's header at the first)

@@ -54,16 +54,21 @@ def _runs(rows: list[list[float]]) -> list[list[list[float]]]:
 
 
 def read_bag(path) -> dict:
-    """Episodes of a bag: [{'start': ev, 'end': ev | None, 'fish': rows, 'cpg': rows}] of every fish, in
-    the run's episode order, plus what was missing."""
+    """Episodes of a bag: [{'start': ev, 'end': ev | None, 'fish': rows, 'cpg': rows}] of every fish, runs in
+    the order they ran and each run's in its episode order, plus what was missing."""
     with open_bag(path) as b:
         spaces = fish_namespaces(b.info.topics)
         if not spaces:
             raise BagError(f"{path}: no episode start events on {TOPIC_EVENT} in any namespace "
                            "(is it a robofish_ros bag?)")
         parts = [_read_fish(b, path, ns) for ns in spaces]
-    episodes = sorted((e for p in parts for e in p["episodes"]),
-                      key=lambda e: (str(e["start"].get("run")), e["start"]["episode"]))
+    episodes = [e for p in parts for e in p["episodes"]]
+    run_began: dict = {}  # each run's first start in any namespace: runs in the order they ran
+    for e in episodes:
+        run = str(e["start"].get("run"))
+        run_began[run] = min(e["started_at"], run_began.get(run, e["started_at"]))
+    episodes.sort(key=lambda e: (run_began[str(e["start"].get("run"))], str(e["start"].get("run")),
+                                 e["start"]["episode"]))
     return {"episodes": episodes, "missing": [m for p in parts for m in p["missing"]],
             "started": sum(p["started"] for p in parts), "fish": spaces}
 
@@ -94,7 +99,7 @@ def _read_fish(b, path, ns: str) -> dict:
     if not starts:
         raise BagError(f"{path}: no episode start events on {event_topic} (is it a robofish_ros bag?)")
     _refuse_mixed_runs(path, event_topic, started_at, ended_at)
-    keys = sorted(starts, key=lambda k: started_at[k])
+    keys = sorted(starts, key=lambda k: (started_at[k], str(k[0]), k[1]))
     fr, cr = _runs(fish), _runs(cpg)
     out, missing = [], []
     for j, key in enumerate(keys):
@@ -109,7 +114,8 @@ def _read_fish(b, path, ns: str) -> dict:
             missing.append({"episode": ev["episode"], "fish": ns.rstrip("/") or "/", "reason": "no end event" if end is None else
                             f"{len(f)} body / {len(c)} CPG states for {steps} steps"})
             continue
-        out.append({"start": ev, "end": end, "fish": f, "cpg": c, "namespace": ns.rstrip("/") or "/"})
+        out.append({"start": ev, "end": end, "fish": f, "cpg": c, "namespace": ns.rstrip("/") or "/",
+                    "started_at": started_at[key]})
     return {"episodes": out, "missing": missing, "started": len(keys)}
 
 

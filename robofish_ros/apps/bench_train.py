@@ -353,7 +353,7 @@ def _in_parallel(jobs: int, calls: list[tuple], kw: dict):
         # SIGKILL, since a seed's run has nothing to save once nobody reads its result (SIGTERM would let it
         # finish its step and then wait on the dead pool's queue for good)
         with cf.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
-                                    initializer=die_with_parent, initargs=(signal.SIGKILL,)) as pool:
+                                    initializer=die_with_parent, initargs=(signal.SIGKILL, os.getpid())) as pool:
             futures = {pool.submit(ours, *call, **kw): call[2] for call in calls}
             for f in cf.as_completed(futures):
                 yield futures[f], f.result()

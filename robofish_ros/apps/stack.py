@@ -33,7 +33,7 @@ from pathlib import Path
 import yaml
 
 from ..core.protocols import TASK_OF
-from ..files.domains import DomainClaim, claim_domain
+from ..files.domains import DomainClaim, claim_domain, lock_folder
 from ..nodes import STEPPING_NODES as STEPPING
 from ..nodes import VIEWER_NODES
 
@@ -126,6 +126,9 @@ def ros_env() -> tuple[dict, DomainClaim | None]:
     if not env.get("ROS_DOMAIN_ID"):
         claim = claim_domain()
         env["ROS_DOMAIN_ID"] = str(claim.domain)
+        if not claim.held:
+            print(f"note: could not claim a ROS domain in {lock_folder()} (read-only, or every one held); "
+                  f"ROS_DOMAIN_ID={claim.domain} unclaimed", file=sys.stderr, flush=True)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("PYTHONUNBUFFERED", "1")
     return env, claim
@@ -183,8 +186,11 @@ class Stack:
                "--params-file", str(params_file)]
         # a session of its own: Ctrl-C in the terminal reaches the supervisor, which stops the nodes in order;
         # and a node that outlives its supervisor (killed with SIGKILL) gets SIGTERM, never runs on alone
+        # the domain's claim goes with every node: a supervisor killed outright leaves it held until its last
+        # node has stopped (their discovery entries then leave with their lease, the episode manager waits)
         proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self.env, start_new_session=True,
-                                preexec_fn=die_with_parent)
+                                preexec_fn=die_with_parent,
+                                pass_fds=self.domain_claim.fds() if self.domain_claim else ())
         f.close()
         ch = Child(key, proc, log)
         self.children[key] = ch
@@ -272,9 +278,10 @@ class Stack:
                 return 0
 
 
-def die_with_parent(sig: int = signal.SIGTERM) -> None:
-    """In a child (before exec, or as a process pool's initializer; Linux): signal ``sig`` when the process
-    that started it dies, whatever killed it, so that no child runs on alone."""
+def die_with_parent(sig: int = signal.SIGTERM, parent: int | None = None) -> None:
+    """In a child (before exec, or as a process pool's initializer; Linux): signal ``sig`` when the thread
+    that started it ends (with its process, whatever killed it), so that no child runs on alone. With
+    ``parent`` (its pid, known to the caller): a parent already gone before this ran ends the child too."""
     try:
         import ctypes
 
@@ -282,6 +289,8 @@ def die_with_parent(sig: int = signal.SIGTERM) -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig))
     except (OSError, AttributeError):  # not Linux: the supervisor's own shutdown still stops the nodes
         pass
+    if parent is not None and os.getppid() != parent:
+        os.kill(os.getpid(), sig)
 
 
 def _signal(proc, sig):
@@ -298,9 +307,6 @@ class EventListener:
     """An rclpy node in the supervisor, hearing every fish's episode/event (for the per-episode lines)."""
 
     def __init__(self, env: dict, on_event, topics=("/episode/event",)):
-        # the listener must be on the graph's domain
-        os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
         import rclpy
         from std_msgs.msg import String
 
@@ -308,8 +314,20 @@ class EventListener:
 
         self.rclpy = rclpy
         self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("_run_stack", context=self.ctx)
+        # the listener must be on the graph's domain; the supervisor's own environment stays as it was (a
+        # second Stack in this process, e.g. bench graph's runs, claims a domain of its own)
+        keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")
+        saved = {k: os.environ.get(k) for k in keys}
+        os.environ.update({k: env[k] for k in keys})
+        try:
+            rclpy.init(context=self.ctx, args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+            self.node = rclpy.create_node("_run_stack", context=self.ctx)  # its DDS participant: read the environment
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
         for topic in topics:
             self.node.create_subscription(String, topic, self._cb, QOS_EVENTS)
         from rclpy.executors import SingleThreadedExecutor

@@ -39,6 +39,11 @@ class DomainClaim:
     def held(self) -> bool:
         return self._fd is not None
 
+    def fds(self) -> tuple[int, ...]:
+        """The lock's descriptor, for ``subprocess``'s ``pass_fds``: children that inherit it hold the
+        claim with this process (flock belongs to the open file), until the last of them exits."""
+        return () if self._fd is None else (self._fd,)
+
     def release(self) -> None:
         if self._fd is not None:
             os.close(self._fd)  # closing the only descriptor drops the flock
@@ -50,22 +55,42 @@ class DomainClaim:
     def __exit__(self, *exc) -> None:
         self.release()
 
-    def __del__(self):
-        self.release()
+    def __del__(self, close=os.close):  # os may be gone at interpreter shutdown: bound here
+        if self._fd is not None:
+            close(self._fd)
+            self._fd = None
 
 
 def lock_folder() -> Path:
     return Path(tempfile.gettempdir()) / LOCK_FOLDER
 
 
-def _lock(path: Path) -> int | None:
+def _open(path: Path) -> int | None:
+    """A descriptor of the lock file, made if missing (readable by every user: flock needs no write
+    access, so another user's file locks as well as one's own); None if it cannot be opened."""
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        return os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        pass
     except OSError:
         return None
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fd = os.open(path, os.O_RDONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        os.fchmod(fd, 0o644)  # whatever the umask
+        return fd
+    except FileExistsError:  # made by another process a moment ago
+        return _open(path)
     except OSError:
+        return None
+
+
+def _lock(path: Path) -> int | None:
+    fd = _open(path)
+    if fd is None:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:  # held (EWOULDBLOCK), or a file system without flock: not ours either way
         os.close(fd)
         return None
     return fd
@@ -73,10 +98,13 @@ def _lock(path: Path) -> int | None:
 
 def claim_domain(candidates=DOMAINS, rng: random.Random | None = None) -> DomainClaim:
     """A domain of ``candidates`` that no other process here holds, in random order (two machines'
-    graphs never meet: discovery is localhost). When the lock folder cannot be written (another
-    user's, a read-only /tmp) or every candidate is held, a random candidate, not held."""
+    graphs never meet: discovery is localhost). When the lock folder cannot be made (a read-only
+    /tmp) or every candidate is held, a random candidate, not held (``held`` is False: say so).
+    Processes that share the temp folder (``TMPDIR``) see each other's claims."""
     rng = rng or random.SystemRandom()
     order = list(candidates)
+    if not order:
+        raise ValueError("claim_domain: no candidate domains")
     rng.shuffle(order)
     folder = lock_folder()
     try:

@@ -52,14 +52,13 @@ from .display import FishDisplay, obstacle_markers, pose_stamped
 # take theirs from here (one source).
 RANGES = {"seed": (0, 2**31 - 1), "episodes": (0, 100000), "real_time_factor": (0.0, 1000.0),
           "stall_timeout": (0.5, 3600.0), "startup_timeout": (1.0, 3600.0), "display_every": (0, 1000),
-          "path_every": (1, 1000)}
+          "path_every": (1, 1000), "shared_graph_timeout": (0.5, 3600.0)}
 
 # The loop's other arrays, heard only to name the node that stalls (kept raw, read only then).
 WATCHED_RAW = (common.TOPIC_MODULATION, common.TOPIC_JOINT_COMMANDS, common.TOPIC_FORECAST)
 
 
 SHARED_CHECK_S = 0.5  # wall seconds between looks for another graph with this one's names
-SHARED_FOR_S = 2.0  # a doubled name must persist this long (a restarted node's old entry may linger a moment)
 
 
 def join_names(*parts: str) -> str:
@@ -156,6 +155,11 @@ class EpisodeManager(common.GraphNode):
                                      read_only=True)
         self.stall_timeout = self.declare("stall_timeout", 10.0, "wall seconds without progress in an episode "
                                           "before the run fails, naming what it waits for", *RANGES["stall_timeout"])
+        self.shared_timeout = self.declare(
+            "shared_graph_timeout", 30.0, "wall seconds this graph's node names may appear twice (another graph on "
+            "this ROS domain and namespace) before the run fails; no episode starts meanwhile. Longer than DDS's "
+            "lease (Fast DDS 20 s): a node killed outright stays in discovery until its lease ends",
+            *RANGES["shared_graph_timeout"])
         self.startup_timeout = self.declare("startup_timeout", 180.0, "wall seconds for every node to come up "
                                             "(numba compiles its kernels on a cold cache) before the run fails",
                                             *RANGES["startup_timeout"])
@@ -186,6 +190,7 @@ class EpisodeManager(common.GraphNode):
         self.last_shared_check = 0.0
         self.shared_since = None
         self.doubled: list[str] = []  # our node names that another graph also uses
+        self.shared_logged = False
         self.wall0 = None
         self.clock_ns = -1
         self.late = 0
@@ -287,8 +292,9 @@ class EpisodeManager(common.GraphNode):
 
     def _shared_graph(self, now: float) -> bool:
         """Fail when another graph shares this one's domain and names (its node names appear twice, for
-        SHARED_FOR_S): their messages would mix, and the bag would measure neither. While names are
-        doubled no episode starts (``_discovered``)."""
+        ``shared_graph_timeout``): their messages would mix, and the bag would measure neither. While names
+        are doubled no episode starts (``_discovered``): a killed graph's nodes leave discovery when their
+        lease ends, and then this one goes on."""
         names = [join_names(ns, n) for n, ns in self.get_node_names_and_namespaces()]
         ours = {self.get_fully_qualified_name(), *(n for lane in self.lanes for n in lane.node_names)}
         if self.recorder:
@@ -298,7 +304,11 @@ class EpisodeManager(common.GraphNode):
             self.shared_since = None
             return False
         self.shared_since = self.shared_since or now
-        if now - self.shared_since < SHARED_FOR_S:
+        if now - self.shared_since < self.shared_timeout:
+            if not self.shared_logged:
+                self.shared_logged = True
+                self.get_logger().warning(f"{', '.join(self.doubled)} appear twice in the graph: waiting up to "
+                                          f"{self.shared_timeout:g} s for the other graph to leave before failing")
             return False
         domain = os.environ.get("ROS_DOMAIN_ID", "0")
         self.fail(f"another node graph shares ROS_DOMAIN_ID={domain} and these names: {', '.join(self.doubled)} "
