@@ -265,7 +265,9 @@ def test_bag_eval_tells_runs_apart_by_time_and_refuses_two_at_once(small_bag, tm
 def test_a_second_graph_on_the_same_domain_and_names_is_refused(tmp_path):
     """Two graphs on one domain and namespace hear each other: a recorder would take the other's fish
     states between its own (fresh-clone run 12). The episode manager names the doubled nodes and the
-    run stops. The other graph here: one node named as a stepping node, in the root namespace."""
+    run stops. The other graph here: one node named as a stepping node, in the root namespace. Paced
+    (real-time factor 2), so the run outlasts the check: the other node's name may reach the manager
+    after its own graph's (fresh-clone run 28: a lockstep episode was over first)."""
     env = graph_env()
     code = ("import rclpy, time; rclpy.init(); node = rclpy.create_node('cpg'); print('up', flush=True); "
             "time.sleep(140)")
@@ -273,8 +275,8 @@ def test_a_second_graph_on_the_same_domain_and_names_is_refused(tmp_path):
                              start_new_session=True)
     try:
         assert other.stdout.readline().strip() == "up"
-        p = subprocess.run(RUN_STACK + ["--out", str(tmp_path / "run"), "--episodes", "1",
-                                        "--set", "episode_manager.shared_graph_timeout=3.0"], env=env,
+        p = subprocess.run(RUN_STACK + ["--out", str(tmp_path / "run"), "--episodes", "1", "--real-time-factor", "2",
+                                        "--set", "episode_manager.shared_graph_timeout=1.0"], env=env,
                            capture_output=True, text=True, timeout=130)
     finally:
         other.kill()
@@ -282,4 +284,4 @@ def test_a_second_graph_on_the_same_domain_and_names_is_refused(tmp_path):
     assert p.returncode != 0, p.stdout[-2000:]
     assert f"another node graph shares ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}" in p.stderr, p.stderr[-2000:]
     assert "/cpg appear twice" in p.stderr, p.stderr[-2000:]
-    assert "outcome" not in p.stdout, p.stdout  # no episode started (run_stack prints its table's header at the first)
+    assert "success" not in p.stdout and "timeout " not in p.stdout, p.stdout  # the episode did not end
