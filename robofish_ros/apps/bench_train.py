@@ -344,11 +344,10 @@ def _in_parallel(jobs: int, calls: list[tuple], kw: dict):
     import concurrent.futures as cf
     import multiprocessing
 
-    from .stack import die_with_parent
+    from .stack import die_with_parent, environ_set
 
-    saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}
-    os.environ.update(OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")  # read by each worker as it starts (spawn)
-    try:
+    # one thread each, read by each worker as it starts (spawn)
+    with environ_set({"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}):
         # a killed bench (kill, not Ctrl-C, which reaches the whole process group) takes its seeds with it:
         # SIGKILL, since a seed's run has nothing to save once nobody reads its result (SIGTERM would let it
         # finish its step and then wait on the dead pool's queue for good)
@@ -357,12 +356,6 @@ def _in_parallel(jobs: int, calls: list[tuple], kw: dict):
             futures = {pool.submit(ours, *call, **kw): call[2] for call in calls}
             for f in cf.as_completed(futures):
                 yield futures[f], f.result()
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def task_command(a, task: str) -> int:

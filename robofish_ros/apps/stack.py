@@ -19,6 +19,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -278,6 +279,21 @@ class Stack:
                 return 0
 
 
+@contextlib.contextmanager
+def environ_set(values: dict):
+    """``os.environ`` with ``values`` set for the block, then as it was (unset names unset again)."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def die_with_parent(sig: int = signal.SIGTERM, parent: int | None = None) -> None:
     """In a child (before exec, or as a process pool's initializer; Linux): signal ``sig`` when the thread
     that started it ends (with its process, whatever killed it), so that no child runs on alone. With
@@ -316,18 +332,9 @@ class EventListener:
         self.ctx = rclpy.Context()
         # the listener must be on the graph's domain; the supervisor's own environment stays as it was (a
         # second Stack in this process, e.g. bench graph's runs, claims a domain of its own)
-        keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")
-        saved = {k: os.environ.get(k) for k in keys}
-        os.environ.update({k: env[k] for k in keys})
-        try:
+        with environ_set({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}):
             rclpy.init(context=self.ctx, args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
             self.node = rclpy.create_node("_run_stack", context=self.ctx)  # its DDS participant: read the environment
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
         for topic in topics:
             self.node.create_subscription(String, topic, self._cb, QOS_EVENTS)
         from rclpy.executors import SingleThreadedExecutor
