@@ -15,12 +15,15 @@ import math
 import os
 import signal
 import sys
+import time
 
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
@@ -78,6 +81,9 @@ TOPIC_PATH = "path"
 
 JOINT_NAMES = ["joint1", "joint2"]
 
+# wall seconds a node holds an episode start for unmatched endpoints before it says which
+PENDING_WARN_S = 3.0
+
 
 def ns_of(t: float) -> int:
     """Simulation time (s, float) -> integer nanoseconds, the key messages are matched by."""
@@ -123,6 +129,12 @@ def lane_topic(lane: str, topic: str) -> str:
     return f"{lane}/{topic}" if lane and not topic.startswith("/") else topic
 
 
+def matched_count(endpoint) -> int:
+    """The endpoints of the other side this one has matched itself: a publisher's subscriptions, a
+    subscription's publishers."""
+    return endpoint.get_subscription_count() if isinstance(endpoint, Publisher) else endpoint.get_publisher_count()
+
+
 class GraphNode(Node):
     """Base class: config, episode events (start/end + ack), counters on /diagnostics, parameters.
 
@@ -149,6 +161,7 @@ class GraphNode(Node):
         self.offset_ns = 0
         self._needs: list = []
         self._pending_start: dict | None = None
+        self._pending_since = 0.0
         self.episode: dict | None = None
         self.done = False
         self.exit_code = 0
@@ -172,6 +185,11 @@ class GraphNode(Node):
     def declare(self, name, default, description, lo=None, hi=None, read_only=False, step=0):
         """Declare a parameter with a descriptor (and a range for numbers); returns its value."""
         d = ParameterDescriptor(description=description, read_only=read_only)
+        given = self._parameter_overrides.get(name)
+        if isinstance(default, float) and given is not None and given.type_ == Parameter.Type.INTEGER:
+            # `-p max_speed:=3` (or run_stack --set, a params file) parses 3 as an integer, which rclpy
+            # refuses for a float parameter: a whole number is a float here
+            self._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(given.value))
         if lo is not None and isinstance(default, float):
             d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=float(step))]
         elif lo is not None and isinstance(default, int) and not isinstance(default, bool):
@@ -196,11 +214,23 @@ class GraphNode(Node):
                                                                   "run": ev.get("run", "")})))
                 return
             self._pending_start = ev
+            self._pending_since = time.monotonic()
             self._try_start()
         elif kind == "end":
             self.end_episode(ev)
+        elif kind == "error":
+            # the run failed (a stall names a node): what this node holds goes into its log, so the
+            # failure can be read from the logs of the run alone
+            self.get_logger().warning(f"at the run's error: {self.describe()}")
         elif kind == "done":
             self.all_done(ev)
+
+    def describe(self) -> str:
+        """One line of this node's state for a failure report: its episode, counters and links."""
+        ev = self.episode or {}
+        links = ", ".join(f"{e.topic_name} {matched_count(e)}/{n}" for e, n in self._needs)
+        return (f"episode {ev.get('episode')} of run {ev.get('run')}, pending start {self._pending_start is not None}, "
+                f"counters {dict(sorted(self.counters.items()))}, matched/needed: {links}")
 
     def report_diverged(self, t: float) -> None:
         """Tell the manager this episode's state left its bounds (it ends the episode as diverged)."""
@@ -208,17 +238,38 @@ class GraphNode(Node):
         self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev.get("episode"),
                                                       "run": ev.get("run", ""), "diverged": t})))
 
-    def need(self, publisher, n: int) -> None:
-        """Before an episode starts, ``publisher`` must be matched with at least n subscriptions: in
-        lockstep a message sent before discovery has matched its reader is lost, and the loop stalls."""
-        self._needs.append((publisher, n + (1 if self.recorded else 0)))
+    def need(self, endpoint, n: int) -> None:
+        """Before an episode starts, ``endpoint`` must be matched with at least n others: a publisher
+        with n subscriptions (and the recorder's, when recorded), a subscription with n publishers.
+        In lockstep a message sent before discovery has matched its reader is lost, and the loop
+        stalls. DDS matches each end on its own (the writer may see the reader before the reader
+        sees the writer), so a node checks its inputs as well as its outputs: once both ends of
+        every link are matched, nothing sent after the acknowledgement depends on a repair."""
+        if isinstance(endpoint, Publisher):
+            n += 1 if self.recorded else 0
+        self._needs.append((endpoint, n))
+
+    def unmatched(self) -> list[str]:
+        """The endpoints not yet matched as :meth:`need` asks, as 'topic (m of n publishers)'."""
+        out = []
+        for e, n in self._needs:
+            m = matched_count(e)
+            if m < n:
+                out.append(f"{e.topic_name} ({m} of {n} {'subscriptions' if isinstance(e, Publisher) else 'publishers'})")
+        return out
 
     def ready(self) -> bool:
-        return all(p.get_subscription_count() >= n for p, n in self._needs)
+        return not self.unmatched()
 
     def _try_start(self) -> None:
         ev = self._pending_start
-        if ev is None or not self.ready():
+        if ev is None:
+            return
+        waiting = self.unmatched()
+        if waiting:
+            if time.monotonic() - self._pending_since > PENDING_WARN_S:
+                self.get_logger().warning(f"episode {ev.get('episode')} not acknowledged yet: waiting for "
+                                          f"{', '.join(waiting)} to match", throttle_duration_sec=5.0)
             return
         self._pending_start = None
         self.episode = ev
@@ -289,7 +340,8 @@ class GraphNode(Node):
         if self.done and self.exit_code == 0:
             from rclpy.duration import Duration
             for pub, _ in self._needs:
-                pub.wait_for_all_acked(Duration(seconds=1))
+                if isinstance(pub, Publisher):
+                    pub.wait_for_all_acked(Duration(seconds=1))
 
 
 def _executor():

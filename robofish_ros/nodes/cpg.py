@@ -63,9 +63,12 @@ class CPGNode(common.GraphNode):
         self.need(self.kin_pub, 1)    # fish_dynamics
         self.need(self.joint_pub, 0)  # (users, the recorder)
         self.need(self.state_pub, 2)  # policy, episode_manager
-        self.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, self.on_modulation, common.QOS_DATA)
-        self.create_subscription(Float64MultiArray, common.TOPIC_JOINT_COMMANDS, self.on_commands, common.QOS_DATA)
-        self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA)
+        # inputs: each from one node (need: matched from this end too)
+        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, self.on_modulation,
+                                           common.QOS_DATA), 1)  # policy
+        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_JOINT_COMMANDS, self.on_commands,
+                                           common.QOS_DATA), 1)  # policy
+        self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), 1)  # manager
         self.kin_dims = list(zip(KINEMATICS_DIMS_LABELS, (self.n_sub, 4, 4)))
 
     def warm_up(self):

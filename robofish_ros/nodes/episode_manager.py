@@ -86,11 +86,14 @@ class FishLane:
         self.path_pub = mgr.create_publisher(Path, topic(common.TOPIC_PATH), common.QOS_DATA)
         mgr.need(self.tick_pub, 3)  # policy, cpg, current_source
         mgr.create_subscription(String, topic(common.TOPIC_ACK), lambda m: mgr.on_ack(self, m), common.QOS_DATA)
-        mgr.create_subscription(Float64MultiArray, topic(common.TOPIC_FISH_STATE), lambda m: mgr.on_fish(self, m),
-                                common.QOS_DATA)
-        mgr.create_subscription(Float64MultiArray, topic(common.TOPIC_CPG_STATE), lambda m: mgr.on_cpg(self, m),
-                                common.QOS_DATA)
-        mgr.create_subscription(LaserScan, topic(common.TOPIC_SCAN), lambda m: mgr.on_scan(self, m), common.QOS_DATA)
+        # the loop's outputs the manager steps by, each from one node of the fish: matched from this
+        # end too (common.GraphNode.need) when that node is one the manager waits for
+        for tp, cb, kind, source in ((common.TOPIC_FISH_STATE, mgr.on_fish, Float64MultiArray, "fish_dynamics"),
+                                     (common.TOPIC_CPG_STATE, mgr.on_cpg, Float64MultiArray, "cpg"),
+                                     (common.TOPIC_SCAN, mgr.on_scan, LaserScan, "range_sensor")):
+            sub = mgr.create_subscription(kind, topic(tp), lambda m, cb=cb: cb(self, m), common.QOS_DATA)
+            if source in mgr.nodes:
+                mgr.need(sub, 1)
         mgr.create_subscription(PoseStamped, topic(common.TOPIC_GOAL), lambda m: mgr.on_goal(self, m),
                                 common.QOS_INPUT)
         for t in WATCHED_RAW:
@@ -258,7 +261,7 @@ class EpisodeManager(common.GraphNode):
             if self._discovered():
                 self.next_wave()
             elif now - self.waiting_since > self.startup_timeout:
-                missing = self._missing_nodes() or [self.recorder or "their topics"]
+                missing = self._missing_nodes() or self.unmatched() or [self.recorder or "their topics"]
                 self.fail(f"nodes not up after {self.startup_timeout:g} s: {', '.join(missing)}")
             return 0.05
         if self.phase == "ack":

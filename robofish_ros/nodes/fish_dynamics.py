@@ -58,8 +58,10 @@ class FishDynamics(common.GraphNode):
         self.state_pub = self.create_publisher(Float64MultiArray, common.TOPIC_FISH_STATE, common.QOS_DATA)
         self.need(self.odom_pub, 1)   # policy
         self.need(self.state_pub, 3)  # episode_manager, range_sensor, current_source
-        self.create_subscription(Float64MultiArray, common.TOPIC_KINEMATICS, self.on_kinematics, common.QOS_DATA)
-        self.create_subscription(Float64MultiArray, common.TOPIC_FORECAST, self.on_forecast, common.QOS_DATA)
+        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_KINEMATICS, self.on_kinematics,
+                                           common.QOS_DATA), 1)  # cpg
+        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FORECAST, self.on_forecast,
+                                           common.QOS_DATA), 1)  # current_source
         self.started = False
 
     def warm_up(self):
@@ -82,6 +84,10 @@ class FishDynamics(common.GraphNode):
 
     def end_episode(self, ev):
         self.k = -1
+
+    def describe(self) -> str:
+        return (f"{super().describe()}; period {self.k} at t = {self.t:.2f} s, first state sent {self.started}, "
+                f"kinematics held for t_ns {sorted(self.K)}, forecasts held for t_ns {sorted(self.F)}")
 
     # ------------------------------------------------------------------- inputs
     def on_kinematics(self, msg: Float64MultiArray):

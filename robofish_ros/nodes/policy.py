@@ -67,12 +67,15 @@ class PolicyNode(common.GraphNode):
         self.cmd_pub = self.create_publisher(Float64MultiArray, common.TOPIC_JOINT_COMMANDS, common.QOS_DATA)
         self.need(self.mod_pub, 1)  # cpg
         self.need(self.cmd_pub, 1)
-        self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA)
+        self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), 1)  # manager
         # raw: the eight numbers it needs are read from the CDR bytes (wire.odometry_fields), and a
         # scan is deserialized only in the obstacle task, where the observation uses it
-        self.create_subscription(Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_DATA, raw=True)
-        self.create_subscription(Float64MultiArray, common.TOPIC_CPG_STATE, self.on_cpg, common.QOS_DATA)
-        self.create_subscription(LaserScan, common.TOPIC_SCAN, self.on_scan, common.QOS_DATA, raw=True)
+        self.need(self.create_subscription(Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_DATA, raw=True),
+                  1)  # fish_dynamics
+        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_CPG_STATE, self.on_cpg, common.QOS_DATA),
+                  1)  # cpg
+        self.need(self.create_subscription(LaserScan, common.TOPIC_SCAN, self.on_scan, common.QOS_DATA, raw=True),
+                  1)  # range_sensor
         self.create_subscription(PoseStamped, common.TOPIC_GOAL, self.on_goal, common.QOS_INPUT)
         if self.spec:  # fail at start, not at the first episode
             self._load(self.spec, None, False)

@@ -1,0 +1,131 @@
+"""A node of the loop acknowledges an episode start only once every link it needs is matched from
+its own end: its outputs with their readers and its inputs with their writers.
+
+DDS matches the two ends of a link on their own: a writer may see its reader (and send) before the
+reader has seen the writer. Fresh-clone run 34 stalled at t = 0 with fish_dynamics holding no
+forecast that current_source had sent (and the recorder had recorded), right after start-up, when
+only the writers' ends were checked. These tests run a node in this process, beside a peer node
+that plays the rest of the graph, and watch ``ready()`` (what the acknowledgement waits for).
+"""
+
+import contextlib
+import os
+import time
+
+import pytest
+
+from graph_domains import fresh_domain
+
+
+@contextlib.contextmanager
+def ros_on_a_domain(args=()):
+    """rclpy initialised (with ``args``) on a domain of its own; a peer node; every node in the list
+    destroyed after."""
+    import rclpy
+
+    from robofish_ros.apps.stack import environ_set
+
+    with environ_set({"ROS_DOMAIN_ID": fresh_domain(), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}):
+        rclpy.init(args=list(args), signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        peer = rclpy.create_node("peer_of_the_test")
+        nodes = [peer]
+        try:
+            yield rclpy, peer, nodes
+        finally:
+            for n in nodes:
+                n.destroy_node()
+            rclpy.try_shutdown()
+
+
+@pytest.fixture()
+def ros():
+    with ros_on_a_domain() as r:
+        yield r
+
+
+def spin_until(rclpy, nodes, cond, seconds=15.0):
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor()
+    for n in nodes:
+        ex.add_node(n)
+    end = time.monotonic() + seconds
+    try:
+        while time.monotonic() < end and not cond():
+            ex.spin_once(timeout_sec=0.02)
+        return cond()
+    finally:
+        for n in nodes:
+            ex.remove_node(n)
+        ex.shutdown()
+
+
+@pytest.mark.timeout(90)
+def test_fish_dynamics_waits_for_its_inputs_not_only_its_readers(ros):
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import Float64MultiArray
+
+    from robofish_ros.nodes import common
+    from robofish_ros.nodes.fish_dynamics import FishDynamics
+
+    rclpy, peer, nodes = ros
+    node = FishDynamics()
+    nodes.append(node)
+    # every reader of its outputs is there: the policy's odometry, three readers of the fish state
+    readers = [peer.create_subscription(Odometry, common.TOPIC_ODOM, lambda m: None, common.QOS_DATA)]
+    readers += [peer.create_subscription(Float64MultiArray, common.TOPIC_FISH_STATE, lambda m: None, common.QOS_DATA)
+                for _ in range(3)]
+    assert spin_until(rclpy, nodes, lambda: node.odom_pub.get_subscription_count() >= 1
+                      and node.state_pub.get_subscription_count() >= 3), "the readers never matched"
+    assert not node.ready()  # its outputs are matched, its inputs have no writer
+    waiting = node.unmatched()
+    assert waiting == [f"/{common.TOPIC_KINEMATICS} (0 of 1 publishers)", f"/{common.TOPIC_FORECAST} (0 of 1 publishers)"]
+
+    peer.create_publisher(Float64MultiArray, common.TOPIC_KINEMATICS, common.QOS_DATA)
+    assert spin_until(rclpy, nodes, lambda: len(node.unmatched()) == 1)
+    assert not node.ready() and "forecast" in node.unmatched()[0]  # the current's writer is still missing
+    peer.create_publisher(Float64MultiArray, common.TOPIC_FORECAST, common.QOS_DATA)
+    assert spin_until(rclpy, nodes, node.ready), node.unmatched()
+
+
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize("module,cls,inputs", [
+    ("cpg", "CPGNode", {"cpg/modulation", "joint_commands", "episode/tick"}),
+    ("current_source", "CurrentSource", {"episode/tick", "fish/state"}),
+    ("range_sensor", "RangeSensorNode", {"fish/state"}),
+    ("policy", "PolicyNode", {"episode/tick", "odom", "cpg/state", "scan"}),
+    ("episode_manager", "EpisodeManager", {"fish/state", "cpg/state", "scan"}),
+])
+def test_every_stepping_node_needs_a_writer_on_each_input_of_the_loop(ros, module, cls, inputs):
+    import importlib
+
+    rclpy, peer, nodes = ros
+    node = getattr(importlib.import_module(f"robofish_ros.nodes.{module}"), cls)()
+    nodes.append(node)
+    # with nobody else on the domain, every need is unmatched: the inputs are those with no publisher yet
+    want = {"/" + t for t in inputs}
+    got = {w.split(" ")[0] for w in node.unmatched() if w.endswith("publishers)")}
+    assert got == want
+    assert not node.ready()
+
+
+def test_the_links_module_runs_with_the_ros_tests():
+    from conftest import ROS_MODULES
+
+    assert os.path.splitext(os.path.basename(__file__))[0] in ROS_MODULES
+
+
+@pytest.mark.timeout(60)
+def test_a_whole_number_sets_a_float_parameter():
+    """`-p max_speed:=3` (what `run_stack --set fish_dynamics.max_speed=3` passes) parses as an integer;
+    rclpy alone refuses it for a float parameter."""
+    from rclpy.parameter import Parameter
+
+    from robofish_ros.nodes.fish_dynamics import FishDynamics
+
+    with ros_on_a_domain(["--ros-args", "-p", "max_speed:=3", "-p", "physics_flags:=5"]) as (rclpy, peer, nodes):
+        node = FishDynamics()
+        nodes.append(node)
+        assert node.max_speed == 3.0 and isinstance(node.max_speed, float)
+        assert node.get_parameter("max_speed").type_ == Parameter.Type.DOUBLE
+        assert node.flags == 5 and node.get_parameter("physics_flags").type_ == Parameter.Type.INTEGER
