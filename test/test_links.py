@@ -129,3 +129,59 @@ def test_a_whole_number_sets_a_float_parameter():
         assert node.max_speed == 3.0 and isinstance(node.max_speed, float)
         assert node.get_parameter("max_speed").type_ == Parameter.Type.DOUBLE
         assert node.flags == 5 and node.get_parameter("physics_flags").type_ == Parameter.Type.INTEGER
+
+
+READER = """
+import sys, time, rclpy
+from std_msgs.msg import String
+from robofish_ros.nodes import common
+rclpy.init(args=[])
+node = rclpy.create_node("slow_reader")
+node.create_subscription(String, sys.argv[1], lambda m: None, common.QOS_DATA)
+print("up", flush=True)
+while True:
+    rclpy.spin_once(node, timeout_sec=0.1)
+"""
+
+
+@pytest.mark.timeout(90)
+def test_a_finished_node_waits_for_every_reader_to_acknowledge_and_names_what_was_not(monkeypatch):
+    """A reader that cannot acknowledge (its process stopped, as a descheduled recorder is for a
+    while) holds a finished node's exit up to ACK_WAIT_S, on any of its publishers, and the node names
+    the topic; once the reader runs again, what was sent is acknowledged."""
+    import signal
+    import subprocess
+    import sys
+
+    from std_msgs.msg import String
+
+    from robofish_ros import nodes
+    from robofish_ros.nodes import common
+    from robofish_ros.nodes.fish_dynamics import FishDynamics
+
+    # the wait outlasts Fast DDS's heartbeat period (3 s), after which a dropped sample is resent
+    assert nodes.ACK_WAIT_S > 3.0
+    with ros_on_a_domain() as (rclpy, peer, nodes_):
+        node = FishDynamics()
+        nodes_.append(node)
+        topic = "not_a_loop_topic"  # not one of the node's needs: every publisher counts
+        pub = node.create_publisher(String, topic, common.QOS_DATA)
+        reader = subprocess.Popen([sys.executable, "-c", READER, topic], stdout=subprocess.PIPE, text=True,
+                                  env=dict(os.environ))
+        try:
+            assert reader.stdout.readline().strip() == "up"
+            assert spin_until(rclpy, nodes_, lambda: pub.get_subscription_count() >= 1)
+            reader.send_signal(signal.SIGSTOP)
+            time.sleep(0.2)
+            pub.publish(String(data="last words"))
+            monkeypatch.setattr(common, "ACK_WAIT_S", 1.5)
+            node.done = True
+            t0 = time.monotonic()
+            assert node.wait_until_acknowledged(node.publishers) == ["/" + topic]
+            assert 1.4 <= time.monotonic() - t0 < 4.0
+            reader.send_signal(signal.SIGCONT)
+            assert node.wait_until_acknowledged([pub], seconds=10.0) == []
+        finally:
+            reader.send_signal(signal.SIGCONT)
+            reader.kill()
+            reader.wait()

@@ -35,6 +35,7 @@ import yaml
 
 from ..core.protocols import TASK_OF
 from ..files.domains import DomainClaim, claim_domain, lock_folder
+from ..nodes import ACK_WAIT_S
 from ..nodes import STEPPING_NODES as STEPPING
 from ..nodes import VIEWER_NODES
 
@@ -270,8 +271,9 @@ class Stack:
                 self.failure = f"node {ch.name} {how}; its last log lines ({ch.log}):\n{tail}"
                 return 1
             if mgr.proc.poll() == 0:
-                # the manager is done; the stepping nodes (and this listener) follow the 'done' event
-                end = time.monotonic() + 3.0
+                # the manager is done; the stepping nodes (and this listener) follow the 'done' event,
+                # each once its readers have acknowledged what it sent (nodes.ACK_WAIT_S at most)
+                end = time.monotonic() + 3.0 + ACK_WAIT_S
                 while time.monotonic() < end and (not listener.done or any(
                         ch.proc.poll() is None for n, ch in self.children.items()
                         if n not in ("recorder", "episode_manager", FOXGLOVE_BRIDGE))):

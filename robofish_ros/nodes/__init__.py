@@ -11,3 +11,8 @@ STEPPING_NODES = ("fish_dynamics", "cpg", "current_source", "range_sensor", "pol
 GRAPH_NODES = ("recorder", *STEPPING_NODES, "episode_manager")
 # beside the graph on request: the live view (run_stack.py --foxglove)
 VIEWER_NODES = ("foxglove_bridge",)
+
+# wall seconds a finished node waits for its readers' acknowledgements: longer than Fast DDS's
+# heartbeat period (3 s), after which a dropped sample is resent (common.GraphNode.wait_until_acknowledged);
+# the supervisor (apps/stack.py) gives the nodes that long to leave after the run
+ACK_WAIT_S = 5.0

@@ -28,6 +28,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from ..core import config as _config
+from . import ACK_WAIT_S
 
 # Data of the control loop: every message counts, nothing is replayed to late joiners. The loop
 # itself has one message in flight; the deep history lets readers beside it (the manager, the
@@ -338,10 +339,30 @@ class GraphNode(Node):
         # after a finished run, what this node sent last must reach its readers (the recorder)
         # before the process is gone
         if self.done and self.exit_code == 0:
-            from rclpy.duration import Duration
-            for pub, _ in self._needs:
-                if isinstance(pub, Publisher):
-                    pub.wait_for_all_acked(Duration(seconds=1))
+            self.wait_until_acknowledged(self.publishers)
+
+    def wait_until_acknowledged(self, publishers, seconds: float | None = None) -> list[str]:
+        """Wait (``seconds`` in all) until every reliable reader has acknowledged everything each of
+        ``publishers`` sent; warn naming the topics still unacknowledged, and return them.
+
+        A sample the transport dropped (a reader's shared-memory queue full while its process was
+        descheduled) is resent only after the reader hears the writer's next heartbeat, every 3 s
+        in Fast DDS; a reliable reader holds back everything after the gap until then. A writer
+        gone sooner takes the repair with it: fresh-clone run 35's recorder lost the last 78
+        states of a fish on three topics at once when their nodes waited 1 s."""
+        from rclpy.duration import Duration
+
+        seconds = ACK_WAIT_S if seconds is None else seconds
+        deadline = time.monotonic() + seconds
+        late = []
+        for pub in publishers:
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                late.append(pub.topic_name)
+        if late:
+            self.get_logger().warning(f"not acknowledged by every reader within {seconds:g} s: {', '.join(late)} "
+                                      "(a recorder may miss their last messages)")
+        return late
 
 
 def _executor():

@@ -218,9 +218,7 @@ class EpisodeManager(common.GraphNode):
         # after a finished run the last events must reach every reader (the recorder) before this
         # process is gone; after a failure a dead reader would only hold the shutdown back
         if self.phase == "finished" and self.exit_code == 0:
-            from rclpy.duration import Duration
-            for lane in self.lanes:
-                lane.event_pub.wait_for_all_acked(Duration(seconds=2))
+            self.wait_until_acknowledged(self.publishers)
 
     # ---------------------------------------------------------------- set-up
     def _episodes(self):
