@@ -285,17 +285,28 @@ def test_ctrl_c_swallowed_by_a_c_callback_still_interrupts(tmp_path, capsys, mon
 
 
 def test_ctrl_c_in_a_real_evaluate_exits_130_without_a_traceback(tmp_path):
-    out = tmp_path / "ev"
-    p = subprocess.Popen([sys.executable, "-m", "robofish_ros.cli", "evaluate", "--out", str(out), "--no-progress",
-                          "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    deadline = time.time() + 120
-    while not (out / rundir.LOCK).exists():  # claimed: the policy is loaded, the episodes start
-        assert time.time() < deadline and p.poll() is None
-        time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
-    stdout, stderr = p.communicate(timeout=120)
-    assert p.returncode == 130 and "Traceback" not in stderr, stderr
-    assert last_json(stdout)["interrupted"] == "SIGINT"
+    """Ctrl-C while the episodes run. The whole evaluation takes about a second once the run folder is
+    claimed: a test descheduled that long sends its SIGINT after the work is done (fresh-clone run 40:
+    the signal reached the interpreter as it finalised, with its handlers reset, and killed it: -2). Such
+    a try measured nothing and is repeated; one of three must land while the episodes run."""
+    for attempt in range(3):
+        out = tmp_path / f"ev{attempt}"
+        p = subprocess.Popen([sys.executable, "-m", "robofish_ros.cli", "evaluate", "--out", str(out),
+                              "--no-progress", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             cwd=ROOT)
+        deadline = time.time() + 120
+        while not (out / rundir.LOCK).exists():  # claimed: the policy is loaded, the episodes start
+            assert time.time() < deadline and p.poll() is None
+            time.sleep(0.05)
+        p.send_signal(signal.SIGINT)
+        stdout, stderr = p.communicate(timeout=120)
+        finished = (out / "summary.json").exists() and "interrupted" not in stdout
+        if p.returncode in (0, -signal.SIGINT) and finished:
+            continue  # too late: the evaluation had finished
+        assert p.returncode == 130 and "Traceback" not in stderr, stderr
+        assert last_json(stdout)["interrupted"] == "SIGINT"
+        return
+    pytest.fail("three evaluations finished before their SIGINT landed")
 
 
 # ------------------------------------------------------------------------------------- strict JSON
