@@ -286,9 +286,8 @@ def test_ctrl_c_swallowed_by_a_c_callback_still_interrupts(tmp_path, capsys, mon
 
 def test_ctrl_c_in_a_real_evaluate_exits_130_without_a_traceback(tmp_path):
     """Ctrl-C while the episodes run. The whole evaluation takes about a second once the run folder is
-    claimed: a test descheduled that long sends its SIGINT after the work is done (fresh-clone run 40:
-    the signal reached the interpreter as it finalised, with its handlers reset, and killed it: -2). Such
-    a try measured nothing and is repeated; one of three must land while the episodes run.
+    claimed: a test descheduled that long sends its SIGINT after the work is done. Such a try measured
+    nothing and is repeated; one of three must land while the episodes run.
 
     Exit 130, or death by SIGINT itself, which a shell reports as the same 130 (128 + 2): run 40 saw the
     second once after the command had handled the interrupt (its JSON said so, nothing was written, no
