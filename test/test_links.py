@@ -179,6 +179,9 @@ def test_a_finished_node_waits_for_every_reader_to_acknowledge_and_names_what_wa
             t0 = time.monotonic()
             assert node.wait_until_acknowledged(node.publishers) == ["/" + topic]
             assert 1.4 <= time.monotonic() - t0 < 4.0
+            t0 = time.monotonic()
+            node.close()  # a finished run: the same wait, on every publisher
+            assert 1.4 <= time.monotonic() - t0 < 4.0
             reader.send_signal(signal.SIGCONT)
             assert node.wait_until_acknowledged([pub], seconds=10.0) == []
         finally:
