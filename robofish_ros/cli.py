@@ -237,12 +237,15 @@ def _train(sub) -> None:
     t.add_argument("--no-confirm", action="store_true",
                    help="judge checkpoints on the validation draw alone (default: the lower of it and a second, "
                    "independent draw's score, so a checkpoint that passes once by luck is not selected)")
+    t.add_argument("--foreground-validation", action="store_true",
+                   help="validate in the training process, which then waits (default: in a second process while "
+                   "training goes on, on a machine with two cores or more; the same checkpoints are chosen)")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N")
     t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=TRAIN_THREADS,
                    help=f"torch threads, up to this machine's CPU count (default {TRAIN_THREADS}: more do not "
                    "help 128-unit nets)")
     t.add_argument("--resume", action="store_true", help="continue the run in OUT (its settings; --episodes, "
-                   "--minutes, --stop-score, --device, --threads may change)")
+                   "--minutes, --stop-score, --device, --threads, --foreground-validation may change)")
     t.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT (other files are kept)")
     _finish(t, _app("train"))
 

@@ -29,7 +29,7 @@ declare -A CMD=(
   [ppo-target]="--task target --algo ppo --num-fish 16 --utd 0.5 --threads 1 --episodes 5000 --eval-every 250"
   [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100 --threads 1 --n-step 1"
   [td3-obstacle]="--task obstacle --algo td3 --episodes 3000 --eval-every 100 --n-step 1 --threads 1 --seed 0 --stop-score 0.99"
-  [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 1 --stop-score 0.935"
+  [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 3 --stop-score 0.935"
   [td3-target-current]="--task target --algo td3 --episodes 400 --eval-every 100 --train-currents cross --threads 1"
   # the other learners trained with currents for a fair comparison on target-current: td3-target-current's
   # command with another --algo, TD3 without CPG with its still-water budget (1000 episodes: 400 reach a

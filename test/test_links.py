@@ -23,7 +23,7 @@ def ros_on_a_domain(args=()):
     destroyed after."""
     import rclpy
 
-    from robofish_ros.apps.stack import environ_set
+    from robofish_ros.files.procs import environ_set
 
     with environ_set({"ROS_DOMAIN_ID": fresh_domain(), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}):
         rclpy.init(args=list(args), signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)

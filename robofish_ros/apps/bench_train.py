@@ -53,7 +53,7 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 #: 1100), not on the report's seeds; target keeps its benchmark on seed 0 (the module doc).
 TASK_RUNS = {
     "obstacle": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.99},
-    "station": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.935},
+    "station": {"recipe": {"n_step": 3}, "eval_every": 100, "bar": 0.935},
 }
 TRAIN_EVAL_SEED = TrainArgs.eval_seed
 
@@ -70,12 +70,16 @@ def settings(recipe: dict | None = None) -> dict:
 
 
 def _args(out: str, minutes: float, target: float, seed: int, eval_every: int, progress: bool = False,
-          seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target") -> TrainArgs:
-    """Our side's run: ``robofish train --task TASK --algo td3`` with its defaults (``recipe`` changes some)."""
+          seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target",
+          background: bool = False) -> TrainArgs:
+    """Our side's run: ``robofish train --task TASK --algo td3`` with its defaults (``recipe`` changes some).
+    ``background``: validation in a second process, as ``robofish train`` does by default; off where the
+    run is compared with the Stable-Baselines3 reference (which validates in its own process) or shares
+    the machine with another run (``--jobs 2``: a core each)."""
     return TrainArgs(task=task, algo="td3", out=out, episodes=MAX_EPISODES, minutes=minutes, seed=seed, seeds=seeds,
                      eval_every=eval_every, eval_seed=EVAL_SEED if task == "target" else TRAIN_EVAL_SEED,
                      stop_score=target, threads=THREADS_BATCHED if seeds else THREADS, progress=progress,
-                     **(recipe or {}))
+                     background_validation=background, **(recipe or {}))
 
 
 def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
@@ -94,16 +98,18 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
 
 
 def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EVERY, progress: bool = False,
-         seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target") -> dict:
+         seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target",
+         background: bool = False) -> dict:
     """One seed's run, or with ``seeds`` one K-seed batched run (then ``per_seed`` and the time until all reached).
 
     Besides the wall time to the bar it states the process CPU time of the whole run and the machine's
     1-minute load before and after (the wall time on a shared machine depends on both)."""
     from .train import train
-    load0, cpu0 = os.getloadavg()[0], time.process_time()
+    load0, cpu0, child0 = os.getloadavg()[0], time.process_time(), _children_cpu()
     with tempfile.TemporaryDirectory() as d:
-        r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe, task))
-    cpu_s, load1 = time.process_time() - cpu0, os.getloadavg()[0]
+        r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe, task, background))
+    # the validation process's CPU time too (it has ended and been waited for by now)
+    cpu_s, load1 = time.process_time() - cpu0 + _children_cpu() - child0, os.getloadavg()[0]
     if r.get("interrupted"):  # Ctrl-C / SIGTERM stopped our side: no benchmark result, exit 130 / 143
         raise Terminated() if r["interrupted"] == "SIGTERM" else KeyboardInterrupt()
 
@@ -121,6 +127,12 @@ def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EV
     return {"impl": f"robofish_ros TD3, {len(seeds)} seeds batched", "seeds": list(seeds), "per_seed": per,
             "reached": every, "time_to_target_s": max(p["time_to_target_s"] for p in per) if every else None,
             "wall_s": r["wall_s"], "updates": r["updates"], "threads": THREADS_BATCHED}
+
+
+def _children_cpu() -> float:
+    import resource
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 class _SB3Policy:
@@ -344,7 +356,7 @@ def _in_parallel(jobs: int, calls: list[tuple], kw: dict):
     import concurrent.futures as cf
     import multiprocessing
 
-    from .stack import die_with_parent, environ_set
+    from ..files.procs import die_with_parent, environ_set
 
     # one thread each, read by each worker as it starts (spawn)
     with environ_set({"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}):
@@ -380,6 +392,8 @@ def task_command(a, task: str) -> int:
     budget = 60.0 * a.minutes
     jobs = min(getattr(a, "jobs", 1), len(seeds))
     res["settings"]["jobs"] = jobs
+    # one run at a time validates in a second process, as the training command does; two at once take a core each
+    res["settings"]["validation"] = "background" if jobs == 1 else "in the training process"
 
     def report(s, r):
         res["ours"].append(r)
@@ -388,7 +402,7 @@ def task_command(a, task: str) -> int:
         lines.append(f"  seed {s}: {got}  ({r['episodes']} episodes, {r['cpu_s']:.0f} s CPU, load "
                      f"{r['load_1min'][0]:.1f} -> {r['load_1min'][1]:.1f})")
         print(lines[-1], flush=True)
-    kw = dict(eval_every=run["eval_every"], recipe=recipe, task=task)
+    kw = dict(eval_every=run["eval_every"], recipe=recipe, task=task, background=jobs == 1)
     if jobs == 1:
         for s in seeds:
             report(s, ours(a.minutes, bar, s, progress=not a.no_progress, **kw))

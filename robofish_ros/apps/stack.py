@@ -19,7 +19,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import re
@@ -35,6 +34,7 @@ import yaml
 
 from ..core.protocols import TASK_OF
 from ..files.domains import DomainClaim, claim_domain, lock_folder
+from ..files.procs import die_with_parent, environ_set
 from ..nodes import ACK_WAIT_S
 from ..nodes import STEPPING_NODES as STEPPING
 from ..nodes import VIEWER_NODES
@@ -279,36 +279,6 @@ class Stack:
                         if n not in ("recorder", "episode_manager", FOXGLOVE_BRIDGE))):
                     listener.spin(0.05)
                 return 0
-
-
-@contextlib.contextmanager
-def environ_set(values: dict):
-    """``os.environ`` with ``values`` set for the block, then as it was (unset names unset again)."""
-    saved = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-def die_with_parent(sig: int = signal.SIGTERM, parent: int | None = None) -> None:
-    """In a child (before exec, or as a process pool's initializer; Linux): signal ``sig`` when the thread
-    that started it ends (with its process, whatever killed it), so that no child runs on alone. With
-    ``parent`` (its pid, known to the caller): a parent already gone before this ran ends the child too."""
-    try:
-        import ctypes
-
-        PR_SET_PDEATHSIG = 1
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig))
-    except (OSError, AttributeError):  # not Linux: the supervisor's own shutdown still stops the nodes
-        pass
-    if parent is not None and os.getppid() != parent:
-        os.kill(os.getpid(), sig)
 
 
 def _signal(proc, sig):

@@ -30,6 +30,8 @@ def args_from_cli(a) -> TrainArgs:
         given.add("early_stop")
     if "no_confirm" in given:
         given.add("confirm")
+    if "foreground_validation" in given:
+        given.add("background_validation")
     if a.seeds is not None and "seed" in given:
         raise ValueError("give --seed S (one run) or --seeds S1,S2,... (a batched K-seed run), not both")
     seeds = tuple(a.seeds) if a.seeds is not None and len(a.seeds) > 1 else None
@@ -38,8 +40,9 @@ def args_from_cli(a) -> TrainArgs:
                      num_fish=a.num_fish, utd=a.utd, lr=a.lr, n_step=a.n_step, deploy=a.deploy, learning_starts=a.learning_starts, eval_every=a.eval_every,
                      eval_seed=a.eval_seed, stop_score=a.stop_score, early_stop=not a.no_early_stop,
                      train_currents=a.train_currents,
-                     confirm=not getattr(a, "no_confirm", False), device=a.device, threads=a.threads, resume=a.resume, force=a.force,
-                     progress=not a.no_progress, given=tuple(sorted(given & set(_FIELDS + ("early_stop", "confirm")))))
+                     confirm=not getattr(a, "no_confirm", False),
+                     background_validation=not getattr(a, "foreground_validation", False), device=a.device, threads=a.threads, resume=a.resume, force=a.force,
+                     progress=not a.no_progress, given=tuple(sorted(given & set(_FIELDS + ("early_stop", "confirm", "background_validation")))))
 
 
 def summary_lines(r: dict) -> list[str]:

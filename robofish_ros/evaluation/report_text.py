@@ -837,7 +837,9 @@ def _task_training_times(files: list[dict]) -> list[str]:
                f"{st['num_fish']} fish, {st['utd']:g} updates per transition, learning rate {st['lr']:g}, "
                f"{st['n_step']}-step returns, the {st['deploy']} actor, validated every {st['eval_every']} "
                f"episodes (seed {st['eval_seed']}) until the selection rule's confirmed score reaches {f['bar']:g}; "
-               f"{_count(st.get('jobs', 1), 'run')} at a time, one core each.", "",
+               + ("one run at a time, each validating in a second process while it trains (the machine's other "
+                  "core; the CPU column counts both processes)." if st.get("validation") == "background" else
+                  f"{_count(st.get('jobs', 1), 'run')} at a time, one core each."), "",
                _table(["seed", "time to the bar", "episodes", "CPU", "1-minute load before → after"], rows), "",
                f"Median {f['median_s']:.0f} s, slowest {f['slowest_s']:.0f} s"
                + ("" if f["all_reached"] else " (a seed that did not reach the bar counts as the budget)")

@@ -38,11 +38,14 @@ class EvalResult:
     control_period: float
 
 
-def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress: bool = False) -> EvalResult:
+def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress: bool = False,
+        measure_joints: bool = True) -> EvalResult:
+    """``measure_joints`` False: no joint figures (NaN; the states are the same to the bit), a fifth
+    faster -- what validation during training wants, which scores success only."""
     cfg = cfg if cfg is not None else _config.default()
     n = len(protocol)
     task = BatchTask(protocol.task, n, cfg=cfg, direct=policy.direct, episode_time=protocol.time_limit,
-                     measure_joints=True)
+                     measure_joints=measure_joints)
     if policy.obs_dim is not None and policy.obs_dim != task.obs_dim:
         raise ValueError(f"policy {policy.name} expects {policy.obs_dim} observations; task {protocol.task} gives "
                          f"{task.obs_dim}")

@@ -39,7 +39,7 @@ class Validator:
         scores, ties = [], []
         key = self._key()
         for pr in self.protocols:
-            s = runner.summarize(runner.run(policy, pr, self.cfg), self.cfg)
+            s = runner.summarize(runner.run(policy, pr, self.cfg, measure_joints=False), self.cfg)
             out[f"{pr.name}_{key}"] = s[key]
             if self.task == "obstacle":
                 out[f"{pr.name}_collision_rate"] = s["collision_rate"]

@@ -38,6 +38,9 @@ class Agent(Protocol):
     def sidecar(self, k: int = 0) -> dict:
         """Seed k's policy-file sidecar: algorithm, sizes, seed, config and :attr:`meta`."""
 
+    def policy_state(self, k: int = 0) -> dict:
+        """What seed k's policy file holds, as state dicts of tensors (views: copy them to keep them)."""
+
     def save(self, path: str | Path, k: int = 0, meta: dict | None = None) -> Path:
         """Seed k's policy file (safetensors + sidecar, ``meta`` added to the sidecar)."""
 

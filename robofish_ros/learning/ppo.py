@@ -145,9 +145,14 @@ class PPO:
     def _state(self) -> dict:
         return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(), "log_std": self.log_std.data}
 
+    def policy_state(self, k: int = 0) -> dict:
+        """What the policy file holds: actor, critic and log-std (views of the live tensors)."""
+        self._one_seed(k)
+        return self._state()
+
     def save(self, path: str | Path, k: int = 0, meta: dict | None = None) -> Path:
-        """The policy file: actor, critic and log-std, safetensors + sidecar (``meta`` added to it)."""
-        return io.save(path, self._state(), {**self.sidecar(k), **(meta or {})})
+        """The policy file: :meth:`policy_state`, safetensors + sidecar (``meta`` added to it)."""
+        return io.save(path, self.policy_state(k), {**self.sidecar(k), **(meta or {})})
 
     def save_checkpoint(self, path: str | Path, extra: dict | None = None) -> Path:
         state = {**self._state(), "opt": self.opt.state_dict(), "torch_rng": torch.get_rng_state()}

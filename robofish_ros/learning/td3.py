@@ -413,12 +413,16 @@ class TD3:
     def _nets(self) -> dict:
         return self.seed_nets(0)
 
-    def save(self, path: str | Path, k: int = 0, meta: dict | None = None) -> Path:
-        """Seed k's policy file: its deployed actor (:meth:`deploy_actor`) and critics, safetensors + sidecar
-        (atomic, see :mod:`.io`)."""
+    def policy_state(self, k: int = 0) -> dict:
+        """What seed k's policy file holds: its deployed actor (:meth:`deploy_actor`) and critics, as state
+        dicts (views of the live tensors)."""
         state = {name: v.state_dict() for name, v in self.seed_nets(k).items() if not name.endswith("_t")}
         state["actor"] = self.deploy_actor(k).state_dict()
-        return io.save(path, state, {**self.sidecar(k), **(meta or {})})
+        return state
+
+    def save(self, path: str | Path, k: int = 0, meta: dict | None = None) -> Path:
+        """Seed k's policy file: :meth:`policy_state`, safetensors + sidecar (atomic, see :mod:`.io`)."""
+        return io.save(path, self.policy_state(k), {**self.sidecar(k), **(meta or {})})
 
     def save_checkpoint(self, path: str | Path, extra: dict | None = None) -> Path:
         """Everything needed to resume: stacked nets and targets, optimisers, counters, every seed's

@@ -33,9 +33,12 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import pickle
 import signal
 import threading
 import time
+from collections import deque
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -79,6 +82,9 @@ class TrainArgs:
     #: the selection rule (:class:`Selection`): a checkpoint counts (best policy, stop score) on the lower of
     #: its validation score and a second, independent validation draw's; False: the first score alone
     confirm: bool = True
+    #: validate in a second process while training goes on (one-seed runs on a machine with a second core;
+    #: the same checkpoints are chosen either way: :mod:`.background`); False: in the training process
+    background_validation: bool = True
     early_stop: bool = True
     #: a training scenario with water (core.scenarios.TRAIN_CURRENTS, config/currents.yaml's train_NAME)
     #: whose currents every drawn training episode gets; it also adds target-current to the validation
@@ -97,7 +103,7 @@ class TrainArgs:
 #: the settings that may be None (then a default applies), so their range is checked only when given
 OPTIONAL = ("minutes", "lr", "n_step", "stop_score")
 #: what a resumed run may change; every other field must match the saved run
-RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "progress")
+RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "progress", "background_validation")
 #: the fields that define a run (what --resume compares), with their flags
 RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "seeds": "--seeds", "num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "n_step": "--n-step", "deploy": "--deploy",
               "learning_starts": "--learning-starts", "eval_every": "--eval-every", "eval_seed": "--eval-seed",
@@ -372,6 +378,7 @@ class _SeedRun:
         self.last_log = [time.time(), self.state["env_steps"]]
         self.stop_reason = "episodes"
         self.done = False  # reached its stop score or its episodes (it no longer learns)
+        self.reached = False  # a validation reached --stop-score
         self.log = self.elog = None
         self.tb = [None, False]  # TensorBoard writer, made at the first scalar
 
@@ -430,8 +437,10 @@ class Selection:
     def __init__(self, second_validator=None):
         self.second = second_validator  # None: no confirmation
 
-    def __call__(self, policy, ev: dict, best: tuple[float, float]) -> dict:
-        """``ev``: the first draw's result; ``best``: (score, tiebreak) of the best checkpoint so far.
+    def __call__(self, policy, ev: dict, best: tuple[float, float], second=None) -> dict:
+        """``ev``: the first draw's result; ``best``: (score, tiebreak) of the best checkpoint so far;
+        ``second``: where the second draw's result comes from instead of ``second_validator(policy)``
+        (a validation already run in the background: ``second(policy)`` returns it).
 
         Returns ``{"score", "tiebreak", "confirm_score"}``: what the checkpoint is judged on (the
         confirmed score, or the first score when no second draw ran: then it cannot beat ``best``),
@@ -439,19 +448,50 @@ class Selection:
         if self.second is None or ev["score"] < best[0]:
             return {"score": ev["score"], "tiebreak": ev["tiebreak"], "confirm_score": None,
                     "confirmed": self.second is None}
-        ev2 = self.second(policy)
+        ev2 = (second or self.second)(policy)
         ties = [t for t in (ev["tiebreak"], ev2["tiebreak"]) if math.isfinite(t)]
         return {"score": min(ev["score"], ev2["score"]), "tiebreak": float(np.mean(ties)) if ties else math.inf,
                 "confirm_score": ev2["score"], "confirmed": True}
 
 
+@dataclass
+class _Snapshot:
+    """A checkpoint to validate: its counters and copies of its policy (the actor validated, and the
+    tensors of its policy file), so that training may go on while it is scored."""
+    episodes: int
+    env_steps: int
+    updates: int
+    k: int
+    policy: object  # control-layer NetPolicy (its own float32 copies)
+    state: dict  # the policy file's state dicts, cloned
+    started: float  # when it was taken (time.time())
+    jobs: tuple = ()  # background job numbers, one per draw
+
+
 class _Validation:
     """Every ``eval_every`` episodes of a seed: score its deployed actor with the validator, judge it by
     the selection rule (:class:`Selection`), log the row (eval.csv, TensorBoard), keep the best policy as
-    ``policy.safetensors`` (ties: the lower tiebreak), then write the checkpoint."""
+    ``policy.safetensors`` (ties: the lower tiebreak), then write the checkpoint.
 
-    def __init__(self, trainer: "_Trainer", validator, selection: Selection):
+    With ``background`` (a :class:`.background.BackgroundValidator`; one-seed runs) :meth:`submit` hands a
+    copy of the checkpoint to the validation process and training goes on; :meth:`ready` records the
+    results that have arrived, in the order the checkpoints were taken, so the choices are those of a
+    run that validates in its own process (:meth:`__call__`). Both draws of the selection rule are
+    asked for at once; the second is used only where the rule runs it. A row's ``wall_s`` is when its
+    score was known (what a stop waits for), its counters are the checkpoint's."""
+
+    def __init__(self, trainer: "_Trainer", validator, selection: Selection, background=None):
+        """``background``: makes the :class:`.background.BackgroundValidator` (at the first :meth:`submit`);
+        None: every validation runs in this process."""
         self.t, self.validator, self.selection = trainer, validator, selection
+        self.make_background, self.background = background, None
+        self.pending: deque[tuple[_SeedRun, _Snapshot]] = deque()
+        #: where this run's validations ran (the summary says it)
+        self.where = "in the training process"
+
+    @property
+    def in_background(self) -> bool:
+        return self.make_background is not None
 
     def due(self, r: _SeedRun) -> bool:
         """Whether seed r has reached its next validation (and schedules the one after)."""
@@ -460,42 +500,106 @@ class _Validation:
             return True
         return False
 
+    def _snapshot(self, r: _SeedRun) -> _Snapshot:
+        agent, k = self.t.agent, self.t.position(r)
+        state = {net: {n: v.detach().clone() for n, v in sd.items()} if isinstance(sd, dict) else sd.detach().clone()
+                 for net, sd in agent.policy_state(k).items()}
+        return _Snapshot(r.state["episodes"], r.state["env_steps"], agent.n_updates, k,
+                         from_agent(agent, "training", k), state, time.time())
+
     def __call__(self, r: _SeedRun) -> dict:
-        t, a, agent = self.t, self.t.a, self.t.agent
-        te = time.time()
-        k = t.position(r)
-        policy = from_agent(agent, "training", k)
-        ev = self.validator(policy)
+        """Validate seed r's checkpoint now, in this process; returns it as judged."""
+        snap = self._snapshot(r)
+        return self._record(r, snap, self.validator(snap.policy))
+
+    def submit(self, r: _SeedRun) -> None:
+        """Queue seed r's checkpoint for the validation process (or validate it now without one)."""
+        from .background import BackgroundFailed
+        snap = self._snapshot(r)
+        try:
+            if self.background is None:
+                self.background = self.make_background()
+                self.where = "in a second process"
+            snap.jobs = tuple(self.background.submit(snap.policy, draw)
+                              for draw in range(2 if self.selection.second is not None else 1))
+        except (BackgroundFailed, OSError) as e:
+            self._without_background(e)
+        self.pending.append((r, snap))
+
+    def ready(self, wait: bool = False) -> None:
+        """Record the queued checkpoints whose results have arrived (``wait``: all of them), in the order
+        they were taken, each handed to the trainer's ``judged`` as it is recorded (a checkpoint that
+        stops its run drops those queued after it, as a run validating in its own process never takes them)."""
+        from .background import BackgroundFailed
+        while self.pending:
+            r, snap = self.pending[0]
+            bg = self.background
+            if bg is not None and not wait and not all(bg.ready(j) for j in snap.jobs):
+                return
+            try:
+                if bg is None:  # no validation process (any more): validate here
+                    judged = self._record(r, snap, self.validator(snap.policy))
+                else:
+                    ev = bg.result(snap.jobs[0])
+                    second = (lambda _policy, job=snap.jobs[1]: bg.result(job)) if len(snap.jobs) > 1 else None
+                    judged = self._record(r, snap, ev, second)
+            except BackgroundFailed as e:
+                self._without_background(e)
+                continue
+            self.pending.popleft()
+            self.t.judged(r, judged)
+
+    def drop(self) -> int:
+        """Forget the queued checkpoints (a stopped run needs none of them); returns how many."""
+        n = len(self.pending)
+        self.pending.clear()
+        return n
+
+    def _without_background(self, e: Exception) -> None:
+        self.t.say(f"background validation stopped ({e}); validating in the training process from now on")
+        self.where = f"in a second process, then in the training process ({str(e).splitlines()[0]})"
+        self.close(wait=False)
+        self.make_background = None
+
+    def close(self, wait: bool = True) -> None:
+        """Stop the validation process, if one runs."""
+        if self.background is not None:
+            self.background.close(wait=wait)
+            self.background = None
+
+    def _record(self, r: _SeedRun, snap: _Snapshot, ev: dict, second=None) -> dict:
+        """Judge a scored checkpoint, log it, keep it if it is the best so far, write the checkpoint."""
+        t, a, agent, k = self.t, self.t.a, self.t.agent, snap.k
         st = r.state
-        judged = self.selection(policy, ev, (st["best_score"], st.get("best_tiebreak", math.inf)))
+        judged = self.selection(snap.policy, ev, (st["best_score"], st.get("best_tiebreak", math.inf)), second)
         torch.set_num_threads(max(1, a.threads))  # guard: nothing in evaluation may widen torch's pool
-        st["last_eval_episodes"] = st["episodes"]
+        st["last_eval_episodes"] = snap.episodes
         st["wall_s"] = time.time() - t.t0
-        row = {"wall_s": round(st["wall_s"], 2), "env_steps": st["env_steps"], "episodes": st["episodes"],
-               "updates": agent.n_updates, **ev, "confirm_score": judged["confirm_score"],
+        row = {"wall_s": round(st["wall_s"], 2), "env_steps": snap.env_steps, "episodes": snap.episodes,
+               "updates": snap.updates, **ev, "confirm_score": judged["confirm_score"],
                "selected_score": judged["score"] if judged["confirmed"] else None}
         r.elog.row(row)
         for key, v in ev.items():
-            r.scalar(f"eval/{key}", v, st["env_steps"])
+            r.scalar(f"eval/{key}", v, snap.env_steps)
         if judged["confirm_score"] is not None:
-            r.scalar("eval/confirm_score", judged["confirm_score"], st["env_steps"])
+            r.scalar("eval/confirm_score", judged["confirm_score"], snap.env_steps)
         thresholds = (0.90, 0.95, 0.99, 1.0) + ((a.stop_score,) if a.stop_score is not None else ())
         for thr in thresholds:
             if judged["confirmed"] and judged["score"] >= thr and str(thr) not in st["first_time_to"]:
                 st["first_time_to"][str(thr)] = row["wall_s"]
         if (judged["score"], -judged["tiebreak"]) > (st["best_score"], -st.get("best_tiebreak", math.inf)):
             st["best_score"], st["best_tiebreak"] = judged["score"], judged["tiebreak"]
-            validation = {"seed": a.eval_seed, **ev, "episodes": st["episodes"], "wall_s": row["wall_s"]}
+            validation = {"seed": a.eval_seed, **ev, "episodes": snap.episodes, "wall_s": row["wall_s"]}
             if judged["confirm_score"] is not None:
                 validation.update(confirm_seed=a.eval_seed + CONFIRM_SEED_OFFSET, confirm_score=judged["confirm_score"],
                                   selected_score=judged["score"])
             if t.K == 1:  # a one-seed agent's last file and checkpoint carry it too
                 agent.meta["validation"] = validation
-            agent.save(r.out / POLICY_FILE, k=k, meta={"validation": validation})
+            io.save(r.out / POLICY_FILE, snap.state, {**agent.sidecar(k), "validation": validation})
         t.checkpoint()
         confirm = "" if judged["confirm_score"] is None else f"  confirm {judged['confirm_score']:.3f}"
-        t.say(f"[eval]{f' seed {r.seed}' if t.K > 1 else ''} episodes {st['episodes']}  wall {row['wall_s']:.0f} s  "
-              f"score {ev['score']:.3f}{confirm}  best {st['best_score']:.3f}  ({time.time() - te:.1f} s)  "
+        t.say(f"[eval]{f' seed {r.seed}' if t.K > 1 else ''} episodes {snap.episodes}  wall {row['wall_s']:.0f} s  "
+              f"score {ev['score']:.3f}{confirm}  best {st['best_score']:.3f}  ({time.time() - snap.started:.1f} s)  "
               + "  ".join(f"{key} {v:.3f}" for key, v in ev.items() if key not in ("score", "tiebreak")))
         return judged
 
@@ -535,7 +639,8 @@ class _Trainer:
         # trained in currents: validated on target-current too
         wet = {"currents": True} if a.train_currents is not None else {}
         second = make_validator(a.task, a.eval_seed + CONFIRM_SEED_OFFSET, cfg, **wet) if a.confirm else None
-        self.validation = _Validation(self, make_validator(a.task, a.eval_seed, cfg, **wet), Selection(second))
+        self.validation = _Validation(self, make_validator(a.task, a.eval_seed, cfg, **wet), Selection(second),
+                                      background=self._background(make_validator, cfg, wet))
         self.stop_at_score = _StopAtScore(a.stop_score)
         for r in self.runs:
             r.open_logs(self.validation.validator.fields)
@@ -552,6 +657,21 @@ class _Trainer:
         stop.say = self.say
         self.run_stop = "episodes"
         self.active = list(self.runs)  # the seeds still learning, in the agent's order
+
+    def _background(self, make_validator, cfg, wet: dict):
+        """What makes the validation process, or None where validation stays in this process: asked not
+        to, a K-seed run (its batched updates use every core), one core, or a validator the child cannot
+        be handed (made in a function, as tests make theirs)."""
+        a = self.a
+        if not a.background_validation or self.K > 1 or (os.cpu_count() or 1) < 2:
+            return None
+        try:
+            pickle.dumps((make_validator, cfg))
+        except (pickle.PicklingError, AttributeError, TypeError):
+            return None
+        from .background import BackgroundValidator
+        seeds = [a.eval_seed] + ([a.eval_seed + CONFIRM_SEED_OFFSET] if a.confirm else [])
+        return lambda: BackgroundValidator(make_validator, a.task, seeds, cfg, wet)
 
     def _agent(self, cfg, side: dict | None):
         a, env = self.a, self.env
@@ -599,7 +719,10 @@ class _Trainer:
     def on_step(self, agent, steps, rew, term, trunc, info) -> bool:
         """The agent's callback after every vector step; False stops learning."""
         done = term | trunc
+        self.validation.ready()  # background results, as they arrive
         for r in list(self.active):
+            if r.done:
+                continue
             g = slice(self.seeds.index(r.seed) * self.a.num_fish, (self.seeds.index(r.seed) + 1) * self.a.num_fish)
             r.state["env_steps"] = r.n0_steps + steps
             r.ret[:] += rew[g]
@@ -607,13 +730,25 @@ class _Trainer:
                 continue
             self._count_episodes(r, done[g], info, g)
             if self.validation.due(r):
-                reason = self.stop_at_score.reason(self.validation(r))
-                if reason is not None:
-                    self._finish_seed(r, reason)
+                if self.validation.in_background:
+                    self.validation.submit(r)
+                elif self.judged(r, self.validation(r)):
                     continue
             if r.state["episodes"] >= self.a.episodes:
                 self._finish_seed(r, "episodes")
         return self._keep_going()
+
+    def judged(self, r: _SeedRun, judged: dict) -> bool:
+        """A recorded validation of seed r: stop the seed if it reached ``--stop-score`` (True then); the
+        checkpoints queued after it are not needed then (one-seed runs: they are all its)."""
+        reason = self.stop_at_score.reason(judged)
+        if reason is None or r.reached:
+            return False
+        r.reached = True
+        if self.K == 1:
+            self.validation.drop()
+        self._finish_seed(r, reason)
+        return True
 
     def _count_episodes(self, r: _SeedRun, ended: np.ndarray, info: dict, g: slice) -> None:
         """Seed r's finished episodes: success and return of the last 100, the progress bar, train.csv every 5 s."""
@@ -675,6 +810,12 @@ class _Trainer:
         interrupted = self.stop.name
         if interrupted:
             self.run_stop = f"interrupted ({interrupted})"
+            dropped = self.validation.drop()
+            if dropped:
+                self.say(f"{interrupted}: {dropped} checkpoint(s) queued for validation dropped")
+        else:  # the checkpoints already taken are scored, as a run validating in its own process scores them
+            self.validation.ready(wait=True)
+        self.validation.close(wait=not interrupted)
         for r in runs:
             if not r.done:
                 r.stop_reason = self.run_stop
@@ -687,12 +828,14 @@ class _Trainer:
             for r in self.active:
                 if K > 1:
                     agent.save(r.out / LAST_FILE, k=self.position(r))
-                if not interrupted and r.state.get("last_eval_episodes") != r.state["episodes"]:
+                if not interrupted and not r.reached and r.state.get("last_eval_episodes") != r.state["episodes"]:
                     self.validation(r)
         for r in runs:
             r.close()
         ckpt = self.ckpt if K == 1 else None
         summaries = [_seed_summary(a, r, agent, self.n0_updates, self.t0, interrupted, ckpt) for r in runs]
+        for sm in summaries:
+            sm["validation"] = self.validation.where
         if K == 1:
             summary = summaries[0]
         else:
