@@ -123,3 +123,37 @@ def test_a_validator_made_in_a_function_stays_in_the_training_process(tmp_path):
         return Scripted(task, seed, cfg)
     r, rows, _ = _run(tmp_path, "closure", True, make_validator=make)
     assert r["validation"] == "in the training process" and len(rows) == 3
+
+
+def test_ctrl_c_with_a_validation_process_exits_130_and_leaves_no_process_behind(tmp_path):
+    """Ctrl-C reaches the whole process group (the trainer and its validation process): the trainer
+    stops after its step, writes its checkpoint and exits 130; the validation process is gone with it."""
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import psutil
+    out = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "robofish_ros.cli", "train", "--out", str(out), "--episodes", "100000",
+                          "--num-fish", "4", "--learning-starts", "100", "--eval-every", "4", "--no-progress", "--json"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # a shell's background job ignores it
+                         cwd=Path(__file__).resolve().parents[1])
+    try:
+        deadline = time.time() + 180
+        while not ((out / "eval.csv").is_file() and len((out / "eval.csv").read_text().splitlines()) >= 3):
+            assert time.time() < deadline and p.poll() is None, "no validation recorded"
+            time.sleep(0.2)
+        children = psutil.Process(p.pid).children(recursive=True)
+        assert children, "no validation process"
+        os.killpg(p.pid, signal.SIGINT)  # as a terminal's Ctrl-C
+        stdout, stderr = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 130 and "Traceback" not in stderr, stderr
+    r = json.loads(stdout.strip().splitlines()[-1])
+    assert r["interrupted"] == "SIGINT" and Path(r["checkpoint"]).is_file() and r["validation"] == "in a second process"
+    gone, alive = psutil.wait_procs(children, timeout=10)
+    assert not alive, f"left running: {alive}"

@@ -41,6 +41,7 @@ def test_each_task_bench_runs_the_command_train_all_ships():
         value = lambda f: c[c.index(f) + 1]  # noqa: E731
         assert float(value("--stop-score")) == run["bar"], task
         assert int(value("--eval-every")) == run["eval_every"], task
+        assert int(value("--threads")) == run["threads"], task  # one torch thread: the other core validates
         # the line changes exactly the recipe's settings (the others are robofish train's defaults, as in the bench)
         assert {k for k, f in flag.items() if f in c} == set(run["recipe"]), task
         for key, v in run["recipe"].items():

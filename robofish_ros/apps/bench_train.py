@@ -52,8 +52,8 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 #: are validated as ``robofish train`` validates (seed 100, the second draw of the selection rule at
 #: 1100), not on the report's seeds; target keeps its benchmark on seed 0 (the module doc).
 TASK_RUNS = {
-    "obstacle": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.99},
-    "station": {"recipe": {"n_step": 3}, "eval_every": 100, "bar": 0.935},
+    "obstacle": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.99, "threads": 1},
+    "station": {"recipe": {"n_step": 3}, "eval_every": 100, "bar": 0.935, "threads": 1},
 }
 TRAIN_EVAL_SEED = TrainArgs.eval_seed
 
@@ -71,14 +71,14 @@ def settings(recipe: dict | None = None) -> dict:
 
 def _args(out: str, minutes: float, target: float, seed: int, eval_every: int, progress: bool = False,
           seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target",
-          background: bool = False) -> TrainArgs:
+          background: bool = False, threads: int | None = None) -> TrainArgs:
     """Our side's run: ``robofish train --task TASK --algo td3`` with its defaults (``recipe`` changes some).
     ``background``: validation in a second process, as ``robofish train`` does by default; off where the
     run is compared with the Stable-Baselines3 reference (which validates in its own process) or shares
     the machine with another run (``--jobs 2``: a core each)."""
     return TrainArgs(task=task, algo="td3", out=out, episodes=MAX_EPISODES, minutes=minutes, seed=seed, seeds=seeds,
                      eval_every=eval_every, eval_seed=EVAL_SEED if task == "target" else TRAIN_EVAL_SEED,
-                     stop_score=target, threads=THREADS_BATCHED if seeds else THREADS, progress=progress,
+                     stop_score=target, threads=threads or (THREADS_BATCHED if seeds else THREADS), progress=progress,
                      background_validation=background, **(recipe or {}))
 
 
@@ -99,7 +99,7 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
 
 def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EVERY, progress: bool = False,
          seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target",
-         background: bool = False) -> dict:
+         background: bool = False, threads: int | None = None) -> dict:
     """One seed's run, or with ``seeds`` one K-seed batched run (then ``per_seed`` and the time until all reached).
 
     Besides the wall time to the bar it states the process CPU time of the whole run and the machine's
@@ -107,7 +107,7 @@ def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EV
     from .train import train
     load0, cpu0, child0 = os.getloadavg()[0], time.process_time(), _children_cpu()
     with tempfile.TemporaryDirectory() as d:
-        r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe, task, background))
+        r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe, task, background, threads))
     # the validation process's CPU time too (it has ended and been waited for by now)
     cpu_s, load1 = time.process_time() - cpu0 + _children_cpu() - child0, os.getloadavg()[0]
     if r.get("interrupted"):  # Ctrl-C / SIGTERM stopped our side: no benchmark result, exit 130 / 143
@@ -384,7 +384,7 @@ def task_command(a, task: str) -> int:
     res = {"task": task, "minutes_budget": a.minutes, "bar": bar, "seeds": seeds,
            "settings": {"num_fish": a_.num_fish, "utd": a_.utd, "lr": td3_config(a_).actor_lr,
                         "n_step": td3_config(a_).n_step, "deploy": a_.deploy, "eval_every": run["eval_every"],
-                        "eval_seed": TRAIN_EVAL_SEED, "threads": THREADS, "selection": "confirmed (learning.train.Selection)",
+                        "eval_seed": TRAIN_EVAL_SEED, "threads": run["threads"], "selection": "confirmed (learning.train.Selection)",
                         "changed": {k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}},
            "ours": []}
     lines = [f"bench train --task {task}: TD3-CPG, train_all.sh's recipe, to a confirmed validation score of {bar:g} "
@@ -402,7 +402,7 @@ def task_command(a, task: str) -> int:
         lines.append(f"  seed {s}: {got}  ({r['episodes']} episodes, {r['cpu_s']:.0f} s CPU, load "
                      f"{r['load_1min'][0]:.1f} -> {r['load_1min'][1]:.1f})")
         print(lines[-1], flush=True)
-    kw = dict(eval_every=run["eval_every"], recipe=recipe, task=task, background=jobs == 1)
+    kw = dict(eval_every=run["eval_every"], recipe=recipe, task=task, background=jobs == 1, threads=run["threads"])
     if jobs == 1:
         for s in seeds:
             report(s, ours(a.minutes, bar, s, progress=not a.no_progress, **kw))

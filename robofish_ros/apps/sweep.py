@@ -22,6 +22,7 @@ range is refused before anything runs.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io as _io
 import itertools
 import json
@@ -138,6 +139,11 @@ def run_job(job: Job) -> list[dict]:
     return rows
 
 
+def _on_one_core(job: Job) -> Job:
+    """A job that shares the machine with others validates in its own process (no second process each)."""
+    return dataclasses.replace(job, train={**job.train, "background_validation": False})
+
+
 def _run_local(jobs, workers: int, on_rows):
     if workers <= 1:
         for j in jobs:
@@ -150,6 +156,7 @@ def _run_local(jobs, workers: int, on_rows):
         return
     import concurrent.futures as cf
     import multiprocessing as mp
+    jobs = [_on_one_core(j) for j in jobs]
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
         futs = {pool.submit(run_job, j): j for j in jobs}
         try:
@@ -171,7 +178,7 @@ def _run_ray(jobs, address: str | None, on_rows):
         ray.init(address=address, include_dashboard=False, log_to_driver=False,
                  runtime_env=None, ignore_reinit_error=True)
     remote = ray.remote(num_cpus=1, max_retries=0)(run_job)
-    refs = {remote.remote(j): j for j in jobs}
+    refs = {remote.remote(j): j for j in (_on_one_core(j) for j in jobs)}
     try:
         pending = list(refs)
         while pending:

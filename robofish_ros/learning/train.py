@@ -522,8 +522,9 @@ class _Validation:
                 self.where = "in a second process"
             snap.jobs = tuple(self.background.submit(snap.policy, draw)
                               for draw in range(2 if self.selection.second is not None else 1))
-        except (BackgroundFailed, OSError) as e:
-            self._without_background(e)
+        except Exception as e:  # no second process (cannot start one, or it is gone): validate here
+            self._without_background(e if isinstance(e, BackgroundFailed) else
+                                     BackgroundFailed(f"no validation process: {type(e).__name__}: {e}"))
         self.pending.append((r, snap))
 
     def ready(self, wait: bool = False) -> None:
@@ -557,7 +558,9 @@ class _Validation:
 
     def _without_background(self, e: Exception) -> None:
         self.t.say(f"background validation stopped ({e}); validating in the training process from now on")
-        self.where = f"in a second process, then in the training process ({str(e).splitlines()[0]})"
+        why = str(e).splitlines()[0]
+        self.where = (f"in the training process ({why})" if self.where == "in the training process" else
+                      f"in a second process, then in the training process ({why})")
         self.close(wait=False)
         self.make_background = None
 
@@ -662,8 +665,11 @@ class _Trainer:
         """What makes the validation process, or None where validation stays in this process: asked not
         to, a K-seed run (its batched updates use every core), one core, or a validator the child cannot
         be handed (made in a function, as tests make theirs)."""
+        import multiprocessing
         a = self.a
         if not a.background_validation or self.K > 1 or (os.cpu_count() or 1) < 2:
+            return None
+        if multiprocessing.current_process().daemon:  # a pool's worker may not start a process of its own
             return None
         try:
             pickle.dumps((make_validator, cfg))
