@@ -5,11 +5,19 @@
 # (config/fish.yaml: joint_actuator.envelope 1, issue 18). Each run's checkpoint is chosen by the
 # selection rule (a validation score confirmed on a second, independent draw: docs/training.md).
 # Time: measured per task by `robofish bench train --task ...` (docs/training.md, "How long each takes").
-# Training is deterministic per seed.
-#   bash scripts/train_all.sh            all six
-#   bash scripts/train_all.sh td3-target only the named ones
+# Training is deterministic per seed: two lines at once (-j 2, the default: one per core) ship the same
+# files, byte for byte, as one at a time (-j 1), which is how each line's own time is measured.
+#   bash scripts/train_all.sh                 all six, two at a time
+#   bash scripts/train_all.sh -j 1 td3-target only the named ones, one at a time
+# Each line's output goes to runs/NAME.log; a line per start and end here.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+JOBS=2
+if [ "${1:-}" = "-j" ]; then
+  [[ "${2:-}" =~ ^[1-9][0-9]*$ ]] || { echo "train_all: -j needs a whole number of jobs >= 1, got '${2:-}'" >&2; exit 2; }
+  JOBS=$2
+  shift 2
+fi
 bash scripts/setup_venv.sh
 R=.venv/bin/robofish
 # Every TD3/DDPG run uses `robofish train`'s defaults (32 fish, 1 update per 8 transitions, lr 1e-3, the
@@ -39,10 +47,38 @@ declare -A CMD=(
   [ppo-target-current]="--task target --algo ppo --num-fish 16 --utd 0.5 --threads 1 --episodes 5000 --eval-every 250 --train-currents cross"
 )
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=(td3-target ddpg-target ppo-target td3nocpg-target td3-obstacle td3-station)
+# the longest first, so that two at a time end together (times: docs/training.md)
+[ ${#names[@]} -gt 0 ] || names=(td3-obstacle ppo-target td3-target td3nocpg-target ddpg-target td3-station)
 for n in "${names[@]}"; do
   [ -n "${CMD[$n]:-}" ] || { echo "train_all: unknown policy '$n'" >&2; exit 2; }
-  # shellcheck disable=SC2086
-  $R train ${CMD[$n]} --out "runs/$n" --force
-  .venv/bin/python scripts/ship_policy.py "$n" "runs/$n"
 done
+mkdir -p runs
+line() {  # train one line and ship it; its output in runs/NAME.log
+  local n=$1 t0=$SECONDS
+  echo "train_all: $n started (log runs/$n.log)"
+  # shellcheck disable=SC2086
+  if $R train ${CMD[$n]} --out "runs/$n" --force --no-progress > "runs/$n.log" 2>&1 &&
+     .venv/bin/python scripts/ship_policy.py "$n" "runs/$n" >> "runs/$n.log" 2>&1; then
+    echo "train_all: $n shipped in $(( SECONDS - t0 )) s: $(grep -m1 '^train ' "runs/$n.log" || true)"
+  else
+    echo "train_all: $n FAILED after $(( SECONDS - t0 )) s; its log, runs/$n.log, ends:" >&2
+    tail -5 "runs/$n.log" >&2
+    touch "$FAILED/$n"
+    return 1
+  fi
+}
+FAILED=$(mktemp -d)  # one file per line that failed (a background job's status is easy to lose)
+trap 'rm -rf "$FAILED"' EXIT
+trap 'kill $(jobs -p) 2>/dev/null; wait; exit 130' INT
+trap 'kill $(jobs -p) 2>/dev/null; wait; exit 143' TERM
+t_all=$SECONDS
+for n in "${names[@]}"; do
+  while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do
+    wait -n || true
+  done
+  line "$n" &
+done
+wait
+failed=$(ls "$FAILED")
+echo "train_all: ${#names[@]} line(s) in $(( SECONDS - t_all )) s, $JOBS at a time${failed:+; FAILED: $failed}"
+[ -z "$failed" ]
