@@ -5,7 +5,7 @@
     robofish compare --protocol target --policies builtin:td3-target pid ...
     robofish robustness [--policy SPEC ...] [--perturbations NAME ...] [--seed S] [--episodes N] [--save JSON] [--plot PNG]
     robofish report [--out reports/] [--no-tune-pid] [--render-only]
-    robofish train --task {target,obstacle,station} --algo {td3,ddpg,ppo,td3-nocpg} --out DIR [--seeds 0-4] [...]
+    robofish train --task {target,obstacle,station} --algo {td3,ddpg,ppo,td3-nocpg,td3-kappa} --out DIR [--seeds 0-4] [...]
     robofish sweep --out DIR [--tasks target] [--algos td3,ddpg] [--seeds 0-4] [--set KEY=V1,V2] [--backend ray]
     robofish tune-pid [--kp 0.5,1,...] [--ki ...] [--kd ...] [--seed 200] [--out DIR]
     robofish convert-policy OLD.pt [NEW.safetensors]
@@ -209,7 +209,7 @@ def _train(sub) -> None:
                    help="wall-time budget of this invocation (stops at whichever comes first)")
     t.add_argument("--seed", type=_TRAIN["seed"], default=0)
     t.add_argument("--seeds", type=_seed_list("--seeds"),
-                   help="train these seeds together as one batched computation (td3, ddpg, td3-nocpg): 0-4 or "
+                   help="train these seeds together as one batched computation (td3, ddpg, td3-nocpg, td3-kappa): 0-4 or "
                    "0,3,7; each seed's files go to OUT/seed-S/")
     t.add_argument("--num-fish", type=_TRAIN["num_fish"], default=TRAIN_NUM_FISH,
                    help=f"fish simulated in parallel per seed (1-4096; default {TRAIN_NUM_FISH})")
@@ -261,7 +261,7 @@ def _sweep(sub) -> None:
     sw.add_argument("--set", action="append", metavar="KEY=V1[,V2]",
                     help="config override axis over config/*.yaml keys (repeatable)")
     sw.add_argument("--batch-seeds", action="store_true",
-                    help="train the seeds of td3/ddpg/td3-nocpg together as one batched K-seed run")
+                    help="train the seeds of td3/ddpg/td3-nocpg/td3-kappa together as one batched K-seed run")
     sw.add_argument("--episodes", type=_TRAIN["episodes"], default=1000, help="episodes per run (per seed)")
     sw.add_argument("--minutes", type=_TRAIN["minutes"], help="wall-time budget of each run")
     sw.add_argument("--stop-score", type=_TRAIN["stop_score"], help="a run stops once its validation score reaches this")

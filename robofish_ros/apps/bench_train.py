@@ -137,6 +137,7 @@ def _children_cpu() -> float:
 
 class _SB3Policy:
     direct = False
+    frequency = False
     obs_dim = 12
     act_dim = 1
 

@@ -39,7 +39,7 @@ from .output import emit, json_safe
 __all__ = ["Job", "command", "grid", "run_job", "sweep"]
 
 THRESHOLDS = ("0.9", "0.95")
-OFF_POLICY = ("td3", "ddpg", "td3-nocpg")
+OFF_POLICY = ("td3", "ddpg", "td3-nocpg", "td3-kappa")
 ROW_FIELDS = ["task", "algo", "tag", "seed", "best_score", "t90_s", "t95_s", "episodes", "updates", "wall_s",
               "stop_reason", "policy", "error"]
 

@@ -51,7 +51,7 @@ def load_net(path: str | Path, name: str | None = None) -> NetPolicy:
     if task is not None and task not in TASKS:
         raise pf.PolicyFileError(f"{pf.sidecar_path(path)}: unknown task {task!r} (expected one of {', '.join(TASKS)})")
     return NetPolicy(layers, pf.SQUASHED[side["algo"]], name=name or path.stem, task=task,
-                     direct=bool(side.get("direct", False)), meta=side)
+                     direct=bool(side.get("direct", False)), frequency=bool(side.get("frequency", False)), meta=side)
 
 
 def load_policy(spec: str | Path, task: str | None = None, cfg: _config.Config | None = None):

@@ -59,6 +59,7 @@ class PIDCPGPolicy:
 
     task = "target"
     direct = False
+    frequency = False
     act_dim = 1
     obs_dim = None
 

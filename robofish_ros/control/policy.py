@@ -7,7 +7,8 @@ for its heading error) to a batch of actions in [-1, 1]::
     actions = policy.act(obs, info)       # obs (n, obs_dim) float32 -> (n, act_dim) float64
 
 Attributes: ``name``, ``task`` (the task it was trained for, or None: any), ``direct`` (joint
-commands instead of CPG modulation), ``act_dim``, ``obs_dim`` (None: reads only ``info``).
+commands instead of CPG modulation), ``frequency`` (a target or obstacle policy that also sets the
+CPG's kappa, eq. 28: the ``td3-kappa`` learner), ``act_dim``, ``obs_dim`` (None: reads only ``info``).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ class Policy(Protocol):
     name: str
     task: str | None
     direct: bool
+    frequency: bool
     act_dim: int
     obs_dim: int | None
 
@@ -75,7 +77,7 @@ class NetPolicy:
     """
 
     def __init__(self, layers, squash: bool, name: str = "net", task: str | None = None, direct: bool = False,
-                 meta: dict | None = None):
+                 meta: dict | None = None, frequency: bool = False):
         self.layers = [(np.ascontiguousarray(W, np.float32), np.ascontiguousarray(b, np.float32)) for W, b in layers]
         if not self.layers:
             raise ValueError("NetPolicy needs at least one layer")
@@ -85,7 +87,7 @@ class NetPolicy:
         self._WTs = tuple(np.ascontiguousarray(W.T) for W, _ in self.layers)
         self._bs = tuple(b for _, b in self.layers)
         self.squash = bool(squash)
-        self.name, self.task, self.direct = name, task, bool(direct)
+        self.name, self.task, self.direct, self.frequency = name, task, bool(direct), bool(frequency)
         self.obs_dim = int(self.layers[0][0].shape[1])
         self.act_dim = int(self.layers[-1][0].shape[0])
         self.meta = dict(meta or {})

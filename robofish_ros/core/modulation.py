@@ -3,6 +3,10 @@ r"""Policy action -> CPG modulation (paper eqs. 24-29).
 Tasks 1-2 (eq. 26): lambda_k = sat(lambda_max a_k, lambda_{k-1} - dlambda_max, lambda_{k-1} + dlambda_max)
 Task 3 (eqs. 27-28): lambda_k as above with lambda_max tanh(a_lambda); kappa_k = 1 + k_f tanh(a_f).
 kappa then divides tau, tau_res, tau_rec inside the CPG (eq. 29). Arrays broadcast over fish.
+
+Beyond the paper, a target or obstacle policy may also modulate the frequency (``frequency=True``,
+the ``td3-kappa`` learner): lambda_k by eq. 26, the task's own, and kappa_k by eq. 28, as station
+keeping does. The paper fixes kappa = 1 there, which caps the CPG fish's speed.
 """
 
 from __future__ import annotations
@@ -31,11 +35,12 @@ def kappa_range(k_f):
     return 1.0 - k_f * np.tanh(1.0), 1.0 + k_f * np.tanh(1.0)
 
 
-def modulate(task: str, direct: bool, a, lam_prev, lam_max, dlam_max, k_f, servo_limit):
+def modulate(task: str, direct: bool, a, lam_prev, lam_max, dlam_max, k_f, servo_limit, frequency: bool = False):
     """Actions (N, act_dim) -> CPG or servo inputs: (lambda, kappa, cmd1, cmd2), each (N,).
 
     Direct drive (TD3 without CPG): joint commands servo_limit * clip(a, -1, 1), lambda stays 0;
-    station keeping: eqs. 27-28; target and obstacle tasks: eq. 26 with kappa = 1.
+    station keeping: eqs. 27-28; target and obstacle tasks: eq. 26 with kappa = 1, or with
+    ``frequency`` kappa = 1 + k_f tanh(a[:, 1]) (eq. 28).
     """
     a = np.asarray(a, dtype=np.float64)
     n = a.shape[0]
@@ -50,4 +55,6 @@ def modulate(task: str, direct: bool, a, lam_prev, lam_max, dlam_max, k_f, servo
         lam, kappa = station_modulation(a[:, 0], a[:, 1], lam_prev, lam_max, dlam_max, k_f)
     else:
         lam = bias_from_action(a[:, 0], lam_prev, lam_max, dlam_max)
+        if frequency:
+            kappa = 1.0 + k_f * np.tanh(np.clip(a[:, 1], -1.0, 1.0))
     return lam, kappa, cmd1, cmd2

@@ -67,12 +67,17 @@ class BatchTask:
 
     def __init__(self, task: str, n: int = 1, cfg: _config.Config | None = None, direct: bool = False,
                  early_stop: bool = False, episode_time: float | None = None, measure_joints: bool = False,
-                 train_currents: str | None = None):
+                 train_currents: str | None = None, frequency: bool = False):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
+        if frequency and (direct or task == "station"):
+            raise ValueError("frequency modulation (kappa, eq. 28) is for CPG policies on the target and obstacle "
+                             f"tasks (station keeping has it already); got task {task!r}, direct={bool(direct)}")
         if n < 1:
             raise ValueError(f"number of fish must be >= 1, got {n}")
         self.task, self.n, self.direct, self.early_stop = task, int(n), bool(direct), bool(early_stop)
+        #: the policy also sets kappa (eq. 28) on a target or obstacle task: a second action
+        self.frequency = bool(frequency)
         if train_currents is not None and (train_currents not in TRAIN_CURRENTS or task not in TRAIN_CURRENT_TASKS):
             raise ValueError(f"train_currents {train_currents!r}: choose one of {', '.join(TRAIN_CURRENTS)}, for the "
                              f"tasks {', '.join(TRAIN_CURRENT_TASKS)} (got task {task!r})")
@@ -95,7 +100,7 @@ class BatchTask:
         self.es_station = c.num("tasks.early_stop.station_max_distance")
         self.half_width = c.num("fish.geometry.body_half_width")
         self.obs_dim = BASE_OBS_DIM + (self.sensor.beams + 4 if task == "obstacle" else 0)
-        self.act_dim = 2 if (direct or task == "station") else 1
+        self.act_dim = 2 if (direct or task == "station" or frequency) else 1
         N = self.n
         self.S = self.model.initial_state(N)
         self.T = np.zeros(N)
@@ -230,11 +235,11 @@ class BatchTask:
             raise ValueError("actions must be finite")
         lam_prev = self.lam.copy()
         lam, kappa, cmd1, cmd2 = modulate(self.task, self.direct, a, lam_prev, self.lam_max, self.dlam_max, self.k_f,
-                                          self.model.P[params.P_SERVO_LIMIT])
+                                          self.model.P[params.P_SERVO_LIMIT], self.frequency)
         if self.direct:
             self.INP[:, layout.IN_CMD1] = cmd1
             self.INP[:, layout.IN_CMD2] = cmd2
-        elif self.task == "station":
+        elif self.task == "station" or self.frequency:
             self.INP[:, layout.IN_KAPPA] = kappa
         self.lam = lam
         self.INP[:, layout.IN_LAMBDA] = self.lam

@@ -5,7 +5,8 @@ same code. ``reset(seed=s)`` reseeds the episode's generator; ``reset(options={"
 plays an exact :class:`~robofish_ros.core.scenarios.Scenario` (evaluation protocols, ROS nodes).
 
 Action: tasks 1-2 one value a in [-1, 1] (eq. 24); station keeping (a_lambda, a_f) (eq. 25);
-with ``direct=True`` two joint-angle commands in [-1, 1] x joint limit (TD3 without CPG).
+with ``direct=True`` two joint-angle commands in [-1, 1] x joint limit (TD3 without CPG); with
+``frequency=True`` (tasks 1-2) (a_lambda, a_f): the bias by eq. 26 and kappa by eq. 28 (``td3-kappa``).
 Episodes end on success or collision (terminated), at 30 s (truncated), or, only with
 ``early_stop=True`` (a training aid), on no progress (truncated).
 """
@@ -44,8 +45,8 @@ class RoboFishEnv(gym.Env):
     metadata = {"render_modes": [], "render_fps": 10}
 
     def __init__(self, task: str = "target", direct: bool = False, early_stop: bool = False,
-                 cfg: _config.Config | None = None, render_mode: str | None = None):
-        self.core = BatchTask(task, 1, cfg=cfg, direct=direct, early_stop=early_stop)
+                 cfg: _config.Config | None = None, render_mode: str | None = None, frequency: bool = False):
+        self.core = BatchTask(task, 1, cfg=cfg, direct=direct, early_stop=early_stop, frequency=frequency)
         self.observation_space, self.action_space = _spaces(self.core)
         self.render_mode = render_mode
         self._needs_reset = True
@@ -100,11 +101,12 @@ class RoboFishVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, task: str = "target", num_envs: int = 16, direct: bool = False, early_stop: bool = False,
-                 cfg: _config.Config | None = None, groups: int = 1, train_currents: str | None = None):
+                 cfg: _config.Config | None = None, groups: int = 1, train_currents: str | None = None,
+                 frequency: bool = False):
         if groups < 1 or num_envs % groups:
             raise ValueError(f"groups must be >= 1 and divide num_envs ({num_envs}), got {groups}")
         self.core = BatchTask(task, num_envs, cfg=cfg, direct=direct, early_stop=early_stop,
-                              train_currents=train_currents)
+                              train_currents=train_currents, frequency=frequency)
         self.num_envs, self.groups, self.group_size = num_envs, groups, num_envs // groups
         self.single_observation_space, self.single_action_space = _spaces(self.core)
         self.observation_space = batch_space(self.single_observation_space, num_envs)

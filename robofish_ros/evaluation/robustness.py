@@ -177,6 +177,7 @@ class DelayedPolicy:
             raise ValueError(f"delay must be >= 1 control period, got {steps}")
         self.inner, self.steps = inner, int(steps)
         self.name, self.task, self.direct = inner.name, inner.task, inner.direct
+        self.frequency = bool(getattr(inner, "frequency", False))
         self.act_dim, self.obs_dim = inner.act_dim, inner.obs_dim
         self._queue: deque = deque()
 

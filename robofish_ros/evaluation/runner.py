@@ -45,6 +45,7 @@ def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress:
     cfg = cfg if cfg is not None else _config.default()
     n = len(protocol)
     task = BatchTask(protocol.task, n, cfg=cfg, direct=policy.direct, episode_time=protocol.time_limit,
+                     frequency=bool(getattr(policy, "frequency", False)),
                      measure_joints=measure_joints)
     if policy.obs_dim is not None and policy.obs_dim != task.obs_dim:
         raise ValueError(f"policy {policy.name} expects {policy.obs_dim} observations; task {protocol.task} gives "

@@ -7,7 +7,9 @@ import math
 import os
 from dataclasses import dataclass
 
-ALGOS = ("td3", "ddpg", "ppo", "td3-nocpg")
+#: td3-kappa: TD3 with the CPG, whose target/obstacle policy also sets the frequency kappa (eq. 28; the
+#: paper fixes kappa = 1 there): beyond the paper, to ask whether the CPG's speed deficit is the fixed frequency
+ALGOS = ("td3", "ddpg", "ppo", "td3-nocpg", "td3-kappa")
 # ``robofish train``'s defaults for what the paper leaves open, and its learning rate and return horizon
 # (ours, not the paper's 3e-4 and one-step TD targets, which stay TD3Config's defaults and the
 # Stable-Baselines3 reference's). Measured with ``robofish bench train --seeds 0-4`` (README, "Training

@@ -28,7 +28,8 @@ def from_agent(agent: Agent, name: str = "", k: int = 0) -> NetPolicy:
     squash = type(list(actor)[-1]).__name__ == "Tanh"
     meta = agent.sidecar(k)
     return NetPolicy(layers, squash, name=name or agent.meta.get("name", "net"), task=agent.meta.get("task"),
-                     direct=bool(agent.meta.get("direct", False)), meta=meta)
+                     direct=bool(agent.meta.get("direct", False)), frequency=bool(agent.meta.get("frequency", False)),
+                     meta=meta)
 
 
 def load_agent(path: str | Path, **required):
@@ -43,7 +44,7 @@ def load_agent(path: str | Path, **required):
         algo = json.loads(side.read_text()).get("algo")
     except json.JSONDecodeError as e:
         raise ValueError(f"{side}: not valid JSON ({e})") from None
-    if algo not in ("td3", "ddpg", "ppo"):  # what a policy file's sidecar says (td3-nocpg is a td3)
+    if algo not in ("td3", "ddpg", "ppo"):  # what a policy file's sidecar says (td3-nocpg and td3-kappa are td3s)
         raise ValueError(f"{side}: unknown algo {algo!r} (expected td3, ddpg or ppo)")
     return agent_class(algo).load(path, **required)
 

@@ -156,13 +156,17 @@ def validate(a: TrainArgs) -> None:
                          "--force replaces it; give one")
     if a.seeds is not None:
         if a.algo == "ppo":
-            raise ValueError("--seeds trains several seeds as one batched computation for td3, ddpg and td3-nocpg; "
+            raise ValueError("--seeds trains several seeds as one batched computation for td3, ddpg, td3-nocpg and "
+                             "td3-kappa; "
                              "for ppo run one seed at a time (robofish sweep runs many)")
         if len(a.seeds) < 1 or len(set(a.seeds)) != len(a.seeds) or min(a.seeds) < 0:
             raise ValueError(f"--seeds must be distinct non-negative integers, got {list(a.seeds)}")
         if a.resume and len(a.seeds) > 1:
             raise ValueError("--resume continues one-seed runs; a K-seed run (--seeds) does not resume: its "
                              "seeds' policy files and logs are in OUT/seed-S/")
+    if a.algo == "td3-kappa" and a.task == "station":
+        raise ValueError("--algo td3-kappa adds the frequency (kappa, eq. 28) to the target and obstacle tasks' "
+                         "action; station keeping's td3 modulates it already: use --algo td3")
     if a.train_currents is not None:
         from ..core.scenarios import TRAIN_CURRENT_TASKS, TRAIN_CURRENTS
         if a.train_currents not in TRAIN_CURRENTS:
@@ -634,7 +638,8 @@ class _Trainer:
         self.seeds = list(a.seeds) if a.seeds else [a.seed]
         self.K = K = len(self.seeds)
         self.env = RoboFishVectorEnv(a.task, num_envs=a.num_fish * K, direct=a.algo == "td3-nocpg",
-                                     early_stop=a.early_stop, cfg=cfg, groups=K, train_currents=a.train_currents)
+                                     early_stop=a.early_stop, cfg=cfg, groups=K, train_currents=a.train_currents,
+                                     frequency=a.algo == "td3-kappa")
         self.ckpt = out / "checkpoint.pt"
         self.agent = self._agent(cfg, side)
         self.runs = [_SeedRun(a, s, out if K == 1 else out / f"seed-{s}", a.num_fish,
@@ -690,6 +695,7 @@ class _Trainer:
             agent.meta["train_args"] = train_args
             return agent
         meta = {"task": a.task, "direct": a.algo == "td3-nocpg", "name": f"{a.algo}-{a.task}",
+                **({"frequency": True} if a.algo == "td3-kappa" else {}),
                 "normalisation": {"observation_scales": dict(cfg["tasks.observation"]),
                                   "note": "fixed scales of config/tasks.yaml, applied inside the env"},
                 "config_hash": cfg_hash(cfg), "command": io.command_line(), "code_version": io.code_version(),

@@ -234,7 +234,7 @@ class PolicyNode(common.GraphNode):
             self.count("nonfinite_actions")
             a = np.zeros_like(a)
         lam, kappa, cmd1, cmd2 = modulate(self.task, self.direct, a, self.lam, self.lam_max, self.dlam_max, self.k_f,
-                                          self.servo_limit)
+                                          self.servo_limit, bool(getattr(self.pol, "frequency", False)))
         self.lam, self.cmd1 = lam, cmd1
         self.steps += 1
         t = self.acted * 1e-9 if self._t_exact is None else self._t_exact
