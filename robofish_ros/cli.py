@@ -111,6 +111,19 @@ def _seed_list(name):
     return conv
 
 
+def _int_list(name, lo, hi):
+    """argparse type: distinct integers in [lo, hi] as ``1,2``."""
+    def conv(text):
+        try:
+            vals = tuple(int(v) for v in text.split(","))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be comma-separated integers, got {text!r}") from None
+        if not vals or not all(lo <= v <= hi for v in vals) or len(set(vals)) != len(vals):
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: distinct integers from {lo} to {hi}")
+        return vals
+    return conv
+
+
 def _count(name, hi=MAX_EPISODES, lo=1):
     return _number(name, int, lo, hi)
 
@@ -373,6 +386,13 @@ def _bench_sim(bsub) -> None:
     bs = bsub.add_parser("sim", help="physics throughput")
     bs.add_argument("--envs", type=_count("--envs", 65536), default=1024, help="fish in one batch, 1 to 65536")
     bs.add_argument("--seconds", type=_number("--seconds", float, 0.0, 600.0, open_lo=True, unit="s"), default=5.0)
+    bs.add_argument("--kappa", type=_number("--kappa", float, 0.1, 3.0, unit=""),
+                    help="every fish's CPG frequency factor (default: drawn in 0.6-1.4, where the servos saturate "
+                    "in the hard turns; 1: CPG swimming at the paper's frequency)")
+    bs.add_argument("--envelopes", type=_int_list("--envelopes", 0, 2),
+                    help="compare fish.joint_actuator.envelope values, e.g. 1,2: each in turn, --rounds times over")
+    bs.add_argument("--rounds", type=_count("--rounds", 20), default=3, help="alternations with --envelopes (1-20)")
+    bs.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
     _finish(bs, _app("bench", "command_sim"), progress=False)
 
 

@@ -117,8 +117,8 @@ def test_the_command_checks_and_renders(tmp_path, capsys, monkeypatch):
     assert docs_figures.main([]) == 2 and "no key 'w'" in capsys.readouterr().err
 
 
-# a measured-looking figure: a number with a unit of time, a share, a ratio or a size
-TYPED = re.compile(r"(?<![\w./-])\d[\d,]*(\.\d+)? ?(s|ms|µs|min|%|×|x|MB|m/s|k)(?![\w/])")
+# a measured-looking figure: a number with a unit of time, a share, a ratio, a size, a torque, a rate
+TYPED = re.compile(r"(?<![\w./-])\d[\d,]*(\.\d+)? ?(s|ms|µs|min|%|×|x|MB|m/s|k|M|N m|J/m|Hz)(?![\w/])")
 
 
 def _prose(text):
@@ -128,25 +128,65 @@ def _prose(text):
     return re.sub(r"`[^`]*`", "", text)
 
 
-#: what these pages may type: settings and bars, not measurements
+#: what the pages may type outside a figures block: settings, bars, protocol parameters and datasheet
+#: figures, never a measurement (those are rendered from reports/ in blocks). A page not listed may type none.
 NOT_MEASURED = {
-    "results.md": {"95 %"},  # the success a run must reach, and the confidence level of the intervals
-    "performance.md": {"20×", "50×", "1 %", "20 MB", "100 µs",  # SPEC's bars
+    "actuator.md": {"0.05 s", "0.01 s",  # the servo loop's time constants (config/fish.yaml)
+                    "10 ms",  # the integration step; the rotor's assumed mechanical time constant
+                    "100 Hz",  # the RK4 step's rate
+                    "0 %",  # by construction (the limit), not a measurement: the measured figures are in a block
+                    "2.94 N m", "6.9 N m", "1.27 N m"},  # servo figures as quoted by their makers (config/fish.yaml)
+    "bags.md": {"0.5 s", "1 s", "2 s", "100 Hz"},  # flush / discovery intervals, a test's bound and rate
+    "commands.md": {"0.2 m/s", "22 s", "30 s",  # protocol parameters (config/protocols.yaml)
+                    "5 ×",  # five seeds times --num-fish
+                    "90 %", "95 %"},  # the thresholds whose times are logged
+    "currents.md": {"0.20 m/s", "0.25 m/s", "30 s"},  # protocol and training-water parameters
+    "failures.md": {"0.5 s", "1 s", "2 s", "3 s", "5 s", "10 s", "30 s", "50 ms"},  # timeouts and patience
+    "foxglove.md": {"0.1 s",  # the bridge's reaction to a subscription change (a bound it waits for)
+                    "10 %"},  # the bridge's CPU aim
+    "graph.md": {"180 s"},  # startup_timeout
+    "model.md": {"0.1 s", "0.105 s", "0.2 s", "0.7 s", "0.75 s", "8 s", "18 s",  # model settings (config/)
+                 "1.46 Hz",  # the paper's beat frequency (its Fig. 9), which tau is set to give
+                 "65 %", "80 %", "95 %"},  # protocol geometry, station success share, interval level
+    "performance.md": {"20×", "50×", "1 %", "20 MB", "100 µs", "1 M",  # SPEC's bars
                        "100 ms"},  # the control period
-    "training.md": set(),
+    "results.md": {"95 %"},  # the success a run must reach, and the confidence level of the intervals
+    "robustness.md": {"0.1 s", "0.10 m/s",  # a perturbation's size: one control period, a current's speed
+                      "30 %",  # the stall-torque-30 row's cut
+                      "1.27 N m",  # the weak servo's stall torque as quoted by its maker
+                      "95 %"},  # the interval level
+    "ros2cli.md": {"0.5 s", "1 s", "5 s", "20 Hz"},  # spin times and patience (ros2cli's and ours), a test's rate
+    "running.md": {"0.5 s", "3 s"},  # flush interval, the wait before a node names its missing links
+    "seeds.md": {"95 %"},  # the interval level
 }
 
 
-@pytest.mark.parametrize("name", sorted(NOT_MEASURED))
-def test_the_results_pages_type_no_measured_figure(name):
-    """The pages of measurements hold their figures only in blocks (settings and bars aside)."""
+def _pages():
+    return sorted(p.name for p in (ROOT / "docs").glob("*.md"))
+
+
+@pytest.mark.parametrize("name", _pages())
+def test_no_page_types_a_measured_figure(name):
+    """Every page holds its measured figures only in blocks, rendered from reports/ (settings and bars aside):
+    a figure typed in prose goes stale silently when the reports change."""
     found = [m.group(0) for m in TYPED.finditer(_prose((ROOT / "docs" / name).read_text()))]
-    assert not [f for f in found if f not in NOT_MEASURED[name]], f"docs/{name}: typed figures outside a block: {found}"
+    typed = [f for f in found if f not in NOT_MEASURED.get(name, set())]
+    assert not typed, (f"docs/{name}: {typed} typed outside a figures block: render it from its reports file, or, "
+                       "if it is a setting or a bar, list it in NOT_MEASURED with why")
+
+
+def test_the_allowed_figures_are_on_their_pages():
+    """An allowance the page no longer needs is dropped, so the list stays a list of what is typed."""
+    for name, allowed in NOT_MEASURED.items():
+        found = {m.group(0) for m in TYPED.finditer(_prose((ROOT / "docs" / name).read_text()))}
+        assert allowed <= found, f"docs/{name}: NOT_MEASURED lists {sorted(allowed - found)}, which it no longer types"
 
 
 def test_a_typed_figure_in_prose_is_found():
     page = "a run took 14.55 s\n<!-- figures r.json\n{{/a}}\n-->\n3.5 ×\n<!-- /figures -->\n`9 ms` and 7× faster, 12 %"
     assert [m.group(0) for m in TYPED.finditer(_prose(page))] == ["14.55 s", "7×", "12 %"]
+    assert [m.group(0) for m in TYPED.finditer("peaks at 4.1 N m, 0.73 M fish-steps/s, 1.46 Hz")] == \
+        ["4.1 N m", "0.73 M", "1.46 Hz"]
 
 
 def test_an_absent_key_reads_as_null_only_where_the_block_says_so(tmp_path):
@@ -157,3 +197,22 @@ def test_an_absent_key_reads_as_null_only_where_the_block_says_so(tmp_path):
         render(page.replace("??", "?"), tmp_path)
     with pytest.raises(FiguresError, match="no key 'rows_'"):  # only the last key may be absent
         render(page.replace("/rows/", "/rows_/"), tmp_path)
+
+
+def test_the_generated_reports_pages_are_their_json_rendered(tmp_path):
+    """reports/REPORT.md and reports/joint-load.md are renderings of the JSON beside them, never edited by
+    hand: a number that disagrees with its file fails here."""
+    import importlib.util
+    import shutil
+
+    from robofish_ros.apps.report import render_file
+    for name in ("results.json", "seeds.json", "robustness.json", "robustness-circle.json", "verdicts.json",
+                 "seeds-target-hard.json", "seeds-target-current.json"):
+        if (ROOT / "reports" / name).is_file():
+            shutil.copy(ROOT / "reports" / name, tmp_path / name)
+    assert render_file(tmp_path / "results.json").read_text() == (ROOT / "reports" / "REPORT.md").read_text()
+    spec = importlib.util.spec_from_file_location("joint_load_figures", ROOT / "scripts" / "joint_load_figures.py")
+    jl = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(jl)
+    both = json.loads((ROOT / "reports" / "joint_load.json").read_text())
+    assert jl.render(both["before"], both["after"]) == (ROOT / "reports" / "joint-load.md").read_text()

@@ -50,7 +50,7 @@ def inprocess(protocol: str, policy: str | None, n: int):
     proto = build(protocol, 0).head(n)
     spec = policy or default_policy_spec(proto.task)
     pol = load_policy(spec, task=proto.task)
-    task = BatchTask(proto.task, n, direct=pol.direct, episode_time=proto.time_limit)
+    task = BatchTask(proto.task, n, direct=pol.direct, episode_time=proto.time_limit, frequency=pol.frequency)
     for i, (sc, seed) in enumerate(zip(proto.scenarios, proto.noise_seeds)):
         task.reset_one(i, seed=seed, scenario=sc)
     obs, info = task.reset_obs(np.arange(n))
@@ -86,14 +86,17 @@ def assert_same(got, want, key):
         assert got == want, key
 
 
-# Three stacks at once in ONE domain, each in a namespace of its own: the first runs the first
+KAPPA_POLICY = str(ROOT / "reports" / "seed-policies" / "still-water" / "td3-kappa-s0.safetensors")
+# Four stacks at once in ONE domain, each in a namespace of its own: the first runs the first
 # episode(s) of every protocol after one another; the second the no-CPG baseline (the CPG node as
-# the servo); the third the same target episodes as the first, as two fish in one world.
+# the servo); the third the same target episodes as the first, as two fish in one world; the fourth a policy that also sets kappa.
 MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2, "target-hard": 2,
          "target-current": 2}  # target-hard: its own 22 s limit; target-current: the current source follows each episode
 STACKS = {"multi": ["--namespace", "multi", "--protocol", ",".join(MULTI), "--episodes", "2"],
           "nocpg": ["--namespace", "nocpg", "--episodes", "1", "--policy", "builtin:td3nocpg-target"],
-          "school": ["--namespace", "school", "--fish", "2", "--episodes", "2"]}
+          "school": ["--namespace", "school", "--fish", "2", "--episodes", "2"],
+          # a policy that sets kappa on the target task too (td3-kappa): the policy node must modulate as the task does
+          "kappa": ["--namespace", "kappa", "--episodes", "1", "--policy", KAPPA_POLICY]}
 
 
 @pytest.fixture(scope="module")
@@ -149,6 +152,13 @@ def test_no_cpg_baseline_through_the_servo_equals_inprocess(stacks):
     rc, err, s = stacks["nocpg"]
     assert rc == 0, err[-3000:]
     _check_equivalence(s["bag"], "target", "builtin:td3nocpg-target", 1, s)
+
+
+@pytest.mark.timeout(500)
+def test_a_policy_that_sets_kappa_on_the_target_task_equals_inprocess(stacks):
+    rc, err, s = stacks["kappa"]
+    assert rc == 0, err[-3000:]
+    _check_equivalence(s["bag"], "target", KAPPA_POLICY, 1, s)
 
 
 @pytest.mark.timeout(500)

@@ -93,3 +93,25 @@ def test_learners_are_compared_pairwise_by_probability_of_improvement():
     assert out["a vs b"]["cost_of_transport_jpm_mean"]["probability"] == 1.0
     for k in COMPARED:
         assert out["a vs b"][k]["probability"] + out["b vs a"][k]["probability"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("study,learner,index", [("seeds-target-hard.json", "td3", 2),
+                                                  ("seeds-target-current.json", "ddpg-current", 3),
+                                                  ("seeds.json", "td3-kappa", 1)])
+def test_a_committed_seed_file_gives_its_studys_figures_on_todays_model(study, learner, index):
+    """Anyone can re-evaluate the studies from the committed files: one seed's policy, on the study's protocol
+    and seed, gives the study's numbers exactly (the model has not moved under the files)."""
+    from pathlib import Path
+
+    from robofish_ros.control import load_policy
+    from robofish_ros.core import config, protocols
+    from robofish_ros.evaluation.seeds import seed_result
+
+    root = Path(__file__).resolve().parents[1]
+    S = json.loads((root / "reports" / study).read_text())
+    run = S["learners"][learner]["runs"][index]
+    protocol = protocols.build(S["protocol"], S["protocol_seed"])
+    assert S["episodes"] == len(protocol)
+    got = seed_result(load_policy(root / run["policy"]), protocol, config.default())
+    for key in ("success_rate", "arrival_time_mean_s", "cost_of_transport_jpm_mean", "arrival_times_s"):
+        assert got[key] == run[key], key

@@ -9,7 +9,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import robofish_ros.envs  # noqa: F401  (registers the ids)
-from robofish_ros.core import config
+from robofish_ros.core import config, layout
 from robofish_ros.core.scenarios import Scenario
 from robofish_ros.core.tasks import BatchTask, safety_reward, station_reward, target_reward
 from robofish_ros.envs import ENV_IDS, RoboFishEnv, RoboFishVectorEnv
@@ -381,3 +381,30 @@ def test_step_with_an_active_mask_integrates_only_those_fish():
     np.testing.assert_array_equal(b.T[[0, 2]], a.T[[0, 2]])
     np.testing.assert_array_equal(b.S[[1, 3]], frozen_S)
     np.testing.assert_array_equal(b.T[[1, 3]], frozen_T)
+
+
+def test_frequency_modulation_on_the_target_task():
+    """td3-kappa: a second action sets kappa by eq. 28 (1 + k_f tanh(a)), the first the bias by eq. 26 (the
+    target task's own, rate limited), against hand values; the fish then beats faster or slower."""
+    cfg = config.default()
+    k_f, lam_max = cfg.num("tasks.modulation.k_f"), cfg.num("tasks.modulation.lambda_max_target")
+    dlam = cfg.num("tasks.modulation.dlambda_max")
+    task = BatchTask("target", 3, frequency=True)
+    assert task.act_dim == 2 and RoboFishEnv("target", frequency=True).action_space.shape == (2,)
+    for i in range(3):
+        task.reset_one(i, seed=i)
+    task.reset_obs(np.arange(3))
+    a = np.array([[0.1, 1.0], [-1.0, -0.5], [0.0, 7.0]])  # the last: beyond [-1, 1], clipped
+    task.apply_action(a)
+    kappa = task.INP[:, layout.IN_KAPPA]
+    assert kappa == pytest.approx([1 + k_f * math.tanh(1.0), 1 - k_f * math.tanh(0.5), 1 + k_f * math.tanh(1.0)],
+                                  abs=1e-15)
+    assert task.lam == pytest.approx([min(0.1 * lam_max, dlam), -min(lam_max, dlam), 0.0], abs=1e-15)
+    plain = BatchTask("target", 1)
+    plain.reset_one(0, seed=0)
+    plain.reset_obs(np.arange(1))
+    plain.apply_action(np.array([[0.1]]))
+    assert plain.INP[0, layout.IN_KAPPA] == 1.0
+    for bad in (dict(task="station"), dict(task="target", direct=True)):
+        with pytest.raises(ValueError, match="frequency"):
+            BatchTask(n=1, frequency=True, **bad)

@@ -26,8 +26,8 @@ def test_each_refusal_names_the_flag_and_what_was_given():
     refused(r"^--algo must be one of .*, got 'td4'$", algo="td4")
     refused(r"^--resume and --force contradict each other: --resume continues the run in runs/x, --force replaces "
             r"it; give one$", resume=True, force=True, out="runs/x")
-    refused(r"^--seeds trains several seeds as one batched computation for td3, ddpg and td3-nocpg; for ppo run one "
-            r"seed at a time", algo="ppo", seeds=(0, 1))
+    refused(r"^--seeds trains several seeds as one batched computation for td3, ddpg, td3-nocpg and td3-kappa; for "
+            r"ppo run one seed at a time", algo="ppo", seeds=(0, 1))
     refused(r"^--seeds must be distinct non-negative integers, got \[1, 1\]$", seeds=(1, 1))
     refused(r"^--seeds must be distinct non-negative integers, got \[-1, 2\]$", seeds=(-1, 2))
     refused(r"^--seeds must be distinct non-negative integers, got \[\]$", seeds=())
@@ -97,3 +97,10 @@ def test_stop_at_score_stops_at_the_score_itself_and_only_when_confirmed():
     assert stop.reason({"score": 0.9499, "confirmed": True, "confirm_score": 0.99}) is None
     assert stop.reason({"score": 1.0, "confirmed": False, "confirm_score": None}) is None
     assert _StopAtScore(None).reason({"score": 1.0, "confirmed": True, "confirm_score": 1.0}) is None
+
+
+def test_td3_kappa_is_for_the_target_and_obstacle_tasks():
+    validate(TrainArgs(task="target", algo="td3-kappa", out="runs/x"))
+    validate(TrainArgs(task="obstacle", algo="td3-kappa", out="runs/x"))
+    refused(r"^--algo td3-kappa adds the frequency \(kappa, eq. 28\) to the target and obstacle tasks' action; station "
+            r"keeping's td3 modulates it already: use --algo td3$", task="station", algo="td3-kappa")

@@ -84,3 +84,26 @@ def test_learners_trained_in_currents_are_judged_against_their_own_kind():
     assert not any("trained in currents" in m for m in V["missing"])  # they are studied here
     assert any("trained in currents" in m for m in verdicts.judge({"target-current": _study(
         "target-current", td3=sr(0.6), **{"td3-nocpg": sr(1.0)})})["missing"])
+
+
+def test_the_kappa_variant_is_judged_against_direct_drive_and_its_own_fixed_kappa():
+    """td3-kappa (kappa modulated on the target task): its arrival against TD3 without CPG and against TD3-CPG
+    (lower is better, with the IQMs' difference), its success on the other protocols studied."""
+    kappa = dict(CPG, arrival_time_mean_s=[12.6, 12.4, 12.9, 12.7, 12.5], success_rate=[1.0] * 5)
+    target = _study("target", td3=_learner(**CPG), **{"td3-nocpg": _learner(**DIRECT), "td3-kappa": _learner(**kappa)})
+    hard = _study("target-hard", td3=_learner(success_rate=[0.3, 0.4, 0.35, 0.5, 0.45]),
+                  **{"td3-kappa": _learner(success_rate=[0.6, 0.7, 0.65, 0.8, 0.75]),
+                     "td3-nocpg": _learner(success_rate=[0.9, 0.95, 0.92, 0.99, 0.97])})
+    V = verdicts.judge({"target": target, "target-hard": hard}, resamples=2000)
+    rows = {(r["protocol"], r["metric"], r["b"]): r for r in next(c for c in V["claims"] if c["id"] == "kappa")["rows"]}
+    assert set(rows) == {("target", "arrival_time_mean_s", "td3-nocpg"), ("target", "arrival_time_mean_s", "td3"),
+                         ("target-hard", "success_rate", "td3-nocpg"), ("target-hard", "success_rate", "td3")}
+    slower = rows[("target", "arrival_time_mean_s", "td3-nocpg")]  # still slower than direct drive in every pair
+    assert slower["verdict"] == "reversed" and slower["probability"] == 0.0
+    assert slower["difference_s"] == pytest.approx(iqm(kappa["arrival_time_mean_s"]) - iqm(DIRECT["arrival_time_mean_s"]))
+    sooner = rows[("target", "arrival_time_mean_s", "td3")]  # sooner than kappa = 1 in every pair
+    assert sooner["verdict"] == "supported" and sooner["probability"] == 1.0 and sooner["difference_s"] < 0
+    assert rows[("target-hard", "success_rate", "td3")]["verdict"] == "supported"
+    assert rows[("target-hard", "success_rate", "td3-nocpg")]["verdict"] == "reversed"
+    without = verdicts.judge({"target": _study("target", td3=_learner(**CPG), **{"td3-nocpg": _learner(**DIRECT)})})
+    assert "kappa" not in {c["id"] for c in without["claims"]} and "target: td3-kappa, td3-nocpg, td3" in without["missing"]

@@ -7,21 +7,32 @@ import time
 
 import numpy as np
 
+from ..core import config as _config
 from ..core import layout
 from ..core.sim import FishModel
 from .output import emit, save_json
 
 
-def bench_sim(envs: int = 1024, seconds: float = 5.0, substeps: int = 10) -> dict:
+#: the batch's CPG frequency factors when none is given: the station task's range, where the servos saturate
+#: in the hard turns at the high end (kappa above about 1.1)
+BENCH_KAPPA = (0.6, 1.4)
+
+
+def bench_sim(envs: int = 1024, seconds: float = 5.0, substeps: int = 10, cfg: _config.Config | None = None,
+              kappa: float | None = None) -> dict:
+    """Fish-steps per second of one batch (lambda drawn in +-3; kappa drawn in BENCH_KAPPA, or ``kappa`` for
+    every fish), and one fish's step time. ``cfg``: the model's configuration (default: config/)."""
     if envs < 1:
         raise ValueError(f"--envs must be >= 1, got {envs}")
     if not seconds > 0:
         raise ValueError(f"--seconds must be > 0, got {seconds}")
-    m = FishModel.from_config()
+    m = FishModel.from_config(cfg)
     rng = np.random.default_rng(0)
     S = m.initial_state(envs, psi=0.0)
     T = np.zeros(envs)
-    INP = m.inputs(envs, lam=rng.uniform(-3, 3, envs), kappa=rng.uniform(0.6, 1.4, envs))
+    lam = rng.uniform(-3, 3, envs)
+    kap = rng.uniform(*BENCH_KAPPA, envs) if kappa is None else np.full(envs, float(kappa))
+    INP = m.inputs(envs, lam=lam, kappa=kap)
     CP = np.zeros((envs, layout.CURRENT_DIM))
     m.advance(S, T, INP, CP, substeps)  # compile / warm up
     steps = 0
@@ -58,6 +69,8 @@ def bench_sim(envs: int = 1024, seconds: float = 5.0, substeps: int = 10) -> dic
 
     return {
         "envs": envs,
+        "kappa": list(BENCH_KAPPA) if kappa is None else float(kappa),
+        "envelope": int((cfg if cfg is not None else _config.default()).num("fish.joint_actuator.envelope")),
         "fish_steps_per_s": float(batched),
         "single_fish_step_us": float(single),
         "single_fish_step_inplace_us": float(inplace),
@@ -67,8 +80,33 @@ def bench_sim(envs: int = 1024, seconds: float = 5.0, substeps: int = 10) -> dic
     }
 
 
+def bench_envelopes(envelopes, rounds: int, envs: int, seconds: float, kappa: float | None = None) -> dict:
+    """``bench_sim`` under each ``fish.joint_actuator.envelope`` in turn, ``rounds`` times over (alternating,
+    so that the host's drift falls on every envelope alike): per envelope its rounds' fish-steps/s."""
+    base = _config.default()
+    runs = {str(e): [] for e in envelopes}
+    for _ in range(rounds):
+        for e in envelopes:
+            r = bench_sim(envs, seconds, cfg=base.override("fish.joint_actuator.envelope", int(e)), kappa=kappa)
+            runs[str(e)].append(r["fish_steps_per_s"])
+    return {"envs": envs, "seconds": seconds, "rounds": rounds, "threads": r["threads"],
+            "kappa": list(BENCH_KAPPA) if kappa is None else float(kappa),
+            "envelopes": {e: {"fish_steps_per_s": v, "min": min(v), "median": float(np.median(v)), "max": max(v)}
+                          for e, v in runs.items()}}
+
+
 def command_sim(a) -> int:
-    r = bench_sim(envs=a.envs, seconds=a.seconds)
+    if a.envelopes:
+        r = bench_envelopes(a.envelopes, a.rounds, a.envs, a.seconds, a.kappa)
+        kap = f"kappa {r['kappa']:g}" if a.kappa is not None else "kappa in {:g}-{:g}".format(*BENCH_KAPPA)
+        lines = [f"bench sim: {r['envs']} fish, {kap}, {r['threads']} threads, {r['rounds']} rounds alternating"]
+        lines += [f"  envelope {e}: {v['median']:,.0f} fish-steps/s median ({v['min']:,.0f} to {v['max']:,.0f})"
+                  for e, v in r["envelopes"].items()]
+        save_json(a.save, r, lines)
+        emit(r, a.json, lines)
+        return 0
+    r = bench_sim(envs=a.envs, seconds=a.seconds, kappa=a.kappa)
+    save_json(a.save, r, [])
     lines = [
         f"bench sim: {r['envs']} fish batched on {r['threads']} threads, RK4 dt = {r['dt_s']} s",
         f"  batched                {r['fish_steps_per_s']:,.0f} fish-steps/s",

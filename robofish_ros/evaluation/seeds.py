@@ -23,7 +23,9 @@ from . import runner, stats
 LEARNER_NAMES = {"td3": "TD3-CPG", "ddpg": "DDPG-CPG", "ppo": "PPO-CPG", "td3-nocpg": "TD3 (no CPG)",
                  "td3-current": "TD3-CPG (trained in currents)", "ddpg-current": "DDPG-CPG (trained in currents)",
                  "ppo-current": "PPO-CPG (trained in currents)",
-                 "td3-nocpg-current": "TD3 (no CPG, trained in currents)"}
+                 "td3-nocpg-current": "TD3 (no CPG, trained in currents)",
+                 "td3-kappa": "TD3-CPG (kappa modulated)",
+                 "td3-last": "TD3-CPG (last checkpoint)", "ddpg-last": "DDPG-CPG (last checkpoint)"}
 #: per-seed summary keys -> label
 METRICS = {"success_rate": "success rate", "arrival_time_mean_s": "arrival time (s)", "path_stretch_mean": "path stretch",
            "cost_of_transport_jpm_mean": "cost of transport (J/m)", "biomimetic_rate": "biomimetic rate"}

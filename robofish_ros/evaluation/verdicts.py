@@ -28,6 +28,8 @@ SUPPORTED, REVERSED, NOT_SUPPORTED = "supported", "reversed", "not supported"
 #: the CPG learner the paper champions and its baselines, as the seeds studies key them
 CPG = "td3"
 BASELINES = ("ddpg", "ppo", "td3-nocpg")
+#: TD3-CPG whose target policy also sets the CPG's frequency (``robofish train --algo td3-kappa``)
+KAPPA = "td3-kappa"
 #: the same learners trained in currents (``robofish train --train-currents cross``) carry this suffix
 CURRENT = "-current"
 
@@ -134,6 +136,22 @@ def judge(studies: dict, resamples: int = 2000, seed: int = 0) -> dict:
                        "transport than TD3 without CPG",
                        "rows": [compare(studies["target"], CPG, "td3-nocpg", "cost_of_transport_jpm_mean", False,
                                         resamples, seed)]})
+    # beyond the paper: the CPG's frequency modulated on the target task too (the td3-kappa learner); is the
+    # speed deficit against direct drive the fixed kappa = 1?
+    if have("target", KAPPA, "td3-nocpg", CPG):
+        s = studies["target"]
+        rows = []
+        for other in ("td3-nocpg", CPG):
+            row = compare(s, KAPPA, other, "arrival_time_mean_s", False, resamples, seed)
+            d, lo, hi = iqm_difference(_per_seed(s, KAPPA, "arrival_time_mean_s"),
+                                       _per_seed(s, other, "arrival_time_mean_s"), resamples, seed)
+            rows.append({**row, "difference_s": d, "difference_ci": [lo, hi]})
+        rows += [compare(studies[p], KAPPA, other, "success_rate", True, resamples, seed)
+                 for p in ("target-hard", "target-current") for other in ("td3-nocpg", CPG)
+                 if p in studies and {KAPPA, other} <= set(studies[p]["learners"])]
+        claims.append({"id": "kappa", "claim": "Beyond the paper: TD3-CPG that also sets the CPG's frequency (kappa, "
+                       "eq. 28) on the target task arrives as soon as TD3 without CPG, and generalises as well",
+                       "rows": rows})
     envelopes = sorted({s.get("servo_envelope") for s in studies.values()}, key=str)
     return {"claims": claims, "missing": missing, "resamples": resamples, "seed": seed,
             "studies": {p: {"protocol_seed": s["protocol_seed"], "episodes": s["episodes"],
