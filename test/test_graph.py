@@ -87,16 +87,14 @@ def assert_same(got, want, key):
 
 
 KAPPA_POLICY = str(ROOT / "reports" / "seed-policies" / "still-water" / "td3-kappa-s0.safetensors")
-# Four stacks at once in ONE domain, each in a namespace of its own: the first runs the first
+# Three stacks at once in ONE domain, each in a namespace of its own: the first runs the first
 # episode(s) of every protocol after one another; the second the no-CPG baseline (the CPG node as
-# the servo); the third the same target episodes as the first, as two fish in one world; the fourth a policy that also sets kappa.
+# the servo); the third the same target episodes as the first, as two fish in one world.
 MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2, "target-hard": 2,
          "target-current": 2}  # target-hard: its own 22 s limit; target-current: the current source follows each episode
 STACKS = {"multi": ["--namespace", "multi", "--protocol", ",".join(MULTI), "--episodes", "2"],
           "nocpg": ["--namespace", "nocpg", "--episodes", "1", "--policy", "builtin:td3nocpg-target"],
-          "school": ["--namespace", "school", "--fish", "2", "--episodes", "2"],
-          # a policy that sets kappa on the target task too (td3-kappa): the policy node must modulate as the task does
-          "kappa": ["--namespace", "kappa", "--episodes", "1", "--policy", KAPPA_POLICY]}
+          "school": ["--namespace", "school", "--fish", "2", "--episodes", "2"]}
 
 
 @pytest.fixture(scope="module")
@@ -154,10 +152,15 @@ def test_no_cpg_baseline_through_the_servo_equals_inprocess(stacks):
     _check_equivalence(s["bag"], "target", "builtin:td3nocpg-target", 1, s)
 
 
-@pytest.mark.timeout(500)
-def test_a_policy_that_sets_kappa_on_the_target_task_equals_inprocess(stacks):
-    rc, err, s = stacks["kappa"]
-    assert rc == 0, err[-3000:]
+@pytest.mark.timeout(300)
+def test_a_policy_that_sets_kappa_on_the_target_task_equals_inprocess(tmp_path):
+    """td3-kappa's policy also sets kappa on the target task: the policy node modulates as the task does.
+    A stack of its own, after the three (a fourth at once overloads two cores)."""
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(tmp_path / "kappa"),
+                        "--json", "--episodes", "1", "--policy", KAPPA_POLICY], env=graph_env(), capture_output=True,
+                       text=True, timeout=280)
+    assert p.returncode == 0, p.stderr[-3000:]
+    s = json.loads(p.stdout.strip().splitlines()[-1])
     _check_equivalence(s["bag"], "target", KAPPA_POLICY, 1, s)
 
 
