@@ -29,6 +29,7 @@ from std_msgs.msg import String
 
 from ..core import config as _config
 from . import ACK_WAIT_S
+from .wire import ns_of  # noqa: F401  (the key messages are matched by; in wire, which has no rclpy)
 
 # Data of the control loop: every message counts, nothing is replayed to late joiners. The loop
 # itself has one message in flight; the deep history lets readers beside it (the manager, the
@@ -86,9 +87,6 @@ JOINT_NAMES = ["joint1", "joint2"]
 PENDING_WARN_S = 3.0
 
 
-def ns_of(t: float) -> int:
-    """Simulation time (s, float) -> integer nanoseconds, the key messages are matched by."""
-    return int(round(t * 1e9))
 
 
 def time_of_ns(n: int) -> Time:

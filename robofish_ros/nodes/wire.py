@@ -15,6 +15,11 @@ import numpy as np
 
 from ..core import layout
 
+
+def ns_of(t: float) -> int:
+    """Simulation time (s, float) -> integer nanoseconds, the key messages are matched by."""
+    return int(round(t * 1e9))
+
 FISH_JOINTS = ("theta1", "theta2", "dtheta1", "dtheta2")
 FISH_STATE_LEN = 1 + len(layout.BODY_SIDE) + len(FISH_JOINTS)
 CPG_STATE_HEAD = ["t", "lambda", "kappa", "theta1_cmd", "theta2_cmd"]
