@@ -223,6 +223,8 @@ class GraphNode(Node):
             self.get_logger().warning(f"at the run's error: {self.describe()}")
         elif kind == "done":
             self.all_done(ev)
+        elif kind == "goal":
+            self.on_goal_event(ev)
 
     def describe(self) -> str:
         """One line of this node's state for a failure report: its episode, counters and links."""
@@ -281,6 +283,18 @@ class GraphNode(Node):
 
     def start_episode(self, ev: dict) -> None:  # overridden by stepping nodes
         pass
+
+    def on_goal_event(self, ev: dict) -> None:
+        """The episode manager moved the idle episode's target (episode/event ``goal``)."""
+
+    def forward_goal(self, x: float, y: float, stamp: int) -> None:
+        """A goal this node heard on goal_pose, handed to the episode manager, which decides (a one-shot
+        writer sends at its first matched reader, which may be this node alone). ``stamp``: the sample's
+        header stamp (ns), with x and y what names the sample to the manager, which may have heard it too."""
+        ev = self.episode or {}
+        self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev.get("episode"),
+                                                      "run": ev.get("run", ""), "goal": [float(x), float(y)],
+                                                      "stamp": int(stamp)})))
 
     def end_episode(self, ev: dict) -> None:
         pass

@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import time
 import uuid
+from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
@@ -58,11 +59,19 @@ RANGES = {"seed": (0, 2**31 - 1), "episodes": (0, 100000), "real_time_factor": (
           "path_every": (1, 1000), "shared_graph_timeout": (0.5, 3600.0)}
 
 
+#: wall seconds a lane remembers a goal sample it decided: longer than a node's forward takes to arrive
+GOAL_SEEN_S = 2.0
+#: the goal samples a lane remembers having published itself (one per episode and per move)
+OWN_GOALS_KEPT = 64
+
+
 class FishLane(Lane):
     """One fish's lane of the schedule, with its topics and its display."""
 
     def __init__(self, mgr: "EpisodeManager", name: str):
         namespace = join_names(mgr.get_namespace(), name)
+        self.goal_stamps: dict[tuple, float] = {}  # (stamp ns, x, y) -> wall time decided
+        self.own_goals: deque[tuple] = deque(maxlen=OWN_GOALS_KEPT)  # the samples this node published
         super().__init__(name, namespace, [join_names(namespace, n) for n in mgr.nodes])
         self.label = name or mgr.get_namespace().strip("/")
 
@@ -101,6 +110,20 @@ class FishLane(Lane):
         super().clear(episode)
         self.scan = None
         self.last_raw: dict[str, bytes] = {}
+
+    def first_sight(self, stamp: int, x: float, y: float) -> bool:
+        """True the first time a goal sample (its header stamp and position) reaches the manager within
+        GOAL_SEEN_S, heard on goal_pose or forwarded by a node that heard it: each sample is decided once,
+        and this node's own republished samples, which come back, are not decided again. (The same goal sent
+        again later, as `ros2 topic pub` sends with a zero stamp, is a sample of its own.)"""
+        now = time.monotonic()
+        for key in [k for k, t in self.goal_stamps.items() if now - t > GOAL_SEEN_S]:
+            del self.goal_stamps[key]
+        key = (int(stamp), float(x), float(y))
+        if key in self.goal_stamps or key in self.own_goals:
+            return False
+        self.goal_stamps[key] = now
+        return True
 
 
 class EpisodeManager(common.GraphNode):
@@ -231,9 +254,18 @@ class EpisodeManager(common.GraphNode):
         """The goal and the obstacles of the lane's episode."""
         lane.display.reset()
         self.offset_ns = self.schedule.offset_ns
+        if lane.held_goal is not None:
+            self.get_logger().info(f"{lane.namespace}: the episode starts at the goal sent before it "
+                                   f"({lane.held_goal[0]:.2f}, {lane.held_goal[1]:.2f})")
         stamp = self.stamp(0.0)
-        lane.goal_pub.publish(pose_stamped(*lane.scenario["target"], 0.0, stamp))
+        self.publish_goal(lane, *lane.scenario["target"], stamp)
         lane.obstacle_pub.publish(obstacle_markers(lane.scenario, stamp))
+
+    def publish_goal(self, lane: FishLane, x: float, y: float, stamp):
+        """The lane's goal on goal_pose (latched), marked as decided: it comes back to this node, and through
+        the nodes that hear it, and is not a goal of anyone else's."""
+        lane.own_goals.append((common.stamp_ns(stamp), float(x), float(y)))  # however late it comes back
+        lane.goal_pub.publish(pose_stamped(x, y, 0.0, stamp))
 
     def send_start(self, lane: FishLane):
         lane.event_pub.publish(String(data=json.dumps(lane.start_ev)))
@@ -287,6 +319,14 @@ class EpisodeManager(common.GraphNode):
             a = json.loads(msg.data)
         except ValueError:
             return
+        if isinstance(a, dict) and "goal" in a:  # a goal a node heard on goal_pose (common.GraphNode.forward_goal)
+            try:
+                (x, y), stamp = (float(v) for v in a["goal"]), int(a.get("stamp", 0))
+            except (TypeError, ValueError):
+                return
+            if lane.first_sight(stamp, x, y):
+                self.take_goal(lane, x, y, f"{a.get('node', '?')} heard it")
+            return
         self.schedule.on_ack(lane, a, time.monotonic())
 
     def on_state(self, lane: FishLane, key: str, length: int, msg: Float64MultiArray):
@@ -299,12 +339,36 @@ class EpisodeManager(common.GraphNode):
 
     def on_goal(self, lane: FishLane, msg: PoseStamped):
         x, y = msg.pose.position.x, msg.pose.position.y
-        if common.finite(x, y) and msg.header.frame_id in common.GOAL_FRAMES and self.schedule.on_goal(lane, x, y):
-            self.get_logger().info(f"{lane.namespace}: new goal ({x:.2f}, {y:.2f})")
-            # a goal sent once (RViz's click, `ros2 topic pub --once`: a one-shot writer sends as soon as it
-            # matches its first reader) may reach this node and not the policy: passed on, latched, it
-            # reaches every reader of goal_pose; this node's own copy comes back equal and is ignored
-            lane.goal_pub.publish(msg)
+        if not lane.first_sight(common.stamp_ns(msg.header.stamp), x, y):
+            return  # forwarded already by a node that heard it first
+        topic = self.resolve_topic_name(lane.topic(common.TOPIC_GOAL))
+        if msg.header.frame_id not in common.GOAL_FRAMES:
+            self.reject("goal", f"{topic}: goal in frame {msg.header.frame_id!r} refused: goals are in "
+                        f"{common.WORLD_FRAME!r} (or 'map', or no frame)")
+            return
+        if not common.finite(x, y):
+            self.reject("goal", f"{topic}: goal ({x}, {y}) refused: not finite")
+            return
+        self.take_goal(lane, x, y, "")
+
+    def take_goal(self, lane: FishLane, x: float, y: float, via: str):
+        """A checked goal, heard here or forwarded by a node (``via``): the schedule decides; a moved target
+        goes to the fish's nodes as a goal event (one writer, so in order) and, latched, on goal_pose."""
+        topic = self.resolve_topic_name(lane.topic(common.TOPIC_GOAL))
+        via = f" ({via})" if via else ""
+        what = self.schedule.on_goal(lane, x, y)
+        if what == "refused":
+            self.reject("goal", f"{topic}: goal ({x:.2f}, {y:.2f}){via} refused: protocol {self.protocol!r} owns the "
+                        "goal (an --idle stack takes goals)")
+        elif what == "held":
+            self.get_logger().info(f"{topic}: goal ({x:.2f}, {y:.2f}){via} held until the episode starts")
+        elif what == "moved":
+            self.get_logger().info(f"{lane.namespace}: new goal ({x:.2f}, {y:.2f}){via}")
+            self.event({"event": "goal", "run": self.run_id, "episode": lane.index, "target": [x, y],
+                        "fish": lane.namespace}, lane)
+            # latched: a reader that missed the click (a one-shot writer sends at its first match), RViz's
+            # goal display, a late joiner, gets it; this node's own copy comes back equal and is ignored
+            self.publish_goal(lane, x, y, self.stamp(lane.t_prev))
 
     # -------------------------------------------------------------- display
     def display(self, lane: FishLane):

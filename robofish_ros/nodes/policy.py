@@ -77,6 +77,8 @@ class PolicyNode(common.GraphNode):
         self.need(self.create_subscription(LaserScan, common.TOPIC_SCAN, self.on_scan, common.QOS_DATA, raw=True),
                   1)  # range_sensor
         self.create_subscription(PoseStamped, common.TOPIC_GOAL, self.on_goal, common.QOS_INPUT)
+        self.idle = False  # the episode is an open-ended one that follows goal_pose (protocol 'idle')
+        self.held_goals: list[tuple[float, float, int]] = []  # goals heard before the first episode: x, y, stamp
         if self.spec:  # fail at start, not at the first episode
             self._load(self.spec, None, False)
 
@@ -123,6 +125,10 @@ class PolicyNode(common.GraphNode):
         self.k_f = self.cfg.num("tasks.modulation.k_f")
         sc = ev["scenario"]
         self.target = np.asarray(sc["target"], float).reshape(1, 2)
+        self.idle = ev.get("protocol") == "idle"
+        held, self.held_goals = self.held_goals, []
+        for x, y, stamp in held:  # heard before the episode, perhaps by this node alone: the manager decides
+            self.forward_goal(x, y, stamp)
         self.obst = obstacle_slots(sc)
         self.lam = np.zeros(1)
         self.cmd1 = np.zeros(1)
@@ -184,10 +190,24 @@ class PolicyNode(common.GraphNode):
         if not common.finite(*g) or math.hypot(g[0] - here[0], g[1] - here[1]) > self.max_goal:
             self.reject("goal", f"{common.TOPIC_GOAL}: goal {g} is not finite or farther than {self.max_goal:g} m; ignored")
             return
-        if self.target is not None and np.allclose(self.target[0], g):
-            return  # the same goal again (the episode manager passes on what it received)
-        self.target = np.array([g], float)
-        self.count("goals")
+        # the episode manager decides (a one-shot writer sends at its first matched reader, which may be this node
+        # alone); a moved target comes back as a goal event. The header's stamp names the sample to the manager,
+        # which may have heard it itself
+        stamp = common.stamp_ns(msg.header.stamp)
+        if self.episode is None:  # before the first episode: held, handed on when it starts
+            self.held_goals.append((g[0], g[1], stamp))
+            self.get_logger().debug(f"{common.TOPIC_GOAL}: goal ({g[0]:.2f}, {g[1]:.2f}) held until the episode starts")
+            return
+        self.forward_goal(g[0], g[1], stamp)
+
+    def on_goal_event(self, ev):
+        key = (ev.get("run"), ev.get("episode"))
+        e, pending = self.episode or {}, self._pending_start or {}
+        if key == (e.get("run"), e.get("episode")) and self.idle:
+            self.target = np.asarray(ev["target"], float).reshape(1, 2)
+            self.count("goals")
+        elif key == (pending.get("run"), pending.get("episode")):  # moved while this node waits to start it
+            pending["scenario"]["target"] = list(ev["target"])
 
     # --------------------------------------------------------------------- act
     def try_act(self):

@@ -99,6 +99,18 @@ class Recorder(Node):
                                           floating_point_range=[FloatingPointRange(from_value=0.05,
                                                                                    to_value=60.0)])).value
 
+        late = self.declare_parameter(
+            "late_inputs", "goal_pose", desc(
+                "the graph's input topics (last name part, comma-separated) recorded only once an episode_manager "
+                "reads them (or after input_grace s without one): a one-shot writer (RViz's click, `ros2 topic pub "
+                "--once`) sends at its first matched reader, which must be the graph's, not the recorder alone; "
+                "'' = none", read_only=True)).value
+        self.input_grace = self.declare_parameter(
+            "input_grace", 30.0, desc("seconds of wall time late_inputs wait for an episode_manager to read them",
+                                      read_only=True,
+                                      floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)])
+        ).value
+        self.late_inputs = {t.strip().strip("/") for t in late.split(",") if t.strip()}
         self.topics = {self._absolute(t) for t in topics if t}
         self.tf_from = {self._absolute(t.strip()) for t in tf_from.split(",") if t.strip()}
         patterns = {}
@@ -120,6 +132,7 @@ class Recorder(Node):
             return
         self.bag_path = path
         self.storage = storage
+        self._late_since: dict[str, float] = {}
         self._discovery = TopicDiscovery(self, self._wanted)
         self._subs = self._discovery.subscriptions
         self._tf_errors = 0
@@ -168,6 +181,8 @@ class Recorder(Node):
         new = []
         for found in self._discovery.new_topics():
             topic = found.name
+            if self._input_not_yet_read(topic):
+                continue  # looked at again at the next discovery
             if topic == TF_TOPIC and self.tf_from:
                 self._skip(topic, f"{TF_TOPIC} is derived from {', '.join(sorted(self.tf_from))}; not recording the "
                            "published one")
@@ -183,6 +198,15 @@ class Recorder(Node):
             names = sorted(self._subs)
             self.get_logger().info(f"recording {len(names)} topics: {', '.join(names)}")
             self._publish_status()
+
+    def _input_not_yet_read(self, topic: str) -> bool:
+        """A late input (goal_pose) that no episode_manager reads yet, within input_grace of the first look."""
+        if topic.rpartition("/")[2] not in self.late_inputs:
+            return False
+        if any(i.node_name == "episode_manager" for i in self.get_subscriptions_info_by_topic(topic)):
+            return False
+        first = self._late_since.setdefault(topic, time.monotonic())
+        return time.monotonic() - first < self.input_grace
 
     def _skip(self, topic: str, text: str) -> None:
         self._discovery.skip(topic, text)

@@ -79,6 +79,7 @@ class Lane:
         self.target = np.zeros((1, 2))
         self.obstacles = None
         self.start_ev: dict = {}
+        self.held_goal = None  # the goal held since before the episode, which it starts with
 
     @property
     def index(self) -> int:
@@ -135,6 +136,8 @@ class Schedule:
         self.latencies: list[float] = []
         self.sim_total = 0.0
         self.run_wall = 0.0  # wall time inside waves (acks to end), for the real-time factor
+        #: an idle fish's goal that came before its episode (by lane name): its episode starts there
+        self.held_goals: dict[str, tuple[float, float]] = {}
 
     # ------------------------------------------------------------------ queries
     def running(self) -> list[Lane]:
@@ -176,7 +179,11 @@ class Schedule:
         ep = lane.episode
         lane.max_steps = None if self.idle else self.max_steps_of(ep.time_limit)
         lane.scenario = scenario_json(ep.scenario)
-        lane.target = np.asarray(ep.scenario.target, float).reshape(1, 2)
+        held = self.held_goals.pop(lane.name, None) if self.idle else None
+        if held is not None:
+            lane.scenario["target"] = [float(held[0]), float(held[1])]
+        lane.held_goal = held
+        lane.target = np.asarray(lane.scenario["target"], float).reshape(1, 2)
         lane.obstacles = obstacle_slots(lane.scenario)
         lane.start_ev = {"event": "start", "run": self.run_id, "episode": ep.index, "protocol": ep.protocol,
                          "seed": self.start_fields.get("seed"), "task": ep.task, "group": ep.group,
@@ -244,13 +251,25 @@ class Schedule:
             lane.rows[topic][key] = list(row)
             self.check(lane, now)
 
-    def on_goal(self, lane: Lane, x: float, y: float) -> bool:
-        """The idle episode's target follows goal_pose: True when it moved."""
-        if not (self.idle and lane.episode is not None) or np.allclose(lane.target[0], (x, y)):
-            return False
+    def on_goal(self, lane: Lane, x: float, y: float) -> str:
+        """A goal from goal_pose (its frame and numbers already checked). What became of it:
+
+        * ``moved``: the idle episode's target follows it (also while its start waits for acknowledgements);
+        * ``held``: the idle episode has not started yet: it starts with this target (never lost at start-up);
+        * ``same``: already the target (a copy passed on, or the protocol's own goal coming back);
+        * ``refused``: a protocol's run: the protocol owns the goal.
+        """
+        if not self.idle:
+            same = lane.episode is not None and np.allclose(lane.target[0], (x, y))
+            return "same" if same else "refused"
+        if lane.episode is None:
+            self.held_goals[lane.name] = (float(x), float(y))
+            return "held"
+        if np.allclose(lane.target[0], (x, y)):
+            return "same"
         lane.target = np.array([[x, y]])
-        lane.scenario["target"] = lane.target[0].tolist()
-        return True
+        lane.scenario["target"] = lane.target[0].tolist()  # the start event, if sent again, carries it too
+        return "moved"
 
     # -------------------------------------------------------------------- step
     def check(self, lane: Lane, now: float) -> None:
