@@ -109,13 +109,18 @@ class Plant:
         S, INP = task.S[0], task.INP[0]
         self.pending.append((lane, [t1, *wire.fish_row(S, MODEL.joint_kinematics(S, INP))], [t1, *wire.cpg_row(S, INP)]))
 
-    def run(self, now=0.0):
-        """Feed every state the ticks asked for until the run ends."""
+    def run_for(self, periods: int, now=0.0):
+        """An open-ended (idle) episode: its first ``periods`` periods."""
+        self.run(now, periods)
+
+    def run(self, now=0.0, periods=None):
+        """Feed every state the ticks asked for until the run ends (or for ``periods`` states)."""
         self.pending = []
         self.s.out.on_tick = self.reply
         self.s.start(now)
         ack_all(self.s, self.s.lanes, now)
-        while self.pending:
+        while self.pending and (periods is None or periods > 0):
+            periods = None if periods is None else periods - 1
             lane, fish, cpg = self.pending.pop(0)
             wave = self.s.wave
             self.s.on_state(lane, FISH_STATE, fish, now)
@@ -235,16 +240,25 @@ def test_real_time_pacing_ticks_at_t_over_f_and_counts_late_periods():
 
 
 def test_the_idle_episode_follows_goals_and_a_protocol_episode_does_not():
+    """A goal before the idle episode is held and the episode starts there (never lost at start-up); during
+    it the target follows (also while the start waits for acknowledgements); the same goal again is not a
+    move; a protocol's episode refuses every goal but its own."""
     from robofish_ros.core.scenarios import Scenario
     idle, out, lanes = make([Episode(0, "target", Scenario(start=(0, 0, 0), target=(5.5, 0.0)), "idle", 0, "idle", None)])
-    assert not idle.on_goal(lanes[0], 2.0, 1.0)  # before the episode: not taken (yet)
-    idle.start(0.0)
-    assert idle.on_goal(lanes[0], 2.0, 1.0) and lanes[0].scenario["target"] == [2.0, 1.0]
-    assert not idle.on_goal(lanes[0], 2.0, 1.0)  # the same goal again (its own copy, passed on)
+    assert idle.on_goal(lanes[0], 2.0, 1.0) == "held" and idle.on_goal(lanes[0], 1.0, -2.5) == "held"
+    idle.start(0.0)  # the latest held goal is the episode's target, in its start event
+    start = next(c[2] for c in out.calls if c[0] == "start")
+    assert start["scenario"]["target"] == [1.0, -2.5] and lanes[0].target.tolist() == [[1.0, -2.5]]
+    assert idle.on_goal(lanes[0], 2.0, 1.0) == "moved" and lanes[0].scenario["target"] == [2.0, 1.0]
+    idle.send_starts(1.5)  # a start sent again (unacknowledged) carries the moved target
+    assert [c[2] for c in out.calls if c[0] == "start"][-1]["scenario"]["target"] == [2.0, 1.0]
+    assert idle.on_goal(lanes[0], 2.0, 1.0) == "same"
     s, _, lanes = make(episodes_of("target", 1))
+    assert s.on_goal(lanes[0], 2.0, 1.0) == "refused"  # before the protocol's first episode, too
     s.start(0.0)
     target = lanes[0].target.copy()
-    assert not s.on_goal(lanes[0], 2.0, 1.0) and np.array_equal(lanes[0].target, target)
+    assert s.on_goal(lanes[0], 2.0, 1.0) == "refused" and np.array_equal(lanes[0].target, target)
+    assert s.on_goal(lanes[0], *target[0]) == "same"  # the protocol's own goal, coming back
 
 
 def test_display_every_n_periods():
@@ -281,3 +295,26 @@ def test_the_stalled_node_is_named_from_the_periods_its_messages_reached(seen, t
 
 def test_the_state_keys_are_the_topics():
     assert (FISH_STATE, CPG_STATE) == (common.TOPIC_FISH_STATE, common.TOPIC_CPG_STATE)
+
+
+def test_the_event_table_of_docs_graph_md_is_what_the_schedule_sends():
+    """docs/graph.md lists each episode event's fields; the schedule's events have exactly those."""
+    import re
+    from pathlib import Path
+
+    from robofish_ros.core.scenarios import Scenario
+    text = (Path(__file__).resolve().parents[1] / "docs" / "graph.md").read_text()
+    text = text[text.index("## Episode event"):text.index("## Arrays of the loop")]
+    table = {m.group(1): set(re.findall(r"`(\w+)`", m.group(2)))
+             for m in re.finditer(r"^\| `(\w+)` \| (.*?) \| [^|]* \|$", text, flags=re.M)}
+    s, out, lanes = make(episodes_of("target", 1))
+    Plant(s, load_policy("builtin:td3-target", cfg=CFG)).run()
+    sent = {"start": next(c[2] for c in out.calls if c[0] == "start"), "end": out.events("end")[0],
+            "done": out.events("done")[0], "error": s.error_event("a failure")}
+    idle, iout, ilanes = make([Episode(0, "target", Scenario(start=(0, 0, 0), target=(0.3, 0.0)), "idle", 0, "idle",
+                                       None)])
+    Plant(idle, load_policy("builtin:td3-target", cfg=CFG)).run_for(30)
+    sent["goal_reached"] = iout.events("goal_reached")[0]
+    assert idle.on_goal(ilanes[0], 2.0, 1.0) == "moved"
+    sent["goal"] = idle.goal_event(ilanes[0])
+    assert {k: set(v) for k, v in sent.items()} == table

@@ -291,8 +291,7 @@ class EpisodeManager(common.GraphNode):
 
     def fail(self, text: str):
         self.get_logger().error(text)
-        self.event({"event": "error", "run": self.run_id, "episode": self.schedule.episode_index(),
-                    "message": text}, None)
+        self.event(self.schedule.error_event(text), None)
         self.exit_code, self.done = 3, True
         self.schedule.phase = "finished"
 
@@ -364,8 +363,7 @@ class EpisodeManager(common.GraphNode):
             self.get_logger().info(f"{topic}: goal ({x:.2f}, {y:.2f}){via} held until the episode starts")
         elif what == "moved":
             self.get_logger().info(f"{lane.namespace}: new goal ({x:.2f}, {y:.2f}){via}")
-            self.event({"event": "goal", "run": self.run_id, "episode": lane.index, "target": [x, y],
-                        "fish": lane.namespace}, lane)
+            self.event(self.schedule.goal_event(lane), lane)
             # latched: a reader that missed the click (a one-shot writer sends at its first match), RViz's
             # goal display, a late joiner, gets it; this node's own copy comes back equal and is ignored
             self.publish_goal(lane, x, y, self.stamp(lane.t_prev))

@@ -271,6 +271,15 @@ class Schedule:
         lane.scenario["target"] = lane.target[0].tolist()  # the start event, if sent again, carries it too
         return "moved"
 
+    def goal_event(self, lane: Lane) -> dict:
+        """The event that moves an idle fish's target (to its nodes, after :meth:`on_goal` said ``moved``)."""
+        return {"event": "goal", "run": self.run_id, "episode": lane.index, "target": lane.target[0].tolist(),
+                "fish": lane.namespace}
+
+    def error_event(self, text: str) -> dict:
+        """The event of a failed run (to every fish)."""
+        return {"event": "error", "run": self.run_id, "episode": self.episode_index(), "message": text}
+
     # -------------------------------------------------------------------- step
     def check(self, lane: Lane, now: float) -> None:
         """With the state of t_k in hand: end the episode or schedule the tick of period k. In lockstep
