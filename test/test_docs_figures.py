@@ -216,3 +216,13 @@ def test_the_generated_reports_pages_are_their_json_rendered(tmp_path):
     spec.loader.exec_module(jl)
     both = json.loads((ROOT / "reports" / "joint_load.json").read_text())
     assert jl.render(both["before"], both["after"]) == (ROOT / "reports" / "joint-load.md").read_text()
+
+
+def test_a_close_marker_with_text_beside_it_is_refused_not_swallowed(tmp_path):
+    """A close marker with text after it must not let the block run on to the next block's close (rendering
+    would replace every line in between)."""
+    (tmp_path / "r.json").write_text(json.dumps({"v": 1}))
+    page = ("<!-- figures r.json\nv = {{/v}}\n-->\n<!-- /figures --> and then prose\n\nprose kept\n"
+            "<!-- figures r.json\nw = {{/v}}\n-->\n<!-- /figures -->\n")
+    with pytest.raises(FiguresError, match=r"<page>:4: '<!-- /figures --> and then prose' inside the block opened at line 1"):
+        render(page, tmp_path)

@@ -507,8 +507,12 @@ def test_layout_is_a_foxglove_layout_of_the_graph():
             check_against_sdk(f"{pid}.layers.{name}", settings, fl.BaseRendererGridLayerSettings)
         if "cameraState" in panel:
             check_against_sdk(f"{pid}.cameraState", panel["cameraState"], fl.ThreeDeeCameraState)
+        if "publish" in panel:
+            check_against_sdk(f"{pid}.publish", panel["publish"], fl.ThreeDeePublishSettings)
     (three_d,) = kinds["3D"]
     assert three_d["followTf"] == "world"
+    # "Publish pose" sends a PoseStamped in the followed frame, world, on the goal (what the bridge takes)
+    assert three_d["publish"] == {"type": "pose", "poseTopic": "/goal_pose"}
     assert {"/markers", "/obstacles", "/path", "/tf", "/scan"} <= set(three_d["topics"])
     plotted = {p["value"] for panel in kinds["Plot"] for p in panel["paths"]}
     # README "Topics": /cpg/state data[0] is t, then λ, κ; /joint_states position; /odom twist
@@ -531,3 +535,116 @@ def test_foxglove_flags(capsys):
         with pytest.raises(SystemExit) as e:
             parse(bad)
         assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------- client publish
+async def _advertise(ws, channels):
+    await ws.send(json.dumps({"op": "advertise", "channels": channels}))
+
+
+async def _client_message(ws, channel_id: int, payload: bytes):
+    await ws.send(b"\x01" + struct.pack("<I", channel_id) + payload)
+
+
+def _goal_cdr(x: float, y: float, frame: str = "world") -> bytes:
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.serialization import serialize_message
+
+    g = PoseStamped()
+    g.header.frame_id = frame
+    g.pose.position.x, g.pose.position.y = x, y
+    g.pose.orientation.w = 1.0
+    return serialize_message(g)
+
+
+def test_server_takes_client_messages_on_the_topics_it_offers_and_refuses_the_rest():
+    """A client advertises a channel and sends CDR (opcode 1, its channel id, the payload): on an offered
+    topic, with its type, each message reaches the owner byte for byte; any other channel is refused with a
+    status message naming the topic and what may be published, and its messages go nowhere."""
+    from robofish_ros.bag.foxglove_server import FoxgloveServer
+
+    got = []
+    goal = _goal_cdr(1.0, -2.5)
+
+    async def scenario(server):
+        async with connect(server.url) as ws:
+            client = Client(ws)
+            await client.pump(lambda f: client.server_info, 5)
+            assert "clientPublish" in client.server_info["capabilities"]
+            await _advertise(ws, [{"id": 1, "topic": "/fish1/goal_pose", "encoding": "cdr",
+                                   "schemaName": "geometry_msgs/msg/PoseStamped"},
+                                  {"id": 2, "topic": "/cmd_vel", "encoding": "cdr", "schemaName": "geometry_msgs/msg/Twist"},
+                                  {"id": 3, "topic": "/fish1/goal_pose", "encoding": "json",
+                                   "schemaName": "geometry_msgs/msg/PoseStamped"},
+                                  {"id": 4, "topic": "/fish1/goal_pose", "encoding": "cdr",
+                                   "schemaName": "geometry_msgs/msg/PointStamped"}])
+            statuses = []
+            await client.pump(lambda f: isinstance(f, dict) and f.get("op") == "status"
+                              and (statuses.append(f) or len(statuses) == 3), 5)
+            for cid in (1, 2, 3, 4):
+                await _client_message(ws, cid, goal)
+            await asyncio.sleep(0.5)
+            return [s["message"] for s in statuses]
+
+    with FoxgloveServer(port=0, publishable={"/fish1/goal_pose": "geometry_msgs/msg/PoseStamped"},
+                        on_client_message=lambda t, d: got.append((t, d))) as server:
+        messages = asyncio.run(scenario(server))
+    assert got == [("/fish1/goal_pose", goal)]
+    allowed = "clients may publish: /fish1/goal_pose (geometry_msgs/msg/PoseStamped)"
+    assert f"client channel 2 on '/cmd_vel' refused: not a topic clients may publish; {allowed}" in messages
+    assert f"client channel 3 on '/fish1/goal_pose' refused: encoding 'json' (cdr only); {allowed}" in messages
+    assert (f"client channel 4 on '/fish1/goal_pose' refused: type 'geometry_msgs/msg/PointStamped' (it takes "
+            f"geometry_msgs/msg/PoseStamped); {allowed}") in messages
+    with FoxgloveServer(port=0) as server:  # no publishable topics: the capability is not offered
+
+        async def info():
+            async with connect(server.url) as ws:
+                client = Client(ws)
+                return await client.pump(lambda f: client.server_info, 5)
+
+        assert "clientPublish" not in asyncio.run(info())["capabilities"]
+
+
+@pytest.mark.timeout(180)
+def test_a_goal_published_from_foxglove_steers_the_fish(tmp_path):
+    """run_stack.py --idle --foxglove: the 3D panel's "Publish pose" (a PoseStamped in world, CDR, on
+    /goal_pose) steers the fish; a message that is not a PoseStamped is refused with a status; a goal in
+    another frame is refused by the graph's readers."""
+    sys.path.insert(0, str(ROOT / "test"))
+    from test_goals import _closest_in_bag
+    from test_graph import graph_env
+
+    env = graph_env()
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--idle", "--foxglove", "0",
+                             "--real-time-factor", "4", "--out", str(out)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+    async def scenario(url):
+        async with connect(url) as ws:
+            client = Client(ws)
+            await client.pump(lambda f: "/odom" in client.channels, 60)
+            await _advertise(ws, [{"id": 7, "topic": "/goal_pose", "encoding": "cdr",
+                                   "schemaName": "geometry_msgs/msg/PoseStamped"}])
+            await asyncio.sleep(0.3)
+            await _client_message(ws, 7, b"\x00\x01\x00\x00garbage")  # not a PoseStamped
+            status = await client.pump(lambda f: isinstance(f, dict) and f.get("op") == "status" and f, 10)
+            await _client_message(ws, 7, _goal_cdr(1.0, -2.5))
+            await asyncio.sleep(8.0)  # 32 s simulated: the goal is 2.7 m away
+            return status["message"]
+
+    try:
+        refused = asyncio.run(scenario(_served_url(out / "logs" / "foxglove_bridge.log", proc, 90)))
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
+    assert refused.startswith("message on '/goal_pose' refused: not a geometry_msgs/msg/PoseStamped in CDR"), refused
+    assert _closest_in_bag(out / "bag", (1.0, -2.5)) <= 0.3
+    log = (out / "logs" / "foxglove_bridge.log").read_text()
+    assert "clients may publish on /goal_pose" in log and "a client publishes on /goal_pose" in log

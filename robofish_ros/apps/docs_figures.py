@@ -146,6 +146,11 @@ def parse(text: str, page: str = "<page>") -> list[Block]:
         except ValueError:
             raise FiguresError(f"{page}:{i + 1}: the block opened here has no '{TEMPLATE_END}' line after its "
                                f"template or no '{CLOSE}' line after it") from None
+        for j in range(t_end + 1, close):  # a close marker with text beside it, or a missing one, would
+            # make this block swallow the page up to the next block's close when rendered
+            if lines[j].startswith(("<!-- figures", "<!-- /figures")):
+                raise FiguresError(f"{page}:{j + 1}: {lines[j]!r} inside the block opened at line {i + 1}: its "
+                                   f"'{CLOSE}' line is missing or has text beside it")
         first, *named = m["files"].split()
         files = {"": first, **dict(n.split("=", 1) for n in named)}
         blocks.append(Block(files, lines[i + 1:t_end], lines[t_end + 1:close], i + 1, t_end + 1, close))

@@ -54,10 +54,21 @@ def parse(argv):
                     "(default 8765; 0 = any free port, named in logs/foxglove_bridge.log); see docs/foxglove.md")
     ap.add_argument("--foxglove-host", default="127.0.0.1", metavar="HOST",
                     help="address the --foxglove server listens on (default 127.0.0.1, this machine only)")
+    ap.add_argument("--foxglove-publish", nargs="+", default=[], metavar="TOPIC",
+                    help="with --foxglove, topics a client may publish on besides each fish's goal_pose (which it "
+                    "always may): absolute names, TOPIC:pkg/msg/Type for any but a goal_pose; widens what a viewer "
+                    "can send into the graph, on purpose")
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     a = ap.parse_args(argv)
     if a.foxglove is None and a.foxglove_host != "127.0.0.1":
         ap.error("--foxglove-host needs --foxglove")
+    if a.foxglove_publish and a.foxglove is None:
+        ap.error("--foxglove-publish needs --foxglove")
+    from ..nodes.foxglove_bridge import client_topics
+    try:
+        client_topics(a.foxglove_publish)
+    except ValueError as e:
+        ap.error(f"--foxglove-publish {e}")
     return a
 
 
@@ -150,7 +161,8 @@ def main(argv=None) -> int:
     cfg = StackConfig(protocol=a.protocol, policy=spec, episodes=a.episodes, seed=a.seed, bag=bag, storage=a.storage,
                       real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
                       extra_params=extra, namespace=a.namespace, fish=a.fish, direct=direct,
-                      foxglove_port=a.foxglove, foxglove_host=a.foxglove_host)
+                      foxglove_port=a.foxglove, foxglove_host=a.foxglove_host,
+                      foxglove_publish=tuple(a.foxglove_publish))
     stack = Stack(cfg)
     mode = "lockstep" if rtf == 0 else f"real-time factor {rtf:g}"
     what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"

@@ -79,6 +79,8 @@ class StackConfig:
     direct: bool | None = None  # the policy drives the joints directly (no-CPG baseline); None: ask the policy
     foxglove_port: int | None = None  # serve the graph live over the Foxglove WebSocket protocol (nodes.foxglove_bridge)
     foxglove_host: str = "127.0.0.1"
+    #: topics a Foxglove client may publish on besides each fish's goal_pose (TOPIC or TOPIC:TYPE, absolute)
+    foxglove_publish: tuple[str, ...] = ()
 
     def is_direct(self) -> bool:
         if self.direct is None:
@@ -166,7 +168,9 @@ def params_for(cfg: StackConfig) -> dict:
                 # --use-sim-time, keeps every topic in the order it was published.
                 prm["use_sim_time"] = False
         if node == FOXGLOVE_BRIDGE:
-            prm.update(port=int(cfg.foxglove_port), host=cfg.foxglove_host)
+            goals = [cfg.lane_namespace(lane).rstrip("/") + "/goal_pose" for lane in cfg.lanes]
+            prm.update(port=int(cfg.foxglove_port), host=cfg.foxglove_host,
+                       client_publish=goals + list(cfg.foxglove_publish))
         prm.update(cfg.extra_params.get(node, {}))
         p[_fq(ns, node)] = {"ros__parameters": prm}
     return p

@@ -17,6 +17,12 @@ subscribe and unsubscribe (``on_subscription(topic, subscribed)``, called from f
 and decides itself when a latched message is sent again (``replay``): a reader created for the
 first client gets the publishers' history from DDS, so only a client joining an existing reader
 needs the copy kept here.
+
+Client publish (foxglove_bridge's ``ClientPublish``, what the 3D panel's "Publish pose" tool uses):
+with ``publishable`` (topic -> type) a client may advertise a channel on one of those topics, in
+``cdr`` with that type's schema name, and send messages on it; each reaches ``on_client_message(topic,
+data)`` (from foxglove-sdk's threads). Any other channel is refused with a status message to the
+clients naming the topic and what is allowed, and its messages are dropped.
 """
 
 from __future__ import annotations
@@ -53,15 +59,26 @@ class _Listener:
         if self.server.on_subscription is not None and not self.server.closed:
             self.server.on_subscription(channel.topic, False)
 
+    def on_client_advertise(self, client, channel) -> None:
+        self.server._client_advertise(client.id, channel)
+
+    def on_client_unadvertise(self, client, client_channel_id: int) -> None:
+        self.server._client_channels.pop((client.id, client_channel_id), None)
+
+    def on_message_data(self, client, client_channel_id: int, data: bytes) -> None:
+        self.server._client_data(client.id, client_channel_id, data)
+
 
 class FoxgloveServer:
     """One Foxglove WebSocket server with its own foxglove-sdk context (several may run in one process)."""
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, name: str = "robofish_ros",
-                 on_subscription=None):
+                 on_subscription=None, publishable: dict[str, str] | None = None, on_client_message=None):
         """``on_subscription(topic, subscribed: bool)``: called from foxglove-sdk's threads on each
         client's subscribe (True) and unsubscribe (False); with it, latched messages are sent again only
-        on ``replay``. Without it, a subscribing client gets the newest latched message by itself."""
+        on ``replay``. Without it, a subscribing client gets the newest latched message by itself.
+        ``publishable``: topic -> type a client may publish (client publish on; None: off), each message
+        handed to ``on_client_message(topic, data)``."""
         import foxglove
 
         if not 0 <= int(port) <= 65535:
@@ -76,10 +93,17 @@ class FoxgloveServer:
         self._timers: list[threading.Timer] = []
         self.host = host
         self.on_subscription = on_subscription
+        self.publishable = {t: normalize_type(m) for t, m in (publishable or {}).items()}
+        self.on_client_message = on_client_message
+        self._client_channels: dict[tuple[int, int], str | None] = {}  # (client, channel) -> topic; None: refused
+        self.refused: list[str] = []  # the refusals sent to clients, in order
         self.closed = False
+        from foxglove.websocket import Capability
+
+        caps = [Capability.ClientPublish] if publishable is not None else []
         try:
             self._server = foxglove.start_server(name=name, host=host, port=int(port), context=self._context,
-                                                 server_listener=_Listener(self),
+                                                 server_listener=_Listener(self), capabilities=caps,
                                                  supported_encodings=[MESSAGE_ENCODING])
         except RuntimeError as e:  # FoxgloveError: bind failed, host unknown
             raise LiveViewError(f"foxglove server on {host}:{port}: {e}") from None
@@ -160,6 +184,40 @@ class FoxgloveServer:
             data, t = self._latched.get(topic), self._latched_time.get(topic, 0)
         if data is not None and not self.closed:
             self._channels[topic].log(data, log_time=t)
+
+    # -- client publish -------------------------------------------------------------------------
+
+    def _client_advertise(self, client_id: int, channel) -> None:
+        """A client's channel: taken if its topic, encoding and schema are ones it may publish, else refused
+        with a status message (its messages are then dropped)."""
+        want = self.publishable.get(channel.topic)
+        schema = normalize_type(channel.schema_name) if channel.schema_name else ""
+        if want is not None and channel.encoding == MESSAGE_ENCODING and schema == want:
+            self._client_channels[(client_id, channel.id)] = channel.topic
+            return
+        self._client_channels[(client_id, channel.id)] = None
+        allowed = ", ".join(f"{t} ({m})" for t, m in sorted(self.publishable.items())) or "none"
+        why = (f"encoding {channel.encoding!r} (cdr only)" if want is not None and channel.encoding != MESSAGE_ENCODING
+               else f"type {channel.schema_name!r} (it takes {want})" if want is not None
+               else "not a topic clients may publish")
+        self._status(f"client channel {channel.id} on {channel.topic!r} refused: {why}; clients may publish: "
+                     f"{allowed}")
+
+    def _client_data(self, client_id: int, channel_id: int, data: bytes) -> None:
+        topic = self._client_channels.get((client_id, channel_id))
+        if topic is not None and self.on_client_message is not None and not self.closed:
+            self.on_client_message(topic, bytes(data))
+
+    def _status(self, text: str, warning: bool = True) -> None:
+        from foxglove.websocket import StatusLevel
+
+        self.refused.append(text)
+        if not self.closed:
+            self._server.publish_status(text, StatusLevel.Warning if warning else StatusLevel.Info)
+
+    def refuse_message(self, topic: str, text: str) -> None:
+        """A client's message the owner could not use (it does not decode): say so to the clients."""
+        self._status(f"message on {topic!r} refused: {text}")
 
     # -- close ----------------------------------------------------------------------------------
 

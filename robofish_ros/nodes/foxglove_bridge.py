@@ -32,6 +32,13 @@ runs at niceness ``nice`` (10)
 so that it takes the CPU the nodes leave; a starved bridge loses messages (best effort), the loop
 does not wait. ``robofish bench graph --foxglove`` measures the difference.
 
+Client publish (``client_publish``: the topics a client may publish on, each ``TOPIC`` or
+``TOPIC:TYPE``; a name ending in ``goal_pose`` is a geometry_msgs/msg/PoseStamped): a client's
+channel on one of them, in ``cdr`` with that type, is published into the graph as a default-QoS
+writer (reliable, volatile, depth 10: RViz's and foxglove_bridge's) once its message decodes as the
+type; every other channel is refused with a status message to the client. run_stack.py --foxglove
+offers each fish's goal_pose (the 3D panel's "Publish pose" tool, preset in the shipped layout).
+
 Bound to 127.0.0.1 unless ``host`` says otherwise. A port that cannot be bound is one error line and
 exit code 2. ``port:=0`` takes any free port; the log line ``serving on ws://HOST:PORT`` names it.
 """
@@ -55,6 +62,28 @@ from .topic_discovery import TopicDiscovery, latched, matching_qos
 
 SUBSCRIPTION_DEPTH = 100  # absorbs a burst while the bridge is descheduled; best effort drops beyond it
 DEFAULT_NICE = 10  # a viewer yields the CPU to the loop (CFS: a nice-10 process weighs ~1/10 of a nice-0 one)
+
+
+GOAL_TYPE = "geometry_msgs/msg/PoseStamped"
+
+
+def client_topics(entries) -> dict[str, str]:
+    """``client_publish`` -> topic -> type: each entry TOPIC (a ...goal_pose: PoseStamped) or TOPIC:TYPE, the
+    topic absolute; '' entries are none."""
+    out = {}
+    for entry in entries:
+        entry = entry.strip()
+        if not entry:
+            continue
+        topic, _, msgtype = entry.partition(":")
+        if not topic.startswith("/"):
+            raise ValueError(f"{entry!r}: give the topic's absolute name (/fish1/goal_pose)")
+        if not msgtype:
+            if topic.rpartition("/")[2] != "goal_pose":
+                raise ValueError(f"{entry!r}: name the type, TOPIC:pkg/msg/Type (only a goal_pose's is known)")
+            msgtype = GOAL_TYPE
+        out[topic] = msgtype
+    return out
 
 
 class FoxgloveBridge(Node):
@@ -90,9 +119,19 @@ class FoxgloveBridge(Node):
             "discovery_period", 0.5, desc("seconds of wall time between topic discoveries",
                                           floating_point_range=[FloatingPointRange(from_value=0.05,
                                                                                    to_value=60.0)])).value
+        publish = self.declare_parameter(
+            "client_publish", [""], desc("topics a client may publish on (absolute names), each TOPIC or TOPIC:TYPE "
+                                         "(a ...goal_pose is a geometry_msgs/msg/PoseStamped); [''] = none")).value
         if not host.strip():
             self._fail("host '': expected an address or host name, e.g. 127.0.0.1")
             return
+        try:
+            publishable = client_topics(publish)
+        except ValueError as e:
+            self._fail(f"client_publish: {e}")
+            return
+        self._client_pubs: dict[str, object] = {}
+        self._client_messages: queue.SimpleQueue = queue.SimpleQueue()  # (topic, data) from foxglove-sdk
         self._watchers: dict[str, int] = {}  # channel -> clients subscribed to it (not _clients: Node has that)
         self._discovery = TopicDiscovery(self)
         self._tf_sources: set[str] = set()
@@ -100,13 +139,16 @@ class FoxgloveBridge(Node):
         self._tf_errors = 0
         try:
             self.server = FoxgloveServer(host=host, port=port, name="robofish_ros foxglove_bridge",
-                                         on_subscription=self._on_subscription)
+                                         on_subscription=self._on_subscription,
+                                         publishable=publishable or None,
+                                         on_client_message=lambda t, d: self._client_messages.put((t, d)))
         except LiveViewError as e:
             self._fail(str(e))
             return
         self.create_timer(period, self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"serving on {self.server.url} (Foxglove WebSocket protocol; "
-                               "open it in Foxglove: Open connection > Foxglove WebSocket)")
+                               "open it in Foxglove: Open connection > Foxglove WebSocket)"
+                               + (f"; clients may publish on {', '.join(sorted(publishable))}" if publishable else ""))
         self._discover()
 
     def _fail(self, text: str) -> None:
@@ -199,9 +241,37 @@ class FoxgloveBridge(Node):
                                           throttle_duration_sec=2.0)
 
     # ------------------------------------------------------------------ close
+    def _publish_client_messages(self) -> None:
+        """A client's messages into the graph, on this node's thread: each decoded as its type first (a
+        message that does not decode is refused, with a status message to the client)."""
+        from rclpy.serialization import deserialize_message
+
+        from .topic_discovery import message_class
+
+        while True:
+            try:
+                topic, data = self._client_messages.get_nowait()
+            except queue.Empty:
+                return
+            msgtype = self.server.publishable[topic]
+            cls = message_class(msgtype)
+            try:
+                deserialize_message(data, cls)
+            except Exception as e:  # rclpy raises its own errors for bytes that are not the type's CDR
+                self.server.refuse_message(topic, f"not a {msgtype} in CDR ({type(e).__name__})")
+                self.get_logger().warning(f"client message on {topic} refused: not a {msgtype} in CDR",
+                                          throttle_duration_sec=2.0)
+                continue
+            if topic not in self._client_pubs:
+                self._client_pubs[topic] = self.create_publisher(cls, topic, 10)  # default QoS, as RViz
+                self.get_logger().info(f"a client publishes on {topic} ({msgtype})")
+            self._client_pubs[topic].publish(data)
+
     def poll(self):
         if not self._requests.empty():
             self._serve_requests()
+        if not self._client_messages.empty():
+            self._publish_client_messages()
         return None
 
     def close(self) -> None:
