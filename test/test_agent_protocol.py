@@ -28,8 +28,9 @@ def test_td3_and_ppo_have_the_protocols_signatures(name):
 
 
 def test_one_dispatch_from_algorithm_to_class():
-    assert {algo: agent_class(algo) for algo in ALGOS} == {"td3": TD3, "ddpg": TD3, "ppo": PPO, "td3-nocpg": TD3}
-    with pytest.raises(ValueError, match=r"^unknown algo 'sac' \(expected one of td3, ddpg, ppo, td3-nocpg\)$"):
+    assert {algo: agent_class(algo) for algo in ALGOS} == {"td3": TD3, "ddpg": TD3, "ppo": PPO, "td3-nocpg": TD3,
+                                                           "td3-kappa": TD3}
+    with pytest.raises(ValueError, match=r"^unknown algo 'sac' \(expected one of td3, ddpg, ppo, td3-nocpg, td3-kappa\)$"):
         agent_class("sac")
 
 

@@ -199,23 +199,35 @@ def test_an_absent_key_reads_as_null_only_where_the_block_says_so(tmp_path):
         render(page.replace("/rows/", "/rows_/"), tmp_path)
 
 
-def test_the_generated_reports_pages_are_their_json_rendered(tmp_path):
+def test_the_generated_reports_pages_are_their_json_rendered():
     """reports/REPORT.md and reports/joint-load.md are renderings of the JSON beside them, never edited by
-    hand: a number that disagrees with its file fails here."""
+    hand: a number that disagrees with its file fails here (the verdicts as reports/verdicts.json holds them;
+    that they follow from the seeds studies: the slow test below)."""
     import importlib.util
-    import shutil
 
-    from robofish_ros.apps.report import render_file
-    for name in ("results.json", "seeds.json", "robustness.json", "robustness-circle.json", "verdicts.json",
-                 "seeds-target-hard.json", "seeds-target-current.json"):
-        if (ROOT / "reports" / name).is_file():
-            shutil.copy(ROOT / "reports" / name, tmp_path / name)
-    assert render_file(tmp_path / "results.json").read_text() == (ROOT / "reports" / "REPORT.md").read_text()
+    from robofish_ros.apps import report
+    reports = ROOT / "reports"
+    R = json.loads((reports / "results.json").read_text())
+    R["robustness"] = report._robustness(reports)
+    R["seeds"] = json.loads((reports / "seeds.json").read_text())
+    R["verdicts"] = json.loads((reports / "verdicts.json").read_text())
+    assert report.render(R) == (reports / "REPORT.md").read_text()
     spec = importlib.util.spec_from_file_location("joint_load_figures", ROOT / "scripts" / "joint_load_figures.py")
     jl = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(jl)
-    both = json.loads((ROOT / "reports" / "joint_load.json").read_text())
-    assert jl.render(both["before"], both["after"]) == (ROOT / "reports" / "joint-load.md").read_text()
+    both = json.loads((reports / "joint_load.json").read_text())
+    assert jl.render(both["before"], both["after"]) == (reports / "joint-load.md").read_text()
+
+
+@pytest.mark.slow
+def test_the_verdicts_follow_from_the_seeds_studies(tmp_path):
+    import shutil
+
+    from robofish_ros.apps import report
+    for name in report.SEED_STUDIES.values():
+        shutil.copy(ROOT / "reports" / name, tmp_path / name)
+    report._verdicts(tmp_path)
+    assert json.loads((tmp_path / "verdicts.json").read_text()) == json.loads((ROOT / "reports" / "verdicts.json").read_text())
 
 
 def test_a_close_marker_with_text_beside_it_is_refused_not_swallowed(tmp_path):

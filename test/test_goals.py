@@ -71,7 +71,8 @@ def _closest_in_bag(bag: Path, goal) -> float:
                    for _, _, m in b.messages(["/odom"]))
 
 
-def _one_goal_at_start_up(tmp_path):
+def _one_goal_at_start_up(tmp_path, then=None):
+    """A fresh idle stack and, at once, a one-shot goal; ``then(env, client)`` runs on the live stack after."""
     env = graph_env()
     stack = _idle_stack(env, tmp_path / "run")
     try:
@@ -82,6 +83,8 @@ def _one_goal_at_start_up(tmp_path):
         client = Client(env)
         try:  # 20 s of simulated time at 4x real time: the goal is 2.7 m away, a straight swim takes 7 s
             client.spin_until(lambda: False, 5.0)
+            if then is not None:
+                then(env, client)
         finally:
             client.close()
     finally:
@@ -90,11 +93,25 @@ def _one_goal_at_start_up(tmp_path):
     logs = _logs(tmp_path / "run")
     assert d <= 0.3, (f"the fish never came within 0.3 m of the goal sent at start-up (closest {d:.2f} m)\n"
                       f"{logs.get('episode_manager', '')[-2000:]}\n{err[-2000:]}")
+    return logs
+
+
+def _another_frame_is_refused_by_every_reader(env, client):
+    r = ros2(env, "topic", "pub", "--once", "-w", "2", "/goal_pose", "geometry_msgs/msg/PoseStamped",
+             _pose(-4.0, 4.0, frame="base_link"), timeout=60)
+    assert r.returncode == 0, r.stderr[-2000:]
+    for node in ("/policy", "/episode_manager"):
+        assert (_diagnostics(client, node, "rejected_goal", 30) or 0) >= 1, node
 
 
 @pytest.mark.timeout(300)
-def test_a_goal_sent_while_the_stack_comes_up_steers_the_fish(tmp_path):
-    _one_goal_at_start_up(tmp_path)
+def test_a_goal_sent_while_the_stack_comes_up_steers_the_fish_and_another_frame_is_refused(tmp_path):
+    """Whichever reader of goal_pose the one-shot writer matched first, the fish swims to the goal; a goal in
+    another frame is then refused and counted by every reader, the policy included, and taken by none."""
+    logs = _one_goal_at_start_up(tmp_path, _another_frame_is_refused_by_every_reader)
+    assert "goal in frame 'base_link' refused" in logs["episode_manager"], logs["episode_manager"][-2000:]
+    assert "frame 'base_link' is not 'world'" in logs["policy"], logs["policy"][-2000:]
+    assert "(-4.00, 4.00)" not in logs["episode_manager"].replace("refused", "")
 
 
 @pytest.mark.slow
@@ -124,38 +141,17 @@ def _diagnostics(client, node: str, key: str, seconds: float) -> int | None:
 
 
 @pytest.mark.timeout(300)
-def test_goals_in_another_frame_and_a_protocols_goals_are_refused_and_counted(tmp_path):
-    """A goal in another frame is refused by every reader of goal_pose, the policy included; in a protocol
-    run (not --idle) the protocol owns the goal: the episode manager refuses an outside one, counts it on
-    /diagnostics and says why; the fish keeps to the protocol's target."""
-    env = graph_env()
-    stack = _idle_stack(env, tmp_path / "idle")
-    try:
-        client = Client(env)
-        try:
-            assert _closest(client, (0.0, 0.0), 120, until=1.0) <= 1.0  # up and swimming
-            r = ros2(env, "topic", "pub", "--once", "-w", "2", "/goal_pose", "geometry_msgs/msg/PoseStamped",
-                     _pose(*GOAL, frame="base_link"), timeout=60)
-            assert r.returncode == 0, r.stderr[-2000:]
-            for node in ("/policy", "/episode_manager"):
-                assert (_diagnostics(client, node, "rejected_goal", 30) or 0) >= 1, node
-            assert (_diagnostics(client, "/policy", "goals", 5) or 0) == 0  # never taken
-        finally:
-            client.close()
-    finally:
-        _, err = _stop(stack)
-    logs = _logs(tmp_path / "idle")
-    assert "goal in frame 'base_link' refused" in logs["episode_manager"], logs["episode_manager"][-2000:]
-    assert "frame 'base_link' is not 'world'" in logs["policy"], logs["policy"][-2000:]
-
+def test_a_protocols_run_refuses_an_outside_goal_and_counts_it(tmp_path):
+    """In a protocol run (not --idle) the protocol owns the goal: the episode manager refuses an outside one,
+    counts it on /diagnostics and says why; the fish keeps to the protocol's target."""
     env = graph_env()
     proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--episodes", "1",
-                             "--real-time-factor", "1", "--out", str(tmp_path / "protocol"), "--json"], env=env,
+                             "--real-time-factor", "4", "--out", str(tmp_path / "protocol"), "--json"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         client = Client(env)
         try:
-            assert _closest(client, (0.0, 0.0), 120, until=1.0) <= 1.0
+            assert _closest(client, (0.0, 0.0), 120, until=1.0) <= 1.0  # up and swimming
             r = ros2(env, "topic", "pub", "--once", "-w", "2", "/goal_pose", "geometry_msgs/msg/PoseStamped",
                      _pose(*GOAL), timeout=60)
             assert r.returncode == 0, r.stderr[-2000:]

@@ -59,6 +59,25 @@ RANGES = {"seed": (0, 2**31 - 1), "episodes": (0, 100000), "real_time_factor": (
           "path_every": (1, 1000), "shared_graph_timeout": (0.5, 3600.0)}
 
 
+def run_episodes(protocol: str, seed: int, n_episodes: int, start, target, cfg) -> list[Episode]:
+    """Every episode of the run, in order: each protocol's (the first ``n_episodes``; 0: all), or with
+    ``protocol`` '' the one open-ended episode from ``start`` toward ``target``."""
+    if not protocol:
+        sc = Scenario(start=tuple(float(v) for v in start), target=(float(target[0]), float(target[1]))).validate()
+        return [Episode(0, "target", sc, "idle", 0, "idle", None)]
+    out = []
+    for name in protocol.split(","):
+        if name not in protocols.PROTOCOLS:
+            raise SystemExit(f"episode_manager: parameter protocol must be one of {protocols.PROTOCOLS} "
+                             f"(comma-separated) or '', got {protocol!r}")
+        p = protocols.build(name, seed, cfg)
+        if n_episodes:
+            p = p.head(n_episodes)
+        out += [Episode(len(out) + j, p.task, sc, g, int(s), name, p.time_limit)
+                for j, (sc, g, s) in enumerate(zip(p.scenarios, p.groups, p.noise_seeds))]
+    return out
+
+
 #: wall seconds a lane remembers a goal sample it decided: longer than a node's forward takes to arrive
 GOAL_SEEN_S = 2.0
 #: the goal samples a lane remembers having published itself (one per episode and per move)
@@ -173,7 +192,7 @@ class EpisodeManager(common.GraphNode):
         self.coll = self.cfg.num("tasks.reward_obstacle.collision_clearance")
         self.half_width = self.cfg.num("fish.geometry.body_half_width")
         self.run_id = uuid.uuid4().hex[:12]
-        episodes = self._episodes()
+        episodes = run_episodes(self.protocol, self.seed, self.n_episodes, self.start_pose, self.idle_target, self.cfg)
         names = [n.strip("/") for n in self.fish_names] or [""]
         if len(set(names)) != len(names) or (len(names) > 1 and "" in names):
             raise SystemExit(f"episode_manager: parameter fish must name distinct, non-empty namespaces "
@@ -208,24 +227,6 @@ class EpisodeManager(common.GraphNode):
             self.wait_until_acknowledged(self.publishers)
 
     # ---------------------------------------------------------------- set-up
-    def _episodes(self) -> list[Episode]:
-        """Every episode of the run, in order."""
-        if not self.protocol:
-            tgt = [float(v) for v in self.idle_target]
-            sc = Scenario(start=tuple(float(v) for v in self.start_pose), target=(tgt[0], tgt[1])).validate()
-            return [Episode(0, "target", sc, "idle", 0, "idle", None)]
-        out = []
-        for name in self.protocol.split(","):
-            if name not in protocols.PROTOCOLS:
-                raise SystemExit(f"episode_manager: parameter protocol must be one of {protocols.PROTOCOLS} "
-                                 f"(comma-separated) or '', got {self.protocol!r}")
-            p = protocols.build(name, self.seed, self.cfg)
-            if self.n_episodes:
-                p = p.head(self.n_episodes)
-            out += [Episode(len(out) + j, p.task, sc, g, int(s), name, p.time_limit)
-                    for j, (sc, g, s) in enumerate(zip(p.scenarios, p.groups, p.noise_seeds))]
-        return out
-
     @property
     def idle(self) -> bool:
         return not self.protocol

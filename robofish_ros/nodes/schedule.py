@@ -110,6 +110,48 @@ class Outputs(Protocol):
     def stalled(self, lane: Lane) -> str: ...  # which node holds the fish's loop up (graph health)
 
 
+def done_event(s: "Schedule") -> dict:
+    """The run's last event: its counts and the periods' round-trip latency."""
+    lat = np.asarray(s.latencies) * 1e3
+    return {"event": "done", "run": s.run_id, "episodes": len(s.episodes), "fish": len(s.lanes),
+            "late_periods": s.late, "periods": s.ticks, "simulated_s": s.sim_total, "episode_wall_s": s.run_wall,
+            "period_latency_ms_p50": float(np.percentile(lat, 50)) if len(lat) else None,
+            "period_latency_ms_p99": float(np.percentile(lat, 99)) if len(lat) else None}
+
+
+def ack_stall_text(s: "Schedule") -> str:
+    """The failure of a wave whose start some nodes never acknowledged, naming them."""
+    missing = [n for lane in s.lanes if not lane.ended
+               for n, short in zip(lane.node_names, s.nodes) if short not in lane.acks]
+    return (f"episode {s.episode_list()}: {' and '.join(missing)} stalled (no acknowledgement of the episode's start "
+            f"within {s.stall_timeout:g} s)")
+
+
+def start_event(s: "Schedule", lane: Lane) -> dict:
+    """The lane's episode start: everything a node needs to reset to it (its scenario, noise seed, offset)."""
+    ep = lane.episode
+    return {"event": "start", "run": s.run_id, "episode": ep.index, "protocol": ep.protocol,
+            "seed": s.start_fields.get("seed"), "task": ep.task, "group": ep.group, "noise_seed": ep.noise_seed,
+            "direct": s.direct, "policy": s.start_fields.get("policy"), "control_period": s.period,
+            "real_time_factor": s.rtf, "max_steps": lane.max_steps, "time_offset_ns": s.offset_ns,
+            "fish": lane.namespace, "scenario": lane.scenario}
+
+
+def period_outcome(s: "Schedule", lane: Lane, S, INP) -> str | None:
+    """The lane's episode end at the state of t_k (None: it goes on), by the tasks' own pure function; keeps the
+    pose for the display."""
+    x, y, psi = S[:, layout.X], S[:, layout.Y], S[:, layout.PSI]
+    lane.last_pose = (x, y, psi, s.model.joint_angles(S, INP))
+    d, _ = observation_functions.target_geometry(x, y, psi, lane.target)
+    clear = np.full(1, np.inf)
+    if lane.episode.task == "obstacle":
+        clear = observation_functions.hull_clearance(x, y, psi, lane.last_pose[3], *lane.obstacles, s.model.P,
+                                                     s.half_width)
+    ends = observation_functions.episode_end(lane.episode.task, lane.k, lane.max_steps, d, clear, s.goal_radius,
+                                             s.coll)
+    return observation_functions.outcome_of(*ends)
+
+
 class Schedule:
     """The run's episodes through the fish's lanes. ``model`` (core.sim.FishModel) gives the period's end
     time and the joint angles of a state; ``limits`` the episode ends' thresholds."""
@@ -127,15 +169,13 @@ class Schedule:
         self.phase = "discover"
         self.wave = -1
         self.offset_ns = 0
-        self.waiting_since = 0.0
-        self.last_start_pub = 0.0
+        self.waiting_since = self.last_start_pub = 0.0  # wall times: the wave's start, the last start sent
         self.wall0 = None
         self.clock_ns = -1
-        self.late = 0
-        self.ticks = 0
+        self.late = self.ticks = 0  # periods late, periods ticked
         self.latencies: list[float] = []
-        self.sim_total = 0.0
-        self.run_wall = 0.0  # wall time inside waves (acks to end), for the real-time factor
+        # simulated seconds of the ended episodes; wall time inside waves (acks to end), for the real-time factor
+        self.sim_total = self.run_wall = 0.0
         #: an idle fish's goal that came before its episode (by lane name): its episode starts there
         self.held_goals: dict[str, tuple[float, float]] = {}
 
@@ -145,12 +185,6 @@ class Schedule:
 
     def episode_list(self) -> str:
         return ", ".join(str(lane.index) for lane in self.running()) or "-"
-
-    def episode_index(self):
-        """The episode an error belongs to (one fish), or None."""
-        if len(self.lanes) != 1 or self.lanes[0].episode is None:
-            return None
-        return self.lanes[0].index
 
     # ------------------------------------------------------------------- waves
     def start(self, now: float) -> None:
@@ -185,11 +219,7 @@ class Schedule:
         lane.held_goal = held
         lane.target = np.asarray(lane.scenario["target"], float).reshape(1, 2)
         lane.obstacles = obstacle_slots(lane.scenario)
-        lane.start_ev = {"event": "start", "run": self.run_id, "episode": ep.index, "protocol": ep.protocol,
-                         "seed": self.start_fields.get("seed"), "task": ep.task, "group": ep.group,
-                         "noise_seed": ep.noise_seed, "direct": self.direct, "policy": self.start_fields.get("policy"),
-                         "control_period": self.period, "real_time_factor": self.rtf, "max_steps": lane.max_steps,
-                         "time_offset_ns": self.offset_ns, "fish": lane.namespace, "scenario": lane.scenario}
+        lane.start_ev = start_event(self, lane)
 
     def send_starts(self, now: float) -> None:
         self.last_start_pub = now
@@ -198,14 +228,8 @@ class Schedule:
                 self.out.send_start(lane)
 
     def finish(self) -> None:
-        lat = np.asarray(self.latencies) * 1e3
-        done = {"event": "done", "run": self.run_id, "episodes": len(self.episodes), "fish": len(self.lanes),
-                "late_periods": self.late, "periods": self.ticks, "simulated_s": self.sim_total,
-                "episode_wall_s": self.run_wall,
-                "period_latency_ms_p50": float(np.percentile(lat, 50)) if len(lat) else None,
-                "period_latency_ms_p99": float(np.percentile(lat, 99)) if len(lat) else None}
         self.phase = "finished"
-        self.out.event(done, None)
+        self.out.event(done_event(self), None)
 
     def end(self, lane: Lane, outcome: str, now: float) -> None:
         ev = {"event": "end", "run": self.run_id, "episode": lane.index, "outcome": outcome, "t": lane.t_k,
@@ -278,7 +302,8 @@ class Schedule:
 
     def error_event(self, text: str) -> dict:
         """The event of a failed run (to every fish)."""
-        return {"event": "error", "run": self.run_id, "episode": self.episode_index(), "message": text}
+        one = self.lanes[0] if len(self.lanes) == 1 and self.lanes[0].episode is not None else None
+        return {"event": "error", "run": self.run_id, "episode": one and one.index, "message": text}
 
     # -------------------------------------------------------------------- step
     def check(self, lane: Lane, now: float) -> None:
@@ -302,16 +327,7 @@ class Schedule:
             for old in [k for k in rows if k < key]:
                 del rows[old]
         S, INP = wire.states_from_rows(np.asarray([fish]), np.asarray([cpg]), self.direct)
-        x, y, psi = S[:, layout.X], S[:, layout.Y], S[:, layout.PSI]
-        lane.last_pose = (x, y, psi, self.model.joint_angles(S, INP))
-        task = lane.episode.task
-        d, _ = observation_functions.target_geometry(x, y, psi, lane.target)
-        clear = np.full(1, np.inf)
-        if task == "obstacle":
-            clear = observation_functions.hull_clearance(x, y, psi, lane.last_pose[3], *lane.obstacles,
-                                                         self.model.P, self.half_width)
-        ends = observation_functions.episode_end(task, lane.k, lane.max_steps, d, clear, self.goal_radius, self.coll)
-        outcome = observation_functions.outcome_of(*ends)
+        outcome = period_outcome(self, lane, S, INP)
         if outcome == "success" and self.idle:
             self.out.event({"event": "goal_reached", "run": self.run_id, "episode": lane.index, "t": lane.t_k,
                             "fish": lane.namespace}, lane)
@@ -358,10 +374,7 @@ class Schedule:
         (None: nothing due but inputs)."""
         if self.phase == "ack":
             if now - self.waiting_since > self.stall_timeout:
-                missing = [n for lane in self.lanes if not lane.ended
-                           for n, short in zip(lane.node_names, self.nodes) if short not in lane.acks]
-                self.out.fail(f"episode {self.episode_list()}: {' and '.join(missing)} stalled (no acknowledgement "
-                              f"of the episode's start within {self.stall_timeout:g} s)")
+                self.out.fail(ack_stall_text(self))
             elif now - self.last_start_pub > RESEND_STARTS_S:
                 self.send_starts(now)
             return 0.1
