@@ -482,6 +482,8 @@ def _bag_eval(sub) -> None:
     be.add_argument("--out", type=_out_dir("--out"), help="folder for episodes.csv and summary.json")
     be.add_argument("--list", action="store_true", help="print one line per episode")
     be.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="write the protocol's figure")
+    be.add_argument("--strict", action="store_true",
+                    help="a damaged chunk is one error (default: skipped and named, its episodes left out)")
     _finish(be, _app("bag_eval"), progress=False)
 
 

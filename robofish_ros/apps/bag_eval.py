@@ -53,15 +53,17 @@ def _runs(rows: list[list[float]]) -> list[list[list[float]]]:
     return runs
 
 
-def read_bag(path) -> dict:
+def read_bag(path, strict: bool = False) -> dict:
     """Episodes of a bag: [{'start': ev, 'end': ev | None, 'fish': rows, 'cpg': rows}] of every fish, runs in
-    the order they ran and each run's in its episode order, plus what was missing."""
-    with open_bag(path) as b:
+    the order they ran and each run's in its episode order, plus what was missing and the damaged chunks
+    skipped (``strict``: a damaged chunk is one BagError instead)."""
+    with open_bag(path, strict=strict) as b:
         spaces = fish_namespaces(b.info.topics)
         if not spaces:
             raise BagError(f"{path}: no episode start events on {TOPIC_EVENT} in any namespace "
                            "(is it a robofish_ros bag?)")
         parts = [_read_fish(b, path, ns) for ns in spaces]
+        damage = list(b.damage)
     episodes = [e for p in parts for e in p["episodes"]]
     run_began: dict = {}  # each run's first start in any namespace: runs in the order they ran
     for e in episodes:
@@ -70,7 +72,7 @@ def read_bag(path) -> dict:
     episodes.sort(key=lambda e: (run_began[str(e["start"].get("run"))], str(e["start"].get("run")),
                                  e["start"]["episode"]))
     return {"episodes": episodes, "missing": [m for p in parts for m in p["missing"]],
-            "started": sum(p["started"] for p in parts), "fish": spaces}
+            "started": sum(p["started"] for p in parts), "fish": spaces, "damage": damage}
 
 
 def _read_fish(b, path, ns: str) -> dict:
@@ -102,8 +104,15 @@ def _read_fish(b, path, ns: str) -> dict:
     keys = sorted(starts, key=lambda k: (started_at[k], str(k[0]), k[1]))
     fr, cr = _runs(fish), _runs(cpg)
     out, missing = [], []
+    # states are told apart by episode in order: past a skipped chunk that order cannot be trusted (a lost first
+    # state shifts every later episode's), so every episode from the first damaged log time on is left out
+    lost_from = min((d["start_ns"] for d in b.damage), default=None)
     for j, key in enumerate(keys):
         ev, end = starts[key], ends.get(key)
+        if lost_from is not None and ended_at.get(key, lost_from) >= lost_from:
+            missing.append({"episode": ev["episode"], "fish": ns.rstrip("/") or "/",
+                            "reason": "at or after a damaged chunk that was skipped"})
+            continue
         f = fr[j] if j < len(fr) else []
         c = cr[j] if j < len(cr) else []
         steps = end["steps"] if end else None
@@ -158,9 +167,9 @@ def evaluate_bag(path, cfg=None, protocol: str | None = None):
     return runs[key]
 
 
-def evaluate_bag_all(path, cfg=None) -> dict:
+def evaluate_bag_all(path, cfg=None, strict: bool = False) -> dict:
     """{protocol: (EvalResult, summary)} for every protocol with complete episodes in the bag."""
-    data = read_bag(path)
+    data = read_bag(path, strict)
     eps = data["episodes"]
     if not eps:
         raise BagError(f"{path}: {data['started']} episode(s) started but none is complete in the bag: "
@@ -198,7 +207,7 @@ def _evaluate(path, eps, data, cfg, model):
     s["diverged"] = sum(m["diverged"] for m in res.episodes)
     s["timeouts"] = sum(m["timeout"] for m in res.episodes)
     s.update(bag=str(path), episodes_in_bag=data["started"], episodes_missing=data["missing"],
-             episode_metrics=res.episodes)
+             damaged_chunks=data["damage"], episode_metrics=res.episodes)
     return res, s
 
 
@@ -215,7 +224,7 @@ def plot_result(res, path, title: str) -> Path:
 
 def command(a) -> int:
     try:
-        runs = evaluate_bag_all(a.bag)
+        runs = evaluate_bag_all(a.bag, strict=getattr(a, "strict", False))
     except BagError as e:
         emit({"error": str(e)}, a.json, [f"bag-eval: {e}"])
         return 2
@@ -234,6 +243,9 @@ def command(a) -> int:
             tmp.replace(d / "summary.json")
             lines.append(f"  wrote {d / 'episodes.csv'} and {d / 'summary.json'}")
         out[name] = s
+    for d in next(iter(runs.values()))[1]["damaged_chunks"]:
+        lines.append(f"  skipped: {d['file']}: the chunk at byte {d['offset']} (log times {d['start_ns']} to "
+                     f"{d['end_ns']} ns, its messages lost): {d['reason']}")
     missing = next(iter(runs.values()))[1]["episodes_missing"]
     if missing:
         lines.append(f"  partial: {len(missing)} episode(s) not complete in the bag: "

@@ -11,8 +11,10 @@ wrote (its Foxy-era ``talker`` test bags, metadata version 4), so it is used onl
 from __future__ import annotations
 
 import heapq
+import os
 import sqlite3
 import struct
+import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -352,25 +354,51 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise BagError(f"MCAP chunk compression {compression!r} not supported (zstd, lz4 or none)")
 
 
-def _chunk_messages(f, index, wanted: dict[int, str] | None, start, stop) -> list[tuple]:
-    """(log time, sequence in file, topic, data) of one chunk's messages that pass the filters."""
-    f.seek(index.chunk_start_offset)
+class ChunkDamage(ValueError):
+    """One MCAP chunk that cannot be read as written (bad bytes, a bogus length, a failed CRC)."""
+
+
+def _chunk_messages(f, index, wanted: dict[int, str] | None, start, stop, size: int) -> list[tuple]:
+    """(log time, sequence in file, topic, data) of one chunk's messages that pass the filters; a chunk that is
+    not as written raises ChunkDamage (every length is checked against what the file holds before anything is
+    read or allocated, and the records against the chunk's CRC)."""
+    at = index.chunk_start_offset
+    if not 0 <= at <= size - 9:
+        raise ChunkDamage(f"the chunk index names offset {at}, outside the file ({size} bytes)")
+    f.seek(at)
     head = f.read(9)
     if len(head) < 9 or head[0] != _CHUNK:
-        raise BagError(f"{f.name}: no chunk at offset {index.chunk_start_offset} named by the chunk index")
-    body = f.read(struct.unpack_from("<Q", head, 1)[0])
-    pos = 8 + 8 + 8 + 4  # message start/end time, uncompressed size, crc
-    (n,) = struct.unpack_from("<I", body, pos)
-    compression = body[pos + 4:pos + 4 + n].decode()
-    pos += 4 + n
-    (n,) = struct.unpack_from("<Q", body, pos)
-    records = _decompress(compression, body[pos + 8:pos + 8 + n], index.uncompressed_size)
+        raise ChunkDamage(f"no chunk at offset {at} named by the chunk index")
+    (length,) = struct.unpack_from("<Q", head, 1)
+    if length > size - at - 9:
+        raise ChunkDamage(f"chunk length {length} runs past the end of the file")
+    body = f.read(length)
+    try:
+        pos = 8 + 8 + 8  # message start/end time, uncompressed size
+        (crc,) = struct.unpack_from("<I", body, pos)
+        (n,) = struct.unpack_from("<I", body, pos + 4)
+        compression = body[pos + 8:pos + 8 + n].decode()
+        pos += 8 + n
+        (n,) = struct.unpack_from("<Q", body, pos)
+        if n > len(body) - pos - 8 or index.uncompressed_size > max(256 * n, 16 << 20):
+            raise ChunkDamage(f"chunk sizes {n} (compressed) / {index.uncompressed_size} (records) are not its own")
+        records = _decompress(compression, body[pos + 8:pos + 8 + n], index.uncompressed_size)
+    except ChunkDamage:
+        raise
+    except BagError:
+        raise
+    except Exception as e:  # zstd / lz4 / struct / unicode: the bytes are not what was written
+        raise ChunkDamage(f"{type(e).__name__}: {e}") from None
+    if crc and zlib.crc32(records) != crc:
+        raise ChunkDamage("its records fail the chunk's CRC")
     out, pos, end = [], 0, len(records)
     base = index.chunk_start_offset << 24  # file order of equal log times: chunk, then place in it
     while pos + 9 <= end:
         opcode = records[pos]
         (length,) = struct.unpack_from("<Q", records, pos + 1)
         pos += 9
+        if length > end - pos:
+            raise ChunkDamage(f"a record of length {length} runs past the chunk's end")
         if opcode == _MESSAGE:
             channel, _, log_time = struct.unpack_from("<HIQ", records, pos)
             topic = wanted.get(channel) if wanted is not None else channel
@@ -380,8 +408,8 @@ def _chunk_messages(f, index, wanted: dict[int, str] | None, start, stop) -> lis
     return out
 
 
-def _mcap_records(path: Path, topics: list[str] | None, start: int | None, stop: int | None
-                  ) -> Iterator[tuple[str, bytes, int]]:
+def _mcap_records(path: Path, topics: list[str] | None, start: int | None, stop: int | None,
+                  damage: list | None = None) -> Iterator[tuple[str, bytes, int]]:
     """Messages in log-time order. With chunk indexes (rosbag2 and BagWriter write them) the chunks
     are read here, in start-time order, through one heap of tuples (the mcap library's own
     log-time ordering compares Python objects and was 5x slower); otherwise by the mcap library."""
@@ -404,12 +432,24 @@ def _mcap_records(path: Path, topics: list[str] | None, start: int | None, stop:
                          and (start is None or c.message_end_time >= start)),
                         key=lambda c: (c.message_start_time, c.chunk_start_offset))
         pending: list[tuple] = []
+        size = os.fstat(f.fileno()).st_size
         for index in chunks:
             # nothing in this or a later chunk is older than its start time: yield what is older
             while pending and pending[0][0] < index.message_start_time:
                 log_time, _, topic, data = heapq.heappop(pending)
                 yield topic, data, log_time
-            for item in _chunk_messages(f, index, wanted, start, stop):
+            try:
+                items = _chunk_messages(f, index, wanted, start, stop, size)
+            except ChunkDamage as e:
+                where = {"file": str(path), "offset": int(index.chunk_start_offset),
+                         "start_ns": int(index.message_start_time), "end_ns": int(index.message_end_time),
+                         "reason": str(e)}
+                if damage is None:  # strict: one clear error
+                    raise BagError(f"{path}: chunk at byte {where['offset']} (log times {where['start_ns']} to "
+                                   f"{where['end_ns']} ns) is damaged: {e}") from None
+                damage.append(where)
+                continue
+            for item in items:
                 heapq.heappush(pending, item)
         while pending:
             log_time, _, topic, data = heapq.heappop(pending)
@@ -450,7 +490,12 @@ class Bag:
     across split files; CDR decoded by rosbags with ROS 2 Jazzy's types, and with the bag's own
     message definitions for types Jazzy lacks."""
 
-    def __init__(self, folder, *, bare_ok: bool = False):
+    def __init__(self, folder, *, bare_ok: bool = False, strict: bool = False):
+        """``strict``: a damaged chunk is one BagError; otherwise it is skipped and listed in ``damage`` (file,
+        byte offset, log-time range, why), and the rest is read."""
+        self.strict = bool(strict)
+        #: the chunks skipped as damaged, each once: {"file", "offset", "start_ns", "end_ns", "reason"}
+        self.damage: list[dict] = []
         self.info = check_bag(folder, bare_ok=bare_ok)
         self.path = self.info.path
         folder = self.path if self.path.is_dir() else self.path.parent
@@ -476,8 +521,11 @@ class Bag:
         names = self._names(topics)
         if names == []:
             return
-        read = _mcap_records if self.info.storage == "mcap" else _sqlite_records
-        streams = [read(f, names, start, stop) for f in self._files]
+        found: list[dict] = []
+        if self.info.storage == "mcap":
+            streams = [_mcap_records(f, names, start, stop, None if self.strict else found) for f in self._files]
+        else:
+            streams = [_sqlite_records(f, names, start, stop) for f in self._files]
         types: dict[str, str] = {}
         # split files are consecutive in rosbag2, but a merge costs little and is right either way
         for topic, data, stamp in heapq.merge(*streams, key=lambda item: item[2]):
@@ -485,6 +533,9 @@ class Bag:
             if msgtype is None:
                 msgtype = types[topic] = self.type_of(topic) if topic in self.info.topics else ""
             yield Record(topic, msgtype, data, stamp)
+        for d in found:  # each damaged chunk named once, however often the bag is read
+            if d not in self.damage:
+                self.damage.append(d)
 
     def raw_messages(self, topics=None, start: int | None = None, stop: int | None = None
                      ) -> Iterator[tuple[str, int, bytes]]:
@@ -545,6 +596,7 @@ class Bag:
         return False
 
 
-def open_bag(folder, *, bare_ok: bool = False) -> Bag:
-    """Check and open a bag for reading (use as a context manager); ``bare_ok`` as in ``check_bag``."""
-    return Bag(folder, bare_ok=bare_ok)
+def open_bag(folder, *, bare_ok: bool = False, strict: bool = False) -> Bag:
+    """Check and open a bag for reading (use as a context manager); ``bare_ok`` as in ``check_bag``; ``strict``:
+    a damaged chunk is an error instead of skipped (``Bag.damage``)."""
+    return Bag(folder, bare_ok=bare_ok, strict=strict)

@@ -1,0 +1,98 @@
+"""Damaged bags: every damaged copy of a bag is read as far as it is intact, or refused with one BagError;
+never a traceback, never a hang, never a wrong message passed on as good.
+
+A bag written here (BagWriter, MCAP, zstd, small chunks so that it has many) gets bit flips, zeroed
+blocks, bogus lengths and truncation (seeded). Reading it must either raise BagError (the summary or
+the header is gone: ``check_bag``'s one-line refusal, which names ``recover``) or yield messages each
+of which is one that was written, with every skipped chunk named (file, byte offset, log-time range,
+why); ``strict=True`` turns a skipped chunk into one BagError. (sqlite3 bags: the database's own
+integrity is SQLite's; their refusals are tested in test_bag.py.)
+"""
+
+from __future__ import annotations
+
+import random
+import shutil
+import time
+
+import pytest
+
+from robofish_ros.bag import BagError, BagWriter, open_bag
+
+N = 3000  # messages; 300 bytes each, 16 KiB chunks: about 60 chunks
+
+
+def _payload(i: int) -> bytes:
+    return bytes([i % 251]) * 4 + i.to_bytes(8, "little") + bytes(288)
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("damage") / "bag"
+    with BagWriter(folder, "mcap", chunk_size=16 * 1024) as w:
+        w.add_topic("/data", "std_msgs/msg/String")
+        for i in range(N):
+            w.write("/data", 1_000_000 * (i + 1), _payload(i))
+    return folder
+
+
+def _damaged(bag, tmp_path, kind: str, seed: int):
+    rng = random.Random(seed)
+    out = tmp_path / f"{kind}-{seed}"
+    shutil.copytree(bag, out)
+    f = next(out.glob("*.mcap"))
+    b = bytearray(f.read_bytes())
+    if kind == "flip":
+        for _ in range(6):
+            p = rng.randrange(len(b))
+            b[p] ^= 1 << rng.randrange(8)
+    elif kind == "zero":
+        p = rng.randrange(len(b))
+        n = rng.randrange(64, 4096)
+        b[p:p + n] = bytes(len(b[p:p + n]))
+    elif kind == "length":
+        p = rng.randrange(8, len(b) - 9)
+        b[p + 1:p + 9] = (2**62 + rng.randrange(1000)).to_bytes(8, "little")
+    else:
+        del b[rng.randrange(len(b)):]
+    f.write_bytes(bytes(b))
+    return out
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("kind", ["flip", "zero", "length", "truncate"])
+def test_a_damaged_bag_is_read_as_far_as_it_is_intact_or_refused(bag, tmp_path, kind):
+    written = {(1_000_000 * (i + 1), _payload(i)) for i in range(N)}
+    read_some = refused = 0
+    for seed in range(6):
+        path = _damaged(bag, tmp_path, kind, seed)
+        t0 = time.monotonic()
+        try:
+            with open_bag(path) as b:
+                got = [(t, d) for _, t, d in b.raw_messages()]
+                damage = list(b.damage)
+        except BagError as e:
+            assert str(path) in str(e) and "\n" not in str(e)  # one line, naming the file
+            refused += 1
+            continue
+        assert time.monotonic() - t0 < 30
+        assert set(got) <= written, "a damaged message was passed on as good"
+        lost = N - len(got)
+        assert (lost > 0) == bool(damage) or (lost == 0 and not damage), (lost, damage)
+        for d in damage:
+            assert d["file"].endswith(".mcap") and d["offset"] > 0 and d["start_ns"] <= d["end_ns"] and d["reason"]
+        if damage:
+            with pytest.raises(BagError, match=r"chunk at byte \d+ \(log times \d+ to \d+ ns\) is damaged"):
+                with open_bag(path, strict=True) as b:
+                    list(b.raw_messages())
+        read_some += 1
+    assert read_some + refused == 6
+    if kind == "flip":
+        assert read_some >= 3  # flips mostly land in chunks: those are skipped, the rest read
+
+
+def test_an_intact_bag_reads_whole_with_no_damage(bag):
+    with open_bag(bag, strict=True) as b:
+        got = [(t, d) for _, t, d in b.raw_messages()]
+        assert not b.damage
+    assert got == [(1_000_000 * (i + 1), _payload(i)) for i in range(N)]
