@@ -6,7 +6,7 @@ blocks, bogus lengths and truncation (seeded). Reading it must either raise BagE
 the header is gone: ``check_bag``'s one-line refusal, which names ``recover``) or yield messages each
 of which is one that was written, with every skipped chunk named (file, byte offset, log-time range,
 why); ``strict=True`` turns a skipped chunk into one BagError. (sqlite3 bags: the database's own
-integrity is SQLite's; their refusals are tested in test_bag.py.)
+refusal is one line too: the last test.)
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def _damaged(bag, tmp_path, kind: str, seed: int):
     rng = random.Random(seed)
     out = tmp_path / f"{kind}-{seed}"
     shutil.copytree(bag, out)
-    f = next(out.glob("*.mcap"))
+    f = next(p for p in out.iterdir() if p.suffix in (".mcap", ".db3"))
     b = bytearray(f.read_bytes())
     if kind == "flip":
         for _ in range(6):
@@ -96,3 +96,58 @@ def test_an_intact_bag_reads_whole_with_no_damage(bag):
         got = [(t, d) for _, t, d in b.raw_messages()]
         assert not b.damage
     assert got == [(1_000_000 * (i + 1), _payload(i)) for i in range(N)]
+
+
+@pytest.mark.timeout(120)
+def test_ros2_bag_play_plays_what_is_intact_and_names_what_it_skipped(bag, tmp_path):
+    """`ros2 bag play` (and so its --foxglove replay) of a damaged bag: the intact messages are played, each
+    skipped chunk named, exit 1; --strict stops at the first with one line."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from graph_domains import fresh_domain
+
+    path = next(p for p in (_damaged(bag, tmp_path, "flip", s) for s in range(6)) if _damage_of(p))
+    env = dict(os.environ, ROS_DOMAIN_ID=fresh_domain(), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    ros2 = str(Path(sys.executable).parent / "ros2")
+    r = subprocess.run([ros2, "bag", "play", str(path), "--no-wait-for-readers", "-r", "1000"], env=env,
+                       capture_output=True, text=True, timeout=90)
+    assert r.returncode == 1 and "skipped a damaged chunk of " in r.stderr and "Traceback" not in r.stderr, r.stderr
+    first = _damage_of(path)[0]
+    assert f"at byte {first['offset']} (log times {first['start_ns']} to {first['end_ns']} ns" in r.stderr
+    r = subprocess.run([ros2, "bag", "play", str(path), "--no-wait-for-readers", "-r", "1000", "--strict"], env=env,
+                       capture_output=True, text=True, timeout=90)
+    assert r.returncode != 0 and "is damaged" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+@pytest.mark.timeout(120)
+def test_a_damaged_sqlite3_bag_is_refused_in_one_line_or_read_whole(tmp_path):
+    folder = tmp_path / "sq"
+    with BagWriter(folder, "sqlite3") as w:
+        w.add_topic("/data", "std_msgs/msg/String")
+        for i in range(2000):
+            w.write("/data", 1_000_000 * (i + 1), _payload(i))
+    written = [(1_000_000 * (i + 1), _payload(i)) for i in range(2000)]
+    for kind in ("flip", "zero", "truncate"):
+        for seed in range(3):
+            path = _damaged(folder, tmp_path, kind, seed)
+            try:
+                with open_bag(path) as b:
+                    got = [(t, d) for _, t, d in b.raw_messages()]
+            except BagError as e:
+                assert str(path) in str(e) and "\n" not in str(e)
+                continue
+            # read whole: every message at its time. A flip inside a message's own bytes cannot be told in a
+            # sqlite3 bag (the format holds no checksum, unlike MCAP's chunk CRC): docs/bags.md says so
+            assert [t for t, _ in got] == [t for t, _ in written]
+            if kind != "flip":
+                assert got == written
+
+
+def _damage_of(path) -> list[dict]:
+    with open_bag(path) as b:
+        for _ in b.raw_messages():
+            pass
+        return list(b.damage)

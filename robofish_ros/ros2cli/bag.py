@@ -72,6 +72,8 @@ def add_parser(commands):
                         "8765; 0 = any free port), times as recorded; see docs/foxglove.md")
     p.add_argument("--foxglove-host", default="127.0.0.1", metavar="HOST",
                    help="address the --foxglove server listens on (default: 127.0.0.1, this machine only)")
+    p.add_argument("--strict", action="store_true",
+                   help="stop at a damaged chunk with one error (default: skip it, name it, play the rest)")
     p.set_defaults(func=play_main)
 
 
@@ -360,7 +362,7 @@ def play_main(args):
 
     from robofish_ros.bag import open_bag
 
-    bag = open_bag(args.bag_path, bare_ok=True)
+    bag = open_bag(args.bag_path, bare_ok=True, strict=getattr(args, "strict", False))
     # like rosbag2, service events (``<service>/_service_event``) are not played unless named
     wanted = list(dict.fromkeys(args.topics)) or [
         name for name, topic in bag.info.topics.items() if not _is_service_event(name, bag.type_of(name))]
@@ -412,8 +414,11 @@ def play_main(args):
         if live is not None:
             live.close()
         bag.close()
-    problems = []
-    if shortfall:
+    problems = [f"skipped a damaged chunk of {d['file']} at byte {d['offset']} (log times {d['start_ns']} to "
+                f"{d['end_ns']} ns, its messages not played): {d['reason']}" for d in bag.damage]
+    if shortfall and bag.damage:
+        problems.append(f"played {min(shortfall)} of the {expected} messages in '{args.bag_path}'")
+    elif shortfall:
         lost = {name: bag.info.topics[name].count for name in player.skipped}
         detail = "; ".join(f"{name}: {_plural(n, 'message')} ({player.skipped[name]})"
                            for name, n in lost.items() if n)
