@@ -76,9 +76,12 @@ def _one_goal_at_start_up(tmp_path, then=None):
     env = graph_env()
     stack = _idle_stack(env, tmp_path / "run")
     try:
-        # at once, as a user who clicks while the stack comes up: it waits for its first matched reader
-        r = ros2(env, "topic", "pub", "--once", "/goal_pose", "geometry_msgs/msg/PoseStamped", _pose(*GOAL),
-                 timeout=180)
+        # at once, as a user who clicks while the stack comes up: it waits for its first matched reader and
+        # stays alive after sending, as RViz does (a writer that exits 0.1 s after its one sample, the default
+        # of `ros2 topic pub --once`, can lose it in the transport to a reader whose side of the match is not
+        # complete: no graph can get that sample back; docs/running.md)
+        r = ros2(env, "topic", "pub", "--once", "--keep-alive", "3", "/goal_pose", "geometry_msgs/msg/PoseStamped",
+                 _pose(*GOAL), timeout=180)
         assert r.returncode == 0, r.stderr[-2000:]
         client = Client(env)
         try:  # 20 s of simulated time at 4x real time: the goal is 2.7 m away, a straight swim takes 7 s
@@ -145,8 +148,8 @@ def test_a_protocols_run_refuses_an_outside_goal_and_counts_it(tmp_path):
     """In a protocol run (not --idle) the protocol owns the goal: the episode manager refuses an outside one,
     counts it on /diagnostics and says why; the fish keeps to the protocol's target."""
     env = graph_env()
-    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--episodes", "1",
-                             "--real-time-factor", "4", "--out", str(tmp_path / "protocol"), "--json"], env=env,
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--episodes", "2",
+                             "--real-time-factor", "3", "--out", str(tmp_path / "protocol"), "--json"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         client = Client(env)

@@ -275,6 +275,9 @@ class EpisodeManager(common.GraphNode):
         text = String(data=json.dumps(ev))
         for ln in [lane] if lane is not None else self.lanes:
             ln.event_pub.publish(text)
+        if ev["event"] in ("done", "error"):  # the run's last counters on /diagnostics, whatever the throttle
+            self._next_diag_ns = 0
+            self.maybe_publish_diagnostics(0.0)
         if ev["event"] == "done":
             self.get_logger().info("done " + json.dumps(ev))
             self.get_logger().info(f"run {self.run_id}: {ev['episodes']} episode(s) done")

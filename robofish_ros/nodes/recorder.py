@@ -133,6 +133,7 @@ class Recorder(Node):
         self.bag_path = path
         self.storage = storage
         self._late_since: dict[str, float] = {}
+        self._episode_started = False
         self._discovery = TopicDiscovery(self, self._wanted)
         self._subs = self._discovery.subscriptions
         self._tf_errors = 0
@@ -200,10 +201,13 @@ class Recorder(Node):
             self._publish_status()
 
     def _input_not_yet_read(self, topic: str) -> bool:
-        """A late input (goal_pose) that no episode_manager reads yet, within input_grace of the first look."""
+        """A late input (goal_pose) before an episode_manager reads it and an episode has started (its start event
+        recorded), within input_grace of the first look: a writer that started with the graph has matched the
+        graph's own readers by then, so the recorder is never its only first reader."""
         if topic.rpartition("/")[2] not in self.late_inputs:
             return False
-        if any(i.node_name == "episode_manager" for i in self.get_subscriptions_info_by_topic(topic)):
+        if self._episode_started and any(i.node_name == "episode_manager"
+                                         for i in self.get_subscriptions_info_by_topic(topic)):
             return False
         first = self._late_since.setdefault(topic, time.monotonic())
         return time.monotonic() - first < self.input_grace
@@ -213,6 +217,8 @@ class Recorder(Node):
 
     # ------------------------------------------------------------------ messages
     def _on_message(self, topic: str, data: bytes) -> None:
+        if not self._episode_started and topic.endswith("/episode/event") and b'"event": "start"' in data:
+            self._episode_started = True  # the graph's readers of its inputs have long been matched by now
         t = self.get_clock().now().nanoseconds
         if t == 0 and self._sim_time:  # no /clock yet: held, stamped with the first clock time known
             if len(self._pending) < PENDING_MAX:
