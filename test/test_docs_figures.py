@@ -156,7 +156,8 @@ NOT_MEASURED = {
                       "1.27 N m",  # the weak servo's stall torque as quoted by its maker
                       "95 %"},  # the interval level
     "ros2cli.md": {"0.5 s", "1 s", "5 s", "20 Hz"},  # spin times and patience (ros2cli's and ours), a test's rate
-    "running.md": {"0.5 s", "3 s"},  # flush interval, the wait before a node names its missing links
+    "running.md": {"0.5 s", "3 s",  # flush interval, the wait before a node names its missing links
+                   "0.1 s"},  # `ros2 topic pub`'s default keep-alive (a setting of ros2cli's)
     "seeds.md": {"95 %"},  # the interval level
 }
 
