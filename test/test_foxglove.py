@@ -613,6 +613,7 @@ def test_a_goal_published_from_foxglove_steers_the_fish(tmp_path):
     sys.path.insert(0, str(ROOT / "test"))
     from test_goals import _closest_in_bag
     from test_graph import graph_env
+    from test_interop import stop
 
     env = graph_env()
     out = tmp_path / "run"
@@ -637,13 +638,7 @@ def test_a_goal_published_from_foxglove_steers_the_fish(tmp_path):
     try:
         refused = asyncio.run(scenario(_served_url(out / "logs" / "foxglove_bridge.log", proc, 90)))
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.communicate(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.communicate()
+        stop(proc)
     assert refused.startswith("message on '/goal_pose' refused: not a geometry_msgs/msg/PoseStamped in CDR"), refused
     assert _closest_in_bag(out / "bag", (1.0, -2.5)) <= 0.3
     log = (out / "logs" / "foxglove_bridge.log").read_text()

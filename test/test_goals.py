@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from test_interop import Client, graph_env, ros2
+from test_interop import stop as _stop
 
 ROOT = Path(__file__).resolve().parents[1]
 GOAL = (1.0, -2.5)  # to the fish's right: its start heads +x toward the default target (5.5, 0)
@@ -27,16 +28,6 @@ def _idle_stack(env, out: Path, *extra):
     return subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--idle", "--real-time-factor", "4",
                              "--out", str(out), *extra], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-
-
-def _stop(proc):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            return proc.communicate(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-    return proc.communicate()
 
 
 def _logs(run: Path) -> dict[str, str]:

@@ -49,12 +49,18 @@ def tank(tmp_path_factory):
         assert r.returncode == 0, r.stderr[-2000:]
         yield env, proc, out
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.communicate(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+        stop(proc)
+
+
+def stop(proc):
+    """Ctrl-C a stack (run_stack stops its nodes; a SIGKILL would orphan them); (stdout, stderr)."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            return proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return proc.communicate()
 
 
 def ros2(env, *args, timeout=60):
