@@ -76,6 +76,9 @@ setup(
             "episode_manager = robofish_ros.nodes.episode_manager:main",
             "recorder = robofish_ros.nodes.recorder:main",
             "foxglove_bridge = robofish_ros.nodes.foxglove_bridge:main",
+            # plant in the loop: the graph's side of a real fish, and the project's model standing in for one
+            "plant_interface = robofish_ros.nodes.plant_interface:main",
+            "fish_plant = robofish_ros.nodes.fish_plant:main",
             # ros2cli stand-in where the real one is not installed (it defers to ros2cli when present)
             "ros2 = robofish_ros.ros2cli.main:main",
         ],

@@ -55,3 +55,21 @@
     use_sim_time: true
     bag: out/bag               # must not exist
     storage: mcap              # mcap | sqlite3
+/**/plant_interface:
+  ros__parameters:
+    use_sim_time: true
+    command_rate: 50.0         # Hz: joint position commands on forward_position_controller/commands (wall clock)
+    command_lead: 0.0          # s: each command sent this early (makes up a link's latency)
+    watchdog_timeout: 0.3      # s: an older pose or joint state puts the tail in neutral
+    estimator_window: 0.15     # s of poses the velocity estimate fits a line through
+    max_speed: 5.0             # m/s: above it the episode ends as diverged
+/**/fish_plant:
+  ros__parameters:
+    pose_rate: 100.0           # Hz (motion capture)
+    joint_rate: 100.0          # Hz
+    latency: 0.0               # s, one way, each direction
+    jitter: 0.0                # s: delay = latency + U(-jitter, jitter)
+    loss: 0.0                  # probability a message is lost, each direction
+    blackout: 0.0              # s without any pose
+    blackout_at: 5.0           # s into the first episode
+    link_seed: 0

@@ -14,6 +14,7 @@
     robofish bench train [--seeds 0-4] [--batched] [--minutes 6] [--sb3 | --sb3-only] [--save JSON]
     robofish bench graph [--episodes 10] [--rt-episodes 1] [--fish N] [--save JSON]
     robofish bench soak [--episodes 200] [--save JSON]
+    robofish bench plant [--latency-ms 30] [--jitter-ms 10] [--loss 0.05] [--blackout-s B] [--episodes 5]
     robofish bag-eval BAG [--out DIR] [--list] [--plot PNG]
     robofish swim --duration 20 --bias 0 --freq-gain 1 [--plot out.png]
 
@@ -469,10 +470,50 @@ def _bench_soak(bsub) -> None:
     _finish(bk, _app("bench_soak"), progress=False)
 
 
+def _ms_list(text):
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        vals = []
+    if not vals or not all(0.0 <= v <= 2000.0 for v in vals):
+        raise argparse.ArgumentTypeError(f"--sweep-latency-ms: expected comma-separated latencies in [0, 2000] ms, "
+                                         f"got {text!r}")
+    return vals
+
+
+def _bench_plant(bsub) -> None:
+    bp = bsub.add_parser("plant", help="the graph driving a fish it does not simulate (--plant external) through a "
+                         "late, lossy link, in real time: success, arrival, watchdog trips, beside lockstep's")
+    bp.add_argument("--latency-ms", type=_number("--latency-ms", float, 0.0, 2000.0, unit="ms"), default=30.0,
+                    help="one-way latency, each direction (default 30)")
+    bp.add_argument("--jitter-ms", type=_number("--jitter-ms", float, 0.0, 2000.0, unit="ms"), default=10.0,
+                    help="each message's delay is latency + U(-jitter, jitter) (default 10)")
+    bp.add_argument("--loss", type=_number("--loss", float, 0.0, 0.9), default=0.05,
+                    help="probability a message is lost, each direction (default 0.05)")
+    bp.add_argument("--blackout-s", type=_number("--blackout-s", float, 0.0, 60.0, unit="s"), default=0.0,
+                    help="seconds without any pose, from --blackout-at-s into the first episode (default 0)")
+    bp.add_argument("--blackout-at-s", type=_number("--blackout-at-s", float, 0.0, 600.0, unit="s"), default=5.0,
+                    help="when the blackout starts, s into the first episode (default 5)")
+    bp.add_argument("--episodes", type=_count("--episodes", 1000), default=5,
+                    help="the protocol's first N episodes, in real time (default 5)")
+    from .core.protocols import PROTOCOLS
+
+    bp.add_argument("--protocol", choices=PROTOCOLS, default="target", help="default target")
+    bp.add_argument("--policy", default="", help="policy spec (default: the task's shipped TD3-CPG)")
+    bp.add_argument("--seed", type=_count("--seed", 2**31 - 1, lo=0), default=0, help="protocol and link seed")
+    bp.add_argument("--sweep-latency-ms", type=_ms_list, default=[], metavar="L1,L2,...",
+                    help="also run at these latencies (the other settings kept) and plot success and arrival")
+    bp.add_argument("--plot", metavar="PNG", type=_out_file("--plot", FIGURE), help="the sweep's figure")
+    bp.add_argument("--keep", type=_out_dir("--keep"), default=None, metavar="DIR",
+                    help="keep each run's folder (bag, logs) under DIR")
+    bp.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)), help="also write the result here")
+    _finish(bp, _app("bench_plant"), progress=False)
+
+
 def _bench(sub) -> None:
     b = sub.add_parser("bench", help="benchmarks")
     bsub = b.add_subparsers(dest="what", required=True)
-    for add in (_bench_sim, _bench_pendulum, _bench_train, _bench_graph, _bench_soak):
+    for add in (_bench_sim, _bench_pendulum, _bench_train, _bench_graph, _bench_soak, _bench_plant):
         add(bsub)
 
 

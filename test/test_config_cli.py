@@ -179,12 +179,12 @@ def test_ros2_python_stack_is_installed():
 def test_graph_params_file_is_ros_format_for_every_node():
     """config/graph.yaml: rcl's format (/**/NODE: ros__parameters: {...}, any namespace) for every node
     of the graph, and setup.py's entry points name the same nodes (one list: robofish_ros.nodes)."""
-    from robofish_ros.nodes import GRAPH_NODES, VIEWER_NODES
+    from robofish_ros.nodes import GRAPH_NODES, STAND_IN_NODES, VIEWER_NODES
 
     doc = yaml.safe_load((ROOT / "config" / "graph.yaml").read_text())
-    assert set(doc) == {f"/**/{n}" for n in GRAPH_NODES}
+    assert set(doc) == {f"/**/{n}" for n in (*GRAPH_NODES, *STAND_IN_NODES)}
     setup = (ROOT / "setup.py").read_text()
     entry = set(re.findall(r'"(\w+) = robofish_ros\.nodes\.(\w+):main"', setup))
-    assert {a for a, b in entry if a == b} == set(GRAPH_NODES) | set(VIEWER_NODES)
+    assert {a for a, b in entry if a == b} == set(GRAPH_NODES) | set(VIEWER_NODES) | set(STAND_IN_NODES)
     for node, body in doc.items():
         assert set(body) == {"ros__parameters"} and isinstance(body["ros__parameters"], dict), node

@@ -91,8 +91,10 @@ def _one_goal_at_start_up(tmp_path, then=None):
 
 
 def _another_frame_is_refused_by_every_reader(env, client):
-    r = ros2(env, "topic", "pub", "--once", "-w", "2", "/goal_pose", "geometry_msgs/msg/PoseStamped",
-             _pose(-4.0, 4.0, frame="base_link"), timeout=60)
+    # every reader of goal_pose (episode manager, policy, recorder) matched, and the writer stays a while after
+    # its sample: the policy forwards no goal it refuses, so the manager must hear this one itself
+    r = ros2(env, "topic", "pub", "--once", "-w", "3", "--keep-alive", "3", "/goal_pose",
+             "geometry_msgs/msg/PoseStamped", _pose(-4.0, 4.0, frame="base_link"), timeout=60)
     assert r.returncode == 0, r.stderr[-2000:]
     for node in ("/policy", "/episode_manager"):
         assert (_diagnostics(client, node, "rejected_goal", 30) or 0) >= 1, node
@@ -146,8 +148,9 @@ def test_a_protocols_run_refuses_an_outside_goal_and_counts_it(tmp_path):
         client = Client(env)
         try:
             assert _closest(client, (0.0, 0.0), 120, until=1.0) <= 1.0  # up and swimming
-            r = ros2(env, "topic", "pub", "--once", "-w", "2", "/goal_pose", "geometry_msgs/msg/PoseStamped",
-                     _pose(*GOAL), timeout=60)
+            # both deciding readers (policy, episode manager) matched; the writer stays a while after its sample
+            r = ros2(env, "topic", "pub", "--once", "-w", "2", "--keep-alive", "3", "/goal_pose",
+                     "geometry_msgs/msg/PoseStamped", _pose(*GOAL), timeout=60)
             assert r.returncode == 0, r.stderr[-2000:]
             assert (_diagnostics(client, "/episode_manager", "rejected_goal", 30) or 0) >= 1
         finally:

@@ -58,8 +58,14 @@ def parse(argv):
                     help="with --foxglove, topics a client may publish on besides each fish's goal_pose (which it "
                     "always may): absolute names, TOPIC:pkg/msg/Type for any but a goal_pose; widens what a viewer "
                     "can send into the graph, on purpose")
+    ap.add_argument("--plant", choices=("sim", "external"), default="sim",
+                    help="sim: the graph simulates the fish (fish_dynamics, default); external: it drives a fish it "
+                    "does not simulate, in wall-clock time (plant_interface: joint commands out on "
+                    "forward_position_controller/commands, pose and joint_states in, a watchdog; docs/hardware.md)")
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     a = ap.parse_args(argv)
+    if a.plant == "external" and a.real_time_factor not in (None, 1.0):
+        ap.error("--plant external runs in wall-clock time: --real-time-factor must be 1 (or left out)")
     if a.foxglove is None and a.foxglove_host != "127.0.0.1":
         ap.error("--foxglove-host needs --foxglove")
     if a.foxglove_publish and a.foxglove is None:
@@ -154,7 +160,7 @@ def main(argv=None) -> int:
         run.mkdir(parents=True, exist_ok=True)
     except SystemExit as e:
         return _error(a, str(e).removeprefix("run_stack: "))
-    rtf = a.real_time_factor if a.real_time_factor is not None else (1.0 if a.idle else 0.0)
+    rtf = a.real_time_factor if a.real_time_factor is not None else (1.0 if a.idle or a.plant == "external" else 0.0)
     extra: dict = {}
     for node, name, value in a.set:
         extra.setdefault(node, {})[name] = value
@@ -162,9 +168,11 @@ def main(argv=None) -> int:
                       real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
                       extra_params=extra, namespace=a.namespace, fish=a.fish, direct=direct,
                       foxglove_port=a.foxglove, foxglove_host=a.foxglove_host,
-                      foxglove_publish=tuple(a.foxglove_publish))
+                      foxglove_publish=tuple(a.foxglove_publish), plant=a.plant)
     stack = Stack(cfg)
     mode = "lockstep" if rtf == 0 else f"real-time factor {rtf:g}"
+    if a.plant == "external":
+        mode = "an external fish in wall-clock time (plant_interface; docs/hardware.md)"
     what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"
     if a.fish > 1 or a.namespace:
         what += f", {a.fish} fish in {', '.join(cfg.lane_namespace(lane) for lane in cfg.lanes)}"

@@ -36,7 +36,7 @@ from ..core.protocols import TASK_OF
 from ..files.domains import DomainClaim, claim_domain, lock_folder
 from ..files.procs import die_with_parent, environ_set
 from ..nodes import ACK_WAIT_S
-from ..nodes import STEPPING_NODES as STEPPING
+from ..nodes import stepping_nodes
 from ..nodes import VIEWER_NODES
 
 FOXGLOVE_BRIDGE = VIEWER_NODES[0]  # started beside the graph on request (StackConfig.foxglove_port)
@@ -81,6 +81,8 @@ class StackConfig:
     foxglove_host: str = "127.0.0.1"
     #: topics a Foxglove client may publish on besides each fish's goal_pose (TOPIC or TOPIC:TYPE, absolute)
     foxglove_publish: tuple[str, ...] = ()
+    #: 'sim': fish_dynamics simulates each fish; 'external': plant_interface drives a fish outside the graph
+    plant: str = "sim"
 
     def is_direct(self) -> bool:
         if self.direct is None:
@@ -114,7 +116,7 @@ class StackConfig:
         """(key, node, namespace) of every process: the recorder, each fish's stepping nodes, the manager."""
         out = [("recorder", "recorder", self.root)] if self.record else []
         for lane in self.lanes:
-            out += [(f"{lane}.{n}" if lane else n, n, self.lane_namespace(lane)) for n in STEPPING]
+            out += [(f"{lane}.{n}" if lane else n, n, self.lane_namespace(lane)) for n in stepping_nodes(self.plant)]
         out.append(("episode_manager", "episode_manager", self.root))
         if self.foxglove_port is not None:
             out.append((FOXGLOVE_BRIDGE, FOXGLOVE_BRIDGE, self.root))
@@ -147,7 +149,7 @@ def params_for(cfg: StackConfig) -> dict:
     p: dict = {}
     for _, node, ns in cfg.processes():
         prm = {"use_sim_time": True}
-        if node in STEPPING:
+        if node in stepping_nodes(cfg.plant):
             lane = ns[len(cfg.root.rstrip("/")):].strip("/") if cfg.fish > 1 else ""
             prm.update(recorded=bool(cfg.record), frame_prefix=cfg.frame_prefix(lane))
         if node == "policy":
@@ -157,7 +159,9 @@ def params_for(cfg: StackConfig) -> dict:
                        seed=cfg.seed, episodes=0 if cfg.idle else cfg.episodes, policy=cfg.policy,
                        direct=cfg.is_direct(), real_time_factor=float(cfg.real_time_factor),
                        stall_timeout=float(cfg.stall_timeout), recorder="recorder" if cfg.record else "",
-                       fish=cfg.lanes)
+                       fish=cfg.lanes, nodes=list(stepping_nodes(cfg.plant)))
+            if cfg.plant == "external":  # the plant interface paces the loop on the wall clock; the rest keeps step
+                prm["real_time_factor"] = 0.0
         if node == "recorder":
             odoms = [(lane + "/odom") if lane else "odom" for lane in cfg.lanes]
             prm.update(bag=str(cfg.bag), storage=cfg.storage, tf_from=",".join(odoms))

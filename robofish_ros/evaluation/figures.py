@@ -51,7 +51,7 @@ def target_trajectories(res: EvalResult, path, title: str) -> Path:
         x, y = res.traces["x"][:, i], res.traces["y"][:, i]
         ax.plot(x, y, color=_outcome_colour(e), lw=0.8, alpha=0.7, zorder=2)
         tx, ty = res.protocol.scenarios[i].target
-        if not e["success"]:  # a dotted line from where the fish stopped to the target it missed
+        if not e["success"] and np.isfinite(x).any():  # a dotted line from where the fish stopped to the target
             ax.plot([x[np.isfinite(x)][-1], tx], [y[np.isfinite(y)][-1], ty], color=BAD, lw=0.6, ls=":", zorder=2)
         ax.scatter(tx, ty, s=36 if e["success"] else 60, color=SECTOR_COLOURS.get(e["group"], "k"),
                    marker="o" if e["success"] else "X", edgecolors="k" if not e["success"] else "none",

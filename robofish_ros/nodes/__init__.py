@@ -7,8 +7,18 @@ The one list of the graph's nodes: the supervisor (apps/stack.py), the episode m
 
 # every node of one fish that steps the model and acknowledges each episode start
 STEPPING_NODES = ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy")
+# plant in the loop (run_stack.py --plant external, docs/hardware.md): the hardware side of a fish the
+# graph does not simulate takes fish_dynamics' place; the fish itself is outside the graph
+PLANT_NODES = {"sim": "fish_dynamics", "external": "plant_interface"}
 # the graph: one recorder and one episode manager, the stepping nodes of each fish
-GRAPH_NODES = ("recorder", *STEPPING_NODES, "episode_manager")
+GRAPH_NODES = ("recorder", *STEPPING_NODES, PLANT_NODES["external"], "episode_manager")
+# outside the graph: the project's model behind a real fish's topics (robofish bench plant)
+STAND_IN_NODES = ("fish_plant",)
+
+
+def stepping_nodes(plant: str = "sim") -> tuple[str, ...]:
+    """The stepping nodes of one fish whose plant is ``plant`` (a key of PLANT_NODES)."""
+    return tuple(PLANT_NODES[plant] if n == PLANT_NODES["sim"] else n for n in STEPPING_NODES)
 # beside the graph on request: the live view (run_stack.py --foxglove)
 VIEWER_NODES = ("foxglove_bridge",)
 

@@ -53,6 +53,12 @@ QOS_INPUT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=Re
 QOS_DISPLAY = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 
+# Measurements of a real plant (pose, joint_states): best effort matches every writer, reliable or not
+# (a motion-capture driver's sensor-data QoS, a joint_state_broadcaster's reliable default); a late
+# sample is worth less than the next one.
+QOS_SENSOR = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+
 WORLD_FRAME = "world"  # shared by every fish: never prefixed
 # the frames a goal may come in: the world frame, none (a bare `ros2 topic pub`), and RViz's default fixed frame
 GOAL_FRAMES = ("", WORLD_FRAME, "map")
@@ -80,6 +86,11 @@ TOPIC_GOAL = "goal_pose"
 TOPIC_OBSTACLES = "obstacles"
 TOPIC_MARKERS = "markers"
 TOPIC_PATH = "path"
+# plant in the loop (nodes/plant_interface.py, docs/hardware.md): a fish the graph does not simulate.
+# The pose as a motion-capture driver publishes it; the joints' position commands in ros2_control's
+# convention (forward_command_controller's ``<controller>/commands``, one angle per joint, rad).
+TOPIC_POSE = "pose"
+TOPIC_POSITION_COMMANDS = "forward_position_controller/commands"
 
 JOINT_NAMES = ["joint1", "joint2"]
 
@@ -116,6 +127,24 @@ def timed_array(t: float, values, dims: list[tuple[str, int]]):
     m.layout.data_offset = 1
     m.data = [float(t), *values]
     return m
+
+
+def odometry(stamp, child_frame: str, x: float, y: float, psi: float, ug, r: float):
+    """nav_msgs/Odometry of a fish: world pose, body-frame velocity over ground ``ug`` (m/s), yaw rate r."""
+    from nav_msgs.msg import Odometry
+
+    o = Odometry()
+    o.header.stamp = stamp
+    o.header.frame_id = WORLD_FRAME
+    o.child_frame_id = child_frame
+    o.pose.pose.position.x = float(x)
+    o.pose.pose.position.y = float(y)
+    o.pose.pose.orientation.z = math.sin(0.5 * psi)
+    o.pose.pose.orientation.w = math.cos(0.5 * psi)
+    o.twist.twist.linear.x = float(ug[0])
+    o.twist.twist.linear.y = float(ug[1])
+    o.twist.twist.angular.z = float(r)
+    return o
 
 
 def finite(*vals) -> bool:

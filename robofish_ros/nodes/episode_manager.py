@@ -45,7 +45,7 @@ from ..core.scenarios import Scenario
 from ..core.sensor import RangeSensor
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
-from . import STEPPING_NODES
+from . import PLANT_NODES, STEPPING_NODES
 from . import common
 from . import wire
 from .display import FishDisplay, obstacle_markers, pose_stamped
@@ -108,7 +108,7 @@ class FishLane(Lane):
         mgr.create_subscription(String, topic(common.TOPIC_ACK), lambda m: mgr.on_ack(self, m), common.QOS_DATA)
         # the loop's outputs the manager steps by, each from one node of the fish: matched from this
         # end too (common.GraphNode.need) when that node is one the manager waits for
-        for tp, key, length, source in ((common.TOPIC_FISH_STATE, FISH_STATE, wire.FISH_STATE_LEN, "fish_dynamics"),
+        for tp, key, length, source in ((common.TOPIC_FISH_STATE, FISH_STATE, wire.FISH_STATE_LEN, mgr.plant),
                                         (common.TOPIC_CPG_STATE, CPG_STATE, wire.CPG_STATE_LEN, "cpg")):
             sub = mgr.create_subscription(Float64MultiArray, topic(tp),
                                           lambda m, key=key, n=length: mgr.on_state(self, key, n, m), common.QOS_DATA)
@@ -166,6 +166,8 @@ class EpisodeManager(common.GraphNode):
                                        "(['']: one fish, its nodes beside this one)", read_only=True)
         self.nodes = self.declare("nodes", list(STEPPING_NODES), "nodes of each fish that must acknowledge every "
                                   "episode start", read_only=True)
+        # the node that publishes each fish's state: the simulator, or the interface to a real fish
+        self.plant = next((n for n in self.nodes if n in PLANT_NODES.values()), PLANT_NODES["sim"])
         self.recorder = self.declare("recorder", "", "name of a recorder node to wait for before the first episode "
                                      "(relative to this node's namespace, or absolute; '' = do not wait)",
                                      read_only=True)
@@ -305,7 +307,7 @@ class EpisodeManager(common.GraphNode):
         gone = [n for n in lane.node_names if n not in have]
         if not gone:
             self._seen_raw(lane)
-        return stalled_node(lane.seen, lane.t_prev, lane.t_k, lane.episode.task, gone)
+        return stalled_node(lane.seen, lane.t_prev, lane.t_k, lane.episode.task, gone, self.plant)
 
     def _seen_raw(self, lane: FishLane) -> None:
         """The period of the last command and forecast, read from their kept bytes (at a stall only)."""

@@ -164,17 +164,8 @@ class FishDynamics(common.GraphNode):
             self.report_diverged(t)
             return
         ug = self.model.ground_velocity_body(S[None, :], np.asarray(current_xy, float).reshape(1, 2))[0]
-        o = Odometry()
-        o.header.stamp = self.stamp(t)
-        o.header.frame_id = common.WORLD_FRAME
-        o.child_frame_id = self.frame(common.BODY_FRAME)
-        o.pose.pose.position.x = float(S[layout.X])
-        o.pose.pose.position.y = float(S[layout.Y])
-        o.pose.pose.orientation.z = math.sin(0.5 * S[layout.PSI])
-        o.pose.pose.orientation.w = math.cos(0.5 * S[layout.PSI])
-        o.twist.twist.linear.x = float(ug[0])
-        o.twist.twist.linear.y = float(ug[1])
-        o.twist.twist.angular.z = float(S[layout.R])
+        o = common.odometry(self.stamp(t), self.frame(common.BODY_FRAME), S[layout.X], S[layout.Y], S[layout.PSI], ug,
+                            S[layout.R])
         self.odom_pub.publish(o)
         js = JointState(name=list(common.JOINT_NAMES), position=[float(self.joints[0]), float(self.joints[1])],
                         velocity=[float(self.joints[2]), float(self.joints[3])])

@@ -21,10 +21,11 @@ def join_names(*parts: str) -> str:
     return "/" + "/".join(p.strip("/") for p in parts if p.strip("/"))
 
 
-def stalled_node(seen: dict[str, int], t_prev: float, t_k: float, task: str, gone: list[str]) -> str:
+def stalled_node(seen: dict[str, int], t_prev: float, t_k: float, task: str, gone: list[str],
+                 plant: str = "fish_dynamics") -> str:
     """Which node holds a fish's loop up: ``seen`` the ns of the last period each topic reached, the loop
     waiting for the state of ``t_k`` after ticking ``t_prev``; ``gone`` the fish's nodes no longer in the
-    graph."""
+    graph; ``plant`` the node that publishes the fish's state."""
     if gone:
         return f"node(s) gone from the graph: {', '.join(gone)}"
     prev, now = common.ns_of(t_prev), common.ns_of(t_k)
@@ -35,7 +36,7 @@ def stalled_node(seen: dict[str, int], t_prev: float, t_k: float, task: str, gon
     if seen[common.TOPIC_FISH_STATE] < prev:
         if seen[common.TOPIC_FORECAST] < prev:
             return f"current_source stalled (no current forecast for the period from {at})"
-        return f"fish_dynamics stalled (no fish state of {at})"
+        return f"{plant} stalled (no fish state of {at})"
     if seen[common.TOPIC_CPG_STATE] < prev:
         return f"cpg stalled (no joint state of {at})"
     if cmd < prev:
@@ -46,7 +47,7 @@ def stalled_node(seen: dict[str, int], t_prev: float, t_k: float, task: str, gon
         return f"cpg stalled (it has the command for {at} but sent no joint kinematics)"
     if seen[common.TOPIC_FORECAST] < prev:
         return f"current_source stalled (no current forecast for the period from {at})"
-    return f"fish_dynamics stalled (it has the kinematics and the current from {at} but sent no state)"
+    return f"{plant} stalled (it has the kinematics and the current from {at} but sent no state)"
 
 
 class GraphHealth:
