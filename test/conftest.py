@@ -25,7 +25,8 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
 # one worker (one node graph at a time, as on a person's machine), while the other worker takes the
 # CPU-bound rest (training, evaluation, the model's checks), a module at a time.
 ROS_MODULES = {"test_graph", "test_graph_faults", "test_interop", "test_docs_commands", "test_foxglove",
-               "test_recorder", "test_ros2cli", "test_rosbag2_compat", "test_wire", "test_links", "test_goals", "test_bag_damage"}
+               "test_recorder", "test_ros2cli", "test_rosbag2_compat", "test_wire", "test_links", "test_goals", "test_bag_damage",
+               "test_plant"}
 
 
 def pytest_collection_modifyitems(config, items):

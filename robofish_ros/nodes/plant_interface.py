@@ -35,7 +35,7 @@ from ..core import layout
 from ..core.estimator import PoseEstimator, tail_filters_update
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
-from . import common
+from . import common, wire
 from .fish_dynamics import array_of, state_array
 
 NEUTRAL = (0.0, 0.0)  # rad: the tail straight, where a servo holds it with the least torque
@@ -225,25 +225,11 @@ class PlantInterface(common.GraphNode):
             self._next_diag_ns = 0
             self.maybe_publish_diagnostics(self.t)
 
-    def command_at(self, t: float) -> tuple[float, float]:
-        """The CPG's joint commands at model time t: linear between the RK4 steps of the period holding t;
-        past every period in hand, the last command held."""
-        for t0, t1, K in self.periods:
-            if t0 <= t < t1:
-                x = (t - t0) / self.model.dt
-                j = min(int(x), self.n_sub - 1)
-                f = x - j
-                a, b = K[4 * j], K[4 * j + 4]
-                return (float(a[0] + f * (b[0] - a[0])), float(a[1] + f * (b[1] - a[1])))
-        if self.periods:
-            last = max(self.periods, key=lambda p: p[0])
-            if t >= last[1]:
-                return float(last[2][-1, 0]), float(last[2][-1, 1])
-        return self.last_cmd
-
     def send_command(self, now: float) -> None:
-        cmd = NEUTRAL if self.tripped else self.command_at(now - self.wall0 + self.lead)
-        self.last_cmd = cmd if not self.tripped else self.last_cmd
+        cmd = NEUTRAL if self.tripped else wire.command_at(self.periods, now - self.wall0 + self.lead, self.model.dt,
+                                                        self.n_sub, self.last_cmd)
+        if not self.tripped:
+            self.last_cmd = cmd
         self.cmd_pub.publish(Float64MultiArray(data=[float(cmd[0]), float(cmd[1])]))
         self.count("commands")
 

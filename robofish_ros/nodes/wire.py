@@ -79,3 +79,22 @@ def odometry_fields(cdr: bytes) -> tuple[int, float, float, float, float, float,
     o += 7 * 8 + 36 * 8                            # pose, its covariance
     vx, vy, _vz, _wx, _wy, wz = struct.unpack_from("<6d", b, o)
     return sec * 1_000_000_000 + nsec, px, py, qz, qw, vx, vy, wz
+
+
+def command_at(periods, t: float, dt: float, n_sub: int, hold: tuple[float, float]) -> tuple[float, float]:
+    """The joints' commanded angles at model time t, from the CPG's periods in hand (``periods``: (t_k,
+    t_k+1, K) with K its stage commands, ``cpg/stage_commands``): linear between the RK4 steps' starts
+    (K's rows 4 j) of the period holding t; past every period in hand, the last one's final command;
+    before them all (or with none), ``hold``."""
+    for t0, t1, K in periods:
+        if t0 <= t < t1:
+            x = (t - t0) / dt
+            j = min(int(x), n_sub - 1)
+            f = x - j
+            a, b = K[4 * j], K[4 * j + 4]
+            return float(a[0] + f * (b[0] - a[0])), float(a[1] + f * (b[1] - a[1]))
+    if periods:
+        last = max(periods, key=lambda p: p[0])
+        if t >= last[1]:
+            return float(last[2][-1, 0]), float(last[2][-1, 1])
+    return hold
