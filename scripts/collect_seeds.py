@@ -20,8 +20,12 @@ import sys
 from pathlib import Path
 
 
-def collect(sweeps: list[str], out: Path, suffix: str = "") -> list[dict]:
-    """``suffix`` names the learners apart (``-current``: the runs trained in currents, ``td3-current``)."""
+def collect(sweeps: list[str], out: Path, suffix: str = "", checkpoint: str = "selected") -> list[dict]:
+    """``suffix`` names the learners apart (``-current``: the runs trained in currents, ``td3-current``);
+    ``checkpoint`` 'last' takes each run's final checkpoint (``last.safetensors`` beside its selected policy)
+    instead, as learner ALGO-last."""
+    if checkpoint == "last":
+        suffix += "-last"
     out.mkdir(parents=True, exist_ok=True)
     rows, seen = [], set()
     for d in sweeps:
@@ -37,6 +41,11 @@ def collect(sweeps: list[str], out: Path, suffix: str = "") -> list[dict]:
                 raise SystemExit(f"collect_seeds: {r['algo']} seed {r['seed']} is in two sweeps")
             seen.add(key)
             src = Path(r["policy"])
+            if checkpoint == "last":
+                src = src.with_name("last.safetensors")
+                if not src.is_file():
+                    raise SystemExit(f"collect_seeds: {table}: {r['algo']} seed {r['seed']} kept no {src.name}")
+                r["checkpoint"] = "last"
             name = f"{r['algo']}{'-' + r['tag'] if r.get('tag') else ''}-s{r['seed']}.safetensors"
             for a, b in ((src, out / name), (Path(str(src) + ".json"), out / (name + ".json"))):
                 if b.exists() and b.read_bytes() != a.read_bytes():
@@ -53,8 +62,10 @@ def main(argv=None) -> int:
     ap.add_argument("--sweeps", nargs="+", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--suffix", default="", help="appended to every learner's name (e.g. -current)")
+    ap.add_argument("--checkpoint", choices=("selected", "last"), default="selected",
+                    help="each run's selected policy (default), or its final checkpoint (learner ALGO-last)")
     a = ap.parse_args(argv)
-    rows = collect(a.sweeps, Path(a.out), a.suffix)
+    rows = collect(a.sweeps, Path(a.out), a.suffix, a.checkpoint)
     print(f"collect_seeds: {len(rows)} policies into {a.out}", file=sys.stderr)
     return 0
 

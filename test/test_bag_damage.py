@@ -114,36 +114,51 @@ def test_ros2_bag_play_plays_what_is_intact_and_names_what_it_skipped(bag, tmp_p
     ros2 = str(Path(sys.executable).parent / "ros2")
     r = subprocess.run([ros2, "bag", "play", str(path), "--no-wait-for-readers", "-r", "1000"], env=env,
                        capture_output=True, text=True, timeout=90)
-    assert r.returncode == 1 and "skipped a damaged chunk of " in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert r.returncode == 1 and "skipped the chunk at byte " in r.stderr and "Traceback" not in r.stderr, r.stderr
     first = _damage_of(path)[0]
-    assert f"at byte {first['offset']} (log times {first['start_ns']} to {first['end_ns']} ns" in r.stderr
+    assert f"at byte {first['offset']} of {first['file']}, damaged (log times {first['start_ns']} to {first['end_ns']} ns" \
+        in r.stderr
     r = subprocess.run([ros2, "bag", "play", str(path), "--no-wait-for-readers", "-r", "1000", "--strict"], env=env,
                        capture_output=True, text=True, timeout=90)
     assert r.returncode != 0 and "is damaged" in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
 @pytest.mark.timeout(120)
-def test_a_damaged_sqlite3_bag_is_refused_in_one_line_or_read_whole(tmp_path):
+def test_a_damaged_sqlite3_bag_is_read_as_far_as_it_is_intact_or_refused(tmp_path):
+    """Zeroed blocks, bit flips, truncation of a sqlite3 bag: what is read was written, every message lost lies in a
+    range the reader names (message ids, with the log times around them), --strict (``strict=True``) refuses a
+    damaged database in one line; a database SQLite cannot open at all is refused in one line."""
     folder = tmp_path / "sq"
     with BagWriter(folder, "sqlite3") as w:
         w.add_topic("/data", "std_msgs/msg/String")
         for i in range(2000):
             w.write("/data", 1_000_000 * (i + 1), _payload(i))
     written = [(1_000_000 * (i + 1), _payload(i)) for i in range(2000)]
+    seen = {"read": 0, "damage": 0}
     for kind in ("flip", "zero", "truncate"):
-        for seed in range(3):
+        for seed in range(4):
             path = _damaged(folder, tmp_path, kind, seed)
             try:
                 with open_bag(path) as b:
                     got = [(t, d) for _, t, d in b.raw_messages()]
+                    damage = list(b.damage)
             except BagError as e:
                 assert str(path) in str(e) and "\n" not in str(e)
                 continue
-            # read whole: every message at its time. A flip inside a message's own bytes cannot be told in a
-            # sqlite3 bag (the format holds no checksum, unlike MCAP's chunk CRC): docs/bags.md says so
-            assert [t for t, _ in got] == [t for t, _ in written]
-            if kind != "flip":
-                assert got == written
+            seen["read"] += 1
+            stamps = {t for t, _ in got}
+            if kind != "flip":  # a flip inside a message's own bytes cannot be told (no checksum in the format)
+                assert set(got) <= set(written)
+            assert len(got) == len(stamps)
+            lost = [t for t, _ in written if t not in stamps]
+            # every lost message lies between the log times the reader names for a damaged range
+            assert all(any(d["start_ns"] <= t <= d["end_ns"] for d in damage) for t in lost), (kind, seed, damage)
+            if damage:
+                seen["damage"] += 1
+                assert all(d["where"].startswith("message ids") and d["file"].endswith(".db3") for d in damage)
+                with pytest.raises(BagError, match=r"sq_0\.db3 is damaged"):
+                    open_bag(path, strict=True)
+    assert seen["damage"] >= 3  # the fuzz reached damage that is read past, not only refusals
 
 
 def _damage_of(path) -> list[dict]:

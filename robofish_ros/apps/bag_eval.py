@@ -244,7 +244,7 @@ def command(a) -> int:
             lines.append(f"  wrote {d / 'episodes.csv'} and {d / 'summary.json'}")
         out[name] = s
     for d in next(iter(runs.values()))[1]["damaged_chunks"]:
-        lines.append(f"  skipped: {d['file']}: the chunk at byte {d['offset']} (log times {d['start_ns']} to "
+        lines.append(f"  skipped: {d['file']}: {d['where']} (log times {d['start_ns']} to "
                      f"{d['end_ns']} ns, its messages lost): {d['reason']}")
     missing = next(iter(runs.values()))[1]["episodes_missing"]
     if missing:

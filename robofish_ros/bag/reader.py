@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import heapq
 import os
+import bisect
 import sqlite3
 import struct
 import zlib
@@ -51,6 +52,9 @@ class BagInfo:
     end_ns: int = 0
     version: int = 0  # metadata.yaml's version; 0 for a bare storage file without metadata.yaml
     ros_distro: str = ""
+    #: storage files found damaged by the check (sqlite3: a database whose messages cannot all be read),
+    #: by name, with why; their intact messages are read, their counts are those that can be
+    damaged: dict[str, str] = field(default_factory=dict)
 
     @property
     def bag_size(self) -> int:
@@ -142,18 +146,107 @@ def sqlite_topics(db: sqlite3.Connection, path: Path) -> tuple[list[Topic], int,
         defs = {}
         if "message_definitions" in tables:
             defs = dict(db.execute("SELECT topic_type, encoded_message_definition FROM message_definitions"))
-        rows = db.execute(
-            "SELECT topics.id, name, type, serialization_format, offered_qos_profiles, "
-            + ("type_description_hash, " if has_hash else "'', ")
-            + "count(messages.id) FROM topics LEFT JOIN messages ON topics.id = messages.topic_id "
-              "GROUP BY topics.id ORDER BY topics.id").fetchall()
-        start, end = db.execute("SELECT MIN(timestamp), MAX(timestamp) FROM messages").fetchone()
+        heads = db.execute(
+            "SELECT id, name, type, serialization_format, offered_qos_profiles, "
+            + ("type_description_hash " if has_hash else "'' ") + "FROM topics ORDER BY id").fetchall()
     except sqlite3.DatabaseError as e:
         raise BagError(f"{path}: unreadable SQLite database ({e})") from None
+    # SQLite's own page check (every page read once, as MCAP's chunk CRCs are): a damaged page may still
+    # answer a count through an index while the table's rows behind it are lost or garbled
+    try:
+        ((check, *_),) = db.execute("PRAGMA quick_check(1)").fetchall()
+        damaged = None if check == "ok" else f"SQLite's quick_check: {str(check).splitlines()[-1][:120]}"
+    except sqlite3.DatabaseError as e:
+        damaged = f"SQLite: {e}"
+    try:
+        if damaged:
+            raise sqlite3.DatabaseError(damaged)
+        counts = dict(db.execute("SELECT topic_id, count(id) FROM messages GROUP BY topic_id").fetchall())
+        start, end = db.execute("SELECT MIN(timestamp), MAX(timestamp) FROM messages").fetchone()
+    except sqlite3.DatabaseError as e:  # the topics are known: what is intact of the messages can be read
+        damaged = damaged or f"SQLite: {e}"
+        rows, _ = sqlite_salvage(db, {i for i, *_ in heads})
+        counts = {}
+        for _, topic_id, _ in rows:
+            counts[topic_id] = counts.get(topic_id, 0) + 1
+        start, end = (min(r[2] for r in rows), max(r[2] for r in rows)) if rows else (0, 0)
     topics = [Topic(name=n, type=ty, offered_qos_profiles=qos_profiles(q), serialization_format=sf,
-                    type_description_hash=h, msgdef=defs.get(ty, ""), count=c, id=i)
-              for i, n, ty, sf, q, h, c in rows]
-    return topics, start or 0, end or 0
+                    type_description_hash=h, msgdef=defs.get(ty, ""), count=counts.get(i, 0), id=i)
+              for i, n, ty, sf, q, h in heads]
+    return topics, start or 0, end or 0, damaged
+
+
+SALVAGE_ROWS = 16  # a failed range of message ids this small is read one id at a time
+
+
+def sqlite_salvage(db: sqlite3.Connection, topic_ids: set, with_data: bool = False
+                   ) -> tuple[list[tuple], list[tuple[int, int]]]:
+    """What is intact of a damaged rosbag2 database's messages table: its readable rows (id, topic_id,
+    timestamp[, data]) in id order, and the id ranges that cannot be read (a row naming no topic counts
+    as unreadable). A range query that fails is halved until its ids can be read one by one: the ids
+    come from the table's own b-tree, so the cost grows with the damage, not with the bag."""
+    cols = "id, topic_id, timestamp" + (", data" if with_data else "")
+    exact = True
+    try:
+        (hi,) = db.execute("SELECT MAX(id) FROM messages").fetchone()
+        hi = int(hi or 0)
+    except sqlite3.DatabaseError:  # the rightmost path is damaged: every id a page could hold
+        (pages,) = db.execute("PRAGMA page_count").fetchone()
+        (size,) = db.execute("PRAGMA page_size").fetchone()
+        hi, exact = int(pages) * int(size) // 16, False
+    rows: list[tuple] = []
+    bad: list[tuple[int, int]] = []
+
+    def lost(a, b):
+        if b < 1:  # a zeroed cell reads as row 0, which rosbag2 never writes
+            return
+        if bad and bad[-1][1] == a - 1:
+            bad[-1] = (bad[-1][0], b)
+        else:
+            bad.append((a, b))
+
+    stack = [(1, hi)] if hi >= 1 else []
+    while stack:
+        lo, up = stack.pop()
+        try:
+            got = db.execute(f"SELECT {cols} FROM messages WHERE id BETWEEN ? AND ? ORDER BY id", (lo, up)).fetchall()
+        except sqlite3.DatabaseError:
+            if up - lo + 1 <= SALVAGE_ROWS:
+                for i in range(lo, up + 1):
+                    try:
+                        one = db.execute(f"SELECT {cols} FROM messages WHERE id = ?", (i,)).fetchall()
+                    except sqlite3.DatabaseError:
+                        lost(i, i)
+                        continue
+                    rows.extend(one)
+            else:
+                mid = (lo + up) // 2
+                stack += [(mid + 1, up), (lo, mid)]  # the lower half first: ids in order
+            continue
+        for r in got:
+            if r[1] in topic_ids and isinstance(r[2], int):
+                rows.append(r)
+            else:  # a garbled row: no topic of the bag's, no time
+                lost(r[0], r[0])
+    rows.sort(key=lambda r: r[0])
+    # rosbag2 numbers its rows 1, 2, ... in the order written: an id missing between readable ones is lost
+    prev = 0
+    for r in rows:
+        if r[0] > prev + 1:
+            bad.append((prev + 1, r[0] - 1))
+        prev = r[0]
+    merged: list[tuple[int, int]] = []
+    for a, b in sorted(set(bad)):
+        if merged and a <= merged[-1][1] + 1:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], b))
+        else:
+            merged.append((a, b))
+    bad = merged
+    if not exact:  # past the last readable id the table's end is unknown: one range from there, open-ended
+        top = rows[-1][0] if rows else 0
+        past = any(b > top for _, b in bad)
+        bad = [(a, min(b, top)) for a, b in bad if a <= top] + ([(top + 1, None)] if past else [])
+    return rows, bad
 
 
 def _sqlite_ro(path: Path) -> sqlite3.Connection:
@@ -167,8 +260,9 @@ def _describe(entries: Iterable[Path]) -> str:
     return ", ".join(names[:6]) + (f" and {len(names) - 6} more" if len(names) > 6 else "")
 
 
-def _storage_file_topics(f: Path, storage: str, hint: str) -> tuple[list[Topic], int, int]:
-    """Topics with counts and the time range of one storage file, or a BagError naming its fault."""
+def _storage_file_topics(f: Path, storage: str, hint: str) -> tuple[list[Topic], int, int, str | None]:
+    """Topics with counts and the time range of one storage file, and why it is damaged (None: it is
+    not), or a BagError naming its fault."""
     if storage == "mcap":
         state = mcap_state(f)
         if state == "foreign":
@@ -178,7 +272,7 @@ def _storage_file_topics(f: Path, storage: str, hint: str) -> tuple[list[Topic],
         if state == "truncated":
             raise BagError(f"{f}: truncated, no MCAP footer/summary (writer killed or file cut); {hint}")
         try:
-            return mcap_topics(f)
+            return (*mcap_topics(f), None)
         except BagError:
             raise
         except Exception as e:  # noqa: BLE001 - the mcap library's errors differ by fault; one BagError
@@ -244,11 +338,11 @@ def check_storage_file(path) -> BagInfo:
     if storage is None or not f.is_file():
         raise BagError(f"{f}: not a .mcap or .db3 storage file")
     hint = RECOVER_HINT.format(folder=f.parent)
-    topics, start, end = _storage_file_topics(f, storage, hint)
+    topics, start, end, damaged = _storage_file_topics(f, storage, hint)
     stored: dict[str, Topic] = {}
     _merge_topics(stored, topics)
     out = BagInfo(path=f, storage=storage, files=[f.name], topics=stored,
-                  ros_distro=_storage_distro(f, storage))
+                  ros_distro=_storage_distro(f, storage), damaged={f.name: damaged} if damaged else {})
     out.message_count = sum(t.count for t in stored.values())
     out.start_ns, out.end_ns = (start, end) if out.message_count else (0, 0)
     return out
@@ -308,14 +402,19 @@ def check_bag(folder, *, bare_ok: bool = False) -> BagInfo:
         f = p / name
         if not f.exists():
             raise BagError(f"{p}: {METADATA_FILE} names {name}, which is missing")
-        topics, s, e = _storage_file_topics(f, storage, hint)
+        topics, s, e, damaged = _storage_file_topics(f, storage, hint)
+        if damaged:
+            out.damaged[name] = damaged
         _merge_topics(stored, topics)
         if any(t.count for t in topics):
             start, end = min(start, s), max(end, e)
     meta_topics = {t.name: t for t in topics_from_metadata(info)}
     n_meta, n_store = int(info["message_count"]), sum(t.count for t in stored.values())
     stale = [name for name, t in stored.items() if t.count != (meta_topics[name].count if name in meta_topics else 0)]
-    if n_meta != n_store or stale:
+    # a damaged file holds fewer messages than the metadata says: the damage lost them, and the readers name it
+    lost_to_damage = bool(out.damaged) and n_store <= n_meta and all(
+        t.count <= (meta_topics[n].count if n in meta_topics else 0) for n, t in stored.items())
+    if (n_meta != n_store or stale) and not lost_to_damage:
         raise BagError(f"{p}: {METADATA_FILE} is stale: it says {n_meta} messages, the storage holds {n_store}"
                        + (f" (differs on {', '.join(stale[:4])})" if stale else "") + f"; {hint}")
     for name, t in meta_topics.items():  # topics known to metadata only (no message, no channel)
@@ -442,6 +541,7 @@ def _mcap_records(path: Path, topics: list[str] | None, start: int | None, stop:
                 items = _chunk_messages(f, index, wanted, start, stop, size)
             except ChunkDamage as e:
                 where = {"file": str(path), "offset": int(index.chunk_start_offset),
+                         "where": f"the chunk at byte {int(index.chunk_start_offset)}",
                          "start_ns": int(index.message_start_time), "end_ns": int(index.message_end_time),
                          "reason": str(e)}
                 if damage is None:  # strict: one clear error
@@ -478,6 +578,32 @@ def _sqlite_records(path: Path, topics: list[str] | None, start: int | None, sto
         db.close()
 
 
+def _sqlite_salvaged_records(path: Path, topics: list[str] | None, start: int | None, stop: int | None,
+                             damage: list) -> Iterator[tuple[str, bytes, int]]:
+    """The intact messages of a damaged database (:func:`sqlite_salvage`) in log-time order; each range of
+    ids that cannot be read goes into ``damage``, with the log times of the readable rows around it."""
+    db = _sqlite_ro(path)
+    try:
+        names = dict(db.execute("SELECT id, name FROM topics"))
+        rows, bad = sqlite_salvage(db, set(names), with_data=True)
+    finally:
+        db.close()
+    stamps = [r[2] for r in rows]
+    ids = [r[0] for r in rows]
+    for a, b in bad:
+        i = bisect.bisect_left(ids, a)
+        damage.append({"file": str(path), "offset": None,
+                       "where": f"message ids {a} to {'the end' if b is None else b}",
+                       "start_ns": int(stamps[i - 1]) if i > 0 else 0,
+                       "end_ns": int(stamps[i]) if i < len(stamps) else 2**63 - 1,
+                       "reason": "rows of the messages table cannot be read (a damaged database page)"})
+    wanted = None if topics is None else set(topics)
+    for _, topic_id, stamp, data in sorted(rows, key=lambda r: (r[2], r[0])):
+        name = names[topic_id]
+        if (wanted is None or name in wanted) and (start is None or stamp >= start) and (stop is None or stamp < stop):
+            yield name, bytes(data), stamp
+
+
 def _definition_types(msgtype: str, msgdef: str) -> dict:
     """rosbags type definitions from a bag's ros2msg text (the type and its ``MSG:`` dependencies)."""
     from rosbags.typesys import get_types_from_msg
@@ -498,6 +624,9 @@ class Bag:
         self.damage: list[dict] = []
         self.info = check_bag(folder, bare_ok=bare_ok)
         self.path = self.info.path
+        if self.strict and self.info.damaged:
+            name, why = next(iter(self.info.damaged.items()))
+            raise BagError(f"{self.path}: storage file {name} is damaged ({why})")
         folder = self.path if self.path.is_dir() else self.path.parent
         self._files = [folder / name for name in self.info.files]
         self._typestore = None
@@ -525,7 +654,8 @@ class Bag:
         if self.info.storage == "mcap":
             streams = [_mcap_records(f, names, start, stop, None if self.strict else found) for f in self._files]
         else:
-            streams = [_sqlite_records(f, names, start, stop) for f in self._files]
+            streams = [_sqlite_salvaged_records(f, names, start, stop, found) if f.name in self.info.damaged
+                       else _sqlite_records(f, names, start, stop) for f in self._files]
         types: dict[str, str] = {}
         # split files are consecutive in rosbag2, but a merge costs little and is right either way
         for topic, data, stamp in heapq.merge(*streams, key=lambda item: item[2]):

@@ -218,7 +218,7 @@ def _recover_sqlite(p: Path, path: Path, stale: list[Topic], custom) -> Recovery
         db = sqlite3.connect(path, isolation_level=None)
         try:
             db.execute("PRAGMA journal_mode=DELETE")  # replays/checkpoints the WAL, removes it
-            topics, start, end = sqlite_topics(db, path)
+            topics, start, end, damaged = sqlite_topics(db, path)
             all_topics = _merge(topics, stale)
             meta = metadata_dict("sqlite3", [path.name], all_topics, start, end, custom)
             db.execute("BEGIN")
@@ -239,7 +239,8 @@ def _recover_sqlite(p: Path, path: Path, stale: list[Topic], custom) -> Recovery
     write_metadata(p, meta)
     n = sum(t.count for t in all_topics)
     what = (f"folded {', '.join(leftovers)} into {path.name}" if leftovers
-            else f"{path.name} was intact")
+            else f"{path.name} was intact" if not damaged else f"{path.name} is damaged ({damaged}): its readable "
+            "messages counted, the readers skip and name the rest")
     msg = f"{p}: recovered {_n(n, 'message')} on {_n(len(all_topics), 'topic')} ({what}); metadata.yaml rewritten"
     action = "rewritten" if leftovers else "metadata"
     return RecoveryReport(p, "sqlite3", action, n, {t.name: t.count for t in all_topics}, 0, msg)

@@ -414,7 +414,7 @@ def play_main(args):
         if live is not None:
             live.close()
         bag.close()
-    problems = [f"skipped a damaged chunk of {d['file']} at byte {d['offset']} (log times {d['start_ns']} to "
+    problems = [f"skipped {d['where']} of {d['file']}, damaged (log times {d['start_ns']} to "
                 f"{d['end_ns']} ns, its messages not played): {d['reason']}" for d in bag.damage]
     if shortfall and bag.damage:
         problems.append(f"played {min(shortfall)} of the {expected} messages in '{args.bag_path}'")
