@@ -152,3 +152,13 @@ def test_the_graph_drives_an_external_fish_through_a_lossy_link_and_a_blackout(t
     neutral = sum(1 for c in cmds if c == (0.0, 0.0))
     assert 0.3 * 50 <= neutral <= 1.2 * 50, neutral  # about the blackout less the watchdog's 0.3 s
     assert trips and trips[-1] == 1
+
+
+def test_bad_flags_are_refused_in_one_line_before_anything_starts():
+    for cmd, text in (([sys.executable, "-m", "robofish_ros.cli", "bench", "plant", "--sweep-latency-ms", "30,x"],
+                       "--sweep-latency-ms: expected comma-separated latencies in [0, 2000] ms"),
+                      ([sys.executable, "-m", "robofish_ros.cli", "bench", "plant", "--loss", "1.5"], "--loss"),
+                      ([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--plant", "external",
+                        "--real-time-factor", "2"], "--plant external runs in wall-clock time")):
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and text in r.stderr and "Traceback" not in r.stderr, r.stderr
