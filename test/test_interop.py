@@ -246,7 +246,7 @@ def test_readme_topic_table_matches_the_live_graph(tank):
     client = Client(env)
     ours = {"recorder", "episode_manager", "fish_dynamics", "cpg", "current_source", "range_sensor", "policy"}
     rows = {(topic if topic.startswith("/") else f"{NS}/{topic}"): row for topic, row in readme_topics().items()
-            if "bag only" not in row["tools"]}
+            if "bag only" not in row["tools"] and "--plant external" not in row["tools"]}
 
     def endpoints(name):
         pubs = [i for i in client.node.get_publishers_info_by_topic(name) if i.node_name in ours]
