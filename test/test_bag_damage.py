@@ -166,3 +166,33 @@ def _damage_of(path) -> list[dict]:
         for _ in b.raw_messages():
             pass
         return list(b.damage)
+
+
+@pytest.mark.timeout(120)
+def test_recover_skips_a_damaged_chunk_names_it_and_keeps_the_rest(bag, tmp_path):
+    """A recording cut short (no footer, as a killed writer leaves it) with one chunk's bytes damaged in its
+    middle: recover keeps every message of every other whole chunk and names the damaged one, instead of
+    stopping there as at an unfinished tail."""
+    from mcap.reader import make_reader
+
+    from robofish_ros.bag import recover
+
+    out = tmp_path / "cut"
+    shutil.copytree(bag, out)
+    f = next(out.glob("*.mcap"))
+    with open(f, "rb") as fh:
+        chunks = sorted(make_reader(fh).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    b = bytearray(f.read_bytes())
+    hit = chunks[len(chunks) // 2]
+    b[hit.chunk_start_offset + hit.chunk_length // 2] ^= 0xFF  # inside its compressed records
+    del b[chunks[-1].chunk_start_offset + 20:]  # the last chunk cut short, no summary, no footer
+    f.write_bytes(bytes(b))
+    report = recover(out)
+    assert f"1 damaged chunk skipped (at byte {hit.chunk_start_offset})" in str(report), str(report)
+    with open_bag(out) as r:
+        got = [t for _, t, _ in r.raw_messages()]
+    lost = {1_000_000 * (i + 1) for i in range(N)} - set(got)
+    in_hit = {t for t in lost if hit.message_start_time <= t <= hit.message_end_time}
+    last = chunks[-1]
+    assert in_hit and lost == in_hit | {t for t in lost if t >= last.message_start_time}, sorted(lost)[:5]
+    assert len(got) == len(set(got))

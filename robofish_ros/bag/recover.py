@@ -110,6 +110,18 @@ def _merge(found: list[Topic], stale: list[Topic]) -> list[Topic]:
     return out
 
 
+def _past_whole_chunk(f, at: int, size: int) -> int | None:
+    """The offset past the chunk record at ``at`` when its header is a chunk's and its length fits the file
+    (its body damaged), else None (a record cut short by the kill, or bytes that are no record)."""
+    f.seek(at)
+    head = f.read(9)
+    if len(head) < 9 or head[0] != 0x06:
+        return None
+    (length,) = struct.unpack_from("<Q", head, 1)
+    end = at + 9 + length
+    return end if end < size else None
+
+
 def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryReport:
     from mcap.exceptions import McapError
     from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
@@ -137,46 +149,58 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
     with open(tmp, "wb") as out:
         w = Writer(out, chunk_size=256 * 1024, compression=CompressionType.ZSTD)
         w.start(profile="ros2", library="robofish_ros.bag recover")
+        damaged: list[int] = []  # byte offsets of chunks skipped as damaged (their CRC, sizes or bytes)
         if state != "empty":
             with open(path, "rb") as f:
-                reader = StreamReader(f, validate_crcs=True)
-                try:
-                    for rec in reader.records:
-                        if isinstance(rec, Schema):
-                            schemas[rec.id] = rec
-                        elif isinstance(rec, Channel):
-                            s = schemas.get(rec.schema_id)
-                            if rec.schema_id and s is None:
-                                continue
-                            if s is not None and s.id not in new_schema:
-                                new_schema[s.id] = w.register_schema(s.name, s.encoding, s.data)
-                            new_channel[rec.id] = w.register_channel(
-                                rec.topic, rec.message_encoding, new_schema.get(rec.schema_id, 0),
-                                dict(rec.metadata))
-                            topics[rec.id] = Topic(
-                                name=rec.topic, type=s.name if s else "",
-                                offered_qos_profiles=qos_profiles(rec.metadata.get("offered_qos_profiles", "")),
-                                serialization_format=rec.message_encoding,
-                                type_description_hash=rec.metadata.get("topic_type_hash", ""),
-                                msgdef=s.data.decode() if s else "")
-                        elif isinstance(rec, Message):
-                            t = topics.get(rec.channel_id)
-                            if t is None:
-                                skipped += 1
-                                continue
-                            w.add_message(new_channel[rec.channel_id], rec.log_time, rec.data,
-                                          rec.publish_time, rec.sequence)
-                            t.count += 1
-                            start, end = min(start, rec.log_time), max(end, rec.log_time)
-                        elif isinstance(rec, Metadata) and rec.name != "rosbag2":
-                            w.add_metadata(rec.name, dict(rec.metadata))
-                        elif isinstance(rec, Attachment):
-                            w.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
-                        elif isinstance(rec, Footer):
+                pos, first = 0, True
+                while True:  # from the start, and again past each damaged chunk
+                    f.seek(pos)
+                    reader = StreamReader(f, skip_magic=not first, validate_crcs=True)
+                    first = False
+                    try:
+                        for rec in reader.records:
+                            if isinstance(rec, Schema):
+                                schemas[rec.id] = rec
+                            elif isinstance(rec, Channel):
+                                s = schemas.get(rec.schema_id)
+                                if rec.schema_id and s is None:
+                                    continue
+                                if s is not None and s.id not in new_schema:
+                                    new_schema[s.id] = w.register_schema(s.name, s.encoding, s.data)
+                                new_channel[rec.id] = w.register_channel(
+                                    rec.topic, rec.message_encoding, new_schema.get(rec.schema_id, 0),
+                                    dict(rec.metadata))
+                                topics[rec.id] = Topic(
+                                    name=rec.topic, type=s.name if s else "",
+                                    offered_qos_profiles=qos_profiles(rec.metadata.get("offered_qos_profiles", "")),
+                                    serialization_format=rec.message_encoding,
+                                    type_description_hash=rec.metadata.get("topic_type_hash", ""),
+                                    msgdef=s.data.decode() if s else "")
+                            elif isinstance(rec, Message):
+                                t = topics.get(rec.channel_id)
+                                if t is None:
+                                    skipped += 1
+                                    continue
+                                w.add_message(new_channel[rec.channel_id], rec.log_time, rec.data,
+                                              rec.publish_time, rec.sequence)
+                                t.count += 1
+                                start, end = min(start, rec.log_time), max(end, rec.log_time)
+                            elif isinstance(rec, Metadata) and rec.name != "rosbag2":
+                                w.add_metadata(rec.name, dict(rec.metadata))
+                            elif isinstance(rec, Attachment):
+                                w.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
+                            elif isinstance(rec, Footer):
+                                break
+                            good = f.tell()
+                        break
+                    except (McapError, ValueError, EOFError, OSError, struct.error):
+                        # a chunk whose whole record is in the file but not as written (the reader's own chunk
+                        # check): skipped and named, the scan goes on after it; anything else is the unfinished tail
+                        nxt = _past_whole_chunk(f, good, size)
+                        if nxt is None:
                             break
-                        good = f.tell()
-                except (McapError, ValueError, EOFError, OSError, struct.error):
-                    pass  # the unfinished tail (a record cut short): everything before it is kept
+                        damaged.append(good)
+                        pos = good = nxt
         found = list(topics.values())
         known = {t.name for t in found}
         for t in stale:  # topics registered before the kill whose chunk never reached the file
@@ -205,6 +229,8 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
     msg = (f"{p}: recovered {_n(n, 'message')} on {_n(len(all_topics), 'topic')} into {path.name} ({why}"
            + (f"; {dropped} trailing bytes of an unfinished record dropped" if dropped else "")
            + (f"; {skipped} messages of unknown channels skipped" if skipped else "")
+           + (f"; {_n(len(damaged), 'damaged chunk')} skipped (at byte {', '.join(map(str, damaged))}), their "
+              "messages lost" if damaged else "")
            + "; messages still in the writer's memory at the kill are lost); metadata.yaml rewritten")
     return RecoveryReport(p, "mcap", "rewritten", n, {t.name: t.count for t in all_topics}, dropped, msg)
 
