@@ -125,7 +125,7 @@ def test_ros2_bag_play_plays_what_is_intact_and_names_what_it_skipped(bag, tmp_p
 
 @pytest.mark.timeout(120)
 def test_a_damaged_sqlite3_bag_is_read_as_far_as_it_is_intact_or_refused(tmp_path):
-    """Zeroed blocks, bit flips, truncation of a sqlite3 bag: what is read was written, every message lost lies in a
+    """Zeroed blocks, bit flips, bogus lengths, truncation of a sqlite3 bag: what is read was written, every message lost lies in a
     range the reader names (message ids, with the log times around them), --strict (``strict=True``) refuses a
     damaged database in one line; a database SQLite cannot open at all is refused in one line."""
     folder = tmp_path / "sq"
@@ -135,7 +135,7 @@ def test_a_damaged_sqlite3_bag_is_read_as_far_as_it_is_intact_or_refused(tmp_pat
             w.write("/data", 1_000_000 * (i + 1), _payload(i))
     written = [(1_000_000 * (i + 1), _payload(i)) for i in range(2000)]
     seen = {"read": 0, "damage": 0}
-    for kind in ("flip", "zero", "truncate"):
+    for kind in ("flip", "zero", "length", "truncate"):
         for seed in range(4):
             path = _damaged(folder, tmp_path, kind, seed)
             try:
@@ -147,7 +147,8 @@ def test_a_damaged_sqlite3_bag_is_read_as_far_as_it_is_intact_or_refused(tmp_pat
                 continue
             seen["read"] += 1
             stamps = {t for t, _ in got}
-            if kind != "flip":  # a flip inside a message's own bytes cannot be told (no checksum in the format)
+            if kind in ("zero", "truncate"):  # bytes changed inside a message's own data (a flip, a bogus
+                # length written over it) cannot be told: the format holds no checksum
                 assert set(got) <= set(written)
             assert len(got) == len(stamps)
             lost = [t for t, _ in written if t not in stamps]
