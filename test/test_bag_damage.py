@@ -197,3 +197,29 @@ def test_recover_skips_a_damaged_chunk_names_it_and_keeps_the_rest(bag, tmp_path
     last = chunks[-1]
     assert in_hit and lost == in_hit | {t for t in lost if t >= last.message_start_time}, sorted(lost)[:5]
     assert len(got) == len(set(got))
+
+
+@pytest.mark.timeout(120)
+def test_a_damaged_summary_is_refused_with_the_recover_command_which_reads_every_chunk(bag, tmp_path):
+    """The summary (the index after the data) damaged, every chunk whole: the check refuses the bag in one line
+    naming the recover command; recover scans the data section and keeps every message."""
+    import struct
+
+    from robofish_ros.bag import recover
+
+    out = tmp_path / "summary"
+    shutil.copytree(bag, out)
+    f = next(out.glob("*.mcap"))
+    b = bytearray(f.read_bytes())
+    footer = len(b) - 8 - 29  # the footer record: opcode, length, summary start, summary offset start, crc
+    (summary_start,) = struct.unpack_from("<Q", b, footer + 9)
+    for i in range(summary_start, summary_start + 64):
+        b[i] ^= 0xA5
+    f.write_bytes(bytes(b))
+    with pytest.raises(BagError) as e:
+        open_bag(out)
+    assert "robofish_ros.bag recover" in str(e.value) and "\n" not in str(e.value)
+    report = recover(out)
+    assert "its summary was damaged" in str(report), str(report)
+    with open_bag(out) as r:
+        assert [t for _, t, _ in r.raw_messages()] == [1_000_000 * (i + 1) for i in range(N)]

@@ -276,7 +276,7 @@ def _storage_file_topics(f: Path, storage: str, hint: str) -> tuple[list[Topic],
         except BagError:
             raise
         except Exception as e:  # noqa: BLE001 - the mcap library's errors differ by fault; one BagError
-            raise BagError(f"{f}: unreadable MCAP ({type(e).__name__}: {e})") from None
+            raise BagError(f"{f}: unreadable MCAP ({type(e).__name__}: {e}); {hint}") from None
     with open(f, "rb") as fh:
         if fh.read(16) != SQLITE_MAGIC:
             raise BagError(f"{f}: not an SQLite database (bad magic)")

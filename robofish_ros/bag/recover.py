@@ -124,14 +124,20 @@ def _past_whole_chunk(f, at: int, size: int) -> int | None:
 
 def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryReport:
     from mcap.exceptions import McapError
-    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+    from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
     from mcap.writer import CompressionType, Writer
 
     state = mcap_state(path)
     if state == "foreign":
         raise BagError(f"{path}: not an MCAP file (bad magic); nothing to recover")
-    if state == "complete":  # the storage is whole, only metadata.yaml is missing or stale
+    summary_ok = True
+    if state == "complete":
+        try:
+            mcap_topics(path)
+        except Exception:  # noqa: BLE001 - a damaged summary: the data section is scanned as for a cut file
+            summary_ok = False
+    if state == "complete" and summary_ok:  # the storage is whole, only metadata.yaml is missing or stale
         found, start, end = mcap_topics(path)
         all_topics = _merge(found, stale)
         write_metadata(p, metadata_dict("mcap", [path.name], all_topics, start, end, custom))
@@ -163,7 +169,7 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
                                 schemas[rec.id] = rec
                             elif isinstance(rec, Channel):
                                 s = schemas.get(rec.schema_id)
-                                if rec.schema_id and s is None:
+                                if (rec.schema_id and s is None) or rec.id in new_channel:
                                     continue
                                 if s is not None and s.id not in new_schema:
                                     new_schema[s.id] = w.register_schema(s.name, s.encoding, s.data)
@@ -189,7 +195,7 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
                                 w.add_metadata(rec.name, dict(rec.metadata))
                             elif isinstance(rec, Attachment):
                                 w.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
-                            elif isinstance(rec, Footer):
+                            elif isinstance(rec, (DataEnd, Footer)):  # the summary after it is not data
                                 break
                             good = f.tell()
                         break
@@ -225,7 +231,8 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
     write_metadata(p, meta)
     n = sum(t.count for t in all_topics)
     dropped = max(0, size - good)
-    why = "the file had no footer: its writer did not close it" if state != "empty" else "the file was empty"
+    why = ("the file was empty" if state == "empty" else "its summary was damaged" if state == "complete"
+           else "the file had no footer: its writer did not close it")
     msg = (f"{p}: recovered {_n(n, 'message')} on {_n(len(all_topics), 'topic')} into {path.name} ({why}"
            + (f"; {dropped} trailing bytes of an unfinished record dropped" if dropped else "")
            + (f"; {skipped} messages of unknown channels skipped" if skipped else "")
