@@ -18,7 +18,7 @@ station_gust:
 sine:
   relative_amplitude: {value: 0.3, unit: "1", why: "decision: time-varying example current, U (1 + a sin(2 pi f t + phi))"}
   frequency:          {value: 0.1, unit: Hz,  why: "decision: a slow 10 s tidal-like period"}
-# Training scenarios with water (`robofish train --train-currents NAME` reads train_NAME; issue 18 section 4).
+# Training scenarios with water (`robofish train --train-currents NAME` reads train_NAME).
 # Per training episode: with `probability` a constant current at an angle to that episode's start-target line,
 # otherwise still water. Evaluation protocols draw their own currents (protocols.yaml).
 train_cross:

@@ -46,7 +46,7 @@ joint_actuator:
   # high-voltage digital servo, 25-35 kg cm, the drive class of 0.3-0.5 m two-joint robotic fish.
   # Figures: Savox SW-1210SG at 7.4 V, 0.13 s / 60 deg no-load (461 deg/s), 30 kg cm stall
   # (2.94 N m), as the maker is reported to publish them. An ASSUMPTION, not a checked datasheet
-  # value: the stored pages searched (issues 18 and 27) name the SW1210SGP as an IP67 servo on an ROV
+  # value: the stored pages searched name the SW1210SGP as an IP67 servo on an ROV
   # (docs.murexrobotics.com/elec/components/servos) without its figures. The published datasheets
   # found are of the stronger IP68 class: ROBOTIS Dynamixel XW540-T140-R, 6.9 N m stall and
   # 72 rev/min (432 deg/s) no-load at 12 V (emanual.robotis.com/docs/en/dxl/x/xw540-t140), and
@@ -56,7 +56,7 @@ joint_actuator:
   # drag with the body at rest) straight CPG swimming at 1.46 Hz asks joint 1 for 83 % of this
   # envelope, and 121 % of the weaker class's below (weak_servo); the whole load with the body
   # moving is lower (the torque-limited servo swims straight with either: docs/actuator.md).
-  envelope:         {value: 2,     unit: "1",   why: "2: the torque-limited servo (issue 27 section 1): each servo's torque is the whole load its joint carries (the links' drag with the body moving, their inertia, the reaction with the body, its own rotor) and never leaves the torque-speed envelope; the shipped policies are trained on it. 1: the envelope limits the joint speed against the links' drag with the body at rest, the torque only metered (issue 18 section 3; a direct drive got 4.1 N m from this 2.94 N m servo). 0: no limit (the model before the actuator, bit for bit)"}
+  envelope:         {value: 2,     unit: "1",   why: "2: the torque-limited servo: each servo's torque is the whole load its joint carries (the links' drag with the body moving, their inertia, the reaction with the body, its own rotor) and never leaves the torque-speed envelope; the shipped policies are trained on it. 1: the envelope limits the joint speed against the links' drag with the body at rest, the torque only metered (a direct drive got 4.1 N m from this 2.94 N m servo). 0: no limit (the model before the actuator, bit for bit)"}
   stall_torque:     {value: 2.94,  unit: N m,   why: "SW-1210SG at 7.4 V: 30 kg cm stall torque, as quoted for the servo (not checked against a datasheet, see above)"}
   no_load_speed:    {value: 461.5, unit: deg/s, why: "SW-1210SG at 7.4 V: 0.13 s per 60 deg unloaded, as quoted (not checked against a datasheet)"}
   saturated_substeps: {value: 4,   unit: "1",   why: "decision: envelope 2 integrates a physics step in which a servo's torque reaches its knee in this many RK4 substeps (2.5 ms): a saturated joint's speed settles against its motor's line and the links' drag within a few ms, which a 10 ms RK4 step follows badly or not at all (RK4 is stable for |lambda| dt < 2.8)"}

@@ -10,7 +10,7 @@ target:
     near_rear_left:  {value: [90.0, 135.0, 15], unit: "deg, deg, 1", why: "paper Table 1"}
     deep_rear_right: {value: [-165.0, -135.0, 10], unit: "deg, deg, 1", why: "paper Table 1"}
     deep_rear_left:  {value: [135.0, 165.0, 10], unit: "deg, deg, 1", why: "paper Table 1"}
-# Beyond the paper (issue 11; kept apart from its tables): a benchmark on which learners can differ.
+# Beyond the paper (kept apart from its tables): a benchmark on which learners can differ.
 target_hard:
   episodes:        {value: 100, unit: "1", why: "decision: as many as the benchmark (the sector counts below)"}
   time_limit:      {value: 22.0, unit: s, why: "decision: 8 s less than the benchmark's 30 s; a straight 7 m swim at 0.47 m/s takes ~16 s"}
@@ -23,12 +23,12 @@ target_hard:
     deep_rear_left:  {value: [135.0, 165.0, 10], unit: "deg, deg, 1", why: "as the benchmark"}
   current_speed_range: {value: [0.10, 0.20], unit: m/s, why: "decision: a cross-current of a fifth to two fifths of the swimming speed"}
   cross_angle_range:   {value: [60.0, 120.0], unit: deg, why: "decision: the flow's angle to the start-target line, either side (90 deg = straight across)"}
-# Beyond the paper (issue 18 section 4): the paper's own benchmark in cross-currents.
+# Beyond the paper: the paper's own benchmark in cross-currents.
 target_current:
   # the targets, sectors, noise seeds and 30 s limit are the benchmark's (protocols.target, the same draw for the
   # same seed), so target and target-current differ only in the water
-  current_speed_range: {value: [0.10, 0.20], unit: m/s, why: "issue 18 section 4: target-hard's cross-currents"}
-  cross_angle_range:   {value: [60.0, 120.0], unit: deg, why: "issue 18 section 4: target-hard's angles to the start-target line, either side"}
+  current_speed_range: {value: [0.10, 0.20], unit: m/s, why: "decision: target-hard's cross-currents (a fifth to two fifths of the swimming speed)"}
+  cross_angle_range:   {value: [60.0, 120.0], unit: deg, why: "decision: target-hard's angles to the start-target line, either side"}
 random_start:
   episodes:        {value: 50, unit: "1", why: "paper Table 5: 50 trials"}
   start_box:       {value: 2.0, unit: m, why: "paper Table 5: x0, y0 ~ U[-2, 2]"}

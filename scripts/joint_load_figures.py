@@ -1,4 +1,4 @@
-"""The joint figures of issues 18 and 27 (peak / RMS joint speed, peak torque, mean power, work, cost of
+"""The joint figures (peak / RMS joint speed, peak torque, mean power, work, cost of
 transport, time outside the envelope) for each target controller on the target benchmark, under the
 configuration in effect ($ROBOFISH_CONFIG or config/), or with ``--envelope N`` overriding
 ``fish.joint_actuator.envelope``:
@@ -72,9 +72,9 @@ def _row(name, s):
 
 
 TITLES = {0: "no envelope (`joint_actuator.envelope: 0`, the model before the actuator, bit for bit)",
-          1: "the speed envelope (`envelope: 1`, issue 18: the joint speed limited against the links' drag with "
+          1: "the speed envelope (`envelope: 1`: the joint speed limited against the links' drag with "
              "the body at rest, the torque only metered)",
-          2: "the torque-limited servo (`envelope: 2`, issue 27: the servo's torque is the joint's whole load, "
+          2: "the torque-limited servo (`envelope: 2`: the servo's torque is the joint's whole load, "
              "within the envelope)"}
 
 

@@ -2,7 +2,7 @@
 # Retrain every shipped policy with the command recorded in its sidecar, then ship it: each run
 # writes runs/NAME/policy.safetensors (+ .json sidecar), which ship_policy.py copies to
 # robofish_ros/policies/NAME.safetensors(.json). The model is the default one: the torque-limited servo
-# (config/fish.yaml: joint_actuator.envelope 2, issue 27 section 1). Each run's checkpoint is chosen by the
+# (config/fish.yaml: joint_actuator.envelope 2). Each run's checkpoint is chosen by the
 # selection rule (a validation score confirmed on a second, independent draw: docs/training.md).
 # Time: measured per task by `robofish bench train --task ...` (docs/training.md, "How long each takes").
 # Training is deterministic per seed: two lines at once (-j 2, the default: one per core) ship the same
@@ -24,10 +24,10 @@ R=.venv/bin/robofish
 # Polyak-averaged actor: docs/performance.md) with one-step returns (--n-step 1, the paper's TD3), except
 # the runs trained in currents (*-current), which keep the default 3-step returns as td3-target-current did. On the
 # obstacle task the default 3-step returns do not learn (0.5 % validation success after 1000 episodes);
-# with one-step returns the same recipe reaches a confirmed 0.99 at ~1500 episodes (issue 18 section 6),
+# with one-step returns the same recipe reaches a confirmed 0.99 at ~1500 episodes,
 # where the paper's settings (8 fish, 0.5 updates per transition, lr 3e-4, the online actor) took 2000
 # episodes and ~40 min. The obstacle and station runs stop at their validation bar (--stop-score: obstacle
-# 0.99, each of circle and rectangles at least 0.98, because a checkpoint at the mean of the issue-11 bars,
+# 0.99, each of circle and rectangles at least 0.98, because a checkpoint at the mean of the shipped bars,
 # 0.95, was measured at 92 % on the circle benchmark with 7 % collisions; station 0.935, the mean of its
 # protocols' bars). PPO keeps its own batch. One thread each, so that two of these can run at once on two
 # cores (the results do not depend on it).

@@ -32,7 +32,7 @@ def model_on():
 
 @pytest.fixture(scope="module")
 def model_off():
-    """The envelope switched off (on since issue 18 section 3, torque-limited since issue 27): the model before the actuator."""
+    """The envelope switched off (before the speed envelope and the torque-limited servo): the model before the actuator."""
     return FishModel.from_config(config.default().override("fish.joint_actuator.envelope", 0))
 
 

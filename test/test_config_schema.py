@@ -1,5 +1,5 @@
 """The config schema's rule kinds, its unknown-key check and its cross-checks, one behaviour at a time
-(issue 19: written from the mutation survivors of core/config_schema.py and core/config.py).
+(written from the mutation survivors of core/config_schema.py and core/config.py).
 
 The rules are driven with values a config file can hold (what yaml.safe_load gives), and each expected
 message is the one a user reads; the shipped values are the ones of config/*.yaml. Fast: no numba

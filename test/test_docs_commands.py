@@ -1,4 +1,4 @@
-"""Every command block of the README and docs/ runs as written (issue 17 §2).
+"""Every command block of the README and docs/ runs as written.
 
 A command block is a fenced block tagged ``bash`` (or ``sh``). Each one runs with bash, exactly as
 a person pastes it, in a scratch folder that holds links to the checkout's ``.venv``, ``scripts``

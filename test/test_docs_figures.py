@@ -1,4 +1,4 @@
-"""Every figure in docs/*.md comes from a file in reports/ (issue 19): each page's figures blocks equal
+"""Every figure in docs/*.md comes from a file in reports/: each page's figures blocks equal
 what their files give today, a number typed over a generated one is caught, and a placeholder the file
 cannot fill is one clear error naming the page, the line and the key."""
 

@@ -287,7 +287,7 @@ def test_target_hard_protocol():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_target_current_protocol(seed):
-    """Issue 18 section 4: the benchmark's 100 targets and noise seeds (the same draw as `target`, seed for
+    """The benchmark's 100 targets and noise seeds (the same draw as `target`, seed for
     seed), its 30 s limit, and per episode a constant current of 0.1-0.2 m/s at 60-120 deg to the
     start-target line, either side."""
     from robofish_ros.core import layout

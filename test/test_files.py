@@ -1,5 +1,5 @@
 """Atomic writes, strict JSON values and run folders (robofish_ros/files/), one behaviour at a time
-(issue 19: written from the mutation survivors of files/atomic.py and files/rundir.py).
+(written from the mutation survivors of files/atomic.py and files/rundir.py).
 
 The folder-lock tests across processes are in test_reliability.py; these need no torch and no
 conftest fixture (scripts/mutation.sh runs them with --noconftest).

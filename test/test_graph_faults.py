@@ -1,4 +1,4 @@
-"""Faults in the node graph (issue 10 B): a stalled node is named, a diverging state ends its episode
+"""Faults in the node graph: a stalled node is named, a diverging state ends its episode
 and the run goes on (no NaN published), bad messages are rejected and counted on /diagnostics while
 the fish swims on, and bag-eval gives one clear error (or a partial result) for broken bags."""
 

@@ -1,4 +1,4 @@
-"""The graph as the rest of ROS meets it (issue 17): default-QoS goals from RViz and `ros2 topic pub`,
+"""The graph as the rest of ROS meets it: default-QoS goals from RViz and `ros2 topic pub`,
 namespaced names through the `ros2` stand-in, and the README's topic table against the QoS the
 nodes declare on a live graph.
 

@@ -1,4 +1,4 @@
-"""The joint figures against hand cases (issue 27 section 3): the work, positive work and mean power of
+"""The joint figures against hand cases: the work, positive work and mean power of
 both joints summed from samples taken here, step by step, outside the meter; the time outside the
 envelope counted against the speed-dependent bound, not the stall torque alone; the cost of
 transport of an evaluated episode from its own work and path."""

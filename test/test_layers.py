@@ -69,3 +69,38 @@ def test_ruff_finds_nothing():
     r = subprocess.run([_tool("ruff"), "check", "robofish_ros", "test", "scripts"], cwd=ROOT, capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
+
+
+def _importlinter_layers() -> list[set[str]]:
+    """The layer contract of .importlinter, lowest layer first, each a set of sibling packages."""
+    import configparser
+
+    cp = configparser.ConfigParser()
+    cp.read(ROOT / ".importlinter")
+    rows = [r.strip() for r in cp["importlinter:contract:layers"]["layers"].splitlines() if r.strip()]
+    return [{p.strip(" ()").removeprefix("robofish_ros.") for p in r.split("|")} for r in reversed(rows)]
+
+
+def test_docs_layout_states_the_layer_order_of_the_contract_and_every_package():
+    import re
+
+    text = (ROOT / "docs" / "layout.md").read_text()
+    order = text.split("\n\n", 2)[1].split(", enforced")[0]  # the paragraph under the title, up to its clause
+    stated = [set(re.findall(r"`(\w+)`", part)) for part in order.split("→")]
+    assert stated == _importlinter_layers(), (stated, _importlinter_layers())
+    packages = {p.name for p in (ROOT / "robofish_ros").iterdir() if (p / "__init__.py").is_file()} - {"policies"}
+    tree = text.split("```", 2)[1]
+    assert all(f"  {p}/" in tree for p in packages), sorted(p for p in packages if f"  {p}/" not in tree)
+
+
+def test_the_code_and_docs_speak_of_the_project_not_of_issues():
+    """No module, config file, script, page or test names a tracker's issue number: say what the thing is."""
+    import re
+
+    cite = re.compile(r"\b[Ii]ssues? ?#?\d+|\b[Ii]ssue-\d+")
+    here = Path(__file__).resolve()
+    files = [*ROOT.glob("robofish_ros/**/*.py"), *ROOT.glob("config/*.yaml"), *ROOT.glob("scripts/*"),
+             *ROOT.glob("docs/*.md"), ROOT / "README.md", *ROOT.glob("reports/*.md"), *ROOT.glob("test/*.py")]
+    found = [f"{p.relative_to(ROOT)}:{i}" for p in files if p.is_file() and p.resolve() != here
+             for i, line in enumerate(p.read_text(errors="replace").splitlines(), 1) if cite.search(line)]
+    assert not found, found[:20]

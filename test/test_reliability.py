@@ -1,4 +1,4 @@
-"""Issue 10, part A: nothing a user runs may lose data, hang, or accept nonsense.
+"""Nothing a user runs may lose data, hang, or accept nonsense.
 
 Run folders are owned by one run (lock, refusals, --force clears only robofish's files);
 interrupted commands exit non-zero, keep what they finished and name only files that exist;

@@ -236,7 +236,7 @@ def test_joint_load_section_follows_the_numbers(R):
     ln = row(text, name)
     assert ("| target | 224 / 295 | 229 / 298 | 125 / 155 | 0.57 / 0.16 | 0.58 / 0.17 | 0.54 | 8.8 / 11.1 | 1.42 | "
             "1.38 | 0.0 / 25.0 |") in ln
-    cfg = config.default()  # the torque-limited servo by default (issue 27 section 1)
+    cfg = config.default()  # the torque-limited servo by default
     assert f"{cfg['fish.joint_actuator.stall_torque']:g} N m stall" in text and "is a hard limit" in text
     assert "`envelope: 2`" in text
     speed = config.default().override("fish.joint_actuator.envelope", 1)

@@ -1,4 +1,4 @@
-"""The robustness table (issue 18 section 5): each perturbation changes what it says and nothing
+"""The robustness table: each perturbation changes what it says and nothing
 else, the delay really delays, the noise really triples, the paired statistics match hand counts,
 and a tiny end-to-end run writes the JSON it claims."""
 

@@ -30,7 +30,7 @@ def test_a_lucky_first_draw_is_judged_on_the_second():
     # below the best confirmed score the second draw is skipped: it could only lower the score
     judged = Selection(second)(object(), {"score": 0.3, "tiebreak": 9.0}, (0.40, 9.5))
     assert judged["confirmed"] is False and judged["confirm_score"] is None and second.calls == 1
-    # without confirmation (--no-confirm) the first draw decides, as before issue 18
+    # without confirmation (--no-confirm) the first draw decides, as the earlier rule did
     assert Selection(None)(object(), {"score": 1.0, "tiebreak": 9.0}, (0.5, 1.0))["score"] == 1.0
 
 

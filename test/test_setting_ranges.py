@@ -1,4 +1,4 @@
-"""learning.config.Range on its own (issue 19, from the mutation survivors of learning/config.py): the
+"""learning.config.Range on its own: the
 bounds, open or closed, the message for text and for values given in code. No torch, no command line
 (test_flag_ranges.py checks that argparse and validate() agree on every RANGES entry)."""
 

@@ -40,7 +40,7 @@ def test_td3_target_benchmark(seed, floor):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_td3_target_reproduces_table_2(seed):
-    """Issue 11's bars on the report's seed and a fresh one: arrival within 5 % of the paper's
+    """The shipped bars on the report's seed and a fresh one: arrival within 5 % of the paper's
     14.76 s, stretch within 3 % of 1.139, energy within 10 % of 1.325 m^2/s (Table 2)."""
     from robofish_ros.core import config
     from robofish_ros.evaluation import paper
@@ -56,8 +56,8 @@ def test_td3_target_reproduces_table_2(seed):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_td3_target_current_holds_up_in_currents_and_in_still_water(seed):
-    """Issue 18 section 4: the TD3-CPG trained in currents reaches >= 95 % on target-current, and in still water
-    keeps issue 11's Table-2 bars: >= 99 % on the benchmark, arrival within 5 % of the paper's 14.76 s."""
+    """The TD3-CPG trained in currents reaches >= 95 % on target-current, and in still water
+    keeps the Table-2 bars: >= 99 % on the benchmark, arrival within 5 % of the paper's 14.76 s."""
     from robofish_ros.evaluation import paper
 
     pol = "builtin:td3-target-current"
@@ -69,7 +69,7 @@ def test_td3_target_current_holds_up_in_currents_and_in_still_water(seed):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_td3_obstacle_circles(seed):
-    """Issue 11: >= 98 % success, <= 2 % collisions, mean minimum clearance >= 0.45 m from the centre
+    """>= 98 % success, <= 2 % collisions, mean minimum clearance >= 0.45 m from the centre
     of mass (the hull, which decides collisions, is closer by at least the half width)."""
     pr = protocols.build("circle", seed)
     s = runner.summarize(runner.run(policies.load_policy("builtin:td3-obstacle"), pr))

@@ -325,7 +325,7 @@ def test_collision_clearance_comes_from_the_config():
     assert hits == [False, True]
 
 
-# ------------------------------------------------------------- mutation survivors closed (issue 8)
+# ------------------------------------------------------------- mutation survivors closed
 def test_a_new_scenario_replaces_every_obstacle_of_the_last_one():
     """reset_one clears the previous episode's obstacles: three circles, then one, then only rectangles."""
     t = BatchTask("obstacle", 1)

@@ -1,4 +1,4 @@
-"""Training with currents (issue 18 section 4): ``robofish train --train-currents NAME`` gives every drawn
+"""Training with currents: ``robofish train --train-currents NAME`` gives every drawn
 training episode the water of config/currents.yaml's ``train_NAME``; without it the target task trains in
 still water. Checked on what the trainer's own environment resets to, not on the sampler alone."""
 

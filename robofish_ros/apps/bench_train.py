@@ -45,10 +45,10 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 
 #: ``bench train --task obstacle|station``: each task's shipped TD3-CPG training command
 #: (scripts/train_all.sh, whose test checks the two agree) and its validation bar, the score that command
-#: stops at (``--stop-score``). Station: the mean of the issue-11 bars of its validation protocols (stay
+#: stops at (``--stop-score``). Station: the mean of the shipped bars of its validation protocols (stay
 #: ratio 0.90 constant, 0.97 gust). Obstacle: 0.99, circle and rectangles each at least 0.98 (the mean of
-#: their issue-11 bars, 0.95, let a checkpoint pass at 94 % circle validation success that had 7 %
-#: collisions on the circle benchmark, below issue 11's bars; docs/training.md). These runs
+#: their shipped bars, 0.95, let a checkpoint pass at 94 % circle validation success that had 7 %
+#: collisions on the circle benchmark, below the shipped policy's bars; docs/training.md). These runs
 #: are validated as ``robofish train`` validates (seed 100, the second draw of the selection rule at
 #: 1100), not on the report's seeds; target keeps its benchmark on seed 0 (the module doc).
 TASK_RUNS = {

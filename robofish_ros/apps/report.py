@@ -40,9 +40,9 @@ from .tune_pid import grid_search
 
 TARGET_METHODS = [("TD3-CPG", "builtin:td3-target"), ("DDPG-CPG", "builtin:ddpg-target"),
                   ("PPO-CPG", "builtin:ppo-target"), ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target")]
-#: beyond the paper, in currents (issue 18 section 4): the target learners, and each learner again trained with
+#: beyond the paper, in currents: the target learners, and each learner again trained with
 #: currents (`robofish train --train-currents cross`, the same command with another --algo); the first is the one
-#: issue 18 sets bars for (and the one measured in still water too)
+#: the currents study sets bars for (and the one measured in still water too)
 CURRENT_POLICIES = [("TD3-CPG (trained in currents)", "builtin:td3-target-current"),
                     ("DDPG-CPG (trained in currents)", "builtin:ddpg-target-current"),
                     ("PPO-CPG (trained in currents)", "builtin:ppo-target-current"),
@@ -260,7 +260,7 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
 
 
 def currents_parts(R: dict, cfg, run, methods, pid_tuned) -> None:
-    """target-hard and target-current (issue 18 section 4) into R: every learner, PID and the TD3-CPG trained
+    """target-hard and target-current into R: every learner, PID and the TD3-CPG trained
     in currents, Wilson CIs, McNemar and paired bootstrap against TD3-CPG; the currents policy in still
     water too; and per target-hard episode the straight-swim times at the model's top speed and at
     0.47 m/s (:mod:`robofish_ros.evaluation.reach`)."""

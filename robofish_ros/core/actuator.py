@@ -17,7 +17,7 @@ body moving, their inertia, the reaction with the body, the servo's rotor: ``joi
 joint_torques_moving`` + ``P_ROTOR_INERTIA``), the servo gives it within its bounds
 (:func:`torque_bounds`, :func:`limit_torque`), and the links accelerate by the tail's mass matrix with
 what it gave. No controller gets a torque outside the envelope. The rest of this docstring is
-``envelope: 1``, the speed envelope of issue 18, kept as a switch:
+``envelope: 1``, the earlier speed envelope, kept as a switch:
 
 The load is the links' drag (eqs. 10-12, ``joint_load.drag_torques``) at the servo angles and speeds,
 with the body at rest in the water. Both links' velocities are linear in the joint rates, so that

@@ -3,7 +3,7 @@ r"""Per-episode metrics (SPEC 7) from the control-step traces of a batch of epis
 All functions are pure: they take arrays shaped (steps, episodes) sampled at the control
 period and return one value per episode. Joint-motion analysis (TD3 without CPG, Table 2's
 discussion): the sine-fit R^2 of each joint over a frequency grid, and the saturation ratio
-(fraction of time |theta| >= saturation_fraction x joint limit). Joint load (issue 18): each
+(fraction of time |theta| >= saturation_fraction x joint limit). Joint load: each
 joint's peak and RMS angular speed, peak torque, the mean mechanical power, and the share of the
 time the torque lies outside the servo's torque-speed envelope (:func:`joint_figures`).
 """

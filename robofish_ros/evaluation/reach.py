@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 from ..core import layout
-#: the paper's straight-swimming speed (Table 2's arrival times rest on it; issue 18 calibrates to it)
+#: the paper's straight-swimming speed (Table 2's arrival times rest on it; the model is calibrated to it)
 NOMINAL_SPEED = 0.47
 
 

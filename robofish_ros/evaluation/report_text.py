@@ -536,7 +536,7 @@ JOINT_LOAD_TD3 = (("random_start", "random-start"), ("circle", "circle"), ("rect
 
 
 def joint_load(R: dict, cfg: _config.Config) -> list[str]:
-    """Each joint's speed, torque and power, per controller and protocol (issue 18), where measured."""
+    """Each joint's speed, torque and power, per controller and protocol, where measured."""
     rows = []
 
     def pair(s, what, stat, d):
@@ -714,11 +714,11 @@ def target_hard(R: dict, cfg: _config.Config) -> list[str]:
                f"McNemar separates none of them from TD3-CPG at p < {ALPHA:g}."), ""]
 
 
-#: issue 18 section 4's bars for the TD3-CPG trained in currents (the other learners trained in currents are compared,
+#: the bars set for the TD3-CPG trained in currents (the other learners trained in currents are compared,
 #: not held to bars)
 CURRENT_BARRED = "TD3-CPG (trained in currents)"
 CURRENT_BAR = 0.95  # success on target-current, each seed
-STILL_BAR, ARRIVAL_TOLERANCE = 0.99, 0.05  # issue 11's Table-2 bars in still water: success, arrival within 5 %
+STILL_BAR, ARRIVAL_TOLERANCE = 0.99, 0.05  # the Table-2 bars in still water: success, arrival within 5 %
 
 
 def _paired_row(name, s, c):
@@ -891,7 +891,7 @@ def _bench_runs(files: list[dict]) -> tuple[list[dict], list[dict]]:
     return runs, batched
 
 
-#: issue 18 section 6: each shipped policy's training command reaches its validation bar within this wall time
+#: each shipped policy's training command reaches its validation bar within this wall time
 TASK_TRAINING_BAR_S = 180.0
 
 

@@ -1,4 +1,4 @@
-"""The robustness table (issue 18 section 5): each controller on a benchmark under changes it was
+"""The robustness table: each controller on a benchmark under changes it was
 not trained on, paired against its unperturbed run on the same episodes.
 
 Every perturbation is declared once, in :data:`PERTURBATIONS`, with its unit and its reason. A

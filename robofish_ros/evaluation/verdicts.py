@@ -1,4 +1,4 @@
-"""The paper's claims about the CPG, judged across seeds (issue 27 section 5): data first.
+"""The paper's claims about the CPG, judged across seeds: data first.
 
 Each claim is a comparison the paper makes from one trained policy per learner. Here each is
 measured on the seeds studies (``robofish seeds``: every seed's policy of every learner, on one

@@ -435,7 +435,7 @@ class Selection:
     (``eval_seed + CONFIRM_SEED_OFFSET``); the tiebreak is the mean of the two. The second draw runs
     only when the first score is at least the best confirmed score so far -- below it, the confirmed
     score (never above the first) cannot win, so skipping it changes no choice. ``confirm`` False: the
-    first draw alone (the rule before issue 18).
+    first draw alone (the rule before the confirming draw).
     """
 
     def __init__(self, second_validator=None):
