@@ -38,6 +38,7 @@ import sys
 import threading
 from pathlib import Path
 
+from .core.task_names import TASKS
 from .learning.config import MAX_EPISODES, MAX_SEED, RANGES, Range
 
 _WANT_JSON = False  # set by main(): the command line asks for --json, so errors are JSON objects too
@@ -214,7 +215,7 @@ def _swim(sub) -> None:
 def _train(sub) -> None:
     from .learning.config import ALGOS, DEPLOY, MAX_N_STEP, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, TD3Config
     t = sub.add_parser("train", help="train a policy (TD3, DDPG, PPO, TD3 without CPG) on a task")
-    t.add_argument("--task", choices=("target", "obstacle", "station"), default="target")
+    t.add_argument("--task", choices=TASKS, default="target")
     t.add_argument("--algo", choices=ALGOS, default="td3")
     t.add_argument("--out", required=True, type=_out_dir("--out"),
                    help="run folder (new or empty): logs, checkpoints, policy.safetensors")
@@ -411,7 +412,7 @@ def _bench_train(bsub) -> None:
     from .learning.config import DEPLOY
     bt = bsub.add_parser("train", help="wall time for TD3-CPG to reach a success rate on the target benchmark "
                          "(or, --task obstacle|station, its training command to its validation bar)")
-    bt.add_argument("--task", choices=("target", "obstacle", "station"), default="target",
+    bt.add_argument("--task", choices=TASKS, default="target",
                     help="target: the benchmark's success rate (--target); obstacle, station: scripts/train_all.sh's "
                     "recipe to the task's validation bar, confirmed by the selection rule")
     bt.add_argument("--minutes", type=_TRAIN["minutes"], default=20.0, help="budget of each run")

@@ -44,6 +44,8 @@ def test_a_planted_function_local_violation_is_caught(tmp_path):
               "bag/planted.py": "from ..core import config", "ros2cli/planted.py": "from ..files import atomic"}
     for rel, line in plants.items():
         (pkg / rel).write_text(f"def f():\n    {line}\n    return None\n")
+    with open(pkg / "apps" / "swim.py", "a") as f:  # a command that imports another command
+        f.write("\n\ndef _planted():\n    from . import train\n    return train\n")
     r = _lint_imports(tmp_path, env_path=tmp_path)
     out = r.stdout + r.stderr
     assert r.returncode != 0, out[-4000:]
@@ -52,7 +54,8 @@ def test_a_planted_function_local_violation_is_caught(tmp_path):
     assert "robofish_ros.core.planted -> torch" in out, out[-4000:]
     for line in ("robofish_ros.files.planted -> robofish_ros.core.config",  # files is the lowest layer
                  "robofish_ros.bag.planted -> robofish_ros.core.config",  # bag and ros2cli stand alone
-                 "robofish_ros.ros2cli.planted -> robofish_ros.files.atomic"):
+                 "robofish_ros.ros2cli.planted -> robofish_ros.files.atomic",
+                 "robofish_ros.apps.swim -> robofish_ros.apps.train"):  # commands apart
         assert line in out, out[-4000:]
 
 
@@ -100,7 +103,7 @@ def test_the_code_and_docs_speak_of_the_project_not_of_issues():
     cite = re.compile(r"\b[Ii]ssues? ?#?\d+|\b[Ii]ssue-\d+")
     here = Path(__file__).resolve()
     files = [*ROOT.glob("robofish_ros/**/*.py"), *ROOT.glob("config/*.yaml"), *ROOT.glob("scripts/*"),
-             *ROOT.glob("docs/*.md"), ROOT / "README.md", *ROOT.glob("reports/*.md"), *ROOT.glob("test/*.py")]
+             *ROOT.glob("docs/*.md"), ROOT / "README.md", *ROOT.glob("reports/*.md"), *ROOT.glob("reports/*.json"), *ROOT.glob("test/*.py")]
     found = [f"{p.relative_to(ROOT)}:{i}" for p in files if p.is_file() and p.resolve() != here
              for i, line in enumerate(p.read_text(errors="replace").splitlines(), 1) if cite.search(line)]
     assert not found, found[:20]

@@ -89,7 +89,7 @@ def test_the_ray_backend_runs_the_same_jobs(tmp_path, capsys):
 
 
 def test_ctrl_c_in_a_run_stops_the_sweep_and_keeps_the_table(tmp_path, capsys, monkeypatch):
-    from robofish_ros.apps import train as train_app
+    from robofish_ros.apps import training as train_app
     calls = []
 
     def interrupted(a, cfg=None):

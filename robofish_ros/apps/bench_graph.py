@@ -20,69 +20,7 @@ import time
 from pathlib import Path
 
 from .output import emit, json_safe, save_json
-from .stack import Stack, StackConfig
-
-
-def _cpu(stack) -> dict[str, float]:
-    return {n: v["cpu_s"] for n, v in stack.process_stats().items()}
-
-
-def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,
-             foxglove: bool = False, tag: str = "", foxglove_client: str = "layout") -> dict:
-    """One stack of ``fish`` fish, ``episodes`` episodes each (``episodes`` x ``fish`` in all); with
-    ``foxglove``, the live view on and one client subscribed to every topic (``foxglove_client``
-    ``all``) or to the shipped layout's (``layout``)."""
-    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}{f'-foxglove-{foxglove_client}' if foxglove else ''}{tag}"
-    total = episodes * fish
-    cfg = StackConfig(protocol=protocol, episodes=total, seed=0, bag=run / "bag", real_time_factor=rtf,
-                      run_dir=run, record=record, fish=fish, foxglove_port=0 if foxglove else None)
-    stack = Stack(cfg)
-    marks = {"ends": 0}
-    viewer = None
-    if foxglove:  # one client, connected as soon as the bridge listens
-        from .foxglove_client import Viewer, layout_topics
-
-        if foxglove_client not in ("all", "layout"):
-            raise ValueError(f"foxglove_client {foxglove_client!r}: expected 'all' or 'layout'")
-        viewer = Viewer(run / "logs" / "foxglove_bridge.log",
-                        topics=layout_topics() if foxglove_client == "layout" else None)
-
-    def on_event(ev):
-        if ev.get("event") == "start" and ev.get("episode") == 0 and "cpu0" not in marks:
-            marks["cpu0"] = _cpu(stack)
-            marks["t0"] = time.monotonic()
-        elif ev.get("event") == "end":
-            marks["ends"] += 1
-            if marks["ends"] == total:
-                marks["cpu1"] = _cpu(stack)
-        elif ev.get("event") == "done":
-            marks["done"] = ev
-
-    try:
-        rc = stack.run(on_event)
-    finally:
-        if viewer is not None:
-            viewer.close()
-    if rc != 0 or "done" not in marks:
-        raise RuntimeError(f"bench run failed ({stack.failure or rc}); logs in {run / 'logs'}")
-    done = marks["done"]
-    out = {k: done[k] for k in ("periods", "late_periods", "simulated_s", "episode_wall_s", "period_latency_ms_p50",
-                                "period_latency_ms_p99")}
-    out["real_time_factor"] = done["simulated_s"] / done["episode_wall_s"]  # fish-seconds per wall second
-    if record:
-        from ..bag import check_bag
-        out["bag_messages"] = check_bag(run / "bag").message_count
-        out["messages_per_s"] = out["bag_messages"] / done["episode_wall_s"]
-    c0, c1 = marks.get("cpu0", {}), marks.get("cpu1", {})
-    out["cpu_ms_per_period"] = {n: 1e3 * (c1[n] - c0[n]) / done["periods"] for n in c1 if n in c0}
-    if viewer is not None:
-        late = [t for t, at in viewer.subscribed_at.items() if at > marks.get("t0", 0.0)]
-        out["foxglove_client"] = {"kind": foxglove_client, "subscribed": sorted(viewer.subscribed_at),
-                                  "subscribes_refused": sum(viewer.refused.values()),
-                                  "messages": viewer.messages, "bytes": viewer.bytes, "topics": len(viewer.per_topic),
-                                  "odom_messages": viewer.per_topic.get("/odom", 0),
-                                  "subscribed_after_first_episode_start": sorted(late)}
-    return out
+from .graph_runs import run_once
 
 
 def command(a) -> int:
@@ -123,7 +61,7 @@ def command(a) -> int:
         lines.append(f"real time, factor 1, {a.rt_episodes} episode(s): deadline misses {rt['late_periods']} / "
                      f"{rt['periods']} = {100 * r['deadline_miss_rate']:.2f} %")
     if getattr(a, "foxglove", 0):  # the live view's cost: runs with and without it
-        from .bench_foxglove import client_kinds, foxglove_comparison, foxglove_lines
+        from .graph_runs import client_kinds, foxglove_comparison, foxglove_lines
 
         r["foxglove"] = foxglove_comparison(a.episodes, a.foxglove,
                                             client_kinds(getattr(a, "foxglove_client", None) or "layout"))

@@ -26,19 +26,10 @@ import torch
 from ..core import config as _config
 from ..core import protocols
 from ..evaluation import runner
-from ..learning.config import MAX_EPISODES, TRAIN_THREADS, TD3Config
+from ..learning.config import MAX_EPISODES, TD3Config
 from ..learning.train import TrainArgs, td3_config
 from .output import Terminated, emit, json_safe, machine, save_json
-
-EVAL_EVERY = 50  # finished episodes between evaluations, both sides
-EVAL_SEED = 0  # the benchmark draw both sides are evaluated on (the report's seed)
-THREADS = TRAIN_THREADS  # torch threads, both sides
-#: the Stable-Baselines3 reference's fish and updates per transition (see the module doc)
-SB3_NUM_FISH, SB3_UTD = 8, 0.5
-#: torch threads of the K-seed batched run: the whole machine (one process trains every seed; its
-#: batched matmuls split across cores, where one seed's small ones do not gain from a second thread)
-THREADS_BATCHED = max(1, os.cpu_count() or 1)
-
+from .training import EVAL_EVERY, EVAL_SEED, SB3_NUM_FISH, SB3_UTD, THREADS, THREADS_BATCHED, settings, train
 
 #: what ``bench train --num-fish/--utd/--lr/--n-step/--deploy`` may change on our side (an ablation of the recipe)
 RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
@@ -56,17 +47,6 @@ TASK_RUNS = {
     "station": {"recipe": {"n_step": 3}, "eval_every": 100, "bar": 0.935, "threads": 1},
 }
 TRAIN_EVAL_SEED = TrainArgs.eval_seed
-
-
-def settings(recipe: dict | None = None) -> dict:
-    """What each side runs with (the report states these); ``recipe``: our side's overrides."""
-    a = TrainArgs(**(recipe or {}))
-    c = td3_config(a)
-    return {"num_fish": a.num_fish, "utd": a.utd, "lr": c.actor_lr, "n_step": c.n_step, "deploy": c.deploy,
-            "changed": dict(recipe or {}),
-            "eval_every": EVAL_EVERY, "eval_seed": EVAL_SEED, "threads": THREADS,
-            "sb3": {"num_fish": SB3_NUM_FISH, "utd": SB3_UTD, "lr": TD3Config.actor_lr, "n_step": TD3Config.n_step,
-                    "deploy": "online"}}
 
 
 def _args(out: str, minutes: float, target: float, seed: int, eval_every: int, progress: bool = False,
@@ -104,7 +84,6 @@ def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EV
 
     Besides the wall time to the bar it states the process CPU time of the whole run and the machine's
     1-minute load before and after (the wall time on a shared machine depends on both)."""
-    from .train import train
     load0, cpu0, child0 = os.getloadavg()[0], time.process_time(), _children_cpu()
     with tempfile.TemporaryDirectory() as d:
         r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe, task, background, threads))

@@ -33,10 +33,10 @@ from ..evaluation.evaluate import write_episodes
 from ..evaluation.metrics import sine_fit_r2
 from ..evaluation.report_text import CURRENT_BARRED, render
 from ..learning.train import TrainArgs
-from . import bench_train
+from .training import settings as bench_settings
 from ..files.atomic import atomic_write
 from .output import emit, json_safe
-from .tune_pid import grid_search
+from .pid_search import grid_search
 
 TARGET_METHODS = [("TD3-CPG", "builtin:td3-target"), ("DDPG-CPG", "builtin:ddpg-target"),
                   ("PPO-CPG", "builtin:ppo-target"), ("PID-CPG", "pid"), ("TD3 (no CPG)", "builtin:td3nocpg-target")]
@@ -382,7 +382,7 @@ def bench_section(out: Path) -> dict:
     """The training-speed data: every ``bench train --save OUT/bench_train*.json`` file, and the shared settings."""
     runs = [json.loads(f.read_text()) for f in sorted(Path(out).glob("bench_train*.json"))]
     # the settings the first file was measured with (files before they were saved: today's)
-    return {"runs": runs, "settings": (runs[0].get("settings") if runs else None) or bench_train.settings()}
+    return {"runs": runs, "settings": (runs[0].get("settings") if runs else None) or bench_settings()}
 
 
 def refresh_bench(results: str | Path) -> None:

@@ -238,7 +238,7 @@ def main(argv=None) -> int:
 def _finish(a, rc, stack, bag, run, spec, wall, sim) -> int:
     from ..bag import BagError, check_bag, recover
     from ..control import default_policy_spec
-    from .bag_eval import evaluate_bag_all, plot_result
+    from .bag_metrics import evaluate_bag_all, plot_result
     from ..evaluation.evaluate import summary_lines
 
     lines, out = [], {"run_folder": str(run), "bag": str(bag), "ros_domain_id": int(stack.env["ROS_DOMAIN_ID"]),

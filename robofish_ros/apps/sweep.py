@@ -108,7 +108,7 @@ def grid(tasks, algos, seeds, axes, batch_seeds: bool, out: Path, train: dict) -
 def run_job(job: Job) -> list[dict]:
     """Run one job (in whatever process the backend chose); one table row per seed."""
     from ..learning.train import TrainArgs
-    from .train import train
+    from .training import train
     cfg = _config.default()
     if job.overrides:  # all at once: a combination is checked as a whole (override runs the schema)
         cfg = cfg.override(dict(job.overrides))

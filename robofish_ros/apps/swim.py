@@ -65,7 +65,9 @@ def allowed_ranges(cfg: _config.Config | None = None) -> dict:
     eq. 28 reaches with |a_f| <= 1 ([0.581, 1.419] here), rounded outwards to 3 decimals.
     """
     cfg = cfg if cfg is not None else _config.default()
-    keys = [f"tasks.modulation.lambda_max_{t}" for t in ("target", "obstacle", "station")]
+    from ..core.task_names import TASKS
+
+    keys = [f"tasks.modulation.lambda_max_{t}" for t in TASKS]
     lam_key = max(keys, key=lambda k: cfg.num(k))
     lo, hi = kappa_range(cfg.num("tasks.modulation.k_f"))
     return {"bias": (cfg.num(lam_key), lam_key),

@@ -8,20 +8,14 @@ are named.
 
 from __future__ import annotations
 
-from ..core import config as _config
-from ..evaluation.validation import Validator
-from ..learning.train import TrainArgs, train as _train
+from ..learning.train import TrainArgs
 from .output import emit, json_safe
+from .training import train
 
 __all__ = ["TrainArgs", "command", "train"]
 
 _FIELDS = ("task", "algo", "out", "episodes", "minutes", "seed", "seeds", "num_fish", "utd", "lr", "n_step", "deploy", "learning_starts", "eval_every",
            "eval_seed", "stop_score", "train_currents", "device", "threads", "resume", "force")
-
-
-def train(a: TrainArgs, cfg: _config.Config | None = None) -> dict:
-    """Train with periodic validation on the task's protocols (:class:`~robofish_ros.evaluation.validation.Validator`)."""
-    return _train(a, cfg, make_validator=Validator)
 
 
 def args_from_cli(a) -> TrainArgs:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..core import config as _config
+from ..core.task_names import TASKS
 from . import policy_file as pf
 from .pid import PIDCPGPolicy
 from .policy import NetPolicy
@@ -12,7 +13,6 @@ from .policy import NetPolicy
 POLICY_DIR = Path(__file__).resolve().parents[1] / "policies"
 BUILTINS = ("td3-target", "td3-obstacle", "td3-station", "ddpg-target", "ppo-target", "td3nocpg-target", "td3-target-current",
             "ddpg-target-current", "ppo-target-current", "td3nocpg-target-current", "pid")
-TASKS = ("target", "obstacle", "station")
 
 
 def default_policy_spec(task: str, direct: bool = False) -> str:

@@ -36,6 +36,7 @@ from . import rewards
 from .currents import velocities
 from .joint_meter import JOINT_STATS_DIM
 from .modulation import modulate
+from .task_names import TASKS
 from .obstacles import BIG
 from .observation import BASE_OBS_DIM, wrap
 from .rewards import safety_reward, station_reward, target_reward
@@ -43,7 +44,6 @@ from .scenarios import MAX_CIRCLES, MAX_RECTS, SAMPLERS, TRAIN_CURRENT_TASKS, TR
 from .sensor import RangeSensor
 from .sim import FishModel
 
-TASKS = ("target", "obstacle", "station")
 __all__ = ["BASE_OBS_DIM", "TASKS", "BatchTask", "control_timing", "safety_reward", "station_reward", "target_reward",
            "wrap"]
 

@@ -1,0 +1,138 @@
+"""Runs of the node graph that the benchmarks measure: one stack of N fish through its episodes (real-time
+factor, period latency, messages, CPU per node and period), and the live view's cost against none.
+
+``run_once`` runs one stack; ``foxglove_comparison`` runs the same lockstep target episodes alternately
+without and with the live view (the foxglove_bridge node and one WebSocket client, connected as soon
+as the bridge listens). The bridge subscribes in ROS only to what a client watches, so the client
+decides the cost: ``layout``, the topics of config/foxglove_layout.json's panels (a person watching
+with the shipped layout), or ``all``, every channel (the worst case). A library of the commands
+(``robofish bench graph``), never a command itself.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from .foxglove_client import CLIENT_KINDS
+from .stack import Stack, StackConfig
+
+
+def _cpu(stack) -> dict[str, float]:
+    return {n: v["cpu_s"] for n, v in stack.process_stats().items()}
+
+
+def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,
+             foxglove: bool = False, tag: str = "", foxglove_client: str = "layout") -> dict:
+    """One stack of ``fish`` fish, ``episodes`` episodes each (``episodes`` x ``fish`` in all); with
+    ``foxglove``, the live view on and one client subscribed to every topic (``foxglove_client``
+    ``all``) or to the shipped layout's (``layout``)."""
+    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}{f'-foxglove-{foxglove_client}' if foxglove else ''}{tag}"
+    total = episodes * fish
+    cfg = StackConfig(protocol=protocol, episodes=total, seed=0, bag=run / "bag", real_time_factor=rtf,
+                      run_dir=run, record=record, fish=fish, foxglove_port=0 if foxglove else None)
+    stack = Stack(cfg)
+    marks = {"ends": 0}
+    viewer = None
+    if foxglove:  # one client, connected as soon as the bridge listens
+        from .foxglove_client import Viewer, layout_topics
+
+        if foxglove_client not in ("all", "layout"):
+            raise ValueError(f"foxglove_client {foxglove_client!r}: expected 'all' or 'layout'")
+        viewer = Viewer(run / "logs" / "foxglove_bridge.log",
+                        topics=layout_topics() if foxglove_client == "layout" else None)
+
+    def on_event(ev):
+        if ev.get("event") == "start" and ev.get("episode") == 0 and "cpu0" not in marks:
+            marks["cpu0"] = _cpu(stack)
+            marks["t0"] = time.monotonic()
+        elif ev.get("event") == "end":
+            marks["ends"] += 1
+            if marks["ends"] == total:
+                marks["cpu1"] = _cpu(stack)
+        elif ev.get("event") == "done":
+            marks["done"] = ev
+
+    try:
+        rc = stack.run(on_event)
+    finally:
+        if viewer is not None:
+            viewer.close()
+    if rc != 0 or "done" not in marks:
+        raise RuntimeError(f"bench run failed ({stack.failure or rc}); logs in {run / 'logs'}")
+    done = marks["done"]
+    out = {k: done[k] for k in ("periods", "late_periods", "simulated_s", "episode_wall_s", "period_latency_ms_p50",
+                                "period_latency_ms_p99")}
+    out["real_time_factor"] = done["simulated_s"] / done["episode_wall_s"]  # fish-seconds per wall second
+    if record:
+        from ..bag import check_bag
+        out["bag_messages"] = check_bag(run / "bag").message_count
+        out["messages_per_s"] = out["bag_messages"] / done["episode_wall_s"]
+    c0, c1 = marks.get("cpu0", {}), marks.get("cpu1", {})
+    out["cpu_ms_per_period"] = {n: 1e3 * (c1[n] - c0[n]) / done["periods"] for n in c1 if n in c0}
+    if viewer is not None:
+        late = [t for t, at in viewer.subscribed_at.items() if at > marks.get("t0", 0.0)]
+        out["foxglove_client"] = {"kind": foxglove_client, "subscribed": sorted(viewer.subscribed_at),
+                                  "subscribes_refused": sum(viewer.refused.values()),
+                                  "messages": viewer.messages, "bytes": viewer.bytes, "topics": len(viewer.per_topic),
+                                  "odom_messages": viewer.per_topic.get("/odom", 0),
+                                  "subscribed_after_first_episode_start": sorted(late)}
+    return out
+
+
+CLIENT_TEXT = {"layout": "1 client subscribed to the layout's topics", "all": "1 client subscribed to every topic"}
+
+
+def client_kinds(choice: str) -> tuple[str, ...]:
+    """``--foxglove-client``: one kind, or ``both`` (every kind)."""
+    return CLIENT_KINDS if choice == "both" else (choice,)
+
+
+def foxglove_comparison(episodes: int, pairs: int, clients: tuple[str, ...] = ("layout",)) -> dict:
+    """Lockstep real-time factor without and with the live view (bridge + one client of each kind in
+    ``clients``), runs alternating (off, then each kind) so that the load of a shared machine falls
+    on all alike."""
+    order = ("off", *clients)
+    runs = {key: [] for key in order}
+    work = Path(tempfile.mkdtemp(prefix="robofish-bench-graph-foxglove-"))
+    try:
+        for i in range(pairs):
+            for key in order:
+                runs[key].append(run_once("target", episodes, 0.0, True, work, foxglove=key != "off",
+                                          foxglove_client=key if key != "off" else "", tag=f"-{i}"))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    off = [r["real_time_factor"] for r in runs["off"]]
+    mean_off = sum(off) / len(off)
+    result = {"real_time_factor_off": off, "mean_off": mean_off, "clients": {}}
+    for kind in clients:
+        on = [r["real_time_factor"] for r in runs[kind]]
+        mean_on = sum(on) / len(on)
+        result["clients"][kind] = {
+            "real_time_factor_on": on, "mean_on": mean_on, "ratio_on_off": mean_on / mean_off,
+            "subscribed_topics": runs[kind][0]["foxglove_client"]["subscribed"],
+            "client": [dict(r["foxglove_client"], periods=r["periods"]) for r in runs[kind]],
+            "cpu_ms_per_period_bridge": [r["cpu_ms_per_period"].get("foxglove_bridge") for r in runs[kind]]}
+    return result
+
+
+def foxglove_lines(fox: dict, episodes: int) -> list[str]:
+    kinds = list(fox["clients"])
+    lines = [f"live view (--foxglove): lockstep, {episodes} target episodes per run, runs alternating "
+             f"off / {' / '.join(kinds)}:",
+             "  real-time factor off     " + "  ".join(f"{v:.1f}" for v in fox["real_time_factor_off"])
+             + f"   mean {fox['mean_off']:.1f} x"]
+    for kind, on in fox["clients"].items():
+        ratio = on["ratio_on_off"]
+        lines += [
+            f"  on, client {kind:<7}      " + "  ".join(f"{v:.1f}" for v in on["real_time_factor_on"])
+            + f"   mean {on['mean_on']:.1f} x   on / off {ratio:.3f} ({100 * (ratio - 1):+.1f} %)   "
+            f"(bridge + {CLIENT_TEXT[kind]}: {len(on['subscribed_topics'])})",
+            "    client received        " + "  ".join(
+                f"{c['messages']} msgs ({c['bytes'] / 2**20:.1f} MiB, /odom {c['odom_messages']} of "
+                f"{c['periods']} periods)" for c in on["client"]),
+            "    bridge CPU / period    " + "  ".join(f"{v:.2f}" for v in on["cpu_ms_per_period_bridge"]
+                                                      if v is not None) + "  (ms)"]
+    return lines
