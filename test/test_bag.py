@@ -221,14 +221,17 @@ def test_sigkill_then_recover(tmp_path, storage):
     p = subprocess.Popen([sys.executable, str(HERE), "writer", str(bag), storage], stdout=subprocess.PIPE,
                          text=True)
     try:
-        first = p.stdout.readline()  # writing has begun
+        last = first = p.stdout.readline()  # writing has begun
         assert first, "writer child did not start"
-        time.sleep(1.5)
+        t0 = time.monotonic()
+        # 1.5 s of writing and at least 1000 messages (a loaded machine writes slower): the child prints every 100
+        while last and (time.monotonic() - t0 < 1.5 or int(last.split()[0]) < 1000):
+            last = p.stdout.readline()
     finally:
         p.send_signal(signal.SIGKILL)
         t_kill = time.time_ns()
         out, _ = p.communicate(timeout=10)
-    written = int((first + out).split()[-2])
+    written = int((last + out).split()[-2])
     assert written >= 1000
 
     with pytest.raises(BagError, match="recover") as e:
