@@ -118,3 +118,41 @@ def test_train_currents_reaches_every_run(tmp_path, capsys):
     side = json.loads((tmp_path / "sw" / "run-target-ddpg-s3" / "policy.safetensors.json").read_text())
     assert side["train_args"]["train_currents"] == "cross"
     assert "target-current_success_rate" in (tmp_path / "sw" / "run-target-ddpg-s3" / "eval.csv").read_text()
+
+
+@pytest.mark.slow  # two raylets and two training runs side by side: heavy on 2 cores
+@pytest.mark.timeout(600)
+def test_ray_runs_on_two_raylets_overlap_and_each_row_names_its_node(tmp_path, capsys):
+    """A two-raylet local cluster (one CPU each): the sweep's two runs go one to each node, at the same time,
+    and each row of the table names the Ray node and the host that ran it."""
+    ray = pytest.importorskip("ray")
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    cluster.add_node(num_cpus=1)
+    cluster.wait_for_nodes()
+    try:
+        out = str(tmp_path / "two")
+        code, stdout, _ = _run(capsys, "sweep", "--out", out, "--seeds", "0,1", "--backend", "ray", "--ray-address",
+                               cluster.address, *TINY, "--json")
+        assert code == 0, stdout[-2000:]
+        runs = json.loads(stdout.strip().splitlines()[-1])["runs"]
+        assert len(runs) == 2 and all(r["host"] and r["ray_node_id"] for r in runs), runs
+        assert runs[0]["ray_node_id"] != runs[1]["ray_node_id"]
+        assert max(r["started_unix_s"] for r in runs) < min(r["ended_unix_s"] for r in runs)  # they overlapped
+        table = list(csv.DictReader((tmp_path / "two" / "sweep.csv").open()))
+        assert {r["ray_node_id"] for r in table} == {r["ray_node_id"] for r in runs}
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
+
+
+def test_each_row_says_where_and_when_it_ran(tmp_path, capsys):
+    import socket
+
+    out = tmp_path / "where"
+    code, stdout, _ = _run(capsys, "sweep", "--out", str(out), "--seeds", "0", *TINY, "--json")
+    assert code == 0
+    (row,) = json.loads(stdout.strip().splitlines()[-1])["runs"]
+    assert row["host"] == socket.gethostname() and row["ray_node_id"] is None
+    assert 0 < row["ended_unix_s"] - row["started_unix_s"] < 600

@@ -27,6 +27,8 @@ import io as _io
 import itertools
 import json
 import math
+import socket
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -41,7 +43,7 @@ __all__ = ["Job", "command", "grid", "run_job", "sweep"]
 THRESHOLDS = ("0.9", "0.95")
 OFF_POLICY = ("td3", "ddpg", "td3-nocpg", "td3-kappa")
 ROW_FIELDS = ["task", "algo", "tag", "seed", "best_score", "t90_s", "t95_s", "episodes", "updates", "wall_s",
-              "stop_reason", "policy", "error"]
+              "stop_reason", "policy", "error", "host", "ray_node_id", "started_unix_s", "ended_unix_s"]
 
 
 @dataclass
@@ -105,10 +107,28 @@ def grid(tasks, algos, seeds, axes, batch_seeds: bool, out: Path, train: dict) -
     return jobs
 
 
+def where_it_runs() -> dict:
+    """The machine and, under Ray, the Ray node that runs this process's job (each row of the table says)."""
+    node = None
+    if "ray" in sys.modules:
+        import ray
+
+        if ray.is_initialized():
+            node = ray.get_runtime_context().get_node_id()
+    return {"host": socket.gethostname(), "ray_node_id": node}
+
+
 def run_job(job: Job) -> list[dict]:
-    """Run one job (in whatever process the backend chose); one table row per seed."""
+    """Run one job (in whatever process the backend chose); one table row per seed, saying where and when it ran."""
     from ..learning.train import TrainArgs
     from .training import train
+    began = time.time()
+    rows = _run_job(job, TrainArgs, train)
+    ran = {**where_it_runs(), "started_unix_s": round(began, 3), "ended_unix_s": round(time.time(), 3)}
+    return [{**r, **ran} for r in rows]
+
+
+def _run_job(job: Job, TrainArgs, train) -> list[dict]:
     cfg = _config.default()
     if job.overrides:  # all at once: a combination is checked as a whole (override runs the schema)
         cfg = cfg.override(dict(job.overrides))
@@ -177,7 +197,9 @@ def _run_ray(jobs, address: str | None, on_rows):
     if started:
         ray.init(address=address, include_dashboard=False, log_to_driver=False,
                  runtime_env=None, ignore_reinit_error=True)
-    remote = ray.remote(num_cpus=1, max_retries=0)(run_job)
+    # SPREAD: one job per node while nodes are free (the default packs the driver's node first, and a two-node
+    # cluster of one CPU each ran two jobs one after the other)
+    remote = ray.remote(num_cpus=1, max_retries=0, scheduling_strategy="SPREAD")(run_job)
     refs = {remote.remote(j): j for j in (_on_one_core(j) for j in jobs)}
     try:
         pending = list(refs)
@@ -268,7 +290,7 @@ def sweep(out: Path, jobs: list[Job], backend: str, workers: int = 1, address: s
 
 
 def command(a) -> int:
-    from ..core.tasks import TASKS
+    from ..core.task_names import TASKS
     from ..learning.config import ALGOS
     tasks, algos = a.tasks.split(","), a.algos.split(",")
     for t in tasks:
