@@ -4,7 +4,7 @@
 Each mutant runs only the tests that exercise its module (``RUNNERS``); in ``learning/td3.py`` and
 ``learning/ppo.py`` only the replay storage, the TD target and the rollout / bootstrapping code
 are mutated (``SCOPE``), the rest of those files (networks, persistence) is skipped. The numbers
-and the command are in docs/dev-notes-issue8.md.
+and the command are in docs/testing.md.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ RUNNERS = {
     "robofish_ros/evaluation/stats.py": "test/test_stats.py",
     "robofish_ros/evaluation/seeds.py": "test/test_seeds.py test/test_report_text.py -k 'summary or command or beyond'",
     "robofish_ros/control/policy.py": "test/test_control.py",
-    # issue 19's refactor: the config schema, the run folders, the training settings. These tests need no
+    # the config schema, the run folders, the training settings. These tests need no
     # conftest fixture, and --noconftest skips the session's numba warm-up (seconds per mutant on 2 cores)
     "robofish_ros/core/config_schema.py": "--noconftest test/test_config_schema.py test/test_config_cli.py::test_a_typo_in_a_config_file_is_refused"
                                           " test/test_config_cli.py::test_override_runs_the_schema_and_its_cross_checks"
@@ -63,6 +63,10 @@ RUNNERS = {
                            " test/test_reliability.py::test_errors_under_json_are_one_object"
                            " test/test_reliability.py::test_flags_out_of_range_are_refused_with_the_range"
                            " test/test_reliability.py::test_unclear_messages_are_clear",
+    # the episode manager's pure scheduler (no graph: the tests drive it with hand-made states and acknowledgements),
+    # the plant interface's state estimator, and the commands sampled from the CPG's periods
+    "robofish_ros/nodes/schedule.py": "--noconftest test/test_schedule.py",
+    "robofish_ros/core/estimator.py": "--noconftest test/test_plant.py -k 'not graph and not flags'",
     # the Agent protocol's one dispatch, and the policies of an agent (validation, shipping, loading)
     "robofish_ros/learning/agent.py": "--noconftest test/test_agent_protocol.py test/test_training.py::test_train_refuses_bad_arguments",
     "robofish_ros/learning/policies.py": "--noconftest test/test_agent_protocol.py test/test_td3.py::test_the_deployed_actor_is_validated_and_shipped"
@@ -82,7 +86,7 @@ SCOPE = {
                                            "rule_for", "_children", "unknown", "problems"),
     # the Range class and DDPG's derivation; the defaults and the RANGES table are settings, not logic
     "robofish_ros/learning/config.py": ("_g", "Range.", "TD3Config.ddpg"),
-    # what issue 19's refactor wrote: the settings check, the selection rule, the stop step, the agent's settings
+    # the settings check, the selection rule, the stop step, the agent's settings
     # the flag types, the parser's marks of given flags, the error path; each command's add_argument lines are
     # declarations (their help texts and defaults), checked where a test reads them
     "robofish_ros/cli.py": ("_Parser.", "_mark", "_Store.", "_StoreTrue.", "_flag", "_number", "_seed", "_seed_list",

@@ -103,7 +103,7 @@ def test_the_code_and_docs_speak_of_the_project_not_of_issues():
     cite = re.compile(r"\b[Ii]ssues? ?#?\d+|\b[Ii]ssue-\d+")
     here = Path(__file__).resolve()
     files = [*ROOT.glob("robofish_ros/**/*.py"), *ROOT.glob("config/*.yaml"), *ROOT.glob("scripts/*"),
-             *ROOT.glob("docs/*.md"), ROOT / "README.md", *ROOT.glob("reports/*.md"), *ROOT.glob("reports/*.json"), *ROOT.glob("test/*.py")]
+             *ROOT.glob("docs/*.md"), ROOT / "README.md", ROOT / "mutmut_config.py", *ROOT.glob("reports/*.md"), *ROOT.glob("reports/*.json"), *ROOT.glob("test/*.py")]
     found = [f"{p.relative_to(ROOT)}:{i}" for p in files if p.is_file() and p.resolve() != here
              for i, line in enumerate(p.read_text(errors="replace").splitlines(), 1) if cite.search(line)]
     assert not found, found[:20]
