@@ -122,10 +122,83 @@ def _past_whole_chunk(f, at: int, size: int) -> int | None:
     return end if end < size else None
 
 
+class _McapCopy:
+    """The records of an MCAP file that lack a summary (or whose summary is damaged), copied into a new writer:
+    its schemas and channels each once, its messages, metadata and attachments, in file order. ``scan`` goes
+    past a damaged chunk whose record lies whole in the file (named in ``damaged``) and stops at the first
+    record cut short (the unfinished tail after ``good``)."""
+
+    def __init__(self, w, good: int):
+        self.w, self.good = w, good
+        self.topics: dict[int, Topic] = {}      # old channel id -> topic
+        self.schemas: dict = {}
+        self.new_schema: dict[int, int] = {}
+        self.new_channel: dict[int, int] = {}
+        self.start, self.end, self.skipped = 2**63 - 1, 0, 0
+        self.damaged: list[int] = []  # byte offsets of chunks skipped as damaged (their CRC, sizes or bytes)
+
+    def scan(self, f, size: int) -> None:
+        from mcap.exceptions import McapError
+        from mcap.stream_reader import StreamReader
+
+        pos, first = 0, True
+        while True:  # from the start, and again past each damaged chunk
+            f.seek(pos)
+            reader = StreamReader(f, skip_magic=not first, validate_crcs=True)
+            first = False
+            try:
+                for rec in reader.records:
+                    if not self.record(rec):
+                        return
+                    self.good = f.tell()
+                return
+            except (McapError, ValueError, EOFError, OSError, struct.error):
+                # a chunk whose whole record is in the file but not as written (the reader's own chunk
+                # check): skipped and named, the scan goes on after it; anything else is the unfinished tail
+                nxt = _past_whole_chunk(f, self.good, size)
+                if nxt is None:
+                    return
+                self.damaged.append(self.good)
+                pos = self.good = nxt
+
+    def record(self, rec) -> bool:
+        """Copy one record; False at the end of the data section (the summary after it is not data)."""
+        from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
+
+        w = self.w
+        if isinstance(rec, Schema):
+            self.schemas[rec.id] = rec
+        elif isinstance(rec, Channel):
+            s = self.schemas.get(rec.schema_id)
+            if (rec.schema_id and s is None) or rec.id in self.new_channel:
+                return True
+            if s is not None and s.id not in self.new_schema:
+                self.new_schema[s.id] = w.register_schema(s.name, s.encoding, s.data)
+            self.new_channel[rec.id] = w.register_channel(rec.topic, rec.message_encoding,
+                                                          self.new_schema.get(rec.schema_id, 0), dict(rec.metadata))
+            self.topics[rec.id] = Topic(
+                name=rec.topic, type=s.name if s else "",
+                offered_qos_profiles=qos_profiles(rec.metadata.get("offered_qos_profiles", "")),
+                serialization_format=rec.message_encoding, type_description_hash=rec.metadata.get("topic_type_hash", ""),
+                msgdef=s.data.decode() if s else "")
+        elif isinstance(rec, Message):
+            t = self.topics.get(rec.channel_id)
+            if t is None:
+                self.skipped += 1
+                return True
+            w.add_message(self.new_channel[rec.channel_id], rec.log_time, rec.data, rec.publish_time, rec.sequence)
+            t.count += 1
+            self.start, self.end = min(self.start, rec.log_time), max(self.end, rec.log_time)
+        elif isinstance(rec, Metadata) and rec.name != "rosbag2":
+            w.add_metadata(rec.name, dict(rec.metadata))
+        elif isinstance(rec, Attachment):
+            w.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
+        elif isinstance(rec, (DataEnd, Footer)):
+            return False
+        return True
+
+
 def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryReport:
-    from mcap.exceptions import McapError
-    from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
     from mcap.writer import CompressionType, Writer
 
     state = mcap_state(path)
@@ -147,66 +220,15 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
                                       f"{_n(len(all_topics), 'topic')}); metadata.yaml rewritten")
     size = path.stat().st_size
     tmp = path.with_name(path.name + ".recovering")
-    topics: dict[int, Topic] = {}      # old channel id -> topic
-    schemas: dict[int, Schema] = {}
-    new_schema: dict[int, int] = {}
-    new_channel: dict[int, int] = {}
-    start, end, good, skipped = 2**63 - 1, 0, 8 if size >= 8 else 0, 0
     with open(tmp, "wb") as out:
         w = Writer(out, chunk_size=256 * 1024, compression=CompressionType.ZSTD)
         w.start(profile="ros2", library="robofish_ros.bag recover")
-        damaged: list[int] = []  # byte offsets of chunks skipped as damaged (their CRC, sizes or bytes)
+        copy = _McapCopy(w, 8 if size >= 8 else 0)
         if state != "empty":
             with open(path, "rb") as f:
-                pos, first = 0, True
-                while True:  # from the start, and again past each damaged chunk
-                    f.seek(pos)
-                    reader = StreamReader(f, skip_magic=not first, validate_crcs=True)
-                    first = False
-                    try:
-                        for rec in reader.records:
-                            if isinstance(rec, Schema):
-                                schemas[rec.id] = rec
-                            elif isinstance(rec, Channel):
-                                s = schemas.get(rec.schema_id)
-                                if (rec.schema_id and s is None) or rec.id in new_channel:
-                                    continue
-                                if s is not None and s.id not in new_schema:
-                                    new_schema[s.id] = w.register_schema(s.name, s.encoding, s.data)
-                                new_channel[rec.id] = w.register_channel(
-                                    rec.topic, rec.message_encoding, new_schema.get(rec.schema_id, 0),
-                                    dict(rec.metadata))
-                                topics[rec.id] = Topic(
-                                    name=rec.topic, type=s.name if s else "",
-                                    offered_qos_profiles=qos_profiles(rec.metadata.get("offered_qos_profiles", "")),
-                                    serialization_format=rec.message_encoding,
-                                    type_description_hash=rec.metadata.get("topic_type_hash", ""),
-                                    msgdef=s.data.decode() if s else "")
-                            elif isinstance(rec, Message):
-                                t = topics.get(rec.channel_id)
-                                if t is None:
-                                    skipped += 1
-                                    continue
-                                w.add_message(new_channel[rec.channel_id], rec.log_time, rec.data,
-                                              rec.publish_time, rec.sequence)
-                                t.count += 1
-                                start, end = min(start, rec.log_time), max(end, rec.log_time)
-                            elif isinstance(rec, Metadata) and rec.name != "rosbag2":
-                                w.add_metadata(rec.name, dict(rec.metadata))
-                            elif isinstance(rec, Attachment):
-                                w.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
-                            elif isinstance(rec, (DataEnd, Footer)):  # the summary after it is not data
-                                break
-                            good = f.tell()
-                        break
-                    except (McapError, ValueError, EOFError, OSError, struct.error):
-                        # a chunk whose whole record is in the file but not as written (the reader's own chunk
-                        # check): skipped and named, the scan goes on after it; anything else is the unfinished tail
-                        nxt = _past_whole_chunk(f, good, size)
-                        if nxt is None:
-                            break
-                        damaged.append(good)
-                        pos = good = nxt
+                copy.scan(f, size)
+        topics, start, end, good, skipped, damaged = (copy.topics, copy.start, copy.end, copy.good, copy.skipped,
+                                                      copy.damaged)
         found = list(topics.values())
         known = {t.name for t in found}
         for t in stale:  # topics registered before the kill whose chunk never reached the file
@@ -230,7 +252,7 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
     os.replace(tmp, path)
     write_metadata(p, meta)
     n = sum(t.count for t in all_topics)
-    dropped = max(0, size - good)
+    dropped = 0 if state == "complete" else max(0, size - good)  # a damaged summary is rebuilt, not dropped
     why = ("the file was empty" if state == "empty" else "its summary was damaged" if state == "complete"
            else "the file had no footer: its writer did not close it")
     msg = (f"{p}: recovered {_n(n, 'message')} on {_n(len(all_topics), 'topic')} into {path.name} ({why}"
