@@ -318,3 +318,37 @@ def test_the_event_table_of_docs_graph_md_is_what_the_schedule_sends():
     assert idle.on_goal(ilanes[0], 2.0, 1.0) == "moved"
     sent["goal"] = idle.goal_event(ilanes[0])
     assert {k: set(v) for k, v in sent.items()} == table
+
+
+class _Straight:
+    """A policy that never steers (lambda 0): the fish swims straight ahead from its start."""
+
+    def reset(self, n):
+        pass
+
+    def act(self, obs, info):
+        return np.zeros((obs.shape[0], 1), np.float32)
+
+
+def test_an_obstacle_episode_ends_in_collision_where_the_task_says():
+    """A fish that swims straight at the circle benchmark's obstacle: the schedule ends the episode as a collision
+    at the period the task does (the hull's clearance, which only the obstacle task checks)."""
+    s, out, _ = make(episodes_of("circle", 4))
+    plant = Plant(s, _Straight())
+    plant.run()
+    ends = {e["episode"]: e for e in out.events("end")}
+    assert any(outcome == "collision" for _, outcome in plant.done_at.values()), plant.done_at
+    for i, (steps, outcome) in plant.done_at.items():
+        assert (ends[i]["steps"], ends[i]["outcome"]) == (steps, outcome), i
+
+
+def test_the_done_event_gives_the_median_and_99th_percentile_of_the_round_trips():
+    from robofish_ros.nodes.schedule import done_event
+
+    s, _, _ = make(episodes_of("target", 1))
+    s.latencies = [0.001 * i for i in range(1, 101)]  # 1, 2, ..., 100 ms
+    d = done_event(s)
+    # linear interpolation between order statistics: the median of 1..100 is 50.5, the 99th percentile 99.01
+    assert d["period_latency_ms_p50"] == pytest.approx(50.5) and d["period_latency_ms_p99"] == pytest.approx(99.01)
+    s.latencies = []
+    assert done_event(s)["period_latency_ms_p50"] is None
