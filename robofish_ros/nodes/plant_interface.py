@@ -80,6 +80,7 @@ class PlantInterface(common.GraphNode):
         self.tripped = False
         self.trip_since = 0.0
         self.counters["watchdog_trips"] = 0
+        self.counters["watchdog_tripped"] = 0
 
     def warm_up(self):
         s = self.model.initial_state(1)[0]
@@ -106,6 +107,8 @@ class PlantInterface(common.GraphNode):
 
     def end_episode(self, ev):
         self.k = -1
+        # between episodes the tail rests straight (the fish holds its last command otherwise)
+        self.cmd_pub.publish(Float64MultiArray(data=[float(v) for v in NEUTRAL]))
 
     def describe(self) -> str:
         return (f"{super().describe()}; period {self.k} at t = {getattr(self, 't', 0.0):.2f} s, watchdog "
