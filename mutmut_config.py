@@ -111,7 +111,19 @@ _NO_GPU = ("reached only with a CUDA device present: this machine and CI have no
 _FLUSH = ("flush=False: the command returns and the process exits next, which flushes both streams; the order of "
           "lines across stdout and stderr (two pipes) is not defined either way")
 
+_SET_AT_BEGIN = "Lane.clear's starting value, overwritten when the lane's episode begins before anything reads it"
 EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
+    "robofish_ros/nodes/schedule.py": {
+        ("@dataclass(frozen=True)", 0): "nothing assigns to an Episode's fields: frozen only says so",
+        ("self.scenario: dict = {}", 0): _SET_AT_BEGIN,
+        ("self.held_goal = None  # the goal held since before the episode, which it starts with", 0): _SET_AT_BEGIN,
+        ("self.wall0 = None", 0): "set by go() before any deadline or wall time reads it",
+        ('lane.acks.add(ack.get("node", ""))', 1): "an acknowledgement without a node name adds a name no node "
+                                                   "has, whatever the placeholder",
+        ("lane.waiting_since = now", 0): "go() then ticks the lane, and tick() sets the same time",
+        ("lane.tick_wall = None", 0): "cleared after its round trip is counted; the next tick sets it again "
+                                      "before the next state can read it",
+    },
     "robofish_ros/learning/agent.py": {
         ('StepCallback = Callable[..., "bool | None"]', 0): "a type alias for readers and type checkers: nothing "
                                                            "at run time reads it",

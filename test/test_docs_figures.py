@@ -146,7 +146,8 @@ NOT_MEASURED = {
                     "10 %"},  # the bridge's CPU aim
     "graph.md": {"180 s"},  # startup_timeout
     "hardware.md": {"50 Hz", "100 Hz",  # the command rate's default, a servo bus's range, the stand-in's rates
-                    "0.15 s", "0.3 s"},  # the estimator's window and the watchdog's timeout (defaults)
+                    "0.15 s", "0.3 s",  # the estimator's window and the watchdog's timeout (defaults)
+                    "5 m/s"},  # max_speed's default (config/graph.yaml)
     "model.md": {"0.1 s", "0.105 s", "0.2 s", "0.7 s", "0.75 s", "8 s", "18 s",  # model settings (config/)
                  "1.46 Hz",  # the paper's beat frequency (its Fig. 9), which tau is set to give
                  "65 %", "80 %", "95 %"},  # protocol geometry, station success share, interval level

@@ -53,6 +53,7 @@ def test_a_reordered_pose_is_refused_and_a_jump_starts_afresh():
     assert est.add(1.02, 3.0, 0.0, 0.0)  # 300 m/s: the fish was placed by hand
     assert est.jumps == 1 and len(est.samples) == 1 and est.velocity() == (0.0, 0.0, 0.0)
     assert est.path == pytest.approx(0.005)  # the jump is no swimming
+    assert est.add(1.03, -3.0, 0.0, 0.0) and est.jumps == 2
     with pytest.raises(ValueError):
         PoseEstimator(window=0.0)
 
@@ -72,6 +73,16 @@ def test_tail_filters_hand_case():
     assert s[layout.ENERGY] == pytest.approx(ydot**2 * dt, rel=1e-12)
     before = s.copy()
     tail_filters_update(s, 0.3, 0.1, 0.0, 0.0, 0.0, P)  # no time, no change
+    assert np.array_equal(s, before)
+    # the tip held off the axis: the running mean moves toward it by the same factor each time
+    from robofish_ros.core.dynamics import tail_points
+
+    s = np.zeros(layout.STATE_DIM)
+    ytip, g = tail_points(0.3, 0.0, P)[5], 1.0 - math.exp(-dt / P[params.P_TAU_MEAN])
+    for _ in range(2):
+        tail_filters_update(s, 0.3, 0.0, 0.0, 0.0, dt, P)
+    assert s[layout.TIP_MEAN] == pytest.approx(ytip * (1.0 - (1.0 - g) ** 2), rel=1e-12)
+    s = before
     assert np.array_equal(s, before)
 
 

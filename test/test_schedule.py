@@ -160,6 +160,7 @@ def test_episodes_end_where_the_task_ends_them(protocol, fish):
         assert waves[w] - waves[w - 1] == wire.ns_of(last) + wire.ns_of(PERIOD)
     clocks = [c[1] for c in out.calls if c[0] == "clock"]
     assert clocks == sorted(clocks) and len(set(clocks)) == len(clocks)
+    assert clocks[0] == 0 and len(clocks) >= max(e["steps"] for e in ends.values())  # a /clock every period
     done = out.events("done")[0]
     assert done["periods"] == sum(1 for c in out.calls if c[0] == "tick") == sum(e["steps"] for e in ends.values())
     assert done["simulated_s"] == pytest.approx(sum(e["t"] for e in ends.values()))
@@ -253,6 +254,8 @@ def test_the_idle_episode_follows_goals_and_a_protocol_episode_does_not():
     idle.send_starts(1.5)  # a start sent again (unacknowledged) carries the moved target
     assert [c[2] for c in out.calls if c[0] == "start"][-1]["scenario"]["target"] == [2.0, 1.0]
     assert idle.on_goal(lanes[0], 2.0, 1.0) == "same"
+    assert idle.goal_event(lanes[0]) == {"event": "goal", "run": "run1", "episode": 0, "target": [2.0, 1.0],
+                                         "fish": lanes[0].namespace}
     s, _, lanes = make(episodes_of("target", 1))
     assert s.on_goal(lanes[0], 2.0, 1.0) == "refused"  # before the protocol's first episode, too
     s.start(0.0)
@@ -352,3 +355,70 @@ def test_the_done_event_gives_the_median_and_99th_percentile_of_the_round_trips(
     assert d["period_latency_ms_p50"] == pytest.approx(50.5) and d["period_latency_ms_p99"] == pytest.approx(99.01)
     s.latencies = []
     assert done_event(s)["period_latency_ms_p50"] is None
+
+
+def test_round_trips_and_wall_times_are_measured_from_the_ticks():
+    """Each state comes 5 ms of wall time after the tick that asked for it: every period's round trip is 5 ms,
+    an episode's wall time is 5 ms a period from its go, and the run's episode wall time is their sum."""
+    s, out, lanes = make(episodes_of("target", 2))
+    plant = Plant(s, load_policy("builtin:td3-target", cfg=CFG))
+    plant.pending = []
+    s.out.on_tick = plant.reply
+    assert s.episode_list() == "-"  # nothing running yet
+    s.start(0.0)
+    now = 1.0
+    ack_all(s, s.lanes, now)
+    while plant.pending:
+        lane, fish, cpg = plant.pending.pop(0)
+        now += 0.005
+        wave = s.wave
+        s.on_state(lane, FISH_STATE, fish, now)
+        s.on_state(lane, CPG_STATE, cpg, now)
+        if s.wave != wave and s.phase == "ack":
+            ack_all(s, s.lanes, now)
+    ends = out.events("end")
+    assert len(ends) == 2
+    for e in ends:
+        assert e["wall_s"] == pytest.approx(0.005 * e["steps"], abs=1e-9)
+    done = out.events("done")[0]
+    assert done["period_latency_ms_p50"] == pytest.approx(5.0) and done["period_latency_ms_p99"] == pytest.approx(5.0)
+    assert done["episode_wall_s"] == pytest.approx(sum(e["wall_s"] for e in ends))
+
+
+def test_the_error_event_names_the_episode_of_a_lone_fish_only():
+    s, _, lanes = make(episodes_of("target", 2))
+    assert s.error_event("x")["episode"] is None  # no episode yet
+    s.start(0.0)
+    assert s.error_event("x") == {"event": "error", "run": "run1", "episode": 0, "message": "x"}
+    s2, _, _ = make(episodes_of("target", 2), fish=2)
+    s2.start(0.0)
+    assert s2.error_event("x")["episode"] is None  # two fish: no one episode is the run's
+
+
+def test_one_poll_ticks_every_fish_whose_deadline_has_come():
+    """Two fish paced at F = 2, both states in time: at the deadline one poll sends both fish's ticks."""
+    s, out, lanes = make(episodes_of("target", 2), fish=2, rtf=2.0)
+    s.start(0.0)
+    ack_all(s, lanes, 10.0)
+    t1 = MODEL.period_end_time(0.0, N_SUB)
+    row_s, inp = MODEL.initial_state(1)[0], MODEL.inputs(1)[0]
+    for lane in lanes:
+        s.on_state(lane, FISH_STATE, [t1, *wire.fish_row(row_s, MODEL.joint_kinematics(row_s, inp))], 10.01)
+        s.on_state(lane, CPG_STATE, [t1, *wire.cpg_row(row_s, inp)], 10.01)
+    s.poll(10.0 + PERIOD / 2.0)
+    ticks = [(c[1], c[2]) for c in out.calls if c[0] == "tick"]
+    assert sorted(ticks) == sorted([(lane.name, 0.0) for lane in lanes] + [(lane.name, t1) for lane in lanes])
+
+
+def test_a_fish_whose_episode_ended_does_not_hold_up_the_others_ticks():
+    s, out, lanes = make(episodes_of("target", 2), fish=2, rtf=2.0)
+    s.start(0.0)
+    ack_all(s, lanes, 10.0)
+    s.on_ack(lanes[0], {"run": "run1", "episode": 0, "node": "fish_dynamics", "diverged": 0.0}, 10.001)
+    t1 = MODEL.period_end_time(0.0, N_SUB)
+    row_s, inp = MODEL.initial_state(1)[0], MODEL.inputs(1)[0]
+    s.on_state(lanes[1], FISH_STATE, [t1, *wire.fish_row(row_s, MODEL.joint_kinematics(row_s, inp))], 10.01)
+    s.on_state(lanes[1], CPG_STATE, [t1, *wire.cpg_row(row_s, inp)], 10.01)
+    assert lanes[0].ended and not lanes[1].ended
+    s.poll(10.0 + PERIOD / 2.0)
+    assert (lanes[1].name, t1) in [(c[1], c[2]) for c in out.calls if c[0] == "tick"]

@@ -26,13 +26,9 @@ from . import layout
 from . import params
 from .dynamics import tail_points, tip_lateral_velocity
 
-FILTERS = (layout.YDOT_LP, layout.TIP_MEAN, layout.TIP_VAR, layout.TIPV_SQ, layout.TIP_VAR2, layout.TIPV_SQ2,
-           layout.ENERGY)
-
-
 def tail_filters_update(s: np.ndarray, th1: float, th2: float, dth1: float, dth2: float, dt: float,
                         P: np.ndarray) -> None:
-    """In place on the filter entries of state s (``FILTERS``): dt seconds with the measured joint angles
+    """In place on the filter entries of state s (``layout.FILTER_SIDE``): dt seconds with the measured joint angles
     and speeds (rad, rad/s) held. Each first-order filter x' = (u - x) / tau moves by the exact factor
     1 - exp(-dt / tau); the energy integral adds y_dot_lp^2 dt."""
     if not dt > 0.0:

@@ -171,6 +171,7 @@ class GraphNode(Node):
     yet up, so a cold cache costs start-up time, never a stall verdict."""
 
     stepping = True  # acknowledges episode starts (the manager waits for every stepping node)
+    hardware_id = "robofish_sim"  # what its /diagnostics status says it speaks for (the simulated fish)
 
     def __init__(self, name: str):
         super().__init__(name)
@@ -358,7 +359,7 @@ class GraphNode(Node):
         self._next_diag_ns = n + 1_000_000_000
         bad = any(k.startswith(("rejected_", "late_", "missed_")) and v for k, v in self.counters.items())
         st = DiagnosticStatus(level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK,
-                              name=self.get_fully_qualified_name(), hardware_id="robofish_sim",
+                              name=self.get_fully_qualified_name(), hardware_id=self.hardware_id,
                               message="inputs rejected or late (see values)" if bad else "ok",
                               values=[KeyValue(key=k, value=str(v)) for k, v in sorted(self.counters.items())])
         arr = DiagnosticArray(status=[st])

@@ -42,6 +42,7 @@ NEUTRAL = (0.0, 0.0)  # rad: the tail straight, where a servo holds it with the 
 
 
 class PlantInterface(common.GraphNode):
+    hardware_id = "robofish_external_fish"  # a fish outside the graph, not the simulator
     def __init__(self):
         super().__init__("plant_interface")
         self.model = FishModel.from_config(self.cfg)
