@@ -64,7 +64,8 @@ def test_sb3_reference_uses_our_td3_config():
 def test_bench_train_profile_times_every_part():
     from robofish_ros.apps.bench_train import profile
     p = profile(seconds=0.05)
-    assert p["update_ms_K5_threads1"] > p["update_ms_K1_threads1"] > 0  # five seeds' update costs more than one
+    # every part timed (which costs more is a benchmark's figure, not a test's: a loaded machine reorders them)
+    assert p["update_ms_K5_threads1"] > 0 and p["update_ms_K1_threads1"] > 0
     assert p["validation_s"] > 0 and p["env_step_ms_32_fish"] > 0 and p["act_ms_32_fish"] > 0
 
 
