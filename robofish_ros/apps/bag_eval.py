@@ -1,14 +1,7 @@
 """``robofish bag-eval BAG``: the evaluation metrics of every episode in a bag, from the bag alone.
 
-The bag holds the episode events (``episode/event``: scenario, noise seed, group, outcome), the
-body state (``fish/state``) and the CPG side with its inputs (``cpg/state``) at every control
-step, for each fish in its namespace (``/episode/event`` for a stack in the root namespace,
-``/fish1/episode/event``, ... for several fish or a namespaced stack). Each fish's messages are
-split into its episodes, and the episodes of all fish are measured together in the order of the
-run's episode numbers, so a run of N fish gives the numbers of the same episodes run one by one. They are put back together into the model's state vector and measured with the same
-functions as ``robofish evaluate`` (``evaluation.runner.result_from_states``), so the JSON keys
-and the numbers are the same. An episode whose end is not in the bag (a killed run) is left out
-and named; a bag without episodes is an error.
+What it measures and how (each fish's episodes, put back into the model's state and measured with
+``robofish evaluate``'s functions) is :mod:`.bag_metrics`; this is its command line.
 """
 
 from __future__ import annotations

@@ -120,7 +120,7 @@ def command(a) -> int:
         if a.keep is None:
             shutil.rmtree(work, ignore_errors=True)
     ref = lockstep(a.protocol, a.episodes, a.seed, a.policy)
-    r = {**{k: v for k, v in runs[0].items()}, **ref, "protocol": a.protocol, "seed": a.seed,
+    r = {**runs[0], **ref, "protocol": a.protocol, "seed": a.seed,
          "policy": a.policy or "the task's shipped policy", "wall_s": time.monotonic() - t0}
     lines = [f"bench plant: {a.protocol}, first {a.episodes} episode(s), an external fish behind a link of "
              f"{a.latency_ms:g} +- {a.jitter_ms:g} ms each way, {100 * a.loss:g} % loss, {a.blackout_s:g} s blackout",

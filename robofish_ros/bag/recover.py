@@ -204,14 +204,14 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
     state = mcap_state(path)
     if state == "foreign":
         raise BagError(f"{path}: not an MCAP file (bad magic); nothing to recover")
-    summary_ok = True
+    summary = None
     if state == "complete":
         try:
-            mcap_topics(path)
+            summary = mcap_topics(path)
         except Exception:  # noqa: BLE001 - a damaged summary: the data section is scanned as for a cut file
-            summary_ok = False
-    if state == "complete" and summary_ok:  # the storage is whole, only metadata.yaml is missing or stale
-        found, start, end = mcap_topics(path)
+            summary = None
+    if summary is not None:  # the storage is whole, only metadata.yaml is missing or stale
+        found, start, end = summary
         all_topics = _merge(found, stale)
         write_metadata(p, metadata_dict("mcap", [path.name], all_topics, start, end, custom))
         n = sum(t.count for t in all_topics)

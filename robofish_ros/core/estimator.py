@@ -68,9 +68,14 @@ class PoseEstimator:
         self.samples: deque[tuple[float, float, float, float]] = deque()
         self.path = 0.0
 
-    def reset(self, t: float, x: float, y: float, psi: float) -> None:
+    def clear(self) -> None:
+        """No pose yet, no path (a new episode)."""
         self.samples.clear()
         self.path = 0.0
+
+    def reset(self, t: float, x: float, y: float, psi: float) -> None:
+        """Start afresh at this pose."""
+        self.clear()
         self.samples.append((float(t), float(x), float(y), float(psi)))
 
     @property

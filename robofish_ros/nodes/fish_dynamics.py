@@ -46,6 +46,16 @@ def array_of(msg: Float64MultiArray, shape: tuple) -> tuple[float, np.ndarray] |
     return float(d[0]), d[1:].reshape(shape)
 
 
+def received_array(node: common.GraphNode, msg: Float64MultiArray, shape: tuple, key: str, topic: str):
+    """A timed array of the loop (``array_of``) that is finite and of ``shape``, or None after counting it as
+    rejected (``rejected_KEY``) and saying what was expected."""
+    got = array_of(msg, shape)
+    if got is None or not np.all(np.isfinite(got[1])):
+        node.reject(key, f"{topic}: expected t + {' x '.join(map(str, shape))} finite values, got {len(msg.data)} values")
+        return None
+    return got
+
+
 class FishDynamics(common.GraphNode):
     def __init__(self):
         super().__init__("fish_dynamics")
@@ -110,11 +120,9 @@ class FishDynamics(common.GraphNode):
     def on_stage_commands(self, msg: Float64MultiArray):
         if self.k < 0:
             return
-        shape = (4 * self.n_sub + 1, layout.CMD_DIM)
-        got = array_of(msg, shape)
-        if got is None or not np.all(np.isfinite(got[1])):
-            self.reject("stage_commands", f"{common.TOPIC_STAGE_COMMANDS}: expected t + {shape[0]} x {shape[1]} finite "
-                        f"values, got {len(msg.data)} values")
+        got = received_array(self, msg, (4 * self.n_sub + 1, layout.CMD_DIM), "stage_commands",
+                             common.TOPIC_STAGE_COMMANDS)
+        if got is None:
             return
         self.K[common.ns_of(got[0])] = got[1]
         self.step_if_ready()
@@ -122,10 +130,8 @@ class FishDynamics(common.GraphNode):
     def on_forecast(self, msg: Float64MultiArray):
         if self.k < 0:
             return
-        got = array_of(msg, (2 * self.n_sub + 1, 2))
-        if got is None or not np.all(np.isfinite(got[1])):
-            self.reject("forecast", f"{common.TOPIC_FORECAST}: expected t + {2 * self.n_sub + 1} x 2 finite values, "
-                        f"got {len(msg.data)} values")
+        got = received_array(self, msg, (2 * self.n_sub + 1, 2), "forecast", common.TOPIC_FORECAST)
+        if got is None:
             return
         self.F[common.ns_of(got[0])] = got[1]
         if not self.started:

@@ -36,7 +36,7 @@ from ..core.estimator import PoseEstimator, tail_filters_update
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
 from . import common, wire
-from .fish_dynamics import array_of, state_array
+from .fish_dynamics import received_array, state_array
 
 NEUTRAL = (0.0, 0.0)  # rad: the tail straight, where a servo holds it with the least torque
 
@@ -72,7 +72,7 @@ class PlantInterface(common.GraphNode):
         self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FORECAST, self.on_forecast,
                                            common.QOS_DATA), 1)  # current_source
         self.dims = [MultiArrayDimension(label=",".join(common.JOINT_NAMES) + " (rad)", size=2, stride=2)]
-        self.k = -1
+        self.k, self.t = -1, 0.0
         self.got_forecast = False
         self.measured_from = -math.inf
         self.pose_rx = self.joint_rx = -math.inf  # monotonic receipt time of the newest measurement
@@ -92,6 +92,7 @@ class PlantInterface(common.GraphNode):
     def start_episode(self, ev):
         self.S = self.model.initial_state(1, *(float(v) for v in ev["scenario"]["start"]))[0]
         self.t, self.k = 0.0, 0
+        self.t_next = self.model.period_end_time(0.0, self.n_sub)  # the time of the next state to send
         self.wall0: float | None = None
         self.periods: list[tuple[float, float, np.ndarray]] = []  # (t_k, t_k+1, K) in hand
         self.current = np.zeros(2)
@@ -102,8 +103,7 @@ class PlantInterface(common.GraphNode):
         # the fish's stamps are its system clock's (a motion-capture driver's, synchronised by PTP or chrony
         # with this machine's): what was measured before this start is of the last episode
         self.measured_from = time.time()
-        self.pose.samples.clear()
-        self.pose.path = 0.0
+        self.pose.clear()
         self.joint_t = None
 
     def end_episode(self, ev):
@@ -112,7 +112,7 @@ class PlantInterface(common.GraphNode):
         self.cmd_pub.publish(Float64MultiArray(data=[float(v) for v in NEUTRAL]))
 
     def describe(self) -> str:
-        return (f"{super().describe()}; period {self.k} at t = {getattr(self, 't', 0.0):.2f} s, watchdog "
+        return (f"{super().describe()}; period {self.k} at t = {self.t:.2f} s, watchdog "
                 f"{'tripped' if self.tripped else 'ok'}, pose {self.age(self.pose_rx):.2f} s old")
 
     # ------------------------------------------------------------------- inputs
@@ -160,10 +160,9 @@ class PlantInterface(common.GraphNode):
     def on_stage_commands(self, msg: Float64MultiArray):
         if self.k < 0:
             return
-        got = array_of(msg, (4 * self.n_sub + 1, layout.CMD_DIM))
-        if got is None or not np.all(np.isfinite(got[1])):
-            self.reject("stage_commands", f"{common.TOPIC_STAGE_COMMANDS}: expected t + {4 * self.n_sub + 1} x "
-                        f"{layout.CMD_DIM} finite values, got {len(msg.data)} values")
+        got = received_array(self, msg, (4 * self.n_sub + 1, layout.CMD_DIM), "stage_commands",
+                             common.TOPIC_STAGE_COMMANDS)
+        if got is None:
             return
         t0 = got[0]
         self.periods = [p for p in self.periods if p[1] > t0 - self.period] + [
@@ -172,10 +171,8 @@ class PlantInterface(common.GraphNode):
     def on_forecast(self, msg: Float64MultiArray):
         if self.k < 0:
             return
-        got = array_of(msg, (2 * self.n_sub + 1, 2))
-        if got is None or not np.all(np.isfinite(got[1])):
-            self.reject("forecast", f"{common.TOPIC_FORECAST}: expected t + {2 * self.n_sub + 1} x 2 finite values, "
-                        f"got {len(msg.data)} values")
+        got = received_array(self, msg, (2 * self.n_sub + 1, 2), "forecast", common.TOPIC_FORECAST)
+        if got is None:
             return
         self.current = got[1][0]
         self.got_forecast = True
@@ -202,12 +199,12 @@ class PlantInterface(common.GraphNode):
             self.next_cmd += 1.0 / self.rate
             if self.next_cmd < now:  # a descheduled process: no burst of stale commands
                 self.next_cmd = now + 1.0 / self.rate
-        t_next = self.model.period_end_time(self.t, self.n_sub)
-        due = self.wall0 + t_next
+        due = self.wall0 + self.t_next
         if now >= due and any(common.ns_of(p[0]) == common.ns_of(self.t) for p in self.periods):
             if now > due + self.period:
                 self.count("late_states")
-            self.t, self.k = t_next, self.k + 1
+            self.t, self.k = self.t_next, self.k + 1
+            self.t_next = self.model.period_end_time(self.t, self.n_sub)
             self.publish_state()
         nxt = min(self.next_cmd, due) - time.monotonic()
         return max(0.0, min(nxt, 0.01)) if wait is None else min(wait, max(0.0, nxt))
