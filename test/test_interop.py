@@ -157,11 +157,12 @@ def test_goal_from_ros2_topic_pub_once_reaches_the_fish(tank):
     client = Client(env)
     try:
         # what this checks is that the one message reached the policy: the fish, 2.5 m away and heading away
-        # after the previous goal, turns and swims to it. An open-ended episode does not end at the goal, and
-        # a fish that had to turn round first was seen to pass it at 0.25 m (fresh-clone run 13), so the
-        # bar is two goal radii here; the RViz test, a goal ahead of the fish, keeps the goal radius
+        # after the previous goal, turns and swims to it. An open-ended episode does not end at the goal, and a
+        # fish that had to turn round first was seen to pass it at 0.25 m (fresh-clone run 13) and to circle it
+        # at 0.41 m (a loaded CI run), so the bar is four goal radii: a goal lost on the way leaves the fish by
+        # the previous goal, 2.5 m from this one. The RViz test, a goal ahead of the fish, keeps the goal radius
         closest = _swims_to(client, (-1.0, 3.0), 90, within=2 * GOAL_RADIUS)
-        assert closest <= 2 * GOAL_RADIUS, f"closest approach {closest:.2f} m; ros2 topic pub said: {r.stdout[-500:]}"
+        assert closest <= 4 * GOAL_RADIUS, f"closest approach {closest:.2f} m; ros2 topic pub said: {r.stdout[-500:]}"
     finally:
         client.close()
 
