@@ -26,7 +26,7 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
 # CPU-bound rest (training, evaluation, the model's checks), a module at a time.
 ROS_MODULES = {"test_graph", "test_graph_faults", "test_interop", "test_docs_commands", "test_foxglove",
                "test_recorder", "test_ros2cli", "test_rosbag2_compat", "test_wire", "test_links", "test_goals", "test_bag_damage",
-               "test_plant"}
+               "test_plant", "test_composed"}
 
 
 def pytest_collection_modifyitems(config, items):

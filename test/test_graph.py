@@ -87,19 +87,21 @@ def assert_same(got, want, key):
 
 
 KAPPA_POLICY = str(ROOT / "reports" / "seed-policies" / "still-water" / "td3-kappa-s0.safetensors")
-# Three stacks at once in ONE domain, each in a namespace of its own: the first runs the first
+# Four stacks at once in ONE domain, each in a namespace of its own: the first runs the first
 # episode(s) of every protocol after one another; the second the no-CPG baseline (the CPG node as
-# the servo); the third the same target episodes as the first, as two fish in one world.
+# the servo); the third the same target episodes as the first, as two fish in one world; the fourth
+# the first's episodes with every node in one process (--composed).
 MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2, "target-hard": 2,
          "target-current": 2}  # target-hard: its own 22 s limit; target-current: the current source follows each episode
 STACKS = {"multi": ["--namespace", "multi", "--protocol", ",".join(MULTI), "--episodes", "2"],
           "nocpg": ["--namespace", "nocpg", "--episodes", "1", "--policy", "builtin:td3nocpg-target"],
-          "school": ["--namespace", "school", "--fish", "2", "--episodes", "2"]}
+          "school": ["--namespace", "school", "--fish", "2", "--episodes", "2"],
+          "composed": ["--namespace", "composed", "--composed", "--protocol", ",".join(MULTI), "--episodes", "2"]}
 
 
 @pytest.fixture(scope="module")
 def stacks(tmp_path_factory):
-    """The three runs at once, on one domain: {name: (exit code, stderr, json)}."""
+    """The four runs at once, on one domain: {name: (exit code, stderr, json)}."""
     tmp = tmp_path_factory.mktemp("graph")
     env = graph_env()
     procs = {name: subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(tmp / name),
@@ -143,6 +145,62 @@ def test_graph_equals_inprocess(stacks, protocol):
     assert rc == 0, err[-3000:]
     _check_equivalence(s["bag"], protocol, None, MULTI[protocol], s["protocols"][protocol])
     assert Path(s["run_folder"], f"trajectories-{protocol}.png").stat().st_size > 10_000
+
+
+@pytest.mark.timeout(500)
+@pytest.mark.parametrize("protocol", list(MULTI))
+def test_composed_graph_equals_inprocess(stacks, protocol):
+    rc, err, s = stacks["composed"]
+    assert rc == 0, err[-3000:]
+    _check_equivalence(s["bag"], protocol, None, MULTI[protocol], s["protocols"][protocol])
+
+
+def _events(reprs: list[str]) -> list[tuple]:
+    """(event, protocol, episode, outcome) of each episode event, once (from the messages' reprs)."""
+    import re
+
+    out = []
+    for text in reprs:
+        ev = json.loads(re.search(r"data='(.*)', __msgtype__", text).group(1))
+        key = (ev["event"], ev.get("protocol"), ev.get("episode"), ev.get("outcome"))
+        if key not in out:
+            out.append(key)
+    return out
+
+
+LOOP_TOPICS = ("odom", "fish/state", "joint_states", "cpg/state", "cpg/stage_commands", "cpg/modulation", "scan",
+               "current", "current/forecast", "episode/tick", "episode/event", "goal_pose", "obstacles", "path")
+
+
+@pytest.mark.timeout(500)
+def test_composed_graph_sends_what_separate_processes_send(stacks):
+    """The same topics with the same types, the same messages on every topic of the loop, and each node's
+    log in a file of its own as a node in a process of its own writes it."""
+    from robofish_ros.bag import open_bag
+
+    got = {}
+    for name in ("multi", "composed"):
+        rc, err, s = stacks[name]
+        assert rc == 0, err[-3000:]
+        with open_bag(s["bag"]) as b:
+            types = {t.removeprefix(f"/{name}/"): info.type for t, info in b.info.topics.items()}
+            # every field of every message; the frames carry the stack's namespace (composed/base_link)
+            data = {t: [repr(m).replace(f"'{name}/", "'NS/") for _, _, m in b.messages([f"/{name}/{t}"])]
+                    for t in LOOP_TOPICS}
+        got[name] = (types, data, Path(s["run_folder"]) / "logs")
+    (t_sep, d_sep, logs_sep), (t_com, d_com, logs_com) = got["multi"], got["composed"]
+    assert t_com == t_sep
+    for topic in LOOP_TOPICS:
+        if topic == "episode/event":  # they carry the run's id and wall times; a start is repeated when its
+            # acknowledgements are late (a loaded machine): the same events, once each, in the same order
+            assert _events(d_com[topic]) == _events(d_sep[topic])
+        elif topic == "goal_pose":  # stamped with each episode's start
+            assert len(d_com[topic]) == len(d_sep[topic]), topic
+        else:
+            assert d_com[topic] == d_sep[topic], topic
+    assert {p.name for p in logs_com.glob("*.log")} == {p.name for p in logs_sep.glob("*.log")} | {"composed.log"}
+    assert "closed bag" in (logs_com / "recorder.log").read_text()
+    assert "episode(s) done" in (logs_com / "episode_manager.log").read_text()
 
 
 @pytest.mark.timeout(500)

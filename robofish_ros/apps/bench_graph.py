@@ -66,6 +66,11 @@ def command(a) -> int:
         r["foxglove"] = foxglove_comparison(a.episodes, a.foxglove,
                                             client_kinds(getattr(a, "foxglove_client", None) or "layout"))
         lines += foxglove_lines(r["foxglove"], a.episodes)
+    if getattr(a, "composed", 0):  # every node in one process against a process each
+        from .graph_runs import composed_comparison, composed_lines
+
+        r["composed"] = composed_comparison(a.episodes, a.composed, a.fish)
+        lines += composed_lines(r["composed"])
     save_json(a.save, r, lines)
     emit(json_safe(r), a.json, lines)
     return 0

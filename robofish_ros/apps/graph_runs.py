@@ -25,14 +25,15 @@ def _cpu(stack) -> dict[str, float]:
 
 
 def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,
-             foxglove: bool = False, tag: str = "", foxglove_client: str = "layout") -> dict:
+             foxglove: bool = False, tag: str = "", foxglove_client: str = "layout", composed: bool = False) -> dict:
     """One stack of ``fish`` fish, ``episodes`` episodes each (``episodes`` x ``fish`` in all); with
     ``foxglove``, the live view on and one client subscribed to every topic (``foxglove_client``
-    ``all``) or to the shipped layout's (``layout``)."""
-    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}{f'-foxglove-{foxglove_client}' if foxglove else ''}{tag}"
+    ``all``) or to the shipped layout's (``layout``); ``composed``: every node in one process."""
+    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}{f'-foxglove-{foxglove_client}' if foxglove else ''}{'-composed' if composed else ''}{tag}"
     total = episodes * fish
     cfg = StackConfig(protocol=protocol, episodes=total, seed=0, bag=run / "bag", real_time_factor=rtf,
-                      run_dir=run, record=record, fish=fish, foxglove_port=0 if foxglove else None)
+                      run_dir=run, record=record, fish=fish, foxglove_port=0 if foxglove else None,
+                      composed=composed)
     stack = Stack(cfg)
     marks = {"ends": 0}
     viewer = None
@@ -135,4 +136,59 @@ def foxglove_lines(fox: dict, episodes: int) -> list[str]:
                 f"{c['periods']} periods)" for c in on["client"]),
             "    bridge CPU / period    " + "  ".join(f"{v:.2f}" for v in on["cpu_ms_per_period_bridge"]
                                                       if v is not None) + "  (ms)"]
+    return lines
+
+
+def composed_comparison(episodes: int, pairs: int, fish: int = 1) -> dict:
+    """Lockstep, recorder on: ``pairs`` runs of separate processes and of the composed process
+    (every node in one), alternating, each pair with the rclpy ring probe taken just before it (the
+    host's messaging speed in the same minutes); with ``fish`` > 1, the composed process with that
+    many fish too (fish-seconds per wall second)."""
+    from .ring_probe import ring_ms_per_lap
+
+    work = Path(tempfile.mkdtemp(prefix="robofish-bench-graph-composed-"))
+    runs: dict[str, list] = {"separate": [], "composed": []}
+    ring = []
+    school = []
+    try:
+        for i in range(pairs):
+            ring.append(ring_ms_per_lap())
+            for key in runs:
+                runs[key].append(run_once("target", episodes, 0.0, True, work, composed=key == "composed",
+                                          tag=f"-{i}"))
+            if fish > 1:
+                school.append(run_once("target", episodes, 0.0, True, work, fish=fish, composed=True, tag=f"-{i}"))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    out = {"episodes": episodes, "ring_probe_ms_per_lap_of_4": ring}
+    for key, rs in runs.items():
+        rtf = [r["real_time_factor"] for r in rs]
+        out[key] = {"real_time_factor": rtf, "mean": sum(rtf) / len(rtf),
+                    "cpu_ms_per_period": [sum(r["cpu_ms_per_period"].values()) for r in rs],
+                    "cpu_ms_per_period_by_process": [r["cpu_ms_per_period"] for r in rs],
+                    "period_latency_ms_p50": [r["period_latency_ms_p50"] for r in rs],
+                    "messages_per_s": [r["messages_per_s"] for r in rs]}
+    out["ratio_composed_separate"] = out["composed"]["mean"] / out["separate"]["mean"]
+    if school:
+        out["fish"] = {"fish": fish, "fish_seconds_per_wall_s": [r["real_time_factor"] for r in school],
+                       "cpu_ms_per_period": [sum(r["cpu_ms_per_period"].values()) for r in school]}
+    return out
+
+
+def composed_lines(c: dict) -> list[str]:
+    def row(values, fmt=".1f"):
+        return "  ".join(format(v, fmt) for v in values)
+
+    ring = [f"{v:.2f}" if v is not None else "-" for v in c["ring_probe_ms_per_lap_of_4"]]
+    lines = [f"composed (--composed): lockstep, {c['episodes']} target episodes per run, recorder on, runs alternating "
+             "separate / composed:",
+             f"  ring probe             {'  '.join(ring)}  ms per lap of 4 hops (the host's speed, before each pair)"]
+    for key in ("separate", "composed"):
+        r = c[key]
+        lines += [f"  {key:<9} real-time factor {row(r['real_time_factor'])}   mean {r['mean']:.1f} x",
+                  f"            CPU per period  {row(r['cpu_ms_per_period'], '.2f')}  ms (all its processes)"]
+    lines.append(f"  composed / separate    {c['ratio_composed_separate']:.3f}")
+    if "fish" in c:
+        f = c["fish"]
+        lines.append(f"  composed, {f['fish']} fish    {row(f['fish_seconds_per_wall_s'])}  fish-seconds per wall second")
     return lines

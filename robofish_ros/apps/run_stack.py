@@ -62,6 +62,9 @@ def parse(argv):
                     help="sim: the graph simulates the fish (fish_dynamics, default); external: it drives a fish it "
                     "does not simulate, in wall-clock time (plant_interface: joint commands out on "
                     "forward_position_controller/commands, pose and joint_states in, a watchdog; docs/hardware.md)")
+    ap.add_argument("--composed", action="store_true",
+                    help="every node in one process on one executor (faster; the same topics, bag, parameters and "
+                         "logs); default: a process each")
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     a = ap.parse_args(argv)
     if a.plant == "external" and a.real_time_factor not in (None, 1.0):
@@ -168,9 +171,12 @@ def main(argv=None) -> int:
                       real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
                       extra_params=extra, namespace=a.namespace, fish=a.fish, direct=direct,
                       foxglove_port=a.foxglove, foxglove_host=a.foxglove_host,
-                      foxglove_publish=tuple(a.foxglove_publish), plant=a.plant)
+                      foxglove_publish=tuple(a.foxglove_publish), plant=a.plant,
+                      composed=a.composed)
     stack = Stack(cfg)
     mode = "lockstep" if rtf == 0 else f"real-time factor {rtf:g}"
+    if a.composed:
+        mode += ", every node in one process"
     if a.plant == "external":
         mode = "an external fish in wall-clock time (plant_interface; docs/hardware.md)"
     what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"

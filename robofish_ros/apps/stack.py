@@ -36,9 +36,11 @@ from ..core.protocols import TASK_OF
 from ..files.domains import DomainClaim, claim_domain, lock_folder
 from ..files.procs import die_with_parent, environ_set
 from ..nodes import ACK_WAIT_S
+from ..nodes import COMPOSED_FAILURE_PREFIX as FAILURE_PREFIX
 from ..nodes import stepping_nodes
 from ..nodes import VIEWER_NODES
 
+COMPOSED = "composed"  # the one process of a composed stack (its log: logs/composed.log)
 FOXGLOVE_BRIDGE = VIEWER_NODES[0]  # started beside the graph on request (StackConfig.foxglove_port)
 GRACE_S = 2.0  # SIGTERM -> SIGKILL
 MAX_FISH = 16  # fish in one world (each fish is five processes)
@@ -83,6 +85,8 @@ class StackConfig:
     foxglove_publish: tuple[str, ...] = ()
     #: 'sim': fish_dynamics simulates each fish; 'external': plant_interface drives a fish outside the graph
     plant: str = "sim"
+    #: every node in one process on one executor (nodes.composed) instead of a process each
+    composed: bool = False
 
     def is_direct(self) -> bool:
         if self.direct is None:
@@ -175,6 +179,8 @@ def params_for(cfg: StackConfig) -> dict:
             goals = [cfg.lane_namespace(lane).rstrip("/") + "/goal_pose" for lane in cfg.lanes]
             prm.update(port=int(cfg.foxglove_port), host=cfg.foxglove_host,
                        client_publish=goals + list(cfg.foxglove_publish))
+            if cfg.composed:  # a niceness is the process's: the viewer's would slow the whole graph down
+                prm["nice"] = 0
         prm.update(cfg.extra_params.get(node, {}))
         p[_fq(ns, node)] = {"ros__parameters": prm}
     return p
@@ -213,8 +219,27 @@ class Stack:
         tmp = pf.with_suffix(".tmp")
         tmp.write_text(yaml.safe_dump(params_for(self.cfg), sort_keys=False))
         os.replace(tmp, pf)
-        for key, node, namespace in self.cfg.processes():
-            self.spawn(key, node, namespace, pf)
+        if self.cfg.composed:
+            self.spawn_composed(pf)
+        else:
+            for key, node, namespace in self.cfg.processes():
+                self.spawn(key, node, namespace, pf)
+
+    def spawn_composed(self, params_file: Path) -> Child:
+        """One process for every node (nodes.composed); its output split into each node's log by logger name."""
+        logs = self.cfg.run_dir / "logs"
+        specs = self.cfg.processes()
+        cmd = [sys.executable, "-m", "robofish_ros.nodes.composed", "--params-file", str(params_file)]
+        for key, node, namespace in specs:
+            cmd += ["--node", f"{key}={node}@{namespace}"]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=self.env, text=True,
+                                errors="replace", start_new_session=True, preexec_fn=die_with_parent,
+                                pass_fds=self.domain_claim.fds() if self.domain_claim else ())
+        loggers = {_fq(ns, node).strip("/").replace("/", "."): key for key, node, ns in specs}
+        self.log_splitter = LogSplitter(proc.stdout, logs / f"{COMPOSED}.log", logs, loggers)
+        ch = Child(COMPOSED, proc, logs / f"{COMPOSED}.log")
+        self.children[COMPOSED] = ch
+        return ch
 
     def stop(self, names=None, grace: float = GRACE_S) -> None:
         """SIGTERM, then SIGKILL after ``grace`` seconds, for the named (default: all but the recorder)."""
@@ -232,6 +257,10 @@ class Stack:
 
     def shutdown(self) -> None:
         """Everything down: nodes first, the recorder last (it finalises the bag)."""
+        if COMPOSED in self.children:  # its nodes close in that order themselves
+            self.stop([COMPOSED], grace=8.0 + ACK_WAIT_S)
+            self.log_splitter.join()
+            return
         self.stop([n for n in self.children if n != "recorder"])
         if "recorder" in self.children:
             self.stop(["recorder"], grace=8.0)
@@ -263,7 +292,7 @@ class Stack:
     # --------------------------------------------------------------- watch
     def watch(self, listener) -> int:
         """Until the manager finishes, a node dies, or a signal: 0, or the failure's exit code."""
-        mgr = self.children["episode_manager"]
+        mgr = self.children.get("episode_manager") or self.children[COMPOSED]
         while True:
             if self.interrupted:
                 return 130
@@ -275,6 +304,12 @@ class Stack:
                 if ch is not mgr and rc == 0 and listener.done:
                     continue
                 how = f"was killed by signal {-rc}" if rc < 0 else f"exited with code {rc}"
+                if ch.name == COMPOSED:
+                    self.log_splitter.join()
+                    self.failure = self.log_splitter.failure() or f"node {ch.name} {how}"
+                    tail = "\n".join("    " + ln for ln in self.log_splitter.tail())
+                    self.failure += f"; the composed process's last log lines ({ch.log}):\n{tail}"
+                    return 1
                 tail = "\n".join("    " + ln for ln in ch.tail())
                 self.failure = f"node {ch.name} {how}; its last log lines ({ch.log}):\n{tail}"
                 return 1
@@ -287,6 +322,54 @@ class Stack:
                         if n not in ("recorder", "episode_manager", FOXGLOVE_BRIDGE))):
                     listener.spin(0.05)
                 return 0
+
+
+class LogSplitter:
+    """The composed process's output: all of it in ``composed.log``, and each line that a node's logger
+    wrote (rcutils' console format ``[LEVEL] [TIME] [LOGGER]: text``, and the lines that continue it)
+    in that node's own log too, as it is when the node runs alone."""
+
+    LINE = re.compile(r"^\[[A-Z]+\] \[[0-9.]+\] \[([^\]]+)\]: ")
+
+    def __init__(self, stream, whole: Path, folder: Path, loggers: dict[str, str]):
+        import threading
+
+        self.stream, self.loggers = stream, loggers
+        self.whole = open(whole, "w")
+        self.files = {key: open(folder / f"{key}.log", "w") for key in loggers.values()}
+        self.last: deque[str] = deque(maxlen=40)
+        self.thread = threading.Thread(target=self._pump, name="composed-logs", daemon=True)
+        self.thread.start()
+
+    def _pump(self) -> None:
+        to = None
+        for line in self.stream:
+            self.whole.write(line)
+            self.whole.flush()
+            self.last.append(line.rstrip("\n"))
+            m = self.LINE.match(line)
+            if m:
+                to = self.files.get(self.loggers.get(m.group(1), ""))
+            elif line.startswith(("Traceback", FAILURE_PREFIX)):
+                to = None
+            if to is not None:
+                to.write(line)
+                to.flush()
+        for f in (self.whole, *self.files.values()):
+            f.close()
+
+    def join(self, timeout: float = 5.0) -> None:
+        self.thread.join(timeout)
+
+    def tail(self, n: int = 12) -> list[str]:
+        return list(self.last)[-n:]
+
+    def failure(self) -> str | None:
+        """'node KEY ...' from the composed process's last words, when a node failed."""
+        for line in reversed(self.last):
+            if line.startswith(FAILURE_PREFIX):
+                return "node " + line[len(FAILURE_PREFIX):]
+        return None
 
 
 def _signal(proc, sig):

@@ -26,3 +26,7 @@ VIEWER_NODES = ("foxglove_bridge",)
 # heartbeat period (3 s), after which a dropped sample is resent (common.GraphNode.wait_until_acknowledged);
 # the supervisor (apps/stack.py) gives the nodes that long to leave after the run
 ACK_WAIT_S = 5.0
+
+# the line a composed process (nodes/composed.py, every node in one process) ends with when a node fails:
+# ``composed: node KEY ...``; the supervisor (apps/stack.py) reads the node's name from it
+COMPOSED_FAILURE_PREFIX = "composed: node "

@@ -173,8 +173,10 @@ class GraphNode(Node):
     stepping = True  # acknowledges episode starts (the manager waits for every stepping node)
     hardware_id = "robofish_sim"  # what its /diagnostics status says it speaks for (the simulated fish)
 
-    def __init__(self, name: str):
-        super().__init__(name)
+    def __init__(self, name: str, **options):
+        # options: rclpy Node's keywords; the composed process gives each node its own ``cli_args``
+        # (namespace, parameters file) as a separate process gets them on its command line
+        super().__init__(name, **options)
         cdir = self.declare("config_dir", "", "folder of the project's YAML config ('' = $ROBOFISH_CONFIG or the package's)",
                             read_only=True)
         try:
@@ -407,7 +409,8 @@ class GraphNode(Node):
         return late
 
 
-def _executor():
+def executor():
+    """rclpy's EventsExecutor (ROBOFISH_EXECUTOR=single: the SingleThreadedExecutor)."""
     if os.environ.get("ROBOFISH_EXECUTOR", "events") == "events":
         try:
             from rclpy.experimental import EventsExecutor
@@ -441,7 +444,7 @@ def run(node_cls, args=None) -> int:
         if isinstance(node, GraphNode) and not node.done:
             node.warm_up()
             node.join_graph()
-        ex = _executor()
+        ex = executor()
         ex.add_node(node)
         while rclpy.ok() and not node.done and not stop["sig"]:
             wait = node.poll()

@@ -44,8 +44,8 @@ def cpg_state_array(t: float, S: np.ndarray, INP: np.ndarray) -> Float64MultiArr
 
 
 class CPGNode(common.GraphNode):
-    def __init__(self):
-        super().__init__("cpg")
+    def __init__(self, **options):
+        super().__init__("cpg", **options)
         self.model = FishModel.from_config(self.cfg)
         self.n_sub = control_timing(self.cfg, self.model.dt)[0]
         self.dt = self.model.dt

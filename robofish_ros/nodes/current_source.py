@@ -59,8 +59,8 @@ class CurrentSource(common.GraphNode):
     RANGES = {"speed": (0.0, 2.0), "direction": (-2 * math.pi, 2 * math.pi), "amplitude": (0.0, 5.0),
               "shift": (-30.0, 30.0), "frequency": (0.0, 10.0), "phase": (-2 * math.pi, 2 * math.pi)}
 
-    def __init__(self):
-        super().__init__("current_source")
+    def __init__(self, **options):
+        super().__init__("current_source", **options)
         self.model = FishModel.from_config(self.cfg)
         self.n_sub = control_timing(self.cfg, self.model.dt)[0]
         self.p = {"kind": self.declare("kind", "none", f"current kind: one of {', '.join(KINDS)}")}

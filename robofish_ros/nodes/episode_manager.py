@@ -148,8 +148,8 @@ class FishLane(Lane):
 class EpisodeManager(common.GraphNode):
     stepping = False
 
-    def __init__(self):
-        super().__init__("episode_manager")
+    def __init__(self, **options):
+        super().__init__("episode_manager", **options)
         self.protocol = self.declare("protocol", "target", f"protocol: one of {', '.join(protocols.PROTOCOLS)} (or "
                                      "several, comma-separated, run one after the other), or '' for one open-ended "
                                      "episode steered by goal_pose", read_only=True)

@@ -57,8 +57,8 @@ def received_array(node: common.GraphNode, msg: Float64MultiArray, shape: tuple,
 
 
 class FishDynamics(common.GraphNode):
-    def __init__(self):
-        super().__init__("fish_dynamics")
+    def __init__(self, **options):
+        super().__init__("fish_dynamics", **options)
         self.model = FishModel.from_config(self.cfg)
         self.n_sub = control_timing(self.cfg, self.model.dt)[0]
         self.flags = self.declare("physics_flags", FLAGS_ALL, "bit 0 damping, bit 1 tail forces, bit 2 current "

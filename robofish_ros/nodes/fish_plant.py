@@ -37,8 +37,8 @@ from . import common
 class FishPlant(common.GraphNode):
     stepping = False  # hears episode starts (to place the fish), acknowledges nothing: the graph does not wait for it
 
-    def __init__(self):
-        super().__init__("fish_plant")
+    def __init__(self, **options):
+        super().__init__("fish_plant", **options)
         self.model = FishModel.from_config(self.cfg)
         self.pose_rate = self.declare("pose_rate", 100.0, "poses per second (motion capture)", lo=1.0, hi=1000.0,
                                       read_only=True)

@@ -87,8 +87,8 @@ def client_topics(entries) -> dict[str, str]:
 
 
 class FoxgloveBridge(Node):
-    def __init__(self):
-        super().__init__("foxglove_bridge")
+    def __init__(self, **options):
+        super().__init__("foxglove_bridge", **options)
         self.done = False
         self.exit_code = 0
         self.server: FoxgloveServer | None = None

@@ -43,8 +43,8 @@ NEUTRAL = (0.0, 0.0)  # rad: the tail straight, where a servo holds it with the 
 
 class PlantInterface(common.GraphNode):
     hardware_id = "robofish_external_fish"  # a fish outside the graph, not the simulator
-    def __init__(self):
-        super().__init__("plant_interface")
+    def __init__(self, **options):
+        super().__init__("plant_interface", **options)
         self.model = FishModel.from_config(self.cfg)
         self.n_sub, self.period, _ = control_timing(self.cfg, self.model.dt)
         self.rate = self.declare("command_rate", 50.0, "joint position commands per second on the wall clock (a "

@@ -37,8 +37,8 @@ from . import wire
 
 
 class PolicyNode(common.GraphNode):
-    def __init__(self):
-        super().__init__("policy")
+    def __init__(self, **options):
+        super().__init__("policy", **options)
         self.spec = self.declare("policy", "", "policy: builtin:NAME, a policy file, or pid; '' follows the task "
                                  "of each episode (builtin:td3-target, td3-obstacle, td3-station)")
         self.wait_scan = self.declare("wait_for_scan", True, "lockstep: wait for the scan of t_k (obstacle task); "

@@ -23,8 +23,8 @@ SENSOR_FRAME = "range_sensor"
 
 
 class RangeSensorNode(common.GraphNode):
-    def __init__(self):
-        super().__init__("range_sensor")
+    def __init__(self, **options):
+        super().__init__("range_sensor", **options)
         self.sensor = RangeSensor.from_config(self.cfg)
         self.noise = self.declare("noise", True, "add the sensor's seeded Gaussian noise (config sensor.yaml)")
         self.rng = np.random.default_rng(0)

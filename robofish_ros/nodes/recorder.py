@@ -61,8 +61,8 @@ def default_bag_name() -> str:
 
 
 class Recorder(Node):
-    def __init__(self):
-        super().__init__("recorder")
+    def __init__(self, **options):
+        super().__init__("recorder", **options)
         self.done = False
         self.exit_code = 0
         self.writer: BagWriter | None = None

@@ -1,0 +1,220 @@
+"""Every node of the graph in one process, on one executor (``run_stack.py --composed``).
+
+    python -m robofish_ros.nodes.composed --params-file PARAMS \\
+        --node recorder=recorder@/ --node cpg=cpg@/ ... --node episode_manager=episode_manager@/
+
+Each ``--node KEY=NODE@NAMESPACE`` is built as its own process would build it: the node's class
+with ``--ros-args -r __ns:=NAMESPACE --params-file PARAMS`` as its own arguments (rclpy's
+``cli_args``), so names, topics, parameters and QoS are those of separate processes. The nodes
+share one rclpy context and one executor (rclpy's EventsExecutor unless ``ROBOFISH_EXECUTOR`` says
+``single``), and so save what a process costs a period: its own wait set and wake-ups, its own
+DDS participant. Messages between them still go through DDS (rclpy has no intra-process
+transport), so the bag and every outside reader see the same traffic.
+
+The loop is ``common.run``'s for many nodes: each node's ``poll`` between callbacks, the shortest
+wait asked for. The run ends as the separate processes' does: the manager finishes, the stepping
+nodes follow its ``done`` event, the recorder takes what is still in flight and closes the bag
+last. A node that fails (a callback raises, or the node ends with an exit code) stops the run; the
+last line names it as ``composed: node KEY ...``, which the supervisor reads (apps/stack.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import traceback
+
+import rclpy
+
+from . import COMPOSED_FAILURE_PREFIX as FAILURE_PREFIX
+from . import common
+
+# the class of each node module (the module's main() runs the same class in a process of its own)
+NODE_CLASSES = {
+    "recorder": "Recorder",
+    "fish_dynamics": "FishDynamics",
+    "cpg": "CPGNode",
+    "current_source": "CurrentSource",
+    "range_sensor": "RangeSensorNode",
+    "policy": "PolicyNode",
+    "plant_interface": "PlantInterface",
+    "episode_manager": "EpisodeManager",
+    "foxglove_bridge": "FoxgloveBridge",
+}
+# nodes that run until they are asked to stop (they end with the run, never end it)
+LISTENERS = ("recorder", "foxglove_bridge")
+
+
+def node_class(node: str):
+    module = importlib.import_module(f"robofish_ros.nodes.{node}")
+    return getattr(module, NODE_CLASSES[node])
+
+
+def _spec(text: str) -> tuple[str, str, str]:
+    key, sep, rest = text.partition("=")
+    node, sep2, namespace = rest.partition("@")
+    if not (sep and sep2 and key and node in NODE_CLASSES and namespace.startswith("/")):
+        raise argparse.ArgumentTypeError(f"--node {text!r}: want KEY=NODE@/NAMESPACE with NODE one of "
+                                         f"{', '.join(NODE_CLASSES)}")
+    return key, node, namespace
+
+
+def _culprit(exc: BaseException, nodes: dict) -> str:
+    """The key of the node whose method raised ``exc`` (the innermost frame whose ``self`` is one)."""
+    by_id = {id(n): k for k, n in nodes.items()}
+    key = "?"
+    tb = exc.__traceback__
+    while tb is not None:
+        owner = by_id.get(id(tb.tb_frame.f_locals.get("self")))
+        if owner is not None:
+            key = owner
+        tb = tb.tb_next
+    return key
+
+
+class Composition:
+    """The nodes of one process and their loop."""
+
+    def __init__(self, specs: list[tuple[str, str, str]], params_file: str):
+        self.specs = specs
+        self.params_file = params_file
+        self.nodes: dict[str, object] = {}
+        self.kind: dict[str, str] = {}
+        self.stop_signal = 0
+
+    def build(self) -> None:
+        for key, node, namespace in self.specs:
+            cli = ["--ros-args", "-r", f"__ns:={namespace}", "--params-file", self.params_file]
+            try:
+                self.nodes[key] = node_class(node)(cli_args=cli)
+            except SystemExit as e:  # a node's refusal (bad config or parameter): its own words, named
+                raise _NodeFailed(key, 2, f"refused to start: {e}") from None
+            except Exception as e:  # noqa: BLE001 - as a node's own process would, with the node named
+                traceback.print_exc()
+                raise _NodeFailed(key, 1, f"raised {type(e).__name__} while starting: {e}") from None
+            self.kind[key] = node
+        for key, n in self.nodes.items():
+            if isinstance(n, common.GraphNode) and not n.done:
+                n.warm_up()
+        for n in self.nodes.values():
+            if isinstance(n, common.GraphNode) and not n.done:
+                n.join_graph()
+
+    def _check(self) -> None:
+        for key, n in self.nodes.items():
+            if n.done and n.exit_code != 0:
+                raise _NodeFailed(key, n.exit_code, "ended")
+
+    def finished(self) -> bool:
+        """The manager is done and every stepping node has followed it (an idle run never is)."""
+        return all(n.done for k, n in self.nodes.items() if self.kind[k] not in LISTENERS)
+
+    def spin(self, ex) -> None:
+        """Until the run is finished, a node fails, or a signal. Per callback, as each node's own loop
+        does: the nodes' polls (only those with a poll of their own, and a pending episode start),
+        then the executor once for at most the shortest wait they ask for."""
+        base_poll = common.GraphNode.poll
+        pollers = [n for n in self.nodes.values() if type(n).poll is not base_poll]
+        joined = [n for n in self.nodes.values() if isinstance(n, common.GraphNode) and type(n).poll is base_poll]
+        spins = 0
+        while not self.stop_signal:
+            if any(n.done for n in self.nodes.values()):
+                self._check()
+                if self.finished():
+                    break
+            spins += 1
+            if spins % 64 == 0 and not rclpy.ok():  # an outside shutdown (the context's lock: not every callback)
+                break
+            wait = 0.1
+            for n in pollers:
+                if not n.done:
+                    w = n.poll()
+                    if w is not None and w < wait:
+                        wait = max(0.0, w)
+            for n in joined:
+                if n._pending_start is not None:
+                    n.poll()
+                    wait = min(wait, 0.01)
+            ex.spin_once(timeout_sec=wait)
+        self._check()
+
+    def close(self, ex, clean: bool) -> None:
+        """The recorder takes what is in flight, the others close (waiting for their readers'
+        acknowledgements after a clean run), the recorder closes the bag last."""
+        order = [k for k in self.nodes if self.kind[k] not in LISTENERS] + [k for k in self.nodes if self.kind[k] in LISTENERS]
+        if clean:
+            for key in order:
+                drain = getattr(self.nodes[key], "drain", None)
+                if drain is not None:
+                    drain(ex)
+        first_error = None
+        for key in order:
+            n = self.nodes[key]
+            try:
+                n.close()
+            except Exception as e:  # noqa: BLE001 - every node still closes; the first error is reported
+                first_error = first_error or (key, e)
+            finally:
+                n.destroy_node()
+        if first_error is not None:
+            raise first_error[1]
+
+
+class _NodeFailed(Exception):
+    def __init__(self, key: str, code: int, text: str):
+        super().__init__(text)
+        self.key, self.code = key, code
+
+
+def serve(comp: Composition) -> int:
+    """Build, spin and close ``comp`` in an initialised rclpy; the exit code (a failed node's, named on stderr)."""
+    code = 0
+    ex = None
+    try:
+        comp.build()
+        ex = common.executor()
+        for n in comp.nodes.values():
+            ex.add_node(n)
+        comp.spin(ex)
+    except _NodeFailed as e:
+        print(f"{FAILURE_PREFIX}{e.key} {e.args[0]} (exit code {e.code})", file=sys.stderr, flush=True)
+        code = e.code
+    except KeyboardInterrupt:
+        pass
+    except Exception as e:  # noqa: BLE001 - a callback raised: the traceback, then the node named
+        traceback.print_exc()
+        print(f"{FAILURE_PREFIX}{_culprit(e, comp.nodes)} raised {type(e).__name__}: {e} (exit code 1)",
+              file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        if ex is not None:
+            comp.close(ex, clean=code == 0)
+        else:
+            for n in comp.nodes.values():
+                n.destroy_node()
+    return code
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m robofish_ros.nodes.composed", description=__doc__.split("\n")[0])
+    ap.add_argument("--node", action="append", type=_spec, required=True, metavar="KEY=NODE@NAMESPACE")
+    ap.add_argument("--params-file", required=True)
+    a = ap.parse_args(argv)
+    comp = Composition(a.node, a.params_file)
+
+    def on_signal(sig, _frame):
+        comp.stop_signal = sig
+
+    rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        return serve(comp)
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,141 @@
+"""The composed process (nodes/composed.py, ``run_stack.py --composed``): every node in one process.
+
+Its equality with separate processes and with evaluate on every protocol is test_graph's (the
+``composed`` stack there); here: a node that fails in it is named (a callback that raises, a node
+that ends with an exit code, one that refuses to start), its output is split into each node's log,
+and its node table covers every node the supervisor may start.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from graph_domains import fresh_domain
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_node_the_supervisor_starts_has_its_class():
+    from robofish_ros.nodes import GRAPH_NODES, VIEWER_NODES
+    from robofish_ros.nodes import composed
+
+    assert set(composed.NODE_CLASSES) == set(GRAPH_NODES) | set(VIEWER_NODES)
+    for node in composed.NODE_CLASSES:
+        cls = composed.node_class(node)
+        assert cls.__module__ == f"robofish_ros.nodes.{node}"
+
+
+@pytest.mark.parametrize("text", ["cpg", "cpg=cpg", "cpg=cpg@tank", "=cpg@/", "cpg=nonode@/"])
+def test_a_node_spec_out_of_shape_is_refused(text):
+    import argparse
+
+    from robofish_ros.nodes.composed import _spec
+
+    with pytest.raises(argparse.ArgumentTypeError, match="KEY=NODE@/NAMESPACE"):
+        _spec(text)
+    assert _spec("fish1.cpg=cpg@/tank/fish1") == ("fish1.cpg", "cpg", "/tank/fish1")
+
+
+def test_the_log_splitter_gives_each_node_its_own_lines(tmp_path):
+    from robofish_ros.apps.stack import LogSplitter
+
+    text = ("[INFO] [1.5] [tank.cpg]: up\n"
+            "[INFO] [1.6] [tank.recorder]: closed bag b: 3 messages on 2 topics\n"
+            "  /odom: 2\n"
+            "[WARN] [1.7] [tank.fish1.cpg]: late\n"
+            "[INFO] [1.8] [someone.else]: not ours\n"
+            "  nor this line\n"
+            "Traceback (most recent call last):\n"
+            "  File x\n"
+            "composed: node cpg raised ValueError: planted (exit code 1)\n")
+    split = LogSplitter(io.StringIO(text), tmp_path / "composed.log", tmp_path,
+                        {"tank.cpg": "cpg", "tank.recorder": "recorder", "tank.fish1.cpg": "fish1.cpg"})
+    split.join()
+    assert (tmp_path / "composed.log").read_text() == text
+    assert (tmp_path / "cpg.log").read_text() == "[INFO] [1.5] [tank.cpg]: up\n"
+    assert (tmp_path / "recorder.log").read_text() == ("[INFO] [1.6] [tank.recorder]: closed bag b: 3 messages on "
+                                                       "2 topics\n  /odom: 2\n")
+    assert (tmp_path / "fish1.cpg.log").read_text() == "[WARN] [1.7] [tank.fish1.cpg]: late\n"
+    assert split.failure() == "node cpg raised ValueError: planted (exit code 1)"
+    assert split.tail(2) == ["  File x", "composed: node cpg raised ValueError: planted (exit code 1)"]
+
+
+@pytest.fixture
+def ros(monkeypatch):
+    monkeypatch.setenv("ROS_DOMAIN_ID", fresh_domain())
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    import rclpy
+
+    rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    yield rclpy
+    rclpy.try_shutdown()
+
+
+def _planted(rclpy, fault: str):
+    """A composition of two plain nodes; the second fails after a few timer ticks: ``raise`` in its
+    callback, or ``exit`` (ends with exit code 3, as the manager does on a stall)."""
+    from rclpy.node import Node
+
+    from robofish_ros.nodes.composed import Composition
+
+    class Ticker(Node):
+        def __init__(self, name, fails):
+            super().__init__(name)
+            self.done, self.exit_code, self.ticks, self.closed = False, 0, 0, False
+            self.create_timer(0.01, self.tick)
+            self.fails = fails
+
+        def tick(self):
+            self.ticks += 1
+            if self.fails and self.ticks == 3:
+                if fault == "raise":
+                    raise ValueError("planted")
+                self.exit_code, self.done = 3, True
+
+        def poll(self):
+            return None
+
+        def close(self):
+            self.closed = True
+
+    class Planted(Composition):
+        def build(self):
+            self.nodes = {"calm": Ticker("calm", False), "faulty": Ticker("faulty", True)}
+            self.kind = {"calm": "cpg", "faulty": "policy"}
+
+    return Planted([], "")
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("fault, code, words", [("raise", 1, "raised ValueError: planted"), ("exit", 3, "ended")])
+def test_a_node_that_fails_stops_the_run_and_is_named(ros, capfd, fault, code, words):
+    from robofish_ros.nodes.composed import serve
+
+    comp = _planted(ros, fault)
+    assert serve(comp) == code
+    err = capfd.readouterr().err
+    assert f"composed: node faulty {words} (exit code {code})" in err, err[-2000:]
+    assert "composed: node calm" not in err
+    assert all(n.closed for n in comp.nodes.values())  # every node closed, the one that failed too
+
+
+@pytest.mark.timeout(120)
+def test_run_stack_composed_names_a_node_that_refuses_to_start(tmp_path):
+    """A parameter outside its descriptor's range: the node raises while it starts, as it does in a process of
+    its own; the run stops at once, the supervisor names the node, the others are not blamed."""
+    env = dict(os.environ, ROS_DOMAIN_ID=fresh_domain(), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--composed", "--episodes", "1",
+                        "--set", "current_source.speed=7.0", "--out", str(tmp_path / "run")], env=env,
+                       capture_output=True, text=True, timeout=100)
+    assert r.returncode != 0
+    assert "run_stack: node current_source raised InvalidParameterValueException while starting" in r.stderr, \
+        r.stderr[-2000:]
+    assert "out of range" in r.stderr
+    logs = tmp_path / "run" / "logs"
+    assert "InvalidParameterValueException" in (logs / "composed.log").read_text()
