@@ -3,8 +3,10 @@
 * equivalence: on the same protocol and seed, the states recorded in the bag equal the in-process
   task's at every control step to 1e-9, and bag-eval's metrics equal evaluate's (target, circle,
   rect, constant, gust, and the no-CPG baseline through the servo mode of the CPG node);
-* namespaces and many fish: three stacks in one ROS domain under three namespaces, one of them
+* namespaces and many fish: four stacks in one ROS domain under four namespaces, one of them
   two fish in one world, hear nothing of each other and each gives the in-process numbers;
+* composed: the fourth stack runs every node in one process (--composed): equal to in-process on
+  every protocol, and the same messages on every topic of the loop as the first stack's;
 * supervision: a node killed with SIGKILL makes run_stack exit non-zero within 5 s naming it, and
   the bag stays readable;
 * the README's by-hand recipe from config/graph.yaml; run_stack's refusals before any node starts.
@@ -213,7 +215,7 @@ def test_no_cpg_baseline_through_the_servo_equals_inprocess(stacks):
 @pytest.mark.timeout(300)
 def test_a_policy_that_sets_kappa_on_the_target_task_equals_inprocess(tmp_path):
     """td3-kappa's policy also sets kappa on the target task: the policy node modulates as the task does.
-    A stack of its own, after the three (a fourth at once overloads two cores)."""
+    A stack of its own, after the four (a fifth at once overloads two cores)."""
     p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(tmp_path / "kappa"),
                         "--json", "--episodes", "1", "--policy", KAPPA_POLICY], env=graph_env(), capture_output=True,
                        text=True, timeout=280)

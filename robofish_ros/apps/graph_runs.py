@@ -25,15 +25,17 @@ def _cpu(stack) -> dict[str, float]:
 
 
 def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,
-             foxglove: bool = False, tag: str = "", foxglove_client: str = "layout", composed: bool = False) -> dict:
+             foxglove: bool = False, tag: str = "", foxglove_client: str = "layout", composed: bool = False,
+             profile: bool = False) -> dict:
     """One stack of ``fish`` fish, ``episodes`` episodes each (``episodes`` x ``fish`` in all); with
     ``foxglove``, the live view on and one client subscribed to every topic (``foxglove_client``
-    ``all``) or to the shipped layout's (``layout``); ``composed``: every node in one process."""
+    ``all``) or to the shipped layout's (``layout``); ``composed``: every node in one process, and with
+    ``profile`` where its time went (``profile`` in the result: nodes.composed.Profile)."""
     run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}{f'-foxglove-{foxglove_client}' if foxglove else ''}{'-composed' if composed else ''}{tag}"
     total = episodes * fish
     cfg = StackConfig(protocol=protocol, episodes=total, seed=0, bag=run / "bag", real_time_factor=rtf,
                       run_dir=run, record=record, fish=fish, foxglove_port=0 if foxglove else None,
-                      composed=composed)
+                      composed=composed, profile=run / "logs" / "profile.json" if composed and profile else None)
     stack = Stack(cfg)
     marks = {"ends": 0}
     viewer = None
@@ -73,6 +75,10 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
         out["messages_per_s"] = out["bag_messages"] / done["episode_wall_s"]
     c0, c1 = marks.get("cpu0", {}), marks.get("cpu1", {})
     out["cpu_ms_per_period"] = {n: 1e3 * (c1[n] - c0[n]) / done["periods"] for n in c1 if n in c0}
+    if cfg.profile is not None:
+        import json
+
+        out["profile"] = json.loads(cfg.profile.read_text())
     if viewer is not None:
         late = [t for t, at in viewer.subscribed_at.items() if at > marks.get("t0", 0.0)]
         out["foxglove_client"] = {"kind": foxglove_client, "subscribed": sorted(viewer.subscribed_at),
@@ -158,6 +164,7 @@ def composed_comparison(episodes: int, pairs: int, fish: int = 1) -> dict:
                                           tag=f"-{i}"))
             if fish > 1:
                 school.append(run_once("target", episodes, 0.0, True, work, fish=fish, composed=True, tag=f"-{i}"))
+        profiled = run_once("target", episodes, 0.0, True, work, composed=True, profile=True, tag="-profile")
     finally:
         shutil.rmtree(work, ignore_errors=True)
     out = {"episodes": episodes, "ring_probe_ms_per_lap_of_4": ring}
@@ -169,6 +176,7 @@ def composed_comparison(episodes: int, pairs: int, fish: int = 1) -> dict:
                     "period_latency_ms_p50": [r["period_latency_ms_p50"] for r in rs],
                     "messages_per_s": [r["messages_per_s"] for r in rs]}
     out["ratio_composed_separate"] = out["composed"]["mean"] / out["separate"]["mean"]
+    out["profile"] = dict(profiled["profile"], real_time_factor=profiled["real_time_factor"])
     if school:
         out["fish"] = {"fish": fish, "fish_seconds_per_wall_s": [r["real_time_factor"] for r in school],
                        "cpu_ms_per_period": [sum(r["cpu_ms_per_period"].values()) for r in school]}
@@ -191,4 +199,13 @@ def composed_lines(c: dict) -> list[str]:
     if "fish" in c:
         f = c["fish"]
         lines.append(f"  composed, {f['fish']} fish    {row(f['fish_seconds_per_wall_s'])}  fish-seconds per wall second")
+    p = c["profile"]
+    ms = p["ms_per_period"]
+    lines += [f"  where a composed period goes (one more run, profiled: {p['real_time_factor']:.1f} x; wall ms per period):",
+              f"    rclpy publish        {ms['publish']:.3f}  ({sum(p['messages_per_period'].values()):.1f} messages)",
+              f"    executor             {ms['executor']:.3f}  (waiting, taking and deserialising "
+              f"{sum(p['callbacks_per_period'].values()):.1f} messages, dispatching)",
+              f"    node callbacks       {ms['callbacks']:.3f}  (" + ", ".join(
+                  f"{k.split(' ')[0]} {v:.3f}" for k, v in p["callback_ms_per_period"].items()) + ")",
+              f"    node polls           {ms['polls']:.3f}"]
     return lines

@@ -87,6 +87,8 @@ class StackConfig:
     plant: str = "sim"
     #: every node in one process on one executor (nodes.composed) instead of a process each
     composed: bool = False
+    #: with composed: write where the composed process's time went to this JSON file (nodes.composed.Profile)
+    profile: Path | None = None
 
     def is_direct(self) -> bool:
         if self.direct is None:
@@ -232,6 +234,8 @@ class Stack:
         cmd = [sys.executable, "-m", "robofish_ros.nodes.composed", "--params-file", str(params_file)]
         for key, node, namespace in specs:
             cmd += ["--node", f"{key}={node}@{namespace}"]
+        if self.cfg.profile is not None:
+            cmd += ["--profile", str(self.cfg.profile)]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=self.env, text=True,
                                 errors="replace", start_new_session=True, preexec_fn=die_with_parent,
                                 pass_fds=self.domain_claim.fds() if self.domain_claim else ())

@@ -22,9 +22,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
+import json
 import signal
 import sys
+import time
 import traceback
+from collections import Counter
 
 import rclpy
 
@@ -74,15 +78,95 @@ def _culprit(exc: BaseException, nodes: dict) -> str:
     return key
 
 
+class Profile:
+    """Where the composed process's time goes (``--profile FILE``): wall seconds in rclpy's publish (by
+    topic), in each node's subscription callbacks less the publishing they do (by node; rclpy's own
+    /clock callbacks apart), in the nodes' polls, and in the executor outside the callbacks (waiting,
+    taking and deserialising, dispatching). Installed before the nodes are built: it wraps
+    ``Publisher.publish`` and every callback given to ``Node.create_subscription``, keeping each
+    callback's arity (rclpy passes a MessageInfo only to a callback that cannot take the message alone)."""
+
+    def __init__(self):
+        self.publish_s: Counter = Counter()
+        self.publish_n: Counter = Counter()
+        self.callback_s: Counter = Counter()
+        self.callback_n: Counter = Counter()
+        self.poll_s = 0.0
+        self.spin_s = 0.0
+        self.spins = 0
+        self.active = False  # counting: only while episodes run (the manager's run phase), not start-up or the end
+        self._published = 0.0  # publish seconds so far, to take out of the callback that published
+
+    def install(self) -> None:
+        from rclpy.node import Node
+        from rclpy.publisher import Publisher
+
+        prof, clock = self, time.perf_counter
+        publish, create = Publisher.publish, Node.create_subscription
+
+        def timed_publish(pub, msg):
+            if not prof.active:
+                return publish(pub, msg)
+            t0 = clock()
+            try:
+                publish(pub, msg)
+            finally:
+                dt = clock() - t0
+                prof._published += dt
+                prof.publish_s[pub.topic_name] += dt
+                prof.publish_n[pub.topic_name] += 1
+
+        def timed_create(node, msg_type, topic, callback, *args, **kwargs):
+            owner = getattr(getattr(callback, "func", callback), "__module__", None) or ""  # a partial's function
+            key = "rclpy (its own callbacks: /clock for use_sim_time)" if owner.startswith("rclpy") else node.get_name()
+
+            def run(*a):
+                if not prof.active:
+                    return callback(*a)
+                t0, p0 = clock(), prof._published
+                try:
+                    callback(*a)
+                finally:
+                    prof.callback_s[key] += clock() - t0 - (prof._published - p0)
+                    prof.callback_n[key] += 1
+
+            try:  # rclpy's own rule: a callback that takes one argument gets the message alone
+                inspect.signature(callback).bind(object())
+
+                def wrapped(msg):
+                    run(msg)
+            except TypeError:
+                def wrapped(msg, info):
+                    run(msg, info)
+            return create(node, msg_type, topic, wrapped, *args, **kwargs)
+
+        Publisher.publish = timed_publish
+        Node.create_subscription = timed_create
+
+    def result(self, periods: int) -> dict:
+        callbacks = sum(self.callback_s.values())
+        publish = sum(self.publish_s.values())
+        per = 1e3 / max(periods, 1)
+        return {"periods": periods,
+                "ms_per_period": {"publish": publish * per, "callbacks": callbacks * per, "polls": self.poll_s * per,
+                                  "executor": (self.spin_s - callbacks - publish) * per},
+                "publish_ms_per_period": {k: v * per for k, v in self.publish_s.most_common()},
+                "messages_per_period": {k: v / max(periods, 1) for k, v in self.publish_n.most_common()},
+                "callback_ms_per_period": {k: v * per for k, v in self.callback_s.most_common()},
+                "callbacks_per_period": {k: v / max(periods, 1) for k, v in self.callback_n.most_common()},
+                "executor_spins_per_period": self.spins / max(periods, 1)}
+
+
 class Composition:
     """The nodes of one process and their loop."""
 
-    def __init__(self, specs: list[tuple[str, str, str]], params_file: str):
+    def __init__(self, specs: list[tuple[str, str, str]], params_file: str, profile: Profile | None = None):
         self.specs = specs
         self.params_file = params_file
         self.nodes: dict[str, object] = {}
         self.kind: dict[str, str] = {}
         self.stop_signal = 0
+        self.profile = profile
 
     def build(self) -> None:
         for key, node, namespace in self.specs:
@@ -127,6 +211,9 @@ class Composition:
             spins += 1
             if spins % 64 == 0 and not rclpy.ok():  # an outside shutdown (the context's lock: not every callback)
                 break
+            if self.profile:
+                self.profile.active = any(getattr(getattr(n, "schedule", None), "phase", "") == "run" for n in pollers)
+            t0 = time.perf_counter() if self.profile else 0.0
             wait = 0.1
             for n in pollers:
                 if not n.done:
@@ -137,7 +224,14 @@ class Composition:
                 if n._pending_start is not None:
                     n.poll()
                     wait = min(wait, 0.01)
-            ex.spin_once(timeout_sec=wait)
+            if self.profile and self.profile.active:
+                t1 = time.perf_counter()
+                ex.spin_once(timeout_sec=wait)
+                self.profile.poll_s += t1 - t0
+                self.profile.spin_s += time.perf_counter() - t1
+                self.profile.spins += 1
+            else:
+                ex.spin_once(timeout_sec=wait)
         self._check()
 
     def close(self, ex, clean: bool) -> None:
@@ -201,8 +295,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m robofish_ros.nodes.composed", description=__doc__.split("\n")[0])
     ap.add_argument("--node", action="append", type=_spec, required=True, metavar="KEY=NODE@NAMESPACE")
     ap.add_argument("--params-file", required=True)
+    ap.add_argument("--profile", metavar="FILE", help="write where the time went (Profile) to this JSON file")
     a = ap.parse_args(argv)
-    comp = Composition(a.node, a.params_file)
+    profile = None
+    if a.profile:
+        profile = Profile()
+        profile.install()
+    comp = Composition(a.node, a.params_file, profile)
 
     def on_signal(sig, _frame):
         comp.stop_signal = sig
@@ -214,6 +313,10 @@ def main(argv=None) -> int:
         return serve(comp)
     finally:
         rclpy.try_shutdown()
+        if profile is not None:
+            periods = sum(getattr(getattr(n, "schedule", None), "ticks", 0) for n in comp.nodes.values())
+            with open(a.profile, "w") as f:
+                json.dump(profile.result(periods), f, indent=1)
 
 
 if __name__ == "__main__":
