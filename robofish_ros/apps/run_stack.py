@@ -144,83 +144,20 @@ def _fresh_folder(p: Path, what: str) -> None:
 
 def main(argv=None) -> int:
     a = parse(sys.argv[1:] if argv is None else argv)
-    from ..control import default_policy_spec, load_policy
-
     tasks = ["target"] if a.idle else list(dict.fromkeys(TASK_OF[p] for p in a.protocol.split(",")))
-    spec = a.policy
-    direct = False
-    for task in tasks:  # refuse a policy that cannot run here before any node starts
-        try:
-            policy = load_policy(spec or default_policy_spec(task), task=task)
-        except (ValueError, FileNotFoundError, OSError) as e:
-            return _error(a, f"--policy {spec or default_policy_spec(task)}: {e}")
-        direct = direct or bool(getattr(policy, "direct", False))
-    run = a.out or Path("out/stack") / time.strftime("%Y%m%d-%H%M%S")
-    bag = a.bag or run / "bag"
-    try:
-        _fresh_folder(run, "run folder")
-        _fresh_folder(bag, "bag")
-        run.mkdir(parents=True, exist_ok=True)
-    except SystemExit as e:
-        return _error(a, str(e).removeprefix("run_stack: "))
-    rtf = a.real_time_factor if a.real_time_factor is not None else (1.0 if a.idle or a.plant == "external" else 0.0)
-    extra: dict = {}
-    for node, name, value in a.set:
-        extra.setdefault(node, {})[name] = value
-    cfg = StackConfig(protocol=a.protocol, policy=spec, episodes=a.episodes, seed=a.seed, bag=bag, storage=a.storage,
-                      real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
-                      extra_params=extra, namespace=a.namespace, fish=a.fish, direct=direct,
-                      foxglove_port=a.foxglove, foxglove_host=a.foxglove_host,
-                      foxglove_publish=tuple(a.foxglove_publish), plant=a.plant,
-                      composed=a.composed)
+    cfg = _stack_config(a, tasks)
+    if isinstance(cfg, int):  # refused before any node starts
+        return cfg
     stack = Stack(cfg)
-    mode = "lockstep" if rtf == 0 else f"real-time factor {rtf:g}"
-    if a.composed:
-        mode += ", every node in one process"
-    if a.plant == "external":
-        mode = "an external fish in wall-clock time (plant_interface; docs/hardware.md)"
-    what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"
-    if a.fish > 1 or a.namespace:
-        what += f", {a.fish} fish in {', '.join(cfg.lane_namespace(lane) for lane in cfg.lanes)}"
-    shown = spec or "per task: " + ", ".join(default_policy_spec(t) for t in tasks)
-    print(f"node graph: {what}, policy {shown}, {mode}; ROS_DOMAIN_ID={stack.env['ROS_DOMAIN_ID']} "
-          f"(discovery {stack.env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}); run folder {run}", flush=True)
-    if a.foxglove is not None:
-        print(f"  live view: Foxglove WebSocket on ws://{a.foxglove_host}:{a.foxglove or '<free port>'} "
-              f"(layout config/foxglove_layout.json; see docs/foxglove.md)", flush=True)
-    if a.idle:
-        ns = cfg.lane_namespace(cfg.lanes[0]).rstrip("/")
-        print("  steer it from another shell (same ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE):\n"
-              f"    ros2 topic pub --once {ns}/goal_pose geometry_msgs/msg/PoseStamped "
-              "'{header: {frame_id: world}, pose: {position: {x: 3.0, y: 2.0}}}'\n"
-              f"    ros2 topic echo {ns}/odom   |   Ctrl-C here stops the graph", flush=True)
+    _announce(a, cfg, stack, tasks)
     t_wall = time.monotonic()
-    sim = {"t": 0.0, "n": 0}
-
-    def on_event(ev):
-        if ev.get("event") == "start" and not stack_events:
-            print(f"  {'ep':>3} {'group':<16} {'target (m)':>16} {'outcome':<10} {'t (s)':>6}"
-                  + ("  fish" if a.fish > 1 else ""), flush=True)
-        if ev.get("event") == "end":
-            sim["t"] += ev["t"]
-            sim["n"] += 1
-            st = stack_events.get(ev["episode"], {})
-            tgt = st.get("scenario", {}).get("target", [math.nan, math.nan])
-            print(f"  {ev['episode']:>3} {st.get('group', ''):<16} ({tgt[0]:6.2f}, {tgt[1]:6.2f}) "
-                  f"{ev['outcome']:<10} {ev['t']:6.1f}" + (f"  {ev.get('fish', '')}" if a.fish > 1 else ""),
-                  flush=True)
-        elif ev.get("event") == "start":
-            stack_events[ev["episode"]] = ev
-        elif ev.get("event") == "goal_reached":
-            print(f"  goal reached at t = {ev['t']:.1f} s", flush=True)
-
-    stack_events: dict = {}
+    table = EpisodeTable(a.fish > 1)
 
     def on_signal(sig, _frame):
         stack.interrupted = sig
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    listener = EventListener(stack.env, on_event, cfg.event_topics())
+    listener = EventListener(stack.env, table, cfg.event_topics())
     rc = 1
     try:
         stack.start()
@@ -238,7 +175,91 @@ def main(argv=None) -> int:
               file=sys.stderr, flush=True)
     elif rc == 130:
         print("run_stack: interrupted; nodes stopped, bag finalised", file=sys.stderr, flush=True)
-    return _finish(a, rc, stack, bag, run, spec, wall, sim)
+    return _finish(a, rc, stack, cfg.bag, cfg.run_dir, a.policy, wall, table.sim)
+
+
+def _stack_config(a, tasks: list[str]) -> StackConfig | int:
+    """The stack the flags ask for, or the exit code of a refusal (a policy that cannot run here, a
+    run folder or bag that exists), given before any node starts."""
+    from ..control import default_policy_spec, load_policy
+
+    spec = a.policy
+    direct = False
+    for task in tasks:
+        try:
+            policy = load_policy(spec or default_policy_spec(task), task=task)
+        except (ValueError, FileNotFoundError, OSError) as e:
+            return _error(a, f"--policy {spec or default_policy_spec(task)}: {e}")
+        direct = direct or bool(getattr(policy, "direct", False))
+    run = a.out or Path("out/stack") / time.strftime("%Y%m%d-%H%M%S")
+    bag = a.bag or run / "bag"
+    try:
+        _fresh_folder(run, "run folder")
+        _fresh_folder(bag, "bag")
+        run.mkdir(parents=True, exist_ok=True)
+    except SystemExit as e:
+        return _error(a, str(e).removeprefix("run_stack: "))
+    rtf = a.real_time_factor if a.real_time_factor is not None else (1.0 if a.idle or a.plant == "external" else 0.0)
+    extra: dict = {}
+    for node, name, value in a.set:
+        extra.setdefault(node, {})[name] = value
+    return StackConfig(protocol=a.protocol, policy=spec, episodes=a.episodes, seed=a.seed, bag=bag, storage=a.storage,
+                       real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
+                       extra_params=extra, namespace=a.namespace, fish=a.fish, direct=direct,
+                       foxglove_port=a.foxglove, foxglove_host=a.foxglove_host,
+                       foxglove_publish=tuple(a.foxglove_publish), plant=a.plant, composed=a.composed)
+
+
+def _announce(a, cfg: StackConfig, stack: Stack, tasks: list[str]) -> None:
+    """What runs, where, and how to reach it."""
+    from ..control import default_policy_spec
+
+    mode = "lockstep" if cfg.real_time_factor == 0 else f"real-time factor {cfg.real_time_factor:g}"
+    if a.composed:
+        mode += ", every node in one process"
+    if a.plant == "external":
+        mode = "an external fish in wall-clock time (plant_interface; docs/hardware.md)"
+    what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"
+    if a.fish > 1 or a.namespace:
+        what += f", {a.fish} fish in {', '.join(cfg.lane_namespace(lane) for lane in cfg.lanes)}"
+    shown = a.policy or "per task: " + ", ".join(default_policy_spec(t) for t in tasks)
+    print(f"node graph: {what}, policy {shown}, {mode}; ROS_DOMAIN_ID={stack.env['ROS_DOMAIN_ID']} "
+          f"(discovery {stack.env['ROS_AUTOMATIC_DISCOVERY_RANGE'].lower()}); run folder {cfg.run_dir}", flush=True)
+    if a.foxglove is not None:
+        print(f"  live view: Foxglove WebSocket on ws://{a.foxglove_host}:{a.foxglove or '<free port>'} "
+              f"(layout config/foxglove_layout.json; see docs/foxglove.md)", flush=True)
+    if a.idle:
+        ns = cfg.lane_namespace(cfg.lanes[0]).rstrip("/")
+        print("  steer it from another shell (same ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE):\n"
+              f"    ros2 topic pub --once {ns}/goal_pose geometry_msgs/msg/PoseStamped "
+              "'{header: {frame_id: world}, pose: {position: {x: 3.0, y: 2.0}}}'\n"
+              f"    ros2 topic echo {ns}/odom   |   Ctrl-C here stops the graph", flush=True)
+
+
+class EpisodeTable:
+    """The episode events as they come: a line per finished episode, and the simulated time summed."""
+
+    def __init__(self, many_fish: bool):
+        self.many_fish = many_fish
+        self.starts: dict = {}
+        self.sim = {"t": 0.0, "n": 0}
+
+    def __call__(self, ev: dict) -> None:
+        if ev.get("event") == "start" and not self.starts:
+            print(f"  {'ep':>3} {'group':<16} {'target (m)':>16} {'outcome':<10} {'t (s)':>6}"
+                  + ("  fish" if self.many_fish else ""), flush=True)
+        if ev.get("event") == "end":
+            self.sim["t"] += ev["t"]
+            self.sim["n"] += 1
+            st = self.starts.get(ev["episode"], {})
+            tgt = st.get("scenario", {}).get("target", [math.nan, math.nan])
+            print(f"  {ev['episode']:>3} {st.get('group', ''):<16} ({tgt[0]:6.2f}, {tgt[1]:6.2f}) "
+                  f"{ev['outcome']:<10} {ev['t']:6.1f}" + (f"  {ev.get('fish', '')}" if self.many_fish else ""),
+                  flush=True)
+        elif ev.get("event") == "start":
+            self.starts[ev["episode"]] = ev
+        elif ev.get("event") == "goal_reached":
+            print(f"  goal reached at t = {ev['t']:.1f} s", flush=True)
 
 
 def _finish(a, rc, stack, bag, run, spec, wall, sim) -> int:
