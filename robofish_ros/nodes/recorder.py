@@ -67,49 +67,10 @@ class Recorder(Node):
         self.exit_code = 0
         self.writer: BagWriter | None = None
 
-        def desc(text, **kw):
-            return ParameterDescriptor(description=text, **kw)
-
-        bag = self.declare_parameter(
-            "bag", "", desc("output bag folder; refused if it exists and is not empty "
-                            "('' = rosbag2_YYYY_MM_DD-HH_MM_SS here)", read_only=True)).value
-        storage = self.declare_parameter(
-            "storage", "mcap", desc("storage plugin", additional_constraints="mcap or sqlite3",
-                                    read_only=True)).value
-        topics = self.declare_parameter(
-            "topics", Parameter.Type.STRING_ARRAY,
-            desc("topics to record (exact names); empty = every topic", read_only=True)).value or []
-        exclude = self.declare_parameter(
-            "exclude", "", desc("regular expression (re.search) of topics not to record; '' = none",
-                                read_only=True)).value
-        tf_from = self.declare_parameter(
-            "tf_from", "odom", desc("nav_msgs/Odometry topic(s), comma-separated, to derive /tf (odometry frame -> "
-                                    "child frame) from; relative names resolve in this node's namespace; '' = off",
-                                    read_only=True)).value
-        regex = self.declare_parameter(
-            "regex", "", desc("regular expression (re.search) a topic must match to be recorded, as rosbag2's "
-                              "--regex; '' = every topic", read_only=True)).value
-        flush = self.declare_parameter(
-            "flush_interval", 0.5, desc("seconds of wall time between flushes (what a SIGKILL may lose)",
-                                        read_only=True,
-                                        floating_point_range=[FloatingPointRange(from_value=0.05, to_value=10.0)])
-        ).value
-        period = self.declare_parameter(
-            "discovery_period", 0.5, desc("seconds of wall time between topic discoveries", read_only=True,
-                                          floating_point_range=[FloatingPointRange(from_value=0.05,
-                                                                                   to_value=60.0)])).value
-
-        late = self.declare_parameter(
-            "late_inputs", "goal_pose", desc(
-                "the graph's input topics (last name part, comma-separated) recorded only once an episode_manager "
-                "reads them (or after input_grace s without one): a one-shot writer (RViz's click, `ros2 topic pub "
-                "--once`) sends at its first matched reader, which must be the graph's, not the recorder alone; "
-                "'' = none", read_only=True)).value
-        self.input_grace = self.declare_parameter(
-            "input_grace", 30.0, desc("seconds of wall time late_inputs wait for an episode_manager to read them",
-                                      read_only=True,
-                                      floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)])
-        ).value
+        prm = self._declare_parameters()
+        bag, storage, topics, exclude = prm["bag"], prm["storage"], prm["topics"], prm["exclude"]
+        tf_from, regex, flush, period, late = prm["tf_from"], prm["regex"], prm["flush"], prm["period"], prm["late"]
+        self.input_grace = prm["input_grace"]
         self.late_inputs = {t.strip().strip("/") for t in late.split(",") if t.strip()}
         self.topics = {self._absolute(t) for t in topics if t}
         self.tf_from = {self._absolute(t.strip()) for t in tf_from.split(",") if t.strip()}
@@ -155,6 +116,54 @@ class Recorder(Node):
                                + (f"; /tf from {', '.join(sorted(self.tf_from))}" if self.tf_from else ""))
         self._publish_status()
         self._discover()
+
+    def _declare_parameters(self) -> dict:
+        """Every parameter, declared with its descriptor (all read-only: they hold for the whole bag)."""
+        def desc(text, **kw):
+            return ParameterDescriptor(description=text, **kw)
+
+        bag = self.declare_parameter(
+            "bag", "", desc("output bag folder; refused if it exists and is not empty "
+                            "('' = rosbag2_YYYY_MM_DD-HH_MM_SS here)", read_only=True)).value
+        storage = self.declare_parameter(
+            "storage", "mcap", desc("storage plugin", additional_constraints="mcap or sqlite3",
+                                    read_only=True)).value
+        topics = self.declare_parameter(
+            "topics", Parameter.Type.STRING_ARRAY,
+            desc("topics to record (exact names); empty = every topic", read_only=True)).value or []
+        exclude = self.declare_parameter(
+            "exclude", "", desc("regular expression (re.search) of topics not to record; '' = none",
+                                read_only=True)).value
+        tf_from = self.declare_parameter(
+            "tf_from", "odom", desc("nav_msgs/Odometry topic(s), comma-separated, to derive /tf (odometry frame -> "
+                                    "child frame) from; relative names resolve in this node's namespace; '' = off",
+                                    read_only=True)).value
+        regex = self.declare_parameter(
+            "regex", "", desc("regular expression (re.search) a topic must match to be recorded, as rosbag2's "
+                              "--regex; '' = every topic", read_only=True)).value
+        flush = self.declare_parameter(
+            "flush_interval", 0.5, desc("seconds of wall time between flushes (what a SIGKILL may lose)",
+                                        read_only=True,
+                                        floating_point_range=[FloatingPointRange(from_value=0.05, to_value=10.0)])
+        ).value
+        period = self.declare_parameter(
+            "discovery_period", 0.5, desc("seconds of wall time between topic discoveries", read_only=True,
+                                          floating_point_range=[FloatingPointRange(from_value=0.05,
+                                                                                   to_value=60.0)])).value
+
+        late = self.declare_parameter(
+            "late_inputs", "goal_pose", desc(
+                "the graph's input topics (last name part, comma-separated) recorded only once an episode_manager "
+                "reads them (or after input_grace s without one): a one-shot writer (RViz's click, `ros2 topic pub "
+                "--once`) sends at its first matched reader, which must be the graph's, not the recorder alone; "
+                "'' = none", read_only=True)).value
+        input_grace = self.declare_parameter(
+            "input_grace", 30.0, desc("seconds of wall time late_inputs wait for an episode_manager to read them",
+                                      read_only=True,
+                                      floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)])
+        ).value
+        return {"bag": bag, "storage": storage, "topics": topics, "exclude": exclude, "tf_from": tf_from,
+                "regex": regex, "flush": flush, "period": period, "late": late, "input_grace": input_grace}
 
     def _fail(self, text: str) -> None:
         self.get_logger().error(text)
