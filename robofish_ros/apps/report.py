@@ -141,8 +141,34 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
     run = _Runner(cfg, progress, out)
     R = {}
     seeds = {"report": REPORT_SEED, "fresh": FRESH_SEED, "validation": TrainArgs.eval_seed}
+    methods, pid_tuned, res0 = target_tables(R, cfg, run, tune_pid, progress)  # Tables 2 / 3 / 4
+    currents_parts(R, cfg, run, methods, pid_tuned)  # beyond the paper: target-hard, target-current
+    # seeds (measured by `robofish seeds`), robustness (`robofish robustness --save OUT/robustness*.json`),
+    # the paper's claims on the seeds studies (OUT/seeds*.json)
+    seeds_file = out / "seeds.json"
+    R["seeds"] = json.loads(seeds_file.read_text()) if seeds_file.is_file() else None
+    R["robustness"] = _robustness(out)
+    R["verdicts"] = _verdicts(out)
+    random_start_table(R, cfg, run)  # Table 5
+    circ, rect = obstacle_tables(R, cfg, run)  # Tables 6 / 7
+    fresh_seed_rows(R, cfg, run)  # every protocol on a fresh seed too
+    cst, gst = station_table(R, cfg, run)  # Table 9
+    model_figures(R, cfg, res0)  # the joints, the model's own figures
+    # training, benchmarks
+    R["training"] = _training_rows()
+    R["bench"] = bench_section(out)
+    R["pendulum"] = {a: json.loads((out / f"pendulum_{a}.json").read_text())
+                     for a in ("td3", "ppo") if (out / f"pendulum_{a}.json").is_file()}
+    R["figures"] = [[cap, Path(p).name] for cap, p in _figures(out, res0, circ, rect, cst, gst, R["seeds"])]
+    R["missing"] = run.missing
+    R["meta"] = {"seeds": seeds, "cpu_count": os.cpu_count(), "wall_s": time.time() - t0}
+    (out / "results.json").write_text(json.dumps(json_safe(R), indent=1))
+    return R
 
-    # ---------------------------------------------------------------- Tables 2 / 3 / 4
+
+def target_tables(R: dict, cfg, run, tune_pid: bool, progress: bool):
+    """Tables 2 / 3 / 4: every target method on the report's seed and a fresh one, paired against TD3-CPG;
+    with ``tune_pid`` the PID-CPG baseline retuned by grid search too. (methods, the retuned PID, seed-0 runs)."""
     methods = list(TARGET_METHODS)
     pid_tuned = None
     if tune_pid:
@@ -176,17 +202,11 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
 
     if "PID-CPG" in res0:
         R["pid_failures"] = pid_failures(res0["PID-CPG"].episodes)
+    return methods, pid_tuned, res0
 
-    # ---------------------------------------------------------------- beyond the paper: target-hard, target-current
-    currents_parts(R, cfg, run, methods, pid_tuned)
 
-    # ---------------------------------------------------------------- seeds (measured by `robofish seeds`)
-    seeds_file = out / "seeds.json"
-    R["seeds"] = json.loads(seeds_file.read_text()) if seeds_file.is_file() else None
-    R["robustness"] = _robustness(out)  # measured by `robofish robustness --save OUT/robustness*.json`
-    R["verdicts"] = _verdicts(out)  # the paper's claims on the seeds studies (OUT/seeds*.json)
-
-    # ---------------------------------------------------------------- Table 5
+def random_start_table(R: dict, cfg, run) -> None:
+    """Table 5: TD3-CPG from random starts."""
     rs = run("TD3-CPG", "builtin:td3-target", "random-start", REPORT_SEED)
     if rs is not None:
         R["random_start"] = runner.summarize(rs, cfg)
@@ -195,7 +215,9 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
             "failed": [{k: e[k] for k in ("episode", "start_x", "start_y", "start_psi_deg")}
                        for e in rs.episodes if not e["success"]]}
 
-    # ---------------------------------------------------------------- Tables 6 / 7
+
+def obstacle_tables(R: dict, cfg, run):
+    """Tables 6 / 7: the circle and the rectangles, with the detail the report reads; (circle, rect) runs."""
     circ = run("TD3-CPG", "builtin:td3-obstacle", "circle", REPORT_SEED)
     rect = run("TD3-CPG", "builtin:td3-obstacle", "rect", REPORT_SEED)
     if circ is not None:
@@ -220,8 +242,11 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
                       "successes": sum(bool(e["success"]) for e in rect.episodes if gap_of[e["group"]] == g),
                       "collisions": sum(bool(e["collision"]) for e in rect.episodes if gap_of[e["group"]] == g)}
                      for g in gaps]}
+    return circ, rect
 
-    # ---------------------------------------------------------------- every protocol on a fresh seed too
+
+def fresh_seed_rows(R: dict, cfg, run) -> None:
+    """Every protocol of TD3-CPG on a fresh seed too."""
     R["fresh"] = {}
     for proto, spec in (("random-start", "builtin:td3-target"), ("circle", "builtin:td3-obstacle"),
                         ("rect", "builtin:td3-obstacle"), ("constant", "builtin:td3-station"),
@@ -230,13 +255,18 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
         if r is not None:
             R["fresh"][proto] = runner.summarize(r, cfg)
 
-    # ---------------------------------------------------------------- Table 9
+
+def station_table(R: dict, cfg, run):
+    """Table 9: station keeping in the constant current and the gust; (constant, gust) runs."""
     cst = run("TD3-CPG", "builtin:td3-station", "constant", REPORT_SEED)
     gst = run("TD3-CPG", "builtin:td3-station", "gust", REPORT_SEED)
     if cst is not None and gst is not None:
         R["constant"], R["gust"] = runner.summarize(cst, cfg), runner.summarize(gst, cfg)
+    return cst, gst
 
-    # ---------------------------------------------------------------- joints, the model's own figures
+
+def model_figures(R: dict, cfg, res0: dict) -> None:
+    """The joints' fit to sinusoids and the model's own figures (free swimming speed, a turn's time)."""
     if "TD3 (no CPG)" in res0 and "TD3-CPG" in res0:
         r2 = [_r2(res0["TD3-CPG"], i) for i in range(len(res0["TD3-CPG"].episodes))]
         R["joints"] = {"td3cpg_r2_theta1": float(np.nanmean([c[0] for c in r2])),
@@ -244,19 +274,6 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
     lam = cfg.num("tasks.modulation.lambda_max_target")
     R["model"] = {"speed_mps": gait_metrics(simulate(20.0, cfg=cfg))["mean_speed_mps"],
                   "turn": {"angle_deg": TURN_DEG, "lambda": lam, "seconds": turn_time(TURN_DEG, lam, cfg=cfg)}}
-
-    # ---------------------------------------------------------------- training, benchmarks
-    R["training"] = _training_rows()
-    R["bench"] = bench_section(out)
-    R["pendulum"] = {a: json.loads((out / f"pendulum_{a}.json").read_text())
-                     for a in ("td3", "ppo") if (out / f"pendulum_{a}.json").is_file()}
-
-    # ---------------------------------------------------------------- figures
-    R["figures"] = [[cap, Path(p).name] for cap, p in _figures(out, res0, circ, rect, cst, gst, R["seeds"])]
-    R["missing"] = run.missing
-    R["meta"] = {"seeds": seeds, "cpu_count": os.cpu_count(), "wall_s": time.time() - t0}
-    (out / "results.json").write_text(json.dumps(json_safe(R), indent=1))
-    return R
 
 
 def currents_parts(R: dict, cfg, run, methods, pid_tuned) -> None:
