@@ -23,7 +23,16 @@ def add_parser(commands):
     parser.set_defaults(func=lambda args: _print_help(parser))
     verbs = parser.add_subparsers(title="Commands", dest="_verb",
                                   metavar="Call `ros2 topic <command> -h` for more detailed usage.")
+    _add_list(verbs)
+    _add_type(verbs)
+    _add_info(verbs)
+    _add_echo(verbs)
+    _add_hz(verbs)
+    _add_pub(verbs)
 
+
+def _add_list(verbs) -> None:
+    """`ros2 topic list`: its flags, as ros2cli has them."""
     p = verbs.add_parser("list", help="Output a list of available topics")
     add_spin_time_argument(p)
     p.add_argument("-t", "--show-types", action="store_true", help="Additionally show the topic type")
@@ -34,11 +43,17 @@ def add_parser(commands):
     p.add_argument("-v", "--verbose", action="store_true", help="List full details about each topic")
     p.set_defaults(func=list_main)
 
+
+def _add_type(verbs) -> None:
+    """`ros2 topic type`: its flags, as ros2cli has them."""
     p = verbs.add_parser("type", help="Print a topic's type")
     add_spin_time_argument(p)
     p.add_argument("topic_name", help="Name of the ROS topic to get type (e.g. '/chatter')")
     p.set_defaults(func=type_main)
 
+
+def _add_info(verbs) -> None:
+    """`ros2 topic info`: its flags, as ros2cli has them."""
     p = verbs.add_parser("info", help="Print information about a topic")
     add_spin_time_argument(p)
     p.add_argument("topic_name", help="Name of the ROS topic to get info (e.g. '/chatter')")
@@ -47,6 +62,9 @@ def add_parser(commands):
                         "type, GUID and QoS Profile of the publishers and subscribers to this topic")
     p.set_defaults(func=info_main)
 
+
+def _add_echo(verbs) -> None:
+    """`ros2 topic echo`: its flags, as ros2cli has them."""
     p = verbs.add_parser("echo", help="Output messages from a topic")
     add_spin_time_argument(p)
     p.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
@@ -79,6 +97,9 @@ def add_parser(commands):
                    help="Shows the associated message info")
     p.set_defaults(func=echo_main)
 
+
+def _add_hz(verbs) -> None:
+    """`ros2 topic hz`: its flags, as ros2cli has them."""
     p = verbs.add_parser("hz", help="Print the average publishing rate to screen")
     add_spin_time_argument(p)
     p.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
@@ -91,6 +112,9 @@ def add_parser(commands):
                    help="accepted for compatibility: rates are always measured in wall time here")
     p.set_defaults(func=hz_main)
 
+
+def _add_pub(verbs) -> None:
+    """`ros2 topic pub`: its flags, as ros2cli has them."""
     p = verbs.add_parser("pub", help="Publish a message to a topic")
     p.add_argument("topic_name", help="Name of the ROS topic to publish to (e.g. '/chatter')")
     p.add_argument("message_type", help="Type of the ROS message (e.g. 'std_msgs/String')")
