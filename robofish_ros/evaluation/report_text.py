@@ -165,6 +165,15 @@ def headline(R: dict, cfg: _config.Config) -> list[str]:
 def shortfalls(R: dict, cfg: _config.Config) -> list[str]:
     """Plain statements of where we lose to the paper or where the comparison is weaker than it looks."""
     out = ["### Where we fall short, and what the numbers do not show", ""]
+    for part in (_short_target, _short_no_cpg, _short_ranking, _short_obstacles, _short_rect, _short_station,
+                 _short_training):
+        out += part(R, cfg)
+    return out + [""]
+
+
+def _short_target(R: dict, cfg: _config.Config) -> list[str]:
+    """TD3-CPG against the paper's Table 2, and the limit every CPG controller shares."""
+    out = []
     t0 = R.get("target_seed0", {})
     td3 = t0.get("TD3-CPG")
     p2 = paper.TABLE2
@@ -187,6 +196,15 @@ def shortfalls(R: dict, cfg: _config.Config) -> list[str]:
             out.append(f"- The limit looks like the model's, not the learner's: every CPG controller that reaches all targets "
                        f"arrives within {min(cpg.values()):.2f}–{max(cpg.values()):.2f} s ({', '.join(sorted(cpg))})"
                        + (", the retuned PID included." if "PID-CPG (retuned)" in cpg else "."))
+    return out
+
+
+def _short_no_cpg(R: dict, cfg: _config.Config) -> list[str]:
+    """TD3 without CPG on our model: its speed and its joints."""
+    out = []
+    t0 = R.get("target_seed0", {})
+    td3 = t0.get("TD3-CPG")
+    p2 = paper.TABLE2
     if "TD3 (no CPG)" in t0 and td3:
         n = t0["TD3 (no CPG)"]
         fastest = all(n["arrival_time_mean_s"] < v["arrival_time_mean_s"] for k, v in t0.items() if k != "TD3 (no CPG)")
@@ -202,6 +220,15 @@ def shortfalls(R: dict, cfg: _config.Config) -> list[str]:
                    f"{n['r2_theta1_mean']:.2f} / {n['r2_theta2_mean']:.2f}, θ2 saturated "
                    f"{100 * n['saturation_theta2_mean']:.0f} % of the time vs the paper's "
                    f"{paper.JOINTS_NOCPG['saturation_theta2'][0]:.0f} %).")
+    return out
+
+
+def _short_ranking(R: dict, cfg: _config.Config) -> list[str]:
+    """The paper's ranking of learners, and PID-CPG with the paper's gains."""
+    out = []
+    t0 = R.get("target_seed0", {})
+    td3 = t0.get("TD3-CPG")
+    p2 = paper.TABLE2
     same = [k for k in ("DDPG-CPG", "PPO-CPG", "TD3 (no CPG)") if k in t0 and t0[k]["success_rate"] >= SOLVED]
     if same and td3 and td3["success_rate"] >= SOLVED:
         ps = sorted({f"{R['paired'][k]['mcnemar_p']:.3g}" for k in same if k in R.get("paired", {})})
@@ -222,6 +249,12 @@ def shortfalls(R: dict, cfg: _config.Config) -> list[str]:
             text += (", but a retuned PID matches TD3-CPG." if tuned and tuned["success_rate"] >= td3["success_rate"]
                      else ".")
         out.append(text)
+    return out
+
+
+def _short_obstacles(R: dict, cfg: _config.Config) -> list[str]:
+    """The circle: clearances and safe passes against Table 6."""
+    out = []
     if "circle" in R:
         c, p6 = R["circle"], paper.TABLE6
         com, hull = c.get("min_com_clearance_mean_m"), c["min_clearance_mean_m"]
@@ -236,11 +269,23 @@ def shortfalls(R: dict, cfg: _config.Config) -> list[str]:
                          f"{p6['safe_pass']:.0f} %")
                 text += " although nothing collides" if c["collisions"] == 0 else ""
             out.append(text + ".")
+    return out
+
+
+def _short_rect(R: dict, cfg: _config.Config) -> list[str]:
+    """How mild our reading of the rectangles is."""
+    out = []
     if "rect" in R and R["rect"]["success_rate"] >= paper.TABLE7_TOTAL["successes"] / paper.TABLE7_TOTAL["n"]:
         t50 = R.get("rect_detail", {}).get("arrival_time_p50_s")
         out.append("- **Our rectangle reading is mild**: with the opening on or near the straight path the fish threads it "
                    f"with small corrections (T50 ≈ {_f(t50, 1)} s, close to a straight swim); a true slalom reading "
                    "(overlapping bars) would be harder. SPEC §6's reading is what we implement.")
+    return out
+
+
+def _short_station(R: dict, cfg: _config.Config) -> list[str]:
+    """Station keeping against Table 9."""
+    out = []
     if "constant" in R and "gust" in R:
         pc, pg = paper.TABLE9["constant"], paper.TABLE9["gust"]
         if R["constant"]["stay_ratio_mean"] > pc[0][0] / 100 and R["gust"]["stay_ratio_mean"] > pg[0][0] / 100:
@@ -251,11 +296,17 @@ def shortfalls(R: dict, cfg: _config.Config) -> list[str]:
                 text += (f", at a lower beat frequency ({f:.2f} Hz vs {pf:.2f} Hz): our policy slows the CPG with κ and "
                          "holds position with small heading corrections")
             out.append(text + f"; our gust pulse times ({t1:g} s, {t2:g} s) are our choice.")
+    return out
+
+
+def _short_training(R: dict, cfg: _config.Config) -> list[str]:
+    """Training time, not comparable one to one."""
+    out = []
     walls = [r["wall_min"] for r in R.get("training", []) if _fin(r.get("wall_min"))]
     here = f"at most {math.ceil(max(walls))} min here" if walls else "minutes here"
     out.append(f"- Training time is not comparable one-to-one: {paper.TRAINING_MINUTES} min in {paper.TRAINING_PLATFORM} "
                f"on a GPU machine vs {here}, on a different model of the fish.")
-    return out + [""]
+    return out
 
 
 # --------------------------------------------------------------------- tables
