@@ -11,6 +11,9 @@ py=$PWD/.venv/bin/python
 probe=$PWD/scripts/sim_speed.py
 work=$(mktemp -d /tmp/robofish-bisect-sim-XXXXXX)
 trap 'for c in "$@"; do git worktree remove --force "$work/$c" 2>/dev/null || true; done; rm -rf "$work"' EXIT
+shas=()
+for c in "$@"; do shas+=("$(git rev-parse --short "$c")"); done
+set -- "${shas[@]}"  # each commit by its hash from here on: HEAD moving during the run changes nothing
 for c in "$@"; do git worktree add -q --detach "$work/$c" "$c"; done
 rows=$work/rows.txt
 for r in $(seq 1 "$rounds"); do

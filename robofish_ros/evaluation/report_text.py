@@ -171,12 +171,16 @@ def shortfalls(R: dict, cfg: _config.Config) -> list[str]:
     return out + [""]
 
 
+def _target_rows(R: dict):
+    """(every target method's seed-0 summary, TD3-CPG's, the paper's Table 2)."""
+    t0 = R.get("target_seed0", {})
+    return t0, t0.get("TD3-CPG"), paper.TABLE2
+
+
 def _short_target(R: dict, cfg: _config.Config) -> list[str]:
     """TD3-CPG against the paper's Table 2, and the limit every CPG controller shares."""
     out = []
-    t0 = R.get("target_seed0", {})
-    td3 = t0.get("TD3-CPG")
-    p2 = paper.TABLE2
+    t0, td3, p2 = _target_rows(R)
     model = R.get("model", {})
     if td3:
         pa, ps, pe = p2["TD3-CPG"][2][0], p2["TD3-CPG"][3][0], p2["TD3-CPG"][4][0]
@@ -202,9 +206,7 @@ def _short_target(R: dict, cfg: _config.Config) -> list[str]:
 def _short_no_cpg(R: dict, cfg: _config.Config) -> list[str]:
     """TD3 without CPG on our model: its speed and its joints."""
     out = []
-    t0 = R.get("target_seed0", {})
-    td3 = t0.get("TD3-CPG")
-    p2 = paper.TABLE2
+    t0, td3, p2 = _target_rows(R)
     if "TD3 (no CPG)" in t0 and td3:
         n = t0["TD3 (no CPG)"]
         fastest = all(n["arrival_time_mean_s"] < v["arrival_time_mean_s"] for k, v in t0.items() if k != "TD3 (no CPG)")
@@ -226,9 +228,7 @@ def _short_no_cpg(R: dict, cfg: _config.Config) -> list[str]:
 def _short_ranking(R: dict, cfg: _config.Config) -> list[str]:
     """The paper's ranking of learners, and PID-CPG with the paper's gains."""
     out = []
-    t0 = R.get("target_seed0", {})
-    td3 = t0.get("TD3-CPG")
-    p2 = paper.TABLE2
+    t0, td3, p2 = _target_rows(R)
     same = [k for k in ("DDPG-CPG", "PPO-CPG", "TD3 (no CPG)") if k in t0 and t0[k]["success_rate"] >= SOLVED]
     if same and td3 and td3["success_rate"] >= SOLVED:
         ps = sorted({f"{R['paired'][k]['mcnemar_p']:.3g}" for k in same if k in R.get("paired", {})})
