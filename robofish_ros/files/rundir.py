@@ -248,33 +248,8 @@ def claim(path: str | Path, kind: str, force: bool = False, resume: bool = False
         except NotADirectoryError:
             raise RunDirError(f"{option} {path}: a parent of it is a file, not a folder") from None
     fd = _lock(path)
-    notes: list[str] = []
     try:
-        info = inspect(path)  # again, under the lock: what we decide on is what is there
-        if resume:
-            if info["kind"] != "train":
-                raise RunDirError(f"--resume: {path} holds no training run")
-        elif info["ours"]:
-            if not force:
-                hint = ("continue it with --resume, or " if info["kind"] == "train" and kind == "train" else "")
-                raise RunDirError(f"{path} already holds {_describe(info)}: {_list(info['ours'])}; {hint}choose "
-                                  f"another {option}, or replace it with --force (removes only the files robofish "
-                                  "wrote there)")
-        if info["foreign"] and not resume:
-            if not force:
-                raise RunDirError(f"{path} holds {len(info['foreign'])} file(s) robofish did not write "
-                                  f"({_list(info['foreign'])}); choose a new or empty {option}, or pass --force to "
-                                  "write beside them (they are kept)")
-            notes.append(f"kept {len(info['foreign'])} file(s) robofish did not write: {_list(info['foreign'])}")
-        if force and info["ours"]:
-            for name in info["ours"]:
-                p = path / name
-                if p.is_dir() and not p.is_symlink():
-                    shutil.rmtree(p)
-                else:
-                    p.unlink()
-            notes.insert(0, f"--force: removed {len(info['ours'])} file(s) of {_describe(info)}: "
-                            f"{_list(info['ours'])}")
+        notes = _settle(path, inspect(path), kind, force, resume, option)  # again, under the lock
         rd = RunDir(path, kind, created, fd, notes)
         extra = {"command": command_line(), "pid": os.getpid(), "host": socket.gethostname()}
         if resume:
@@ -287,19 +262,53 @@ def claim(path: str | Path, kind: str, force: bool = False, resume: bool = False
             rd.write_manifest("running", **extra)
         return rd
     except BaseException:
+        _give_back(path, fd, created)
+        raise
+
+
+def _settle(path: Path, info: dict, kind: str, force: bool, resume: bool, option: str) -> list[str]:
+    """Under the lock, on what is there now: refuse what another run left (unless ``force``), remove what
+    robofish wrote with ``force``; the notes to tell."""
+    notes: list[str] = []
+    if resume:
+        if info["kind"] != "train":
+            raise RunDirError(f"--resume: {path} holds no training run")
+    elif info["ours"] and not force:
+        hint = ("continue it with --resume, or " if info["kind"] == "train" and kind == "train" else "")
+        raise RunDirError(f"{path} already holds {_describe(info)}: {_list(info['ours'])}; {hint}choose "
+                          f"another {option}, or replace it with --force (removes only the files robofish "
+                          "wrote there)")
+    if info["foreign"] and not resume:
+        if not force:
+            raise RunDirError(f"{path} holds {len(info['foreign'])} file(s) robofish did not write "
+                              f"({_list(info['foreign'])}); choose a new or empty {option}, or pass --force to "
+                              "write beside them (they are kept)")
+        notes.append(f"kept {len(info['foreign'])} file(s) robofish did not write: {_list(info['foreign'])}")
+    if force and info["ours"]:
+        for name in info["ours"]:
+            p = path / name
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            else:
+                p.unlink()
+        notes.insert(0, f"--force: removed {len(info['ours'])} file(s) of {_describe(info)}: "
+                        f"{_list(info['ours'])}")
+    return notes
+
+
+def _give_back(path: Path, fd: int, created: bool) -> None:
+    """A claim that failed: the lock released, and a folder it made removed again (when nothing else is in it)."""
+    try:
+        (path / LOCK).unlink()
+    except FileNotFoundError:
+        pass
+    os.close(fd)
+    if created:
         try:
-            (path / LOCK).unlink()
+            (path / MANIFEST).unlink()
         except FileNotFoundError:
             pass
-        os.close(fd)
-        if created:
-            for name in (MANIFEST,):
-                try:
-                    (path / name).unlink()
-                except FileNotFoundError:
-                    pass
-            try:
-                path.rmdir()
-            except OSError:
-                pass
-        raise
+        try:
+            path.rmdir()
+        except OSError:
+            pass
