@@ -1029,56 +1029,67 @@ def _returns(n: int) -> str:
 
 def bench(R: dict) -> list[str]:
     """Training speed (``bench train --save reports/bench_train*.json``) and the Pendulum-v1 check."""
-    md = []
     b = R.get("bench", {})
     runs, batched = _bench_runs(b.get("runs", []))
-    if runs:
-        r0 = runs[0]
-        tgt = 100 * r0["target_success"]
-        rows = []
-        for r in sorted(runs, key=lambda r: r["seed"]):
-            for key in ("ours", "sb3"):
-                if key in r:
-                    x = r[key]
-                    rows.append([r["seed"], x["impl"], f"{x['time_to_target_s']:.0f} s" if x["reached"] else
-                                 f"not reached in {_budget(r, key):g} min (best {100 * x['best_score']:.0f} %)",
-                                 x.get("episodes") or "–", f"{x['updates']:,}" if isinstance(x.get("updates"), int) else "–"])
-
-        def med(key):
-            t = [r[key]["time_to_target_s"] if r[key]["reached"] else 60.0 * _budget(r, key) for r in runs if key in r]
-            return float(statistics.median(t)) if t else math.nan
-        st = b["settings"]
-        md += [f"## Training speed — wall time to ≥ {tgt:.0f} % on the target benchmark", "",
-               f"`robofish bench train --minutes {r0['minutes_budget']:g} --seeds "
-               f"{','.join(str(r['seed']) for r in sorted(runs, key=lambda r: r['seed']))} [--batched] [--sb3"
-               + (f" --sb3-minutes {_budget(r0, 'sb3'):g}" if _budget(r0, "sb3") != r0["minutes_budget"] else "")
-               + f"]` on {r0.get('machine', 'this machine')}; paper: {paper.TRAINING_MINUTES} min ({paper.TRAINING_PLATFORM}, "
-               f"{paper.TRAINING_HARDWARE}). " + _bench_settings(st)
-               + f" Both: {_count(st['threads'], 'torch thread')}, evaluated every {st['eval_every']} episodes on the "
-               f"benchmark (seed {st['eval_seed']}) with the same runner; the clock includes the evaluations.", "",
-               _table(["seed", "implementation", f"time to {tgt:.0f} %", "episodes", "gradient updates"], rows), ""]
-        for r in batched:
-            x = r["batched"]
-            t_all = (f"all reached at **{x['time_to_target_s']:.0f} s**" if x["reached"] else
-                     f"**not all reached in {r['minutes_budget']:g} min**")
-            each = ", ".join(f"seed {p['seed']} {p['time_to_target_s']:.0f} s" if p["reached"] else
-                             f"seed {p['seed']} best {100 * (p['best_score'] or 0):.0f} %" for p in x["per_seed"])
-            md += [f"{x['impl']} (`--batched`): {t_all} ({each}); "
-                   + (f"{r['batched_vs_median_single']:.2f}× the median single run." if r.get("batched_vs_median_single")
-                      else "no ratio to the median single run (a run ran out of the budget)."), ""]
-        mo, ms = med("ours"), med("sb3")
-        if math.isfinite(mo) and math.isfinite(ms):
-            per_seed = [f for f in b.get("runs", []) if isinstance(f.get("speedup_vs_sb3_per_seed"), list)
-                        and f["speedup_vs_sb3_per_seed"] and isinstance(f["speedup_vs_sb3_per_seed"][0], dict)]
-            for f in per_seed:
-                md += ["Per seed, Stable-Baselines3 time / ours (≥ or ≤ where one side ran out of the budget): "
-                       + ", ".join(f"seed {x['seed']} {x['text']}" for x in f["speedup_vs_sb3_per_seed"])
-                       + f"; median over seeds: **{f['speedup_vs_sb3_median_text']}**.", ""]
-            cut = any(not r[k]["reached"] for r in runs for k in ("ours", "sb3") if k in r)
-            md += [f"Median over seeds: ours {mo:.0f} s, Stable-Baselines3 {ms:.0f} s"
-                   + (" (a run that ran out of its budget counts as the budget there: a bound, not a measurement)."
-                      if cut else f" — **{ms / mo:.1f}×**."), ""]
+    md = _training_speed(b, runs, batched) if runs else []
     md += _task_training_times([f for f in b.get("runs", []) if f.get("task", "target") != "target"])
+    return md + _pendulum(R)
+
+
+def _training_speed(b: dict, runs: list, batched: list) -> list[str]:
+    """Wall time to the target bar, ours and Stable-Baselines3's, per seed and in the median."""
+    md = []
+    r0 = runs[0]
+    tgt = 100 * r0["target_success"]
+    rows = []
+    for r in sorted(runs, key=lambda r: r["seed"]):
+        for key in ("ours", "sb3"):
+            if key in r:
+                x = r[key]
+                rows.append([r["seed"], x["impl"], f"{x['time_to_target_s']:.0f} s" if x["reached"] else
+                             f"not reached in {_budget(r, key):g} min (best {100 * x['best_score']:.0f} %)",
+                             x.get("episodes") or "–", f"{x['updates']:,}" if isinstance(x.get("updates"), int) else "–"])
+
+    def med(key):
+        t = [r[key]["time_to_target_s"] if r[key]["reached"] else 60.0 * _budget(r, key) for r in runs if key in r]
+        return float(statistics.median(t)) if t else math.nan
+    st = b["settings"]
+    md += [f"## Training speed — wall time to ≥ {tgt:.0f} % on the target benchmark", "",
+           f"`robofish bench train --minutes {r0['minutes_budget']:g} --seeds "
+           f"{','.join(str(r['seed']) for r in sorted(runs, key=lambda r: r['seed']))} [--batched] [--sb3"
+           + (f" --sb3-minutes {_budget(r0, 'sb3'):g}" if _budget(r0, "sb3") != r0["minutes_budget"] else "")
+           + f"]` on {r0.get('machine', 'this machine')}; paper: {paper.TRAINING_MINUTES} min ({paper.TRAINING_PLATFORM}, "
+           f"{paper.TRAINING_HARDWARE}). " + _bench_settings(st)
+           + f" Both: {_count(st['threads'], 'torch thread')}, evaluated every {st['eval_every']} episodes on the "
+           f"benchmark (seed {st['eval_seed']}) with the same runner; the clock includes the evaluations.", "",
+           _table(["seed", "implementation", f"time to {tgt:.0f} %", "episodes", "gradient updates"], rows), ""]
+    for r in batched:
+        x = r["batched"]
+        t_all = (f"all reached at **{x['time_to_target_s']:.0f} s**" if x["reached"] else
+                 f"**not all reached in {r['minutes_budget']:g} min**")
+        each = ", ".join(f"seed {p['seed']} {p['time_to_target_s']:.0f} s" if p["reached"] else
+                         f"seed {p['seed']} best {100 * (p['best_score'] or 0):.0f} %" for p in x["per_seed"])
+        md += [f"{x['impl']} (`--batched`): {t_all} ({each}); "
+               + (f"{r['batched_vs_median_single']:.2f}× the median single run." if r.get("batched_vs_median_single")
+                  else "no ratio to the median single run (a run ran out of the budget)."), ""]
+    mo, ms = med("ours"), med("sb3")
+    if math.isfinite(mo) and math.isfinite(ms):
+        per_seed = [f for f in b.get("runs", []) if isinstance(f.get("speedup_vs_sb3_per_seed"), list)
+                    and f["speedup_vs_sb3_per_seed"] and isinstance(f["speedup_vs_sb3_per_seed"][0], dict)]
+        for f in per_seed:
+            md += ["Per seed, Stable-Baselines3 time / ours (≥ or ≤ where one side ran out of the budget): "
+                   + ", ".join(f"seed {x['seed']} {x['text']}" for x in f["speedup_vs_sb3_per_seed"])
+                   + f"; median over seeds: **{f['speedup_vs_sb3_median_text']}**.", ""]
+        cut = any(not r[k]["reached"] for r in runs for k in ("ours", "sb3") if k in r)
+        md += [f"Median over seeds: ours {mo:.0f} s, Stable-Baselines3 {ms:.0f} s"
+               + (" (a run that ran out of its budget counts as the budget there: a bound, not a measurement)."
+                  if cut else f" — **{ms / mo:.1f}×**."), ""]
+    return md
+
+
+def _pendulum(R: dict) -> list[str]:
+    """Our agents on Gymnasium's Pendulum-v1."""
+    md = []
     rows = []
     pend = R.get("pendulum", {})
     for algo in ("td3", "ppo"):
