@@ -827,16 +827,7 @@ def target_hard_reach(R: dict, cfg: _config.Config) -> list[str]:
     # a swim that can never be made is inf in memory and null in results.json
     t_top = [r["straight_time_top_s"] for r in rows_all if _fin(r["straight_time_top_s"])]
     t_nom = [r["straight_time_nominal_s"] for r in rows_all if _fin(r["straight_time_nominal_s"])]
-    tight = set(cannot) | set(H.get("over_limit_with_turn", []))
-    never = "never"
-    rows = [[r["episode"], r["group"], _f(r["distance_m"], 2), _f(r.get("bearing_deg"), 0), _f(r["current_mps"], 3),
-             _f(r["along_mps"], 3), _f(r["across_mps"], 3),
-             _f(r["straight_time_nominal_s"], 1) if _fin(r["straight_time_nominal_s"]) else never,
-             _f(r.get("turn_s"), 1),
-             _f(r.get("turn_then_straight_nominal_s"), 1) if _fin(r.get("turn_then_straight_nominal_s")) else never,
-             _f(r["straight_time_top_s"], 1) if _fin(r["straight_time_top_s"]) else never,
-             ", ".join(r["solved_by"]) or "nobody"]
-            for r in rows_all if r["episode"] in tight]
+    rows = _reach_rows(H)
     solved = {k: v for k, v in H["solved_though_cannot_nominal"].items() if v}
     nom = f"{H['nominal_speed_mps']:g} m/s"
     md = [f"### target-hard: what a straight swim can make in {limit:g} s", "",
@@ -858,6 +849,35 @@ def target_hard_reach(R: dict, cfg: _config.Config) -> list[str]:
           f"{_f(min(t_nom), 1) if t_nom else '–'}–{_f(max(t_nom), 1) if t_nom else '–'} s.",
           "- solved although a straight swim at that speed cannot make them: "
           + ("; ".join(f"{k} {len(v)}" for k, v in solved.items()) if solved else "by no controller") + "."]
+    md += _reach_against_runs(H, nom)
+    md.append("")
+    if rows:
+        md += [_table(["episode", "sector", "distance (m)", "bearing (°)", "current (m/s)", "along (m/s)",
+                       "across (m/s)", f"straight at {nom} (s)", "turn (s)", "turn + straight (s)",
+                       "straight at top speed (s)", "solved by"], rows), ""]
+    return md
+
+
+def _reach_rows(H: dict) -> list[list]:
+    """The table's rows: the episodes that cannot be made at the nominal speed, or not with the turn first."""
+    cannot = H["cannot_nominal"]
+    tight = set(cannot) | set(H.get("over_limit_with_turn", []))
+    never = "never"
+    rows = [[r["episode"], r["group"], _f(r["distance_m"], 2), _f(r.get("bearing_deg"), 0), _f(r["current_mps"], 3),
+             _f(r["along_mps"], 3), _f(r["across_mps"], 3),
+             _f(r["straight_time_nominal_s"], 1) if _fin(r["straight_time_nominal_s"]) else never,
+             _f(r.get("turn_s"), 1),
+             _f(r.get("turn_then_straight_nominal_s"), 1) if _fin(r.get("turn_then_straight_nominal_s")) else never,
+             _f(r["straight_time_top_s"], 1) if _fin(r["straight_time_top_s"]) else never,
+             ", ".join(r["solved_by"]) or "nobody"]
+            for r in H["episodes"] if r["episode"] in tight]
+    return rows
+
+
+def _reach_against_runs(H: dict, nom: str) -> list[str]:
+    """The turn-first estimate, and which controllers beat the bounds."""
+    rows_all, limit = H["episodes"], H["time_limit_s"]
+    md: list[str] = []
     if "over_limit_with_turn" in H:
         over = H["over_limit_with_turn"]
         md.append(f"- an estimate, not a bound: first turning to face the target from rest at full bias (λ = "
@@ -875,11 +895,6 @@ def target_hard_reach(R: dict, cfg: _config.Config) -> list[str]:
                   + ("; ".join(f"{k} {n}" for k, n in beat_nom.items()) if beat_nom else "no controller")
                   + ". A controller that beats a bound swims faster than that speed: the CPG's top speed bounds the "
                   "CPG learners, not direct drive.")
-    md.append("")
-    if rows:
-        md += [_table(["episode", "sector", "distance (m)", "bearing (°)", "current (m/s)", "along (m/s)",
-                       "across (m/s)", f"straight at {nom} (s)", "turn (s)", "turn + straight (s)",
-                       "straight at top speed (s)", "solved by"], rows), ""]
     return md
 
 
