@@ -94,6 +94,24 @@ def run(policy, protocol: Protocol, cfg: _config.Config | None = None, progress:
                       traces, task.control_period)
 
 
+def _recorded_clearances(task: str, sc, S, th, model: FishModel, half: float):
+    """(hull, centre-of-mass) clearance at each recorded state (BIG where the task has no obstacles)."""
+    m = len(S)
+    if task != "obstacle":
+        return np.full(m, BIG), np.full(m, BIG)
+    c = np.asarray(sc.circles, float).reshape(-1, 3)
+    r = np.asarray(sc.rects, float).reshape(-1, 5)
+    circles = np.zeros((m, MAX_CIRCLES, 3))
+    rects = np.zeros((m, MAX_RECTS, 5))
+    cm = np.zeros((m, MAX_CIRCLES), bool)
+    rm = np.zeros((m, MAX_RECTS), bool)
+    circles[:, :len(c)], cm[:, :len(c)] = c, True
+    rects[:, :len(r)], rm[:, :len(r)] = r, True
+    clear = observation.hull_clearance(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI], th, circles, cm,
+                                       rects, rm, model.P, half)
+    return clear, observation.com_clearance(S[:, layout.X], S[:, layout.Y], circles, cm, rects, rm)
+
+
 def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cfg: _config.Config | None = None,
                        direct: bool = False, model: FishModel | None = None) -> EvalResult:
     """The same metrics from recorded states instead of a live task (``robofish bag-eval``).
@@ -128,20 +146,7 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
         target = np.repeat(np.asarray(sc.target, float).reshape(1, 2), m, axis=0)
         d, _ = observation.target_geometry(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI], target)
         th = model.joint_angles(S, INP)
-        clear = np.full(m, BIG)
-        com_clear = np.full(m, BIG)
-        if protocol.task == "obstacle":
-            c = np.asarray(sc.circles, float).reshape(-1, 3)
-            r = np.asarray(sc.rects, float).reshape(-1, 5)
-            circles = np.zeros((m, MAX_CIRCLES, 3))
-            rects = np.zeros((m, MAX_RECTS, 5))
-            cm = np.zeros((m, MAX_CIRCLES), bool)
-            rm = np.zeros((m, MAX_RECTS), bool)
-            circles[:, :len(c)], cm[:, :len(c)] = c, True
-            rects[:, :len(r)], rm[:, :len(r)] = r, True
-            clear = observation.hull_clearance(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI], th, circles, cm,
-                                               rects, rm, model.P, half)
-            com_clear = observation.com_clearance(S[:, layout.X], S[:, layout.Y], circles, cm, rects, rm)
+        clear, com_clear = _recorded_clearances(protocol.task, sc, S, th, model, half)
         ok, hit = observation.episode_events(protocol.task, d, clear, goal, coll)
         d0[i] = d[0]
         steps = m - 1
@@ -149,10 +154,9 @@ def result_from_states(protocol: Protocol, policy: str, episodes: list[dict], cf
                        joint_stats[i:i + 1])
         live[:steps, i] = True
         vals = {"t": np.asarray(e["t"], float), "x": S[:, layout.X], "y": S[:, layout.Y], "psi": S[:, layout.PSI],
-                "lambda": INP[:, layout.IN_LAMBDA], "kappa": INP[:, layout.IN_KAPPA], "theta1": th[:,
-                                                                                                   0], "theta2": th[:,
-                                                                                                                    1],
-                "f_hat": model.beat_frequency(S), "distance": d, "clearance": np.where(clear >= BIG / 2, np.inf, clear),
+                "lambda": INP[:, layout.IN_LAMBDA], "kappa": INP[:, layout.IN_KAPPA], "theta1": th[:, 0],
+                "theta2": th[:, 1], "f_hat": model.beat_frequency(S), "distance": d,
+                "clearance": np.where(clear >= BIG / 2, np.inf, clear),
                 "com_clearance": np.where(com_clear >= BIG / 2, np.inf, com_clear),
                 "in_station": (d <= station_r).astype(float), "u": S[:, layout.U], "v": S[:, layout.V]}
         for k in TRACE_KEYS:
@@ -266,15 +270,30 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
         ks = sum(e["safe_pass"] for e in eps)
         out.update(safe_passes=ks, safe_pass_rate=ks / n, safe_pass_wilson_ci=list(stats.wilson(ks, n)))
     if result.protocol.task == "station":
-        res = int(cfg.num("protocols.metrics.bootstrap_resamples"))
-        sr = [e["stay_ratio"] for e in eps]
-        m, lo, hi = stats.bootstrap_mean(sr, res, seed=result.protocol.seed)
-        out.update(stay_ratio_mean=m, stay_ratio_std=_mean_std(sr)[1], stay_ratio_bootstrap_ci=[lo, hi])
-        for key in ("distance_mean_m", "mean_speed_mps", "mean_abs_lambda", "frequency_mean_hz"):
-            mm, ss = _mean_std(e[key] for e in eps)
-            out[f"{key}_all"] = mm
-            out[f"{key}_all_std"] = ss
-        out["distance_mean_m"] = out["distance_mean_m_all"]
+        out.update(_station_figures(eps, cfg, result.protocol.seed))
+    out.update(_joint_figures(eps, succ, cfg))
+    out["groups"] = _group_figures(eps, result.protocol.task)
+    return out
+
+
+def _station_figures(eps: list[dict], cfg: _config.Config, seed: int) -> dict:
+    """The stay ratio with its bootstrap CI, and the means over every episode."""
+    out: dict = {}
+    res = int(cfg.num("protocols.metrics.bootstrap_resamples"))
+    sr = [e["stay_ratio"] for e in eps]
+    m, lo, hi = stats.bootstrap_mean(sr, res, seed=seed)
+    out.update(stay_ratio_mean=m, stay_ratio_std=_mean_std(sr)[1], stay_ratio_bootstrap_ci=[lo, hi])
+    for key in ("distance_mean_m", "mean_speed_mps", "mean_abs_lambda", "frequency_mean_hz"):
+        mm, ss = _mean_std(e[key] for e in eps)
+        out[f"{key}_all"] = mm
+        out[f"{key}_all_std"] = ss
+    out["distance_mean_m"] = out["distance_mean_m_all"]
+    return out
+
+
+def _joint_figures(eps: list[dict], succ: list[dict], cfg: _config.Config) -> dict:
+    """The joints' figures, work and cost of transport, and the sine fits' (where measured)."""
+    out: dict = {}
     for key in metrics.JOINT_KEYS + ("cost_of_transport_jpm",):
         vals = [e[key] for e in eps]
         out[f"{key}_mean"] = _mean_std(vals)[0]
@@ -289,6 +308,11 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
         for key in ("r2_theta1", "r2_theta2", "saturation_theta1", "saturation_theta2"):
             out[f"{key}_mean"], out[f"{key}_std"] = _mean_std(e[key] for e in eps)
         out["biomimetic_rate"] = float(np.mean([e["r2_theta1"] >= thr and e["r2_theta2"] >= thr for e in eps]))
+    return out
+
+
+def _group_figures(eps: list[dict], task: str) -> dict:
+    """Per group of the protocol (a sector, a scenario): success, arrival and clearances."""
     groups = {}
     for g in dict.fromkeys(e["group"] for e in eps):
         ge = [e for e in eps if e["group"] == g]
@@ -302,7 +326,6 @@ def summarize(result: EvalResult, cfg: _config.Config | None = None) -> dict:
                      "arrival_time_p90_s": float(np.percentile(at, 90)) if at else math.nan,
                      "min_clearance_mean_m": _mean_std(e["min_clearance_m"] for e in ge)[0],
                      "min_com_clearance_mean_m": _mean_std(e["min_com_clearance_m"] for e in ge)[0]}
-        if result.protocol.task == "station":
+        if task == "station":
             groups[g]["stay_ratio_mean"] = _mean_std(e["stay_ratio"] for e in ge)[0]
-    out["groups"] = groups
-    return out
+    return groups
