@@ -359,38 +359,9 @@ def check_bag(folder, *, bare_ok: bool = False) -> BagInfo:
     if bare_ok and (bare := bare_storage_file(p)) is not None:
         return check_storage_file(bare)
     hint = RECOVER_HINT.format(folder=p)
-    if not p.exists():
-        raise BagError(f"{p}: no such bag folder")
-    if not p.is_dir():
-        if p.suffix in EXTENSIONS.values() and (p.parent / METADATA_FILE).exists():
-            raise BagError(f"{p}: is the data file of a bag; pass its folder {p.parent}")
-        raise BagError(f"{p}: is a file, not a rosbag2 bag folder")
-    entries = list(p.iterdir())
-    if not entries:
-        raise BagError(f"{p}: empty folder, not a rosbag2 bag (no {METADATA_FILE}, no .mcap/.db3 file)")
-    if not (p / METADATA_FILE).exists():
-        data = [e for e in entries if e.suffix in EXTENSIONS.values()]
-        if data:
-            raise BagError(f"{p}: no {METADATA_FILE} beside {_describe(data)} (writer killed before "
-                           f"writing it?); {hint}")
-        raise BagError(f"{p}: not a rosbag2 bag: no {METADATA_FILE} and no .mcap/.db3 file "
-                       f"(holds {_describe(entries)})")
+    _check_folder(p, hint)
     info = read_metadata(p)
-    storage = info["storage_identifier"]
-    if storage not in STORAGES:
-        raise BagError(f"{p / METADATA_FILE}: storage {storage!r} not supported (expected mcap or sqlite3)")
-    try:
-        version = int(info["version"])
-    except (TypeError, ValueError):
-        raise BagError(f"{p / METADATA_FILE}: version {info['version']!r} is not an integer (1 to "
-                       f"{NEWEST_VERSION})") from None
-    if not 1 <= version <= NEWEST_VERSION:
-        raise BagError(f"{p / METADATA_FILE}: rosbag2 metadata version {version} is outside the versions "
-                       f"this reader knows (1 to {NEWEST_VERSION})")
-    if info.get("compression_format") or info.get("compression_mode"):
-        raise BagError(f"{p / METADATA_FILE}: compressed bag (compression_format "
-                       f"{info.get('compression_format')!r}, mode {info.get('compression_mode')!r}) not "
-                       "supported; decompress it first (rosbag2: `ros2 bag convert`)")
+    storage, version = _check_metadata(p, info)
     files = [Path(f).name for f in info["relative_file_paths"] or []]
     if not files:
         raise BagError(f"{p / METADATA_FILE}: lists no data file")
@@ -423,6 +394,46 @@ def check_bag(folder, *, bare_ok: bool = False) -> BagInfo:
     out.message_count = n_store
     out.start_ns, out.end_ns = (start, end) if n_store else (0, 0)
     return out
+
+
+def _check_folder(p: Path, hint: str) -> None:
+    """Refuse what is not a bag folder: a missing path, a file, an empty folder, one without metadata."""
+    if not p.exists():
+        raise BagError(f"{p}: no such bag folder")
+    if not p.is_dir():
+        if p.suffix in EXTENSIONS.values() and (p.parent / METADATA_FILE).exists():
+            raise BagError(f"{p}: is the data file of a bag; pass its folder {p.parent}")
+        raise BagError(f"{p}: is a file, not a rosbag2 bag folder")
+    entries = list(p.iterdir())
+    if not entries:
+        raise BagError(f"{p}: empty folder, not a rosbag2 bag (no {METADATA_FILE}, no .mcap/.db3 file)")
+    if not (p / METADATA_FILE).exists():
+        data = [e for e in entries if e.suffix in EXTENSIONS.values()]
+        if data:
+            raise BagError(f"{p}: no {METADATA_FILE} beside {_describe(data)} (writer killed before "
+                           f"writing it?); {hint}")
+        raise BagError(f"{p}: not a rosbag2 bag: no {METADATA_FILE} and no .mcap/.db3 file "
+                       f"(holds {_describe(entries)})")
+
+
+def _check_metadata(p: Path, info: dict) -> tuple[str, int]:
+    """Refuse metadata this reader cannot follow; (storage, version)."""
+    storage = info["storage_identifier"]
+    if storage not in STORAGES:
+        raise BagError(f"{p / METADATA_FILE}: storage {storage!r} not supported (expected mcap or sqlite3)")
+    try:
+        version = int(info["version"])
+    except (TypeError, ValueError):
+        raise BagError(f"{p / METADATA_FILE}: version {info['version']!r} is not an integer (1 to "
+                       f"{NEWEST_VERSION})") from None
+    if not 1 <= version <= NEWEST_VERSION:
+        raise BagError(f"{p / METADATA_FILE}: rosbag2 metadata version {version} is outside the versions "
+                       f"this reader knows (1 to {NEWEST_VERSION})")
+    if info.get("compression_format") or info.get("compression_mode"):
+        raise BagError(f"{p / METADATA_FILE}: compressed bag (compression_format "
+                       f"{info.get('compression_format')!r}, mode {info.get('compression_mode')!r}) not "
+                       "supported; decompress it first (rosbag2: `ros2 bag convert`)")
+    return storage, version
 
 
 # ---- read --------------------------------------------------------------------------------------
