@@ -229,24 +229,30 @@ def sqlite_salvage(db: sqlite3.Connection, topic_ids: set, with_data: bool = Fal
             else:  # a garbled row: no topic of the bag's, no time
                 lost(r[0], r[0])
     rows.sort(key=lambda r: r[0])
-    # rosbag2 numbers its rows 1, 2, ... in the order written: an id missing between readable ones is lost
+    return rows, _lost_ranges(rows, bad, exact)
+
+
+def _lost_ranges(rows: list[tuple], bad: list[tuple[int, int]], exact: bool) -> list[tuple]:
+    """The unreadable id ranges, merged, with the ids missing between readable rows added (rosbag2 numbers
+    its rows 1, 2, ... in the order written: an id missing between readable ones is lost); without an
+    ``exact`` last id, one open-ended range past the last readable row."""
+    bad = list(bad)
     prev = 0
     for r in rows:
         if r[0] > prev + 1:
             bad.append((prev + 1, r[0] - 1))
         prev = r[0]
-    merged: list[tuple[int, int]] = []
+    merged: list[tuple] = []
     for a, b in sorted(set(bad)):
         if merged and a <= merged[-1][1] + 1:
             merged[-1] = (merged[-1][0], max(merged[-1][1], b))
         else:
             merged.append((a, b))
-    bad = merged
-    if not exact:  # past the last readable id the table's end is unknown: one range from there, open-ended
-        top = rows[-1][0] if rows else 0
-        past = any(b > top for _, b in bad)
-        bad = [(a, min(b, top)) for a, b in bad if a <= top] + ([(top + 1, None)] if past else [])
-    return rows, bad
+    if exact:
+        return merged
+    top = rows[-1][0] if rows else 0  # past the last readable id the table's end is unknown
+    past = any(b > top for _, b in merged)
+    return [(a, min(b, top)) for a, b in merged if a <= top] + ([(top + 1, None)] if past else [])
 
 
 def _sqlite_ro(path: Path) -> sqlite3.Connection:
