@@ -80,13 +80,16 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
 
         out["profile"] = json.loads(cfg.profile.read_text())
     if viewer is not None:
-        late = [t for t, at in viewer.subscribed_at.items() if at > marks.get("t0", 0.0)]
-        out["foxglove_client"] = {"kind": foxglove_client, "subscribed": sorted(viewer.subscribed_at),
-                                  "subscribes_refused": sum(viewer.refused.values()),
-                                  "messages": viewer.messages, "bytes": viewer.bytes, "topics": len(viewer.per_topic),
-                                  "odom_messages": viewer.per_topic.get("/odom", 0),
-                                  "subscribed_after_first_episode_start": sorted(late)}
+        out["foxglove_client"] = _client_figures(viewer, foxglove_client, marks.get("t0", 0.0))
     return out
+
+
+def _client_figures(viewer, kind: str, first_start: float) -> dict:
+    """What the Foxglove client of a run subscribed to and received."""
+    late = [t for t, at in viewer.subscribed_at.items() if at > first_start]
+    return {"kind": kind, "subscribed": sorted(viewer.subscribed_at), "subscribes_refused": sum(viewer.refused.values()),
+            "messages": viewer.messages, "bytes": viewer.bytes, "topics": len(viewer.per_topic),
+            "odom_messages": viewer.per_topic.get("/odom", 0), "subscribed_after_first_episode_start": sorted(late)}
 
 
 CLIENT_TEXT = {"layout": "1 client subscribed to the layout's topics", "all": "1 client subscribed to every topic"}

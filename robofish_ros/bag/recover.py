@@ -198,6 +198,20 @@ class _McapCopy:
         return True
 
 
+def _register_lost_channels(w, topics: list[Topic]) -> None:
+    """Topics registered before the kill whose chunk never reached the file: their channels, from the
+    metadata's types (a type not installed here is left out)."""
+    for t in topics:
+        try:
+            msgdef, h = type_info(t.type)
+        except BagError:
+            continue
+        sid = w.register_schema(t.type, "ros2msg", msgdef.encode())
+        w.register_channel(t.name, t.serialization_format, sid,
+                           {"offered_qos_profiles": qos_yaml(t.offered_qos_profiles),
+                            "topic_type_hash": t.type_description_hash or h})
+
+
 def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryReport:
     from mcap.writer import CompressionType, Writer
 
@@ -231,17 +245,7 @@ def _recover_mcap(p: Path, path: Path, stale: list[Topic], custom) -> RecoveryRe
                                                       copy.damaged)
         found = list(topics.values())
         known = {t.name for t in found}
-        for t in stale:  # topics registered before the kill whose chunk never reached the file
-            if t.name in known:
-                continue
-            try:
-                msgdef, h = type_info(t.type)
-            except BagError:
-                continue
-            sid = w.register_schema(t.type, "ros2msg", msgdef.encode())
-            w.register_channel(t.name, t.serialization_format, sid,
-                               {"offered_qos_profiles": qos_yaml(t.offered_qos_profiles),
-                                "topic_type_hash": t.type_description_hash or h})
+        _register_lost_channels(w, [t for t in stale if t.name not in known])
         all_topics = _merge(found, stale)
         meta = metadata_dict("mcap", [path.name], all_topics, start, end, custom)
         w.add_metadata("rosbag2", {"serialized_metadata": serialized_metadata(meta),
