@@ -453,26 +453,7 @@ def echo_main(args):
                 return
             if args.once:
                 done = True
-            if isinstance(value, bytes) and args.raw:
-                if info is not None:
-                    print(f"---Got new message, message info:---\n{info}\n---Message data:---")
-                print(value, end="\n---\n")
-                return
-            if args.csv:
-                line = msgutil.to_csv(value, truncate_length=truncate, no_arr=args.no_arr,
-                                      no_str=args.no_str)
-                if info is not None:  # ros2cli: the info values first
-                    line = ",".join(str(x) for x in info.values()) + "," + line
-                print(line)
-                return
-            if info is not None:
-                print(yaml.dump(dict(info)), end="---\n")
-            if msgutil.is_message(value) or msgutil.is_sequence(value):
-                print(msgutil.to_yaml(value, truncate_length=truncate, no_arr=args.no_arr,
-                                      no_str=args.no_str, flow_style=args.flow_style), end="---\n")
-            else:
-                print(msgutil.to_plain(value, truncate_length=truncate, no_str=args.no_str),
-                      end="\n---\n")
+            _print_message(value, info, args, truncate)
 
         callback = on_message if args.include_message_info else (lambda msg: on_message(msg, None))
         node.create_subscription(cls, topic, callback, qos, raw=args.raw)
@@ -481,6 +462,28 @@ def echo_main(args):
                 break
             rclpy.spin_once(node, timeout_sec=0.1)
     return 0
+
+
+def _print_message(value, info, args, truncate) -> None:
+    """One received message (or field) as `ros2 topic echo` prints it: raw bytes, a CSV line, or YAML."""
+    if isinstance(value, bytes) and args.raw:
+        if info is not None:
+            print(f"---Got new message, message info:---\n{info}\n---Message data:---")
+        print(value, end="\n---\n")
+        return
+    if args.csv:
+        line = msgutil.to_csv(value, truncate_length=truncate, no_arr=args.no_arr, no_str=args.no_str)
+        if info is not None:  # ros2cli: the info values first
+            line = ",".join(str(x) for x in info.values()) + "," + line
+        print(line)
+        return
+    if info is not None:
+        print(yaml.dump(dict(info)), end="---\n")
+    if msgutil.is_message(value) or msgutil.is_sequence(value):
+        print(msgutil.to_yaml(value, truncate_length=truncate, no_arr=args.no_arr, no_str=args.no_str,
+                              flow_style=args.flow_style), end="---\n")
+    else:
+        print(msgutil.to_plain(value, truncate_length=truncate, no_str=args.no_str), end="\n---\n")
 
 
 class _RateMeter:
@@ -538,6 +541,31 @@ def hz_main(args):
     return 0
 
 
+def _wait_for_subscriptions(node, pub, wanted: int, max_wait: float | None) -> str | None:
+    """Wait for ``wanted`` matched subscriptions as ros2cli does (its message every second, a timeout after
+    ``max_wait``); the refusal's text, or None."""
+    waited = 0.0
+    ticks = 0
+    while pub.get_subscription_count() < wanted:
+        if not ticks:
+            print(f"Waiting for at least {wanted} matching subscription(s)...")
+        if max_wait is not None and waited >= max_wait:
+            return (f"Timed out waiting for subscribers: Expected {wanted} subcribers but "
+                    f"only got {pub.get_subscription_count()} subscribers")
+        ticks = (ticks + 1) % 10
+        time.sleep(DEFAULT_WAIT_TIME)
+        waited += DEFAULT_WAIT_TIME
+    if wanted:
+        # ros2cli stops waiting at the first N; a --once sent then reaches only the readers matched
+        # so far (RViz's goal tool has the same race). The stand-in gives the readers the graph
+        # already shows for the topic a moment more to match (at most 1 s).
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and pub.get_subscription_count() < len(
+                [i for i in node.get_subscriptions_info_by_topic(pub.topic_name) if i.node_name != node.get_name()]):
+            time.sleep(0.05)
+    return None
+
+
 def pub_main(args):
     import rclpy
 
@@ -562,25 +590,9 @@ def pub_main(args):
     with DirectNode(0.0, node_name=args.node_name) as direct:
         node = direct.node
         pub = node.create_publisher(cls, args.topic_name, qos)
-        waited = 0.0
-        ticks = 0
-        while pub.get_subscription_count() < wait_subs:
-            if not ticks:
-                print(f"Waiting for at least {wait_subs} matching subscription(s)...")
-            if args.max_wait_time_secs is not None and waited >= args.max_wait_time_secs:
-                return (f"Timed out waiting for subscribers: Expected {wait_subs} subcribers but "
-                        f"only got {pub.get_subscription_count()} subscribers")
-            ticks = (ticks + 1) % 10
-            time.sleep(DEFAULT_WAIT_TIME)
-            waited += DEFAULT_WAIT_TIME
-        if wait_subs:
-            # ros2cli stops waiting at the first N; a --once sent then reaches only the readers matched
-            # so far (RViz's goal tool has the same race). The stand-in gives the readers the graph
-            # already shows for the topic a moment more to match (at most 1 s).
-            end = time.monotonic() + 1.0
-            while time.monotonic() < end and pub.get_subscription_count() < len(
-                    [i for i in node.get_subscriptions_info_by_topic(pub.topic_name) if i.node_name != node.get_name()]):
-                time.sleep(0.05)
+        refused = _wait_for_subscriptions(node, pub, wait_subs, args.max_wait_time_secs)
+        if refused:
+            return refused
 
         msg = cls()
         stamp_setters = []
