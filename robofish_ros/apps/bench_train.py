@@ -296,21 +296,7 @@ def command(a) -> int:
         lines.append(f"  ours: median {res['ours_median_s']:.0f} s, slowest {res['ours_max_s']:.0f} s"
                      + ("" if res["ours_all_reached"] else " (a seed that did not reach counts as the budget)"))
     if a.batched:
-        b = ours(a.minutes, a.target, seeds[0], progress=not a.no_progress, seeds=tuple(seeds), recipe=recipe)
-        res["batched"] = b
-        for p in b["per_seed"]:
-            lines.append(line({**p, "impl": b["impl"]}))
-        if b["reached"]:
-            lines.append(f"  batched: all {len(seeds)} seeds reached at {b['time_to_target_s']:.0f} s")
-        else:
-            n_ok = sum(p["reached"] for p in b["per_seed"])
-            lines.append(f"  batched: {n_ok} of {len(seeds)} seeds reached within {a.minutes:g} min")
-        if res.get("ours_median_s") and b["reached"] and res["ours_all_reached"]:
-            res["batched_vs_median_single"] = b["time_to_target_s"] / res["ours_median_s"]
-            lines.append(f"  batched / median single run: {res['batched_vs_median_single']:.2f}x")
-        elif res.get("ours_median_s"):
-            res["batched_vs_median_single"] = None  # a side ran out of time: no ratio to state
-            lines.append("  batched / median single run: not measured (a run ran out of time; raise --minutes)")
+        lines += _batched(a, seeds, recipe, res, line)
     if a.sb3 or a.sb3_only:
         res["sb3"] = []
         for s in seeds:
@@ -328,6 +314,27 @@ def command(a) -> int:
     save_json(a.save, json_safe(res), lines)
     emit(json_safe(res), a.json, lines)
     return 0
+
+
+def _batched(a, seeds: list[int], recipe: dict, res: dict, line) -> list[str]:
+    """Every seed in one batched run (``--batched``), into ``res``, and against the median single run; its lines."""
+    lines = []
+    b = ours(a.minutes, a.target, seeds[0], progress=not a.no_progress, seeds=tuple(seeds), recipe=recipe)
+    res["batched"] = b
+    for p in b["per_seed"]:
+        lines.append(line({**p, "impl": b["impl"]}))
+    if b["reached"]:
+        lines.append(f"  batched: all {len(seeds)} seeds reached at {b['time_to_target_s']:.0f} s")
+    else:
+        n_ok = sum(p["reached"] for p in b["per_seed"])
+        lines.append(f"  batched: {n_ok} of {len(seeds)} seeds reached within {a.minutes:g} min")
+    if res.get("ours_median_s") and b["reached"] and res["ours_all_reached"]:
+        res["batched_vs_median_single"] = b["time_to_target_s"] / res["ours_median_s"]
+        lines.append(f"  batched / median single run: {res['batched_vs_median_single']:.2f}x")
+    elif res.get("ours_median_s"):
+        res["batched_vs_median_single"] = None  # a side ran out of time: no ratio to state
+        lines.append("  batched / median single run: not measured (a run ran out of time; raise --minutes)")
+    return lines
 
 
 def _in_parallel(jobs: int, calls: list[tuple], kw: dict):
