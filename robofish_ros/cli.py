@@ -213,55 +213,36 @@ def _swim(sub) -> None:
 
 
 def _train(sub) -> None:
-    from .learning.config import ALGOS, DEPLOY, MAX_N_STEP, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, TD3Config
+    """``robofish train``'s flags, each read from its field of TrainArgs (learning.config.setting)."""
+    from dataclasses import MISSING, fields
+
+    from .learning.config import TrainArgs
+
     t = sub.add_parser("train", help="train a policy (TD3, DDPG, PPO, TD3 without CPG) on a task")
-    t.add_argument("--task", choices=TASKS, default="target")
-    t.add_argument("--algo", choices=ALGOS, default="td3")
-    t.add_argument("--out", required=True, type=_out_dir("--out"),
-                   help="run folder (new or empty): logs, checkpoints, policy.safetensors")
-    t.add_argument("--episodes", type=_TRAIN["episodes"], default=1000, help="training episodes, all fish together")
-    t.add_argument("--minutes", type=_TRAIN["minutes"],
-                   help="wall-time budget of this invocation (stops at whichever comes first)")
-    t.add_argument("--seed", type=_TRAIN["seed"], default=0)
-    t.add_argument("--seeds", type=_seed_list("--seeds"),
-                   help="train these seeds together as one batched computation (td3, ddpg, td3-nocpg, td3-kappa): 0-4 or "
-                   "0,3,7; each seed's files go to OUT/seed-S/")
-    t.add_argument("--num-fish", type=_TRAIN["num_fish"], default=TRAIN_NUM_FISH,
-                   help=f"fish simulated in parallel per seed (1-4096; default {TRAIN_NUM_FISH})")
-    t.add_argument("--utd", type=_TRAIN["utd"], default=TRAIN_UTD,
-                   help=f"gradient updates per transition (TD3/DDPG; default {TRAIN_UTD})")
-    t.add_argument("--lr", type=_TRAIN["lr"],
-                   help=f"actor and critic learning rate (TD3/DDPG; default {TRAIN_LR}, the paper's 3e-4)")
-    t.add_argument("--n-step", type=_TRAIN["n_step"],
-                   help=f"n-step returns, 1 to {MAX_N_STEP} (TD3/DDPG; default {TRAIN_N_STEP}; the paper's TD3 is 1)")
-    t.add_argument("--deploy", choices=DEPLOY, default="target",
-                   help="TD3/DDPG: the actor validated and shipped, the Polyak-averaged target actor (default) or "
-                   "the online one")
-    t.add_argument("--learning-starts", type=_TRAIN["learning_starts"], default=TD3Config.learning_starts,
-                   help=f"random-action transitions before learning (TD3/DDPG; default {TD3Config.learning_starts})")
-    t.add_argument("--eval-every", type=_TRAIN["eval_every"], default=200, help="episodes between evaluations")
-    t.add_argument("--eval-seed", type=_TRAIN["eval_seed"], default=100,
-                   help="validation protocol seed (the report uses 0 and 1)")
-    t.add_argument("--stop-score", type=_TRAIN["stop_score"], help="stop once the validation score reaches this")
-    t.add_argument("--no-early-stop", action="store_true", help="train without the no-progress early stop")
-    from .core.scenarios import TRAIN_CURRENTS
-    t.add_argument("--train-currents", choices=TRAIN_CURRENTS, metavar="NAME",
-                   help=f"draw each training episode's water from config/currents.yaml's train_NAME "
-                   f"({', '.join(TRAIN_CURRENTS)}; target and obstacle tasks) and validate the target task on "
-                   "target-current too (default: still water)")
-    t.add_argument("--no-confirm", action="store_true",
-                   help="judge checkpoints on the validation draw alone (default: the lower of it and a second, "
-                   "independent draw's score, so a checkpoint that passes once by luck is not selected)")
-    t.add_argument("--foreground-validation", action="store_true",
-                   help="validate in the training process, which then waits (default: in a second process while "
-                   "training goes on, on a machine with two cores or more; the same checkpoints are chosen)")
-    t.add_argument("--device", default="cpu", help="torch device: cpu, cuda or cuda:N")
-    t.add_argument("--threads", type=_count("--threads", max(1, os.cpu_count() or 1)), default=TRAIN_THREADS,
-                   help=f"torch threads, up to this machine's CPU count (default {TRAIN_THREADS}: more do not "
-                   "help 128-unit nets)")
-    t.add_argument("--resume", action="store_true", help="continue the run in OUT (its settings; --episodes, "
-                   "--minutes, --stop-score, --device, --threads, --foreground-validation may change)")
-    t.add_argument("--force", action="store_true", help="replace what robofish wrote in OUT (other files are kept)")
+    for f in fields(TrainArgs):
+        m = f.metadata
+        if not m.get("flag"):
+            continue
+        kw = dict(m["argparse"])
+        if m["help"] is not None:
+            kw["help"] = m["help"]
+        kind = m["kind"]
+        if kind in ("switch", "flag"):
+            kw["action"] = "store_true"
+        else:
+            if not kw.get("required") and f.default is not MISSING and f.default is not None:
+                kw["default"] = f.default
+            if kind == "out_dir":
+                kw["type"] = _out_dir(m["flag"])
+            elif kind == "seed_list":
+                kw["type"] = _seed_list(m["flag"])
+            elif kind == "threads":
+                kw["type"] = _count(m["flag"], max(1, os.cpu_count() or 1))
+            elif m["range"] is not None:
+                kw["type"] = _TRAIN[f.name]
+            elif m["choices"] is not None:
+                kw["choices"] = m["choices"]
+        t.add_argument(m["flag"], **kw)
     _finish(t, _app("train"))
 
 

@@ -104,3 +104,24 @@ def test_td3_kappa_is_for_the_target_and_obstacle_tasks():
     validate(TrainArgs(task="obstacle", algo="td3-kappa", out="runs/x"))
     refused(r"^--algo td3-kappa adds the frequency \(kappa, eq. 28\) to the target and obstacle tasks' action; station "
             r"keeping's td3 modulates it already: use --algo td3$", task="station", algo="td3-kappa")
+
+
+def test_the_command_line_is_read_from_the_settings_dataclass(capsys):
+    """Every field of TrainArgs with a flag is on `robofish train`'s command line, with its range's refusal; the
+    --resume help names exactly the flags of what a resumed run may change."""
+    import re
+    from dataclasses import fields
+
+    from robofish_ros.cli import build_parser
+    from robofish_ros.learning.config import FLAGS, RANGES, RESUME_MAY_CHANGE
+
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["train", "--help"])
+    text = capsys.readouterr().out
+    assert set(FLAGS.values()) <= set(re.findall(r"--[a-z-]+", text))
+    for name, allowed in RANGES.items():
+        with pytest.raises(SystemExit):
+            build_parser().parse_args(["train", "--out", "x", allowed.flag, "-1e300"])
+        assert allowed.flag in capsys.readouterr().err
+    resume = next(f for f in fields(TrainArgs) if f.name == "resume").metadata["help"]
+    assert set(re.findall(r"--[a-z-]+", resume)) == {FLAGS[n] for n in RESUME_MAY_CHANGE if n in FLAGS}

@@ -8,35 +8,35 @@ are named.
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 from ..learning.train import TrainArgs
 from .output import emit, json_safe
 from .training import train
 
 __all__ = ["TrainArgs", "command", "train"]
 
-_FIELDS = ("task", "algo", "out", "episodes", "minutes", "seed", "seeds", "num_fish", "utd", "lr", "n_step", "deploy", "learning_starts", "eval_every",
-           "eval_seed", "stop_score", "train_currents", "device", "threads", "resume", "force")
-
 
 def args_from_cli(a) -> TrainArgs:
-    given = set(getattr(a, "_given", ()))
-    if "no_early_stop" in given:
-        given.add("early_stop")
-    if "no_confirm" in given:
-        given.add("confirm")
-    if "foreground_validation" in given:
-        given.add("background_validation")
+    """The run's TrainArgs from ``robofish train``'s parsed flags (each field's flag: learning.config.setting),
+    with the fields the user gave named in ``given``."""
+    given_flags = set(getattr(a, "_given", ()))
+    values, given = {}, set()
+    for f in fields(TrainArgs):
+        m = f.metadata
+        if not m.get("flag"):
+            continue
+        dest = m["flag"].lstrip("-").replace("-", "_")
+        switch = m["kind"] in ("switch", "flag")
+        v = getattr(a, dest, False if switch else f.default)
+        values[f.name] = (not v) if m["kind"] == "switch" else v
+        if dest in given_flags:
+            given.add(f.name)
     if a.seeds is not None and "seed" in given:
         raise ValueError("give --seed S (one run) or --seeds S1,S2,... (a batched K-seed run), not both")
-    seeds = tuple(a.seeds) if a.seeds is not None and len(a.seeds) > 1 else None
-    seed = a.seeds[0] if a.seeds is not None else a.seed
-    return TrainArgs(task=a.task, algo=a.algo, out=a.out, episodes=a.episodes, minutes=a.minutes, seed=seed, seeds=seeds,
-                     num_fish=a.num_fish, utd=a.utd, lr=a.lr, n_step=a.n_step, deploy=a.deploy, learning_starts=a.learning_starts, eval_every=a.eval_every,
-                     eval_seed=a.eval_seed, stop_score=a.stop_score, early_stop=not a.no_early_stop,
-                     train_currents=a.train_currents,
-                     confirm=not getattr(a, "no_confirm", False),
-                     background_validation=not getattr(a, "foreground_validation", False), device=a.device, threads=a.threads, resume=a.resume, force=a.force,
-                     progress=not a.no_progress, given=tuple(sorted(given & set(_FIELDS + ("early_stop", "confirm", "background_validation")))))
+    values["seeds"] = tuple(a.seeds) if a.seeds is not None and len(a.seeds) > 1 else None
+    values["seed"] = a.seeds[0] if a.seeds is not None else a.seed
+    return TrainArgs(**values, progress=not a.no_progress, given=tuple(sorted(given)))
 
 
 def summary_lines(r: dict) -> list[str]:

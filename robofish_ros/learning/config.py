@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 
 #: td3-kappa: TD3 with the CPG, whose target/obstacle policy also sets the frequency kappa (eq. 28; the
 #: paper fixes kappa = 1 there): beyond the paper, to ask whether the CPG's speed deficit is the fixed frequency
@@ -142,17 +142,130 @@ class PPOConfig:
     norm_adv: bool = True
 
 
+def setting(default, flag: str | None = None, *, kind: str = "value", allowed: Range | None = None,
+            choices: tuple | None = None, help: str | None = None, run: bool = False, may_change: bool = False,
+            **argparse_extra):
+    """One field of :class:`TrainArgs` with what the command line and ``--resume`` need of it, declared once:
+    its ``flag``; ``kind``: ``value`` (parsed by ``allowed``'s range, or one of ``choices``, or kept as
+    text), ``switch`` (a flag that turns the field off: ``--no-early-stop``), ``flag`` (a flag that turns it
+    on), ``seed_list``, ``out_dir`` or ``threads``; the flag's ``help``; ``run``: the field defines a run
+    (``--resume`` compares it); ``may_change``: a resumed run may change it. ``argparse_extra`` goes to
+    ``add_argument`` as it is (``metavar``, ``required``)."""
+    return field(default=default, metadata={"flag": flag, "kind": kind, "range": allowed, "choices": choices,
+                                            "help": help, "run": run, "may_change": may_change,
+                                            "argparse": argparse_extra})
+
+
+def _train_currents() -> tuple[str, ...]:
+    from ..core.scenarios import TRAIN_CURRENTS
+
+    return TRAIN_CURRENTS
+
+
+def _tasks() -> tuple[str, ...]:
+    from ..core.task_names import TASKS
+
+    return TASKS
+
+
+@dataclass
+class TrainArgs:
+    """``robofish train``'s settings: one dataclass, CleanRL's ``Args``. The command line's flags (cli.py),
+    their ranges (:data:`RANGES`), what defines a run and what a resumed run may change are read from its
+    fields' :func:`setting` declarations."""
+
+    task: str = setting("target", "--task", choices=_tasks(), run=True)
+    algo: str = setting("td3", "--algo", choices=ALGOS, run=True)
+    out: str = setting("runs/td3-target", "--out", kind="out_dir", required=True,
+                       help="run folder (new or empty): logs, checkpoints, policy.safetensors")
+    episodes: int = setting(1000, "--episodes", allowed=Range("--episodes", int, 1, MAX_EPISODES), may_change=True,
+                            help="training episodes, all fish together")
+    #: wall-time budget of this invocation (a resumed run gets a fresh one)
+    minutes: float | None = setting(None, "--minutes", allowed=Range("--minutes", float, 0.0, 7 * 24 * 60.0,
+                                                                     open_lo=True), may_change=True,
+                                    help="wall-time budget of this invocation (stops at whichever comes first)")
+    seed: int = setting(0, "--seed", allowed=Range("--seed", int, 0, MAX_SEED), run=True)
+    #: K seeds trained together as one batched computation (TD3/DDPG/TD3 without CPG); None: ``seed`` alone
+    seeds: tuple[int, ...] | None = setting(
+        None, "--seeds", kind="seed_list", run=True,
+        help="train these seeds together as one batched computation (td3, ddpg, td3-nocpg, td3-kappa): 0-4 or "
+             "0,3,7; each seed's files go to OUT/seed-S/")
+    #: per seed (the defaults' reasons: above)
+    num_fish: int = setting(TRAIN_NUM_FISH, "--num-fish", allowed=Range("--num-fish", int, 1, 4096), run=True,
+                            help=f"fish simulated in parallel per seed (1-4096; default {TRAIN_NUM_FISH})")
+    #: gradient updates per transition (off-policy)
+    utd: float = setting(TRAIN_UTD, "--utd", allowed=Range("--utd", float, 0.0, 64.0, open_lo=True), run=True,
+                         help=f"gradient updates per transition (TD3/DDPG; default {TRAIN_UTD})")
+    #: TD3/DDPG actor and critic learning rate; None: TRAIN_LR (ours; the paper's is 3e-4)
+    lr: float | None = setting(None, "--lr", allowed=Range("--lr", float, 0.0, 1.0, open_lo=True), run=True,
+                               help=f"actor and critic learning rate (TD3/DDPG; default {TRAIN_LR}, the paper's 3e-4)")
+    #: TD3/DDPG n-step returns; None: TRAIN_N_STEP (ours; the paper's TD3 is one-step, n = 1)
+    n_step: int | None = setting(None, "--n-step", allowed=Range("--n-step", int, 1, MAX_N_STEP), run=True,
+                                 help=f"n-step returns, 1 to {MAX_N_STEP} (TD3/DDPG; default {TRAIN_N_STEP}; the "
+                                      "paper's TD3 is 1)")
+    #: the actor validated and shipped (TD3Config.deploy): "target" or "online"
+    deploy: str = setting("target", "--deploy", choices=DEPLOY, run=True,
+                          help="TD3/DDPG: the actor validated and shipped, the Polyak-averaged target actor (default) "
+                               "or the online one")
+    #: the one default lives in TD3Config
+    learning_starts: int = setting(TD3Config.learning_starts, "--learning-starts",
+                                   allowed=Range("--learning-starts", int, 0, TD3Config.buffer_size), run=True,
+                                   help="random-action transitions before learning (TD3/DDPG; default "
+                                        f"{TD3Config.learning_starts})")
+    eval_every: int = setting(200, "--eval-every", allowed=Range("--eval-every", int, 1, MAX_EPISODES), run=True,
+                              help="episodes between evaluations")  # episodes
+    eval_seed: int = setting(100, "--eval-seed", allowed=Range("--eval-seed", int, 0, MAX_SEED), run=True,
+                             help="validation protocol seed (the report uses 0 and 1)")
+    #: stop once a (confirmed) validation score reaches this
+    stop_score: float | None = setting(None, "--stop-score", allowed=Range("--stop-score", float, 0.0, 1.0),
+                                       may_change=True, help="stop once the validation score reaches this")
+    early_stop: bool = setting(True, "--no-early-stop", kind="switch", run=True,
+                               help="train without the no-progress early stop")
+    #: a training scenario with water (core.scenarios.TRAIN_CURRENTS, config/currents.yaml's train_NAME)
+    #: whose currents every drawn training episode gets; it also adds target-current to the validation
+    #: of the target task. None: the task's own scenarios (still water for target and obstacle)
+    train_currents: str | None = setting(
+        None, "--train-currents", choices=_train_currents(), run=True, metavar="NAME",
+        help=f"draw each training episode's water from config/currents.yaml's train_NAME "
+             f"({', '.join(_train_currents())}; target and obstacle tasks) and validate the target task on "
+             "target-current too (default: still water)")
+    #: the selection rule (:class:`Selection`): a checkpoint counts (best policy, stop score) on the lower of
+    #: its validation score and a second, independent validation draw's; False: the first score alone
+    confirm: bool = setting(True, "--no-confirm", kind="switch", run=True,
+                            help="judge checkpoints on the validation draw alone (default: the lower of it and a "
+                                 "second, independent draw's score, so a checkpoint that passes once by luck is not "
+                                 "selected)")
+    #: validate in a second process while training goes on (one-seed runs on a machine with a second core;
+    #: the same checkpoints are chosen either way: :mod:`.background`); False: in the training process
+    background_validation: bool = setting(
+        True, "--foreground-validation", kind="switch", may_change=True,
+        help="validate in the training process, which then waits (default: in a second process while training "
+             "goes on, on a machine with two cores or more; the same checkpoints are chosen)")
+    device: str = setting("cpu", "--device", may_change=True, help="torch device: cpu, cuda or cuda:N")
+    threads: int = setting(TRAIN_THREADS, "--threads", kind="threads", may_change=True,
+                           help=f"torch threads, up to this machine's CPU count (default {TRAIN_THREADS}: more do not "
+                                "help 128-unit nets)")
+    resume: bool = setting(False, "--resume", kind="flag",
+                           help="continue the run in OUT (its settings; --episodes, --minutes, --stop-score, --device, "
+                                "--threads, --foreground-validation may change)")
+    #: start afresh in a folder that already holds a run
+    force: bool = setting(False, "--force", kind="flag",
+                          help="replace what robofish wrote in OUT (other files are kept)")
+    progress: bool = setting(True, may_change=True)  # the shared --no-progress flag (cli._finish)
+    #: the fields the user set (the command line's explicit flags); None = all of them. On --resume
+    #: the others come from the saved run, and a given one that differs from it is refused.
+    given: tuple[str, ...] | None = None
+
+
+def _declared(key: str) -> dict:
+    return {f.name: f.metadata[key] for f in fields(TrainArgs) if f.metadata.get(key)}
+
+
 #: the ranges of ``robofish train``'s settings (TrainArgs' fields); sweep and bench train take the same
-RANGES = {
-    "episodes": Range("--episodes", int, 1, MAX_EPISODES),
-    "minutes": Range("--minutes", float, 0.0, 7 * 24 * 60.0, open_lo=True),
-    "seed": Range("--seed", int, 0, MAX_SEED),
-    "num_fish": Range("--num-fish", int, 1, 4096),
-    "utd": Range("--utd", float, 0.0, 64.0, open_lo=True),
-    "lr": Range("--lr", float, 0.0, 1.0, open_lo=True),
-    "n_step": Range("--n-step", int, 1, MAX_N_STEP),
-    "learning_starts": Range("--learning-starts", int, 0, TD3Config.buffer_size),
-    "eval_every": Range("--eval-every", int, 1, MAX_EPISODES),
-    "eval_seed": Range("--eval-seed", int, 0, MAX_SEED),
-    "stop_score": Range("--stop-score", float, 0.0, 1.0),
-}
+RANGES: dict[str, Range] = _declared("range")
+#: the flag of every setting the command line sets
+FLAGS: dict[str, str] = _declared("flag")
+#: the fields that define a run (what --resume compares), with their flags
+RUN_FIELDS: dict[str, str] = {name: FLAGS[name] for name in _declared("run")}
+#: what a resumed run may change; every other field must match the saved run
+RESUME_MAY_CHANGE: tuple[str, ...] = tuple(_declared("may_change"))

@@ -51,63 +51,16 @@ from ..core import config as _config
 from ..envs import RoboFishVectorEnv
 from . import io
 from .agent import agent_class
-from .config import ALGOS, DEPLOY, RANGES, TRAIN_LR, TRAIN_N_STEP, TRAIN_NUM_FISH, TRAIN_THREADS, TRAIN_UTD, PPOConfig, TD3Config
+from .config import (ALGOS, DEPLOY, RANGES, RESUME_MAY_CHANGE, RUN_FIELDS, TRAIN_LR, TRAIN_N_STEP, PPOConfig,
+                     TD3Config, TrainArgs)
 from .policies import from_agent
 
 POLICY_FILE = "policy.safetensors"
 LAST_FILE = "last.safetensors"
 
 
-@dataclass
-class TrainArgs:
-    task: str = "target"
-    algo: str = "td3"
-    out: str = "runs/td3-target"
-    episodes: int = 1000
-    minutes: float | None = None  # wall-time budget of this invocation (a resumed run gets a fresh one)
-    seed: int = 0
-    #: K seeds trained together as one batched computation (TD3/DDPG/TD3 without CPG); None: ``seed`` alone
-    seeds: tuple[int, ...] | None = None
-    num_fish: int = TRAIN_NUM_FISH  # per seed (the defaults' reasons: learning.config)
-    utd: float = TRAIN_UTD  # gradient updates per transition (off-policy)
-    #: TD3/DDPG actor and critic learning rate; None: TRAIN_LR (ours; the paper's is 3e-4)
-    lr: float | None = None
-    #: TD3/DDPG n-step returns; None: TRAIN_N_STEP (ours; the paper's TD3 is one-step, n = 1)
-    n_step: int | None = None
-    deploy: str = "target"  # the actor validated and shipped (TD3Config.deploy): "target" or "online"
-    learning_starts: int = TD3Config.learning_starts  # the one default lives in TD3Config
-    eval_every: int = 200  # episodes
-    eval_seed: int = 100
-    stop_score: float | None = None  # stop once a (confirmed) validation score reaches this
-    #: the selection rule (:class:`Selection`): a checkpoint counts (best policy, stop score) on the lower of
-    #: its validation score and a second, independent validation draw's; False: the first score alone
-    confirm: bool = True
-    #: validate in a second process while training goes on (one-seed runs on a machine with a second core;
-    #: the same checkpoints are chosen either way: :mod:`.background`); False: in the training process
-    background_validation: bool = True
-    early_stop: bool = True
-    #: a training scenario with water (core.scenarios.TRAIN_CURRENTS, config/currents.yaml's train_NAME)
-    #: whose currents every drawn training episode gets; it also adds target-current to the validation
-    #: of the target task. None: the task's own scenarios (still water for target and obstacle)
-    train_currents: str | None = None
-    device: str = "cpu"
-    threads: int = TRAIN_THREADS
-    resume: bool = False
-    force: bool = False  # start afresh in a folder that already holds a run
-    progress: bool = True
-    #: the fields the user set (the command line's explicit flags); None = all of them. On --resume
-    #: the others come from the saved run, and a given one that differs from it is refused.
-    given: tuple[str, ...] | None = None
-
-
 #: the settings that may be None (then a default applies), so their range is checked only when given
-OPTIONAL = ("minutes", "lr", "n_step", "stop_score")
-#: what a resumed run may change; every other field must match the saved run
-RESUME_MAY_CHANGE = ("episodes", "minutes", "stop_score", "device", "threads", "progress", "background_validation")
-#: the fields that define a run (what --resume compares), with their flags
-RUN_FIELDS = {"task": "--task", "algo": "--algo", "seed": "--seed", "seeds": "--seeds", "num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "n_step": "--n-step", "deploy": "--deploy",
-              "learning_starts": "--learning-starts", "eval_every": "--eval-every", "eval_seed": "--eval-seed",
-              "early_stop": "--no-early-stop", "train_currents": "--train-currents", "confirm": "--no-confirm"}
+OPTIONAL = tuple(name for name in RANGES if getattr(TrainArgs(), name) is None)
 
 
 def td3_config(a: TrainArgs) -> TD3Config:
