@@ -55,3 +55,21 @@ metrics:
   sine_r2_threshold:   {value: 0.8, unit: "1", why: "decision: an episode's joint motion is biomimetic when both joints' sine-fit R^2 >= 0.8"}
   bootstrap_resamples: {value: 10000, unit: "1", why: "decision: paired bootstrap resamples for 95 % CIs"}
   station_success_stay_ratio: {value: 0.8, unit: "1", why: "decision: a station-keeping episode counts as a success when the fish is inside the station >= 80 % of the time (the paper reports only the stay ratio)"}
+bars:
+  # what the shipped policies must meet (test/test_shipped_policies.py checks them on today's model) and
+  # what the report judges by; decisions of this project's, each against the paper where it has a figure
+  target_success:         {value: 0.99, unit: "1", why: "decision: the shipped TD3-CPG reaches >= 99 % of the target benchmark's targets on the report's seed (paper Table 2: 100 %; one miss in 100 allowed)"}
+  target_success_fresh:   {value: 0.97, unit: "1", why: "decision: and >= 97 % on a fresh protocol seed (another draw of targets)"}
+  arrival_tolerance:      {value: 0.05, unit: "1", why: "decision: the mean arrival within 5 % of the paper's Table 2 (14.76 s for TD3-CPG)"}
+  stretch_tolerance:      {value: 0.03, unit: "1", why: "decision: the mean path stretch within 3 % of Table 2's"}
+  energy_tolerance:       {value: 0.10, unit: "1", why: "decision: the mean energy proxy within 10 % of Table 2's (a proxy of a model other than the paper's: looser)"}
+  target_current_success: {value: 0.95, unit: "1", why: "decision: a policy trained in currents reaches >= 95 % of target-current's targets, each seed"}
+  circle_success:         {value: 0.98, unit: "1", why: "decision: the obstacle policy passes >= 98 % of the circle episodes (paper Table 6: 98 %)"}
+  circle_collisions:      {value: 0.02, unit: "1", why: "decision: and collides in <= 2 % of them"}
+  circle_com_clearance:   {value: 0.45, unit: m, why: "decision: mean minimum clearance of the centre of mass >= 0.45 m (the hull, which decides collisions, is closer by at least the half width)"}
+  rect_success:           {value: 0.92, unit: "1", why: "decision: the obstacle policy passes >= 92 % of the rectangle trials (paper Table 7: 88 of 96)"}
+  stay_ratio_constant:    {value: 0.90, unit: "1", why: "decision: the station policy's mean stay ratio in the constant current >= 90 % (paper Table 9: 87.57 %)"}
+  stay_ratio_gust:        {value: 0.97, unit: "1", why: "decision: and in the gust >= 97 % (paper Table 9: 96.88 %)"}
+  solved:                 {value: 0.995, unit: "1", why: "decision: the report says a controller reaches every target at a success rate of >= 99.5 %"}
+  significance:           {value: 0.05, unit: "1", why: "decision: the significance level of the report's McNemar statements"}
+  task_training_s:        {value: 180.0, unit: s, why: "decision: every seed of every task trained to its validation bar within 3 min on this 2-core machine"}

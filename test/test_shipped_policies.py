@@ -8,9 +8,14 @@ import json
 
 import pytest
 
-from robofish_ros.core import protocols
+from robofish_ros.core import config, protocols
 from robofish_ros.evaluation import runner
 from robofish_ros import control as policies
+
+
+def bar(name: str) -> float:
+    """A shipped policy's bar (config/protocols.yaml, bars)."""
+    return config.default().num(f"protocols.bars.{name}")
 
 NETS = {"td3-target": ("target", 12, 1), "td3-obstacle": ("obstacle", 27, 1), "td3-station": ("station", 12, 2),
         "ddpg-target": ("target", 12, 1), "ppo-target": ("target", 12, 1), "td3nocpg-target": ("target", 12, 2),
@@ -33,57 +38,57 @@ def _score(spec, protocol, seed, key="success_rate"):
     return runner.summarize(runner.run(policies.load_policy(spec, task=pr.task), pr))[key]
 
 
-@pytest.mark.parametrize("seed,floor", [(0, 0.99), (1, 0.97)])
+@pytest.mark.parametrize("seed,floor", [(0, "target_success"), (1, "target_success_fresh")])
 def test_td3_target_benchmark(seed, floor):
-    assert _score("builtin:td3-target", "target", seed) >= floor
+    assert _score("builtin:td3-target", "target", seed) >= bar(floor)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_td3_target_reproduces_table_2(seed):
-    """The shipped bars on the report's seed and a fresh one: arrival within 5 % of the paper's
-    14.76 s, stretch within 3 % of 1.139, energy within 10 % of 1.325 m^2/s (Table 2)."""
-    from robofish_ros.core import config
+    """The shipped bars on the report's seed and a fresh one: arrival, stretch and energy within their
+    tolerances of the paper's Table 2 (14.76 s, 1.139, 1.325 m^2/s)."""
     from robofish_ros.evaluation import paper
 
     p = paper.TABLE2["TD3-CPG"]
     pr = protocols.build("target", seed)
     s = runner.summarize(runner.run(policies.load_policy("builtin:td3-target"), pr))
-    assert s["arrival_time_mean_s"] == pytest.approx(p[2][0], rel=0.05)
-    assert s["path_stretch_mean"] == pytest.approx(p[3][0], rel=0.03)
-    assert s["energy_proxy_mean"] == pytest.approx(p[4][0], rel=0.10)
+    assert s["arrival_time_mean_s"] == pytest.approx(p[2][0], rel=bar("arrival_tolerance"))
+    assert s["path_stretch_mean"] == pytest.approx(p[3][0], rel=bar("stretch_tolerance"))
+    assert s["energy_proxy_mean"] == pytest.approx(p[4][0], rel=bar("energy_tolerance"))
     assert s["max_abs_theta_deg"] < config.default().num("fish.joints.angle_limit")
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_td3_target_current_holds_up_in_currents_and_in_still_water(seed):
-    """The TD3-CPG trained in currents reaches >= 95 % on target-current, and in still water
-    keeps the Table-2 bars: >= 99 % on the benchmark, arrival within 5 % of the paper's 14.76 s."""
+    """The TD3-CPG trained in currents meets target-current's bar, and in still water keeps the
+    Table-2 bars: the benchmark's success, arrival within its tolerance of the paper's 14.76 s."""
     from robofish_ros.evaluation import paper
 
     pol = "builtin:td3-target-current"
-    assert _score(pol, "target-current", seed) >= 0.95
+    assert _score(pol, "target-current", seed) >= bar("target_current_success")
     s = runner.summarize(runner.run(policies.load_policy(pol), protocols.build("target", seed)))
-    assert s["success_rate"] >= 0.99
-    assert s["arrival_time_mean_s"] == pytest.approx(paper.TABLE2["TD3-CPG"][2][0], rel=0.05)
+    assert s["success_rate"] >= bar("target_success")
+    assert s["arrival_time_mean_s"] == pytest.approx(paper.TABLE2["TD3-CPG"][2][0], rel=bar("arrival_tolerance"))
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_td3_obstacle_circles(seed):
-    """>= 98 % success, <= 2 % collisions, mean minimum clearance >= 0.45 m from the centre
-    of mass (the hull, which decides collisions, is closer by at least the half width)."""
+    """The circle's bars: success, collisions, mean minimum clearance from the centre of mass (the
+    hull, which decides collisions, is closer by at least the half width)."""
     pr = protocols.build("circle", seed)
     s = runner.summarize(runner.run(policies.load_policy("builtin:td3-obstacle"), pr))
-    assert s["success_rate"] >= 0.98 and s["collision_rate"] <= 0.02
-    assert s["min_com_clearance_mean_m"] >= 0.45 and s["min_clearance_mean_m"] < s["min_com_clearance_mean_m"]
+    assert s["success_rate"] >= bar("circle_success") and s["collision_rate"] <= bar("circle_collisions")
+    assert s["min_com_clearance_mean_m"] >= bar("circle_com_clearance")
+    assert s["min_clearance_mean_m"] < s["min_com_clearance_mean_m"]
 
 
 def test_td3_obstacle_rectangles():
-    assert _score("builtin:td3-obstacle", "rect", 0) >= 0.92
+    assert _score("builtin:td3-obstacle", "rect", 0) >= bar("rect_success")
 
 
-@pytest.mark.parametrize("protocol,floor", [("constant", 0.90), ("gust", 0.97)])
-def test_td3_station_stay_ratio(protocol, floor):
-    assert _score("builtin:td3-station", protocol, 0, "stay_ratio_mean") >= floor
+@pytest.mark.parametrize("protocol", ["constant", "gust"])
+def test_td3_station_stay_ratio(protocol):
+    assert _score("builtin:td3-station", protocol, 0, "stay_ratio_mean") >= bar(f"stay_ratio_{protocol}")
 
 
 def test_pid_builtin_is_the_papers_gains():

@@ -20,7 +20,9 @@ from .compare import PAIRED_METRICS
 from .metrics import SINE_FIT_MAX_HZ, SINE_FIT_MIN_HZ
 
 SECTORS = ("front", "near_rear_right", "near_rear_left", "deep_rear_right", "deep_rear_left")
-SOLVED = 0.995  # "reaches every target": success rate at or above this
+# the bars the report judges by: config/protocols.yaml's ``bars`` (the shipped policies' tests read the same)
+_BARS = _config.default()
+SOLVED = _BARS.num("protocols.bars.solved")  # "reaches every target": success rate at or above this
 
 
 # ------------------------------------------------------------------ formatting
@@ -661,7 +663,7 @@ def joint_load(R: dict, cfg: _config.Config) -> list[str]:
                     "CoT (J/m)", "CoT, successful (J/m)", "outside envelope (%)"], rows), ""]
 
 
-ALPHA = 0.05  # significance level of the McNemar statements
+ALPHA = _BARS.num("protocols.bars.significance")  # significance level of the McNemar statements
 
 
 METRIC_LABELS = {"success_rate": "success (%)", "arrival_time_mean_s": "arrival time (s)",
@@ -794,8 +796,9 @@ def target_hard(R: dict, cfg: _config.Config) -> list[str]:
 #: the bars set for the TD3-CPG trained in currents (the other learners trained in currents are compared,
 #: not held to bars)
 CURRENT_BARRED = "TD3-CPG (trained in currents)"
-CURRENT_BAR = 0.95  # success on target-current, each seed
-STILL_BAR, ARRIVAL_TOLERANCE = 0.99, 0.05  # the Table-2 bars in still water: success, arrival within 5 %
+CURRENT_BAR = _BARS.num("protocols.bars.target_current_success")  # success on target-current, each seed
+# the Table-2 bars in still water: success, arrival within a tolerance of the paper's
+STILL_BAR, ARRIVAL_TOLERANCE = _BARS.num("protocols.bars.target_success"), _BARS.num("protocols.bars.arrival_tolerance")
 
 
 def _paired_row(name, s, c):
@@ -984,7 +987,7 @@ def _bench_runs(files: list[dict]) -> tuple[list[dict], list[dict]]:
 
 
 #: each shipped policy's training command reaches its validation bar within this wall time
-TASK_TRAINING_BAR_S = 180.0
+TASK_TRAINING_BAR_S = _BARS.num("protocols.bars.task_training_s")
 
 
 def _task_training_times(files: list[dict]) -> list[str]:
