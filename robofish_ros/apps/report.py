@@ -28,7 +28,7 @@ from ..core.modulation import kappa_range
 from ..core.openloop import gait_metrics, simulate, turn_time
 from ..evaluation import compare as _compare
 from ..core import protocols
-from ..evaluation import figures, reach, runner, stats, verdicts
+from ..evaluation import figures, reach, results_schema, runner, stats, verdicts
 from ..evaluation.evaluate import write_episodes
 from ..evaluation.metrics import sine_fit_r2
 from ..evaluation.report_text import CURRENT_BARRED, render
@@ -162,7 +162,9 @@ def collect(out: str | Path = "reports", cfg: _config.Config | None = None, prog
     R["figures"] = [[cap, Path(p).name] for cap, p in _figures(out, res0, circ, rect, cst, gst, R["seeds"])]
     R["missing"] = run.missing
     R["meta"] = {"seeds": seeds, "cpu_count": os.cpu_count(), "wall_s": time.time() - t0}
-    (out / "results.json").write_text(json.dumps(json_safe(R), indent=1))
+    data = json_safe(R)
+    results_schema.check(data, str(out / "results.json"))  # what the renderer and the docs read
+    (out / "results.json").write_text(json.dumps(data, indent=1))
     return R
 
 
@@ -448,7 +450,11 @@ def render_file(results: str | Path, cfg: _config.Config | None = None) -> Path:
     beside it, which ``robofish robustness`` and ``robofish seeds`` write on their own, so a re-run table
     shows without re-running the report)."""
     results = Path(results)
-    R = json.loads(results.read_text())
+    try:
+        R = json.loads(results.read_text())
+    except json.JSONDecodeError as e:
+        raise results_schema.ResultsError(f"{results}: not a JSON file ({e})") from None
+    results_schema.check(R, str(results))  # the shape the sections read, before any of them does
     rb = _robustness(results.parent)
     if rb is not None:
         R["robustness"] = rb

@@ -1,0 +1,80 @@
+"""The results file's schema (evaluation/results_schema.py): the committed results.json and what the
+report writes are of its shape; a file of another shape is refused with one line naming the file, the
+key and what is wrong, and `robofish report --render-only` says so instead of a traceback."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from robofish_ros.evaluation.results_schema import ResultsError, check
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _committed() -> dict:
+    return json.loads((ROOT / "reports" / "results.json").read_text())
+
+
+def test_the_committed_results_file_is_of_the_schema():
+    check(_committed(), "reports/results.json")
+
+
+def test_what_the_report_writes_is_of_the_schema(tmp_path):
+    """collect() checks what it writes; with no policy measured it still writes every required part."""
+    from robofish_ros.apps import report
+
+    class Nothing:  # a runner whose policies are all missing
+        def __init__(self, cfg, progress, out):
+            self.missing = ["every policy"]
+
+        def __call__(self, *a, **k):
+            return None
+
+    real = report._Runner
+    report._Runner = Nothing
+    try:
+        report.collect(tmp_path, progress=False, tune_pid=False)
+    finally:
+        report._Runner = real
+    check(json.loads((tmp_path / "results.json").read_text()), "written")
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda R: R.pop("meta"), "/: no key 'meta'"),
+    (lambda R: R.__setitem__("surprise", 1), "/: unknown key 'surprise'"),
+    (lambda R: R["target_seed0"]["TD3-CPG"].pop("success_rate"), "/target_seed0/TD3-CPG: no key 'success_rate'"),
+    (lambda R: R["target_seed0"]["TD3-CPG"].__setitem__("episodes", "100"), "/target_seed0/TD3-CPG/episodes: str"),
+    (lambda R: R["meta"].__setitem__("wall_s", [1]), "/meta/wall_s: list"),
+    (lambda R: R.__setitem__("circle", 3), "/circle: int"),
+    (lambda R: R["fresh"].__setitem__("gust", []), "/fresh/gust: list, expected an object"),
+])
+def test_a_results_file_of_another_shape_is_refused_naming_the_key(edit, needle):
+    R = _committed()
+    edit(R)
+    with pytest.raises(ResultsError) as e:
+        check(R, "r.json")
+    assert str(e.value).startswith("r.json: ") and needle in str(e.value), str(e.value)
+
+
+def test_a_figure_that_could_not_be_measured_is_null():
+    R = _committed()
+    R["target_seed0"]["TD3-CPG"]["arrival_time_mean_s"] = None  # NaN in memory, null in the file
+    check(R, "r.json")
+
+
+def test_render_only_refuses_a_damaged_results_file_in_one_line(tmp_path):
+    R = _committed()
+    del R["target_seed1"]
+    (tmp_path / "results.json").write_text(json.dumps(R))
+    r = subprocess.run([sys.executable, "-m", "robofish_ros.cli", "report", "--render-only", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert f"{tmp_path / 'results.json'}: /: no key 'target_seed1'" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "REPORT.md").exists()
+    (tmp_path / "results.json").write_text("{ not json")
+    r = subprocess.run([sys.executable, "-m", "robofish_ros.cli", "report", "--render-only", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "not a JSON file" in r.stderr and "Traceback" not in r.stderr
