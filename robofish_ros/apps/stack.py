@@ -386,6 +386,10 @@ def _signal(proc, sig):
             pass
 
 
+#: the supervisors' listeners, kept alive until the process ends (EventListener.close says why)
+_KEPT: list = []
+
+
 class EventListener:
     """An rclpy node in the supervisor, hearing every fish's episode/event (for the per-episode lines)."""
 
@@ -428,6 +432,14 @@ class EventListener:
         self.ex.spin_once(timeout_sec=t)
 
     def close(self) -> None:
-        self.node.destroy_node()
+        """Stop listening; the node and its DDS participant are kept until the process ends, never torn down.
+
+        Fast DDS 2.14 can deadlock deleting a DataWriter while its event thread finds a remote participant's
+        lease expired (the event thread waits for a lock the deleting thread holds; the deleting thread waits
+        for the event thread): a supervisor closing its listener as a killed node's lease ran out hung for
+        good in a loaded test run (`gdb`: PDP::check_remote_participant_liveliness against
+        DataWriterImpl::~DataWriterImpl). The supervisor holds nothing that needs tearing down, so it
+        stops spinning and leaves the participant to the process's end (scripts/run_stack.py exits
+        without finalisers; a process that goes on, as bench graph's, keeps one idle participant a run)."""
         self.ex.shutdown()
-        self.rclpy.try_shutdown(context=self.ctx)
+        _KEPT.append((self.node, self.ctx))
