@@ -24,6 +24,7 @@ import argparse
 import importlib
 import inspect
 import json
+import os
 import signal
 import sys
 import time
@@ -245,13 +246,15 @@ class Composition:
                     drain(ex)
         first_error = None
         for key in order:
-            n = self.nodes[key]
             try:
-                n.close()
+                self.nodes[key].close()
             except Exception as e:  # noqa: BLE001 - every node still closes; the first error is reported
                 first_error = first_error or (key, e)
-            finally:
-                n.destroy_node()
+        # then destroyed, which tells the other participants they left: every node has closed first (the bag
+        # is finalised), since Fast DDS 2.14 can deadlock deleting a writer while a remote participant's lease
+        # runs out (apps/stack.py, EventListener.close); the supervisor then ends this process after its grace
+        for key in order:
+            self.nodes[key].destroy_node()
         if first_error is not None:
             raise first_error[1]
 
@@ -285,9 +288,6 @@ def serve(comp: Composition) -> int:
     finally:
         if ex is not None:
             comp.close(ex, clean=code == 0)
-        else:
-            for n in comp.nodes.values():
-                n.destroy_node()
     return code
 
 
@@ -312,7 +312,6 @@ def main(argv=None) -> int:
     try:
         return serve(comp)
     finally:
-        rclpy.try_shutdown()
         if profile is not None:
             periods = sum(getattr(getattr(n, "schedule", None), "ticks", 0) for n in comp.nodes.values())
             with open(a.profile, "w") as f:
@@ -320,4 +319,7 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)  # no finalisers: what is left of rclpy goes with the process (Composition.close)
