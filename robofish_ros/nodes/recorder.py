@@ -122,6 +122,10 @@ class Recorder(Node):
         def desc(text, **kw):
             return ParameterDescriptor(description=text, **kw)
 
+        def seconds(name, default, lo, hi, text):  # a wall-clock duration in [lo, hi] s
+            return self.declare_parameter(name, default, desc(text, read_only=True, floating_point_range=[
+                FloatingPointRange(from_value=lo, to_value=hi)])).value
+
         bag = self.declare_parameter(
             "bag", "", desc("output bag folder; refused if it exists and is not empty "
                             "('' = rosbag2_YYYY_MM_DD-HH_MM_SS here)", read_only=True)).value
@@ -141,27 +145,16 @@ class Recorder(Node):
         regex = self.declare_parameter(
             "regex", "", desc("regular expression (re.search) a topic must match to be recorded, as rosbag2's "
                               "--regex; '' = every topic", read_only=True)).value
-        flush = self.declare_parameter(
-            "flush_interval", 0.5, desc("seconds of wall time between flushes (what a SIGKILL may lose)",
-                                        read_only=True,
-                                        floating_point_range=[FloatingPointRange(from_value=0.05, to_value=10.0)])
-        ).value
-        period = self.declare_parameter(
-            "discovery_period", 0.5, desc("seconds of wall time between topic discoveries", read_only=True,
-                                          floating_point_range=[FloatingPointRange(from_value=0.05,
-                                                                                   to_value=60.0)])).value
-
+        flush = seconds("flush_interval", 0.5, 0.05, 10.0, "seconds of wall time between flushes (what a SIGKILL may lose)")
+        period = seconds("discovery_period", 0.5, 0.05, 60.0, "seconds of wall time between topic discoveries")
         late = self.declare_parameter(
             "late_inputs", "goal_pose", desc(
                 "the graph's input topics (last name part, comma-separated) recorded only once an episode_manager "
                 "reads them (or after input_grace s without one): a one-shot writer (RViz's click, `ros2 topic pub "
                 "--once`) sends at its first matched reader, which must be the graph's, not the recorder alone; "
                 "'' = none", read_only=True)).value
-        input_grace = self.declare_parameter(
-            "input_grace", 30.0, desc("seconds of wall time late_inputs wait for an episode_manager to read them",
-                                      read_only=True,
-                                      floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)])
-        ).value
+        input_grace = seconds("input_grace", 30.0, 0.0, 3600.0,
+                              "seconds of wall time late_inputs wait for an episode_manager to read them")
         return {"bag": bag, "storage": storage, "topics": topics, "exclude": exclude, "tf_from": tf_from,
                 "regex": regex, "flush": flush, "period": period, "late": late, "input_grace": input_grace}
 
