@@ -20,6 +20,7 @@ def _committed() -> dict:
 
 def test_the_committed_results_file_is_of_the_schema():
     check(_committed(), "reports/results.json")
+    check(json.loads((ROOT / "test" / "fixtures" / "report_results.json").read_text()), "the fixture of an older version")
 
 
 def test_what_the_report_writes_is_of_the_schema(tmp_path):

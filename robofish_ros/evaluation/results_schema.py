@@ -12,23 +12,24 @@ from typing import Any, NotRequired, TypedDict
 
 
 class Summary(TypedDict):
-    """``runner.summarize``: one controller on one protocol (the keys the renderer reads; it holds more)."""
+    """``runner.summarize``: one controller on one protocol (the keys the renderer reads; it holds more). Only
+    the success rate is required: a section reads what a part holds, and files of older versions hold less."""
 
-    protocol: str
-    seed: int
-    policy: str
-    episodes: int
-    successes: int
+    protocol: NotRequired[str]
+    seed: NotRequired[int]
+    policy: NotRequired[str]
+    episodes: NotRequired[int]
+    successes: NotRequired[int]
     success_rate: float
-    wilson_ci: list
-    collisions: int
-    collision_rate: float
-    timeouts: int
-    arrival_time_mean_s: float
-    path_stretch_mean: float
-    energy_proxy_mean: float
-    max_abs_theta_deg: float
-    groups: dict
+    wilson_ci: NotRequired[list]
+    collisions: NotRequired[int]
+    collision_rate: NotRequired[float]
+    timeouts: NotRequired[int]
+    arrival_time_mean_s: NotRequired[float]
+    path_stretch_mean: NotRequired[float]
+    energy_proxy_mean: NotRequired[float]
+    max_abs_theta_deg: NotRequired[float]
+    groups: NotRequired[dict]
 
 
 class Gains(TypedDict):
@@ -63,7 +64,7 @@ class Results(TypedDict):
     target_seed0: dict[str, Summary]
     target_seed1: dict[str, Summary]
     paired: dict
-    fresh: dict[str, Summary]
+    fresh: NotRequired[dict[str, Summary]]  # files of older versions have none
     model: Model
     training: list
     bench: dict
@@ -72,7 +73,7 @@ class Results(TypedDict):
     missing: list
     meta: Meta
     seeds: typing.Optional[dict]
-    robustness: typing.Optional[list]
+    robustness: NotRequired[typing.Optional[list]]  # read at render time from robustness*.json
     verdicts: NotRequired[typing.Optional[dict]]  # judged at render time from the seeds studies (verdicts.json)
     tuned_pid: NotRequired[TunedPID]
     pid_failures: NotRequired[dict]
