@@ -139,3 +139,83 @@ def test_run_stack_composed_names_a_node_that_refuses_to_start(tmp_path):
     assert "out of range" in r.stderr
     logs = tmp_path / "run" / "logs"
     assert "InvalidParameterValueException" in (logs / "composed.log").read_text()
+
+
+def test_the_profile_splits_a_period_by_hand():
+    """Profile.result: the executor is the spin time less the callbacks' and the publishing's; per period."""
+    from robofish_ros.nodes.composed import Profile
+
+    p = Profile()
+    p.spin_s, p.poll_s, p.spins = 1.0, 0.1, 40
+    p.publish_s.update({"/a": 0.2, "/b": 0.1})
+    p.publish_n.update({"/a": 20, "/b": 10})
+    p.callback_s.update({"cpg": 0.3})
+    p.callback_n.update({"cpg": 30})
+    r = p.result(periods=10)
+    assert r["ms_per_period"] == pytest.approx({"publish": 30.0, "callbacks": 30.0, "polls": 10.0, "executor": 40.0})
+    assert r["messages_per_period"] == {"/a": 2.0, "/b": 1.0} and r["callbacks_per_period"] == {"cpg": 3.0}
+    assert r["executor_spins_per_period"] == 4.0
+
+
+@pytest.mark.timeout(60)
+def test_the_profile_times_callbacks_less_their_publishing_and_keeps_their_arity(ros):
+    """A callback that publishes: its publish counted once, on its topic, and not in the callback's time; a
+    callback of two parameters still gets rclpy's MessageInfo, one of one parameter the message alone (on the
+    SingleThreadedExecutor: the EventsExecutor of rclpy 7.1.6 raises SystemError for a MessageInfo callback,
+    which is why no node of the graph takes one)."""
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from robofish_ros.nodes.composed import Profile
+
+    prof = Profile()
+    prof.install()
+    try:
+        node, reader = Node("profiled"), Node("reader")
+        out = node.create_publisher(String, "profiled/out", 10)
+        inp = node.create_publisher(String, "profiled/in", 10)
+        got, spent = [], {"total": 0.0, "publish": 0.0}
+
+        def relay(msg):
+            t0 = time.perf_counter()
+            time.sleep(0.001)
+            t1 = time.perf_counter()
+            out.publish(msg)
+            t2 = time.perf_counter()
+            spent["publish"] += t2 - t1
+            spent["total"] += t2 - t0
+
+        def with_info(msg, info):
+            got.append(info)
+
+        node.create_subscription(String, "profiled/in", relay, 10)
+        reader.create_subscription(String, "profiled/out", with_info, 10)
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        ex.add_node(reader)
+        prof.active = True
+        end = time.monotonic() + 20
+        while not got and time.monotonic() < end:
+            inp.publish(String(data="x" * 500_000))  # a publish that takes a while
+            for _ in range(5):
+                ex.spin_once(timeout_sec=0.05)
+        node.destroy_node()
+        reader.destroy_node()
+    finally:
+        prof.uninstall()
+    assert got and "source_timestamp" in got[0]  # a MessageInfo (a dict in rclpy), not the message
+    assert prof.publish_n["/profiled/out"] == prof.callback_n["profiled"] >= 1
+    # the relay's time less its publishing (what the test measured inside it), to within a fraction of a publish
+    want = spent["total"] - spent["publish"]
+    assert abs(prof.callback_s["profiled"] - want) < 0.5 * spent["publish"]
+
+
+@pytest.mark.timeout(120)
+def test_the_ring_probe_measures_a_lap():
+    from robofish_ros.apps.ring_probe import ring_ms_per_lap
+
+    ms = ring_ms_per_lap(procs=2, laps=50, timeout=90)
+    assert ms is not None and 0.0 < ms < 1000.0

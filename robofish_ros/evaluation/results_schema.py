@@ -7,6 +7,7 @@ renderer reads), so a results file written by another version, cut short or edit
 with one line naming the file, the key and what is wrong, before any section reads it.
 """
 
+import types
 import typing
 from typing import Any, NotRequired, TypedDict
 
@@ -101,7 +102,7 @@ def _kinds(hint) -> tuple[tuple[type, ...], Any]:
     origin = typing.get_origin(hint)
     if origin is NotRequired:
         return _kinds(typing.get_args(hint)[0])
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if origin in (typing.Union, types.UnionType):
         kinds, inner = (), None
         for arg in typing.get_args(hint):
             k, i = _kinds(arg)

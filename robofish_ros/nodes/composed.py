@@ -141,8 +141,16 @@ class Profile:
                     run(msg, info)
             return create(node, msg_type, topic, wrapped, *args, **kwargs)
 
+        self._originals = (publish, create)
         Publisher.publish = timed_publish
         Node.create_subscription = timed_create
+
+    def uninstall(self) -> None:
+        """rclpy's own publish and create_subscription back (subscriptions made meanwhile stay timed)."""
+        from rclpy.node import Node
+        from rclpy.publisher import Publisher
+
+        Publisher.publish, Node.create_subscription = self._originals
 
     def result(self, periods: int) -> dict:
         callbacks = sum(self.callback_s.values())
