@@ -197,18 +197,23 @@ class Stack:
         self.failure: str | None = None
 
     # ------------------------------------------------------------ processes
+    def _popen(self, cmd: list[str], **io) -> subprocess.Popen:
+        """A node's process (or the composed one), its stderr with its stdout.
+
+        A session of its own: Ctrl-C in the terminal reaches the supervisor, which stops the nodes in order;
+        and a node that outlives its supervisor (killed with SIGKILL) gets SIGTERM, never runs on alone.
+        The domain's claim goes with every node: a supervisor killed outright leaves it held until its last
+        node has stopped (their discovery entries then leave with their lease, the episode manager waits)."""
+        return subprocess.Popen(cmd, stderr=subprocess.STDOUT, env=self.env, start_new_session=True,
+                                preexec_fn=die_with_parent,
+                                pass_fds=self.domain_claim.fds() if self.domain_claim else (), **io)
+
     def spawn(self, key: str, node: str, namespace: str, params_file: Path) -> Child:
         log = self.cfg.run_dir / "logs" / f"{key}.log"
         f = open(log, "w")
         cmd = [sys.executable, "-m", f"robofish_ros.nodes.{node}", "--ros-args", "-r", f"__ns:={namespace}",
                "--params-file", str(params_file)]
-        # a session of its own: Ctrl-C in the terminal reaches the supervisor, which stops the nodes in order;
-        # and a node that outlives its supervisor (killed with SIGKILL) gets SIGTERM, never runs on alone
-        # the domain's claim goes with every node: a supervisor killed outright leaves it held until its last
-        # node has stopped (their discovery entries then leave with their lease, the episode manager waits)
-        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self.env, start_new_session=True,
-                                preexec_fn=die_with_parent,
-                                pass_fds=self.domain_claim.fds() if self.domain_claim else ())
+        proc = self._popen(cmd, stdout=f)
         f.close()
         ch = Child(key, proc, log)
         self.children[key] = ch
@@ -236,9 +241,7 @@ class Stack:
             cmd += ["--node", f"{key}={node}@{namespace}"]
         if self.cfg.profile is not None:
             cmd += ["--profile", str(self.cfg.profile)]
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=self.env, text=True,
-                                errors="replace", start_new_session=True, preexec_fn=die_with_parent,
-                                pass_fds=self.domain_claim.fds() if self.domain_claim else ())
+        proc = self._popen(cmd, stdout=subprocess.PIPE, text=True, errors="replace")
         loggers = {_fq(ns, node).strip("/").replace("/", "."): key for key, node, ns in specs}
         self.log_splitter = LogSplitter(proc.stdout, logs / f"{COMPOSED}.log", logs, loggers)
         ch = Child(COMPOSED, proc, logs / f"{COMPOSED}.log")
