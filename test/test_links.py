@@ -80,7 +80,8 @@ def test_fish_dynamics_waits_for_its_inputs_not_only_its_readers(ros):
                       and node.state_pub.get_subscription_count() >= 4), "the readers never matched"
     assert not node.ready()  # its outputs are matched, its inputs have no writer
     waiting = node.unmatched()
-    assert waiting == [f"/{common.TOPIC_STAGE_COMMANDS} (0 of 1 publishers)", f"/{common.TOPIC_FORECAST} (0 of 1 publishers)"]
+    assert waiting == [f"/{common.TOPIC_STAGE_COMMANDS} (0 of 1 publishers matched)",
+                       f"/{common.TOPIC_FORECAST} (0 of 1 publishers matched)"]
 
     peer.create_publisher(Float64MultiArray, common.TOPIC_STAGE_COMMANDS, common.QOS_DATA)
     assert spin_until(rclpy, nodes, lambda: len(node.unmatched()) == 1)
@@ -105,9 +106,55 @@ def test_every_stepping_node_needs_a_writer_on_each_input_of_the_loop(ros, modul
     nodes.append(node)
     # with nobody else on the domain, every need is unmatched: the inputs are those with no publisher yet
     want = {"/" + t for t in inputs}
-    got = {w.split(" ")[0] for w in node.unmatched() if w.endswith("publishers)")}
+    got = {w.split(" ")[0] for w in node.unmatched() if "publishers matched" in w}
     assert got == want
     assert not node.ready()
+
+
+def start_event(**nodes) -> "String":
+    """An episode's start as the manager sends it, naming the fish's nodes in full (roles -> names)."""
+    import json
+
+    from std_msgs.msg import String
+
+    return String(data=json.dumps({"event": "start", "run": "r", "episode": 0, "nodes": nodes}))
+
+
+@pytest.mark.timeout(90)
+def test_a_link_waits_for_its_named_peer_not_for_any_reader(ros):
+    """The CI run of e21c05a stalled at t = 0: the policy's command writer counted two readers (the CPG
+    node's and the recorder's), while the manager reads the commands too; matched with the manager and the
+    recorder it acknowledged, the CPG node's reader not yet matched from its side, and the first command
+    was lost. A reader of another node (here a peer's, as a `ros2 topic echo` or a Foxglove client) does
+    not stand in for the CPG node's; and every compatible reader the graph shows must be matched."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64MultiArray
+
+    from robofish_ros.nodes import common
+    from robofish_ros.nodes.policy import PolicyNode
+
+    rclpy, peer, nodes = ros
+    node = PolicyNode()
+    nodes.append(node)
+    node.join_graph()
+    node._on_event(start_event(cpg="/cpg", episode_manager="/episode_manager", plant="/fish_dynamics",
+                               range_sensor="/range_sensor"))
+
+    def modulation_link():
+        return [w for w in node.unmatched() if w.startswith("/" + common.TOPIC_MODULATION)]
+
+    peer.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, lambda m: None, common.QOS_DATA)
+    assert spin_until(rclpy, nodes, lambda: node.mod_pub.get_subscription_count() >= 1)
+    assert modulation_link() == [f"/{common.TOPIC_MODULATION} (1 of 1 subscriptions matched; /cpg not in the graph)"]
+    # a reader that cannot match (it asks transient-local of a volatile writer) is never waited for
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    peer.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, lambda m: None, latched)
+    cpg = rclpy.create_node("cpg")
+    nodes.append(cpg)
+    cpg.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, lambda m: None, common.QOS_DATA)
+    assert spin_until(rclpy, nodes, lambda: not modulation_link()), modulation_link()
+    assert node.mod_pub.get_subscription_count() == 2
+    assert node.episode is None  # its other links (the tick, the fish's state, ...) still hold the start
 
 
 def test_the_links_module_runs_with_the_ros_tests():

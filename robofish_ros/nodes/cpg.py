@@ -61,14 +61,14 @@ class CPGNode(common.GraphNode):
         self.k = -1
         self.stage_pub = self.create_publisher(Float64MultiArray, common.TOPIC_STAGE_COMMANDS, common.QOS_DATA)
         self.state_pub = self.create_publisher(Float64MultiArray, common.TOPIC_CPG_STATE, common.QOS_DATA)
-        self.need(self.stage_pub, 1)    # fish_dynamics
-        self.need(self.state_pub, 1)  # episode_manager
+        self.need(self.stage_pub, common.PLANT)
+        self.need(self.state_pub, common.MANAGER)
         # inputs: each from one node (need: matched from this end too)
         self.need(self.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, self.on_modulation,
-                                           common.QOS_DATA), 1)  # policy
+                                           common.QOS_DATA), "policy")
         self.need(self.create_subscription(Float64MultiArray, common.TOPIC_JOINT_COMMANDS, self.on_commands,
-                                           common.QOS_DATA), 1)  # policy
-        self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), 1)  # manager
+                                           common.QOS_DATA), "policy")
+        self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), common.MANAGER)
         self.stage_dims = list(zip(COMMANDS_DIMS_LABELS, (4 * self.n_sub + 1, layout.CMD_DIM)))
 
     def warm_up(self):

@@ -79,11 +79,11 @@ class CurrentSource(common.GraphNode):
         self.k_next = -1
         self.fc_pub = self.create_publisher(Float64MultiArray, common.TOPIC_FORECAST, common.QOS_DATA)
         self.cur_pub = self.create_publisher(TwistStamped, common.TOPIC_CURRENT, common.QOS_DATA)
-        self.need(self.fc_pub, 1)  # fish_dynamics
-        self.need(self.cur_pub, 0)
-        self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), 1)  # manager
+        self.need(self.fc_pub, common.PLANT)
+        self.need(self.cur_pub)
+        self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), common.MANAGER)
         self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FISH_STATE, self.on_state,
-                                           common.QOS_DATA), 1)  # fish_dynamics
+                                           common.QOS_DATA), common.PLANT)
         self.fc_dims = [("half-step sample (t_k, t_k + dt/2, ..., t_k+1)", 2 * self.n_sub + 1),
                         ("vx, vy (m/s, world)", 2)]
 

@@ -49,7 +49,7 @@ from . import PLANT_NODES, STEPPING_NODES
 from . import common
 from . import wire
 from .display import FishDisplay, obstacle_markers, pose_stamped
-from .graph_health import SHARED_CHECK_S, WATCHED_RAW, GraphHealth, join_names, stalled_node
+from .graph_health import SHARED_CHECK_S, WATCHED_RAW, GraphHealth, absolute, join_names, stalled_node
 from .schedule import CPG_STATE, FISH_STATE, Episode, Lane, Schedule
 
 # The numeric parameters' ranges: the descriptors declare them, and scripts/run_stack.py's flags
@@ -91,7 +91,12 @@ class FishLane(Lane):
         namespace = join_names(mgr.get_namespace(), name)
         self.goal_stamps: dict[tuple, float] = {}  # (stamp ns, x, y) -> wall time decided
         self.own_goals: deque[tuple] = deque(maxlen=OWN_GOALS_KEPT)  # the samples this node published
-        super().__init__(name, namespace, [join_names(namespace, n) for n in mgr.nodes])
+        # every node a link of the fish may name (common.GraphNode.need), in full: the start event carries it
+        peers = {n: join_names(namespace, n) for n in mgr.nodes}
+        peers.update({common.PLANT: join_names(namespace, mgr.plant), common.MANAGER: mgr.get_fully_qualified_name()})
+        if mgr.recorder:
+            peers[common.RECORDER] = absolute(mgr, mgr.recorder)
+        super().__init__(name, namespace, [join_names(namespace, n) for n in mgr.nodes], peers)
         self.label = name or mgr.get_namespace().strip("/")
 
         def topic(t):
@@ -104,7 +109,7 @@ class FishLane(Lane):
         self.obstacle_pub = mgr.create_publisher(MarkerArray, topic(common.TOPIC_OBSTACLES), common.QOS_LATCHED)
         self.marker_pub = mgr.create_publisher(MarkerArray, topic(common.TOPIC_MARKERS), common.QOS_DISPLAY)
         self.path_pub = mgr.create_publisher(Path, topic(common.TOPIC_PATH), common.QOS_DATA)
-        mgr.need(self.tick_pub, 3)  # policy, cpg, current_source
+        mgr.need(self.tick_pub, *(join_names(namespace, n) for n in ("policy", "cpg", "current_source")))
         mgr.create_subscription(String, topic(common.TOPIC_ACK), lambda m: mgr.on_ack(self, m), common.QOS_DATA)
         # the loop's outputs the manager steps by, each from one node of the fish: matched from this
         # end too (common.GraphNode.need) when that node is one the manager waits for
@@ -113,11 +118,11 @@ class FishLane(Lane):
             sub = mgr.create_subscription(Float64MultiArray, topic(tp),
                                           lambda m, key=key, n=length: mgr.on_state(self, key, n, m), common.QOS_DATA)
             if source in mgr.nodes:
-                mgr.need(sub, 1)
+                mgr.need(sub, join_names(namespace, source))
         sub = mgr.create_subscription(LaserScan, topic(common.TOPIC_SCAN), lambda m: mgr.on_scan(self, m),
                                       common.QOS_DATA)
         if "range_sensor" in mgr.nodes:
-            mgr.need(sub, 1)
+            mgr.need(sub, join_names(namespace, "range_sensor"))
         mgr.create_subscription(PoseStamped, topic(common.TOPIC_GOAL), lambda m: mgr.on_goal(self, m),
                                 common.QOS_INPUT)
         for t in WATCHED_RAW:
@@ -216,6 +221,10 @@ class EpisodeManager(common.GraphNode):
 
     def join_graph(self) -> None:
         """The manager conducts the episodes; it does not take part in them."""
+
+    def peer_names(self) -> dict[str, str]:
+        """The manager's links name its fish's nodes in full; the recorder is the one it waits for."""
+        return {common.RECORDER: absolute(self, self.recorder)} if self.recorder else {}
 
     def warm_up(self) -> None:
         z = np.zeros(1)

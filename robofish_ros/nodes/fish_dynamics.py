@@ -75,13 +75,13 @@ class FishDynamics(common.GraphNode):
         self.odom_pub = self.create_publisher(Odometry, common.TOPIC_ODOM, common.QOS_DATA)
         self.joint_pub = self.create_publisher(JointState, common.TOPIC_JOINTS, common.QOS_DATA)
         self.state_pub = self.create_publisher(Float64MultiArray, common.TOPIC_FISH_STATE, common.QOS_DATA)
-        self.need(self.odom_pub, 1)   # policy
-        self.need(self.joint_pub, 0)  # (users, the recorder)
-        self.need(self.state_pub, 4)  # episode_manager, range_sensor, current_source, policy
+        self.need(self.odom_pub, "policy")
+        self.need(self.joint_pub)  # (users, the recorder)
+        self.need(self.state_pub, common.MANAGER, "range_sensor", "current_source", "policy")
         self.need(self.create_subscription(Float64MultiArray, common.TOPIC_STAGE_COMMANDS, self.on_stage_commands,
-                                           common.QOS_DATA), 1)  # cpg
+                                           common.QOS_DATA), "cpg")
         self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FORECAST, self.on_forecast,
-                                           common.QOS_DATA), 1)  # current_source
+                                           common.QOS_DATA), "current_source")
         self.started = False
 
     def warm_up(self):

@@ -16,9 +16,12 @@ WATCHED_RAW = (common.TOPIC_MODULATION, common.TOPIC_JOINT_COMMANDS, common.TOPI
 SHARED_CHECK_S = 0.5  # wall seconds between looks for another graph with this one's names
 
 
-def join_names(*parts: str) -> str:
-    """Join ROS name parts into an absolute name ('/' + non-empty parts)."""
-    return "/" + "/".join(p.strip("/") for p in parts if p.strip("/"))
+join_names = common.full_name
+
+
+def absolute(node, name: str) -> str:
+    """``name`` (relative to ``node``'s namespace, or absolute) as an absolute name."""
+    return name if name.startswith("/") else join_names(node.get_namespace(), name)
 
 
 def stalled_node(seen: dict[str, int], t_prev: float, t_k: float, task: str, gone: list[str],
@@ -70,7 +73,7 @@ class GraphHealth:
         return [n for lane in self.lanes for n in lane.node_names if n not in have]
 
     def recorder_name(self) -> str:
-        return self.recorder if self.recorder.startswith("/") else join_names(self.node.get_namespace(), self.recorder)
+        return absolute(self.node, self.recorder)
 
     def _endpoints(self, infos) -> set[str]:
         return {join_names(i.node_namespace, i.node_name) for i in infos}

@@ -41,6 +41,11 @@ from .fish_dynamics import received_array, state_array
 NEUTRAL = (0.0, 0.0)  # rad: the tail straight, where a servo holds it with the least torque
 
 
+# the real fish's side of its links (its position controller, its pose and joint drivers): no node of the
+# graph, so a link to it is counted, not named (common.GraphNode.need)
+FISH = "fish"
+
+
 class PlantInterface(common.GraphNode):
     hardware_id = "robofish_external_fish"  # a fish outside the graph, not the simulator
     def __init__(self, **options):
@@ -62,15 +67,15 @@ class PlantInterface(common.GraphNode):
         self.cmd_pub = self.create_publisher(Float64MultiArray, common.TOPIC_POSITION_COMMANDS, common.QOS_INPUT)
         self.odom_pub = self.create_publisher(Odometry, common.TOPIC_ODOM, common.QOS_DATA)
         self.state_pub = self.create_publisher(Float64MultiArray, common.TOPIC_FISH_STATE, common.QOS_DATA)
-        self.need(self.cmd_pub, 1)    # the fish (its position controller)
-        self.need(self.odom_pub, 1)   # policy
-        self.need(self.state_pub, 4)  # episode_manager, range_sensor, current_source, policy
-        self.need(self.create_subscription(PoseStamped, common.TOPIC_POSE, self.on_pose, common.QOS_SENSOR), 1)
-        self.need(self.create_subscription(JointState, common.TOPIC_JOINTS, self.on_joints, common.QOS_SENSOR), 1)
+        self.need(self.cmd_pub, FISH)
+        self.need(self.odom_pub, "policy")
+        self.need(self.state_pub, common.MANAGER, "range_sensor", "current_source", "policy")
+        self.need(self.create_subscription(PoseStamped, common.TOPIC_POSE, self.on_pose, common.QOS_SENSOR), FISH)
+        self.need(self.create_subscription(JointState, common.TOPIC_JOINTS, self.on_joints, common.QOS_SENSOR), FISH)
         self.need(self.create_subscription(Float64MultiArray, common.TOPIC_STAGE_COMMANDS, self.on_stage_commands,
-                                           common.QOS_DATA), 1)  # cpg
+                                           common.QOS_DATA), "cpg")
         self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FORECAST, self.on_forecast,
-                                           common.QOS_DATA), 1)  # current_source
+                                           common.QOS_DATA), "current_source")
         self.dims = [MultiArrayDimension(label=",".join(common.JOINT_NAMES) + " (rad)", size=2, stride=2)]
         self.k, self.t = -1, 0.0
         self.got_forecast = False

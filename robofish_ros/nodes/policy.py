@@ -65,17 +65,17 @@ class PolicyNode(common.GraphNode):
         self._t_exact = None
         self.mod_pub = self.create_publisher(Float64MultiArray, common.TOPIC_MODULATION, common.QOS_DATA)
         self.cmd_pub = self.create_publisher(Float64MultiArray, common.TOPIC_JOINT_COMMANDS, common.QOS_DATA)
-        self.need(self.mod_pub, 1)  # cpg
-        self.need(self.cmd_pub, 1)
-        self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), 1)  # manager
+        self.need(self.mod_pub, "cpg")
+        self.need(self.cmd_pub, "cpg")
+        self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), common.MANAGER)
         # raw: the eight numbers it needs are read from the CDR bytes (wire.odometry_fields), and a
         # scan is deserialized only in the obstacle task, where the observation uses it
         self.need(self.create_subscription(Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_DATA, raw=True),
-                  1)  # fish_dynamics
+                  common.PLANT)
         self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FISH_STATE, self.on_fish,
-                                           common.QOS_DATA), 1)  # fish_dynamics
+                                           common.QOS_DATA), common.PLANT)
         self.need(self.create_subscription(LaserScan, common.TOPIC_SCAN, self.on_scan, common.QOS_DATA, raw=True),
-                  1)  # range_sensor
+                  "range_sensor")
         self.create_subscription(PoseStamped, common.TOPIC_GOAL, self.on_goal, common.QOS_INPUT)
         self.idle = False  # the episode is an open-ended one that follows goal_pose (protocol 'idle')
         self.held_goals: list[tuple[float, float, int]] = []  # goals heard before the first episode: x, y, stamp

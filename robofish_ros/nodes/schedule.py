@@ -54,9 +54,12 @@ class Episode:
 class Lane:
     """One fish: its episode of the current wave and where that episode stands."""
 
-    def __init__(self, name: str, namespace: str, node_names: list[str]):
+    def __init__(self, name: str, namespace: str, node_names: list[str], peers: dict[str, str] | None = None):
         self.name, self.namespace = name, namespace  # name: relative to the manager ('' = the manager's own)
         self.node_names = list(node_names)  # its stepping nodes' full names, in the order of Schedule.nodes
+        # the full name of every role its nodes' links name (their nodes, its plant, the manager, the
+        # recorder): in the start event, so a node waits for those readers and writers by name
+        self.peers = dict(peers or {})
         self.clear(None)
 
     def clear(self, episode: Episode | None) -> None:
@@ -134,7 +137,7 @@ def start_event(s: "Schedule", lane: Lane) -> dict:
             "seed": s.start_fields.get("seed"), "task": ep.task, "group": ep.group, "noise_seed": ep.noise_seed,
             "direct": s.direct, "policy": s.start_fields.get("policy"), "control_period": s.period,
             "real_time_factor": s.rtf, "max_steps": lane.max_steps, "time_offset_ns": s.offset_ns,
-            "fish": lane.namespace, "scenario": lane.scenario}
+            "fish": lane.namespace, "nodes": lane.peers, "scenario": lane.scenario}
 
 
 def period_outcome(s: "Schedule", lane: Lane, S, INP) -> str | None:
