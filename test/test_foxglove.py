@@ -626,18 +626,13 @@ def test_a_goal_published_from_foxglove_steers_the_fish(tmp_path):
         async with connect(url) as ws:
             client = Client(ws)
             await client.pump(lambda f: "/odom" in client.channels, 60)
-            # the goal goes to a running loop (12 s simulated in, the fish on its way to the idle target): what
-            # this checks is the panel's message reaching the policy. A goal at the episode's start is
-            # test_goals' (and a goal event between the start's acknowledgements was once seen to stall the
-            # real-time loop in its first period: an open defect, docs/failures.md)
-            await asyncio.sleep(3.0)
             await _advertise(ws, [{"id": 7, "topic": "/goal_pose", "encoding": "cdr",
                                    "schemaName": "geometry_msgs/msg/PoseStamped"}])
             await asyncio.sleep(0.3)
             await _client_message(ws, 7, b"\x00\x01\x00\x00garbage")  # not a PoseStamped
             status = await client.pump(lambda f: isinstance(f, dict) and f.get("op") == "status" and f, 10)
             await _client_message(ws, 7, _goal_cdr(1.0, -2.5))
-            await asyncio.sleep(8.0)  # 32 s simulated: the goal is at most about 4 m away
+            await asyncio.sleep(8.0)  # 32 s simulated: the goal is 2.7 m away
             return status["message"]
 
     try:
