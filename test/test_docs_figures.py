@@ -141,7 +141,7 @@ NOT_MEASURED = {
                     "5 ×",  # five seeds times --num-fish
                     "90 %", "95 %"},  # the thresholds whose times are logged
     "currents.md": {"0.20 m/s", "0.25 m/s", "30 s"},  # protocol and training-water parameters
-    "failures.md": {"0.5 s", "1 s", "2 s", "3 s", "5 s", "10 s", "30 s", "50 ms"},  # timeouts and patience
+    "failures.md": {"0.5 s", "1 s", "2 s", "3 s", "5 s", "10 s", "30 s", "50 ms", "20 s"},  # timeouts and patience; Fast DDS's default lease
     "foxglove.md": {"0.1 s",  # the bridge's reaction to a subscription change (a bound it waits for)
                     "10 %"},  # the bridge's CPU aim
     "graph.md": {"180 s"},  # startup_timeout
