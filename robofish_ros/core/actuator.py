@@ -57,7 +57,8 @@ import math
 from numba import njit
 
 from . import params
-from .joint_load import drag_torques, joint_torques_moving
+from .dynamics import link_forces, link_trig
+from .joint_load import drag_moments, drag_torques, load_of
 
 SMOOTH_MAX_POWER = 8.0
 
@@ -191,11 +192,21 @@ def servo_torques(u, v, r, du, dv, dr, th1, th2, w1, w2, c1, c2, dc1, dc2, ddc1,
     ``limit_torque(tau_req_j, w_j)``, and the links accelerate by the mass matrix M of the tail:
     acc = a_des + M^-1 (tau - tau_req). Below the knee acc = a_des exactly (and a servo on its command,
     th = c, w = c', keeps to it to the bit)."""
+    trig = link_trig(th1, th2)
+    drag = drag_moments(trig, link_forces(u, v, r, w1, w2, trig, P), P)
+    return servo_torques_of(u, v, du, dv, dr, r, trig, drag, th1, th2, w1, w2, c1, c2, dc1, dc2, ddc1, ddc2, P)
+
+
+@njit(cache=True)
+def servo_torques_of(u, v, du, dv, dr, r, trig, drag, th1, th2, w1, w2, c1, c2, dc1, dc2, ddc1, ddc2, P):
+    """:func:`servo_torques` with the links' trigonometry (``dynamics.link_trig``) and their drag's moments
+    about the joints (``joint_load.drag_moments``) at these angles and speeds given: what body_rhs has
+    computed for the tail's forces already."""
     tp, tv = P[params.P_TAU_SERVO], P[params.P_TAU_SERVO_SPEED]
     a1 = ddc1 + ((dc1 - (th1 - c1) / tp) - w1) / tv
     a2 = ddc2 + ((dc2 - (th2 - c2) / tp) - w2) / tv
     jr = P[params.P_ROTOR_INERTIA]
-    q1, q2 = joint_torques_moving(u, v, r, du, dv, dr, th1, th2, w1, w2, a1, a2, P)
+    q1, q2 = load_of(u, v, du, dv, dr, r, trig, drag[0], drag[1], w1, w2, a1, a2, P)
     q1 += jr * a1
     q2 += jr * a2
     t1, t2 = limit_torque(q1, w1, P), limit_torque(q2, w2, P)
@@ -203,8 +214,9 @@ def servo_torques(u, v, r, du, dv, dr, th1, th2, w1, w2, c1, c2, dc1, dc2, ddc1,
         return t1, t2, a1, a2, False
     # M's columns: the torques of unit accelerations with every velocity zero (drag and the velocity
     # terms vanish exactly there), the rotors on the diagonal
-    m11, m21 = joint_torques_moving(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, th1, th2, 0.0, 0.0, 1.0, 0.0, P)
-    m12, m22 = joint_torques_moving(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, th1, th2, 0.0, 0.0, 0.0, 1.0, P)
+    d1, d2 = drag_moments(trig, link_forces(0.0, 0.0, 0.0, 0.0, 0.0, trig, P), P)
+    m11, m21 = load_of(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, trig, d1, d2, 0.0, 0.0, 1.0, 0.0, P)
+    m12, m22 = load_of(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, trig, d1, d2, 0.0, 0.0, 0.0, 1.0, P)
     m11 += jr
     m22 += jr
     det = m11 * m22 - m12 * m21

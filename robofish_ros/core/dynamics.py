@@ -27,16 +27,31 @@ from numba import njit
 
 from . import params
 @njit(cache=True)
-def tail_points(th1, th2, P):
-    """Body-frame link centres, joint 2 and tail tip: (c1x, c1y, c2x, c2y, tipx, tipy)."""
+def link_trig(th1, th2):
+    """(sin phi_1, cos phi_1, sin phi_2, cos phi_2) of the absolute link angles phi_1 = th1, phi_2 = th1 +
+    th2: all the trigonometry the tail's functions read. One body_rhs stage computes it once and hands it
+    to each (the *_of functions); the values are those each computed itself before, so the bits are too."""
+    p2 = th1 + th2
+    return math.sin(th1), math.cos(th1), math.sin(p2), math.cos(p2)
+
+
+@njit(cache=True)
+def tail_points_of(trig, P):
+    """:func:`tail_points` from :func:`link_trig`'s values."""
+    s1, k1, s2, k2 = trig
     a, L1, L2 = P[params.P_A_JOINT], P[params.P_L1], P[params.P_L2]
-    p1, p2 = th1, th1 + th2
-    t1x, t1y = -math.cos(p1), math.sin(p1)
-    t2x, t2y = -math.cos(p2), math.sin(p2)
+    t1x, t1y = -k1, s1
+    t2x, t2y = -k2, s2
     j2x, j2y = -a + L1 * t1x, L1 * t1y
     return (-a + 0.5 * L1 * t1x, 0.5 * L1 * t1y,
             j2x + 0.5 * L2 * t2x, j2y + 0.5 * L2 * t2y,
             j2x + L2 * t2x, j2y + L2 * t2y)
+
+
+@njit(cache=True)
+def tail_points(th1, th2, P):
+    """Body-frame link centres, joint 2 and tail tip: (c1x, c1y, c2x, c2y, tipx, tipy)."""
+    return tail_points_of(link_trig(th1, th2), P)
 
 
 @njit(cache=True)
@@ -58,16 +73,22 @@ def hull_points_body(TH, P):
 
 
 @njit(cache=True)
-def tip_lateral_velocity(th1, th2, dth1, dth2, P):
-    """Body-frame lateral velocity of the tail tip due to joint motion (y component of p_dot)."""
-    p1, p2 = th1, th1 + th2
-    return P[params.P_L1] * math.cos(p1) * dth1 + P[params.P_L2] * math.cos(p2) * (dth1 + dth2)
+def tip_lateral_velocity_of(trig, dth1, dth2, P):
+    """:func:`tip_lateral_velocity` from :func:`link_trig`'s values."""
+    return P[params.P_L1] * trig[1] * dth1 + P[params.P_L2] * trig[3] * (dth1 + dth2)
 
 
 @njit(cache=True)
-def _link_force(u, v, r, cx, cy, cdx, cdy, phi, area, P):
-    tx, ty = -math.cos(phi), math.sin(phi)
-    nx, ny = math.sin(phi), math.cos(phi)
+def tip_lateral_velocity(th1, th2, dth1, dth2, P):
+    """Body-frame lateral velocity of the tail tip due to joint motion (y component of p_dot)."""
+    return tip_lateral_velocity_of(link_trig(th1, th2), dth1, dth2, P)
+
+
+@njit(cache=True)
+def _link_force_of(u, v, r, cx, cy, cdx, cdy, sn, cs, area, P):
+    """A link's drag (eqs. 10-12) with its angle phi given as sin phi, cos phi."""
+    tx, ty = -cs, sn
+    nx, ny = sn, cs
     vx = u - r * cy + cdx
     vy = v + r * cx + cdy
     vt = vx * tx + vy * ty
@@ -79,26 +100,46 @@ def _link_force(u, v, r, cx, cy, cdx, cdy, phi, area, P):
 
 
 @njit(cache=True)
-def tail_forces(u, v, r, th1, th2, dth1, dth2, P):
-    """tau_hyd = (X, Y, N) of eq. 13 from the two links (body frame, about the CoM)."""
+def _link_force(u, v, r, cx, cy, cdx, cdy, phi, area, P):
+    return _link_force_of(u, v, r, cx, cy, cdx, cdy, math.sin(phi), math.cos(phi), area, P)
+
+
+@njit(cache=True)
+def link_forces(u, v, r, dth1, dth2, trig, P):
+    """The links' centres and drag (eqs. 9-12) at joint rates dth, body velocity relative to the water u,
+    v, r, the angles as :func:`link_trig`'s values: (c1x, c1y, c2x, c2y, f1x, f1y, f2x, f2y), body frame.
+    What eq. 13 sums (:func:`tail_forces_of`) and what the joints carry (joint_load.drag_moments)."""
+    s1, k1, s2, k2 = trig
     a, L1, L2 = P[params.P_A_JOINT], P[params.P_L1], P[params.P_L2]
-    p1, p2 = th1, th1 + th2
     dp1, dp2 = dth1, dth1 + dth2
-    n1x, n1y = math.sin(p1), math.cos(p1)
-    n2x, n2y = math.sin(p2), math.cos(p2)
-    t1x, t1y = -math.cos(p1), math.sin(p1)
-    t2x, t2y = -math.cos(p2), math.sin(p2)
+    n1x, n1y = s1, k1
+    n2x, n2y = s2, k2
+    t1x, t1y = -k1, s1
+    t2x, t2y = -k2, s2
     c1x, c1y = -a + 0.5 * L1 * t1x, 0.5 * L1 * t1y
     c2x, c2y = -a + L1 * t1x + 0.5 * L2 * t2x, L1 * t1y + 0.5 * L2 * t2y
     c1dx, c1dy = 0.5 * L1 * n1x * dp1, 0.5 * L1 * n1y * dp1
     c2dx = L1 * n1x * dp1 + 0.5 * L2 * n2x * dp2
     c2dy = L1 * n1y * dp1 + 0.5 * L2 * n2y * dp2
-    f1x, f1y = _link_force(u, v, r, c1x, c1y, c1dx, c1dy, p1, P[params.P_AREA1], P)
-    f2x, f2y = _link_force(u, v, r, c2x, c2y, c2dx, c2dy, p2, P[params.P_AREA2], P)
+    f1x, f1y = _link_force_of(u, v, r, c1x, c1y, c1dx, c1dy, s1, k1, P[params.P_AREA1], P)
+    f2x, f2y = _link_force_of(u, v, r, c2x, c2y, c2dx, c2dy, s2, k2, P[params.P_AREA2], P)
+    return c1x, c1y, c2x, c2y, f1x, f1y, f2x, f2y
+
+
+@njit(cache=True)
+def tail_forces_of(links):
+    """tau_hyd = (X, Y, N) of eq. 13 from :func:`link_forces`' centres and forces."""
+    c1x, c1y, c2x, c2y, f1x, f1y, f2x, f2y = links
     X = f1x + f2x
     Y = f1y + f2y
     N = (c1x * f1y - c1y * f1x) + (c2x * f2y - c2y * f2x)
     return X, Y, N
+
+
+@njit(cache=True)
+def tail_forces(u, v, r, th1, th2, dth1, dth2, P):
+    """tau_hyd = (X, Y, N) of eq. 13 from the two links (body frame, about the CoM)."""
+    return tail_forces_of(link_forces(u, v, r, dth1, dth2, link_trig(th1, th2), P))
 
 
 @njit(cache=True)

@@ -20,10 +20,11 @@ from numba import njit, prange
 
 from . import layout
 from . import params
-from .actuator import servo_torques, servos_direct, servos_follow
+from .actuator import servo_torques_of, servos_direct, servos_follow
 from .cpg import cpg_derivatives
 from .currents import current_velocity
-from .dynamics import body_acceleration, tail_forces, tail_points, tip_lateral_velocity
+from .dynamics import body_acceleration, link_forces, link_trig, tail_forces_of, tail_points_of, tip_lateral_velocity_of
+from .joint_load import drag_moments
 
 FLAG_DAMPING, FLAG_TAIL, FLAG_CURRENT = 1, 2, 4
 FLAGS_ALL = FLAG_DAMPING | FLAG_TAIL | FLAG_CURRENT
@@ -82,9 +83,15 @@ def body_rhs(s, c, mode, cx, cy, P, flags, ds):
     (NaN and False otherwise)."""
     th1, th2, dth1, dth2 = servo_kinematics(s, c, mode, P, ds)
     psi, u, v, r = s[layout.PSI], s[layout.U], s[layout.V], s[layout.R]
+    # the links' trigonometry and drag, once: the tail's force on the body, the servos' load and the
+    # tail filters all read them (each computed its own before, to the same bits)
+    trig = link_trig(th1, th2)
+    torque_limited = P[params.P_ACT_ON] == 2.0
+    links = link_forces(u, v, r, dth1, dth2, trig, P) if flags & FLAG_TAIL or torque_limited else \
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     X = Y = N = 0.0
     if flags & FLAG_TAIL:
-        X, Y, N = tail_forces(u, v, r, th1, th2, dth1, dth2, P)
+        X, Y, N = tail_forces_of(links)
     du, dv, dr = body_acceleration(u, v, r, X, Y, N, P, (flags & FLAG_DAMPING) != 0)
     if not (flags & FLAG_CURRENT):
         cx = cy = 0.0
@@ -97,10 +104,11 @@ def body_rhs(s, c, mode, cx, cy, P, flags, ds):
     ds[layout.FOLLOWED_RATE1] = ds[layout.FOLLOWED_RATE2] = ds[layout.FOLLOWING] = 0.0  # set between periods
     tau1 = tau2 = math.nan
     saturated = False
-    if P[params.P_ACT_ON] == 2.0:
-        tau1, tau2, a1, a2, saturated = servo_torques(u, v, r, du, dv, dr, th1, th2, dth1, dth2,
-                                                      c[layout.CMD_C1], c[layout.CMD_C2], c[layout.CMD_DC1],
-                                                      c[layout.CMD_DC2], c[layout.CMD_DDC1], c[layout.CMD_DDC2], P)
+    if torque_limited:
+        tau1, tau2, a1, a2, saturated = servo_torques_of(u, v, du, dv, dr, r, trig, drag_moments(trig, links, P),
+                                                         th1, th2, dth1, dth2, c[layout.CMD_C1], c[layout.CMD_C2],
+                                                         c[layout.CMD_DC1], c[layout.CMD_DC2], c[layout.CMD_DDC1],
+                                                         c[layout.CMD_DDC2], P)
         if mode == layout.MODE_DIRECT:
             ds[layout.SERVO1], ds[layout.SERVO2] = dth1, dth2
             ds[layout.SERVO_RATE1], ds[layout.SERVO_RATE2] = a1, a2
@@ -109,9 +117,8 @@ def body_rhs(s, c, mode, cx, cy, P, flags, ds):
             ds[layout.SERVO_RATE1] = a1 - c[layout.CMD_DDC1]
             ds[layout.SERVO_RATE2] = a2 - c[layout.CMD_DDC2]
     # observation filters and the energy integral: they read the servo angles
-    pts = tail_points(th1, th2, P)
-    ytip = pts[5]
-    vtip = tip_lateral_velocity(th1, th2, dth1, dth2, P)
+    ytip = tail_points_of(trig, P)[5]
+    vtip = tip_lateral_velocity_of(trig, dth1, dth2, P)
     ds[layout.YDOT_LP] = (vtip - s[layout.YDOT_LP]) / P[params.P_TAU_YDOT]
     te = P[params.P_TAU_EST]
     dev = ytip - s[layout.TIP_MEAN]

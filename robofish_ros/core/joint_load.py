@@ -47,7 +47,7 @@ import math
 from numba import njit
 
 from . import params
-from .dynamics import _link_force
+from .dynamics import link_forces, link_trig
 
 
 @njit(cache=True)
@@ -56,14 +56,16 @@ def _cross(ax, ay, bx, by):
 
 
 @njit(cache=True)
-def _links(p1, p2, P):
-    """The tail's geometry in the body frame at absolute link angles p1, p2: the link directions t_i,
-    their normals n_i, joint 1's x (J_1 = (-a, 0)), joint 2 and the link centres c_i."""
+def _links(trig, P):
+    """The tail's geometry in the body frame at absolute link angles given as ``dynamics.link_trig``'s
+    values: the link directions t_i, their normals n_i, joint 1's x (J_1 = (-a, 0)), joint 2 and the
+    link centres c_i."""
+    s1, k1, s2, k2 = trig
     a, L1, L2 = P[params.P_A_JOINT], P[params.P_L1], P[params.P_L2]
-    t1x, t1y = -math.cos(p1), math.sin(p1)
-    t2x, t2y = -math.cos(p2), math.sin(p2)
-    n1x, n1y = math.sin(p1), math.cos(p1)
-    n2x, n2y = math.sin(p2), math.cos(p2)
+    t1x, t1y = -k1, s1
+    t2x, t2y = -k2, s2
+    n1x, n1y = s1, k1
+    n2x, n2y = s2, k2
     j1x = -a
     j2x, j2y = j1x + L1 * t1x, L1 * t1y
     c1x, c1y = j1x + 0.5 * L1 * t1x, 0.5 * L1 * t1y
@@ -72,21 +74,25 @@ def _links(p1, p2, P):
 
 
 @njit(cache=True)
-def drag_torques(u, v, r, th1, th2, dth1, dth2, P):
-    """(M_1, M_2), N m, theta sense: the moment of the links' drag (eqs. 10-12, exactly as
-    ``tail_forces`` computes it) about joints 1 and 2, body velocity relative to the water u, v, r."""
-    L1, L2 = P[params.P_L1], P[params.P_L2]
-    p1, p2 = th1, th1 + th2
-    dp1, dp2 = dth1, dth1 + dth2
-    t1x, t1y, t2x, t2y, n1x, n1y, n2x, n2y, j1x, j2x, j2y, c1x, c1y, c2x, c2y = _links(p1, p2, P)
-    c1dx, c1dy = 0.5 * L1 * n1x * dp1, 0.5 * L1 * n1y * dp1
-    c2dx = L1 * n1x * dp1 + 0.5 * L2 * n2x * dp2
-    c2dy = L1 * n1y * dp1 + 0.5 * L2 * n2y * dp2
-    f1x, f1y = _link_force(u, v, r, c1x, c1y, c1dx, c1dy, p1, P[params.P_AREA1], P)
-    f2x, f2y = _link_force(u, v, r, c2x, c2y, c2dx, c2dy, p2, P[params.P_AREA2], P)
+def drag_moments(trig, links, P):
+    """(M_1, M_2), N m, theta sense: the moments about joints 1 and 2 of the links' drag as
+    ``dynamics.link_forces`` gives it (``links``), the angles as ``dynamics.link_trig``'s values."""
+    a, L1 = P[params.P_A_JOINT], P[params.P_L1]
+    s1, k1 = trig[0], trig[1]
+    c1x, c1y, c2x, c2y, f1x, f1y, f2x, f2y = links
+    j1x = -a
+    j2x, j2y = j1x + L1 * -k1, L1 * s1
     m2 = _cross(c2x - j2x, c2y - j2y, f2x, f2y)
     m1 = _cross(c1x - j1x, c1y, f1x, f1y) + _cross(c2x - j1x, c2y, f2x, f2y)
     return m1, m2
+
+
+@njit(cache=True)
+def drag_torques(u, v, r, th1, th2, dth1, dth2, P):
+    """(M_1, M_2), N m, theta sense: the moment of the links' drag (eqs. 10-12, exactly as
+    ``tail_forces`` computes it) about joints 1 and 2, body velocity relative to the water u, v, r."""
+    trig = link_trig(th1, th2)
+    return drag_moments(trig, link_forces(u, v, r, dth1, dth2, trig, P), P)
 
 
 @njit(cache=True)
@@ -94,7 +100,9 @@ def joint_torques(u, v, r, th1, th2, dth1, dth2, ddth1, ddth2, P):
     """(tau_1, tau_2), N m, in the theta sense: what joints 1 and 2 must deliver against the drag
     of eqs. 10-12 (body velocity relative to the water u, v, r) and the links' inertia, the body frame
     taken as inertial (no acceleration, no rotation: the load of the links alone)."""
-    return _load(u, v, r, 0.0, 0.0, 0.0, 0.0, th1, th2, dth1, dth2, ddth1, ddth2, P)
+    trig = link_trig(th1, th2)
+    d1, d2 = drag_torques(u, v, r, th1, th2, dth1, dth2, P)
+    return load_of(u, v, 0.0, 0.0, 0.0, 0.0, trig, d1, d2, dth1, dth2, ddth1, ddth2, P)
 
 
 @njit(cache=True)
@@ -102,19 +110,21 @@ def joint_torques_moving(u, v, r, du, dv, dr, th1, th2, dth1, dth2, ddth1, ddth2
     """(tau_1, tau_2), N m, theta sense: the whole load of joints 1 and 2 -- the links' drag (body
     velocity relative to the water u, v, r), their inertia under joint accelerations ddth, and the
     body's own motion under them (accelerations du, dv, dr; module docstring)."""
-    return _load(u, v, r, du, dv, dr, r, th1, th2, dth1, dth2, ddth1, ddth2, P)
+    trig = link_trig(th1, th2)
+    d1, d2 = drag_torques(u, v, r, th1, th2, dth1, dth2, P)
+    return load_of(u, v, du, dv, dr, r, trig, d1, d2, dth1, dth2, ddth1, ddth2, P)
 
 
 @njit(cache=True)
-def _load(u, v, r, du, dv, dr, rf, th1, th2, dth1, dth2, ddth1, ddth2, P):
-    """The joints' load: the drag at body velocity u, v, r relative to the water, the links' inertia in
-    a body frame accelerating at du, dv (its origin) and dr, turning at rf (r, or 0 for the links alone)."""
+def load_of(u, v, du, dv, dr, rf, trig, d1, d2, dth1, dth2, ddth1, ddth2, P):
+    """The joints' load: the drag's moments d1, d2 (:func:`drag_moments`), the links' inertia in a body
+    frame moving at u, v relative to the water, accelerating at du, dv (its origin) and dr, turning at rf
+    (its yaw rate r, or 0 for the links alone); the angles as ``dynamics.link_trig``'s values."""
     L1, L2 = P[params.P_L1], P[params.P_L2]
     m1, m2 = P[params.P_LINK1_MASS], P[params.P_LINK2_MASS]
-    p1, p2 = th1, th1 + th2
     dp1, dp2 = dth1, dth1 + dth2
     ddp1, ddp2 = ddth1, ddth1 + ddth2
-    t1x, t1y, t2x, t2y, n1x, n1y, n2x, n2y, j1x, j2x, j2y, c1x, c1y, c2x, c2y = _links(p1, p2, P)
+    t1x, t1y, t2x, t2y, n1x, n1y, n2x, n2y, j1x, j2x, j2y, c1x, c1y, c2x, c2y = _links(trig, P)
     # link-centre velocities and accelerations relative to the body frame
     v1x, v1y = 0.5 * L1 * n1x * dp1, 0.5 * L1 * n1y * dp1
     v2x = L1 * n1x * dp1 + 0.5 * L2 * n2x * dp2
@@ -131,7 +141,6 @@ def _load(u, v, r, du, dv, dr, rf, th1, th2, dth1, dth2, ddth1, ddth2, P):
     a2x += ox - dr * c2y - rf * rf * c2x - 2.0 * rf * v2y
     a2y += oy + dr * c2x - rf * rf * c2y + 2.0 * rf * v2x
     i1, i2 = m1 * L1 * L1 / 12.0, m2 * L2 * L2 / 12.0
-    d1, d2 = drag_torques(u, v, r, th1, th2, dth1, dth2, P)
     # absolute angular accelerations in the theta sense: phi_i'' - r'
     tau2 = d2 - m2 * _cross(c2x - j2x, c2y - j2y, a2x, a2y) + i2 * (ddp2 - dr)
     tau1 = (d1 - m1 * _cross(c1x - j1x, c1y, a1x, a1y) - m2 * _cross(c2x - j1x, c2y, a2x, a2y)
