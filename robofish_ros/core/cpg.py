@@ -64,10 +64,34 @@ def joint_saturation_curvature(x, P):
 
 
 @njit(cache=True)
+def joint_saturation_all(x, P):
+    """(sat(x), sat'(x), sat''(x)) with one tanh: :func:`joint_saturation` and
+    :func:`joint_saturation_curvature` at once, to the same bits."""
+    knee = P[params.P_JOINT_KNEE]
+    ax = abs(x)
+    if ax <= knee:
+        return x, 1.0, 0.0
+    w = P[params.P_JOINT_LIMIT] - knee
+    t = math.tanh((ax - knee) / w)
+    return math.copysign(knee + w * t, x), 1.0 - t * t, -math.copysign(2.0 * t * (1.0 - t * t) / w, x)
+
+
+@njit(cache=True)
+def _of_four(k, a0, a1, a2, a3):
+    """The k-th of four values (k = 2 j + side: joint j, side 0 left, 1 right), without an array."""
+    if k < 2:
+        return a0 if k == 0 else a1
+    return a2 if k == 2 else a3
+
+
+@njit(cache=True)
 def cpg_derivatives(s, lam, kappa, P, ds):
     """Write d/dt of the 12 CPG and 2 SN states into ds; return the joint commands
     (theta1, theta2, dtheta1, dtheta2, ddtheta1, ddtheta2): eq. 14's angles, their rates and their
-    second derivatives along the flow (the feed-forward of the torque-limited servo, core/actuator.py)."""
+    second derivatives along the flow (the feed-forward of the torque-limited servo, core/actuator.py).
+
+    exp(CIN) of each of the four CINs is taken once: the EINs (eq. 17) of both joints' sides, the
+    coupling of joint 2 to joint 1 (eq. 20) and the EINs' rates all read it."""
     A = P[params.P_AMP]
     tau = P[params.P_TAU0] / kappa
     half = 0.5 * A
@@ -83,22 +107,27 @@ def cpg_derivatives(s, lam, kappa, P, ds):
             ds[layout.SN_L + side] = (-x + rho * inp) * kappa / P[params.P_TAU_RES]
         else:
             ds[layout.SN_L + side] = -x * kappa / P[params.P_TAU_REC]
+    # exp(CIN) and EIN (eq. 17) of joint j's side i, k = 2 j + i
+    z0, z1 = math.exp(s[layout.CPG0]), math.exp(s[layout.CPG0 + 3])
+    z2, z3 = math.exp(s[layout.CPG0 + 6]), math.exp(s[layout.CPG0 + 9])
+    e0, e1 = A / (1.0 + z0) - 0.5 * A, A / (1.0 + z1) - 0.5 * A
+    e2, e3 = A / (1.0 + z2) - 0.5 * A, A / (1.0 + z3) - 0.5 * A
     th1 = th2 = dth1 = dth2 = 0.0
-    y_1 = y_2 = dy_1 = dy_2 = 0.0
+    dy_1 = dy_2 = 0.0
+    slope_1 = slope_2 = curv_1 = curv_2 = 0.0
     for j in range(2):
         base = layout.CPG0 + 6 * j
         yj = 0.0
         dyj = 0.0
         for side in range(2):
             o = base + 3 * side
-            oc = base + 3 * (1 - side)
             cin, lin, mn = s[o], s[o + 1], s[o + 2]
-            e = ein(s[oc], A)
+            e = _of_four(2 * j + 1 - side, e0, e1, e2, e3)  # the contralateral EIN
             lin_in = P[params.P_W_EL] * e
             if j == 1:
-                e1 = ein(s[layout.CPG0 + 3 * (1 - side)], A)
+                e_1 = _of_four(1 - side, e0, e1, e2, e3)
                 lin1 = s[layout.CPG0 + 3 * side + 1]
-                lin_in += P[params.P_K_C] * half * (P[params.P_W_LR] * lin1 / P[params.P_LIN_REF] + P[params.P_W_RL] * e1 / half)
+                lin_in += P[params.P_K_C] * half * (P[params.P_W_LR] * lin1 / P[params.P_LIN_REF] + P[params.P_W_RL] * e_1 / half)
             dcin = (-cin + P[params.P_W_EC] * e - P[params.P_W_LC] * lin) / tau
             dlin = (-lin + lin_in) / tau
             dmn = (-mn + P[params.P_BETA] * A + P[params.P_W_EM] * e + P[params.P_W_SM] * s[layout.SN_L + side]) / tau
@@ -107,15 +136,13 @@ def cpg_derivatives(s, lam, kappa, P, ds):
             if mn > 0.0:
                 yj += sgn * mn
                 dyj += sgn * dmn
-        if j == 0:
-            y_1, dy_1 = yj, dyj
-        else:
-            y_2, dy_2 = yj, dyj
         d = P[params.P_DELTA1] if j == 0 else P[params.P_DELTA2]
-        th, slope = joint_saturation(d * yj, P)
+        th, slope, curv = joint_saturation_all(d * yj, P)
         if j == 0:
+            dy_1, slope_1, curv_1 = dyj, slope, curv
             th1, dth1 = th, slope * d * dyj
         else:
+            dy_2, slope_2, curv_2 = dyj, slope, curv
             th2, dth2 = th, slope * d * dyj
     # second derivatives, once every first derivative is known: MN'' = (-MN' + w_em EIN' + w_sm SN') / tau,
     # EIN' = -A z / (1 + z)^2 CIN_contra' (z = exp(CIN_contra)), y'' from the MNs above zero
@@ -127,14 +154,13 @@ def cpg_derivatives(s, lam, kappa, P, ds):
             o = base + 3 * side
             oc = base + 3 * (1 - side)
             if s[o + 2] > 0.0:
-                z = math.exp(s[oc])
+                z = _of_four(2 * j + 1 - side, z0, z1, z2, z3)
                 de = -A * z / ((1.0 + z) * (1.0 + z)) * ds[oc]
                 ddmn = (-ds[o + 2] + P[params.P_W_EM] * de + P[params.P_W_SM] * ds[layout.SN_L + side]) / tau
                 ddy += ddmn if side == 0 else -ddmn
         d = P[params.P_DELTA1] if j == 0 else P[params.P_DELTA2]
-        yj, dyj = (y_1, dy_1) if j == 0 else (y_2, dy_2)
-        _, slope = joint_saturation(d * yj, P)
-        dd = joint_saturation_curvature(d * yj, P) * (d * dyj) ** 2 + slope * d * ddy
+        dyj, slope, curv = (dy_1, slope_1, curv_1) if j == 0 else (dy_2, slope_2, curv_2)
+        dd = curv * (d * dyj) ** 2 + slope * d * ddy
         if j == 0:
             ddth1 = dd
         else:

@@ -42,7 +42,6 @@ speed against :func:`drag_torques` with the body at rest.
 
 from __future__ import annotations
 
-import math
 
 from numba import njit
 
