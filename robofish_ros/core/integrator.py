@@ -167,16 +167,26 @@ def rk4_step(s, t, dt, inp, cp, P, flags, out, k1, k2, k3, k4, tmp):
 # processes it is the node graph.
 
 @njit(cache=True)
+def _stages(s, W):
+    """The RK4 stages k1..k4 (zeroed) and the stage state (a copy of s) in the rows of the work array W
+    (5, STATE_DIM): one allocation for a fish's period where each side made five of its own."""
+    for i in range(layout.STATE_DIM):
+        W[0, i] = W[1, i] = W[2, i] = W[3, i] = 0.0
+        W[4, i] = s[i]
+    return W[0], W[1], W[2], W[3], W[4]
+
+
+@njit(cache=True)
 def cpg_advance_one(s, dt, n_steps, inp, P, K):
     """In place on the controller side of s: n_steps RK4 steps. K (4 n_steps + 1, CMD_DIM) receives the
     joint commands at every RK4 stage (row 4 j + stage; offsets 0, dt/2, dt/2, dt) and, in its last row,
     at the state the period ends in."""
-    n = layout.STATE_DIM
-    k1 = np.zeros(n)
-    k2 = np.zeros(n)
-    k3 = np.zeros(n)
-    k4 = np.zeros(n)
-    tmp = s.copy()
+    _cpg_advance(s, dt, n_steps, inp, P, K, np.empty((5, layout.STATE_DIM)))
+
+
+@njit(cache=True)
+def _cpg_advance(s, dt, n_steps, inp, P, K, W):
+    k1, k2, k3, k4, tmp = _stages(s, W)
     a, b = layout.CPG_SIDE_START, layout.CPG_SIDE_END
     for j in range(n_steps):
         r = 4 * j
@@ -272,16 +282,16 @@ def body_advance_one(s, t0, dt, n_steps, K, F, P, flags, mode):
     (current_forecast_one), ``mode`` the episode's (``layout.MODE_*``). A step in which a torque-limited
     servo saturates at any stage is taken again in ``fish.joint_actuator.saturated_substeps`` substeps.
     Returns the new time."""
-    n = layout.STATE_DIM
-    k1 = np.zeros(n)
-    k2 = np.zeros(n)
-    k3 = np.zeros(n)
-    k4 = np.zeros(n)
+    return _body_advance(s, t0, dt, n_steps, K, F, P, flags, mode, np.empty((5, layout.STATE_DIM)))
+
+
+@njit(cache=True)
+def _body_advance(s, t0, dt, n_steps, K, F, P, flags, mode, W):
     m = int(P[params.P_ACT_SUBSTEPS])
     follow = P[params.P_ACT_ON] == 2.0 and mode != layout.MODE_DIRECT
     if follow:
         _keep_servo_speed(s, K[0])
-    tmp = s.copy()
+    k1, k2, k3, k4, tmp = _stages(s, W)
     t = t0
     for j in range(n_steps):
         f0, fh, f1 = 2 * j, 2 * j + 1, 2 * j + 2
@@ -327,9 +337,10 @@ def _keep_servo_speed(s, c):
 def _advance_one(s, t0, dt, n_steps, inp, cp, P, flags):
     K = np.empty((4 * n_steps + 1, layout.CMD_DIM))
     F = np.empty((2 * n_steps + 1, 2))
-    cpg_advance_one(s, dt, n_steps, inp, P, K)
+    W = np.empty((5, layout.STATE_DIM))  # each side's RK4 stages in turn
+    _cpg_advance(s, dt, n_steps, inp, P, K, W)
     current_forecast_one(cp, t0, dt, n_steps, P, F)
-    return body_advance_one(s, t0, dt, n_steps, K, F, P, flags, inp[layout.IN_MODE])
+    return _body_advance(s, t0, dt, n_steps, K, F, P, flags, inp[layout.IN_MODE], W)
 
 
 @njit(cache=True, parallel=True)
