@@ -4,6 +4,13 @@
 
     git archive ad70357 robofish_ros config | tar -x -C /tmp/before
     PYTHONPATH=/tmp/before python test/actuator_reference.py test/fixtures/model_before_actuator.npz
+
+and, with ``--envelope E``, the same schedule through the servo model ``fish.joint_actuator.envelope`` E
+of commit e21c05a (before the simulator's speed-ups, each to the same bits), into
+``test/fixtures/model_envelope_E.npz``, which ``test_actuator.py`` holds today's model to::
+
+    git archive e21c05a robofish_ros config | tar -x -C /tmp/e21c05a
+    PYTHONPATH=/tmp/e21c05a python test/actuator_reference.py test/fixtures/model_envelope_2.npz --envelope 2
 """
 
 import math
@@ -48,5 +55,10 @@ if __name__ == "__main__":
     from robofish_ros.core import layout
     from robofish_ros.core.sim import FishModel
 
-    inp, states = trajectories(FishModel.from_config(), layout, currents)
+    from robofish_ros.core import config
+
+    cfg = config.default()
+    if "--envelope" in sys.argv:
+        cfg = cfg.override("fish.joint_actuator.envelope", int(sys.argv[sys.argv.index("--envelope") + 1]))
+    inp, states = trajectories(FishModel.from_config(cfg), layout, currents)
     np.savez(sys.argv[1], inputs=inp, states=states)

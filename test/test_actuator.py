@@ -58,6 +58,21 @@ def test_envelope_off_is_the_model_before_the_actuator_to_the_bit(model_off):
     assert np.abs(th[:, 0]).max() > model.P[params.P_JOINT_KNEE]
 
 
+@pytest.mark.parametrize("envelope", [1, 2])
+def test_the_servo_models_keep_their_bits(envelope):
+    """The same schedule through the speed envelope (1) and the torque-limited servo (2, the default)
+    equals, bit for bit, what commit e21c05a wrote (test/actuator_reference.py), before the simulator's
+    speed-ups (the links' trigonometry and drag once a stage, exp of each CIN once a call, one work
+    array a period): each was to keep every bit, so the shipped policies and the seeds studies stand."""
+    model = FishModel.from_config(config.default().override("fish.joint_actuator.envelope", envelope))
+    ref = np.load(FIXTURE.with_name(f"model_envelope_{envelope}.npz"), allow_pickle=False)
+    inp, states = trajectories(model, layout, currents)
+    assert np.array_equal(inp, ref["inputs"])
+    assert np.array_equal(states.view(np.int64), ref["states"].view(np.int64))
+    # not trivial: the torque-limited servos saturated somewhere on the way (their lag moved off zero)
+    assert np.abs(states[:, 0, layout.SERVO1]).max() > 0.0
+
+
 def test_envelope_on_changes_those_trajectories(model_on):
     """The same schedule with the envelope on: the servos limit both fish (the switch does something)."""
     ref = np.load(FIXTURE, allow_pickle=False)

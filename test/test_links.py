@@ -111,7 +111,7 @@ def test_every_stepping_node_needs_a_writer_on_each_input_of_the_loop(ros, modul
     assert not node.ready()
 
 
-def start_event(**nodes) -> "String":
+def start_event(**nodes):
     """An episode's start as the manager sends it, naming the fish's nodes in full (roles -> names)."""
     import json
 

@@ -146,14 +146,21 @@ ALLOWED = re.compile(r"Tables? \d|Figs?\. [\d, –]+|95 %|m²|R²|χ²|θ[12]|s[
 
 
 def _literal_texts(tree):
+    names = {id(c) for n in ast.walk(tree) if isinstance(n, ast.Assign)
+             and any(isinstance(t, ast.Name) and t.id == "__all__" for t in n.targets) for c in ast.walk(n.value)}
     for node in ast.walk(tree):
-        if isinstance(node, ast.Constant) and isinstance(node.value, str):
-            yield node.lineno, node.value
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in names:
+            yield node.lineno, node.value  # (not the names a module exports: table2 is a name)
 
 
 def test_no_measured_figure_is_typed_into_the_text():
     """Every digit in the renderer's string literals is a label (Table 2, R², 95 %), not a result."""
-    tree = ast.parse(Path(report_text.__file__).read_text())
+    sections = Path(report_text.__file__).with_name("report_sections")
+    for path in [Path(report_text.__file__), *sorted(sections.glob("*.py"))]:
+        assert _typed_figures(ast.parse(path.read_text())) == [], path
+
+
+def _typed_figures(tree) -> list:
     found = []
     for line, text in _literal_texts(tree):
         if text.startswith(("{", "%")) or re.fullmatch(r"[\d.+\-eEf:,]*", text):
@@ -163,8 +170,7 @@ def test_no_measured_figure_is_typed_into_the_text():
             found.append((line, text))
     docstrings = {n.body[0].value.lineno for n in ast.walk(tree) if isinstance(n, (ast.Module, ast.FunctionDef))
                   and n.body and isinstance(n.body[0], ast.Expr)}
-    found = [(ln, t) for ln, t in found if ln not in docstrings]
-    assert not found, found
+    return [(ln, t) for ln, t in found if ln not in docstrings]
 
 
 def test_training_speed_states_each_sides_settings_and_budget(R):
