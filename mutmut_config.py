@@ -51,7 +51,8 @@ RUNNERS = {
                                    " test/test_config_cli.py::test_missing_key_and_bad_yaml",
     # the cross-process lock tests of test_reliability.py import torch (through cli): seconds per mutant
     "robofish_ros/files/": "--noconftest test/test_files.py",
-    "robofish_ros/learning/config.py": "--noconftest test/test_setting_ranges.py test/test_flag_ranges.py",
+    "robofish_ros/learning/config.py": "--noconftest test/test_setting_ranges.py test/test_flag_ranges.py"
+                                       " test/test_train_settings.py",
     # the training loop's settings check, selection rule, stop-at-score and the refusals (test_selection's
     # trainer runs a few seconds of TD3 per mutant; the resume round trip is left to the suite)
     "robofish_ros/learning/train.py": "--noconftest test/test_train_settings.py test/test_selection.py test/test_flag_ranges.py"
@@ -67,6 +68,9 @@ RUNNERS = {
     # the plant interface's state estimator, and the commands sampled from the CPG's periods
     "robofish_ros/nodes/schedule.py": "--noconftest test/test_schedule.py",
     "robofish_ros/core/estimator.py": "--noconftest test/test_plant.py -k 'not graph and not flags'",
+    # which node a stalled loop waits on (pure), and the typed results file's checks
+    "robofish_ros/nodes/graph_health.py": "--noconftest test/test_schedule.py -k stalled",
+    "robofish_ros/evaluation/results_schema.py": "--noconftest test/test_results_schema.py",
     # the Agent protocol's one dispatch, and the policies of an agent (validation, shipping, loading)
     "robofish_ros/learning/agent.py": "--noconftest test/test_agent_protocol.py test/test_training.py::test_train_refuses_bad_arguments",
     "robofish_ros/learning/policies.py": "--noconftest test/test_agent_protocol.py test/test_td3.py::test_the_deployed_actor_is_validated_and_shipped"
@@ -85,7 +89,9 @@ SCOPE = {
     "robofish_ros/core/config_schema.py": ("_fmt", "_number", "Num.", "Int.", "Pair.", "Vec.", "Row.", "Rows.", "leaves",
                                            "rule_for", "_children", "unknown", "problems"),
     # the Range class and DDPG's derivation; the defaults and the RANGES table are settings, not logic
-    "robofish_ros/learning/config.py": ("_g", "Range.", "TD3Config.ddpg"),
+    "robofish_ros/learning/config.py": ("_g", "Range.", "TD3Config.ddpg", "setting", "_declared"),
+    # the pure diagnosis of a stall and the names it compares; the GraphHealth class asks a live graph
+    "robofish_ros/nodes/graph_health.py": ("stalled_node", "absolute"),
     # the settings check, the selection rule, the stop step, the agent's settings
     # the flag types, the parser's marks of given flags, the error path; each command's add_argument lines are
     # declarations (their help texts and defaults), checked where a test reads them
