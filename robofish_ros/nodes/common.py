@@ -358,8 +358,8 @@ class GraphNode(Node):
         waiting = self.unmatched()
         if waiting:
             if time.monotonic() - self._pending_since > PENDING_WARN_S:
-                self.get_logger().warning(f"episode {ev.get('episode')} not acknowledged yet: waiting for "
-                                          f"{', '.join(waiting)} to match", throttle_duration_sec=5.0)
+                self.get_logger().warning(f"episode {ev.get('episode')} not acknowledged yet, links still waiting: "
+                                          f"{', '.join(waiting)}", throttle_duration_sec=5.0)
             return
         self._pending_start = None
         self.episode = ev
