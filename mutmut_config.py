@@ -69,8 +69,8 @@ RUNNERS = {
     "robofish_ros/nodes/schedule.py": "--noconftest test/test_schedule.py",
     "robofish_ros/core/estimator.py": "--noconftest test/test_plant.py -k 'not graph and not flags'",
     # which node a stalled loop waits on (pure), and the typed results file's checks
-    "robofish_ros/nodes/graph_health.py": "--noconftest test/test_schedule.py -k stalled",
-    "robofish_ros/evaluation/results_schema.py": "--noconftest test/test_results_schema.py",
+    "robofish_ros/nodes/graph_health.py": "--noconftest test/test_schedule.py -k 'stall or absolute'",
+    "robofish_ros/evaluation/results_schema.py": "--noconftest test/test_results_schema.py -k 'not render_only and not report_writes'",
     # the Agent protocol's one dispatch, and the policies of an agent (validation, shipping, loading)
     "robofish_ros/learning/agent.py": "--noconftest test/test_agent_protocol.py test/test_training.py::test_train_refuses_bad_arguments",
     "robofish_ros/learning/policies.py": "--noconftest test/test_agent_protocol.py test/test_td3.py::test_the_deployed_actor_is_validated_and_shipped"

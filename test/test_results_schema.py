@@ -60,6 +60,52 @@ def test_a_results_file_of_another_shape_is_refused_naming_the_key(edit, needle)
     assert str(e.value).startswith("r.json: ") and needle in str(e.value), str(e.value)
 
 
+@pytest.mark.parametrize("edit, text", [
+    (lambda R: R["target_seed0"]["TD3-CPG"].pop("success_rate"),
+     "r.json: /target_seed0/TD3-CPG: no key 'success_rate' (a Summary has success_rate)"),
+    (lambda R: R["target_seed0"]["TD3-CPG"].__setitem__("protocol", 5),
+     "r.json: /target_seed0/TD3-CPG/protocol: int '5', expected str"),
+    (lambda R: R.__setitem__("methods", "m" * 50), f"r.json: /methods: str '{'m' * 40}', expected list"),
+    (lambda R: R["meta"].__setitem__("wall_s", "slow"), "r.json: /meta/wall_s: str 'slow', expected float or int"),
+    (lambda R: R["fresh"].__setitem__("gust", []), "r.json: /fresh/gust: list, expected an object"),
+])
+def test_each_refusal_is_one_line_naming_the_key_and_what_it_should_be(edit, text):
+    R = _committed()
+    edit(R)
+    with pytest.raises(ResultsError) as e:
+        check(R, "r.json")
+    assert str(e.value) == text
+
+
+def test_an_unknown_key_is_refused_listing_the_keys_of_its_part():
+    R = _committed()
+    R["surprise"] = 1  # (the parts inside may hold more than the renderer reads; the file's top may not)
+    with pytest.raises(ResultsError) as e:
+        check(R, "r.json")
+    text = str(e.value)
+    assert text.startswith("r.json: /: unknown key 'surprise' (a Results has bench, circle, circle_detail, constant, ")
+    assert text.endswith(", tuned_pid, verdicts)") and "\n" not in text
+    with pytest.raises(ResultsError) as e:
+        check([R])
+    assert str(e.value) == "results: list, expected an object"
+
+
+def test_the_kinds_of_a_hint():
+    """What a declared type lets through: an optional part is its kinds or null, and inside it is still
+    checked; a dict of parts checks each value; a dict of numbers checks none."""
+    import typing
+
+    from robofish_ros.evaluation.results_schema import Gains, _kinds
+
+    assert _kinds(typing.Optional[Gains]) == ((dict, type(None)), Gains)
+    assert _kinds(typing.Optional[int]) == ((int, type(None)), None)
+    assert _kinds(dict[str, Gains]) == ((dict,), (Gains,))
+    assert _kinds(dict[str, float]) == ((dict,), None)
+    assert _kinds(list) == ((list,), None) and _kinds(list[int]) == ((list,), None)
+    assert _kinds(str) == ((str,), None) and _kinds(float) == ((int, float), None)
+    assert _kinds(typing.Any) == ((object,), None)
+
+
 def test_a_figure_that_could_not_be_measured_is_null():
     R = _committed()
     R["target_seed0"]["TD3-CPG"]["arrival_time_mean_s"] = None  # NaN in memory, null in the file

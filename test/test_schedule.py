@@ -296,6 +296,31 @@ def test_the_stalled_node_is_named_from_the_periods_its_messages_reached(seen, t
     assert stalled_node(seen, 1.0, 1.1, task, gone) == want
 
 
+def test_a_stall_in_the_first_period_counts_a_message_never_heard_as_none_of_period_0():
+    """At t = 0 a topic never heard is not one heard for period 0 (its period is -1); several nodes gone
+    are listed apart."""
+    assert stalled_node({}, 0.0, 0.1, "target", []) == \
+        "current_source stalled (no current forecast for the period from t = 0.00 s)"
+    assert stalled_node({FC: 0}, 0.0, 0.1, "target", []) == "fish_dynamics stalled (no fish state of t = 0.00 s)"
+    assert stalled_node({FC: 0, FS: 0}, 0.0, 0.1, "target", []) == "cpg stalled (no joint state of t = 0.00 s)"
+    assert stalled_node({FC: 0, FS: 0, CS: 0}, 0.0, 0.1, "obstacle", []) == \
+        "range_sensor stalled (no scan of t = 0.00 s)"
+    assert stalled_node({}, 0.0, 0.1, "target", ["/a/cpg", "/a/policy"]) == \
+        "node(s) gone from the graph: /a/cpg, /a/policy"
+
+
+def test_a_name_relative_to_a_node_is_made_absolute_and_an_absolute_one_is_kept():
+    from robofish_ros.nodes.graph_health import absolute
+
+    class Node:
+        def get_namespace(self):
+            return "/fleet"
+
+    assert absolute(Node(), "recorder") == "/fleet/recorder"
+    assert absolute(Node(), "/recorder") == "/recorder"
+    assert absolute(Node(), "/fleet2/recorder") == "/fleet2/recorder"
+
+
 def test_the_state_keys_are_the_topics():
     assert (FISH_STATE, CPG_STATE) == (common.TOPIC_FISH_STATE, common.TOPIC_CPG_STATE)
 

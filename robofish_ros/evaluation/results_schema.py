@@ -98,10 +98,9 @@ class ResultsError(ValueError):
 
 
 def _kinds(hint) -> tuple[tuple[type, ...], Any]:
-    """(the JSON kinds a value of ``hint`` may be, the TypedDict its values are -- for dict[str, TD] -- or None)."""
+    """(the JSON kinds a value of ``hint`` may be, what is inside: the TypedDict it is, ``(TD,)`` when each of
+    its values is one (dict[str, TD]), or None)."""
     origin = typing.get_origin(hint)
-    if origin is NotRequired:
-        return _kinds(typing.get_args(hint)[0])
     if origin in (typing.Union, types.UnionType):
         kinds, inner = (), None
         for arg in typing.get_args(hint):
@@ -115,7 +114,7 @@ def _kinds(hint) -> tuple[tuple[type, ...], Any]:
     if origin is dict:
         args = typing.get_args(hint)
         value = args[1] if len(args) == 2 else None
-        return (dict,), ("values", value) if value is not None and typing.is_typeddict(value) else None
+        return (dict,), (value,) if value is not None and typing.is_typeddict(value) else None
     if origin is list or hint is list:
         return (list,), None
     if hint is dict:
@@ -130,7 +129,7 @@ def _kinds(hint) -> tuple[tuple[type, ...], Any]:
 
 
 def _check_typed(value: dict, td, where: str, allow_more: bool) -> None:
-    hints = typing.get_type_hints(td, include_extras=True)
+    hints = typing.get_type_hints(td)  # NotRequired dropped: __required_keys__ says which keys must be there
     required = td.__required_keys__
     for key in sorted(required - set(value)):
         raise ResultsError(f"{where or '/'}: no key {key!r} (a {td.__name__} has {', '.join(sorted(required))})")
@@ -152,7 +151,7 @@ def _check_typed(value: dict, td, where: str, allow_more: bool) -> None:
             for name, item in v.items():
                 if not isinstance(item, dict):
                     raise ResultsError(f"{where}/{key}/{name}: {type(item).__name__}, expected an object")
-                _check_typed(item, inner[1], f"{where}/{key}/{name}", allow_more=True)
+                _check_typed(item, inner[0], f"{where}/{key}/{name}", allow_more=True)
         elif inner is not None and isinstance(v, dict):
             _check_typed(v, inner, f"{where}/{key}", allow_more=inner is not Results)
 
