@@ -119,6 +119,10 @@ _FLUSH = ("flush=False: the command returns and the process exits next, which fl
 
 _SET_AT_BEGIN = "Lane.clear's starting value, overwritten when the lane's episode begins before anything reads it"
 EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
+    "robofish_ros/nodes/graph_health.py": {
+        ("seen = {tp: seen.get(tp, -1) for tp in (common.TOPIC_FISH_STATE, common.TOPIC_CPG_STATE, common.TOPIC_SCAN,", 1):
+            "-1 or -2 for a topic never heard: every period's key is >= 0, so any negative one reads as none",
+    },
     "robofish_ros/nodes/schedule.py": {
         ("@dataclass(frozen=True)", 0): "nothing assigns to an Episode's fields: frozen only says so",
         ("self.scenario: dict = {}", 0): _SET_AT_BEGIN,

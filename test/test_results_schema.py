@@ -63,6 +63,7 @@ def test_a_results_file_of_another_shape_is_refused_naming_the_key(edit, needle)
 @pytest.mark.parametrize("edit, text", [
     (lambda R: R["target_seed0"]["TD3-CPG"].pop("success_rate"),
      "r.json: /target_seed0/TD3-CPG: no key 'success_rate' (a Summary has success_rate)"),
+    (lambda R: R["meta"].pop("seeds"), "r.json: /meta: no key 'seeds' (a Meta has cpu_count, seeds, wall_s)"),
     (lambda R: R["target_seed0"]["TD3-CPG"].__setitem__("protocol", 5),
      "r.json: /target_seed0/TD3-CPG/protocol: int '5', expected str"),
     (lambda R: R.__setitem__("methods", "m" * 50), f"r.json: /methods: str '{'m' * 40}', expected list"),

@@ -125,3 +125,28 @@ def test_the_command_line_is_read_from_the_settings_dataclass(capsys):
         assert allowed.flag in capsys.readouterr().err
     resume = next(f for f in fields(TrainArgs) if f.name == "resume").metadata["help"]
     assert set(re.findall(r"--[a-z-]+", resume)) == {FLAGS[n] for n in RESUME_MAY_CHANGE if n in FLAGS}
+
+
+def test_what_a_resume_compares_and_what_it_may_change_are_the_flags_docs_failures_md_lists():
+    """learning/config.RUN_FIELDS and RESUME_MAY_CHANGE, derived from TrainArgs' field declarations, against
+    the --resume row of docs/failures.md (written for a person, independently of the derivation)."""
+    import re
+    from pathlib import Path
+
+    from robofish_ros.learning.config import FLAGS, RESUME_MAY_CHANGE, RUN_FIELDS
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "failures.md").read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| `--resume` with a flag that differs"))
+    compared, rest = row.split("the saved run (", 1)[1].split(") |", 1)
+    assert set(re.findall(r"`(--[\w-]+)`", compared)) == set(RUN_FIELDS.values())
+    may = rest.split("|")[0].split("flags not given")[1]
+    assert set(re.findall(r"`(--[\w-]+)`", may)) == {FLAGS[n] for n in RESUME_MAY_CHANGE if n in FLAGS}
+
+
+def test_a_setting_of_an_unknown_kind_is_refused_where_it_is_declared():
+    from robofish_ros.learning.config import setting
+
+    with pytest.raises(ValueError, match="setting --x: kind must be one of value, switch, flag, seed_list, out_dir, "
+                                         "threads, got 'flags'"):
+        setting(0, "--x", kind="flags")
+    assert setting(0, "--x").metadata["kind"] == "value"

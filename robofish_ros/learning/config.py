@@ -142,6 +142,10 @@ class PPOConfig:
     norm_adv: bool = True
 
 
+#: how the command line reads a setting (:func:`setting`'s ``kind``)
+SETTING_KINDS = ("value", "switch", "flag", "seed_list", "out_dir", "threads")
+
+
 def setting(default, flag: str | None = None, *, kind: str = "value", allowed: Range | None = None,
             choices: tuple | None = None, help: str | None = None, run: bool = False, may_change: bool = False,
             **argparse_extra):
@@ -151,6 +155,8 @@ def setting(default, flag: str | None = None, *, kind: str = "value", allowed: R
     on), ``seed_list``, ``out_dir`` or ``threads``; the flag's ``help``; ``run``: the field defines a run
     (``--resume`` compares it); ``may_change``: a resumed run may change it. ``argparse_extra`` goes to
     ``add_argument`` as it is (``metavar``, ``required``)."""
+    if kind not in SETTING_KINDS:  # a misspelt kind would be read as a plain value without a word
+        raise ValueError(f"setting {flag}: kind must be one of {', '.join(SETTING_KINDS)}, got {kind!r}")
     return field(default=default, metadata={"flag": flag, "kind": kind, "range": allowed, "choices": choices,
                                             "help": help, "run": run, "may_change": may_change,
                                             "argparse": argparse_extra})
