@@ -146,7 +146,7 @@ def test_what_a_resume_compares_and_what_it_may_change_are_the_flags_docs_failur
 def test_a_setting_of_an_unknown_kind_is_refused_where_it_is_declared():
     from robofish_ros.learning.config import setting
 
-    with pytest.raises(ValueError, match="setting --x: kind must be one of value, switch, flag, seed_list, out_dir, "
-                                         "threads, got 'flags'"):
+    with pytest.raises(ValueError) as e:
         setting(0, "--x", kind="flags")
+    assert str(e.value) == "setting --x: kind must be one of value, switch, flag, seed_list, out_dir, threads, got 'flags'"
     assert setting(0, "--x").metadata["kind"] == "value"
