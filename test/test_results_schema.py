@@ -46,18 +46,22 @@ def test_what_the_report_writes_is_of_the_schema(tmp_path):
 @pytest.mark.parametrize("edit, needle", [
     (lambda R: R.pop("meta"), "/: no key 'meta'"),
     (lambda R: R.__setitem__("surprise", 1), "/: unknown key 'surprise'"),
-    (lambda R: R["target_seed0"]["TD3-CPG"].pop("success_rate"), "/target_seed0/TD3-CPG: no key 'success_rate'"),
     (lambda R: R["target_seed0"]["TD3-CPG"].__setitem__("episodes", "100"), "/target_seed0/TD3-CPG/episodes: str"),
     (lambda R: R["meta"].__setitem__("wall_s", [1]), "/meta/wall_s: list"),
     (lambda R: R.__setitem__("circle", 3), "/circle: int"),
-    (lambda R: R["fresh"].__setitem__("gust", []), "/fresh/gust: list, expected an object"),
 ])
 def test_a_results_file_of_another_shape_is_refused_naming_the_key(edit, needle):
+    text = _refusal(edit)
+    assert text.startswith("r.json: ") and needle in text, text
+
+
+def _refusal(edit) -> str:
+    """check()'s refusal of the committed results file after ``edit``."""
     R = _committed()
     edit(R)
     with pytest.raises(ResultsError) as e:
         check(R, "r.json")
-    assert str(e.value).startswith("r.json: ") and needle in str(e.value), str(e.value)
+    return str(e.value)
 
 
 @pytest.mark.parametrize("edit, text", [
@@ -71,23 +75,16 @@ def test_a_results_file_of_another_shape_is_refused_naming_the_key(edit, needle)
     (lambda R: R["fresh"].__setitem__("gust", []), "r.json: /fresh/gust: list, expected an object"),
 ])
 def test_each_refusal_is_one_line_naming_the_key_and_what_it_should_be(edit, text):
-    R = _committed()
-    edit(R)
-    with pytest.raises(ResultsError) as e:
-        check(R, "r.json")
-    assert str(e.value) == text
+    assert _refusal(edit) == text
 
 
 def test_an_unknown_key_is_refused_listing_the_keys_of_its_part():
-    R = _committed()
-    R["surprise"] = 1  # (the parts inside may hold more than the renderer reads; the file's top may not)
-    with pytest.raises(ResultsError) as e:
-        check(R, "r.json")
-    text = str(e.value)
+    # (the parts inside may hold more than the renderer reads; the file's top may not)
+    text = _refusal(lambda R: R.__setitem__("surprise", 1))
     assert text.startswith("r.json: /: unknown key 'surprise' (a Results has bench, circle, circle_detail, constant, ")
     assert text.endswith(", tuned_pid, verdicts)") and "\n" not in text
     with pytest.raises(ResultsError) as e:
-        check([R])
+        check([_committed()])
     assert str(e.value) == "results: list, expected an object"
 
 
