@@ -356,3 +356,17 @@ def test_task_training_times_get_their_own_section_beside_the_target_speed(R):
            "3 min for every seed is **not met**." in obst
     assert "Median 150 s, slowest 170 s: the issue's bar of 3 min for every seed is **met**." in \
            section(md, "Training time — station")
+
+
+def test_the_committed_report_is_what_its_results_file_renders(tmp_path):
+    """reports/REPORT.md is exactly what the renderer makes of reports/results.json and the studies beside
+    it: a section edited by hand, a renderer changed without re-rendering, or a results file re-measured
+    without its report, fails here (``robofish report --out reports --render-only`` renders it again)."""
+    import shutil
+
+    from robofish_ros.apps.report import render_file
+
+    reports = Path(__file__).resolve().parents[1] / "reports"
+    for f in reports.glob("*.json"):
+        shutil.copy(f, tmp_path / f.name)
+    assert render_file(tmp_path / "results.json").read_text() == (reports / "REPORT.md").read_text()
