@@ -244,3 +244,57 @@ def test_a_close_marker_with_text_beside_it_is_refused_not_swallowed(tmp_path):
             "<!-- figures r.json\nw = {{/v}}\n-->\n<!-- /figures -->\n")
     with pytest.raises(FiguresError, match=r"<page>:4: '<!-- /figures --> and then prose' inside the block opened at line 1"):
         render(page, tmp_path)
+
+
+def _declared(hint, segment: str):
+    """The type the results schema declares one pointer segment down from ``hint`` (None: not declared;
+    Any: an untyped part, whose insides the schema does not name)."""
+    import typing
+
+    for arg in typing.get_args(hint) if typing.get_origin(hint) is typing.Union else (hint,):
+        if typing.is_typeddict(arg):
+            return typing.get_type_hints(arg).get(segment)
+        if typing.get_origin(arg) is dict and typing.get_args(arg):
+            return typing.get_args(arg)[1]  # dict[str, Part]: any name, then a Part
+    return typing.Any
+
+
+def test_the_pages_read_results_json_by_keys_its_schema_declares():
+    """Every placeholder into reports/results.json follows keys evaluation/results_schema declares, as far
+    as the schema types the part (a misspelt key in a page fails here, not when a renderer runs)."""
+    import typing
+
+    from robofish_ros.evaluation.results_schema import Results
+
+    checked, undeclared = 0, []
+    for path in docs_figures.pages():
+        for block in docs_figures.parse(path.read_text(), path.name):
+            names = [n for n, f in block.files.items() if f == "reports/results.json"]
+            for line in block.template:
+                for m in docs_figures.PLACEHOLDER.finditer(line):
+                    body = m["body"]
+                    name = body.split("/", 1)[0]
+                    if name not in names:
+                        continue
+                    pointer = re.split(r"[:|?]", body[len(name):], maxsplit=1)[0]
+                    hint = Results
+                    for seg in pointer.strip("/").split("/"):
+                        if hint is typing.Any or seg == "*":
+                            break
+                        hint = _declared(hint, seg.replace("~1", "/").replace("~0", "~"))
+                        if hint is None:
+                            undeclared.append(f"{path.name}:{block.line}: {{{{{body}}}}}: {seg!r}")
+                            break
+                    checked += 1
+    assert not undeclared, undeclared
+    assert checked > 20
+
+
+def test_a_results_file_of_another_shape_is_refused_by_the_pages(tmp_path):
+    (tmp_path / "reports").mkdir()
+    R = json.loads((docs_figures.ROOT / "reports" / "results.json").read_text())
+    del R["model"]
+    (tmp_path / "reports" / "results.json").write_text(json.dumps(R))
+    page = "<!-- figures reports/results.json\n{{/meta/wall_s}}\n-->\nx\n<!-- /figures -->\n"
+    with pytest.raises(FiguresError, match="results.json: /: no key 'model'"):
+        render(page, tmp_path, "p.md")

@@ -58,7 +58,15 @@ def _load(path: Path):
     text = path.read_text()
     if path.suffix == ".jsonl":
         return [json.loads(line) for line in text.splitlines() if line.strip()]
-    return json.loads(text)
+    data = json.loads(text)
+    if path.name == "results.json":  # the report's results file is typed: read it only in its declared shape
+        from ..evaluation.results_schema import ResultsError, check
+
+        try:
+            check(data, str(path))
+        except ResultsError as e:
+            raise FiguresError(str(e)) from None
+    return data
 
 
 def _resolve(data, pointer: str, absent_ok: bool = False) -> list:

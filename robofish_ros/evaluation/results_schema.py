@@ -30,6 +30,16 @@ class Summary(TypedDict):
     path_stretch_mean: NotRequired[float]
     energy_proxy_mean: NotRequired[float]
     max_abs_theta_deg: NotRequired[float]
+    min_clearance_mean_m: NotRequired[float]  # the obstacle task's (hull), null elsewhere
+    min_com_clearance_mean_m: NotRequired[float]  # the obstacle task's (centre of mass), null elsewhere
+    stay_ratio_mean: NotRequired[float]  # the station task's, null elsewhere
+    # the joints' figures (evaluation/metrics: the servos, their work and the sine fit of direct drive)
+    biomimetic_rate: NotRequired[float]
+    cost_of_transport_jpm_mean: NotRequired[float]
+    over_envelope_theta1_mean: NotRequired[float]
+    over_envelope_theta2_mean: NotRequired[float]
+    peak_torque_theta1_nm_max: NotRequired[float]
+    peak_torque_theta2_nm_max: NotRequired[float]
     groups: NotRequired[dict]
 
 
