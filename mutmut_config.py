@@ -82,7 +82,7 @@ RUNNERS = {
 # listed are mutated whole
 SCOPE = {
     "robofish_ros/learning/td3.py": ("ReplayBuffer.", "NStep.", "Stack.", "TD3.update", "TD3.learn", "TD3.sample",
-                                     "TD3.keep", "TD3._critics", "TD3.predict"),
+                                     "TD3.keep", "TD3._critics", "TD3.predict", "_kept_adam"),
     "robofish_ros/learning/ppo.py": ("PPO.learn",),
     # the rule kinds and the functions that apply them; the RULES table itself (≈ 500 mutants of bounds,
     # each caught only by a test that restates the bound) is not mutated

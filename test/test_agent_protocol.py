@@ -96,7 +96,7 @@ def test_an_old_torch_policy_file_loads_under_its_stem_and_its_task(tmp_path):
     from robofish_ros.learning.policies import load
 
     agent = TD3(5, 1, seed=0, meta={"task": "obstacle", "name": "trained"})
-    state = {k: v.state_dict() for k, v in agent._nets().items() if not k.endswith("_t")}
+    state = {k: v.state_dict() for k, v in agent.seed_nets(0).items() if not k.endswith("_t")}
     src = tmp_path / "old-one.pt"
     io.save_torch(src, state, agent.sidecar(0))
     assert json.loads((tmp_path / "old-one.pt.json").read_text())["algo"] == "td3"
@@ -152,7 +152,7 @@ def test_the_names_of_builtin_policies_win_over_a_file_of_that_name(tmp_path, mo
 
     monkeypatch.chdir(tmp_path)
     agent = TD3(5, 1, seed=0, meta={"task": "station"})
-    io.save_torch(tmp_path / "x.pt", {k: v.state_dict() for k, v in agent._nets().items() if not k.endswith("_t")},
+    io.save_torch(tmp_path / "x.pt", {k: v.state_dict() for k, v in agent.seed_nets(0).items() if not k.endswith("_t")},
                   agent.sidecar(0))
     shutil.copy(tmp_path / "x.pt", tmp_path / spec)
     shutil.copy(tmp_path / "x.pt.json", tmp_path / f"{spec}.json")

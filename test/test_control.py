@@ -140,7 +140,7 @@ def _old_pt(tmp_path, name="td3-target"):
     from robofish_ros.learning import io
     from robofish_ros.learning.td3 import TD3
     agent = TD3.load(POLICY_DIR / f"{name}.safetensors")
-    state = {k: v.state_dict() for k, v in agent._nets().items() if not k.endswith("_t")}
+    state = {k: v.state_dict() for k, v in agent.seed_nets(0).items() if not k.endswith("_t")}
     src = tmp_path / f"{name}.pt"
     io.save_torch(src, state, json.loads((POLICY_DIR / f"{name}.safetensors.json").read_text()))
     return src

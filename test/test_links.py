@@ -204,7 +204,7 @@ def test_a_finished_node_waits_for_every_reader_to_acknowledge_and_names_what_wa
     from std_msgs.msg import String
 
     from robofish_ros import nodes
-    from robofish_ros.nodes import common
+    from robofish_ros.nodes import common, links
     from robofish_ros.nodes.fish_dynamics import FishDynamics
 
     # the wait outlasts Fast DDS's heartbeat period (3 s), after which a dropped sample is resent
@@ -222,7 +222,7 @@ def test_a_finished_node_waits_for_every_reader_to_acknowledge_and_names_what_wa
             reader.send_signal(signal.SIGSTOP)
             time.sleep(0.2)
             pub.publish(String(data="last words"))
-            monkeypatch.setattr(common, "ACK_WAIT_S", 1.5)
+            monkeypatch.setattr(links, "ACK_WAIT_S", 1.5)
             node.done = True
             t0 = time.monotonic()
             assert node.wait_until_acknowledged(node.publishers) == ["/" + topic]

@@ -510,7 +510,7 @@ def test_convert_policy_never_overwrites_without_force(tmp_path, capsys):
     from robofish_ros.learning.td3 import TD3
     agent = TD3.load(POLICY_DIR / "td3-target.safetensors")
     src = tmp_path / "old.pt"
-    io.save_torch(src, {k: v.state_dict() for k, v in agent._nets().items() if not k.endswith("_t")},
+    io.save_torch(src, {k: v.state_dict() for k, v in agent.seed_nets(0).items() if not k.endswith("_t")},
                   json.loads((POLICY_DIR / "td3-target.safetensors.json").read_text()))
     dst = tmp_path / "old.safetensors"
     dst.write_text("someone's file")

@@ -230,15 +230,7 @@ class TD3:
                                (self.critic_ts, cidx)):
             stack.keep(members)
         for opt_name, stack, members in (("actor_opt", self.actor_s, idx), ("critic_opt", self.critic_s, cidx)):
-            old = getattr(self, opt_name)
-            lr = old.param_groups[0]["lr"]
-            new = _adam(stack.parameters(), lr)
-            old_states = [old.state.get(p, {}) for p in old.param_groups[0]["params"]]
-            for p, st in zip(new.param_groups[0]["params"], old_states):
-                if st:
-                    new.state[p] = {k: (v[members].clone() if torch.is_tensor(v) and v.dim() > 0 else v)
-                                    for k, v in st.items()}
-            setattr(self, opt_name, new)
+            setattr(self, opt_name, _kept_adam(getattr(self, opt_name), stack, members))
         for name in ("seeds", "gens", "rngs", "env_groups"):
             setattr(self, name, [getattr(self, name)[k] for k in idx])
         if self.buffers is not None:
@@ -410,9 +402,6 @@ class TD3:
         """Seed k's actor that is validated and shipped (``cfg.deploy``: the Polyak-averaged target or the online one)."""
         return (self.actor_ts if self.cfg.deploy == "target" else self.actor_s).member(k)
 
-    def _nets(self) -> dict:
-        return self.seed_nets(0)
-
     def policy_state(self, k: int = 0) -> dict:
         """What seed k's policy file holds: its deployed actor (:meth:`deploy_actor`) and critics, as state
         dicts (views of the live tensors)."""
@@ -428,10 +417,8 @@ class TD3:
         """Everything needed to resume: stacked nets and targets, optimisers, counters, every seed's
         generators and replay buffer."""
         path = Path(path)
-        state = {"actor_s": self.actor_s.state_dict(), "critic_s": self.critic_s.state_dict(),
-                 "actor_ts": self.actor_ts.state_dict(), "critic_ts": self.critic_ts.state_dict(),
-                 "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
-                 "torch_rngs": [g.get_state() for g in self.gens]}
+        state = {name: getattr(self, name).state_dict() for name in CHECKPOINT_PARTS}
+        state["torch_rngs"] = [g.get_state() for g in self.gens]
         if self.buffers is not None:
             for k, b in enumerate(self.buffers):
                 b.save(_replay_path(path, k, self.n_seeds))
@@ -444,34 +431,61 @@ class TD3:
     def load(cls, path: str | Path, obs_dim: int | None = None, act_dim: int | None = None,
              task: str | None = None, checkpoint: bool = False) -> "TD3":
         side = io.read_sidecar(path, obs_dim, act_dim, task, algo=("td3", "ddpg"))
-        known = TD3Config.__dataclass_fields__
-        # files written before TD3Config.deploy existed validated and shipped the online actor
-        saved_cfg = {"deploy": "online", **side.get("config", {})}
-        cfg = TD3Config(**{k: v for k, v in saved_cfg.items() if k in known})
-        skip = ("obs_dim", "act_dim", "seed", "seeds", "config", "algo", "n_updates", "np_rng", "np_rngs", "replay")
-        agent = cls(side["obs_dim"], side["act_dim"], cfg, seed=side.get("seed", 0), seeds=side.get("seeds"),
-                    meta={k: v for k, v in side.items() if k not in skip})
-        state = io.load_state(path)
+        agent = _agent_of(cls, side)
         try:
-            if checkpoint:
-                if "actor_s" not in state:
-                    raise KeyError("actor_s (a checkpoint written before K-seed agents; start the run afresh)")
-                for name in ("actor_s", "critic_s", "actor_ts", "critic_ts", "actor_opt", "critic_opt"):
-                    getattr(agent, name).load_state_dict(state[name])
-                for g, s in zip(agent.gens, state["torch_rngs"]):
-                    g.set_state(s)
-                agent.n_updates = int(side["n_updates"])
-                for r, s in zip(agent.rngs, side["np_rngs"]):
-                    r.bit_generator.state = s
-                if side.get("replay"):
-                    agent.buffers = [ReplayBuffer.load(_replay_path(Path(path), k, agent.n_seeds), cfg.buffer_size, r)
-                                     for k, r in enumerate(agent.rngs)]
-            else:  # a policy file: one seed's nets; the targets start equal to them
-                for name, net in agent.seed_nets(0).items():
-                    src = state.get(name[:-2] if name.endswith("_t") else name)
-                    if src is None:
-                        raise KeyError(name)
-                    net.load_state_dict(src)
+            (_restore_checkpoint if checkpoint else _restore_policy)(agent, io.load_state(path), side, Path(path))
         except (KeyError, RuntimeError, ValueError) as e:
             raise ValueError(f"{path}: weights do not match the sidecar's network ({type(e).__name__}: {e})") from None
         return agent
+
+
+# the sidecar's keys that describe the file, not the run (everything else is kept as the agent's meta)
+_SIDECAR_OWN = ("obs_dim", "act_dim", "seed", "seeds", "config", "algo", "n_updates", "np_rng", "np_rngs", "replay")
+
+
+def _agent_of(cls, side: dict) -> TD3:
+    """A fresh agent of the sidecar's shape, settings, seeds and meta (its weights still to be loaded)."""
+    # files written before TD3Config.deploy existed validated and shipped the online actor
+    saved_cfg = {"deploy": "online", **side.get("config", {})}
+    cfg = TD3Config(**{k: v for k, v in saved_cfg.items() if k in TD3Config.__dataclass_fields__})
+    return cls(side["obs_dim"], side["act_dim"], cfg, seed=side.get("seed", 0), seeds=side.get("seeds"),
+               meta={k: v for k, v in side.items() if k not in _SIDECAR_OWN})
+
+
+#: what a checkpoint holds of an agent besides its generators, counters and buffers
+CHECKPOINT_PARTS = ("actor_s", "critic_s", "actor_ts", "critic_ts", "actor_opt", "critic_opt")
+
+
+def _restore_checkpoint(agent: TD3, state: dict, side: dict, path: Path) -> None:
+    """A checkpoint's stacked nets, targets, optimisers, generators, counters and buffers into ``agent``."""
+    if "actor_s" not in state:
+        raise KeyError("actor_s (a checkpoint written before K-seed agents; start the run afresh)")
+    for name in CHECKPOINT_PARTS:
+        getattr(agent, name).load_state_dict(state[name])
+    for g, s in zip(agent.gens, state["torch_rngs"]):
+        g.set_state(s)
+    agent.n_updates = int(side["n_updates"])
+    for r, s in zip(agent.rngs, side["np_rngs"]):
+        r.bit_generator.state = s
+    if side.get("replay"):
+        agent.buffers = [ReplayBuffer.load(_replay_path(path, k, agent.n_seeds), agent.cfg.buffer_size, r)
+                         for k, r in enumerate(agent.rngs)]
+
+
+def _restore_policy(agent: TD3, state: dict, side: dict, path: Path) -> None:
+    """A policy file's one seed's nets into ``agent``; the targets start equal to them."""
+    for name, net in agent.seed_nets(0).items():
+        src = state.get(name[:-2] if name.endswith("_t") else name)
+        if src is None:
+            raise KeyError(name)
+        net.load_state_dict(src)
+
+
+def _kept_adam(old: torch.optim.Optimizer, stack: Stack, members: list[int]) -> torch.optim.Optimizer:
+    """A new Adam over ``stack``'s parameters (after Stack.keep) with ``old``'s moments of the kept ``members``."""
+    new = _adam(stack.parameters(), old.param_groups[0]["lr"])
+    old_states = [old.state.get(p, {}) for p in old.param_groups[0]["params"]]
+    for p, st in zip(new.param_groups[0]["params"], old_states):
+        if st:
+            new.state[p] = {k: (v[members].clone() if torch.is_tensor(v) and v.dim() > 0 else v) for k, v in st.items()}
+    return new

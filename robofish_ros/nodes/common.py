@@ -23,12 +23,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from ..core import config as _config
-from . import ACK_WAIT_S
+from .links import MANAGER, PLANT, RECORDER, Links, full_name, matched_count  # noqa: F401  (nodes read them here)
 from .wire import ns_of  # noqa: F401  (the key messages are matched by; in wire, which has no rclpy)
 
 # Data of the control loop: every message counts, nothing is replayed to late joiners. The loop
@@ -94,10 +93,6 @@ TOPIC_POSITION_COMMANDS = "forward_position_controller/commands"
 
 JOINT_NAMES = ["joint1", "joint2"]
 
-# the roles a link names besides the fish's nodes (GraphNode.need): the fish's plant (fish_dynamics, or
-# plant_interface for a real fish), the episode manager, the recorder; the start event names each in full
-PLANT, MANAGER, RECORDER = "plant", "episode_manager", "recorder"
-
 # wall seconds a node holds an episode start for unmatched endpoints before it says which
 PENDING_WARN_S = 3.0
 
@@ -161,34 +156,7 @@ def lane_topic(lane: str, topic: str) -> str:
     return f"{lane}/{topic}" if lane and not topic.startswith("/") else topic
 
 
-def matched_count(endpoint) -> int:
-    """The endpoints of the other side this one has matched itself: a publisher's subscriptions, a
-    subscription's publishers."""
-    return endpoint.get_subscription_count() if isinstance(endpoint, Publisher) else endpoint.get_publisher_count()
-
-
-def full_name(*parts: str) -> str:
-    """Join ROS name parts into an absolute name ('/' + the non-empty parts)."""
-    return "/" + "/".join(p.strip("/") for p in parts if p.strip("/"))
-
-
-def type_name(msg_type) -> str:
-    """A message class's type as the graph names it: ``std_msgs/msg/Float64MultiArray``."""
-    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
-
-
-def compatible(mine, theirs, publisher: bool) -> bool:
-    """Whether an endpoint of QoS ``mine`` (a publisher's when ``publisher``) can match a graph entry of
-    QoS ``theirs``, by the two policies the graph's profiles set: a best-effort writer serves no reliable
-    reader, a volatile writer no transient-local one. (rclpy's ``qos_check_compatible`` reads the graph's
-    'infinite' deadline and lease against a profile's 'unset' ones as a mismatch.)"""
-    pub, sub = (mine, theirs) if publisher else (theirs, mine)
-    if pub.reliability == ReliabilityPolicy.BEST_EFFORT and sub.reliability == ReliabilityPolicy.RELIABLE:
-        return False
-    return not (pub.durability == DurabilityPolicy.VOLATILE and sub.durability == DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-class GraphNode(Node):
+class GraphNode(Links, Node):
     """Base class: config, episode events (start/end + ack), counters on /diagnostics, parameters.
 
     A node joins the episode protocol (subscribes to the events, offers its acknowledgements) only
@@ -297,60 +265,6 @@ class GraphNode(Node):
         self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev.get("episode"),
                                                       "run": ev.get("run", ""), "diverged": t})))
 
-    def need(self, endpoint, *peers: str) -> None:
-        """Before an episode starts, ``endpoint`` must be matched with every endpoint of the other side that
-        this node's graph shows on its topic (of its type, of a compatible QoS), and those must include one
-        of each of ``peers``: roles (a node of the fish by its name, ``PLANT``, ``MANAGER``, ``RECORDER``),
-        which the start event's ``nodes`` names in full, or absolute node names. A role the event does not
-        name (no event yet; a real fish's driver) counts as one endpoint more to match. A publisher needs
-        the recorder too when the run is recorded.
-
-        In lockstep a message sent before discovery has matched its reader is lost, and the loop stalls.
-        A count of matches alone is met by whoever matched first: the policy's command writer waited for
-        two readers (the CPG node's and the recorder's) while the manager reads the commands too, so matched
-        with the manager and the recorder it acknowledged with the CPG node's reader still unmatched, and
-        the first command was lost (the CI run of e21c05a stalled at t = 0 so); a Foxglove client or a
-        ``ros2 topic echo`` on a topic of the loop did the same. DDS matches each end on its own (the
-        writer may see the reader before the reader sees the writer), so a node checks its inputs as well
-        as its outputs: once both ends of every link are matched, nothing sent after the acknowledgement
-        depends on a repair."""
-        if isinstance(endpoint, Publisher) and self.recorded:
-            peers = (*peers, RECORDER)
-        self._needs.append((endpoint, tuple(peers)))
-
-    def peer_names(self) -> dict[str, str]:
-        """The full names of the roles links name: the start event's ``nodes`` (the one pending, else the
-        episode's)."""
-        ev = self._pending_start or self.episode or {}
-        names = ev.get("nodes")
-        return names if isinstance(names, dict) else {}
-
-    def link_wait(self, endpoint, peers: tuple[str, ...], names: dict[str, str]) -> str | None:
-        """What ``endpoint`` still waits for, as 'topic (m of n subscriptions matched; /x not in the graph)',
-        or None when it is matched as :meth:`need` asks."""
-        publisher = isinstance(endpoint, Publisher)
-        infos = (self.get_subscriptions_info_by_topic if publisher else self.get_publishers_info_by_topic)(
-            endpoint.topic_name)
-        others = [i for i in infos if i.topic_type == type_name(endpoint.msg_type)
-                  and compatible(endpoint.qos_profile, i.qos_profile, publisher)]
-        present = {full_name(i.node_namespace, i.node_name) for i in others}
-        named = [names.get(p, p if p.startswith("/") else None) for p in peers]
-        absent = [n for n in named if n is not None and n not in present]
-        matched, wanted = matched_count(endpoint), max(len(others), len(peers))
-        if matched >= wanted and not absent:
-            return None
-        side = "subscriptions" if publisher else "publishers"
-        gone = f"; {', '.join(absent)} not in the graph" if absent else ""
-        return f"{endpoint.topic_name} ({matched} of {wanted} {side} matched{gone})"
-
-    def unmatched(self) -> list[str]:
-        """The endpoints not yet matched as :meth:`need` asks (:meth:`link_wait`'s texts)."""
-        names = self.peer_names()
-        return [w for e, peers in self._needs if (w := self.link_wait(e, peers, names)) is not None]
-
-    def ready(self) -> bool:
-        return not self.unmatched()
-
     def _try_start(self) -> None:
         ev = self._pending_start
         if ev is None:
@@ -441,29 +355,6 @@ class GraphNode(Node):
         # before the process is gone
         if self.done and self.exit_code == 0:
             self.wait_until_acknowledged(self.publishers)
-
-    def wait_until_acknowledged(self, publishers, seconds: float | None = None) -> list[str]:
-        """Wait (``seconds`` in all) until every reliable reader has acknowledged everything each of
-        ``publishers`` sent; warn naming the topics still unacknowledged, and return them.
-
-        A sample the transport dropped (a reader's shared-memory queue full while its process was
-        descheduled) is resent only after the reader hears the writer's next heartbeat, every 3 s
-        in Fast DDS; a reliable reader holds back everything after the gap until then. A writer
-        gone sooner takes the repair with it: fresh-clone run 35's recorder lost the last 78
-        states of a fish on three topics at once when their nodes waited 1 s."""
-        from rclpy.duration import Duration
-
-        seconds = ACK_WAIT_S if seconds is None else seconds
-        deadline = time.monotonic() + seconds
-        late = []
-        for pub in publishers:
-            left = max(0.0, deadline - time.monotonic())
-            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                late.append(pub.topic_name)
-        if late:
-            self.get_logger().warning(f"not acknowledged by every reader within {seconds:g} s: {', '.join(late)} "
-                                      "(a recorder may miss their last messages)")
-        return late
 
 
 def executor():
