@@ -62,25 +62,50 @@ def control_timing(cfg: _config.Config, dt: float, episode_time: float | None = 
     return n_sub, control_period, int(round(limit / control_period))
 
 
+def _advance_fish(model, S, T, INP, CP, n_sub: int, joint_stats, active) -> None:
+    """One control period of the fish ``active`` selects (None: all), in place; each fish's joints measured
+    into ``joint_stats`` when it is given (core.joint_meter)."""
+    if active is None or active.all():
+        if joint_stats is None:
+            model.advance(S, T, INP, CP, n_sub)
+        else:
+            model.advance_measured(S, T, INP, CP, n_sub, joint_stats)
+        return
+    idx = np.flatnonzero(active)
+    s, t = S[idx], T[idx]
+    if joint_stats is None:
+        model.advance(s, t, INP[idx], CP[idx], n_sub)
+    else:
+        J = joint_stats[idx]
+        model.advance_measured(s, t, INP[idx], CP[idx], n_sub, J)
+        joint_stats[idx] = J
+    S[idx], T[idx] = s, t
+
+
+def _check_task(task: str, n: int, direct: bool, frequency: bool, train_currents: str | None) -> None:
+    """Refuse a task, batch size, action set or training water that :class:`BatchTask` cannot run."""
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
+    if frequency and (direct or task == "station"):
+        raise ValueError("frequency modulation (kappa, eq. 28) is for CPG policies on the target and obstacle "
+                         f"tasks (station keeping has it already); got task {task!r}, direct={bool(direct)}")
+    if n < 1:
+        raise ValueError(f"number of fish must be >= 1, got {n}")
+    if train_currents is not None and (train_currents not in TRAIN_CURRENTS or task not in TRAIN_CURRENT_TASKS):
+        raise ValueError(f"train_currents {train_currents!r}: choose one of {', '.join(TRAIN_CURRENTS)}, for the "
+                         f"tasks {', '.join(TRAIN_CURRENT_TASKS)} (got task {task!r})")
+
+
 class BatchTask:
     """N episodes of one task. All arrays have a leading batch axis."""
 
     def __init__(self, task: str, n: int = 1, cfg: _config.Config | None = None, direct: bool = False,
                  early_stop: bool = False, episode_time: float | None = None, measure_joints: bool = False,
                  train_currents: str | None = None, frequency: bool = False):
-        if task not in TASKS:
-            raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
-        if frequency and (direct or task == "station"):
-            raise ValueError("frequency modulation (kappa, eq. 28) is for CPG policies on the target and obstacle "
-                             f"tasks (station keeping has it already); got task {task!r}, direct={bool(direct)}")
-        if n < 1:
-            raise ValueError(f"number of fish must be >= 1, got {n}")
+        _check_task(task, n, direct, frequency, train_currents)
         self.task, self.n, self.direct, self.early_stop = task, int(n), bool(direct), bool(early_stop)
         #: the policy also sets kappa (eq. 28) on a target or obstacle task: a second action
         self.frequency = bool(frequency)
-        if train_currents is not None and (train_currents not in TRAIN_CURRENTS or task not in TRAIN_CURRENT_TASKS):
-            raise ValueError(f"train_currents {train_currents!r}: choose one of {', '.join(TRAIN_CURRENTS)}, for the "
-                             f"tasks {', '.join(TRAIN_CURRENT_TASKS)} (got task {task!r})")
         #: the training scenario whose water the drawn (not the given) scenarios get; None: the task's own
         self.train_currents = train_currents
         self.cfg = c = cfg if cfg is not None else _config.default()
@@ -169,33 +194,20 @@ class BatchTask:
                         current=self.CP[i].copy())
 
     # ------------------------------------------------------------- geometry
-    def hull_points(self, idx: np.ndarray) -> np.ndarray:
-        """World positions of nose, CoM, joint 1, joint 2 and tail tip: (n, 5, 2)."""
-        S = self.S[idx]
-        return observation.hull_points_world(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI],
-                                             self.model.joint_angles(S, self.INP[idx]),
-                                   self.model.P)
-
-    def obstacle_sdf(self, px, py, idx):
-        """(n, M, K) signed distances from (n, M) points to every obstacle slot."""
-        return observation.obstacle_sdf(px, py, self.circles[idx], self.cmask[idx], self.rects[idx], self.rmask[idx])
-
     def clearance(self, idx: np.ndarray) -> np.ndarray:
         """Hull clearance: min signed distance of the hull points minus the half width (BIG if free)."""
         if self.task != "obstacle":
             return np.full(len(idx), BIG)
         S = self.S[idx]
         return observation.hull_clearance(S[:, layout.X], S[:, layout.Y], S[:, layout.PSI],
-                                          self.model.joint_angles(S, self.INP[idx]),
-                                self.circles[idx], self.cmask[idx], self.rects[idx], self.rmask[idx],
-                                self.model.P, self.half_width)
+                                          self.model.joint_angles(S, self.INP[idx]), self.circles[idx], self.cmask[idx],
+                                          self.rects[idx], self.rmask[idx], self.model.P, self.half_width)
 
     def com_clearance(self, idx: np.ndarray) -> np.ndarray:
         """Centre-of-mass clearance (BIG if free): reported beside the hull clearance."""
         S = self.S[idx]
         return observation.com_clearance(S[:, layout.X], S[:, layout.Y], self.circles[idx], self.cmask[idx],
-                                         self.rects[idx],
-                               self.rmask[idx])
+                                         self.rects[idx], self.rmask[idx])
 
     # ---------------------------------------------------------- observation
     def observe(self, idx: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
@@ -251,21 +263,7 @@ class BatchTask:
         ``active`` (bool, (N,)): integrate only these fish; the others keep their state (an evaluation
         passes the episodes still running, so finished ones cost nothing; their outputs are not used)."""
         lam_prev = self.apply_action(actions)
-        if active is None or active.all():
-            if self.joint_stats is None:
-                self.model.advance(self.S, self.T, self.INP, self.CP, self.n_sub)
-            else:
-                self.model.advance_measured(self.S, self.T, self.INP, self.CP, self.n_sub, self.joint_stats)
-        else:
-            idx = np.flatnonzero(active)
-            S, T = self.S[idx], self.T[idx]
-            if self.joint_stats is None:
-                self.model.advance(S, T, self.INP[idx], self.CP[idx], self.n_sub)
-            else:
-                J = self.joint_stats[idx]
-                self.model.advance_measured(S, T, self.INP[idx], self.CP[idx], self.n_sub, J)
-                self.joint_stats[idx] = J
-            self.S[idx], self.T[idx] = S, T
+        _advance_fish(self.model, self.S, self.T, self.INP, self.CP, self.n_sub, self.joint_stats, active)
         self.steps += 1
         idx = np.arange(self.n)
         obs, ex = self.observe(idx)
@@ -331,8 +329,8 @@ class BatchTask:
         th = self.model.joint_angles(S, self.INP[idx])
         clear = ex["clearance"]
         return {
-            "t": self.T[idx].copy(), "x": S[:, layout.X].copy(), "y": S[:, layout.Y].copy(), "psi": S[:,
-                                                                                                      layout.PSI].copy(),
+            "t": self.T[idx].copy(), "x": S[:, layout.X].copy(), "y": S[:, layout.Y].copy(),
+            "psi": S[:, layout.PSI].copy(),
             "u": S[:, layout.U].copy(), "v": S[:, layout.V].copy(), "r": S[:, layout.R].copy(),
             "lambda": self.INP[idx, layout.IN_LAMBDA].copy(), "kappa": self.INP[idx, layout.IN_KAPPA].copy(),
             "theta1": th[:, 0], "theta2": th[:, 1], "distance": ex["distance"],
