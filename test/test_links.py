@@ -111,13 +111,13 @@ def test_every_stepping_node_needs_a_writer_on_each_input_of_the_loop(ros, modul
     assert not node.ready()
 
 
-def start_event(**nodes):
+def start_event(episode=0, **nodes):
     """An episode's start as the manager sends it, naming the fish's nodes in full (roles -> names)."""
     import json
 
     from std_msgs.msg import String
 
-    return String(data=json.dumps({"event": "start", "run": "r", "episode": 0, "nodes": nodes}))
+    return String(data=json.dumps({"event": "start", "run": "r", "episode": episode, "nodes": nodes}))
 
 
 @pytest.mark.timeout(90)
@@ -155,6 +155,53 @@ def test_a_link_waits_for_its_named_peer_not_for_any_reader(ros):
     assert spin_until(rclpy, nodes, lambda: not modulation_link()), modulation_link()
     assert node.mod_pub.get_subscription_count() == 2
     assert node.episode is None  # its other links (the tick, the fish's state, ...) still hold the start
+
+
+def test_which_readers_a_writer_of_the_loop_can_match():
+    """bag.qos.compatible as DDS decides: a reader asking for more than the writer offers (reliability,
+    durability, a deadline, a liveliness lease or kind) never matches and is not waited for; the graph's
+    "infinite" bounds and a profile's unset ones are alike (rclpy's own check calls them a mismatch)."""
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+
+    from robofish_ros.bag.qos import INFINITE_NS, compatible
+    from robofish_ros.nodes import common
+
+    w = common.QOS_DATA
+    infinite = Duration(nanoseconds=INFINITE_NS)
+    graph_default = QoSProfile(depth=0, deadline=infinite, liveliness=LivelinessPolicy.AUTOMATIC,
+                               liveliness_lease_duration=infinite)
+    assert compatible(w, graph_default, publisher=True) and compatible(w, QoSProfile(depth=10), publisher=True)
+    assert compatible(w, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT), publisher=True)
+    for asks in (dict(durability=DurabilityPolicy.TRANSIENT_LOCAL), dict(deadline=Duration(seconds=1)),
+                 dict(liveliness_lease_duration=Duration(seconds=1)),
+                 dict(liveliness=LivelinessPolicy.MANUAL_BY_TOPIC)):
+        assert not compatible(w, QoSProfile(depth=10, **asks), publisher=True), asks
+    # a subscription's side: a best-effort writer cannot serve a reliable reader, a reliable one serves all
+    assert not compatible(w, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT), publisher=False)
+    assert compatible(common.QOS_SENSOR, graph_default, publisher=False)
+    offered = QoSProfile(depth=10, deadline=Duration(seconds=1))
+    assert compatible(offered, QoSProfile(depth=10, deadline=Duration(seconds=2)), publisher=True)
+    assert not compatible(offered, QoSProfile(depth=10, deadline=Duration(nanoseconds=10**8)), publisher=True)
+
+
+@pytest.mark.timeout(60)
+def test_a_start_sent_again_keeps_the_age_of_the_wait(ros):
+    """The manager sends a start again every second while it misses acknowledgements; the node's wait
+    keeps its age across them, so its 'links still waiting' warning comes after PENDING_WARN_S."""
+    from robofish_ros.nodes.cpg import CPGNode
+
+    rclpy, peer, nodes = ros
+    node = CPGNode()
+    nodes.append(node)
+    node.join_graph()
+    node._on_event(start_event(cpg="/cpg"))
+    since = node._pending_since
+    time.sleep(0.05)
+    node._on_event(start_event(cpg="/cpg"))
+    assert node._pending_start is not None and node._pending_since == since
+    node._on_event(start_event(episode=1, cpg="/cpg"))  # another episode's start: a wait of its own
+    assert node._pending_since > since
 
 
 def test_the_links_module_runs_with_the_ros_tests():

@@ -237,8 +237,11 @@ class GraphNode(Links, Node):
                     self._ack_pub.publish(String(data=json.dumps({"node": self.get_name(), "episode": ev["episode"],
                                                                   "run": ev.get("run", "")})))
                 return
+            pending = self._pending_start or {}
+            if (pending.get("run"), pending.get("episode")) != (ev.get("run"), ev.get("episode")):
+                # (a start sent again while this node waits keeps the wait's age, so its warning does come)
+                self._pending_since = time.monotonic()
             self._pending_start = ev
-            self._pending_since = time.monotonic()
             self._try_start()
         elif kind == "end":
             self.end_episode(ev)

@@ -12,8 +12,7 @@ from __future__ import annotations
 import time
 
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
-
+from ..bag.qos import compatible
 from . import ACK_WAIT_S
 
 # the roles a link names besides the fish's nodes (GraphNode.need): the fish's plant (fish_dynamics, or
@@ -34,17 +33,6 @@ def full_name(*parts: str) -> str:
 def type_name(msg_type) -> str:
     """A message class's type as the graph names it: ``std_msgs/msg/Float64MultiArray``."""
     return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
-
-
-def compatible(mine, theirs, publisher: bool) -> bool:
-    """Whether an endpoint of QoS ``mine`` (a publisher's when ``publisher``) can match a graph entry of
-    QoS ``theirs``, by the two policies the graph's profiles set: a best-effort writer serves no reliable
-    reader, a volatile writer no transient-local one. (rclpy's ``qos_check_compatible`` reads the graph's
-    'infinite' deadline and lease against a profile's 'unset' ones as a mismatch.)"""
-    pub, sub = (mine, theirs) if publisher else (theirs, mine)
-    if pub.reliability == ReliabilityPolicy.BEST_EFFORT and sub.reliability == ReliabilityPolicy.RELIABLE:
-        return False
-    return not (pub.durability == DurabilityPolicy.VOLATILE and sub.durability == DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class Links:
@@ -83,6 +71,10 @@ class Links:
         """What ``endpoint`` still waits for, as 'topic (m of n subscriptions matched; /x not in the graph)',
         or None when it is matched as :meth:`need` asks."""
         publisher = isinstance(endpoint, Publisher)
+        side = "subscriptions" if publisher else "publishers"
+        matched = matched_count(endpoint)
+        if matched < len(peers):  # short of the peers alone: no need to ask the graph (a query costs ~0.4 ms)
+            return f"{endpoint.topic_name} ({matched} of {len(peers)} {side} matched)"
         infos = (self.get_subscriptions_info_by_topic if publisher else self.get_publishers_info_by_topic)(
             endpoint.topic_name)
         others = [i for i in infos if i.topic_type == type_name(endpoint.msg_type)
@@ -90,10 +82,9 @@ class Links:
         present = {full_name(i.node_namespace, i.node_name) for i in others}
         named = [names.get(p, p if p.startswith("/") else None) for p in peers]
         absent = [n for n in named if n is not None and n not in present]
-        matched, wanted = matched_count(endpoint), max(len(others), len(peers))
+        wanted = max(len(others), len(peers))
         if matched >= wanted and not absent:
             return None
-        side = "subscriptions" if publisher else "publishers"
         gone = f"; {', '.join(absent)} not in the graph" if absent else ""
         return f"{endpoint.topic_name} ({matched} of {wanted} {side} matched{gone})"
 

@@ -292,14 +292,15 @@ class Player:
     def unmatched(self):
         """{topic: (subscriptions the graph shows with a compatible QoS, matched ones)} where the
         publisher has not matched them all yet."""
-        from rclpy.qos import QoSCompatibility, qos_check_compatible
+        from robofish_ros.bag.qos import compatible
 
         out = {}
         node = self.direct.node
         for name, pub in self.publishers.items():
+            # (rclpy's qos_check_compatible reads a graph entry's infinite deadline against the player's
+            # unset one as a mismatch: every reader was incompatible, and play waited for none)
             wanted = sum(1 for sub in node.get_subscriptions_info_by_topic(name)
-                         if qos_check_compatible(pub.qos_profile, sub.qos_profile)[0]
-                         != QoSCompatibility.ERROR)
+                         if compatible(pub.qos_profile, sub.qos_profile, publisher=True))
             matched = pub.get_subscription_count()
             if matched < wanted:
                 out[name] = (wanted, matched)
