@@ -157,6 +157,42 @@ def test_a_link_waits_for_its_named_peer_not_for_any_reader(ros):
     assert node.episode is None  # its other links (the tick, the fish's state, ...) still hold the start
 
 
+@pytest.mark.timeout(90)
+def test_a_fish_in_a_namespace_waits_for_its_own_peer_and_the_recorder_by_name(ros):
+    """Several fish: the policy of /fish2 waits for /fish2/cpg, not for /fish1's CPG on a topic of the same
+    relative name, and, when the run is recorded, for the recorder the start event names."""
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64MultiArray
+
+    from robofish_ros.nodes import common
+    from robofish_ros.nodes.policy import PolicyNode
+
+    rclpy, peer, nodes = ros
+    node = PolicyNode(namespace="/fish2", parameter_overrides=[Parameter("recorded", value=True)])
+    nodes.append(node)
+    node.join_graph()
+    node._on_event(start_event(cpg="/fish2/cpg", recorder="/recorder", episode_manager="/episode_manager",
+                               plant="/fish2/fish_dynamics", range_sensor="/fish2/range_sensor"))
+    topic = "/fish2/" + common.TOPIC_MODULATION
+
+    def link():
+        return [w for w in node.unmatched() if w.startswith(topic)]
+
+    other = rclpy.create_node("cpg", namespace="/fish1")  # the other fish's CPG: another topic altogether
+    recorder = rclpy.create_node("recorder")
+    cpg = rclpy.create_node("cpg", namespace="/fish2")
+    nodes += [other, recorder, cpg]
+    other.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, lambda m: None, common.QOS_DATA)
+    cpg.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, lambda m: None, common.QOS_DATA)
+    assert spin_until(rclpy, nodes, lambda: node.mod_pub.get_subscription_count() >= 1)
+    assert spin_until(rclpy, nodes, lambda: link() == [f"{topic} (1 of 2 subscriptions matched)"], 5), link()
+    peer.create_subscription(Float64MultiArray, topic, lambda m: None, common.QOS_DATA)  # a reader, not the recorder
+    assert spin_until(rclpy, nodes, lambda: link() == [f"{topic} (2 of 2 subscriptions matched; /recorder not in "
+                                                       "the graph)"], 5), link()
+    recorder.create_subscription(Float64MultiArray, topic, lambda m: None, common.QOS_DATA)
+    assert spin_until(rclpy, nodes, lambda: not link()), link()
+
+
 def test_which_readers_a_writer_of_the_loop_can_match():
     """bag.qos.compatible as DDS decides: a reader asking for more than the writer offers (reliability,
     durability, a deadline, a liveliness lease or kind) never matches and is not waited for; the graph's
