@@ -91,9 +91,18 @@ def _one_goal_at_start_up(tmp_path, then=None):
 
 
 def _another_frame_is_refused_by_every_reader(env, client):
-    # every reader of goal_pose (episode manager, policy, recorder) matched, and the writer stays a while after
-    # its sample: the policy forwards no goal it refuses, so the manager must hear this one itself
-    r = ros2(env, "topic", "pub", "--once", "-w", "3", "--keep-alive", "3", "/goal_pose",
+    # every reader of goal_pose that a default-QoS writer can match (the episode manager, the policy, and the
+    # recorder unless it subscribed transient local, as rosbag2 does when every writer it saw was the manager's
+    # latched one: a CI run waited for 3 of 2 for good), and the writer stays a while after its sample: the
+    # policy forwards no goal it refuses, so the manager must hear this one itself
+    from rclpy.qos import QoSProfile
+
+    from robofish_ros.bag.qos import compatible
+
+    readers = client.node.get_subscriptions_info_by_topic("/goal_pose")
+    n = sum(compatible(QoSProfile(depth=10), i.qos_profile, publisher=True) for i in readers)
+    assert n >= 2, [(i.node_name, i.qos_profile.durability) for i in readers]
+    r = ros2(env, "topic", "pub", "--once", "-w", str(n), "--keep-alive", "3", "/goal_pose",
              "geometry_msgs/msg/PoseStamped", _pose(-4.0, 4.0, frame="base_link"), timeout=60)
     assert r.returncode == 0, r.stderr[-2000:]
     for node in ("/policy", "/episode_manager"):

@@ -151,7 +151,9 @@ def test_goal_as_rviz_publishes_it_reaches_the_fish(tank):
 @pytest.mark.timeout(180)
 def test_goal_from_ros2_topic_pub_once_reaches_the_fish(tank):
     env, _, _ = tank
-    r = ros2(env, "topic", "pub", "--once", f"{NS}/goal_pose", "geometry_msgs/msg/PoseStamped",
+    # --keep-alive 3, as docs/running.md says to: the default writer exits 0.1 s after its one sample, and a
+    # reader whose side of the match was not complete yet loses it for good (a loaded fresh-clone run: closest 1.21 m)
+    r = ros2(env, "topic", "pub", "--once", "--keep-alive", "3", f"{NS}/goal_pose", "geometry_msgs/msg/PoseStamped",
              "{header: {frame_id: world}, pose: {position: {x: -1.0, y: 3.0}, orientation: {w: 1.0}}}", timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr
     client = Client(env)
