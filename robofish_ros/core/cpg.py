@@ -35,11 +35,6 @@ from numba import njit
 from . import layout
 from . import params
 @njit(cache=True)
-def ein(cin_contra, A):
-    return A / (1.0 + math.exp(cin_contra)) - 0.5 * A
-
-
-@njit(cache=True)
 def joint_saturation(x, P):
     """(sat(x), sat'(x)): the mechanical joint limit applied to an unlimited joint angle x (rad)."""
     knee = P[params.P_JOINT_KNEE]
@@ -52,21 +47,9 @@ def joint_saturation(x, P):
 
 
 @njit(cache=True)
-def joint_saturation_curvature(x, P):
-    """sat''(x): 0 below the knee, -2 t (1 - t^2) sign(x) / w above it."""
-    knee = P[params.P_JOINT_KNEE]
-    ax = abs(x)
-    if ax <= knee:
-        return 0.0
-    w = P[params.P_JOINT_LIMIT] - knee
-    t = math.tanh((ax - knee) / w)
-    return -math.copysign(2.0 * t * (1.0 - t * t) / w, x)
-
-
-@njit(cache=True)
 def joint_saturation_all(x, P):
-    """(sat(x), sat'(x), sat''(x)) with one tanh: :func:`joint_saturation` and
-    :func:`joint_saturation_curvature` at once, to the same bits."""
+    """(sat(x), sat'(x), sat''(x)) with one tanh: :func:`joint_saturation` and its curvature, 0 below the
+    knee and -2 t (1 - t^2) sign(x) / w above it."""
     knee = P[params.P_JOINT_KNEE]
     ax = abs(x)
     if ax <= knee:

@@ -100,7 +100,7 @@ def joint_torques(u, v, r, th1, th2, dth1, dth2, ddth1, ddth2, P):
     of eqs. 10-12 (body velocity relative to the water u, v, r) and the links' inertia, the body frame
     taken as inertial (no acceleration, no rotation: the load of the links alone)."""
     trig = link_trig(th1, th2)
-    d1, d2 = drag_torques(u, v, r, th1, th2, dth1, dth2, P)
+    d1, d2 = drag_moments(trig, link_forces(u, v, r, dth1, dth2, trig, P), P)
     return load_of(u, v, 0.0, 0.0, 0.0, 0.0, trig, d1, d2, dth1, dth2, ddth1, ddth2, P)
 
 
@@ -110,7 +110,7 @@ def joint_torques_moving(u, v, r, du, dv, dr, th1, th2, dth1, dth2, ddth1, ddth2
     velocity relative to the water u, v, r), their inertia under joint accelerations ddth, and the
     body's own motion under them (accelerations du, dv, dr; module docstring)."""
     trig = link_trig(th1, th2)
-    d1, d2 = drag_torques(u, v, r, th1, th2, dth1, dth2, P)
+    d1, d2 = drag_moments(trig, link_forces(u, v, r, dth1, dth2, trig, P), P)
     return load_of(u, v, du, dv, dr, r, trig, d1, d2, dth1, dth2, ddth1, ddth2, P)
 
 
