@@ -31,6 +31,12 @@ def typestore():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
+def full_type_name(cls_or_msg) -> str:
+    """The ``pkg/msg/Type`` name of a generated message class or instance, as the graph and a bag name it."""
+    cls = cls_or_msg if isinstance(cls_or_msg, type) else type(cls_or_msg)
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
 def normalize_type(msgtype: str) -> str:
     """``std_msgs/String`` -> ``std_msgs/msg/String``; full names pass unchanged."""
     parts = msgtype.strip("/").split("/")

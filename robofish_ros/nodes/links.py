@@ -12,12 +12,14 @@ from __future__ import annotations
 import time
 
 from rclpy.publisher import Publisher
+from ..bag.metadata import full_type_name
 from ..bag.qos import compatible
 from . import ACK_WAIT_S
 
 # the roles a link names besides the fish's nodes (GraphNode.need): the fish's plant (fish_dynamics, or
 # plant_interface for a real fish), the episode manager, the recorder; the start event names each in full
 PLANT, MANAGER, RECORDER = "plant", "episode_manager", "recorder"
+
 
 def matched_count(endpoint) -> int:
     """The endpoints of the other side this one has matched itself: a publisher's subscriptions, a
@@ -28,11 +30,6 @@ def matched_count(endpoint) -> int:
 def full_name(*parts: str) -> str:
     """Join ROS name parts into an absolute name ('/' + the non-empty parts)."""
     return "/" + "/".join(p.strip("/") for p in parts if p.strip("/"))
-
-
-def type_name(msg_type) -> str:
-    """A message class's type as the graph names it: ``std_msgs/msg/Float64MultiArray``."""
-    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
 class Links:
@@ -77,7 +74,7 @@ class Links:
             return f"{endpoint.topic_name} ({matched} of {len(peers)} {side} matched)"
         infos = (self.get_subscriptions_info_by_topic if publisher else self.get_publishers_info_by_topic)(
             endpoint.topic_name)
-        others = [i for i in infos if i.topic_type == type_name(endpoint.msg_type)
+        others = [i for i in infos if i.topic_type == full_type_name(endpoint.msg_type)
                   and compatible(endpoint.qos_profile, i.qos_profile, publisher)]
         present = {full_name(i.node_namespace, i.node_name) for i in others}
         named = [names.get(p, p if p.startswith("/") else None) for p in peers]

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import yaml
 
+from robofish_ros.bag.metadata import full_type_name
+
 DEFAULT_TRUNCATE_LENGTH = 128
 
 _FLOAT_TYPES = {"float", "double", "long double", "float32", "float64"}
@@ -48,13 +50,6 @@ def get_message_class(name):
     if not hasattr(cls, "get_fields_and_field_types"):
         raise ValueError(f"'{name}' is not a message type")
     return cls
-
-
-def full_type_name(cls_or_msg):
-    """The ``pkg/msg/Type`` name of a generated message class or instance."""
-    cls = cls_or_msg if isinstance(cls_or_msg, type) else type(cls_or_msg)
-    pkg = cls.__module__.split(".")[0]
-    return f"{pkg}/msg/{cls.__name__}"
 
 
 def is_message(value):
