@@ -3,7 +3,7 @@
 import math
 
 from robofish_ros.apps.report import pid_failures, target_bearing_deg
-from robofish_ros.evaluation.report_text import pid_failures as text
+from robofish_ros.evaluation.report_sections.paper_tables import pid_failures as text
 
 
 def _episode(bearing_deg, success, group="front"):

@@ -146,11 +146,9 @@ ALLOWED = re.compile(r"Tables? \d|Figs?\. [\d, –]+|95 %|m²|R²|χ²|θ[12]|s[
 
 
 def _literal_texts(tree):
-    names = {id(c) for n in ast.walk(tree) if isinstance(n, ast.Assign)
-             and any(isinstance(t, ast.Name) and t.id == "__all__" for t in n.targets) for c in ast.walk(n.value)}
     for node in ast.walk(tree):
-        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in names:
-            yield node.lineno, node.value  # (not the names a module exports: table2 is a name)
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            yield node.lineno, node.value
 
 
 def test_no_measured_figure_is_typed_into_the_text():

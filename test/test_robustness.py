@@ -287,7 +287,7 @@ def _table(worse_p=0.001):
 
 
 def test_the_report_section_follows_the_table():
-    from robofish_ros.evaluation.report_text import robustness_section
+    from robofish_ros.evaluation.report_sections.robustness import robustness_section
     md = "\n".join(robustness_section({"robustness": _table()}))
     assert "| nominal | **99** [95, 100] · 14.6 s | **100** [96, 100] · 7.8 s |" in md
     assert "| CPG τ +10 % | **97** [92, 99] · 16.0 s · p 0.5 | n/a |" in md

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from robofish_ros.evaluation import verdicts
-from robofish_ros.evaluation.report_text import claims_section
+from robofish_ros.evaluation.report_sections.claims import claims_section
 from robofish_ros.evaluation.stats import iqm
 
 

@@ -31,7 +31,8 @@ from ..core import protocols
 from ..evaluation import figures, reach, results_schema, runner, stats, verdicts
 from ..evaluation.evaluate import write_episodes
 from ..evaluation.metrics import sine_fit_r2
-from ..evaluation.report_text import CURRENT_BARRED, render
+from ..evaluation.report_sections.currents import CURRENT_BARRED
+from ..evaluation.report_text import render
 from ..learning.train import TrainArgs
 from .training import settings as bench_settings
 from ..files.atomic import atomic_write

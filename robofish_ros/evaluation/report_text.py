@@ -11,23 +11,14 @@ run that wrote it.
 from __future__ import annotations
 
 from ..core import config as _config
-from .report_sections.claims import ALPHA, METRIC_LABELS, claims_section, seeds_section
-from .report_sections.currents import (ARRIVAL_TOLERANCE, CURRENT_BAR, CURRENT_BARRED, STILL_BAR, target_current,
-                                       target_hard, target_hard_reach)
-from .report_sections.format import SECTORS, SOLVED, _fin
+from .report_sections.claims import claims_section, seeds_section
+from .report_sections.currents import target_current, target_hard, target_hard_reach
+from .report_sections.format import _fin
 from .report_sections.headline import headline
-from .report_sections.joints import JOINT_LOAD_PROTOCOLS, JOINT_LOAD_TD3, joint_limit, joint_load, joints
-from .report_sections.paper_tables import pid_failures, table2, table3, table4, table5, table6, table7, table9
+from .report_sections.joints import joint_load, joints
+from .report_sections.paper_tables import table2, table3, table4, table5, table6, table7, table9
 from .report_sections.robustness import robustness_section
-from .report_sections.shortfalls import shortfalls
-from .report_sections.training import TASK_TRAINING_BAR_S, bench, training
-
-# what other modules and the tests read from here
-__all__ = ["render", "ALPHA", "ARRIVAL_TOLERANCE", "CURRENT_BAR", "CURRENT_BARRED", "JOINT_LOAD_PROTOCOLS",
-           "JOINT_LOAD_TD3", "METRIC_LABELS", "SECTORS", "SOLVED", "STILL_BAR", "TASK_TRAINING_BAR_S",
-           "bench", "claims_section", "headline", "joint_limit", "joint_load", "joints", "pid_failures",
-           "robustness_section", "seeds_section", "shortfalls", "table2", "table3", "table4", "table5",
-           "table6", "table7", "table9", "target_current", "target_hard", "target_hard_reach", "training"]
+from .report_sections.training import bench, training
 
 
 # ------------------------------------------------------------------ the report
