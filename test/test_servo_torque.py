@@ -232,3 +232,64 @@ def test_commands_carry_their_second_derivative(limited):
     err = np.abs(rows[1:-1, 4:6] - fd)
     assert np.quantile(err, 0.99) < 1e-3 * np.abs(rows[:, 4:6]).max()
     assert np.abs(rows[:, :2]).max() > limited.P[params.P_JOINT_KNEE]  # past the knee
+
+
+def _step_as_written(model, s, t, K, F, mode):
+    """One physics step by the rule of body_advance_one's docstring, spelled out: all four RK4 stages,
+    then, if a servo saturated in any of them, the step again from s in substeps (an independent
+    statement of what the integrator's early exit must equal)."""
+    from robofish_ros.core import integrator as I
+
+    P, dt, flags = model.P, model.dt, I.FLAGS_ALL
+    s = s.copy()
+    follow = P[params.P_ACT_ON] == 2.0 and mode != layout.MODE_DIRECT
+    if follow:
+        I._keep_servo_speed(s, K[0])
+    ks = [np.zeros(layout.STATE_DIM) for _ in range(4)]
+    tmp = s.copy()
+    side = list(layout.BODY_SIDE)
+    saturated = []
+    for stage, (row, f, h) in enumerate(((0, 0, 0.0), (1, 1, 0.5), (2, 1, 0.5), (3, 2, 1.0))):
+        if stage:
+            tmp[side] = s[side] + h * dt * ks[stage - 1][side]
+        saturated.append(body_rhs(tmp if stage else s, K[row], mode, F[f, 0], F[f, 1], P, flags, ks[stage])[6])
+    if any(saturated) and P[params.P_ACT_SUBSTEPS] > 1:
+        I._body_substeps(s, dt, int(P[params.P_ACT_SUBSTEPS]), K, F, 0, mode, P, flags, *ks, tmp)
+    else:
+        s[side] = s[side] + dt / 6.0 * (ks[0][side] + 2.0 * ks[1][side] + 2.0 * ks[2][side] + ks[3][side])
+    if follow:
+        s[layout.FOLLOWED_RATE1], s[layout.FOLLOWED_RATE2] = K[4, layout.CMD_DC1], K[4, layout.CMD_DC2]
+        s[layout.FOLLOWING] = 1.0
+    return s, saturated.index(True) if any(saturated) else None
+
+
+def test_a_step_takes_its_substeps_when_any_stage_saturates(limited):
+    """Hard turns at kappa 0.6-1.4, both drives: every step equals, to the bit, all four stages then
+    the substeps if any stage saturated -- whichever stage saturates first, the integrator stops at it
+    and takes the substeps. The first, second and fourth stages each saturate first in this sample;
+    the third almost never does (its command is the second's midpoint: 1 in ~5,000 saturated CPG steps
+    in a scan of a million), and the integrator runs every stage through one loop."""
+    from robofish_ros.core import integrator as I
+
+    model, rng = limited, np.random.default_rng(5)
+    n = 64
+    S = model.initial_state(n, psi=0.0)
+    T = np.zeros(n)
+    CP = np.zeros((n, layout.CURRENT_DIM))
+    first = [0, 0, 0, 0]
+    K, F = np.empty((5, layout.CMD_DIM)), np.empty((3, 2))
+    for k in range(200):
+        if k % 10 == 0:  # new commands every control period: hard turns, kappa steps, direct-drive jumps
+            INP = np.concatenate([model.inputs(n // 2, lam=rng.uniform(-3, 3, n // 2), kappa=rng.uniform(0.6, 1.4, n // 2)),
+                                  model.inputs(n // 2, mode=layout.MODE_DIRECT, cmd1=rng.uniform(-0.6, 0.6, n // 2),
+                                               cmd2=rng.uniform(-0.6, 0.6, n // 2))])
+        for b in range(n):
+            s = S[b]
+            I.cpg_advance_one(s, model.dt, 1, INP[b], model.P, K)
+            I.current_forecast_one(CP[b], T[b], model.dt, 1, model.P, F)
+            want, stage = _step_as_written(model, s, T[b], K, F, INP[b, layout.IN_MODE])
+            T[b] = I.body_advance_one(s, T[b], model.dt, 1, K, F, model.P, I.FLAGS_ALL, INP[b, layout.IN_MODE])
+            assert np.array_equal(s.view(np.int64), want.view(np.int64))
+            if stage is not None:
+                first[stage] += 1
+    assert first[0] > 0 and first[1] > 0 and first[3] > 0, first

@@ -22,7 +22,7 @@ from . import layout
 from . import params
 from .actuator import servo_torques_of, servos_direct, servos_follow
 from .cpg import cpg_derivatives
-from .currents import current_velocity
+from .currents import current_speed, current_velocity
 from .dynamics import body_acceleration, link_forces, link_trig, tail_forces_of, tail_points_of, tip_lateral_velocity_of
 from .joint_load import drag_moments
 
@@ -210,12 +210,18 @@ def _cpg_advance(s, dt, n_steps, inp, P, K, W):
 def current_forecast_one(cp, t0, dt, n_steps, P, F):
     """F (2 n_steps + 1, 2): world current at t0, t0 + dt/2, t1, t1 + dt/2, ..., t_n, where the step
     times accumulate t_{j+1} = t_j + dt exactly as the body integration does."""
+    # current_velocity's direction, its cosine and sine taken once a period instead of at each of the
+    # 2 n + 1 times (the products are the same, so the bits are)
+    d = cp[layout.CUR_DIR]
+    cd, sd = math.cos(d), math.sin(d)
     t = t0
     for j in range(n_steps):
-        F[2 * j, 0], F[2 * j, 1] = current_velocity(cp, t, P)
-        F[2 * j + 1, 0], F[2 * j + 1, 1] = current_velocity(cp, t + 0.5 * dt, P)
+        u0, uh = current_speed(cp, t, P), current_speed(cp, t + 0.5 * dt, P)
+        F[2 * j, 0], F[2 * j, 1] = u0 * cd, u0 * sd
+        F[2 * j + 1, 0], F[2 * j + 1, 1] = uh * cd, uh * sd
         t += dt
-    F[2 * n_steps, 0], F[2 * n_steps, 1] = current_velocity(cp, t, P)
+    u1 = current_speed(cp, t, P)
+    F[2 * n_steps, 0], F[2 * n_steps, 1] = u1 * cd, u1 * sd
 
 
 @njit(cache=True)
@@ -296,17 +302,19 @@ def _body_advance(s, t0, dt, n_steps, K, F, P, flags, mode, W):
     for j in range(n_steps):
         f0, fh, f1 = 2 * j, 2 * j + 1, 2 * j + 2
         r = 4 * j
-        sat = body_rhs(s, K[r], mode, F[f0, 0], F[f0, 1], P, flags, k1)[6]
-        for i in layout.BODY_SIDE:
-            tmp[i] = s[i] + 0.5 * dt * k1[i]
-        sat |= body_rhs(tmp, K[r + 1], mode, F[fh, 0], F[fh, 1], P, flags, k2)[6]
-        for i in layout.BODY_SIDE:
-            tmp[i] = s[i] + 0.5 * dt * k2[i]
-        sat |= body_rhs(tmp, K[r + 2], mode, F[fh, 0], F[fh, 1], P, flags, k3)[6]
-        for i in layout.BODY_SIDE:
-            tmp[i] = s[i] + dt * k3[i]
-        sat |= body_rhs(tmp, K[r + 3], mode, F[f1, 0], F[f1, 1], P, flags, k4)[6]
-        if sat and m > 1:
+        # a stage in which a servo saturates sends the step to its substeps, which start again from s:
+        # the stages after it are not needed (with m = 1 the step is RK4's whatever saturates)
+        sat = False
+        for q in range(4):
+            if q > 0:
+                h = dt if q == 3 else 0.5 * dt
+                for i in layout.BODY_SIDE:
+                    tmp[i] = s[i] + h * W[q - 1, i]
+            f = f0 if q == 0 else (f1 if q == 3 else fh)
+            sat = body_rhs(s if q == 0 else tmp, K[r + q], mode, F[f, 0], F[f, 1], P, flags, W[q])[6] and m > 1
+            if sat:
+                break
+        if sat:
             _body_substeps(s, dt, m, K, F, j, mode, P, flags, k1, k2, k3, k4, tmp)
         else:
             for i in layout.BODY_SIDE:
