@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from robofish_ros.apps.bench_train import TASK_RUNS
+from robofish_ros.core import protocols
 from robofish_ros.cli import main
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "train_all.sh"
@@ -29,6 +30,25 @@ def test_bench_train_obstacle_runs_and_states_what_it_measured(tmp_path):
     assert run["wall_s"] >= 3.0 and run["cpu_s"] > 0 and run["episodes"] > 0 and len(run["load_1min"]) == 2
     assert 0.0 <= run["best_score"] <= 1.0 and math.isfinite(run["best_score"])  # the final validation ran
     assert r["median_s"] == r["slowest_s"] == 3.0 and r["all_reached"] is False
+    # the chosen policy on the report's protocols of its task (seed 0, never validated on), against the aims
+    assert set(run["protocols"]) == {"circle", "rect"} and r["protocol_seed"] == 0
+    for name, figures in run["protocols"].items():
+        assert figures["episodes"] == len(protocols.build(name, 0)) and 0.0 <= figures["success_rate"] <= 1.0
+    assert r["lowest"] == {p: run["protocols"][p]["success_rate"] for p in ("circle", "rect")}
+    assert r["all_met_aims"] is (min(r["lowest"].values()) >= 0.95)
+
+
+def test_a_chosen_policy_is_judged_on_the_report_protocol():
+    """The figure a task bench gives a seed's chosen policy is that file's on the report's protocol: the
+    shipped station policy's stay ratio in the constant current is the report's (reports/results.json)."""
+    from robofish_ros.apps.bench_train import _protocol_figures
+    from robofish_ros.control import POLICY_DIR
+
+    report = json.loads((SCRIPT.parents[1] / "reports" / "results.json").read_text())
+    got = _protocol_figures("constant", str(POLICY_DIR / "td3-station.safetensors"))
+    assert got["stay_ratio_mean"] == pytest.approx(report["constant"]["stay_ratio_mean"], abs=1e-12)
+    assert got["episodes"] == report["constant"]["episodes"]
+    assert _protocol_figures("constant", "/nonexistent/policy.safetensors") == {"policy": None}
 
 
 def test_each_task_bench_runs_the_command_train_all_ships():

@@ -26,8 +26,9 @@ import torch
 from ..core import config as _config
 from ..core import protocols
 from ..evaluation import runner
+from ..evaluation.evaluate import evaluate
 from ..learning.config import MAX_EPISODES, TD3Config
-from ..learning.train import TrainArgs, td3_config
+from ..learning.train import POLICY_FILE, TrainArgs, td3_config
 from .output import Terminated, emit, json_safe, machine, save_json
 from .training import EVAL_EVERY, EVAL_SEED, SB3_NUM_FISH, SB3_UTD, THREADS, THREADS_BATCHED, settings, train
 
@@ -42,10 +43,19 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 #: collisions on the circle benchmark, below the shipped policy's bars; docs/training.md). These runs
 #: are validated as ``robofish train`` validates (seed 100, the second draw of the selection rule at
 #: 1100), not on the report's seeds; target keeps its benchmark on seed 0 (the module doc).
+#: ``protocols``: each run's chosen policy is then evaluated on the report's protocols of its task (protocol
+#: seed 0, which no training run validates on): what the policy does on episodes it never saw, the
+#: figure the shipped bars are judged by. ``aims``: the per-seed figures the training-speed issue asks
+#: for on those protocols (station: stay ratio >= 97 % constant, >= 99 % gust; obstacle: the shipped bars).
 TASK_RUNS = {
-    "obstacle": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.99, "threads": 1},
-    "station": {"recipe": {"n_step": 3}, "eval_every": 100, "bar": 0.935, "threads": 1},
+    "obstacle": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.99, "threads": 1,
+                 "protocols": ("circle", "rect"), "figure": "success_rate", "aims": {"circle": 0.95, "rect": 0.95}},
+    "station": {"recipe": {"n_step": 3}, "eval_every": 100, "bar": 0.935, "threads": 1,
+                "protocols": ("constant", "gust"), "figure": "stay_ratio_mean",
+                "aims": {"constant": 0.97, "gust": 0.99}},
 }
+#: the protocol seed the chosen policies are evaluated on (the report's)
+PROTOCOL_SEED = 0
 TRAIN_EVAL_SEED = TrainArgs.eval_seed
 
 
@@ -79,18 +89,20 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
 
 def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EVERY, progress: bool = False,
          seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target",
-         background: bool = False, threads: int | None = None) -> dict:
+         background: bool = False, threads: int | None = None, judge_on: tuple[str, ...] = ()) -> dict:
     """One seed's run, or with ``seeds`` one K-seed batched run (then ``per_seed`` and the time until all reached).
 
     Besides the wall time to the bar it states the process CPU time of the whole run and the machine's
-    1-minute load before and after (the wall time on a shared machine depends on both)."""
+    1-minute load before and after (the wall time on a shared machine depends on both). ``judge_on``
+    (one-seed runs): the chosen policy's summary on each of them at :data:`PROTOCOL_SEED`, after the clock."""
     load0, cpu0, child0 = os.getloadavg()[0], time.process_time(), _children_cpu()
     with tempfile.TemporaryDirectory() as d:
         r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe, task, background, threads))
-    # the validation process's CPU time too (it has ended and been waited for by now)
-    cpu_s, load1 = time.process_time() - cpu0 + _children_cpu() - child0, os.getloadavg()[0]
-    if r.get("interrupted"):  # Ctrl-C / SIGTERM stopped our side: no benchmark result, exit 130 / 143
-        raise Terminated() if r["interrupted"] == "SIGTERM" else KeyboardInterrupt()
+        # the validation process's CPU time too (it has ended and been waited for by now)
+        cpu_s, load1 = time.process_time() - cpu0 + _children_cpu() - child0, os.getloadavg()[0]
+        if r.get("interrupted"):  # Ctrl-C / SIGTERM stopped our side: no benchmark result, exit 130 / 143
+            raise Terminated() if r["interrupted"] == "SIGTERM" else KeyboardInterrupt()
+        chosen = {p: _protocol_figures(p, os.path.join(d, POLICY_FILE)) for p in judge_on} if not seeds else {}
 
     def one(s):
         t = s["first_time_to_score_s"]
@@ -100,12 +112,25 @@ def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EV
     if not seeds:
         return {"impl": "robofish_ros TD3", **one(r), "wall_s": r["wall_s"], "updates": r["updates"],
                 "cpu_s": round(cpu_s, 1), "load_1min": [round(load0, 2), round(load1, 2)],
-                "stop_reason": r["stop_reason"]}
+                "stop_reason": r["stop_reason"], **({"protocols": chosen} if chosen else {})}
     per = [one(s) for s in r["per_seed"]]
     every = all(p["reached"] for p in per)
     return {"impl": f"robofish_ros TD3, {len(seeds)} seeds batched", "seeds": list(seeds), "per_seed": per,
             "reached": every, "time_to_target_s": max(p["time_to_target_s"] for p in per) if every else None,
             "wall_s": r["wall_s"], "updates": r["updates"], "threads": THREADS_BATCHED}
+
+
+#: what :func:`_protocol_figures` keeps of a protocol's summary
+PROTOCOL_KEYS = ("episodes", "success_rate", "stay_ratio_mean", "stay_ratio_bootstrap_ci", "collision_rate",
+                 "min_com_clearance_mean_m")
+
+
+def _protocol_figures(protocol: str, policy_path: str) -> dict:
+    """The chosen policy (``policy.safetensors`` of the run) on ``protocol`` at :data:`PROTOCOL_SEED`."""
+    if not os.path.exists(policy_path):  # no validation chose one (the budget ran out before the first)
+        return {"policy": None}
+    summary = evaluate(protocol, policy_path, seed=PROTOCOL_SEED)[1]
+    return {k: summary[k] for k in PROTOCOL_KEYS if summary.get(k) is not None}
 
 
 def _children_cpu() -> float:
@@ -270,8 +295,14 @@ def command(a) -> int:
     sb3_minutes = a.minutes if a.sb3_minutes is None else a.sb3_minutes
     recipe = {k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}
     a.target = 0.95 if a.target is None else a.target
+    # ours validates as ``robofish train`` does by default, in a second process on the other core (one torch
+    # thread then, as train_all.sh's lines); beside the Stable-Baselines3 reference, which validates in its
+    # training process, in the training process with the same threads on both sides
+    background = not (a.sb3 or a.sb3_only) and (os.cpu_count() or 1) >= 2
+    threads = 1 if background else THREADS
     res = {"task": "target", "minutes_budget": a.minutes, "sb3_minutes_budget": sb3_minutes, "target_success": a.target,
-           "seeds": seeds, "settings": settings(recipe)}
+           "seeds": seeds, "settings": {**settings(recipe), "threads": threads,
+                                        "validation": "background" if background else "in the training process"}}
     lines = [f"bench train: TD3-CPG to {100 * a.target:.0f} % on the target benchmark (seed {EVAL_SEED}), budget "
              f"{a.minutes:g} min a run, seeds {', '.join(map(str, seeds))}"]
     budget = 60.0 * a.minutes
@@ -286,7 +317,8 @@ def command(a) -> int:
     if not a.sb3_only:
         res["ours"] = []
         for s in seeds:
-            r = ours(a.minutes, a.target, s, progress=not a.no_progress, recipe=recipe)
+            r = ours(a.minutes, a.target, s, progress=not a.no_progress, recipe=recipe, background=background,
+                     threads=threads)
             res["ours"].append(r)
             lines.append(line(r))
             print(lines[-1], flush=True)
@@ -382,14 +414,21 @@ def task_command(a, task: str) -> int:
     # one run at a time validates in a second process, as the training command does; two at once take a core each
     res["settings"]["validation"] = "background" if jobs == 1 else "in the training process"
 
+    figure, aims = run["figure"], run["aims"]
+    res["protocol_seed"], res["figure"], res["aims"] = PROTOCOL_SEED, figure, aims
+
     def report(s, r):
         res["ours"].append(r)
         got = f"{r['time_to_target_s']:.0f} s" if r["reached"] else \
             f"not in {a.minutes:g} min (best {100 * (r['best_score'] if r['best_score'] is not None and math.isfinite(r['best_score']) else 0):.0f} %)"
+        on = "  ".join(f"{p} {100 * f[figure]:.1f} %" if figure in f else f"{p} -"
+                       for p, f in r.get("protocols", {}).items())
         lines.append(f"  seed {s}: {got}  ({r['episodes']} episodes, {r['cpu_s']:.0f} s CPU, load "
-                     f"{r['load_1min'][0]:.1f} -> {r['load_1min'][1]:.1f})")
+                     f"{r['load_1min'][0]:.1f} -> {r['load_1min'][1]:.1f})  chosen policy, protocol seed "
+                     f"{PROTOCOL_SEED}: {on}")
         print(lines[-1], flush=True)
-    kw = dict(eval_every=run["eval_every"], recipe=recipe, task=task, background=jobs == 1, threads=run["threads"])
+    kw = dict(eval_every=run["eval_every"], recipe=recipe, task=task, background=jobs == 1, threads=run["threads"],
+              judge_on=run["protocols"])
     if jobs == 1:
         for s in seeds:
             report(s, ours(a.minutes, bar, s, progress=not a.no_progress, **kw))
@@ -402,6 +441,11 @@ def task_command(a, task: str) -> int:
     res["all_reached"] = all(r["reached"] for r in res["ours"])
     lines.append(f"  median {res['median_s']:.0f} s, slowest {res['slowest_s']:.0f} s"
                  + ("" if res["all_reached"] else " (a seed that did not reach counts as the budget)"))
+    res["lowest"] = {p: min((r["protocols"][p].get(figure, 0.0) for r in res["ours"]), default=None) for p in aims}
+    res["all_met_aims"] = all(v is not None and v >= aims[p] for p, v in res["lowest"].items())
+    lines.append("  lowest over seeds on protocol seed {}: {}  (aims {}): {}".format(
+        PROTOCOL_SEED, ", ".join(f"{p} {100 * v:.1f} %" for p, v in res["lowest"].items()),
+        ", ".join(f"{p} >= {100 * v:g} %" for p, v in aims.items()), "met" if res["all_met_aims"] else "NOT met"))
     res["machine"] = machine()
     save_json(a.save, json_safe(res), lines)
     emit(json_safe(res), a.json, lines)
