@@ -345,7 +345,8 @@ def _report(sub) -> None:
     rp.add_argument("--render-only", action="store_true",
                     help="re-render REPORT.md from OUT/results.json without running anything")
     rp.add_argument("--refresh-bench", action="store_true",
-                    help="with --render-only: first take the training-speed data from OUT/bench_train*.json")
+                    help="with --render-only: first take the training data from OUT/bench_train*.json and the "
+                         "shipped policies' sidecars")
     rp.add_argument("--refresh-currents", action="store_true",
                     help="run only the currents sections again (target-hard, target-current: every target learner, PID "
                     "and td3-target-current) into OUT/results.json, keep the rest, and re-render REPORT.md")

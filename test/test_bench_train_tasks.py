@@ -129,3 +129,32 @@ def test_a_killed_bench_takes_its_seed_processes_with_it():
                 p.kill()
             except psutil.NoSuchProcess:
                 pass
+
+
+@pytest.mark.parametrize("sb3", [False, True])
+def test_the_target_bench_validates_as_robofish_train_does(tmp_path, monkeypatch, sb3):
+    """Alone, ours validates in a second process with one torch thread, as ``robofish train``'s default and
+    train_all.sh's lines; beside the SB3 reference, which validates in its training process, in its own with
+    the reference's threads. The runs are stubbed: this is the wiring from the flags to the run."""
+    import os
+
+    from robofish_ros.apps import bench_train
+    from robofish_ros.apps.training import THREADS
+
+    seen = []
+
+    def fake_ours(minutes, target, seed, **kw):
+        seen.append(kw)
+        return {"impl": "ours", "seed": seed, "reached": True, "time_to_target_s": 1.0, "best_score": 1.0}
+
+    monkeypatch.setattr(bench_train, "ours", fake_ours)
+    monkeypatch.setattr(bench_train, "sb3", lambda minutes, target, seed: {"impl": "sb3", "reached": True,
+                                                                            "time_to_target_s": 2.0, "best_score": 1.0})
+    out = tmp_path / "bench.json"
+    assert main(["bench", "train", "--minutes", "0.05", "--seeds", "0", "--no-progress", "--save", str(out)]
+                + (["--sb3"] if sb3 else [])) == 0
+    r = json.loads(out.read_text())
+    background = not sb3 and (os.cpu_count() or 1) >= 2
+    assert (seen[0]["background"], seen[0]["threads"]) == (background, 1 if background else THREADS)
+    assert (r["settings"]["validation"], r["settings"]["threads"]) == (
+        "background" if background else "in the training process", 1 if background else THREADS)

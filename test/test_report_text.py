@@ -356,6 +356,24 @@ def test_task_training_times_get_their_own_section_beside_the_target_speed(R):
            section(md, "Training time — station")
 
 
+def test_a_task_bench_shows_each_chosen_policy_on_the_report_protocols_against_the_aims(R):
+    """A station bench file whose runs judged their chosen policies: a column per protocol, "–" for a seed
+    whose figures are absent, and the lowest over the seeds against each aim (one below it: not met)."""
+    R = copy.deepcopy(R)
+    f = _task_bench("station", [150.0, 170.0])
+    f["ours"][0]["protocols"] = {"constant": {"stay_ratio_mean": 0.9912}, "gust": {"stay_ratio_mean": 0.9861}}
+    f["ours"][1]["protocols"] = {"constant": {"stay_ratio_mean": 0.9788}}
+    f.update(figure="stay_ratio_mean", aims={"constant": 0.97, "gust": 0.99}, protocol_seed=0,
+             lowest={"constant": 0.9788, "gust": 0.9861}, all_met_aims=False)
+    R["bench"]["runs"] = R["bench"]["runs"] + [f]
+    st = section(render(R), "Training time — station")
+    assert "| seed | time to the bar | episodes | CPU | constant, stay ratio (protocol seed 0) | gust, stay ratio " \
+           "(protocol seed 0) | 1-minute load before → after |" in st
+    assert row(st, "0") == "| 0 | 150 s | 1,500 | 300 s | 99.1 % | 98.6 % | 2.0 → 2.1 |"
+    assert row(st, "1") == "| 1 | 170 s | 1,600 | 301 s | 97.9 % | – | 2.0 → 3.1 |"
+    assert "The lowest over the seeds: constant 97.9 % (aim 97 %), gust 98.6 % (aim 99 %): **not** every aim met." in st
+
+
 def test_the_committed_report_is_what_its_results_file_renders(tmp_path):
     """reports/REPORT.md is exactly what the renderer makes of reports/results.json and the studies beside
     it: a section edited by hand, a renderer changed without re-rendering, or a results file re-measured

@@ -37,8 +37,10 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 
 #: ``bench train --task obstacle|station``: each task's shipped TD3-CPG training command
 #: (scripts/train_all.sh, whose test checks the two agree) and its validation bar, the score that command
-#: stops at (``--stop-score``). Station: the mean of the shipped bars of its validation protocols (stay
-#: ratio 0.90 constant, 0.97 gust). Obstacle: 0.99, circle and rectangles each at least 0.98 (the mean of
+#: stops at (``--stop-score``). Station: 0.975, just under the mean of the margins the training-speed issue
+#: asks for on seeds the policy never saw (97 % constant, 99 % gust: 0.98; at the shipped bars' mean, 0.935,
+#: a seed kept a checkpoint at 93.8 % constant on such a seed; at 0.98 seed 5 needed 184 s; docs/training.md).
+#: Obstacle: 0.99, circle and rectangles each at least 0.98 (the mean of
 #: their shipped bars, 0.95, let a checkpoint pass at 94 % circle validation success that had 7 %
 #: collisions on the circle benchmark, below the shipped policy's bars; docs/training.md). These runs
 #: are validated as ``robofish train`` validates (seed 100, the second draw of the selection rule at
@@ -50,7 +52,7 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 TASK_RUNS = {
     "obstacle": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.99, "threads": 1,
                  "protocols": ("circle", "rect"), "figure": "success_rate", "aims": {"circle": 0.95, "rect": 0.95}},
-    "station": {"recipe": {"n_step": 3}, "eval_every": 100, "bar": 0.935, "threads": 1,
+    "station": {"recipe": {"n_step": 3}, "eval_every": 100, "bar": 0.975, "threads": 1,
                 "protocols": ("constant", "gust"), "figure": "stay_ratio_mean",
                 "aims": {"constant": 0.97, "gust": 0.99}},
 }

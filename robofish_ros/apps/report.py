@@ -406,11 +406,13 @@ def bench_section(out: Path) -> dict:
 
 
 def refresh_bench(results: str | Path) -> None:
-    """Replace the training-speed data in ``results`` with the bench files beside it (they are measured on their
-    own, with ``robofish bench train``); nothing else in the file changes."""
+    """Replace the training data in ``results``: the speed with the bench files beside it (they are measured on
+    their own, with ``robofish bench train``), the shipped lines with the policies' sidecars (a line
+    retrained and shipped); nothing else in the file changes."""
     results = Path(results)
     R = json.loads(results.read_text())
     R["bench"] = bench_section(results.parent)
+    R["training"] = _training_rows()
     data = json.dumps(json_safe(R), indent=1).encode()
     atomic_write(results, lambda f: f.write(data))
 

@@ -57,10 +57,17 @@ def _task_training_times(files: list[dict]) -> list[str]:
     md = []
     for f in sorted(files, key=lambda f: f["task"]):
         st = f["settings"]
+        # the chosen policies on the report's protocols (files written before bench train judged them have none)
+        judged = list(f.get("aims") or {})
+        figure = f.get("figure")
+
+        def on(r, p):
+            v = (r.get("protocols") or {}).get(p, {}).get(figure)
+            return "–" if v is None else f"{100 * v:.1f} %"
         rows = [[r["seed"], f"{r['time_to_target_s']:.0f} s" if r["reached"] else
                  f"not reached in {f['minutes_budget']:g} min (best {100 * (r['best_score'] or 0):.0f} %)",
-                 f"{r['episodes']:,}", f"{r['cpu_s']:.0f} s", " → ".join(f"{x:.1f}" for x in r["load_1min"])]
-                for r in f["ours"]]
+                 f"{r['episodes']:,}", f"{r['cpu_s']:.0f} s"] + [on(r, p) for p in judged]
+                + [" → ".join(f"{x:.1f}" for x in r["load_1min"])] for r in f["ours"]]
         met = f["all_reached"] and f["slowest_s"] <= TASK_TRAINING_BAR_S
         md += [f"## Training time — {f['task']}: train_all.sh's command to its validation bar", "",
                f"`robofish bench train --task {f['task']} --seeds {','.join(str(x) for x in f['seeds'])} --jobs "
@@ -71,11 +78,16 @@ def _task_training_times(files: list[dict]) -> list[str]:
                + ("one run at a time, each validating in a second process while it trains (the machine's other "
                   "core; the CPU column counts both processes)." if st.get("validation") == "background" else
                   f"{_count(st.get('jobs', 1), 'run')} at a time, one core each."), "",
-               _table(["seed", "time to the bar", "episodes", "CPU", "1-minute load before → after"], rows), "",
+               _table(["seed", "time to the bar", "episodes", "CPU"]
+                      + [f"{p}, {figure.replace('_mean', '').replace('_', ' ')} (protocol seed {f['protocol_seed']})"
+                         for p in judged] + ["1-minute load before → after"], rows), "",
                f"Median {f['median_s']:.0f} s, slowest {f['slowest_s']:.0f} s"
                + ("" if f["all_reached"] else " (a seed that did not reach the bar counts as the budget)")
                + f": the issue's bar of {TASK_TRAINING_BAR_S / 60:g} min for every seed is "
-               + ("**met**." if met else "**not met**."), ""]
+               + ("**met**." if met else "**not met**.")
+               + ("" if not judged else " The lowest over the seeds: " + ", ".join(
+                   f"{p} {100 * f['lowest'][p]:.1f} % (aim {100 * f['aims'][p]:g} %)" for p in judged)
+                  + (": every aim **met**." if f["all_met_aims"] else ": **not** every aim met.")), ""]
     return md
 
 
@@ -148,6 +160,12 @@ def _training_speed(b: dict, runs: list, batched: list) -> list[str]:
            + f" Both: {_count(st['threads'], 'torch thread')}, evaluated every {st['eval_every']} episodes on the "
            f"benchmark (seed {st['eval_seed']}) with the same runner; the clock includes the evaluations.", "",
            _table(["seed", "implementation", f"time to {tgt:.0f} %", "episodes", "gradient updates"], rows), ""]
+    for f in b.get("runs", []):  # a file measured otherwise than the first says how
+        fs = f.get("settings") or {}
+        if f.get("task", "target") == "target" and fs.get("validation") == "background":
+            md += [f"Seeds {', '.join(str(x['seed']) for x in f.get('ours') or [])}: ours alone, validating in a "
+                   f"second process on the other core with {_count(fs['threads'], 'torch thread')}, as `robofish "
+                   "train` does by default (the training does not wait for the validation draws).", ""]
     for r in batched:
         x = r["batched"]
         t_all = (f"all reached at **{x['time_to_target_s']:.0f} s**" if x["reached"] else
