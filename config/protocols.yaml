@@ -73,3 +73,5 @@ bars:
   solved:                 {value: 0.995, unit: "1", why: "decision: the report says a controller reaches every target at a success rate of >= 99.5 %"}
   significance:           {value: 0.05, unit: "1", why: "decision: the significance level of the report's McNemar statements"}
   task_training_s:        {value: 180.0, unit: s, why: "decision: every seed of every task trained to its validation bar within 3 min on this 2-core machine"}
+  station_margin_constant: {value: 0.97, unit: "1", why: "decision (the training-speed issue): each seed's station policy keeps the fish in station >= 97 % of the time in the constant current on a protocol seed it never saw, a margin above the shipped bar"}
+  station_margin_gust:    {value: 0.99, unit: "1", why: "decision (the training-speed issue): and >= 99 % in the gust"}

@@ -35,7 +35,8 @@ def test_bench_train_obstacle_runs_and_states_what_it_measured(tmp_path):
     for name, figures in run["protocols"].items():
         assert figures["episodes"] == len(protocols.build(name, 0)) and 0.0 <= figures["success_rate"] <= 1.0
     assert r["lowest"] == {p: run["protocols"][p]["success_rate"] for p in ("circle", "rect")}
-    assert r["all_met_aims"] is (min(r["lowest"].values()) >= 0.95)
+    assert r["aims"] == {"circle": 0.98, "rect": 0.92}  # the shipped policy's bars (config/protocols.yaml)
+    assert r["all_met_aims"] is all(r["lowest"][p] >= r["aims"][p] for p in ("circle", "rect"))
 
 
 def test_a_chosen_policy_is_judged_on_the_report_protocol():

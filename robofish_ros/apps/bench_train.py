@@ -47,14 +47,19 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 #: 1100), not on the report's seeds; target keeps its benchmark on seed 0 (the module doc).
 #: ``protocols``: each run's chosen policy is then evaluated on the report's protocols of its task (protocol
 #: seed 0, which no training run validates on): what the policy does on episodes it never saw, the
-#: figure the shipped bars are judged by. ``aims``: the per-seed figures the training-speed issue asks
-#: for on those protocols (station: stay ratio >= 97 % constant, >= 99 % gust; obstacle: the shipped bars).
+#: figure the shipped bars are judged by. ``aims``: what each seed's chosen policy should reach on those
+#: protocols (config/protocols.yaml ``bars``: obstacle the shipped policy's success bars, station the
+#: training-speed issue's margins above the shipped bars).
+_BAR = _config.default()
 TASK_RUNS = {
     "obstacle": {"recipe": {"n_step": 1}, "eval_every": 100, "bar": 0.99, "threads": 1,
-                 "protocols": ("circle", "rect"), "figure": "success_rate", "aims": {"circle": 0.95, "rect": 0.95}},
+                 "protocols": ("circle", "rect"), "figure": "success_rate",
+                 "aims": {"circle": _BAR.num("protocols.bars.circle_success"),
+                          "rect": _BAR.num("protocols.bars.rect_success")}},
     "station": {"recipe": {"n_step": 3}, "eval_every": 100, "bar": 0.975, "threads": 1,
                 "protocols": ("constant", "gust"), "figure": "stay_ratio_mean",
-                "aims": {"constant": 0.97, "gust": 0.99}},
+                "aims": {"constant": _BAR.num("protocols.bars.station_margin_constant"),
+                         "gust": _BAR.num("protocols.bars.station_margin_gust")}},
 }
 #: the protocol seed the chosen policies are evaluated on (the report's)
 PROTOCOL_SEED = 0

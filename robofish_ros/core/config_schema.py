@@ -320,7 +320,7 @@ RULES: dict[str, object] = {
     **{f"protocols.bars.{k}": Num(0.0, 1.0) for k in (
         "target_success", "target_success_fresh", "arrival_tolerance", "stretch_tolerance", "energy_tolerance",
         "target_current_success", "circle_success", "circle_collisions", "rect_success", "stay_ratio_constant",
-        "stay_ratio_gust", "solved", "significance")},
+        "stay_ratio_gust", "solved", "significance", "station_margin_constant", "station_margin_gust")},
     "protocols.bars.circle_com_clearance": Num(0.0, 10.0),
     "protocols.bars.task_training_s": Num(0.0, 86400.0, open_lo=True),
 }
