@@ -134,8 +134,8 @@ def test_a_killed_bench_takes_its_seed_processes_with_it():
 
 @pytest.mark.parametrize("sb3", [False, True])
 def test_the_target_bench_validates_as_robofish_train_does(tmp_path, monkeypatch, sb3):
-    """Alone, ours validates in a second process with one torch thread, as ``robofish train``'s default and
-    train_all.sh's lines; beside the SB3 reference, which validates in its training process, in its own with
+    """Alone, ours validates in a second process, as ``robofish train`` does by default, with one torch thread
+    as train_all.sh's lines; beside the SB3 reference, which validates in its training process, in its own with
     the reference's threads. The runs are stubbed: this is the wiring from the flags to the run."""
     import os
 

@@ -356,6 +356,25 @@ def test_task_training_times_get_their_own_section_beside_the_target_speed(R):
            section(md, "Training time — station")
 
 
+def test_target_runs_measured_otherwise_are_named_and_kept_out_of_the_comparison_median(R):
+    """A target bench file of ours alone, validating in a second process: its seeds are rows of the table and
+    a line says how they ran, with their own median; the median against Stable-Baselines3 stays over the
+    seeds both sides ran."""
+    R = copy.deepcopy(R)
+    before = section(render(R), "Training speed")
+    median = [ln for ln in before.splitlines() if ln.startswith("Median over seeds")]
+    alone = [{"impl": "robofish_ros TD3", "seed": s, "reached": True, "time_to_target_s": t, "best_score": 1.0,
+              "episodes": 150, "updates": 2000} for s, t in ((10, 11.0), (11, 9.0), (12, 30.0))]
+    R["bench"]["runs"] = R["bench"]["runs"] + [{
+        "task": "target", "minutes_budget": 3.0, "target_success": 0.95, "seeds": [10, 11, 12], "ours": alone,
+        "ours_median_s": 11.0, "ours_max_s": 30.0, "settings": {"threads": 1, "validation": "background"}}]
+    st = section(render(R), "Training speed")
+    assert row(st, "12") == "| 12 | robofish_ros TD3 | 30 s | 150 | 2,000 |"
+    assert "Seeds 10, 11, 12: ours alone, validating in a second process" in st
+    assert "with one torch thread as train_all.sh's lines: median 11 s, slowest 30 s" in st
+    assert [ln for ln in st.splitlines() if ln.startswith("Median over seeds")] == median and median
+
+
 def test_a_task_bench_shows_each_chosen_policy_on_the_report_protocols_against_the_aims(R):
     """A station bench file whose runs judged their chosen policies: a column per protocol, "–" for a seed
     whose figures are absent, and the lowest over the seeds against each aim (one below it: not met)."""

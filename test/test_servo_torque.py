@@ -267,8 +267,8 @@ def test_a_step_takes_its_substeps_when_any_stage_saturates(limited):
     """Hard turns at kappa 0.6-1.4, both drives: every step equals, to the bit, all four stages then
     the substeps if any stage saturated -- whichever stage saturates first, the integrator stops at it
     and takes the substeps. The first, second and fourth stages each saturate first in this sample;
-    the third almost never does (its command is the second's midpoint: 1 in ~5,000 saturated CPG steps
-    in a scan of a million), and the integrator runs every stage through one loop."""
+    the third, at the same time and command time as the second, almost never does (a scan found it first
+    in one of thousands of saturated CPG steps), and the integrator runs every stage through one loop."""
     from robofish_ros.core import integrator as I
 
     model, rng = limited, np.random.default_rng(5)

@@ -39,7 +39,8 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 #: (scripts/train_all.sh, whose test checks the two agree) and its validation bar, the score that command
 #: stops at (``--stop-score``). Station: 0.975, just under the mean of the margins the training-speed issue
 #: asks for on seeds the policy never saw (97 % constant, 99 % gust: 0.98; at the shipped bars' mean, 0.935,
-#: a seed kept a checkpoint at 93.8 % constant on such a seed; at 0.98 seed 5 needed 184 s; docs/training.md).
+#: the issue measured a policy at 93.8 % constant on such a seed; at 0.98 one seed needed more than 3 min:
+#: reports/station_probes/stop_score_0.98.json, docs/training.md).
 #: Obstacle: 0.99, circle and rectangles each at least 0.98 (the mean of
 #: their shipped bars, 0.95, let a checkpoint pass at 94 % circle validation success that had 7 %
 #: collisions on the circle benchmark, below the shipped policy's bars; docs/training.md). These runs
@@ -302,9 +303,10 @@ def command(a) -> int:
     sb3_minutes = a.minutes if a.sb3_minutes is None else a.sb3_minutes
     recipe = {k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}
     a.target = 0.95 if a.target is None else a.target
-    # ours validates as ``robofish train`` does by default, in a second process on the other core (one torch
-    # thread then, as train_all.sh's lines); beside the Stable-Baselines3 reference, which validates in its
-    # training process, in the training process with the same threads on both sides
+    # ours validates as ``robofish train`` does by default, in a second process on the other core, with one
+    # torch thread as train_all.sh's lines (two would contend with the validation for the cores); beside the
+    # Stable-Baselines3 reference, which validates in its training process, in the training process with the
+    # same threads on both sides
     background = not (a.sb3 or a.sb3_only) and (os.cpu_count() or 1) >= 2
     threads = 1 if background else THREADS
     res = {"task": "target", "minutes_budget": a.minutes, "sb3_minutes_budget": sb3_minutes, "target_success": a.target,

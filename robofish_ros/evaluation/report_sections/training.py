@@ -147,8 +147,9 @@ def _training_speed(b: dict, runs: list, batched: list) -> list[str]:
                              f"not reached in {_budget(r, key):g} min (best {100 * x['best_score']:.0f} %)",
                              x.get("episodes") or "–", f"{x['updates']:,}" if isinstance(x.get("updates"), int) else "–"])
 
-    def med(key):
-        t = [r[key]["time_to_target_s"] if r[key]["reached"] else 60.0 * _budget(r, key) for r in runs if key in r]
+    def med(key):  # over the seeds both sides ran, each measured alike
+        t = [r[key]["time_to_target_s"] if r[key]["reached"] else 60.0 * _budget(r, key) for r in runs
+             if "ours" in r and "sb3" in r]
         return float(statistics.median(t)) if t else math.nan
     st = b["settings"]
     md += [f"## Training speed — wall time to ≥ {tgt:.0f} % on the target benchmark", "",
@@ -164,8 +165,10 @@ def _training_speed(b: dict, runs: list, batched: list) -> list[str]:
         fs = f.get("settings") or {}
         if f.get("task", "target") == "target" and fs.get("validation") == "background":
             md += [f"Seeds {', '.join(str(x['seed']) for x in f.get('ours') or [])}: ours alone, validating in a "
-                   f"second process on the other core with {_count(fs['threads'], 'torch thread')}, as `robofish "
-                   "train` does by default (the training does not wait for the validation draws).", ""]
+                   "second process on the other core as `robofish train` does by default (the training does not "
+                   f"wait for the validation draws), with {_count(fs['threads'], 'torch thread')} as train_all.sh's "
+                   f"lines: median {f['ours_median_s']:.0f} s, slowest {f['ours_max_s']:.0f} s (not in the median "
+                   "below, which compares the seeds both sides ran).", ""]
     for r in batched:
         x = r["batched"]
         t_all = (f"all reached at **{x['time_to_target_s']:.0f} s**" if x["reached"] else
