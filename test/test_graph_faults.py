@@ -208,6 +208,30 @@ def test_bag_eval_on_broken_bags(small_bag, tmp_path):
     assert r.returncode == 2 and "no episode start events" in err, err
 
 
+def test_a_bag_cut_between_two_episodes_names_the_one_it_never_saw(small_bag, tmp_path):
+    """A bag that ends after episode 0's end and before episode 1's start holds no trace of episode 1 but
+    the run's count in episode 0's start: bag-eval gives episode 0 and names episode 1 as missing."""
+    from robofish_ros.bag import BagWriter, open_bag
+
+    out = tmp_path / "cut_between"
+    with open_bag(small_bag) as b:
+        writer = BagWriter(out, "mcap")
+        for name, topic in b.info.topics.items():
+            writer.add_topic(name, topic.type, topic.offered_qos_profiles)
+        records = list(b.records())
+        events = [(i, json.loads(b.decode(r).data)) for i, r in enumerate(records) if r.topic == "/episode/event"]
+        cut = next(i for i, ev in events if ev["event"] == "start" and ev["episode"] == 1)
+        assert [ev["run_episodes"] for _, ev in events if ev["event"] == "start"] == [2, 2]
+        for r in records[:cut]:
+            writer.write(r.topic, r.log_time, r.data)
+        writer.close()
+    r = _bag_eval(out)
+    s = json.loads(r.stdout.splitlines()[-1])
+    assert r.returncode == 0 and s["episodes"] == 1 and s["episodes_in_bag"] == 1, s
+    assert [(m["episode"], "not in the bag" in m["reason"]) for m in s["episodes_missing"]] == [(1, True)], s
+    assert "partial: 1 episode(s) not complete in the bag: 1 (its start is not in the bag" in r.stderr + r.stdout
+
+
 def _two_runs(small_bag, out, shift_ns):
     """small_bag's run (episodes 0 and 1), and ``shift_ns`` later in log time a copy of its episode 0 alone
     under run id "000" (which sorts before any other: an order by run id would pair the copy's start
@@ -233,6 +257,8 @@ def _two_runs(small_bag, out, shift_ns):
             if r.topic == "/episode/event":
                 ev = json.loads(b.decode(r).data)
                 ev["run"] = "000"
+                if ev.get("event") == "start":
+                    ev["run_episodes"] = 1  # the copy is a run of one episode
                 data = store.serialize_cdr(store.types["std_msgs/msg/String"](data=json.dumps(ev)), "std_msgs/msg/String")
             writer.write(r.topic, r.log_time + shift_ns, data)
         writer.close()

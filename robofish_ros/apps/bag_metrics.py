@@ -71,8 +71,23 @@ def read_bag(path, strict: bool = False) -> dict:
         run_began[run] = min(e["started_at"], run_began.get(run, e["started_at"]))
     episodes.sort(key=lambda e: (run_began[str(e["start"].get("run"))], str(e["start"].get("run")),
                                  e["start"]["episode"]))
-    return {"episodes": episodes, "missing": [m for p in parts for m in p["missing"]],
+    missing = [m for p in parts for m in p["missing"]] + _never_started(parts)
+    return {"episodes": episodes, "missing": missing,
             "started": sum(p["started"] for p in parts), "fish": spaces, "damage": damage}
+
+
+def _never_started(parts) -> list[dict]:
+    """The episodes a run had (its start events say how many) whose start the bag never holds: a bag cut between
+    one episode's end and the next's start, or a recorder that came late or left early, is partial too."""
+    planned: dict[str, int] = {}
+    seen: dict[str, set] = {}
+    for p in parts:
+        for run, episode, n in p["starts"]:
+            seen.setdefault(run, set()).add(episode)
+            if isinstance(n, int) and n > 0:
+                planned[run] = max(n, planned.get(run, 0))
+    return [{"episode": i, "fish": "-", "reason": f"its start is not in the bag (run {run} had {n} episodes)"}
+            for run, n in planned.items() for i in range(n) if i not in seen[run]]
 
 
 def _read_fish(b, path, ns: str) -> dict:
@@ -125,7 +140,8 @@ def _read_fish(b, path, ns: str) -> dict:
             continue
         out.append({"start": ev, "end": end, "fish": f, "cpg": c, "namespace": ns.rstrip("/") or "/",
                     "started_at": started_at[key]})
-    return {"episodes": out, "missing": missing, "started": len(keys)}
+    return {"episodes": out, "missing": missing, "started": len(keys),
+            "starts": [(str(k[0]), k[1], starts[k].get("run_episodes")) for k in keys]}
 
 
 def _refuse_mixed_runs(path, event_topic: str, started_at: dict, ended_at: dict) -> None:

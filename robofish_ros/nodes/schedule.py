@@ -133,8 +133,9 @@ def ack_stall_text(s: "Schedule") -> str:
 def start_event(s: "Schedule", lane: Lane) -> dict:
     """The lane's episode start: everything a node needs to reset to it (its scenario, noise seed, offset)."""
     ep = lane.episode
-    return {"event": "start", "run": s.run_id, "episode": ep.index, "protocol": ep.protocol,
-            "seed": s.start_fields.get("seed"), "task": ep.task, "group": ep.group, "noise_seed": ep.noise_seed,
+    return {"event": "start", "run": s.run_id, "episode": ep.index, "run_episodes": len(s.episodes),
+            "protocol": ep.protocol, "seed": s.start_fields.get("seed"), "task": ep.task, "group": ep.group,
+            "noise_seed": ep.noise_seed,
             "direct": s.direct, "policy": s.start_fields.get("policy"), "control_period": s.period,
             "real_time_factor": s.rtf, "max_steps": lane.max_steps, "time_offset_ns": s.offset_ns,
             "fish": lane.namespace, "nodes": lane.peers, "scenario": lane.scenario}
