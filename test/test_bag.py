@@ -211,6 +211,27 @@ def test_metadata_at_open_and_after_flush(tmp_path):
         w.write("/x", 0, b"")
 
 
+def test_metadata_yaml_is_the_text_pythons_yaml_writes(tmp_path):
+    """metadata.yaml is written with libyaml's emitter where PyYAML has it (bag.metadata.dump_yaml): the
+    text must be exactly yaml.safe_dump's, for a bag's metadata with QoS profiles, custom data that
+    needs quoting (a number, a boolean word, a colon, a long line, non-ASCII) and a topic name of 200
+    characters."""
+    from robofish_ros.bag.metadata import dump_metadata, serialized_metadata
+
+    custom = {"run": "0042", "flag": "yes", "note": "a: b # c", "text": "a long line " * 20, "name": "Fisch \u00e4 \u2192"}
+    with BagWriter(tmp_path / "b", flush_interval=0, custom_data=custom) as w:
+        w.add_topic("/odom", "nav_msgs/msg/Odometry", [DATA, LATCHED])
+        w.add_topic("/" + "t" * 199, FLOAT64, [])
+        w.write("/odom", 5, _odom(typestore(), 0))
+    meta = {"rosbag2_bagfile_information": yaml.safe_load((tmp_path / "b" / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]}
+    text = (tmp_path / "b" / "metadata.yaml").read_text()
+    assert text == yaml.safe_dump(meta, sort_keys=False, default_flow_style=False) == dump_metadata(meta)
+    assert serialized_metadata(meta) == yaml.safe_dump(meta["rosbag2_bagfile_information"], sort_keys=False,
+                                                       default_flow_style=False).strip()
+    assert meta["rosbag2_bagfile_information"]["custom_data"] == custom
+
+
 # ------------------------------------------------------------------------------- SIGKILL
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])

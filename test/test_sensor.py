@@ -95,3 +95,41 @@ def test_nearest_direction_points_at_the_surface():
     d, ux, uy = nearest_direction(np.array([2.0]), np.array([1.5]), CIRCLES, CMASK, RECTS[:, :0], RMASK[:, :0])
     assert d[0] == pytest.approx(1.2 - 0.5)
     np.testing.assert_allclose([ux[0], uy[0]], [0.0, -1.0], atol=1e-12)
+
+
+def test_unused_slots_change_no_bit_of_a_ray_a_direction_or_a_clearance():
+    """Padding left out (obstacles.used_slots) must give exactly what the padded arrays give: 16 fish, each
+    with its own obstacles in some of 6 + 6 slots (some fish none), the unused slots full of obstacles
+    that would be hit (they must be ignored), against the same fish one at a time with only its own."""
+    from robofish_ros.core.observation import com_clearance, hull_clearance
+    from robofish_ros.core import params
+    from robofish_ros.core.config import default
+
+    rng = np.random.default_rng(3)
+    n, k = 16, 6
+    circles = np.column_stack([rng.uniform(-3, 3, (n * k, 2)), rng.uniform(0.2, 0.8, n * k)]).reshape(n, k, 3)
+    rects = np.column_stack([rng.uniform(-3, 3, (n * k, 2)), rng.uniform(0.2, 1.5, (n * k, 2)),
+                             rng.uniform(-3, 3, n * k)]).reshape(n, k, 5)
+    cmask = rng.random((n, k)) < 0.3
+    rmask = rng.random((n, k)) < 0.3
+    cmask[:, 4:] = rmask[:, 5:] = False  # slots no fish uses
+    cmask[3] = rmask[3] = False          # a fish with no obstacle at all
+    x, y, psi = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-np.pi, np.pi, n)
+    ang = psi[:, None] + np.linspace(-np.pi / 2, np.pi / 2, 11)[None]
+    joints = rng.uniform(-0.5, 0.5, (n, 2))
+    P = params.pack(default())
+    got = raycast(x, y, ang, circles, cmask, rects, rmask, 4.0)
+    got_near = nearest_direction(x, y, circles, cmask, rects, rmask)
+    got_com = com_clearance(x, y, circles, cmask, rects, rmask)
+    got_hull = hull_clearance(x, y, psi, joints, circles, cmask, rects, rmask, P, 0.05)
+    for b in range(n):
+        c, r = circles[b:b + 1, cmask[b]], rects[b:b + 1, rmask[b]]
+        cm, rm = np.ones((1, c.shape[1]), bool), np.ones((1, r.shape[1]), bool)
+        s = slice(b, b + 1)
+        assert np.array_equal(raycast(x[s], y[s], ang[s], c, cm, r, rm, 4.0), got[s])
+        for part, whole in zip(nearest_direction(x[s], y[s], c, cm, r, rm), got_near):
+            assert np.array_equal(part, whole[s])
+        assert np.array_equal(com_clearance(x[s], y[s], c, cm, r, rm), got_com[s])
+        assert np.array_equal(hull_clearance(x[s], y[s], psi[s], joints[s], c, cm, r, rm, P, 0.05), got_hull[s])
+    assert (got < 4.0).any() and (got == 4.0).any()  # rays that hit and rays that miss
+    assert got_com[3] == BIG and (got_com < BIG).sum() > 10

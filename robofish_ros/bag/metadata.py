@@ -116,7 +116,7 @@ def qos_yaml(profiles: list[dict]) -> str:
     """The QoS list as the YAML string rosbag2 puts into MCAP channel metadata and the sqlite topics table."""
     if not profiles:
         return ""
-    return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=False).strip()
+    return dump_yaml(profiles).strip()
 
 
 def qos_like(reliability="reliable", durability="volatile", depth=10, history="keep_last") -> dict:
@@ -169,14 +169,23 @@ def metadata_dict(storage: str, files: list[str], topics: list[Topic], start_ns:
     }}
 
 
+# libyaml's emitter where PyYAML has it: the same text as the Python one (test_bag_metadata) in a fifth of the
+# time; a recorder refreshes metadata.yaml every second, in a thread that holds the GIL while it writes
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def dump_yaml(obj) -> str:
+    """``obj`` as block YAML, keys in their order (yaml.safe_dump's text)."""
+    return yaml.dump(obj, Dumper=_DUMPER, sort_keys=False, default_flow_style=False)
+
+
 def dump_metadata(meta: dict) -> str:
-    return yaml.safe_dump(meta, sort_keys=False, default_flow_style=False)
+    return dump_yaml(meta)
 
 
 def serialized_metadata(meta: dict) -> str:
     """The bagfile_information YAML that rosbag2 embeds in the storage file (MCAP metadata record, sqlite table)."""
-    return yaml.safe_dump(meta["rosbag2_bagfile_information"], sort_keys=False,
-                          default_flow_style=False).strip()
+    return dump_yaml(meta["rosbag2_bagfile_information"]).strip()
 
 
 def write_metadata(folder: Path, meta: dict) -> None:

@@ -48,7 +48,7 @@ import numpy as np
 from . import config as _config
 from . import layout
 from .dynamics import hull_points_body
-from .obstacles import BIG, sdf_circles, sdf_rects
+from .obstacles import BIG, sdf_circles, sdf_rects, used_slots
 
 (OBS_U, OBS_V, OBS_R, OBS_COS_PSI, OBS_SIN_PSI, OBS_COS_E, OBS_SIN_E, OBS_DIST, OBS_F_HAT, OBS_A_HAT,
  OBS_YDOT, OBS_LAMBDA_PREV) = range(12)
@@ -126,7 +126,7 @@ def hull_clearance(x, y, psi, joints, circles, cmask, rects, rmask, P, half_widt
     if not (cmask.any() or rmask.any()):
         return np.full(len(x), BIG)
     h = hull_points_world(x, y, psi, joints, P)
-    d = obstacle_sdf(h[:, :, 0], h[:, :, 1], circles, cmask, rects, rmask).min(axis=(1, 2))
+    d = obstacle_sdf(h[:, :, 0], h[:, :, 1], *used_slots(circles, cmask), *used_slots(rects, rmask)).min(axis=(1, 2))
     return np.where(d < BIG / 2, d - half_width, BIG)
 
 
@@ -136,7 +136,8 @@ def com_clearance(x, y, circles, cmask, rects, rmask) -> np.ndarray:
     clearance, :func:`hull_clearance`, is what decides collisions)."""
     if not (cmask.any() or rmask.any()):
         return np.full(len(x), BIG)
-    d = obstacle_sdf(np.asarray(x, float)[:, None], np.asarray(y, float)[:, None], circles, cmask, rects, rmask)
+    d = obstacle_sdf(np.asarray(x, float)[:, None], np.asarray(y, float)[:, None], *used_slots(circles, cmask),
+                     *used_slots(rects, rmask))
     return d.min(axis=(1, 2))
 
 

@@ -13,6 +13,16 @@ import numpy as np
 BIG = 1e9
 
 
+def used_slots(shapes, mask):
+    """(shapes, mask) of only the slots some fish uses. An unused slot (padding) adds BIG or inf to a
+    minimum that has the used slots in it, so every distance, direction and ray is the same without it;
+    for a fish in a world of a few obstacles the padding was most of the work."""
+    if mask.shape[1] == 0 or mask.all():
+        return shapes, mask
+    keep = mask.any(axis=0)
+    return shapes[:, keep], mask[:, keep]
+
+
 def _rect_frame(px, py, rects):
     """Point(s) in each rectangle's frame. px, py: (N, M); rects (N, K, 5) -> (N, M, K)."""
     cx, cy = rects[:, None, :, 0], rects[:, None, :, 1]
@@ -41,6 +51,8 @@ def nearest_direction(px, py, circles, cmask, rects, rmask):
 
     Returns (d (N,), ux (N,), uy (N,)); d = BIG and u = 0 when there is no obstacle.
     """
+    circles, cmask = used_slots(circles, cmask)
+    rects, rmask = used_slots(rects, rmask)
     P = px[:, None], py[:, None]
     dc = sdf_circles(*P, circles, cmask)[:, 0, :]
     dr = sdf_rects(*P, rects, rmask)[:, 0, :]
@@ -75,6 +87,8 @@ def raycast(ox, oy, angles, circles, cmask, rects, rmask, max_range):
     ox, oy: (N,) origins; angles: (N, B) world angles -> (N, B) distances. A ray starting
     inside an obstacle reads 0.
     """
+    circles, cmask = used_slots(circles, cmask)
+    rects, rmask = used_slots(rects, rmask)
     dx, dy = np.cos(angles), np.sin(angles)
     best = np.full(angles.shape, float(max_range))
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -34,9 +35,12 @@ class RangeSensor:
                    noise_std=c.num("sensor.range_sensor.noise_std"),
                    mount_forward=c.num("sensor.range_sensor.mount_forward"))
 
-    @property
+    @cached_property
     def offsets(self) -> np.ndarray:
-        return np.linspace(-0.5 * self.fov, 0.5 * self.fov, self.beams)
+        """The beams' angles from the heading, rad (computed once: a sensor node reads every period)."""
+        out = np.linspace(-0.5 * self.fov, 0.5 * self.fov, self.beams)
+        out.flags.writeable = False
+        return out
 
     def origin(self, x, y, psi):
         return x + self.mount_forward * np.cos(psi), y + self.mount_forward * np.sin(psi)
