@@ -42,3 +42,25 @@ def test_state_rows_round_trip():
     np.testing.assert_array_equal(S2, S)
     np.testing.assert_array_equal(INP2, INP)
     np.testing.assert_array_equal(wire.joints_of(fish), [[0.1, -0.2, 3.0, -4.0]])
+
+
+def test_a_timed_array_sent_as_bytes_is_the_message_rclpy_reads():
+    """The loop publishes its arrays as CDR bytes it builds itself (common.timed_array_cdr): rclpy's own
+    deserialiser must read them as timed_array's message, field for field, and rclpy's serialiser must
+    give as many bytes, for labels of every length modulo 4 (their padding), none, and up to 80 values."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    from robofish_ros.nodes.common import timed_array, timed_array_cdr
+
+    rng = np.random.default_rng(5)
+    cases = [([], 0), ([("", 1)], 1), ([("a", 3)], 3), ([("stage", 20), ("cmd", 2)], 40),
+             ([("xy", 2), ("abcdefg", 1), ("q", 2)], 4), ([("k", 80)], 80)]
+    for dims, n in cases:
+        values = list(rng.normal(size=n))
+        sent = timed_array_cdr(-1.5e-3, values, dims)
+        want = timed_array(-1.5e-3, values, dims)
+        got = deserialize_message(sent, Float64MultiArray)
+        assert got == want and list(got.data) == [-1.5e-3, *values], dims
+        assert len(sent) == len(serialize_message(want)), dims
+        assert timed_array(-1.5e-3, values, dims, serialized=True) == sent

@@ -89,8 +89,10 @@ def raycast(ox, oy, angles, circles, cmask, rects, rmask, max_range):
     """
     circles, cmask = used_slots(circles, cmask)
     rects, rmask = used_slots(rects, rmask)
-    dx, dy = np.cos(angles), np.sin(angles)
     best = np.full(angles.shape, float(max_range))
+    if not (circles.shape[1] or rects.shape[1]):  # open water: every ray reads the range
+        return best
+    dx, dy = np.cos(angles), np.sin(angles)
     with np.errstate(divide="ignore", invalid="ignore"):
         if circles.shape[1]:
             fx = ox[:, None, None] - circles[:, None, :, 0]

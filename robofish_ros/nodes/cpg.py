@@ -37,10 +37,11 @@ COMMANDS_DIMS_LABELS = ("row 4 j + s: physics step j, RK4 stage s (offsets 0, dt
                         "c1 (rad), c2 (rad), c1' (rad/s), c2' (rad/s), c1'' (rad/s^2), c2'' (rad/s^2)")
 
 
-def cpg_state_array(t: float, S: np.ndarray, INP: np.ndarray) -> Float64MultiArray:
+def cpg_state_array(t: float, S: np.ndarray, INP: np.ndarray, serialized: bool = False) -> Float64MultiArray | bytes:
     """t, then [lambda, kappa, theta1_cmd, theta2_cmd, state[6:29]]: the CPG side at t and the inputs
-    it integrated the period ending at t with (what bag-eval and the equivalence tests read)."""
-    return common.timed_array(t, wire.cpg_row(S, INP), CPG_STATE_DIMS)
+    it integrated the period ending at t with (what bag-eval and the equivalence tests read); its CDR
+    bytes when ``serialized`` (common.timed_array)."""
+    return common.timed_array(t, wire.cpg_row(S, INP), CPG_STATE_DIMS, serialized)
 
 
 class CPGNode(common.GraphNode):
@@ -156,11 +157,11 @@ class CPGNode(common.GraphNode):
         self.S, K = self.model.cpg_period(self.S, self.INP, self.n_sub)
         self.t = self.model.period_end_time(t0, self.n_sub)
         self.k += 1
-        self.stage_pub.publish(common.timed_array(t0, K.ravel().tolist(), self.stage_dims))
+        self.stage_pub.publish(common.timed_array(t0, K.ravel(), self.stage_dims, serialized=True))
         self.publish_state()
 
     def publish_state(self):
-        self.state_pub.publish(cpg_state_array(self.t, self.S, self.INP))
+        self.state_pub.publish(cpg_state_array(self.t, self.S, self.INP, serialized=True))
         self.count("periods")
         self.maybe_publish_diagnostics(self.t)
 

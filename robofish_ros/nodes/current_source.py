@@ -128,7 +128,7 @@ class CurrentSource(common.GraphNode):
     def publish_forecast(self):
         t = self.t_pub = self.t_next
         F = self.model.current_period(self.row, t, self.n_sub)
-        self.fc_pub.publish(common.timed_array(t, F.ravel().tolist(), self.fc_dims))
+        self.fc_pub.publish(common.timed_array(t, F.ravel(), self.fc_dims, serialized=True))
         cur = TwistStamped()
         cur.header.stamp = self.stamp(t)
         cur.header.frame_id = common.WORLD_FRAME

@@ -34,8 +34,9 @@ FISH_STATE_DIMS = [("x,y,psi,u_r,v_r,r,path_length,servo[7],filters[6],energy (c
                     + ",".join(wire.FISH_JOINTS), wire.FISH_STATE_LEN - 1)]
 
 
-def state_array(t: float, S: np.ndarray, joints) -> Float64MultiArray:
-    return common.timed_array(t, wire.fish_row(S, joints), FISH_STATE_DIMS)
+def state_array(t: float, S: np.ndarray, joints, serialized: bool = False) -> Float64MultiArray | bytes:
+    """/fish/state at t (wire.fish_row); its CDR bytes when ``serialized`` (common.timed_array)."""
+    return common.timed_array(t, wire.fish_row(S, joints), FISH_STATE_DIMS, serialized)
 
 
 def array_of(msg: Float64MultiArray, shape: tuple) -> tuple[float, np.ndarray] | None:
@@ -178,7 +179,7 @@ class FishDynamics(common.GraphNode):
         js.header.stamp = o.header.stamp
         js.header.frame_id = self.frame(common.BODY_FRAME)
         self.joint_pub.publish(js)
-        self.state_pub.publish(state_array(t, S, self.joints))
+        self.state_pub.publish(state_array(t, S, self.joints, serialized=True))
         self.count("periods")
         self.maybe_publish_diagnostics(t)
 

@@ -256,7 +256,7 @@ class PlantInterface(common.GraphNode):
             self.report_diverged(t)
             return
         self.odom_pub.publish(common.odometry(self.stamp(t), self.frame(common.BODY_FRAME), x, y, psi, (u, v), r))
-        self.state_pub.publish(state_array(t, S, self.joints))
+        self.state_pub.publish(state_array(t, S, self.joints, serialized=True))
         self.count("periods")
         self.counters["pose_age_ms"] = int(1000 * self.age(self.pose_rx))
         self.maybe_publish_diagnostics(t)

@@ -259,9 +259,10 @@ class PolicyNode(common.GraphNode):
         self.steps += 1
         t = self.acted * 1e-9 if self._t_exact is None else self._t_exact
         if self.direct:
-            self.cmd_pub.publish(common.timed_array(t, [cmd1[0], cmd2[0]], [("theta1_cmd,theta2_cmd (rad)", 2)]))
+            self.cmd_pub.publish(common.timed_array(t, [cmd1[0], cmd2[0]], [("theta1_cmd,theta2_cmd (rad)", 2)],
+                                                   serialized=True))
         else:
-            self.mod_pub.publish(common.timed_array(t, [lam[0], kappa[0]], [("lambda,kappa", 2)]))
+            self.mod_pub.publish(common.timed_array(t, [lam[0], kappa[0]], [("lambda,kappa", 2)], serialized=True))
         self.count("actions")
         self.maybe_publish_diagnostics(self.acted * 1e-9)
 
