@@ -7,6 +7,9 @@ cd "$(dirname "$0")/.."
 bash scripts/setup_venv.sh
 # nodes in tests talk only on localhost, on a domain of their own
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# shared-memory files that dead Fast DDS participants left (killed runs pile up thousands a day, and
+# new participants then start slowly or fail to lock a port); only files no live process holds
+.venv/bin/python scripts/clean_shm.py || true
 if [ "${1:-}" = "--slow" ]; then
   shift
   exec .venv/bin/python -m pytest -m slow "$@"

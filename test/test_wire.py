@@ -64,3 +64,37 @@ def test_a_timed_array_sent_as_bytes_is_the_message_rclpy_reads():
         assert got == want and list(got.data) == [-1.5e-3, *values], dims
         assert len(sent) == len(serialize_message(want)), dims
         assert timed_array(-1.5e-3, values, dims, serialized=True) == sent
+
+
+@pytest.mark.parametrize("frame,child", [("world", "base_link"), ("", ""), ("w" * 7, "fish12/base_link")])
+def test_the_messages_a_node_writes_as_bytes_are_what_rclpy_reads(frame, child):
+    """Odometry, JointState and LaserScan written by wire's CdrWriter: rclpy's deserialiser reads each as
+    the message built the ordinary way and sent through rclpy's serialiser (a float32 field of a built
+    message holds a Python float until then), for frame names of every length modulo 4 and odd counts."""
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState, LaserScan
+
+    from robofish_ros.nodes import common
+    from robofish_ros.nodes.wire import joint_state_cdr, laser_scan_cdr, odometry_cdr
+
+    rng = np.random.default_rng(len(frame) + 7 * len(child))
+    ns = 1_234_567_890_123
+    x, y, psi, vx, vy, wz = rng.normal(size=6)
+    want = common.odometry(common.time_of_ns(ns), child, x, y, psi, (vx, vy), wz)
+    want.header.frame_id = frame
+    got = deserialize_message(odometry_cdr(ns, frame, child, x, y, math.sin(0.5 * psi), math.cos(0.5 * psi), vx, vy,
+                                           wz), Odometry)
+    assert got == want
+    names = ["joint1", "joint2", "j3"][:1 + len(frame) % 3]
+    pos, vel = list(rng.normal(size=len(names))), list(rng.normal(size=len(names)))
+    js = JointState(name=names, position=pos, velocity=vel)
+    js.header.stamp, js.header.frame_id = common.time_of_ns(ns), frame
+    assert deserialize_message(joint_state_cdr(ns, frame, names, pos, vel), JointState) == js
+    ranges = rng.uniform(0, 4, 11)
+    scan = LaserScan(angle_min=-1.5, angle_max=1.5, angle_increment=0.3, range_min=0.0, range_max=4.0,
+                     ranges=ranges.astype(np.float32).tolist())
+    scan.header.stamp, scan.header.frame_id = common.time_of_ns(ns), frame
+    sent = laser_scan_cdr(ns, frame, -1.5, 1.5, 0.3, 0.0, 4.0, ranges)
+    assert deserialize_message(sent, LaserScan) == deserialize_message(serialize_message(scan), LaserScan)
+    assert len(sent) == len(serialize_message(scan))

@@ -171,14 +171,15 @@ class FishDynamics(common.GraphNode):
             self.report_diverged(t)
             return
         ug = self.model.ground_velocity_body(S[None, :], np.asarray(current_xy, float).reshape(1, 2))[0]
-        o = common.odometry(self.stamp(t), self.frame(common.BODY_FRAME), S[layout.X], S[layout.Y], S[layout.PSI], ug,
-                            S[layout.R])
-        self.odom_pub.publish(o)
-        js = JointState(name=list(common.JOINT_NAMES), position=[float(self.joints[0]), float(self.joints[1])],
-                        velocity=[float(self.joints[2]), float(self.joints[3])])
-        js.header.stamp = o.header.stamp
-        js.header.frame_id = self.frame(common.BODY_FRAME)
-        self.joint_pub.publish(js)
+        # written as CDR bytes (wire): the messages common.odometry and a JointState would make, at a tenth of
+        # rclpy's cost of converting them
+        ns, body_frame, psi = self.offset_ns + common.ns_of(t), self.frame(common.BODY_FRAME), float(S[layout.PSI])
+        self.odom_pub.publish(wire.odometry_cdr(ns, common.WORLD_FRAME, body_frame, float(S[layout.X]),
+                                                float(S[layout.Y]), math.sin(0.5 * psi), math.cos(0.5 * psi),
+                                                float(ug[0]), float(ug[1]), float(S[layout.R])))
+        j = self.joints
+        self.joint_pub.publish(wire.joint_state_cdr(ns, body_frame, common.JOINT_NAMES, (float(j[0]), float(j[1])),
+                                                    (float(j[2]), float(j[3]))))
         self.state_pub.publish(state_array(t, S, self.joints, serialized=True))
         self.count("periods")
         self.maybe_publish_diagnostics(t)

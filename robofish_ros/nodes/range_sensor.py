@@ -64,9 +64,9 @@ class RangeSensorNode(common.GraphNode):
         x, y, psi = np.array([d[1 + layout.X]]), np.array([d[1 + layout.Y]]), np.array([d[1 + layout.PSI]])
         noise = self.rng.standard_normal((1, self.sensor.beams)) if self.noise else None
         beams = self.sensor.read(x, y, psi, *self.obst, noise)[0]
-        self.scan.header.stamp = self.stamp(t)
-        self.scan.ranges = beams.astype(np.float32).tolist()
-        self.pub.publish(self.scan)
+        sc = self.scan  # its constant fields; the message written as CDR bytes (wire), as rclpy would send it
+        self.pub.publish(wire.laser_scan_cdr(self.offset_ns + common.ns_of(t), sc.header.frame_id, sc.angle_min,
+                                             sc.angle_max, sc.angle_increment, sc.range_min, sc.range_max, beams))
         self.count("scans")
         self.maybe_publish_diagnostics(t)
 

@@ -11,6 +11,8 @@ theta1_cmd, theta2_cmd (the inputs of the period that ended at t), then the cont
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 
 from ..core import layout
@@ -64,8 +66,6 @@ def odometry_fields(cdr: bytes) -> tuple[int, float, float, float, float, float,
     """(stamp ns, x, y, qz, qw, vx, vy, wz) of a serialized nav_msgs/Odometry, read straight from its
     CDR bytes: rclpy's Python deserialization of an Odometry (two 36-double covariances, nested
     messages) costs ~0.17 ms, and the policy needs eight numbers of it every period."""
-    import struct
-
     if len(cdr) < 4 or cdr[1] != 1:
         raise ValueError("not a little-endian CDR message")
     b = memoryview(cdr)[4:]  # the 4-byte encapsulation header; alignment counts from here
@@ -79,6 +79,92 @@ def odometry_fields(cdr: bytes) -> tuple[int, float, float, float, float, float,
     o += 7 * 8 + 36 * 8                            # pose, its covariance
     vx, vy, _vz, _wx, _wy, wz = struct.unpack_from("<6d", b, o)
     return sec * 1_000_000_000 + nsec, px, py, qz, qw, vx, vy, wz
+
+
+class CdrWriter:
+    """Little-endian CDR (the encapsulation rclpy and Fast DDS use), field by field: what a node sends
+    every period is written here in a few microseconds, where rclpy's conversion of the message object
+    takes tens (an Odometry ~60 us). Alignment counts from after the 4-byte encapsulation."""
+
+    __slots__ = ("b",)
+
+    def __init__(self):
+        self.b = bytearray(b"\0\x01\0\0")
+
+    def _align(self, n: int) -> None:
+        self.b += bytes(-(len(self.b) - 4) % n)
+
+    def stamp(self, ns: int) -> "CdrWriter":
+        """builtin_interfaces/Time of ``ns`` nanoseconds."""
+        self._align(4)
+        self.b += struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
+        return self
+
+    def string(self, text: str) -> "CdrWriter":
+        data = text.encode() + b"\0"
+        self._align(4)
+        self.b += struct.pack("<I", len(data)) + data
+        return self
+
+    def strings(self, texts) -> "CdrWriter":
+        self._align(4)
+        self.b += struct.pack("<I", len(texts))
+        for t in texts:
+            self.string(t)
+        return self
+
+    def f64(self, *values) -> "CdrWriter":
+        """Doubles in a row (fields, or a fixed-size array)."""
+        self._align(8)
+        self.b += struct.pack(f"<{len(values)}d", *values)
+        return self
+
+    def f64_seq(self, values) -> "CdrWriter":
+        self._align(4)
+        self.b += struct.pack("<I", len(values))
+        if len(values):
+            self.f64(*values)
+        return self
+
+    def f32(self, *values) -> "CdrWriter":
+        self._align(4)
+        self.b += struct.pack(f"<{len(values)}f", *values)
+        return self
+
+    def f32_seq(self, values) -> "CdrWriter":
+        self._align(4)
+        self.b += struct.pack("<I", len(values))
+        self.b += np.asarray(values, "<f4").tobytes()
+        return self
+
+    def result(self) -> bytes:
+        return bytes(self.b)
+
+
+_ZERO_COVARIANCE = (0.0,) * 36
+
+
+def odometry_cdr(stamp_ns: int, frame: str, child: str, x: float, y: float, qz: float, qw: float, vx: float,
+                 vy: float, wz: float) -> bytes:
+    """A nav_msgs/Odometry in the plane (z, roll and pitch zero, covariances zero) as CDR bytes: the
+    message :func:`odometry_fields` reads."""
+    w = CdrWriter().stamp(stamp_ns).string(frame).string(child)
+    return (w.f64(x, y, 0.0, 0.0, 0.0, qz, qw).f64(*_ZERO_COVARIANCE).f64(vx, vy, 0.0, 0.0, 0.0, wz)
+            .f64(*_ZERO_COVARIANCE).result())
+
+
+def joint_state_cdr(stamp_ns: int, frame: str, names, position, velocity) -> bytes:
+    """A sensor_msgs/JointState (no efforts) as CDR bytes."""
+    return CdrWriter().stamp(stamp_ns).string(frame).strings(names).f64_seq(position).f64_seq(velocity) \
+        .f64_seq(()).result()
+
+
+def laser_scan_cdr(stamp_ns: int, frame: str, angle_min: float, angle_max: float, angle_increment: float,
+                   range_min: float, range_max: float, ranges) -> bytes:
+    """A sensor_msgs/LaserScan (time and scan increments zero, no intensities) as CDR bytes; the ranges
+    rounded to float32 as the message holds them."""
+    return (CdrWriter().stamp(stamp_ns).string(frame).f32(angle_min, angle_max, angle_increment, 0.0, 0.0, range_min,
+                                                          range_max).f32_seq(ranges).f32_seq(()).result())
 
 
 def command_at(periods, t: float, dt: float, n_sub: int, hold: tuple[float, float]) -> tuple[float, float]:
