@@ -362,28 +362,44 @@ def test_nodes_do_not_outlive_a_killed_supervisor(tmp_path):
             proc.kill()
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(200)
 def test_nodes_by_hand_from_config_graph_yaml(tmp_path):
     """The README's by-hand recipe: every node from `ros2 run` with config/graph.yaml, one episode."""
     env = graph_env()
     ros2 = str(BIN / "ros2")
     params = ["--ros-args", "--params-file", str(ROOT / "config" / "graph.yaml")]
-    procs = {n: subprocess.Popen([ros2, "run", "robofish_ros", n, *params], env=env, stdout=subprocess.DEVNULL,
+    logs = {n: open(tmp_path / f"{n}.log", "w") for n in ("fish_dynamics", "cpg", "current_source", "range_sensor",
+                                                          "policy", "recorder")}
+    procs = {n: subprocess.Popen([ros2, "run", "robofish_ros", n, *params], env=env, stdout=logs[n],
                                  stderr=subprocess.STDOUT)
              for n in ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy")}
     procs["recorder"] = subprocess.Popen([ros2, "run", "robofish_ros", "recorder", *params, "-p",
-                                          f"bag:={tmp_path / 'bag'}"], env=env, stdout=subprocess.DEVNULL,
+                                          f"bag:={tmp_path / 'bag'}"], env=env, stdout=logs["recorder"],
                                          stderr=subprocess.STDOUT)
+
+    def log_of(n):
+        return f"{n}'s log:\n" + (tmp_path / f"{n}.log").read_text()[-3000:]
+
     try:
         mgr = subprocess.run([ros2, "run", "robofish_ros", "episode_manager", *params, "-p", "episodes:=1"],
                              env=env, capture_output=True, text=True, timeout=90)
         assert mgr.returncode == 0, mgr.stdout[-2000:] + mgr.stderr[-2000:]
         assert "1 episode(s) done" in mgr.stdout + mgr.stderr
+        # they leave on the manager's 'done', each once its readers have acknowledged what it sent (5 s at
+        # most); one deadline for all, long enough for a loaded 2-core machine (a fresh-clone run once saw the
+        # policy still there 20 s after the range sensor had left, with no log to say why)
+        deadline = time.monotonic() + 60
         for n in ("fish_dynamics", "cpg", "current_source", "range_sensor", "policy"):
-            assert procs[n].wait(timeout=20) == 0, n  # they leave on the manager's 'done'
+            try:
+                code = procs[n].wait(timeout=max(1.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                raise AssertionError(f"{n} still running 60 s after the manager's done; " + log_of(n)) from None
+            assert code == 0, log_of(n)
         procs["recorder"].send_signal(signal.SIGINT)
-        assert procs["recorder"].wait(timeout=20) == 0
+        assert procs["recorder"].wait(timeout=20) == 0, log_of("recorder")
     finally:
+        for f in logs.values():
+            f.close()
         for p in procs.values():
             if p.poll() is None:
                 p.kill()
