@@ -73,6 +73,10 @@ RUNNERS = {
     "robofish_ros/evaluation/results_schema.py": "--noconftest test/test_results_schema.py -k 'not render_only and not report_writes'",
     # the Agent protocol's one dispatch, and the policies of an agent (validation, shipping, loading)
     "robofish_ros/learning/agent.py": "--noconftest test/test_agent_protocol.py test/test_training.py::test_train_refuses_bad_arguments",
+    # the CDR the loop's messages are written as and read from (against rclpy's own (de)serialiser), and the
+    # obstacle slots a cast leaves out (against each fish alone)
+    "robofish_ros/nodes/wire.py": "--noconftest test/test_wire.py",
+    "robofish_ros/core/obstacles.py": "--noconftest test/test_sensor.py",
     "robofish_ros/learning/policies.py": "--noconftest test/test_agent_protocol.py test/test_td3.py::test_the_deployed_actor_is_validated_and_shipped"
                                          " test/test_training.py::test_ppo_save_load_round_trip_and_refusals"
                                          " test/test_training.py::test_policy_file_errors test/test_training.py::test_numpy_actor_matches_torch",
@@ -97,6 +101,8 @@ SCOPE = {
     # declarations (their help texts and defaults), checked where a test reads them
     "robofish_ros/cli.py": ("_Parser.", "_mark", "_Store.", "_StoreTrue.", "_flag", "_number", "_seed", "_seed_list",
                             "_count", "_floats", "_out_dir", "_out_file", "_error"),
+    "robofish_ros/nodes/wire.py": ("CdrWriter.", "odometry_cdr", "joint_state_cdr", "laser_scan_cdr", "odometry_fields"),
+    "robofish_ros/core/obstacles.py": ("used_slots", "raycast"),
     "robofish_ros/learning/train.py": ("validate", "check_device", "td3_config", "Selection.", "_StopAtScore.",
                                        "_max_transitions"),
 }
@@ -119,6 +125,22 @@ _FLUSH = ("flush=False: the command returns and the process exits next, which fl
 
 _SET_AT_BEGIN = "Lane.clear's starting value, overwritten when the lane's episode begins before anything reads it"
 EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
+    "robofish_ros/nodes/wire.py": {
+        ("self.b += bytes(-(len(self.b) - 4) % n)", 3): "len - 4 and len + 4 differ by 8: the same padding for every "
+                                                       "alignment CDR asks for (4 and 8)",
+    },
+    "robofish_ros/core/obstacles.py": {
+        ("if not (circles.shape[1] or rects.shape[1]):  # open water: every ray reads the range", 1):
+            "a shape's size (3 or 5) is never 0: the cast goes on through the empty slot arrays to the same ranges "
+            "(the test is a shortcut only)",
+        ("if not (circles.shape[1] or rects.shape[1]):  # open water: every ray reads the range", 2):
+            "a shape's size (3 or 5) is never 0: the cast goes on through the empty slot arrays to the same ranges "
+            "(the test is a shortcut only)",
+        ("hi_x = np.where(par_x, np.where(inx, np.inf, -np.inf), np.maximum(t1, t2))", 0):
+            "a parallel ray outside the slab has lo_x = inf already, so no hit whatever hi_x is",
+        ("hi_y = np.where(par_y, np.where(iny, np.inf, -np.inf), np.maximum(t3, t4))", 0):
+            "a parallel ray outside the slab has lo_y = inf already, so no hit whatever hi_y is",
+    },
     "robofish_ros/nodes/graph_health.py": {
         ("seen = {tp: seen.get(tp, -1) for tp in (common.TOPIC_FISH_STATE, common.TOPIC_CPG_STATE, common.TOPIC_SCAN,", 1):
             "-1 or -2 for a topic never heard: every period's key is >= 0, so any negative one reads as none",

@@ -9,12 +9,9 @@ out=$1 rounds=$2 episodes=$3
 shift 3
 py=$PWD/.venv/bin/python
 probe=$PWD/scripts/graph_speed.py
-work=$(mktemp -d /tmp/robofish-bisect-graph-XXXXXX)
-trap 'for c in "$@"; do git worktree remove --force "$work/$c" 2>/dev/null || true; done; rm -rf "$work"' EXIT
-shas=()
-for c in "$@"; do shas+=("$(git rev-parse --short "$c")"); done
-set -- "${shas[@]}"  # each commit by its hash from here on: HEAD moving during the run changes nothing
-for c in "$@"; do git worktree add -q --detach "$work/$c" "$c"; done
+source "$PWD/scripts/worktrees.sh"
+worktrees robofish-bisect-graph "$@"
+set -- "${commits[@]}"  # each commit by its hash from here on
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 rows=$work/rows.txt
 for r in $(seq 1 "$rounds"); do

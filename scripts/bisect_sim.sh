@@ -9,12 +9,9 @@ out=$1 rounds=$2
 shift 2
 py=$PWD/.venv/bin/python
 probe=$PWD/scripts/sim_speed.py
-work=$(mktemp -d /tmp/robofish-bisect-sim-XXXXXX)
-trap 'for c in "$@"; do git worktree remove --force "$work/$c" 2>/dev/null || true; done; rm -rf "$work"' EXIT
-shas=()
-for c in "$@"; do shas+=("$(git rev-parse --short "$c")"); done
-set -- "${shas[@]}"  # each commit by its hash from here on: HEAD moving during the run changes nothing
-for c in "$@"; do git worktree add -q --detach "$work/$c" "$c"; done
+source "$PWD/scripts/worktrees.sh"
+worktrees robofish-bisect-sim "$@"
+set -- "${commits[@]}"  # each commit by its hash from here on
 rows=$work/rows.txt
 for r in $(seq 1 "$rounds"); do
   for c in "$@"; do

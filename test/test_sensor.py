@@ -133,3 +133,45 @@ def test_unused_slots_change_no_bit_of_a_ray_a_direction_or_a_clearance():
         assert np.array_equal(hull_clearance(x[s], y[s], psi[s], joints[s], c, cm, r, rm, P, 0.05), got_hull[s])
     assert (got < 4.0).any() and (got == 4.0).any()  # rays that hit and rays that miss
     assert got_com[3] == BIG and (got_com < BIG).sum() > 10
+
+
+def test_used_slots_keeps_exactly_the_slots_some_fish_uses():
+    from robofish_ros.core.obstacles import used_slots
+
+    shapes = np.arange(2 * 4 * 3, dtype=float).reshape(2, 4, 3)
+    mask = np.array([[True, False, False, True], [False, False, False, True]])
+    got, got_mask = used_slots(shapes, mask)
+    assert np.array_equal(got, shapes[:, [0, 3]]) and np.array_equal(got_mask, mask[:, [0, 3]])
+    assert used_slots(shapes, np.zeros((2, 4), bool))[0].shape == (2, 0, 3)
+    full = np.ones((2, 4), bool)
+    assert used_slots(shapes, full)[0] is shapes
+    assert used_slots(shapes[:, :0], full[:, :0])[0].shape == (2, 0, 3)
+    one = used_slots(shapes[:, :1], np.zeros((2, 1), bool))  # a single slot, unused
+    assert one[0].shape == (2, 0, 3) and one[1].shape == (2, 0)
+
+
+def _ray(ox, oy, ang, circles=(), rects=()):
+    c = np.asarray(circles, float).reshape(1, -1, 3)
+    r = np.asarray(rects, float).reshape(1, -1, 5)
+    return raycast(np.array([ox]), np.array([oy]), np.array([[ang]]), c, np.ones(c.shape[:2], bool), r,
+                   np.ones(r.shape[:2], bool), 4.0)[0, 0]
+
+
+def test_rays_at_the_edges_of_each_case():
+    """The boundaries of the closed forms, each worked out by hand: a ray from a circle's surface (either
+    way: on the surface reads 0, as inside), a tangent ray (it touches: a hit), a ray along a rectangle's
+    edge (parallel to a slab, on its boundary: a hit), a ray whose direction has an exactly zero
+    component in a rectangle's frame (a square turned 3 pi / 4 seen at pi / 4), and rays from inside a
+    rectangle and from its face looking away (0)."""
+    assert _ray(1.5, 0.0, 0.0, circles=[(2.0, 0.0, 0.5)]) == 0.0       # on the surface, looking in
+    assert _ray(1.5, 0.0, math.pi, circles=[(2.0, 0.0, 0.5)]) == 0.0   # on the surface, looking out
+    assert _ray(0.0, 0.0, 0.0, circles=[(2.0, 1.0, 1.0)]) == 2.0       # tangent at (2, 0): b^2 = c exactly
+    assert _ray(1.2, 0.0, 0.0, circles=[(2.0, 0.0, 0.5)]) == pytest.approx(0.3, abs=1e-12)  # outside, close
+    assert _ray(0.0, 0.0, 0.0, rects=[(2.0, 0.5, 1.0, 1.0, 0.0)]) == 1.5  # along the bottom edge y = 0
+    assert _ray(0.0, 0.0, 0.0, rects=[(2.0, 0.0, 1.0, 1.0, -math.pi / 2)]) == pytest.approx(1.5, abs=1e-12)
+    square = (2.0, 2.0, 1.0, 1.0, 3 * math.pi / 4)
+    assert math.cos(square[4]) * math.cos(math.pi / 4) + math.sin(square[4]) * math.sin(math.pi / 4) == 0.0
+    assert _ray(0.0, 0.0, math.pi / 4, rects=[square]) == pytest.approx(math.hypot(2.0, 2.0) - 0.5, abs=1e-12)
+    assert _ray(2.0, 0.1, 0.3, rects=[(2.0, 0.0, 1.0, 1.0, 0.0)]) == 0.0      # inside
+    assert _ray(1.5, 0.0, math.pi, rects=[(2.0, 0.0, 1.0, 1.0, 0.0)]) == 0.0  # on the left face, looking away
+    assert _ray(0.0, 0.0, 0.0, rects=[(2.0, 0.7, 1.0, 1.0, 0.0)]) == 4.0      # beside the slab: a miss

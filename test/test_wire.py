@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 
-@pytest.mark.parametrize("frame,child", [("world", "base_link"), ("", ""), ("w" * 7, "c" * 13), ("odom", "a")])
+# ("", "abc"): the child frame's end falls exactly on the pose's 8-byte boundary (no padding)
+@pytest.mark.parametrize("frame,child", [("world", "base_link"), ("", ""), ("w" * 7, "c" * 13), ("odom", "a"), ("", "abc")])
 def test_odometry_fields_match_rclpy(frame, child):
     from nav_msgs.msg import Odometry
     from rclpy.serialization import serialize_message
@@ -98,3 +99,35 @@ def test_the_messages_a_node_writes_as_bytes_are_what_rclpy_reads(frame, child):
     sent = laser_scan_cdr(ns, frame, -1.5, 1.5, 0.3, 0.0, 4.0, ranges)
     assert deserialize_message(sent, LaserScan) == deserialize_message(serialize_message(scan), LaserScan)
     assert len(sent) == len(serialize_message(scan))
+
+
+def test_odometry_fields_refuses_what_is_no_little_endian_cdr():
+    from robofish_ros.nodes.wire import odometry_cdr, odometry_fields
+
+    good = odometry_cdr(5, "world", "base_link", 1.0, 2.0, 0.0, 1.0, 0.1, 0.2, 0.3)
+    assert odometry_fields(good)[:3] == (5, 1.0, 2.0)
+    for bad in (b"", b"\x00\x01\x00", b"\x00\x00\x00\x00" + good[4:]):  # short, short, big-endian
+        with pytest.raises(ValueError, match="^not a little-endian CDR message$"):
+            odometry_fields(bad)
+    # a header alone, inside the frame names, inside the pose, the twist's last byte gone (what follows the
+    # twist, its covariance, is not read)
+    for cut in (4, 10, 40, len(good) - 36 * 8 - 1):
+        with pytest.raises(ValueError, match=f"^an Odometry cut short \\({cut} bytes\\)$"):
+            odometry_fields(good[:cut])
+    # a frame name whose length runs past the message
+    with pytest.raises(ValueError, match="cut short"):
+        odometry_fields(good[:12] + (10 ** 6).to_bytes(4, "little") + good[16:])
+
+
+def test_cdr_writer_aligns_each_field_after_the_encapsulation():
+    """Written out by hand: a string of 2 characters (4 + 3 bytes), a stamp after it (padded to 4) whose
+    nanoseconds are fewer than its seconds (1234 s 5 ns), a float, and a double (padded to 8 from the
+    start of the body, not of the buffer)."""
+    import struct
+
+    from robofish_ros.nodes.wire import CdrWriter
+
+    got = CdrWriter().string("ab").stamp(1_234_000_000_005).f32(1.0).f64(0.5).result()
+    want = (b"\x00\x01\x00\x00" + struct.pack("<I", 3) + b"ab\x00" + b"\x00" + struct.pack("<iI", 1234, 5)
+            + struct.pack("<f", 1.0) + b"\x00" * 4 + struct.pack("<d", 0.5))
+    assert got == want

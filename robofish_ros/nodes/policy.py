@@ -152,7 +152,7 @@ class PolicyNode(common.GraphNode):
     def on_odom(self, raw: bytes):
         try:
             f = wire.odometry_fields(raw)
-        except (ValueError, IndexError) as e:  # struct.error is a ValueError
+        except ValueError as e:  # (odometry_fields turns a message cut short into one)
             self.reject("odom", f"{common.TOPIC_ODOM}: unreadable Odometry ({e})")
             return
         if not common.finite(*f[1:]):
@@ -173,7 +173,11 @@ class PolicyNode(common.GraphNode):
             return
         from rclpy.serialization import deserialize_message
 
-        msg = deserialize_message(raw, LaserScan)
+        try:
+            msg = deserialize_message(raw, LaserScan)
+        except RuntimeError as e:  # bytes that are no LaserScan (a raw subscription takes what is sent)
+            self.reject("scan", f"{common.TOPIC_SCAN}: unreadable LaserScan ({e})")
+            return
         r = np.asarray(msg.ranges, float)
         if len(r) != self.sensor.beams or not np.all(np.isfinite(r)):
             self.reject("scan", f"{common.TOPIC_SCAN}: expected {self.sensor.beams} finite ranges, got {len(r)}")

@@ -69,15 +69,18 @@ def odometry_fields(cdr: bytes) -> tuple[int, float, float, float, float, float,
     if len(cdr) < 4 or cdr[1] != 1:
         raise ValueError("not a little-endian CDR message")
     b = memoryview(cdr)[4:]  # the 4-byte encapsulation header; alignment counts from here
-    sec, nsec = struct.unpack_from("<iI", b, 0)
-    o = 8
-    (n,) = struct.unpack_from("<I", b, o)          # header.frame_id
-    o = ((o + 4 + n) + 3) & ~3
-    (n,) = struct.unpack_from("<I", b, o)          # child_frame_id
-    o = ((o + 4 + n) + 7) & ~7
-    px, py, _pz, _qx, _qy, qz, qw = struct.unpack_from("<7d", b, o)
-    o += 7 * 8 + 36 * 8                            # pose, its covariance
-    vx, vy, _vz, _wx, _wy, wz = struct.unpack_from("<6d", b, o)
+    try:  # (struct.error is no ValueError: a message cut short would escape a reader's ValueError)
+        sec, nsec = struct.unpack_from("<iI", b, 0)
+        o = 8
+        (n,) = struct.unpack_from("<I", b, o)          # header.frame_id
+        o = ((o + 4 + n) + 3) & ~3
+        (n,) = struct.unpack_from("<I", b, o)          # child_frame_id
+        o = ((o + 4 + n) + 7) & ~7
+        px, py, _pz, _qx, _qy, qz, qw = struct.unpack_from("<7d", b, o)
+        o += 7 * 8 + 36 * 8                            # pose, its covariance
+        vx, vy, _vz, _wx, _wy, wz = struct.unpack_from("<6d", b, o)
+    except struct.error:
+        raise ValueError(f"an Odometry cut short ({len(cdr)} bytes)") from None
     return sec * 1_000_000_000 + nsec, px, py, qz, qw, vx, vy, wz
 
 
