@@ -221,7 +221,8 @@ def test_a_bag_cut_between_two_episodes_names_the_one_it_never_saw(small_bag, tm
         records = list(b.records())
         events = [(i, json.loads(b.decode(r).data)) for i, r in enumerate(records) if r.topic == "/episode/event"]
         cut = next(i for i, ev in events if ev["event"] == "start" and ev["episode"] == 1)
-        assert [ev["run_episodes"] for _, ev in events if ev["event"] == "start"] == [2, 2]
+        starts = [ev for _, ev in events if ev["event"] == "start"]  # (a start the manager sent again is there twice)
+        assert {ev["episode"] for ev in starts} == {0, 1} and {ev["run_episodes"] for ev in starts} == {2}
         for r in records[:cut]:
             writer.write(r.topic, r.log_time, r.data)
         writer.close()
