@@ -86,7 +86,7 @@ def _never_started(parts) -> list[dict]:
             seen.setdefault(run, set()).add(episode)
             if isinstance(n, int) and n > 0:
                 planned[run] = max(n, planned.get(run, 0))
-    return [{"episode": i, "fish": "-", "reason": f"its start is not in the bag (run {run} had {n} episodes)"}
+    return [{"episode": i, "fish": "-", "reason": f"its start is not in the bag; run {run} had {n} episodes"}
             for run, n in planned.items() for i in range(n) if i not in seen[run]]
 
 
