@@ -52,7 +52,8 @@ def test_a_timed_array_sent_as_bytes_is_the_message_rclpy_reads():
     from rclpy.serialization import deserialize_message, serialize_message
     from std_msgs.msg import Float64MultiArray
 
-    from robofish_ros.nodes.common import timed_array, timed_array_cdr
+    from robofish_ros.nodes.common import timed_array
+    from robofish_ros.nodes.wire import timed_array_cdr
 
     rng = np.random.default_rng(5)
     cases = [([], 0), ([("", 1)], 1), ([("a", 3)], 3), ([("stage", 20), ("cmd", 2)], 40),

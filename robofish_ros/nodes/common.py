@@ -14,11 +14,9 @@ import json
 import math
 import os
 import signal
-import struct
 import sys
 import time
 
-import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -30,7 +28,7 @@ from std_msgs.msg import String
 
 from ..core import config as _config
 from .links import MANAGER, PLANT, RECORDER, Links, full_name, matched_count  # noqa: F401  (nodes read them here)
-from .wire import ns_of  # noqa: F401  (the key messages are matched by; in wire, which has no rclpy)
+from .wire import ns_of, timed_array_cdr  # noqa: F401  (ns_of: the key messages are matched by; in wire, which has no rclpy)
 
 # Data of the control loop: every message counts, nothing is replayed to late joiners. The loop
 # itself has one message in flight; the deep history lets readers beside it (the manager, the
@@ -114,7 +112,7 @@ def timed_array(t: float, values, dims: list[tuple[str, int]], serialized: bool 
     = 1, ``data[0]`` = t, s since the episode start) and ``values`` laid out as ``dims`` (label, size),
     row-major. The arrays of the control loop travel this way: flat arrays (de)serialize in tens
     of microseconds where a JointTrajectory of 40 points takes about a millisecond in rclpy.
-    ``serialized``: the message's CDR bytes instead (:func:`timed_array_cdr`), for ``publish``."""
+    ``serialized``: the message's CDR bytes instead (:func:`wire.timed_array_cdr`), for ``publish``."""
     if serialized:
         return timed_array_cdr(t, values, dims)
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -131,43 +129,6 @@ def timed_array(t: float, values, dims: list[tuple[str, int]], serialized: bool 
     m.layout.data_offset = 1
     m.data = [float(t), *values]
     return m
-
-
-_TIMED_HEADS: dict[tuple, bytes] = {}
-
-
-def _timed_head(dims: tuple) -> bytes:
-    """The CDR of a timed array up to its data's length: the encapsulation (little-endian CDR), the
-    layout's dimensions (label, size, stride) and data_offset 1. Alignment counts from after the
-    encapsulation; rclpy's serializer leaves its padding bytes unset, this one writes zeros."""
-    body = bytearray(struct.pack("<I", len(dims)))
-    stride = 1
-    for _, size in dims:
-        stride *= size
-    for label, size in dims:
-        text = label.encode() + b"\0"
-        body += struct.pack("<I", len(text)) + text
-        body += bytes(-len(body) % 4)
-        body += struct.pack("<II", size, stride)
-        stride //= size
-    body += struct.pack("<I", 1)
-    return b"\0\x01\0\0" + bytes(body)
-
-
-def timed_array_cdr(t: float, values, dims: list[tuple[str, int]]) -> bytes:
-    """:func:`timed_array`'s message as CDR bytes, which ``Publisher.publish`` sends as they are: it
-    skips rclpy's conversion of the message object (about 14 us of 24 for 40 values, five arrays a
-    period). The same message on the wire (test_wire: rclpy deserialises it to timed_array's)."""
-    key = tuple(dims)
-    head = _TIMED_HEADS.get(key)
-    if head is None:
-        head = _TIMED_HEADS[key] = _timed_head(key)
-    data = np.empty(1 + len(values))
-    data[0] = t
-    data[1:] = values
-    # the data's length (a uint32, 4-aligned), then padding to 8 for the doubles: the length ends at
-    # len(head) - 4 + 4 from the start of the alignment
-    return head + struct.pack("<I", len(data)) + bytes(-len(head) % 8) + data.tobytes()
 
 
 def odometry(stamp, child_frame: str, x: float, y: float, psi: float, ug, r: float):

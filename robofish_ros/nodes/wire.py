@@ -103,15 +103,20 @@ class CdrWriter:
         self.b += struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
         return self
 
+    def u32(self, *values) -> "CdrWriter":
+        """Unsigned 32-bit integers in a row (fields, or a sequence's length)."""
+        self._align(4)
+        self.b += struct.pack(f"<{len(values)}I", *values)
+        return self
+
     def string(self, text: str) -> "CdrWriter":
         data = text.encode() + b"\0"
-        self._align(4)
-        self.b += struct.pack("<I", len(data)) + data
+        self.u32(len(data))
+        self.b += data
         return self
 
     def strings(self, texts) -> "CdrWriter":
-        self._align(4)
-        self.b += struct.pack("<I", len(texts))
+        self.u32(len(texts))
         for t in texts:
             self.string(t)
         return self
@@ -123,8 +128,7 @@ class CdrWriter:
         return self
 
     def f64_seq(self, values) -> "CdrWriter":
-        self._align(4)
-        self.b += struct.pack("<I", len(values))
+        self.u32(len(values))
         if len(values):
             self.f64(*values)
         return self
@@ -135,13 +139,36 @@ class CdrWriter:
         return self
 
     def f32_seq(self, values) -> "CdrWriter":
-        self._align(4)
-        self.b += struct.pack("<I", len(values))
+        self.u32(len(values))
         self.b += np.asarray(values, "<f4").tobytes()
         return self
 
     def result(self) -> bytes:
         return bytes(self.b)
+
+
+_TIMED_HEADS: dict[tuple, bytes] = {}
+
+
+def timed_array_cdr(t: float, values, dims) -> bytes:
+    """``common.timed_array``'s std_msgs/Float64MultiArray as CDR bytes, which ``Publisher.publish``
+    sends as they are (rclpy's conversion of the message object cost ~14 us of ~24 for 40 values):
+    the layout's dimensions (label, size, row-major stride) and data_offset 1, written once per
+    ``dims``, then t and ``values``. rclpy's serialiser leaves padding bytes unset, this one zeros."""
+    key = tuple(dims)
+    head = _TIMED_HEADS.get(key)
+    if head is None:
+        w = CdrWriter().u32(len(key))
+        stride = int(np.prod([size for _, size in key])) if key else 1
+        for label, size in key:
+            w.string(label).u32(size, stride)
+            stride //= size
+        head = _TIMED_HEADS[key] = w.u32(1).result()
+    data = np.empty(1 + len(values))
+    data[0] = t
+    data[1:] = values
+    # the data's length (4-aligned after the head), then padding to 8 for the doubles
+    return head + struct.pack("<I", len(data)) + bytes(-len(head) % 8) + data.tobytes()
 
 
 _ZERO_COVARIANCE = (0.0,) * 36
