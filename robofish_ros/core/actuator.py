@@ -197,7 +197,7 @@ def servo_torques(u, v, r, du, dv, dr, th1, th2, w1, w2, c1, c2, dc1, dc2, ddc1,
     return servo_torques_of(u, v, du, dv, dr, r, trig, drag, th1, th2, w1, w2, c1, c2, dc1, dc2, ddc1, ddc2, P)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def servo_torques_of(u, v, du, dv, dr, r, trig, drag, th1, th2, w1, w2, c1, c2, dc1, dc2, ddc1, ddc2, P):
     """:func:`servo_torques` with the links' trigonometry (``dynamics.link_trig``) and their drag's moments
     about the joints (``joint_load.drag_moments``) at these angles and speeds given: what body_rhs has
@@ -212,6 +212,16 @@ def servo_torques_of(u, v, du, dv, dr, r, trig, drag, th1, th2, w1, w2, c1, c2, 
     t1, t2 = limit_torque(q1, w1, P), limit_torque(q2, w2, P)
     if t1 == q1 and t2 == q2:
         return t1, t2, a1, a2, False
+    b1, b2 = _accelerations_given(trig, t1 - q1, t2 - q2, P)
+    return t1, t2, a1 + b1, a2 + b2, True
+
+
+@njit(cache=True)
+def _accelerations_given(trig, r1, r2, P):
+    """M^-1 (r1, r2): what the links' accelerations gain when the servos give r more torque than their
+    loops asked for, M the tail's mass matrix with the rotors (a saturated servo; out of the inlined
+    hot path of :func:`servo_torques_of`)."""
+    jr = P[params.P_ROTOR_INERTIA]
     # M's columns: the torques of unit accelerations with every velocity zero (drag and the velocity
     # terms vanish exactly there), the rotors on the diagonal
     d1, d2 = drag_moments(trig, link_forces(0.0, 0.0, 0.0, 0.0, 0.0, trig, P), P)
@@ -220,5 +230,4 @@ def servo_torques_of(u, v, du, dv, dr, r, trig, drag, th1, th2, w1, w2, c1, c2, 
     m11 += jr
     m22 += jr
     det = m11 * m22 - m12 * m21
-    r1, r2 = t1 - q1, t2 - q2
-    return t1, t2, a1 + (m22 * r1 - m12 * r2) / det, a2 + (m11 * r2 - m21 * r1) / det, True
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det

@@ -67,7 +67,7 @@ def _of_four(k, a0, a1, a2, a3):
     return a2 if k == 2 else a3
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def cpg_derivatives(s, lam, kappa, P, ds):
     """Write d/dt of the 12 CPG and 2 SN states into ds; return the joint commands
     (theta1, theta2, dtheta1, dtheta2, ddtheta1, ddtheta2): eq. 14's angles, their rates and their

@@ -9,6 +9,13 @@ and reports the joint state. Stepping goes through the split: ``cpg_advance_one`
 the ROS nodes (one function per node) all call these, and together they equal the coupled RK4
 ``rk4_step`` to the bit (tested) in every step where no torque-limited servo saturates. ``flags`` switch physics terms off for
 invariant tests (bit 0 damping, bit 1 tail forces, bit 2 current).
+
+Speed: the right-hand sides and what they call per stage (``cpg_rhs``, ``cpg_derivatives``,
+``body_rhs``, ``servo_kinematics``, ``servo_torques_of``, ``load_of``) are inlined by numba
+(``inline='always'``): LLVM left them as calls, and a numba call passes every array as its seven fields
+and returns through memory, which cost the controller side a third of its time. Each integrator calls
+them from one loop over the RK4 stages, so each is compiled once per integrator, not four times. The
+arithmetic is unchanged, so are the bits (``test_actuator.py``, ``test_model.py``).
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ FLAG_DAMPING, FLAG_TAIL, FLAG_CURRENT = 1, 2, 4
 FLAGS_ALL = FLAG_DAMPING | FLAG_TAIL | FLAG_CURRENT
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def cpg_rhs(s, inp, P, ds):
     """Controller side of the ODE: d/dt of the CPG and its sensory neurons (the indices
     ``layout.CPG_SIDE``) into ds. None of them reads the body or the servos, so this side integrates on
@@ -47,7 +54,7 @@ def cpg_rhs(s, inp, P, ds):
     return cpg_derivatives(s, inp[layout.IN_LAMBDA], inp[layout.IN_KAPPA], P, ds)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def servo_kinematics(s, c, mode, P, ds):
     """(theta1, theta2, theta1', theta2') of the servos at state s under commands c (``layout.CMD_*``).
     Envelopes 0 and 1 (the servo's speed algebraic in its state) also write the servo states'
@@ -73,7 +80,7 @@ def servo_kinematics(s, c, mode, P, ds):
     return th1, th2, w1, w2
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def body_rhs(s, c, mode, cx, cy, P, flags, ds):
     """Plant side of the ODE (indices ``layout.BODY_SIDE``): the servos under the joint commands c
     (``layout.CMD_*``, of the controller side at this instant), the body driven by them and by the world
@@ -186,24 +193,24 @@ def cpg_advance_one(s, dt, n_steps, inp, P, K):
 
 @njit(cache=True)
 def _cpg_advance(s, dt, n_steps, inp, P, K, W):
-    k1, k2, k3, k4, tmp = _stages(s, W)
+    # the four stages in one loop, so that cpg_rhs (inlined) is compiled at one call site; stage 0
+    # reads a copy of s (the same values, the same bits) so that every stage reads the same array
+    _stages(s, W)
+    tmp = W[4]
     a, b = layout.CPG_SIDE_START, layout.CPG_SIDE_END
-    for j in range(n_steps):
-        r = 4 * j
-        K[r, 0], K[r, 1], K[r, 2], K[r, 3], K[r, 4], K[r, 5] = cpg_rhs(s, inp, P, k1)
-        for i in range(a, b):
-            tmp[i] = s[i] + 0.5 * dt * k1[i]
-        K[r + 1, 0], K[r + 1, 1], K[r + 1, 2], K[r + 1, 3], K[r + 1, 4], K[r + 1, 5] = cpg_rhs(tmp, inp, P, k2)
-        for i in range(a, b):
-            tmp[i] = s[i] + 0.5 * dt * k2[i]
-        K[r + 2, 0], K[r + 2, 1], K[r + 2, 2], K[r + 2, 3], K[r + 2, 4], K[r + 2, 5] = cpg_rhs(tmp, inp, P, k3)
-        for i in range(a, b):
-            tmp[i] = s[i] + dt * k3[i]
-        K[r + 3, 0], K[r + 3, 1], K[r + 3, 2], K[r + 3, 3], K[r + 3, 4], K[r + 3, 5] = cpg_rhs(tmp, inp, P, k4)
-        for i in range(a, b):
-            s[i] = s[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    r = 4 * n_steps
-    K[r, 0], K[r, 1], K[r, 2], K[r, 3], K[r, 4], K[r, 5] = cpg_rhs(s, inp, P, k1)
+    for r in range(4 * n_steps + 1):
+        q = r % 4
+        if q == 0:
+            if r > 0:  # the step's end: s from its four stages
+                for i in range(a, b):
+                    s[i] = s[i] + dt / 6.0 * (W[0, i] + 2.0 * W[1, i] + 2.0 * W[2, i] + W[3, i])
+            for i in range(a, b):
+                tmp[i] = s[i]
+        else:
+            h = dt if q == 3 else 0.5 * dt
+            for i in range(a, b):
+                tmp[i] = s[i] + h * W[q - 1, i]
+        K[r, 0], K[r, 1], K[r, 2], K[r, 3], K[r, 4], K[r, 5] = cpg_rhs(tmp, inp, P, W[q])
 
 
 @njit(cache=True)
@@ -261,23 +268,23 @@ def _body_substeps(s, dt, m, K, F, j, mode, P, flags, k1, k2, k3, k4, tmp):
     cb = np.empty(layout.CMD_DIM)
     f0x, fhx, f1x = F[2 * j, 0], F[2 * j + 1, 0], F[2 * j + 2, 0]
     f0y, fhy, f1y = F[2 * j, 1], F[2 * j + 1, 1], F[2 * j + 2, 1]
+    ks = (k1, k2, k3, k4)
     for q in range(m):
         xa, xm, xb = q / m, (q + 0.5) / m, (q + 1.0) / m
         command_between(c0, c1, xa, dt, ca)
         command_between(c0, c1, xm, dt, cm)
         command_between(c0, c1, xb, dt, cb)
-        body_rhs(s, ca, mode, _current_between(f0x, fhx, f1x, xa), _current_between(f0y, fhy, f1y, xa), P, flags, k1)
-        for i in layout.BODY_SIDE:
-            tmp[i] = s[i] + 0.5 * h * k1[i]
         cmx, cmy = _current_between(f0x, fhx, f1x, xm), _current_between(f0y, fhy, f1y, xm)
-        body_rhs(tmp, cm, mode, cmx, cmy, P, flags, k2)
-        for i in layout.BODY_SIDE:
-            tmp[i] = s[i] + 0.5 * h * k2[i]
-        body_rhs(tmp, cm, mode, cmx, cmy, P, flags, k3)
-        for i in layout.BODY_SIDE:
-            tmp[i] = s[i] + h * k3[i]
-        body_rhs(tmp, cb, mode, _current_between(f0x, fhx, f1x, xb), _current_between(f0y, fhy, f1y, xb), P, flags,
-                 k4)
+        for st in range(4):  # one call site of body_rhs (inlined); stage 0 reads a copy of s
+            for i in layout.BODY_SIDE:
+                tmp[i] = s[i] if st == 0 else s[i] + (h if st == 3 else 0.5 * h) * ks[st - 1][i]
+            if st == 0:
+                c, cx, cy = ca, _current_between(f0x, fhx, f1x, xa), _current_between(f0y, fhy, f1y, xa)
+            elif st == 3:
+                c, cx, cy = cb, _current_between(f0x, fhx, f1x, xb), _current_between(f0y, fhy, f1y, xb)
+            else:
+                c, cx, cy = cm, cmx, cmy
+            body_rhs(tmp, c, mode, cx, cy, P, flags, ks[st])
         for i in layout.BODY_SIDE:
             s[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -305,13 +312,12 @@ def _body_advance(s, t0, dt, n_steps, K, F, P, flags, mode, W):
         # a stage in which a servo saturates sends the step to its substeps, which start again from s:
         # the stages after it are not needed (with m = 1 the step is RK4's whatever saturates)
         sat = False
-        for q in range(4):
-            if q > 0:
-                h = dt if q == 3 else 0.5 * dt
-                for i in layout.BODY_SIDE:
-                    tmp[i] = s[i] + h * W[q - 1, i]
+        for q in range(4):  # one call site of body_rhs (inlined); stage 0 reads a copy of s
+            h = 0.0 if q == 0 else (dt if q == 3 else 0.5 * dt)
+            for i in layout.BODY_SIDE:
+                tmp[i] = s[i] if q == 0 else s[i] + h * W[q - 1, i]
             f = f0 if q == 0 else (f1 if q == 3 else fh)
-            sat = body_rhs(s if q == 0 else tmp, K[r + q], mode, F[f, 0], F[f, 1], P, flags, W[q])[6] and m > 1
+            sat = body_rhs(tmp, K[r + q], mode, F[f, 0], F[f, 1], P, flags, W[q])[6] and m > 1
             if sat:
                 break
         if sat:

@@ -114,7 +114,7 @@ def joint_torques_moving(u, v, r, du, dv, dr, th1, th2, dth1, dth2, ddth1, ddth2
     return load_of(u, v, du, dv, dr, r, trig, d1, d2, dth1, dth2, ddth1, ddth2, P)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def load_of(u, v, du, dv, dr, rf, trig, d1, d2, dth1, dth2, ddth1, ddth2, P):
     """The joints' load: the drag's moments d1, d2 (:func:`drag_moments`), the links' inertia in a body
     frame moving at u, v relative to the water, accelerating at du, dv (its origin) and dr, turning at rf
