@@ -155,7 +155,7 @@ NOT_MEASURED = {
                        "100 ms",  # the control period
                        "2 ms",  # the wall time a period may take at 50× (100 ms ÷ 50)
                        "0.9×", "1.0×",  # the simulator's goals against the commit before the actuator
-                       "3 M"},  # the simulator's moonshot (issue 28: fish-steps per second at N = 1024)
+                       "3 M"},  # the simulator's moonshot (fish-steps per second at N = 1024)
     "results.md": {"95 %"},  # the success a run must reach, and the confidence level of the intervals
     "robustness.md": {"0.1 s", "0.10 m/s",  # a perturbation's size: one control period, a current's speed
                       "30 %",  # the stall-torque-30 row's cut
