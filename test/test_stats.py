@@ -165,6 +165,19 @@ def test_iqm_is_the_25_percent_trimmed_mean():
     assert math.isnan(stats.iqm([np.nan]))
 
 
+def test_iqm_rows_is_the_iqm_of_each_row_to_the_bit():
+    """The bootstraps' vectorised IQM: each row's value is :func:`iqm`'s of that row, bit for bit (the
+    verdicts and the seeds studies rendered before it stay as they were), and by hand."""
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 4, 5, 8, 13):
+        x = rng.normal(size=n) * 37.0
+        rows = x[rng.integers(0, n, (300, n))]
+        one_by_one = np.array([stats.iqm(r) for r in rows])
+        assert np.array_equal(stats.iqm_rows(rows).view(np.int64), one_by_one.view(np.int64))
+    by_hand = stats.iqm_rows([[100.0, 1.0, 2.0, 3.0, 4.0, -50.0, 5.0, 6.0], [4.0, 3.0, 2.0, 1.0, 8.0, 7.0, 6.0, 5.0]])
+    assert by_hand.tolist() == [3.5, 4.5]
+
+
 def test_stratified_bootstrap_resamples_runs_within_each_task():
     """Against a hand-written loop with the same generator draws: within each task (column) runs
     are drawn with replacement independently; the statistic sees the whole resampled matrix."""

@@ -96,6 +96,14 @@ def iqm(x) -> float:
     return float(_st.trim_mean(x, 0.25)) if len(x) else float("nan")
 
 
+def iqm_rows(X) -> np.ndarray:
+    """:func:`iqm` of every row of X (rows of finite values, all one length), in one call: a bootstrap's
+    10,000 resamples at once, not one by one (each row's partition and mean are the ones :func:`iqm`
+    takes, so the values are its, to the bit)."""
+    X = np.asarray(X, float)
+    return np.asarray(_st.trim_mean(X, 0.25, axis=1), float)
+
+
 def stratified_bootstrap(scores, statistic=iqm, resamples: int = 10_000, seed: int = 0,
                          level: float = 0.95) -> tuple[float, float, float]:
     """statistic(scores) and its percentile CI under rliable's stratified bootstrap.
@@ -114,7 +122,7 @@ def stratified_bootstrap(scores, statistic=iqm, resamples: int = 10_000, seed: i
     idx = rng.integers(0, runs, (resamples, runs, tasks))
     boot = s[idx, np.arange(tasks)[None, None, :]]  # (resamples, runs, tasks)
     if statistic is iqm and np.isfinite(s).all():  # the same numbers, vectorised over the resamples
-        vals = _st.trim_mean(boot.reshape(resamples, -1), 0.25, axis=1)
+        vals = iqm_rows(boot.reshape(resamples, -1))
     else:
         vals = np.array([statistic(boot[b]) for b in range(resamples)])
     vals = vals[np.isfinite(vals)]

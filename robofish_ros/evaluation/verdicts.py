@@ -59,7 +59,7 @@ def iqm_difference(x, y, resamples: int, seed: int) -> tuple[float, float, float
     rng = np.random.default_rng(seed)
     bx = x[rng.integers(0, len(x), (resamples, len(x)))]
     by = y[rng.integers(0, len(y), (resamples, len(y)))]
-    d = np.array([stats.iqm(a) - stats.iqm(b) for a, b in zip(bx, by)])
+    d = stats.iqm_rows(bx) - stats.iqm_rows(by)
     lo, hi = np.quantile(d, [0.025, 0.975])
     return stats.iqm(x) - stats.iqm(y), float(lo), float(hi)
 
