@@ -24,6 +24,44 @@ def _cpu(stack) -> dict[str, float]:
     return {n: v["cpu_s"] for n, v in stack.process_stats().items()}
 
 
+class CpuWindow:
+    """CPU per node and period, from the processes' CPU times read as the episode events arrive.
+
+    The window runs from the end of the first wave (every fish's first episode; waves follow one
+    another) to the last end, and its periods are the steps of the episodes that ended in it. It
+    does not start at the first start the supervisor's listener hears: that event can reach it late
+    (its reader matched the manager's writer late and got the start from the writer's history), and
+    the CPU of the periods run meanwhile was then missing from a window that counted them. A run of
+    one wave has no such window: it is measured from the first start heard over every period."""
+
+    def __init__(self, fish: int, total: int, cpu):
+        self.fish, self.total, self.cpu = fish, total, cpu
+        self.ends = 0
+        self.start = self.first_wave = self.last = None
+        self.steps_after_first_wave = 0
+
+    def on_event(self, ev: dict) -> None:
+        if ev.get("event") == "start" and ev.get("episode") == 0 and self.start is None:
+            self.start = self.cpu()
+        elif ev.get("event") == "end":
+            self.ends += 1
+            if self.ends > self.fish:
+                self.steps_after_first_wave += int(ev["steps"])
+            if self.ends == self.fish and self.total > self.fish:
+                self.first_wave = self.cpu()
+            if self.ends == self.total:
+                self.last = self.cpu()
+
+    def ms_per_period(self, periods: int) -> tuple[dict[str, float], int]:
+        """(ms of CPU per period for each process, the periods the window holds)."""
+        if self.first_wave is not None and self.steps_after_first_wave > 0:
+            c0, n = self.first_wave, self.steps_after_first_wave
+        else:
+            c0, n = self.start or {}, periods
+        c1 = self.last or {}
+        return {k: 1e3 * (c1[k] - c0[k]) / n for k in c1 if k in c0}, n
+
+
 def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,
              foxglove: bool = False, tag: str = "", foxglove_client: str = "layout", composed: bool = False,
              profile: bool = False) -> dict:
@@ -37,7 +75,8 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
                       run_dir=run, record=record, fish=fish, foxglove_port=0 if foxglove else None,
                       composed=composed, profile=run / "logs" / "profile.json" if composed and profile else None)
     stack = Stack(cfg)
-    marks = {"ends": 0}
+    marks = {}
+    window = CpuWindow(fish, total, lambda: _cpu(stack))
     viewer = None
     if foxglove:  # one client, connected as soon as the bridge listens
         from .foxglove_client import Viewer, layout_topics
@@ -48,13 +87,9 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
                         topics=layout_topics() if foxglove_client == "layout" else None)
 
     def on_event(ev):
-        if ev.get("event") == "start" and ev.get("episode") == 0 and "cpu0" not in marks:
-            marks["cpu0"] = _cpu(stack)
+        window.on_event(ev)
+        if ev.get("event") == "start" and ev.get("episode") == 0 and "t0" not in marks:
             marks["t0"] = time.monotonic()
-        elif ev.get("event") == "end":
-            marks["ends"] += 1
-            if marks["ends"] == total:
-                marks["cpu1"] = _cpu(stack)
         elif ev.get("event") == "done":
             marks["done"] = ev
 
@@ -73,8 +108,7 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
         from ..bag import check_bag
         out["bag_messages"] = check_bag(run / "bag").message_count
         out["messages_per_s"] = out["bag_messages"] / done["episode_wall_s"]
-    c0, c1 = marks.get("cpu0", {}), marks.get("cpu1", {})
-    out["cpu_ms_per_period"] = {n: 1e3 * (c1[n] - c0[n]) / done["periods"] for n in c1 if n in c0}
+    out["cpu_ms_per_period"], out["cpu_window_periods"] = window.ms_per_period(done["periods"])
     if cfg.profile is not None:
         import json
 

@@ -1,0 +1,71 @@
+"""bench graph's CPU per period (apps/graph_runs.CpuWindow), fed events by hand with a CPU clock the
+test advances: a node that spends 2 ms of CPU a period must read 2 ms whenever its listener hears the
+first start."""
+
+import pytest
+
+from robofish_ros.apps.graph_runs import CpuWindow
+
+
+class Node:
+    """A process's CPU seconds, advanced by the periods the test says ran."""
+
+    def __init__(self, ms_per_period: float):
+        self.ms, self.cpu_s = ms_per_period, 0.0
+
+    def run(self, periods: int) -> None:
+        self.cpu_s += periods * self.ms / 1e3
+
+    def read(self) -> dict:
+        return {"policy": self.cpu_s}
+
+
+def test_a_start_heard_late_does_not_shrink_the_cpu_per_period():
+    """Three episodes of one fish, 50, 40 and 30 periods. The listener hears episode 0's start after 20
+    of its periods have run (the old window then missed their CPU but counted them): the window from
+    the first wave's end holds episodes 1 and 2, 70 periods, at the node's 2 ms a period exactly."""
+    node = Node(2.0)
+    w = CpuWindow(fish=1, total=3, cpu=node.read)
+    node.run(20)
+    w.on_event({"event": "start", "episode": 0})
+    node.run(30)
+    w.on_event({"event": "end", "episode": 0, "steps": 50})
+    for episode, steps in ((1, 40), (2, 30)):
+        w.on_event({"event": "start", "episode": episode})
+        node.run(steps)
+        w.on_event({"event": "end", "episode": episode, "steps": steps})
+    per_period, periods = w.ms_per_period(periods=120)
+    assert periods == 70
+    assert per_period["policy"] == pytest.approx(2.0)
+
+
+def test_waves_of_several_fish_are_measured_from_the_first_wave_s_end():
+    """Two fish, two waves (a wave's lanes tick side by side; the CPU goes with the ticks): the window
+    is the second wave, its periods the steps of its two episodes, the start heard after 6 ticks."""
+    node = Node(3.0)
+    w = CpuWindow(fish=2, total=4, cpu=node.read)
+    node.run(6)
+    w.on_event({"event": "start", "episode": 0})
+    node.run(14)  # both lanes to episode 0's end at 10 ticks each
+    w.on_event({"event": "end", "episode": 0, "steps": 10})
+    node.run(5)
+    w.on_event({"event": "end", "episode": 1, "steps": 15})
+    node.run(24)  # both lanes to episode 2's end at 12 ticks each
+    w.on_event({"event": "end", "episode": 2, "steps": 12})
+    node.run(8)
+    w.on_event({"event": "end", "episode": 3, "steps": 20})
+    per_period, periods = w.ms_per_period(periods=57)
+    assert periods == 32
+    assert per_period["policy"] == pytest.approx(3.0)
+
+
+def test_one_wave_is_measured_from_the_first_start_over_every_period():
+    node = Node(1.5)
+    w = CpuWindow(fish=1, total=1, cpu=node.read)
+    w.on_event({"event": "start", "episode": 0})
+    node.run(40)
+    w.on_event({"event": "end", "episode": 0, "steps": 40})
+    assert w.ms_per_period(periods=40) == ({"policy": pytest.approx(1.5)}, 40)
+    # a start resent (the manager resends one it misses acknowledgements for) does not move the window
+    w.on_event({"event": "start", "episode": 0})
+    assert w.start == {"policy": 0.0}
