@@ -25,7 +25,8 @@ def test_a_start_heard_late_does_not_shrink_the_cpu_per_period():
     of its periods have run (the old window then missed their CPU but counted them): the window from
     the first wave's end holds episodes 1 and 2, 70 periods, at the node's 2 ms a period exactly."""
     node = Node(2.0)
-    w = CpuWindow(fish=1, total=3, cpu=node.read)
+    ticks = iter([10.0, 11.5, 14.0])  # the wall clock at the three readings: start, first wave's end, last end
+    w = CpuWindow(fish=1, total=3, cpu=node.read, clock=lambda: next(ticks))
     node.run(20)
     w.on_event({"event": "start", "episode": 0})
     node.run(30)
@@ -34,8 +35,8 @@ def test_a_start_heard_late_does_not_shrink_the_cpu_per_period():
         w.on_event({"event": "start", "episode": episode})
         node.run(steps)
         w.on_event({"event": "end", "episode": episode, "steps": steps})
-    per_period, periods = w.ms_per_period(periods=120)
-    assert periods == 70
+    per_period, periods, wall = w.ms_per_period(periods=120)
+    assert periods == 70 and wall == 2.5
     assert per_period["policy"] == pytest.approx(2.0)
 
 
@@ -54,7 +55,7 @@ def test_waves_of_several_fish_are_measured_from_the_first_wave_s_end():
     w.on_event({"event": "end", "episode": 2, "steps": 12})
     node.run(8)
     w.on_event({"event": "end", "episode": 3, "steps": 20})
-    per_period, periods = w.ms_per_period(periods=57)
+    per_period, periods = w.ms_per_period(periods=57)[:2]
     assert periods == 32
     assert per_period["policy"] == pytest.approx(3.0)
 
@@ -65,7 +66,7 @@ def test_one_wave_is_measured_from_the_first_start_over_every_period():
     w.on_event({"event": "start", "episode": 0})
     node.run(40)
     w.on_event({"event": "end", "episode": 0, "steps": 40})
-    assert w.ms_per_period(periods=40) == ({"policy": pytest.approx(1.5)}, 40)
+    assert w.ms_per_period(periods=40)[:2] == ({"policy": pytest.approx(1.5)}, 40)
     # a start resent (the manager resends one it misses acknowledgements for) does not move the window
     w.on_event({"event": "start", "episode": 0})
     assert w.start == {"policy": 0.0}

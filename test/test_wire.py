@@ -132,3 +132,46 @@ def test_cdr_writer_aligns_each_field_after_the_encapsulation():
     want = (b"\x00\x01\x00\x00" + struct.pack("<I", 3) + b"ab\x00" + b"\x00" + struct.pack("<iI", 1234, 5)
             + struct.pack("<f", 1.0) + b"\x00" * 4 + struct.pack("<d", 0.5))
     assert got == want
+
+
+@pytest.mark.parametrize("label", ["", "fish1", "abc"])
+def test_the_display_s_markers_sent_as_bytes_are_what_rclpy_reads(label):
+    """The episode manager's MarkerArray (body, target, beams) written by wire.marker_cdr: rclpy's
+    deserialiser reads the message FishDisplay.message builds, its serialiser gives as many bytes (every
+    namespace length modulo 4); and the geometry is the fish's by an independent route: the hull points
+    of core.observation, each beam from the sensor's origin along its direction to its range, the
+    target's centre; a period without a scan leaves the beams where they were."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from robofish_ros.core import observation
+    from robofish_ros.core.sensor import RangeSensor
+    from robofish_ros.core.sim import FishModel
+    from robofish_ros.nodes import common
+    from robofish_ros.nodes.display import FishDisplay
+
+    model, sensor = FishModel.from_config(), RangeSensor.from_config()
+    display = FishDisplay(model, sensor, 0.03, 0.15, label=label)
+    x, y, psi, joints = np.array([0.4]), np.array([-1.2]), np.array([0.7]), np.array([[0.2, -0.3]])
+    ranges = np.linspace(0.3, 2.0, sensor.beams)
+    stamp = common.time_of_ns(3_000_000_123)
+    sent = display.update((x, y, psi, joints), np.array([[2.5, 1.0]]), ranges, stamp)
+    want = display.message(stamp)
+    # (through rclpy's serialiser: a float32 field of a built message, a colour, holds a Python float until then)
+    assert deserialize_message(sent, MarkerArray) == deserialize_message(serialize_message(want), MarkerArray)
+    assert len(sent) == len(serialize_message(want))
+    body, target, beams = deserialize_message(sent, MarkerArray).markers
+    assert [m.ns for m in (body, target, beams)] == [f"{label}/" * bool(label) + n for n in ("fish", "target", "beams")]
+    assert (body.type, target.type, beams.type) == (Marker.LINE_STRIP, Marker.CYLINDER, Marker.LINE_LIST)
+    assert body.header.frame_id == "world" and body.header.stamp == stamp
+    hull = observation.hull_points_world(x, y, psi, joints, model.P)[0]
+    assert [(p.x, p.y, p.z) for p in body.points] == [(*hull[i], 0.0) for i in (0, 2, 3, 4)]
+    assert (target.pose.position.x, target.pose.position.y, target.scale.x) == (2.5, 1.0, 0.3)
+    ox, oy = sensor.origin(x[0], y[0], psi[0])
+    for j, (a, b) in enumerate(zip(beams.points[0::2], beams.points[1::2])):
+        heading = psi[0] + sensor.offsets[j]
+        assert (a.x, a.y) == (ox, oy)
+        assert math.hypot(b.x - ox, b.y - oy) == pytest.approx(ranges[j])
+        assert math.atan2(b.y - oy, b.x - ox) == pytest.approx(math.atan2(math.sin(heading), math.cos(heading)))
+    moved = display.update((x + 1.0, y, psi, joints), np.array([[2.5, 1.0]]), None, stamp)
+    assert deserialize_message(moved, MarkerArray).markers[2] == beams

@@ -34,32 +34,36 @@ class CpuWindow:
     the CPU of the periods run meanwhile was then missing from a window that counted them. A run of
     one wave has no such window: it is measured from the first start heard over every period."""
 
-    def __init__(self, fish: int, total: int, cpu):
-        self.fish, self.total, self.cpu = fish, total, cpu
+    def __init__(self, fish: int, total: int, cpu, clock=time.monotonic):
+        self.fish, self.total, self.cpu, self.clock = fish, total, cpu, clock
         self.ends = 0
         self.start = self.first_wave = self.last = None
         self.steps_after_first_wave = 0
+        self.seen: dict[str, float] = {}  # when each snapshot was read (clock s)
 
     def on_event(self, ev: dict) -> None:
         if ev.get("event") == "start" and ev.get("episode") == 0 and self.start is None:
             self.start = self.cpu()
+            self.seen["start"] = self.clock()
         elif ev.get("event") == "end":
             self.ends += 1
             if self.ends > self.fish:
                 self.steps_after_first_wave += int(ev["steps"])
             if self.ends == self.fish and self.total > self.fish:
                 self.first_wave = self.cpu()
+                self.seen["first_wave"] = self.clock()
             if self.ends == self.total:
                 self.last = self.cpu()
+                self.seen["last"] = self.clock()
 
-    def ms_per_period(self, periods: int) -> tuple[dict[str, float], int]:
-        """(ms of CPU per period for each process, the periods the window holds)."""
-        if self.first_wave is not None and self.steps_after_first_wave > 0:
-            c0, n = self.first_wave, self.steps_after_first_wave
-        else:
-            c0, n = self.start or {}, periods
+    def ms_per_period(self, periods: int) -> tuple[dict[str, float], int, float | None]:
+        """(ms of CPU per period for each process, the periods the window holds, its wall seconds
+        between the two readings: CPU per period x periods / wall is each process's share of a core)."""
+        first = "first_wave" if self.first_wave is not None and self.steps_after_first_wave > 0 else "start"
+        c0, n = (self.first_wave, self.steps_after_first_wave) if first == "first_wave" else (self.start or {}, periods)
         c1 = self.last or {}
-        return {k: 1e3 * (c1[k] - c0[k]) / n for k in c1 if k in c0}, n
+        wall = self.seen["last"] - self.seen[first] if "last" in self.seen and first in self.seen else None
+        return {k: 1e3 * (c1[k] - c0[k]) / n for k in c1 if k in c0}, n, wall
 
 
 def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,
@@ -108,7 +112,7 @@ def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Pa
         from ..bag import check_bag
         out["bag_messages"] = check_bag(run / "bag").message_count
         out["messages_per_s"] = out["bag_messages"] / done["episode_wall_s"]
-    out["cpu_ms_per_period"], out["cpu_window_periods"] = window.ms_per_period(done["periods"])
+    out["cpu_ms_per_period"], out["cpu_window_periods"], out["cpu_window_wall_s"] = window.ms_per_period(done["periods"])
     if cfg.profile is not None:
         import json
 
@@ -210,6 +214,8 @@ def composed_comparison(episodes: int, pairs: int, fish: int = 1) -> dict:
         out[key] = {"real_time_factor": rtf, "mean": sum(rtf) / len(rtf),
                     "cpu_ms_per_period": [sum(r["cpu_ms_per_period"].values()) for r in rs],
                     "cpu_ms_per_period_by_process": [r["cpu_ms_per_period"] for r in rs],
+                    "cpu_window_periods": [r["cpu_window_periods"] for r in rs],
+                    "cpu_window_wall_s": [r["cpu_window_wall_s"] for r in rs],
                     "period_latency_ms_p50": [r["period_latency_ms_p50"] for r in rs],
                     "messages_per_s": [r["messages_per_s"] for r in rs]}
     out["ratio_composed_separate"] = out["composed"]["mean"] / out["separate"]["mean"]

@@ -133,6 +133,26 @@ class CdrWriter:
             self.f64(*values)
         return self
 
+    def i32(self, *values) -> "CdrWriter":
+        self._align(4)
+        self.b += struct.pack(f"<{len(values)}i", *values)
+        return self
+
+    def boolean(self, value: bool) -> "CdrWriter":
+        self.b.append(1 if value else 0)
+        return self
+
+    def f64_array(self, values: np.ndarray) -> "CdrWriter":
+        """A float64 array's values in a row (C order), as :meth:`f64` writes them, without a Python float each."""
+        self._align(8)
+        self.b += np.ascontiguousarray(values, "<f8").tobytes()
+        return self
+
+    def raw(self, data: bytes) -> "CdrWriter":
+        """Bytes written before by a writer at the same alignment modulo 8 (a message's fixed part)."""
+        self.b += data
+        return self
+
     def f32(self, *values) -> "CdrWriter":
         self._align(4)
         self.b += struct.pack(f"<{len(values)}f", *values)
@@ -195,6 +215,23 @@ def laser_scan_cdr(stamp_ns: int, frame: str, angle_min: float, angle_max: float
     rounded to float32 as the message holds them."""
     return (CdrWriter().stamp(stamp_ns).string(frame).f32(angle_min, angle_max, angle_increment, 0.0, 0.0, range_min,
                                                           range_max).f32_seq(ranges).f32_seq(()).result())
+
+
+def marker_cdr(w: CdrWriter, stamp_ns: int, frame: str, ns: str, marker_id: int, kind: int, action: int, pose,
+               scale, color, points: np.ndarray | None = None) -> CdrWriter:
+    """One visualization_msgs/Marker into w: header, ns, id, type, action, pose (x, y, z, qx, qy, qz, qw),
+    scale (3), color (r, g, b, a), points (n, 3) or none; everything else empty or zero (no lifetime, no
+    per-point colours, no texture, no text, no mesh), as a Marker made with those fields holds it."""
+    w.stamp(stamp_ns).string(frame).string(ns).i32(marker_id, kind, action).f64(*pose).f64(*scale).f32(*color)
+    w.i32(0).u32(0).boolean(False)  # lifetime, frame_locked
+    n = 0 if points is None else len(points)
+    w.u32(n)
+    if n:
+        w.f64_array(points)
+    w.u32(0).string("")  # colors, texture_resource
+    w.stamp(0).string("").string("").u32(0)  # texture: header, format, data
+    w.u32(0).string("").string("")  # uv_coordinates, text, mesh_resource
+    return w.string("").u32(0).boolean(False)  # mesh_file: filename, data; mesh_use_embedded_materials
 
 
 def command_at(periods, t: float, dt: float, n_sub: int, hold: tuple[float, float]) -> tuple[float, float]:
