@@ -28,11 +28,12 @@ class CpuWindow:
     """CPU per node and period, from the processes' CPU times read as the episode events arrive.
 
     The window runs from the end of the first wave (every fish's first episode; waves follow one
-    another) to the last end, and its periods are the steps of the episodes that ended in it. It
-    does not start at the first start the supervisor's listener hears: that event can reach it late
-    (its reader matched the manager's writer late and got the start from the writer's history), and
-    the CPU of the periods run meanwhile was then missing from a window that counted them. A run of
-    one wave has no such window: it is measured from the first start heard over every period."""
+    another) to the last end, and its periods are the steps of the episodes that ended in it, so a
+    reading taken late at its start cannot count periods whose CPU it missed (the first start the
+    supervisor's listener hears may come late: its reader can match the manager's writer late and get
+    the start from the writer's history). A run of one wave has no such window: it is measured from the
+    first start heard over every period. The wall seconds between the two readings come with it, so a
+    process's share of a core (CPU per period x periods / wall) shows a reading that went wrong."""
 
     def __init__(self, fish: int, total: int, cpu, clock=time.monotonic):
         self.fish, self.total, self.cpu, self.clock = fish, total, cpu, clock
