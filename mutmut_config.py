@@ -77,6 +77,7 @@ RUNNERS = {
     # obstacle slots a cast leaves out (against each fish alone)
     "robofish_ros/nodes/wire.py": "--noconftest test/test_wire.py",
     "robofish_ros/core/obstacles.py": "--noconftest test/test_sensor.py",
+    "robofish_ros/apps/graph_runs.py": "--noconftest test/test_cpu_window.py",
     "robofish_ros/learning/policies.py": "--noconftest test/test_agent_protocol.py test/test_td3.py::test_the_deployed_actor_is_validated_and_shipped"
                                          " test/test_training.py::test_ppo_save_load_round_trip_and_refusals"
                                          " test/test_training.py::test_policy_file_errors test/test_training.py::test_numpy_actor_matches_torch",
@@ -101,7 +102,10 @@ SCOPE = {
     # declarations (their help texts and defaults), checked where a test reads them
     "robofish_ros/cli.py": ("_Parser.", "_mark", "_Store.", "_StoreTrue.", "_flag", "_number", "_seed", "_seed_list",
                             "_count", "_floats", "_out_dir", "_out_file", "_error"),
-    "robofish_ros/nodes/wire.py": ("CdrWriter.", "odometry_cdr", "joint_state_cdr", "laser_scan_cdr", "odometry_fields"),
+    "robofish_ros/nodes/wire.py": ("CdrWriter.", "timed_array_cdr", "odometry_cdr", "joint_state_cdr", "laser_scan_cdr",
+                                   "marker_cdr", "odometry_fields"),
+    # bench graph's CPU window (the runs themselves start a graph)
+    "robofish_ros/apps/graph_runs.py": ("CpuWindow.",),
     "robofish_ros/core/obstacles.py": ("used_slots", "raycast"),
     "robofish_ros/learning/train.py": ("validate", "check_device", "td3_config", "Selection.", "_StopAtScore.",
                                        "_max_transitions"),
@@ -126,6 +130,11 @@ _FLUSH = ("flush=False: the command returns and the process exits next, which fl
 _SET_AT_BEGIN = "Lane.clear's starting value, overwritten when the lane's episode begins before anything reads it"
 EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
     "robofish_ros/nodes/wire.py": {
+        ("head = _TIMED_HEADS.get(key)", 0): "the cache of a layout's head: without it each call writes the same "
+                                             "head again (only slower)",
+        ("return head + struct.pack(\"<I\", len(data)) + bytes(-len(head) % 8) + data.tobytes()", 3):
+            "a head is a whole number of 4-byte words (the encapsulation, u32s and 4-aligned strings' ends padded by "
+            "the u32 after them), so len(head) % 8 is 0 or 4 and -len % 8 equals +len % 8",
         ("self.b += bytes(-(len(self.b) - 4) % n)", 3): "len - 4 and len + 4 differ by 8: the same padding for every "
                                                        "alignment CDR asks for (4 and 8)",
     },

@@ -54,7 +54,9 @@ ARGS=(--simple-output --no-progress --runner "$RUNNER")
 [ -n "$PATHS" ] && ARGS+=(--paths-to-mutate "$PATHS")
 REVISION="$(git -C "$ROOT" rev-parse --short HEAD)${REV:+ (--rev $REV)}"
 [ -z "$REV" ] && [ -n "$(git -C "$ROOT" status --porcelain -- robofish_ros test mutmut_config.py)" ] && REVISION="$REVISION + working tree"
-printf '%s\n%s\n' "$REVISION" "${MUTMUT_SAMPLE:-1}" > .mutation-run  # what --report-only reports
+# what --report-only reports, and which modules this run mutated (a kept folder's cache may hold others, of
+# an earlier run at another revision: they are not saved as this run's)
+printf '%s\n%s\n%s\n' "$REVISION" "${MUTMUT_SAMPLE:-1}" "$PATHS" > .mutation-run
 "$ROOT/.venv/bin/mutmut" run "${ARGS[@]}" > mutmut.log 2>&1 || true
 else
   cd "$WORK"
@@ -72,8 +74,9 @@ import sys
 sys.path.insert(0, os.environ["ROOT"])
 import mutmut_config  # noqa: E402
 
-revision, sample = (open(".mutation-run").read().split("\n")[:2] if os.path.exists(".mutation-run")
-                    else ("unknown", "1"))
+revision, sample, paths = ((open(".mutation-run").read().split("\n") + [""])[:3] if os.path.exists(".mutation-run")
+                           else ("unknown", "1", ""))
+run_paths = [p for p in paths.split(",") if p]
 db = sqlite3.connect(".mutmut-cache")
 rows = db.execute("select f.filename, m.status, l.line_number, l.line, m.\"index\" from Mutant m "
                   "join Line l on m.line = l.id join SourceFile f on l.sourcefile = f.id")
@@ -85,6 +88,7 @@ if os.path.exists(mutmut_config.UNRECORDED):  # mutants mutmut tested but could 
         u = json.loads(ln)
         rows.append((u["file"], u["status"], u["line_number"], u["line"], u["index"]))
         print(f"recorded apart (mutmut could not store it): {u['file']}:{u['line_number'] + 1} #{u['index']} {u['status']}")
+rows = [r for r in rows if not run_paths or any(r[0] == p or r[0].startswith(p.rstrip("/") + "/") for p in run_paths)]
 for f, s, number, line, index in rows:
     reason = mutmut_config.EQUIVALENT.get(f, {}).get((line.strip(), index)) if s == "bad_survived" else None
     by[f]["equivalent" if reason else s] += 1

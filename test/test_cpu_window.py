@@ -62,11 +62,26 @@ def test_waves_of_several_fish_are_measured_from_the_first_wave_s_end():
 
 def test_one_wave_is_measured_from_the_first_start_over_every_period():
     node = Node(1.5)
-    w = CpuWindow(fish=1, total=1, cpu=node.read)
+    ticks = iter([3.0, 4.25])
+    w = CpuWindow(fish=2, total=2, cpu=node.read, clock=lambda: next(ticks))
+    assert w.ms_per_period(periods=0) == ({}, 0, None)  # nothing heard: nothing measured
     w.on_event({"event": "start", "episode": 0})
-    node.run(40)
+    node.run(70)
     w.on_event({"event": "end", "episode": 0, "steps": 40})
-    assert w.ms_per_period(periods=40)[:2] == ({"policy": pytest.approx(1.5)}, 40)
+    assert w.ms_per_period(periods=70) == ({}, 70, None)  # the last end not heard (a run that failed)
+    w.on_event({"event": "end", "episode": 1, "steps": 30})
+    assert w.ms_per_period(periods=70) == ({"policy": pytest.approx(1.5)}, 70, 1.25)
     # a start resent (the manager resends one it misses acknowledgements for) does not move the window
     w.on_event({"event": "start", "episode": 0})
     assert w.start == {"policy": 0.0}
+
+
+def test_a_window_of_no_period_measures_nothing_and_one_period_is_measured():
+    node = Node(4.0)
+    w = CpuWindow(fish=1, total=1, cpu=node.read)
+    w.on_event({"event": "start", "episode": 0})
+    w.on_event({"event": "end", "episode": 0, "steps": 0})  # ended before its first tick
+    assert w.ms_per_period(periods=0)[:2] == ({}, 0)
+    node.run(1)
+    w.last = node.read()
+    assert w.ms_per_period(periods=1)[:2] == ({"policy": pytest.approx(4.0)}, 1)

@@ -132,6 +132,9 @@ def test_cdr_writer_aligns_each_field_after_the_encapsulation():
     want = (b"\x00\x01\x00\x00" + struct.pack("<I", 3) + b"ab\x00" + b"\x00" + struct.pack("<iI", 1234, 5)
             + struct.pack("<f", 1.0) + b"\x00" * 4 + struct.pack("<d", 0.5))
     assert got == want
+    # a boolean is one byte, 1 or 0; a signed integer after two of them is padded to 4
+    got = CdrWriter().boolean(True).boolean(False).i32(-2).f64_array(np.array([[1.5], [-2.0]])).result()
+    assert got == b"\x00\x01\x00\x00" + b"\x01\x00" + b"\x00" * 2 + struct.pack("<i", -2) + struct.pack("<2d", 1.5, -2.0)
 
 
 @pytest.mark.parametrize("label", ["", "fish1", "abc"])

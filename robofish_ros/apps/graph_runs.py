@@ -59,12 +59,15 @@ class CpuWindow:
 
     def ms_per_period(self, periods: int) -> tuple[dict[str, float], int, float | None]:
         """(ms of CPU per period for each process, the periods the window holds, its wall seconds
-        between the two readings: CPU per period x periods / wall is each process's share of a core)."""
-        first = "first_wave" if self.first_wave is not None and self.steps_after_first_wave > 0 else "start"
-        c0, n = (self.first_wave, self.steps_after_first_wave) if first == "first_wave" else (self.start or {}, periods)
-        c1 = self.last or {}
-        wall = self.seen["last"] - self.seen[first] if "last" in self.seen and first in self.seen else None
-        return {k: 1e3 * (c1[k] - c0[k]) / n for k in c1 if k in c0}, n, wall
+        between the two readings: CPU per period x periods / wall is each process's share of a core).
+        Nothing for a run whose last end was never heard."""
+        if self.first_wave is not None:
+            c0, n, t0 = self.first_wave, self.steps_after_first_wave, self.seen["first_wave"]
+        else:
+            c0, n, t0 = self.start or {}, periods, self.seen.get("start")
+        if self.last is None or t0 is None or n <= 0:
+            return {}, n, None
+        return {k: 1e3 * (self.last[k] - c0[k]) / n for k in self.last if k in c0}, n, self.seen["last"] - t0
 
 
 def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,

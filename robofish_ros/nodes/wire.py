@@ -148,11 +148,6 @@ class CdrWriter:
         self.b += np.ascontiguousarray(values, "<f8").tobytes()
         return self
 
-    def raw(self, data: bytes) -> "CdrWriter":
-        """Bytes written before by a writer at the same alignment modulo 8 (a message's fixed part)."""
-        self.b += data
-        return self
-
     def f32(self, *values) -> "CdrWriter":
         self._align(4)
         self.b += struct.pack(f"<{len(values)}f", *values)
@@ -179,7 +174,7 @@ def timed_array_cdr(t: float, values, dims) -> bytes:
     head = _TIMED_HEADS.get(key)
     if head is None:
         w = CdrWriter().u32(len(key))
-        stride = int(np.prod([size for _, size in key])) if key else 1
+        stride = int(np.prod([size for _, size in key]))  # 1 for no dimensions
         for label, size in key:
             w.string(label).u32(size, stride)
             stride //= size
