@@ -35,6 +35,8 @@ def test_a_start_heard_late_does_not_shrink_the_cpu_per_period():
         w.on_event({"event": "start", "episode": episode})
         node.run(steps)
         w.on_event({"event": "end", "episode": episode, "steps": steps})
+        if episode == 1:  # heard twice (a listener that matched the manager's writer anew): the window goes on
+            w.on_event({"event": "end", "episode": episode, "steps": steps})
     per_period, periods, wall = w.ms_per_period(periods=120)
     assert periods == 70 and wall == 2.5
     assert per_period["policy"] == pytest.approx(2.0)

@@ -31,7 +31,8 @@ class CpuWindow:
     another) to the last end, and its periods are the steps of the episodes that ended in it, so a
     reading taken late at its start cannot count periods whose CPU it missed (the first start the
     supervisor's listener hears may come late: its reader can match the manager's writer late and get
-    the start from the writer's history). A run of one wave has no such window: it is measured from the
+    the start from the writer's history). An end heard twice counts once: a repeat would end the window
+    early and count its periods twice. A run of one wave has no such window: it is measured from the
     first start heard over every period. The wall seconds between the two readings come with it, so a
     process's share of a core (CPU per period x periods / wall) shows a reading that went wrong."""
 
@@ -41,12 +42,16 @@ class CpuWindow:
         self.start = self.first_wave = self.last = None
         self.steps_after_first_wave = 0
         self.seen: dict[str, float] = {}  # when each snapshot was read (clock s)
+        self.ended: set = set()  # the episodes whose end was heard
 
     def on_event(self, ev: dict) -> None:
         if ev.get("event") == "start" and ev.get("episode") == 0 and self.start is None:
             self.start = self.cpu()
             self.seen["start"] = self.clock()
         elif ev.get("event") == "end":
+            if ev.get("episode") in self.ended:  # heard again (a reader that matched anew gets the writer's history)
+                return
+            self.ended.add(ev.get("episode"))
             self.ends += 1
             if self.ends > self.fish:
                 self.steps_after_first_wave += int(ev["steps"])
