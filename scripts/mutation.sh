@@ -76,7 +76,7 @@ import mutmut_config  # noqa: E402
 
 revision, sample, paths = ((open(".mutation-run").read().split("\n") + [""])[:3] if os.path.exists(".mutation-run")
                            else ("unknown", "1", ""))
-run_paths = [p for p in paths.split(",") if p]
+run_paths = [p.strip() for p in paths.split(",") if p.strip()]
 db = sqlite3.connect(".mutmut-cache")
 rows = db.execute("select f.filename, m.status, l.line_number, l.line, m.\"index\" from Mutant m "
                   "join Line l on m.line = l.id join SourceFile f on l.sourcefile = f.id")

@@ -87,3 +87,23 @@ def test_a_window_of_no_period_measures_nothing_and_one_period_is_measured():
     node.run(1)
     w.last = node.read()
     assert w.ms_per_period(periods=1)[:2] == ({"policy": pytest.approx(4.0)}, 1)
+
+
+def test_an_end_heard_twice_in_the_first_wave_and_a_last_wave_short_of_fish():
+    """Three fish, five episodes: waves of 3 and 2. Episode 0's end is heard twice before the first wave
+    is over; the window (the second wave) still starts when all three of the first have ended, and its
+    periods are episodes 3 and 4's."""
+    node = Node(2.5)
+    w = CpuWindow(fish=3, total=5, cpu=node.read)
+    w.on_event({"event": "start", "episode": 0})
+    node.run(30)
+    w.on_event({"event": "end", "episode": 0, "steps": 10})
+    w.on_event({"event": "end", "episode": 0, "steps": 10})
+    w.on_event({"event": "end", "episode": 1, "steps": 10})
+    assert w.first_wave is None
+    w.on_event({"event": "end", "episode": 2, "steps": 10})
+    node.run(36)
+    w.on_event({"event": "end", "episode": 3, "steps": 18})
+    w.on_event({"event": "end", "episode": 4, "steps": 18})
+    per_period, periods, _ = w.ms_per_period(periods=66)
+    assert periods == 36 and per_period["policy"] == pytest.approx(2.5)

@@ -169,7 +169,7 @@ def test_iqm_rows_is_the_iqm_of_each_row_to_the_bit():
     """The bootstraps' vectorised IQM: each row's value is :func:`iqm`'s of that row, bit for bit (the
     verdicts and the seeds studies rendered before it stay as they were), and by hand."""
     rng = np.random.default_rng(5)
-    for n in (1, 2, 3, 4, 5, 8, 13):
+    for n in (1, 2, 3, 4, 5, 8, 13, 16, 40, 101):  # past 16 values numpy's pairwise summation takes over
         x = rng.normal(size=n) * 37.0
         rows = x[rng.integers(0, n, (300, n))]
         one_by_one = np.array([stats.iqm(r) for r in rows])

@@ -176,5 +176,13 @@ def test_the_display_s_markers_sent_as_bytes_are_what_rclpy_reads(label):
         assert (a.x, a.y) == (ox, oy)
         assert math.hypot(b.x - ox, b.y - oy) == pytest.approx(ranges[j])
         assert math.atan2(b.y - oy, b.x - ox) == pytest.approx(math.atan2(math.sin(heading), math.cos(heading)))
+    # the sizes and colours the display drew before its markers were bytes (float32 as the message holds them)
+    assert (body.scale.x, beams.scale.x, target.scale.y, target.scale.z) == (0.06, 0.005, 0.3, 0.05)
+    f32 = [float(np.float32(v)) for v in (1.0, 0.45, 0.1, 1.0, 0.1, 0.8, 0.2, 0.8, 0.2, 0.5, 1.0, 0.6)]
+    assert [getattr(m.color, c) for m in (body, target, beams) for c in "rgba"] == f32
+    assert all(m.pose.orientation.w == 1.0 and m.action == Marker.ADD and m.id == 0 for m in (body, target, beams))
     moved = display.update((x + 1.0, y, psi, joints), np.array([[2.5, 1.0]]), None, stamp)
     assert deserialize_message(moved, MarkerArray).markers[2] == beams
+    display.reset()  # a new episode: no point of the last one is drawn again
+    fresh = deserialize_message(display.update((x, y, psi, joints), np.array([[0.0, 0.0]]), None, stamp), MarkerArray)
+    assert all((p.x, p.y, p.z) == (0.0, 0.0, 0.0) for p in fresh.markers[2].points) and not display.path.poses

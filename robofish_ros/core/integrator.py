@@ -13,7 +13,7 @@ invariant tests (bit 0 damping, bit 1 tail forces, bit 2 current).
 Speed: the right-hand sides and what they call per stage (``cpg_rhs``, ``cpg_derivatives``,
 ``body_rhs``, ``servo_kinematics``, ``servo_torques_of``, ``load_of``) are inlined by numba
 (``inline='always'``): LLVM left them as calls, and a numba call passes every array as its seven fields
-and returns through memory, which cost the controller side a third of its time. Each integrator calls
+and returns through memory (docs/performance.md measures what inlining gave). Each integrator calls
 them from one loop over the RK4 stages, so each is compiled once per integrator, not four times. The
 arithmetic is unchanged, so are the bits (``test_actuator.py``, ``test_model.py``).
 """
