@@ -150,14 +150,31 @@ def test_goal_as_rviz_publishes_it_reaches_the_fish(tank):
 
 @pytest.mark.timeout(180)
 def test_goal_from_ros2_topic_pub_once_reaches_the_fish(tank):
+    from rclpy.qos import QoSProfile
+
+    from robofish_ros.bag.qos import compatible
+
     env, _, _ = tank
-    # --keep-alive 3, as docs/running.md says to: the default writer exits 0.1 s after its one sample, and a
-    # reader whose side of the match was not complete yet loses it for good (a loaded fresh-clone run: closest 1.21 m)
-    r = ros2(env, "topic", "pub", "--once", "--keep-alive", "3", f"{NS}/goal_pose", "geometry_msgs/msg/PoseStamped",
-             "{header: {frame_id: world}, pose: {position: {x: -1.0, y: 3.0}, orientation: {w: 1.0}}}", timeout=60)
-    assert r.returncode == 0, r.stdout + r.stderr
     client = Client(env)
     try:
+        # as docs/running.md says to send one goal: -w N, N every reader a default-QoS writer can match (the
+        # policy and the episode manager, and the recorder unless it subscribed transient local), since a
+        # one-shot writer sends at its first matched reader and a volatile reader matched after it never gets
+        # the sample (a loaded fresh-clone run: closest approach 1.40 m, the writer sent at its first reader);
+        # --keep-alive 3: the default writer exits 0.1 s after its one sample, and a reader whose side of the
+        # match was not complete yet loses it for good (another: closest 1.21 m)
+        def matchable() -> int:
+            return sum(compatible(QoSProfile(depth=10), i.qos_profile, publisher=True)
+                       for i in client.node.get_subscriptions_info_by_topic(f"{NS}/goal_pose"))
+
+        client.spin_until(lambda: matchable() >= 2, 20)  # this client's view of the graph fills in first
+        n = matchable()
+        assert n >= 2, [(i.node_name, i.qos_profile.durability)
+                        for i in client.node.get_subscriptions_info_by_topic(f"{NS}/goal_pose")]
+        r = ros2(env, "topic", "pub", "--once", "-w", str(n), "--keep-alive", "3", f"{NS}/goal_pose",
+                 "geometry_msgs/msg/PoseStamped",
+                 "{header: {frame_id: world}, pose: {position: {x: -1.0, y: 3.0}, orientation: {w: 1.0}}}", timeout=60)
+        assert r.returncode == 0, r.stdout + r.stderr
         # what this checks is that the one message reached the policy: the fish, 2.5 m away and heading away
         # after the previous goal, turns and swims to it. An open-ended episode does not end at the goal, and a
         # fish that had to turn round first was seen to pass it at 0.25 m (fresh-clone run 13) and to circle it
