@@ -7,13 +7,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 out=$1 rounds=$2 episodes=$3
 shift 3
-py=$PWD/.venv/bin/python
 probe=$PWD/scripts/graph_speed.py
 source "$PWD/scripts/worktrees.sh"
 worktrees robofish-bisect-graph "$@"
 set -- "${commits[@]}"  # each commit by its hash from here on
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-rows=$work/rows.txt
 for r in $(seq 1 "$rounds"); do
   ring=$("$py" -c "from robofish_ros.apps.ring_probe import ring_ms_per_lap; print(f'{ring_ms_per_lap():.3f}')")
   echo "round $r  ring probe $ring ms per lap of 4 hops" >&2

@@ -7,12 +7,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 out=$1 rounds=$2
 shift 2
-py=$PWD/.venv/bin/python
 probe=$PWD/scripts/sim_speed.py
 source "$PWD/scripts/worktrees.sh"
 worktrees robofish-bisect-sim "$@"
 set -- "${commits[@]}"  # each commit by its hash from here on
-rows=$work/rows.txt
 for r in $(seq 1 "$rounds"); do
   for c in "$@"; do
     for k in drawn 1; do

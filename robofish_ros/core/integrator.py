@@ -276,8 +276,9 @@ def _body_substeps(s, dt, m, K, F, j, mode, P, flags, k1, k2, k3, k4, tmp):
         command_between(c0, c1, xb, dt, cb)
         cmx, cmy = _current_between(f0x, fhx, f1x, xm), _current_between(f0y, fhy, f1y, xm)
         for st in range(4):  # one call site of body_rhs (inlined); stage 0 reads a copy of s
+            hs = h if st == 3 else 0.5 * h
             for i in layout.BODY_SIDE:
-                tmp[i] = s[i] if st == 0 else s[i] + (h if st == 3 else 0.5 * h) * ks[st - 1][i]
+                tmp[i] = s[i] if st == 0 else s[i] + hs * ks[st - 1][i]
             if st == 0:
                 c, cx, cy = ca, _current_between(f0x, fhx, f1x, xa), _current_between(f0y, fhy, f1y, xa)
             elif st == 3:
