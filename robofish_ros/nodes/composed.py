@@ -24,6 +24,7 @@ import argparse
 import importlib
 import inspect
 import json
+import operator
 import os
 import signal
 import sys
@@ -166,6 +167,23 @@ class Profile:
                 "executor_spins_per_period": self.spins / max(periods, 1)}
 
 
+def share_clock(nodes: list) -> int:
+    """One /clock subscription for every node of the process that runs on /clock time (``use_sim_time``),
+    instead of one each: the first such node's TimeSource sets every such node's clock. Each of the others
+    keeps its TimeSource for its own ``use_sim_time`` parameter (which turns its clock's /clock time off
+    and on) without a subscription of its own. A /clock message reaches the process once instead of once
+    a node (six a period: each delivery, take and conversion is paid in the one loop). How many clocks
+    now follow the shared subscription."""
+    timed = [n for n in nodes if n.get_parameter("use_sim_time").value]
+    if len(timed) < 2:
+        return 0
+    owner = timed[0]._time_source  # rclpy.Node keeps it there; rclpy has no public way to share one
+    for n in timed[1:]:
+        n._time_source.detach_node()  # destroys its /clock subscription
+        owner.attach_clock(n.get_clock())
+    return len(timed) - 1
+
+
 class Composition:
     """The nodes of one process and their loop."""
 
@@ -188,6 +206,7 @@ class Composition:
                 traceback.print_exc()
                 raise _NodeFailed(key, 1, f"raised {type(e).__name__} while starting: {e}") from None
             self.kind[key] = node
+        share_clock(list(self.nodes.values()))
         for key, n in self.nodes.items():
             if isinstance(n, common.GraphNode) and not n.done:
                 n.warm_up()
@@ -211,9 +230,10 @@ class Composition:
         base_poll = common.GraphNode.poll
         pollers = [n for n in self.nodes.values() if type(n).poll is not base_poll]
         joined = [n for n in self.nodes.values() if isinstance(n, common.GraphNode) and type(n).poll is base_poll]
+        nodes, done = list(self.nodes.values()), operator.attrgetter("done")
         spins = 0
         while not self.stop_signal:
-            if any(n.done for n in self.nodes.values()):
+            if any(map(done, nodes)):  # (a generator here was a few per cent of the whole process)
                 self._check()
                 if self.finished():
                     break
