@@ -186,3 +186,56 @@ def test_the_display_s_markers_sent_as_bytes_are_what_rclpy_reads(label):
     display.reset()  # a new episode: no point of the last one is drawn again
     fresh = deserialize_message(display.update((x, y, psi, joints), np.array([[0.0, 0.0]]), None, stamp), MarkerArray)
     assert all((p.x, p.y, p.z) == (0.0, 0.0, 0.0) for p in fresh.markers[2].points) and not display.path.poses
+
+
+# layouts rclpy writes: no dimension, labels whose lengths put the next field at every alignment, a data
+# offset other than 1, no values, one value (the 8-byte padding before the data both ways)
+ARRAYS = [([], 0, []), ([("x", 3, 3)], 1, [0.5, -1.0, 2.0, 7.0]), ([("", 1, 1)], 1, [np.pi]),
+          ([("ab", 2, 6), ("cde", 3, 3)], 1, list(np.linspace(-1, 1, 7))), ([("abcd", 5, 5)], 4, []),
+          ([("é", 1, 1), ("k" * 13, 2, 2)], 2, [1e300, -0.0, 5e-324]), ([("a", 0, 0)] * 3, 7, [1.0])]
+
+
+@pytest.mark.parametrize("dims, offset, data", ARRAYS)
+def test_a_float64_multi_array_read_from_its_bytes_is_what_rclpy_reads(dims, offset, data):
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from robofish_ros.nodes.wire import float64_multi_array
+
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label=a, size=b, stride=c) for a, b, c in dims]
+    m.layout.data_offset, m.data = offset, data
+    cdr = serialize_message(m)
+    got, want = float64_multi_array(cdr), deserialize_message(cdr, Float64MultiArray)
+    assert [(d.label, d.size, d.stride) for d in got.layout.dim] == [(d.label, d.size, d.stride) for d in want.layout.dim]
+    assert [(d.label, d.size, d.stride) for d in got.layout.dim] == dims
+    assert got.layout.data_offset == offset
+    assert got.data.dtype == np.float64 and got.data.tobytes() == np.array(data, dtype=np.float64).tobytes()
+    got.data[:] = 0.0  # its own copy: a reader may change it; the bytes stay
+    assert float64_multi_array(cdr).data.tobytes() == np.array(data, dtype=np.float64).tobytes()
+
+
+def test_a_float64_multi_array_refuses_every_cut_and_every_lie_with_a_value_error():
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from robofish_ros.nodes.wire import float64_multi_array
+
+    m = Float64MultiArray(data=[1.0, 2.0, 3.0])
+    m.layout.dim = [MultiArrayDimension(label="abc", size=3, stride=3)]
+    good = serialize_message(m)
+    for bad in (b"", b"\x00\x01\x00", b"\x00\x00\x00\x00" + good[4:]):  # short, short, big-endian
+        with pytest.raises(ValueError, match="^not a little-endian CDR message$"):
+            float64_multi_array(bad)
+    for cut in range(4, len(good)):  # every length short of the whole: a ValueError, never another exception
+        with pytest.raises(ValueError):
+            float64_multi_array(good[:cut])
+    lies = {"dimensions": good[:4] + (10 ** 6).to_bytes(4, "little") + good[8:],    # more than the bytes hold
+            "label": good[:8] + (10 ** 6).to_bytes(4, "little") + good[12:],         # a label past the end
+            "NUL": good[:15] + b"x" + good[16:],                                     # a label with no NUL
+            "UTF-8": good[:12] + b"\xff" + good[13:],                                # no text
+            "values": good[:28] + (10 ** 6).to_bytes(4, "little") + good[32:]}        # more values than bytes
+    for what, bad in lies.items():
+        with pytest.raises(ValueError):
+            float64_multi_array(bad)
+        assert len(bad) == len(good), what

@@ -28,7 +28,7 @@ from std_msgs.msg import String
 
 from ..core import config as _config
 from .links import MANAGER, PLANT, RECORDER, Links, full_name, matched_count  # noqa: F401  (nodes read them here)
-from .wire import ns_of, timed_array_cdr  # noqa: F401  (ns_of: the key messages are matched by; in wire, which has no rclpy)
+from .wire import float64_multi_array, ns_of, timed_array_cdr  # noqa: F401  (ns_of: the key messages are matched by; in wire, which has no rclpy)
 
 # Data of the control loop: every message counts, nothing is replayed to late joiners. The loop
 # itself has one message in flight; the deep history lets readers beside it (the manager, the
@@ -195,6 +195,25 @@ class GraphNode(Links, Node):
         self.joined = False
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_DATA)
         self._next_diag_ns = 0
+
+    def subscribe_array(self, topic: str, callback, qos):
+        """A std_msgs/Float64MultiArray reader of the loop: ``callback`` gets the message read from its bytes
+        (:func:`wire.float64_multi_array`: ``layout`` and ``data`` as rclpy's object has them, in a third of
+        the time); bytes that are no such message are counted as ``rejected_NAME`` (NAME: the topic's last
+        part) and never reach it. The subscription (for :meth:`need`)."""
+        from std_msgs.msg import Float64MultiArray
+
+        key = topic.rpartition("/")[2]
+
+        def on_bytes(data: bytes) -> None:
+            try:
+                msg = float64_multi_array(data)
+            except ValueError as e:
+                self.reject(key, f"{topic}: unreadable Float64MultiArray: {e}")
+                return
+            callback(msg)
+
+        return self.create_subscription(Float64MultiArray, topic, on_bytes, qos, raw=True)
 
     def join_graph(self) -> None:
         """Take part in the episode protocol: hear the events, offer acknowledgements (after warm_up)."""

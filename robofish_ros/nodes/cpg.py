@@ -65,10 +65,8 @@ class CPGNode(common.GraphNode):
         self.need(self.stage_pub, common.PLANT)
         self.need(self.state_pub, common.MANAGER)
         # inputs: each from one node (need: matched from this end too)
-        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_MODULATION, self.on_modulation,
-                                           common.QOS_DATA), "policy")
-        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_JOINT_COMMANDS, self.on_commands,
-                                           common.QOS_DATA), "policy")
+        self.need(self.subscribe_array(common.TOPIC_MODULATION, self.on_modulation, common.QOS_DATA), "policy")
+        self.need(self.subscribe_array(common.TOPIC_JOINT_COMMANDS, self.on_commands, common.QOS_DATA), "policy")
         self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), common.MANAGER)
         self.stage_dims = list(zip(COMMANDS_DIMS_LABELS, (4 * self.n_sub + 1, layout.CMD_DIM)))
 
@@ -125,7 +123,7 @@ class CPGNode(common.GraphNode):
     def for_this_period(self, msg: Float64MultiArray, topic: str) -> bool:
         """A command counts only for the period starting now: a stale one (or a duplicate) or one for
         the future is rejected and counted."""
-        t = msg.data[0]
+        t = float(msg.data[0])
         if common.finite(t) and common.ns_of(t) == common.ns_of(self.t):
             return True
         kind = "stale" if common.finite(t) and t < self.t else "future"

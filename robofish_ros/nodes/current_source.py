@@ -82,8 +82,7 @@ class CurrentSource(common.GraphNode):
         self.need(self.fc_pub, common.PLANT)
         self.need(self.cur_pub)
         self.need(self.create_subscription(Clock, common.TOPIC_TICK, self.on_tick, common.QOS_DATA), common.MANAGER)
-        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FISH_STATE, self.on_state,
-                                           common.QOS_DATA), common.PLANT)
+        self.need(self.subscribe_array(common.TOPIC_FISH_STATE, self.on_state, common.QOS_DATA), common.PLANT)
         self.fc_dims = [("half-step sample (t_k, t_k + dt/2, ..., t_k+1)", 2 * self.n_sub + 1),
                         ("vx, vy (m/s, world)", 2)]
 

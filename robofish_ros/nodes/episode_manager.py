@@ -115,8 +115,7 @@ class FishLane(Lane):
         # end too (common.GraphNode.need) when that node is one the manager waits for
         for tp, key, length, source in ((common.TOPIC_FISH_STATE, FISH_STATE, wire.FISH_STATE_LEN, mgr.plant),
                                         (common.TOPIC_CPG_STATE, CPG_STATE, wire.CPG_STATE_LEN, "cpg")):
-            sub = mgr.create_subscription(Float64MultiArray, topic(tp),
-                                          lambda m, key=key, n=length: mgr.on_state(self, key, n, m), common.QOS_DATA)
+            sub = mgr.subscribe_array(topic(tp), lambda m, key=key, n=length: mgr.on_state(self, key, n, m), common.QOS_DATA)
             if source in mgr.nodes:
                 mgr.need(sub, join_names(namespace, source))
         sub = mgr.create_subscription(LaserScan, topic(common.TOPIC_SCAN), lambda m: mgr.on_scan(self, m),

@@ -79,10 +79,8 @@ class FishDynamics(common.GraphNode):
         self.need(self.odom_pub, "policy")
         self.need(self.joint_pub)  # (users, the recorder)
         self.need(self.state_pub, common.MANAGER, "range_sensor", "current_source", "policy")
-        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_STAGE_COMMANDS, self.on_stage_commands,
-                                           common.QOS_DATA), "cpg")
-        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FORECAST, self.on_forecast,
-                                           common.QOS_DATA), "current_source")
+        self.need(self.subscribe_array(common.TOPIC_STAGE_COMMANDS, self.on_stage_commands, common.QOS_DATA), "cpg")
+        self.need(self.subscribe_array(common.TOPIC_FORECAST, self.on_forecast, common.QOS_DATA), "current_source")
         self.started = False
 
     def warm_up(self):

@@ -72,10 +72,8 @@ class PlantInterface(common.GraphNode):
         self.need(self.state_pub, common.MANAGER, "range_sensor", "current_source", "policy")
         self.need(self.create_subscription(PoseStamped, common.TOPIC_POSE, self.on_pose, common.QOS_SENSOR), FISH)
         self.need(self.create_subscription(JointState, common.TOPIC_JOINTS, self.on_joints, common.QOS_SENSOR), FISH)
-        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_STAGE_COMMANDS, self.on_stage_commands,
-                                           common.QOS_DATA), "cpg")
-        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FORECAST, self.on_forecast,
-                                           common.QOS_DATA), "current_source")
+        self.need(self.subscribe_array(common.TOPIC_STAGE_COMMANDS, self.on_stage_commands, common.QOS_DATA), "cpg")
+        self.need(self.subscribe_array(common.TOPIC_FORECAST, self.on_forecast, common.QOS_DATA), "current_source")
         self.dims = [MultiArrayDimension(label=",".join(common.JOINT_NAMES) + " (rad)", size=2, stride=2)]
         self.k, self.t = -1, 0.0
         self.got_forecast = False

@@ -72,8 +72,7 @@ class PolicyNode(common.GraphNode):
         # scan is deserialized only in the obstacle task, where the observation uses it
         self.need(self.create_subscription(Odometry, common.TOPIC_ODOM, self.on_odom, common.QOS_DATA, raw=True),
                   common.PLANT)
-        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FISH_STATE, self.on_fish,
-                                           common.QOS_DATA), common.PLANT)
+        self.need(self.subscribe_array(common.TOPIC_FISH_STATE, self.on_fish, common.QOS_DATA), common.PLANT)
         self.need(self.create_subscription(LaserScan, common.TOPIC_SCAN, self.on_scan, common.QOS_DATA, raw=True),
                   "range_sensor")
         self.create_subscription(PoseStamped, common.TOPIC_GOAL, self.on_goal, common.QOS_INPUT)

@@ -32,8 +32,7 @@ class RangeSensorNode(common.GraphNode):
         self.active = False
         self.pub = self.create_publisher(LaserScan, common.TOPIC_SCAN, common.QOS_DATA)
         self.need(self.pub, "policy")
-        self.need(self.create_subscription(Float64MultiArray, common.TOPIC_FISH_STATE, self.on_state,
-                                           common.QOS_DATA), common.PLANT)
+        self.need(self.subscribe_array(common.TOPIC_FISH_STATE, self.on_state, common.QOS_DATA), common.PLANT)
         s = self.sensor
         self.scan = LaserScan(angle_min=float(-0.5 * s.fov), angle_max=float(0.5 * s.fov),
                               angle_increment=float(s.fov / (s.beams - 1)), range_min=0.0,

@@ -84,6 +84,66 @@ def odometry_fields(cdr: bytes) -> tuple[int, float, float, float, float, float,
     return sec * 1_000_000_000 + nsec, px, py, qz, qw, vx, vy, wz
 
 
+class ArrayDimension:
+    """std_msgs/MultiArrayDimension's fields, as :func:`float64_multi_array` reads them."""
+
+    __slots__ = ("label", "size", "stride")
+
+    def __init__(self, label: str, size: int, stride: int):
+        self.label, self.size, self.stride = label, size, stride
+
+
+class ArrayLayout:
+    """std_msgs/MultiArrayLayout's fields: ``dim`` (a list of ArrayDimension) and ``data_offset``."""
+
+    __slots__ = ("dim", "data_offset")
+
+    def __init__(self, dim: list, data_offset: int):
+        self.dim, self.data_offset = dim, data_offset
+
+
+class ArrayMessage:
+    """A std_msgs/Float64MultiArray read from its bytes: ``layout`` and ``data`` (a float64 numpy array, its
+    own copy), the fields the nodes read of rclpy's message object."""
+
+    __slots__ = ("layout", "data")
+
+    def __init__(self, layout: ArrayLayout, data: np.ndarray):
+        self.layout, self.data = layout, data
+
+
+def float64_multi_array(cdr: bytes) -> ArrayMessage:
+    """A serialized std_msgs/Float64MultiArray read straight from its CDR bytes (little-endian, as rclpy and
+    Fast DDS write it): rclpy's conversion builds a message object, its layout's objects and an
+    array.array, about 10 us of the loop's readers' time a message, each period. ValueError, naming what is
+    wrong, for bytes that are no such message (never another exception)."""
+    if len(cdr) < 4 or cdr[1] != 1:
+        raise ValueError("not a little-endian CDR message")
+    b = memoryview(cdr)[4:]  # alignment counts from after the 4-byte encapsulation header
+    try:
+        (n_dim,) = struct.unpack_from("<I", b, 0)
+        if n_dim > len(b) // 12:  # each dimension takes at least 12 bytes: a length, a NUL, size, stride
+            raise ValueError(f"a Float64MultiArray with {n_dim} dimensions in {len(cdr)} bytes")
+        o, dims = 4, []
+        for _ in range(n_dim):
+            (n,) = struct.unpack_from("<I", b, o)
+            if n == 0 or o + 4 + n > len(b) or b[o + 3 + n] != 0:
+                raise ValueError("a dimension label that is no NUL-terminated string")
+            label = bytes(b[o + 4:o + 3 + n]).decode("utf-8")
+            o = (o + 4 + n + 3) & ~3
+            size, stride = struct.unpack_from("<II", b, o)
+            dims.append(ArrayDimension(label, size, stride))
+            o += 8
+        offset, count = struct.unpack_from("<II", b, o)
+        o = (o + 8 + 7) & ~7 if count else o + 8
+        if o + 8 * count > len(b):
+            raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
+        data = np.frombuffer(b, "<f8", count, o).astype(np.float64) if count else np.empty(0)
+    except struct.error:
+        raise ValueError(f"a Float64MultiArray cut short ({len(cdr)} bytes)") from None
+    return ArrayMessage(ArrayLayout(dims, offset), data)
+
+
 class CdrWriter:
     """Little-endian CDR (the encapsulation rclpy and Fast DDS use), field by field: what a node sends
     every period is written here in a few microseconds, where rclpy's conversion of the message object
