@@ -70,15 +70,16 @@ def test_a_timed_array_sent_as_bytes_is_the_message_rclpy_reads():
 
 @pytest.mark.parametrize("frame,child", [("world", "base_link"), ("", ""), ("w" * 7, "fish12/base_link")])
 def test_the_messages_a_node_writes_as_bytes_are_what_rclpy_reads(frame, child):
-    """Odometry, JointState and LaserScan written by wire's CdrWriter: rclpy's deserialiser reads each as
+    """Odometry, JointState, LaserScan and TwistStamped written by wire's CdrWriter: rclpy's deserialiser reads each as
     the message built the ordinary way and sent through rclpy's serialiser (a float32 field of a built
     message holds a Python float until then), for frame names of every length modulo 4 and odd counts."""
+    from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState, LaserScan
 
     from robofish_ros.nodes import common
-    from robofish_ros.nodes.wire import joint_state_cdr, laser_scan_cdr, odometry_cdr
+    from robofish_ros.nodes.wire import joint_state_cdr, laser_scan_cdr, odometry_cdr, twist_stamped_cdr
 
     rng = np.random.default_rng(len(frame) + 7 * len(child))
     ns = 1_234_567_890_123
@@ -100,6 +101,11 @@ def test_the_messages_a_node_writes_as_bytes_are_what_rclpy_reads(frame, child):
     sent = laser_scan_cdr(ns, frame, -1.5, 1.5, 0.3, 0.0, 4.0, ranges)
     assert deserialize_message(sent, LaserScan) == deserialize_message(serialize_message(scan), LaserScan)
     assert len(sent) == len(serialize_message(scan))
+    tw = TwistStamped()
+    tw.header.stamp, tw.header.frame_id = common.time_of_ns(ns), frame
+    tw.twist.linear.x, tw.twist.linear.y = vx, vy
+    sent = twist_stamped_cdr(ns, frame, vx, vy)
+    assert deserialize_message(sent, TwistStamped) == tw and len(sent) == len(serialize_message(tw))
 
 
 def test_odometry_fields_refuses_what_is_no_little_endian_cdr():

@@ -28,7 +28,7 @@ from ..core import currents
 from ..core import layout
 from ..core.sim import FishModel
 from ..core.tasks import control_timing
-from . import common
+from . import common, wire
 
 KINDS = ("none", "constant", "gust", "sine")
 KIND_NAME = {layout.CURRENT_NONE: "none", layout.CURRENT_CONSTANT: "constant", layout.CURRENT_GUST: "gust", layout.CURRENT_SINE: "sine"}
@@ -128,11 +128,8 @@ class CurrentSource(common.GraphNode):
         t = self.t_pub = self.t_next
         F = self.model.current_period(self.row, t, self.n_sub)
         self.fc_pub.publish(common.timed_array(t, F.ravel(), self.fc_dims, serialized=True))
-        cur = TwistStamped()
-        cur.header.stamp = self.stamp(t)
-        cur.header.frame_id = common.WORLD_FRAME
-        cur.twist.linear.x, cur.twist.linear.y = F[0]
-        self.cur_pub.publish(cur)
+        # the water at t as CDR bytes (wire), as rclpy would send the TwistStamped
+        self.cur_pub.publish(wire.twist_stamped_cdr(self.offset_ns + common.ns_of(t), common.WORLD_FRAME, *F[0]))
         self.t_next = self.model.period_end_time(t, self.n_sub)
         self.k_next += 1
         self.count("periods")

@@ -42,7 +42,7 @@ def state_array(t: float, S: np.ndarray, joints, serialized: bool = False) -> Fl
 def array_of(msg: Float64MultiArray, shape: tuple) -> tuple[float, np.ndarray] | None:
     """A timed array (common.timed_array) -> (t, values reshaped), or None if it has another shape."""
     d = np.asarray(msg.data, dtype=np.float64)
-    if msg.layout.data_offset != 1 or d.size != 1 + int(np.prod(shape)):
+    if msg.layout.data_offset != 1 or d.size != 1 + math.prod(shape):
         return None
     return float(d[0]), d[1:].reshape(shape)
 
@@ -51,7 +51,7 @@ def received_array(node: common.GraphNode, msg: Float64MultiArray, shape: tuple,
     """A timed array of the loop (``array_of``) that is finite and of ``shape``, or None after counting it as
     rejected (``rejected_KEY``) and saying what was expected."""
     got = array_of(msg, shape)
-    if got is None or not np.all(np.isfinite(got[1])):
+    if got is None or not np.isfinite(got[1]).all():
         node.reject(key, f"{topic}: expected t + {' x '.join(map(str, shape))} finite values, got {len(msg.data)} values")
         return None
     return got

@@ -258,6 +258,11 @@ def odometry_cdr(stamp_ns: int, frame: str, child: str, x: float, y: float, qz: 
             .f64(*_ZERO_COVARIANCE).result())
 
 
+def twist_stamped_cdr(stamp_ns: int, frame: str, vx: float, vy: float) -> bytes:
+    """A geometry_msgs/TwistStamped of a velocity in the plane (the water's: z and the angular part zero)."""
+    return CdrWriter().stamp(stamp_ns).string(frame).f64(vx, vy, 0.0, 0.0, 0.0, 0.0).result()
+
+
 def joint_state_cdr(stamp_ns: int, frame: str, names, position, velocity) -> bytes:
     """A sensor_msgs/JointState (no efforts) as CDR bytes."""
     return CdrWriter().stamp(stamp_ns).string(frame).strings(names).f64_seq(position).f64_seq(velocity) \
