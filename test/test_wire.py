@@ -245,3 +245,47 @@ def test_a_float64_multi_array_refuses_every_cut_and_every_lie_with_a_value_erro
         with pytest.raises(ValueError):
             float64_multi_array(bad)
         assert len(bad) == len(good), what
+
+
+@pytest.mark.timeout(60)
+def test_an_array_reader_gets_what_was_sent_and_counts_bytes_that_are_no_array(monkeypatch):
+    """GraphNode.subscribe_array in a live node: a Float64MultiArray sent the ordinary way arrives with its
+    layout and values; bytes that are no Float64MultiArray never reach the callback, are counted as
+    rejected_NAME and leave the node running."""
+    import time
+
+    from graph_domains import fresh_domain
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", fresh_domain())
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from robofish_ros.nodes import common
+
+    rclpy.init(args=[], signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        reader, writer = common.GraphNode("reader"), Node("writer")
+        got = []
+        reader.subscribe_array("some/values", got.append, common.QOS_DATA)
+        pub = writer.create_publisher(Float64MultiArray, "some/values", common.QOS_DATA)
+        ex = rclpy.executors.SingleThreadedExecutor()
+        ex.add_node(reader)
+        ex.add_node(writer)
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        m = Float64MultiArray(data=[2.5, -1.0])
+        m.layout.dim, m.layout.data_offset = [MultiArrayDimension(label="t,v", size=2, stride=2)], 1
+        pub.publish(b"\x00\x01\x00\x00\x05")  # a dimension count cut short
+        pub.publish(m)
+        while (not got or not reader.counters) and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        assert reader.counters == {"rejected_values": 1}
+        assert len(got) == 1 and got[0].data.tolist() == [2.5, -1.0] and got[0].layout.data_offset == 1
+        assert [(d.label, d.size, d.stride) for d in got[0].layout.dim] == [("t,v", 2, 2)]
+        reader.destroy_node()
+        writer.destroy_node()
+    finally:
+        rclpy.try_shutdown()
