@@ -59,8 +59,22 @@ def test_quick_start_is_the_two_commands_ci_runs():
     assert "bash scripts/test.sh" in (ROOT / ".ci" / "run").read_text()
 
 
+# blocks run only with the slow checks (page, section): each is minutes of the default suite's worker, and
+# what it runs has a cheaper test of its own (evaluate, compare, run_stack and bag-eval of a protocol)
+SLOW_BLOCKS = {("currents.md", "The protocol `target-current`")}
+
+
+def _param(block):
+    slow = (block[0].name, block[2]) in SLOW_BLOCKS
+    return pytest.param(block, id=f"{block[0]}:{block[1]}", marks=[pytest.mark.slow] if slow else [])
+
+
+def test_every_slow_block_is_a_block():
+    assert SLOW_BLOCKS <= {(b[0].name, b[2]) for b in BLOCKS if _runnable(b)}
+
+
 @pytest.mark.timeout(200)
-@pytest.mark.parametrize("block", [b for b in BLOCKS if _runnable(b)], ids=lambda b: f"{b[0]}:{b[1]}")
+@pytest.mark.parametrize("block", [_param(b) for b in BLOCKS if _runnable(b)])
 def test_block_runs_as_written(block, tmp_path):
     page, line, _, text = block
     for name in (".venv", "scripts", "config"):

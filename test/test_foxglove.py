@@ -204,6 +204,7 @@ def layout_topics() -> set[str]:
     return topics
 
 
+@pytest.mark.slow  # ~11 s; a Foxglove client's goal through run_stack --foxglove: the test below
 @pytest.mark.timeout(150)
 def test_run_stack_foxglove_serves_the_graph(tmp_path):
     from nav_msgs.msg import Odometry

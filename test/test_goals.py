@@ -145,6 +145,7 @@ def _diagnostics(client, node: str, key: str, seconds: float) -> int | None:
     return got.get("v")
 
 
+@pytest.mark.slow  # ~20 s; the refusal itself: test_schedule
 @pytest.mark.timeout(300)
 def test_a_protocols_run_refuses_an_outside_goal_and_counts_it(tmp_path):
     """In a protocol run (not --idle) the protocol owns the goal: the episode manager refuses an outside one,

@@ -212,6 +212,7 @@ def test_no_cpg_baseline_through_the_servo_equals_inprocess(stacks):
     _check_equivalence(s["bag"], "target", "builtin:td3nocpg-target", 1, s)
 
 
+@pytest.mark.slow  # ~15 s; every protocol's equality: the stacks above
 @pytest.mark.timeout(300)
 def test_a_policy_that_sets_kappa_on_the_target_task_equals_inprocess(tmp_path):
     """td3-kappa's policy also sets kappa on the target task: the policy node modulates as the task does.
@@ -294,6 +295,7 @@ def _children(pid: int) -> dict[str, int]:
     return out
 
 
+@pytest.mark.slow  # ~10 s; a stalled node named: test_graph_faults, a failed one in one process: test_composed
 @pytest.mark.timeout(120)
 def test_killed_node_stops_the_run_naming_it(tmp_path):
     from robofish_ros.apps.bag_eval import read_bag

@@ -49,6 +49,7 @@ def test_stalled_node_is_named_and_the_run_stops(tmp_path):
     assert not _children(proc.pid)
 
 
+@pytest.mark.slow  # ~14 s; the verdict itself: test_schedule
 @pytest.mark.timeout(120)
 def test_diverged_state_ends_the_episode_and_the_run_goes_on(tmp_path):
     """A body speed bound below the fish's swimming speed makes every episode 'diverge'."""
@@ -288,6 +289,7 @@ def test_bag_eval_tells_runs_apart_by_time_and_refuses_two_at_once(small_bag, tm
     assert r.returncode == 2 and "000" in err and "at the same time" in err and "ROS_DOMAIN_ID" in err, err
 
 
+@pytest.mark.slow  # ~11 s: two graphs
 @pytest.mark.timeout(150)
 def test_a_second_graph_on_the_same_domain_and_names_is_refused(tmp_path):
     """Two graphs on one domain and namespace hear each other: a recorder would take the other's fish

@@ -186,6 +186,7 @@ def test_goal_from_ros2_topic_pub_once_reaches_the_fish(tank):
         client.close()
 
 
+@pytest.mark.slow  # ~20 s; the default suite has namespaced stacks (test_graph) and the stand-in (test_ros2cli)
 @pytest.mark.timeout(180)
 def test_ros2_standin_with_namespaced_names(tank):
     """`ros2 node list`, `topic list`, `topic echo`, `param set/get` with the stack's namespace; the
