@@ -70,16 +70,19 @@ def test_a_timed_array_sent_as_bytes_is_the_message_rclpy_reads():
 
 @pytest.mark.parametrize("frame,child", [("world", "base_link"), ("", ""), ("w" * 7, "fish12/base_link")])
 def test_the_messages_a_node_writes_as_bytes_are_what_rclpy_reads(frame, child):
-    """Odometry, JointState, LaserScan and TwistStamped written by wire's CdrWriter: rclpy's deserialiser reads each as
+    """Odometry, JointState, LaserScan, TwistStamped, Clock and DiagnosticArray written by wire's CdrWriter: rclpy's deserialiser reads each as
     the message built the ordinary way and sent through rclpy's serialiser (a float32 field of a built
     message holds a Python float until then), for frame names of every length modulo 4 and odd counts."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
+    from rosgraph_msgs.msg import Clock
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState, LaserScan
 
     from robofish_ros.nodes import common
-    from robofish_ros.nodes.wire import joint_state_cdr, laser_scan_cdr, odometry_cdr, twist_stamped_cdr
+    from robofish_ros.nodes.wire import (clock_cdr, diagnostic_array_cdr, joint_state_cdr, laser_scan_cdr, odometry_cdr,
+                                         twist_stamped_cdr)
 
     rng = np.random.default_rng(len(frame) + 7 * len(child))
     ns = 1_234_567_890_123
@@ -106,6 +109,15 @@ def test_the_messages_a_node_writes_as_bytes_are_what_rclpy_reads(frame, child):
     tw.twist.linear.x, tw.twist.linear.y = vx, vy
     sent = twist_stamped_cdr(ns, frame, vx, vy)
     assert deserialize_message(sent, TwistStamped) == tw and len(sent) == len(serialize_message(tw))
+    assert deserialize_message(clock_cdr(ns), Clock) == Clock(clock=common.time_of_ns(ns))
+    assert clock_cdr(ns) == serialize_message(Clock(clock=common.time_of_ns(ns)))
+    pairs = [("rejected_" + frame, "3"), (child, "")][:len(frame) % 3]
+    st = DiagnosticStatus(level=bytes([len(child) % 3]), name="/" + child, message=frame * 2, hardware_id=child[:3],
+                          values=[KeyValue(key=k, value=v) for k, v in pairs])
+    diag = DiagnosticArray(status=[st])
+    diag.header.stamp = common.time_of_ns(ns)
+    sent = diagnostic_array_cdr(ns, len(child) % 3, "/" + child, frame * 2, child[:3], pairs)
+    assert deserialize_message(sent, DiagnosticArray) == diag and len(sent) == len(serialize_message(diag))
 
 
 def test_odometry_fields_refuses_what_is_no_little_endian_cdr():

@@ -19,7 +19,7 @@ import time
 
 import rclpy
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -28,6 +28,7 @@ from std_msgs.msg import String
 
 from ..core import config as _config
 from .links import MANAGER, PLANT, RECORDER, Links, full_name, matched_count  # noqa: F401  (nodes read them here)
+from . import wire
 from .wire import float64_multi_array, ns_of, timed_array_cdr  # noqa: F401  (ns_of: the key messages are matched by; in wire, which has no rclpy)
 
 # Data of the control loop: every message counts, nothing is replayed to late joiners. The loop
@@ -356,13 +357,11 @@ class GraphNode(Links, Node):
             return
         self._next_diag_ns = n + 1_000_000_000
         bad = any(k.startswith(("rejected_", "late_", "missed_")) and v for k, v in self.counters.items())
-        st = DiagnosticStatus(level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK,
-                              name=self.get_fully_qualified_name(), hardware_id=self.hardware_id,
-                              message="inputs rejected or late (see values)" if bad else "ok",
-                              values=[KeyValue(key=k, value=str(v)) for k, v in sorted(self.counters.items())])
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.stamp(t)
-        self._diag_pub.publish(arr)
+        level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK  # (bytes of one byte, as rclpy has a `byte`)
+        self._diag_pub.publish(wire.diagnostic_array_cdr(  # as CDR bytes (rclpy's conversion: tens of us)
+            self.offset_ns + ns_of(t), level[0], self.get_fully_qualified_name(),
+            "inputs rejected or late (see values)" if bad else "ok", self.hardware_id,
+            [(k, str(v)) for k, v in sorted(self.counters.items())]))
 
     def warm_up(self) -> None:
         """Run the node's numerical path once before any episode (numba compiles or loads its

@@ -294,11 +294,11 @@ class EpisodeManager(common.GraphNode):
             self.done = True
 
     def tick(self, lane: FishLane, t: float):
-        lane.tick_pub.publish(Clock(clock=self.stamp(t)))
+        lane.tick_pub.publish(wire.clock_cdr(self.offset_ns + common.ns_of(t)))  # as CDR bytes (wire)
         self.counters["periods"] = self.schedule.ticks + 1
 
     def clock(self, ns: int, t: float):
-        self.clock_pub.publish(Clock(clock=common.time_of_ns(ns)))
+        self.clock_pub.publish(wire.clock_cdr(ns))
         if self.schedule.late:
             self.counters["late_periods"] = self.schedule.late
         self.maybe_publish_diagnostics(t)

@@ -193,6 +193,11 @@ class CdrWriter:
             self.f64(*values)
         return self
 
+    def octet(self, value: int) -> "CdrWriter":
+        """One byte (a ``byte`` or ``uint8`` field: no alignment)."""
+        self.b.append(value)
+        return self
+
     def i32(self, *values) -> "CdrWriter":
         self._align(4)
         self.b += struct.pack(f"<{len(values)}i", *values)
@@ -256,6 +261,21 @@ def odometry_cdr(stamp_ns: int, frame: str, child: str, x: float, y: float, qz: 
     w = CdrWriter().stamp(stamp_ns).string(frame).string(child)
     return (w.f64(x, y, 0.0, 0.0, 0.0, qz, qw).f64(*_ZERO_COVARIANCE).f64(vx, vy, 0.0, 0.0, 0.0, wz)
             .f64(*_ZERO_COVARIANCE).result())
+
+
+def clock_cdr(ns: int) -> bytes:
+    """A rosgraph_msgs/Clock (its one builtin_interfaces/Time) of ``ns`` nanoseconds."""
+    return b"\0\x01\0\0" + struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def diagnostic_array_cdr(stamp_ns: int, level: int, name: str, message: str, hardware_id: str, values) -> bytes:
+    """A diagnostic_msgs/DiagnosticArray of one DiagnosticStatus (``values``: its (key, value) pairs), an empty
+    frame_id: a node's counters on /diagnostics."""
+    w = CdrWriter().stamp(stamp_ns).string("").u32(1).octet(level).string(name).string(message).string(hardware_id)
+    w.u32(len(values))
+    for key, value in values:
+        w.string(key).string(value)
+    return w.result()
 
 
 def twist_stamped_cdr(stamp_ns: int, frame: str, vx: float, vy: float) -> bytes:
