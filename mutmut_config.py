@@ -103,7 +103,8 @@ SCOPE = {
     "robofish_ros/cli.py": ("_Parser.", "_mark", "_Store.", "_StoreTrue.", "_flag", "_number", "_seed", "_seed_list",
                             "_count", "_floats", "_out_dir", "_out_file", "_error"),
     "robofish_ros/nodes/wire.py": ("CdrWriter.", "timed_array_cdr", "odometry_cdr", "joint_state_cdr", "laser_scan_cdr",
-                                   "marker_cdr", "odometry_fields"),
+                                   "marker_cdr", "odometry_fields", "float64_multi_array", "clock_cdr",
+                                   "diagnostic_array_cdr", "twist_stamped_cdr"),
     # bench graph's CPU window (the runs themselves start a graph)
     "robofish_ros/apps/graph_runs.py": ("CpuWindow.",),
     "robofish_ros/core/obstacles.py": ("used_slots", "raycast"),
