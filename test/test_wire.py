@@ -210,7 +210,8 @@ def test_the_display_s_markers_sent_as_bytes_are_what_rclpy_reads(label):
 # offset other than 1, no values, one value (the 8-byte padding before the data both ways)
 ARRAYS = [([], 0, []), ([("x", 3, 3)], 1, [0.5, -1.0, 2.0, 7.0]), ([("", 1, 1)], 1, [np.pi]),
           ([("ab", 2, 6), ("cde", 3, 3)], 1, list(np.linspace(-1, 1, 7))), ([("abcd", 5, 5)], 4, []),
-          ([("é", 1, 1), ("k" * 13, 2, 2)], 2, [1e300, -0.0, 5e-324]), ([("a", 0, 0)] * 3, 7, [1.0])]
+          ([("é", 1, 1), ("k" * 13, 2, 2)], 2, [1e300, -0.0, 5e-324]), ([("a", 0, 0)] * 3, 7, [1.0]),
+          ([("", 0, 0)] * 20, 0, [])]  # the fewest bytes 20 dimensions take: the bound on their count exactly
 
 
 @pytest.mark.parametrize("dims, offset, data", ARRAYS)
@@ -241,22 +242,49 @@ def test_a_float64_multi_array_refuses_every_cut_and_every_lie_with_a_value_erro
 
     m = Float64MultiArray(data=[1.0, 2.0, 3.0])
     m.layout.dim = [MultiArrayDimension(label="abc", size=3, stride=3)]
-    good = serialize_message(m)
+    good = serialize_message(m)  # header 0-3, count 4-7, label 8-15 ("abc" + NUL), size, stride, offset, count 28-31,
+    assert len(good) == 60       # padding 32-35, the values 36-59
     for bad in (b"", b"\x00\x01\x00", b"\x00\x00\x00\x00" + good[4:]):  # short, short, big-endian
         with pytest.raises(ValueError, match="^not a little-endian CDR message$"):
             float64_multi_array(bad)
     for cut in range(4, len(good)):  # every length short of the whole: a ValueError, never another exception
-        with pytest.raises(ValueError):
+        if cut < 8:  # the count of dimensions itself cut
+            want = f"^a Float64MultiArray cut short \\({cut} bytes\\)$"
+        elif cut < 32:  # too short for the one dimension, a data offset and a count
+            want = f"^1 dimensions do not fit in {cut} bytes$"
+        else:
+            want = f"^3 values do not fit in {cut} bytes$"
+        with pytest.raises(ValueError, match=want):
             float64_multi_array(good[:cut])
-    lies = {"dimensions": good[:4] + (10 ** 6).to_bytes(4, "little") + good[8:],    # more than the bytes hold
-            "label": good[:8] + (10 ** 6).to_bytes(4, "little") + good[12:],         # a label past the end
-            "NUL": good[:15] + b"x" + good[16:],                                     # a label with no NUL
-            "UTF-8": good[:12] + b"\xff" + good[13:],                                # no text
-            "values": good[:28] + (10 ** 6).to_bytes(4, "little") + good[32:]}        # more values than bytes
+    lies = {"^1000000 dimensions do not fit in 60 bytes$": good[:4] + (10 ** 6).to_bytes(4, "little") + good[8:],
+            "^3 dimensions do not fit in 60 bytes$": good[:4] + (3).to_bytes(4, "little") + good[8:],
+            "^a dimension label that is no NUL-terminated string$":           # a label past the end
+            good[:8] + (10 ** 6).to_bytes(4, "little") + good[12:],
+            "^a dimension label that is no NUL-terminated string$ ":          # a label with no NUL
+            good[:15] + b"x" + good[16:],
+            "^a dimension label that is no NUL-terminated string$  ":         # a label of length 0 (no NUL at all)
+            good[:8] + (0).to_bytes(4, "little") + good[12:],
+            "utf-8": good[:12] + b"\xff" + good[13:],                        # no text
+            "^1000000 values do not fit in 60 bytes$": good[:28] + (10 ** 6).to_bytes(4, "little") + good[32:]}
     for what, bad in lies.items():
-        with pytest.raises(ValueError):
-            float64_multi_array(bad)
         assert len(bad) == len(good), what
+        with pytest.raises(ValueError, match=what.rstrip()):
+            float64_multi_array(bad)
+    # two dimensions claimed where one is (its bytes enough for two): the second's label read from the offset and
+    # count, a length of 0 -> refused as a label
+    two = good[:4] + (2).to_bytes(4, "little") + good[8:]
+    with pytest.raises(ValueError):
+        float64_multi_array(two)
+    # no dimension and nothing after the count of them: cut short
+    with pytest.raises(ValueError, match="^a Float64MultiArray cut short \\(8 bytes\\)$"):
+        float64_multi_array(good[:4] + bytes(4))
+    # a label that ends (with its NUL) exactly at the last byte: a whole label, then nothing for its size
+    head = good[:4] + (1).to_bytes(4, "little")
+    with pytest.raises(ValueError, match="^a Float64MultiArray cut short \\(36 bytes\\)$"):
+        float64_multi_array(head + (24).to_bytes(4, "little") + b"a" * 23 + b"\0")
+    for n in range(25, 33):  # a label's length 1 to 8 bytes past the end
+        with pytest.raises(ValueError, match="^a dimension label that is no NUL-terminated string$"):
+            float64_multi_array(head + n.to_bytes(4, "little") + b"a" * 23 + b"\0")
 
 
 @pytest.mark.timeout(60)

@@ -122,8 +122,10 @@ def float64_multi_array(cdr: bytes) -> ArrayMessage:
     b = memoryview(cdr)[4:]  # alignment counts from after the 4-byte encapsulation header
     try:
         (n_dim,) = struct.unpack_from("<I", b, 0)
-        if n_dim > len(b) // 12:  # each dimension takes at least 12 bytes: a length, a NUL, size, stride
-            raise ValueError(f"a Float64MultiArray with {n_dim} dimensions in {len(cdr)} bytes")
+        # each dimension takes at least 16 bytes (a length, its label's NUL padded to 4, size, stride) and a data
+        # offset and a count follow them: a count past that is refused before a list of that many is begun
+        if n_dim > max(0, len(b) - 12) // 16:
+            raise ValueError(f"{n_dim} dimensions do not fit in {len(cdr)} bytes")
         o, dims = 4, []
         for _ in range(n_dim):
             (n,) = struct.unpack_from("<I", b, o)
@@ -135,13 +137,15 @@ def float64_multi_array(cdr: bytes) -> ArrayMessage:
             dims.append(ArrayDimension(label, size, stride))
             o += 8
         offset, count = struct.unpack_from("<II", b, o)
-        o = (o + 8 + 7) & ~7 if count else o + 8
-        if o + 8 * count > len(b):
-            raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
-        data = np.frombuffer(b, "<f8", count, o).astype(np.float64) if count else np.empty(0)
     except struct.error:
         raise ValueError(f"a Float64MultiArray cut short ({len(cdr)} bytes)") from None
-    return ArrayMessage(ArrayLayout(dims, offset), data)
+    layout = ArrayLayout(dims, offset)
+    if count == 0:
+        return ArrayMessage(layout, np.empty(0))
+    o = (o + 8 + 7) & ~7  # the doubles start 8-aligned
+    if o + 8 * count > len(b):
+        raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
+    return ArrayMessage(layout, np.frombuffer(b, "<f8", count, o).astype(np.float64))
 
 
 class CdrWriter:
