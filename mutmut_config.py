@@ -138,6 +138,9 @@ EQUIVALENT: dict[str, dict[tuple[str, int], str]] = {
             "the u32 after them), so len(head) % 8 is 0 or 4 and -len % 8 equals +len % 8",
         ("self.b += bytes(-(len(self.b) - 4) % n)", 3): "len - 4 and len + 4 differ by 8: the same padding for every "
                                                        "alignment CDR asks for (4 and 8)",
+        ("if n_dim > max(0, len(b) - 12) // 16:", 1): "max(1, x) // 16 and max(0, x) // 16 are both 0 wherever the two "
+                                                      "maxima differ (x <= 0)",
+        ("if n_dim > max(0, len(b) - 12) // 16:", 4): "a whole number n exceeds x // 16 exactly when it exceeds x / 16",
     },
     "robofish_ros/core/obstacles.py": {
         ("if not (circles.shape[1] or rects.shape[1]):  # open water: every ray reads the range", 1):

@@ -76,6 +76,7 @@ def test_the_messages_a_node_writes_as_bytes_are_what_rclpy_reads(frame, child):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
+    from builtin_interfaces.msg import Time as TimeMsg
     from rosgraph_msgs.msg import Clock
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState, LaserScan
@@ -111,6 +112,7 @@ def test_the_messages_a_node_writes_as_bytes_are_what_rclpy_reads(frame, child):
     assert deserialize_message(sent, TwistStamped) == tw and len(sent) == len(serialize_message(tw))
     assert deserialize_message(clock_cdr(ns), Clock) == Clock(clock=common.time_of_ns(ns))
     assert clock_cdr(ns) == serialize_message(Clock(clock=common.time_of_ns(ns)))
+    assert deserialize_message(clock_cdr(7_000_000_003), Clock).clock == TimeMsg(sec=7, nanosec=3)  # just past 7 s
     pairs = [("rejected_" + frame, "3"), (child, "")][:len(frame) % 3]
     st = DiagnosticStatus(level=bytes([len(child) % 3]), name="/" + child, message=frame * 2, hardware_id=child[:3],
                           values=[KeyValue(key=k, value=v) for k, v in pairs])
