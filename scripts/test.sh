@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The README's test command (and CI's): set up .venv/ and run the test suite.
-#   bash scripts/test.sh          default suite (about 6 min on 2 cores)
+#   bash scripts/test.sh          default suite (aimed at about 6 min on 2 cores)
 #   bash scripts/test.sh --slow   only the slow-marked checks
 set -euo pipefail
 cd "$(dirname "$0")/.."

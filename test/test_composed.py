@@ -224,44 +224,50 @@ def test_the_ring_probe_measures_a_lap():
 
 @pytest.mark.timeout(60)
 def test_the_nodes_on_clock_time_share_one_clock_subscription(ros):
-    """share_clock: of three nodes on /clock time and one on wall time, one /clock subscription is left in the
-    process; a /clock message sets the three clocks; the wall-time node keeps its own time; a node whose
-    use_sim_time is then turned off leaves /clock time, and on again follows /clock once more."""
+    """SharedClock: of three nodes on /clock time and one on wall time, one /clock subscription is left in the
+    process; a /clock message sets the three clocks; the wall-time node keeps its own time; each node's
+    use_sim_time turns only its own clock off /clock time and back, the first node's (the subscription's) too."""
     from builtin_interfaces.msg import Time
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    from robofish_ros.nodes.composed import share_clock
+    from robofish_ros.nodes.composed import SharedClock
 
     sim = [Node(f"sim{i}", parameter_overrides=[Parameter("use_sim_time", value=True)]) for i in range(3)]
     wall = Node("wall")
     source = Node("source")
     try:
-        assert share_clock([wall, *sim]) == 2
+        shared = SharedClock([wall, *sim])
+        assert len(shared.clocks) == 3
         pub = source.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         ex = ros.executors.SingleThreadedExecutor()
         for n in (*sim, wall, source):
             ex.add_node(n)
 
-        def publish_until(sec, clocks):
+        def publish_until(sec, nodes):
             deadline = time.monotonic() + 20
             while time.monotonic() < deadline:
                 pub.publish(Clock(clock=Time(sec=sec, nanosec=5)))
                 ex.spin_once(timeout_sec=0.05)
-                if all(c.now().nanoseconds == sec * 10**9 + 5 for c in clocks):
+                if all(n.get_clock().now().nanoseconds == sec * 10**9 + 5 for n in nodes):
                     return True
             return False
 
-        assert publish_until(7, [n.get_clock() for n in sim])
+        def on_wall_time(node):
+            return node.get_clock().now().nanoseconds > 10**18  # s since 1970, not /clock's few seconds
+
+        assert publish_until(7, sim)
         subscribers = [i.node_name for i in source.get_subscriptions_info_by_topic("/clock")]
         assert subscribers == ["sim0"], subscribers  # one subscription for the three
-        assert wall.get_clock().now().nanoseconds > 10**18  # wall time (s since 1970)
-        sim[2].set_parameters([Parameter("use_sim_time", value=False)])
-        assert sim[2].get_clock().now().nanoseconds > 10**18
-        sim[2].set_parameters([Parameter("use_sim_time", value=True)])
-        assert publish_until(9, [n.get_clock() for n in sim])
+        assert on_wall_time(wall)
+        for off in (sim[0], sim[2]):  # the node the subscription is on, and another
+            off.set_parameters([Parameter("use_sim_time", value=False)])
+            others = [n for n in sim if n is not off]
+            assert publish_until(8 + sim.index(off), others) and on_wall_time(off)
+            off.set_parameters([Parameter("use_sim_time", value=True)])
+            assert publish_until(20 + sim.index(off), sim)
         assert [i.node_name for i in source.get_subscriptions_info_by_topic("/clock")] == ["sim0"]
     finally:
         for n in (*sim, wall, source):

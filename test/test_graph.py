@@ -295,7 +295,6 @@ def _children(pid: int) -> dict[str, int]:
     return out
 
 
-@pytest.mark.slow  # ~10 s; a stalled node named: test_graph_faults, a failed one in one process: test_composed
 @pytest.mark.timeout(120)
 def test_killed_node_stops_the_run_naming_it(tmp_path):
     from robofish_ros.apps.bag_eval import read_bag

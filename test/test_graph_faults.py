@@ -289,7 +289,7 @@ def test_bag_eval_tells_runs_apart_by_time_and_refuses_two_at_once(small_bag, tm
     assert r.returncode == 2 and "000" in err and "at the same time" in err and "ROS_DOMAIN_ID" in err, err
 
 
-@pytest.mark.slow  # ~11 s: two graphs
+@pytest.mark.slow  # ~11 s (two graphs); no default test covers it: run --slow before a change to start-up lands
 @pytest.mark.timeout(150)
 def test_a_second_graph_on_the_same_domain_and_names_is_refused(tmp_path):
     """Two graphs on one domain and namespace hear each other: a recorder would take the other's fish

@@ -275,7 +275,6 @@ while True:
 """
 
 
-@pytest.mark.slow  # ~10 s
 @pytest.mark.timeout(90)
 def test_a_finished_node_waits_for_every_reader_to_acknowledge_and_names_what_was_not(monkeypatch):
     """A reader that cannot acknowledge (its process stopped, as a descheduled recorder is for a

@@ -293,7 +293,7 @@ def test_a_float64_multi_array_refuses_every_cut_and_every_lie_with_a_value_erro
 def test_an_array_reader_gets_what_was_sent_and_counts_bytes_that_are_no_array(monkeypatch):
     """GraphNode.subscribe_array in a live node: a Float64MultiArray sent the ordinary way arrives with its
     layout and values; bytes that are no Float64MultiArray never reach the callback, are counted as
-    rejected_NAME and leave the node running."""
+    rejected_NAME (the topic's slashes as underscores) and leave the node running."""
     import time
 
     from graph_domains import fresh_domain
@@ -324,7 +324,7 @@ def test_an_array_reader_gets_what_was_sent_and_counts_bytes_that_are_no_array(m
         pub.publish(m)
         while (not got or not reader.counters) and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
-        assert reader.counters == {"rejected_values": 1}
+        assert reader.counters == {"rejected_some_values": 1}
         assert len(got) == 1 and got[0].data.tolist() == [2.5, -1.0] and got[0].layout.data_offset == 1
         assert [(d.label, d.size, d.stride) for d in got[0].layout.dim] == [("t,v", 2, 2)]
         reader.destroy_node()

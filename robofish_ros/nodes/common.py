@@ -199,12 +199,14 @@ class GraphNode(Links, Node):
 
     def subscribe_array(self, topic: str, callback, qos):
         """A std_msgs/Float64MultiArray reader of the loop: ``callback`` gets the message read from its bytes
-        (:func:`wire.float64_multi_array`: ``layout`` and ``data`` as rclpy's object has them, in a third of
-        the time); bytes that are no such message are counted as ``rejected_NAME`` (NAME: the topic's last
-        part) and never reach it. The subscription (for :meth:`need`)."""
+        (:func:`wire.float64_multi_array`: ``layout`` and ``data`` as rclpy's object has them, ``data`` a
+        float64 numpy array, in a third of the time); bytes that are no such message are counted as
+        ``rejected_NAME`` (NAME: the topic as given, its slashes as underscores: ``fish/state`` ->
+        ``rejected_fish_state``, as the readers name their other rejections) and never reach it. The
+        subscription (for :meth:`need`)."""
         from std_msgs.msg import Float64MultiArray
 
-        key = topic.rpartition("/")[2]
+        key = topic.strip("/").replace("/", "_")
 
         def on_bytes(data: bytes) -> None:
             try:

@@ -33,6 +33,7 @@ import traceback
 from collections import Counter
 
 import rclpy
+from rclpy.time import Time
 
 from . import COMPOSED_FAILURE_PREFIX as FAILURE_PREFIX
 from . import common
@@ -120,7 +121,9 @@ class Profile:
 
         def timed_create(node, msg_type, topic, callback, *args, **kwargs):
             owner = getattr(getattr(callback, "func", callback), "__module__", None) or ""  # a partial's function
-            key = "rclpy (its own callbacks: /clock for use_sim_time)" if owner.startswith("rclpy") else node.get_name()
+            # rclpy's own /clock callbacks (use_sim_time), and SharedClock's in their stead
+            of_clock = owner.startswith("rclpy") or getattr(callback, "__qualname__", "") == "SharedClock.on_clock"
+            key = "rclpy (its own callbacks: /clock for use_sim_time)" if of_clock else node.get_name()
 
             def run(*a):
                 if not prof.active:
@@ -167,21 +170,33 @@ class Profile:
                 "executor_spins_per_period": self.spins / max(periods, 1)}
 
 
-def share_clock(nodes: list) -> int:
+class SharedClock:
     """One /clock subscription for every node of the process that runs on /clock time (``use_sim_time``),
-    instead of one each: the first such node's TimeSource sets every such node's clock. Each of the others
-    keeps its TimeSource for its own ``use_sim_time`` parameter (which turns its clock's /clock time off
-    and on) without a subscription of its own. A /clock message reaches the process once instead of once
-    a node (six a period: each delivery, take and conversion is paid in the one loop). How many clocks
-    now follow the shared subscription."""
-    timed = [n for n in nodes if n.get_parameter("use_sim_time").value]
-    if len(timed) < 2:
-        return 0
-    owner = timed[0]._time_source  # rclpy.Node keeps it there; rclpy has no public way to share one
-    for n in timed[1:]:
-        n._time_source.detach_node()  # destroys its /clock subscription
-        owner.attach_clock(n.get_clock())
-    return len(timed) - 1
+    instead of rclpy's one a node (six a period, each delivery, take and conversion paid in the one loop).
+    Every such node's TimeSource is detached from its node (its own subscription destroyed, none made
+    again), so each still turns its own clock's /clock time off and on with its own ``use_sim_time``
+    and nothing else; this subscription, on the first such node, sets the /clock time of every such clock."""
+
+    def __init__(self, nodes: list):
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.time_source import CLOCK_TOPIC
+        from rosgraph_msgs.msg import Clock
+
+        timed = [n for n in nodes if n.get_parameter("use_sim_time").value]
+        self.clocks = [n.get_clock() for n in timed]
+        self.subscription = None
+        if len(timed) < 2:
+            return
+        for n in timed:
+            n._time_source.detach_node()  # rclpy.Node keeps its TimeSource there; rclpy has no public way to share one
+        # rclpy's own TimeSource QoS for /clock
+        self.subscription = timed[0].create_subscription(Clock, CLOCK_TOPIC, self.on_clock,
+                                                         QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+
+    def on_clock(self, msg) -> None:
+        t = Time.from_msg(msg.clock)
+        for clock in self.clocks:
+            clock.set_ros_time_override(t)
 
 
 class Composition:
@@ -206,7 +221,7 @@ class Composition:
                 traceback.print_exc()
                 raise _NodeFailed(key, 1, f"raised {type(e).__name__} while starting: {e}") from None
             self.kind[key] = node
-        share_clock(list(self.nodes.values()))
+        self.shared_clock = SharedClock(list(self.nodes.values()))
         for key, n in self.nodes.items():
             if isinstance(n, common.GraphNode) and not n.done:
                 n.warm_up()

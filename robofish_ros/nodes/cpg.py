@@ -113,7 +113,7 @@ class CPGNode(common.GraphNode):
 
     def command_of(self, msg: Float64MultiArray, topic: str):
         """The two values of a timed command, or None (rejected and counted) when malformed."""
-        d = list(msg.data)
+        d = msg.data.tolist()  # Python floats (the warnings below show them)
         if msg.layout.data_offset != 1 or len(d) != 3:
             self.reject(topic.strip("/").replace("/", "_"), f"{topic}: need t + 2 values (data_offset 1), got "
                         f"{len(d)} values, data_offset {msg.layout.data_offset}")

@@ -318,11 +318,13 @@ class EpisodeManager(common.GraphNode):
         return stalled_node(lane.seen, lane.t_prev, lane.t_k, lane.episode.task, gone, self.plant)
 
     def _seen_raw(self, lane: FishLane) -> None:
-        """The period of the last command and forecast, read from their kept bytes (at a stall only)."""
-        from rclpy.serialization import deserialize_message
-
+        """The period of the last command and forecast, read from their kept bytes (at a stall only; bytes that are
+        no Float64MultiArray tell nothing)."""
         for topic, raw in lane.last_raw.items():
-            m = deserialize_message(raw, Float64MultiArray)
+            try:
+                m = wire.float64_multi_array(raw)
+            except ValueError:
+                continue
             if m.layout.data_offset == 1 and len(m.data):
                 lane.seen[topic] = max(lane.seen.get(topic, -1), common.ns_of(m.data[0]))
 

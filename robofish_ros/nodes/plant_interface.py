@@ -163,7 +163,7 @@ class PlantInterface(common.GraphNode):
     def on_stage_commands(self, msg: Float64MultiArray):
         if self.k < 0:
             return
-        got = received_array(self, msg, (4 * self.n_sub + 1, layout.CMD_DIM), "stage_commands",
+        got = received_array(self, msg, (4 * self.n_sub + 1, layout.CMD_DIM), "cpg_stage_commands",
                              common.TOPIC_STAGE_COMMANDS)
         if got is None:
             return
@@ -174,7 +174,7 @@ class PlantInterface(common.GraphNode):
     def on_forecast(self, msg: Float64MultiArray):
         if self.k < 0:
             return
-        got = received_array(self, msg, (2 * self.n_sub + 1, 2), "forecast", common.TOPIC_FORECAST)
+        got = received_array(self, msg, (2 * self.n_sub + 1, 2), "current_forecast", common.TOPIC_FORECAST)
         if got is None:
             return
         self.current = got[1][0]

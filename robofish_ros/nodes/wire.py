@@ -116,7 +116,8 @@ def float64_multi_array(cdr: bytes) -> ArrayMessage:
     """A serialized std_msgs/Float64MultiArray read straight from its CDR bytes (little-endian, as rclpy and
     Fast DDS write it): rclpy's conversion builds a message object, its layout's objects and an
     array.array, about 10 us of the loop's readers' time a message, each period. ValueError, naming what is
-    wrong, for bytes that are no such message (never another exception)."""
+    wrong, for bytes that are no such message (never another exception). Big-endian CDR (which rclpy would also
+    read) is refused as such, as :func:`odometry_fields` refuses it: no ROS 2 middleware here writes it."""
     if len(cdr) < 4 or cdr[1] != 1:
         raise ValueError("not a little-endian CDR message")
     b = memoryview(cdr)[4:]  # alignment counts from after the 4-byte encapsulation header
