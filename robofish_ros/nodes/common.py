@@ -29,7 +29,7 @@ from std_msgs.msg import String
 from ..core import config as _config
 from .links import MANAGER, PLANT, RECORDER, Links, full_name, matched_count  # noqa: F401  (nodes read them here)
 from . import wire
-from .wire import float64_multi_array, ns_of, timed_array_cdr  # noqa: F401  (ns_of: the key messages are matched by; in wire, which has no rclpy)
+from .wire import ns_of, timed_array_cdr  # noqa: F401  (ns_of: the key messages are matched by; in wire, which has no rclpy)
 
 # Data of the control loop: every message counts, nothing is replayed to late joiners. The loop
 # itself has one message in flight; the deep history lets readers beside it (the manager, the
@@ -210,7 +210,7 @@ class GraphNode(Links, Node):
 
         def on_bytes(data: bytes) -> None:
             try:
-                msg = float64_multi_array(data)
+                msg = wire.float64_multi_array(data)
             except ValueError as e:
                 self.reject(key, f"{topic}: unreadable Float64MultiArray: {e}")
                 return
@@ -335,9 +335,13 @@ class GraphNode(Links, Node):
         self.done = True
 
     # ------------------------------------------------------------------------ time
+    def stamp_ns(self, t: float) -> int:
+        """The stamp of model time t (s since the episode start), in ns (what the messages written as bytes carry)."""
+        return self.offset_ns + ns_of(t)
+
     def stamp(self, t: float) -> Time:
         """The stamp of model time t (s since the episode start)."""
-        return time_of_ns(self.offset_ns + ns_of(t))
+        return time_of_ns(self.stamp_ns(t))
 
     def rel_ns(self, st) -> int:
         """A stamp -> ns since the episode start (the key periods are matched by)."""
@@ -361,7 +365,7 @@ class GraphNode(Links, Node):
         bad = any(k.startswith(("rejected_", "late_", "missed_")) and v for k, v in self.counters.items())
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK  # (bytes of one byte, as rclpy has a `byte`)
         self._diag_pub.publish(wire.diagnostic_array_cdr(  # as CDR bytes (rclpy's conversion: tens of us)
-            self.offset_ns + ns_of(t), level[0], self.get_fully_qualified_name(),
+            self.stamp_ns(t), level[0], self.get_fully_qualified_name(),
             "inputs rejected or late (see values)" if bad else "ok", self.hardware_id,
             [(k, str(v)) for k, v in sorted(self.counters.items())]))
 

@@ -129,7 +129,7 @@ class CurrentSource(common.GraphNode):
         F = self.model.current_period(self.row, t, self.n_sub)
         self.fc_pub.publish(common.timed_array(t, F.ravel(), self.fc_dims, serialized=True))
         # the water at t as CDR bytes (wire), as rclpy would send the TwistStamped
-        self.cur_pub.publish(wire.twist_stamped_cdr(self.offset_ns + common.ns_of(t), common.WORLD_FRAME, *F[0]))
+        self.cur_pub.publish(wire.twist_stamped_cdr(self.stamp_ns(t), common.WORLD_FRAME, *F[0]))
         self.t_next = self.model.period_end_time(t, self.n_sub)
         self.k_next += 1
         self.count("periods")

@@ -294,7 +294,7 @@ class EpisodeManager(common.GraphNode):
             self.done = True
 
     def tick(self, lane: FishLane, t: float):
-        lane.tick_pub.publish(wire.clock_cdr(self.offset_ns + common.ns_of(t)))  # as CDR bytes (wire)
+        lane.tick_pub.publish(wire.clock_cdr(self.stamp_ns(t)))  # as CDR bytes (wire)
         self.counters["periods"] = self.schedule.ticks + 1
 
     def clock(self, ns: int, t: float):

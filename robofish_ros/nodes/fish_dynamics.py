@@ -171,7 +171,7 @@ class FishDynamics(common.GraphNode):
         ug = self.model.ground_velocity_body(S[None, :], np.asarray(current_xy, float).reshape(1, 2))[0]
         # written as CDR bytes (wire): the messages common.odometry and a JointState would make, at a tenth of
         # rclpy's cost of converting them
-        ns, body_frame, psi = self.offset_ns + common.ns_of(t), self.frame(common.BODY_FRAME), float(S[layout.PSI])
+        ns, body_frame, psi = self.stamp_ns(t), self.frame(common.BODY_FRAME), float(S[layout.PSI])
         self.odom_pub.publish(wire.odometry_cdr(ns, common.WORLD_FRAME, body_frame, float(S[layout.X]),
                                                 float(S[layout.Y]), math.sin(0.5 * psi), math.cos(0.5 * psi),
                                                 float(ug[0]), float(ug[1]), float(S[layout.R])))

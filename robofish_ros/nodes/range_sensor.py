@@ -64,7 +64,7 @@ class RangeSensorNode(common.GraphNode):
         noise = self.rng.standard_normal((1, self.sensor.beams)) if self.noise else None
         beams = self.sensor.read(x, y, psi, *self.obst, noise)[0]
         sc = self.scan  # its constant fields; the message written as CDR bytes (wire), as rclpy would send it
-        self.pub.publish(wire.laser_scan_cdr(self.offset_ns + common.ns_of(t), sc.header.frame_id, sc.angle_min,
+        self.pub.publish(wire.laser_scan_cdr(self.stamp_ns(t), sc.header.frame_id, sc.angle_min,
                                              sc.angle_max, sc.angle_increment, sc.range_min, sc.range_max, beams))
         self.count("scans")
         self.maybe_publish_diagnostics(t)

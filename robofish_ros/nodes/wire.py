@@ -270,7 +270,7 @@ def odometry_cdr(stamp_ns: int, frame: str, child: str, x: float, y: float, qz: 
 
 def clock_cdr(ns: int) -> bytes:
     """A rosgraph_msgs/Clock (its one builtin_interfaces/Time) of ``ns`` nanoseconds."""
-    return b"\0\x01\0\0" + struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
+    return CdrWriter().stamp(ns).result()
 
 
 def diagnostic_array_cdr(stamp_ns: int, level: int, name: str, message: str, hardware_id: str, values) -> bytes:
