@@ -15,8 +15,8 @@ if [ "${1:-}" = "--slow" ]; then
   exec .venv/bin/python -m pytest -m slow "$@"
 fi
 # the graph's numba kernels compiled once, here (a fresh clone has no cache), before two workers
-# (pytest-xdist) load them: node tests run one after another on one worker, the rest on the other
-# (test/conftest.py: ROS_MODULES); one numba and one torch thread per worker on the two cores
+# (pytest-xdist) load them: node-graph tests run one after another on one worker, the rest beside them
+# (test/conftest.py: GRAPH_MODULES, BAG_MODULES); one numba and one torch thread per worker on the two cores
 export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1
 .venv/bin/python -c "from robofish_ros.control.warm import graph_kernels; graph_kernels()"
 exec .venv/bin/python -m pytest -n 2 --dist loadgroup --durations=15 "$@"

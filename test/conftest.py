@@ -21,18 +21,22 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
 
 
 # The modules whose tests start ROS nodes or talk DDS. `bash scripts/test.sh` runs the suite on two
-# pytest-xdist workers with --dist loadgroup: these form one group, so they run one after another on
-# one worker (one node graph at a time, as on a person's machine), while the other worker takes the
-# CPU-bound rest (training, evaluation, the model's checks), a module at a time.
-ROS_MODULES = {"test_graph", "test_graph_faults", "test_interop", "test_docs_commands", "test_foxglove",
-               "test_recorder", "test_ros2cli", "test_rosbag2_compat", "test_wire", "test_links", "test_goals", "test_bag_damage",
-               "test_plant", "test_composed"}
+# pytest-xdist workers with --dist loadgroup: those that run node graphs form one group, so they run
+# one after another on one worker (one node graph at a time, as on a person's machine); those that
+# only record, play or read bags (a recorder or `ros2 bag play` and a listener, never a graph) form
+# a second group, which the other worker takes between the CPU-bound rest (training, evaluation, the
+# model's checks, a module at a time): the graph group alone was the last 7 minutes of the suite.
+GRAPH_MODULES = {"test_graph", "test_graph_faults", "test_interop", "test_docs_commands", "test_foxglove",
+                 "test_ros2cli", "test_links", "test_goals", "test_plant", "test_composed"}
+BAG_MODULES = {"test_recorder", "test_rosbag2_compat", "test_bag_damage", "test_wire"}
+ROS_MODULES = GRAPH_MODULES | BAG_MODULES
 
 
 def pytest_collection_modifyitems(config, items):
     for item in items:  # every other module is a group of its own: its module fixtures are built once
         module = item.module.__name__.rpartition(".")[2]
-        item.add_marker(pytest.mark.xdist_group("ros" if module in ROS_MODULES else module))
+        group = "ros" if module in GRAPH_MODULES else "ros-bags" if module in BAG_MODULES else module
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture(scope="session", autouse=True)

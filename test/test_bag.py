@@ -384,3 +384,20 @@ def test_tf_from_odometry_and_post_pass(tmp_path):
     assert counts == {"/odom": 4, "/tf": 4}
     with open_bag(tmp_path / "dst") as b:
         assert [m.transforms[0].transform.translation.x for _, _, m in b.messages("/tf")] == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_libyaml_reads_and_writes_metadata_as_pyyaml_does():
+    """metadata.yaml is read with libyaml's parser and written with its emitter (a fifth to a tenth of the
+    time): the same values as PyYAML's own safe loader for every bag rosbag2 itself wrote (test/fixtures),
+    and text that PyYAML's own loader reads back as the same values (libyaml folds long quoted strings
+    at other places than PyYAML's emitter, so the text itself can differ)."""
+    from robofish_ros.bag import metadata
+
+    assert metadata._LOADER is yaml.CSafeLoader and metadata._DUMPER is yaml.CSafeDumper  # libyaml is there
+    files = sorted((Path(__file__).parent / "fixtures" / "rosbag2").glob("*/metadata.yaml"))
+    assert len(files) >= 5
+    for f in files:
+        text = f.read_text()
+        assert yaml.load(text, Loader=metadata._LOADER) == yaml.safe_load(text), f
+        info = yaml.safe_load(text)
+        assert yaml.safe_load(metadata.dump_metadata(info)) == info, f

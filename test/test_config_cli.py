@@ -145,9 +145,14 @@ def test_bench_json():
     (("swim", "--bias", "nan"), "--bias must be finite"),
     (("bench", "sim", "--envs", "0"), "--envs must be in [1, 65536]"),
 ])
-def test_bad_command_line_is_explained(args, msg):
-    r = robofish(*args)
-    assert r.returncode == 2 and msg in r.stderr
+def test_bad_command_line_is_explained(args, msg, capsys):
+    # in this process: the parser is the command's own (commands started as processes refuse their flags
+    # with exit code 2 in test_plant); four more interpreters were 10-20 s of the suite
+    from robofish_ros.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(list(args))
+    assert e.value.code == 2 and msg in capsys.readouterr().err
 
 
 def test_core_is_ros_free():

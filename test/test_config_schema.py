@@ -9,6 +9,7 @@ kernel, no torch, no file but the shipped config (run with --noconftest in scrip
 import copy
 import functools
 import math
+from pathlib import Path
 
 import pytest
 
@@ -388,3 +389,17 @@ def test_a_missing_file_or_bad_yaml_names_the_file(tmp_path):
     with pytest.raises(config.ConfigError) as e:
         config.load(tmp_path)
     assert str(e.value) == f"missing config file {tmp_path / 'cpg.yaml'}"
+
+
+def test_libyaml_reads_every_config_file_as_pyyaml_does():
+    """config/*.yaml is read with libyaml's parser (0.4 s of every process's start otherwise): the same
+    values, types and key order as PyYAML's own safe loader."""
+    import yaml
+
+    from robofish_ros.core import config as config_module
+
+    assert config_module._LOADER is yaml.CSafeLoader
+    for name in config_module.CONFIG_FILES:
+        text = (Path(config_module.config_dir()) / f"{name}.yaml").read_text()
+        fast, slow = yaml.load(text, Loader=config_module._LOADER), yaml.safe_load(text)
+        assert fast == slow and repr(fast) == repr(slow), name

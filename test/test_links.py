@@ -241,9 +241,9 @@ def test_a_start_sent_again_keeps_the_age_of_the_wait(ros):
 
 
 def test_the_links_module_runs_with_the_ros_tests():
-    from conftest import ROS_MODULES
+    from conftest import GRAPH_MODULES
 
-    assert os.path.splitext(os.path.basename(__file__))[0] in ROS_MODULES
+    assert os.path.splitext(os.path.basename(__file__))[0] in GRAPH_MODULES
 
 
 @pytest.mark.timeout(60)

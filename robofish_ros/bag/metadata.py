@@ -169,9 +169,12 @@ def metadata_dict(storage: str, files: list[str], topics: list[Topic], start_ns:
     }}
 
 
-# libyaml's emitter where PyYAML has it: the same text as the Python one (test_bag_metadata) in a fifth of the
-# time; a recorder refreshes metadata.yaml every second, in a thread that holds the GIL while it writes
+# libyaml's emitter where PyYAML has it: text PyYAML's own loader reads as the same values (test_bag.py; long
+# quoted strings are folded elsewhere) in a fifth of the time; a recorder refreshes metadata.yaml every
+# second, in a thread that holds the GIL while it writes
 _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+# and its parser, with PyYAML's safe constructor: the same values as yaml.safe_load (test_bag.py)
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 def dump_yaml(obj) -> str:
@@ -209,7 +212,7 @@ def read_metadata(folder: Path) -> dict:
     except (OSError, UnicodeDecodeError) as e:
         raise BagError(f"{path}: cannot read ({e})") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_LOADER)
     except yaml.YAMLError as e:
         raise BagError(f"{path}: not YAML ({str(e).splitlines()[0]})") from None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None

@@ -14,6 +14,10 @@ from typing import Any
 
 import yaml
 
+# libyaml's parser where PyYAML has it, with PyYAML's own safe constructor: the same values as
+# yaml.safe_load, read in a tenth of the time (0.4 s of every process's start, each node's included)
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 CONFIG_FILES = ("fish", "cpg", "tasks", "sensor", "currents", "protocols")
 
 
@@ -116,7 +120,7 @@ def load(directory: str | Path | None = None) -> Config:
         if not f.is_file():
             raise ConfigError(f"missing config file {f}")
         try:
-            raw = yaml.safe_load(f.read_text())
+            raw = yaml.load(f.read_text(), Loader=_LOADER)
         except yaml.YAMLError as e:
             raise ConfigError(f"{f}: not valid YAML: {e}") from None
         if not isinstance(raw, dict):

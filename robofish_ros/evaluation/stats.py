@@ -15,7 +15,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats as _st
+
+
+def _scipy_stats():
+    """scipy.stats, imported on first use: it takes about a second to import, and the command line's
+    parser (which names the robustness study's perturbations) imports this module for every command."""
+    from scipy import stats
+
+    return stats
 
 Z95 = 1.959963984540054
 
@@ -47,9 +54,9 @@ def mcnemar(b: int, c: int, exact: bool = False, correction: bool = True) -> flo
     if n == 0:
         return 1.0
     if exact:
-        return float(min(1.0, 2.0 * _st.binom.cdf(min(b, c), n, 0.5)))
+        return float(min(1.0, 2.0 * _scipy_stats().binom.cdf(min(b, c), n, 0.5)))
     stat = (max(abs(b - c) - (1.0 if correction else 0.0), 0.0)) ** 2 / n
-    return float(_st.chi2.sf(stat, 1))
+    return float(_scipy_stats().chi2.sf(stat, 1))
 
 
 def paired_bootstrap(x: np.ndarray, y: np.ndarray, resamples: int = 10_000, seed: int = 0,
@@ -83,7 +90,7 @@ def mean_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
         m = float(x.mean()) if len(x) else float("nan")
         return m, float("nan"), float("nan")
     m, se = float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x)))
-    h = float(_st.t.ppf(0.5 + level / 2, len(x) - 1)) * se
+    h = float(_scipy_stats().t.ppf(0.5 + level / 2, len(x) - 1)) * se
     return m, m - h, m + h
 
 
@@ -93,7 +100,7 @@ def iqm(x) -> float:
     ``scipy.stats.trim_mean(x, 0.25)`` and rliable's ``aggregate_iqm``); NaN values dropped."""
     x = np.asarray(x, float).ravel()
     x = x[np.isfinite(x)]
-    return float(_st.trim_mean(x, 0.25)) if len(x) else float("nan")
+    return float(_scipy_stats().trim_mean(x, 0.25)) if len(x) else float("nan")
 
 
 def iqm_rows(X) -> np.ndarray:
@@ -101,7 +108,7 @@ def iqm_rows(X) -> np.ndarray:
     10,000 resamples at once, not one by one (each row's partition and mean are the ones :func:`iqm`
     takes, so the values are its, to the bit)."""
     X = np.asarray(X, float)
-    return np.asarray(_st.trim_mean(X, 0.25, axis=1), float)
+    return np.asarray(_scipy_stats().trim_mean(X, 0.25, axis=1), float)
 
 
 def stratified_bootstrap(scores, statistic=iqm, resamples: int = 10_000, seed: int = 0,
