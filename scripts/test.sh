@@ -14,9 +14,14 @@ if [ "${1:-}" = "--slow" ]; then
   shift
   exec .venv/bin/python -m pytest -m slow "$@"
 fi
-# the graph's numba kernels compiled once, here (a fresh clone has no cache), before two workers
-# (pytest-xdist) load them: node-graph tests run one after another on one worker, the rest beside them
-# (test/conftest.py: GRAPH_MODULES, BAG_MODULES); one numba and one torch thread per worker on the two cores
+# the numba kernels compiled once, here (a fresh clone has no cache), before two workers (pytest-xdist)
+# load them: the graph's and the batched ones (evaluation, training) at once, a core each (about 45 s on
+# a cold cache, a few seconds on a warm one); node-graph tests then run one after another on one worker,
+# the rest beside them (test/conftest.py: GRAPH_MODULES, BAG_MODULES); one numba and one torch thread
+# per worker on the two cores
 export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1
-.venv/bin/python -c "from robofish_ros.control.warm import graph_kernels; graph_kernels()"
+.venv/bin/python -c "from robofish_ros.control.warm import graph_kernels; graph_kernels()" &
+graph_warm=$!
+.venv/bin/python -c "from robofish_ros.evaluation.warm import batch_kernels; batch_kernels()"
+wait "$graph_warm"
 exec .venv/bin/python -m pytest -n 2 --dist loadgroup --durations=15 "$@"
