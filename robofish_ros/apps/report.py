@@ -33,8 +33,7 @@ from ..evaluation.evaluate import write_episodes
 from ..evaluation.metrics import sine_fit_r2
 from ..evaluation.report_sections.currents import CURRENT_BARRED
 from ..evaluation.report_text import render
-from ..learning.train import TrainArgs
-from .training import settings as bench_settings
+from ..learning.config import TrainArgs
 from ..files.atomic import atomic_write
 from .output import emit, json_safe
 from .pid_search import grid_search
@@ -401,8 +400,11 @@ def generate(out: str | Path = "reports", cfg: _config.Config | None = None, pro
 def bench_section(out: Path) -> dict:
     """The training-speed data: every ``bench train --save OUT/bench_train*.json`` file, and the shared settings."""
     runs = [json.loads(f.read_text()) for f in sorted(Path(out).glob("bench_train*.json"))]
-    # the settings the first file was measured with (files before they were saved: today's)
-    return {"runs": runs, "settings": (runs[0].get("settings") if runs else None) or bench_settings()}
+    if runs and runs[0].get("settings"):  # the settings the first file was measured with
+        return {"runs": runs, "settings": runs[0]["settings"]}
+    from .training import settings  # (files before they were saved: today's; torch, imported only then)
+
+    return {"runs": runs, "settings": settings()}
 
 
 def refresh_bench(results: str | Path) -> None:
