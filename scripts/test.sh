@@ -22,6 +22,9 @@ fi
 export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1
 .venv/bin/python -c "from robofish_ros.control.warm import graph_kernels; graph_kernels()" &
 graph_warm=$!
+# (a background job of a non-interactive shell ignores Ctrl-C: it is ended with the script, whatever ends it)
+trap 'kill "$graph_warm" 2>/dev/null || true' EXIT INT TERM
 .venv/bin/python -c "from robofish_ros.evaluation.warm import batch_kernels; batch_kernels()"
 wait "$graph_warm"
+trap - EXIT INT TERM
 exec .venv/bin/python -m pytest -n 2 --dist loadgroup --durations=15 "$@"

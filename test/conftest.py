@@ -23,8 +23,8 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
 # The modules whose tests start ROS nodes or talk DDS. `bash scripts/test.sh` runs the suite on two
 # pytest-xdist workers with --dist loadgroup: those that run node graphs form one group, so they run
 # one after another on one worker (one node graph at a time, as on a person's machine); those that
-# only record, play or read bags (a recorder or `ros2 bag play` and a listener, never a graph) form
-# a second group, which the other worker takes between the CPU-bound rest (training, evaluation, the
+# start one or two nodes and never a graph (a recorder or `ros2 bag play` and a listener, the CDR
+# readers' live check) form a second group, which the other worker takes between the CPU-bound rest (training, evaluation, the
 # model's checks, a module at a time): the graph group alone was the last 7 minutes of the suite.
 GRAPH_MODULES = {"test_graph", "test_graph_faults", "test_interop", "test_docs_commands", "test_foxglove",
                  "test_ros2cli", "test_links", "test_goals", "test_plant", "test_composed"}

@@ -213,7 +213,7 @@ def test_metadata_at_open_and_after_flush(tmp_path):
 
 def test_metadata_yaml_is_the_text_pythons_yaml_writes(tmp_path):
     """metadata.yaml is written with libyaml's emitter where PyYAML has it (bag.metadata.dump_yaml): the
-    text must be exactly yaml.safe_dump's, for a bag's metadata with QoS profiles, custom data that
+    text of what the recorder writes must be exactly yaml.safe_dump's, for a bag's metadata with QoS profiles, custom data that
     needs quoting (a number, a boolean word, a colon, a long line, non-ASCII) and a topic name of 200
     characters."""
     from robofish_ros.bag.metadata import dump_metadata, serialized_metadata
@@ -389,11 +389,14 @@ def test_tf_from_odometry_and_post_pass(tmp_path):
 def test_libyaml_reads_and_writes_metadata_as_pyyaml_does():
     """metadata.yaml is read with libyaml's parser and written with its emitter (a fifth to a tenth of the
     time): the same values as PyYAML's own safe loader for every bag rosbag2 itself wrote (test/fixtures),
-    and text that PyYAML's own loader reads back as the same values (libyaml folds long quoted strings
-    at other places than PyYAML's emitter, so the text itself can differ)."""
+    and text that PyYAML's own loader reads back as the same values (libyaml folds a double-quoted string
+    with escapes, as older bags' QoS strings are, at other places than PyYAML's emitter: the text of those
+    differs; the recorder's own is the same text, test_metadata_yaml_is_the_text_pythons_yaml_writes)."""
     from robofish_ros.bag import metadata
 
-    assert metadata._LOADER is yaml.CSafeLoader and metadata._DUMPER is yaml.CSafeDumper  # libyaml is there
+    if not getattr(yaml, "__with_libyaml__", False):
+        pytest.skip("this PyYAML has no libyaml: both are PyYAML's own")
+    assert metadata._LOADER is yaml.CSafeLoader and metadata._DUMPER is yaml.CSafeDumper
     files = sorted((Path(__file__).parent / "fixtures" / "rosbag2").glob("*/metadata.yaml"))
     assert len(files) >= 5
     for f in files:

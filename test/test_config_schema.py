@@ -398,6 +398,8 @@ def test_libyaml_reads_every_config_file_as_pyyaml_does():
 
     from robofish_ros.core import config as config_module
 
+    if not getattr(yaml, "__with_libyaml__", False):
+        pytest.skip("this PyYAML has no libyaml: the loader is PyYAML's own")
     assert config_module._LOADER is yaml.CSafeLoader
     for name in config_module.CONFIG_FILES:
         text = (Path(config_module.config_dir()) / f"{name}.yaml").read_text()

@@ -169,11 +169,14 @@ def metadata_dict(storage: str, files: list[str], topics: list[Topic], start_ns:
     }}
 
 
-# libyaml's emitter where PyYAML has it: text PyYAML's own loader reads as the same values (test_bag.py; long
-# quoted strings are folded elsewhere) in a fifth of the time; a recorder refreshes metadata.yaml every
-# second, in a thread that holds the GIL while it writes
+# libyaml's emitter where PyYAML has it, in a fifth of the time: the same text as PyYAML's own for what the
+# recorder writes (test_bag.py); a double-quoted string with escapes (the QoS strings of rosbag2's older bags)
+# it folds at other places, which PyYAML reads back as the same value; a recorder refreshes metadata.yaml
+# every second, in a thread that holds the GIL while it writes
 _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-# and its parser, with PyYAML's safe constructor: the same values as yaml.safe_load (test_bag.py)
+# and its parser, with PyYAML's safe constructor: the same values as yaml.safe_load wherever both read a file
+# (test_bag.py, every rosbag2 fixture); libyaml also takes tabs where PyYAML refuses them, and words its errors
+# more briefly
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 

@@ -15,7 +15,9 @@ from typing import Any
 import yaml
 
 # libyaml's parser where PyYAML has it, with PyYAML's own safe constructor: the same values as
-# yaml.safe_load, read in a tenth of the time (0.4 s of every process's start, each node's included)
+# yaml.safe_load wherever both read a file (test_config_schema.py), in a tenth of the time (0.4 s of every
+# process's start, each node's included); libyaml also takes tabs where PyYAML refuses them, and its error
+# messages are shorter (no excerpt of the line)
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 CONFIG_FILES = ("fish", "cpg", "tasks", "sensor", "currents", "protocols")

@@ -61,7 +61,7 @@ class Stack(nn.Module):
         """``frozen``: the parameters as constants (gradients flow to ``x`` only: the actor's loss through
         the critic needs no critic weight gradients, a third of that backward pass)."""
         last = len(self.W) - 1
-        for j, (W, b) in enumerate(zip(self.W, self.b)):
+        for j, (W, b) in enumerate(self.layers()):
             if members is not None:
                 W, b = W[members], b[members]
             if frozen:
@@ -70,6 +70,11 @@ class Stack(nn.Module):
             if j < last:
                 x = torch.relu(x)
         return torch.tanh(x) if self.squash else x
+
+    def layers(self):
+        """(W[j], b[j]) of every layer, from the lists' own storage: a ParameterList hands its items one
+        index at a time (each a name built and looked up), about 0.2 ms of every update here."""
+        return zip(self.W._parameters.values(), self.b._parameters.values())
 
     def member(self, m: int) -> nn.Sequential:
         """Member m as ``nn.Sequential`` (Linear, ReLU, ..., [Tanh]) sharing the stack's storage."""
