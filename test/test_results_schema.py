@@ -123,3 +123,19 @@ def test_render_only_refuses_a_damaged_results_file_in_one_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "robofish_ros.cli", "report", "--render-only", "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "not a JSON file" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_the_training_speed_section_keeps_a_files_settings_and_fills_in_todays(tmp_path):
+    """bench_section: the settings the first bench_train file was measured with; today's recipe for a file
+    saved before files held them, or for none (imported only then: render-only needs no torch)."""
+    from robofish_ros.apps.report import bench_section
+    from robofish_ros.learning.config import TrainArgs
+
+    empty = bench_section(tmp_path)
+    assert empty["runs"] == [] and empty["settings"]["num_fish"] == TrainArgs().num_fish
+    (tmp_path / "bench_train.json").write_text(json.dumps({"settings": {"num_fish": 7}}))
+    assert bench_section(tmp_path)["settings"] == {"num_fish": 7}
+    (tmp_path / "bench_train.json").write_text(json.dumps({"ours": []}))
+    got = bench_section(tmp_path)
+    assert got["runs"] == [{"ours": []}] and got["settings"]["num_fish"] == TrainArgs().num_fish
+    assert got["settings"]["changed"] == {}
