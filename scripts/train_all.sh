@@ -29,7 +29,9 @@ R=.venv/bin/robofish
 # episodes and ~40 min. The obstacle and station runs stop at their validation bar (--stop-score: obstacle
 # 0.99, each of circle and rectangles at least 0.98, because a checkpoint at the mean of the shipped bars,
 # 0.95, was measured at 92 % on the circle benchmark with 7 % collisions; station 0.975, just under the
-# mean of the stay ratios asked for on seeds a policy never saw, 97 % constant and 99 % gust: docs/training.md). PPO keeps its own batch. One thread each, so that two of these can run at once on two
+# mean of the stay ratios asked for on seeds a policy never saw, 97 % constant and 99 % gust, and the gust's
+# lower 95 % bound at 99 % on both validation draws, --stop-aims, since the score alone stopped at a policy
+# below 99 % in gusts on unseen draws: docs/training.md). PPO keeps its own batch. One thread each, so that two of these can run at once on two
 # cores (the results do not depend on it).
 declare -A CMD=(
   [td3-target]="--task target --algo td3 --episodes 1000 --eval-every 100 --n-step 1 --threads 1"
@@ -37,7 +39,7 @@ declare -A CMD=(
   [ppo-target]="--task target --algo ppo --num-fish 16 --utd 0.5 --threads 1 --episodes 5000 --eval-every 250"
   [td3nocpg-target]="--task target --algo td3-nocpg --episodes 1000 --eval-every 100 --threads 1 --n-step 1"
   [td3-obstacle]="--task obstacle --algo td3 --episodes 3000 --eval-every 100 --n-step 1 --threads 1 --seed 0 --stop-score 0.99"
-  [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 3 --stop-score 0.975"
+  [td3-station]="--task station --algo td3 --episodes 2000 --eval-every 100 --threads 1 --n-step 3 --stop-score 0.975 --stop-aims gust=0.99"
   [td3-target-current]="--task target --algo td3 --episodes 400 --eval-every 100 --train-currents cross --threads 1"
   # the other learners trained with currents for a fair comparison on target-current: td3-target-current's
   # command with another --algo, TD3 without CPG with its still-water budget (1000 episodes: 400 reach a

@@ -53,7 +53,8 @@ def test_a_chosen_policy_is_judged_on_the_report_protocol():
 
 
 def test_each_task_bench_runs_the_command_train_all_ships():
-    """The bench's recipe and bar per task are train_all.sh's flags for that policy (--stop-score the bar)."""
+    """The bench's recipe and bar per task are train_all.sh's flags for that policy (--stop-score the bar, or
+    --stop-aims the aims)."""
     script = SCRIPT.read_text()
     cmds = {k: v.split() for k, v in re.findall(r'\[([\w-]+)\]="([^"]+)"', script)}
     flag = {"num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "deploy": "--deploy", "n_step": "--n-step"}
@@ -61,6 +62,12 @@ def test_each_task_bench_runs_the_command_train_all_ships():
         c = cmds[f"td3-{task}"]
         value = lambda f: c[c.index(f) + 1]  # noqa: E731
         assert float(value("--stop-score")) == run["bar"], task
+        if run.get("stop_aims") is None:
+            assert "--stop-aims" not in c, task
+        else:  # its stop aims are among the very figures its chosen policies are judged by on unseen seeds
+            assert value("--stop-aims") == run["stop_aims"], task
+            aims = dict((p, float(v)) for p, v in (x.split("=") for x in run["stop_aims"].split(",")))
+            assert aims and all(run["aims"][p] == v for p, v in aims.items()), task
         assert int(value("--eval-every")) == run["eval_every"], task
         assert int(value("--threads")) == run["threads"], task  # one torch thread: the other core validates
         # the line changes exactly the recipe's settings (the others are robofish train's defaults, as in the bench)

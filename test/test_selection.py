@@ -26,7 +26,7 @@ class _Draw:
 def test_a_lucky_first_draw_is_judged_on_the_second():
     second = _Draw({1: 0.40}, 1)
     judged = Selection(second)(object(), {"score": 1.0, "tiebreak": 9.0}, (-float("inf"), float("inf")))
-    assert judged == {"score": 0.40, "tiebreak": 9.5, "confirm_score": 0.40, "confirmed": True}
+    assert judged == {"score": 0.40, "tiebreak": 9.5, "confirm_score": 0.40, "confirmed": True, "lower": {}}
     # below the best confirmed score the second draw is skipped: it could only lower the score
     judged = Selection(second)(object(), {"score": 0.3, "tiebreak": 9.0}, (0.40, 9.5))
     assert judged["confirmed"] is False and judged["confirm_score"] is None and second.calls == 1
@@ -68,3 +68,42 @@ def test_the_trainer_stops_when_both_draws_pass(tmp_path):
     # the rule off: the first draw alone decides (and no second validator is made)
     r, rows, draws, _ = _run(tmp_path, {7: 1.0, 7 + CONFIRM_SEED_OFFSET: 0.40}, confirm=False)
     assert r["stop_reason"].startswith("validation score 1.000") and set(draws) == {7}
+
+
+class _BoundedDraw(_Draw):
+    """A draw that also states a lower confidence bound for its one protocol ``a`` (as station's validator does)."""
+
+    fields = ["a_lower"]
+    lower_keys = {"a": "a_lower"}
+
+    def __init__(self, bounds_by_seed: dict, seed: int):
+        super().__init__({s: 1.0 for s in bounds_by_seed}, seed)
+        self.bound = bounds_by_seed[seed]
+
+    def __call__(self, policy) -> dict:
+        return {**super().__call__(policy), "a_lower": self.bound}
+
+
+def _run_with_aims(tmp_path, bounds, aims="a=0.98"):
+    def make_validator(task, seed, cfg):
+        return _BoundedDraw(bounds, seed)
+    out = tmp_path / "run"
+    args = TrainArgs(task="target", algo="td3", out=str(out), episodes=8, num_fish=4, learning_starts=10**6,
+                     eval_every=4, eval_seed=7, stop_aims=aims, progress=False, force=True)
+    r = train(args, make_validator=make_validator)
+    with open(out / "eval.csv") as f:
+        return r, list(csv.DictReader(f))
+
+
+def test_the_trainer_stops_at_its_aims_only_when_both_draws_bounds_reach_them(tmp_path):
+    """Both draws score 1.00; the second draw's bound 0.97 is below the aim 0.98: no stop. At 0.985 it stops, and
+    the summary times the first validation that met the aims."""
+    r, rows = _run_with_aims(tmp_path, {7: 0.99, 7 + CONFIRM_SEED_OFFSET: 0.97})
+    assert r["stop_reason"] == "episodes" and "stop_aims" not in r["first_time_to_score_s"]
+    assert [float(x["a_lower"]) for x in rows] == [0.99] * len(rows)  # eval.csv: the first draw's bound
+    r, rows = _run_with_aims(tmp_path, {7: 0.99, 7 + CONFIRM_SEED_OFFSET: 0.985})
+    assert r["stop_reason"] == "lower 95 % bounds on both draws a 0.985 >= 0.98" and len(rows) == 1
+    assert r["first_time_to_score_s"]["stop_aims"] == float(rows[0]["wall_s"])
+    with pytest.raises(ValueError, match=r"^--stop-aims 'b=0.9': 'b=0.9' is not an aim; want PROTOCOL=AIM"):
+        _run_with_aims(tmp_path / "refused", {7: 0.99, 7 + CONFIRM_SEED_OFFSET: 0.985}, aims="b=0.9")
+    assert not (tmp_path / "refused").exists()  # refused before the run folder is made

@@ -7,7 +7,16 @@ import torch
 
 from robofish_ros.learning.config import TRAIN_LR, TRAIN_N_STEP, TD3Config
 from robofish_ros.core import config
-from robofish_ros.learning.train import TrainArgs, _max_transitions, _StopAtScore, check_device, td3_config, validate
+from robofish_ros.learning.train import (
+    Selection,
+    TrainArgs,
+    _max_transitions,
+    _StopRule,
+    check_device,
+    parse_aims,
+    td3_config,
+    validate,
+)
 
 
 def refused(match, **settings):
@@ -90,13 +99,48 @@ def test_the_most_transitions_a_run_can_give():
 
 
 def test_stop_at_score_stops_at_the_score_itself_and_only_when_confirmed():
-    stop = _StopAtScore(0.95)
+    stop = _StopRule(0.95)
     assert stop.reason({"score": 0.95, "confirmed": True, "confirm_score": 0.97}) == \
         "confirmed validation score 0.950 >= 0.95"
     assert stop.reason({"score": 0.96, "confirmed": True, "confirm_score": None}) == "validation score 0.960 >= 0.95"
     assert stop.reason({"score": 0.9499, "confirmed": True, "confirm_score": 0.99}) is None
     assert stop.reason({"score": 1.0, "confirmed": False, "confirm_score": None}) is None
-    assert _StopAtScore(None).reason({"score": 1.0, "confirmed": True, "confirm_score": 1.0}) is None
+    assert _StopRule(None).reason({"score": 1.0, "confirmed": True, "confirm_score": 1.0}) is None
+
+
+def test_stop_aims_stop_only_when_every_protocols_lower_bound_reaches_its_aim_on_both_draws():
+    keys = {"constant": "constant_stay_ratio_lower", "gust": "gust_stay_ratio_lower"}
+    select = Selection(lambda policy: second, keys)
+    first = {"score": 0.995, "tiebreak": 0.1, "constant_stay_ratio_lower": 0.99, "gust_stay_ratio_lower": 0.995}
+    second = {"score": 0.99, "tiebreak": 0.1, "constant_stay_ratio_lower": 0.985, "gust_stay_ratio_lower": 0.989}
+    judged = select(None, first, (-1.0, 0.0))
+    assert judged["lower"] == {"constant": 0.985, "gust": 0.989}  # the lower draw's bound, per protocol
+    stop = _StopRule(None, {"constant": 0.97, "gust": 0.99})
+    assert stop.reason(judged) is None  # gust's second draw is below its aim, though the first is above
+    second["gust_stay_ratio_lower"] = 0.99
+    judged = select(None, first, (-1.0, 0.0))
+    assert stop.reason(judged) == "lower 95 % bounds on both draws constant 0.985 >= 0.97, gust 0.990 >= 0.99"
+    assert _StopRule(0.996, stop.aims).reason(judged) is None  # with --stop-score both must hold
+    assert _StopRule(0.99, stop.aims).reason(judged).startswith("confirmed validation score 0.990 >= 0.99; lower")
+    # a first draw below the best so far is not confirmed: it never stops a seed, whatever its bounds
+    assert stop.reason(select(None, first, (0.999, 0.0))) is None
+    # without confirmation the first draw's bounds alone
+    alone = Selection(None, keys)(None, first, (-1.0, 0.0))
+    assert alone["lower"] == {"constant": 0.99, "gust": 0.995} and stop.reason(alone) is not None
+
+
+def test_stop_aims_are_read_as_protocol_aim_pairs_and_anything_else_is_refused():
+    keys = {"constant": "c", "gust": "g"}
+    assert parse_aims(None, {}) == {}
+    assert parse_aims("constant=0.97,gust=0.99", keys) == {"constant": 0.97, "gust": 0.99}
+    assert parse_aims(" gust=1 ", keys) == {"gust": 1.0}
+    for bad in ("constant", "constant=", "constant=x", "constant=1.01", "constant=-0.1", "circle=0.9",
+                "constant=0.9,constant=0.95", "constant=nan"):
+        with pytest.raises(ValueError, match=r"^--stop-aims .*: .* is not an aim; want PROTOCOL=AIM\[,PROTOCOL=AIM\.\.\.\] "
+                                             r"with PROTOCOL one of constant, gust and AIM in \[0, 1\]"):
+            parse_aims(bad, keys)
+    with pytest.raises(ValueError, match=r"^--stop-aims 'rect=0.9': the obstacle task's validation states no lower confidence"):
+        parse_aims("rect=0.9", {}, "obstacle")
 
 
 def test_td3_kappa_is_for_the_target_and_obstacle_tasks():

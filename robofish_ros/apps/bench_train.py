@@ -28,7 +28,7 @@ from ..core import protocols
 from ..evaluation import runner
 from ..evaluation.evaluate import evaluate
 from ..learning.config import MAX_EPISODES, TD3Config
-from ..learning.train import POLICY_FILE, TrainArgs, td3_config
+from ..learning.train import AIMS_MET, POLICY_FILE, TrainArgs, td3_config
 from .output import Terminated, emit, json_safe, machine, save_json
 from .training import EVAL_EVERY, EVAL_SEED, SB3_NUM_FISH, SB3_UTD, THREADS, THREADS_BATCHED, settings, train
 
@@ -37,10 +37,13 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 
 #: ``bench train --task obstacle|station``: each task's shipped TD3-CPG training command
 #: (scripts/train_all.sh, whose test checks the two agree) and its validation bar, the score that command
-#: stops at (``--stop-score``). Station: 0.975, just under the mean of the margins the training-speed issue
-#: asks for on seeds the policy never saw (97 % constant, 99 % gust: 0.98; at the shipped bars' mean, 0.935,
-#: the issue measured a policy at 93.8 % constant on such a seed; at 0.98 one seed needed more than 3 min:
-#: reports/station_probes/stop_score_0.98.json, docs/training.md).
+#: stops at (``--stop-score``), and for station its gust aim too (``--stop-aims gust=0.99``). Station: 0.975,
+#: just under the mean of the margins the training-speed issue asks for on seeds the policy never saw (97 %
+#: constant, 99 % gust; at 0.98 one seed needed more than 3 min: reports/station_probes/stop_score_0.98.json),
+#: and the gust's lower 95 % bootstrap bound at least its aim on both validation draws: the score alone stopped
+#: seed 0 at a policy at 98.6 % in the gust on protocol seed 0 (a draw of 100 episodes moves one policy's figure by
+#: about half a point). The constant current on its bound too left three seeds short of it in 3 min, their policies
+#: at 98.9-99.5 % there (reports/station_probes/stop_aims_constant_and_gust.json; docs/training.md).
 #: Obstacle: 0.99, circle and rectangles each at least 0.98 (the mean of
 #: their shipped bars, 0.95, let a checkpoint pass at 94 % circle validation success that had 7 %
 #: collisions on the circle benchmark, below the shipped policy's bars; docs/training.md). These runs
@@ -62,22 +65,24 @@ TASK_RUNS = {
                 "aims": {"constant": _BAR.num("protocols.bars.station_margin_constant"),
                          "gust": _BAR.num("protocols.bars.station_margin_gust")}},
 }
+# station stops at its gust aim itself too (--stop-aims): the gust's lower 95 % bound on both validation draws
+TASK_RUNS["station"]["stop_aims"] = f"gust={TASK_RUNS['station']['aims']['gust']:g}"
 #: the protocol seed the chosen policies are evaluated on (the report's)
 PROTOCOL_SEED = 0
 TRAIN_EVAL_SEED = TrainArgs.eval_seed
 
 
-def _args(out: str, minutes: float, target: float, seed: int, eval_every: int, progress: bool = False,
+def _args(out: str, minutes: float, target: float | None, seed: int, eval_every: int, progress: bool = False,
           seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target",
-          background: bool = False, threads: int | None = None) -> TrainArgs:
+          background: bool = False, threads: int | None = None, stop_aims: str | None = None) -> TrainArgs:
     """Our side's run: ``robofish train --task TASK --algo td3`` with its defaults (``recipe`` changes some).
     ``background``: validation in a second process, as ``robofish train`` does by default; off where the
     run is compared with the Stable-Baselines3 reference (which validates in its own process) or shares
     the machine with another run (``--jobs 2``: a core each)."""
     return TrainArgs(task=task, algo="td3", out=out, episodes=MAX_EPISODES, minutes=minutes, seed=seed, seeds=seeds,
                      eval_every=eval_every, eval_seed=EVAL_SEED if task == "target" else TRAIN_EVAL_SEED,
-                     stop_score=target, threads=threads or (THREADS_BATCHED if seeds else THREADS), progress=progress,
-                     background_validation=background, **(recipe or {}))
+                     stop_score=target, stop_aims=stop_aims, threads=threads or (THREADS_BATCHED if seeds else THREADS),
+                     progress=progress, background_validation=background, **(recipe or {}))
 
 
 def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
@@ -95,17 +100,21 @@ def sb3_hyperparameters(c: TD3Config, num_fish: int) -> dict:
                 policy_kwargs={"net_arch": [c.hidden, c.hidden]})
 
 
-def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EVERY, progress: bool = False,
+def ours(minutes: float, target: float | None, seed: int = 0, eval_every: int = EVAL_EVERY, progress: bool = False,
          seeds: tuple[int, ...] | None = None, recipe: dict | None = None, task: str = "target",
-         background: bool = False, threads: int | None = None, judge_on: tuple[str, ...] = ()) -> dict:
+         background: bool = False, threads: int | None = None, judge_on: tuple[str, ...] = (),
+         stop_aims: str | None = None) -> dict:
     """One seed's run, or with ``seeds`` one K-seed batched run (then ``per_seed`` and the time until all reached).
+    It reaches its bar at the first confirmed score of ``target``, or with ``stop_aims`` (``--stop-aims``) at the
+    first validation that met the aims (and ``target`` if one is given too).
 
     Besides the wall time to the bar it states the process CPU time of the whole run and the machine's
     1-minute load before and after (the wall time on a shared machine depends on both). ``judge_on``
     (one-seed runs): the chosen policy's summary on each of them at :data:`PROTOCOL_SEED`, after the clock."""
     load0, cpu0, child0 = os.getloadavg()[0], time.process_time(), _children_cpu()
     with tempfile.TemporaryDirectory() as d:
-        r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe, task, background, threads))
+        r = train(_args(d, minutes, target, seed, eval_every, progress, seeds, recipe, task, background, threads,
+                        stop_aims))
         # the validation process's CPU time too (it has ended and been waited for by now)
         cpu_s, load1 = time.process_time() - cpu0 + _children_cpu() - child0, os.getloadavg()[0]
         if r.get("interrupted"):  # Ctrl-C / SIGTERM stopped our side: no benchmark result, exit 130 / 143
@@ -114,7 +123,10 @@ def ours(minutes: float, target: float, seed: int = 0, eval_every: int = EVAL_EV
 
     def one(s):
         t = s["first_time_to_score_s"]
-        reached = [float(v) for k, v in t.items() if float(k) >= target]
+        if stop_aims is not None:
+            reached = [float(t[AIMS_MET])] if AIMS_MET in t else []
+        else:
+            reached = [float(v) for k, v in t.items() if k != AIMS_MET and float(k) >= target]
         return {"seed": s.get("seed", seed), "reached": bool(reached), "time_to_target_s": min(reached) if reached else None,
                 "best_score": s["best_validation_score"], "episodes": s["episodes"]}
     if not seeds:
@@ -407,15 +419,18 @@ def task_command(a, task: str) -> int:
     run = TASK_RUNS[task]
     recipe = {**run["recipe"], **{k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}}
     bar = run["bar"] if a.target is None else a.target
+    stop_aims = run.get("stop_aims") if a.target is None else None  # --target: a score bar instead (an ablation)
     seeds = list(a.seeds) if a.seeds else [a.seed]
     a_ = TrainArgs(**recipe)
-    res = {"task": task, "minutes_budget": a.minutes, "bar": bar, "seeds": seeds,
+    res = {"task": task, "minutes_budget": a.minutes, "bar": bar, "stop_aims": stop_aims, "seeds": seeds,
            "settings": {"num_fish": a_.num_fish, "utd": a_.utd, "lr": td3_config(a_).actor_lr,
                         "n_step": td3_config(a_).n_step, "deploy": a_.deploy, "eval_every": run["eval_every"],
                         "eval_seed": TRAIN_EVAL_SEED, "threads": run["threads"], "selection": "confirmed (learning.train.Selection)",
                         "changed": {k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}},
            "ours": []}
-    lines = [f"bench train --task {task}: TD3-CPG, train_all.sh's recipe, to a confirmed validation score of {bar:g} "
+    to = (f"to a confirmed validation score of {bar:g}" if stop_aims is None else
+          f"to its aims on both validation draws (lower 95 % bounds: {stop_aims.replace(',', ', ')})")
+    lines = [f"bench train --task {task}: TD3-CPG, train_all.sh's recipe, {to} "
              f"(validation seed {TRAIN_EVAL_SEED}), budget {a.minutes:g} min a run, seeds {', '.join(map(str, seeds))}"]
     budget = 60.0 * a.minutes
     jobs = min(getattr(a, "jobs", 1), len(seeds))
@@ -437,7 +452,7 @@ def task_command(a, task: str) -> int:
                      f"{PROTOCOL_SEED}: {on}")
         print(lines[-1], flush=True)
     kw = dict(eval_every=run["eval_every"], recipe=recipe, task=task, background=jobs == 1, threads=run["threads"],
-              judge_on=run["protocols"])
+              judge_on=run["protocols"], stop_aims=stop_aims)
     if jobs == 1:
         for s in seeds:
             report(s, ours(a.minutes, bar, s, progress=not a.no_progress, **kw))

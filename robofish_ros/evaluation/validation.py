@@ -20,6 +20,17 @@ VALIDATION_PROTOCOLS = {"target": ("target",), "obstacle": ("circle", "rect"), "
 CURRENT_VALIDATION_PROTOCOLS = {"target": ("target-current",), "obstacle": (), "station": ()}
 
 
+#: the tasks whose validation states, per protocol, the lower end of its figure's 95 % confidence interval
+#: (:func:`lower_key`): station, the stay ratio's percentile bootstrap over the draw's episodes
+LOWER_BOUND_TASKS = ("station",)
+
+
+def lower_key(protocol: str) -> str:
+    """The result column of a protocol's stay ratio's lower 95 % bootstrap bound (a draw of 100 episodes can
+    put one policy's mean a point either way, so an aim is judged on this bound: ``--stop-aims``)."""
+    return f"{protocol}_stay_ratio_lower"
+
+
 class Validator:
     """Validation protocols for one task under one seed; ``validator(policy)`` -> scores."""
 
@@ -30,6 +41,10 @@ class Validator:
         key = self._key()
         #: the result columns besides ``score`` and ``tiebreak``, in the order of ``eval.csv``
         self.fields = [f"{p}_{key}" for p in names] + ([f"{p}_collision_rate" for p in names] if task == "obstacle" else [])
+        #: protocol -> the result column of its figure's lower confidence bound (what ``--stop-aims`` judges:
+        #: learning.train._StopRule); empty for a task whose validation states none
+        self.lower_keys = {p: lower_key(p) for p in names} if task in LOWER_BOUND_TASKS else {}
+        self.fields += list(self.lower_keys.values())
 
     def _key(self) -> str:
         return "stay_ratio_mean" if self.task == "station" else "success_rate"
@@ -43,6 +58,8 @@ class Validator:
             out[f"{pr.name}_{key}"] = s[key]
             if self.task == "obstacle":
                 out[f"{pr.name}_collision_rate"] = s["collision_rate"]
+            if pr.name in self.lower_keys:
+                out[self.lower_keys[pr.name]] = s["stay_ratio_bootstrap_ci"][0]
             scores.append(s[key])
             ties.append(s["distance_mean_m"] if self.task == "station" else s["arrival_time_mean_s"])
         out["score"] = float(np.mean(scores))

@@ -225,6 +225,13 @@ class TrainArgs:
     #: stop once a (confirmed) validation score reaches this
     stop_score: float | None = setting(None, "--stop-score", allowed=Range("--stop-score", float, 0.0, 1.0),
                                        may_change=True, help="stop once the validation score reaches this")
+    #: stop once each named validation protocol's lower 95 % confidence bound reaches its aim on both draws
+    #: ("constant=0.97,gust=0.99"); with stop_score both must hold
+    stop_aims: str | None = setting(
+        None, "--stop-aims", may_change=True, metavar="PROTOCOL=AIM,...",
+        help="stop once, on both validation draws, each named protocol's lower 95 %% confidence bound reaches its "
+             "aim (station: the stay ratio's bootstrap over the draw's episodes), e.g. constant=0.97,gust=0.99; "
+             "with --stop-score both must hold")
     early_stop: bool = setting(True, "--no-early-stop", kind="switch", run=True,
                                help="train without the no-progress early stop")
     #: a training scenario with water (core.scenarios.TRAIN_CURRENTS, config/currents.yaml's train_NAME)
@@ -252,7 +259,7 @@ class TrainArgs:
                            help=f"torch threads, up to this machine's CPU count (default {TRAIN_THREADS}: more do not "
                                 "help 128-unit nets)")
     resume: bool = setting(False, "--resume", kind="flag",
-                           help="continue the run in OUT (its settings; --episodes, --minutes, --stop-score, --device, "
+                           help="continue the run in OUT (its settings; --episodes, --minutes, --stop-score, --stop-aims, --device, "
                                 "--threads, --foreground-validation may change)")
     #: start afresh in a folder that already holds a run
     force: bool = setting(False, "--force", kind="flag",

@@ -148,6 +148,9 @@ class _CSV:
     def row(self, d: dict) -> None:
         if self.f is None:
             new = not (self.append and self.path.is_file())
+            if not new:  # a resumed run goes on under the file's own columns (one saved before a column existed)
+                with open(self.path, newline="") as f:
+                    self.fields = next(csv.reader(f), None) or self.fields
             self.f = open(self.path, "w" if new else "a", newline="")
             self.w = csv.DictWriter(self.f, fieldnames=self.fields, extrasaction="ignore")
             if new:
@@ -201,7 +204,7 @@ def resume_args(a: TrainArgs, out: Path) -> tuple[TrainArgs, dict, list[str]]:
     for k, v in saved.items():
         if k in known and k not in RESUME_MAY_CHANGE + ("out", "resume", "force", "given") and k not in given:
             kw[k] = v
-    for k in ("episodes", "stop_score"):
+    for k in ("episodes", "stop_score", "stop_aims"):
         if k not in given and k in saved:
             kw[k] = saved[k]
     # a run saved before --lr and --deploy existed trained with the paper's learning rate and shipped
@@ -300,6 +303,9 @@ def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) 
     if a.algo != "ppo" and _max_transitions(a, cfg) < a.learning_starts:
         lines.append(f"note: {a.episodes} episodes give at most {_max_transitions(a, cfg):,} transitions, fewer than "
                      f"--learning-starts {a.learning_starts:,}: this run will make no gradient updates")
+    if a.stop_aims is not None:  # refused before the run folder is claimed
+        wet = {"currents": True} if a.train_currents is not None else {}
+        parse_aims(a.stop_aims, getattr(make_validator(a.task, a.eval_seed, cfg, **wet), "lower_keys", {}), a.task)
     with rundir.claim(out, "train", force=a.force, resume=a.resume) as rd, _Stop(lambda m: print(m, flush=True)) as stop:
         for ln in lines + rd.notes:
             print(ln, flush=True)
@@ -374,6 +380,10 @@ class _Checkpoint:
             self.agent.save_checkpoint(self.path, {"train_state": self.runs[0].state, "train_algo": self.algo})
 
 
+#: the key of ``first_time_to_score_s`` (the summary) for the first validation that met ``--stop-aims``
+#: (with ``--stop-score`` when both are given): the time the stop rule was first satisfied
+AIMS_MET = "stop_aims"
+
 #: the second validation draw's seed is the validation seed plus this (far from the report's seeds 0 and 1)
 CONFIRM_SEED_OFFSET = 1000
 
@@ -391,24 +401,30 @@ class Selection:
     first draw alone (the rule before the confirming draw).
     """
 
-    def __init__(self, second_validator=None):
+    def __init__(self, second_validator=None, lower_keys: dict | None = None):
         self.second = second_validator  # None: no confirmation
+        #: protocol -> the result column of its figure's lower confidence bound (the validator's ``lower_keys``)
+        self.lower_keys = dict(lower_keys or {})
 
     def __call__(self, policy, ev: dict, best: tuple[float, float], second=None) -> dict:
         """``ev``: the first draw's result; ``best``: (score, tiebreak) of the best checkpoint so far;
         ``second``: where the second draw's result comes from instead of ``second_validator(policy)``
         (a validation already run in the background: ``second(policy)`` returns it).
 
-        Returns ``{"score", "tiebreak", "confirm_score"}``: what the checkpoint is judged on (the
-        confirmed score, or the first score when no second draw ran: then it cannot beat ``best``),
-        and the second draw's score (None when it did not run)."""
+        Returns ``{"score", "tiebreak", "confirm_score", "confirmed", "lower"}``: what the checkpoint is
+        judged on (the confirmed score, or the first score when no second draw ran: then it cannot beat
+        ``best``), the second draw's score (None when it did not run), and per protocol the lower of the
+        draws' lower confidence bounds (``--stop-aims``; of the first draw alone without confirmation)."""
         if self.second is None or ev["score"] < best[0]:
             return {"score": ev["score"], "tiebreak": ev["tiebreak"], "confirm_score": None,
-                    "confirmed": self.second is None}
+                    "confirmed": self.second is None, "lower": self._lower(ev)}
         ev2 = (second or self.second)(policy)
         ties = [t for t in (ev["tiebreak"], ev2["tiebreak"]) if math.isfinite(t)]
         return {"score": min(ev["score"], ev2["score"]), "tiebreak": float(np.mean(ties)) if ties else math.inf,
-                "confirm_score": ev2["score"], "confirmed": True}
+                "confirm_score": ev2["score"], "confirmed": True, "lower": self._lower(ev, ev2)}
+
+    def _lower(self, *draws: dict) -> dict:
+        return {p: min(d[key] for d in draws) for p, key in self.lower_keys.items()}
 
 
 @dataclass
@@ -547,6 +563,8 @@ class _Validation:
         for thr in thresholds:
             if judged["confirmed"] and judged["score"] >= thr and str(thr) not in st["first_time_to"]:
                 st["first_time_to"][str(thr)] = row["wall_s"]
+        if t.stop_rule.aims and AIMS_MET not in st["first_time_to"] and t.stop_rule.reason(judged) is not None:
+            st["first_time_to"][AIMS_MET] = row["wall_s"]  # the stop rule's whole condition, --stop-aims with it
         if (judged["score"], -judged["tiebreak"]) > (st["best_score"], -st.get("best_tiebreak", math.inf)):
             st["best_score"], st["best_tiebreak"] = judged["score"], judged["tiebreak"]
             validation = {"seed": a.eval_seed, **ev, "episodes": snap.episodes, "wall_s": row["wall_s"]}
@@ -564,24 +582,59 @@ class _Validation:
         return judged
 
 
-class _StopAtScore:
-    """A seed stops learning once a validation score reaches ``--stop-score``."""
+def parse_aims(text: str | None, lower_keys: dict, task: str = "") -> dict[str, float]:
+    """``--stop-aims PROTOCOL=AIM[,PROTOCOL=AIM...]`` -> {protocol: aim}; ``lower_keys``: the validator's
+    (the protocols whose lower confidence bound it states). None -> {}."""
+    if text is None:
+        return {}
+    if not lower_keys:
+        raise ValueError(f"--stop-aims {text!r}: the {task + ' task' if task else 'run'}'s validation states no lower confidence bound "
+                         "to judge an aim on (the station task's does: its stay ratios')")
+    want = f"PROTOCOL=AIM[,PROTOCOL=AIM...] with PROTOCOL one of {', '.join(lower_keys)} and AIM in [0, 1]"
+    aims: dict[str, float] = {}
+    for part in text.split(","):
+        name, sep, value = part.strip().partition("=")
+        try:
+            aim = float(value)
+        except ValueError:
+            aim = math.nan
+        if not sep or name not in lower_keys or name in aims or not 0.0 <= aim <= 1.0:
+            raise ValueError(f"--stop-aims {text!r}: {part.strip()!r} is not an aim; want {want}, each protocol once")
+        aims[name] = aim
+    return aims
 
-    def __init__(self, score: float | None):
-        self.score = score
+
+class _StopRule:
+    """A seed stops learning once a judged validation reaches ``--stop-score`` and meets every aim of
+    ``--stop-aims`` (each protocol's lower confidence bound at least its aim, on both draws); an unconfirmed
+    validation never stops a seed, and neither flag given never does."""
+
+    def __init__(self, score: float | None, aims: dict[str, float] | None = None):
+        self.score, self.aims = score, dict(aims or {})
 
     def reason(self, judged: dict) -> str | None:
-        """``judged``: a validation as the selection rule judged it (an unconfirmed score never stops a seed)."""
-        if self.score is not None and judged["confirmed"] and judged["score"] >= self.score:
-            what = "confirmed validation score" if judged["confirm_score"] is not None else "validation score"
-            return f"{what} {judged['score']:.3f} >= {self.score}"
-        return None
+        """``judged``: a validation as the selection rule judged it (:class:`Selection`)."""
+        if not judged["confirmed"] or (self.score is None and not self.aims):
+            return None
+        if self.score is not None and judged["score"] < self.score:
+            return None
+        if any(judged["lower"][p] < aim for p, aim in self.aims.items()):
+            return None
+        confirmed = judged["confirm_score"] is not None
+        parts = []
+        if self.score is not None:
+            parts.append(f"{'confirmed validation score' if confirmed else 'validation score'} "
+                         f"{judged['score']:.3f} >= {self.score}")
+        if self.aims:
+            parts.append(("lower 95 % bounds on both draws " if confirmed else "lower 95 % bounds ")
+                         + ", ".join(f"{p} {judged['lower'][p]:.3f} >= {aim}" for p, aim in self.aims.items()))
+        return "; ".join(parts)
 
 
 class _Trainer:
     """One training run, read top to bottom: :meth:`run` lets the agent learn with :meth:`on_step` as its
     callback, then writes the last files and the summary. Per seed, :meth:`on_step` counts finished
-    episodes (train.csv every 5 s), validates when due (:class:`_Validation`, then :class:`_StopAtScore`)
+    episodes (train.csv every 5 s), validates when due (:class:`_Validation`, then :class:`_StopRule`)
     and stops the seed at its episodes; the run stops when every seed is done, on a signal, or at
     ``--minutes``."""
 
@@ -600,9 +653,10 @@ class _Trainer:
         # trained in currents: validated on target-current too
         wet = {"currents": True} if a.train_currents is not None else {}
         second = make_validator(a.task, a.eval_seed + CONFIRM_SEED_OFFSET, cfg, **wet) if a.confirm else None
-        self.validation = _Validation(self, make_validator(a.task, a.eval_seed, cfg, **wet), Selection(second),
+        validator = make_validator(a.task, a.eval_seed, cfg, **wet)
+        self.validation = _Validation(self, validator, Selection(second, getattr(validator, "lower_keys", {})),
                                       background=self._background(make_validator, cfg, wet))
-        self.stop_at_score = _StopAtScore(a.stop_score)
+        self.stop_rule = _StopRule(a.stop_score, parse_aims(a.stop_aims, getattr(validator, "lower_keys", {}), a.task))
         for r in self.runs:
             r.open_logs(self.validation.validator.fields)
         self.t_session = time.time()
@@ -706,7 +760,7 @@ class _Trainer:
     def judged(self, r: _SeedRun, judged: dict) -> bool:
         """A recorded validation of seed r: stop the seed if it reached ``--stop-score`` (True then); the
         checkpoints queued after it are not needed then (one-seed runs: they are all its)."""
-        reason = self.stop_at_score.reason(judged)
+        reason = self.stop_rule.reason(judged)
         if reason is None or r.reached:
             return False
         r.reached = True
