@@ -261,6 +261,9 @@ def _sweep(sub) -> None:
     sw.add_argument("--episodes", type=_TRAIN["episodes"], default=1000, help="episodes per run (per seed)")
     sw.add_argument("--minutes", type=_TRAIN["minutes"], help="wall-time budget of each run")
     sw.add_argument("--stop-score", type=_TRAIN["stop_score"], help="a run stops once its validation score reaches this")
+    sw.add_argument("--stop-aims", metavar="PROTOCOL=AIM,...",
+                    help="a run stops once each protocol's lower 95 %% bound reaches its aim (robofish train --stop-aims; "
+                         "station runs)")
     sw.add_argument("--num-fish", type=_TRAIN["num_fish"], default=TRAIN_NUM_FISH, help="fish per seed")
     sw.add_argument("--utd", type=_TRAIN["utd"], default=TRAIN_UTD)
     sw.add_argument("--lr", type=_TRAIN["lr"], help=f"TD3/DDPG learning rate (default {TRAIN_LR}; PPO runs keep their own)")

@@ -6,19 +6,24 @@
         --seeds 0,1,2,3,5,6,100,1100 --save reports/station_probes/draws.json
 
 Seeds 100 and 1100 are the training run's two validation draws (``robofish train``'s ``--eval-seed`` and the
-selection rule's second draw); the others are draws no training run validates on. Prints a table, then the
-JSON (``--save``: into that file too).
+selection rule's second draw); the others are draws no training run validates on (4 is left out of the default
+list only to keep it short). Each policy is named with its file's SHA-256, so an older shipped file (``git show
+COMMIT:robofish_ros/policies/td3-station.safetensors > OLD.safetensors``, and its ``.json``) is identified
+as such. Prints a table, then the JSON (``--save``: into that file too).
 """
 import argparse
+import hashlib
 import json
-import subprocess
 
 import numpy as np
 
+from robofish_ros.control.loading import resolve_path
 from robofish_ros.evaluation.evaluate import evaluate
+from robofish_ros.learning.io import code_version
+from robofish_ros.learning.train import CONFIRM_SEED_OFFSET, TrainArgs
 
 PROTOCOLS = ("constant", "gust")
-VALIDATION_SEEDS = (100, 1100)  # learning.config TrainArgs.eval_seed and train.CONFIRM_SEED_OFFSET above it
+VALIDATION_SEEDS = (TrainArgs.eval_seed, TrainArgs.eval_seed + CONFIRM_SEED_OFFSET)
 
 ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
 ap.add_argument("--policy", action="append", required=True, help="a policy file or builtin:NAME (repeatable)")
@@ -30,12 +35,12 @@ seeds = [int(s) for s in a.seeds.split(",")]
 labels = a.label or a.policy
 if len(labels) != len(a.policy):
     ap.error(f"--label: {len(labels)} given for {len(a.policy)} --policy")
-commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
 res = {"command": "python scripts/station_draws.py " + " ".join(
     [f"--policy {p}" for p in a.policy] + [f"--label {x!r}" for x in (a.label or [])] + [f"--seeds {a.seeds}"]),
-    "commit": commit, "seeds": seeds, "validation_seeds": list(VALIDATION_SEEDS), "policies": []}
+    "code_version": code_version(), "seeds": seeds, "validation_seeds": list(VALIDATION_SEEDS), "policies": []}
 for spec, label in zip(a.policy, labels):
-    row = {"label": label, "policy": spec, "protocols": {}}
+    sha = hashlib.sha256(resolve_path(spec).read_bytes()).hexdigest()
+    row = {"label": label, "policy": spec, "sha256": sha, "protocols": {}}
     for p in PROTOCOLS:
         per = {str(s): evaluate(p, spec, seed=s)[1]["stay_ratio_mean"] for s in seeds}
         unseen = [v for s, v in per.items() if int(s) not in VALIDATION_SEEDS]

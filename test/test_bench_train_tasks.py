@@ -53,8 +53,8 @@ def test_a_chosen_policy_is_judged_on_the_report_protocol():
 
 
 def test_each_task_bench_runs_the_command_train_all_ships():
-    """The bench's recipe and bar per task are train_all.sh's flags for that policy (--stop-score the bar, or
-    --stop-aims the aims)."""
+    """The bench's recipe and bar per task are train_all.sh's flags for that policy (--stop-score the bar, and
+    --stop-aims where the line has aims)."""
     script = SCRIPT.read_text()
     cmds = {k: v.split() for k, v in re.findall(r'\[([\w-]+)\]="([^"]+)"', script)}
     flag = {"num_fish": "--num-fish", "utd": "--utd", "lr": "--lr", "deploy": "--deploy", "n_step": "--n-step"}
@@ -64,10 +64,8 @@ def test_each_task_bench_runs_the_command_train_all_ships():
         assert float(value("--stop-score")) == run["bar"], task
         if run.get("stop_aims") is None:
             assert "--stop-aims" not in c, task
-        else:  # its stop aims are among the very figures its chosen policies are judged by on unseen seeds
-            assert value("--stop-aims") == run["stop_aims"], task
-            aims = dict((p, float(v)) for p, v in (x.split("=") for x in run["stop_aims"].split(",")))
-            assert aims and all(run["aims"][p] == v for p, v in aims.items()), task
+        else:  # station: its gust aim, the issue's margin in config/protocols.yaml
+            assert value("--stop-aims") == run["stop_aims"] == "gust=0.99", task
         assert int(value("--eval-every")) == run["eval_every"], task
         assert int(value("--threads")) == run["threads"], task  # one torch thread: the other core validates
         # the line changes exactly the recipe's settings (the others are robofish train's defaults, as in the bench)

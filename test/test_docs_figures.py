@@ -157,6 +157,7 @@ NOT_MEASURED = {
                        "0.9×", "1.0×",  # the simulator's goals against the commit before the actuator
                        "3 M"},  # the simulator's moonshot (fish-steps per second at N = 1024)
     "results.md": {"95 %"},  # the success a run must reach, and the confidence level of the intervals
+    "training.md": {"95 %"},  # the confidence level of the bounds --stop-aims judges
     "robustness.md": {"0.1 s", "0.10 m/s",  # a perturbation's size: one control period, a current's speed
                       "30 %",  # the stall-torque-30 row's cut
                       "1.27 N m",  # the weak servo's stall torque as quoted by its maker

@@ -99,11 +99,43 @@ def test_the_trainer_stops_at_its_aims_only_when_both_draws_bounds_reach_them(tm
     """Both draws score 1.00; the second draw's bound 0.97 is below the aim 0.98: no stop. At 0.985 it stops, and
     the summary times the first validation that met the aims."""
     r, rows = _run_with_aims(tmp_path, {7: 0.99, 7 + CONFIRM_SEED_OFFSET: 0.97})
-    assert r["stop_reason"] == "episodes" and "stop_aims" not in r["first_time_to_score_s"]
+    assert r["stop_reason"] == "episodes" and r["first_time_to_stop_s"] == {}
     assert [float(x["a_lower"]) for x in rows] == [0.99] * len(rows)  # eval.csv: the first draw's bound
+    assert float(rows[0]["selected_a_lower"]) == 0.97  # and the lower of both draws', what the rule judged
     r, rows = _run_with_aims(tmp_path, {7: 0.99, 7 + CONFIRM_SEED_OFFSET: 0.985})
     assert r["stop_reason"] == "lower 95 % bounds on both draws a 0.985 >= 0.98" and len(rows) == 1
-    assert r["first_time_to_score_s"]["stop_aims"] == float(rows[0]["wall_s"])
+    assert r["first_time_to_stop_s"] == {"a 0.98": float(rows[0]["wall_s"])}
+    side = json.loads((tmp_path / "run" / "policy.safetensors.json").read_text())["validation"]
+    assert side["selected_lower"] == {"a": 0.985} and side["a_lower"] == 0.99
     with pytest.raises(ValueError, match=r"^--stop-aims 'b=0.9': 'b=0.9' is not an aim; want PROTOCOL=AIM"):
         _run_with_aims(tmp_path / "refused", {7: 0.99, 7 + CONFIRM_SEED_OFFSET: 0.985}, aims="b=0.9")
     assert not (tmp_path / "refused").exists()  # refused before the run folder is made
+
+
+def test_with_aims_only_a_checkpoint_that_becomes_the_best_stops_the_run():
+    """A checkpoint that meets the aims but does not beat the best so far (whose bounds did not meet them) leaves
+    the run going: it would otherwise stop with a policy file that never met them."""
+    from robofish_ros.learning.train import _StopRule
+
+    stop = _StopRule(None, {"a": 0.98})
+    judged = {"score": 0.99, "confirmed": True, "confirm_score": 0.99, "lower": {"a": 0.985}}
+    assert stop.reason({**judged, "kept": False}) is None
+    assert stop.reason({**judged, "kept": True}) == "lower 95 % bounds on both draws a 0.985 >= 0.98"
+    assert _StopRule(0.95).reason({**judged, "kept": False}) is not None  # the score alone as before
+
+
+def test_a_resumed_eval_csv_keeps_its_own_columns_and_an_empty_one_gets_a_header(tmp_path):
+    from robofish_ros.learning.train import _CSV
+
+    old = tmp_path / "eval.csv"
+    old.write_text("wall_s,score\n1.0,0.5\n")  # saved before a column existed
+    log = _CSV(old, ["wall_s", "score", "a_lower"], append=True)
+    log.row({"wall_s": 2.0, "score": 0.6, "a_lower": 0.55})
+    log.close()
+    assert old.read_text() == "wall_s,score\n1.0,0.5\n2.0,0.6\n"
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    log = _CSV(empty, ["wall_s", "score"], append=True)
+    log.row({"wall_s": 2.0, "score": 0.6})
+    log.close()
+    assert empty.read_text() == "wall_s,score\n2.0,0.6\n"

@@ -36,6 +36,9 @@ def test_the_station_validator_states_each_protocols_lower_bound_below_its_mean_
         # between the worst episode and the mean, and within four standard errors of the mean
         sr = np.array([e["stay_ratio"] for e in runner.run(_LinearPolicy(2), protocols.build(p, 2, cfg), cfg).episodes])
         low, mean = out[f"{p}_stay_ratio_lower"], out[f"{p}_stay_ratio_mean"]
+        # each protocol's own column (not the other current's): the report's bootstrap interval of that draw
+        summary = runner.summarize(runner.run(_LinearPolicy(2), protocols.build(p, 2, cfg), cfg), cfg)
+        assert low == summary["stay_ratio_bootstrap_ci"][0]
         assert mean == sr.mean() and sr.std() > 0  # (this draw's episodes differ in both currents)
         assert sr.min() <= low < mean
         assert low >= mean - 4 * sr.std(ddof=1) / np.sqrt(len(sr)) - 1e-12

@@ -28,7 +28,7 @@ from ..core import protocols
 from ..evaluation import runner
 from ..evaluation.evaluate import evaluate
 from ..learning.config import MAX_EPISODES, TD3Config
-from ..learning.train import AIMS_MET, POLICY_FILE, TrainArgs, td3_config
+from ..learning.train import POLICY_FILE, TrainArgs, td3_config
 from .output import Terminated, emit, json_safe, machine, save_json
 from .training import EVAL_EVERY, EVAL_SEED, SB3_NUM_FISH, SB3_UTD, THREADS, THREADS_BATCHED, settings, train
 
@@ -42,7 +42,7 @@ RECIPE = ("num_fish", "utd", "lr", "n_step", "deploy")
 #: constant, 99 % gust; at 0.98 one seed needed more than 3 min: reports/station_probes/stop_score_0.98.json),
 #: and the gust's lower 95 % bootstrap bound at least its aim on both validation draws: the score alone stopped
 #: seed 0 at a policy at 98.6 % in the gust on protocol seed 0 (a draw of 100 episodes moves one policy's figure by
-#: about half a point). The constant current on its bound too left three seeds short of it in 3 min, their policies
+#: up to a point: reports/station_probes/draws.json). The constant current on its bound too left three seeds short of it in 3 min, their policies
 #: at 98.9-99.5 % there (reports/station_probes/stop_aims_constant_and_gust.json; docs/training.md).
 #: Obstacle: 0.99, circle and rectangles each at least 0.98 (the mean of
 #: their shipped bars, 0.95, let a checkpoint pass at 94 % circle validation success that had 7 %
@@ -123,10 +123,10 @@ def ours(minutes: float, target: float | None, seed: int = 0, eval_every: int = 
 
     def one(s):
         t = s["first_time_to_score_s"]
-        if stop_aims is not None:
-            reached = [float(t[AIMS_MET])] if AIMS_MET in t else []
+        if stop_aims is not None:  # a fresh run's one stop rule: its first time met
+            reached = [float(v) for v in s.get("first_time_to_stop_s", {}).values()]
         else:
-            reached = [float(v) for k, v in t.items() if k != AIMS_MET and float(k) >= target]
+            reached = [float(v) for k, v in t.items() if float(k) >= target]
         return {"seed": s.get("seed", seed), "reached": bool(reached), "time_to_target_s": min(reached) if reached else None,
                 "best_score": s["best_validation_score"], "episodes": s["episodes"]}
     if not seeds:
@@ -428,8 +428,8 @@ def task_command(a, task: str) -> int:
                         "eval_seed": TRAIN_EVAL_SEED, "threads": run["threads"], "selection": "confirmed (learning.train.Selection)",
                         "changed": {k: getattr(a, k) for k in RECIPE if getattr(a, k, None) is not None}},
            "ours": []}
-    to = (f"to a confirmed validation score of {bar:g}" if stop_aims is None else
-          f"to its aims on both validation draws (lower 95 % bounds: {stop_aims.replace(',', ', ')})")
+    to = f"to a confirmed validation score of {bar:g}" + (
+        "" if stop_aims is None else f" and its aims on both validation draws (lower 95 % bounds: {stop_aims.replace(',', ', ')})")
     lines = [f"bench train --task {task}: TD3-CPG, train_all.sh's recipe, {to} "
              f"(validation seed {TRAIN_EVAL_SEED}), budget {a.minutes:g} min a run, seeds {', '.join(map(str, seeds))}"]
     budget = 60.0 * a.minutes

@@ -301,7 +301,8 @@ def command(a) -> int:
             raise ValueError(f"--algos {al!r}: choose from {', '.join(ALGOS)}")
     seeds = list(a.seeds)
     axes = parse_sets(a.set, _config.default())
-    train = {"episodes": a.episodes, "minutes": a.minutes, "stop_score": a.stop_score, "num_fish": a.num_fish,
+    train = {"episodes": a.episodes, "minutes": a.minutes, "stop_score": a.stop_score,
+             "stop_aims": getattr(a, "stop_aims", None), "num_fish": a.num_fish,
              "utd": a.utd, "lr": a.lr, "n_step": a.n_step, "eval_every": a.eval_every, "eval_seed": a.eval_seed,
              "train_currents": a.train_currents, "threads": 1}
     out = Path(a.out)

@@ -26,8 +26,8 @@ LOWER_BOUND_TASKS = ("station",)
 
 
 def lower_key(protocol: str) -> str:
-    """The result column of a protocol's stay ratio's lower 95 % bootstrap bound (a draw of 100 episodes can
-    put one policy's mean a point either way, so an aim is judged on this bound: ``--stop-aims``)."""
+    """The result column of a protocol's stay ratio's lower 95 % bootstrap bound (draws of 100 episodes put one
+    policy's mean up to a point apart, so an aim is judged on this bound: ``--stop-aims``)."""
     return f"{protocol}_stay_ratio_lower"
 
 

@@ -229,9 +229,9 @@ class TrainArgs:
     #: ("constant=0.97,gust=0.99"); with stop_score both must hold
     stop_aims: str | None = setting(
         None, "--stop-aims", may_change=True, metavar="PROTOCOL=AIM,...",
-        help="stop once, on both validation draws, each named protocol's lower 95 %% confidence bound reaches its "
-             "aim (station: the stay ratio's bootstrap over the draw's episodes), e.g. constant=0.97,gust=0.99; "
-             "with --stop-score both must hold")
+        help="stop once, on both validation draws (the one with --no-confirm), each named protocol's lower 95 %% "
+             "confidence bound reaches its aim (station: the stay ratio's bootstrap over the draw's episodes), at a "
+             "checkpoint that becomes the best so far, e.g. gust=0.99; with --stop-score both must hold")
     early_stop: bool = setting(True, "--no-early-stop", kind="switch", run=True,
                                help="train without the no-progress early stop")
     #: a training scenario with water (core.scenarios.TRAIN_CURRENTS, config/currents.yaml's train_NAME)

@@ -147,10 +147,12 @@ class _CSV:
 
     def row(self, d: dict) -> None:
         if self.f is None:
-            new = not (self.append and self.path.is_file())
-            if not new:  # a resumed run goes on under the file's own columns (one saved before a column existed)
-                with open(self.path, newline="") as f:
-                    self.fields = next(csv.reader(f), None) or self.fields
+            header = None
+            if self.append and self.path.is_file():  # a resumed run goes on under the file's own columns (one
+                with open(self.path, newline="") as f:  # saved before a column existed keeps its layout)
+                    header = next(csv.reader(f), None)
+            new = not header  # no file, or an empty one: a header first
+            self.fields = header or self.fields
             self.f = open(self.path, "w" if new else "a", newline="")
             self.w = csv.DictWriter(self.f, fieldnames=self.fields, extrasaction="ignore")
             if new:
@@ -303,16 +305,20 @@ def train(a: TrainArgs, cfg: _config.Config | None = None, make_validator=None) 
     if a.algo != "ppo" and _max_transitions(a, cfg) < a.learning_starts:
         lines.append(f"note: {a.episodes} episodes give at most {_max_transitions(a, cfg):,} transitions, fewer than "
                      f"--learning-starts {a.learning_starts:,}: this run will make no gradient updates")
-    if a.stop_aims is not None:  # refused before the run folder is claimed
-        wet = {"currents": True} if a.train_currents is not None else {}
-        parse_aims(a.stop_aims, getattr(make_validator(a.task, a.eval_seed, cfg, **wet), "lower_keys", {}), a.task)
+    validator = make_validator(a.task, a.eval_seed, cfg, **_wet(a))
+    aims = parse_aims(a.stop_aims, getattr(validator, "lower_keys", {}), a.task)  # refused before the folder is claimed
     with rundir.claim(out, "train", force=a.force, resume=a.resume) as rd, _Stop(lambda m: print(m, flush=True)) as stop:
         for ln in lines + rd.notes:
             print(ln, flush=True)
-        summary = _Trainer(a, cfg, make_validator, out, side, stop).run()
+        summary = _Trainer(a, cfg, make_validator, out, side, stop, validator, aims).run()
         summary["start_notes"] = lines + rd.notes
         rd.status = "interrupted" if summary["interrupted"] else "finished"
     return summary
+
+
+def _wet(a: TrainArgs) -> dict:
+    """The validators' keywords: a run trained with currents is validated on target-current too."""
+    return {"currents": True} if a.train_currents is not None else {}
 
 
 class _SeedRun:
@@ -341,16 +347,17 @@ class _SeedRun:
         self.last_log = [time.time(), self.state["env_steps"]]
         self.stop_reason = "episodes"
         self.done = False  # reached its stop score or its episodes (it no longer learns)
-        self.reached = False  # a validation reached --stop-score
+        self.reached = False  # a validation met the stop rule (--stop-score, --stop-aims)
         self.log = self.elog = None
         self.tb = [None, False]  # TensorBoard writer, made at the first scalar
 
-    def open_logs(self, eval_fields: list[str]) -> None:
+    def open_logs(self, eval_fields: list[str], lower_keys: dict | None = None) -> None:
         self.out.mkdir(exist_ok=True)
         self.log = _CSV(self.out / "train.csv", ["wall_s", "env_steps", "episodes", "updates", "return_mean",
                                                  "success_rate", "steps_per_s"], self.a.resume)
         self.elog = _CSV(self.out / "eval.csv", ["wall_s", "env_steps", "episodes", "updates", "score", *eval_fields,
-                                                 "confirm_score", "selected_score"], self.a.resume)
+                                                 "confirm_score", "selected_score"]
+                         + [f"selected_{key}" for key in (lower_keys or {}).values()], self.a.resume)
 
     def scalar(self, key, v, step):
         if not self.tb[1]:
@@ -379,10 +386,6 @@ class _Checkpoint:
         if len(self.runs) == 1:
             self.agent.save_checkpoint(self.path, {"train_state": self.runs[0].state, "train_algo": self.algo})
 
-
-#: the key of ``first_time_to_score_s`` (the summary) for the first validation that met ``--stop-aims``
-#: (with ``--stop-score`` when both are given): the time the stop rule was first satisfied
-AIMS_MET = "stop_aims"
 
 #: the second validation draw's seed is the validation seed plus this (far from the report's seeds 0 and 1)
 CONFIRM_SEED_OFFSET = 1000
@@ -553,7 +556,10 @@ class _Validation:
         st["wall_s"] = time.time() - t.t0
         row = {"wall_s": round(st["wall_s"], 2), "env_steps": snap.env_steps, "episodes": snap.episodes,
                "updates": snap.updates, **ev, "confirm_score": judged["confirm_score"],
-               "selected_score": judged["score"] if judged["confirmed"] else None}
+               "selected_score": judged["score"] if judged["confirmed"] else None,
+               # what --stop-aims judged: per protocol the lower of the two draws' bounds
+               **{f"selected_{key}": judged["lower"][p] if judged["confirmed"] else None
+                  for p, key in self.selection.lower_keys.items()}}
         r.elog.row(row)
         for key, v in ev.items():
             r.scalar(f"eval/{key}", v, snap.env_steps)
@@ -563,14 +569,17 @@ class _Validation:
         for thr in thresholds:
             if judged["confirmed"] and judged["score"] >= thr and str(thr) not in st["first_time_to"]:
                 st["first_time_to"][str(thr)] = row["wall_s"]
-        if t.stop_rule.aims and AIMS_MET not in st["first_time_to"] and t.stop_rule.reason(judged) is not None:
-            st["first_time_to"][AIMS_MET] = row["wall_s"]  # the stop rule's whole condition, --stop-aims with it
-        if (judged["score"], -judged["tiebreak"]) > (st["best_score"], -st.get("best_tiebreak", math.inf)):
+        judged["kept"] = (judged["score"], -judged["tiebreak"]) > (st["best_score"], -st.get("best_tiebreak", math.inf))
+        if t.stop_rule.aims and t.stop_rule.reason(judged) is not None:  # the whole rule, --stop-aims with it
+            st.setdefault("first_time_to_stop", {}).setdefault(t.stop_rule.key, row["wall_s"])
+        if judged["kept"]:
             st["best_score"], st["best_tiebreak"] = judged["score"], judged["tiebreak"]
             validation = {"seed": a.eval_seed, **ev, "episodes": snap.episodes, "wall_s": row["wall_s"]}
             if judged["confirm_score"] is not None:
                 validation.update(confirm_seed=a.eval_seed + CONFIRM_SEED_OFFSET, confirm_score=judged["confirm_score"],
                                   selected_score=judged["score"])
+                if judged["lower"]:
+                    validation["selected_lower"] = judged["lower"]
             if t.K == 1:  # a one-seed agent's last file and checkpoint carry it too
                 agent.meta["validation"] = validation
             io.save(r.out / POLICY_FILE, snap.state, {**agent.sidecar(k), "validation": validation})
@@ -606,19 +615,26 @@ def parse_aims(text: str | None, lower_keys: dict, task: str = "") -> dict[str, 
 
 class _StopRule:
     """A seed stops learning once a judged validation reaches ``--stop-score`` and meets every aim of
-    ``--stop-aims`` (each protocol's lower confidence bound at least its aim, on both draws); an unconfirmed
-    validation never stops a seed, and neither flag given never does."""
+    ``--stop-aims`` (each protocol's lower confidence bound at least its aim, on both draws, or on the one
+    with ``--no-confirm``); an unconfirmed validation never stops a seed, and neither flag given never does.
+    With aims, only a checkpoint that is kept (``judged["kept"]``: it became ``policy.safetensors``) stops
+    the seed, so the policy a run stops with is the one that met them (an earlier best that did not meet
+    them is not what it ends with)."""
 
     def __init__(self, score: float | None, aims: dict[str, float] | None = None):
         self.score, self.aims = score, dict(aims or {})
+        #: the rule in words, the key of the summary's ``first_time_to_stop_s`` (a resumed run with other aims
+        #: times its own)
+        self.key = ", ".join(([f"score {score:g}"] if score is not None else [])
+                             + [f"{p} {aim:g}" for p, aim in self.aims.items()])
 
     def reason(self, judged: dict) -> str | None:
-        """``judged``: a validation as the selection rule judged it (:class:`Selection`)."""
+        """``judged``: a validation as the selection rule judged it (:class:`Selection`), with ``kept``."""
         if not judged["confirmed"] or (self.score is None and not self.aims):
             return None
         if self.score is not None and judged["score"] < self.score:
             return None
-        if any(judged["lower"][p] < aim for p, aim in self.aims.items()):
+        if self.aims and (not judged.get("kept", True) or any(judged["lower"][p] < aim for p, aim in self.aims.items())):
             return None
         confirmed = judged["confirm_score"] is not None
         parts = []
@@ -638,7 +654,10 @@ class _Trainer:
     and stops the seed at its episodes; the run stops when every seed is done, on a signal, or at
     ``--minutes``."""
 
-    def __init__(self, a: TrainArgs, cfg, make_validator, out: Path, side: dict | None, stop: _Stop):
+    def __init__(self, a: TrainArgs, cfg, make_validator, out: Path, side: dict | None, stop: _Stop, validator,
+                 aims: dict[str, float]):
+        """``validator``: the first draw's (``make_validator(task, eval_seed, cfg)``); ``aims``: ``--stop-aims`` read
+        against it (:func:`parse_aims`)."""
         torch.set_num_threads(max(1, a.threads))  # small nets: one thread is fastest (see README)
         self.a, self.out, self.stop = a, out, stop
         self.seeds = list(a.seeds) if a.seeds else [a.seed]
@@ -650,15 +669,14 @@ class _Trainer:
         self.agent = self._agent(cfg, side)
         self.runs = [_SeedRun(a, s, out if K == 1 else out / f"seed-{s}", a.num_fish,
                               side["train_state"] if a.resume else None) for s in self.seeds]
-        # trained in currents: validated on target-current too
-        wet = {"currents": True} if a.train_currents is not None else {}
+        wet = _wet(a)
         second = make_validator(a.task, a.eval_seed + CONFIRM_SEED_OFFSET, cfg, **wet) if a.confirm else None
-        validator = make_validator(a.task, a.eval_seed, cfg, **wet)
-        self.validation = _Validation(self, validator, Selection(second, getattr(validator, "lower_keys", {})),
+        lower_keys = getattr(validator, "lower_keys", {})
+        self.validation = _Validation(self, validator, Selection(second, lower_keys),
                                       background=self._background(make_validator, cfg, wet))
-        self.stop_rule = _StopRule(a.stop_score, parse_aims(a.stop_aims, getattr(validator, "lower_keys", {}), a.task))
+        self.stop_rule = _StopRule(a.stop_score, aims)
         for r in self.runs:
-            r.open_logs(self.validation.validator.fields)
+            r.open_logs(validator.fields, lower_keys)
         self.t_session = time.time()
         self.t0 = self.t_session - self.runs[0].state["wall_s"]
         self.checkpoint = _Checkpoint(self.agent, self.runs, self.ckpt, a.algo, self.t0)
@@ -758,7 +776,7 @@ class _Trainer:
         return self._keep_going()
 
     def judged(self, r: _SeedRun, judged: dict) -> bool:
-        """A recorded validation of seed r: stop the seed if it reached ``--stop-score`` (True then); the
+        """A recorded validation of seed r: stop the seed if it met the stop rule (:class:`_StopRule`; True then); the
         checkpoints queued after it are not needed then (one-seed runs: they are all its)."""
         reason = self.stop_rule.reason(judged)
         if reason is None or r.reached:
@@ -891,7 +909,8 @@ def _seed_summary(a: TrainArgs, r: _SeedRun, agent, n0_updates: int, t0: float, 
             "episodes_this_run": st["episodes"] - r.n0_episodes, "env_steps": st["env_steps"],
             "updates": agent.n_updates, "updates_this_run": agent.n_updates - n0_updates,
             "wall_s": round(time.time() - t0, 1), "best_validation_score": st["best_score"],
-            "first_time_to_score_s": st["first_time_to"], "stop_reason": r.stop_reason, "interrupted": interrupted,
+            "first_time_to_score_s": st["first_time_to"], "first_time_to_stop_s": st.get("first_time_to_stop", {}),
+            "stop_reason": r.stop_reason, "interrupted": interrupted,
             "policy": str(policy) if policy.is_file() else None, "last": str(last) if last.is_file() else None,
             "checkpoint": str(ckpt) if ckpt is not None and ckpt.is_file() else None, "notes": notes}
 
