@@ -164,3 +164,18 @@ def test_the_target_bench_validates_as_robofish_train_does(tmp_path, monkeypatch
     assert (seen[0]["background"], seen[0]["threads"]) == (background, 1 if background else THREADS)
     assert (r["settings"]["validation"], r["settings"]["threads"]) == (
         "background" if background else "in the training process", 1 if background else THREADS)
+
+
+def test_a_task_bench_with_stop_aims_times_the_stop_rule_not_the_score(monkeypatch):
+    """A seed that reached the score bar at 5 s and the whole rule (bar and aims) at 9 s reached at 9 s."""
+    from robofish_ros.apps import bench_train
+
+    def fake_train(a):
+        assert (a.stop_score, a.stop_aims) == (0.975, "gust=0.99")
+        return {"first_time_to_score_s": {"0.975": 5.0}, "first_time_to_stop_s": {"score 0.975, gust 0.99": 9.0},
+                "best_validation_score": 0.99, "episodes": 10, "wall_s": 9.5, "updates": 1, "stop_reason": "x"}
+    monkeypatch.setattr(bench_train, "train", fake_train)
+    r = bench_train.ours(0.1, 0.975, 0, task="station", stop_aims="gust=0.99")
+    assert (r["reached"], r["time_to_target_s"]) == (True, 9.0)
+    monkeypatch.setattr(bench_train, "train", lambda a: {**fake_train(a), "first_time_to_stop_s": {}})
+    assert bench_train.ours(0.1, 0.975, 0, task="station", stop_aims="gust=0.99")["reached"] is False

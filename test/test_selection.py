@@ -139,3 +139,43 @@ def test_a_resumed_eval_csv_keeps_its_own_columns_and_an_empty_one_gets_a_header
     log.row({"wall_s": 2.0, "score": 0.6})
     log.close()
     assert empty.read_text() == "wall_s,score\n2.0,0.6\n"
+
+
+def test_a_resumed_run_keeps_its_aims_and_the_first_time_it_met_them(tmp_path):
+    """--resume without --stop-aims goes on with the saved aims; a run that goes on past its stop keeps the time it
+    first met them (a later checkpoint that meets them again does not move it)."""
+    from robofish_ros.learning.train import resume_args
+
+    bounds = {7: 0.99, 7 + CONFIRM_SEED_OFFSET: 0.985}
+    r, _ = _run_with_aims(tmp_path, bounds)
+    first = r["first_time_to_stop_s"]["a 0.98"]
+    out = tmp_path / "run"
+    given = ("out", "resume", "episodes", "stop_score")
+    resumed, _, _ = resume_args(TrainArgs(out=str(out), resume=True, episodes=16, stop_score=None, given=given), out)
+    assert resumed.stop_aims == "a=0.98"
+
+    class Improving(_BoundedDraw):  # each checkpoint a little closer than the last: each is kept, and meets the aims
+        def __call__(self, policy):
+            return {**super().__call__(policy), "tiebreak": 10.0 - self.calls}
+
+    def make_validator(task, seed, cfg):
+        return Improving(bounds, seed)
+    r2 = train(resumed, make_validator=make_validator)
+    assert r2["episodes"] > r["episodes"] and r2["stop_reason"].startswith("lower 95 % bounds")
+    assert r2["first_time_to_stop_s"] == {"a 0.98": first}
+
+
+def test_an_unconfirmed_checkpoint_has_no_selected_bound_in_eval_csv(tmp_path):
+    """Below the best so far the second draw is skipped: the row states the first draw's bound, no judged one."""
+    class Falling(_BoundedDraw):
+        def __call__(self, policy):
+            return {**super().__call__(policy), "score": 1.0 - 0.1 * self.calls}
+
+    def make_validator(task, seed, cfg):
+        return Falling({7: 0.99, 7 + CONFIRM_SEED_OFFSET: 0.97}, seed)
+    out = tmp_path / "run"
+    train(TrainArgs(task="target", algo="td3", out=str(out), episodes=8, num_fish=4, learning_starts=10**6,
+                    eval_every=4, eval_seed=7, stop_aims="a=0.98", progress=False, force=True), make_validator=make_validator)
+    with open(out / "eval.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [x["selected_a_lower"] for x in rows] == ["0.97", ""] and [x["a_lower"] for x in rows] == ["0.99", "0.99"]
