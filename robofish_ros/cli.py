@@ -261,6 +261,9 @@ def _sweep(sub) -> None:
     sw.add_argument("--episodes", type=_TRAIN["episodes"], default=1000, help="episodes per run (per seed)")
     sw.add_argument("--minutes", type=_TRAIN["minutes"], help="wall-time budget of each run")
     sw.add_argument("--stop-score", type=_TRAIN["stop_score"], help="a run stops once its validation score reaches this")
+    sw.add_argument("--foreground-validation", action="store_true",
+                    help="each run validates in its own process (default: in a second process, as robofish train; "
+                         "runs beside others (--workers, Ray) always validate in their own)")
     sw.add_argument("--stop-aims", metavar="PROTOCOL=AIM,...",
                     help="a run stops once each protocol's lower 95 %% bound reaches its aim (robofish train --stop-aims; "
                          "station runs)")

@@ -9,7 +9,8 @@ import pytest
 
 from robofish_ros.cli import main
 
-TINY = ["--episodes", "4", "--num-fish", "2", "--eval-every", "2"]
+# (runs this small validate in their own process: a second one each would cost more than it saves)
+TINY = ["--episodes", "4", "--num-fish", "2", "--eval-every", "2", "--foreground-validation"]
 
 
 def _run(capsys, *argv):
@@ -37,6 +38,7 @@ def test_a_local_sweep_runs_the_grid_in_its_own_folders_and_writes_one_table(tmp
     for r in rows:  # every row is that run's own summary
         summ = json.loads((out / f"run-target-{r['algo']}-{r['tag']}-s{r['seed']}" / "summary.json").read_text())
         assert int(r["episodes"]) == summ["episodes"] >= 4 and float(r["best_score"]) == summ["best_validation_score"]
+        assert r["algo"] == "ppo" or summ["validation"] == "in the training process"  # --foreground-validation reached it
     # the override reached the run: its policy's sidecar records the config it was trained on
     from robofish_ros.core import config
     from robofish_ros.learning.train import cfg_hash

@@ -304,7 +304,8 @@ def command(a) -> int:
     train = {"episodes": a.episodes, "minutes": a.minutes, "stop_score": a.stop_score,
              "stop_aims": getattr(a, "stop_aims", None), "num_fish": a.num_fish,
              "utd": a.utd, "lr": a.lr, "n_step": a.n_step, "eval_every": a.eval_every, "eval_seed": a.eval_seed,
-             "train_currents": a.train_currents, "threads": 1}
+             "train_currents": a.train_currents, "threads": 1,
+             "background_validation": not getattr(a, "foreground_validation", False)}
     out = Path(a.out)
     jobs = grid(tasks, algos, seeds, axes, a.batch_seeds, out, train)
     lines = [f"sweep: {len(jobs)} job(s) ({len(tasks)} task(s) x {len(algos)} learner(s) x "
