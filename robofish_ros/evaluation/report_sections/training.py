@@ -74,11 +74,13 @@ def _task_training_times(files: list[dict]) -> list[str]:
                f"{st.get('jobs', 1)} --minutes {f['minutes_budget']:g}` on {f.get('machine', 'this machine')}: "
                f"{st['num_fish']} fish, {st['utd']:g} updates per transition, learning rate {st['lr']:g}, "
                f"{st['n_step']}-step returns, the {st['deploy']} actor, validated every {st['eval_every']} "
-               f"episodes (seed {st['eval_seed']}) until the selection rule's confirmed score reaches {f['bar']:g}; "
+               f"episodes (seed {st['eval_seed']}) until the selection rule's confirmed score reaches {f['bar']:g}"
+               + (f" and, on both validation draws, each stop aim's lower 95 % bound reaches its aim (`--stop-aims "
+                  f"{f['stop_aims']}`)" if f.get("stop_aims") else "") + "; "
                + ("one run at a time, each validating in a second process while it trains (the machine's other "
                   "core; the CPU column counts both processes)." if st.get("validation") == "background" else
                   f"{_count(st.get('jobs', 1), 'run')} at a time, one core each."), "",
-               _table(["seed", "time to the bar", "episodes", "CPU"]
+               _table(["seed", "time to the bar" + (" and aims" if f.get("stop_aims") else ""), "episodes", "CPU"]
                       + [f"{p}, {figure.replace('_mean', '').replace('_', ' ')} (protocol seed {f['protocol_seed']})"
                          for p in judged] + ["1-minute load before → after"], rows), "",
                f"Median {f['median_s']:.0f} s, slowest {f['slowest_s']:.0f} s"
