@@ -391,6 +391,13 @@ def test_a_task_bench_shows_each_chosen_policy_on_the_report_protocols_against_t
     assert row(st, "0") == "| 0 | 150 s | 1,500 | 300 s | 99.1 % | 98.6 % | 2.0 → 2.1 |"
     assert row(st, "1") == "| 1 | 170 s | 1,600 | 301 s | 97.9 % | – | 2.0 → 3.1 |"
     assert "The lowest over the seeds: constant 97.9 % (aim 97 %), gust 98.6 % (aim 99 %): **not** every aim met." in st
+    assert "--stop-aims" not in st
+    # a line that stops at its aims too says so, and its times are to the bar and the aims
+    f.update(stop_aims="gust=0.99")
+    st = section(render(R), "Training time — station")
+    assert "until the selection rule's confirmed score reaches 0.99 and, on both validation draws, each stop aim's " \
+           "lower 95 % bound reaches its aim (`--stop-aims gust=0.99`); two runs at a time" in st
+    assert "| seed | time to the bar and aims | episodes |" in st
 
 
 def test_the_committed_report_is_what_its_results_file_renders(tmp_path):
