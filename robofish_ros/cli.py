@@ -422,6 +422,8 @@ def _bench_train(bsub) -> None:
                     help="--task obstacle|station: run this many seeds at once, one process (one core) each "
                     f"(1 to {os.cpu_count() or 1}; default 1: one after another)")
     bt.add_argument("--profile", action="store_true", help="only time the parts: an update, a step, a validation")
+    bt.add_argument("--no-ring-probe", action="store_true",
+                    help="--task obstacle|station: skip the rclpy ring probe before each seed (the host's speed, ~5 s)")
     bt.add_argument("--sb3", action="store_true", help="also run Stable-Baselines3's TD3 (budget --sb3-minutes)")
     bt.add_argument("--sb3-only", action="store_true", help="run only Stable-Baselines3's TD3 (more seeds of the reference)")
     bt.add_argument("--save", metavar="JSON", type=_out_file("--save", (".json",)),

@@ -20,7 +20,7 @@ def test_bench_train_obstacle_runs_and_states_what_it_measured(tmp_path):
     """A tiny budget (3 s, before the first periodic validation): the bar is not reached, and the run
     still reports its wall and CPU time, the load, its episodes and the final validation's score."""
     out = tmp_path / "bench.json"
-    assert main(["bench", "train", "--task", "obstacle", "--minutes", "0.05", "--seeds", "0", "--no-progress",
+    assert main(["bench", "train", "--task", "obstacle", "--minutes", "0.05", "--seeds", "0", "--no-progress", "--no-ring-probe",
                  "--save", str(out)]) == 0
     r = json.loads(out.read_text())
     assert (r["task"], r["bar"], r["seeds"], r["minutes_budget"]) == ("obstacle", TASK_RUNS["obstacle"]["bar"], [0], 0.05)
@@ -78,7 +78,7 @@ def test_each_task_bench_runs_the_command_train_all_ships():
 def test_bench_train_task_runs_seeds_side_by_side(tmp_path):
     """--jobs 2: both seeds run (each in its own process, one thread each), reported in seed order."""
     out = tmp_path / "bench.json"
-    assert main(["bench", "train", "--task", "station", "--minutes", "0.05", "--seeds", "3,1", "--jobs", "2",
+    assert main(["bench", "train", "--task", "station", "--minutes", "0.05", "--seeds", "3,1", "--jobs", "2", "--no-ring-probe",
                  "--no-progress", "--save", str(out)]) == 0
     r = json.loads(out.read_text())
     assert [run["seed"] for run in r["ours"]] == [3, 1] and r["settings"]["jobs"] == 2

@@ -447,16 +447,26 @@ def task_command(a, task: str) -> int:
             f"not in {a.minutes:g} min (best {100 * (r['best_score'] if r['best_score'] is not None and math.isfinite(r['best_score']) else 0):.0f} %)"
         on = "  ".join(f"{p} {100 * f[figure]:.1f} %" if figure in f else f"{p} -"
                        for p, f in r.get("protocols", {}).items())
+        ring = r.get("ring_probe_ms_per_lap_of_4")
         lines.append(f"  seed {s}: {got}  ({r['episodes']} episodes, {r['cpu_s']:.0f} s CPU, load "
-                     f"{r['load_1min'][0]:.1f} -> {r['load_1min'][1]:.1f})  chosen policy, protocol seed "
+                     f"{r['load_1min'][0]:.1f} -> {r['load_1min'][1]:.1f}"
+                     + ("" if ring is None else f", ring probe {ring:.2f} ms") + f")  chosen policy, protocol seed "
                      f"{PROTOCOL_SEED}: {on}")
         print(lines[-1], flush=True)
     kw = dict(eval_every=run["eval_every"], recipe=recipe, task=task, background=jobs == 1, threads=run["threads"],
               judge_on=run["protocols"], stop_aims=stop_aims)
+    def ring() -> dict:
+        """The host's speed for ROS messaging just before a run (apps/ring_probe; it swings within an hour)."""
+        if getattr(a, "no_ring_probe", False):
+            return {}
+        from .ring_probe import ring_ms_per_lap
+        return {"ring_probe_ms_per_lap_of_4": ring_ms_per_lap()}
     if jobs == 1:
         for s in seeds:
-            report(s, ours(a.minutes, bar, s, progress=not a.no_progress, **kw))
+            before = ring()
+            report(s, {**ours(a.minutes, bar, s, progress=not a.no_progress, **kw), **before})
     else:
+        res["ring_probe_ms_per_lap_of_4"] = ring().get("ring_probe_ms_per_lap_of_4")  # before all of them
         for s, r in _in_parallel(jobs, [(a.minutes, bar, s) for s in seeds], kw):  # reported as each ends
             report(s, r)
         res["ours"].sort(key=lambda r: seeds.index(r["seed"]))
