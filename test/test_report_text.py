@@ -398,6 +398,12 @@ def test_a_task_bench_shows_each_chosen_policy_on_the_report_protocols_against_t
     assert "until the selection rule's confirmed score reaches 0.99 and, on both validation draws, each stop aim's " \
            "lower 95 % bound reaches its aim (`--stop-aims gust=0.99`); two runs at a time" in st
     assert "| seed | time to the bar and aims | episodes |" in st
+    assert "ring probe" not in st  # a file made before the probe: no column
+    f["ours"][0]["ring_probe_ms_per_lap_of_4"] = 0.714
+    st = section(render(R), "Training time — station")
+    assert "| 1-minute load before → after | ring probe before (per lap of 4 hops) |" in st
+    assert row(st, "0") == "| 0 | 150 s | 1,500 | 300 s | 99.1 % | 98.6 % | 2.0 → 2.1 | 0.71 ms |"
+    assert row(st, "1") == "| 1 | 170 s | 1,600 | 301 s | 97.9 % | – | 2.0 → 3.1 | – |"
 
 
 def test_the_committed_report_is_what_its_results_file_renders(tmp_path):

@@ -48,6 +48,8 @@ def _bench_runs(files: list[dict]) -> tuple[list[dict], list[dict]]:
 
 #: each shipped policy's training command reaches its validation bar within this wall time
 TASK_TRAINING_BAR_S = _BARS.num("protocols.bars.task_training_s")
+#: the hops of the rclpy ring probe beside each task-bench seed (apps/ring_probe: four processes)
+RING_HOPS = 4
 
 
 
@@ -64,10 +66,16 @@ def _task_training_times(files: list[dict]) -> list[str]:
         def on(r, p):
             v = (r.get("protocols") or {}).get(p, {}).get(figure)
             return "–" if v is None else f"{100 * v:.1f} %"
+        ring_key = f"ring_probe_ms_per_lap_of_{RING_HOPS}"
+        rings = any(ring_key in r for r in f["ours"])  # (files before the probe have none)
+
+        def ring(r):
+            v = r.get(ring_key)
+            return [] if not rings else ["–" if v is None else f"{v:.2f} ms"]
         rows = [[r["seed"], f"{r['time_to_target_s']:.0f} s" if r["reached"] else
                  f"not reached in {f['minutes_budget']:g} min (best {100 * (r['best_score'] or 0):.0f} %)",
                  f"{r['episodes']:,}", f"{r['cpu_s']:.0f} s"] + [on(r, p) for p in judged]
-                + [" → ".join(f"{x:.1f}" for x in r["load_1min"])] for r in f["ours"]]
+                + [" → ".join(f"{x:.1f}" for x in r["load_1min"])] + ring(r) for r in f["ours"]]
         met = f["all_reached"] and f["slowest_s"] <= TASK_TRAINING_BAR_S
         md += [f"## Training time — {f['task']}: train_all.sh's command to its validation bar", "",
                f"`robofish bench train --task {f['task']} --seeds {','.join(str(x) for x in f['seeds'])} --jobs "
@@ -82,7 +90,8 @@ def _task_training_times(files: list[dict]) -> list[str]:
                   f"{_count(st.get('jobs', 1), 'run')} at a time, one core each."), "",
                _table(["seed", "time to the bar" + (" and aims" if f.get("stop_aims") else ""), "episodes", "CPU"]
                       + [f"{p}, {figure.replace('_mean', '').replace('_', ' ')} (protocol seed {f['protocol_seed']})"
-                         for p in judged] + ["1-minute load before → after"], rows), "",
+                         for p in judged] + ["1-minute load before → after"]
+                      + ([f"ring probe before (per lap of {RING_HOPS} hops)"] if rings else []), rows), "",
                f"Median {f['median_s']:.0f} s, slowest {f['slowest_s']:.0f} s"
                + ("" if f["all_reached"] else " (a seed that did not reach the bar counts as the budget)")
                + f": the issue's bar of {TASK_TRAINING_BAR_S / 60:g} min for every seed is "
