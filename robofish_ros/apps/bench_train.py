@@ -29,6 +29,7 @@ from ..evaluation import runner
 from ..evaluation.evaluate import evaluate
 from ..learning.config import MAX_EPISODES, TD3Config
 from ..learning.train import POLICY_FILE, TrainArgs, td3_config
+from .ring_probe import RESULT_KEY as RING_KEY
 from .output import Terminated, emit, json_safe, machine, save_json
 from .training import EVAL_EVERY, EVAL_SEED, SB3_NUM_FISH, SB3_UTD, THREADS, THREADS_BATCHED, settings, train
 
@@ -447,7 +448,7 @@ def task_command(a, task: str) -> int:
             f"not in {a.minutes:g} min (best {100 * (r['best_score'] if r['best_score'] is not None and math.isfinite(r['best_score']) else 0):.0f} %)"
         on = "  ".join(f"{p} {100 * f[figure]:.1f} %" if figure in f else f"{p} -"
                        for p, f in r.get("protocols", {}).items())
-        ring = r.get("ring_probe_ms_per_lap_of_4")
+        ring = r.get(RING_KEY)
         lines.append(f"  seed {s}: {got}  ({r['episodes']} episodes, {r['cpu_s']:.0f} s CPU, load "
                      f"{r['load_1min'][0]:.1f} -> {r['load_1min'][1]:.1f}"
                      + ("" if ring is None else f", ring probe {ring:.2f} ms") + f")  chosen policy, protocol seed "
@@ -460,13 +461,13 @@ def task_command(a, task: str) -> int:
         if getattr(a, "no_ring_probe", False):
             return {}
         from .ring_probe import ring_ms_per_lap
-        return {"ring_probe_ms_per_lap_of_4": ring_ms_per_lap()}
+        return {RING_KEY: ring_ms_per_lap()}
     if jobs == 1:
         for s in seeds:
             before = ring()
             report(s, {**ours(a.minutes, bar, s, progress=not a.no_progress, **kw), **before})
     else:
-        res["ring_probe_ms_per_lap_of_4"] = ring().get("ring_probe_ms_per_lap_of_4")  # before all of them
+        res[RING_KEY] = ring().get(RING_KEY)  # before all of them
         for s, r in _in_parallel(jobs, [(a.minutes, bar, s) for s in seeds], kw):  # reported as each ends
             report(s, r)
         res["ours"].sort(key=lambda r: seeds.index(r["seed"]))

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from .foxglove_client import CLIENT_KINDS
+from .ring_probe import RESULT_KEY as RING_KEY
 from .stack import Stack, StackConfig
 
 
@@ -217,7 +218,7 @@ def composed_comparison(episodes: int, pairs: int, fish: int = 1) -> dict:
         profiled = run_once("target", episodes, 0.0, True, work, composed=True, profile=True, tag="-profile")
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    out = {"episodes": episodes, "ring_probe_ms_per_lap_of_4": ring}
+    out = {"episodes": episodes, RING_KEY: ring}
     for key, rs in runs.items():
         rtf = [r["real_time_factor"] for r in rs]
         out[key] = {"real_time_factor": rtf, "mean": sum(rtf) / len(rtf),
@@ -239,7 +240,7 @@ def composed_lines(c: dict) -> list[str]:
     def row(values, fmt=".1f"):
         return "  ".join(format(v, fmt) for v in values)
 
-    ring = [f"{v:.2f}" if v is not None else "-" for v in c["ring_probe_ms_per_lap_of_4"]]
+    ring = [f"{v:.2f}" if v is not None else "-" for v in c[RING_KEY]]
     lines = [f"composed (--composed): lockstep, {c['episodes']} target episodes per run, recorder on, runs alternating "
              "separate / composed:",
              f"  ring probe             {'  '.join(ring)}  ms per lap of 4 hops (the host's speed, before each pair)"]

@@ -19,6 +19,9 @@ import sys
 import time
 
 PAYLOAD = 160  # doubles per message: the size of the graph's stage commands
+PROCS = 4  # the ring's processes (hops a lap) by default
+#: the key a benchmark's JSON gives the figure under (ms per lap of the default ring)
+RESULT_KEY = f"ring_probe_ms_per_lap_of_{PROCS}"
 
 
 def _member(i: int, n: int, laps: int) -> int:
@@ -64,7 +67,7 @@ def _member(i: int, n: int, laps: int) -> int:
     return 0
 
 
-def ring_ms_per_lap(procs: int = 4, laps: int = 2000, timeout: float = 90.0) -> float | None:
+def ring_ms_per_lap(procs: int = PROCS, laps: int = 2000, timeout: float = 90.0) -> float | None:
     """Milliseconds per lap of ``procs`` hops, or None when the ring did not finish within ``timeout``."""
     from ..files.domains import claim_domain
 
