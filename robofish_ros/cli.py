@@ -445,9 +445,10 @@ def _bench_graph(bsub) -> None:
                     help="also measure the lockstep real-time factor with the live view on (foxglove_bridge + one "
                     "WebSocket client, see --foxglove-client) against off, PAIRS runs of each alternating (default 2)")
     bg.add_argument("--composed", type=_count("--composed", 100, lo=0), nargs="?", const=2, default=0, metavar="PAIRS",
-                    help="also measure every node in one process (run_stack.py --composed) against a process each, "
-                    "PAIRS runs of each alternating, the rclpy ring probe before each pair (default 2); with --fish N, "
-                    "the composed process with N fish too")
+                    help="also measure every node in one process (run_stack.py --composed), and that process with "
+                    "the recorder in one of its own (--composed --apart recorder), against a process each: PAIRS "
+                    "rounds of the three alternating, the rclpy ring probe before each round (default 2); with "
+                    "--fish N, the composed process with N fish too")
     bg.add_argument("--foxglove-client", choices=("layout", "all", "both"), default=None,
                     help="what the --foxglove client subscribes to: the topics of config/foxglove_layout.json's "
                     "panels (layout, default: a person watching), every topic (all: the worst case), or a run "

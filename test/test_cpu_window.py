@@ -25,7 +25,7 @@ def test_a_start_heard_late_does_not_shrink_the_cpu_per_period():
     of its periods have run (the old window then missed their CPU but counted them): the window from
     the first wave's end holds episodes 1 and 2, 70 periods, at the node's 2 ms a period exactly."""
     node = Node(2.0)
-    ticks = iter([10.0, 11.5, 14.0])  # the wall clock at the three readings: start, first wave's end, last end
+    ticks = iter([10.0, 11.5, 12.8, 14.0])  # the wall clock at the start and each end heard
     w = CpuWindow(fish=1, total=3, cpu=node.read, clock=lambda: next(ticks))
     node.run(20)
     w.on_event({"event": "start", "episode": 0})
@@ -64,7 +64,7 @@ def test_waves_of_several_fish_are_measured_from_the_first_wave_s_end():
 
 def test_one_wave_is_measured_from_the_first_start_over_every_period():
     node = Node(1.5)
-    ticks = iter([3.0, 4.25])
+    ticks = iter([3.0, 3.9, 4.25])
     w = CpuWindow(fish=2, total=2, cpu=node.read, clock=lambda: next(ticks))
     assert w.ms_per_period(periods=0) == ({}, 0, None)  # nothing heard: nothing measured
     w.on_event({"event": "start", "episode": 0})
@@ -107,3 +107,26 @@ def test_an_end_heard_twice_in_the_first_wave_and_a_last_wave_short_of_fish():
     w.on_event({"event": "end", "episode": 4, "steps": 18})
     per_period, periods, _ = w.ms_per_period(periods=66)
     assert periods == 36 and per_period["policy"] == pytest.approx(2.5)
+
+
+def test_ends_heard_as_a_backlog_start_the_window_anew():
+    """One fish, five episodes of 100 periods and 0.2 s each at 2 ms a period. The listener matches late:
+    episodes 0 to 2 end unheard and come at once from the writer's history after 300 periods; 3 and 4 are
+    heard as they end. The window is episodes 3 and 4 (the old one counted 1 to 4, 400 periods, against
+    the CPU of 200: half the node's CPU a period)."""
+    node = Node(2.0)
+    now = [0.0]
+    w = CpuWindow(fish=1, total=5, cpu=node.read, clock=lambda: now[0])
+    node.run(300)
+    now[0] = 0.6
+    w.on_event({"event": "start", "episode": 0})
+    for episode in range(3):  # the backlog, within a millisecond
+        now[0] += 0.0003
+        w.on_event({"event": "end", "episode": episode, "steps": 100, "wall_s": 0.2, "fish": "/"})
+    for episode in (3, 4):
+        node.run(100)
+        now[0] += 0.2
+        w.on_event({"event": "end", "episode": episode, "steps": 100, "wall_s": 0.2, "fish": "/"})
+    per_period, periods, wall = w.ms_per_period(periods=500)
+    assert periods == 200 and wall == pytest.approx(0.4)
+    assert per_period["policy"] == pytest.approx(2.0)

@@ -6,7 +6,8 @@
 * namespaces and many fish: four stacks in one ROS domain under four namespaces, one of them
   two fish in one world, hear nothing of each other and each gives the in-process numbers;
 * composed: the fourth stack runs every node in one process (--composed): equal to in-process on
-  every protocol, and the same messages on every topic of the loop as the first stack's;
+  every protocol, and the same messages on every topic of the loop as the first stack's; the
+  second runs composed with the recorder in a process of its own (--apart recorder);
 * supervision: a node killed with SIGKILL makes run_stack exit non-zero within 5 s naming it, and
   the bag stays readable;
 * the README's by-hand recipe from config/graph.yaml; run_stack's refusals before any node starts.
@@ -91,12 +92,13 @@ def assert_same(got, want, key):
 KAPPA_POLICY = str(ROOT / "reports" / "seed-policies" / "still-water" / "td3-kappa-s0.safetensors")
 # Four stacks at once in ONE domain, each in a namespace of its own: the first runs the first
 # episode(s) of every protocol after one another; the second the no-CPG baseline (the CPG node as
-# the servo); the third the same target episodes as the first, as two fish in one world; the fourth
+# the servo), composed with the recorder in a process of its own; the third the same target episodes as the first, as two fish in one world; the fourth
 # the first's episodes with every node in one process (--composed).
 MULTI = {"target": 2, "circle": 2, "rect": 2, "constant": 2, "gust": 2, "target-hard": 2,
          "target-current": 2}  # target-hard: its own 22 s limit; target-current: the current source follows each episode
 STACKS = {"multi": ["--namespace", "multi", "--protocol", ",".join(MULTI), "--episodes", "2"],
-          "nocpg": ["--namespace", "nocpg", "--episodes", "1", "--policy", "builtin:td3nocpg-target"],
+          "nocpg": ["--namespace", "nocpg", "--episodes", "1", "--policy", "builtin:td3nocpg-target",
+                    "--composed", "--apart", "recorder"],
           "school": ["--namespace", "school", "--fish", "2", "--episodes", "2"],
           "composed": ["--namespace", "composed", "--composed", "--protocol", ",".join(MULTI), "--episodes", "2"]}
 
@@ -210,6 +212,11 @@ def test_no_cpg_baseline_through_the_servo_equals_inprocess(stacks):
     rc, err, s = stacks["nocpg"]
     assert rc == 0, err[-3000:]
     _check_equivalence(s["bag"], "target", "builtin:td3nocpg-target", 1, s)
+    # composed but the recorder: the recorder's log is its own process's, the composed one holds the rest
+    logs = Path(s["run_folder"]) / "logs"
+    composed = (logs / "composed.log").read_text()
+    assert "episode(s) done" in composed and "[recorder]" not in composed
+    assert "closed bag" in (logs / "recorder.log").read_text()
 
 
 @pytest.mark.slow  # ~15 s; every protocol's equality: the stacks above
@@ -421,7 +428,10 @@ def test_run_stack_refuses_before_any_node_starts(tmp_path, capfd):
              (["--real-time-factor", "5000"], "must be a number in (0, 1000]"),
              (["--fish", "0"], "must be a whole number in [1, 16]"),
              (["--namespace", "9lives"], "must be a ROS namespace"),
-             (["--set", "cpg.lambda_limit"], "NODE.PARAM=VALUE")]
+             (["--set", "cpg.lambda_limit"], "NODE.PARAM=VALUE"),
+             (["--apart", "recorder"], "--apart recorder needs --composed"),
+             (["--composed", "--apart", "policy"], "invalid choice: 'policy'"),
+             (["--composed", "--apart", "foxglove_bridge"], "--apart foxglove_bridge needs --foxglove")]
     # the script as a person runs it, once; the other cases through its main() in this process (the same
     # code path, without paying a Python start-up per case)
     args, words = cases[0]

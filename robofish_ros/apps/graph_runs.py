@@ -33,9 +33,13 @@ class CpuWindow:
     reading taken late at its start cannot count periods whose CPU it missed (the first start the
     supervisor's listener hears may come late: its reader can match the manager's writer late and get
     the start from the writer's history). An end heard twice counts once: a repeat would end the window
-    early and count its periods twice. A run of one wave has no such window: it is measured from the
-    first start heard over every period. The wall seconds between the two readings come with it, so a
-    process's share of a core (CPU per period x periods / wall) shows a reading that went wrong."""
+    early and count its periods twice. Ends heard as a backlog (a fish's end sooner after its previous
+    one than half the episode's own wall time: a listener that matched late gets the writer's history at
+    once, and a lockstep episode of a fast graph lasts a fraction of a second) start the window anew at
+    the reading then, their periods not in it: their CPU was spent before it. A run of one wave has no
+    such window: it is measured from the first start heard over every period. The wall seconds between the
+    two readings come with it, so a process's share of a core (CPU per period x periods / wall) shows a
+    reading that went wrong."""
 
     def __init__(self, fish: int, total: int, cpu, clock=time.monotonic):
         self.fish, self.total, self.cpu, self.clock = fish, total, cpu, clock
@@ -44,6 +48,7 @@ class CpuWindow:
         self.steps_after_first_wave = 0
         self.seen: dict[str, float] = {}  # when each snapshot was read (clock s)
         self.ended: set = set()  # the episodes whose end was heard
+        self.heard: dict = {}  # when each fish's last end was heard (clock s)
 
     def on_event(self, ev: dict) -> None:
         if ev.get("event") == "start" and ev.get("episode") == 0 and self.start is None:
@@ -54,14 +59,19 @@ class CpuWindow:
                 return
             self.ended.add(ev.get("episode"))
             self.ends += 1
-            if self.ends > self.fish:
+            now, previous = self.clock(), self.heard.get(ev.get("fish"))
+            self.heard[ev.get("fish")] = now
+            backlog = previous is not None and now - previous < 0.5 * float(ev.get("wall_s") or 0.0)
+            if self.ends > self.fish and backlog and self.first_wave is not None:
+                self.first_wave, self.seen["first_wave"], self.steps_after_first_wave = self.cpu(), now, 0
+            elif self.ends > self.fish:
                 self.steps_after_first_wave += int(ev["steps"])
             if self.ends == self.fish and self.total > self.fish:
                 self.first_wave = self.cpu()
-                self.seen["first_wave"] = self.clock()
+                self.seen["first_wave"] = now
             if self.ends == self.total:
                 self.last = self.cpu()
-                self.seen["last"] = self.clock()
+                self.seen["last"] = now
 
     def ms_per_period(self, periods: int) -> tuple[dict[str, float], int, float | None]:
         """(ms of CPU per period for each process, the periods the window holds, its wall seconds
@@ -78,16 +88,19 @@ class CpuWindow:
 
 def run_once(protocol: str, episodes: int, rtf: float, record: bool, workdir: Path, fish: int = 1,
              foxglove: bool = False, tag: str = "", foxglove_client: str = "layout", composed: bool = False,
-             profile: bool = False) -> dict:
+             profile: bool = False, apart: tuple[str, ...] = ()) -> dict:
     """One stack of ``fish`` fish, ``episodes`` episodes each (``episodes`` x ``fish`` in all); with
     ``foxglove``, the live view on and one client subscribed to every topic (``foxglove_client``
-    ``all``) or to the shipped layout's (``layout``); ``composed``: every node in one process, and with
-    ``profile`` where its time went (``profile`` in the result: nodes.composed.Profile)."""
-    run = workdir / f"{protocol}-{rtf:g}-{int(record)}-{fish}{f'-foxglove-{foxglove_client}' if foxglove else ''}{'-composed' if composed else ''}{tag}"
+    ``all``) or to the shipped layout's (``layout``); ``composed``: every node in one process (but those of
+    ``apart``, a process each), and with ``profile`` where its time went (``profile`` in the result:
+    nodes.composed.Profile)."""
+    run = workdir / (f"{protocol}-{rtf:g}-{int(record)}-{fish}{f'-foxglove-{foxglove_client}' if foxglove else ''}"
+                     f"{'-composed' if composed else ''}{''.join(f'-{n}-apart' for n in apart)}{tag}")
     total = episodes * fish
     cfg = StackConfig(protocol=protocol, episodes=total, seed=0, bag=run / "bag", real_time_factor=rtf,
                       run_dir=run, record=record, fish=fish, foxglove_port=0 if foxglove else None,
-                      composed=composed, profile=run / "logs" / "profile.json" if composed and profile else None)
+                      composed=composed, profile=run / "logs" / "profile.json" if composed and profile else None,
+                      apart=apart)
     stack = Stack(cfg)
     marks = {}
     window = CpuWindow(fish, total, lambda: _cpu(stack))
@@ -196,22 +209,28 @@ def foxglove_lines(fox: dict, episodes: int) -> list[str]:
     return lines
 
 
+#: the layouts composed_comparison alternates: (composed, the nodes in a process of their own beside it)
+LAYOUTS = {"separate": (False, ()), "composed": (True, ()), "composed_recorder_apart": (True, ("recorder",))}
+LAYOUT_TEXT = {"separate": "separate", "composed": "composed", "composed_recorder_apart": "composed, recorder apart"}
+
+
 def composed_comparison(episodes: int, pairs: int, fish: int = 1) -> dict:
-    """Lockstep, recorder on: ``pairs`` runs of separate processes and of the composed process
-    (every node in one), alternating, each pair with the rclpy ring probe taken just before it (the
-    host's messaging speed in the same minutes); with ``fish`` > 1, the composed process with that
+    """Lockstep, recorder on: ``pairs`` rounds of separate processes, of the composed process (every
+    node in one) and of the composed process with the recorder in a process of its own (``--apart
+    recorder``: on the other core), alternating, each round with the rclpy ring probe taken just before
+    it (the host's messaging speed in the same minutes); with ``fish`` > 1, the composed process with that
     many fish too (fish-seconds per wall second)."""
     from .ring_probe import ring_ms_per_lap
 
     work = Path(tempfile.mkdtemp(prefix="robofish-bench-graph-composed-"))
-    runs: dict[str, list] = {"separate": [], "composed": []}
+    runs: dict[str, list] = {key: [] for key in LAYOUTS}
     ring = []
     school = []
     try:
         for i in range(pairs):
             ring.append(ring_ms_per_lap())
-            for key in runs:
-                runs[key].append(run_once("target", episodes, 0.0, True, work, composed=key == "composed",
+            for key, (composed, apart) in LAYOUTS.items():
+                runs[key].append(run_once("target", episodes, 0.0, True, work, composed=composed, apart=apart,
                                           tag=f"-{i}"))
             if fish > 1:
                 school.append(run_once("target", episodes, 0.0, True, work, fish=fish, composed=True, tag=f"-{i}"))
@@ -229,6 +248,7 @@ def composed_comparison(episodes: int, pairs: int, fish: int = 1) -> dict:
                     "period_latency_ms_p50": [r["period_latency_ms_p50"] for r in rs],
                     "messages_per_s": [r["messages_per_s"] for r in rs]}
     out["ratio_composed_separate"] = out["composed"]["mean"] / out["separate"]["mean"]
+    out["ratio_recorder_apart_composed"] = out["composed_recorder_apart"]["mean"] / out["composed"]["mean"]
     out["profile"] = dict(profiled["profile"], real_time_factor=profiled["real_time_factor"])
     if school:
         out["fish"] = {"fish": fish, "fish_seconds_per_wall_s": [r["real_time_factor"] for r in school],
@@ -241,14 +261,17 @@ def composed_lines(c: dict) -> list[str]:
         return "  ".join(format(v, fmt) for v in values)
 
     ring = [f"{v:.2f}" if v is not None else "-" for v in c[RING_KEY]]
+    keys = [k for k in LAYOUTS if k in c]
     lines = [f"composed (--composed): lockstep, {c['episodes']} target episodes per run, recorder on, runs alternating "
-             "separate / composed:",
-             f"  ring probe             {'  '.join(ring)}  ms per lap of 4 hops (the host's speed, before each pair)"]
-    for key in ("separate", "composed"):
+             + " / ".join(LAYOUT_TEXT[k] for k in keys) + ":",
+             f"  ring probe             {'  '.join(ring)}  ms per lap of 4 hops (the host's speed, before each round)"]
+    for key in keys:
         r = c[key]
-        lines += [f"  {key:<9} real-time factor {row(r['real_time_factor'])}   mean {r['mean']:.1f} x",
-                  f"            CPU per period  {row(r['cpu_ms_per_period'], '.2f')}  ms (all its processes)"]
+        lines += [f"  {LAYOUT_TEXT[key]:<24} real-time factor {row(r['real_time_factor'])}   mean {r['mean']:.1f} x",
+                  f"  {'':<24} CPU per period   {row(r['cpu_ms_per_period'], '.2f')}  ms (all its processes)"]
     lines.append(f"  composed / separate    {c['ratio_composed_separate']:.3f}")
+    if "ratio_recorder_apart_composed" in c:
+        lines.append(f"  recorder apart / composed  {c['ratio_recorder_apart_composed']:.3f}")
     if "fish" in c:
         f = c["fish"]
         lines.append(f"  composed, {f['fish']} fish    {row(f['fish_seconds_per_wall_s'])}  fish-seconds per wall second")

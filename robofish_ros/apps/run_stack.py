@@ -19,7 +19,7 @@ from pathlib import Path
 from ..core.protocols import PROTOCOLS, TASK_OF
 from ..nodes.episode_manager import RANGES
 from .output import emit, json_safe
-from .stack import MAX_FISH, EventListener, Stack, StackConfig
+from .stack import APART_NODES, MAX_FISH, EventListener, Stack, StackConfig
 
 
 def parse(argv):
@@ -65,8 +65,16 @@ def parse(argv):
     ap.add_argument("--composed", action="store_true",
                     help="every node in one process on one executor (faster; the same topics, bag, parameters and "
                          "logs); default: a process each")
+    ap.add_argument("--apart", action="append", default=[], choices=APART_NODES, metavar="NODE",
+                    help="with --composed: run NODE (" + " or ".join(APART_NODES) + ") in a process of its own "
+                    "beside the composed one, on the other core (it only takes from the loop: the recorder so "
+                    "is ~15 %% off the composed process's period); repeatable")
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     a = ap.parse_args(argv)
+    if a.apart and not a.composed:
+        ap.error(f"--apart {a.apart[0]} needs --composed (without it every node has a process of its own)")
+    if "foxglove_bridge" in a.apart and a.foxglove is None:
+        ap.error("--apart foxglove_bridge needs --foxglove")
     if a.plant == "external" and a.real_time_factor not in (None, 1.0):
         ap.error("--plant external runs in wall-clock time: --real-time-factor must be 1 (or left out)")
     if a.foxglove is None and a.foxglove_host != "127.0.0.1":
@@ -207,7 +215,8 @@ def _stack_config(a, tasks: list[str]) -> StackConfig | int:
                        real_time_factor=rtf, idle=a.idle, run_dir=run, stall_timeout=a.stall_timeout,
                        extra_params=extra, namespace=a.namespace, fish=a.fish, direct=direct,
                        foxglove_port=a.foxglove, foxglove_host=a.foxglove_host,
-                       foxglove_publish=tuple(a.foxglove_publish), plant=a.plant, composed=a.composed)
+                       foxglove_publish=tuple(a.foxglove_publish), plant=a.plant, composed=a.composed,
+                       apart=tuple(dict.fromkeys(a.apart)))
 
 
 def _announce(a, cfg: StackConfig, stack: Stack, tasks: list[str]) -> None:
@@ -216,7 +225,7 @@ def _announce(a, cfg: StackConfig, stack: Stack, tasks: list[str]) -> None:
 
     mode = "lockstep" if cfg.real_time_factor == 0 else f"real-time factor {cfg.real_time_factor:g}"
     if a.composed:
-        mode += ", every node in one process"
+        mode += ", every node in one process" + (f" but {', '.join(cfg.apart)} (a process each)" if cfg.apart else "")
     if a.plant == "external":
         mode = "an external fish in wall-clock time (plant_interface; docs/hardware.md)"
     what = "idle (one open-ended episode)" if a.idle else f"protocol {a.protocol} seed {a.seed}, {a.episodes} episode(s)"

@@ -37,6 +37,7 @@ from ..files.domains import DomainClaim, claim_domain, lock_folder
 from ..files.procs import die_with_parent, environ_set
 from ..nodes import ACK_WAIT_S
 from ..nodes import COMPOSED_FAILURE_PREFIX as FAILURE_PREFIX
+from ..nodes import LISTENER_NODES as APART_NODES
 from ..nodes import stepping_nodes
 from ..nodes import VIEWER_NODES
 
@@ -87,6 +88,9 @@ class StackConfig:
     plant: str = "sim"
     #: every node in one process on one executor (nodes.composed) instead of a process each
     composed: bool = False
+    #: with composed: these listeners (of APART_NODES) each in a process of their own beside the composed one,
+    #: off its one core: they never pace the lockstep loop, only take from it (the recorder's work is ~15 %)
+    apart: tuple[str, ...] = ()
     #: with composed: write where the composed process's time went to this JSON file (nodes.composed.Profile)
     profile: Path | None = None
 
@@ -117,6 +121,14 @@ class StackConfig:
 
     def event_topics(self) -> list[str]:
         return [self.lane_namespace(lane).rstrip("/") + "/episode/event" for lane in self.lanes]
+
+    def composed_processes(self) -> tuple[list[tuple[str, str, str]], list[tuple[str, str, str]]]:
+        """With ``composed``: (the nodes of the composed process, those of a process each: ``apart``)."""
+        if bad := sorted(set(self.apart) - set(APART_NODES)):
+            raise ValueError(f"apart {', '.join(bad)}: only {' or '.join(APART_NODES)} may run apart (they never pace "
+                             "the loop)")
+        specs = self.processes()
+        return [s for s in specs if s[1] not in self.apart], [s for s in specs if s[1] in self.apart]
 
     def processes(self) -> list[tuple[str, str, str]]:
         """(key, node, namespace) of every process: the recorder, each fish's stepping nodes, the manager."""
@@ -181,8 +193,8 @@ def params_for(cfg: StackConfig) -> dict:
             goals = [cfg.lane_namespace(lane).rstrip("/") + "/goal_pose" for lane in cfg.lanes]
             prm.update(port=int(cfg.foxglove_port), host=cfg.foxglove_host,
                        client_publish=goals + list(cfg.foxglove_publish))
-            if cfg.composed:  # a niceness is the process's: the viewer's would slow the whole graph down
-                prm["nice"] = 0
+            if cfg.composed and FOXGLOVE_BRIDGE not in cfg.apart:  # a niceness is the process's: the viewer's
+                prm["nice"] = 0  # would slow the whole graph down
         prm.update(cfg.extra_params.get(node, {}))
         p[_fq(ns, node)] = {"ros__parameters": prm}
     return p
@@ -227,15 +239,18 @@ class Stack:
         tmp.write_text(yaml.safe_dump(params_for(self.cfg), sort_keys=False))
         os.replace(tmp, pf)
         if self.cfg.composed:
-            self.spawn_composed(pf)
+            inside, apart = self.cfg.composed_processes()
+            for key, node, namespace in apart:  # the recorder first, as in separate processes
+                self.spawn(key, node, namespace, pf)
+            self.spawn_composed(pf, inside)
         else:
             for key, node, namespace in self.cfg.processes():
                 self.spawn(key, node, namespace, pf)
 
-    def spawn_composed(self, params_file: Path) -> Child:
-        """One process for every node (nodes.composed); its output split into each node's log by logger name."""
+    def spawn_composed(self, params_file: Path, specs: list[tuple[str, str, str]]) -> Child:
+        """One process for the nodes of ``specs`` (nodes.composed); its output split into each node's log by logger
+        name."""
         logs = self.cfg.run_dir / "logs"
-        specs = self.cfg.processes()
         cmd = [sys.executable, "-m", "robofish_ros.nodes.composed", "--params-file", str(params_file)]
         for key, node, namespace in specs:
             cmd += ["--node", f"{key}={node}@{namespace}"]
@@ -267,8 +282,8 @@ class Stack:
         if COMPOSED in self.children:  # its nodes close in that order themselves
             self.stop([COMPOSED], grace=8.0 + ACK_WAIT_S)
             self.log_splitter.join()
-            return
-        self.stop([n for n in self.children if n != "recorder"])
+        if others := [n for n in self.children if n not in (COMPOSED, "recorder")]:
+            self.stop(others)
         if "recorder" in self.children:
             self.stop(["recorder"], grace=8.0)
 

@@ -21,6 +21,9 @@ def stepping_nodes(plant: str = "sim") -> tuple[str, ...]:
     return tuple(PLANT_NODES[plant] if n == PLANT_NODES["sim"] else n for n in STEPPING_NODES)
 # beside the graph on request: the live view (run_stack.py --foxglove)
 VIEWER_NODES = ("foxglove_bridge",)
+# the nodes that only take from the loop, never pace it: they run until asked to stop and never end a run;
+# in a composed stack each may run in a process of its own (run_stack.py --composed --apart NODE)
+LISTENER_NODES = ("recorder", *VIEWER_NODES)
 
 # wall seconds a finished node waits for its readers' acknowledgements: longer than Fast DDS's
 # heartbeat period (3 s), after which a dropped sample is resent (common.GraphNode.wait_until_acknowledged);

@@ -36,6 +36,7 @@ import rclpy
 from rclpy.time import Time
 
 from . import COMPOSED_FAILURE_PREFIX as FAILURE_PREFIX
+from . import LISTENER_NODES
 from . import common
 
 # the class of each node module (the module's main() runs the same class in a process of its own)
@@ -51,7 +52,7 @@ NODE_CLASSES = {
     "foxglove_bridge": "FoxgloveBridge",
 }
 # nodes that run until they are asked to stop (they end with the run, never end it)
-LISTENERS = ("recorder", "foxglove_bridge")
+LISTENERS = LISTENER_NODES
 
 
 def node_class(node: str):
