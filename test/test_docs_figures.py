@@ -143,6 +143,7 @@ NOT_MEASURED = {
     "currents.md": {"0.20 m/s", "0.25 m/s", "30 s"},  # protocol and training-water parameters
     "failures.md": {"0.5 s", "1 s", "2 s", "3 s", "5 s", "10 s", "30 s", "50 ms", "20 s"},  # timeouts and patience; Fast DDS's default lease
     "foxglove.md": {"0.1 s",  # the bridge's reaction to a subscription change (a bound it waits for)
+                    "10 s",  # GOAL_HOLD_S, how long a client's goal waits for the graph's reader
                     "10 %"},  # the bridge's CPU aim
     "graph.md": {"180 s"},  # startup_timeout
     "hardware.md": {"50 Hz", "100 Hz",  # the command rate's default, a servo bus's range, the stand-in's rates

@@ -606,6 +606,68 @@ def test_server_takes_client_messages_on_the_topics_it_offers_and_refuses_the_re
         assert "clientPublish" not in asyncio.run(info())["capabilities"]
 
 
+@pytest.mark.timeout(90)
+def test_a_goal_sent_before_the_graph_reads_it_is_held_until_it_does(tmp_path):
+    """A viewer connects as soon as the bridge listens, so a goal can come while no episode_manager reads
+    goal_pose yet (a stack still coming up: seen in a loaded CI run, the fish never turned). The bridge
+    holds it and sends it once the manager's reader is there and matched; a volatile writer's message
+    sent at once would reach no one. A goal sent after that goes at once."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.executors import SingleThreadedExecutor
+
+    sys.path.insert(0, str(ROOT / "test"))
+    from test_graph import graph_env
+
+    env = graph_env()
+    log = tmp_path / "bridge.log"
+    with open(log, "w") as f:
+        bridge = subprocess.Popen([sys.executable, "-m", "robofish_ros.nodes.foxglove_bridge", "--ros-args",
+                                   "-p", "port:=0", "-p", "nice:=0", "-p", "client_publish:=[/goal_pose]"],
+                                  env=env, stdout=f, stderr=subprocess.STDOUT)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=[], domain_id=int(env["ROS_DOMAIN_ID"]),
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    ex = SingleThreadedExecutor(context=ctx)
+    got = []
+
+    async def spin_until(cond, timeout, what):
+        end = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > end:
+                raise AssertionError(f"{what}: not within {timeout} s")
+            ex.spin_once(timeout_sec=0.02)
+            await asyncio.sleep(0.02)
+
+    async def scenario(url):
+        async with connect(url) as ws:
+            await _advertise(ws, [{"id": 7, "topic": "/goal_pose", "encoding": "cdr",
+                                   "schemaName": "geometry_msgs/msg/PoseStamped"}])
+            await asyncio.sleep(0.3)
+            await _client_message(ws, 7, _goal_cdr(1.0, -2.5))
+            await _until(lambda: "held until the graph's episode_manager reads it" in log.read_text(), 10, "the hold")
+            await asyncio.sleep(1.0)  # still held: no manager yet
+            manager = rclpy.create_node("episode_manager", context=ctx)  # its reader as the graph's: default QoS
+            manager.create_subscription(PoseStamped, "/goal_pose", lambda m: got.append(m.pose.position.x), 10)
+            ex.add_node(manager)
+            await spin_until(lambda: got, 15, "the held goal at the manager")
+            await _client_message(ws, 7, _goal_cdr(2.0, 0.5))
+            await spin_until(lambda: len(got) == 2, 10, "the next goal")
+
+    try:
+        asyncio.run(scenario(_served_url(log, bridge, 30)))
+        bridge.send_signal(signal.SIGINT)
+        assert bridge.wait(timeout=20) == 0, log.read_text()[-2000:]
+    finally:
+        if bridge.poll() is None:
+            bridge.kill()
+            bridge.wait()
+        ex.shutdown()
+        rclpy.try_shutdown(context=ctx)
+    assert got == [1.0, 2.0]
+    assert "with no episode_manager reading it" not in log.read_text()
+
+
 @pytest.mark.timeout(180)
 def test_a_goal_published_from_foxglove_steers_the_fish(tmp_path):
     """run_stack.py --idle --foxglove: the 3D panel's "Publish pose" (a PoseStamped in world, CDR, on

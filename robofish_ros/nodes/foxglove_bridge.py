@@ -38,6 +38,10 @@ channel on one of them, in ``cdr`` with that type, is published into the graph a
 writer (reliable, volatile, depth 10: RViz's and foxglove_bridge's) once its message decodes as the
 type; every other channel is refused with a status message to the client. run_stack.py --foxglove
 offers each fish's goal_pose (the 3D panel's "Publish pose" tool, preset in the shipped layout).
+A goal is held until the graph's ``episode_manager`` reads that goal_pose and this writer has matched
+every reader of it (at most ``GOAL_HOLD_S``; then it goes, with a warning): a volatile writer's message
+reaches only the readers matched when it is sent, and a client can send before the graph is up (a
+viewer connects as soon as the bridge listens), so a goal would otherwise be lost at start-up.
 
 Bound to 127.0.0.1 unless ``host`` says otherwise. A port that cannot be bound is one error line and
 exit code 2. ``port:=0`` takes any free port; the log line ``serving on ws://HOST:PORT`` names it.
@@ -49,11 +53,14 @@ import os
 import queue
 import struct
 import sys
+import time
+from collections import deque
 from functools import partial
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 
 from robofish_ros.bag.foxglove_server import DEFAULT_HOST, DEFAULT_PORT, FoxgloveServer, LiveViewError
 from robofish_ros.bag.tf import ODOM_TYPE, TF_TOPIC, TF_TYPE, tf_from_odometry
@@ -65,6 +72,8 @@ DEFAULT_NICE = 10  # a viewer yields the CPU to the loop (CFS: a nice-10 process
 
 
 GOAL_TYPE = "geometry_msgs/msg/PoseStamped"
+GOAL_READER = "episode_manager"  # the graph's reader of every goal_pose (nodes/episode_manager.py)
+GOAL_HOLD_S = 10.0  # wall seconds a client's goal waits for it at most (a graph comes up in a few)
 
 
 def client_topics(entries) -> dict[str, str]:
@@ -132,6 +141,7 @@ class FoxgloveBridge(Node):
             return
         self._client_pubs: dict[str, object] = {}
         self._client_messages: queue.SimpleQueue = queue.SimpleQueue()  # (topic, data) from foxglove-sdk
+        self._held: deque = deque()  # (topic, data, since) decoded, to publish in order once read (GOAL_READER)
         self._watchers: dict[str, int] = {}  # channel -> clients subscribed to it (not _clients: Node has that)
         self._discovery = TopicDiscovery(self)
         self._tf_sources: set[str] = set()
@@ -265,6 +275,33 @@ class FoxgloveBridge(Node):
             if topic not in self._client_pubs:
                 self._client_pubs[topic] = self.create_publisher(cls, topic, 10)  # default QoS, as RViz
                 self.get_logger().info(f"a client publishes on {topic} ({msgtype})")
+            self._held.append((topic, data, time.monotonic()))
+        self._release_held()
+
+    def _unread(self, topic: str) -> bool:
+        """A goal_pose that the graph's GOAL_READER does not read yet, or whose readers this writer has not all
+        matched (discovered is not yet matched: a message now would miss them). A transient-local reader (a
+        recorder's or this bridge's, of the manager's latched goals) never matches this volatile writer."""
+        if topic.rpartition("/")[2] != "goal_pose":
+            return False
+        readers = [r for r in self.get_subscriptions_info_by_topic(topic)
+                   if r.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL]
+        return (not any(r.node_name == GOAL_READER for r in readers)
+                or self._client_pubs[topic].get_subscription_count() < len(readers))
+
+    def _release_held(self) -> None:
+        """The held messages in order, each once its topic is read (or after GOAL_HOLD_S, with a warning)."""
+        while self._held:
+            topic, data, since = self._held[0]
+            if self._unread(topic):
+                waited = time.monotonic() - since
+                if waited < GOAL_HOLD_S:
+                    self.get_logger().info(f"a client's goal on {topic} held until the graph's {GOAL_READER} reads "
+                                           f"it (at most {GOAL_HOLD_S:g} s)", once=True)
+                    return
+                self.get_logger().warning(f"a client's goal on {topic} sent after {waited:.0f} s with no "
+                                          f"{GOAL_READER} reading it: it reaches only the readers there are")
+            self._held.popleft()
             self._client_pubs[topic].publish(data)
 
     def poll(self):
@@ -272,7 +309,9 @@ class FoxgloveBridge(Node):
             self._serve_requests()
         if not self._client_messages.empty():
             self._publish_client_messages()
-        return None
+        elif self._held:
+            self._release_held()
+        return 0.05 if self._held else None
 
     def close(self) -> None:
         if self.server is None:
