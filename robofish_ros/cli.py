@@ -12,7 +12,7 @@
     robofish bench sim [--envs 1024] [--seconds 5]
     robofish bench pendulum --algo {td3,ppo} [--steps N] [--save JSON]
     robofish bench train [--seeds 0-4] [--batched] [--minutes 6] [--sb3 | --sb3-only] [--save JSON]
-    robofish bench graph [--episodes 10] [--rt-episodes 1] [--fish N] [--composed [PAIRS]] [--save JSON]
+    robofish bench graph [--episodes 10] [--rt-episodes 1] [--fish N] [--composed [ROUNDS]] [--save JSON]
     robofish bench soak [--episodes 200] [--save JSON]
     robofish bench plant [--latency-ms 30] [--jitter-ms 10] [--loss 0.05] [--blackout-s B] [--episodes 5]
     robofish bag-eval BAG [--out DIR] [--list] [--plot PNG]
@@ -444,9 +444,9 @@ def _bench_graph(bsub) -> None:
     bg.add_argument("--foxglove", type=_count("--foxglove", 100, lo=0), nargs="?", const=2, default=0, metavar="PAIRS",
                     help="also measure the lockstep real-time factor with the live view on (foxglove_bridge + one "
                     "WebSocket client, see --foxglove-client) against off, PAIRS runs of each alternating (default 2)")
-    bg.add_argument("--composed", type=_count("--composed", 100, lo=0), nargs="?", const=2, default=0, metavar="PAIRS",
+    bg.add_argument("--composed", type=_count("--composed", 100, lo=0), nargs="?", const=2, default=0, metavar="ROUNDS",
                     help="also measure every node in one process (run_stack.py --composed), and that process with "
-                    "the recorder in one of its own (--composed --apart recorder), against a process each: PAIRS "
+                    "the recorder in one of its own (--composed --apart recorder), against a process each: ROUNDS "
                     "rounds of the three alternating, the rclpy ring probe before each round (default 2); with "
                     "--fish N, the composed process with N fish too")
     bg.add_argument("--foxglove-client", choices=("layout", "all", "both"), default=None,

@@ -32,6 +32,24 @@ def test_every_node_the_supervisor_starts_has_its_class():
         assert cls.__module__ == f"robofish_ros.nodes.{node}"
 
 
+def test_only_listeners_run_apart_and_only_beside_a_composed_process():
+    """StackConfig.apart: the recorder (and the bridge, with a live view) in a process each, the rest in the
+    composed one, the recorder first; anything else refused naming the node and what may run apart."""
+    from robofish_ros.apps.stack import StackConfig
+
+    inside, apart = StackConfig(composed=True, apart=("recorder",)).composed_processes()
+    assert apart == [("recorder", "recorder", "/")]
+    assert [s[1] for s in inside] == ["fish_dynamics", "cpg", "current_source", "range_sensor", "policy",
+                                      "episode_manager"]
+    assert StackConfig(composed=True, foxglove_port=0, apart=("foxglove_bridge",)).composed_processes()[1] == [
+        ("foxglove_bridge", "foxglove_bridge", "/")]
+    for kwargs, words in [({"composed": True, "apart": ("policy",)}, "apart policy: only recorder or foxglove_bridge"),
+                          ({"apart": ("recorder",)}, "apart recorder: needs composed"),
+                          ({"composed": True, "apart": ("foxglove_bridge",)}, "needs foxglove_port")]:
+        with pytest.raises(ValueError, match=words):
+            StackConfig(**kwargs)
+
+
 @pytest.mark.parametrize("text", ["cpg", "cpg=cpg", "cpg=cpg@tank", "=cpg@/", "cpg=nonode@/"])
 def test_a_node_spec_out_of_shape_is_refused(text):
     import argparse

@@ -110,23 +110,28 @@ def test_an_end_heard_twice_in_the_first_wave_and_a_last_wave_short_of_fish():
 
 
 def test_ends_heard_as_a_backlog_start_the_window_anew():
-    """One fish, five episodes of 100 periods and 0.2 s each at 2 ms a period. The listener matches late:
-    episodes 0 to 2 end unheard and come at once from the writer's history after 300 periods; 3 and 4 are
-    heard as they end. The window is episodes 3 and 4 (the old one counted 1 to 4, 400 periods, against
-    the CPU of 200: half the node's CPU a period)."""
+    """One fish, six episodes of 100 periods and 0.2 s each at 2 ms a period. The listener matches late,
+    during episode 3: episodes 0 to 2 end unheard and come at once from the writer's history after 340
+    periods; 3 to 5 are heard as they end. The window opens at episode 3's end (episode 3 began before
+    the backlog's reading) and holds episodes 4 and 5 (the old one counted 1 to 5, 500 periods, against
+    the CPU of 260)."""
     node = Node(2.0)
     now = [0.0]
-    w = CpuWindow(fish=1, total=5, cpu=node.read, clock=lambda: now[0])
-    node.run(300)
-    now[0] = 0.6
+    w = CpuWindow(fish=1, total=6, cpu=node.read, clock=lambda: now[0])
+    node.run(340)
+    now[0] = 0.68
     w.on_event({"event": "start", "episode": 0})
     for episode in range(3):  # the backlog, within a millisecond
         now[0] += 0.0003
         w.on_event({"event": "end", "episode": episode, "steps": 100, "wall_s": 0.2, "fish": "/"})
-    for episode in (3, 4):
+    assert w.ms_per_period(periods=300) == ({}, 0, None)  # closed: nothing measured until an end is heard live
+    node.run(60)
+    now[0] += 0.12
+    w.on_event({"event": "end", "episode": 3, "steps": 100, "wall_s": 0.2, "fish": "/"})
+    for episode in (4, 5):
         node.run(100)
         now[0] += 0.2
         w.on_event({"event": "end", "episode": episode, "steps": 100, "wall_s": 0.2, "fish": "/"})
-    per_period, periods, wall = w.ms_per_period(periods=500)
+    per_period, periods, wall = w.ms_per_period(periods=600)
     assert periods == 200 and wall == pytest.approx(0.4)
     assert per_period["policy"] == pytest.approx(2.0)

@@ -215,7 +215,7 @@ def test_no_cpg_baseline_through_the_servo_equals_inprocess(stacks):
     # composed but the recorder: the recorder's log is its own process's, the composed one holds the rest
     logs = Path(s["run_folder"]) / "logs"
     composed = (logs / "composed.log").read_text()
-    assert "episode(s) done" in composed and "[recorder]" not in composed
+    assert "episode(s) done" in composed and "recorder]" not in composed and "closed bag" not in composed
     assert "closed bag" in (logs / "recorder.log").read_text()
 
 

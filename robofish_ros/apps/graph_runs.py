@@ -33,13 +33,16 @@ class CpuWindow:
     reading taken late at its start cannot count periods whose CPU it missed (the first start the
     supervisor's listener hears may come late: its reader can match the manager's writer late and get
     the start from the writer's history). An end heard twice counts once: a repeat would end the window
-    early and count its periods twice. Ends heard as a backlog (a fish's end sooner after its previous
+    early and count its periods twice. An end heard as a backlog (a fish's end sooner after its previous
     one than half the episode's own wall time: a listener that matched late gets the writer's history at
-    once, and a lockstep episode of a fast graph lasts a fraction of a second) start the window anew at
-    the reading then, their periods not in it: their CPU was spent before it. A run of one wave has no
-    such window: it is measured from the first start heard over every period. The wall seconds between the
-    two readings come with it, so a process's share of a core (CPU per period x periods / wall) shows a
-    reading that went wrong."""
+    once, and a lockstep episode of a fast graph lasts a fraction of a second) closes the window; the next
+    end heard live opens it anew with a reading then, its own periods not in it (the episodes running
+    then began before it). With several fish the lanes' episodes overlap, so an episode in progress at
+    that reading counts whole against part of its CPU: a slight underestimate, as at the first wave's
+    end. A run of one wave has no such window: it is measured from the first start heard over every
+    period; a window closed by a backlog and never opened again measures nothing. The wall seconds
+    between the two readings come with it, so a process's share of a core (CPU per period x periods /
+    wall) shows a reading that went wrong."""
 
     def __init__(self, fish: int, total: int, cpu, clock=time.monotonic):
         self.fish, self.total, self.cpu, self.clock = fish, total, cpu, clock
@@ -49,6 +52,7 @@ class CpuWindow:
         self.seen: dict[str, float] = {}  # when each snapshot was read (clock s)
         self.ended: set = set()  # the episodes whose end was heard
         self.heard: dict = {}  # when each fish's last end was heard (clock s)
+        self.reopen = False  # a backlog closed the window: the next end heard live opens it
 
     def on_event(self, ev: dict) -> None:
         if ev.get("event") == "start" and ev.get("episode") == 0 and self.start is None:
@@ -62,8 +66,10 @@ class CpuWindow:
             now, previous = self.clock(), self.heard.get(ev.get("fish"))
             self.heard[ev.get("fish")] = now
             backlog = previous is not None and now - previous < 0.5 * float(ev.get("wall_s") or 0.0)
-            if self.ends > self.fish and backlog and self.first_wave is not None:
-                self.first_wave, self.seen["first_wave"], self.steps_after_first_wave = self.cpu(), now, 0
+            if self.ends > self.fish and backlog:
+                self.first_wave, self.steps_after_first_wave, self.reopen = None, 0, True
+            elif self.reopen:
+                self.first_wave, self.seen["first_wave"], self.reopen = self.cpu(), now, False
             elif self.ends > self.fish:
                 self.steps_after_first_wave += int(ev["steps"])
             if self.ends == self.fish and self.total > self.fish:
@@ -77,6 +83,8 @@ class CpuWindow:
         """(ms of CPU per period for each process, the periods the window holds, its wall seconds
         between the two readings: CPU per period x periods / wall is each process's share of a core).
         Nothing for a run whose last end was never heard."""
+        if self.reopen:
+            return {}, 0, None
         if self.first_wave is not None:
             c0, n, t0 = self.first_wave, self.steps_after_first_wave, self.seen["first_wave"]
         else:

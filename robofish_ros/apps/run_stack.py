@@ -67,8 +67,8 @@ def parse(argv):
                          "logs); default: a process each")
     ap.add_argument("--apart", action="append", default=[], choices=APART_NODES, metavar="NODE",
                     help="with --composed: run NODE (" + " or ".join(APART_NODES) + ") in a process of its own "
-                    "beside the composed one, on the other core (it only takes from the loop: the recorder so "
-                    "is ~15 %% off the composed process's period); repeatable")
+                    "beside the composed one, free to run on the other core (it only takes from the loop, "
+                    "never paces it); repeatable")
     ap.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     a = ap.parse_args(argv)
     if a.apart and not a.composed:

@@ -122,11 +122,18 @@ class StackConfig:
     def event_topics(self) -> list[str]:
         return [self.lane_namespace(lane).rstrip("/") + "/episode/event" for lane in self.lanes]
 
-    def composed_processes(self) -> tuple[list[tuple[str, str, str]], list[tuple[str, str, str]]]:
-        """With ``composed``: (the nodes of the composed process, those of a process each: ``apart``)."""
+    def __post_init__(self):
         if bad := sorted(set(self.apart) - set(APART_NODES)):
             raise ValueError(f"apart {', '.join(bad)}: only {' or '.join(APART_NODES)} may run apart (they never pace "
                              "the loop)")
+        if self.apart and not self.composed:
+            raise ValueError(f"apart {', '.join(self.apart)}: needs composed (without it every node has a process "
+                             "of its own)")
+        if FOXGLOVE_BRIDGE in self.apart and self.foxglove_port is None:
+            raise ValueError(f"apart {FOXGLOVE_BRIDGE}: needs foxglove_port (no live view, no bridge)")
+
+    def composed_processes(self) -> tuple[list[tuple[str, str, str]], list[tuple[str, str, str]]]:
+        """With ``composed``: (the nodes of the composed process, those of a process each: ``apart``)."""
         specs = self.processes()
         return [s for s in specs if s[1] not in self.apart], [s for s in specs if s[1] in self.apart]
 
@@ -341,7 +348,7 @@ class Stack:
                 end = time.monotonic() + 3.0 + ACK_WAIT_S
                 while time.monotonic() < end and (not listener.done or any(
                         ch.proc.poll() is None for n, ch in self.children.items()
-                        if n not in ("recorder", "episode_manager", FOXGLOVE_BRIDGE))):
+                        if n not in (*APART_NODES, "episode_manager"))):
                     listener.spin(0.05)
                 return 0
 

@@ -39,9 +39,10 @@ writer (reliable, volatile, depth 10: RViz's and foxglove_bridge's) once its mes
 type; every other channel is refused with a status message to the client. run_stack.py --foxglove
 offers each fish's goal_pose (the 3D panel's "Publish pose" tool, preset in the shipped layout).
 A goal is held until the graph's ``episode_manager`` reads that goal_pose and this writer has matched
-every reader of it (at most ``GOAL_HOLD_S``; then it goes, with a warning): a volatile writer's message
-reaches only the readers matched when it is sent, and a client can send before the graph is up (a
-viewer connects as soon as the bridge listens), so a goal would otherwise be lost at start-up.
+every reader of it it can match (at most ``GOAL_HOLD_S``; then it goes, with a warning): a volatile
+writer's message reaches only the readers matched when it is sent, and a client can send before the
+graph is up (a viewer connects as soon as the bridge listens), so a goal would otherwise be lost at
+start-up. Each topic's messages keep their order; a topic held holds back no other.
 
 Bound to 127.0.0.1 unless ``host`` says otherwise. A port that cannot be bound is one error line and
 exit code 2. ``port:=0`` takes any free port; the log line ``serving on ws://HOST:PORT`` names it.
@@ -60,11 +61,12 @@ from functools import partial
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy
 
 from robofish_ros.bag.foxglove_server import DEFAULT_HOST, DEFAULT_PORT, FoxgloveServer, LiveViewError
 from robofish_ros.bag.tf import ODOM_TYPE, TF_TOPIC, TF_TYPE, tf_from_odometry
 
+from .common import TOPIC_GOAL
+from .links import MANAGER, matchable
 from .topic_discovery import TopicDiscovery, latched, matching_qos
 
 SUBSCRIPTION_DEPTH = 100  # absorbs a burst while the bridge is descheduled; best effort drops beyond it
@@ -72,8 +74,8 @@ DEFAULT_NICE = 10  # a viewer yields the CPU to the loop (CFS: a nice-10 process
 
 
 GOAL_TYPE = "geometry_msgs/msg/PoseStamped"
-GOAL_READER = "episode_manager"  # the graph's reader of every goal_pose (nodes/episode_manager.py)
-GOAL_HOLD_S = 10.0  # wall seconds a client's goal waits for it at most (a graph comes up in a few)
+GOAL_HOLD_S = 10.0  # wall seconds a client's goal waits for the graph's reader at most (a graph comes up in a few)
+HELD_CHECK_S = 0.05  # how often the graph is asked about a held goal's readers (a query costs ~0.4 ms)
 
 
 def client_topics(entries) -> dict[str, str]:
@@ -141,7 +143,8 @@ class FoxgloveBridge(Node):
             return
         self._client_pubs: dict[str, object] = {}
         self._client_messages: queue.SimpleQueue = queue.SimpleQueue()  # (topic, data) from foxglove-sdk
-        self._held: deque = deque()  # (topic, data, since) decoded, to publish in order once read (GOAL_READER)
+        self._held: dict[str, deque] = {}  # topic -> (data, since) decoded, to publish in order once read (MANAGER)
+        self._next_held_check = 0.0
         self._watchers: dict[str, int] = {}  # channel -> clients subscribed to it (not _clients: Node has that)
         self._discovery = TopicDiscovery(self)
         self._tf_sources: set[str] = set()
@@ -275,34 +278,43 @@ class FoxgloveBridge(Node):
             if topic not in self._client_pubs:
                 self._client_pubs[topic] = self.create_publisher(cls, topic, 10)  # default QoS, as RViz
                 self.get_logger().info(f"a client publishes on {topic} ({msgtype})")
-            self._held.append((topic, data, time.monotonic()))
+            if topic.rpartition("/")[2] == TOPIC_GOAL or topic in self._held:  # a goal, or behind one
+                self._held.setdefault(topic, deque()).append((data, time.monotonic()))
+                self._next_held_check = 0.0
+            else:
+                self._client_pubs[topic].publish(data)
         self._release_held()
 
     def _unread(self, topic: str) -> bool:
-        """A goal_pose that the graph's GOAL_READER does not read yet, or whose readers this writer has not all
-        matched (discovered is not yet matched: a message now would miss them). A transient-local reader (a
-        recorder's or this bridge's, of the manager's latched goals) never matches this volatile writer."""
-        if topic.rpartition("/")[2] != "goal_pose":
-            return False
-        readers = [r for r in self.get_subscriptions_info_by_topic(topic)
-                   if r.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL]
-        return (not any(r.node_name == GOAL_READER for r in readers)
-                or self._client_pubs[topic].get_subscription_count() < len(readers))
+        """A goal_pose that the graph's MANAGER does not read yet, or whose readers this writer has not all
+        matched (discovered is not yet matched: a message now would miss them); of the readers it can match
+        (links.matchable: a transient-local reader, a recorder's or this bridge's of the manager's latched
+        goals, never matches this volatile writer)."""
+        pub = self._client_pubs[topic]
+        readers = matchable(self, pub)
+        return not any(r.node_name == MANAGER for r in readers) or pub.get_subscription_count() < len(readers)
 
     def _release_held(self) -> None:
-        """The held messages in order, each once its topic is read (or after GOAL_HOLD_S, with a warning)."""
-        while self._held:
-            topic, data, since = self._held[0]
-            if self._unread(topic):
-                waited = time.monotonic() - since
-                if waited < GOAL_HOLD_S:
-                    self.get_logger().info(f"a client's goal on {topic} held until the graph's {GOAL_READER} reads "
-                                           f"it (at most {GOAL_HOLD_S:g} s)", once=True)
-                    return
-                self.get_logger().warning(f"a client's goal on {topic} sent after {waited:.0f} s with no "
-                                          f"{GOAL_READER} reading it: it reaches only the readers there are")
-            self._held.popleft()
-            self._client_pubs[topic].publish(data)
+        """Each topic's held messages in order, once its topic is read (or after GOAL_HOLD_S, with a warning);
+        the graph asked at most every HELD_CHECK_S."""
+        now = time.monotonic()
+        if not self._held or now < self._next_held_check:
+            return
+        self._next_held_check = now + HELD_CHECK_S
+        for topic, held in list(self._held.items()):
+            while held:
+                data, since = held[0]
+                if self._unread(topic):
+                    if now - since < GOAL_HOLD_S:
+                        self.get_logger().info(f"a client's goal on {topic} held until the graph's {MANAGER} reads "
+                                               f"it (at most {GOAL_HOLD_S:g} s)", throttle_duration_sec=5.0)
+                        break
+                    self.get_logger().warning(f"a client's goal on {topic} sent after {now - since:.0f} s with no "
+                                              f"{MANAGER} reading it: it reaches only the readers there are")
+                held.popleft()
+                self._client_pubs[topic].publish(data)
+            if not held:
+                del self._held[topic]
 
     def poll(self):
         if not self._requests.empty():
@@ -311,12 +323,16 @@ class FoxgloveBridge(Node):
             self._publish_client_messages()
         elif self._held:
             self._release_held()
-        return 0.05 if self._held else None
+        return HELD_CHECK_S if self._held else None
 
     def close(self) -> None:
         if self.server is None:
             return
         self.server.close()  # first: no more requests (the server ignores its clients' leaving now)
+        for topic, held in self._held.items():
+            self.get_logger().warning(f"{len(held)} client goal(s) on {topic} never sent: no {MANAGER} read it "
+                                      "before the bridge closed")
+        self._held.clear()
         self._discovery.close()
         self.get_logger().info("stopped serving")
         self.server = None

@@ -27,6 +27,15 @@ def matched_count(endpoint) -> int:
     return endpoint.get_subscription_count() if isinstance(endpoint, Publisher) else endpoint.get_publisher_count()
 
 
+def matchable(node, endpoint) -> list:
+    """The endpoints of the other side on ``endpoint``'s topic in ``node``'s graph that it can match: of its
+    type, of a compatible QoS (a volatile writer never matches a transient-local reader)."""
+    publisher = isinstance(endpoint, Publisher)
+    infos = (node.get_subscriptions_info_by_topic if publisher else node.get_publishers_info_by_topic)(endpoint.topic_name)
+    return [i for i in infos if i.topic_type == full_type_name(endpoint.msg_type)
+            and compatible(endpoint.qos_profile, i.qos_profile, publisher)]
+
+
 def full_name(*parts: str) -> str:
     """Join ROS name parts into an absolute name ('/' + the non-empty parts)."""
     return "/" + "/".join(p.strip("/") for p in parts if p.strip("/"))
@@ -72,10 +81,7 @@ class Links:
         matched = matched_count(endpoint)
         if matched < len(peers):  # short of the peers alone: no need to ask the graph (a query costs ~0.4 ms)
             return f"{endpoint.topic_name} ({matched} of {len(peers)} {side} matched)"
-        infos = (self.get_subscriptions_info_by_topic if publisher else self.get_publishers_info_by_topic)(
-            endpoint.topic_name)
-        others = [i for i in infos if i.topic_type == full_type_name(endpoint.msg_type)
-                  and compatible(endpoint.qos_profile, i.qos_profile, publisher)]
+        others = matchable(self, endpoint)
         present = {full_name(i.node_namespace, i.node_name) for i in others}
         named = [names.get(p, p if p.startswith("/") else None) for p in peers]
         absent = [n for n in named if n is not None and n not in present]

@@ -39,6 +39,7 @@ from std_msgs.msg import String
 from robofish_ros.bag import BagError, BagWriter
 from robofish_ros.bag.tf import TF_TOPIC, tf_from_odometry, write_tf_from_odometry
 
+from .links import MANAGER
 from .topic_discovery import TopicDiscovery, hidden, matching_qos, message_class
 
 __all__ = ["Recorder", "hidden", "message_class", "subscription_qos"]  # the last three: topic_discovery's
@@ -208,7 +209,7 @@ class Recorder(Node):
         graph's own readers by then, so the recorder is never its only first reader."""
         if topic.rpartition("/")[2] not in self.late_inputs:
             return False
-        if self._episode_started and any(i.node_name == "episode_manager"
+        if self._episode_started and any(i.node_name == MANAGER
                                          for i in self.get_subscriptions_info_by_topic(topic)):
             return False
         first = self._late_since.setdefault(topic, time.monotonic())
