@@ -611,10 +611,13 @@ def test_a_goal_sent_before_the_graph_reads_it_is_held_until_it_does(tmp_path):
     """A viewer connects as soon as the bridge listens, so a goal can come while no episode_manager reads
     goal_pose yet (a stack still coming up: seen in a loaded CI run, the fish never turned). The bridge
     holds it and sends it once the manager's reader is there and matched; a volatile writer's message
-    sent at once would reach no one. A goal sent after that goes at once."""
+    sent at once would reach no one. Another topic a client may publish on is not held behind it; a goal
+    sent after that goes at once."""
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
 
     sys.path.insert(0, str(ROOT / "test"))
     from test_graph import graph_env
@@ -623,13 +626,17 @@ def test_a_goal_sent_before_the_graph_reads_it_is_held_until_it_does(tmp_path):
     log = tmp_path / "bridge.log"
     with open(log, "w") as f:
         bridge = subprocess.Popen([sys.executable, "-m", "robofish_ros.nodes.foxglove_bridge", "--ros-args",
-                                   "-p", "port:=0", "-p", "nice:=0", "-p", "client_publish:=[/goal_pose]"],
+                                   "-p", "port:=0", "-p", "nice:=0",
+                                   "-p", "client_publish:=[/goal_pose, '/note:std_msgs/msg/String']"],
                                   env=env, stdout=f, stderr=subprocess.STDOUT)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=[], domain_id=int(env["ROS_DOMAIN_ID"]),
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     ex = SingleThreadedExecutor(context=ctx)
-    got = []
+    got, notes = [], []
+    reader = rclpy.create_node("note_reader", context=ctx)
+    note_sub = reader.create_subscription(String, "/note", lambda m: notes.append(m.data), 10)
+    ex.add_node(reader)
 
     async def spin_until(cond, timeout, what):
         end = time.monotonic() + timeout
@@ -642,11 +649,19 @@ def test_a_goal_sent_before_the_graph_reads_it_is_held_until_it_does(tmp_path):
     async def scenario(url):
         async with connect(url) as ws:
             await _advertise(ws, [{"id": 7, "topic": "/goal_pose", "encoding": "cdr",
-                                   "schemaName": "geometry_msgs/msg/PoseStamped"}])
-            await asyncio.sleep(0.3)
+                                   "schemaName": "geometry_msgs/msg/PoseStamped"},
+                                  {"id": 8, "topic": "/note", "encoding": "cdr", "schemaName": "std_msgs/msg/String"}])
+            # the bridge makes a channel's writer as the client advertises it; a message on a topic it does not
+            # hold goes as it comes, so this one waits for the match (DDS discovery can take seconds here)
+            await spin_until(lambda: note_sub.get_publisher_count() >= 1, 15, "the bridge's /note writer")
+            t_ready = time.monotonic() + 0.5  # the writer's side of the match too
+            await spin_until(lambda: time.monotonic() >= t_ready, 5, "half a second")
             await _client_message(ws, 7, _goal_cdr(1.0, -2.5))
             await _until(lambda: "held until the graph's episode_manager reads it" in log.read_text(), 10, "the hold")
+            await _client_message(ws, 8, serialize_message(String(data="beside the goal")))
+            await spin_until(lambda: notes, 10, "the other topic's message while the goal is held")
             await asyncio.sleep(1.0)  # still held: no manager yet
+            assert not got
             manager = rclpy.create_node("episode_manager", context=ctx)  # its reader as the graph's: default QoS
             manager.create_subscription(PoseStamped, "/goal_pose", lambda m: got.append(m.pose.position.x), 10)
             ex.add_node(manager)
@@ -664,7 +679,7 @@ def test_a_goal_sent_before_the_graph_reads_it_is_held_until_it_does(tmp_path):
             bridge.wait()
         ex.shutdown()
         rclpy.try_shutdown(context=ctx)
-    assert got == [1.0, 2.0]
+    assert got == [1.0, 2.0] and notes == ["beside the goal"]
     assert "with no episode_manager reading it" not in log.read_text()
 
 

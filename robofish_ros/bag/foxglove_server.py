@@ -73,12 +73,14 @@ class FoxgloveServer:
     """One Foxglove WebSocket server with its own foxglove-sdk context (several may run in one process)."""
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, name: str = "robofish_ros",
-                 on_subscription=None, publishable: dict[str, str] | None = None, on_client_message=None):
+                 on_subscription=None, publishable: dict[str, str] | None = None, on_client_message=None,
+                 on_client_advertise=None):
         """``on_subscription(topic, subscribed: bool)``: called from foxglove-sdk's threads on each
         client's subscribe (True) and unsubscribe (False); with it, latched messages are sent again only
         on ``replay``. Without it, a subscribing client gets the newest latched message by itself.
         ``publishable``: topic -> type a client may publish (client publish on; None: off), each message
-        handed to ``on_client_message(topic, data)``."""
+        handed to ``on_client_message(topic, data)``; ``on_client_advertise(topic)`` on each channel taken
+        (a writer made then has matched its readers by the first message, as foxglove_bridge's)."""
         import foxglove
 
         if not 0 <= int(port) <= 65535:
@@ -95,6 +97,7 @@ class FoxgloveServer:
         self.on_subscription = on_subscription
         self.publishable = {t: normalize_type(m) for t, m in (publishable or {}).items()}
         self.on_client_message = on_client_message
+        self.on_client_advertise = on_client_advertise
         self._client_channels: dict[tuple[int, int], str | None] = {}  # (client, channel) -> topic; None: refused
         self.refused: list[str] = []  # the refusals sent to clients, in order
         self.closed = False
@@ -194,6 +197,8 @@ class FoxgloveServer:
         schema = normalize_type(channel.schema_name) if channel.schema_name else ""
         if want is not None and channel.encoding == MESSAGE_ENCODING and schema == want:
             self._client_channels[(client_id, channel.id)] = channel.topic
+            if self.on_client_advertise is not None and not self.closed:
+                self.on_client_advertise(channel.topic)
             return
         self._client_channels[(client_id, channel.id)] = None
         allowed = ", ".join(f"{t} ({m})" for t, m in sorted(self.publishable.items())) or "none"

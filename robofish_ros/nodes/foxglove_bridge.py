@@ -35,8 +35,9 @@ does not wait. ``robofish bench graph --foxglove`` measures the difference.
 Client publish (``client_publish``: the topics a client may publish on, each ``TOPIC`` or
 ``TOPIC:TYPE``; a name ending in ``goal_pose`` is a geometry_msgs/msg/PoseStamped): a client's
 channel on one of them, in ``cdr`` with that type, is published into the graph as a default-QoS
-writer (reliable, volatile, depth 10: RViz's and foxglove_bridge's) once its message decodes as the
-type; every other channel is refused with a status message to the client. run_stack.py --foxglove
+writer (reliable, volatile, depth 10: RViz's and foxglove_bridge's), made when the client advertises
+the channel (as foxglove_bridge does: by its first message it has matched the readers there are), each
+message once it decodes as the type; every other channel is refused with a status message to the client. run_stack.py --foxglove
 offers each fish's goal_pose (the 3D panel's "Publish pose" tool, preset in the shipped layout).
 A goal is held until the graph's ``episode_manager`` reads that goal_pose and this writer has matched
 every reader of it it can match (at most ``GOAL_HOLD_S``; then it goes, with a warning): a volatile
@@ -154,7 +155,8 @@ class FoxgloveBridge(Node):
             self.server = FoxgloveServer(host=host, port=port, name="robofish_ros foxglove_bridge",
                                          on_subscription=self._on_subscription,
                                          publishable=publishable or None,
-                                         on_client_message=lambda t, d: self._client_messages.put((t, d)))
+                                         on_client_message=lambda t, d: self._client_messages.put((t, d)),
+                                         on_client_advertise=lambda t: self._client_messages.put((t, None)))
         except LiveViewError as e:
             self._fail(str(e))
             return
@@ -255,8 +257,10 @@ class FoxgloveBridge(Node):
 
     # ------------------------------------------------------------------ close
     def _publish_client_messages(self) -> None:
-        """A client's messages into the graph, on this node's thread: each decoded as its type first (a
-        message that does not decode is refused, with a status message to the client)."""
+        """A client's channels and messages into the graph, on this node's thread: a channel's writer made when
+        the client advertises it (data None), so that it has matched the graph's readers by the first message;
+        each message decoded as its type first (a message that does not decode is refused, with a status
+        message to the client)."""
         from rclpy.serialization import deserialize_message
 
         from .topic_discovery import message_class
@@ -265,9 +269,14 @@ class FoxgloveBridge(Node):
             try:
                 topic, data = self._client_messages.get_nowait()
             except queue.Empty:
-                return
+                break
             msgtype = self.server.publishable[topic]
             cls = message_class(msgtype)
+            if topic not in self._client_pubs:
+                self._client_pubs[topic] = self.create_publisher(cls, topic, 10)  # default QoS, as RViz
+                self.get_logger().info(f"a client publishes on {topic} ({msgtype})")
+            if data is None:  # advertised
+                continue
             try:
                 deserialize_message(data, cls)
             except Exception as e:  # rclpy raises its own errors for bytes that are not the type's CDR
@@ -275,9 +284,6 @@ class FoxgloveBridge(Node):
                 self.get_logger().warning(f"client message on {topic} refused: not a {msgtype} in CDR",
                                           throttle_duration_sec=2.0)
                 continue
-            if topic not in self._client_pubs:
-                self._client_pubs[topic] = self.create_publisher(cls, topic, 10)  # default QoS, as RViz
-                self.get_logger().info(f"a client publishes on {topic} ({msgtype})")
             if topic.rpartition("/")[2] == TOPIC_GOAL or topic in self._held:  # a goal, or behind one
                 self._held.setdefault(topic, deque()).append((data, time.monotonic()))
                 self._next_held_check = 0.0
