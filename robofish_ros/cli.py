@@ -611,17 +611,43 @@ def main(argv: list[str] | None = None) -> int:
 def _rearm_swallowed_interrupt(unraisable) -> None:
     """A Ctrl-C / SIGTERM that landed in a C callback (numba's compiler, llvmlite's object cache) is
     printed and dropped by CPython ("Exception ignored ..."), and the command would run on and exit 0.
-    Deliver the same signal again a moment later, once the callback has returned to Python code."""
+    Deliver the same signal again once the main thread has left this hook (see `_redeliver`)."""
     exc = unraisable.exc_value
     if not isinstance(exc, KeyboardInterrupt):
         sys.__unraisablehook__(unraisable)
         return
-    import _thread
     from .apps.output import Terminated
     signum = signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT
-    t = threading.Timer(0.01, _thread.interrupt_main, (signum,))
-    t.daemon = True
+    t = threading.Thread(target=_redeliver, name="redeliver-interrupt", daemon=True,
+                         args=(signum, threading.get_ident(), _rearm_swallowed_interrupt.__code__))
     t.start()
+
+
+#: How long `_redeliver` waits for the main thread to leave the hook before it sends the signal anyway.
+REDELIVER_WAIT_S = 5.0
+
+
+def _redeliver(signum: int, main_ident: int, hook_code) -> None:
+    """Send `signum` to the main thread once no frame of `hook_code` is on its stack.
+
+    A signal handled while the hook still runs raises inside the hook, and CPython drops that exception
+    too ("Exception ignored in sys.unraisablehook"): a CI run saw exit 1 where 130 was due, the re-sent
+    Ctrl-C lost that way on a loaded host (a fixed 10 ms delay was shorter than the main thread's
+    time left in the hook). Once the hook's frame is gone the main thread cannot re-enter it without a
+    new unraisable exception, so the signal, sent after that check, is handled in the command's code."""
+    import _thread
+    import time
+    deadline = time.monotonic() + REDELIVER_WAIT_S
+    while time.monotonic() < deadline:
+        frame = sys._current_frames().get(main_ident)
+        inside = False
+        while frame is not None and not inside:
+            inside, frame = frame.f_code is hook_code, frame.f_back
+        del frame
+        if not inside:
+            break
+        time.sleep(0.002)
+    _thread.interrupt_main(signum)
 
 
 if __name__ == "__main__":

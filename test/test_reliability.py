@@ -284,6 +284,37 @@ def test_ctrl_c_swallowed_by_a_c_callback_still_interrupts(tmp_path, capsys, mon
     assert sys.unraisablehook is hook  # the command line put the hook back
 
 
+def test_a_re_sent_interrupt_waits_until_the_main_thread_has_left_the_hook():
+    """The re-sent signal must not land while the main thread is still in the hook: CPython drops an
+    exception raised there as well. CI run 39 lost its Ctrl-C so (exit 1 after the 5 s above) on a
+    loaded host, where the main thread spent more than the old fixed 10 ms in the hook. Here a stand-in
+    hook lingers 0.3 s after it starts the re-sender; the interrupt must arrive after it returns."""
+    import threading
+
+    from robofish_ros import cli
+
+    done = []
+
+    def lingering_hook():
+        threading.Thread(target=cli._redeliver, daemon=True,
+                         args=(signal.SIGINT, threading.get_ident(), lingering_hook.__code__)).start()
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:  # a signal handled here raises here
+            pass
+        done.append(time.monotonic())
+
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            lingering_hook()
+        except KeyboardInterrupt:
+            raise AssertionError("the interrupt landed inside the hook") from None
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:
+            pass
+        raise AssertionError("the interrupt never came")
+    assert done
+
+
 def test_ctrl_c_in_a_real_evaluate_exits_130_without_a_traceback(tmp_path):
     """Ctrl-C while the episodes run. The whole evaluation takes about a second once the run folder is
     claimed: a test descheduled that long sends its SIGINT after the work is done. Such a try measured
