@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -334,6 +335,46 @@ def test_killed_node_stops_the_run_naming_it(tmp_path):
     data = read_bag(out / "bag")  # readable, holds the episodes finished before the kill
     assert data["started"] >= 1 and len(data["episodes"]) >= 1
     assert not _children(proc.pid)
+
+
+def _restore_sigint():  # a background job of a non-interactive shell hands its children SIGINT ignored
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.mark.timeout(120)
+def test_ctrl_c_leaves_a_bag_with_every_tick_the_manager_sent(tmp_path):
+    """Ctrl-C mid-run of `--composed --apart recorder`: the supervisor stops the composed process before the
+    recorder, and every node waits for its readers' acknowledgements after a signal as after a finished run,
+    so the bag holds every tick the manager sent (its log states the count; the bag is read with the mcap
+    library, not the project's reader). Stopping the recorder first loses the periods the loop runs meanwhile."""
+    from mcap.reader import make_reader
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(out), "--composed",
+                             "--apart", "recorder", "--episodes", "50"], env=graph_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_restore_sigint)
+    try:
+        deadline = time.monotonic() + 60
+        line = ""
+        while time.monotonic() < deadline and not any(w in line for w in ("success", "timeout")):
+            line = proc.stdout.readline()
+        assert "success" in line or "timeout" in line
+        time.sleep(1.0)  # well into the next episodes
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and "interrupted; nodes stopped, bag finalised" in err, err[-2000:]
+    said = [ln for ln in (out / "logs" / "episode_manager.log").read_text().splitlines() if "interrupted in phase" in ln]
+    # (between two episodes the manager waits for its nodes' acknowledgements: phase ack)
+    found = [re.search(r"interrupted in phase (run|ack): (\d+) ticks sent; fish /: episode \d+", ln) for ln in said]
+    assert len(said) == 1 and found[0], said
+    ticks = int(found[0].group(2))
+    (bag_file,) = (out / "bag").glob("*.mcap")
+    with open(bag_file, "rb") as f:
+        in_bag = sum(1 for _, channel, _ in make_reader(f).iter_messages(topics=["/episode/tick"]))
+    assert ticks > 100 and in_bag == ticks, (in_bag, ticks)  # (past the first episode: 130-odd ticks)
 
 
 @pytest.mark.timeout(120)

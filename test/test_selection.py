@@ -55,6 +55,7 @@ def test_the_trainer_rejects_a_checkpoint_that_passes_once_by_luck(tmp_path):
     r, rows, draws, out = _run(tmp_path, {7: 1.0, 7 + CONFIRM_SEED_OFFSET: 0.40})
     assert r["stop_reason"] == "episodes" and r["episodes"] >= 8  # not "validation score 1.000 >= 0.95"
     assert r["best_validation_score"] == pytest.approx(0.40) and "0.95" not in r["first_time_to_score_s"]
+    assert r["first_time_to_stop_s"] == {}  # never met: the lucky draw alone does not time the rule
     assert [float(x["score"]) for x in rows] == [1.0] * len(rows) and float(rows[0]["confirm_score"]) == 0.40
     side = json.loads((out / "policy.safetensors.json").read_text())["validation"]
     assert (side["score"], side["confirm_score"], side["selected_score"]) == (1.0, 0.40, 0.40)
@@ -65,6 +66,8 @@ def test_the_trainer_stops_when_both_draws_pass(tmp_path):
     r, rows, draws, _ = _run(tmp_path, {7: 0.97, 7 + CONFIRM_SEED_OFFSET: 0.96})
     assert r["stop_reason"].startswith("confirmed validation score 0.960 >= 0.95") and len(rows) == 1
     assert r["first_time_to_score_s"]["0.95"] == float(rows[0]["wall_s"])
+    # a score bar alone is a stop rule too: its first time is recorded under its words
+    assert r["first_time_to_stop_s"] == {"score 0.95": float(rows[0]["wall_s"])}
     # the rule off: the first draw alone decides (and no second validator is made)
     r, rows, draws, _ = _run(tmp_path, {7: 1.0, 7 + CONFIRM_SEED_OFFSET: 0.40}, confirm=False)
     assert r["stop_reason"].startswith("validation score 1.000") and set(draws) == {7}

@@ -123,11 +123,8 @@ def ours(minutes: float, target: float | None, seed: int = 0, eval_every: int = 
         chosen = {p: _protocol_figures(p, os.path.join(d, POLICY_FILE)) for p in judge_on} if not seeds else {}
 
     def one(s):
-        t = s["first_time_to_score_s"]
-        if stop_aims is not None:  # a fresh run's one stop rule: its first time met
-            reached = [float(v) for v in s.get("first_time_to_stop_s", {}).values()]
-        else:
-            reached = [float(v) for k, v in t.items() if float(k) >= target]
+        # a fresh run's one stop rule (the score bar, with any aims): the first time it was met
+        reached = [float(v) for v in s.get("first_time_to_stop_s", {}).values()]
         return {"seed": s.get("seed", seed), "reached": bool(reached), "time_to_target_s": min(reached) if reached else None,
                 "best_score": s["best_validation_score"], "episodes": s["episodes"]}
     if not seeds:

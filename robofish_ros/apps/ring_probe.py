@@ -18,10 +18,11 @@ import subprocess
 import sys
 import time
 
+from ..evaluation.results_schema import RING_PROBE_KEY, RING_PROBE_PROCS
+
 PAYLOAD = 160  # doubles per message: the size of the graph's stage commands
-PROCS = 4  # the ring's processes (hops a lap) by default
-#: the key a benchmark's JSON gives the figure under (ms per lap of the default ring)
-RESULT_KEY = f"ring_probe_ms_per_lap_of_{PROCS}"
+#: the ring's processes (hops a lap) by default, and the key a benchmark's JSON gives its figure under
+PROCS, RESULT_KEY = RING_PROBE_PROCS, RING_PROBE_KEY
 
 
 def _member(i: int, n: int, laps: int) -> int:

@@ -12,6 +12,11 @@ import typing
 from typing import Any, NotRequired, TypedDict
 
 
+#: The rclpy ring probe beside a benchmark's figures (apps/ring_probe): its processes, hops a lap, and the
+#: key the benchmarks' JSON files (bench graph, bench train, the bisect scripts) and the report read it under.
+RING_PROBE_PROCS = 4
+RING_PROBE_KEY = f"ring_probe_ms_per_lap_of_{RING_PROBE_PROCS}"
+
 class Summary(TypedDict):
     """``runner.summarize``: one controller on one protocol (the keys the renderer reads; it holds more). Only
     the success rate is required: a section reads what a part holds, and files of older versions hold less."""

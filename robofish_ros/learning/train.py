@@ -570,7 +570,7 @@ class _Validation:
             if judged["confirmed"] and judged["score"] >= thr and str(thr) not in st["first_time_to"]:
                 st["first_time_to"][str(thr)] = row["wall_s"]
         judged["kept"] = (judged["score"], -judged["tiebreak"]) > (st["best_score"], -st.get("best_tiebreak", math.inf))
-        if t.stop_rule.aims and t.stop_rule.reason(judged) is not None:  # the whole rule, --stop-aims with it
+        if t.stop_rule.key and t.stop_rule.reason(judged) is not None:  # the whole rule (a score bar, aims, or both)
             st.setdefault("first_time_to_stop", {}).setdefault(t.stop_rule.key, row["wall_s"])
         if judged["kept"]:
             st["best_score"], st["best_tiebreak"] = judged["score"], judged["tiebreak"]

@@ -193,6 +193,8 @@ class GraphNode(Links, Node):
         self.episode: dict | None = None
         self.done = False
         self.exit_code = 0
+        #: stopped by SIGINT / SIGTERM (set by the main loop before :meth:`close`)
+        self.interrupted = False
         self.joined = False
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_DATA)
         self._next_diag_ns = 0
@@ -381,9 +383,10 @@ class GraphNode(Links, Node):
         return None
 
     def close(self) -> None:
-        # after a finished run, what this node sent last must reach its readers (the recorder)
-        # before the process is gone
-        if self.done and self.exit_code == 0:
+        # after a finished run, and after Ctrl-C (the bag of an interrupted run holds what the loop
+        # sent up to the stop), what this node sent last must reach its readers (the recorder) before
+        # the process is gone
+        if (self.done or self.interrupted) and self.exit_code == 0:
             self.wait_until_acknowledged(self.publishers)
 
 
@@ -428,6 +431,7 @@ def run(node_cls, args=None) -> int:
             wait = node.poll()
             ex.spin_once(timeout_sec=0.1 if wait is None else max(0.0, min(wait, 0.1)))
         code = node.exit_code
+        node.interrupted = bool(stop["sig"]) and not node.done
         drain = getattr(node, "drain", None)
         if drain is not None:
             drain(ex)

@@ -283,6 +283,9 @@ class Composition:
         """The recorder takes what is in flight, the others close (waiting for their readers'
         acknowledgements after a clean run), the recorder closes the bag last."""
         order = [k for k in self.nodes if self.kind[k] not in LISTENERS] + [k for k in self.nodes if self.kind[k] in LISTENERS]
+        if self.stop_signal:  # each node closes as its own process does after Ctrl-C
+            for n in self.nodes.values():
+                n.interrupted = not getattr(n, "done", False)
         if clean:
             for key in order:
                 drain = getattr(self.nodes[key], "drain", None)

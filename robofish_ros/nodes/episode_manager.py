@@ -232,8 +232,15 @@ class EpisodeManager(common.GraphNode):
 
     def close(self):
         # after a finished run the last events must reach every reader (the recorder) before this
-        # process is gone; after a failure a dead reader would only hold the shutdown back
-        if self.schedule.phase == "finished" and self.exit_code == 0:
+        # process is gone, and after Ctrl-C what was sent up to the stop; after a failure a dead reader
+        # would only hold the shutdown back
+        if self.interrupted and self.exit_code == 0:
+            s = self.schedule
+            # where the run stood, for the person who stopped it (and the count a bag of it must hold)
+            where = "; ".join(f"fish {lane.namespace}: episode {lane.index}, t = {lane.t_prev:.1f} s"
+                              for lane in s.lanes if lane.episode is not None and not lane.ended)
+            self.get_logger().info(f"interrupted in phase {s.phase}: {s.ticks} ticks sent" + (f"; {where}" if where else ""))
+        if (self.schedule.phase == "finished" or self.interrupted) and self.exit_code == 0:
             self.wait_until_acknowledged(self.publishers)
 
     # ---------------------------------------------------------------- set-up

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import statistics
 from .. import paper
+from ..results_schema import RING_PROBE_KEY, RING_PROBE_PROCS
 from .format import _BARS, _count, _f, _minus, _table
 
 
@@ -48,8 +49,6 @@ def _bench_runs(files: list[dict]) -> tuple[list[dict], list[dict]]:
 
 #: each shipped policy's training command reaches its validation bar within this wall time
 TASK_TRAINING_BAR_S = _BARS.num("protocols.bars.task_training_s")
-#: the hops of the rclpy ring probe beside each task-bench seed (apps/ring_probe: four processes)
-RING_HOPS = 4
 
 
 
@@ -66,7 +65,7 @@ def _task_training_times(files: list[dict]) -> list[str]:
         def on(r, p):
             v = (r.get("protocols") or {}).get(p, {}).get(figure)
             return "–" if v is None else f"{100 * v:.1f} %"
-        ring_key = f"ring_probe_ms_per_lap_of_{RING_HOPS}"
+        ring_key = RING_PROBE_KEY
         rings = any(ring_key in r for r in f["ours"])  # (files before the probe have none)
 
         def ring(r):
@@ -91,7 +90,7 @@ def _task_training_times(files: list[dict]) -> list[str]:
                _table(["seed", "time to the bar" + (" and aims" if f.get("stop_aims") else ""), "episodes", "CPU"]
                       + [f"{p}, {figure.replace('_mean', '').replace('_', ' ')} (protocol seed {f['protocol_seed']})"
                          for p in judged] + ["1-minute load before → after"]
-                      + ([f"ring probe before (per lap of {RING_HOPS} hops)"] if rings else []), rows), "",
+                      + ([f"ring probe before (per lap of {RING_PROBE_PROCS} hops)"] if rings else []), rows), "",
                f"Median {f['median_s']:.0f} s, slowest {f['slowest_s']:.0f} s"
                + ("" if f["all_reached"] else " (a seed that did not reach the bar counts as the budget)")
                + f": the issue's bar of {TASK_TRAINING_BAR_S / 60:g} min for every seed is "
