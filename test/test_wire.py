@@ -122,6 +122,34 @@ def test_the_messages_a_node_writes_as_bytes_are_what_rclpy_reads(frame, child):
     assert deserialize_message(sent, DiagnosticArray) == diag and len(sent) == len(serialize_message(diag))
 
 
+def test_the_templates_write_what_the_field_by_field_writer_writes():
+    """Odometry, TwistStamped, JointState and LaserScan come from compiled templates (wire.CdrTemplate); the same
+    messages written field by field with CdrWriter are the same bytes, for frame names of every length modulo 8,
+    0 to 3 joints (positions and velocities of other counts too) and 0 to 12 beams, each layout twice (the
+    second from the cache)."""
+    from robofish_ros.nodes.wire import CdrWriter, joint_state_cdr, laser_scan_cdr, odometry_cdr, twist_stamped_cdr
+
+    rng = np.random.default_rng(3)
+    for k in range(16):
+        frame, child, ns = "f" * (k % 8), "c" * (k // 2), int(rng.integers(0, 10**18))
+        for _ in range(2):
+            x, y, qz, qw, vx, vy, wz = rng.normal(size=7)
+            want = (CdrWriter().stamp(ns).string(frame).string(child).f64(x, y, 0.0, 0.0, 0.0, qz, qw).f64(*[0.0] * 36)
+                    .f64(vx, vy, 0.0, 0.0, 0.0, wz).f64(*[0.0] * 36).result())
+            assert odometry_cdr(ns, frame, child, x, y, qz, qw, vx, vy, wz) == want, k
+            assert twist_stamped_cdr(ns, frame, vx, vy) == CdrWriter().stamp(ns).string(frame).f64(
+                vx, vy, 0.0, 0.0, 0.0, 0.0).result(), k
+            names = ["joint1", "joint2", "j3"][:k % 4]
+            pos, vel = list(rng.normal(size=len(names))), list(rng.normal(size=(len(names) + k) % 3))
+            want = CdrWriter().stamp(ns).string(frame).strings(names).f64_seq(pos).f64_seq(vel).f64_seq(()).result()
+            assert joint_state_cdr(ns, frame, names, pos, vel) == want, k
+            ranges = rng.uniform(0, 4, k % 13)
+            a = rng.normal(size=5)
+            want = CdrWriter().stamp(ns).string(frame).f32(a[0], a[1], a[2], 0.0, 0.0, a[3], a[4]).f32_seq(ranges) \
+                .f32_seq(()).result()
+            assert laser_scan_cdr(ns, frame, *a[:3], a[3], a[4], ranges) == want, k
+
+
 def test_odometry_fields_refuses_what_is_no_little_endian_cdr():
     from robofish_ros.nodes.wire import odometry_cdr, odometry_fields
 
@@ -236,6 +264,33 @@ def test_a_float64_multi_array_read_from_its_bytes_is_what_rclpy_reads(dims, off
     assert float64_multi_array(cdr).data.tobytes() == np.array(data, dtype=np.float64).tobytes()
 
 
+def test_arrays_of_one_length_are_each_read_with_their_own_layout():
+    """The reader keeps the layout of a length it has read; messages of that length with another label, size,
+    stride or data offset (every byte of the head in turn) and other values are read as rclpy reads them."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from robofish_ros.nodes.wire import float64_multi_array
+
+    def message(label, size, stride, offset, data):
+        m = Float64MultiArray(data=data)
+        m.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride)]
+        m.layout.data_offset = offset
+        return serialize_message(m)
+    first = message("abc", 3, 3, 1, [1.0, 2.0, 3.0])
+    others = [message("abd", 3, 3, 1, [1.0, 2.0, 3.0]), message("abc", 4, 3, 1, [1.0, 2.0, 3.0]),
+              message("abc", 3, 5, 1, [1.0, 2.0, 3.0]), message("abc", 3, 3, 0, [1.0, 2.0, 3.0]),
+              message("abc", 3, 3, 1, [4.0, -5.0, 6.5]), first]
+    for cdr in [first, *others, first]:
+        assert len(cdr) == len(first)
+        got, want = float64_multi_array(cdr), deserialize_message(cdr, Float64MultiArray)
+        assert [(d.label, d.size, d.stride) for d in got.layout.dim] == [(d.label, d.size, d.stride) for d in want.layout.dim]
+        assert got.layout.data_offset == want.layout.data_offset and got.data.tolist() == list(want.data)
+    a, b = float64_multi_array(first), float64_multi_array(first)
+    a.layout.dim[0].label, a.data[0] = "changed", 9.0  # each read its own objects
+    assert b.layout.dim[0].label == "abc" and b.data[0] == 1.0 and float64_multi_array(first).layout.dim[0].label == "abc"
+
+
 def test_a_float64_multi_array_refuses_every_cut_and_every_lie_with_a_value_error():
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -268,6 +323,7 @@ def test_a_float64_multi_array_refuses_every_cut_and_every_lie_with_a_value_erro
             good[:8] + (0).to_bytes(4, "little") + good[12:],
             "utf-8": good[:12] + b"\xff" + good[13:],                        # no text
             "^1000000 values do not fit in 60 bytes$": good[:28] + (10 ** 6).to_bytes(4, "little") + good[32:]}
+    float64_multi_array(good)  # its layout now read from the cache of heads: a lie of the same length is still refused
     for what, bad in lies.items():
         assert len(bad) == len(good), what
         with pytest.raises(ValueError, match=what.rstrip()):

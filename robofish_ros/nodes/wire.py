@@ -112,12 +112,38 @@ class ArrayMessage:
         self.layout, self.data = layout, data
 
 
+#: float64_multi_array's layouts already read, by message length: (the bytes up to the values, the dimensions as
+#: (label, size, stride), data_offset, the values' count and start). A topic's messages repeat one layout, so
+#: after the first the head is compared, not parsed (8.5 -> ~2 us a message); bounded against a flood of lengths.
+_ARRAY_HEADS: dict[int, tuple[bytes, tuple, int, int, int]] = {}
+_ARRAY_HEADS_MAX = 64
+
+
 def float64_multi_array(cdr: bytes) -> ArrayMessage:
     """A serialized std_msgs/Float64MultiArray read straight from its CDR bytes (little-endian, as rclpy and
     Fast DDS write it): rclpy's conversion builds a message object, its layout's objects and an
     array.array, about 10 us of the loop's readers' time a message, each period. ValueError, naming what is
     wrong, for bytes that are no such message (never another exception). Big-endian CDR (which rclpy would also
-    read) is refused as such, as :func:`odometry_fields` refuses it: no ROS 2 middleware here writes it."""
+    read) is refused as such, as :func:`odometry_fields` refuses it: no ROS 2 middleware here writes it.
+
+    A message of a length read before whose bytes up to its values are those of that one has the same layout
+    (the parse reads nothing else of them), and is read from the cache."""
+    known = _ARRAY_HEADS.get(len(cdr)) if type(cdr) is bytes else None
+    if known is not None and cdr.startswith(known[0]):
+        _, dims, offset, count, start = known
+        layout = ArrayLayout([ArrayDimension(*d) for d in dims], offset)
+        return ArrayMessage(layout, np.frombuffer(cdr, "<f8", count, start).astype(np.float64) if count else np.empty(0))
+    msg, start = _read_float64_multi_array(cdr)
+    if type(cdr) is bytes:
+        if len(_ARRAY_HEADS) >= _ARRAY_HEADS_MAX:
+            _ARRAY_HEADS.clear()
+        _ARRAY_HEADS[len(cdr)] = (cdr[:start], tuple((d.label, d.size, d.stride) for d in msg.layout.dim),
+                                  msg.layout.data_offset, len(msg.data), start)
+    return msg
+
+
+def _read_float64_multi_array(cdr: bytes) -> tuple[ArrayMessage, int]:
+    """:func:`float64_multi_array`'s parse: the message and where its values start in ``cdr``."""
     if len(cdr) < 4 or cdr[1] != 1:
         raise ValueError("not a little-endian CDR message")
     b = memoryview(cdr)[4:]  # alignment counts from after the 4-byte encapsulation header
@@ -142,11 +168,11 @@ def float64_multi_array(cdr: bytes) -> ArrayMessage:
         raise ValueError(f"a Float64MultiArray cut short ({len(cdr)} bytes)") from None
     layout = ArrayLayout(dims, offset)
     if count == 0:
-        return ArrayMessage(layout, np.empty(0))
+        return ArrayMessage(layout, np.empty(0)), len(cdr)
     o = (o + 8 + 7) & ~7  # the doubles start 8-aligned
     if o + 8 * count > len(b):
         raise ValueError(f"{count} values do not fit in {len(cdr)} bytes")
-    return ArrayMessage(layout, np.frombuffer(b, "<f8", count, o).astype(np.float64))
+    return ArrayMessage(layout, np.frombuffer(b, "<f8", count, o).astype(np.float64)), 4 + o
 
 
 class CdrWriter:
@@ -232,6 +258,120 @@ class CdrWriter:
         return bytes(self.b)
 
 
+class CdrTemplate:
+    """A message of one layout (its strings and sequence lengths fixed) as CDR: the fixed bytes written once,
+    the numbers packed into them per message with one ``struct`` call a run of fields. :class:`CdrWriter`
+    writes field by field (an Odometry ~20 us, a JointState ~26 us); a template packs the same bytes in a
+    few (``test_wire.py`` holds each to CdrWriter's and to rclpy's). ``zeros(n)`` stands for n zero bytes
+    (an all-zero covariance); ``raw(n)`` for n bytes the caller passes as they are (a float32 array's)."""
+
+    __slots__ = ("_parts", "_fmt", "_off", "_args")
+
+    def __init__(self):
+        self._parts: list = [b"\0\x01\0\0"]  # bytes, (struct, its argument count), or "raw"
+        self._fmt, self._off, self._args = "", 0, 0
+
+    def _align(self, n: int) -> None:
+        pad = -self._off % n
+        if pad:
+            self._fmt += f"{pad}x"
+            self._off += pad
+
+    def _field(self, code: str, size: int, n: int, align: int) -> "CdrTemplate":
+        if n == 0:  # an empty sequence's values: nothing, not even its alignment (as CdrWriter.f64_seq)
+            return self
+        self._align(align)
+        self._fmt += f"{n}{code}"
+        self._off += size * n
+        self._args += n
+        return self
+
+    def _fixed(self, data: bytes) -> None:
+        self._flush()
+        self._parts.append(data)
+        self._off += len(data)
+
+    def _flush(self) -> None:
+        if self._fmt:
+            self._parts.append((struct.Struct("<" + self._fmt), self._args))
+        self._fmt, self._args = "", 0
+
+    def stamp(self) -> "CdrTemplate":
+        """builtin_interfaces/Time: two arguments, sec and nanosec."""
+        return self._field("i", 4, 1, 4)._field("I", 4, 1, 4)
+
+    def string(self, text: str) -> "CdrTemplate":
+        self._align(4)
+        data = text.encode() + b"\0"
+        self._fixed(struct.pack("<I", len(data)) + data)
+        return self
+
+    def strings(self, texts) -> "CdrTemplate":
+        self.length(len(texts))
+        for t in texts:
+            self.string(t)
+        return self
+
+    def length(self, n: int) -> "CdrTemplate":
+        """A fixed u32 (a sequence's length)."""
+        self._align(4)
+        self._fixed(struct.pack("<I", n))
+        return self
+
+    def f64(self, n: int) -> "CdrTemplate":
+        return self._field("d", 8, n, 8)
+
+    def f32(self, n: int) -> "CdrTemplate":
+        return self._field("f", 4, n, 4)
+
+    def zeros(self, n_bytes: int, align: int = 8) -> "CdrTemplate":
+        self._align(align)
+        self._fmt += f"{n_bytes}x"
+        self._off += n_bytes
+        return self
+
+    def raw(self, n_bytes: int, align: int = 4) -> "CdrTemplate":
+        self._align(align)
+        self._flush()
+        self._parts.append("raw")
+        self._off += n_bytes
+        return self
+
+    def compile(self) -> tuple:
+        self._flush()
+        return tuple(self._parts)
+
+
+def pack_template(parts: tuple, *args) -> bytes:
+    """A compiled :class:`CdrTemplate` filled: ``args`` its numbers in order (a ``raw`` part takes one bytes)."""
+    out, i = [], 0
+    for p in parts:
+        if type(p) is bytes:
+            out.append(p)
+        elif p == "raw":
+            out.append(args[i])
+            i += 1
+        else:
+            st, n = p
+            out.append(st.pack(*args[i:i + n]))
+            i += n
+    return b"".join(out)
+
+
+_TEMPLATES: dict[tuple, tuple] = {}
+
+
+def _template(key: tuple, build) -> tuple:
+    """The compiled template of ``key`` (built by ``build()`` the first time); bounded as the array heads are."""
+    t = _TEMPLATES.get(key)
+    if t is None:
+        if len(_TEMPLATES) >= _ARRAY_HEADS_MAX:
+            _TEMPLATES.clear()
+        t = _TEMPLATES[key] = build().compile()
+    return t
+
+
+_TIMED_HEADS: dict[tuple, bytes] = {}
 _TIMED_HEADS: dict[tuple, bytes] = {}
 
 
@@ -256,16 +396,14 @@ def timed_array_cdr(t: float, values, dims) -> bytes:
     return head + struct.pack("<I", len(data)) + bytes(-len(head) % 8) + data.tobytes()
 
 
-_ZERO_COVARIANCE = (0.0,) * 36
-
-
 def odometry_cdr(stamp_ns: int, frame: str, child: str, x: float, y: float, qz: float, qw: float, vx: float,
                  vy: float, wz: float) -> bytes:
     """A nav_msgs/Odometry in the plane (z, roll and pitch zero, covariances zero) as CDR bytes: the
     message :func:`odometry_fields` reads."""
-    w = CdrWriter().stamp(stamp_ns).string(frame).string(child)
-    return (w.f64(x, y, 0.0, 0.0, 0.0, qz, qw).f64(*_ZERO_COVARIANCE).f64(vx, vy, 0.0, 0.0, 0.0, wz)
-            .f64(*_ZERO_COVARIANCE).result())
+    t = _template(("odometry", frame, child),
+                  lambda: CdrTemplate().stamp().string(frame).string(child).f64(7).zeros(36 * 8).f64(6).zeros(36 * 8))
+    return pack_template(t, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, x, y, 0.0, 0.0, 0.0, qz, qw,
+                         vx, vy, 0.0, 0.0, 0.0, wz)
 
 
 def clock_cdr(ns: int) -> bytes:
@@ -285,21 +423,28 @@ def diagnostic_array_cdr(stamp_ns: int, level: int, name: str, message: str, har
 
 def twist_stamped_cdr(stamp_ns: int, frame: str, vx: float, vy: float) -> bytes:
     """A geometry_msgs/TwistStamped of a velocity in the plane (the water's: z and the angular part zero)."""
-    return CdrWriter().stamp(stamp_ns).string(frame).f64(vx, vy, 0.0, 0.0, 0.0, 0.0).result()
+    t = _template(("twist_stamped", frame), lambda: CdrTemplate().stamp().string(frame).f64(2).zeros(4 * 8))
+    return pack_template(t, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, vx, vy)
 
 
 def joint_state_cdr(stamp_ns: int, frame: str, names, position, velocity) -> bytes:
     """A sensor_msgs/JointState (no efforts) as CDR bytes."""
-    return CdrWriter().stamp(stamp_ns).string(frame).strings(names).f64_seq(position).f64_seq(velocity) \
-        .f64_seq(()).result()
+    n, m = len(position), len(velocity)
+    t = _template(("joint_state", frame, tuple(names), n, m),
+                  lambda: CdrTemplate().stamp().string(frame).strings(names).length(n).f64(n).length(m).f64(m).length(0))
+    return pack_template(t, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, *position, *velocity)
 
 
 def laser_scan_cdr(stamp_ns: int, frame: str, angle_min: float, angle_max: float, angle_increment: float,
                    range_min: float, range_max: float, ranges) -> bytes:
     """A sensor_msgs/LaserScan (time and scan increments zero, no intensities) as CDR bytes; the ranges
     rounded to float32 as the message holds them."""
-    return (CdrWriter().stamp(stamp_ns).string(frame).f32(angle_min, angle_max, angle_increment, 0.0, 0.0, range_min,
-                                                          range_max).f32_seq(ranges).f32_seq(()).result())
+    data = np.asarray(ranges, "<f4").tobytes()
+    n = len(data) // 4
+    t = _template(("laser_scan", frame, n),
+                  lambda: CdrTemplate().stamp().string(frame).f32(7).length(n).raw(4 * n).length(0))
+    return pack_template(t, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, angle_min, angle_max,
+                         angle_increment, 0.0, 0.0, range_min, range_max, data)
 
 
 def marker_cdr(w: CdrWriter, stamp_ns: int, frame: str, ns: str, marker_id: int, kind: int, action: int, pose,
