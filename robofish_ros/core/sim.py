@@ -62,14 +62,14 @@ class FishModel:
     # ----------------------------------------------------------------- step
     def advance(self, S, T, INP, CP, n_steps: int, flags: int = FLAGS_ALL) -> None:
         """In place: integrate every fish n_steps physics steps with inputs held constant."""
-        if not np.all(INP[:, layout.IN_KAPPA] > 0.0):
+        if not (INP[:, layout.IN_KAPPA] > 0.0).all():
             raise ValueError("frequency gain kappa must be > 0 for every fish")
         advance(S, T, self.dt, int(n_steps), INP, CP, self.P, flags)
 
     def advance_measured(self, S, T, INP, CP, n_steps: int, J: np.ndarray, flags: int = FLAGS_ALL) -> None:
         """``advance`` (the same states, to the bit) that also accumulates each fish's joint rates, torques
         and power into J (N, ``joint_meter.JOINT_STATS_DIM``): :func:`core.joint_meter.advance_measured`."""
-        if not np.all(INP[:, layout.IN_KAPPA] > 0.0):
+        if not (INP[:, layout.IN_KAPPA] > 0.0).all():
             raise ValueError("frequency gain kappa must be > 0 for every fish")
         advance_measured(S, T, self.dt, int(n_steps), INP, CP, self.P, flags, J)
 

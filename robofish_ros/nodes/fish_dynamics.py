@@ -161,7 +161,7 @@ class FishDynamics(common.GraphNode):
     def publish_state(self, current_xy):
         S, t = self.S, self.t
         body = [S[i] for i in layout.BODY_SIDE]
-        if not (np.all(np.isfinite(body)) and math.hypot(S[layout.U], S[layout.V]) <= self.max_speed):
+        if not (np.isfinite(body).all() and math.hypot(S[layout.U], S[layout.V]) <= self.max_speed):
             # never publish NaN: the manager ends the episode as diverged when no state comes
             self.count("diverged")
             self.get_logger().error(f"state diverged at t = {t:.2f} s: {np.round(body, 3).tolist()}")

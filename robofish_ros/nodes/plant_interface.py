@@ -247,7 +247,7 @@ class PlantInterface(common.GraphNode):
         cx, cy = (float(self.current[0]), float(self.current[1]))
         # velocity relative to the water: over ground minus the current seen in the body frame
         S[layout.U], S[layout.V] = u - (c * cx + s * cy), v - (-s * cx + c * cy)
-        if not (np.all(np.isfinite(S)) and math.hypot(u, v) <= self.max_speed):
+        if not (np.isfinite(S).all() and math.hypot(u, v) <= self.max_speed):
             self.count("diverged")
             self.get_logger().error(f"estimated state out of bounds at t = {t:.2f} s: speed {math.hypot(u, v):.2f} m/s")
             self.k = -1

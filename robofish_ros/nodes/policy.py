@@ -161,7 +161,7 @@ class PolicyNode(common.GraphNode):
         self.try_act()
 
     def on_fish(self, msg):
-        if len(msg.data) != wire.FISH_STATE_LEN or not np.all(np.isfinite(msg.data)):
+        if len(msg.data) != wire.FISH_STATE_LEN or not np.isfinite(msg.data).all():
             self.reject("fish_state", f"{common.TOPIC_FISH_STATE}: expected {wire.FISH_STATE_LEN} finite values")
             return
         self.fish = msg
@@ -178,7 +178,7 @@ class PolicyNode(common.GraphNode):
             self.reject("scan", f"{common.TOPIC_SCAN}: unreadable LaserScan ({e})")
             return
         r = np.asarray(msg.ranges, float)
-        if len(r) != self.sensor.beams or not np.all(np.isfinite(r)):
+        if len(r) != self.sensor.beams or not np.isfinite(r).all():
             self.reject("scan", f"{common.TOPIC_SCAN}: expected {self.sensor.beams} finite ranges, got {len(r)}")
             return
         self.scan = msg
@@ -252,7 +252,7 @@ class PolicyNode(common.GraphNode):
             obs = np.concatenate([obs, observation.obstacle_features(beams, clear, self.sensor.offsets, self.sensor.max_range)],
                                  axis=1)
         a = np.asarray(self.pol.act(obs, {"heading_error": e, "r": r}), dtype=np.float64).reshape(1, -1)
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             self.get_logger().error(f"policy returned non-finite actions {a.tolist()}; holding the last command")
             self.count("nonfinite_actions")
             a = np.zeros_like(a)

@@ -19,8 +19,9 @@ from ..core import layout
 
 
 def ns_of(t: float) -> int:
-    """Simulation time (s, float) -> integer nanoseconds, the key messages are matched by."""
-    return int(round(t * 1e9))
+    """Simulation time (s, float) -> integer nanoseconds, the key messages are matched by. (``float`` first: a
+    numpy scalar (an array's element) rounds through numpy's machinery, 1.4 us against 0.27; the same int.)"""
+    return int(round(float(t) * 1e9))
 
 FISH_JOINTS = ("theta1", "theta2", "dtheta1", "dtheta2")
 FISH_STATE_LEN = 1 + len(layout.BODY_SIDE) + len(FISH_JOINTS)
@@ -43,6 +44,9 @@ def cpg_row(S: np.ndarray, INP: np.ndarray) -> list[float]:
             *S[layout.CPG_SIDE_START:layout.CPG_SIDE_END].tolist()]
 
 
+_BODY_SIDE = np.array(layout.BODY_SIDE)  # (an index array made once: a list is converted on every call)
+
+
 def states_from_rows(fish: np.ndarray, cpg: np.ndarray | None, direct: bool) -> tuple[np.ndarray, np.ndarray]:
     """(m, FISH_STATE_LEN) and (m, CPG_STATE_LEN) rows -> S (m, STATE_DIM), INP (m, INPUT_DIM).
     Either may be None (its side stays zero)."""
@@ -53,7 +57,7 @@ def states_from_rows(fish: np.ndarray, cpg: np.ndarray | None, direct: bool) -> 
     INP[:, layout.IN_MODE] = layout.MODE_DIRECT if direct else layout.MODE_CPG
     INP[:, layout.IN_KAPPA] = 1.0
     if fish is not None:
-        S[:, list(layout.BODY_SIDE)] = np.asarray(fish, float)[:, 1:1 + len(layout.BODY_SIDE)]
+        S[:, _BODY_SIDE] = np.asarray(fish, float)[:, 1:1 + len(layout.BODY_SIDE)]
     if cpg is not None:
         c = np.asarray(cpg, float)
         S[:, layout.CPG_SIDE_START:layout.CPG_SIDE_END] = c[:, len(CPG_STATE_HEAD):]
