@@ -634,7 +634,8 @@ def _redeliver(signum: int, main_ident: int, hook_code) -> None:
     too ("Exception ignored in sys.unraisablehook"): a CI run saw exit 1 where 130 was due, the re-sent
     Ctrl-C lost that way on a loaded host (a fixed 10 ms delay was shorter than the main thread's
     time left in the hook). Once the hook's frame is gone the main thread cannot re-enter it without a
-    new unraisable exception, so the signal, sent after that check, is handled in the command's code."""
+    new unraisable exception, so the signal, sent after that check, is handled outside it: in the command's
+    code, or in another C callback, where it is swallowed and re-sent again the same way."""
     import _thread
     import time
     deadline = time.monotonic() + REDELIVER_WAIT_S

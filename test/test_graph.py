@@ -303,21 +303,33 @@ def _children(pid: int) -> dict[str, int]:
     return out
 
 
+def _restore_sigint():  # a background job of a non-interactive shell hands its children SIGINT ignored
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _stack_past_its_first_episode(out: Path, *args: str) -> subprocess.Popen:
+    """run_stack with 50 target episodes (and ``args``), once its first episode has finished (its line in the
+    episode table); killed if that does not come within 60 s."""
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(out), *args,
+                             "--episodes", "50"], env=graph_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, preexec_fn=_restore_sigint)
+    deadline = time.monotonic() + 60
+    line = ""
+    while time.monotonic() < deadline and not any(w in line for w in ("success", "timeout")) and proc.poll() is None:
+        line = proc.stdout.readline()
+    if not ("success" in line or "timeout" in line):
+        proc.kill()
+        raise AssertionError(f"no first episode within 60 s: {proc.communicate()[1][-2000:]}")
+    return proc
+
+
 @pytest.mark.timeout(120)
 def test_killed_node_stops_the_run_naming_it(tmp_path):
     from robofish_ros.apps.bag_eval import read_bag
 
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(out),
-                             "--episodes", "50"], env=graph_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    proc = _stack_past_its_first_episode(out)
     try:
-        # wait until the first episode has finished (its line in the episode table)
-        deadline = time.monotonic() + 60
-        line = ""
-        while time.monotonic() < deadline and not any(w in line for w in ("success", "timeout")):
-            line = proc.stdout.readline()
-        assert "success" in line or "timeout" in line
         time.sleep(0.5)
         pid = _children(proc.pid)["cpg"]
         os.kill(pid, signal.SIGKILL)
@@ -337,10 +349,6 @@ def test_killed_node_stops_the_run_naming_it(tmp_path):
     assert not _children(proc.pid)
 
 
-def _restore_sigint():  # a background job of a non-interactive shell hands its children SIGINT ignored
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 @pytest.mark.timeout(120)
 def test_ctrl_c_leaves_a_bag_with_every_tick_the_manager_sent(tmp_path):
     """Ctrl-C mid-run of `--composed --apart recorder`: the supervisor stops the composed process before the
@@ -350,15 +358,8 @@ def test_ctrl_c_leaves_a_bag_with_every_tick_the_manager_sent(tmp_path):
     from mcap.reader import make_reader
 
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_stack.py"), "--out", str(out), "--composed",
-                             "--apart", "recorder", "--episodes", "50"], env=graph_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, preexec_fn=_restore_sigint)
+    proc = _stack_past_its_first_episode(out, "--composed", "--apart", "recorder")
     try:
-        deadline = time.monotonic() + 60
-        line = ""
-        while time.monotonic() < deadline and not any(w in line for w in ("success", "timeout")):
-            line = proc.stdout.readline()
-        assert "success" in line or "timeout" in line
         time.sleep(1.0)  # well into the next episodes
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)

@@ -315,6 +315,29 @@ def test_a_re_sent_interrupt_waits_until_the_main_thread_has_left_the_hook():
     assert done
 
 
+def test_the_hook_re_sends_the_signal_it_swallowed_from_a_thread_watching_itself(monkeypatch):
+    """The hook hands _redeliver the signal of the exception (SIGTERM for Terminated), this thread's id and its
+    own code: the frame the re-sender waits for this thread to leave. (_redeliver is a recorder here: nothing
+    is interrupted.)"""
+    import threading
+    import types
+
+    from robofish_ros import cli
+    from robofish_ros.apps.output import Terminated
+
+    got = []
+
+    def record(*args):
+        got.append(args)
+    monkeypatch.setattr(cli, "_redeliver", record)
+    for exc, sig in ((KeyboardInterrupt(), signal.SIGINT), (Terminated(), signal.SIGTERM)):
+        cli._rearm_swallowed_interrupt(types.SimpleNamespace(exc_value=exc))
+        for t in threading.enumerate():
+            if t.name == "redeliver-interrupt":
+                t.join(5)
+        assert got.pop() == (sig, threading.get_ident(), cli._rearm_swallowed_interrupt.__code__)
+
+
 def test_ctrl_c_in_a_real_evaluate_exits_130_without_a_traceback(tmp_path):
     """Ctrl-C while the episodes run. The whole evaluation takes about a second once the run folder is
     claimed: a test descheduled that long sends its SIGINT after the work is done. Such a try measured

@@ -270,12 +270,13 @@ class Stack:
         self.children[COMPOSED] = ch
         return ch
 
-    def stop(self, names=None, grace: float = GRACE_S) -> None:
-        """SIGTERM, then SIGKILL after ``grace`` seconds, for the named (default: all but the recorder)."""
+    def stop(self, names=None, grace: float = GRACE_S, sig: int = signal.SIGTERM) -> None:
+        """``sig`` (SIGTERM: stop now; SIGINT: a person's stop, after which a node first waits for its readers to
+        acknowledge what it sent), then SIGKILL after ``grace`` seconds, for the named (default: all)."""
         names = [n for n in (names or self.children) if n in self.children]
         live = [self.children[n] for n in names if self.children[n].proc.poll() is None]
         for ch in live:
-            _signal(ch.proc, signal.SIGTERM)
+            _signal(ch.proc, sig)
         end = time.monotonic() + grace
         for ch in live:
             try:
@@ -285,12 +286,17 @@ class Stack:
                 ch.proc.wait()
 
     def shutdown(self) -> None:
-        """Everything down: nodes first, the recorder last (it finalises the bag)."""
+        """Everything down: nodes first, the recorder last (it finalises the bag). After Ctrl-C or SIGTERM to the
+        supervisor the nodes get SIGINT, and each waits (ACK_WAIT_S at most) until its readers have what it
+        sent, so the bag holds the loop up to the stop; after a failure SIGTERM, and nothing waits for a reader
+        that may be the dead node (it stays matched until its lease runs out)."""
+        user = bool(self.interrupted)
+        sig = signal.SIGINT if user else signal.SIGTERM
         if COMPOSED in self.children:  # its nodes close in that order themselves
-            self.stop([COMPOSED], grace=8.0 + ACK_WAIT_S)
+            self.stop([COMPOSED], grace=8.0 + ACK_WAIT_S, sig=sig)
             self.log_splitter.join()
         if others := [n for n in self.children if n not in (COMPOSED, "recorder")]:
-            self.stop(others)
+            self.stop(others, grace=GRACE_S + (ACK_WAIT_S if user else 0.0), sig=sig)
         if "recorder" in self.children:
             self.stop(["recorder"], grace=8.0)
 

@@ -13,7 +13,7 @@ from typing import Any, NotRequired, TypedDict
 
 
 #: The rclpy ring probe beside a benchmark's figures (apps/ring_probe): its processes, hops a lap, and the
-#: key the benchmarks' JSON files (bench graph, bench train, the bisect scripts) and the report read it under.
+#: key bench graph's and bench train's JSON files give it under and the report reads.
 RING_PROBE_PROCS = 4
 RING_PROBE_KEY = f"ring_probe_ms_per_lap_of_{RING_PROBE_PROCS}"
 

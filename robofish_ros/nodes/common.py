@@ -193,8 +193,12 @@ class GraphNode(Links, Node):
         self.episode: dict | None = None
         self.done = False
         self.exit_code = 0
-        #: stopped by SIGINT / SIGTERM (set by the main loop before :meth:`close`)
+        #: stopped by SIGINT (Ctrl-C: a person's stop) before the run finished (set by the main loop before
+        #: :meth:`close`, which then waits for the readers as after a finished run); SIGTERM stops at once
         self.interrupted = False
+        #: time.monotonic() by which :meth:`close` stops waiting for readers (None: ACK_WAIT_S from then); the
+        #: composed process gives all its nodes one
+        self.ack_deadline: float | None = None
         self.joined = False
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, QOS_DATA)
         self._next_diag_ns = 0
@@ -387,7 +391,11 @@ class GraphNode(Links, Node):
         # sent up to the stop), what this node sent last must reach its readers (the recorder) before
         # the process is gone
         if (self.done or self.interrupted) and self.exit_code == 0:
-            self.wait_until_acknowledged(self.publishers)
+            self.wait_until_acknowledged(self.publishers, self.ack_seconds())
+
+    def ack_seconds(self) -> float | None:
+        """What is left of :attr:`ack_deadline` (None: none set)."""
+        return None if self.ack_deadline is None else max(0.0, self.ack_deadline - time.monotonic())
 
 
 def executor():
@@ -431,7 +439,7 @@ def run(node_cls, args=None) -> int:
             wait = node.poll()
             ex.spin_once(timeout_sec=0.1 if wait is None else max(0.0, min(wait, 0.1)))
         code = node.exit_code
-        node.interrupted = bool(stop["sig"]) and not node.done
+        node.interrupted = stop["sig"] == signal.SIGINT and not node.done
         drain = getattr(node, "drain", None)
         if drain is not None:
             drain(ex)

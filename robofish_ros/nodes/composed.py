@@ -36,7 +36,7 @@ import rclpy
 from rclpy.time import Time
 
 from . import COMPOSED_FAILURE_PREFIX as FAILURE_PREFIX
-from . import LISTENER_NODES
+from . import ACK_WAIT_S, LISTENER_NODES
 from . import common
 
 # the class of each node module (the module's main() runs the same class in a process of its own)
@@ -281,10 +281,14 @@ class Composition:
 
     def close(self, ex, clean: bool) -> None:
         """The recorder takes what is in flight, the others close (waiting for their readers'
-        acknowledgements after a clean run), the recorder closes the bag last."""
+        acknowledgements after a clean run or Ctrl-C, all within ACK_WAIT_S), the recorder closes the bag last."""
         order = [k for k in self.nodes if self.kind[k] not in LISTENERS] + [k for k in self.nodes if self.kind[k] in LISTENERS]
-        if self.stop_signal:  # each node closes as its own process does after Ctrl-C
-            for n in self.nodes.values():
+        # each node closes as its own process does after Ctrl-C (SIGINT), its wait for readers within one
+        # deadline for them all (the supervisor's grace is that and a margin)
+        deadline = time.monotonic() + ACK_WAIT_S
+        for n in self.nodes.values():
+            n.ack_deadline = deadline
+            if self.stop_signal == signal.SIGINT:
                 n.interrupted = not getattr(n, "done", False)
         if clean:
             for key in order:

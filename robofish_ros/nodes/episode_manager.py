@@ -241,7 +241,7 @@ class EpisodeManager(common.GraphNode):
                               for lane in s.lanes if lane.episode is not None and not lane.ended)
             self.get_logger().info(f"interrupted in phase {s.phase}: {s.ticks} ticks sent" + (f"; {where}" if where else ""))
         if (self.schedule.phase == "finished" or self.interrupted) and self.exit_code == 0:
-            self.wait_until_acknowledged(self.publishers)
+            self.wait_until_acknowledged(self.publishers, self.ack_seconds())
 
     # ---------------------------------------------------------------- set-up
     @property

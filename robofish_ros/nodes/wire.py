@@ -20,7 +20,8 @@ from ..core import layout
 
 def ns_of(t: float) -> int:
     """Simulation time (s, float) -> integer nanoseconds, the key messages are matched by. (``float`` first: a
-    numpy scalar (an array's element) rounds through numpy's machinery, 1.4 us against 0.27; the same int.)"""
+    numpy float64 (an array's element) rounds through numpy's machinery, 1.4 us against 0.27, to the same int;
+    a float32 is taken as the float64 it converts to.)"""
     return int(round(float(t) * 1e9))
 
 FISH_JOINTS = ("theta1", "theta2", "dtheta1", "dtheta2")
@@ -375,7 +376,6 @@ def _template(key: tuple, build) -> tuple:
     return t
 
 
-_TIMED_HEADS: dict[tuple, bytes] = {}
 _TIMED_HEADS: dict[tuple, bytes] = {}
 
 
