@@ -32,6 +32,29 @@ def test_every_node_the_supervisor_starts_has_its_class():
         assert cls.__module__ == f"robofish_ros.nodes.{node}"
 
 
+def test_a_persons_stop_reaches_the_nodes_as_sigint_and_a_failure_stop_as_sigterm(monkeypatch):
+    """Stack.shutdown: after Ctrl-C / SIGTERM to the supervisor its nodes get SIGINT (each then waits for its
+    readers: the separate ones' grace covers that wait), after a failure SIGTERM (nothing waits for a reader
+    that may be the dead node); the composed process first, the recorder last, always SIGTERM."""
+    import signal as sig
+
+    from robofish_ros.apps import stack as stack_mod
+    from robofish_ros.nodes import ACK_WAIT_S
+
+    for interrupted, want in ((sig.SIGINT, sig.SIGINT), (sig.SIGTERM, sig.SIGINT), (0, sig.SIGTERM)):
+        st = stack_mod.Stack.__new__(stack_mod.Stack)  # no domain claimed, no process started
+        st.interrupted = interrupted
+        st.children = {n: None for n in (stack_mod.COMPOSED, "policy", "recorder")}
+        st.log_splitter = type("Splitter", (), {"join": lambda self: None})()
+        calls = []
+        monkeypatch.setattr(st, "stop", lambda names, grace=stack_mod.GRACE_S, sig=sig.SIGTERM: calls.append(
+            (names, grace, sig)), raising=False)
+        st.shutdown()
+        assert [c[0] for c in calls] == [[stack_mod.COMPOSED], ["policy"], ["recorder"]]
+        assert calls[0][2] == calls[1][2] == want and calls[2][2] == sig.SIGTERM, (interrupted, calls)
+        assert calls[1][1] == stack_mod.GRACE_S + (ACK_WAIT_S if interrupted else 0.0)
+
+
 def test_only_listeners_run_apart_and_only_beside_a_composed_process():
     """StackConfig.apart: the recorder (and the bridge, with a live view) in a process each, the rest in the
     composed one, the recorder first; anything else refused naming the node and what may run apart."""

@@ -121,7 +121,7 @@ class ArrayMessage:
 #: (label, size, stride), data_offset, the values' count and start). A topic's messages repeat one layout, so
 #: after the first the head is compared, not parsed (8.5 -> ~2 us a message); bounded against a flood of lengths.
 _ARRAY_HEADS: dict[int, tuple[bytes, tuple, int, int, int]] = {}
-_ARRAY_HEADS_MAX = 64
+_CACHE_MAX = 64  # the layouts each cache below (array heads, templates) keeps at most
 
 
 def float64_multi_array(cdr: bytes) -> ArrayMessage:
@@ -140,7 +140,7 @@ def float64_multi_array(cdr: bytes) -> ArrayMessage:
         return ArrayMessage(layout, np.frombuffer(cdr, "<f8", count, start).astype(np.float64) if count else np.empty(0))
     msg, start = _read_float64_multi_array(cdr)
     if type(cdr) is bytes:
-        if len(_ARRAY_HEADS) >= _ARRAY_HEADS_MAX:
+        if len(_ARRAY_HEADS) >= _CACHE_MAX:
             _ARRAY_HEADS.clear()
         _ARRAY_HEADS[len(cdr)] = (cdr[:start], tuple((d.label, d.size, d.stride) for d in msg.layout.dim),
                                   msg.layout.data_offset, len(msg.data), start)
@@ -367,10 +367,10 @@ _TEMPLATES: dict[tuple, tuple] = {}
 
 
 def _template(key: tuple, build) -> tuple:
-    """The compiled template of ``key`` (built by ``build()`` the first time); bounded as the array heads are."""
+    """The compiled template of ``key`` (built by ``build()`` the first time), at most _CACHE_MAX of them."""
     t = _TEMPLATES.get(key)
     if t is None:
-        if len(_TEMPLATES) >= _ARRAY_HEADS_MAX:
+        if len(_TEMPLATES) >= _CACHE_MAX:
             _TEMPLATES.clear()
         t = _TEMPLATES[key] = build().compile()
     return t
